@@ -1,0 +1,254 @@
+"""Robot, control and disturbance parameters of the flying parallel robot, loaded from one YAML file.
+
+`RobotParameters()` gives the paper's values (Table I and section V). The same
+values ship in `fpr_bringup/config/params.yaml`, a ROS 2 parameter file whose
+`/**: ros__parameters:` block holds every key of `PARAMETER_SCHEMA` below; the
+nodes and the in-process tools read that block through `RobotParameters.from_yaml`
+or, inside a node, from their declared ROS parameters via `from_flat`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, of the wrong type or out of its accepted range."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One entry of the parameter file: where it goes, its shape and its accepted range."""
+
+    attribute: str
+    description: str
+    length: int = 0  # 0: a scalar; n: a list of n numbers
+    low: float = -math.inf
+    high: float = math.inf
+    low_inclusive: bool = True
+
+    def accepted(self) -> str:
+        left = "[" if self.low_inclusive else "("
+        kind = "a number" if self.length == 0 else f"a list of {self.length} numbers, each"
+        return f"{kind} in {left}{self.low}, {self.high}]"
+
+
+# Dotted ROS parameter name -> spec. The order is the order of the YAML file.
+PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
+    "geometry.platform_radius": ParameterSpec(
+        "platform_radius", "distance l_r from the platform centroid O_p to each revolute joint R_i (m)",
+        low=0.0, low_inclusive=False, high=10.0),
+    "geometry.leg_length": ParameterSpec(
+        "leg_length", "leg length l_leg from R_i to the drone centre O_i (m); must exceed platform_radius",
+        low=0.0, low_inclusive=False, high=10.0),
+    "platform.mass": ParameterSpec("platform_mass", "platform mass (kg)", low=0.0, low_inclusive=False, high=1e3),
+    "platform.inertia": ParameterSpec(
+        "platform_inertia", "platform principal inertia diag(Ixx, Iyy, Izz) in F_p at the centroid (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
+    "leg.mass": ParameterSpec("leg_mass", "mass of one leg (kg), centre of mass at mid-leg",
+                              low=0.0, low_inclusive=False, high=1e3),
+    "leg.inertia": ParameterSpec(
+        "leg_inertia", "leg inertia diag in the leg frame (x along the leg) at its centre of mass (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
+    "drone.mass": ParameterSpec("drone_mass", "mass of one quadrotor (kg)", low=0.0, low_inclusive=False, high=1e3),
+    "drone.inertia": ParameterSpec(
+        "drone_inertia", "quadrotor inertia diag in its own frame at its centre of mass (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
+    "drone.joint_offset": ParameterSpec(
+        "joint_offset", "plant only: drone centre of mass minus spherical-joint centre, in the drone frame (m); "
+        "the paper's decoupling needs zero", length=3, low=-1.0, high=1.0),
+    "drone.max_thrust": ParameterSpec(
+        "max_thrust", "largest thrust u1 one quadrotor can produce (N); demands above are saturated",
+        low=0.0, low_inclusive=False, high=1e4),
+    "drone.min_thrust_z": ParameterSpec(
+        "min_thrust_z", "smallest upward component t_z of a desired thrust vector (N); "
+        "demands with t_z below it are saturated up to it (eq. 28 assumes t_z > 0)",
+        low=0.0, low_inclusive=False, high=1e4),
+    "environment.gravity": ParameterSpec("gravity", "gravity magnitude, acting along -z of the world (m/s^2)",
+                                         low=0.0, high=100.0),
+    "control.kp": ParameterSpec("kp", "proportional gain Kp of the passive-architecture PD, eq. (33) (1/s^2)",
+                                low=0.0, low_inclusive=False, high=1e4),
+    "control.kd": ParameterSpec("kd", "derivative gain Kd of the passive-architecture PD, eq. (33) (1/s)",
+                                low=0.0, low_inclusive=False, high=1e4),
+    "control.smc_lambda": ParameterSpec("smc_lambda", "sliding-surface slope lambda, eq. (36) (1/s)",
+                                        low=0.0, low_inclusive=False, high=1e4),
+    "control.smc_ks": ParameterSpec("smc_ks", "sliding-mode gain Ks, eq. (37) (rad/s^2)",
+                                    low=0.0, low_inclusive=False, high=1e5),
+    "control.smc_eps": ParameterSpec("smc_eps", "boundary-layer width epsilon of sat(), eq. (41) (rad/s)",
+                                     low=0.0, low_inclusive=False, high=1e3),
+    "control.rate_hz": ParameterSpec("control_rate_hz", "control and integration rate (Hz)",
+                                     low=1.0, high=1e5),
+    "control.yaw_reference": ParameterSpec("yaw_reference", "desired absolute yaw psi_i^d of every drone (rad)",
+                                           low=-math.pi, high=math.pi),
+    "control.singularity_threshold": ParameterSpec(
+        "singularity_threshold", "smallest accepted |det A| (eqs. 8-9) along a mission and in flight",
+        low=0.0, low_inclusive=False, high=1.0),
+    "control.joint_limit": ParameterSpec("joint_limit", "largest accepted |q_i| of a leg angle (rad)",
+                                         low=0.0, low_inclusive=False, high=math.pi / 2),
+    "disturbance.drag": ParameterSpec(
+        "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
+        length=3, low=0.0, high=1e3),
+    "disturbance.noise_amplitude": ParameterSpec(
+        "noise_amplitude", "half-width of the uniform white noise on each measured coordinate (m or rad)",
+        low=0.0, high=10.0),
+    "disturbance.rate_noise_amplitude": ParameterSpec(
+        "rate_noise_amplitude", "half-width of the uniform white noise on each measured rate (m/s or rad/s)",
+        low=0.0, high=100.0),
+}
+
+
+def _diag(values: tuple[float, float, float]) -> np.ndarray:
+    return np.diag(np.asarray(values, dtype=float))
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """Every number the model, plant and controllers share. Defaults: the paper's Table I and section V."""
+
+    platform_radius: float = 0.1
+    leg_length: float = 0.8
+    platform_mass: float = 1.0
+    platform_inertia: tuple[float, float, float] = (0.03, 0.03, 0.05)
+    leg_mass: float = 0.6
+    leg_inertia: tuple[float, float, float] = (1e-5, 0.01, 0.01)
+    drone_mass: float = 1.5
+    drone_inertia: tuple[float, float, float] = (0.015, 0.015, 0.03)
+    joint_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    max_thrust: float = 60.0
+    min_thrust_z: float = 1.0
+    gravity: float = 9.81
+    kp: float = 4.0
+    kd: float = 4.0
+    smc_lambda: float = 15.0
+    smc_ks: float = 10.0
+    smc_eps: float = 1.0
+    control_rate_hz: float = 1000.0
+    yaw_reference: float = 0.0
+    singularity_threshold: float = 5e-4
+    joint_limit: float = math.pi / 2
+    drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    noise_amplitude: float = 1e-2
+    rate_noise_amplitude: float = 1e-2
+
+    def __post_init__(self) -> None:
+        for name, spec in PARAMETER_SCHEMA.items():
+            value = getattr(self, spec.attribute)
+            if spec.length:
+                value = tuple(float(v) for v in value)
+                object.__setattr__(self, spec.attribute, value)
+            _check_range(name, spec, value)
+        if self.leg_length <= self.platform_radius:
+            raise ParameterError(
+                f"geometry.leg_length = {self.leg_length} must exceed geometry.platform_radius = "
+                f"{self.platform_radius} (a leg shorter than the platform radius folds into the platform)")
+
+    # --- derived quantities, named after the paper -------------------------------------------
+    @property
+    def attachment_angles(self) -> np.ndarray:
+        """gamma_i = 0, 2pi/3, -2pi/3 (rad)."""
+        return np.array([0.0, 2.0 * math.pi / 3.0, -2.0 * math.pi / 3.0])
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        return np.array([0.0, 0.0, -self.gravity])
+
+    @property
+    def drone_inertia_matrix(self) -> np.ndarray:
+        return _diag(self.drone_inertia)
+
+    @property
+    def platform_inertia_matrix(self) -> np.ndarray:
+        return _diag(self.platform_inertia)
+
+    @property
+    def leg_inertia_matrix(self) -> np.ndarray:
+        return _diag(self.leg_inertia)
+
+    @property
+    def drag_matrix(self) -> np.ndarray:
+        return _diag(self.drag)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def total_mass(self) -> float:
+        return self.platform_mass + 3.0 * (self.leg_mass + self.drone_mass)
+
+    def replace(self, **changes: Any) -> "RobotParameters":
+        return dataclasses.replace(self, **changes)
+
+    # --- loading -----------------------------------------------------------------------------
+    def to_flat(self) -> dict[str, Any]:
+        """Dotted ROS parameter names -> values (lists for vectors), as the YAML holds them."""
+        return {name: (list(getattr(self, spec.attribute)) if spec.length else getattr(self, spec.attribute))
+                for name, spec in PARAMETER_SCHEMA.items()}
+
+    @classmethod
+    def from_flat(cls, values: Mapping[str, Any]) -> "RobotParameters":
+        """Build from dotted names; every key of PARAMETER_SCHEMA is required, unknown keys are ignored."""
+        kwargs: dict[str, Any] = {}
+        for name, spec in PARAMETER_SCHEMA.items():
+            if name not in values:
+                raise ParameterError(f"missing parameter '{name}' ({spec.description}); expected {spec.accepted()}")
+            kwargs[spec.attribute] = _coerce(name, spec, values[name])
+        return cls(**kwargs)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "RobotParameters":
+        """Read the `/**: ros__parameters:` block of a ROS 2 parameter file."""
+        return cls.from_flat(load_shared_parameters(path))
+
+
+def load_shared_parameters(path: str | Path) -> dict[str, Any]:
+    """The `/**` block of a ROS 2 parameter file, flattened to dotted names."""
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ParameterError(f"cannot read parameter file {path}: {error}") from error
+    try:
+        block = document["/**"]["ros__parameters"]
+    except (TypeError, KeyError) as error:
+        raise ParameterError(f"{path}: no '/**: ros__parameters:' block") from error
+    return flatten(block)
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _coerce(name: str, spec: ParameterSpec, value: Any) -> Any:
+    if spec.length == 0:
+        if not _is_number(value):
+            raise ParameterError(f"parameter '{name}' = {value!r} has the wrong type; expected {spec.accepted()}")
+        return float(value)
+    if (not isinstance(value, (list, tuple, np.ndarray)) or len(value) != spec.length
+            or not all(_is_number(v) for v in value)):
+        raise ParameterError(f"parameter '{name}' = {value!r} has the wrong type; expected {spec.accepted()}")
+    return tuple(float(v) for v in value)
+
+
+def _check_range(name: str, spec: ParameterSpec, value: Any) -> None:
+    for v in (value if spec.length else (value,)):
+        too_low = v < spec.low or (v == spec.low and not spec.low_inclusive)
+        if not math.isfinite(v) or too_low or v > spec.high:
+            raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected {spec.accepted()}")

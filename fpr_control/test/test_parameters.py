@@ -1,0 +1,71 @@
+"""RobotParameters: the paper's defaults, the shipped YAML, and refusal of bad values with a message naming the key."""
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fpr_control.parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters
+
+PARAMS_YAML = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config" / "params.yaml"
+
+
+def test_defaults_are_the_papers_values(params):
+    assert (params.platform_radius, params.leg_length) == (0.1, 0.8)
+    assert (params.platform_mass, params.leg_mass, params.drone_mass) == (1.0, 0.6, 1.5)
+    assert params.platform_inertia == (0.03, 0.03, 0.05)
+    assert params.leg_inertia == (1e-5, 0.01, 0.01)
+    assert params.drone_inertia == (0.015, 0.015, 0.03)
+    assert (params.kp, params.kd, params.smc_lambda, params.smc_ks, params.smc_eps) == (4, 4, 15, 10, 1)
+    assert params.drag == (1.0, 1.0, 1.0) and params.noise_amplitude == 1e-2
+    assert params.dt == 1e-3
+
+
+def test_shipped_yaml_holds_every_key_and_the_defaults():
+    loaded = RobotParameters.from_yaml(PARAMS_YAML)
+    assert loaded == RobotParameters()
+    assert set(RobotParameters().to_flat()) == set(PARAMETER_SCHEMA)
+
+
+def _write(tmp_path, flat):
+    tree = {}
+    for name, value in flat.items():
+        node = tree
+        *groups, leaf = name.split(".")
+        for group in groups:
+            node = node.setdefault(group, {})
+        node[leaf] = value
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": tree}}))
+    return path
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("drone.mass", -1.5, "out of range"),
+    ("geometry.leg_length", 0.05, "must exceed geometry.platform_radius"),
+    ("control.kp", -4.0, "out of range"),
+    ("platform.inertia", [0.03, 0.03], "wrong type"),
+    ("control.smc_lambda", "fifteen", "wrong type"),
+    ("leg.mass", True, "wrong type"),
+    ("disturbance.drag", [1.0, float("nan"), 1.0], "out of range"),
+])
+def test_bad_values_are_refused_naming_the_key(tmp_path, key, value, words):
+    flat = RobotParameters().to_flat()
+    flat[key] = value
+    with pytest.raises(ParameterError) as error:
+        RobotParameters.from_yaml(_write(tmp_path, flat))
+    assert words in str(error.value)
+    assert key.split(".")[0] in str(error.value)
+
+
+def test_missing_key_is_refused(tmp_path):
+    flat = RobotParameters().to_flat()
+    del flat["control.kd"]
+    with pytest.raises(ParameterError, match=r"missing parameter 'control.kd'.*\(0.0, 10000.0\]"):
+        RobotParameters.from_yaml(_write(tmp_path, flat))
+
+
+def test_file_without_shared_block_is_refused(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("simulator:\n  ros__parameters: {}\n")
+    with pytest.raises(ParameterError, match="no '/\\*\\*: ros__parameters:' block"):
+        RobotParameters.from_yaml(path)

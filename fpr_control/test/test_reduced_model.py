@@ -1,0 +1,90 @@
+"""The reduced model of eq. (22): M symmetric positive definite and equal to an independent kinetic energy, c at rest = grad V."""
+import numpy as np
+
+from conftest import random_passive_state
+from fpr_control.kinematics import leg_directions, leg_tip_positions
+from fpr_control.reduced_model import ReducedModel
+from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
+
+
+def _body_positions(q, params):
+    """World positions of the platform, leg centres of mass and leg tips (the drone point masses)."""
+    tips = leg_tip_positions(q, params)
+    rotation = bryant_rotation(q[3:6])
+    radial, _ = leg_directions(params)
+    joints = q[:3] + params.platform_radius * radial @ rotation.T
+    return q[:3], 0.5 * (joints + tips), tips
+
+
+def _potential_energy(q, params):
+    platform, leg_centres, tips = _body_positions(q, params)
+    heights = params.platform_mass * platform[2] + params.leg_mass * leg_centres[:, 2].sum() \
+        + params.drone_mass * tips[:, 2].sum()
+    return params.gravity * heights
+
+
+def _kinetic_energy(q, q_dot, params, h=1e-6):
+    """Sum over bodies of 1/2 m v^2 + 1/2 w^T I w, velocities by finite differences of positions."""
+    plus, minus = _body_positions(q + h * q_dot, params), _body_positions(q - h * q_dot, params)
+    platform_v, leg_v, tip_v = ((a - b) / (2 * h) for a, b in zip(plus, minus))
+    omega_platform = angular_velocity_matrix(q[3:6]) @ q_dot[3:6]  # in F_p
+    energy = 0.5 * params.platform_mass * platform_v @ platform_v
+    energy += 0.5 * omega_platform @ params.platform_inertia_matrix @ omega_platform
+    energy += 0.5 * params.leg_mass * np.sum(leg_v ** 2) + 0.5 * params.drone_mass * np.sum(tip_v ** 2)
+    _, axes = leg_directions(params)
+    for i, gamma in enumerate(params.attachment_angles):
+        c, s = np.cos(gamma), np.sin(gamma)
+        cq, sq = np.cos(q[6 + i]), np.sin(q[6 + i])
+        leg_in_platform = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.array([[cq, 0, sq], [0, 1, 0],
+                                                                                  [-sq, 0, cq]])
+        omega_leg = leg_in_platform.T @ (omega_platform + q_dot[6 + i] * axes[i])
+        energy += 0.5 * omega_leg @ params.leg_inertia_matrix @ omega_leg
+    return energy
+
+
+def test_mass_matrix_is_symmetric_positive_definite(params, rng):
+    model = ReducedModel(params)
+    for _ in range(10):
+        q, q_dot = random_passive_state(rng)
+        mass = model.dynamics(q, q_dot).mass_matrix
+        np.testing.assert_allclose(mass, mass.T, atol=0)
+        assert np.linalg.eigvalsh(mass).min() > 0
+
+
+def test_mass_matrix_gives_independent_kinetic_energy(params, rng):
+    model = ReducedModel(params)
+    for _ in range(10):
+        q, q_dot = random_passive_state(rng)
+        mass = model.dynamics(q, q_dot).mass_matrix
+        assert abs(0.5 * q_dot @ mass @ q_dot - _kinetic_energy(q, q_dot, params)) < 1e-7
+
+
+def test_bias_at_rest_is_gradient_of_potential_energy(params, rng):
+    model = ReducedModel(params)
+    h = 1e-6
+    for _ in range(10):
+        q, _ = random_passive_state(rng)
+        gradient = np.array([(_potential_energy(q + h * e, params) - _potential_energy(q - h * e, params)) / (2 * h)
+                             for e in np.eye(9)])
+        np.testing.assert_allclose(model.dynamics(q, np.zeros(9)).bias, gradient, atol=1e-6)
+
+
+def test_inverse_dynamics_equals_m_qddot_plus_c(params, rng):
+    model = ReducedModel(params)
+    q, q_dot = random_passive_state(rng)
+    q_ddot = rng.normal(size=9)
+    expected = model.dynamics(q, q_dot)
+    expected = expected.mass_matrix @ q_ddot + expected.bias
+    np.testing.assert_allclose(model.generalized_forces(q, q_dot, q_ddot), expected, atol=1e-10)
+
+
+def test_static_hover_thrusts_hold_the_reduced_model(params):
+    model = ReducedModel(params)
+    q = np.zeros(9)
+    q[6:] = -np.pi / 4
+    terms = model.dynamics(q, np.zeros(9))
+    thrusts = np.linalg.solve(terms.jacobian.T, terms.bias)
+    # Symmetric pose: every drone carries a third of the weight vertically.
+    np.testing.assert_allclose(thrusts.reshape(3, 3).sum(axis=0), [0, 0, params.total_mass * params.gravity],
+                               atol=1e-9)
+    np.testing.assert_allclose(model.forward_dynamics(q, np.zeros(9), thrusts), 0, atol=1e-12)
