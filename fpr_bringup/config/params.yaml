@@ -28,7 +28,7 @@
       smc_eps: 1.0                # eq. (41)
       rate_hz: 1000.0             # control and integration rate (Hz)
       yaw_reference: 0.0          # desired absolute yaw of every drone (rad)
-      singularity_threshold: 5.0e-4 # smallest accepted |det A| (eqs. 8-9)
+      singularity_threshold: 0.01 # smallest accepted |det A| (eqs. 8-9) along a mission and in flight
       joint_limit: 1.5707963267948966 # largest accepted |q_i| (rad)
     disturbance:
       drag: [1.0, 1.0, 1.0]       # diag of A in eq. (42), drone frame (kg/s)

@@ -130,7 +130,7 @@ class RobotParameters:
     smc_eps: float = 1.0
     control_rate_hz: float = 1000.0
     yaw_reference: float = 0.0
-    singularity_threshold: float = 5e-4
+    singularity_threshold: float = 1e-2
     joint_limit: float = math.pi / 2
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2

@@ -16,6 +16,7 @@ from .kinematics import singularity_matrix
 from .parameters import ParameterError, RobotParameters
 
 FIGURE_Q1 = (0.0, -np.pi / 6, -np.pi / 3, -np.pi / 2)
+FIGURE_THRESHOLD = 5e-4  # the paper's "close to zero" for Fig. 4
 
 
 def signed_det_grid(q1: float, resolution: int, params: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
@@ -74,8 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fpr-singularity-map", description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=200, help="grid points per axis and panel (default 200)")
     parser.add_argument("--output", type=Path, default=Path("results/singularity_map.png"), help="PNG path")
-    parser.add_argument("--threshold", type=float, default=None,
-                        help="|det A| threshold (default: control.singularity_threshold of the parameters, 5e-4)")
+    parser.add_argument("--threshold", type=float, default=FIGURE_THRESHOLD,
+                        help=f"|det A| below which a cell is singular (default {FIGURE_THRESHOLD:g}, as Fig. 4)")
     parser.add_argument("--params", type=Path, default=None, help="ROS 2 parameter file (default: paper values)")
     args = parser.parse_args(argv)
     if args.resolution < 2 or args.resolution > 4000:
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         params = RobotParameters.from_yaml(args.params) if args.params else RobotParameters()
     except ParameterError as error:
         parser.error(str(error))
-    threshold = params.singularity_threshold if args.threshold is None else args.threshold
+    threshold = args.threshold
     if not threshold > 0:
         parser.error("--threshold must be positive")
 

@@ -1,0 +1,36 @@
+"""From a desired world thrust vector to a drone attitude and thrust input: eqs. (27)-(31), with saturation.
+
+Saturation, in this order, per drone: an upward component t_z below `min_thrust_z` is raised to
+it (eq. 28 needs t_z > 0; the horizontal components are kept, so the drone tilts at most to
+atan(|t_xy| / min_thrust_z)); then a vector longer than `max_thrust` is scaled down to that length,
+direction kept. Both are reported per drone.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import bryant_rotation
+
+
+def saturate_thrust(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float) -> tuple[np.ndarray, np.ndarray]:
+    """Saturated copy of desired thrust vectors (..., 3) and a boolean (...) flag of which were changed."""
+    saturated = np.array(thrust_world, dtype=float)
+    low = saturated[..., 2] < min_thrust_z
+    saturated[..., 2] = np.maximum(saturated[..., 2], min_thrust_z)
+    norm = np.linalg.norm(saturated, axis=-1)
+    high = norm > max_thrust
+    saturated *= np.where(high, max_thrust / norm, 1.0)[..., None]
+    return saturated, low | high
+
+
+def desired_roll_pitch(thrust_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """phi^d = -atan2(t_y, t_z) (eq. 28) and theta^d = asin(t_x / |t|) (eq. 29)."""
+    thrust_world = np.asarray(thrust_world, dtype=float)
+    roll = -np.arctan2(thrust_world[..., 1], thrust_world[..., 2])
+    pitch = np.arcsin(np.clip(thrust_world[..., 0] / np.linalg.norm(thrust_world, axis=-1), -1.0, 1.0))
+    return roll, pitch
+
+
+def thrust_input(thrust_world: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    """u1 = z_i . t_i^d (eq. 30): the desired thrust projected on the drone's measured z axis."""
+    return np.einsum("...k,...k->...", bryant_rotation(eta)[..., :, 2], thrust_world)

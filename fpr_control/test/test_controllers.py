@@ -1,0 +1,122 @@
+"""Thrust mapping (eqs. 27-32), saturation, sliding mode (eqs. 34-41), the filter, and the closed loop on the exact model."""
+from pathlib import Path
+
+import numpy as np
+
+from fpr_control.attitude_controller import AttitudeController, sliding_mode_acceleration
+from fpr_control.drone_attitude import attitude_acceleration
+from fpr_control.passive_controller import PassiveController
+from fpr_control.reduced_model import ReducedModel
+from fpr_control.rotations import bryant_rotation
+from fpr_control.state_filter import DoubleIntegratorFilter
+from fpr_control.thrust_mapping import desired_roll_pitch, saturate_thrust, thrust_input
+from fpr_control.trajectory import Mission
+
+CONFIG = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config"
+
+
+def test_desired_attitude_and_thrust_input_realise_the_thrust_vector(rng):
+    """Eq. (32): with the angles of (28)-(29) and u1 of (30), R [0, 0, u1] = t^d whatever the yaw."""
+    for _ in range(20):
+        desired = rng.normal(size=3) + [0, 0, 5.0]
+        desired[2] = abs(desired[2])
+        roll, pitch = desired_roll_pitch(desired)
+        eta = np.array([roll, pitch, rng.uniform(-3, 3)])
+        u1 = thrust_input(desired, eta)
+        np.testing.assert_allclose(u1, np.linalg.norm(desired), rtol=1e-12)  # eq. (31)
+        np.testing.assert_allclose(bryant_rotation(eta) @ [0, 0, u1], desired, atol=1e-12)
+
+
+def test_saturation_raises_low_vertical_thrust_and_caps_the_norm():
+    thrusts = np.array([[1.0, 2.0, -3.0], [0.0, 0.0, 100.0], [1.0, 1.0, 10.0]])
+    saturated, flags = saturate_thrust(thrusts, min_thrust_z=1.0, max_thrust=60.0)
+    np.testing.assert_allclose(saturated[0], [1.0, 2.0, 1.0])
+    np.testing.assert_allclose(saturated[1], [0.0, 0.0, 60.0])
+    np.testing.assert_allclose(saturated[2], thrusts[2])
+    assert flags.tolist() == [True, True, False]
+
+
+def test_sliding_mode_on_the_surface_feeds_forward_and_saturates_outside(params):
+    zero = np.zeros(3)
+    desired = np.array([0.1, -0.2, 0.3])
+    np.testing.assert_allclose(sliding_mode_acceleration(zero, zero, desired, 15, 10, 1), desired)
+    far = sliding_mode_acceleration(np.array([1.0, -1.0, 0.0]), zero, zero, 15, 10, 1)
+    np.testing.assert_allclose(far, [-10.0, 10.0, 0.0])  # |sigma| > eps: -Ks sign(sigma)
+    inside = sliding_mode_acceleration(np.array([0.01, 0, 0]), zero, zero, 15, 10, 1)
+    np.testing.assert_allclose(inside, [-10 * 0.15, 0, 0])  # -Ks sigma / eps
+
+
+def test_attitude_torque_produces_the_sliding_mode_acceleration(params, rng):
+    noiseless = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0)
+    controller = AttitudeController(noiseless)
+    eta, eta_dot = rng.uniform(-0.3, 0.3, (3, 3)), rng.normal(scale=0.2, size=(3, 3))
+    setpoint = [rng.uniform(-0.3, 0.3, (3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))]
+    thrust, torque = controller.update(eta, eta_dot, np.array([[0, 0, 20.0]] * 3), *setpoint)
+    expected = sliding_mode_acceleration(eta - setpoint[0], eta_dot - setpoint[1], setpoint[2], 15, 10, 1)
+    np.testing.assert_allclose(attitude_acceleration(eta, eta_dot, torque, params.drone_inertia_matrix), expected,
+                               atol=1e-10)
+    np.testing.assert_allclose(thrust, 20.0 * np.cos(eta[:, 0]) * np.cos(eta[:, 1]))
+
+
+def test_filter_removes_noise_from_a_driven_double_integrator(rng):
+    dt, amplitude = 1e-3, 1e-2
+    kalman = DoubleIntegratorFilter(1, dt, acceleration_noise=0.5, position_noise=amplitude / np.sqrt(3),
+                                    rate_noise=amplitude / np.sqrt(3))
+    position, rate, errors, raw = 0.0, 0.0, [], []
+    for k in range(5000):
+        acceleration = np.sin(k * dt * 2.0)
+        measured = position + rng.uniform(-amplitude, amplitude)
+        estimate, _ = kalman.update(np.array([measured]), np.array([rate + rng.uniform(-amplitude, amplitude)]))
+        errors.append(estimate[0] - position)
+        raw.append(measured - position)
+        kalman.predict(np.array([acceleration]))
+        position, rate = position + dt * rate + 0.5 * dt * dt * acceleration, rate + dt * acceleration
+    errors, raw = np.array(errors[500:]), np.array(raw[500:])
+    assert np.std(errors) < 0.3 * np.std(raw)
+
+
+def test_filter_is_exact_on_noise_free_measurements():
+    dt = 1e-3
+    kalman = DoubleIntegratorFilter(2, dt, acceleration_noise=0.5, position_noise=0.01, rate_noise=0.01)
+    position, rate = np.array([0.3, -1.0]), np.array([0.5, 0.1])
+    for k in range(3000):
+        acceleration = np.array([np.sin(k * dt), np.cos(3 * k * dt)])
+        estimate, estimate_rate = kalman.update(position, rate)
+        np.testing.assert_allclose(estimate, position, atol=1e-12)
+        np.testing.assert_allclose(estimate_rate, rate, atol=1e-12)
+        kalman.predict(acceleration)
+        position, rate = position + dt * rate + 0.5 * dt * dt * acceleration, rate + dt * acceleration
+
+
+def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
+    """The controllers on a plant that is their own model (eq. 22 + eq. 21), noise-free: mean errors below 1e-4."""
+    mission = Mission.from_dict({"start": [0.0] * 6 + [-0.7854] * 3,
+                                 "segments": [{"to": {"x": 0.3, "psi_p": 0.2, "q2": -1.0}, "duration": 1.5}]})
+    clean = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0)
+    passive, attitude, model = PassiveController(clean, mission), AttitudeController(clean), ReducedModel(clean)
+    q, q_dot, eta_dot = mission.start.copy(), np.zeros(9), np.zeros((3, 3))
+    eta = passive.update(0.0, q, q_dot).eta.copy()
+    passive.reset()
+    passive_errors, attitude_errors, dt = [], [], clean.dt
+    for k in range(int(1.8 / dt)):
+        setpoint = passive.update(k * dt, q, q_dot)
+        thrust, torque = attitude.update(eta, eta_dot, setpoint.thrust_world, setpoint.eta, setpoint.eta_dot,
+                                         setpoint.eta_ddot)
+        passive_errors.append(np.abs(setpoint.tracking_error))
+        attitude_errors.append(np.abs(eta - setpoint.eta))
+
+        def rates(state):
+            q, q_dot, eta, eta_dot = state
+            world_thrusts = (bryant_rotation(eta)[:, :, 2] * thrust[:, None]).ravel()
+            return (q_dot, model.forward_dynamics(q, q_dot, world_thrusts), eta_dot,
+                    attitude_acceleration(eta, eta_dot, torque, clean.drone_inertia_matrix))
+
+        state = (q, q_dot, eta, eta_dot)
+        k1 = rates(state)
+        k2 = rates([x + 0.5 * dt * r for x, r in zip(state, k1)])
+        k3 = rates([x + 0.5 * dt * r for x, r in zip(state, k2)])
+        k4 = rates([x + dt * r for x, r in zip(state, k3)])
+        q, q_dot, eta, eta_dot = (x + dt / 6 * (a + 2 * b + 2 * c + d) for x, a, b, c, d in zip(state, k1, k2, k3, k4))
+    passive_errors, attitude_errors = np.array(passive_errors), np.array(attitude_errors)
+    assert passive_errors.mean(axis=0).max() < 1e-4 and attitude_errors.mean(axis=0).max() < 1e-4
+    assert passive_errors.max() < 1e-3 and attitude_errors.max() < 1e-3

@@ -1,0 +1,73 @@
+"""Rest-to-rest 9th-degree segments, mission files and the mission check."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fpr_control.trajectory import Mission, MissionError, blend, check_mission, concatenate_segments
+
+CONFIG = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config"
+
+
+def test_blend_is_rest_to_rest_up_to_snap():
+    ends = blend(np.array([0.0, 1.0]), order=4)
+    np.testing.assert_allclose(ends[0], [0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(ends[1:], 0.0, atol=1e-9)
+
+
+def test_blend_derivatives_match_finite_differences():
+    u, h = np.linspace(0.05, 0.95, 19), 1e-6
+    values = blend(u, order=4)
+    for k in range(4):
+        numeric = (blend(u + h, order=4)[k] - blend(u - h, order=4)[k]) / (2 * h)
+        np.testing.assert_allclose(values[k + 1], numeric, atol=1e-4)
+
+
+def test_mission_is_continuous_and_its_derivatives_consistent():
+    mission = Mission.from_yaml(CONFIG / "mission_paper.yaml")
+    t, h = np.linspace(0.0, mission.duration, 2001), 1e-5
+    values = mission.evaluate(t, order=2)
+    for k in range(2):
+        numeric = (mission.evaluate(t + h, order=2)[k] - mission.evaluate(t - h, order=2)[k]) / (2 * h)
+        np.testing.assert_allclose(values[k + 1], numeric, atol=1e-4)
+    np.testing.assert_allclose(mission.evaluate(0.0, order=0)[0], mission.start)
+    np.testing.assert_allclose(mission.evaluate(mission.duration + 5.0, order=1)[0], mission.waypoints[-1])
+    np.testing.assert_allclose(mission.evaluate(mission.duration + 5.0, order=1)[1], 0.0)
+
+
+def test_mapping_waypoints_change_only_named_coordinates():
+    mission = Mission.from_dict({"start": [0.0] * 6 + [-0.5] * 3,
+                                 "segments": [{"to": {"x": 1.0}, "duration": 2}, {"to": {"q2": -0.7}, "duration": 1}]})
+    np.testing.assert_allclose(mission.waypoints, [[1, 0, 0, 0, 0, 0, -0.5, -0.5, -0.5],
+                                                   [1, 0, 0, 0, 0, 0, -0.5, -0.7, -0.5]])
+    np.testing.assert_allclose(mission.evaluate(1.0, order=0)[0][0], 0.5)  # s(1/2) = 1/2 by symmetry
+
+
+@pytest.mark.parametrize("document, words", [
+    ({"segments": []}, "malformed"),
+    ({"start": [0.0] * 8}, "9 coordinates"),
+    ({"start": [0.0] * 9, "segments": [{"to": {"w": 1}, "duration": 1}]}, "unknown coordinate 'w'"),
+    ({"start": [0.0] * 9, "segments": [{"to": {"x": 1}, "duration": -1}]}, "segment 1: duration"),
+    ({"start": [float("nan")] * 9}, "NaN"),
+])
+def test_malformed_missions_are_refused(document, words):
+    with pytest.raises(MissionError, match=words):
+        Mission.from_dict(document)
+
+
+def test_shipped_missions_pass_the_check(params):
+    for name in ("mission_paper.yaml", "mission_short.yaml"):
+        check_mission(Mission.from_yaml(CONFIG / name), params)
+
+
+def test_mission_through_a_singularity_is_refused_naming_segment_and_time(params):
+    start = [0.0] * 6 + [-0.8] * 3
+    mission = concatenate_segments(start, [0.0] * 6 + [-0.8] * 3 + [0.0] * 6 + [0.3] * 3, [1.0, 4.0])
+    with pytest.raises(MissionError, match=r"segment 2 at t = .* \|det A\| = .* below the singularity threshold"):
+        check_mission(mission, params)
+
+
+def test_mission_beyond_the_joint_limit_is_refused(params):
+    mission = concatenate_segments([0.0] * 6 + [-0.8] * 3, [0.0] * 6 + [-1.7, -0.8, -0.8], [2.0])
+    with pytest.raises(MissionError, match=r"segment 1 at t = .*\|q1\| = .* exceeds the joint limit"):
+        check_mission(mission, params)
