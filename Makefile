@@ -1,0 +1,45 @@
+# fpr workspace targets. Everything runs through scripts/env.sh (venv + ROS prefix +
+# install/setup.bash + ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST + RMW_IMPLEMENTATION).
+#
+#   make setup   venv, pinned requirements (only if changed), CMake fix, colcon build
+#   make build   colcon build only (skips the pip check; a missing venv is still set up)
+#   make test    setup (fast when nothing changed), then pytest over every <pkg>/test/
+#                e.g. make test PYTEST_ARGS='-m "not slow"'   or   PYTEST_ARGS='-k roundtrip'
+#   make demo    setup, then the fpr-demo console script of fpr_bringup (DEMO_ARGS=...)
+#   make bench   setup, then every benchmarks/*.py
+#   make clean   remove build/ install/ log/ (make distclean also removes .venv/)
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+ENV := cd $(ROOT) && FPR_ENV_QUIET=1 source scripts/env.sh &&
+PYTEST_ARGS ?=
+DEMO_ARGS ?=
+TEST_DIRS = $(sort $(wildcard $(ROOT)/*/test))
+
+.PHONY: setup build test demo bench clean distclean
+
+setup:
+	bash $(ROOT)/scripts/setup.sh
+
+build:
+	bash $(ROOT)/scripts/setup.sh --build-only
+
+test: setup
+	$(ENV) FPR_REQUIRE_ROS=1 python -m pytest $(TEST_DIRS) $(PYTEST_ARGS)
+
+demo: setup
+	$(ENV) "$(ROOT)/install/fpr_bringup/lib/fpr_bringup/fpr-demo" $(DEMO_ARGS)
+
+bench: setup
+	@$(ENV) shopt -s nullglob; files=(benchmarks/*.py); \
+	if [ $${#files[@]} -eq 0 ]; then echo "no benchmarks/*.py"; exit 0; fi; \
+	rc=0; for f in "$${files[@]}"; do echo "=== $$f"; python "$$f" || { echo "FAILED: $$f"; rc=1; }; done; exit $$rc
+
+clean:
+	rm -rf $(ROOT)/build $(ROOT)/install $(ROOT)/log $(ROOT)/.pytest_cache
+	find $(ROOT) -path $(ROOT)/.venv -prune -o -path $(ROOT)/.git -prune -o \
+	  \( -name __pycache__ -o -name '*.egg-info' \) -type d -print0 | xargs -0 rm -rf
+
+distclean: clean
+	rm -rf $(ROOT)/.venv $(ROOT)/.fpr-setup.lock

@@ -1,0 +1,1 @@
+"""Bringup of the fpr flying parallel robot: parameters, launch, MAVLink bridge, demo."""

@@ -1,0 +1,1 @@
+"""Control side of the fpr flying parallel robot: model, trajectories, controllers, nodes."""

@@ -1,0 +1,36 @@
+"""Setup script of the fpr_control ROS 2 package (ament_python)."""
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = 'fpr_control'
+
+data_files = [
+    ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
+    (os.path.join('share', PACKAGE_NAME), ['package.xml']),
+]
+# setuptools rejects empty file lists on some versions: drop them.
+data_files = [(dest, files) for dest, files in data_files if files]
+
+setup(
+    name=PACKAGE_NAME,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=data_files,
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='fpr maintainers',
+    maintainer_email='fpr@example.com',
+    description='Control side of the fpr flying parallel robot: model, trajectories, controllers, nodes.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'fpr-singularity-map = fpr_control.singularity_map:main',
+            'passive_controller = fpr_control.passive_controller_node:main',
+            'attitude_controller = fpr_control.attitude_controller_node:main',
+            'state_estimator = fpr_control.state_estimator_node:main',
+        ],
+    },
+)

@@ -1,0 +1,34 @@
+# Output of the passive-architecture controller for one drone: the desired thrust
+# vector and the attitude reference that realises it (input of the attitude
+# controller).
+#
+# Frames: world = ENU, z up. Angles: absolute Bryant angles,
+# R = Rx(phi) @ Ry(theta) @ Rz(psi) [rad].
+
+# stamp = time of the state this setpoint answers; frame_id = world frame name
+std_msgs/Header header
+
+# the state step k this setpoint answers (lockstep)
+uint64 step
+
+# which drone: 1, 2 or 3
+uint8 drone_index
+
+# desired thrust vector t_i^d in the world frame [N]
+geometry_msgs/Vector3 thrust_world
+
+# desired absolute angles [phi, theta, psi] [rad]
+float64[3] eta
+
+# first time derivative of the desired angles [rad/s]
+float64[3] eta_dot
+
+# second time derivative of the desired angles [rad/s^2]
+float64[3] eta_ddot
+
+# true when the thrust demand was clipped (limits of u1 or tilt)
+bool saturated
+
+# singularity measure of the current configuration (larger = farther from a
+# singularity; <= 0 means singular) [dimensionless]
+float64 singularity_margin
