@@ -1,0 +1,89 @@
+"""Microseconds per call of the plant's hot paths (fpr_sim.plant), median of several batches.
+
+Run in the built workspace (`make bench`, or `python benchmarks/bench_plant.py` with fpr_sim
+and fpr_control importable). The state is a flying configuration of the paper's robot
+(legs at -pi/4, tilted drones, non-zero rates) and the inputs are near hover.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import numpy as np
+
+from fpr_control.parameters import RobotParameters
+from fpr_sim.noise import MeasurementNoise
+from fpr_sim.plant import Plant
+
+
+def per_call_us(function, calls: int, batches: int) -> tuple[float, float]:
+    """(median, min) over `batches` of the mean time per call of `function`, in microseconds."""
+    for _ in range(min(calls, 200)):           # warm-up
+        function()
+    times = []
+    for _ in range(batches):
+        start = time.perf_counter()
+        for _ in range(calls):
+            function()
+        times.append((time.perf_counter() - start) / calls * 1e6)
+    return statistics.median(times), min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=2000, help="calls per batch (default 2000)")
+    parser.add_argument("--batches", type=int, default=7, help="batches (default 7)")
+    args = parser.parse_args()
+
+    params = RobotParameters()
+    plant = Plant(params)
+    rng = np.random.default_rng(0)
+    q = np.zeros(18)
+    q[:3] = (0.1, -0.2, 1.0)
+    q[3:6] = (0.05, -0.03, 0.2)
+    q[6:9] = -math.pi / 4
+    q[9:] = rng.uniform(-0.25, 0.25, 9)
+    qdot = rng.normal(size=18) * 0.2
+    u1 = np.full(3, 25.0)
+    tau = rng.normal(size=(3, 3)) * 0.01
+    state = plant.to_internal(q, qdot)
+    out = state.copy()
+    noise = MeasurementNoise(params, seed=0)
+
+    cases = [
+        ("forward_dynamics(q, qdot, u1, tau)   paper coordinates, no drag",
+         lambda: plant.forward_dynamics(q, qdot, u1, tau)),
+        ("forward_dynamics(..., drag=True)     paper coordinates",
+         lambda: plant.forward_dynamics(q, qdot, u1, tau, drag=True)),
+        ("step(state, u1, tau, out=state)      one RK4 step, internal, drag",
+         lambda: plant.step(state, u1, tau, out=out)),
+        ("step(..., drag=False)                one RK4 step, internal, no drag",
+         lambda: plant.step(state, u1, tau, drag=False, out=out)),
+        ("internal_dynamics(state, u1, tau)    one ABA evaluation, internal",
+         lambda: plant.internal_dynamics(state, u1, tau)),
+        ("to_paper(state)                      internal -> paper (q, qdot)",
+         lambda: plant.to_paper(state)),
+        ("to_internal(q, qdot)                 paper -> internal",
+         lambda: plant.to_internal(q, qdot)),
+        ("ground_truth(state)                  poses, velocities, paper coordinates",
+         lambda: plant.ground_truth(state)),
+        ("MeasurementNoise.apply(q, qdot)      noisy copies",
+         lambda: noise.apply(q, qdot)),
+    ]
+    print(f"fpr_sim plant benchmark: {args.batches} batches x {args.calls} calls, median (min) us per call")
+    results = {}
+    for name, function in cases:
+        median, best = per_call_us(function, args.calls, args.batches)
+        results[name] = median
+        print(f"  {name:72s} {median:8.1f} ({best:.1f})")
+    step = results["step(state, u1, tau, out=state)      one RK4 step, internal, drag"]
+    convert = results["to_paper(state)                      internal -> paper (q, qdot)"]
+    budget = 1e6 * params.dt
+    print(f"  plant share of a {budget:.0f} us control period (RK4 step with drag + to_paper): "
+          f"{step + convert:.1f} us, i.e. {budget / (step + convert):.0f}x faster than real time on its own")
+
+
+if __name__ == "__main__":
+    main()
