@@ -12,7 +12,6 @@ import numpy as np
 
 from .drone_attitude import attitude_torque
 from .parameters import RobotParameters
-from .state_filter import DoubleIntegratorFilter, wrap_angle
 from .thrust_mapping import thrust_input
 
 
@@ -24,28 +23,26 @@ def sliding_mode_acceleration(error: np.ndarray, error_rate: np.ndarray, eta_ddo
 
 
 class AttitudeController:
-    """Eqs. (30), (34)-(37), (41) for `drones` quadrotors, with a measurement filter; `reset()` to start over."""
+    """Eqs. (30), (34)-(37), (41) for one drone or several at once. Stateless: `reset()` is there for symmetry."""
 
-    def __init__(self, params: RobotParameters, drones: int = 3, filter_acceleration_noise: float = 5.0) -> None:
+    def __init__(self, params: RobotParameters) -> None:
         self.params = params
         self.inertia = params.drone_inertia_matrix
-        self.filter = DoubleIntegratorFilter(3 * drones, params.dt, filter_acceleration_noise,
-                                             params.noise_amplitude / np.sqrt(3),
-                                             params.rate_noise_amplitude / np.sqrt(3), angular=True)
-        self.shape = (drones, 3) if drones > 1 else (3,)
 
     def reset(self) -> None:
-        self.filter.reset()
+        """Nothing to forget: the law uses the current measurement and setpoint only."""
 
     def update(self, eta: np.ndarray, eta_dot: np.ndarray, thrust_world: np.ndarray, eta_desired: np.ndarray,
                eta_dot_desired: np.ndarray, eta_ddot_desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(u1, tau) from the measured attitude and the setpoint: u1 shape (drones,) and tau (drones, 3)."""
         params = self.params
-        filtered, filtered_rate = self.filter.update(np.ravel(eta), np.ravel(eta_dot))
-        eta, eta_dot = filtered.reshape(self.shape), filtered_rate.reshape(self.shape)
         nu2 = sliding_mode_acceleration(wrap_angle(eta - eta_desired), eta_dot - eta_dot_desired, eta_ddot_desired,
                                         params.smc_lambda, params.smc_ks, params.smc_eps)
         torque = attitude_torque(eta, eta_dot, nu2, self.inertia)
         thrust = np.clip(thrust_input(thrust_world, eta), 0.0, params.max_thrust)
-        self.filter.predict(nu2.ravel())
         return thrust, torque
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angle differences wrapped into [-pi, pi), so a yaw error across +-pi is small, not 2 pi."""
+    return np.remainder(angle + np.pi, 2.0 * np.pi) - np.pi

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import angular_velocity_matrix, angular_velocity_matrix_rate
+from .rotations import angular_velocity_matrix, angular_velocity_matrix_rate, cross
 
 
 def attitude_torque(eta: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray, inertia: np.ndarray) -> np.ndarray:
@@ -16,13 +16,13 @@ def attitude_torque(eta: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray, 
     omega = np.einsum("...ij,...j->...i", transform, eta_dot)
     omega_dot = (np.einsum("...ij,...j->...i", transform, eta_ddot)
                  + np.einsum("...ij,...j->...i", angular_velocity_matrix_rate(eta, eta_dot), eta_dot))
-    return omega_dot @ inertia.T + np.cross(omega, omega @ inertia.T)
+    return omega_dot @ inertia.T + cross(omega, omega @ inertia.T)
 
 
 def attitude_acceleration(eta: np.ndarray, eta_dot: np.ndarray, tau: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """eta_ddot under the body torque tau: eq. (21) solved for the accelerations."""
     transform = angular_velocity_matrix(eta)
     omega = np.einsum("...ij,...j->...i", transform, eta_dot)
-    omega_dot = np.linalg.solve(inertia, (tau - np.cross(omega, omega @ inertia.T))[..., None])[..., 0]
+    omega_dot = np.linalg.solve(inertia, (tau - cross(omega, omega @ inertia.T))[..., None])[..., 0]
     rhs = omega_dot - np.einsum("...ij,...j->...i", angular_velocity_matrix_rate(eta, eta_dot), eta_dot)
     return np.linalg.solve(transform, rhs[..., None])[..., 0]

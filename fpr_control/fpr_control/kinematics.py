@@ -6,17 +6,21 @@ All functions broadcast over leading axes, so a whole grid of configurations is 
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .parameters import RobotParameters
-from .rotations import bryant_rotation
+from .rotations import bryant_rotation, cross
 
 
+@functools.lru_cache(maxsize=16)
 def leg_directions(params: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
-    """(u, r): radial directions u_i and revolute axes r_i in F_p, each of shape (3 legs, 3)."""
+    """(u, r): radial directions u_i and revolute axes r_i in F_p, each of shape (3 legs, 3); read-only."""
     gamma = params.attachment_angles
     radial = np.stack([np.cos(gamma), np.sin(gamma), np.zeros(3)], axis=1)
     axis = np.stack([-np.sin(gamma), np.cos(gamma), np.zeros(3)], axis=1)
+    radial.flags.writeable = axis.flags.writeable = False
     return radial, axis
 
 
@@ -55,7 +59,7 @@ def singularity_matrix(leg_angles: np.ndarray, params: RobotParameters) -> np.nd
     matrix[..., :3, 2] = cos_q
     matrix[..., :3, 3] = -params.platform_radius * sin_q
     tips = leg_tips_in_platform(leg_angles, params)
-    normal = np.cross(tips[..., 1, :] - tips[..., 0, :], tips[..., 2, :] - tips[..., 0, :])
+    normal = cross(tips[..., 1, :] - tips[..., 0, :], tips[..., 2, :] - tips[..., 0, :])
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     matrix[..., 3, :3] = normal
     matrix[..., 3, 3] = -np.einsum("...k,...k->...", normal, tips[..., 0, :])

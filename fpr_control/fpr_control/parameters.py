@@ -91,6 +91,13 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         low=0.0, low_inclusive=False, high=1.0),
     "control.joint_limit": ParameterSpec("joint_limit", "largest accepted |q_i| of a leg angle (rad)",
                                          low=0.0, low_inclusive=False, high=math.pi / 2),
+    "control.drag_compensation": ParameterSpec(
+        "drag_compensation", "fraction of the modelled drag (eq. 42) added to the desired thrusts; "
+        "0 gives the paper's controller exactly", low=0.0, high=1.0),
+    "control.feedback_smoothing_s": ParameterSpec(
+        "feedback_smoothing", "time constant of the first-order low-pass on the feedback part of the desired "
+        "thrusts, t_i^d minus their value along the reference (s); keeps measurement noise out of the "
+        "attitude setpoints; 0 disables it", low=0.0, high=10.0),
     "disturbance.drag": ParameterSpec(
         "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
         length=3, low=0.0, high=1e3),
@@ -132,6 +139,8 @@ class RobotParameters:
     yaw_reference: float = 0.0
     singularity_threshold: float = 1e-2
     joint_limit: float = math.pi / 2
+    drag_compensation: float = 1.0
+    feedback_smoothing: float = 0.03
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
     rate_noise_amplitude: float = 1e-2

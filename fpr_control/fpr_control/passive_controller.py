@@ -6,6 +6,17 @@ are taken from the attitude feedforward (see `AttitudeFeedforward`): they are th
 the angles that the model needs along the reference trajectory, which is known in advance, so they
 are exact and noise-free; the feedback part of eta^d is left to the sliding-mode loop (its
 derivative, differentiated from noisy measurements, would inject noise at the control rate).
+
+Beyond the paper, two documented options (parameters; both 0 give the paper's controller):
+- `control.feedback_smoothing_s`: t^d is split into its value along the reference (the
+  feedforward, smooth and exact) and the rest, the feedback, which carries all the measurement
+  noise (through the PD and through J, M, c evaluated on noisy coordinates); only the feedback
+  part is low-passed, so the attitude setpoints stop jittering while the feedforward keeps no lag.
+  Filtering the measured state instead (a Kalman filter on the double integrator of eq. 25 was
+  tried) made matters worse: it turns white noise, which the slow PD loop rejects, into
+  low-frequency estimate errors, which it follows.
+- `control.drag_compensation`: the drag of eq. (42), whose matrix A is a parameter, is added to
+  t^d (drone velocities J q_p_dot, measured attitudes) and to the feedforward.
 """
 from __future__ import annotations
 
@@ -17,7 +28,7 @@ from scipy.linalg import lapack
 from .kinematics import singularity_measure
 from .parameters import RobotParameters
 from .reduced_model import ReducedModel
-from .state_filter import DoubleIntegratorFilter
+from .rotations import bryant_rotation
 from .thrust_mapping import desired_roll_pitch, saturate_thrust
 from .trajectory import Mission
 
@@ -40,8 +51,9 @@ def thrust_for_acceleration(model: ReducedModel, jacobian: np.ndarray, passive_c
 class AttitudeFeedforward:
     """Desired drone angles along the mission's reference, tabulated at the control rate, and their derivatives.
 
-    Built once per mission: the thrusts of eq. (26) with nu_1 = q_p_ddot^d on the reference, mapped
-    to angles by eqs. (28)-(29), differentiated twice by central differences of the table.
+    Built once per mission: the thrusts of eq. (26) with nu_1 = q_p_ddot^d on the reference (plus
+    the drag compensation, if on), mapped to angles by eqs. (28)-(29), differentiated twice by
+    central differences of the table.
     """
 
     def __init__(self, mission: Mission, model: ReducedModel, params: RobotParameters) -> None:
@@ -50,22 +62,28 @@ class AttitudeFeedforward:
         reference = mission.evaluate(times, order=2)
         jacobian = np.empty((9, 9))
         angles = np.empty((len(times), 3, 3))
+        thrust_table = np.empty((len(times), 3, 3))
+        drag = np.asarray(params.drag) * params.drag_compensation
         for k in range(len(times)):
-            thrusts = thrust_for_acceleration(model, jacobian, reference[0, k], reference[1, k], reference[2, k])
-            thrusts, _ = saturate_thrust(thrusts.reshape(3, 3), params.min_thrust_z, params.max_thrust)
-            angles[k, :, 0], angles[k, :, 1] = desired_roll_pitch(thrusts)
+            thrusts = thrust_for_acceleration(model, jacobian, reference[0, k], reference[1, k],
+                                              reference[2, k]).reshape(3, 3)
+            # The drag compensation along the reference; an anisotropic A is taken in the world
+            # frame here (exact for the isotropic A of the paper).
+            thrusts += drag * (jacobian @ reference[1, k]).reshape(3, 3)
+            thrust_table[k], _ = saturate_thrust(thrusts, params.min_thrust_z, params.max_thrust)
+            angles[k, :, 0], angles[k, :, 1] = desired_roll_pitch(thrust_table[k])
         angles[:, :, 2] = params.yaw_reference
+        self.thrusts = thrust_table
         self.rates = np.gradient(angles, self.dt, axis=0)
         self.accelerations = np.gradient(self.rates, self.dt, axis=0)
 
-    def derivatives(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(eta_dot^d, eta_ddot^d), each (3 drones, 3), linearly interpolated at time t (held after the end)."""
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t_ff, eta_dot^d, eta_ddot^d), each (3 drones, 3), linearly interpolated at time t (held after the end)."""
         position = min(max(t / self.dt, 0.0), len(self.rates) - 1.0)
         index = min(int(position), len(self.rates) - 2)
         fraction = position - index
-        rates = (1.0 - fraction) * self.rates[index] + fraction * self.rates[index + 1]
-        accelerations = (1.0 - fraction) * self.accelerations[index] + fraction * self.accelerations[index + 1]
-        return rates, accelerations
+        return tuple((1.0 - fraction) * table[index] + fraction * table[index + 1]
+                     for table in (self.thrusts, self.rates, self.accelerations))
 
 
 @dataclass
@@ -82,14 +100,12 @@ class AttitudeSetpoints:
 
 
 class PassiveController:
-    """Eqs. (24)-(26), (28)-(29), (33) with a measurement filter; explicit state, `reset()` to start over."""
+    """Eqs. (24)-(26), (28)-(29), (33); explicit state (the feedback smoothing), `reset()` to start over."""
 
-    def __init__(self, params: RobotParameters, mission: Mission, filter_acceleration_noise: float = 0.5,
-                 model: ReducedModel | None = None) -> None:
+    def __init__(self, params: RobotParameters, mission: Mission, model: ReducedModel | None = None) -> None:
         self.params = params
         self.model = model or ReducedModel(params)
-        self.filter = DoubleIntegratorFilter(9, params.dt, filter_acceleration_noise, params.noise_amplitude / np.sqrt(3),
-                                             params.rate_noise_amplitude / np.sqrt(3))
+        self._smoothed_feedback: np.ndarray | None = None
         self._jacobian = np.empty((9, 9))
         self.setpoints = AttitudeSetpoints()
         self.load_mission(mission)
@@ -99,22 +115,39 @@ class PassiveController:
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
 
     def reset(self) -> None:
-        self.filter.reset()
+        self._smoothed_feedback = None
         self.setpoints = AttitudeSetpoints()
 
-    def update(self, t: float, passive_coordinates: np.ndarray, passive_rates: np.ndarray) -> AttitudeSetpoints:
-        """One control step from measured q_p, q_p_dot at mission time t."""
+    def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray) -> AttitudeSetpoints:
+        """One control step from the measured state (18 coordinates and rates) at mission time t."""
         params, out = self.params, self.setpoints
-        q, q_dot = self.filter.update(passive_coordinates, passive_rates)
+        q, q_dot = coordinates[:9], rates[:9]
         reference = self.mission.evaluate(t, order=2)
         np.subtract(q, reference[0], out=out.tracking_error)
         acceleration = reference[2] - params.kp * out.tracking_error - params.kd * (q_dot - reference[1])  # eq. 33
-        thrusts = thrust_for_acceleration(self.model, self._jacobian, q, q_dot, acceleration)
-        out.thrust_world, out.saturated = saturate_thrust(thrusts.reshape(3, 3), params.min_thrust_z,
-                                                          params.max_thrust)
+        thrusts = thrust_for_acceleration(self.model, self._jacobian, q, q_dot, acceleration).reshape(3, 3)
+        if params.drag_compensation > 0.0:
+            thrusts += params.drag_compensation * self.drag_force_opposite(coordinates[9:].reshape(3, 3),
+                                                                           (self._jacobian @ q_dot).reshape(3, 3))
+        feedforward, out.eta_dot, out.eta_ddot = self.feedforward.at(t)
+        thrusts = feedforward + self.smooth(thrusts - feedforward)
+        out.thrust_world, out.saturated = saturate_thrust(thrusts, params.min_thrust_z, params.max_thrust)
         out.eta[:, 0], out.eta[:, 1] = desired_roll_pitch(out.thrust_world)
         out.eta[:, 2] = params.yaw_reference
-        out.eta_dot, out.eta_ddot = self.feedforward.derivatives(t)
         out.singularity_margin = float(singularity_measure(q[6:9], params))
-        self.filter.predict(acceleration)
         return out
+
+    def smooth(self, feedback: np.ndarray) -> np.ndarray:
+        """First-order low-pass (time constant `feedback_smoothing`) of the feedback thrusts, started at the first value."""
+        if self._smoothed_feedback is None or self.params.feedback_smoothing <= 0.0:
+            self._smoothed_feedback = feedback.copy()
+        else:
+            self._smoothed_feedback += (self.params.dt / (self.params.feedback_smoothing + self.params.dt)) * \
+                (feedback - self._smoothed_feedback)
+        return self._smoothed_feedback
+
+    def drag_force_opposite(self, drone_angles: np.ndarray, tip_velocities: np.ndarray) -> np.ndarray:
+        """R_i A R_i^T v_i, minus the world drag of eq. (42) on each drone (3, 3), with v_i = J q_p_dot."""
+        rotation = bryant_rotation(drone_angles)
+        local = np.einsum("ikj,ik->ij", rotation, tip_velocities) * np.asarray(self.params.drag)
+        return np.einsum("ijk,ik->ij", rotation, local)

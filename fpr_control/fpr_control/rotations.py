@@ -8,6 +8,15 @@ from __future__ import annotations
 import numpy as np
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis; np.cross's axis handling costs more than the product for 3-vectors."""
+    out = np.empty(np.broadcast_shapes(np.shape(a), np.shape(b)))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def bryant_rotation(eta: np.ndarray) -> np.ndarray:
     """R = Rx(phi) Ry(theta) Rz(psi) (eq. 1): maps a vector from the local frame to the world. Shape (..., 3, 3)."""
     eta = np.asarray(eta, dtype=float)

@@ -6,6 +6,7 @@ s(0) = 0, s(1) = 1 and zero velocity, acceleration, jerk and snap at both ends (
 """
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -64,6 +65,8 @@ class Mission:
         object.__setattr__(self, "waypoints", waypoints)
         object.__setattr__(self, "durations", durations)
         object.__setattr__(self, "_ends", np.concatenate([[0.0], np.cumsum(durations)]))
+        object.__setattr__(self, "_end_list", self._ends.tolist())
+        object.__setattr__(self, "_duration_list", durations.tolist())
         object.__setattr__(self, "_origins", np.vstack([start, waypoints[:-1]]) if len(waypoints) else
                            start[None, :])
 
@@ -77,6 +80,8 @@ class Mission:
 
     def evaluate(self, t: float | np.ndarray, order: int = 2) -> np.ndarray:
         """q_p^d and its time derivatives up to `order` at time(s) t: shape (order + 1, 9) or (order + 1, len(t), 9)."""
+        if np.ndim(t) == 0 and len(self.durations):
+            return self._evaluate_at(float(t), order)
         t = np.asarray(t, dtype=float)
         scalar = t.ndim == 0
         times = np.atleast_1d(t)
@@ -93,6 +98,25 @@ class Mission:
         out = (shape * scale)[:, :, None] * delta[None]
         out[0] += self._origins[index]
         return out[:, 0] if scalar else out
+
+    def _evaluate_at(self, t: float, order: int) -> np.ndarray:
+        """`evaluate` for one time: Horner's rule on Python floats, the controller's per-step path."""
+        index = min(max(bisect.bisect_right(self._end_list, t) - 1, 0), len(self._end_list) - 2)
+        duration = self._duration_list[index]
+        u = min(max((t - self._end_list[index]) / duration, 0.0), 1.0)
+        out = np.empty((order + 1, 9))
+        delta = self.waypoints[index] - self._origins[index]
+        coefficients, powers, scale = _BLEND.tolist(), _POWERS.tolist(), 1.0
+        for k in range(order + 1):
+            value = 0.0
+            for coefficient, power in zip(coefficients, powers):
+                value += coefficient * u ** power if power > 0 else (coefficient if power == 0 else 0.0)
+            out[k] = (value * scale) * delta
+            coefficients = [c * p for c, p in zip(coefficients, powers)]
+            powers = [p - 1 for p in powers]
+            scale /= duration
+        out[0] += self._origins[index]
+        return out
 
     @classmethod
     def from_dict(cls, document: Mapping[str, Any]) -> "Mission":

@@ -8,7 +8,6 @@ from fpr_control.drone_attitude import attitude_acceleration
 from fpr_control.passive_controller import PassiveController
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.rotations import bryant_rotation
-from fpr_control.state_filter import DoubleIntegratorFilter
 from fpr_control.thrust_mapping import desired_roll_pitch, saturate_thrust, thrust_input
 from fpr_control.trajectory import Mission
 
@@ -58,48 +57,34 @@ def test_attitude_torque_produces_the_sliding_mode_acceleration(params, rng):
     np.testing.assert_allclose(thrust, 20.0 * np.cos(eta[:, 0]) * np.cos(eta[:, 1]))
 
 
-def test_filter_removes_noise_from_a_driven_double_integrator(rng):
-    dt, amplitude = 1e-3, 1e-2
-    kalman = DoubleIntegratorFilter(1, dt, acceleration_noise=0.5, position_noise=amplitude / np.sqrt(3),
-                                    rate_noise=amplitude / np.sqrt(3))
-    position, rate, errors, raw = 0.0, 0.0, [], []
-    for k in range(5000):
-        acceleration = np.sin(k * dt * 2.0)
-        measured = position + rng.uniform(-amplitude, amplitude)
-        estimate, _ = kalman.update(np.array([measured]), np.array([rate + rng.uniform(-amplitude, amplitude)]))
-        errors.append(estimate[0] - position)
-        raw.append(measured - position)
-        kalman.predict(np.array([acceleration]))
-        position, rate = position + dt * rate + 0.5 * dt * dt * acceleration, rate + dt * acceleration
-    errors, raw = np.array(errors[500:]), np.array(raw[500:])
-    assert np.std(errors) < 0.3 * np.std(raw)
-
-
-def test_filter_is_exact_on_noise_free_measurements():
-    dt = 1e-3
-    kalman = DoubleIntegratorFilter(2, dt, acceleration_noise=0.5, position_noise=0.01, rate_noise=0.01)
-    position, rate = np.array([0.3, -1.0]), np.array([0.5, 0.1])
-    for k in range(3000):
-        acceleration = np.array([np.sin(k * dt), np.cos(3 * k * dt)])
-        estimate, estimate_rate = kalman.update(position, rate)
-        np.testing.assert_allclose(estimate, position, atol=1e-12)
-        np.testing.assert_allclose(estimate_rate, rate, atol=1e-12)
-        kalman.predict(acceleration)
-        position, rate = position + dt * rate + 0.5 * dt * dt * acceleration, rate + dt * acceleration
+def test_feedback_smoothing_cuts_setpoint_jitter_as_a_first_order_low_pass(params, rng):
+    """Static measurements with white noise: the setpoint jitter shrinks by sqrt(alpha / (2 - alpha))."""
+    mission = Mission.from_dict({"start": [0.0] * 6 + [-0.7854] * 3, "segments": []})
+    start = np.concatenate([mission.start, np.zeros(9)])
+    jitter = {}
+    for smoothing in (0.0, 0.03):
+        controller = PassiveController(params.replace(feedback_smoothing=smoothing, drag_compensation=0.0), mission)
+        noise = np.random.default_rng(7)
+        thrusts = [controller.update(0.0, start + noise.uniform(-0.01, 0.01, 18),
+                                     noise.uniform(-0.01, 0.01, 18)).thrust_world.copy() for _ in range(6000)]
+        jitter[smoothing] = np.std(np.array(thrusts[1000:]), axis=0)
+    alpha = params.dt / (0.03 + params.dt)
+    np.testing.assert_allclose(jitter[0.03] / jitter[0.0], np.sqrt(alpha / (2 - alpha)), rtol=0.25)
 
 
 def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
     """The controllers on a plant that is their own model (eq. 22 + eq. 21), noise-free: mean errors below 1e-4."""
     mission = Mission.from_dict({"start": [0.0] * 6 + [-0.7854] * 3,
                                  "segments": [{"to": {"x": 0.3, "psi_p": 0.2, "q2": -1.0}, "duration": 1.5}]})
-    clean = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0)
+    clean = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0, drag_compensation=0.0)
     passive, attitude, model = PassiveController(clean, mission), AttitudeController(clean), ReducedModel(clean)
+    # The noise-free loop must track with and without the feedback smoothing (default on).
     q, q_dot, eta_dot = mission.start.copy(), np.zeros(9), np.zeros((3, 3))
-    eta = passive.update(0.0, q, q_dot).eta.copy()
+    eta = passive.update(0.0, np.concatenate([q, np.zeros(9)]), np.zeros(18)).eta.copy()
     passive.reset()
     passive_errors, attitude_errors, dt = [], [], clean.dt
     for k in range(int(1.8 / dt)):
-        setpoint = passive.update(k * dt, q, q_dot)
+        setpoint = passive.update(k * dt, np.concatenate([q, eta.ravel()]), np.concatenate([q_dot, eta_dot.ravel()]))
         thrust, torque = attitude.update(eta, eta_dot, setpoint.thrust_world, setpoint.eta, setpoint.eta_dot,
                                          setpoint.eta_ddot)
         passive_errors.append(np.abs(setpoint.tracking_error))

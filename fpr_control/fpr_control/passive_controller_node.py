@@ -1,0 +1,195 @@
+"""Passive-architecture controller node: runs the mission on the measured state, publishes the three attitude setpoints.
+
+Missions come from the parameter `mission_file` (started at the first state, so the demo needs
+no client) or from the RunMission action. A ROS 2 action cannot attach a reason to a rejection,
+so a goal that fails the mission check is accepted and at once aborted, its result's message
+giving the reason (segment, time, value); nothing moves. Mission time is counted in state steps
+(step - start step) * dt, never from a wall clock, so lockstep runs are exactly repeatable.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from fpr_msgs.action import RunMission
+from fpr_msgs.msg import AttitudeSetpoint, ControllerStatus, PassiveReference, RobotState
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.node import Node
+from rclpy.task import Future
+
+from .config_files import config_path
+from .parameters import ParameterError
+from .passive_controller import PassiveController
+from .reduced_model import PASSIVE_COORDINATE_NAMES
+from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, Diagnostics,
+                            declare, declare_robot_parameters, drone_topic, finite_vector, run_node)
+from .trajectory import Mission, MissionError, check_mission, concatenate_segments
+
+
+class PassiveControllerNode(Node):
+    def __init__(self, **node_options) -> None:
+        super().__init__("passive_controller", **node_options)
+        self.params = declare_robot_parameters(self)
+        mission_file = declare(self, "mission_file", "", "mission YAML flown from the first state "
+                               "(empty: fpr_bringup/config/mission_paper.yaml; 'none': wait for an action goal)")
+        self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps",
+                                    1, 100000)
+        self.feedback_every = declare(self, "feedback_every_steps", 100, "action feedback every N steps", 1, 100000)
+        if mission_file == "none":
+            mission, self.mission_state = Mission(np.zeros(9), np.zeros((0, 9)), np.zeros(0)), "idle"
+        else:
+            mission, self.mission_state = Mission.from_yaml(mission_file or config_path("mission_paper.yaml")), \
+                "pending"
+        check_mission(mission, self.params)
+        self.controller = PassiveController(self.params, mission)
+        self.start_step: int | None = None
+        self.last_step = -1
+        self.last_passive = np.zeros(9)
+        self.error_sum, self.error_max, self.error_count = np.zeros(9), np.zeros(9), 0
+        self.goal_handle = None
+        self.goal_done: Future | None = None
+
+        self.setpoint_publishers = [self.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
+                                    for i in (1, 2, 3)]
+        self.reference_publisher = self.create_publisher(PassiveReference, REFERENCE_TOPIC, CONTROL_QOS)
+        self.status_publisher = self.create_publisher(ControllerStatus, STATUS_TOPIC, 10)
+        self.create_subscription(RobotState, STATE_TOPIC, self.on_state, CONTROL_QOS)
+        self.action_server = ActionServer(self, RunMission, MISSION_ACTION, execute_callback=self.execute_goal,
+                                          goal_callback=lambda goal: GoalResponse.ACCEPT,
+                                          cancel_callback=lambda goal: CancelResponse.ACCEPT)
+        self.diagnostics = Diagnostics(self, "fpr passive controller", extra=lambda: (
+            ("mission_state", self.mission_state), ("singularity_margin",
+                                                    f"{self.controller.setpoints.singularity_margin:.3e}"),
+            ("thrust_saturated", self.controller.setpoints.saturated.tolist())))
+        self._setpoints = [AttitudeSetpoint(drone_index=i) for i in (1, 2, 3)]
+        self._reference = PassiveReference()
+        self._status = ControllerStatus()
+
+    @property
+    def mission_time(self) -> float:
+        return 0.0 if self.start_step is None else (self.last_step - self.start_step) * self.params.dt
+
+    def on_state(self, message: RobotState) -> None:
+        try:
+            q = finite_vector(message.q, 18, "q")
+            q_dot = finite_vector(message.q_dot, 18, "q_dot")
+        except ValueError as error:
+            self.diagnostics.reject("robot state", error)
+            return
+        if message.step < self.last_step:
+            return  # reordered: a newer state was answered already
+        if message.step == self.last_step:
+            # Re-sent by the simulator after a timeout: a setpoint may have been lost; send the same again.
+            for publisher, setpoint in zip(self.setpoint_publishers, self._setpoints):
+                publisher.publish(setpoint)
+            return
+        self.last_step = message.step
+        self.last_passive = q[:9]
+        if self.mission_state == "pending":
+            self.start_step, self.mission_state = message.step, "running"
+        t = self.mission_time
+        out = self.controller.update(t, q, q_dot)
+        for index, (publisher, setpoint) in enumerate(zip(self.setpoint_publishers, self._setpoints)):
+            setpoint.header.stamp = message.header.stamp
+            setpoint.step = message.step
+            setpoint.thrust_world.x, setpoint.thrust_world.y, setpoint.thrust_world.z = \
+                out.thrust_world[index].tolist()
+            setpoint.eta, setpoint.eta_dot, setpoint.eta_ddot = out.eta[index], out.eta_dot[index], \
+                out.eta_ddot[index]
+            setpoint.saturated = bool(out.saturated[index])
+            setpoint.singularity_margin = out.singularity_margin
+            publisher.publish(setpoint)
+        reference = self.controller.mission.evaluate(t, order=2)
+        self._reference.header.stamp, self._reference.step = message.header.stamp, message.step
+        self._reference.q_p, self._reference.q_p_dot, self._reference.q_p_ddot = reference
+        self.reference_publisher.publish(self._reference)
+        self.diagnostics.loop_tick()
+        self.track(message)
+
+    def track(self, message: RobotState) -> None:
+        out = self.controller.setpoints
+        margin_problem = None
+        if out.singularity_margin < self.params.singularity_threshold:
+            margin_problem = (f"|det A| = {out.singularity_margin:.2e} below {self.params.singularity_threshold:g}: "
+                              "near a singularity, thrust demands saturated")
+        self.diagnostics.problem("singularity", margin_problem)
+        if self.mission_state == "running":
+            error = np.abs(out.tracking_error)
+            self.error_sum += error
+            np.maximum(self.error_max, error, out=self.error_max)
+            self.error_count += 1
+            if self.mission_time >= self.controller.mission.duration:
+                self.mission_state = "done"
+                self.get_logger().info(f"mission done at step {message.step}")
+                if self.goal_done is not None and not self.goal_done.done():
+                    self.goal_done.set_result("done")
+            elif self.goal_handle is not None and message.step % self.feedback_every == 0:
+                feedback = RunMission.Feedback(progress=self.mission_time / self.controller.mission.duration,
+                                               mission_time=self.mission_time,
+                                               segment=int(self.controller.mission.segment_index(
+                                                   self.mission_time)) + 1,
+                                               tracking_error=out.tracking_error)
+                self.goal_handle.publish_feedback(feedback)
+        if message.step % self.status_every == 0:
+            status = self._status
+            status.header.stamp, status.step = message.header.stamp, message.step
+            status.mission_state, status.mission_time = self.mission_state, self.mission_time
+            status.singularity_margin = out.singularity_margin
+            status.thrust_saturated = [bool(s) for s in out.saturated]
+            status.tracking_error = out.tracking_error
+            self.status_publisher.publish(status)
+
+    async def execute_goal(self, goal_handle) -> RunMission.Result:
+        goal = goal_handle.request
+        result = RunMission.Result(coordinate_names=list(PASSIVE_COORDINATE_NAMES))
+        try:
+            start = self.last_passive if goal.use_current_start else goal.start
+            mission = concatenate_segments(start, goal.waypoints, goal.durations)
+            check_mission(mission, self.params)
+        except MissionError as error:
+            result.success, result.message = False, f"mission rejected: {error}"
+            self.get_logger().error(result.message)
+            goal_handle.abort()
+            return result
+        if self.goal_done is not None and not self.goal_done.done():
+            self.goal_done.set_result("preempted")
+        self.controller.load_mission(mission)
+        self.error_sum[:], self.error_max[:], self.error_count = 0.0, 0.0, 0
+        self.mission_state, self.goal_handle = "pending", goal_handle
+        self.goal_done = done = Future()
+        self.get_logger().info(f"mission accepted: {len(goal.durations)} segments, {mission.duration:.1f} s")
+        while not done.done():
+            if goal_handle.is_cancel_requested:
+                self.hold_position()
+                goal_handle.canceled()
+                result.success, result.message = False, "canceled; holding the current configuration"
+                return result
+            await self.sleep(0.05)
+        outcome = done.result()
+        if self.goal_handle is goal_handle:
+            self.goal_handle = None
+        result.mean_abs_error = (self.error_sum / max(self.error_count, 1)).tolist()
+        result.max_abs_error = self.error_max.tolist()
+        result.success = outcome == "done"
+        result.message = "mission completed" if result.success else "preempted by a newer goal"
+        (goal_handle.succeed if result.success else goal_handle.abort)()
+        return result
+
+    def hold_position(self) -> None:
+        """Replace the mission by holding the last measured configuration."""
+        self.controller.load_mission(Mission(self.last_passive.copy(), np.zeros((0, 9)), np.zeros(0)))
+        self.mission_state, self.goal_handle = "holding", None
+
+    async def sleep(self, seconds: float) -> None:
+        future = Future()
+        timer = self.create_timer(seconds, lambda: future.set_result(None) if not future.done() else None)
+        await future
+        self.destroy_timer(timer)
+
+
+def main(args=None) -> int:
+    return run_node(PassiveControllerNode, (ParameterError, MissionError, FileNotFoundError), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""What every fpr node shares: QoS profiles, topic names, declared robot parameters, diagnostics, input checks.
+
+QoS: state, setpoints and commands are RELIABLE, KEEP_LAST(10), VOLATILE. In lockstep a lost
+message would stall the loop until the simulator's timeout, so reliability is worth its cost on
+loopback; depth 10 absorbs bursts without letting a slow reader act on old data (every message
+carries the step it belongs to, and readers drop anything older than what they already used).
+Diagnostics and status use the default QoS at low rate.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters
+
+CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                         durability=DurabilityPolicy.VOLATILE)
+
+# Topic names (absolute ones are global; per-drone ones are relative to the /droneN namespace).
+STATE_TOPIC = "/fpr/state"  # fpr_msgs/RobotState, measured (noisy)
+TRUTH_TOPIC = "/fpr/state_truth"  # fpr_msgs/RobotState, ground truth
+REFERENCE_TOPIC = "/fpr/reference"  # fpr_msgs/PassiveReference
+STATUS_TOPIC = "/fpr/controller_status"  # fpr_msgs/ControllerStatus
+MISSION_ACTION = "/fpr/run_mission"  # fpr_msgs/action/RunMission
+RESET_SERVICE = "/fpr/reset"  # fpr_msgs/srv/ResetSimulation
+PLATFORM_POSE_TOPIC = "/fpr/platform_pose"  # geometry_msgs/PoseStamped, ground truth
+MARKERS_TOPIC = "/fpr/markers"  # visualization_msgs/MarkerArray
+DIAGNOSTICS_TOPIC = "/diagnostics"
+
+
+def drone_topic(index: int, name: str) -> str:
+    """/droneN/<name>: state (DroneState), setpoint (AttitudeSetpoint), command (DroneCommand), pose."""
+    return f"/drone{index}/{name}"
+
+
+def declare_robot_parameters(node: Node) -> RobotParameters:
+    """Declare every shared parameter with its description and range, then build RobotParameters.
+
+    A missing, mistyped or out-of-range value raises ParameterError naming the key; the caller
+    lets the node exit before it publishes anything, so no node runs half-configured.
+    """
+    defaults = RobotParameters().to_flat()
+    values = {}
+    for name, spec in PARAMETER_SCHEMA.items():
+        descriptor = ParameterDescriptor(description=f"{spec.description}; {spec.accepted()}",
+                                         dynamic_typing=True, read_only=True)
+        if spec.length == 0 and math.isfinite(spec.low) and math.isfinite(spec.high):
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                                  to_value=float(spec.high), step=0.0)]
+        # dynamic_typing lets a wrong type reach our own check, which names the accepted range.
+        node.declare_parameter(name, defaults[name], descriptor)
+        values[name] = node.get_parameter(name).value
+    return RobotParameters.from_flat(values)
+
+
+def declare(node: Node, name: str, default, description: str, low: float | None = None,
+            high: float | None = None):
+    """Declare one node-specific parameter with a description (and a range for numbers); returns its value."""
+    descriptor = ParameterDescriptor(description=description)
+    if low is not None and high is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    value = node.declare_parameter(name, default, descriptor).value
+    if low is not None and high is not None and not (low <= value <= high):
+        raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected a number in [{low}, {high}]")
+    return value
+
+
+def finite_vector(values, length: int, what: str) -> np.ndarray:
+    """The message field as a float array, or ValueError saying why it was refused."""
+    array = np.asarray(values, dtype=float)
+    if array.shape != (length,):
+        raise ValueError(f"{what} has {array.size} values, expected {length}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{what} holds NaN or infinite values")
+    if np.any(np.abs(array) > 1e6):
+        raise ValueError(f"{what} holds values beyond 1e6")
+    return array
+
+
+class Diagnostics:
+    """Counts rejected inputs and publishes one DiagnosticStatus per node at a low rate."""
+
+    def __init__(self, node: Node, name: str, extra=None, period_s: float = 1.0) -> None:
+        self.node = node
+        self.name = name
+        self.extra = extra or (lambda: ())  # callable -> iterable of (key, value) added to every status
+        self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.rejected = 0
+        self.last_rejection = ""
+        self.problems: dict[str, str] = {}  # key -> message, cleared when resolved
+        self._loop_count = 0
+        self._loop_started = time.monotonic()
+        self.timer = node.create_timer(period_s, self.publish)
+
+    def reject(self, what: str, error: Exception) -> None:
+        """Count and log (throttled) a refused input; the node keeps running."""
+        self.rejected += 1
+        self.last_rejection = f"{what}: {error}"
+        self.node.get_logger().warning(f"rejected {what}: {error}", throttle_duration_sec=1.0)
+
+    def loop_tick(self) -> None:
+        self._loop_count += 1
+
+    def problem(self, key: str, message: str | None) -> None:
+        if message is None:
+            self.problems.pop(key, None)
+        elif self.problems.get(key) != message:
+            self.problems[key] = message
+            self.node.get_logger().error(message)
+
+    def publish(self) -> None:
+        now = time.monotonic()
+        rate = self._loop_count / max(now - self._loop_started, 1e-9)
+        self._loop_count, self._loop_started = 0, now
+        level = DiagnosticStatus.ERROR if self.problems else (DiagnosticStatus.WARN if self.rejected else
+                                                              DiagnosticStatus.OK)
+        message = "; ".join(self.problems.values()) or (f"{self.rejected} inputs rejected, last: "
+                                                        f"{self.last_rejection}" if self.rejected else "ok")
+        values = [KeyValue(key="loop_rate_hz", value=f"{rate:.1f}"),
+                  KeyValue(key="rejected_inputs", value=str(self.rejected))]
+        values += [KeyValue(key=key, value=str(value)) for key, value in self.extra()]
+        status = DiagnosticStatus(level=level, name=self.name, message=message,
+                                  hardware_id=self.node.get_fully_qualified_name(), values=values)
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(array)
+
+
+def make_executor():
+    """rclpy's EventsExecutor (C++, several times less overhead per message than the Python executors;
+    experimental in Jazzy) where present, else the SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:
+        return SingleThreadedExecutor()
+
+
+def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None) -> int:
+    """Build and spin one node; a configuration error (`refusals`) exits 2 with one clear line, before any output."""
+    rclpy.init(args=args)
+    try:
+        node = node_class()
+    except refusals as error:
+        print(f"{node_class.__name__}: refusing to start: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        # spin_once, not spin: the EventsExecutor's spin() does not return when SIGINT/SIGTERM
+        # shut the context down, spin_once raises ExternalShutdownException then.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

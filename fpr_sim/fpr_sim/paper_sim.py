@@ -1,0 +1,59 @@
+"""`fpr-paper-sim`: the paper's section V scenario in one process, with summary.json, Figs. 6-8 and Table II."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from fpr_control.config_files import config_path
+from fpr_control.parameters import ParameterError, RobotParameters
+from fpr_control.trajectory import Mission, MissionError
+
+from . import report
+from .closed_loop import ClosedLoop
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fpr-paper-sim", description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated seconds (default: the whole mission)")
+    parser.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
+    parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
+    parser.add_argument("--no-drag", action="store_true", help="no aerodynamic drag on the drones")
+    parser.add_argument("--mission", type=Path, default=None,
+                        help="mission YAML (default: fpr_bringup/config/mission_paper.yaml)")
+    parser.add_argument("--params", type=Path, default=None,
+                        help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
+    parser.add_argument("--out", type=Path, default=Path("results/paper_sim"), help="output folder")
+    parser.add_argument("--no-plots", action="store_true", help="write summary.json only")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
+        mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
+        loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag)
+    except (ParameterError, MissionError, FileNotFoundError) as error:
+        print(f"fpr-paper-sim: {error}", file=sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0:
+        parser.error("--duration must be positive")
+
+    def progress(fraction: float) -> None:
+        print(f"\r  simulated {fraction * 100:5.1f} %", end="", flush=True)
+
+    record, real_time_factor = loop.run(args.duration, progress=progress)
+    print()
+    summary = report.summarise(record, args.seed, real_time_factor)
+    path = report.write_summary(summary, args.out)
+    plots = [] if args.no_plots else report.plot(record, args.out)
+    print(report.table(summary))
+    print(f"wrote {path}" + "".join(f", {p.name}" for p in plots))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,134 @@
+"""Run records, error summary (summary.json), the paper's Table II beside ours, and the plots of Figs. 6-8.
+
+Shared by the in-process runner (`fpr-paper-sim`) and the ROS demo, so both report alike.
+Errors are taken from ground truth: passive coordinates against the mission reference q_p^d(t),
+drone angles against the attitude setpoint eta_i^d the controllers asked for at that step.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3",
+                    "phi1", "theta1", "psi1", "phi2", "theta2", "psi2", "phi3", "theta3", "psi3")
+
+# Table II: mean of the absolute value of the filtered error (m or rad).
+PAPER_TABLE_II = {"x": 3.8e-3, "y": 7.2e-4, "z": 2.7e-3, "phi_p": 5.0e-3, "theta_p": 4.4e-3, "psi_p": 1.7e-3,
+                  "q1": 7.3e-3, "q2": 5.6e-3, "q3": 6.5e-3,
+                  "phi1": 1.4e-3, "theta1": 1.3e-3, "psi1": 4.7e-4, "phi2": 7.8e-4, "theta2": 7.3e-4,
+                  "psi2": 4.5e-4, "phi3": 4.2e-4, "theta3": 5.2e-4, "psi3": 4.5e-4}
+# The paper's conclusion, our acceptance bounds: passive < 7.5e-3, drone angles < 1.5e-3.
+PASSIVE_BOUND, ATTITUDE_BOUND = 7.5e-3, 1.5e-3
+
+
+@dataclass
+class RunRecord:
+    """Everything a run logs, one row per control step."""
+
+    time: np.ndarray  # (N,)
+    coordinates: np.ndarray  # (N, 18) ground truth
+    reference: np.ndarray  # (N, 9) q_p^d
+    attitude_setpoint: np.ndarray  # (N, 9) eta_i^d, drones 1..3
+    thrust: np.ndarray  # (N, 3) u1
+    torque: np.ndarray  # (N, 3, 3) tau_i
+
+    @classmethod
+    def allocate(cls, steps: int) -> "RunRecord":
+        return cls(np.zeros(steps), np.zeros((steps, 18)), np.zeros((steps, 9)), np.zeros((steps, 9)),
+                   np.zeros((steps, 3)), np.zeros((steps, 3, 3)))
+
+    def errors(self) -> np.ndarray:
+        """(N, 18) signed errors: passive coordinates minus reference, drone angles minus setpoint (wrapped)."""
+        errors = np.empty_like(self.coordinates)
+        errors[:, :9] = self.coordinates[:, :9] - self.reference
+        errors[:, 9:] = np.remainder(self.coordinates[:, 9:] - self.attitude_setpoint + np.pi, 2 * np.pi) - np.pi
+        return errors
+
+
+def summarise(record: RunRecord, seed: int, real_time_factor: float) -> dict:
+    errors = np.abs(record.errors())
+    return {"mean_abs_error": dict(zip(COORDINATE_NAMES, errors.mean(axis=0).tolist())),
+            "max_abs_error": dict(zip(COORDINATE_NAMES, errors.max(axis=0).tolist())),
+            "duration_s": float(record.time[-1] - record.time[0] + (record.time[1] - record.time[0])
+                                if len(record.time) > 1 else 0.0),
+            "seed": int(seed), "real_time_factor": float(real_time_factor)}
+
+
+def within_paper_bounds(summary: dict) -> bool:
+    means = summary["mean_abs_error"]
+    return all(means[name] < (PASSIVE_BOUND if index < 9 else ATTITUDE_BOUND)
+               for index, name in enumerate(COORDINATE_NAMES))
+
+
+def table(summary: dict) -> str:
+    """Our mean and max errors beside the paper's Table II."""
+    lines = [f"{'coordinate':<10} {'mean |e|':>10} {'max |e|':>10} {'Table II':>10} {'ratio':>7}"]
+    for name in COORDINATE_NAMES:
+        mean, peak, paper = summary["mean_abs_error"][name], summary["max_abs_error"][name], PAPER_TABLE_II[name]
+        lines.append(f"{name:<10} {mean:10.2e} {peak:10.2e} {paper:10.1e} {mean / paper:7.2f}")
+    verdict = "within" if within_paper_bounds(summary) else "OUTSIDE"
+    lines.append(f"mean errors {verdict} the paper's bounds (passive < {PASSIVE_BOUND:g}, drones < {ATTITUDE_BOUND:g}); "
+                 f"real-time factor {summary['real_time_factor']:.2f}")
+    return "\n".join(lines)
+
+
+def write_summary(summary: dict, out_dir: Path) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "summary.json"
+    path.write_text(json.dumps(summary, indent=2) + "\n")
+    return path
+
+
+def plot(record: RunRecord, out_dir: Path) -> list[Path]:
+    """Figs. 6 (passive coordinates), 7 (drone 1 attitude) and 8 (drone 2 inputs) as PNG files."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t = record.time
+    paths = []
+
+    figure, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
+    for index, ax in enumerate(axes.ravel()):
+        ax.plot(t, record.reference[:, index], "k--", linewidth=1, label="desired")
+        ax.plot(t, record.coordinates[:, index], linewidth=1, label="tracked")
+        ax.set_title(COORDINATE_NAMES[index] + (" (m)" if index < 3 else " (rad)"))
+    axes[0, 0].legend()
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    figure.suptitle("Fig. 6: passive-architecture coordinates, desired and tracked (ground truth)")
+    paths.append(_save(figure, out_dir / "fig6_passive_coordinates.png"))
+
+    figure, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for index, ax in enumerate(axes):
+        ax.plot(t, record.attitude_setpoint[:, index], "k--", linewidth=1, label="desired")
+        ax.plot(t, record.coordinates[:, 9 + index], linewidth=1, label="tracked")
+        ax.set_ylabel(COORDINATE_NAMES[9 + index] + " (rad)")
+    axes[0].legend()
+    axes[-1].set_xlabel("time (s)")
+    figure.suptitle("Fig. 7: drone 1 attitude, desired and tracked")
+    paths.append(_save(figure, out_dir / "fig7_drone1_attitude.png"))
+
+    figure, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    axes[0].plot(t, record.thrust[:, 1], linewidth=1)
+    axes[0].set_ylabel("u1 (N)")
+    for index, ax in enumerate(axes[1:], start=2):
+        ax.plot(t, record.torque[:, 1, index - 2], linewidth=0.6)
+        ax.set_ylabel(f"u{index} (N m)")
+    axes[-1].set_xlabel("time (s)")
+    figure.suptitle("Fig. 8: drone 2 thrust and torque inputs")
+    paths.append(_save(figure, out_dir / "fig8_drone2_inputs.png"))
+    return paths
+
+
+def _save(figure, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path

@@ -1,0 +1,266 @@
+"""The simulator node: integrates the plant at the control rate and publishes state, poses, markers and /clock.
+
+Lockstep (default): the state of step k goes out, and the plant integrates to k + 1 only once
+the three commands answering step k are in, so a run is the same on a loaded machine as on an
+idle one. A command that does not come within `command_timeout_s` is reported (log and
+diagnostics) and the state of step k is published again, so a restarted controller picks up
+where the loop stopped; the simulator never integrates on missing commands. Free-running mode
+(`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from fpr_msgs.msg import DroneCommand, DroneState, RobotState
+from fpr_msgs.srv import ResetSimulation
+from geometry_msgs.msg import Point, PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import Marker, MarkerArray
+
+from fpr_control.config_files import config_path
+from fpr_control.kinematics import leg_directions, leg_tip_positions
+from fpr_control.parameters import ParameterError
+from fpr_control.reduced_model import ReducedModel
+from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, STATE_TOPIC,
+                                       TRUTH_TOPIC, Diagnostics, declare, declare_robot_parameters, run_node, drone_topic,
+                                       finite_vector)
+from fpr_control.trajectory import Mission, MissionError
+
+from .closed_loop import initial_coordinates
+from .noise import MeasurementNoise
+from .plant import Plant, PlantError
+
+
+def stamp(step: int, dt_ns: int) -> Time:
+    nanoseconds = step * dt_ns
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+class SimulatorNode(Node):
+    def __init__(self, **node_options) -> None:
+        super().__init__("simulator", **node_options)
+        self.params = declare_robot_parameters(self)
+        self.lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
+                                "before integrating; false: free-running on a wall timer")
+        seed = declare(self, "seed", 0, "measurement-noise seed")
+        self.noise_enabled = declare(self, "noise", True, "add the measurement noise of section V")
+        self.drag = declare(self, "drag", True, "apply the drag of eq. (42)")
+        mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
+                               "(empty: fpr_bringup/config/mission_paper.yaml)")
+        self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
+                                       "of a step before it is reported and the state re-sent", 0.01, 60.0)
+        self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
+        self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
+        self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps (0: never)", 0, 10**12)
+
+        mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
+        self.plant = Plant(self.params)
+        self.model = ReducedModel(self.params)  # for the drone velocities a sensor reports, v = J q_p_dot
+        self._jacobian = np.empty((9, 9))
+        self.noise = MeasurementNoise(self.params, seed)
+        self.initial = initial_coordinates(self.params, mission)
+        self.state = self.plant.to_internal(*self.initial)
+        self.dt_ns = int(round(1e9 / self.params.control_rate_hz))
+        self.step = 0
+        self.thrust = np.zeros(3)
+        self.torque = np.zeros((3, 3))
+        self.received = np.zeros(3, dtype=bool)  # commands answering self.step
+        self.waiting_since = time.monotonic()
+        self.started = False
+        self.connected_since: float | None = None
+        radial, _ = leg_directions(self.params)
+        self.attachments = self.params.platform_radius * radial
+
+        self.state_publisher = self.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
+        self.truth_publisher = self.create_publisher(RobotState, TRUTH_TOPIC, CONTROL_QOS)
+        self.drone_publishers = [self.create_publisher(DroneState, drone_topic(i, "state"), CONTROL_QOS)
+                                 for i in (1, 2, 3)]
+        self.pose_publishers = [self.create_publisher(PoseStamped, PLATFORM_POSE_TOPIC, 10)] + [
+            self.create_publisher(PoseStamped, drone_topic(i, "pose"), 10) for i in (1, 2, 3)]
+        self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, 10)
+        self.clock_publisher = self.create_publisher(Clock, "/clock", 10)
+        for index in (1, 2, 3):
+            self.create_subscription(DroneCommand, drone_topic(index, "command"),
+                                     lambda message, i=index: self.on_command(i, message), CONTROL_QOS)
+        self.create_service(ResetSimulation, RESET_SERVICE, self.on_reset)
+        self.diagnostics = Diagnostics(self, "fpr simulator", extra=lambda: (
+            ("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
+            ("mode", "lockstep" if self.lockstep else "free-running"),
+            ("waiting_for", [i + 1 for i in range(3) if not self.received[i]])))
+        self._measured = RobotState()
+        self._truth = RobotState()
+        self._drone_messages = [DroneState(drone_index=i) for i in (1, 2, 3)]
+        if self.lockstep:
+            self.create_timer(0.05, self.watchdog)
+        else:
+            self.create_timer(self.params.dt, self.free_running_step)
+        self.get_logger().info(f"simulator ready: {'lockstep' if self.lockstep else 'free-running'} at "
+                               f"{self.params.control_rate_hz:g} Hz, noise {'on' if self.noise_enabled else 'off'}, "
+                               f"drag {'on' if self.drag else 'off'}")
+
+    # ------------------------------------------------------------------ stepping
+    def publish_state(self) -> None:
+        q, q_dot = self.plant.to_paper(self.state)
+        measured_q, measured_rate = self.noise.apply(q, q_dot) if self.noise_enabled else (q, q_dot)
+        header_stamp = stamp(self.step, self.dt_ns)
+        self._fill(self._measured, header_stamp, measured_q, measured_rate)
+        self._fill(self._truth, header_stamp, q, q_dot)
+        self.clock_publisher.publish(Clock(clock=header_stamp))
+        # Drone positions and velocities as a sensor would see them: from the measured coordinates.
+        positions = leg_tip_positions(measured_q[:9], self.params)
+        velocities = (self.model.jacobian(measured_q[:9], out=self._jacobian) @ measured_rate[:9]).reshape(3, 3)
+        for index, (publisher, message) in enumerate(zip(self.drone_publishers, self._drone_messages)):
+            message.header.stamp = header_stamp
+            message.step = self.step
+            message.eta = measured_q[9 + 3 * index:12 + 3 * index]
+            message.eta_dot = measured_rate[9 + 3 * index:12 + 3 * index]
+            message.position.x, message.position.y, message.position.z = positions[index].tolist()
+            message.velocity.x, message.velocity.y, message.velocity.z = velocities[index].tolist()
+            publisher.publish(message)
+        truth = self.plant.ground_truth(self.state) if (self.step % self.pose_every == 0 or
+                                                         self.step % self.marker_every == 0) else None
+        self.state_publisher.publish(self._measured)
+        self.truth_publisher.publish(self._truth)
+        if truth is not None and self.step % self.pose_every == 0:
+            self.publish_poses(truth, header_stamp)
+        if truth is not None and self.step % self.marker_every == 0:
+            self.publish_markers(truth, header_stamp)
+        self.waiting_since = time.monotonic()
+
+    def _fill(self, message: RobotState, header_stamp: Time, q: np.ndarray, q_dot: np.ndarray) -> None:
+        message.header.stamp = header_stamp
+        message.header.frame_id = "world"
+        message.step = self.step
+        message.q = q
+        message.q_dot = q_dot
+
+    def advance(self) -> bool:
+        try:
+            self.plant.step(self.state, self.thrust, self.torque, drag=self.drag, out=self.state)
+        except (PlantError, ValueError) as error:
+            self.diagnostics.problem("plant", f"plant step {self.step} failed, state kept: {error}")
+            return False
+        self.diagnostics.problem("plant", None)
+        self.diagnostics.problem("lockstep", None)
+        self.step += 1
+        self.diagnostics.loop_tick()
+        return True
+
+    def on_command(self, index: int, message: DroneCommand) -> None:
+        try:
+            if message.drone_index != index:
+                raise ValueError(f"drone_index {message.drone_index} on the topic of drone {index}")
+            thrust = float(message.thrust)
+            torque = finite_vector((message.torque.x, message.torque.y, message.torque.z), 3, "torque")
+            if not (np.isfinite(thrust) and 0.0 <= thrust <= 2.0 * self.params.max_thrust):
+                raise ValueError(f"thrust {thrust} outside [0, {2.0 * self.params.max_thrust}] N")
+        except ValueError as error:
+            self.diagnostics.reject(f"command of drone {index}", error)
+            return
+        if self.lockstep and message.step != self.step:
+            return  # an answer to an older state (e.g. re-sent after a timeout): already used or superseded
+        self.thrust[index - 1] = thrust
+        self.torque[index - 1] = torque
+        self.received[index - 1] = True
+        if self.lockstep and self.received.all():
+            self.received[:] = False
+            if self.max_steps and self.step >= self.max_steps:
+                return
+            if self.advance():
+                self.publish_state()
+
+    def watchdog(self) -> None:
+        """Lockstep: start once the controllers listen; re-send and report a step whose commands are late."""
+        if not self.started:
+            connected = (all(p.get_subscription_count() > 0 for p in self.drone_publishers)
+                         and self.state_publisher.get_subscription_count() > 0
+                         and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
+            if not connected:
+                self.connected_since = None
+            elif self.connected_since is None:
+                self.connected_since = time.monotonic()
+            elif time.monotonic() - self.connected_since > 0.3:  # let the controller-to-controller links match
+                self.started = True
+                self.get_logger().info("controllers connected; starting lockstep")
+                self.publish_state()
+            return
+        late = time.monotonic() - self.waiting_since
+        if self.max_steps and self.step >= self.max_steps:
+            return
+        if late > self.command_timeout:
+            missing = [i + 1 for i in range(3) if not self.received[i]]
+            self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {missing} for "
+                                     f"{late:.2f} s; state re-sent")
+            self.publish_state()
+
+    def free_running_step(self) -> None:
+        self.publish_state()
+        self.advance()
+
+    # ------------------------------------------------------------------ services and visualisation
+    def on_reset(self, request: ResetSimulation.Request, response: ResetSimulation.Response):
+        try:
+            if request.use_initial:
+                state = self.plant.to_internal(*self.initial)
+            else:
+                state = self.plant.to_internal(finite_vector(request.q, 18, "q"), finite_vector(request.q_dot, 18,
+                                                                                                 "q_dot"))
+        except ValueError as error:
+            response.success, response.message = False, f"reset refused: {error}"
+            return response
+        self.state[:] = state
+        self.received[:] = False
+        response.success, response.message = True, f"state reset at step {self.step}"
+        self.get_logger().info(response.message)
+        if self.lockstep and self.started:
+            self.publish_state()
+        return response
+
+    def publish_poses(self, truth, header_stamp: Time) -> None:
+        positions = [truth.platform_position, *truth.drone_positions]
+        quaternions = [truth.platform_quaternion(), *truth.drone_quaternions()]
+        for publisher, position, quaternion in zip(self.pose_publishers, positions, quaternions):
+            pose = PoseStamped()
+            pose.header.stamp, pose.header.frame_id = header_stamp, "world"
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position.tolist()
+            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+             pose.pose.orientation.w) = quaternion.tolist()
+            publisher.publish(pose)
+
+    def publish_markers(self, truth, header_stamp: Time) -> None:
+        joints = truth.platform_position + self.attachments @ truth.platform_rotation.T
+        platform = Marker(ns="platform", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+        platform.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in (*joints, joints[0])]
+        platform.scale.x = 0.02
+        platform.color.r, platform.color.a = 0.9, 1.0
+        legs = Marker(ns="legs", id=1, type=Marker.LINE_LIST, action=Marker.ADD)
+        legs.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                       for pair in zip(joints, truth.joint_positions) for p in pair]
+        legs.scale.x = 0.015
+        legs.color.g = legs.color.b = 0.7
+        legs.color.a = 1.0
+        markers = [platform, legs]
+        for index, (position, quaternion) in enumerate(zip(truth.drone_positions, truth.drone_quaternions())):
+            drone = Marker(ns="drones", id=2 + index, type=Marker.CUBE, action=Marker.ADD)
+            drone.pose.position.x, drone.pose.position.y, drone.pose.position.z = position.tolist()
+            (drone.pose.orientation.x, drone.pose.orientation.y, drone.pose.orientation.z,
+             drone.pose.orientation.w) = quaternion.tolist()
+            drone.scale.x = drone.scale.y = 0.35
+            drone.scale.z = 0.05
+            drone.color.b, drone.color.a = 0.9, 0.8
+            markers.append(drone)
+        for marker in markers:
+            marker.header.stamp, marker.header.frame_id = header_stamp, "world"
+        self.marker_publisher.publish(MarkerArray(markers=markers))
+
+
+def main(args=None) -> int:
+    return run_node(SimulatorNode, (ParameterError, MissionError, FileNotFoundError), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
