@@ -17,18 +17,7 @@ from fpr_control.parameters import RobotParameters
 from fpr_sim.noise import MeasurementNoise
 from fpr_sim.plant import Plant
 
-
-def per_call_us(function, calls: int, batches: int) -> tuple[float, float]:
-    """(median, min) over `batches` of the mean time per call of `function`, in microseconds."""
-    for _ in range(min(calls, 200)):           # warm-up
-        function()
-    times = []
-    for _ in range(batches):
-        start = time.perf_counter()
-        for _ in range(calls):
-            function()
-        times.append((time.perf_counter() - start) / calls * 1e6)
-    return statistics.median(times), min(times)
+from _timing import per_call_us
 
 
 def main() -> None:

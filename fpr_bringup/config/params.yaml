@@ -31,7 +31,7 @@
       singularity_threshold: 0.01 # smallest accepted |det A| (eqs. 8-9) along a mission and in flight
       joint_limit: 1.5707963267948966 # largest accepted |q_i| (rad)
       drag_compensation: 1.0      # fraction of the modelled drag (eq. 42) compensated; 0: the paper's controller
-      feedback_smoothing_s: 0.03  # low-pass time constant on the feedback part of t_i^d (s); 0: none
+      feedback_smoothing_s: 0.05  # low-pass time constant on the feedback part of t_i^d (s); 0: none
     disturbance:
       drag: [1.0, 1.0, 1.0]       # diag of A in eq. (42), drone frame (kg/s)
       noise_amplitude: 0.01       # uniform white noise half-width on coordinates (m or rad)

@@ -140,7 +140,7 @@ class RobotParameters:
     singularity_threshold: float = 1e-2
     joint_limit: float = math.pi / 2
     drag_compensation: float = 1.0
-    feedback_smoothing: float = 0.03
+    feedback_smoothing: float = 0.05
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
     rate_noise_amplitude: float = 1e-2

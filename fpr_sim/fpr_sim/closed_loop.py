@@ -50,6 +50,8 @@ class ClosedLoop:
     def __init__(self, params: RobotParameters, mission: Mission, seed: int = 0, noise: bool = True,
                  drag: bool = True) -> None:
         check_mission(mission, params)
+        if not drag:  # no drag at all: the controllers' drag model (A) is zero too
+            params = params.replace(drag=(0.0, 0.0, 0.0))
         self.params, self.mission, self.seed, self.drag = params, mission, seed, drag
         self.plant = Plant(params)
         self.noise = MeasurementNoise(params, seed) if noise else None

@@ -4,7 +4,8 @@ Lockstep (default): the state of step k goes out, and the plant integrates to k 
 the three commands answering step k are in, so a run is the same on a loaded machine as on an
 idle one. A command that does not come within `command_timeout_s` is reported (log and
 diagnostics) and the state of step k is published again, so a restarted controller picks up
-where the loop stopped; the simulator never integrates on missing commands. Free-running mode
+where the loop stopped; the simulator never integrates on missing commands. Noise and drag come from the shared parameters
+(`disturbance.*`; zero turns them off, for the controllers' drag model too). Free-running mode
 (`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold).
 """
 from __future__ import annotations
@@ -47,8 +48,6 @@ class SimulatorNode(Node):
         self.lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
                                 "before integrating; false: free-running on a wall timer")
         seed = declare(self, "seed", 0, "measurement-noise seed")
-        self.noise_enabled = declare(self, "noise", True, "add the measurement noise of section V")
-        self.drag = declare(self, "drag", True, "apply the drag of eq. (42)")
         mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
                                "(empty: fpr_bringup/config/mission_paper.yaml)")
         self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
@@ -99,13 +98,13 @@ class SimulatorNode(Node):
         else:
             self.create_timer(self.params.dt, self.free_running_step)
         self.get_logger().info(f"simulator ready: {'lockstep' if self.lockstep else 'free-running'} at "
-                               f"{self.params.control_rate_hz:g} Hz, noise {'on' if self.noise_enabled else 'off'}, "
-                               f"drag {'on' if self.drag else 'off'}")
+                               f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
+                               f"drag {list(self.params.drag)} kg/s")
 
     # ------------------------------------------------------------------ stepping
     def publish_state(self) -> None:
         q, q_dot = self.plant.to_paper(self.state)
-        measured_q, measured_rate = self.noise.apply(q, q_dot) if self.noise_enabled else (q, q_dot)
+        measured_q, measured_rate = self.noise.apply(q, q_dot)
         header_stamp = stamp(self.step, self.dt_ns)
         self._fill(self._measured, header_stamp, measured_q, measured_rate)
         self._fill(self._truth, header_stamp, q, q_dot)
@@ -140,7 +139,7 @@ class SimulatorNode(Node):
 
     def advance(self) -> bool:
         try:
-            self.plant.step(self.state, self.thrust, self.torque, drag=self.drag, out=self.state)
+            self.plant.step(self.state, self.thrust, self.torque, out=self.state)
         except (PlantError, ValueError) as error:
             self.diagnostics.problem("plant", f"plant step {self.step} failed, state kept: {error}")
             return False

@@ -1,0 +1,618 @@
+"""BridgeCore: configuration, command checks, setpoint content and the failsafe state machine on a fake
+clock, then handshake, commands, streaming and faults against fake PX4 processes on 127.0.0.1."""
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from fpr_bringup.bridge_core import (
+    ALL_DRONES,
+    BridgeConfig,
+    BridgeCore,
+    CommandOutcome,
+    VehicleConfig,
+)
+from fpr_bringup.px4_responder import ResponderProcess
+from fpr_bringup.thrust_model import ThrustModel
+
+MAX_THRUST_N = 60.0
+THRUST_PARAMS = {"model": "max_thrust", "max_thrust_N": MAX_THRUST_N}
+THRUST_MODEL = ThrustModel.from_params(THRUST_PARAMS)
+KEY_HEX = "2b" * 32
+OTHER_KEY_HEX = "3c" * 32
+FAST_LINK = {"link_timeout_s": 1.0, "arm_max_heartbeat_age_s": 0.6, "ack_timeout_s": 0.5}
+FAST_PX4 = ("--heartbeat-rate", "5")
+
+# Frame changes built here from the axis definitions, independently of fpr_bringup.frames.
+NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+FRD_FROM_FLU = np.diag([1.0, -1.0, -1.0])
+
+
+def bryant(eta):
+    (cp, sp), (ct, st), (cy, sy) = [(math.cos(a), math.sin(a)) for a in eta]
+    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
+    ry = np.array([[ct, 0, st], [0, 1, 0], [-st, 0, ct]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rx @ ry @ rz
+
+
+def quat_matrix(q):
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def expected_ned_frd_rotation(eta):
+    return NED_FROM_ENU @ bryant(eta) @ FRD_FROM_FLU
+
+
+def wait_until(predicate, timeout_s, interval_s=0.01):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval_s)
+    return predicate()
+
+
+def vehicles(count, **overrides):
+    return tuple(VehicleConfig(connection="udpin:127.0.0.1:0", system_id=number, thrust_model=THRUST_MODEL, **overrides)
+                 for number in range(1, count + 1))
+
+
+def rate_of(records, start, end):
+    times = [record["t"] for record in records if start <= record["t"] <= end]
+    return (len(times) - 1) / (times[-1] - times[0]) if len(times) >= 2 else 0.0
+
+
+class FakeClock:
+    def __init__(self):
+        self.now = 1000.0
+
+    def __call__(self):
+        return self.now
+
+
+class CommandFeeder:
+    """Plays the attitude controllers: calls on_command for the given drones at a fixed rate."""
+
+    def __init__(self, core, drones, rate_hz, thrust_N=30.0, eta=(0.0, 0.0, 0.0)):
+        self.core, self.drones, self.period = core, drones, 1.0 / rate_hz
+        self.thrust_N, self.eta = thrust_N, eta
+        self.last_command_at = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        next_time = time.monotonic()
+        while not self._stop.is_set():
+            for drone in self.drones:
+                self.core.on_command(drone, self.thrust_N, self.eta, stamp_s=next_time)
+            self.last_command_at = time.monotonic()
+            next_time += self.period
+            self._stop.wait(max(0.0, next_time - time.monotonic()))
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_exc):
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+
+@pytest.fixture
+def make_bridge():
+    cores = []
+
+    def make(count=1, vehicle_overrides=None, **config):
+        core = BridgeCore(BridgeConfig(vehicles=vehicles(count, **(vehicle_overrides or {})), **config))
+        cores.append(core)
+        core.start()
+        return core
+
+    yield make
+    for core in cores:
+        core.close()
+
+
+@pytest.fixture
+def make_px4(tmp_path):
+    processes = []
+
+    def make(core, drone_index, system_id=None, args=(), name=None):
+        port = int(core.link_status(drone_index).local_address.rsplit(":", 1)[1])
+        system_id = drone_index if system_id is None else system_id
+        record = tmp_path / f"{name or f'px4_{drone_index}_{system_id}'}.jsonl"
+        process = ResponderProcess(port, record, system_id=system_id, duration_s=60.0, extra_args=(*FAST_PX4, *args))
+        processes.append(process)
+        return process.start()
+
+    yield make
+    for process in processes:
+        process.stop()
+
+
+def connected(core, drone=1):
+    return lambda: core.link_status(drone).connected
+
+
+# --- configuration ------------------------------------------------------------------------------
+def test_defaults_fit_px4_multi_vehicle_sitl():
+    config = BridgeConfig.from_mapping({"vehicles": [{"thrust_model": THRUST_PARAMS}] * 3})
+    assert [vehicle.connection for vehicle in config.vehicles] == [
+        "udpin:127.0.0.1:14540", "udpin:127.0.0.1:14541", "udpin:127.0.0.1:14542"]
+    assert [vehicle.system_id for vehicle in config.vehicles] == [1, 2, 3]
+    assert config.setpoint_rate_hz == 50.0 and config.stream_before_offboard_s == 1.2
+
+
+def test_from_mapping_reads_keys_and_signing(tmp_path):
+    key_file = tmp_path / "key.hex"
+    key_file.write_text(KEY_HEX)
+    config = BridgeConfig.from_mapping({
+        "setpoint_rate_hz": 100, "failsafe_action": "hold", "command_attempts": 2,
+        "vehicles": [{"connection": "udpout:127.0.0.1:14580", "system_id": 4, "signing_key_file": str(key_file),
+                      "thrust_model": {"model": "hover", "hover_throttle": 0.5, "mass_kg": 2.0}}]})
+    assert config.setpoint_rate_hz == 100.0 and config.failsafe_action == "hold" and config.command_attempts == 2
+    assert config.vehicles[0].signing_key == bytes.fromhex(KEY_HEX)
+    assert config.vehicles[0].thrust_model.model == "hover"
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"setpoint_rate_hz": 1000}, r"mavlink_bridge\.setpoint_rate_hz = 1000 is out of range: accepted range 5 <= "),
+    ({"setpoint_rate_hz": 1.0}, r"setpoint_rate_hz = 1.0 is out of range"),
+    ({"command_stale_ms": -5}, r"command_stale_ms = -5 is out of range"),
+    ({"stream_before_offboard_s": 0.5}, r"stream_before_offboard_s = 0.5 is out of range: accepted range 1 <="),
+    ({"command_attempts": 1.5}, r"command_attempts = 1.5 is not an integer"),
+    ({"setpoint_mode": "rates"}, r"setpoint_mode = 'rates': expected one of attitude, attitude_rates"),
+    ({"failsafe_action": "rtl"}, r"failsafe_action = 'rtl'"),
+    ({"max_tilt_rad": "big"}, r"max_tilt_rad = 'big' is not a number"),
+    ({"source_system": 1}, r"source_system = 1 equals a vehicle's system_id"),
+    ({"arm_max_heartbeat_age_s": 5.0}, r"arm_max_heartbeat_age_s = 5.0 must not exceed"),
+    ({"setpont_rate_hz": 50}, r"unknown mavlink_bridge parameter\(s\): setpont_rate_hz"),
+    ({"vehicles": []}, r"vehicles must be a non-empty list"),
+    ({"vehicles": [{"thrust_model": THRUST_PARAMS}, {"thrust_model": THRUST_PARAMS, "system_id": 1}]},
+     r"vehicles\[2\]\.system_id = 1 is used by more than one vehicle"),
+    ({"vehicles": [{}]}, r"vehicles\[1\]\.thrust_model is missing: every vehicle needs a thrust scaling"),
+    ({"vehicles": [{"thrust_model": {"model": "linear"}}]}, r"vehicles\[1\]\.thrust_model\.model = 'linear'"),
+    ({"vehicles": [{"thrust_model": {"model": "max_thrust"}}]},
+     r"vehicles\[1\]\.thrust_model\.max_thrust_N is missing"),
+    ({"vehicles": [{"thrust_model": THRUST_PARAMS, "signing_key_hex": "abcd"}]},
+     r"vehicles\[1\]\.signing key: .*32 bytes"),
+    ({"vehicles": [{"thrust_model": THRUST_PARAMS, "conection": "udpin:0.0.0.0:1"}]},
+     r"unknown .*vehicles\[1\] .*conection"),
+    ({"vehicles": [{"thrust_model": THRUST_PARAMS, "failsafe_hover_force_N": 500.0}]},
+     r"vehicles\[1\]\.failsafe_hover_force_N = 500.0 is out of range"),
+])
+def test_bad_configuration_is_refused_with_the_key_and_range(changes, message):
+    with pytest.raises(ValueError, match=message):
+        BridgeConfig.from_mapping({"vehicles": [{"thrust_model": THRUST_PARAMS}], **changes})
+
+
+def test_a_bad_connection_string_fails_at_start():
+    with pytest.raises(ValueError, match="connection 'udp:127.0.0.1:14540'"):
+        BridgeCore(BridgeConfig(vehicles=(VehicleConfig("udp:127.0.0.1:14540", 1, THRUST_MODEL),)))
+
+
+# --- commands and setpoints, fake clock ----------------------------------------------------------
+@pytest.fixture
+def offline_core():
+    """A core on a fake clock whose one vehicle link sends to the discard port (nobody answers)."""
+    clock, sent = FakeClock(), []
+
+    def make(**config):
+        core = BridgeCore(BridgeConfig(vehicles=(VehicleConfig("udpout:127.0.0.1:9", 1, THRUST_MODEL),), **config),
+                          clock=clock, on_setpoint_sent=sent.append)
+        cores.append(core)
+        return core, clock, sent
+
+    cores = []
+    yield make
+    for core in cores:
+        core.close()
+
+
+def test_setpoint_quaternion_and_thrust_match_the_command(offline_core):
+    core, clock, sent = offline_core()
+    eta = (0.2, -0.15, 0.9)
+    verdict = core.on_command(1, 30.0, eta)
+    assert verdict.accepted and verdict.thrust_normalised == pytest.approx(0.5) and not verdict.thrust_clamped
+    assert len(sent) == 1 and sent[0].first_send_of_command
+    assert np.allclose(quat_matrix(sent[0].q_ned_frd), expected_ned_frd_rotation(eta), atol=1e-12)
+    assert sent[0].thrust == pytest.approx(0.5)
+    assert sent[0].type_mask == 1 | 2 | 4
+
+
+def test_rates_mode_sends_frd_body_rates_and_clears_the_rate_bits(offline_core):
+    core, clock, sent = offline_core(setpoint_mode="attitude_rates")
+    assert not core.on_command(1, 30.0, (0.0, 0.0, 0.0)).accepted  # rates are required in this mode
+    assert core.on_command(1, 30.0, (0.0, 0.0, 0.0), body_rates_flu=(0.1, 0.2, 0.3)).accepted
+    assert sent[-1].type_mask == 0
+    assert sent[-1].body_rates_frd == pytest.approx((0.1, -0.2, -0.3))
+
+
+def test_thrust_above_full_throttle_is_clamped_and_reported(offline_core):
+    core, clock, sent = offline_core()
+    verdict = core.on_command(1, 66.0, (0.0, 0.0, 0.0))
+    assert verdict.accepted and verdict.thrust_clamped and verdict.thrust_normalised == 1.0
+    assert sent[-1].thrust == 1.0
+    assert core.link_status(1).thrust_clamped == 1
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("thrust", "eta", "reason"), [
+    (math.nan, (0.0, 0.0, 0.0), "non-finite"),
+    (30.0, (0.0, math.inf, 0.0), "non-finite"),
+    (30.0, (0.0, 0.0), "3 elements"),
+    (30.0, [[0.0, 0.0, 0.0]], "3 elements"),
+    (-1.0, (0.0, 0.0, 0.0), "negative thrust"),
+    (1e9, (0.0, 0.0, 0.0), "implausible"),
+    (30.0, (1.3, 0.0, 0.0), "tilt"),
+    (30.0, (0.0, 0.0, 1e6), "outside"),
+    (None, (0.0, 0.0, 0.0), "malformed"),
+    (30.0, ("a", "b", "c"), "malformed"),
+])
+def test_bad_commands_are_rejected_counted_and_never_sent(offline_core, thrust, eta, reason):
+    core, clock, sent = offline_core()
+    verdict = core.on_command(1, thrust, eta)
+    assert not verdict.accepted and reason in verdict.reason
+    status = core.link_status(1)
+    assert status.commands_rejected == 1 and reason in status.last_reject_reason
+    assert status.failsafe_state == "no_command"
+    clock.now += 0.1
+    core.tick()
+    assert sent == []
+
+
+def test_an_unknown_drone_index_is_an_error(offline_core):
+    core, _, _ = offline_core()
+    for index in (0, 2, "1", True):
+        with pytest.raises(ValueError, match="drone_index"):
+            core.on_command(index, 30.0, (0.0, 0.0, 0.0))
+
+
+def test_stream_repeats_the_latest_setpoint_at_the_configured_rate(offline_core):
+    core, clock, sent = offline_core(setpoint_rate_hz=50.0, command_stale_ms=1000.0)
+    core.on_command(1, 30.0, (0.0, 0.0, 0.0))
+    for _ in range(100):  # 0.5 s of ticks every 5 ms
+        clock.now += 0.005
+        core.tick()
+    assert len(sent) == pytest.approx(26, abs=1)
+    assert [record.first_send_of_command for record in sent].count(True) == 1
+
+
+def run_stream(core, clock, command_rate_hz, seconds, tick_s=0.0005, phase_s=0.0):
+    """Ticks every tick_s and commands at command_rate_hz (first one at phase_s) on the fake clock."""
+    start, next_command = clock.now, clock.now + phase_s
+    while clock.now - start < seconds:
+        clock.now = round(clock.now + tick_s, 9)
+        if clock.now >= next_command:
+            core.on_command(1, 30.0, (0.0, 0.0, 0.0))
+            next_command += 1.0 / command_rate_hz
+        core.tick()
+
+
+@pytest.mark.parametrize("command_rate_hz", [1000.0, 170.0, 100.0, 60.0, 30.0, 5.0])
+def test_stream_keeps_the_rate_whatever_the_command_rate(offline_core, command_rate_hz):
+    core, clock, sent = offline_core(setpoint_rate_hz=100.0, command_stale_ms=1000.0)
+    core.on_command(1, 30.0, (0.0, 0.0, 0.0))
+    run_stream(core, clock, command_rate_hz, 1.0)
+    start = clock.now
+    run_stream(core, clock, command_rate_hz, 2.0)
+    window = [record for record in sent if record.sent_at_s > start]
+    assert len(window) / 2.0 == pytest.approx(100.0, rel=0.05)
+    gaps = np.diff([record.sent_at_s for record in window])
+    assert gaps.min() >= 0.9 * 0.01 - 1e-9 and gaps.max() <= 1.1 * 0.01 + 0.0005 + 1e-9
+
+
+def test_stream_locks_onto_commands_arriving_at_the_rate(offline_core):
+    core, clock, sent = offline_core(setpoint_rate_hz=100.0, command_stale_ms=1000.0)
+    core.on_command(1, 30.0, (0.0, 0.0, 0.0))  # starts the schedule
+    run_stream(core, clock, 100.0, 1.0, phase_s=0.0063)  # then commands 6.3 ms out of phase with it
+    latest = [record for record in sent if record.first_send_of_command][-20:]
+    assert max(record.sent_at_s - record.command_received_at_s for record in latest) < 1e-9
+
+
+@pytest.mark.faults
+def test_failsafe_state_machine_hovers_then_asks_to_land_and_recovers(offline_core):
+    core, clock, sent = offline_core(command_stale_ms=200.0, failsafe_hover_s=1.0, ack_timeout_s=0.1,
+                                     command_attempts=1)
+    eta = (0.2, -0.1, 0.8)
+    core.on_command(1, 30.0, eta)
+    assert core.link_status(1).failsafe_state == "none"
+    clock.now += 0.25
+    core.tick()
+    assert core.link_status(1).failsafe_state == "stale_hover"
+    hover = sent[-1]
+    nose = bryant(eta)[:, 0]
+    level = expected_ned_frd_rotation((0.0, 0.0, math.atan2(nose[1], nose[0])))
+    assert np.allclose(quat_matrix(hover.q_ned_frd), level)
+    # the vertical component of the last thrust keeps the robot's vertical force balance
+    assert hover.thrust == pytest.approx(30.0 * math.cos(0.2) * math.cos(-0.1) / MAX_THRUST_N, rel=1e-6)
+    assert hover.command_received_at_s is None
+    clock.now += 1.0
+    core.tick()
+    assert core.link_status(1).failsafe_state == "land_requested"
+    clock.now += 0.2  # nobody answers: the land request times out and is asked again, still hovering
+    core.tick()
+    status = core.link_status(1)
+    assert status.failsafe_state == "land_requested" and "not accepted" in status.last_event
+    assert sent[-1].failsafe_state == "land_requested"
+    commanded_at = clock.now
+    core.on_command(1, 30.0, eta)
+    assert core.link_status(1).failsafe_state == "none"
+    clock.now += 0.02  # the hover setpoint just went out; the command follows on the period
+    core.tick()
+    assert sent[-1].command_received_at_s == commanded_at and sent[-1].failsafe_state == "none"
+
+
+@pytest.mark.faults
+def test_emergency_stop_stops_streaming_at_once(offline_core):
+    core, clock, sent = offline_core()
+    core.on_command(1, 30.0, (0.0, 0.0, 0.0))
+    futures = core.request(ALL_DRONES, "emergency_stop")
+    assert isinstance(futures, list) and len(futures) == 1
+    assert core.link_status(1).failsafe_state == "emergency_stop"
+    count = len(sent)
+    for _ in range(10):
+        clock.now += 0.05
+        core.on_command(1, 30.0, (0.0, 0.0, 0.0))
+        core.tick()
+    assert len(sent) == count
+
+
+def test_requests_without_any_link_are_refused_at_once(make_bridge):
+    core = make_bridge()
+    result = core.request(1, "arm").result(timeout=2.0)
+    assert result.outcome is CommandOutcome.REFUSED and "no link" in result.detail
+
+
+# --- against fake PX4 processes ------------------------------------------------------------------
+@pytest.mark.parametrize("odometry", [False, True])
+def test_handshake_and_telemetry_in_enu_flu(make_bridge, make_px4, odometry):
+    core = make_bridge(**FAST_LINK)
+    q_ned_frd = np.array([0.9, 0.1, -0.2, 0.3])
+    q_ned_frd /= np.linalg.norm(q_ned_frd)
+    px4 = make_px4(core, 1, args=("--position-ned", "1,2,-3", "--velocity-ned", "0.5,-0.25,0.1",
+                                  "--quat-ned-frd", ",".join(map(str, q_ned_frd)), "--rates-frd", "0.1,0.2,0.3",
+                                  "--battery", "15.2,3.5,0.75", *(("--odometry",) if odometry else ())))
+    assert wait_until(connected(core), 5.0)
+    assert wait_until(lambda: core.telemetry(1).battery_voltage_V is not None, 3.0)
+    status = core.link_status(1)
+    assert status.flight_mode == "AUTO_LOITER" and not status.armed and not status.offboard
+    assert status.heartbeat_age_s < 1.0
+    telemetry = core.telemetry(1)
+    assert telemetry.position_enu == pytest.approx((2.0, 1.0, 3.0))
+    assert telemetry.velocity_enu == pytest.approx((-0.25, 0.5, -0.1), abs=1e-6)
+    assert telemetry.body_rates_flu == pytest.approx((0.1, -0.2, -0.3), abs=1e-6)
+    rotation_enu_flu = NED_FROM_ENU.T @ quat_matrix(q_ned_frd) @ FRD_FROM_FLU
+    assert np.allclose(quat_matrix(telemetry.attitude_quat_enu_flu), rotation_enu_flu, atol=1e-6)
+    assert np.allclose(bryant(telemetry.attitude_bryant), rotation_enu_flu, atol=1e-6)
+    assert (telemetry.battery_voltage_V, telemetry.battery_current_A, telemetry.battery_remaining) == \
+        pytest.approx((15.2, 3.5, 0.75))
+    assert wait_until(lambda: px4.records("heartbeat_in"), 3.0)
+    beat = px4.records("heartbeat_in")[0]
+    assert (beat["src_system"], beat["src_component"], beat["type"], beat["autopilot"]) == (245, 191, 18, 8)
+
+
+def test_arming_and_offboard_sequence(make_bridge, make_px4):
+    core = make_bridge(**FAST_LINK)
+    px4 = make_px4(core, 1)
+    assert wait_until(connected(core), 5.0)
+    arm = core.request(1, "arm").result(timeout=3.0)
+    assert arm.accepted and arm.mav_result_name == "MAV_RESULT_ACCEPTED"
+    assert wait_until(lambda: core.link_status(1).armed, 2.0)
+    refused = core.request(1, "offboard_start").result(timeout=1.0)
+    assert refused.outcome is CommandOutcome.REFUSED and "not forwarding fresh commands" in refused.detail
+    with CommandFeeder(core, [1], rate_hz=50.0):
+        time.sleep(0.5)
+        early = core.request(1, "offboard_start").result(timeout=1.0)
+        assert early.outcome is CommandOutcome.REFUSED and "PX4 needs more than 1 s" in early.detail
+        time.sleep(0.9)
+        started = core.request(1, "offboard_start").result(timeout=3.0)
+        assert started.accepted, started
+        assert wait_until(lambda: core.link_status(1).offboard, 2.0)
+        assert core.link_status(1).flight_mode == "OFFBOARD"
+        stopped = core.request(1, "offboard_stop").result(timeout=3.0)
+        assert stopped.accepted
+        assert wait_until(lambda: core.link_status(1).flight_mode == "AUTO_LOITER", 2.0)
+    assert core.link_status(1).offboard_drops == 0  # we asked for it
+    commands = [(record["command"], record["params"][:3]) for record in px4.records("command")]
+    assert commands == [(400, [1.0, 0.0, 0.0]), (176, [1.0, 6.0, 0.0]), (176, [1.0, 4.0, 3.0])]
+
+
+@pytest.mark.faults
+def test_arming_is_refused_unless_the_link_is_fresh(make_bridge, make_px4):
+    core = make_bridge(**FAST_LINK)
+    px4 = make_px4(core, 1)
+    assert wait_until(connected(core), 5.0)
+    px4.go_silent()
+    time.sleep(0.8)
+    result = core.request(1, "arm").result(timeout=1.0)
+    assert result.outcome is CommandOutcome.REFUSED and "link not fresh" in result.detail
+    assert px4.records("command") == []
+
+
+@pytest.mark.parametrize(("setpoint_rate_hz", "command_rate_hz"), [(50.0, 100.0), (100.0, 30.0)])
+def test_setpoint_rate_and_content_at_the_vehicle(make_bridge, make_px4, setpoint_rate_hz, command_rate_hz):
+    core = make_bridge(setpoint_rate_hz=setpoint_rate_hz, command_stale_ms=500.0, **FAST_LINK)
+    px4 = make_px4(core, 1)
+    assert wait_until(connected(core), 5.0)
+    eta = (-0.25, 0.3, 2.5)
+    with CommandFeeder(core, [1], rate_hz=command_rate_hz, thrust_N=45.0, eta=eta):
+        time.sleep(2.5)
+        end = time.monotonic()
+    setpoints = px4.records("setpoint")
+    rate = rate_of(setpoints, end - 2.0, end)
+    assert rate == pytest.approx(setpoint_rate_hz, rel=0.10)
+    assert core.link_status(1).setpoint_rate_hz == pytest.approx(setpoint_rate_hz, rel=0.10)
+    expected = expected_ned_frd_rotation(eta)
+    for record in setpoints:
+        assert np.allclose(quat_matrix(record["q"]), expected, atol=1e-6)  # float32 on the wire
+        assert record["thrust"] == pytest.approx(45.0 / MAX_THRUST_N, rel=1e-6)
+        assert (record["type_mask"], record["target_system"], record["target_component"]) == (7, 1, 1)
+
+
+@pytest.mark.faults
+def test_stale_commands_hover_then_land(make_bridge, make_px4, caplog):
+    caplog.set_level("INFO", logger="fpr_bringup.mavlink_bridge")
+    core = make_bridge(command_stale_ms=100.0, failsafe_hover_s=0.5, **FAST_LINK)
+    px4 = make_px4(core, 1)
+    assert wait_until(connected(core), 5.0)
+    eta = (0.2, -0.1, 0.8)
+    with CommandFeeder(core, [1], rate_hz=50.0, thrust_N=30.0, eta=eta) as feeder:
+        time.sleep(0.5)
+    stopped = feeder.last_command_at
+    assert wait_until(lambda: core.link_status(1).failsafe_state == "landing", 3.0)
+    lands = [record for record in px4.records("command") if record["command"] == 21]
+    assert len(lands) == 1
+    assert 0.1 + 0.5 <= lands[0]["t"] - stopped <= 0.1 + 0.5 + 0.3
+    nose = bryant(eta)[:, 0]
+    level = expected_ned_frd_rotation((0.0, 0.0, math.atan2(nose[1], nose[0])))
+    hover = [record for record in px4.records("setpoint") if stopped + 0.15 < record["t"] < lands[0]["t"]]
+    assert len(hover) >= 15  # still streamed at 50 Hz while hovering
+    for record in hover:
+        assert np.allclose(quat_matrix(record["q"]), level, atol=1e-6)
+        assert record["thrust"] == pytest.approx(30.0 * math.cos(0.2) * math.cos(0.1) / MAX_THRUST_N, rel=1e-5)
+    time.sleep(0.3)
+    assert not [record for record in px4.records("setpoint") if record["t"] > lands[0]["t"] + 0.05]
+    transitions = [record.getMessage() for record in caplog.records if "failsafe" in record.getMessage()]
+    assert any("none -> stale_hover" in text for text in transitions)
+    assert any("stale_hover -> land_requested" in text for text in transitions)
+    assert any("land_requested -> landing" in text for text in transitions)
+
+
+@pytest.mark.faults
+def test_packets_from_another_system_id_are_ignored(make_bridge, make_px4):
+    core = make_bridge(**FAST_LINK)
+    intruder = make_px4(core, 1, system_id=7, args=("--position-ned", "9,9,9"))
+    time.sleep(1.0)
+    status = core.link_status(1)
+    assert not status.connected and status.peer_address is None and status.link.rejected_wrong_source > 10
+    assert core.telemetry(1).position_enu is None
+    make_px4(core, 1, system_id=1, args=("--position-ned", "1,2,-3"))
+    assert wait_until(connected(core), 5.0)
+    with CommandFeeder(core, [1], rate_hz=50.0):
+        for _ in range(10):
+            time.sleep(0.1)
+            assert core.telemetry(1).position_enu == pytest.approx((2.0, 1.0, 3.0))
+    assert intruder.records("setpoint") == [] and intruder.records("heartbeat_in") == []
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("responder_key", "accepted"), [(KEY_HEX, True), (None, False), (OTHER_KEY_HEX, False)])
+def test_signing_is_enforced(make_bridge, make_px4, responder_key, accepted):
+    core = make_bridge(vehicle_overrides={"signing_key": bytes.fromhex(KEY_HEX)}, **FAST_LINK)
+    px4 = make_px4(core, 1, args=("--signing-key", responder_key) if responder_key else ())
+    assert wait_until(connected(core), 2.0) == accepted
+    status = core.link_status(1)
+    if accepted:
+        assert status.link.rejected_signature == 0
+        assert wait_until(lambda: px4.records("heartbeat_in"), 3.0)
+        assert all(record["signed"] for record in px4.records("heartbeat_in"))
+    else:
+        assert status.link.rejected_signature > 5 and status.link.messages_accepted == 0
+        assert status.peer_address is None
+
+
+@pytest.mark.faults
+def test_a_dead_link_is_detected_within_the_timeout(make_bridge, make_px4):
+    core = make_bridge(**FAST_LINK)  # link_timeout_s = 1.0
+    px4 = make_px4(core, 1)
+    assert wait_until(connected(core), 5.0)
+    px4.go_silent()
+    silent_at = time.monotonic()
+    assert wait_until(lambda: not core.link_status(1).connected, 2.0)
+    # lost 1.0 s after the last heartbeat, which came at most one heartbeat period (0.2 s) before
+    assert 1.0 - 0.2 - 0.05 <= time.monotonic() - silent_at <= 1.0 + 0.1
+    assert "link lost" in core.link_status(1).last_event
+    px4.resume()
+    assert wait_until(connected(core), 2.0)
+
+
+@pytest.mark.faults
+def test_a_denied_command_reports_the_denial(make_bridge, make_px4):
+    core = make_bridge(**FAST_LINK)
+    make_px4(core, 1, args=("--deny", "arm"))
+    assert wait_until(connected(core), 5.0)
+    result = core.request(1, "arm").result(timeout=3.0)
+    assert result.outcome is CommandOutcome.DENIED
+    assert (result.mav_result, result.mav_result_name) == (2, "MAV_RESULT_DENIED")
+    assert not core.link_status(1).armed
+
+
+@pytest.mark.faults
+def test_an_unanswered_command_times_out_after_its_retries(make_bridge, make_px4):
+    core = make_bridge(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.2, command_attempts=2)
+    px4 = make_px4(core, 1)
+    assert wait_until(connected(core), 5.0)
+    px4.go_silent()
+    started = time.monotonic()
+    result = core.request(1, "disarm").result(timeout=3.0)
+    assert result.outcome is CommandOutcome.TIMEOUT and "2 attempt(s)" in result.detail
+    assert 0.4 <= time.monotonic() - started <= 0.6
+
+
+@pytest.mark.faults
+def test_a_vehicle_dropping_out_of_offboard_is_reported(make_bridge, make_px4):
+    core = make_bridge(**FAST_LINK)
+    make_px4(core, 1, args=("--drop-offboard-after", "0.5"))
+    assert wait_until(connected(core), 5.0)
+    assert core.request(1, "arm").result(timeout=3.0).accepted
+    with CommandFeeder(core, [1], rate_hz=50.0):
+        time.sleep(1.4)
+        assert core.request(1, "offboard_start").result(timeout=3.0).accepted
+        assert wait_until(lambda: core.link_status(1).offboard, 2.0)
+        assert wait_until(lambda: not core.link_status(1).offboard, 2.0)
+        status = core.link_status(1)
+    assert status.offboard_drops == 1 and status.flight_mode == "POSCTL"
+    assert "left offboard" in status.last_event
+
+
+@pytest.mark.faults
+@pytest.mark.slow
+def test_three_vehicles_with_one_dead_the_others_keep_their_rate(make_bridge, make_px4):
+    core = make_bridge(count=3, setpoint_rate_hz=50.0, **FAST_LINK)
+    px4s = [make_px4(core, drone) for drone in (1, 2, 3)]
+    assert wait_until(lambda: all(core.link_status(drone).connected for drone in (1, 2, 3)), 5.0)
+    with CommandFeeder(core, [1, 2, 3], rate_hz=50.0):
+        time.sleep(1.0)
+        px4s[1].kill()
+        killed = time.monotonic()
+        assert wait_until(lambda: not core.link_status(2).connected, 2.0)
+        time.sleep(max(0.0, killed + 2.5 - time.monotonic()))
+        end = time.monotonic()
+        for drone in (1, 3):
+            assert core.link_status(drone).connected
+            assert core.link_status(drone).setpoint_rate_hz == pytest.approx(50.0, rel=0.10)
+    for px4 in (px4s[0], px4s[2]):
+        assert rate_of(px4.records("setpoint"), killed, end) == pytest.approx(50.0, rel=0.10)
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize("force", [False, True])
+def test_emergency_stop_for_all_lands_or_force_disarms(make_bridge, make_px4, force):
+    core = make_bridge(count=2, **FAST_LINK)
+    px4s = [make_px4(core, drone) for drone in (1, 2)]
+    assert wait_until(lambda: core.link_status(1).connected and core.link_status(2).connected, 5.0)
+    with CommandFeeder(core, [1, 2], rate_hz=50.0):
+        time.sleep(0.3)
+        results = [future.result(timeout=3.0) for future in core.request(ALL_DRONES, "emergency_stop", force=force)]
+        stopped = time.monotonic()
+        time.sleep(0.3)
+        assert all(result.accepted for result in results), results
+        for drone, px4 in zip((1, 2), px4s, strict=True):
+            assert core.link_status(drone).failsafe_state == "emergency_stop"
+            assert not [record for record in px4.records("setpoint") if record["t"] > stopped + 0.05]
+            command = px4.records("command")[-1]
+            if force:
+                assert (command["command"], command["params"][:2]) == (400, [0.0, 21196.0])
+            else:
+                assert command["command"] == 21
+        assert core.request(1, "arm").result(timeout=3.0).accepted  # re-arming clears the latch
+        assert wait_until(lambda: core.link_status(1).failsafe_state == "none", 1.0)
+        assert core.link_status(2).failsafe_state == "emergency_stop"

@@ -1,0 +1,60 @@
+"""The section V scenario in process, on the shipped short mission: the paper's bounds (and half of them), an exact model, the CLI."""
+import json
+
+import numpy as np
+import pytest
+
+from fpr_control.config_files import config_path
+from fpr_control.parameters import RobotParameters
+from fpr_control.trajectory import Mission
+from fpr_sim import report
+from fpr_sim.closed_loop import ClosedLoop
+from fpr_sim.paper_sim import main
+
+
+@pytest.fixture(scope="module")
+def short_mission():
+    return Mission.from_yaml(config_path("mission_short.yaml"))
+
+
+def mean_errors(params, mission, **options):
+    record, _ = ClosedLoop(params, mission, seed=0, **options).run()
+    return np.abs(record.errors()).mean(axis=0)
+
+
+def test_noise_and_drag_stay_below_half_the_papers_bounds(short_mission):
+    errors = mean_errors(RobotParameters(), short_mission)
+    assert errors[:9].max() < report.PASSIVE_BOUND / 2, errors[:9]
+    assert errors[9:].max() < report.ATTITUDE_BOUND / 2, errors[9:]
+
+
+def test_the_papers_own_controller_holds_its_bounds_on_passive_coordinates(short_mission):
+    """No feedback smoothing, no drag compensation: the controller of section IV as published."""
+    errors = mean_errors(RobotParameters(feedback_smoothing=0.0, drag_compensation=0.0), short_mission)
+    assert errors[:9].max() < 1.5 * report.PASSIVE_BOUND  # a shorter, brisker mission than Fig. 6
+    assert errors[:9].max() > 2 * mean_errors(RobotParameters(), short_mission)[:9].max()
+
+
+def test_exact_model_tracks_below_1e4_without_noise_and_drag(short_mission):
+    errors = mean_errors(RobotParameters(), short_mission, noise=False, drag=False)
+    assert errors.max() < 1e-4, errors
+
+
+def test_cli_writes_summary_and_plots(tmp_path, capsys):
+    assert main(["--duration", "0.3", "--seed", "3", "--out", str(tmp_path),
+                 "--mission", str(config_path("mission_short.yaml"))]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert set(summary) == {"mean_abs_error", "max_abs_error", "duration_s", "seed", "real_time_factor"}
+    assert list(summary["mean_abs_error"]) == list(report.COORDINATE_NAMES)
+    assert summary["seed"] == 3 and abs(summary["duration_s"] - 0.3) < 1e-9
+    for name in ("fig6_passive_coordinates.png", "fig7_drone1_attitude.png", "fig8_drone2_inputs.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    assert "Table II" in capsys.readouterr().out
+
+
+def test_cli_refuses_a_bad_mission(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("mission:\n  start: [0, 0, 0, 0, 0, 0, -0.8, -0.8, -0.8]\n"
+                   "  segments:\n    - {to: {q1: 0.2, q2: 0.2, q3: 0.2}, duration: 2}\n")
+    assert main(["--mission", str(bad), "--out", str(tmp_path)]) == 2
+    assert "det A" in capsys.readouterr().err
