@@ -72,6 +72,12 @@ if [ "${FPR_ENV_NO_WORKSPACE:-0}" != "1" ]; then
     source "$_fpr_root/install/setup.bash"
     [ "$_fpr_had_u" = 1 ] && set -u
     unset _fpr_had_u
+    # The suite's command-line tools (fpr-*) live with the nodes in install/<pkg>/lib/<pkg>;
+    # put those folders on PATH so `fpr-paper-sim`, `fpr-launch`, ... work as typed.
+    for _fpr_bin in "$_fpr_root"/install/fpr_*/lib/fpr_*; do
+      [ -d "$_fpr_bin" ] && _fpr_prepend PATH "$_fpr_bin"
+    done
+    unset _fpr_bin
   elif [ "${FPR_ENV_QUIET:-0}" != "1" ]; then
     echo "fpr env: workspace not built yet ($_fpr_root/install missing); run 'make setup'" >&2
   fi

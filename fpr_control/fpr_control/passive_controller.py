@@ -106,6 +106,7 @@ class PassiveController:
         self.params = params
         self.model = model or ReducedModel(params)
         self._smoothed_feedback: np.ndarray | None = None
+        self._isotropic_drag = len(set(params.drag)) == 1
         self._jacobian = np.empty((9, 9))
         self.setpoints = AttitudeSetpoints()
         self.load_mission(mission)
@@ -148,6 +149,8 @@ class PassiveController:
 
     def drag_force_opposite(self, drone_angles: np.ndarray, tip_velocities: np.ndarray) -> np.ndarray:
         """R_i A R_i^T v_i, minus the world drag of eq. (42) on each drone (3, 3), with v_i = J q_p_dot."""
+        if self._isotropic_drag:  # R a I R^T = a I: no attitude needed
+            return self.params.drag[0] * tip_velocities
         rotation = bryant_rotation(drone_angles)
         local = np.einsum("ikj,ik->ij", rotation, tip_velocities) * np.asarray(self.params.drag)
         return np.einsum("ijk,ik->ij", rotation, local)

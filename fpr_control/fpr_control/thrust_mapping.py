@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import bryant_rotation
-
 
 def saturate_thrust(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float) -> tuple[np.ndarray, np.ndarray]:
     """Saturated copy of desired thrust vectors (..., 3) and a boolean (...) flag of which were changed."""
@@ -31,6 +29,17 @@ def desired_roll_pitch(thrust_world: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return roll, pitch
 
 
+def thrust_direction(eta: np.ndarray) -> np.ndarray:
+    """The drone's z axis in the world, R(eta) [0, 0, 1] = [s_theta, -s_phi c_theta, c_phi c_theta] (eq. 27)."""
+    eta = np.asarray(eta, dtype=float)
+    cos_theta = np.cos(eta[..., 1])
+    direction = np.empty(eta.shape)
+    direction[..., 0] = np.sin(eta[..., 1])
+    direction[..., 1] = -np.sin(eta[..., 0]) * cos_theta
+    direction[..., 2] = np.cos(eta[..., 0]) * cos_theta
+    return direction
+
+
 def thrust_input(thrust_world: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """u1 = z_i . t_i^d (eq. 30): the desired thrust projected on the drone's measured z axis."""
-    return np.einsum("...k,...k->...", bryant_rotation(eta)[..., :, 2], thrust_world)
+    return np.einsum("...k,...k->...", thrust_direction(eta), thrust_world)

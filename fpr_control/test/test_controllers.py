@@ -8,7 +8,7 @@ from fpr_control.drone_attitude import attitude_acceleration
 from fpr_control.passive_controller import PassiveController
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.rotations import bryant_rotation
-from fpr_control.thrust_mapping import desired_roll_pitch, saturate_thrust, thrust_input
+from fpr_control.thrust_mapping import desired_roll_pitch, saturate_thrust, thrust_direction, thrust_input
 from fpr_control.trajectory import Mission
 
 CONFIG = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config"
@@ -24,6 +24,11 @@ def test_desired_attitude_and_thrust_input_realise_the_thrust_vector(rng):
         u1 = thrust_input(desired, eta)
         np.testing.assert_allclose(u1, np.linalg.norm(desired), rtol=1e-12)  # eq. (31)
         np.testing.assert_allclose(bryant_rotation(eta) @ [0, 0, u1], desired, atol=1e-12)
+
+
+def test_thrust_direction_is_the_third_column_of_r(rng):
+    eta = rng.uniform(-1.5, 1.5, (5, 3, 3))
+    np.testing.assert_allclose(thrust_direction(eta), bryant_rotation(eta)[..., :, 2], atol=1e-15)
 
 
 def test_saturation_raises_low_vertical_thrust_and_caps_the_norm():

@@ -108,7 +108,7 @@ class SimulatorNode(Node):
         header_stamp = stamp(self.step, self.dt_ns)
         self._fill(self._measured, header_stamp, measured_q, measured_rate)
         self._fill(self._truth, header_stamp, q, q_dot)
-        self.clock_publisher.publish(Clock(clock=header_stamp))
+        self.state_publisher.publish(self._measured)  # first: the passive controller is on the critical path
         # Drone positions and velocities as a sensor would see them: from the measured coordinates.
         positions = leg_tip_positions(measured_q[:9], self.params)
         velocities = (self.model.jacobian(measured_q[:9], out=self._jacobian) @ measured_rate[:9]).reshape(3, 3)
@@ -120,14 +120,21 @@ class SimulatorNode(Node):
             message.position.x, message.position.y, message.position.z = positions[index].tolist()
             message.velocity.x, message.velocity.y, message.velocity.z = velocities[index].tolist()
             publisher.publish(message)
+        self.truth_publisher.publish(self._truth)
+        self.clock_publisher.publish(Clock(clock=header_stamp))
         truth = self.plant.ground_truth(self.state) if (self.step % self.pose_every == 0 or
                                                          self.step % self.marker_every == 0) else None
-        self.state_publisher.publish(self._measured)
-        self.truth_publisher.publish(self._truth)
         if truth is not None and self.step % self.pose_every == 0:
             self.publish_poses(truth, header_stamp)
         if truth is not None and self.step % self.marker_every == 0:
             self.publish_markers(truth, header_stamp)
+        self.waiting_since = time.monotonic()
+
+    def resend_state(self) -> None:
+        """Publish the state of this step again, the same message (no new noise draw), for a lost one."""
+        for publisher, message in zip(self.drone_publishers, self._drone_messages):
+            publisher.publish(message)
+        self.state_publisher.publish(self._measured)
         self.waiting_since = time.monotonic()
 
     def _fill(self, message: RobotState, header_stamp: Time, q: np.ndarray, q_dot: np.ndarray) -> None:
@@ -194,7 +201,7 @@ class SimulatorNode(Node):
             missing = [i + 1 for i in range(3) if not self.received[i]]
             self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {missing} for "
                                      f"{late:.2f} s; state re-sent")
-            self.publish_state()
+            self.resend_state()
 
     def free_running_step(self) -> None:
         self.publish_state()

@@ -1,0 +1,66 @@
+"""The multi-process lockstep stack and the in-process loop, same mission and seed, end in the same state.
+
+Any difference is a plumbing bug: a dropped, stale or reordered message, or a node acting on
+something else than the state of its step.
+"""
+import io
+import time
+
+import numpy as np
+import pytest
+
+from fpr_control.config_files import config_path
+from fpr_control.parameters import RobotParameters
+from fpr_control.trajectory import Mission
+from fpr_sim.closed_loop import ClosedLoop
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+STEPS = 1200
+SEED = 5
+
+
+def run_ros_stack(steps: int, seed: int, mission_file: str) -> tuple[np.ndarray, np.ndarray, str]:
+    import rclpy
+    from fpr_msgs.msg import RobotState
+    from rclpy.node import Node
+
+    from fpr_bringup.launch_stack import Stack
+    from fpr_bringup.stack import StackOptions
+    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC
+
+    rclpy.init()
+    node = Node("determinism_probe")
+    final: dict[str, RobotState] = {}
+
+    def on_truth(message: RobotState) -> None:
+        if message.step == steps:
+            final["state"] = message
+
+    node.create_subscription(RobotState, TRUTH_TOPIC, on_truth, CONTROL_QOS)
+    log = io.StringIO()
+    try:
+        nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="warn").nodes()
+        with Stack(nodes, output=log, announce=log, monitor=False) as stack:
+            deadline = time.monotonic() + 240.0
+            while "state" not in final and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.05)
+                assert not stack.check(), f"a node died: {stack.dead}\n{log.getvalue()[-3000:]}"
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    assert "state" in final, f"step {steps} never came\n{log.getvalue()[-3000:]}"
+    return np.array(final["state"].q), np.array(final["state"].q_dot), log.getvalue()
+
+
+def test_lockstep_stack_matches_the_in_process_loop_to_1e9():
+    mission_file = str(config_path("mission_short.yaml"))
+    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file)
+    loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
+                      seed=SEED)
+    for _ in range(STEPS):
+        loop.step()
+    q, q_dot = loop.coordinates()
+    assert np.abs(ros_q - q).max() < 1e-9, np.abs(ros_q - q)
+    assert np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q_dot - q_dot)
+    assert np.abs(q[:9] - loop.mission.start).max() > 1e-3  # the robot did move: the test compares a motion
