@@ -1,6 +1,7 @@
 """Timing helper shared by the benchmark scripts (imported, not run)."""
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 
@@ -16,3 +17,11 @@ def per_call_us(function, calls: int, batches: int) -> tuple[float, float]:
             function()
         times.append((time.perf_counter() - start) / calls * 1e6)
     return statistics.median(times), min(times)
+
+
+def timing_arguments(doc: str) -> argparse.Namespace:
+    """--calls and --batches, with the calling script's first docstring line as description."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=2000, help="calls per batch (default 2000)")
+    parser.add_argument("--batches", type=int, default=7, help="batches (default 7)")
+    return parser.parse_args()

@@ -1,7 +1,6 @@
 """Microseconds per call of the controller's reduced model (eq. 22) and control laws, median of several batches."""
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 
@@ -13,14 +12,11 @@ from fpr_control.passive_controller import PassiveController, thrust_for_acceler
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.trajectory import Mission
 
-from _timing import per_call_us
+from _timing import per_call_us, timing_arguments
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--calls", type=int, default=2000, help="calls per batch (default 2000)")
-    parser.add_argument("--batches", type=int, default=7, help="batches (default 7)")
-    args = parser.parse_args()
+    args = timing_arguments(__doc__)
     params = RobotParameters()
     model = ReducedModel(params)
     q = np.array([0.1, -0.2, 0.3, 0.05, -0.04, 0.2, -0.7, -0.9, -0.8])

@@ -6,7 +6,6 @@ and fpr_control importable). The state is a flying configuration of the paper's 
 """
 from __future__ import annotations
 
-import argparse
 import math
 import statistics
 import time
@@ -17,14 +16,11 @@ from fpr_control.parameters import RobotParameters
 from fpr_sim.noise import MeasurementNoise
 from fpr_sim.plant import Plant
 
-from _timing import per_call_us
+from _timing import per_call_us, timing_arguments
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--calls", type=int, default=2000, help="calls per batch (default 2000)")
-    parser.add_argument("--batches", type=int, default=7, help="batches (default 7)")
-    args = parser.parse_args()
+    args = timing_arguments(__doc__)
 
     params = RobotParameters()
     plant = Plant(params)

@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -47,7 +48,6 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
     A missing, mistyped or out-of-range value raises ParameterError naming the key; the caller
     lets the node exit before it publishes anything, so no node runs half-configured.
     """
-    defaults = RobotParameters().to_flat()
     values = {}
     for name, spec in PARAMETER_SCHEMA.items():
         descriptor = ParameterDescriptor(description=f"{spec.description}; {spec.accepted()}",
@@ -55,10 +55,21 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
         if spec.length == 0 and math.isfinite(spec.low) and math.isfinite(spec.high):
             descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
                                                                   to_value=float(spec.high), step=0.0)]
+        # No default: a key missing from the parameter file must refuse the start, not fall back.
         # dynamic_typing lets a wrong type reach our own check, which names the accepted range.
-        node.declare_parameter(name, defaults[name], descriptor)
-        values[name] = node.get_parameter(name).value
-    return RobotParameters.from_flat(values)
+        try:
+            value = node.declare_parameter(name, None, descriptor).value
+        except (InvalidParameterValueException, InvalidParameterTypeException) as error:
+            raise ParameterError(f"parameter '{name}' refused: expected {spec.accepted()} ({error})") from error
+        if value is not None:
+            values[name] = value
+    try:
+        return RobotParameters.from_flat(values)
+    except ParameterError as error:
+        if not values:
+            raise ParameterError(f"{error} -- no shared parameters at all: start the node with --ros-args "
+                                 "--params-file <install>/share/fpr_bringup/config/params.yaml") from error
+        raise
 
 
 def declare(node: Node, name: str, default, description: str, low: float | None = None,

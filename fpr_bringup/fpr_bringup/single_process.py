@@ -1,0 +1,62 @@
+"""The whole stack as nodes of one process on one executor: the fastest lockstep configuration on a small machine.
+
+The nodes are the same classes as the separate processes' (simulator, passive controller, three
+attitude controllers), constructed with their namespaces and parameter overrides and spun by
+one EventsExecutor, so messages stay in the process's DDS participant and no process switch sits
+between two hops.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import rclpy
+from rclpy.parameter import Parameter
+
+from fpr_control.attitude_controller_node import AttitudeControllerNode
+from fpr_control.passive_controller_node import PassiveControllerNode
+from fpr_control.ros_interface import make_executor
+from fpr_sim.simulator_node import SimulatorNode
+
+
+def build_nodes(simulator_parameters: dict, passive_parameters: dict | None = None) -> list:
+    """The five nodes; parameters as {name: value} overrides on top of the params file given to rclpy.init."""
+    def overrides(values: dict) -> list[Parameter]:
+        return [Parameter(name, value=value) for name, value in values.items()]
+
+    nodes = [PassiveControllerNode(parameter_overrides=overrides(passive_parameters or {}))]
+    nodes += [AttitudeControllerNode(namespace=f"/drone{index}",
+                                     parameter_overrides=[Parameter("drone_index", value=index)])
+              for index in (1, 2, 3)]
+    nodes.append(SimulatorNode(parameter_overrides=overrides(simulator_parameters)))
+    return nodes
+
+
+def run(params_file: str, steps: int, seed: int = 0, mission_file: str = "", timeout_s: float = 600.0,
+        on_progress: Callable[[int, float], None] | None = None) -> tuple[int, float]:
+    """Run `steps` lockstep steps; returns (steps done, wall seconds). rclpy is initialised and shut down here."""
+    rclpy.init(args=["--ros-args", "--params-file", params_file, "--log-level", "warn"])
+    try:
+        simulator_parameters = {"max_steps": int(steps), "seed": int(seed)}
+        if mission_file:
+            simulator_parameters["mission_file"] = mission_file
+        nodes = build_nodes(simulator_parameters, {"mission_file": mission_file} if mission_file else {})
+        simulator = nodes[-1]
+        executor = make_executor()
+        for node in nodes:
+            executor.add_node(node)
+        while not simulator.started:
+            executor.spin_once(timeout_sec=0.05)
+        start = last = time.monotonic()
+        while simulator.step < steps and time.monotonic() - start < timeout_s:
+            executor.spin_once(timeout_sec=0.1)
+            if on_progress and time.monotonic() - last > 1.0:
+                last = time.monotonic()
+                on_progress(simulator.step, last - start)
+        wall = time.monotonic() - start
+        done = simulator.step
+        for node in nodes:
+            node.destroy_node()
+        return done, wall
+    finally:
+        rclpy.try_shutdown()

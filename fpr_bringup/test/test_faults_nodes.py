@@ -1,0 +1,206 @@
+"""Fault injection against the real node processes: bad parameter files, bad messages, a dead controller in lockstep.
+
+Each case drives the executables that `ros2 run` would start and asserts the documented outcome
+(README, "Failure behaviour").
+"""
+import io
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fpr_control.config_files import config_path
+
+pytestmark = [pytest.mark.ros, pytest.mark.faults]
+
+INSTALL = Path(__file__).resolve().parents[2] / "install"
+EXECUTABLES = {"simulator": INSTALL / "fpr_sim/lib/fpr_sim/simulator",
+               "passive_controller": INSTALL / "fpr_control/lib/fpr_control/passive_controller",
+               "attitude_controller": INSTALL / "fpr_control/lib/fpr_control/attitude_controller"}
+
+
+def params_with(tmp_path: Path, change) -> Path:
+    document = yaml.safe_load(config_path("params.yaml").read_text())
+    change(document["/**"]["ros__parameters"])
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+BAD_FILES = {
+    "negative drone mass": (lambda p: p["drone"].__setitem__("mass", -1.5), "drone.mass"),
+    "leg shorter than the platform radius": (lambda p: p["geometry"].__setitem__("leg_length", 0.05),
+                                             "geometry.leg_length"),
+    "gain of the wrong sign": (lambda p: p["control"].__setitem__("kp", -4.0), "control.kp"),
+    "wrong type": (lambda p: p["control"].__setitem__("smc_lambda", "fifteen"), "control.smc_lambda"),
+    "missing key": (lambda p: p["control"].pop("kd"), "control.kd"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+@pytest.mark.parametrize("node", sorted(EXECUTABLES))
+def test_every_node_refuses_a_bad_parameter_file_naming_the_key(tmp_path, node, case):
+    change, key = BAD_FILES[case]
+    path = params_with(tmp_path, change)
+    result = subprocess.run([str(EXECUTABLES[node]), "--ros-args", "--params-file", str(path)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr[-2000:]
+    lines = [line for line in result.stderr.splitlines() if "refusing to start" in line]
+    assert len(lines) == 1 and key in lines[0], result.stderr[-2000:]
+    assert "Traceback" not in result.stderr
+
+
+@pytest.fixture
+def ros_node():
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node("fault_probe")
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def spin_until(node, condition, timeout: float) -> bool:
+    import rclpy
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if condition():
+            return True
+    return False
+
+
+def start(executable: str, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([str(EXECUTABLES[executable]), "--ros-args", "--params-file",
+                             str(config_path("params.yaml")), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def stop(process: subprocess.Popen) -> str:
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+    return process.communicate()[0]
+
+
+def diagnostics_of(node, name: str):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    latest = {}
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda message: latest.update({s.name: s for s in message.status if s.name == name}),
+                             10)
+    return latest
+
+
+def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, DroneState
+
+    from fpr_control.ros_interface import CONTROL_QOS, drone_topic
+
+    process = start("attitude_controller", "-p", "drone_index:=1")
+    try:
+        commands = []
+        ros_node.create_subscription(DroneCommand, drone_topic(1, "command"), commands.append, CONTROL_QOS)
+        status = diagnostics_of(ros_node, "fpr attitude controller 1")
+        state_publisher = ros_node.create_publisher(DroneState, drone_topic(1, "state"), CONTROL_QOS)
+        setpoint_publisher = ros_node.create_publisher(AttitudeSetpoint, drone_topic(1, "setpoint"), CONTROL_QOS)
+        assert spin_until(ros_node, lambda: state_publisher.get_subscription_count() > 0
+                          and setpoint_publisher.get_subscription_count() > 0 and commands is not None, 20)
+        time.sleep(0.5)
+        bad_state = DroneState(drone_index=1, step=1)
+        bad_state.eta = [float("nan"), 0.0, 0.0]
+        bad_setpoint = AttitudeSetpoint(drone_index=1, step=1)
+        bad_setpoint.thrust_world.z = float("inf")
+        state_publisher.publish(bad_state)
+        setpoint_publisher.publish(bad_setpoint)
+        good_state, good_setpoint = DroneState(drone_index=1, step=2), AttitudeSetpoint(drone_index=1, step=2)
+        good_setpoint.thrust_world.z = 20.0
+        state_publisher.publish(good_state)
+        setpoint_publisher.publish(good_setpoint)
+        assert spin_until(ros_node, lambda: any(c.step == 2 for c in commands), 10), "no answer to a valid step"
+        assert not any(c.step == 1 for c in commands)
+        answer = next(c for c in commands if c.step == 2)
+        assert np.isfinite(answer.thrust) and abs(answer.thrust - 20.0) < 1e-9
+        assert spin_until(ros_node, lambda: "fpr attitude controller 1" in status and
+                          int(dict((v.key, v.value) for v in status["fpr attitude controller 1"].values)
+                              ["rejected_inputs"]) >= 2, 5)
+        assert process.poll() is None
+    finally:
+        output = stop(process)
+    assert "Traceback" not in output
+
+
+def test_simulator_never_integrates_a_nan_command(ros_node):
+    from fpr_msgs.msg import DroneCommand, DroneState, RobotState
+
+    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC, drone_topic
+
+    process = start("simulator", "-p", "command_timeout_s:=0.3")
+    try:
+        truths = []
+        ros_node.create_subscription(RobotState, TRUTH_TOPIC, truths.append, CONTROL_QOS)
+        status = diagnostics_of(ros_node, "fpr simulator")
+        # Stand in for the controllers so that the simulator starts its lockstep.
+        ros_node.create_subscription(RobotState, "/fpr/state", lambda m: None, CONTROL_QOS)
+        for index in (1, 2, 3):
+            ros_node.create_subscription(DroneState, drone_topic(index, "state"), lambda m: None, CONTROL_QOS)
+        publishers = [ros_node.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS)
+                      for i in (1, 2, 3)]
+        assert spin_until(ros_node, lambda: len(truths) > 0, 30), "the simulator did not start"
+        for index, publisher in enumerate(publishers, start=1):
+            publisher.publish(DroneCommand(drone_index=index, step=0, thrust=float("nan")))
+        assert spin_until(ros_node, lambda: "fpr simulator" in status and status["fpr simulator"].level == b"\x02",
+                          10), "the stall was not reported as an error"
+        assert all(message.step == 0 for message in truths)  # never advanced on NaN
+        first = truths[0]
+        assert np.array_equal(truths[-1].q, first.q) and np.array_equal(truths[-1].q_dot, first.q_dot)
+        values = dict((v.key, v.value) for v in status["fpr simulator"].values)
+        assert int(values["rejected_inputs"]) >= 3 and "no command" in status["fpr simulator"].message
+        assert process.poll() is None
+    finally:
+        output = stop(process)
+    assert "Traceback" not in output
+
+
+def test_dead_controller_is_reported_and_a_restarted_one_resumes(tmp_path, ros_node):
+    from fpr_msgs.msg import RobotState
+
+    from fpr_bringup.launch_stack import Stack
+    from fpr_bringup.stack import StackOptions
+    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC
+
+    steps = []
+    ros_node.create_subscription(RobotState, TRUTH_TOPIC, lambda m: steps.append(m.step), CONTROL_QOS)
+    status = diagnostics_of(ros_node, "fpr simulator")
+    log = io.StringIO()
+    options = StackOptions(mission=str(config_path("mission_short.yaml")), log_level="warn")
+    nodes = [spec for spec in options.nodes() if spec.label != "drone2/attitude_controller"]
+    drone2 = next(spec for spec in options.nodes() if spec.label == "drone2/attitude_controller")
+    command = [str(EXECUTABLES["attitude_controller"]), *drone2.ros_args()]
+    with Stack(nodes, output=log, announce=log, monitor=False):
+        controller = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        assert spin_until(ros_node, lambda: steps and max(steps) > 100, 120), log.getvalue()[-2000:]
+        os.kill(controller.pid, signal.SIGKILL)
+        controller.wait(timeout=10)
+        killed_at = time.monotonic()
+        assert spin_until(ros_node, lambda: "fpr simulator" in status and status["fpr simulator"].level == b"\x02"
+                          and "[2]" in status["fpr simulator"].message, 10), "the dead controller was not reported"
+        assert time.monotonic() - killed_at < 4.0  # command_timeout_s (1 s) + one diagnostics period
+        stalled_at = max(steps)
+        restarted = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            assert spin_until(ros_node, lambda: max(steps) > stalled_at + 100, 60), "no progress after the restart"
+        finally:
+            stop(restarted)
