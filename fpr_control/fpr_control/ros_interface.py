@@ -9,12 +9,15 @@ Diagnostics and status use the default QoS at low rate.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
@@ -156,8 +159,16 @@ def make_executor():
 
 
 def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None) -> int:
-    """Build and spin one node; a configuration error (`refusals`) exits 2 with one clear line, before any output."""
-    rclpy.init(args=args)
+    """Build and spin one node; a configuration error (`refusals`) exits 2 with one clear line, before any output.
+
+    SIGINT and SIGTERM only raise a flag that the spin loop checks between callbacks: rclpy's own
+    handlers shut the context down at once, in the middle of whatever callback is running, which
+    then fails on an invalid context (exit 1 instead of a clean 0).
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     try:
         node = node_class()
     except refusals as error:
@@ -167,13 +178,12 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     executor = make_executor()
     executor.add_node(node)
     try:
-        # spin_once, not spin: the EventsExecutor's spin() does not return when SIGINT/SIGTERM
-        # shut the context down, spin_once raises ExternalShutdownException then.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
+    except ExternalShutdownException:
         pass
     finally:
+        executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

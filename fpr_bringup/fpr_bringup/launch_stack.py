@@ -1,0 +1,506 @@
+"""`fpr-launch`: start the fpr stack as separate processes, what `ros2 launch fpr_bringup fpr.launch.py` does on a full install.
+
+Every node of `fpr_bringup.stack.stack_description()` runs from `<prefix>/lib/<pkg>/<exe>` (the
+prefix found with ament_index `get_package_prefix`, as `ros2 run` does) with its namespace and the
+parameter file. Each output line (stdout and stderr of the node, merged) is printed prefixed with
+`[<node label>]`.
+
+Shutdown: Ctrl-C (SIGINT) or SIGTERM sends SIGINT to every node (the recorder last, once the
+nodes it records are down), waits up to `--shutdown-timeout` seconds, then SIGTERM, then SIGKILL (each node runs in its own process group, so a terminal's
+Ctrl-C reaches the nodes once, through the launcher). A second Ctrl-C skips the wait. The nodes
+also get SIGTERM if the launcher itself dies (Linux parent-death signal), so none is orphaned.
+
+If any node exits while the stack runs, the others are stopped and `fpr-launch` exits 1, naming the
+node and its exit code. Exit 0 after Ctrl-C / SIGTERM or `--duration`; 2 for bad options.
+
+`--duration S` stops the stack once S seconds of simulated time have passed, as reported by the
+passive controller's `/fpr/controller_status` (header stamp = step * dt, published every
+`status_every_steps` steps, 10 ms by default): that topic runs at 1/10 of the control rate, so
+watching it costs the machine far less than `/clock` would. `--until-done` stops it when that
+topic reports mission_state 'done'.
+
+Python API (used by the tests and `fpr-demo`):
+
+    with Stack(StackOptions(max_steps=2000).nodes()) as stack:   # start() on enter, stop() on exit
+        reason = stack.wait(timeout=30.0, sim_time=1.0)           # 'sim_time', 'done', 'died', 'stop', 'timeout'
+        print(stack.monitor.sim_time, stack.failure)              # failure: (label, returncode) or None
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import IO, Callable, Iterable, Sequence
+
+from .stack import NodeSpec, StackOptions, describe
+
+_PR_SET_PDEATHSIG = 1
+
+
+def executable_path(spec: NodeSpec) -> str:
+    """`<prefix of the package>/lib/<package>/<executable>`, as `ros2 run` finds it; FileNotFoundError if absent."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = get_package_prefix(spec.package)
+    except PackageNotFoundError as error:
+        raise FileNotFoundError(f"package '{spec.package}' of node '{spec.label}' not found in AMENT_PREFIX_PATH "
+                                f"(build the workspace and source scripts/env.sh)") from error
+    path = Path(prefix) / "lib" / spec.package / spec.executable
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise FileNotFoundError(f"executable of node '{spec.label}' not found: {path}")
+    return str(path)
+
+
+def child_environment(base: dict[str, str] | None = None) -> dict[str, str]:
+    env = dict(os.environ if base is None else base)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("PYTHONUNBUFFERED", "1")  # node output reaches the prefixer line by line
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
+
+
+def _exit_description(code: int | None) -> str:
+    if code is None:
+        return "still running"
+    if code < 0:
+        try:
+            return f"exit code {code} ({signal.Signals(-code).name})"
+        except ValueError:
+            return f"exit code {code}"
+    return f"exit code {code}"
+
+
+def _set_parent_death_signal() -> None:  # runs in the child between fork and exec
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the launcher's own clean-up still applies
+        pass
+
+
+class NodeProcess:
+    """One running node: its Popen, the thread prefixing its output, its last lines."""
+
+    def __init__(self, spec: NodeSpec, command: list[str]) -> None:
+        self.spec = spec
+        self.label = spec.label
+        self.command = command
+        self.process: subprocess.Popen | None = None
+        self.tail: collections.deque[str] = collections.deque(maxlen=20)
+        self.reader: threading.Thread | None = None
+        self.expected_exit = False  # set once we asked it to stop
+
+    @property
+    def pid(self) -> int | None:
+        return self.process.pid if self.process else None
+
+    @property
+    def returncode(self) -> int | None:
+        return self.process.poll() if self.process else None
+
+    def signal(self, signum: int) -> None:
+        """Signal the node's process group (the node and anything it started)."""
+        if self.process is None or self.process.poll() is not None:
+            return
+        try:
+            os.killpg(self.process.pid, signum)
+        except ProcessLookupError:
+            pass
+        except PermissionError:  # pragma: no cover
+            self.process.send_signal(signum)
+
+
+class Monitor:
+    """Watches /fpr/controller_status from a private rclpy context in a background thread."""
+
+    def __init__(self) -> None:
+        self.sim_time: float | None = None  # header stamp of the latest status (s)
+        self.step: int | None = None
+        self.mission_state: str = ""
+        self.mission_time: float = 0.0
+        self.first: tuple[float, float] | None = None  # (wall, sim) at the first status
+        self.last: tuple[float, float] | None = None  # (wall, sim) at the latest status
+        self.done_event = threading.Event()
+        self.updated = threading.Event()
+        self._context = None
+        self._executor = None
+        self._node = None
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        import rclpy
+        from fpr_msgs.msg import ControllerStatus
+        from rclpy.signals import SignalHandlerOptions
+
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        self._node = rclpy.create_node("fpr_launch_monitor", context=self._context,
+                                       start_parameter_services=False, enable_rosout=False)
+        self._node.create_subscription(ControllerStatus, "/fpr/controller_status", self._on_status, 10)
+        try:
+            from rclpy.experimental import EventsExecutor
+            self._executor = EventsExecutor(context=self._context)
+        except ImportError:  # pragma: no cover - older rclpy
+            from rclpy.executors import SingleThreadedExecutor
+            self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._thread = threading.Thread(target=self._spin, name="fpr-launch-monitor", daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self._context.ok():
+                self._executor.spin_once(timeout_sec=0.1)
+        except Exception:  # noqa: BLE001 - shutdown races end the thread, nothing else to do
+            pass
+
+    def _on_status(self, message) -> None:
+        now = time.monotonic()
+        sim = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        self.sim_time, self.step = sim, int(message.step)
+        self.mission_state, self.mission_time = message.mission_state, float(message.mission_time)
+        if self.first is None:
+            self.first = (now, sim)
+        self.last = (now, sim)
+        if message.mission_state == "done":
+            self.done_event.set()
+        self.updated.set()
+
+    def real_time_factor(self) -> float | None:
+        """Simulated seconds per wall second since the first status."""
+        if self.first is None or self.last is None or self.last[0] - self.first[0] < 1e-3:
+            return None
+        return (self.last[1] - self.first[1]) / (self.last[0] - self.first[0])
+
+    def stop(self) -> None:
+        if self._context is None:
+            return
+        try:
+            self._context.try_shutdown()
+        except Exception:  # noqa: BLE001
+            pass
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        try:
+            self._executor.shutdown()
+            self._node.destroy_node()
+        except Exception:  # noqa: BLE001
+            pass
+        self._context = None
+
+
+class Stack:
+    """The stack's processes: start(), wait(...), stop(); `failure` names the first node that died."""
+
+    def __init__(self, nodes: Sequence[NodeSpec], output: IO[str] | None = None, monitor: bool = True,
+                 shutdown_timeout: float = 10.0, env: dict[str, str] | None = None, prefix: bool = True,
+                 announce: IO[str] | None = None, stop_last: Iterable[str] = ("recorder",),
+                 resolve: Callable[[NodeSpec], str] | None = None) -> None:
+        self.specs = list(nodes)
+        self.resolve = resolve or executable_path  # NodeSpec -> path of its executable
+        self.stop_last = frozenset(stop_last)
+        labels = [spec.label for spec in self.specs]
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"node labels are not unique: {labels}")
+        self.output = output if output is not None else sys.stdout
+        self.announce = announce if announce is not None else sys.stderr
+        self.prefix = prefix
+        self.shutdown_timeout = shutdown_timeout
+        self.env = child_environment(env)
+        self.nodes: list[NodeProcess] = []
+        self.monitor: Monitor | None = Monitor() if monitor else None
+        self.failure: tuple[str, int] | None = None  # first node seen dead while running
+        self.dead: dict[str, int] = {}  # every node that exited unasked: label -> code
+        self.shutdown_report: dict[str, int | None] = {}
+        self.escalated: list[str] = []  # nodes that needed SIGTERM/SIGKILL
+        self.started_at: float | None = None
+        self._stop_requested = threading.Event()
+        self._hurry = threading.Event()
+        self._output_lock = threading.Lock()
+        self._stopped = False
+
+    # ------------------------------------------------------------------ life cycle
+    def start(self) -> "Stack":
+        commands = [(spec, spec.command(self.resolve(spec))) for spec in self.specs]  # all found, or none started
+        if self.monitor is not None:
+            self.monitor.start()
+        self.started_at = time.monotonic()
+        try:
+            for spec, command in commands:
+                node = NodeProcess(spec, command)
+                node.process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                                stderr=subprocess.STDOUT, env=self.env, process_group=0,
+                                                preexec_fn=_set_parent_death_signal, close_fds=True)
+                self.nodes.append(node)
+                node.reader = threading.Thread(target=self._pump, args=(node,), name=f"out-{node.label}",
+                                               daemon=True)
+                node.reader.start()
+                self._say(f"started {node.label} (pid {node.pid})")
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __enter__(self) -> "Stack":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    @property
+    def pids(self) -> dict[str, int]:
+        return {node.label: node.pid for node in self.nodes if node.pid is not None}
+
+    def node(self, label: str) -> NodeProcess:
+        for node in self.nodes:
+            if node.label == label:
+                return node
+        raise KeyError(label)
+
+    def request_stop(self) -> None:
+        """Ask wait() to return 'stop' (signal handlers call this; safe from any thread)."""
+        self._stop_requested.set()
+
+    def check(self) -> list[tuple[str, int]]:
+        """Nodes that exited unasked since the last call; records the first as `failure`."""
+        newly = []
+        for node in self.nodes:
+            code = node.returncode
+            if code is not None and not node.expected_exit and node.label not in self.dead:
+                self.dead[node.label] = code
+                newly.append((node.label, code))
+                if self.failure is None:
+                    self.failure = (node.label, code)
+        return newly
+
+    def wait(self, timeout: float | None = None, sim_time: float | None = None, until_done: bool = False,
+             poll: float = 0.05) -> str:
+        """Block until a node dies ('died'), stop is requested ('stop'), the simulated time reaches `sim_time`
+        ('sim_time'), the mission is done ('done', with until_done) or `timeout` wall seconds pass ('timeout')."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            for label, code in self.check():
+                self._say(f"node '{label}' died with {_exit_description(code)}")
+            if self.failure is not None:
+                return "died"
+            if self._stop_requested.is_set():
+                return "stop"
+            if self.monitor is not None:
+                if until_done and self.monitor.done_event.is_set():
+                    return "done"
+                if sim_time is not None and self.monitor.sim_time is not None and \
+                        self.monitor.sim_time >= sim_time - 1e-9:
+                    return "sim_time"
+            if deadline is not None and time.monotonic() >= deadline:
+                return "timeout"
+            time.sleep(poll)
+
+    def stop(self, timeout: float | None = None) -> dict[str, int | None]:
+        """SIGINT every running node, wait up to `timeout` (default shutdown_timeout), then SIGTERM, then SIGKILL.
+
+        Returns label -> exit code. Idempotent."""
+        if self._stopped:
+            return self.shutdown_report
+        self._stopped = True
+        timeout = self.shutdown_timeout if timeout is None else timeout
+        self.check()
+        running = [node for node in self.nodes if node.returncode is None]
+        first = [node for node in running if node.label not in self.stop_last]
+        last = [node for node in running if node.label in self.stop_last]
+        for wave in (first, last):  # e.g. the recorder after the nodes it records
+            for node in wave:
+                node.expected_exit = True
+                node.signal(signal.SIGINT)
+            self._wait_all(wave, timeout, interruptible=True)
+        for signum, grace in ((signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            left = [node for node in running if node.returncode is None]
+            if not left:
+                break
+            for node in left:
+                node.expected_exit = True
+                if node.label not in self.escalated:
+                    self.escalated.append(node.label)
+                self._say(f"{node.label} did not stop; sending {signal.Signals(signum).name}")
+                node.signal(signum)
+            self._wait_all(left, grace)
+        for node in self.nodes:
+            if node.reader is not None:
+                node.reader.join(timeout=2.0)
+        if self.monitor is not None:
+            self.monitor.stop()
+        self.shutdown_report = {node.label: node.returncode for node in self.nodes}
+        for node in running:
+            code = node.returncode
+            if code not in (0, -signal.SIGINT, 128 + signal.SIGINT) and node.label not in self.escalated:
+                self._say(f"warning: {node.label} exited with {_exit_description(code)} on shutdown")
+        return self.shutdown_report
+
+    def _wait_all(self, nodes: Iterable[NodeProcess], timeout: float, interruptible: bool = False) -> None:
+        deadline = time.monotonic() + timeout
+        for node in nodes:
+            while node.returncode is None and time.monotonic() < deadline:
+                if interruptible and self._hurry.is_set():
+                    return
+                time.sleep(0.02)
+
+    def hurry(self) -> None:
+        """A second Ctrl-C during stop(): skip the rest of the SIGINT grace period."""
+        self._hurry.set()
+
+    @property
+    def returncode(self) -> int:
+        """0 if no node died while running, else 1."""
+        return 0 if self.failure is None else 1
+
+    def failure_message(self) -> str:
+        if self.failure is None:
+            return ""
+        label, code = self.failure
+        message = f"node '{label}' died with {_exit_description(code)}"
+        node = self.node(label)
+        if node.tail:
+            message += f"; its last output: {node.tail[-1]}"
+        others = [f"'{other}' ({_exit_description(c)})" for other, c in self.dead.items() if other != label]
+        if others:
+            message += f"; also exited: {', '.join(others)}"
+        return message
+
+    # ------------------------------------------------------------------ output
+    def _pump(self, node: NodeProcess) -> None:
+        stream = node.process.stdout
+        prefix = f"[{node.label}] " if self.prefix else ""
+        for raw in iter(stream.readline, b""):
+            line = raw.decode("utf-8", errors="replace").rstrip("\r\n")
+            node.tail.append(line)
+            with self._output_lock:
+                try:
+                    self.output.write(prefix + line + "\n")
+                    self.output.flush()
+                except (ValueError, OSError):  # output closed: keep draining the pipe
+                    pass
+        stream.close()
+
+    def _say(self, text: str) -> None:
+        with self._output_lock:
+            try:
+                self.announce.write(f"[fpr-launch] {text}\n")
+                self.announce.flush()
+            except (ValueError, OSError):
+                pass
+
+
+# ---------------------------------------------------------------------- command line
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fpr-launch", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog="Exit status: 0 after Ctrl-C/SIGTERM/--duration, 1 if a node died, "
+                                            "2 for bad options.")
+    parser.add_argument("--params", type=Path, default=None,
+                        help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
+    parser.add_argument("--mission", type=Path, default=None,
+                        help="mission YAML for the simulator's start and the passive controller "
+                             "(default: fpr_bringup/config/mission_paper.yaml)")
+    parser.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
+    parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
+    parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
+    parser.add_argument("--free-running", action="store_true",
+                        help="simulator on a wall timer instead of lockstep")
+    parser.add_argument("--max-steps", type=int, default=0,
+                        help="the simulator stops stepping after N steps (nodes stay up; 0 = unlimited)")
+    parser.add_argument("--record", type=Path, default=None, metavar="DIR",
+                        help="also start the recorder, writing an MCAP rosbag2 folder DIR (must not exist)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="stop after S seconds of simulated time (from /fpr/controller_status)")
+    parser.add_argument("--until-done", action="store_true",
+                        help="stop when /fpr/controller_status reports mission_state 'done'")
+    parser.add_argument("--use-sim-time", action="store_true", help="controllers and recorder follow /clock")
+    parser.add_argument("--log-level", default="", help="ROS log level of every node (e.g. warn)")
+    parser.add_argument("--shutdown-timeout", type=float, default=10.0,
+                        help="seconds to wait after SIGINT before SIGTERM/SIGKILL (default 10)")
+    parser.add_argument("--list", action="store_true", help="print the stack (nodes, parameters) and exit")
+    return parser
+
+
+def options_from_args(args: argparse.Namespace) -> StackOptions:
+    return StackOptions(mission=str(args.mission) if args.mission else "", seed=args.seed, noise=not args.no_noise,
+                        drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
+                        record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
+                        log_level=args.log_level)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.duration is not None and not args.duration > 0:
+        parser.error("--duration must be positive")
+    if args.max_steps < 0:
+        parser.error("--max-steps must be >= 0")
+    for option, path in (("--params", args.params), ("--mission", args.mission)):
+        if path is not None and not path.is_file():
+            parser.error(f"{option}: no such file: {path}")
+    if args.record is not None and args.record.exists():
+        parser.error(f"--record: {args.record} exists already (rosbag2 refuses to overwrite a recording)")
+    try:
+        nodes = options_from_args(args).nodes(args.params)
+    except (FileNotFoundError, ValueError) as error:
+        print(f"fpr-launch: {error}", file=sys.stderr)
+        return 2
+    if args.list:
+        print(describe(nodes))
+        for spec in nodes:
+            try:
+                print(f"{spec.label}: {' '.join(spec.command(executable_path(spec)))}")
+            except FileNotFoundError as error:
+                print(f"{spec.label}: {error}")
+        return 0
+
+    stack = Stack(nodes, monitor=args.duration is not None or args.until_done,
+                  shutdown_timeout=args.shutdown_timeout)
+    signals_seen = []
+
+    def on_signal(signum, _frame) -> None:
+        signals_seen.append(signum)
+        if len(signals_seen) == 1:
+            stack.request_stop()
+        else:
+            stack.hurry()
+
+    previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            stack.start()
+        except FileNotFoundError as error:
+            print(f"fpr-launch: {error}", file=sys.stderr)
+            return 2
+        reason = stack.wait(sim_time=args.duration, until_done=args.until_done)
+        if reason == "died":
+            stack._say(f"{stack.failure_message()}; stopping the others")
+        elif reason == "stop":
+            stack._say(f"{signal.Signals(signals_seen[0]).name} received; stopping the stack")
+        elif reason in ("sim_time", "done"):
+            stack._say(f"simulated time {stack.monitor.sim_time:.3f} s"
+                       + (" (mission done)" if reason == "done" else "") + "; stopping the stack")
+    finally:
+        stack.stop()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    if stack.failure is not None:
+        print(f"fpr-launch: {stack.failure_message()}", file=sys.stderr)
+        return 1
+    if stack.escalated:
+        stack._say(f"stopped, but {', '.join(stack.escalated)} needed SIGTERM/SIGKILL")
+    else:
+        stack._say("all nodes stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""The fpr stack for `ros2 launch fpr_bringup fpr.launch.py` on a full ROS 2 Jazzy install.
+
+Built from `fpr_bringup.stack` (the same description `fpr-launch` starts), so the two cannot drift.
+Arguments (all optional):
+
+    params_file:=FILE    ROS 2 parameter file (default: the shipped config/params.yaml)
+    mission:=FILE        mission YAML for the simulator and the passive controller (default: mission_paper.yaml)
+    seed:=0  noise:=true  drag:=true  lockstep:=true  max_steps:=0
+    record:=DIR          also start the recorder (MCAP in rosbag2 layout) writing to DIR
+    use_sim_time:=false  log_level:=     (e.g. log_level:=warn)
+
+Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_bringup)/share/fpr_bringup/config/mission_short.yaml record:=/tmp/run1
+"""
+from fpr_bringup.stack import NodeSpec, StackOptions
+
+# name -> (default, description); every value arrives as a string
+LAUNCH_ARGUMENTS = {
+    "params_file": ("", "ROS 2 parameter file ('' = fpr_bringup/config/params.yaml)"),
+    "mission": ("", "mission YAML ('' = fpr_bringup/config/mission_paper.yaml)"),
+    "seed": ("0", "measurement-noise seed"),
+    "noise": ("true", "measurement noise of section V"),
+    "drag": ("true", "drag of eq. (42)"),
+    "lockstep": ("true", "lockstep (true) or free-running (false) simulator"),
+    "max_steps": ("0", "the simulator stops stepping after N steps (0 = never)"),
+    "record": ("", "recording folder ('' = no recorder)"),
+    "use_sim_time": ("false", "controllers and recorder follow /clock"),
+    "log_level": ("", "ROS log level of every node ('' = default)"),
+}
+
+
+def _flag(text: str) -> bool:
+    value = str(text).strip().lower()
+    if value in ("true", "1", "yes", "on"):
+        return True
+    if value in ("false", "0", "no", "off"):
+        return False
+    raise ValueError(f"expected true or false, got '{text}'")
+
+
+def stack_options(configuration: dict) -> tuple[StackOptions, str]:
+    """StackOptions and params file from the launch configurations (strings)."""
+    value = {name: str(configuration.get(name, default)) for name, (default, _) in LAUNCH_ARGUMENTS.items()}
+    options = StackOptions(mission=value["mission"], seed=int(value["seed"]), noise=_flag(value["noise"]),
+                           drag=_flag(value["drag"]), lockstep=_flag(value["lockstep"]),
+                           max_steps=int(value["max_steps"]), record=value["record"],
+                           use_sim_time=_flag(value["use_sim_time"]), log_level=value["log_level"])
+    return options, value["params_file"]
+
+
+def launch_node(spec: NodeSpec):
+    """A launch_ros Node for one NodeSpec of the stack."""
+    from launch_ros.actions import Node
+
+    return Node(package=spec.package, executable=spec.executable, name=spec.name,
+                namespace=spec.namespace or None, parameters=[*spec.params_files, spec.parameter_dict],
+                ros_arguments=list(spec.ros_arguments), output="screen", emulate_tty=True)
+
+
+def _nodes(context, *_args, **_kwargs):
+    options, params_file = stack_options(context.launch_configurations)
+    return [launch_node(spec) for spec in options.nodes(params_file or None)]
+
+
+def generate_launch_description():
+    from launch import LaunchDescription
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+
+    arguments = [DeclareLaunchArgument(name, default_value=default, description=description)
+                 for name, (default, description) in LAUNCH_ARGUMENTS.items()]
+    return LaunchDescription([*arguments, OpaqueFunction(function=_nodes)])

@@ -1,0 +1,251 @@
+"""The recorder: schema text, the rosbag2 MCAP layout, and a live record / read-back of fpr messages."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytestmark = pytest.mark.ros
+
+N_MESSAGES = 300
+TOPICS = {"/fpr/state_truth": "fpr_msgs/msg/RobotState", "/fpr/reference": "fpr_msgs/msg/PassiveReference",
+          "/fpr/controller_status": "fpr_msgs/msg/ControllerStatus", "/drone2/command": "fpr_msgs/msg/DroneCommand",
+          "/clock": "rosgraph_msgs/msg/Clock"}
+
+
+def recorder_executable() -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "recorder")
+
+
+# ---------------------------------------------------------------------- messages of each topic
+def make_messages(k: int) -> dict:
+    from builtin_interfaces.msg import Time
+    from fpr_msgs.msg import ControllerStatus, DroneCommand, PassiveReference, RobotState
+    from rosgraph_msgs.msg import Clock
+
+    stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
+    state = RobotState(step=k, q=[k + 0.01 * i for i in range(18)], q_dot=[-k - 0.5 * i for i in range(18)])
+    state.header.stamp, state.header.frame_id = stamp, "world"
+    reference = PassiveReference(step=k, q_p=[0.1 * i + k for i in range(9)], q_p_dot=[1e-3 * k] * 9,
+                                 q_p_ddot=[-1e-6 * k * i for i in range(9)])
+    reference.header.stamp = stamp
+    status = ControllerStatus(step=k, mission_state=("running", "done")[k % 2], mission_time=k * 1e-3,
+                              singularity_margin=0.5 + k, thrust_saturated=[k % 2 == 0, True, False],
+                              tracking_error=[1e-4 * i * k for i in range(9)])
+    status.header.stamp = stamp
+    command = DroneCommand(step=k, drone_index=2, thrust=10.0 + k * 1e-3, eta_desired=[0.1, -0.2, 1e-3 * k],
+                           eta_dot_desired=[k, 0.0, -k], saturated=bool(k % 3 == 0))
+    command.header.stamp, command.header.frame_id = stamp, "drone2"
+    command.torque.x, command.torque.y, command.torque.z = 1e-3 * k, -2e-3 * k, 0.25
+    return {"/fpr/state_truth": state, "/fpr/reference": reference, "/fpr/controller_status": status,
+            "/drone2/command": command, "/clock": Clock(clock=stamp)}
+
+
+def assert_same(original, decoded, path: str = "") -> None:
+    """Field-by-field comparison of an rclpy message and an mcap_ros2 decoded message."""
+    for field in original.get_fields_and_field_types():
+        value, other = getattr(original, field), getattr(decoded, field)
+        if hasattr(value, "get_fields_and_field_types"):
+            assert_same(value, other, f"{path}{field}.")
+        elif isinstance(value, (str, bool, int, float)):
+            assert other == value, f"{path}{field}: {other!r} != {value!r}"
+        else:  # arrays (numpy or list)
+            assert [type(v)(o) for v, o in zip(list(value), list(other))] == list(value), f"{path}{field}"
+            assert len(list(other)) == len(list(value)), f"{path}{field} length"
+
+
+# ---------------------------------------------------------------------- in-process (no nodes)
+def test_schema_text_holds_every_dependency_in_ros2msg_layout():
+    from fpr_bringup.recorder_node import KNOWN_TYPES, SEPARATOR, message_definition
+    from mcap_ros2._dynamic import generate_dynamic
+
+    text = message_definition("fpr_msgs/msg/DroneCommand")
+    assert text.startswith("# Input of one drone")
+    for dependency in ("std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Vector3"):
+        assert f"{SEPARATOR}\nMSG: {dependency}\n" in text
+    assert text.count("MSG: ") == 3
+    for type_name in set(KNOWN_TYPES.values()):
+        assert type_name in generate_dynamic(type_name, message_definition(type_name)), type_name
+
+
+def test_bag_writer_round_trip_and_metadata(tmp_path):
+    from rclpy.serialization import serialize_message
+
+    from fpr_bringup.recorder_node import BagWriter, read_metadata, read_recording
+
+    bag = BagWriter(tmp_path / "bag")
+    for topic, type_name in TOPICS.items():
+        bag.add_topic(topic, type_name)
+    sent = []
+    for k in range(20):
+        for topic, message in make_messages(k).items():
+            bag.write(topic, serialize_message(message), log_time=1_000 + k, publish_time=k)
+            sent.append((topic, message))
+    bag.close()
+    assert sorted(p.name for p in (tmp_path / "bag").iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+    received = read_recording(tmp_path / "bag")
+    assert {topic: len(v) for topic, v in received.items()} == {topic: 20 for topic in TOPICS}
+    for topic in TOPICS:
+        originals = [m for t, m in sent if t == topic]
+        for original, (log_time, decoded) in zip(originals, received[topic]):
+            assert_same(original, decoded)
+    metadata = read_metadata(tmp_path / "bag")
+    assert metadata["message_count"] == 20 * len(TOPICS) and metadata["storage_identifier"] == "mcap"
+    with pytest.raises(Exception, match="not empty"):
+        BagWriter(tmp_path / "bag")
+
+
+# ---------------------------------------------------------------------- a live recorder node
+@pytest.fixture
+def ros_context():
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+def start_recorder(folder: Path, topics, *extra: str) -> subprocess.Popen:
+    entries = "[" + ", ".join(f"'{topic}'" for topic in topics) + "]"
+    return subprocess.Popen([recorder_executable(), "--ros-args", "-p", f"output:={folder}", "-p",
+                             f"topics:={entries}", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+
+
+def stop(process: subprocess.Popen, signum=signal.SIGINT, timeout: float = 20.0) -> tuple[int, str]:
+    process.send_signal(signum)
+    try:
+        out, err = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        out, err = process.communicate()
+        raise AssertionError(f"recorder did not stop within {timeout} s:\n{err}")
+    return process.returncode, out + err
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
+    import rclpy
+    from fpr_control.ros_interface import CONTROL_QOS
+    from mcap.reader import make_reader
+
+    from fpr_bringup.recorder_node import read_metadata, read_recording
+
+    folder = tmp_path / "recording"
+    recorder = start_recorder(folder, TOPICS)
+    node = rclpy.create_node("recorder_test_publisher", context=ros_context)
+    try:
+        samples = make_messages(0)
+        publishers = {topic: node.create_publisher(type(samples[topic]), topic,
+                                                   CONTROL_QOS if topic in ("/fpr/state_truth", "/fpr/reference",
+                                                                            "/drone2/command") else 10)
+                      for topic in TOPICS}
+        deadline = time.monotonic() + 60
+        while any(p.get_subscription_count() == 0 for p in publishers.values()):
+            assert recorder.poll() is None, recorder.communicate()
+            assert time.monotonic() < deadline, "the recorder never subscribed"
+            time.sleep(0.05)
+        time.sleep(0.5)  # matching both ways
+        wall_start = time.time_ns()
+        sent = {topic: [] for topic in TOPICS}
+        for k in range(N_MESSAGES):
+            for topic, message in make_messages(k).items():
+                publishers[topic].publish(message)
+                sent[topic].append(message)
+            if k % 20 == 0:
+                time.sleep(0.002)
+        time.sleep(1.5)
+        wall_end = time.time_ns()
+    finally:
+        node.destroy_node()
+        code, output = stop(recorder, signum)
+    assert code == 0, output
+
+    metadata = read_metadata(folder)
+    assert metadata["version"] >= 8 and metadata["storage_identifier"] == "mcap"
+    assert metadata["relative_file_paths"] == ["recording_0.mcap"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in metadata["topics_with_message_count"]}
+    assert counts == {topic: N_MESSAGES for topic in TOPICS}
+    types_ = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in metadata["topics_with_message_count"]}
+    assert types_ == TOPICS
+    for entry in metadata["topics_with_message_count"]:
+        assert entry["topic_metadata"]["serialization_format"] == "cdr"
+        assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+        assert yaml.safe_load(entry["topic_metadata"]["offered_qos_profiles"])[0]["reliability"] == 1
+    assert metadata["message_count"] == N_MESSAGES * len(TOPICS)
+    assert metadata["files"][0]["message_count"] == metadata["message_count"]
+
+    received = read_recording(folder)
+    for topic in TOPICS:
+        assert len(received[topic]) == N_MESSAGES, topic
+        for original, (log_time, decoded) in zip(sent[topic], received[topic]):
+            assert_same(original, decoded, f"{topic}: ")
+            assert wall_start <= log_time <= wall_end
+
+    with open(folder / "recording_0.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count == metadata["message_count"]
+        assert {s.name: s.encoding for s in summary.schemas.values()} == {t: "ros2msg" for t in TOPICS.values()}
+        assert all(c.message_encoding == "cdr" for c in summary.channels.values())
+        for _schema, channel, message in reader.iter_messages(topics=["/fpr/state_truth", "/clock"]):
+            step_ns = (message.sequence - 1) * 1_000_000  # the k-th message has stamp k ms
+            assert message.publish_time == step_ns  # header stamp (sim time), not the receive time
+
+
+@pytest.mark.timeout(60)
+def test_recorder_refuses_a_folder_holding_files(tmp_path):
+    folder = tmp_path / "busy"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("keep me")
+    process = subprocess.run([recorder_executable(), "--ros-args", "-p", f"output:={folder}"],
+                             capture_output=True, text=True, timeout=50)
+    assert process.returncode == 2
+    assert process.stderr.strip().splitlines()[-1].startswith("recorder: refusing to start:")
+    assert (folder / "notes.txt").read_text() == "keep me"
+
+
+# ---------------------------------------------------------------------- fpr-demo's run record from a recording
+def test_demo_joins_the_recorded_topics_by_step():
+    from types import SimpleNamespace as S
+
+    import numpy as np
+
+    from fpr_bringup.demo import build_record, check_steps, recorded_real_time_factor
+
+    def command(step, index):
+        return S(step=step, eta_desired=[index, step, -step], thrust=10.0 * index + step,
+                 torque=S(x=step, y=index, z=-1.0))
+
+    messages = {
+        # step 3 re-sent (first wins), step 5 missing a command, out-of-order arrivals on one topic
+        "/fpr/state_truth": [(1_000_000_000 + 2_000_000 * k, S(step=k, q=[k + 0.1 * i for i in range(18)]))
+                             for k in (0, 1, 2, 3, 3, 4, 5, 6)],
+        "/fpr/reference": [(0, S(step=k, q_p=[-k] * 9)) for k in (1, 0, 2, 3, 4, 5, 6)],
+        **{f"/drone{i}/command": [(0, command(k, i)) for k in range(7) if not (i == 2 and k == 5)]
+           for i in (1, 2, 3)},
+    }
+    messages["/fpr/state_truth"][4][1].q = [99.0] * 18  # the re-sent copy must not replace the first
+    record, steps, counts = build_record(messages, dt=1e-3, limit_s=None)
+    assert steps == [0, 1, 2, 3, 4, 6]
+    assert check_steps(steps).startswith("1 gap(s)")
+    row = steps.index(3)
+    assert record.time[row] == pytest.approx(3e-3)
+    assert record.coordinates[row, 1] == pytest.approx(3.1)
+    assert np.all(record.reference[row] == -3)
+    assert list(record.attitude_setpoint[row]) == [1, 3, -3, 2, 3, -3, 3, 3, -3]
+    assert list(record.thrust[row]) == [13.0, 23.0, 33.0]
+    assert record.torque[row].tolist() == [[3, 1, -1], [3, 2, -1], [3, 3, -1]]
+    record, steps, _ = build_record(messages, dt=1e-3, limit_s=3e-3)
+    assert steps == [0, 1, 2] and check_steps(steps) == ""
+    # states logged 2 ms of wall clock apart for 1 ms steps: half real time
+    assert recorded_real_time_factor(messages, 1e-3) == pytest.approx(0.5)
