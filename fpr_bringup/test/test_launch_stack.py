@@ -64,10 +64,12 @@ def test_options_reach_the_right_nodes(tmp_path):
                            record=str(tmp_path / "rec"), use_sim_time=True, log_level="warn")
     nodes = {n.label: n for n in options.nodes("/tmp/p.yaml")}
     assert list(nodes) == LABELS + ["recorder"]
-    assert nodes["simulator"].parameter_dict == {"lockstep": False, "seed": 7, "noise": False, "drag": False,
-                                                 "max_steps": 200, "mission_file": str(mission)}
-    assert nodes["passive_controller"].parameter_dict == {"mission_file": str(mission), "use_sim_time": True}
-    assert nodes["drone3/attitude_controller"].parameter_dict == {"drone_index": 3, "use_sim_time": True}
+    off = {"disturbance.noise_amplitude": 0.0, "disturbance.rate_noise_amplitude": 0.0,
+           "disturbance.drag": [0.0, 0.0, 0.0]}  # shared parameters: every node sees them
+    assert nodes["simulator"].parameter_dict == {**off, "lockstep": False, "seed": 7, "max_steps": 200,
+                                                 "mission_file": str(mission)}
+    assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True}
+    assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True}
     assert nodes["recorder"].parameter_dict["output"] == str(tmp_path / "rec")
     assert all(n.ros_arguments == ("--log-level", "warn") for n in nodes.values())
     assert "use_sim_time" not in nodes["simulator"].parameter_dict  # the clock source runs on the wall clock
