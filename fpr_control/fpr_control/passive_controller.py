@@ -48,6 +48,19 @@ def thrust_for_acceleration(model: ReducedModel, jacobian: np.ndarray, passive_c
     return thrusts
 
 
+FEEDFORWARD_PERIOD_S = 0.005
+
+
+def hover_setpoint(params: RobotParameters, model: ReducedModel, passive_coordinates: np.ndarray) -> np.ndarray:
+    """Drone angles (3, 3) whose thrusts hold q_p at rest: eq. (26) with nu_1 = 0, then eqs. (28)-(29)."""
+    thrusts = thrust_for_acceleration(model, np.empty((9, 9)), passive_coordinates, np.zeros(9), np.zeros(9))
+    thrusts, _ = saturate_thrust(thrusts.reshape(3, 3), params.min_thrust_z, params.max_thrust)
+    angles = np.empty((3, 3))
+    angles[:, 0], angles[:, 1] = desired_roll_pitch(thrusts)
+    angles[:, 2] = params.yaw_reference
+    return angles
+
+
 class AttitudeFeedforward:
     """Desired drone angles along the mission's reference, tabulated at the control rate, and their derivatives.
 
@@ -57,7 +70,9 @@ class AttitudeFeedforward:
     """
 
     def __init__(self, mission: Mission, model: ReducedModel, params: RobotParameters) -> None:
-        self.dt = params.dt
+        # The reference is a 9th-degree polynomial per segment: a 5 ms table resolves its angle
+        # derivatives to far below the noise, at a tenth of the cost of one entry per control step.
+        self.dt = FEEDFORWARD_PERIOD_S
         times = np.arange(0.0, mission.duration + 2.0 * self.dt, self.dt)
         reference = mission.evaluate(times, order=2)
         jacobian = np.empty((9, 9))

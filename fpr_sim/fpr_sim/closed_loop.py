@@ -13,7 +13,8 @@ import numpy as np
 
 from fpr_control.attitude_controller import AttitudeController
 from fpr_control.parameters import RobotParameters
-from fpr_control.passive_controller import PassiveController
+from fpr_control.passive_controller import PassiveController, hover_setpoint
+from fpr_control.reduced_model import ReducedModel
 from fpr_control.trajectory import Mission, check_mission
 
 from .noise import MeasurementNoise
@@ -21,15 +22,10 @@ from .plant import Plant
 from .report import RunRecord
 
 
-def hover_attitudes(params: RobotParameters, mission: Mission) -> np.ndarray:
-    """Drone angles (3, 3) that realise the static thrusts holding the mission's start configuration."""
-    controller = PassiveController(params.replace(drag_compensation=0.0), mission)
-    return controller.update(0.0, np.concatenate([mission.start, np.zeros(9)]), np.zeros(18)).eta.copy()
-
-
 def initial_coordinates(params: RobotParameters, mission: Mission) -> tuple[np.ndarray, np.ndarray]:
     """The robot at rest at the mission's start, drones tilted to their hover thrust directions."""
-    return np.concatenate([mission.start, hover_attitudes(params, mission).ravel()]), np.zeros(18)
+    hover = hover_setpoint(params, ReducedModel(params), mission.start)
+    return np.concatenate([mission.start, hover.ravel()]), np.zeros(18)
 
 
 @dataclass
