@@ -126,7 +126,7 @@ class VehicleConfig:
 
 
 # name: (low, high, unit) of every numeric bridge parameter; bounds are inclusive.
-_BRIDGE_RANGES: dict[str, tuple[float, float, str]] = {
+BRIDGE_RANGES: dict[str, tuple[float, float, str]] = {
     "setpoint_rate_hz": (5.0, 250.0, " Hz"),  # PX4 needs > 2 Hz; 5 Hz leaves margin
     "heartbeat_rate_hz": (1.0, 10.0, " Hz"),  # MAVLink heartbeat protocol: at least 1 Hz
     "link_timeout_s": (0.2, 30.0, " s"),
@@ -142,7 +142,7 @@ _BRIDGE_RANGES: dict[str, tuple[float, float, str]] = {
     "source_system": (1, 255, ""),
     "source_component": (1, 255, ""),
 }
-_INTEGER_KEYS = {"command_attempts", "source_system", "source_component"}
+INTEGER_KEYS = {"command_attempts", "source_system", "source_component"}
 _PREFIX = "mavlink_bridge."
 
 
@@ -180,8 +180,8 @@ class BridgeConfig:
     source_component: int = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
 
     def __post_init__(self) -> None:
-        for key, (low, high, unit) in _BRIDGE_RANGES.items():
-            value = _checked_number(getattr(self, key), _PREFIX + key, low, high, unit, key in _INTEGER_KEYS)
+        for key, (low, high, unit) in BRIDGE_RANGES.items():
+            value = _checked_number(getattr(self, key), _PREFIX + key, low, high, unit, key in INTEGER_KEYS)
             object.__setattr__(self, key, value)
         if self.setpoint_mode not in SETPOINT_MODES:
             raise ValueError(f"{_PREFIX}setpoint_mode = {self.setpoint_mode!r}: "

@@ -1,0 +1,679 @@
+"""The MAVLink bridge node (`mavlink_bridge`): a thin ROS 2 shell around `bridge_core.BridgeCore`.
+
+It flies the suite's controllers on up to three PX4 autopilots (SITL first, then real vehicles):
+
+    /droneN/command (fpr_msgs/DroneCommand, CONTROL_QOS)  --validate--> BridgeCore.on_command
+        --> SET_ATTITUDE_TARGET to vehicle N (attitude from eta_desired, thrust from u1 through the
+            vehicle's thrust model; in setpoint_mode 'attitude_rates' also the body-rate feedforward
+            omega_FLU = T(eta_desired) @ eta_dot_desired, eq. 20)
+    vehicle N telemetry (HEARTBEAT, ATTITUDE_QUATERNION, LOCAL_POSITION_NED / ODOMETRY, SYS_STATUS)
+        --> /droneN/telemetry/pose      geometry_msgs/PoseStamped   ENU position, FLU-body attitude, frame 'world'
+            /droneN/telemetry/twist     geometry_msgs/TwistStamped  frame 'world': linear = ENU velocity,
+                                                                    angular = angular velocity in the world frame
+                                                                    (R @ omega_FLU), so both parts are in one frame
+            /droneN/telemetry/battery   sensor_msgs/BatteryState    (current < 0 when discharging, the ROS sign)
+            /droneN/telemetry/state     fpr_msgs/DroneState         position, velocity, eta, eta_dot = T(eta)^-1 omega;
+                                                                    step = running count per drone
+            /droneN/link_status         fpr_msgs/LinkStatus         at status_rate_hz, and at once on a change of
+                                                                    connection, arming, mode or failsafe state;
+                                                                    heartbeat_age = inf before the first heartbeat
+            /diagnostics                one status per vehicle (link, mode, failsafe, rate, counters) + the node's
+    /fpr/vehicle_command (fpr_msgs/srv/VehicleCommand): arm, disarm, offboard_start, offboard_stop, land,
+        emergency_stop for drone 1..3 or 0 = all; answers when every addressed vehicle's COMMAND_ACK arrived
+        (or the core's retries timed out). `force` forces disarm / turns emergency_stop into a forced disarm;
+        the core's pre-checks (fresh link for arm, > stream_before_offboard_s of fresh setpoints for offboard)
+        are never skipped.
+
+Executors (why this node does not use `ros_interface.run_node` as is): a service answer must wait for
+COMMAND_ACKs, up to ack_timeout_s * command_attempts (3 s by default), while the commands must keep flowing --
+the bridge's failsafe trips after command_stale_ms (200 ms). rclpy's EventsExecutor (run_node's choice) supports
+neither coroutine service callbacks (it sends the coroutine object back as the response: TypeError) nor guard
+conditions ("Guard conditions not supported"), so "an async callback awaiting an rclpy Future completed from the
+core's done-callback" cannot work there; and one MultiThreadedExecutor for everything was measured too slow: the
+Python executor rebuilds its wait set of ~40 entities (publishers' event handlers included) for every callback,
+which delayed 100 Hz commands by more than 200 ms now and then on a loaded 2-core machine, tripping the failsafe.
+So `main` runs two executors: this node (commands, telemetry, status, diagnostics) on the EventsExecutor in the
+main thread, exactly as run_node does, and the service on a small helper node (`<name>_commands`, no parameters,
+no command-line remapping) on a MultiThreadedExecutor in a second thread, in a reentrant callback group, where a
+callback may block on the core's concurrent.futures (bounded wait) without holding up the command path, and an
+emergency_stop is not queued behind a slow arm.
+
+Time: link timing (heartbeat age, stale commands, setpoint schedule) is the core's monotonic clock, never ROS
+time; this node's timers run on the steady clock too, so status and telemetry keep flowing when the rest of
+the stack runs on a paused simulated clock. Header stamps use the node clock (ROS time, honours use_sim_time),
+back-dated by the sample's age on the monotonic clock.
+
+Parameters (all read-only, loaded from fpr_bringup/config/mavlink_bridge.yaml; see that file): vehicle_count,
+every BridgeConfig key under the same name (setpoint_rate_hz, setpoint_mode, ..., see bridge_core), the global
+signing_key_file, and per vehicle `vehicleN.{connection, system_id, component_id, signing_key_file,
+failsafe_hover_force_N, thrust_model.{model, max_thrust_N, hover_throttle, mass_kg}}`. A missing or implausible
+value -- above all a missing or implausible thrust scaling -- is a start-up refusal: exit status 2 and one line
+on stderr naming the parameter and its accepted range, before anything is published or sent.
+
+Signing keys are read from files only: a ROS parameter is readable by every node of the graph through the
+parameter services, so a key given as a parameter would be no secret.
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import logging
+import math
+import re
+import sys
+import threading
+import time
+from dataclasses import fields
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from fpr_msgs.msg import DroneCommand, DroneState, LinkStatus
+from fpr_msgs.srv import VehicleCommand as VehicleCommandSrv
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import BatteryState
+
+from fpr_control.parameters import ParameterError
+from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, drone_topic
+from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
+
+from . import thrust_model as thrust_model_module
+from .bridge_core import (
+    BRIDGE_RANGES,
+    INTEGER_KEYS,
+    ALL_DRONES,
+    FAILSAFE_ACTIONS,
+    SETPOINT_MODES,
+    BridgeConfig,
+    BridgeCore,
+    CommandResult,
+    VehicleCommand,
+    px4_sitl_connection,
+)
+
+NODE_NAME = "mavlink_bridge"
+VEHICLE_COMMAND_SERVICE = "/fpr/vehicle_command"  # fpr_msgs/srv/VehicleCommand
+MAX_VEHICLES = 3  # the robot has three drones; topics are /drone1 .. /drone3
+_BRIDGE_DEFAULTS = {item.name: item.default for item in fields(BridgeConfig) if item.name != "vehicles"}
+_BRIDGE_DESCRIPTIONS = {
+    "setpoint_rate_hz": "SET_ATTITUDE_TARGET stream rate per vehicle (PX4 needs > 2 Hz)",
+    "setpoint_mode": "'attitude': attitude + thrust (type_mask 7); 'attitude_rates': also the body-rate "
+                     "feedforward omega = T(eta_desired) @ eta_dot_desired (type_mask 0)",
+    "heartbeat_rate_hz": "rate of the bridge's own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER)",
+    "link_timeout_s": "a vehicle whose last HEARTBEAT is older is 'link lost'",
+    "arm_max_heartbeat_age_s": "arm is refused unless a HEARTBEAT arrived this recently",
+    "command_stale_ms": "commands older than this are stale: stop forwarding, hover, then land or hold",
+    "failsafe_hover_s": "how long the failsafe streams a level hover setpoint before asking to land or hold",
+    "failsafe_action": "what the failsafe asks for after the hover: 'land' (NAV_LAND) or 'hold' (AUTO_LOITER)",
+    "stream_before_offboard_s": "offboard_start is refused unless fresh setpoints streamed longer than this "
+                                "(PX4 needs more than 1 s)",
+    "ack_timeout_s": "wait this long for a COMMAND_ACK before re-sending the COMMAND_LONG",
+    "command_attempts": "COMMAND_LONG attempts before a command times out",
+    "max_tilt_rad": "commands whose desired attitude tilts the thrust axis more than this are rejected",
+    "max_body_rate_rad_s": "'attitude_rates': commands with a larger body-rate feedforward are rejected",
+    "implausible_thrust_normalised": "thrust commands above this fraction of full throttle are rejected "
+                                     "(between 1 and this they are clamped to full throttle and counted)",
+    "source_system": "the bridge's own MAVLink system id (must differ from every vehicle's)",
+    "source_component": "the bridge's own MAVLink component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)",
+}
+_THRUST_KEYS = {
+    "model": (None, None, "", "thrust scaling of this vehicle: 'max_thrust' (u1 / max_thrust_N) or 'hover' "
+                              "(hover_throttle * u1 / (mass_kg * g)); required, there is no default"),
+    "max_thrust_N": (*thrust_model_module.MAX_THRUST_RANGE_N, " N",
+                     "model 'max_thrust': collective thrust at full throttle"),
+    "hover_throttle": (*thrust_model_module.HOVER_THROTTLE_RANGE, "",
+                       "model 'hover': normalised thrust that hovers mass_kg (PX4's MPC_THR_HOVER)"),
+    "mass_kg": (*thrust_model_module.MASS_RANGE_KG, " kg",
+                "model 'hover': mass the drone lifts at hover_throttle (its own mass plus its share of the "
+                "platform and legs when the hover throttle was identified on the assembled robot)"),
+}
+_COMMAND_WAIT_MARGIN_S = 2.0
+_ENGAGED_FAILSAFES = ("stale_hover", "land_requested", "landing", "hold_requested", "holding", "emergency_stop")
+
+
+class BridgeParameterError(ParameterError):
+    """A bridge parameter is missing, of the wrong type or out of range: the node refuses to start."""
+
+
+def ros_parameter_names(text: str) -> str:
+    """BridgeConfig's key names ('mavlink_bridge.vehicles[2].thrust_model.mass_kg') -> this node's ROS
+    parameter names ('vehicle2.thrust_model.mass_kg'), so a refusal names what the user has to fix."""
+    text = re.sub(r"mavlink_bridge\.vehicles\[(\d+)\]\.", r"vehicle\1.", text)
+    text = re.sub(r"mavlink_bridge\.vehicles\[(\d+)\]", r"vehicle\1", text)
+    text = text.replace("mavlink_bridge.vehicles", "vehicle_count").replace("mavlink_bridge.", "")
+    return text
+
+
+def _stamp(seconds_ns: int) -> Time:
+    seconds_ns = max(int(seconds_ns), 0)
+    return Time(sec=seconds_ns // 1_000_000_000, nanosec=seconds_ns % 1_000_000_000)
+
+
+def _stamp_seconds(stamp: Time) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+class _RosLogHandler(logging.Handler):
+    """Sends the core's Python log records (link events, failsafe transitions, commands) to the ROS log."""
+
+    def __init__(self, node: Node) -> None:
+        super().__init__(level=logging.INFO)
+        self._logger = node.get_logger()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            text = record.getMessage()
+            if record.levelno >= logging.ERROR:
+                self._logger.error(text)
+            elif record.levelno >= logging.WARNING:
+                self._logger.warning(text)
+            else:
+                self._logger.info(text)
+        except Exception:  # pragma: no cover - logging must never break the bridge
+            pass
+
+
+class MavlinkBridgeNode(Node):
+    """Subscriptions, publishers, timers and the vehicle-command service around one BridgeCore."""
+
+    def __init__(self, **node_options) -> None:
+        super().__init__(NODE_NAME, **node_options)
+        self._io_group = MutuallyExclusiveCallbackGroup()  # everything on the fast path: one at a time, in order
+        self._service_group = ReentrantCallbackGroup()  # vehicle commands: may block, may overlap
+        config_mapping, options = self._read_parameters()
+        try:
+            self.config = BridgeConfig.from_mapping(config_mapping)
+        except ValueError as error:
+            raise BridgeParameterError(ros_parameter_names(str(error))) from None
+        self.count = len(self.config.vehicles)
+        self.frame_id = options["frame_id"]
+        self.rates_mode = self.config.setpoint_mode == "attitude_rates"
+        self._log_handler = _RosLogHandler(self)
+        core_logger = logging.getLogger("fpr_bringup.mavlink_bridge")
+        core_logger.addHandler(self._log_handler)
+        core_logger.setLevel(logging.INFO)
+        core_logger.propagate = False
+        try:
+            self.core = BridgeCore(self.config)
+        except (OSError, ValueError) as error:  # a connection string that does not parse, a port in use
+            core_logger.removeHandler(self._log_handler)
+            raise BridgeParameterError(f"cannot open the vehicle links: {error} (check vehicleN.connection)") from None
+        self._lock = threading.Lock()  # node-side counters, touched by the io group and the service threads
+        self.rejected = [0] * (self.count + 1)  # per drone (index 0 unused): refused before reaching the core
+        self.last_rejection = [""] * (self.count + 1)
+        self._last_reject_log = [-math.inf] * (self.count + 1)
+        self.commands_received = [0] * (self.count + 1)
+        self.state_steps = [0] * (self.count + 1)
+        self._published = [dict() for _ in range(self.count + 1)]  # last received_s published, per group
+        self._last_status_key = [None] * (self.count + 1)
+        self._service_calls = 0
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.pose_publishers, self.twist_publishers, self.battery_publishers = {}, {}, {}
+        self.state_publishers, self.link_publishers = {}, {}
+        for index in range(1, self.count + 1):
+            self.pose_publishers[index] = self.create_publisher(PoseStamped, drone_topic(index, "telemetry/pose"), 10)
+            self.twist_publishers[index] = self.create_publisher(TwistStamped, drone_topic(index, "telemetry/twist"),
+                                                                 10)
+            self.battery_publishers[index] = self.create_publisher(BatteryState,
+                                                                   drone_topic(index, "telemetry/battery"), 10)
+            self.state_publishers[index] = self.create_publisher(DroneState, drone_topic(index, "telemetry/state"),
+                                                                 CONTROL_QOS)
+            self.link_publishers[index] = self.create_publisher(LinkStatus, drone_topic(index, "link_status"), 10)
+            self.create_subscription(DroneCommand, drone_topic(index, "command"),
+                                     lambda message, index=index: self.on_command(index, message), CONTROL_QOS,
+                                     callback_group=self._io_group)
+        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        # The service lives on a helper node of its own, spun by its own executor (see the module docstring).
+        self.service_node = Node(f"{self.get_name()}_commands", namespace=self.get_namespace(),
+                                 context=self.context, use_global_arguments=False,
+                                 start_parameter_services=False)
+        self.service_node.create_service(VehicleCommandSrv, VEHICLE_COMMAND_SERVICE, self.on_vehicle_command,
+                                         callback_group=self._service_group)
+        self.create_timer(1.0 / options["telemetry_rate_hz"], self.publish_telemetry, callback_group=self._io_group,
+                          clock=steady)
+        self.create_timer(1.0 / options["status_rate_hz"], self.publish_link_status, callback_group=self._io_group,
+                          clock=steady)
+        self.create_timer(options["diagnostics_period_s"], self.publish_diagnostics, callback_group=self._io_group,
+                          clock=steady)
+        self.core.start()
+        described = "; ".join(
+            f"drone {index}: {vehicle.connection} system {vehicle.system_id}, thrust model "
+            f"{vehicle.thrust_model.model} (full throttle {vehicle.thrust_model.full_throttle_force_N:.3g} N)"
+            f"{', signed' if vehicle.signing_key else ''}"
+            for index, vehicle in enumerate(self.config.vehicles, start=1))
+        self.get_logger().info(f"mavlink bridge up, {self.count} vehicle(s), {self.config.setpoint_mode} setpoints at "
+                               f"{self.config.setpoint_rate_hz:g} Hz: {described}")
+
+    # ------------------------------------------------------------------ parameters
+    def _declare(self, name: str, default, description: str, low=None, high=None, unit: str = "",
+                 integer: bool = False, choices=None):
+        """Declare one read-only parameter (dynamic typing, so that a wrong type reaches our own check, which
+        names the accepted range); rclpy's range check failing becomes a BridgeParameterError."""
+        accepted = ""
+        if low is not None and high is not None:
+            accepted = f"accepted range {low:g} <= {name} <= {high:g}{unit}"
+        elif choices:
+            accepted = f"one of {', '.join(choices)}"
+        descriptor = ParameterDescriptor(description=f"{description}; {accepted}" if accepted else description,
+                                         dynamic_typing=True, read_only=True, additional_constraints=accepted)
+        if low is not None and high is not None:
+            if integer:
+                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+            else:
+                descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high),
+                                                                      step=0.0)]
+        try:
+            parameter = self.declare_parameter(name, default, descriptor)
+        except ParameterException as error:
+            override = self._parameter_overrides.get(name)
+            value = override.value if override is not None else default
+            raise BridgeParameterError(f"{name} = {value!r} is out of range: {accepted or error}") from None
+        return None if parameter.type_ is Parameter.Type.NOT_SET else parameter.value
+
+    def _read_parameters(self) -> tuple[dict, dict]:
+        """Declare every parameter; returns (BridgeConfig mapping, node options)."""
+        count = self._declare("vehicle_count", MAX_VEHICLES, "number of vehicles, drones 1..vehicle_count",
+                              1, MAX_VEHICLES, integer=True)
+        if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_VEHICLES:
+            raise BridgeParameterError(f"vehicle_count = {count!r}: expected an integer in 1..{MAX_VEHICLES}")
+        mapping = {}
+        for key, default in _BRIDGE_DEFAULTS.items():
+            description = _BRIDGE_DESCRIPTIONS.get(key, key)
+            if key in BRIDGE_RANGES:
+                low, high, unit = BRIDGE_RANGES[key]
+                mapping[key] = self._declare(key, default, description, low, high, unit, integer=key in INTEGER_KEYS)
+            elif key == "setpoint_mode":
+                mapping[key] = self._declare(key, default, description, choices=SETPOINT_MODES)
+            elif key == "failsafe_action":
+                mapping[key] = self._declare(key, default, description, choices=FAILSAFE_ACTIONS)
+            else:  # pragma: no cover - a key added to BridgeConfig without a declaration here
+                mapping[key] = self._declare(key, default, description)
+        global_key_file = self._declare("signing_key_file", "", "MAVLink 2 signing key file (64 hex digits or 32 raw "
+                                        "bytes) for every vehicle without its own; '' = signing off")
+        vehicles = []
+        for index in range(1, count + 1):
+            prefix = f"vehicle{index}."
+            vehicle = {
+                "connection": self._declare(prefix + "connection", px4_sitl_connection(index - 1),
+                                            "'udpin:HOST:PORT' (listen where PX4 sends; SITL instance i sends its "
+                                            "offboard link to 14540 + i) or 'udpout:HOST:PORT'"),
+                "system_id": self._declare(prefix + "system_id", index, "the vehicle's MAVLink system id (PX4 "
+                                           "MAV_SYS_ID; SITL instance i has i + 1)", 1, 255, integer=True),
+                "component_id": self._declare(prefix + "component_id", 1, "the autopilot's component id",
+                                              1, 255, integer=True),
+            }
+            key_file = self._declare(prefix + "signing_key_file", "", "this vehicle's signing key file; '' = the "
+                                     "global signing_key_file")
+            key_file = key_file or global_key_file
+            if key_file:
+                vehicle["signing_key_file"] = key_file
+            hover_force = self._declare(prefix + "failsafe_hover_force_N", None, "thrust of the failsafe's hover "
+                                        "setpoint; unset = vertical part of the last valid command's thrust")
+            if hover_force is not None:
+                vehicle["failsafe_hover_force_N"] = hover_force
+            thrust = {}
+            for key, (low, high, unit, description) in _THRUST_KEYS.items():
+                value = self._declare(prefix + "thrust_model." + key, None, description, low, high, unit)
+                if value is not None:
+                    thrust[key] = value
+            vehicle["thrust_model"] = thrust or None  # None: BridgeConfig refuses with "thrust_model is missing"
+            vehicles.append(vehicle)
+        mapping["vehicles"] = vehicles
+        options = {
+            "telemetry_rate_hz": self._declare("telemetry_rate_hz", 50.0, "highest rate of the telemetry topics "
+                                               "(a sample is published once, when it is new)", 1.0, 500.0, " Hz"),
+            "status_rate_hz": self._declare("status_rate_hz", 5.0, "rate of /droneN/link_status (a change of "
+                                            "state is also published at once)", 0.5, 50.0, " Hz"),
+            "diagnostics_period_s": self._declare("diagnostics_period_s", 1.0, "period of /diagnostics",
+                                                  0.1, 60.0, " s"),
+            "frame_id": self._declare("frame_id", "world", "frame_id of the telemetry (the ENU world frame)"),
+        }
+        for key in ("telemetry_rate_hz", "status_rate_hz", "diagnostics_period_s"):
+            value = options[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise BridgeParameterError(f"{key} = {value!r} is not a positive number")
+            options[key] = float(value)
+        if not isinstance(options["frame_id"], str) or not options["frame_id"]:
+            raise BridgeParameterError(f"frame_id = {options['frame_id']!r}: expected a non-empty string")
+        return mapping, options
+
+    # ------------------------------------------------------------------ commands in
+    def _reject(self, index: int, reason: str) -> None:
+        with self._lock:
+            self.rejected[index] += 1
+            self.last_rejection[index] = reason
+            now = time.monotonic()
+            log = now - self._last_reject_log[index] >= 1.0
+            if log:
+                self._last_reject_log[index] = now
+            total = self.rejected[index]
+        if log:
+            self.get_logger().warning(f"drone {index}: command rejected ({total} so far): {reason}")
+
+    def on_command(self, index: int, message: DroneCommand) -> None:
+        """Validate one DroneCommand and hand it to the core; bad input is rejected, counted and reported."""
+        self.commands_received[index] += 1
+        try:
+            if message.drone_index != index:
+                raise ValueError(f"drone_index {message.drone_index} on /drone{index}/command")
+            thrust = float(message.thrust)
+            if not math.isfinite(thrust):
+                raise ValueError(f"thrust {thrust} is not finite")
+            eta = np.asarray(message.eta_desired, dtype=float)
+            eta_dot = np.asarray(message.eta_dot_desired, dtype=float)
+            if eta.shape != (3,) or not np.all(np.isfinite(eta)):
+                raise ValueError(f"eta_desired {eta.tolist()} is not 3 finite values")
+            rates = None
+            if self.rates_mode:
+                if eta_dot.shape != (3,) or not np.all(np.isfinite(eta_dot)):
+                    raise ValueError(f"eta_dot_desired {eta_dot.tolist()} is not 3 finite values")
+                rates = angular_velocity_matrix(eta) @ eta_dot  # omega_FLU = T(eta) eta_dot, eq. (20)
+        except (TypeError, ValueError) as error:
+            self._reject(index, str(error))
+            return
+        # The core checks the rest (negative or implausible thrust, tilt, rate limits) and counts and logs
+        # its own rejections; diagnostics report both counts.
+        self.core.on_command(index, thrust, eta, rates, _stamp_seconds(message.header.stamp))
+
+    # ------------------------------------------------------------------ vehicle commands
+    def on_vehicle_command(self, request: VehicleCommandSrv.Request, response: VehicleCommandSrv.Response):
+        """Send the command, then wait (in this reentrant callback's own thread) for every answer."""
+        with self._lock:
+            self._service_calls += 1
+        try:
+            command = VehicleCommand(request.command.strip().lower())
+        except ValueError:
+            response.success = False
+            response.message = (f"unknown command {request.command!r}: expected one of "
+                                f"{', '.join(item.value for item in VehicleCommand)}")
+            return response
+        index = int(request.drone_index)
+        if index != ALL_DRONES and not 1 <= index <= self.count:
+            response.success = False
+            response.message = f"drone_index {index}: expected 1..{self.count}, or 0 for all"
+            return response
+        target = "all drones" if index == ALL_DRONES else f"drone {index}"
+        self.get_logger().info(f"vehicle command {command.value} for {target}{' (force)' if request.force else ''}")
+        try:
+            futures = self.core.request(index, command, bool(request.force))
+        except (ValueError, RuntimeError) as error:
+            response.success, response.message = False, f"{command.value} refused: {error}"
+            return response
+        futures = futures if isinstance(futures, list) else [futures]
+        bound = self.config.ack_timeout_s * self.config.command_attempts + _COMMAND_WAIT_MARGIN_S
+        concurrent.futures.wait(futures, timeout=bound)
+        results: list[str] = []
+        success = True
+        for number, future in zip(range(1, self.count + 1) if index == ALL_DRONES else [index], futures):
+            if not future.done():  # the core always resolves its futures; this is the belt to its braces
+                success = False
+                results.append(f"drone {number}: no answer within {bound:g} s")
+                continue
+            result: CommandResult = future.result()
+            success = success and result.accepted
+            detail = f" ({result.detail})" if result.detail else ""
+            results.append(f"drone {number}: {result.outcome.value}{detail}")
+        response.success = success
+        response.message = f"{command.value}: " + "; ".join(results)
+        log = self.get_logger().info if success else self.get_logger().warning
+        log(response.message)
+        return response
+
+    # ------------------------------------------------------------------ telemetry out
+    def _stamp_of(self, received_s: float | None, now_ns: int, monotonic_now: float) -> Time:
+        age_s = 0.0 if received_s is None else max(monotonic_now - received_s, 0.0)
+        return _stamp(now_ns - int(age_s * 1e9))
+
+    def _is_new(self, index: int, group: str, received_s: float | None) -> bool:
+        if received_s is None or self._published[index].get(group) == received_s:
+            return False
+        self._published[index][group] = received_s
+        return True
+
+    def publish_telemetry(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        monotonic_now = time.monotonic()
+        for index in range(1, self.count + 1):
+            telemetry = self.core.telemetry(index)
+            position_new = self._is_new(index, "position", telemetry.position_received_s)
+            attitude_new = self._is_new(index, "attitude", telemetry.attitude_received_s)
+            have_pose = telemetry.position_enu is not None and telemetry.attitude_quat_enu_flu is not None
+            latest = max(telemetry.position_received_s or -math.inf, telemetry.attitude_received_s or -math.inf)
+            if have_pose and (position_new or attitude_new):
+                stamp = self._stamp_of(latest, now_ns, monotonic_now)
+                self._publish_pose(index, telemetry, stamp)
+                self._publish_twist(index, telemetry, stamp)
+                self._publish_state(index, telemetry, stamp)
+            if self._is_new(index, "battery", telemetry.battery_received_s):
+                self._publish_battery(index, telemetry,
+                                      self._stamp_of(telemetry.battery_received_s, now_ns, monotonic_now))
+            self._publish_link_status_if_changed(index)
+
+    def _publish_pose(self, index: int, telemetry, stamp: Time) -> None:
+        message = PoseStamped()
+        message.header.stamp, message.header.frame_id = stamp, self.frame_id
+        message.pose.position.x, message.pose.position.y, message.pose.position.z = telemetry.position_enu
+        w, x, y, z = telemetry.attitude_quat_enu_flu
+        message.pose.orientation.w, message.pose.orientation.x = w, x
+        message.pose.orientation.y, message.pose.orientation.z = y, z
+        self.pose_publishers[index].publish(message)
+
+    def _publish_twist(self, index: int, telemetry, stamp: Time) -> None:
+        if telemetry.velocity_enu is None and telemetry.body_rates_flu is None:
+            return
+        message = TwistStamped()
+        message.header.stamp, message.header.frame_id = stamp, self.frame_id
+        velocity = telemetry.velocity_enu if telemetry.velocity_enu is not None else (math.nan,) * 3
+        message.twist.linear.x, message.twist.linear.y, message.twist.linear.z = velocity
+        if telemetry.body_rates_flu is not None and telemetry.attitude_bryant is not None:
+            omega_world = bryant_rotation(np.array(telemetry.attitude_bryant)) @ np.array(telemetry.body_rates_flu)
+        else:
+            omega_world = np.full(3, math.nan)
+        message.twist.angular.x, message.twist.angular.y, message.twist.angular.z = omega_world.tolist()
+        self.twist_publishers[index].publish(message)
+
+    def _publish_state(self, index: int, telemetry, stamp: Time) -> None:
+        """The suite's DroneState: needs position, velocity, attitude and body rates, and T(eta) invertible."""
+        if telemetry.velocity_enu is None or telemetry.body_rates_flu is None or telemetry.attitude_bryant is None:
+            return
+        eta = np.array(telemetry.attitude_bryant)
+        if abs(math.cos(eta[1])) < 1e-6:  # theta = +-pi/2: T(eta) is singular, eta_dot undefined
+            return
+        eta_dot = np.linalg.solve(angular_velocity_matrix(eta), np.array(telemetry.body_rates_flu))
+        self.state_steps[index] += 1
+        message = DroneState()
+        message.header.stamp, message.header.frame_id = stamp, self.frame_id
+        message.step = self.state_steps[index]
+        message.drone_index = index
+        message.position.x, message.position.y, message.position.z = telemetry.position_enu
+        message.velocity.x, message.velocity.y, message.velocity.z = telemetry.velocity_enu
+        message.eta = eta.tolist()
+        message.eta_dot = eta_dot.tolist()
+        self.state_publishers[index].publish(message)
+
+    def _publish_battery(self, index: int, telemetry, stamp: Time) -> None:
+        message = BatteryState()
+        message.header.stamp, message.header.frame_id = stamp, f"drone{index}"
+        nan = math.nan
+        message.voltage = float(telemetry.battery_voltage_V) if telemetry.battery_voltage_V is not None else nan
+        # MAVLink SYS_STATUS.current_battery is the consumption (> 0); sensor_msgs: negative when discharging.
+        message.current = -float(telemetry.battery_current_A) if telemetry.battery_current_A is not None else nan
+        message.percentage = float(telemetry.battery_remaining) if telemetry.battery_remaining is not None else nan
+        message.temperature = message.charge = message.capacity = message.design_capacity = nan
+        message.power_supply_status = BatteryState.POWER_SUPPLY_STATUS_UNKNOWN
+        message.power_supply_health = BatteryState.POWER_SUPPLY_HEALTH_UNKNOWN
+        message.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_UNKNOWN
+        message.present = True
+        self.battery_publishers[index].publish(message)
+
+    # ------------------------------------------------------------------ link status and diagnostics
+    def _link_status_message(self, index: int, status) -> LinkStatus:
+        message = LinkStatus()
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.header.frame_id = f"drone{index}"
+        message.drone_index = index
+        message.system_id = status.system_id
+        message.connected = status.connected
+        message.armed = status.armed
+        message.offboard = status.offboard
+        message.flight_mode = status.flight_mode
+        message.heartbeat_age = math.inf if status.heartbeat_age_s is None else float(status.heartbeat_age_s)
+        message.failsafe_state = status.failsafe_state
+        message.setpoint_rate = float(status.setpoint_rate_hz)
+        return message
+
+    @staticmethod
+    def _status_key(status) -> tuple:
+        return status.connected, status.armed, status.offboard, status.flight_mode, status.failsafe_state
+
+    def _publish_link_status_if_changed(self, index: int) -> None:
+        status = self.core.link_status(index)
+        if self._status_key(status) != self._last_status_key[index]:
+            self._last_status_key[index] = self._status_key(status)
+            self.link_publishers[index].publish(self._link_status_message(index, status))
+
+    def publish_link_status(self) -> None:
+        for index in range(1, self.count + 1):
+            status = self.core.link_status(index)
+            self._last_status_key[index] = self._status_key(status)
+            self.link_publishers[index].publish(self._link_status_message(index, status))
+
+    def _vehicle_diagnostic(self, index: int) -> DiagnosticStatus:
+        status = self.core.link_status(index)
+        with self._lock:
+            rejected_here, last_here = self.rejected[index], self.last_rejection[index]
+        rejected = rejected_here + status.commands_rejected
+        if not status.connected:
+            level = DiagnosticStatus.ERROR
+            message = "no heartbeat yet" if status.heartbeat_age_s is None else \
+                f"link lost: last heartbeat {status.heartbeat_age_s:.1f} s ago"
+        elif status.failsafe_state in _ENGAGED_FAILSAFES:
+            level, message = DiagnosticStatus.ERROR, f"failsafe {status.failsafe_state}: {status.last_event}"
+        elif rejected or status.offboard_drops or status.thrust_clamped:
+            level = DiagnosticStatus.WARN
+            message = (f"{rejected} commands rejected (last: {last_here or status.last_reject_reason}), "
+                       f"{status.thrust_clamped} thrusts clamped, {status.offboard_drops} offboard drops")
+        else:
+            level, message = DiagnosticStatus.OK, f"connected, {status.flight_mode}, failsafe {status.failsafe_state}"
+        link = status.link
+        values = {
+            "system_id": status.system_id, "connected": status.connected, "armed": status.armed,
+            "offboard": status.offboard, "flight_mode": status.flight_mode,
+            "failsafe_state": status.failsafe_state,
+            "heartbeat_age_s": "never" if status.heartbeat_age_s is None else f"{status.heartbeat_age_s:.3f}",
+            "setpoint_rate_hz": f"{status.setpoint_rate_hz:.1f}",
+            "streaming_for_s": "no" if status.streaming_for_s is None else f"{status.streaming_for_s:.2f}",
+            "setpoints_sent": status.setpoints_sent, "commands_received": self.commands_received[index],
+            "commands_accepted": status.commands_accepted,
+            "commands_rejected": rejected, "commands_rejected_by_node": rejected_here,
+            "commands_rejected_by_core": status.commands_rejected,
+            "last_reject_reason": last_here or status.last_reject_reason,
+            "thrust_clamped": status.thrust_clamped, "offboard_drops": status.offboard_drops,
+            "last_event": status.last_event,
+            "local_address": status.local_address, "peer_address": status.peer_address or "none",
+            "datagrams_received": link.datagrams_received, "messages_accepted": link.messages_accepted,
+            "rejected_wrong_source": link.rejected_wrong_source, "rejected_signature": link.rejected_signature,
+            "bad_data": link.bad_data, "messages_sent": link.messages_sent,
+            "send_skipped_no_peer": link.send_skipped_no_peer, "send_errors": link.send_errors,
+            "signing": bool(self.config.vehicles[index - 1].signing_key),
+        }
+        return DiagnosticStatus(level=level, name=f"fpr mavlink bridge drone {index}", message=message,
+                                hardware_id=f"mavlink system {status.system_id}",
+                                values=[KeyValue(key=key, value=str(value)) for key, value in values.items()])
+
+    def publish_diagnostics(self) -> None:
+        statuses = [self._vehicle_diagnostic(index) for index in range(1, self.count + 1)]
+        with self._lock:
+            rejected = sum(self.rejected)
+            calls = self._service_calls
+        worst = max(status.level for status in statuses)
+        node_status = DiagnosticStatus(
+            level=worst, name="fpr mavlink bridge",
+            message="; ".join(f"drone {i}: {s.message}" for i, s in enumerate(statuses, start=1)),
+            hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key="vehicles", value=str(self.count)),
+                    KeyValue(key="setpoint_mode", value=self.config.setpoint_mode),
+                    KeyValue(key="setpoint_rate_hz_configured", value=f"{self.config.setpoint_rate_hz:g}"),
+                    KeyValue(key="rejected_inputs", value=str(rejected)),
+                    KeyValue(key="vehicle_command_calls", value=str(calls))])
+        array = DiagnosticArray(status=[node_status, *statuses])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_publisher.publish(array)
+
+    # ------------------------------------------------------------------ shutdown
+    def destroy_node(self) -> None:
+        core = getattr(self, "core", None)
+        if core is not None:
+            core.close()
+        handler = getattr(self, "_log_handler", None)
+        if handler is not None:
+            logging.getLogger("fpr_bringup.mavlink_bridge").removeHandler(handler)
+        service_node = getattr(self, "service_node", None)
+        if service_node is not None:
+            service_node.destroy_node()
+        super().destroy_node()
+
+
+def make_fast_executor():
+    """rclpy's EventsExecutor (C++) where present, else the SingleThreadedExecutor (as ros_interface.run_node)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+
+
+def _spin_service_executor(executor) -> None:
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+    except Exception as error:  # pragma: no cover - reported, the bridge itself keeps running
+        print(f"mavlink_bridge: vehicle-command executor stopped: {error!r}", file=sys.stderr)
+
+
+def main(args=None) -> int:
+    """Build the bridge and spin it: the node on the EventsExecutor in this thread, the vehicle-command service's
+    helper node on a MultiThreadedExecutor in another (see the module docstring). A parameter problem exits 2
+    with one line on stderr, before anything is published or sent."""
+    rclpy.init(args=args)
+    try:
+        node = MavlinkBridgeNode()
+    except ParameterError as error:
+        print(f"MavlinkBridgeNode: refusing to start: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = make_fast_executor()
+    executor.add_node(node)
+    service_executor = MultiThreadedExecutor(num_threads=3)
+    service_executor.add_node(node.service_node)
+    service_thread = threading.Thread(target=_spin_service_executor, args=(service_executor,),
+                                      name="vehicle-commands", daemon=True)
+    service_thread.start()
+    try:
+        # spin_once, not spin: the EventsExecutor's spin() does not return when SIGINT/SIGTERM shut the
+        # context down; spin_once raises ExternalShutdownException then (as in ros_interface.run_node).
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.core.close()  # stop streaming first: nothing may go out once the node is going down
+        service_executor.shutdown(timeout_sec=1.0)
+        service_thread.join(timeout=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
