@@ -142,6 +142,44 @@ def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
     assert "Traceback" not in output
 
 
+def test_passive_controller_rejects_a_malformed_state_and_keeps_answering(ros_node):
+    from fpr_msgs.msg import AttitudeSetpoint, RobotState
+
+    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
+
+    process = start("passive_controller", "-p", f"mission_file:={config_path('mission_short.yaml')}")
+    try:
+        setpoints = []
+        ros_node.create_subscription(AttitudeSetpoint, drone_topic(1, "setpoint"), setpoints.append, CONTROL_QOS)
+        status = diagnostics_of(ros_node, "fpr passive controller")
+        publisher = ros_node.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
+        assert spin_until(ros_node, lambda: publisher.get_subscription_count() > 0, 20)
+        time.sleep(0.5)
+        start_q = np.concatenate([[0.0] * 6, [-0.7854] * 3, [0.0, 0.25, 0.0] * 3])
+        bad = RobotState(step=0)
+        bad.q = start_q.copy()
+        bad.q[4] = float("nan")
+        publisher.publish(bad)
+        huge = RobotState(step=1)
+        huge.q = start_q.copy()
+        huge.q_dot = np.full(18, 1e9)
+        publisher.publish(huge)
+        good = RobotState(step=2)
+        good.q = start_q
+        publisher.publish(good)
+        assert spin_until(ros_node, lambda: any(s.step == 2 for s in setpoints), 10), "no answer to a valid state"
+        assert not any(s.step in (0, 1) for s in setpoints)
+        answer = next(s for s in setpoints if s.step == 2)
+        assert np.all(np.isfinite(answer.eta)) and 0.0 < answer.thrust_world.z < 60.0
+        assert spin_until(ros_node, lambda: "fpr passive controller" in status and
+                          int(dict((v.key, v.value) for v in status["fpr passive controller"].values)
+                              ["rejected_inputs"]) >= 2, 5)
+        assert process.poll() is None
+    finally:
+        output = stop(process)
+    assert "Traceback" not in output
+
+
 def test_simulator_never_integrates_a_nan_command(ros_node):
     from fpr_msgs.msg import DroneCommand, DroneState, RobotState
 

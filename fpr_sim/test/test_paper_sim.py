@@ -58,3 +58,18 @@ def test_cli_refuses_a_bad_mission(tmp_path, capsys):
                    "  segments:\n    - {to: {q1: 0.2, q2: 0.2, q3: 0.2}, duration: 2}\n")
     assert main(["--mission", str(bad), "--out", str(tmp_path)]) == 2
     assert "det A" in capsys.readouterr().err
+
+
+@pytest.mark.faults
+def test_closed_loop_stays_bounded_when_thrust_saturates(short_mission):
+    """Thrust capped at 25 N a drone (hover needs about 24 N): saturation on every fast motion, no divergence."""
+    params = RobotParameters(max_thrust=25.0)
+    loop = ClosedLoop(params, short_mission, seed=0)
+    saturated_steps = 0
+    record = report.RunRecord.allocate(int(short_mission.duration / params.dt))
+    for _ in range(len(record.time)):
+        loop.step(record)
+        saturated_steps += bool(loop.passive.setpoints.saturated.any())
+    assert saturated_steps > 100
+    assert np.all(np.isfinite(record.coordinates)) and np.all(record.thrust <= params.max_thrust + 1e-9)
+    assert np.abs(record.errors()[:, :9]).max() < 0.2  # degraded tracking, still bounded
