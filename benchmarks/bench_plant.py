@@ -7,8 +7,6 @@ and fpr_control importable). The state is a flying configuration of the paper's 
 from __future__ import annotations
 
 import math
-import statistics
-import time
 
 import numpy as np
 

@@ -1,6 +1,5 @@
 """Setup script of the fpr_sim ROS 2 package (ament_python)."""
 import os
-from glob import glob
 
 from setuptools import find_packages, setup
 

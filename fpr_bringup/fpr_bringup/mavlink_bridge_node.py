@@ -65,7 +65,6 @@ import time
 from dataclasses import fields
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fpr_msgs.msg import DroneCommand, DroneState, LinkStatus
@@ -75,13 +74,13 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 
 from fpr_control.parameters import ParameterError
-from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, drone_topic
+from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, drone_topic, run_node
 from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
 
 from . import thrust_model as thrust_model_module
@@ -622,57 +621,17 @@ class MavlinkBridgeNode(Node):
         super().destroy_node()
 
 
-def make_fast_executor():
-    """rclpy's EventsExecutor (C++) where present, else the SingleThreadedExecutor (as ros_interface.run_node)."""
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
-
-
-def _spin_service_executor(executor) -> None:
-    try:
-        executor.spin()
-    except ExternalShutdownException:
-        pass
-    except Exception as error:  # pragma: no cover - reported, the bridge itself keeps running
-        print(f"mavlink_bridge: vehicle-command executor stopped: {error!r}", file=sys.stderr)
+def vehicle_command_executor(node: MavlinkBridgeNode) -> list:
+    """The service's helper node on a MultiThreadedExecutor of its own, spun beside the node (module docstring)."""
+    executor = MultiThreadedExecutor(num_threads=3)
+    executor.add_node(node.service_node)
+    return [executor]
 
 
 def main(args=None) -> int:
-    """Build the bridge and spin it: the node on the EventsExecutor in this thread, the vehicle-command service's
-    helper node on a MultiThreadedExecutor in another (see the module docstring). A parameter problem exits 2
-    with one line on stderr, before anything is published or sent."""
-    rclpy.init(args=args)
-    try:
-        node = MavlinkBridgeNode()
-    except ParameterError as error:
-        print(f"MavlinkBridgeNode: refusing to start: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = make_fast_executor()
-    executor.add_node(node)
-    service_executor = MultiThreadedExecutor(num_threads=3)
-    service_executor.add_node(node.service_node)
-    service_thread = threading.Thread(target=_spin_service_executor, args=(service_executor,),
-                                      name="vehicle-commands", daemon=True)
-    service_thread.start()
-    try:
-        # spin_once, not spin: the EventsExecutor's spin() does not return when SIGINT/SIGTERM shut the
-        # context down; spin_once raises ExternalShutdownException then (as in ros_interface.run_node).
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.core.close()  # stop streaming first: nothing may go out once the node is going down
-        service_executor.shutdown(timeout_sec=1.0)
-        service_thread.join(timeout=2.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """The node on the EventsExecutor, the vehicle-command service on its own executor; a parameter problem
+    exits 2 with one line on stderr, before anything is published or sent."""
+    return run_node(MavlinkBridgeNode, (ParameterError,), args, background=vehicle_command_executor)
 
 
 if __name__ == "__main__":

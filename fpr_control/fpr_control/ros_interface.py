@@ -158,12 +158,14 @@ def make_executor():
         return SingleThreadedExecutor()
 
 
-def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None) -> int:
+def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None,
+             background=None) -> int:
     """Build and spin one node; a configuration error (`refusals`) exits 2 with one clear line, before any output.
 
     SIGINT and SIGTERM only raise a flag that the spin loop checks between callbacks: rclpy's own
     handlers shut the context down at once, in the middle of whatever callback is running, which
-    then fails on an invalid context (exit 1 instead of a clean 0).
+    then fails on an invalid context (exit 1 instead of a clean 0). `background(node)` may return
+    further executors (with their nodes added) to spin in daemon threads, e.g. for blocking services.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -177,6 +179,10 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
         return 2
     executor = make_executor()
     executor.add_node(node)
+    extra = list(background(node)) if background else []
+    threads = [threading.Thread(target=_spin_quietly, args=(other,), daemon=True) for other in extra]
+    for thread in threads:
+        thread.start()
     try:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.2)
@@ -184,6 +190,19 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
         pass
     finally:
         executor.remove_node(node)
-        node.destroy_node()
+        node.destroy_node()  # first: a node may have to stop output (a link, a stream) before anything else
+        for other in extra:
+            other.shutdown(timeout_sec=1.0)
+        for thread in threads:
+            thread.join(timeout=2.0)
         rclpy.try_shutdown()
     return 0
+
+
+def _spin_quietly(executor) -> None:
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+    except Exception as error:  # reported; the main node keeps running
+        print(f"background executor stopped: {error!r}", file=sys.stderr)

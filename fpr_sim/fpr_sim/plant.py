@@ -39,7 +39,11 @@ to its other chart at the start of a step when its |cos b| < 1/2 (the other char
 integrates any motion without meeting a chart singularity and each step stays plain RK4.
 
 Drone angles are converted to the paper's absolute Bryant angles only on request
-(`to_paper`, `ground_truth`, `forward_dynamics`).
+(`to_paper`, `ground_truth`, `forward_dynamics`), with the conventions of
+`fpr_control.rotations` (eq. 1: R = Rx Ry Rz and its inverse; eq. 20: omega = T(eta) eta_dot,
+and dT/dt for eq. 21), for the three drones at once. The plant keeps only its own ZYX joint
+charts; `to_paper`, which runs every control step, writes the Bryant angles and T^-1 out in
+scalar form for the drones (test_plant holds them equal to `fpr_control.rotations`).
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -60,6 +64,7 @@ import numpy as np
 import pinocchio as pin
 
 from fpr_control.parameters import RobotParameters
+from fpr_control.rotations import angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles, bryant_rotation
 
 __all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
 
@@ -76,19 +81,22 @@ _P_PLATFORM = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
 _P_CHARTS = (_P_PLATFORM, np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]))
 # Drone frame D in the drone joint's child frame J: x_D = y_J, y_D = z_J, z_D = x_J, so that
 # R_D = R_J G = R_J[:, [1, 2, 0]] and omega_D = G^T omega_J = omega_J[[1, 2, 0]].
+# Conversely R_J = R_D G^T = R_D[:, [2, 0, 1]] and omega_J = G omega_D = omega_D[[2, 0, 1]].
 _G_DRONE_BODY = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 _BODY_FROM_JOINT = np.array([1, 2, 0])
+_JOINT_FROM_BODY = np.array([2, 0, 1])
+_DRONE_OMEGA = 3 + _BODY_FROM_JOINT    # omega_D within a drone joint's spatial velocity (v, omega_J)
 # Drone charts: the joint's parent frame in the leg frame (x_leg along the leg, y_leg = r_i).
 # A ZYX joint is singular when x_J (= z_D) is along the parent's z axis: z_P = y_leg = r_i for
 # chart 0, z_P = x_leg for chart 1; the two singular directions are perpendicular.
 _F_CHARTS = (np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),   # (z_leg, x_leg, y_leg)
              np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))   # (y_leg, z_leg, x_leg)
+_F_CHANGE = _F_CHARTS[0].T @ _F_CHARTS[1]   # R_P(chart 1) = R_P(chart 0) F0^T F1
 _SWITCH_BELOW = 0.5   # |cos b| under which a body changes chart (the other one has >= sqrt(3)/2)
 # Chart slots: 0 = platform, 1..3 = drones; first joint angle index and parent rotations.
 _SLOT_ANGLE = (3, 9, 12, 15)
 _SLOT_PARENTS = (_P_CHARTS, _F_CHARTS, _F_CHARTS, _F_CHARTS)
 _TWO_PI = 2.0 * math.pi
-_ZEROS9 = [0.0] * 9
 
 
 class PlantError(RuntimeError):
