@@ -39,11 +39,12 @@ to its other chart at the start of a step when its |cos b| < 1/2 (the other char
 integrates any motion without meeting a chart singularity and each step stays plain RK4.
 
 Drone angles are converted to the paper's absolute Bryant angles only on request
-(`to_paper`, `ground_truth`, `forward_dynamics`), with the conventions of
-`fpr_control.rotations` (eq. 1: R = Rx Ry Rz and its inverse; eq. 20: omega = T(eta) eta_dot,
-and dT/dt for eq. 21), for the three drones at once. The plant keeps only its own ZYX joint
-charts; `to_paper`, which runs every control step, writes the Bryant angles and T^-1 out in
-scalar form for the drones (test_plant holds them equal to `fpr_control.rotations`).
+(`to_paper`, `ground_truth`, `forward_dynamics`; `to_internal` the other way). The paper's
+conventions come from `fpr_control.rotations`, called for the three drones at once:
+R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) eta_dot (eq. 20) and dT/dt (eq. 21);
+the plant's own math is only that of its ZYX joint charts. One exception: `to_paper`, which
+runs every control step, writes `bryant_angles` and T^-1 out in scalar form for the drones,
+~20 us cheaper than the vectorised calls on 3x3 arrays (test_plant holds the two equal).
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -81,17 +82,14 @@ _P_PLATFORM = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
 _P_CHARTS = (_P_PLATFORM, np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]))
 # Drone frame D in the drone joint's child frame J: x_D = y_J, y_D = z_J, z_D = x_J, so that
 # R_D = R_J G = R_J[:, [1, 2, 0]] and omega_D = G^T omega_J = omega_J[[1, 2, 0]].
-# Conversely R_J = R_D G^T = R_D[:, [2, 0, 1]] and omega_J = G omega_D = omega_D[[2, 0, 1]].
 _G_DRONE_BODY = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 _BODY_FROM_JOINT = np.array([1, 2, 0])
-_JOINT_FROM_BODY = np.array([2, 0, 1])
 _DRONE_OMEGA = 3 + _BODY_FROM_JOINT    # omega_D within a drone joint's spatial velocity (v, omega_J)
 # Drone charts: the joint's parent frame in the leg frame (x_leg along the leg, y_leg = r_i).
 # A ZYX joint is singular when x_J (= z_D) is along the parent's z axis: z_P = y_leg = r_i for
 # chart 0, z_P = x_leg for chart 1; the two singular directions are perpendicular.
 _F_CHARTS = (np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),   # (z_leg, x_leg, y_leg)
              np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))   # (y_leg, z_leg, x_leg)
-_F_CHANGE = _F_CHARTS[0].T @ _F_CHARTS[1]   # R_P(chart 1) = R_P(chart 0) F0^T F1
 _SWITCH_BELOW = 0.5   # |cos b| under which a body changes chart (the other one has >= sqrt(3)/2)
 # Chart slots: 0 = platform, 1..3 = drones; first joint angle index and parent rotations.
 _SLOT_ANGLE = (3, 9, 12, 15)
@@ -157,6 +155,16 @@ def _zyx_subspace(b: float, c: float) -> np.ndarray:
     """Motion subspace S of the ZYX joint: child-frame angular velocity = S (a, b, c)_dot."""
     sb, cb, sc, cc = math.sin(b), math.cos(b), math.sin(c), math.cos(c)
     return np.array([[-sb, 0.0, 1.0], [cb * sc, cc, 0.0], [cb * cc, -sc, 0.0]])
+
+
+def _matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """matrix @ vector over leading axes: (..., 3, 3) and (..., 3) -> (..., 3)."""
+    return (matrix @ vector[..., None])[..., 0]
+
+
+def _solve(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """matrix^-1 vector over leading axes: (..., 3, 3) and (..., 3) -> (..., 3)."""
+    return np.linalg.solve(matrix, vector[..., None])[..., 0]
 
 
 def _address(array: np.ndarray) -> int:
@@ -418,19 +426,14 @@ class Plant:
         qddot = np.empty(NQ)
         qddot[:9] = xa[:9]
         qddot[4] = -xa[4]
-        eta = q.tolist()
-        eta_dot = qdot.tolist()
         if state[2 * NQ] != 0.0:
             # Platform in chart 1: omega_dot in F_p = P_0 omega_dot_J (angular part of the spatial
             # acceleration), then the Bryant angles' second derivatives.
             w = _P_PLATFORM @ self.data.a[self._platform_joint].angular
-            qddot[3:6] = _bryant_second_derivatives(eta[3:6], eta_dot[3:6], w.tolist())
+            qddot[3:6] = _bryant_second_derivatives(q[3:6], qdot[3:6], w)
         # Drone angular accelerations in the drone frames: omega_dot_D = omega_dot_J[[1, 2, 0]].
-        accelerations = self._drone_accelerations().tolist()
-        for i in range(3):
-            _, _, _, w0, w1, w2 = accelerations[i]
-            k = 9 + 3 * i
-            qddot[k:k + 3] = _bryant_second_derivatives(eta[k:k + 3], eta_dot[k:k + 3], (w1, w2, w0))
+        qddot[9:] = _bryant_second_derivatives(q[9:].reshape(3, 3), qdot[9:].reshape(3, 3),
+                                               self._drone_accelerations()[:, _DRONE_OMEGA]).ravel()
         return qddot
 
     def step(self, state: np.ndarray, u1, tau, dt: float | None = None, drag: bool = True,
@@ -514,25 +517,26 @@ class Plant:
             raise ValueError("non-finite paper coordinates")
         if self._loaded_charts != [0.0, 0.0, 0.0, 0.0]:
             self._load_charts([0.0, 0.0, 0.0, 0.0])
-        xq = q[:9].tolist()
-        xv = qdot[:9].tolist()
-        xq[4] = -xq[4]
-        xv[4] = -xv[4]
+        state = np.zeros(STATE_SIZE)
+        xq, xv = state[:NQ], state[NQ:2 * NQ]
+        xq[:9] = q[:9]
+        xv[:9] = qdot[:9]
+        xq[4] = -q[4]
+        xv[4] = -qdot[4]
         # With the drone joints at zero their frames are the chart-0 parent frames P_i, and data.v
         # holds the parents' angular velocities expressed in P_i.
-        pin.forwardKinematics(self.model, self.data, np.array(xq + _ZEROS9), np.array(xv + _ZEROS9))
+        pin.forwardKinematics(self.model, self.data, xq, xv)
         parents = self._drone_joint_rotations().tolist()
         parent_omegas = self._drone_velocities()[:, 3:].tolist()
-        eta = q[9:].tolist()
-        eta_dot = qdot[9:].tolist()
-        charts = [0.0]
+        # The drones' frames from their Bryant angles: R_D (eq. 1), whose columns are the drone
+        # axes, and omega_D = T(eta) eta_dot (eq. 20).
+        eta, eta_dot = q[9:].reshape(3, 3), qdot[9:].reshape(3, 3)
+        drone_axes = np.swapaxes(bryant_rotation(eta), 1, 2).tolist()
+        drone_omegas = _matvec(angular_velocity_matrix(eta), eta_dot).tolist()
         for i in range(3):
-            angles, rates, chart = _drone_joint_coordinates(parents[i], parent_omegas[i],
-                                                            eta[3 * i:3 * i + 3], eta_dot[3 * i:3 * i + 3])
-            xq += angles
-            xv += rates
-            charts.append(chart)
-        state = np.array(xq + xv + charts)
+            k = 9 + 3 * i
+            xq[k:k + 3], xv[k:k + 3], state[2 * NQ + 1 + i] = _drone_joint_coordinates(
+                parents[i], parent_omegas[i], drone_axes[i], drone_omegas[i])
         if abs(math.cos(q[4])) < _SWITCH_BELOW:
             _switch_chart(state, 0)
         self._load_charts(state[_CHART].tolist())
@@ -550,52 +554,41 @@ class Plant:
         """
         state = self._prepare(state)
         pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
-        return self._paper_from_data(state, near)
+        if near is not None:
+            near = np.asarray(near, dtype=float)
+        q, qdot = self._platform_and_legs(state, near)
+        angles, rates = _drone_bryant_coordinates(self._drone_joint_rotations().tolist(),
+                                                  self._drone_velocities().tolist(),
+                                                  None if near is None else near[9:].tolist())
+        return np.array(q + angles), np.array(qdot + rates)
 
-    def _paper_from_data(self, state: np.ndarray, near) -> tuple[np.ndarray, np.ndarray]:
-        """Paper (q, qdot) from `state` and its forward kinematics, already in `data`."""
+    def _platform_and_legs(self, state: np.ndarray, near) -> tuple[list, list]:
+        """The first 9 paper coordinates and rates (lists) from `state` and its forward kinematics."""
         q = state[:9].tolist()
         qdot = state[NQ:NQ + 9].tolist()
         q[4] = -q[4]
         qdot[4] = -qdot[4]
         if state[2 * NQ] != 0.0:
             # Platform in chart 1: R_p = R_J P_0, omega in F_p = P_0 omega_J.
-            rotation = (self._platform_rot_view @ _P_PLATFORM).tolist()
-            omega = (_P_PLATFORM @ self._platform_omega_view).tolist()
-            q[3:6], qdot[3:6] = _bryant_from_rotation(rotation, omega, None if near is None else near[3:6])
-        rotations = self._drone_joint_rotations().tolist()
-        velocities = self._drone_velocities().tolist()
-        if near is not None:
-            near = np.asarray(near, dtype=float).tolist()
-        atan2, hypot, sin, cos = math.atan2, math.hypot, math.sin, math.cos
-        for i in range(3):
-            # R_D = R_J[:, [1, 2, 0]]: R_D[1,2] = R_J[1,0], R_D[2,2] = R_J[2,0], R_D[0,2] = R_J[0,0],
-            # R_D[0,1] = R_J[0,2], R_D[0,0] = R_J[0,1]; omega_D = omega_J[[1, 2, 0]].
-            (r00, r01, r02), (r10, _, _), (r20, _, _) = rotations[i]
-            _, _, _, wz, wx, wy = velocities[i]
-            cos_theta = hypot(r10, r20)
-            phi = atan2(-r10, r20)
-            theta = atan2(r00, cos_theta)
-            psi = atan2(-r02, r01)
-            if near is not None:
-                phi += _TWO_PI * round((near[9 + 3 * i] - phi) / _TWO_PI)
-                psi += _TWO_PI * round((near[11 + 3 * i] - psi) / _TWO_PI)
-            # eta_dot = T(eta)^-1 omega_D: eq. (20) inverted in closed form.
-            s_psi, c_psi = sin(psi), cos(psi)
-            phi_dot = (c_psi * wx - s_psi * wy) / cos_theta
-            q += (phi, theta, psi)
-            qdot += (phi_dot, s_psi * wx + c_psi * wy, wz - r00 * phi_dot)
-        return np.array(q), np.array(qdot)
+            angles, rates = _bryant_coordinates(self._platform_rot_view @ _P_PLATFORM,
+                                                _P_PLATFORM @ self._platform_omega_view,
+                                                None if near is None else near[3:6])
+            q[3:6], qdot[3:6] = angles.tolist(), rates.tolist()
+        return q, qdot
 
     # ---------------------------------------------------------- ground truth
     def ground_truth(self, state: np.ndarray, near=None) -> GroundTruth:
         """Poses and velocities of the platform and the drones, for a simulator to publish."""
         state = self._prepare(state)
         pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
-        q, qdot = self._paper_from_data(state, near)
+        if near is not None:
+            near = np.asarray(near, dtype=float)
+        q, qdot = self._platform_and_legs(state, near)
         rot_joint = self._drone_joint_rotations()
         drone_rot = rot_joint[:, :, _BODY_FROM_JOINT]
         v_joint = self._drone_velocities()
+        drone_omega = v_joint[:, _DRONE_OMEGA]
+        eta, eta_dot = _bryant_coordinates(drone_rot, drone_omega, None if near is None else near[9:].reshape(3, 3))
         joint_pos = self._drone_joint_positions().copy()
         if self._offset_is_zero:
             drone_pos = joint_pos.copy()
@@ -604,7 +597,7 @@ class Plant:
             drone_pos = joint_pos + drone_rot @ self.joint_offset
             v_com = (v_joint @ self._com_velocity_map)[..., None]
         return GroundTruth(
-            q=q, qdot=qdot,
+            q=np.concatenate([q, eta.ravel()]), qdot=np.concatenate([qdot, eta_dot.ravel()]),
             platform_position=state[:3].copy(),
             platform_rotation=self._platform_rot_view @ _P_PLATFORM,
             platform_velocity=state[NQ:NQ + 3].copy(),
@@ -613,7 +606,7 @@ class Plant:
             drone_positions=drone_pos,
             drone_velocities=(rot_joint @ v_com)[..., 0],
             drone_rotations=drone_rot,
-            drone_angular_velocities=v_joint[:, 3:][:, _BODY_FROM_JOINT],
+            drone_angular_velocities=drone_omega,
         )
 
 
@@ -638,49 +631,69 @@ def _switch_chart(state: np.ndarray, slot: int) -> None:
     state[2 * NQ + slot] = float(new)
 
 
-def _bryant_from_rotation(rotation, omega, near=None):
-    """Bryant angles (eq. 1, theta in [-pi/2, pi/2]) and their rates from R (rows) and the body omega."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation
-    cos_theta = math.hypot(r12, r22)
-    phi = math.atan2(-r12, r22)
-    theta = math.atan2(r02, cos_theta)
-    psi = math.atan2(-r01, r00)
+def _bryant_coordinates(rotation: np.ndarray, omega: np.ndarray, near=None) -> tuple[np.ndarray, np.ndarray]:
+    """Bryant angles (eq. 1, theta in [-pi/2, pi/2]) and their rates eta_dot = T^-1 omega (eq. 20).
+
+    rotation (..., 3, 3) body -> world, omega (..., 3) in the body frame. With `near` (..., 3),
+    phi and psi are shifted by whole turns to the values nearest near's.
+    """
+    eta = bryant_angles(rotation)
     if near is not None:
-        phi += _TWO_PI * round((near[0] - phi) / _TWO_PI)
-        psi += _TWO_PI * round((near[2] - psi) / _TWO_PI)
-    s_psi, c_psi = math.sin(psi), math.cos(psi)
-    phi_dot = (c_psi * omega[0] - s_psi * omega[1]) / cos_theta
-    return [phi, theta, psi], [phi_dot, s_psi * omega[0] + c_psi * omega[1], omega[2] - r02 * phi_dot]
+        eta[..., ::2] += _TWO_PI * np.round((near[..., ::2] - eta[..., ::2]) / _TWO_PI)
+    return eta, _solve(angular_velocity_matrix(eta), omega)
 
 
-def _bryant_second_derivatives(eta, eta_dot, omega_dot):
-    """eta_ddot = T^-1 (omega_dot - T_dot eta_dot): eq. (21) rearranged, T of eq. (20), body frame."""
-    theta, psi = eta[1], eta[2]
-    phi_d, theta_d, psi_d = eta_dot
-    st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(psi), math.cos(psi)
-    r0 = omega_dot[0] - (phi_d * (-st * cp * theta_d - ct * sp * psi_d) + cp * theta_d * psi_d)
-    r1 = omega_dot[1] - (phi_d * (st * sp * theta_d - ct * cp * psi_d) - sp * theta_d * psi_d)
-    r2 = omega_dot[2] - ct * phi_d * theta_d
-    phi_dd = (cp * r0 - sp * r1) / ct
-    return phi_dd, sp * r0 + cp * r1, r2 - st * phi_dd
+def _drone_bryant_coordinates(joint_rotations: list, joint_velocities: list, near: list | None) -> tuple[list, list]:
+    """`_bryant_coordinates` of the three drones in plain floats: the hot path of `to_paper`.
+
+    joint_rotations: the three R_J (rows, nested lists); joint_velocities: the three local spatial
+    velocities (v, omega_J) of the drone joints; near: the drones' 9 reference angles or None.
+    Returns the 9 angles and the 9 rates as lists. R_D = R_J[:, [1, 2, 0]], omega_D = omega_J[[1, 2, 0]];
+    then the atan2 of `fpr_control.rotations.bryant_angles` on the same entries of R_D, and the
+    inverse of its T(eta) = [[c_theta c_psi, s_psi, 0], [-c_theta s_psi, c_psi, 0], [s_theta, 0, 1]].
+    Written per drone because the vectorised functions cost ~20 us more on 3x3 arrays; test_plant
+    holds the two equal on random states.
+    """
+    atan2, hypot, sin, cos = math.atan2, math.hypot, math.sin, math.cos
+    angles, rates = [], []
+    for i in range(3):
+        (r02, r00, r01), (r12, _, _), (r22, _, _) = joint_rotations[i]   # R_D[k, l] = R_J[k, (l + 1) % 3]
+        _, _, _, wz, wx, wy = joint_velocities[i]                         # omega_D = (wx, wy, wz)
+        cos_theta = hypot(r12, r22)
+        phi = atan2(-r12, r22)
+        theta = atan2(r02, cos_theta)
+        psi = atan2(-r01, r00)
+        if near is not None:
+            phi += _TWO_PI * round((near[3 * i] - phi) / _TWO_PI)
+            psi += _TWO_PI * round((near[3 * i + 2] - psi) / _TWO_PI)
+        # T^-1 omega_D, with s_theta = R_D[0, 2] and c_theta = hypot(R_D[1, 2], R_D[2, 2]) from R_D itself.
+        s_psi, c_psi = sin(psi), cos(psi)
+        phi_dot = (c_psi * wx - s_psi * wy) / cos_theta
+        angles += (phi, theta, psi)
+        rates += (phi_dot, s_psi * wx + c_psi * wy, wz - r02 * phi_dot)
+    return angles, rates
 
 
-def _drone_joint_coordinates(parent, parent_omega, eta, eta_dot):
-    """Joint angles, rates and chart of one drone from its absolute Bryant angles and rates.
+def _bryant_second_derivatives(eta: np.ndarray, eta_dot: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:
+    """eta_ddot = T^-1 (omega_dot - T_dot eta_dot): eq. (21) rearranged, T of eq. (20), body frame.
+
+    Over leading axes: one body (shape (3,)) or the three drones (shape (3, 3)).
+    """
+    rate = angular_velocity_matrix_rate(eta, eta_dot)
+    return _solve(angular_velocity_matrix(eta), omega_dot - _matvec(rate, eta_dot))
+
+
+def _drone_joint_coordinates(parent, parent_omega, drone_axes, drone_omega):
+    """Joint angles, rates and chart of one drone from its frame and angular velocity.
 
     parent: rows of R_P (chart-0 parent frame of the drone joint, in the world); parent_omega:
-    its angular velocity expressed in P.
+    its angular velocity expressed in P; drone_axes: x_D, y_D, z_D in the world (the columns of
+    R_D); drone_omega: omega_D in the drone frame.
     """
-    sin, cos, atan2, hypot = math.sin, math.cos, math.atan2, math.hypot
-    phi, theta, psi = eta
-    phi_d, theta_d, psi_d = eta_dot
-    sf, cf, st, ct, sp, cp = sin(phi), cos(phi), sin(theta), cos(theta), sin(psi), cos(psi)
-    # Columns of R_D = Rx Ry Rz (eq. 1); R_J = R_D G^T has the columns (z_D, x_D, y_D).
-    x_d = (ct * cp, cf * sp + sf * st * cp, sf * sp - cf * st * cp)
-    y_d = (-ct * sp, cf * cp - sf * st * sp, sf * cp + cf * st * sp)
-    z_d = (st, -sf * ct, cf * ct)
-    # omega_D = T(eta) eta_dot (eq. 20); omega_J = G omega_D = (omega_D[2], omega_D[0], omega_D[1]).
-    w_d = (ct * cp * phi_d + sp * theta_d, -ct * sp * phi_d + cp * theta_d, st * phi_d + psi_d)
+    atan2, hypot, sin, cos = math.atan2, math.hypot, math.sin, math.cos
+    # R_J = R_D G^T has the columns (z_D, x_D, y_D); omega_J = G omega_D = (omega_D[2], omega_D[0], omega_D[1]).
+    x_d, y_d, z_d = drone_axes
+    w_d = drone_omega
     (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = parent
     o0, o1, o2 = parent_omega
     pw = (p00 * o0 + p01 * o1 + p02 * o2, p10 * o0 + p11 * o1 + p12 * o2, p20 * o0 + p21 * o1 + p22 * o2)

@@ -471,6 +471,52 @@ def test_to_paper_unwraps_drone_angles_near_a_reference(plant):
     assert plant.to_paper(state)[0][11] == pytest.approx(3.0)
 
 
+def test_to_paper_scalar_path_equals_the_shared_bryant_conventions():
+    # to_paper's drone conversion is written out in scalar form for speed; it must be
+    # fpr_control.rotations' bryant_angles and T(eta)^-1, on any attitude and with unwrapping.
+    rng = np.random.default_rng(24)
+    for _ in range(200):
+        eta = np.column_stack([rng.uniform(-math.pi, math.pi, 3), rng.uniform(-1.5, 1.5, 3),
+                               rng.uniform(-math.pi, math.pi, 3)])
+        rotation = bryant_rotation(eta)                                  # R_D (3, 3, 3)
+        omega = rng.normal(size=(3, 3)) * 3.0                            # omega_D (3, 3)
+        joint_rotation = rotation[:, :, [2, 0, 1]]                       # R_J = R_D G^T
+        joint_velocity = np.hstack([rng.normal(size=(3, 3)), omega[:, [2, 0, 1]]])   # (v, omega_J = G omega_D)
+        expected = bryant_angles(rotation)
+        angles, rates = plant_module._drone_bryant_coordinates(joint_rotation.tolist(), joint_velocity.tolist(),
+                                                                None)
+        angles, rates = np.reshape(angles, (3, 3)), np.reshape(rates, (3, 3))
+        np.testing.assert_allclose(angles, expected, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(rates, np.linalg.solve(angular_velocity_matrix(expected), omega[..., None])[..., 0],
+                                   rtol=1e-12, atol=1e-12)
+        near = eta + 2 * math.pi * rng.integers(-3, 4, (3, 3)) + rng.uniform(-3.0, 3.0, (3, 3))
+        unwrapped, unwrapped_rates = plant_module._drone_bryant_coordinates(
+            joint_rotation.tolist(), joint_velocity.tolist(), near.ravel().tolist())
+        unwrapped = np.reshape(unwrapped, (3, 3))
+        np.testing.assert_allclose(bryant_rotation(unwrapped), rotation, atol=1e-14)
+        np.testing.assert_array_equal(unwrapped[:, 1], angles[:, 1])
+        assert np.abs(unwrapped[:, ::2] - near[:, ::2]).max() <= math.pi + 1e-12
+        np.testing.assert_allclose(unwrapped_rates, rates.ravel(), rtol=1e-12, atol=1e-12)   # psi + 2 pi k
+
+
+@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag"])
+def test_to_paper_equals_ground_truth_which_uses_the_shared_conventions(plant, offset_plant, which):
+    # ground_truth converts with bryant_angles and a batched solve of T; to_paper with its scalar path.
+    p = plant if which == "zero_offset" else offset_plant
+    rng = np.random.default_rng(25)
+    for k in range(20):
+        q = random_configuration(rng, platform_tilt=1.5, drone_tilt=1.4)
+        state = p.to_internal(q, random_rates(rng, scale=2.0))
+        for _ in range(k % 3):
+            state = p.step(state, *random_inputs(rng))
+        near = q + 2 * math.pi * rng.integers(-2, 3, 18)
+        for reference in (None, near):
+            truth = p.ground_truth(state, near=reference)
+            q_paper, qdot_paper = p.to_paper(state, near=reference)
+            np.testing.assert_allclose(q_paper, truth.q, rtol=0, atol=1e-13)
+            np.testing.assert_allclose(qdot_paper, truth.qdot, rtol=1e-12, atol=1e-12)
+
+
 def test_a_change_of_chart_changes_nothing_physical(offset_plant):
     p = offset_plant
     rng = np.random.default_rng(23)
