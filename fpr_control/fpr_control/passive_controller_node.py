@@ -26,6 +26,9 @@ from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_TOPIC, STATE_
 from .trajectory import Mission, MissionError, check_mission, concatenate_segments
 
 
+NEUTRAL_CONFIGURATION = np.array([0.0] * 6 + [-np.pi / 4] * 3)  # platform level, legs mid-workspace
+
+
 class PassiveControllerNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("passive_controller", **node_options)
@@ -36,7 +39,8 @@ class PassiveControllerNode(Node):
                                     1, 100000)
         self.feedback_every = declare(self, "feedback_every_steps", 100, "action feedback every N steps", 1, 100000)
         if mission_file == "none":
-            mission, self.mission_state = Mission(np.zeros(9), np.zeros((0, 9)), np.zeros(0)), "idle"
+            # Until a goal comes, hold the configuration of the first state (set in on_state).
+            mission, self.mission_state = Mission(NEUTRAL_CONFIGURATION, np.zeros((0, 9)), np.zeros(0)), "idle"
         else:
             mission, self.mission_state = Mission.from_yaml(mission_file or config_path("mission_paper.yaml")), \
                 "pending"
@@ -87,6 +91,8 @@ class PassiveControllerNode(Node):
         self.last_passive = q[:9]
         if self.mission_state == "pending":
             self.start_step, self.mission_state = message.step, "running"
+        elif self.mission_state == "idle":
+            self.hold_position()
         t = self.mission_time
         out = self.controller.update(t, q, q_dot)
         for index, (publisher, setpoint) in enumerate(zip(self.setpoint_publishers, self._setpoints)):

@@ -1,0 +1,108 @@
+"""The stack's interfaces end to end: the RunMission action (refused with the reason, flown with feedback and
+an error summary), the reset service, and the free-running mode."""
+import io
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+@pytest.fixture
+def ros_node():
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node("stack_client")
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def spin_future(node, future, timeout: float):
+    import rclpy
+
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    assert future.done(), "no answer in time"
+    return future.result()
+
+
+def start_stack(**options):
+    from fpr_bringup.launch_stack import Stack
+    from fpr_bringup.stack import StackOptions
+
+    log = io.StringIO()
+    nodes = StackOptions(log_level="warn", **options.pop("stack", {})).nodes()
+    overrides = options.pop("passive", None)
+    if overrides:
+        nodes = [spec if spec.label != "passive_controller" else
+                 type(spec)(**{**spec.__dict__, "parameters": spec.parameters + tuple(overrides.items())})
+                 for spec in nodes]
+    return Stack(nodes, output=log, announce=log, monitor=False), log
+
+
+def test_mission_action_refuses_a_singular_goal_and_flies_a_valid_one(ros_node):
+    from fpr_msgs.action import RunMission
+    from rclpy.action import ActionClient
+
+    from fpr_control.ros_interface import MISSION_ACTION
+
+    stack, log = start_stack(passive={"mission_file": "none"})
+    with stack:
+        client = ActionClient(ros_node, RunMission, MISSION_ACTION)
+        assert client.wait_for_server(timeout_sec=60), log.getvalue()[-2000:]
+        start = [0.0] * 6 + [-0.7854] * 3
+        singular = RunMission.Goal(start=start, use_current_start=False,
+                                   waypoints=[0.0] * 6 + [0.2] * 3, durations=[2.0])
+        handle = spin_future(ros_node, client.send_goal_async(singular), 30)
+        result = spin_future(ros_node, handle.get_result_async(), 30).result
+        assert not result.success and "det A" in result.message and "segment 1" in result.message
+
+        feedback = []
+        valid = RunMission.Goal(start=start, use_current_start=False,
+                                waypoints=[0.1, 0.0, 0.05, 0.0, 0.0, 0.1] + [-0.7854] * 3, durations=[1.0])
+        handle = spin_future(ros_node, client.send_goal_async(valid, feedback_callback=feedback.append), 30)
+        assert handle.accepted
+        result = spin_future(ros_node, handle.get_result_async(), 180).result
+        assert result.success, result.message
+        assert list(result.coordinate_names)[:3] == ["x", "y", "z"] and len(result.mean_abs_error) == 9
+        # The controller sees measurements only: its error summary is dominated by the uniform noise on
+        # [-a, a], whose mean absolute value is a / 2 (the tracking error itself is ten times smaller).
+        amplitude = 0.01
+        assert all(0.8 * amplitude / 2 < e < 1.3 * amplitude / 2 for e in result.mean_abs_error), \
+            list(result.mean_abs_error)
+        assert feedback and all(0.0 <= f.feedback.progress <= 1.0 for f in feedback)
+        assert not stack.check(), stack.dead
+
+
+def test_reset_service_and_free_running_mode(ros_node):
+    from fpr_msgs.msg import RobotState
+    from fpr_msgs.srv import ResetSimulation
+
+    from fpr_control.ros_interface import CONTROL_QOS, RESET_SERVICE, TRUTH_TOPIC
+
+    truths = []
+    ros_node.create_subscription(RobotState, TRUTH_TOPIC, truths.append, CONTROL_QOS)
+    stack, log = start_stack(stack={"lockstep": False})
+    with stack:
+        client = ros_node.create_client(ResetSimulation, RESET_SERVICE)
+        assert client.wait_for_service(timeout_sec=60), log.getvalue()[-2000:]
+        deadline = time.monotonic() + 60
+        import rclpy
+        while time.monotonic() < deadline and (not truths or truths[-1].step < 500):
+            rclpy.spin_once(ros_node, timeout_sec=0.05)
+        assert truths and truths[-1].step >= 500, "the free-running simulator does not advance"
+        q = np.concatenate([[1.0, 2.0, 3.0, 0.0, 0.0, 0.0], [-0.7854] * 3, [0.0] * 9])
+        refused = spin_future(ros_node, client.call_async(ResetSimulation.Request(
+            q=np.full(18, np.nan), q_dot=np.zeros(18), use_initial=False)), 30)
+        assert not refused.success and "NaN" in refused.message
+        accepted = spin_future(ros_node, client.call_async(ResetSimulation.Request(
+            q=q, q_dot=np.zeros(18), use_initial=False)), 30)
+        assert accepted.success, accepted.message
+        before = len(truths)
+        while len(truths) < before + 5:
+            rclpy.spin_once(ros_node, timeout_sec=0.05)
+        assert abs(truths[-1].q[2] - 3.0) < 0.05  # the plant jumped to the requested state
+        assert not stack.check(), stack.dead
