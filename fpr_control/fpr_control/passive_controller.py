@@ -29,7 +29,7 @@ from .kinematics import singularity_measure
 from .parameters import RobotParameters
 from .reduced_model import ReducedModel
 from .rotations import bryant_rotation
-from .thrust_mapping import desired_roll_pitch, saturate_thrust
+from .thrust_mapping import attitude_for_thrusts
 from .trajectory import Mission
 
 
@@ -54,15 +54,12 @@ FEEDFORWARD_PERIOD_S = 0.005
 def hover_setpoint(params: RobotParameters, model: ReducedModel, passive_coordinates: np.ndarray) -> np.ndarray:
     """Drone angles (3, 3) whose thrusts hold q_p at rest: eq. (26) with nu_1 = 0, then eqs. (28)-(29)."""
     thrusts = thrust_for_acceleration(model, np.empty((9, 9)), passive_coordinates, np.zeros(9), np.zeros(9))
-    thrusts, _ = saturate_thrust(thrusts.reshape(3, 3), params.min_thrust_z, params.max_thrust)
-    angles = np.empty((3, 3))
-    angles[:, 0], angles[:, 1] = desired_roll_pitch(thrusts)
-    angles[:, 2] = params.yaw_reference
-    return angles
+    return attitude_for_thrusts(thrusts.reshape(3, 3), params.min_thrust_z, params.max_thrust,
+                                params.yaw_reference)[2]
 
 
 class AttitudeFeedforward:
-    """Desired drone angles along the mission's reference, tabulated at the control rate, and their derivatives.
+    """Desired drone angles along the mission's reference, tabulated every 5 ms, and their derivatives.
 
     Built once per mission: the thrusts of eq. (26) with nu_1 = q_p_ddot^d on the reference (plus
     the drag compensation, if on), mapped to angles by eqs. (28)-(29), differentiated twice by
@@ -85,9 +82,8 @@ class AttitudeFeedforward:
             # The drag compensation along the reference; an anisotropic A is taken in the world
             # frame here (exact for the isotropic A of the paper).
             thrusts += drag * (jacobian @ reference[1, k]).reshape(3, 3)
-            thrust_table[k], _ = saturate_thrust(thrusts, params.min_thrust_z, params.max_thrust)
-            angles[k, :, 0], angles[k, :, 1] = desired_roll_pitch(thrust_table[k])
-        angles[:, :, 2] = params.yaw_reference
+            thrust_table[k], _, _ = attitude_for_thrusts(thrusts, params.min_thrust_z, params.max_thrust,
+                                                         params.yaw_reference, angles=angles[k])
         self.thrusts = thrust_table
         self.rates = np.gradient(angles, self.dt, axis=0)
         self.accelerations = np.gradient(self.rates, self.dt, axis=0)
@@ -147,9 +143,8 @@ class PassiveController:
                                                                            (self._jacobian @ q_dot).reshape(3, 3))
         feedforward, out.eta_dot, out.eta_ddot = self.feedforward.at(t)
         thrusts = feedforward + self.smooth(thrusts - feedforward)
-        out.thrust_world, out.saturated = saturate_thrust(thrusts, params.min_thrust_z, params.max_thrust)
-        out.eta[:, 0], out.eta[:, 1] = desired_roll_pitch(out.thrust_world)
-        out.eta[:, 2] = params.yaw_reference
+        out.thrust_world, out.saturated, _ = attitude_for_thrusts(thrusts, params.min_thrust_z, params.max_thrust,
+                                                                  params.yaw_reference, angles=out.eta)
         out.singularity_margin = float(singularity_measure(q[6:9], params))
         return out
 

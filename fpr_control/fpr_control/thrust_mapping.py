@@ -29,6 +29,18 @@ def desired_roll_pitch(thrust_world: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return roll, pitch
 
 
+def attitude_for_thrusts(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float, yaw: float,
+                         angles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(saturated thrusts, saturation flags, desired angles (..., 3)): saturation, then eqs. (28)-(29), yaw given.
+
+    `angles`, if given, receives the angles in place (and is returned)."""
+    saturated, flags = saturate_thrust(thrust_world, min_thrust_z, max_thrust)
+    angles = np.empty(saturated.shape) if angles is None else angles
+    angles[..., 0], angles[..., 1] = desired_roll_pitch(saturated)
+    angles[..., 2] = yaw
+    return saturated, flags, angles
+
+
 def thrust_direction(eta: np.ndarray) -> np.ndarray:
     """The drone's z axis in the world, R(eta) [0, 0, 1] = [s_theta, -s_phi c_theta, c_phi c_theta] (eq. 27)."""
     eta = np.asarray(eta, dtype=float)
