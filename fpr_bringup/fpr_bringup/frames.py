@@ -22,6 +22,7 @@ are their own inverse.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from fpr_control.rotations import bryant_angles, bryant_rotation
 
@@ -53,16 +54,19 @@ def canonical_quat(quaternion: np.ndarray) -> np.ndarray:
     return -unit if unit[0] < 0.0 else unit
 
 
+def _pin_quaternion(quaternion: np.ndarray) -> pin.Quaternion:
+    w, x, y, z = quaternion
+    return pin.Quaternion(w, x, y, z)
+
+
+def _wxyz(quaternion: pin.Quaternion) -> np.ndarray:
+    x, y, z, w = quaternion.coeffs()
+    return np.array([w, x, y, z])
+
+
 def quat_multiply(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """Hamilton product left * right of (w, x, y, z) quaternions: apply `right` first."""
-    w1, x1, y1, z1 = np.asarray(left, dtype=float)
-    w2, x2, y2, z2 = np.asarray(right, dtype=float)
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    """Hamilton product left * right of (w, x, y, z) quaternions: apply `right` first (Pinocchio/Eigen)."""
+    return _wxyz(_pin_quaternion(np.asarray(left, dtype=float)) * _pin_quaternion(np.asarray(right, dtype=float)))
 
 
 def quat_conjugate(quaternion: np.ndarray) -> np.ndarray:
@@ -73,41 +77,15 @@ def quat_conjugate(quaternion: np.ndarray) -> np.ndarray:
 
 def quat_to_rotation(quaternion: np.ndarray) -> np.ndarray:
     """Rotation matrix R(q) with v_world = R(q) v_body; q is normalised first."""
-    w, x, y, z = _quaternion(quaternion, "quaternion")
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return _pin_quaternion(_quaternion(quaternion, "quaternion")).toRotationMatrix()
 
 
 def rotation_to_quat(rotation: np.ndarray) -> np.ndarray:
-    """Canonical unit quaternion (w >= 0) of a rotation matrix.
-
-    Takes the largest of the four squared components first (Shepperd), so it stays accurate
-    for half turns, where w is near zero and the usual trace formula loses all precision.
-    """
+    """Canonical unit quaternion (w >= 0) of a rotation matrix (Eigen's conversion, accurate for half turns)."""
     matrix = np.asarray(rotation, dtype=float)
     if matrix.shape != (3, 3):
         raise ValueError(f"rotation must have shape (3, 3), got {matrix.shape}")
-    trace = np.trace(matrix)
-    squares = np.array([1 + trace, 1 + 2 * matrix[0, 0] - trace, 1 + 2 * matrix[1, 1] - trace,
-                        1 + 2 * matrix[2, 2] - trace])
-    largest = int(np.argmax(squares))
-    pivot = 2.0 * np.sqrt(max(squares[largest], 0.0))  # = 4 |component|
-    if largest == 0:
-        quaternion = [pivot / 4, (matrix[2, 1] - matrix[1, 2]) / pivot,
-                      (matrix[0, 2] - matrix[2, 0]) / pivot, (matrix[1, 0] - matrix[0, 1]) / pivot]
-    elif largest == 1:
-        quaternion = [(matrix[2, 1] - matrix[1, 2]) / pivot, pivot / 4,
-                      (matrix[0, 1] + matrix[1, 0]) / pivot, (matrix[0, 2] + matrix[2, 0]) / pivot]
-    elif largest == 2:
-        quaternion = [(matrix[0, 2] - matrix[2, 0]) / pivot, (matrix[0, 1] + matrix[1, 0]) / pivot,
-                      pivot / 4, (matrix[1, 2] + matrix[2, 1]) / pivot]
-    else:
-        quaternion = [(matrix[1, 0] - matrix[0, 1]) / pivot, (matrix[0, 2] + matrix[2, 0]) / pivot,
-                      (matrix[1, 2] + matrix[2, 1]) / pivot, pivot / 4]
-    return canonical_quat(np.array(quaternion))
+    return canonical_quat(_wxyz(pin.Quaternion(matrix)))
 
 
 def quat_enu_flu_to_ned_frd(q_enu_flu: np.ndarray) -> np.ndarray:

@@ -40,6 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .kinematics import leg_directions
 from .parameters import RobotParameters
@@ -57,16 +58,10 @@ class EstimatorInputError(ValueError):
 
 def rotation_from_quaternion(x: float, y: float, z: float, w: float) -> np.ndarray:
     """Rotation matrix of a quaternion in geometry_msgs order (x, y, z, w); normalised first."""
-    q = np.array([w, x, y, z], dtype=float)
-    norm = float(np.linalg.norm(q))
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
     if not math.isfinite(norm) or norm < 0.5 or norm > 1.5:
         raise EstimatorInputError(f"quaternion (x, y, z, w) = {(x, y, z, w)} is not a unit quaternion")
-    w, x, y, z = q / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return pin.Quaternion(w / norm, x / norm, y / norm, z / norm).toRotationMatrix()
 
 
 def _vector(values, what: str) -> np.ndarray:
@@ -94,21 +89,8 @@ def bryant_rates(eta: np.ndarray, omega_body: np.ndarray, what: str = "attitude"
 
 
 def rotation_log(rotation: np.ndarray) -> np.ndarray:
-    """Axis-angle vector of a rotation matrix (the inverse of the exponential map), accurate near 0 and pi."""
-    cos_angle = min(max((np.trace(rotation) - 1.0) / 2.0, -1.0), 1.0)
-    angle = math.acos(cos_angle)
-    skew = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0], rotation[1, 0] - rotation[0, 1]])
-    if angle < 1e-6:
-        return 0.5 * skew  # sin(angle) ~ angle
-    if math.pi - angle > 1e-4:
-        return angle / (2.0 * math.sin(angle)) * skew
-    # near a half turn: axis from the diagonal of R = 2 a a^T - I
-    axis = np.sqrt(np.maximum((np.diag(rotation) + 1.0) / 2.0, 0.0))
-    largest = int(np.argmax(axis))
-    for k in range(3):
-        if k != largest:
-            axis[k] = math.copysign(axis[k], rotation[largest, k] + rotation[k, largest])
-    return angle * axis / np.linalg.norm(axis)
+    """Axis-angle vector of a rotation matrix (Pinocchio's log3, accurate near 0 and pi)."""
+    return pin.log3(np.asarray(rotation, dtype=float))
 
 
 @dataclass
