@@ -14,6 +14,7 @@ import rclpy
 from rclpy.parameter import Parameter
 
 from fpr_control.attitude_controller_node import AttitudeControllerNode
+from fpr_control.parameters import RobotParameters
 from fpr_control.passive_controller_node import PassiveControllerNode
 from fpr_control.ros_interface import make_executor
 from fpr_sim.simulator_node import SimulatorNode
@@ -60,3 +61,28 @@ def run(params_file: str, steps: int, seed: int = 0, mission_file: str = "", tim
         return done, wall
     finally:
         rclpy.try_shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m fpr_bringup.single_process`: run the stack in one process and print its real-time factor."""
+    import argparse
+
+    from fpr_control.config_files import config_path
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=5000, help="lockstep steps to run (default 5000)")
+    parser.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
+    parser.add_argument("--mission", default="", help="mission YAML (default: the shipped paper mission)")
+    parser.add_argument("--params", default="", help="ROS 2 parameter file (default: the shipped params.yaml)")
+    args = parser.parse_args(argv)
+    params_file = args.params or str(config_path("params.yaml"))
+    dt = RobotParameters.from_yaml(params_file).dt
+    done, wall = run(params_file, args.steps, args.seed, args.mission,
+                     on_progress=lambda step, seconds: print(f"\r  step {step}, real-time factor "
+                                                             f"{step * dt / seconds:.2f}", end="", flush=True))
+    print(f"\n{done} steps in {wall:.1f} s: real-time factor {done * dt / wall:.2f}")
+    return 0 if done >= args.steps else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
