@@ -1,6 +1,7 @@
 """The stack's interfaces end to end: the RunMission action (refused with the reason, flown with feedback and
 an error summary), the reset service, and the free-running mode."""
 import io
+import re
 import time
 
 import numpy as np
@@ -68,10 +69,11 @@ def test_mission_action_refuses_a_singular_goal_and_flies_a_valid_one(ros_node):
         result = spin_future(ros_node, handle.get_result_async(), 180).result
         assert result.success, result.message
         assert list(result.coordinate_names)[:3] == ["x", "y", "z"] and len(result.mean_abs_error) == 9
-        # The controller sees measurements only: its error summary is dominated by the uniform noise on
-        # [-a, a], whose mean absolute value is a / 2 (the tracking error itself is ten times smaller).
+        # The controller sees measurements only: its error summary is the uniform noise on [-a, a] (mean
+        # absolute value a / 2) plus the tracking error, E|n + e| <= a / 2 + E|e|, with E|e| below half
+        # the paper's bound.
         amplitude = 0.01
-        assert all(0.8 * amplitude / 2 < e < 1.3 * amplitude / 2 for e in result.mean_abs_error), \
+        assert all(0.8 * amplitude / 2 < e < amplitude / 2 + 7.5e-3 / 2 for e in result.mean_abs_error), \
             list(result.mean_abs_error)
         assert feedback and all(0.0 <= f.feedback.progress <= 1.0 for f in feedback)
         assert not stack.check(), stack.dead
@@ -101,8 +103,10 @@ def test_reset_service_and_free_running_mode(ros_node):
         accepted = spin_future(ros_node, client.call_async(ResetSimulation.Request(
             q=q, q_dot=np.zeros(18), use_initial=False)), 30)
         assert accepted.success, accepted.message
-        before = len(truths)
-        while len(truths) < before + 5:
+        reset_step = int(re.search(r"step (\d+)", accepted.message).group(1))
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not any(t.step >= reset_step for t in truths):
             rclpy.spin_once(ros_node, timeout_sec=0.05)
-        assert abs(truths[-1].q[2] - 3.0) < 0.05  # the plant jumped to the requested state
+        first_after = next(t for t in truths if t.step >= reset_step)  # older ones were still in flight
+        np.testing.assert_allclose(first_after.q, q, atol=1e-12)  # the plant jumped to the requested state
         assert not stack.check(), stack.dead
