@@ -108,6 +108,7 @@ class AttitudeSetpoints:
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=bool))
     singularity_margin: float = 0.0
     tracking_error: np.ndarray = field(default_factory=lambda: np.zeros(9))
+    reference: np.ndarray = field(default_factory=lambda: np.zeros((3, 9)))  # q_p^d and its two derivatives
 
 
 class PassiveController:
@@ -134,7 +135,7 @@ class PassiveController:
         """One control step from the measured state (18 coordinates and rates) at mission time t."""
         params, out = self.params, self.setpoints
         q, q_dot = coordinates[:9], rates[:9]
-        reference = self.mission.evaluate(t, order=2)
+        out.reference = reference = self.mission.evaluate(t, order=2)
         np.subtract(q, reference[0], out=out.tracking_error)
         acceleration = reference[2] - params.kp * out.tracking_error - params.kd * (q_dot - reference[1])  # eq. 33
         thrusts = thrust_for_acceleration(self.model, self._jacobian, q, q_dot, acceleration).reshape(3, 3)

@@ -105,7 +105,7 @@ class PassiveControllerNode(Node):
             setpoint.saturated = bool(out.saturated[index])
             setpoint.singularity_margin = out.singularity_margin
             publisher.publish(setpoint)
-        reference = self.controller.mission.evaluate(t, order=2)
+        reference = out.reference
         self._reference.header.stamp, self._reference.step = message.header.stamp, message.step
         self._reference.q_p, self._reference.q_p_dot, self._reference.q_p_ddot = reference
         self.reference_publisher.publish(self._reference)

@@ -83,7 +83,7 @@ class ClosedLoop:
             k = self.step_index
             record.time[k] = self.time
             record.coordinates[k] = q
-            record.reference[k] = self.mission.evaluate(self.time, order=0)[0]
+            record.reference[k] = setpoint.reference[0]
             record.attitude_setpoint[k] = setpoint.eta.ravel()
             record.thrust[k] = thrust
             record.torque[k] = torque
