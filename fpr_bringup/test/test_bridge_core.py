@@ -16,6 +16,7 @@ from fpr_bringup.bridge_core import (
 )
 from fpr_bringup.px4_responder import ResponderProcess
 from fpr_bringup.thrust_model import ThrustModel
+from independent_frames import FRD_FROM_FLU, NED_FROM_ENU, bryant, quat_matrix, wait_until
 
 MAX_THRUST_N = 60.0
 THRUST_PARAMS = {"model": "max_thrust", "max_thrust_N": MAX_THRUST_N}
@@ -25,37 +26,8 @@ OTHER_KEY_HEX = "3c" * 32
 FAST_LINK = {"link_timeout_s": 1.0, "arm_max_heartbeat_age_s": 0.6, "ack_timeout_s": 0.5}
 FAST_PX4 = ("--heartbeat-rate", "5")
 
-# Frame changes built here from the axis definitions, independently of fpr_bringup.frames.
-NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-FRD_FROM_FLU = np.diag([1.0, -1.0, -1.0])
-
-
-def bryant(eta):
-    (cp, sp), (ct, st), (cy, sy) = [(math.cos(a), math.sin(a)) for a in eta]
-    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
-    ry = np.array([[ct, 0, st], [0, 1, 0], [-st, 0, ct]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rx @ ry @ rz
-
-
-def quat_matrix(q):
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def expected_ned_frd_rotation(eta):
     return NED_FROM_ENU @ bryant(eta) @ FRD_FROM_FLU
-
-
-def wait_until(predicate, timeout_s, interval_s=0.01):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(interval_s)
-    return predicate()
 
 
 def vehicles(count, **overrides):

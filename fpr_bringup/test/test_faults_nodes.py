@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ros_probe import ros_node, spin_until  # noqa: F401 (a fixture)
 import yaml
 
 from fpr_control.config_files import config_path
@@ -53,29 +54,6 @@ def test_every_node_refuses_a_bad_parameter_file_naming_the_key(tmp_path, node, 
     lines = [line for line in result.stderr.splitlines() if "refusing to start" in line]
     assert len(lines) == 1 and key in lines[0], result.stderr[-2000:]
     assert "Traceback" not in result.stderr
-
-
-@pytest.fixture
-def ros_node():
-    import rclpy
-    from rclpy.node import Node
-
-    rclpy.init()
-    node = Node("fault_probe")
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
-def spin_until(node, condition, timeout: float) -> bool:
-    import rclpy
-
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if condition():
-            return True
-    return False
 
 
 def start(executable: str, *args: str) -> subprocess.Popen:

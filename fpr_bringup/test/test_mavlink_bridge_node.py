@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from independent_frames import FRD_FROM_FLU, NED_FROM_ENU, bryant, quat_matrix, wait_until
 
 try:  # guarded so that the file loads when the workspace is not sourced (conftest skips `ros` tests then)
     import rclpy
@@ -49,8 +50,6 @@ START_TIMEOUT_S = 30.0
 COMMAND_RATE_HZ = 100.0
 GRAVITY = 9.81
 # Frame changes from the axis definitions (ENU x, y, z = NED y, x, -z; FLU x, y, z = FRD x, -y, -z).
-NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-FRD_FROM_FLU = np.diag([1.0, -1.0, -1.0])
 
 # What the fake PX4 of drone i reports (NED/FRD), and what the test commands to it (ENU/FLU).
 PX4_POSITION_NED = {1: (1.0, 2.0, -3.0), 2: (-0.5, 0.25, -1.5), 3: (4.0, -1.0, -0.5)}
@@ -63,14 +62,6 @@ COMMAND_THRUST_N = {1: 20.0, 2: 23.9, 3: 27.5}
 
 
 # ------------------------------------------------------------------ independent frame maths
-def bryant(eta):
-    (cp, sp), (ct, st), (cy, sy) = [(math.cos(a), math.sin(a)) for a in eta]
-    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
-    ry = np.array([[ct, 0, st], [0, 1, 0], [-st, 0, ct]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rx @ ry @ rz
-
-
 def t_matrix(eta):
     """omega_body = T(eta) eta_dot for R = Rx Ry Rz, from omega = R^T (phi_dot x + Rx theta_dot y + Rx Ry psi_dot z)."""
     phi, theta, _ = eta
@@ -80,14 +71,6 @@ def t_matrix(eta):
     columns = [rotation.T @ np.array([1.0, 0.0, 0.0]), rotation.T @ rx @ np.array([0.0, 1.0, 0.0]),
                rotation.T @ rx @ ry @ np.array([0.0, 0.0, 1.0])]
     return np.stack(columns, axis=1)
-
-
-def quat_matrix(w, x, y, z):
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def matrix_quat(rotation):
@@ -113,15 +96,6 @@ def hover_thrust(thrust_n, hover_throttle, mass_kg):
 
 
 # ------------------------------------------------------------------ helpers
-def wait_until(predicate, timeout_s, interval_s=0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(interval_s)
-    return bool(predicate())
-
-
 def free_udp_ports(count):
     sockets = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(count)]
     try:
@@ -354,7 +328,7 @@ def test_telemetry_and_link_status_are_enu(rig):
         position = pose.pose.position
         np.testing.assert_allclose([position.x, position.y, position.z], position_enu, atol=1e-5)
         orientation = pose.pose.orientation
-        np.testing.assert_allclose(quat_matrix(orientation.w, orientation.x, orientation.y, orientation.z), attitude,
+        np.testing.assert_allclose(quat_matrix((orientation.w, orientation.x, orientation.y, orientation.z)), attitude,
                                    atol=1e-5)
 
         twist = ros.get("telemetry/twist", index).twist
@@ -400,7 +374,7 @@ def test_commands_become_set_attitude_target_at_the_configured_rate(rig):
         for record in recent:
             assert record["target_system"] == index and record["src_system"] == parameters["source_system"]
             assert record["type_mask"] == 7  # attitude + thrust, body rates ignored (setpoint_mode attitude)
-            np.testing.assert_allclose(quat_matrix(*record["q"]), expected_setpoint_rotation(index), atol=1e-6)
+            np.testing.assert_allclose(quat_matrix(record["q"]), expected_setpoint_rotation(index), atol=1e-6)
             assert record["thrust"] == pytest.approx(expected_thrust, abs=1e-6)
         t_end = records[-1]["t"]
         times = [record["t"] for record in records if record["t"] >= t_end - 1.0]
@@ -431,10 +405,10 @@ def test_nan_and_misaddressed_commands_are_rejected_and_counted(rig):
     assert len(records) > seen_before + 20  # the stream went on
     for record in records:
         assert all(math.isfinite(value) for value in [*record["q"], record["thrust"], *record["rates"]])
-    np.testing.assert_allclose(quat_matrix(*records[-1]["q"]), expected_setpoint_rotation(2), atol=1e-6)
+    np.testing.assert_allclose(quat_matrix(records[-1]["q"]), expected_setpoint_rotation(2), atol=1e-6)
     assert ros.get("link_status", 2).failsafe_state == "none"  # the valid commands kept it fresh
     # drone 3 never took drone 2's mis-addressed copy as its own: its commands are all its own
-    assert all(np.allclose(quat_matrix(*r["q"]), expected_setpoint_rotation(3), atol=1e-6)
+    assert all(np.allclose(quat_matrix(r["q"]), expected_setpoint_rotation(3), atol=1e-6)
                for r in responders[2].records("setpoint")[-50:])
 
 
@@ -511,7 +485,7 @@ def test_attitude_rates_mode_sends_the_body_rate_feedforward(tmp_path):
         for record in responder.records("setpoint")[-10:]:
             assert record["type_mask"] == 0, f"failsafe hover? feeder paused up to {ros.max_feed_gap_s:.3f} s"
             np.testing.assert_allclose(record["rates"], expected_rates_frd, atol=1e-6)
-            np.testing.assert_allclose(quat_matrix(*record["q"]), expected_setpoint_rotation(1), atol=1e-6)
+            np.testing.assert_allclose(quat_matrix(record["q"]), expected_setpoint_rotation(1), atol=1e-6)
         # a NaN rate is rejected in this mode, and the stream goes on with the last valid command
         ros.rates[1] = (math.nan, 0.0, 0.0)
         assert wait_until(lambda: int(ros.vehicle_values(1).get("commands_rejected_by_node", "0")) > 10, 10.0)

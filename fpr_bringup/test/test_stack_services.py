@@ -6,20 +6,9 @@ import time
 
 import numpy as np
 import pytest
+from ros_probe import ros_node, spin_until  # noqa: F401 (a fixture)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-
-@pytest.fixture
-def ros_node():
-    import rclpy
-    from rclpy.node import Node
-
-    rclpy.init()
-    node = Node("stack_client")
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
 
 
 def spin_future(node, future, timeout: float):
