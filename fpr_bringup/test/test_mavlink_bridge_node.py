@@ -355,8 +355,9 @@ def test_telemetry_and_link_status_are_enu(rig):
     # new samples keep coming (responders stream at 30 Hz), and the state's step counts them
     before = ros.get("telemetry/state", 1).step
     assert wait_until(lambda: ros.get("telemetry/state", 1).step >= before + 10, 5.0)
-    values = ros.vehicle_values(1)
-    assert values.get("connected") == "True" and values.get("system_id") == "1"
+    # /diagnostics comes at its own low rate: wait for a status that reports the link up
+    assert wait_until(lambda: ros.vehicle_values(1).get("connected") == "True", 10.0), ros.vehicle_values(1)
+    assert ros.vehicle_values(1).get("system_id") == "1"
 
 
 def test_commands_become_set_attitude_target_at_the_configured_rate(rig):
