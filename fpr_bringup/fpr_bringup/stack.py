@@ -91,6 +91,8 @@ class StackOptions:
             mission = str(Path(self.mission).expanduser().resolve())
             simulator["mission_file"] = mission
             passive["mission_file"] = mission
+        if self.record and (not self.record_topics or "/fpr/state_truth" in self.record_topics):
+            simulator["min_truth_subscribers"] = 1  # the recorder: lockstep waits for it, the bag holds step 0
         overrides = {"simulator": simulator, "passive_controller": passive}
         # Noise and drag are shared parameters: zero turns them off for every node (the
         # controllers compensate the drag they are told about).

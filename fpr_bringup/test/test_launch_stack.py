@@ -67,7 +67,7 @@ def test_options_reach_the_right_nodes(tmp_path):
     off = {"disturbance.noise_amplitude": 0.0, "disturbance.rate_noise_amplitude": 0.0,
            "disturbance.drag": [0.0, 0.0, 0.0]}  # shared parameters: every node sees them
     assert nodes["simulator"].parameter_dict == {**off, "lockstep": False, "seed": 7, "max_steps": 200,
-                                                 "mission_file": str(mission)}
+                                                 "min_truth_subscribers": 1, "mission_file": str(mission)}
     assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True}
     assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True}
     assert nodes["recorder"].parameter_dict["output"] == str(tmp_path / "rec")

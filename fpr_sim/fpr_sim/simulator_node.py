@@ -55,6 +55,9 @@ class SimulatorNode(Node):
         self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
         self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
         self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps (0: never)", 0, 10**12)
+        self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
+                                             "many subscribers listen to the ground truth (a recorder), so that "
+                                             "a recording holds step 0", 0, 100)
 
         mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
         self.plant = Plant(self.params)
@@ -184,6 +187,7 @@ class SimulatorNode(Node):
         if not self.started:
             connected = (all(p.get_subscription_count() > 0 for p in self.drone_publishers)
                          and self.state_publisher.get_subscription_count() > 0
+                         and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
                          and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
             if not connected:
                 self.connected_since = None
