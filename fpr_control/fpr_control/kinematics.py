@@ -7,11 +7,13 @@ All functions broadcast over leading axes, so a whole grid of configurations is 
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
 from .parameters import RobotParameters
-from .rotations import bryant_rotation, cross
+from .compiled import as_rows, kernel
+from .rotations import bryant_rotation, cross_into
 
 
 @functools.lru_cache(maxsize=16)
@@ -20,18 +22,60 @@ def leg_directions(params: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
     gamma = params.attachment_angles
     radial = np.stack([np.cos(gamma), np.sin(gamma), np.zeros(3)], axis=1)
     axis = np.stack([-np.sin(gamma), np.cos(gamma), np.zeros(3)], axis=1)
-    radial.flags.writeable = axis.flags.writeable = False
+    radial.flags.writeable = axis.flags.writeable = False  # numba takes read-only arrays too
     return radial, axis
+
+
+@kernel
+def leg_tip_in_platform_into(leg_angle, radial, platform_radius, leg_length, out):
+    """O_i in F_p of one leg: R_i + l_leg (cos q_i u_i - sin q_i z_p), into out (3,)."""
+    reach = platform_radius + leg_length * math.cos(leg_angle)  # along u_i
+    out[0], out[1], out[2] = reach * radial[0], reach * radial[1], -leg_length * math.sin(leg_angle)
+
+
+@kernel
+def singularity_matrix_into(leg_angles, radial, platform_radius, leg_length, out):
+    """A of eq. (9) at leg angles (3,) into out (4, 4); see `singularity_matrix`."""
+    tips = np.empty((3, 3))
+    for i in range(3):
+        sin_q = math.sin(leg_angles[i])
+        out[i, 0], out[i, 1] = sin_q * radial[i, 0], sin_q * radial[i, 1]
+        out[i, 2], out[i, 3] = math.cos(leg_angles[i]), -platform_radius * sin_q
+        leg_tip_in_platform_into(leg_angles[i], radial[i], platform_radius, leg_length, tips[i])
+    normal = np.empty(3)
+    cross_into(tips[1] - tips[0], tips[2] - tips[0], normal)
+    normal /= math.sqrt(normal[0] ** 2 + normal[1] ** 2 + normal[2] ** 2)
+    out[3, :3] = normal
+    out[3, 3] = -(normal[0] * tips[0, 0] + normal[1] * tips[0, 1] + normal[2] * tips[0, 2])
+
+
+@kernel
+def singularity_measure_of(leg_angles, radial, platform_radius, leg_length) -> float:
+    """|det A| (eqs. 8-9) at leg angles (3,)."""
+    matrix = np.empty((4, 4))
+    singularity_matrix_into(leg_angles, radial, platform_radius, leg_length, matrix)
+    return abs(np.linalg.det(matrix))
+
+
+@kernel
+def _tips(leg_angles, radial, platform_radius, leg_length, out):
+    for n in range(leg_angles.shape[0]):
+        for i in range(3):
+            leg_tip_in_platform_into(leg_angles[n, i], radial[i], platform_radius, leg_length, out[n, i])
+
+
+@kernel
+def _singularity_matrices(leg_angles, radial, platform_radius, leg_length, out):
+    for n in range(leg_angles.shape[0]):
+        singularity_matrix_into(leg_angles[n], radial, platform_radius, leg_length, out[n])
 
 
 def leg_tips_in_platform(leg_angles: np.ndarray, params: RobotParameters) -> np.ndarray:
     """O_i in F_p for leg angles of shape (..., 3); returns (..., 3 legs, 3)."""
-    leg_angles = np.asarray(leg_angles, dtype=float)
-    radial, _ = leg_directions(params)
-    reach = params.platform_radius + params.leg_length * np.cos(leg_angles)  # along u_i
-    tips = reach[..., :, None] * radial
-    tips[..., 2] = -params.leg_length * np.sin(leg_angles)
-    return tips
+    rows, shape = as_rows(leg_angles)
+    out = np.empty((len(rows), 3, 3))
+    _tips(rows, leg_directions(params)[0], params.platform_radius, params.leg_length, out)
+    return out.reshape(shape + (3, 3))
 
 
 def leg_tip_positions(passive_coordinates: np.ndarray, params: RobotParameters) -> np.ndarray:
@@ -51,19 +95,10 @@ def singularity_matrix(leg_angles: np.ndarray, params: RobotParameters) -> np.nd
     robot multiplies A by the inverse of a unit-determinant homogeneous matrix, so det A does not
     depend on the platform pose, which is why only the leg angles enter.
     """
-    leg_angles = np.asarray(leg_angles, dtype=float)
-    radial, _ = leg_directions(params)
-    sin_q, cos_q = np.sin(leg_angles), np.cos(leg_angles)
-    matrix = np.empty(leg_angles.shape[:-1] + (4, 4))
-    matrix[..., :3, :3] = sin_q[..., :, None] * radial
-    matrix[..., :3, 2] = cos_q
-    matrix[..., :3, 3] = -params.platform_radius * sin_q
-    tips = leg_tips_in_platform(leg_angles, params)
-    normal = cross(tips[..., 1, :] - tips[..., 0, :], tips[..., 2, :] - tips[..., 0, :])
-    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
-    matrix[..., 3, :3] = normal
-    matrix[..., 3, 3] = -np.einsum("...k,...k->...", normal, tips[..., 0, :])
-    return matrix
+    rows, shape = as_rows(leg_angles)
+    out = np.empty((len(rows), 4, 4))
+    _singularity_matrices(rows, leg_directions(params)[0], params.platform_radius, params.leg_length, out)
+    return out.reshape(shape + (4, 4))
 
 
 def singularity_measure(leg_angles: np.ndarray, params: RobotParameters) -> np.ndarray:

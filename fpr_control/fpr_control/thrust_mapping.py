@@ -4,29 +4,88 @@ Saturation, in this order, per drone: an upward component t_z below `min_thrust_
 it (eq. 28 needs t_z > 0; the horizontal components are kept, so the drone tilts at most to
 atan(|t_xy| / min_thrust_z)); then a vector longer than `max_thrust` is scaled down to that length,
 direction kept. Both are reported per drone.
+
+The kernels (`*_into`, `*_of`) serve one drone; the public functions take arrays (..., 3).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .compiled import as_rows, kernel
 
-def saturate_thrust(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float) -> tuple[np.ndarray, np.ndarray]:
-    """Saturated copy of desired thrust vectors (..., 3) and a boolean (...) flag of which were changed."""
-    saturated = np.array(thrust_world, dtype=float)
-    low = saturated[..., 2] < min_thrust_z
-    saturated[..., 2] = np.maximum(saturated[..., 2], min_thrust_z)
-    norm = np.linalg.norm(saturated, axis=-1)
+
+@kernel
+def saturate_thrust_into(thrust_world, min_thrust_z, max_thrust, out) -> bool:
+    """out = the saturated copy of one desired thrust vector; returns whether it was changed."""
+    out[:] = thrust_world
+    low = out[2] < min_thrust_z
+    if low:
+        out[2] = min_thrust_z
+    norm = math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
     high = norm > max_thrust
-    saturated *= np.where(high, max_thrust / norm, 1.0)[..., None]
-    return saturated, low | high
+    if high:
+        out *= max_thrust / norm
+    return low or high
 
 
-def desired_roll_pitch(thrust_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """phi^d = -atan2(t_y, t_z) (eq. 28) and theta^d = asin(t_x / |t|) (eq. 29)."""
-    thrust_world = np.asarray(thrust_world, dtype=float)
-    roll = -np.arctan2(thrust_world[..., 1], thrust_world[..., 2])
-    pitch = np.arcsin(np.clip(thrust_world[..., 0] / np.linalg.norm(thrust_world, axis=-1), -1.0, 1.0))
-    return roll, pitch
+@kernel
+def roll_pitch_of(thrust_world):
+    """(phi^d, theta^d) = (-atan2(t_y, t_z), asin(t_x / |t|)), eqs. (28)-(29)."""
+    norm = math.sqrt(thrust_world[0] ** 2 + thrust_world[1] ** 2 + thrust_world[2] ** 2)
+    return (-math.atan2(thrust_world[1], thrust_world[2]),
+            math.asin(min(max(thrust_world[0] / norm, -1.0), 1.0)))
+
+
+@kernel
+def attitude_for_thrust_into(thrust_world, min_thrust_z, max_thrust, yaw, saturated, angles) -> bool:
+    """Saturation, then eqs. (28)-(29) with the given yaw, for one drone; returns the saturation flag."""
+    flag = saturate_thrust_into(thrust_world, min_thrust_z, max_thrust, saturated)
+    angles[0], angles[1] = roll_pitch_of(saturated)
+    angles[2] = yaw
+    return flag
+
+
+@kernel
+def thrust_direction_into(eta, out):
+    """The drone's z axis in the world, R(eta) [0, 0, 1] = [s_theta, -s_phi c_theta, c_phi c_theta] (eq. 27)."""
+    cos_theta = math.cos(eta[1])
+    out[0] = math.sin(eta[1])
+    out[1] = -math.sin(eta[0]) * cos_theta
+    out[2] = math.cos(eta[0]) * cos_theta
+
+
+@kernel
+def thrust_input_of(thrust_world, eta) -> float:
+    """u1 = z_i . t_i^d (eq. 30): the desired thrust projected on the drone's measured z axis."""
+    direction = np.empty(3)
+    thrust_direction_into(eta, direction)
+    return direction[0] * thrust_world[0] + direction[1] * thrust_world[1] + direction[2] * thrust_world[2]
+
+
+@kernel
+def _attitudes(thrust_world, min_thrust_z, max_thrust, yaw, saturated, flags, angles):
+    for i in range(thrust_world.shape[0]):
+        flags[i] = attitude_for_thrust_into(thrust_world[i], min_thrust_z, max_thrust, yaw, saturated[i], angles[i])
+
+
+@kernel
+def _roll_pitches(thrust_world, out):
+    for i in range(thrust_world.shape[0]):
+        out[i, 0], out[i, 1] = roll_pitch_of(thrust_world[i])
+
+
+@kernel
+def _directions(eta, out):
+    for i in range(eta.shape[0]):
+        thrust_direction_into(eta[i], out[i])
+
+
+@kernel
+def _inputs(thrust_world, eta, out):
+    for i in range(eta.shape[0]):
+        out[i] = thrust_input_of(thrust_world[i], eta[i])
 
 
 def attitude_for_thrusts(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float, yaw: float,
@@ -34,24 +93,42 @@ def attitude_for_thrusts(thrust_world: np.ndarray, min_thrust_z: float, max_thru
     """(saturated thrusts, saturation flags, desired angles (..., 3)): saturation, then eqs. (28)-(29), yaw given.
 
     `angles`, if given, receives the angles in place (and is returned)."""
-    saturated, flags = saturate_thrust(thrust_world, min_thrust_z, max_thrust)
-    angles = np.empty(saturated.shape) if angles is None else angles
-    angles[..., 0], angles[..., 1] = desired_roll_pitch(saturated)
-    angles[..., 2] = yaw
-    return saturated, flags, angles
+    rows, shape = as_rows(thrust_world)
+    saturated, flags, angle_rows = np.empty(rows.shape), np.empty(len(rows), dtype=np.bool_), np.empty(rows.shape)
+    _attitudes(rows, float(min_thrust_z), float(max_thrust), float(yaw), saturated, flags, angle_rows)
+    if angles is None:
+        angles = angle_rows.reshape(shape + (3,))
+    else:
+        angles[...] = angle_rows.reshape(shape + (3,))
+    return saturated.reshape(shape + (3,)), flags.reshape(shape), angles
+
+
+def saturate_thrust(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float) -> tuple[np.ndarray, np.ndarray]:
+    """Saturated copy of desired thrust vectors (..., 3) and a boolean (...) flag of which were changed."""
+    saturated, flags, _ = attitude_for_thrusts(thrust_world, min_thrust_z, max_thrust, 0.0)
+    return saturated, flags
+
+
+def desired_roll_pitch(thrust_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """phi^d = -atan2(t_y, t_z) (eq. 28) and theta^d = asin(t_x / |t|) (eq. 29), no saturation."""
+    rows, shape = as_rows(thrust_world)
+    out = np.empty((len(rows), 2))
+    _roll_pitches(rows, out)
+    return out[:, 0].reshape(shape), out[:, 1].reshape(shape)
 
 
 def thrust_direction(eta: np.ndarray) -> np.ndarray:
-    """The drone's z axis in the world, R(eta) [0, 0, 1] = [s_theta, -s_phi c_theta, c_phi c_theta] (eq. 27)."""
-    eta = np.asarray(eta, dtype=float)
-    cos_theta = np.cos(eta[..., 1])
-    direction = np.empty(eta.shape)
-    direction[..., 0] = np.sin(eta[..., 1])
-    direction[..., 1] = -np.sin(eta[..., 0]) * cos_theta
-    direction[..., 2] = np.cos(eta[..., 0]) * cos_theta
-    return direction
+    """The drone's z axis in the world, R(eta) [0, 0, 1] (eq. 27); shape (..., 3)."""
+    rows, shape = as_rows(eta)
+    out = np.empty(rows.shape)
+    _directions(rows, out)
+    return out.reshape(shape + (3,))
 
 
 def thrust_input(thrust_world: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    """u1 = z_i . t_i^d (eq. 30): the desired thrust projected on the drone's measured z axis."""
-    return np.einsum("...k,...k->...", thrust_direction(eta), thrust_world)
+    """u1 = z_i . t_i^d (eq. 30): the desired thrust projected on the drone's measured z axis; shape (...)."""
+    thrust_world, eta = np.broadcast_arrays(np.asarray(thrust_world, dtype=float), np.asarray(eta, dtype=float))
+    (thrust_rows, shape), (eta_rows, _) = as_rows(thrust_world), as_rows(eta)
+    out = np.empty(len(eta_rows))
+    _inputs(thrust_rows, eta_rows, out)
+    return out.reshape(shape)

@@ -6,7 +6,6 @@ s(0) = 0, s(1) = 1 and zero velocity, acceleration, jerk and snap at both ends (
 """
 from __future__ import annotations
 
-import bisect
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -14,29 +13,74 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import yaml
 
+from .compiled import kernel
 from .kinematics import singularity_measure
 from .parameters import RobotParameters
 from .reduced_model import PASSIVE_COORDINATE_NAMES
 
 # s(u) coefficients of u^5..u^9, and those of its first four derivatives (each row: powers 5-k .. 9-k).
 _BLEND = np.array([126.0, -420.0, 540.0, -315.0, 70.0])
-_POWERS = np.arange(5, 10)
+_POWERS = np.arange(5, 10)  # numba freezes these module arrays into the kernels
 
 
 class MissionError(ValueError):
     """A mission that cannot be flown: malformed, out of the joint limits or through a singularity."""
 
 
+@kernel
+def blend_into(u: float, order: int, out) -> None:
+    """s(u) and its derivatives d^k s / du^k for k = 0..order at one u, clipped to [0, 1], into out (order + 1,)."""
+    u = min(max(u, 0.0), 1.0)
+    for k in range(order + 1):
+        value = 0.0
+        for j in range(len(_BLEND)):
+            power = _POWERS[j]
+            if power >= k:
+                factor = _BLEND[j]
+                for m in range(k):  # d^k/du^k u^p = p (p - 1) ... (p - k + 1) u^(p - k)
+                    factor *= power - m
+                value += factor * u ** (power - k)
+        out[k] = value
+
+
+@kernel
+def reference_into(t: float, ends, durations, origins, deltas, order: int, out) -> None:
+    """q_p^d and its time derivatives up to `order` at time t into out (order + 1, 9); held after the end."""
+    index = min(max(np.searchsorted(ends, t, side="right") - 1, 0), len(durations) - 1)
+    duration = durations[index]
+    shape = np.empty(order + 1)
+    blend_into((t - ends[index]) / duration, order, shape)
+    scale = 1.0
+    for k in range(order + 1):  # d^k/dt^k = T^-k d^k/du^k
+        for j in range(9):
+            out[k, j] = (shape[k] * scale) * deltas[index, j]
+        scale /= duration
+    for j in range(9):
+        out[0, j] += origins[index, j]
+
+
+@kernel
+def _references(times, ends, durations, origins, deltas, order, out):
+    sample = np.empty((order + 1, 9))
+    for n in range(len(times)):
+        reference_into(times[n], ends, durations, origins, deltas, order, sample)
+        out[:, n, :] = sample
+
+
+@kernel
+def _blends(u, order, out):
+    sample = np.empty(order + 1)
+    for n in range(len(u)):
+        blend_into(u[n], order, sample)
+        out[:, n] = sample
+
+
 def blend(u: np.ndarray, order: int) -> np.ndarray:
     """s(u) and its derivatives d^k s / du^k for k = 0..order, u clipped to [0, 1]; shape (order + 1, *u.shape)."""
-    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-    out = np.empty((order + 1,) + u.shape)
-    coefficients, powers = _BLEND.copy(), _POWERS.copy()
-    for k in range(order + 1):
-        out[k] = np.sum(coefficients[:, None] * u.ravel()[None, :] ** np.maximum(powers, 0)[:, None],
-                        axis=0).reshape(u.shape)
-        coefficients, powers = coefficients * powers, powers - 1
-    return out
+    u = np.asarray(u, dtype=float)
+    out = np.empty((order + 1, u.size))
+    _blends(np.ascontiguousarray(u.ravel()), int(order), out)
+    return out.reshape((order + 1,) + u.shape)
 
 
 @dataclass(frozen=True)
@@ -65,10 +109,9 @@ class Mission:
         object.__setattr__(self, "waypoints", waypoints)
         object.__setattr__(self, "durations", durations)
         object.__setattr__(self, "_ends", np.concatenate([[0.0], np.cumsum(durations)]))
-        object.__setattr__(self, "_end_list", self._ends.tolist())
-        object.__setattr__(self, "_duration_list", durations.tolist())
-        object.__setattr__(self, "_origins", np.vstack([start, waypoints[:-1]]) if len(waypoints) else
-                           start[None, :])
+        origins = np.vstack([start, waypoints[:-1]]) if len(waypoints) else start[None, :]
+        object.__setattr__(self, "_origins", origins)
+        object.__setattr__(self, "_deltas", np.ascontiguousarray(waypoints - origins[:len(waypoints)]))
 
     @property
     def duration(self) -> float:
@@ -80,42 +123,24 @@ class Mission:
 
     def evaluate(self, t: float | np.ndarray, order: int = 2) -> np.ndarray:
         """q_p^d and its time derivatives up to `order` at time(s) t: shape (order + 1, 9) or (order + 1, len(t), 9)."""
-        if np.ndim(t) == 0 and len(self.durations):
-            return self._evaluate_at(float(t), order)
-        t = np.asarray(t, dtype=float)
-        scalar = t.ndim == 0
-        times = np.atleast_1d(t)
+        if np.ndim(t) == 0:
+            return self.reference_into(float(t), np.empty((order + 1, 9)))
+        times = np.ascontiguousarray(np.asarray(t, dtype=float).ravel())
+        out = np.empty((order + 1, len(times), 9))
         if not len(self.durations):
-            out = np.zeros((order + 1, len(times), 9))
+            out[:] = 0.0
             out[0] = self.start
-            return out[:, 0] if scalar else out
-        index = self.segment_index(times)
-        duration = self.durations[index]
-        u = (times - self._ends[index]) / duration
-        shape = blend(u, order)  # (order + 1, n)
-        delta = self.waypoints[index] - self._origins[index]  # (n, 9)
-        scale = duration[None, :] ** -np.arange(order + 1)[:, None]  # d^k/dt^k = T^-k d^k/du^k
-        out = (shape * scale)[:, :, None] * delta[None]
-        out[0] += self._origins[index]
-        return out[:, 0] if scalar else out
+        else:
+            _references(times, self._ends, self.durations, self._origins, self._deltas, int(order), out)
+        return out
 
-    def _evaluate_at(self, t: float, order: int) -> np.ndarray:
-        """`evaluate` for one time: Horner's rule on Python floats, the controller's per-step path."""
-        index = min(max(bisect.bisect_right(self._end_list, t) - 1, 0), len(self._end_list) - 2)
-        duration = self._duration_list[index]
-        u = min(max((t - self._end_list[index]) / duration, 0.0), 1.0)
-        out = np.empty((order + 1, 9))
-        delta = self.waypoints[index] - self._origins[index]
-        coefficients, powers, scale = _BLEND.tolist(), _POWERS.tolist(), 1.0
-        for k in range(order + 1):
-            value = 0.0
-            for coefficient, power in zip(coefficients, powers):
-                value += coefficient * u ** power if power > 0 else (coefficient if power == 0 else 0.0)
-            out[k] = (value * scale) * delta
-            coefficients = [c * p for c, p in zip(coefficients, powers)]
-            powers = [p - 1 for p in powers]
-            scale /= duration
-        out[0] += self._origins[index]
+    def reference_into(self, t: float, out: np.ndarray) -> np.ndarray:
+        """`evaluate` at one time into out (order + 1, 9), the order given by out's shape: the per-step path."""
+        if not len(self.durations):
+            out[:] = 0.0
+            out[0] = self.start
+        else:
+            reference_into(t, self._ends, self.durations, self._origins, self._deltas, out.shape[0] - 1, out)
         return out
 
     @classmethod

@@ -1,7 +1,7 @@
 """Bryant-angle conventions: R = Rx Ry Rz, its inverse, and T(eta) of eq. (20) against finite differences of R."""
 import numpy as np
 
-from fpr_control.rotations import (angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
+from fpr_control.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
                                    bryant_rotation)
 
 
@@ -47,3 +47,9 @@ def test_t_rate_is_the_time_derivative_of_t(rng):
         eta, eta_dot = rng.uniform(-1.2, 1.2, 3), rng.normal(size=3)
         numeric = (angular_velocity_matrix(eta + h * eta_dot) - angular_velocity_matrix(eta - h * eta_dot)) / (2 * h)
         np.testing.assert_allclose(angular_velocity_matrix_rate(eta, eta_dot), numeric, atol=1e-8)
+
+
+def test_angle_rates_invert_t_of_eta(rng):
+    eta, omega = rng.uniform(-1.4, 1.4, (50, 3)), rng.normal(size=(50, 3))
+    np.testing.assert_allclose(angle_rates(eta, omega), np.linalg.solve(angular_velocity_matrix(eta), omega[..., None])[..., 0],
+                               rtol=1e-12, atol=1e-12)

@@ -1,0 +1,43 @@
+"""How the per-step maths is compiled: the one numba decorator of every kernel, and the row adapter of their public forms.
+
+The control laws and conversions work on 3-vectors and 3x3 matrices, where a numpy call costs
+1-3 us whatever its size; compiled, a whole control step costs about as much as one such call.
+Kernels are cached on disk next to their modules (numba's `cache=True`), so only the first
+process after a change compiles them (`make setup` does it once).
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# error_model="numpy": a division by zero gives inf/nan as in numpy instead of raising, so the
+# kernels keep the numpy semantics that the callers' finiteness checks rely on.
+kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+def as_rows(array, width: int = 3) -> tuple[np.ndarray, tuple[int, ...]]:
+    """(C-contiguous float (n, width) rows of `array` (..., width), its leading shape): the form row kernels take."""
+    array = np.asarray(array, dtype=float)
+    if array.shape[-1:] != (width,):
+        raise ValueError(f"expected an array whose last axis has {width} entries, got shape {array.shape}")
+    return np.ascontiguousarray(array.reshape(-1, width)), array.shape[:-1]
+
+
+@kernel
+def matvec_into(matrix, vector, out):
+    """out = matrix @ vector by plain loops: numba's @ calls BLAS, whose per-call cost dwarfs a 3x3 product."""
+    for i in range(matrix.shape[0]):
+        total = 0.0
+        for j in range(matrix.shape[1]):
+            total += matrix[i, j] * vector[j]
+        out[i] = total
+
+
+@kernel
+def transposed_matvec_into(matrix, vector, out):
+    """out = matrix.T @ vector by plain loops (see `matvec_into`)."""
+    for j in range(matrix.shape[1]):
+        total = 0.0
+        for i in range(matrix.shape[0]):
+            total += matrix[i, j] * vector[i]
+        out[j] = total
