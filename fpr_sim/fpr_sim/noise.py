@@ -21,6 +21,7 @@ from fpr_control.parameters import RobotParameters
 __all__ = ["MeasurementNoise"]
 
 NQ = 18
+BLOCK_STEPS = 1024
 
 
 def _amplitudes(value, name: str) -> np.ndarray:
@@ -38,7 +39,7 @@ class MeasurementNoise:
 
     params: the amplitudes' source (params.noise_amplitude, params.rate_noise_amplitude;
     default RobotParameters()); seed: an int, None (fresh entropy, not reproducible) or a
-    numpy Generator; amplitude, rate_amplitude: override the parameters' half-widths with a
+    numpy Generator (which is read ahead, a block of draws at a time); amplitude, rate_amplitude: override the parameters' half-widths with a
     number or with 18 numbers, one per coordinate.
     """
 
@@ -59,10 +60,20 @@ class MeasurementNoise:
         """Restart the noise sequence from `seed` (same seed, same sequence)."""
         self.seed = seed if not isinstance(seed, np.random.Generator) else None
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self._block = np.empty((0, 2 * NQ))
+        self._next = 0
 
     def sample(self) -> tuple[np.ndarray, np.ndarray]:
-        """One draw of the noise: (n_q, n_qdot), each of shape (18,)."""
-        draw = self._rng.random(2 * NQ) * self._width + self._low      # U[-a, a) per entry
+        """One draw of the noise: (n_q, n_qdot), each of shape (18,).
+
+        Draws come from the generator in blocks of `BLOCK_STEPS` samples, one numpy call per
+        block instead of per step; a PCG64 stream gives the same numbers either way.
+        """
+        if self._next == len(self._block):
+            self._block = self._rng.random((BLOCK_STEPS, 2 * NQ)) * self._width + self._low   # U[-a, a) per entry
+            self._next = 0
+        draw = self._block[self._next]
+        self._next += 1
         return draw[:NQ], draw[NQ:]
 
     def apply(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:

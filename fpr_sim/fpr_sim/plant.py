@@ -40,11 +40,11 @@ integrates any motion without meeting a chart singularity and each step stays pl
 
 Drone angles are converted to the paper's absolute Bryant angles only on request
 (`to_paper`, `ground_truth`, `forward_dynamics`; `to_internal` the other way). The paper's
-conventions come from `fpr_control.rotations`, called for the three drones at once:
-R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) eta_dot (eq. 20) and dT/dt (eq. 21);
-the plant's own math is only that of its ZYX joint charts. One exception: `to_paper`, which
-runs every control step, writes `bryant_angles` and T^-1 out in scalar form for the drones,
-~20 us cheaper than the vectorised calls on 3x3 arrays (test_plant holds the two equal).
+conventions come from `fpr_control.rotations` (its compiled kernels in `to_paper`, which
+runs every control step): R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) eta_dot
+(eq. 20), its inverse and dT/dt (eq. 21); the plant's own math is only that of its ZYX joint
+charts. The step's per-stage arithmetic (RK4 combinations, drone wrenches) is compiled too,
+so a step costs little more than its four ABA calls.
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -65,7 +65,9 @@ import numpy as np
 import pinocchio as pin
 
 from fpr_control.parameters import RobotParameters
-from fpr_control.rotations import angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles, bryant_rotation
+from fpr_control.compiled import kernel, transposed_matvec_into
+from fpr_control.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
+                                   angular_velocity_matrix_rate, bryant_angles, bryant_rotation)
 
 __all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
 
@@ -254,6 +256,7 @@ class Plant:
         for _ in range(model.njoints):
             self._fext.append(pin.Force.Zero())
         self._zero_tau = np.zeros(NQ)
+        self._no_near = np.zeros(9)
         pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(NQ), np.zeros(NQ))
 
         # Numpy views into Pinocchio storage, which is never reallocated (Data and fext keep
@@ -284,9 +287,7 @@ class Plant:
         input_map[0, 3:] = g @ np.cross(c, thrust)
         input_map[1:, 3:] = g.T            # row k = G e_k
         self._input_map = input_map
-        self._inputs = np.zeros((3, 4))
         self._wrench_const = np.zeros((3, 6))
-        self._wrench_drag = np.zeros((3, 6))
         # Drag, eq. (42): wrench_J = W v_J with v_J the joint's local spatial velocity.
         rot6 = np.zeros((6, 6))
         rot6[:3, :3] = rot6[3:, 3:] = g
@@ -297,24 +298,10 @@ class Plant:
         self._com_velocity_map = np.vstack([np.eye(3), _skew(g @ c)])   # rows: v_J -> v_com in J
         self._offset_is_zero = not np.any(c)
 
-        # RK4 work arrays: Y = [q, v, a1, a2, a3, a4]; each stage state and the update are fixed
-        # linear combinations of its rows (classical RK4 on x = (q, v), x' = (v, a)).
+        # RK4 work arrays (see `_rk4_stage`): Y = [q, v, a1, a2, a3, a4] and the stage state (q, v).
         self._y = np.zeros((6, NQ))
-        self._y_rows = list(self._y)
-        self._y_state = self._y[:2].reshape(2 * NQ)
         self._stage = np.zeros((2, NQ))
         self._stage_q, self._stage_v = self._stage[0], self._stage[1]
-        self._new = np.zeros((2, NQ))
-        self._rk4_h = None
-
-    def _rk4_coefficients(self, h: float) -> None:
-        hh = h * h
-        self._c2 = np.array([[1.0, 0.5 * h, 0.0], [0.0, 1.0, 0.5 * h]])                   # x + h/2 k1
-        self._c3 = np.array([[1.0, 0.5 * h, 0.25 * hh, 0.0], [0.0, 1.0, 0.0, 0.5 * h]])    # x + h/2 k2
-        self._c4 = np.array([[1.0, h, 0.0, 0.5 * hh, 0.0], [0.0, 1.0, 0.0, 0.0, h]])       # x + h k3
-        self._cf = np.array([[1.0, h, hh / 6.0, hh / 6.0, hh / 6.0, 0.0],                  # x + h/6 (k1
-                             [0.0, 1.0, h / 6.0, h / 3.0, h / 3.0, h / 6.0]])              # + 2k2 + 2k3 + k4)
-        self._rk4_h = h
 
     # ------------------------------------------------------------- charts
     def _prepare(self, state) -> np.ndarray:
@@ -373,24 +360,17 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if u1.shape != (3,) or tau.shape != (3, 3):
             raise ValueError(f"expected u1 of shape (3,) and tau of shape (3, 3), got {u1.shape} and {tau.shape}")
-        thrusts = u1.tolist()
-        torques = tau.tolist()
-        if not math.isfinite(sum(thrusts) + sum(torques[0]) + sum(torques[1]) + sum(torques[2])):
-            raise ValueError(f"non-finite input: u1 = {thrusts}, tau = {torques}")
-        if min(thrusts) < 0.0:
-            raise ValueError(f"thrust u1 must be >= 0 (the rotors push along +z only), got {thrusts}")
-        inputs = self._inputs
-        inputs[:, 0] = u1
-        inputs[:, 1:] = tau
-        np.dot(inputs, self._input_map, out=self._wrench_const)
+        problem = _input_wrenches(u1, tau, self._input_map, self._wrench_const)
+        if problem:
+            raise ValueError(f"non-finite input: u1 = {u1.tolist()}, tau = {tau.tolist()}" if problem == 1 else
+                             f"thrust u1 must be >= 0 (the rotors push along +z only), got {u1.tolist()}")
 
     def _apply_wrenches(self, q: np.ndarray, v: np.ndarray, drag: bool) -> None:
         """Write the drone wrenches at (q, v) into fext; drag needs the forward kinematics at (q, v)."""
         if drag:
             pin.forwardKinematics(self.model, self.data, q, v)
             if self._fext_all is not None:
-                np.dot(self._v_all, self._drag_map_t, out=self._wrench_drag)
-                np.add(self._wrench_drag, self._wrench_const, out=self._fext_all)
+                _drag_wrenches(self._v_all, self._drag_map_t, self._wrench_const, self._fext_all)
                 return
             wrenches = self._drone_velocities() @ self._drag_map_t + self._wrench_const
         else:
@@ -448,36 +428,25 @@ class Plant:
         """
         x = self._recharted(self._prepare(state))
         h = self.dt if dt is None else dt
-        if h != self._rk4_h:
-            if not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h > 0.0):
-                raise ValueError(f"dt must be a positive finite number, got {dt!r}")
-            self._rk4_coefficients(float(h))
+        if h is not self.dt and not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h > 0.0):
+            raise ValueError(f"dt must be a positive finite number, got {dt!r}")
+        h = float(h)
         self._set_inputs(u1, tau)
-        model, data, fext, tau0 = self.model, self.data, self._fext, self._zero_tau
-        y, rows = self._y, self._y_rows
-        stage, stage_q, stage_v = self._stage, self._stage_q, self._stage_v
-        self._y_state[...] = x[:2 * NQ]
-        q, v = rows[0], rows[1]
-        self._apply_wrenches(q, v, drag)
-        rows[2][...] = pin.aba(model, data, q, v, tau0, fext)
-        np.dot(self._c2, y[:3], out=stage)
-        self._apply_wrenches(stage_q, stage_v, drag)
-        rows[3][...] = pin.aba(model, data, stage_q, stage_v, tau0, fext)
-        np.dot(self._c3, y[:4], out=stage)
-        self._apply_wrenches(stage_q, stage_v, drag)
-        rows[4][...] = pin.aba(model, data, stage_q, stage_v, tau0, fext)
-        np.dot(self._c4, y[:5], out=stage)
-        self._apply_wrenches(stage_q, stage_v, drag)
-        rows[5][...] = pin.aba(model, data, stage_q, stage_v, tau0, fext)
-        new = self._new
-        np.dot(self._cf, y, out=new)
-        flat = new.reshape(2 * NQ)
-        if not math.isfinite(flat.dot(flat)):
+        model, data, fext, tau0, convention = self.model, self.data, self._fext, self._zero_tau, pin.Convention.WORLD
+        y, stage, stage_q, stage_v = self._y, self._stage, self._stage_q, self._stage_v
+        y[0], y[1] = x[:NQ], x[NQ:2 * NQ]
+        self._apply_wrenches(y[0], y[1], drag)
+        for row in (2, 3, 4):
+            _rk4_stage(y, row, pin.aba(model, data, stage_q if row > 2 else y[0], stage_v if row > 2 else y[1],
+                                       tau0, fext, convention), h, stage)
+            self._apply_wrenches(stage_q, stage_v, drag)
+        size = _rk4_stage(y, 5, pin.aba(model, data, stage_q, stage_v, tau0, fext, convention), h, stage)
+        if not math.isfinite(size):
             raise PlantError("the RK4 step produced a non-finite or huge state (unbounded inputs or "
                              "velocities); the state was not advanced")
         if out is None:
             out = np.empty(STATE_SIZE)
-        out[:2 * NQ] = flat
+        out[:2 * NQ] = stage.reshape(2 * NQ)
         out[_CHART] = x[_CHART]
         return out
 
@@ -557,10 +526,12 @@ class Plant:
         if near is not None:
             near = np.asarray(near, dtype=float)
         q, qdot = self._platform_and_legs(state, near)
-        angles, rates = _drone_bryant_coordinates(self._drone_joint_rotations().tolist(),
-                                                  self._drone_velocities().tolist(),
-                                                  None if near is None else near[9:].tolist())
-        return np.array(q + angles), np.array(qdot + rates)
+        out_q, out_qdot = np.empty(NQ), np.empty(NQ)
+        out_q[:9], out_qdot[:9] = q, qdot
+        _drone_paper_coordinates(self._drone_joint_rotations(), self._drone_velocities(),
+                                 self._no_near if near is None else near[9:], near is not None,
+                                 out_q[9:].reshape(3, 3), out_qdot[9:].reshape(3, 3))
+        return out_q, out_qdot
 
     def _platform_and_legs(self, state: np.ndarray, near) -> tuple[list, list]:
         """The first 9 paper coordinates and rates (lists) from `state` and its forward kinematics."""
@@ -640,38 +611,76 @@ def _bryant_coordinates(rotation: np.ndarray, omega: np.ndarray, near=None) -> t
     eta = bryant_angles(rotation)
     if near is not None:
         eta[..., ::2] += _TWO_PI * np.round((near[..., ::2] - eta[..., ::2]) / _TWO_PI)
-    return eta, _solve(angular_velocity_matrix(eta), omega)
+    return eta, angle_rates(eta, omega)
 
 
-def _drone_bryant_coordinates(joint_rotations: list, joint_velocities: list, near: list | None) -> tuple[list, list]:
-    """`_bryant_coordinates` of the three drones in plain floats: the hot path of `to_paper`.
+@kernel
+def _drone_paper_coordinates(joint_rotations, joint_velocities, near, use_near, angles, rates):
+    """The drones' Bryant angles and rates (3, 3 each) from their joints' R_J and local velocities (v, omega_J).
 
-    joint_rotations: the three R_J (rows, nested lists); joint_velocities: the three local spatial
-    velocities (v, omega_J) of the drone joints; near: the drones' 9 reference angles or None.
-    Returns the 9 angles and the 9 rates as lists. R_D = R_J[:, [1, 2, 0]], omega_D = omega_J[[1, 2, 0]];
-    then the atan2 of `fpr_control.rotations.bryant_angles` on the same entries of R_D, and the
-    inverse of its T(eta) = [[c_theta c_psi, s_psi, 0], [-c_theta s_psi, c_psi, 0], [s_theta, 0, 1]].
-    Written per drone because the vectorised functions cost ~20 us more on 3x3 arrays; test_plant
-    holds the two equal on random states.
+    R_D = R_J G, i.e. R_D[k, l] = R_J[k, (l + 1) % 3], and omega_D = omega_J[[1, 2, 0]]; then
+    `fpr_control.rotations`' angles and T(eta)^-1. With use_near, phi and psi are shifted by
+    whole turns to the values nearest near's (9,).
     """
-    atan2, hypot, sin, cos = math.atan2, math.hypot, math.sin, math.cos
-    angles, rates = [], []
+    rotation, omega = np.empty((3, 3)), np.empty(3)
     for i in range(3):
-        (r02, r00, r01), (r12, _, _), (r22, _, _) = joint_rotations[i]   # R_D[k, l] = R_J[k, (l + 1) % 3]
-        _, _, _, wz, wx, wy = joint_velocities[i]                         # omega_D = (wx, wy, wz)
-        cos_theta = hypot(r12, r22)
-        phi = atan2(-r12, r22)
-        theta = atan2(r02, cos_theta)
-        psi = atan2(-r01, r00)
-        if near is not None:
-            phi += _TWO_PI * round((near[3 * i] - phi) / _TWO_PI)
-            psi += _TWO_PI * round((near[3 * i + 2] - psi) / _TWO_PI)
-        # T^-1 omega_D, with s_theta = R_D[0, 2] and c_theta = hypot(R_D[1, 2], R_D[2, 2]) from R_D itself.
-        s_psi, c_psi = sin(psi), cos(psi)
-        phi_dot = (c_psi * wx - s_psi * wy) / cos_theta
-        angles += (phi, theta, psi)
-        rates += (phi_dot, s_psi * wx + c_psi * wy, wz - r02 * phi_dot)
-    return angles, rates
+        for k in range(3):
+            for col in range(3):
+                rotation[k, col] = joint_rotations[i, k, (col + 1) % 3]
+        omega[0], omega[1], omega[2] = joint_velocities[i, 4], joint_velocities[i, 5], joint_velocities[i, 3]
+        angles_into(rotation, angles[i])
+        if use_near:
+            for k in (0, 2):
+                angles[i, k] += _TWO_PI * np.round((near[3 * i + k] - angles[i, k]) / _TWO_PI)
+        angle_rates_into(angles[i], omega, rates[i])
+
+
+@kernel
+def _input_wrenches(u1, tau, input_map, out) -> int:
+    """Drone wrenches in the joint frames (3, 6) from thrusts and torques: 0, or 1 for a non-finite, 2 a negative thrust."""
+    for i in range(3):
+        if not (math.isfinite(u1[i]) and math.isfinite(tau[i, 0]) and math.isfinite(tau[i, 1])
+                and math.isfinite(tau[i, 2])):
+            return 1
+        if u1[i] < 0.0:
+            return 2
+    for i in range(3):
+        for j in range(6):
+            out[i, j] = u1[i] * input_map[0, j] + tau[i, 0] * input_map[1, j] + tau[i, 1] * input_map[2, j] \
+                + tau[i, 2] * input_map[3, j]
+    return 0
+
+
+@kernel
+def _drag_wrenches(velocities, drag_map_t, constant, fext):
+    """fext rows = constant wrench + drag of eq. (42), linear in the drone joints' local velocities."""
+    for i in range(3):
+        transposed_matvec_into(drag_map_t, velocities[i], fext[i])
+        fext[i] += constant[i]
+
+
+@kernel
+def _rk4_stage(y, row, acceleration, h, stage) -> float:
+    """Classical RK4 on x = (q, v), x' = (v, a): store the acceleration of stage `row` - 1 in y[row], form the next stage.
+
+    y = [q, v, a1, a2, a3, a4]. Rows 2, 3, 4 give the states x + h/2 k1, x + h/2 k2, x + h k3 in
+    `stage`; row 5 gives the step's result x + h/6 (k1 + 2 k2 + 2 k3 + k4) and returns its squared norm.
+    """
+    y[row] = acceleration
+    q, v = y[0], y[1]
+    size = 0.0
+    for j in range(q.shape[0]):
+        if row == 2:
+            stage[0, j], stage[1, j] = q[j] + 0.5 * h * v[j], v[j] + 0.5 * h * y[2, j]
+        elif row == 3:
+            stage[0, j], stage[1, j] = q[j] + 0.5 * h * v[j] + 0.25 * h * h * y[2, j], v[j] + 0.5 * h * y[3, j]
+        elif row == 4:
+            stage[0, j], stage[1, j] = q[j] + h * v[j] + 0.5 * h * h * y[3, j], v[j] + h * y[4, j]
+        else:
+            stage[0, j] = q[j] + h * v[j] + h * h / 6.0 * (y[2, j] + y[3, j] + y[4, j])
+            stage[1, j] = v[j] + h / 6.0 * (y[2, j] + 2.0 * y[3, j] + 2.0 * y[4, j] + y[5, j])
+            size += stage[0, j] * stage[0, j] + stage[1, j] * stage[1, j]
+    return size
 
 
 def _bryant_second_derivatives(eta: np.ndarray, eta_dot: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:

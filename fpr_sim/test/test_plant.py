@@ -471,32 +471,36 @@ def test_to_paper_unwraps_drone_angles_near_a_reference(plant):
     assert plant.to_paper(state)[0][11] == pytest.approx(3.0)
 
 
-def test_to_paper_scalar_path_equals_the_shared_bryant_conventions():
-    # to_paper's drone conversion is written out in scalar form for speed; it must be
-    # fpr_control.rotations' bryant_angles and T(eta)^-1, on any attitude and with unwrapping.
+def test_to_paper_drone_kernel_equals_the_shared_bryant_conventions():
+    # to_paper converts the drones' joint frames in one compiled kernel; it must give
+    # fpr_control.rotations' bryant_angles and T(eta)^-1 (here by a linear solve), with unwrapping.
     rng = np.random.default_rng(24)
     for _ in range(200):
         eta = np.column_stack([rng.uniform(-math.pi, math.pi, 3), rng.uniform(-1.5, 1.5, 3),
                                rng.uniform(-math.pi, math.pi, 3)])
         rotation = bryant_rotation(eta)                                  # R_D (3, 3, 3)
         omega = rng.normal(size=(3, 3)) * 3.0                            # omega_D (3, 3)
-        joint_rotation = rotation[:, :, [2, 0, 1]]                       # R_J = R_D G^T
+        joint_rotation = np.ascontiguousarray(rotation[:, :, [2, 0, 1]])  # R_J = R_D G^T
         joint_velocity = np.hstack([rng.normal(size=(3, 3)), omega[:, [2, 0, 1]]])   # (v, omega_J = G omega_D)
         expected = bryant_angles(rotation)
-        angles, rates = plant_module._drone_bryant_coordinates(joint_rotation.tolist(), joint_velocity.tolist(),
-                                                                None)
-        angles, rates = np.reshape(angles, (3, 3)), np.reshape(rates, (3, 3))
+
+        def convert(near):
+            angles, rates = np.empty((3, 3)), np.empty((3, 3))
+            plant_module._drone_paper_coordinates(joint_rotation, joint_velocity,
+                                                  np.zeros(9) if near is None else near.ravel(), near is not None,
+                                                  angles, rates)
+            return angles, rates
+
+        angles, rates = convert(None)
         np.testing.assert_allclose(angles, expected, rtol=0, atol=1e-15)
         np.testing.assert_allclose(rates, np.linalg.solve(angular_velocity_matrix(expected), omega[..., None])[..., 0],
                                    rtol=1e-12, atol=1e-12)
         near = eta + 2 * math.pi * rng.integers(-3, 4, (3, 3)) + rng.uniform(-3.0, 3.0, (3, 3))
-        unwrapped, unwrapped_rates = plant_module._drone_bryant_coordinates(
-            joint_rotation.tolist(), joint_velocity.tolist(), near.ravel().tolist())
-        unwrapped = np.reshape(unwrapped, (3, 3))
+        unwrapped, unwrapped_rates = convert(near)
         np.testing.assert_allclose(bryant_rotation(unwrapped), rotation, atol=1e-14)
         np.testing.assert_array_equal(unwrapped[:, 1], angles[:, 1])
         assert np.abs(unwrapped[:, ::2] - near[:, ::2]).max() <= math.pi + 1e-12
-        np.testing.assert_allclose(unwrapped_rates, rates.ravel(), rtol=1e-12, atol=1e-12)   # psi + 2 pi k
+        np.testing.assert_allclose(unwrapped_rates, rates, rtol=1e-12, atol=1e-12)   # psi + 2 pi k
 
 
 @pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag"])
