@@ -7,7 +7,7 @@
 #                e.g. make test PYTEST_ARGS='-m "not slow"'   or   PYTEST_ARGS='-k roundtrip'
 #   make demo    setup, then the fpr-demo console script of fpr_bringup (DEMO_ARGS=...)
 #   make bench   setup, then every benchmarks/*.py
-#   make clean   remove build/ install/ log/ (make distclean also removes .venv/)
+#   make clean   remove build/ install/ log/ and the compiled extension (make distclean also .venv/)
 
 SHELL := /bin/bash
 .SHELLFLAGS := -eu -o pipefail -c
@@ -40,6 +40,7 @@ clean:
 	rm -rf $(ROOT)/build $(ROOT)/install $(ROOT)/log $(ROOT)/.pytest_cache
 	find $(ROOT) -path $(ROOT)/.venv -prune -o -path $(ROOT)/.git -prune -o \
 	  \( -name __pycache__ -o -name '*.egg-info' \) -type d -print0 | xargs -0 rm -rf
+	rm -f $(ROOT)/fpr_sim/fpr_sim/_rk4_step*.so    # the compiled RK4 step, built in place by --symlink-install
 
 distclean: clean
 	rm -rf $(ROOT)/.venv $(ROOT)/.fpr-setup.lock

@@ -43,8 +43,9 @@ Drone angles are converted to the paper's absolute Bryant angles only on request
 conventions come from `fpr_control.rotations` (its compiled kernels in `to_paper`, which
 runs every control step): R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) eta_dot
 (eq. 20), its inverse and dT/dt (eq. 21); the plant's own math is only that of its ZYX joint
-charts. The step's per-stage arithmetic (RK4 combinations, drone wrenches) is compiled too,
-so a step costs little more than its four ABA calls.
+charts. The RK4 step itself runs in C++ (`fpr_sim._rk4_step`, built from src/rk4_step.cpp by
+colcon) on a serialised copy of this model: four stages of Pinocchio's forward kinematics and
+ABA with the drone wrenches, with no Python between them.
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -66,6 +67,8 @@ import pinocchio as pin
 
 from fpr_control.parameters import RobotParameters
 from fpr_control.compiled import kernel, transposed_matvec_into
+
+from ._rk4_step import Rk4Stepper
 from fpr_control.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
                                    angular_velocity_matrix_rate, bryant_angles, bryant_rotation)
 
@@ -204,6 +207,8 @@ class Plant:
         self.drag_matrix = p.drag_matrix
         self.model = self._build_model(p)
         self.data = self.model.createData()
+        # The RK4 step runs in C++ (src/rk4_step.cpp) on a copy of this very model.
+        self._stepper = Rk4Stepper(self.model.saveToString(), [int(j) for j in self._drone_joints])
         self._setup_buffers(strided_views)
 
     # ------------------------------------------------------------------ model
@@ -256,7 +261,7 @@ class Plant:
         for _ in range(model.njoints):
             self._fext.append(pin.Force.Zero())
         self._zero_tau = np.zeros(NQ)
-        self._no_near = np.zeros(9)
+        self._no_near = np.zeros(NQ)
         pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(NQ), np.zeros(NQ))
 
         # Numpy views into Pinocchio storage, which is never reallocated (Data and fext keep
@@ -298,10 +303,7 @@ class Plant:
         self._com_velocity_map = np.vstack([np.eye(3), _skew(g @ c)])   # rows: v_J -> v_com in J
         self._offset_is_zero = not np.any(c)
 
-        # RK4 work arrays (see `_rk4_stage`): Y = [q, v, a1, a2, a3, a4] and the stage state (q, v).
-        self._y = np.zeros((6, NQ))
-        self._stage = np.zeros((2, NQ))
-        self._stage_q, self._stage_v = self._stage[0], self._stage[1]
+        self._new = np.zeros((2, NQ))   # the step's result, copied out only when it is finite
 
     # ------------------------------------------------------------- charts
     def _prepare(self, state) -> np.ndarray:
@@ -320,7 +322,9 @@ class Plant:
             if chart not in (0.0, 1.0):
                 raise ValueError(f"state[{2 * NQ + slot}] (a chart index) must be 0 or 1, got {chart}")
             if chart != self._loaded_charts[slot]:
-                self.model.jointPlacements[self._slot_joints[slot]] = self._slot_placements[slot][int(chart)]
+                placement = self._slot_placements[slot][int(chart)]
+                self.model.jointPlacements[self._slot_joints[slot]] = placement
+                self._stepper.set_joint_placement(self._slot_joints[slot], placement.rotation, placement.translation)
                 self._loaded_charts[slot] = chart
 
     def _recharted(self, state: np.ndarray) -> np.ndarray:
@@ -432,21 +436,15 @@ class Plant:
             raise ValueError(f"dt must be a positive finite number, got {dt!r}")
         h = float(h)
         self._set_inputs(u1, tau)
-        model, data, fext, tau0, convention = self.model, self.data, self._fext, self._zero_tau, pin.Convention.WORLD
-        y, stage, stage_q, stage_v = self._y, self._stage, self._stage_q, self._stage_v
-        y[0], y[1] = x[:NQ], x[NQ:2 * NQ]
-        self._apply_wrenches(y[0], y[1], drag)
-        for row in (2, 3, 4):
-            _rk4_stage(y, row, pin.aba(model, data, stage_q if row > 2 else y[0], stage_v if row > 2 else y[1],
-                                       tau0, fext, convention), h, stage)
-            self._apply_wrenches(stage_q, stage_v, drag)
-        size = _rk4_stage(y, 5, pin.aba(model, data, stage_q, stage_v, tau0, fext, convention), h, stage)
+        new = self._new
+        size = self._stepper.step(x[:NQ], x[NQ:2 * NQ], self._wrench_const, self._drag_map_t, bool(drag), h,
+                                  new[0], new[1])
         if not math.isfinite(size):
             raise PlantError("the RK4 step produced a non-finite or huge state (unbounded inputs or "
                              "velocities); the state was not advanced")
         if out is None:
             out = np.empty(STATE_SIZE)
-        out[:2 * NQ] = stage.reshape(2 * NQ)
+        out[:2 * NQ] = new.reshape(2 * NQ)
         out[_CHART] = x[_CHART]
         return out
 
@@ -523,15 +521,13 @@ class Plant:
         """
         state = self._prepare(state)
         pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
-        if near is not None:
-            near = np.asarray(near, dtype=float)
-        q, qdot = self._platform_and_legs(state, near)
-        out_q, out_qdot = np.empty(NQ), np.empty(NQ)
-        out_q[:9], out_qdot[:9] = q, qdot
-        _drone_paper_coordinates(self._drone_joint_rotations(), self._drone_velocities(),
-                                 self._no_near if near is None else near[9:], near is not None,
-                                 out_q[9:].reshape(3, 3), out_qdot[9:].reshape(3, 3))
-        return out_q, out_qdot
+        use_near = near is not None
+        near = np.asarray(near, dtype=float) if use_near else self._no_near
+        q, qdot = np.empty(NQ), np.empty(NQ)
+        _paper_coordinates(state, self._drone_joint_rotations(), self._drone_velocities(), near, use_near, q, qdot)
+        if state[2 * NQ] != 0.0:
+            q[:9], qdot[:9] = self._platform_and_legs(state, near if use_near else None)
+        return q, qdot
 
     def _platform_and_legs(self, state: np.ndarray, near) -> tuple[list, list]:
         """The first 9 paper coordinates and rates (lists) from `state` and its forward kinematics."""
@@ -615,24 +611,29 @@ def _bryant_coordinates(rotation: np.ndarray, omega: np.ndarray, near=None) -> t
 
 
 @kernel
-def _drone_paper_coordinates(joint_rotations, joint_velocities, near, use_near, angles, rates):
-    """The drones' Bryant angles and rates (3, 3 each) from their joints' R_J and local velocities (v, omega_J).
+def _paper_coordinates(state, joint_rotations, joint_velocities, near, use_near, q, qdot):
+    """Paper (q, qdot) of a state whose platform is in chart 0, from the drones' joint frames after forward kinematics.
 
-    R_D = R_J G, i.e. R_D[k, l] = R_J[k, (l + 1) % 3], and omega_D = omega_J[[1, 2, 0]]; then
-    `fpr_control.rotations`' angles and T(eta)^-1. With use_near, phi and psi are shifted by
-    whole turns to the values nearest near's (9,).
+    Platform and legs: the internal values, theta_p = -b. Drones: R_D = R_J G, i.e.
+    R_D[k, l] = R_J[k, (l + 1) % 3], and omega_D = omega_J[[1, 2, 0]], then `fpr_control.rotations`'
+    angles and T(eta)^-1; with use_near, phi and psi are shifted by whole turns to the values
+    nearest near's (18,).
     """
+    for j in range(9):
+        q[j], qdot[j] = state[j], state[NQ + j]
+    q[4], qdot[4] = -q[4], -qdot[4]
     rotation, omega = np.empty((3, 3)), np.empty(3)
     for i in range(3):
         for k in range(3):
             for col in range(3):
                 rotation[k, col] = joint_rotations[i, k, (col + 1) % 3]
         omega[0], omega[1], omega[2] = joint_velocities[i, 4], joint_velocities[i, 5], joint_velocities[i, 3]
-        angles_into(rotation, angles[i])
+        angles, rates = q[9 + 3 * i:12 + 3 * i], qdot[9 + 3 * i:12 + 3 * i]
+        angles_into(rotation, angles)
         if use_near:
             for k in (0, 2):
-                angles[i, k] += _TWO_PI * np.round((near[3 * i + k] - angles[i, k]) / _TWO_PI)
-        angle_rates_into(angles[i], omega, rates[i])
+                angles[k] += _TWO_PI * np.round((near[9 + 3 * i + k] - angles[k]) / _TWO_PI)
+        angle_rates_into(angles, omega, rates)
 
 
 @kernel
@@ -657,30 +658,6 @@ def _drag_wrenches(velocities, drag_map_t, constant, fext):
     for i in range(3):
         transposed_matvec_into(drag_map_t, velocities[i], fext[i])
         fext[i] += constant[i]
-
-
-@kernel
-def _rk4_stage(y, row, acceleration, h, stage) -> float:
-    """Classical RK4 on x = (q, v), x' = (v, a): store the acceleration of stage `row` - 1 in y[row], form the next stage.
-
-    y = [q, v, a1, a2, a3, a4]. Rows 2, 3, 4 give the states x + h/2 k1, x + h/2 k2, x + h k3 in
-    `stage`; row 5 gives the step's result x + h/6 (k1 + 2 k2 + 2 k3 + k4) and returns its squared norm.
-    """
-    y[row] = acceleration
-    q, v = y[0], y[1]
-    size = 0.0
-    for j in range(q.shape[0]):
-        if row == 2:
-            stage[0, j], stage[1, j] = q[j] + 0.5 * h * v[j], v[j] + 0.5 * h * y[2, j]
-        elif row == 3:
-            stage[0, j], stage[1, j] = q[j] + 0.5 * h * v[j] + 0.25 * h * h * y[2, j], v[j] + 0.5 * h * y[3, j]
-        elif row == 4:
-            stage[0, j], stage[1, j] = q[j] + h * v[j] + 0.5 * h * h * y[3, j], v[j] + h * y[4, j]
-        else:
-            stage[0, j] = q[j] + h * v[j] + h * h / 6.0 * (y[2, j] + y[3, j] + y[4, j])
-            stage[1, j] = v[j] + h / 6.0 * (y[2, j] + 2.0 * y[3, j] + 2.0 * y[4, j] + y[5, j])
-            size += stage[0, j] * stage[0, j] + stage[1, j] * stage[1, j]
-    return size
 
 
 def _bryant_second_derivatives(eta: np.ndarray, eta_dot: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:

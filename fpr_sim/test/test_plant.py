@@ -485,11 +485,11 @@ def test_to_paper_drone_kernel_equals_the_shared_bryant_conventions():
         expected = bryant_angles(rotation)
 
         def convert(near):
-            angles, rates = np.empty((3, 3)), np.empty((3, 3))
-            plant_module._drone_paper_coordinates(joint_rotation, joint_velocity,
-                                                  np.zeros(9) if near is None else near.ravel(), near is not None,
-                                                  angles, rates)
-            return angles, rates
+            q, qdot = np.empty(18), np.empty(18)
+            plant_module._paper_coordinates(np.zeros(40), joint_rotation, joint_velocity,
+                                            np.zeros(18) if near is None else np.r_[np.zeros(9), near.ravel()],
+                                            near is not None, q, qdot)
+            return q[9:].reshape(3, 3), qdot[9:].reshape(3, 3)
 
         angles, rates = convert(None)
         np.testing.assert_allclose(angles, expected, rtol=0, atol=1e-15)
@@ -559,6 +559,33 @@ def test_rk4_is_fourth_order(offset_plant):
     assert errors[0] > 1e-8
     for coarse, fine in zip(errors, errors[1:]):
         assert 12.0 < coarse / fine < 20.0
+
+
+@pytest.mark.parametrize("drag", [False, True])
+def test_compiled_step_is_textbook_rk4_on_the_python_aba(offset_plant, drag):
+    # The C++ step (src/rk4_step.cpp) against classical RK4 written here on internal_dynamics,
+    # i.e. on Pinocchio's Python ABA with the wrenches the Python side builds.
+    p = offset_plant
+    rng = np.random.default_rng(33)
+    for _ in range(5):
+        state = p.to_internal(random_configuration(rng), random_rates(rng))
+        u1, tau = random_inputs(rng)
+        h = 2e-3
+
+        def derivative(x):
+            return np.concatenate([x[18:36], p.internal_dynamics(x, u1, tau, drag=drag)])
+
+        def moved(by):
+            x = state.copy()
+            x[:36] += by
+            return x
+
+        k1 = derivative(state)
+        k2 = derivative(moved(0.5 * h * k1))
+        k3 = derivative(moved(0.5 * h * k2))
+        k4 = derivative(moved(h * k3))
+        expected = state[:36] + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        np.testing.assert_allclose(p.step(state, u1, tau, dt=h, drag=drag)[:36], expected, rtol=0, atol=1e-12)
 
 
 def test_step_defaults_to_params_dt_and_does_not_touch_its_input(plant, params):
