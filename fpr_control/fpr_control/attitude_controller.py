@@ -33,26 +33,26 @@ def sliding_mode_acceleration_into(error, error_rate, eta_ddot_desired, smc_lamb
 
 
 @kernel
-def attitude_control_into(eta, eta_dot, thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired, inertia,
-                          smc_lambda, smc_ks, smc_eps, max_thrust, thrust, torque) -> bool:
-    """(u1, tau) of drones i = 0..n-1 (rows of the (n, 3) inputs) into thrust (n,) and torque (n, 3).
+def attitude_control_into(eta, eta_dot, setpoints, inertia, gains, thrust, torque) -> bool:
+    """(u1, tau) of drones i = 0..n-1 into thrust (n,) and torque (n, 3).
 
-    Returns False, writing nothing, if the arrays' shapes do not agree.
+    eta, eta_dot: (n, 3) measured; setpoints: (4, n, 3), the stack t^d, eta^d, eta_dot^d, eta_ddot^d;
+    gains: (lambda, Ks, eps, max_thrust). Returns False, writing nothing, if the shapes disagree.
     """
     n = eta.shape[0]
-    for array in (eta, eta_dot, thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired, torque):
-        if array.shape[0] != n or array.shape[1] != 3:
-            return False
-    if thrust.shape[0] != n:
+    if (eta.shape[1] != 3 or eta_dot.shape[0] != n or eta_dot.shape[1] != 3 or setpoints.shape[0] != 4
+            or setpoints.shape[1] != n or setpoints.shape[2] != 3 or thrust.shape[0] != n or torque.shape[0] != n
+            or torque.shape[1] != 3):
         return False
+    smc_lambda, smc_ks, smc_eps, max_thrust = gains[0], gains[1], gains[2], gains[3]
     error, error_rate, nu2 = np.empty(3), np.empty(3), np.empty(3)
     for i in range(n):
         for k in range(3):
-            error[k] = wrapped_angle(eta[i, k] - eta_desired[i, k])
-            error_rate[k] = eta_dot[i, k] - eta_dot_desired[i, k]
-        sliding_mode_acceleration_into(error, error_rate, eta_ddot_desired[i], smc_lambda, smc_ks, smc_eps, nu2)
+            error[k] = wrapped_angle(eta[i, k] - setpoints[1, i, k])
+            error_rate[k] = eta_dot[i, k] - setpoints[2, i, k]
+        sliding_mode_acceleration_into(error, error_rate, setpoints[3, i], smc_lambda, smc_ks, smc_eps, nu2)
         attitude_torque_into(eta[i], eta_dot[i], nu2, inertia, torque[i])
-        thrust[i] = min(max(thrust_input_of(thrust_world[i], eta[i]), 0.0), max_thrust)
+        thrust[i] = min(max(thrust_input_of(setpoints[0, i], eta[i]), 0.0), max_thrust)
     return True
 
 
@@ -76,23 +76,33 @@ class AttitudeController:
     def __init__(self, params: RobotParameters) -> None:
         self.params = params
         self.inertia = np.ascontiguousarray(params.drone_inertia_matrix, dtype=float)
-        self._gains = (float(params.smc_lambda), float(params.smc_ks), float(params.smc_eps), float(params.max_thrust))
+        self._gains = np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust], dtype=float)
 
     def reset(self) -> None:
         """Nothing to forget: the law uses the current measurement and setpoint only."""
 
     def update(self, eta: np.ndarray, eta_dot: np.ndarray, thrust_world: np.ndarray, eta_desired: np.ndarray,
                eta_dot_desired: np.ndarray, eta_ddot_desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(u1, tau) from the measured attitude and the setpoint: u1 shape (drones,) and tau (drones, 3)."""
-        arrays = [np.asarray(a, dtype=float) for a in (eta, eta_dot, thrust_world, eta_desired, eta_dot_desired,
-                                                       eta_ddot_desired)]
-        one_drone = arrays[0].ndim == 1
-        if one_drone:
-            arrays = [a.reshape(1, -1) if a.ndim == 1 else a for a in arrays]
-        count = len(arrays[0]) if arrays[0].ndim == 2 else 0
+        """(u1, tau) from the measured attitude and the setpoint: u1 shape (drones,) and tau (drones, 3).
+
+        All arrays have shape (3,) for one drone or (n, 3) for n drones.
+        """
+        shapes = [np.shape(a) for a in (eta, eta_dot, thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired)]
+        if len(set(shapes)) != 1 or shapes[0][-1:] != (3,) or len(shapes[0]) > 2:
+            raise ValueError(f"attitude controller inputs must all have shape (3,) or all (n, 3), got {shapes}")
+        setpoints = np.asarray([thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired],
+                               dtype=float).reshape(4, -1, 3)
+        thrust, torque = self.update_stacked(np.asarray(eta, dtype=float).reshape(-1, 3),
+                                             np.asarray(eta_dot, dtype=float).reshape(-1, 3), setpoints)
+        return (thrust[0], torque[0]) if len(shapes[0]) == 1 else (thrust, torque)
+
+    def update_stacked(self, eta: np.ndarray, eta_dot: np.ndarray,
+                       setpoints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`update` for n drones from float arrays: eta, eta_dot (n, 3) and setpoints (4, n, 3), the stack of
+        t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`)."""
+        count = len(eta)
         thrust, torque = np.empty(count), np.empty((count, 3))
-        if any(a.ndim != 2 for a in arrays) or not attitude_control_into(*arrays, self.inertia, *self._gains,
-                                                                        thrust, torque):
-            raise ValueError("attitude controller inputs must all have shape (3,) or all (n, 3), got "
-                             f"{[a.shape for a in arrays]}")
-        return (thrust[0], torque[0]) if one_drone else (thrust, torque)
+        if not attitude_control_into(eta, eta_dot, setpoints, self.inertia, self._gains, thrust, torque):
+            raise ValueError(f"expected eta, eta_dot of shape (n, 3) and setpoints (4, n, 3), got {np.shape(eta)}, "
+                             f"{np.shape(eta_dot)} and {np.shape(setpoints)}")
+        return thrust, torque

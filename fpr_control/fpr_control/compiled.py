@@ -2,13 +2,37 @@
 
 The control laws and conversions work on 3-vectors and 3x3 matrices, where a numpy call costs
 1-3 us whatever its size; compiled, a whole control step costs about as much as one such call.
-Kernels are cached on disk next to their modules (numba's `cache=True`), so only the first
-process after a change compiles them (`make setup` does it once).
+Kernels are cached on disk (numba's `cache=True`), so only the first process after a change
+compiles them (`make setup` does it once). Numba checks only a kernel's own file for changes,
+not the files of the kernels it calls, so the cache lives in a folder named after a digest of
+every fpr module: any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
+else $XDG_CACHE_HOME/fpr (default ~/.cache/fpr).
 """
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+import os
+from pathlib import Path
+
 import numba
 import numpy as np
+
+
+def _sources_digest() -> str:
+    """Digest of the Python sources of fpr_control and fpr_sim (those that define or call kernels)."""
+    digest = hashlib.sha256()
+    for package in ("fpr_control", "fpr_sim"):
+        spec = importlib.util.find_spec(package)
+        for location in (spec.submodule_search_locations or []) if spec else []:
+            for source in sorted(Path(location).glob("*.py")):
+                digest.update(source.name.encode() + source.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+_CACHE_ROOT = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+    os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "fpr")
+numba.config.CACHE_DIR = os.path.join(_CACHE_ROOT, f"numba-{_sources_digest()}")
 
 # error_model="numpy": a division by zero gives inf/nan as in numpy instead of raising, so the
 # kernels keep the numpy semantics that the callers' finiteness checks rely on.

@@ -20,15 +20,12 @@ Beyond the paper, two documented options (parameters; both 0 give the paper's co
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
-import pinocchio as pin
 
 from .compiled import kernel, matvec_into, transposed_matvec_into
 from .kinematics import leg_directions, singularity_measure_of
 from .parameters import RobotParameters
-from .reduced_model import ReducedModel
+from .reduced_model import ReducedModel, stack_tip_jacobians_into
 from .rotations import rotation_into
 from .thrust_mapping import attitude_for_thrust_into, attitude_for_thrusts
 from .trajectory import Mission
@@ -134,47 +131,55 @@ class AttitudeFeedforward:
         return out[0], out[1], out[2]
 
 
-@kernel
-def _finish_setpoints(t, thrusts, jacobian, q, q_dot, drone_angles, drag, drag_compensation, ff_period, ff_thrusts,
-                      ff_rates, ff_accelerations, smoothing_gain, smoothed, started, min_thrust_z, max_thrust, yaw,
-                      radial, platform_radius, leg_length, thrust_world, eta, eta_dot, eta_ddot, saturated) -> float:
-    """From eq. (26)'s thrusts to the attitude setpoints: drag compensation, feedforward, smoothing, eqs. (28)-(29).
+# Layout of the controller's constant settings, one float array handed to the step kernel.
+_DRAG_COMPENSATION, _SMOOTHING_GAIN, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, \
+    _FEEDFORWARD_PERIOD, _DRAG = range(9)
 
-    Returns |det A| at the measured leg angles.
+
+@kernel
+def _setpoints_step(t, generalized, leg1, leg2, leg3, jacobian, coordinates, rates, settings, radial, tables,
+                    smoothed, started, setpoints, saturated) -> float:
+    """From M nu_1 + c to the attitude setpoints: eq. (26), drag compensation, feedforward, smoothing, eqs. (28)-(29).
+
+    setpoints (4, 3, 3) receives t^d, eta^d, eta_dot^d, eta_ddot^d; tables (3, n, 3, 3) holds the
+    feedforward's thrusts, rates and accelerations. Returns |det A| at the measured leg angles.
     """
-    demanded = thrusts.reshape(3, 3).copy()
-    if drag_compensation > 0.0:
+    stack_tip_jacobians_into(leg1, leg2, leg3, jacobian)
+    demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
+    q_dot = rates[:9]
+    if settings[_DRAG_COMPENSATION] > 0.0:
         compensation, tip_velocities = np.empty((3, 3)), np.empty(9)
         matvec_into(jacobian, q_dot, tip_velocities)
-        drag_compensation_into(drone_angles, tip_velocities.reshape(3, 3), drag, compensation)
-        demanded += drag_compensation * compensation
+        drag_compensation_into(coordinates[9:].reshape(3, 3), tip_velocities.reshape(3, 3),
+                               settings[_DRAG:_DRAG + 3], compensation)
+        demanded += settings[_DRAG_COMPENSATION] * compensation
     feedforward = np.empty((3, 3))
-    interpolate_into(ff_thrusts, ff_period, t, feedforward)
-    interpolate_into(ff_rates, ff_period, t, eta_dot)
-    interpolate_into(ff_accelerations, ff_period, t, eta_ddot)
+    period = settings[_FEEDFORWARD_PERIOD]
+    interpolate_into(tables[0], period, t, feedforward)
+    interpolate_into(tables[1], period, t, setpoints[2])
+    interpolate_into(tables[2], period, t, setpoints[3])
     # First-order low-pass of the feedback part only, started at its first value.
-    if started and smoothing_gain < 1.0:
-        smoothed += smoothing_gain * (demanded - feedforward - smoothed)
+    if started and settings[_SMOOTHING_GAIN] < 1.0:
+        smoothed += settings[_SMOOTHING_GAIN] * (demanded - feedforward - smoothed)
     else:
         smoothed[:] = demanded - feedforward
     demanded = feedforward + smoothed
     for i in range(3):
-        saturated[i] = attitude_for_thrust_into(demanded[i], min_thrust_z, max_thrust, yaw, thrust_world[i], eta[i])
-    return singularity_measure_of(q[6:9], radial, platform_radius, leg_length)
+        saturated[i] = attitude_for_thrust_into(demanded[i], settings[_MIN_THRUST_Z], settings[_MAX_THRUST],
+                                                settings[_YAW], setpoints[0, i], setpoints[1, i])
+    return singularity_measure_of(coordinates[6:9], radial, settings[_PLATFORM_RADIUS], settings[_LEG_LENGTH])
 
 
-@dataclass
 class AttitudeSetpoints:
     """What the passive controller sends to the three attitude controllers (row i = drone i); rewritten in place each step."""
 
-    thrust_world: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-    eta: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-    eta_dot: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-    eta_ddot: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
-    saturated: np.ndarray = field(default_factory=lambda: np.zeros(3, dtype=bool))
-    singularity_margin: float = 0.0
-    tracking_error: np.ndarray = field(default_factory=lambda: np.zeros(9))
-    reference: np.ndarray = field(default_factory=lambda: np.zeros((3, 9)))  # q_p^d and its two derivatives
+    def __init__(self) -> None:
+        self.buffer = np.zeros((4, 3, 3))   # t^d, eta^d, eta_dot^d, eta_ddot^d: one array for the step kernel
+        self.thrust_world, self.eta, self.eta_dot, self.eta_ddot = self.buffer
+        self.saturated = np.zeros(3, dtype=bool)
+        self.singularity_margin = 0.0
+        self.tracking_error = np.zeros(9)
+        self.reference = np.zeros((3, 9))   # q_p^d and its two derivatives
 
 
 class PassiveController:
@@ -187,35 +192,35 @@ class PassiveController:
         self._acceleration = np.empty(9)
         self._smoothed_feedback = np.zeros((3, 3))
         self._smoothing_started = False
-        # Feedback smoothing: alpha = dt / (T + dt); alpha = 1 (no smoothing) for T = 0.
-        self._smoothing_gain = params.dt / (max(params.feedback_smoothing, 0.0) + params.dt)
-        self._drag = np.asarray(params.drag, dtype=float)
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
+        # Feedback smoothing: alpha = dt / (T + dt); alpha = 1 (no smoothing) for T = 0.
+        smoothing_gain = params.dt / (max(params.feedback_smoothing, 0.0) + params.dt)
+        self._settings = np.array([params.drag_compensation, smoothing_gain, params.min_thrust_z, params.max_thrust,
+                                   params.yaw_reference, params.platform_radius, params.leg_length,
+                                   FEEDFORWARD_PERIOD_S, *params.drag], dtype=float)
         self.setpoints = AttitudeSetpoints()
         self.load_mission(mission)
 
     def load_mission(self, mission: Mission) -> None:
         self.mission = mission
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
+        self._tables = np.stack([self.feedforward.thrusts, self.feedforward.rates, self.feedforward.accelerations])
 
     def reset(self) -> None:
         self._smoothing_started = False
         self.setpoints = AttitudeSetpoints()
 
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray) -> AttitudeSetpoints:
-        """One control step from the measured state (18 coordinates and rates) at mission time t."""
-        params, out, model = self.params, self.setpoints, self.model
+        """One control step from the measured state (18 coordinates and rates, float arrays) at mission time t."""
+        out, model = self.setpoints, self.model
         q, q_dot = coordinates[:9], rates[:9]
         self.mission.reference_into(t, out.reference)
-        tracking_acceleration_into(q, q_dot, out.reference, params.kp, params.kd, out.tracking_error,
+        tracking_acceleration_into(q, q_dot, out.reference, self.params.kp, self.params.kd, out.tracking_error,
                                    self._acceleration)
-        thrusts = thrust_for_acceleration(model, self._jacobian, q, q_dot, self._acceleration)
-        feedforward = self.feedforward
-        out.singularity_margin = _finish_setpoints(
-            t, thrusts, self._jacobian, q, q_dot, coordinates[9:].reshape(3, 3), self._drag,
-            params.drag_compensation, feedforward.dt, feedforward.thrusts, feedforward.rates,
-            feedforward.accelerations, self._smoothing_gain, self._smoothed_feedback, self._smoothing_started,
-            params.min_thrust_z, params.max_thrust, params.yaw_reference, self._radial, params.platform_radius,
-            params.leg_length, out.thrust_world, out.eta, out.eta_dot, out.eta_ddot, out.saturated)
+        generalized = model.generalized_forces(q, q_dot, self._acceleration)
+        out.singularity_margin = _setpoints_step(t, generalized, *model.tip_jacobian_blocks(q), self._jacobian,
+                                                 coordinates, rates, self._settings, self._radial, self._tables,
+                                                 self._smoothed_feedback, self._smoothing_started, out.buffer,
+                                                 out.saturated)
         self._smoothing_started = True
         return out

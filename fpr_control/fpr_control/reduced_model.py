@@ -13,11 +13,22 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .compiled import kernel
 from .parameters import RobotParameters
 
 _PLATFORM_CHAIN = (pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ,
                    pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
 PASSIVE_COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3")
+
+
+@kernel
+def stack_tip_jacobians_into(leg1, leg2, leg3, out):
+    """J (9 x 9): the linear rows of the three leg-tip frame Jacobians, stacked (v = J q_p_dot, eq. 10)."""
+    for row in range(3):
+        for column in range(9):
+            out[row, column] = leg1[row, column]
+            out[3 + row, column] = leg2[row, column]
+            out[6 + row, column] = leg3[row, column]
 
 
 @dataclass
@@ -70,16 +81,24 @@ class ReducedModel:
         lower = np.tril_indices(9, -1)
         out.mass_matrix[lower] = out.mass_matrix.T[lower]
         out.bias[:] = data.nle
-        for leg, frame in enumerate(self.tip_frames):
-            out.jacobian[3 * leg:3 * leg + 3] = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+        stack_tip_jacobians_into(*self._frame_jacobians(), out.jacobian)
         return out
+
+    def tip_jacobian_blocks(self, passive_coordinates: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The three leg-tip frame Jacobians (6 x 9 each, LOCAL_WORLD_ALIGNED), whose linear rows make up J."""
+        pin.computeJointJacobians(self.model, self.data, passive_coordinates)
+        return self._frame_jacobians()
+
+    def _frame_jacobians(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        model, data, frames, aligned = self.model, self.data, self.tip_frames, pin.LOCAL_WORLD_ALIGNED
+        return (pin.getFrameJacobian(model, data, frames[0], aligned),
+                pin.getFrameJacobian(model, data, frames[1], aligned),
+                pin.getFrameJacobian(model, data, frames[2], aligned))
 
     def jacobian(self, passive_coordinates: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """J of eq. (10): stacked leg-tip velocities v = J q_p_dot (9x9; written into `out` if given)."""
         out = np.empty((9, 9)) if out is None else out
-        pin.computeJointJacobians(self.model, self.data, passive_coordinates)
-        for leg, frame in enumerate(self.tip_frames):
-            out[3 * leg:3 * leg + 3] = pin.getFrameJacobian(self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+        stack_tip_jacobians_into(*self.tip_jacobian_blocks(passive_coordinates), out)
         return out
 
     def generalized_forces(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,

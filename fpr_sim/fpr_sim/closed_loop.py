@@ -75,9 +75,8 @@ class ClosedLoop:
         t2 = clock()
         setpoint = self.passive.update(self.time, measured_q, measured_rate)
         t3 = clock()
-        thrust, torque = self.attitude.update(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
-                                              setpoint.thrust_world, setpoint.eta, setpoint.eta_dot,
-                                              setpoint.eta_ddot)
+        thrust, torque = self.attitude.update_stacked(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
+                                                      setpoint.buffer)
         t4 = clock()
         if record is not None:
             k = self.step_index
