@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .compiled import as_rows, kernel
+from .compiled import kernel, map_rows
 from .drone_attitude import attitude_torque_into
 from .parameters import RobotParameters
 from .thrust_mapping import thrust_input_of
@@ -56,18 +56,18 @@ def attitude_control_into(eta, eta_dot, setpoints, inertia, gains, thrust, torqu
     return True
 
 
+@kernel
+def _sliding_mode_rows(error, error_rate, eta_ddot_desired, smc_lambda, smc_ks, smc_eps, out):
+    for i in range(error.shape[0]):
+        sliding_mode_acceleration_into(error[i], error_rate[i], eta_ddot_desired[i], smc_lambda, smc_ks, smc_eps,
+                                       out[i])
+
+
 def sliding_mode_acceleration(error: np.ndarray, error_rate: np.ndarray, eta_ddot_desired: np.ndarray,
                               smc_lambda: float, smc_ks: float, smc_eps: float) -> np.ndarray:
     """nu_2 of eq. (37) with the sat() of eq. (41), for arrays (..., 3)."""
-    error, error_rate, eta_ddot_desired = np.broadcast_arrays(
-        *(np.asarray(a, dtype=float) for a in (error, error_rate, eta_ddot_desired)))
-    (error_rows, shape), (rate_rows, _), (desired_rows, _) = (as_rows(a) for a in
-                                                               (error, error_rate, eta_ddot_desired))
-    out = np.empty(error_rows.shape)
-    for i in range(len(out)):
-        sliding_mode_acceleration_into(error_rows[i], rate_rows[i], desired_rows[i], float(smc_lambda),
-                                       float(smc_ks), float(smc_eps), out[i])
-    return out.reshape(shape + (3,))
+    return map_rows(_sliding_mode_rows, (3,), error, error_rate, eta_ddot_desired,
+                    constants=(float(smc_lambda), float(smc_ks), float(smc_eps)))
 
 
 class AttitudeController:

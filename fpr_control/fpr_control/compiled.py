@@ -47,6 +47,16 @@ def as_rows(array, width: int = 3) -> tuple[np.ndarray, tuple[int, ...]]:
     return np.ascontiguousarray(array.reshape(-1, width)), array.shape[:-1]
 
 
+def map_rows(batch_kernel, out_tail: tuple[int, ...], *arrays, constants: tuple = ()) -> np.ndarray:
+    """Broadcast `arrays` (..., 3) against each other, run batch_kernel(*rows, *constants, out) on their
+    (n, 3) rows, and return out (n, *out_tail) shaped (..., *out_tail): the public form of a row kernel."""
+    broadcast = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in arrays))
+    rows = [as_rows(a)[0] for a in broadcast]
+    out = np.empty((len(rows[0]),) + out_tail)
+    batch_kernel(*rows, *constants, out)
+    return out.reshape(broadcast[0].shape[:-1] + out_tail)
+
+
 @kernel
 def matvec_into(matrix, vector, out):
     """out = matrix @ vector by plain loops: numba's @ calls BLAS, whose per-call cost dwarfs a 3x3 product."""
@@ -55,13 +65,3 @@ def matvec_into(matrix, vector, out):
         for j in range(matrix.shape[1]):
             total += matrix[i, j] * vector[j]
         out[i] = total
-
-
-@kernel
-def transposed_matvec_into(matrix, vector, out):
-    """out = matrix.T @ vector by plain loops (see `matvec_into`)."""
-    for j in range(matrix.shape[1]):
-        total = 0.0
-        for i in range(matrix.shape[0]):
-            total += matrix[i, j] * vector[i]
-        out[j] = total

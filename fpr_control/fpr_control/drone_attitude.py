@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import as_rows, kernel, matvec_into
+from .compiled import kernel, map_rows, matvec_into
 from .rotations import angular_velocity_matrix_into, angular_velocity_matrix_rate_into, cross_into
 
 
@@ -56,19 +56,12 @@ def _accelerations(eta, eta_dot, tau, inertia, out):
         attitude_acceleration_into(eta[i], eta_dot[i], tau[i], inertia, out[i])
 
 
-def _over_drones(row_kernel, eta, eta_dot, third, inertia) -> np.ndarray:
-    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (eta, eta_dot, third)))
-    (eta_rows, shape), (rate_rows, _), (third_rows, _) = (as_rows(a) for a in arrays)
-    out = np.empty(eta_rows.shape)
-    row_kernel(eta_rows, rate_rows, third_rows, np.ascontiguousarray(inertia, dtype=float), out)
-    return out.reshape(shape + (3,))
-
-
 def attitude_torque(eta: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """Body torque tau that produces the angle accelerations eta_ddot, eq. (21)."""
-    return _over_drones(_torques, eta, eta_dot, eta_ddot, inertia)
+    return map_rows(_torques, (3,), eta, eta_dot, eta_ddot, constants=(np.ascontiguousarray(inertia, dtype=float),))
 
 
 def attitude_acceleration(eta: np.ndarray, eta_dot: np.ndarray, tau: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """eta_ddot under the body torque tau: eq. (21) solved for the accelerations."""
-    return _over_drones(_accelerations, eta, eta_dot, tau, inertia)
+    return map_rows(_accelerations, (3,), eta, eta_dot, tau,
+                    constants=(np.ascontiguousarray(inertia, dtype=float),))

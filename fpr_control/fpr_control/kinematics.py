@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
+from .compiled import kernel, map_rows
 from .parameters import RobotParameters
-from .compiled import as_rows, kernel
 from .rotations import bryant_rotation, cross_into
 
 
@@ -22,7 +22,7 @@ def leg_directions(params: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
     gamma = params.attachment_angles
     radial = np.stack([np.cos(gamma), np.sin(gamma), np.zeros(3)], axis=1)
     axis = np.stack([-np.sin(gamma), np.cos(gamma), np.zeros(3)], axis=1)
-    radial.flags.writeable = axis.flags.writeable = False  # numba takes read-only arrays too
+    radial.flags.writeable = axis.flags.writeable = False
     return radial, axis
 
 
@@ -72,10 +72,8 @@ def _singularity_matrices(leg_angles, radial, platform_radius, leg_length, out):
 
 def leg_tips_in_platform(leg_angles: np.ndarray, params: RobotParameters) -> np.ndarray:
     """O_i in F_p for leg angles of shape (..., 3); returns (..., 3 legs, 3)."""
-    rows, shape = as_rows(leg_angles)
-    out = np.empty((len(rows), 3, 3))
-    _tips(rows, leg_directions(params)[0], params.platform_radius, params.leg_length, out)
-    return out.reshape(shape + (3, 3))
+    return map_rows(_tips, (3, 3), leg_angles,
+                    constants=(leg_directions(params)[0], params.platform_radius, params.leg_length))
 
 
 def leg_tip_positions(passive_coordinates: np.ndarray, params: RobotParameters) -> np.ndarray:
@@ -95,10 +93,8 @@ def singularity_matrix(leg_angles: np.ndarray, params: RobotParameters) -> np.nd
     robot multiplies A by the inverse of a unit-determinant homogeneous matrix, so det A does not
     depend on the platform pose, which is why only the leg angles enter.
     """
-    rows, shape = as_rows(leg_angles)
-    out = np.empty((len(rows), 4, 4))
-    _singularity_matrices(rows, leg_directions(params)[0], params.platform_radius, params.leg_length, out)
-    return out.reshape(shape + (4, 4))
+    return map_rows(_singularity_matrices, (4, 4), leg_angles,
+                    constants=(leg_directions(params)[0], params.platform_radius, params.leg_length))
 
 
 def singularity_measure(leg_angles: np.ndarray, params: RobotParameters) -> np.ndarray:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiled import kernel, matvec_into, transposed_matvec_into
+from .compiled import kernel, matvec_into
 from .kinematics import leg_directions, singularity_measure_of
 from .parameters import RobotParameters
 from .reduced_model import ReducedModel, stack_tip_jacobians_into
@@ -70,7 +70,7 @@ def drag_compensation_into(drone_angles, tip_velocities, drag, out):
             out[i] = drag[0] * tip_velocities[i]
         else:
             rotation_into(drone_angles[i], rotation)
-            transposed_matvec_into(rotation, tip_velocities[i], local)
+            matvec_into(rotation.T, tip_velocities[i], local)
             matvec_into(rotation, drag * local, out[i])
 
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .compiled import as_rows, kernel
+from .compiled import kernel, map_rows
 
 
 @kernel
@@ -118,19 +118,12 @@ def _crosses(a, b, out):
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis, broadcasting the leading ones."""
-    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
-    (a_rows, shape), (b_rows, _) = as_rows(a), as_rows(b)
-    out = np.empty(a_rows.shape)
-    _crosses(a_rows, b_rows, out)
-    return out.reshape(shape + (3,))
+    return map_rows(_crosses, (3,), a, b)
 
 
 def bryant_rotation(eta: np.ndarray) -> np.ndarray:
     """R = Rx(phi) Ry(theta) Rz(psi) (eq. 1): maps a vector from the local frame to the world. Shape (..., 3, 3)."""
-    rows, shape = as_rows(eta)
-    out = np.empty((len(rows), 3, 3))
-    _rotations(rows, out)
-    return out.reshape(shape + (3, 3))
+    return map_rows(_rotations, (3, 3), eta)
 
 
 def bryant_angles(rotation: np.ndarray) -> np.ndarray:
@@ -145,25 +138,14 @@ def bryant_angles(rotation: np.ndarray) -> np.ndarray:
 
 def angular_velocity_matrix(eta: np.ndarray) -> np.ndarray:
     """T(eta) of eq. (20): body-frame angular velocity omega = T(eta) @ eta_dot. Shape (..., 3, 3)."""
-    rows, shape = as_rows(eta)
-    out = np.empty((len(rows), 3, 3))
-    _angular_velocity_matrices(rows, out)
-    return out.reshape(shape + (3, 3))
+    return map_rows(_angular_velocity_matrices, (3, 3), eta)
 
 
 def angular_velocity_matrix_rate(eta: np.ndarray, eta_dot: np.ndarray) -> np.ndarray:
     """dT/dt along the motion (eta, eta_dot), as eq. (21) needs it. Shape (..., 3, 3)."""
-    eta, eta_dot = np.broadcast_arrays(np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float))
-    (rows, shape), (rate_rows, _) = as_rows(eta), as_rows(eta_dot)
-    out = np.empty((len(rows), 3, 3))
-    _angular_velocity_matrix_rates(rows, rate_rows, out)
-    return out.reshape(shape + (3, 3))
+    return map_rows(_angular_velocity_matrix_rates, (3, 3), eta, eta_dot)
 
 
 def angle_rates(eta: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """eta_dot = T(eta)^-1 omega, the inverse of eq. (20), from body-frame angular velocities. Shape (..., 3)."""
-    eta, omega = np.broadcast_arrays(np.asarray(eta, dtype=float), np.asarray(omega, dtype=float))
-    (rows, shape), (omega_rows, _) = as_rows(eta), as_rows(omega)
-    out = np.empty(rows.shape)
-    _angle_rates(rows, omega_rows, out)
-    return out.reshape(shape + (3,))
+    return map_rows(_angle_rates, (3,), eta, omega)

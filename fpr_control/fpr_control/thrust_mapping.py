@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .compiled import as_rows, kernel
+from .compiled import as_rows, kernel, map_rows
 
 
 @kernel
@@ -111,24 +111,15 @@ def saturate_thrust(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: f
 
 def desired_roll_pitch(thrust_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """phi^d = -atan2(t_y, t_z) (eq. 28) and theta^d = asin(t_x / |t|) (eq. 29), no saturation."""
-    rows, shape = as_rows(thrust_world)
-    out = np.empty((len(rows), 2))
-    _roll_pitches(rows, out)
-    return out[:, 0].reshape(shape), out[:, 1].reshape(shape)
+    angles = map_rows(_roll_pitches, (2,), thrust_world)
+    return angles[..., 0], angles[..., 1]
 
 
 def thrust_direction(eta: np.ndarray) -> np.ndarray:
     """The drone's z axis in the world, R(eta) [0, 0, 1] (eq. 27); shape (..., 3)."""
-    rows, shape = as_rows(eta)
-    out = np.empty(rows.shape)
-    _directions(rows, out)
-    return out.reshape(shape + (3,))
+    return map_rows(_directions, (3,), eta)
 
 
 def thrust_input(thrust_world: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """u1 = z_i . t_i^d (eq. 30): the desired thrust projected on the drone's measured z axis; shape (...)."""
-    thrust_world, eta = np.broadcast_arrays(np.asarray(thrust_world, dtype=float), np.asarray(eta, dtype=float))
-    (thrust_rows, shape), (eta_rows, _) = as_rows(thrust_world), as_rows(eta)
-    out = np.empty(len(eta_rows))
-    _inputs(thrust_rows, eta_rows, out)
-    return out.reshape(shape)
+    return map_rows(_inputs, (), thrust_world, eta)

@@ -66,7 +66,7 @@ import numpy as np
 import pinocchio as pin
 
 from fpr_control.parameters import RobotParameters
-from fpr_control.compiled import kernel, transposed_matvec_into
+from fpr_control.compiled import kernel, matvec_into
 
 from ._rk4_step import Rk4Stepper
 from fpr_control.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
@@ -656,7 +656,7 @@ def _input_wrenches(u1, tau, input_map, out) -> int:
 def _drag_wrenches(velocities, drag_map_t, constant, fext):
     """fext rows = constant wrench + drag of eq. (42), linear in the drone joints' local velocities."""
     for i in range(3):
-        transposed_matvec_into(drag_map_t, velocities[i], fext[i])
+        matvec_into(drag_map_t.T, velocities[i], fext[i])
         fext[i] += constant[i]
 
 
