@@ -156,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     limit = args.duration if args.duration is not None else mission.duration
     options = StackOptions(mission=str(args.mission or ""), seed=args.seed, noise=True, drag=True, lockstep=True,
                            record="" if args.no_record else str(recording),
-                           record_topics=() if args.no_record else record_topics(args.lean_recording))
+                           record_topics=() if args.no_record else record_topics(args.lean_recording), monitored=True)
     nodes = options.nodes(args.params)
     log_path = out / "launch.log"
     print(f"fpr-demo: section V run on the ROS 2 stack ({len(nodes)} processes, lockstep at "

@@ -433,7 +433,7 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
     return StackOptions(mission=str(args.mission) if args.mission else "", seed=args.seed, noise=not args.no_noise,
                         drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
                         record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
-                        log_level=args.log_level)
+                        log_level=args.log_level, monitored=args.duration is not None or args.until_done)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -82,6 +82,7 @@ class StackOptions:
     record_topics: tuple[str, ...] = ()  # () = the recorder's default list
     use_sim_time: bool = False  # controllers and recorder on /clock (costs one /clock callback per step per node)
     log_level: str = ""  # e.g. "warn" for every node ("" = the nodes' default)
+    monitored: bool = False  # a launcher watches the controller status: lockstep waits for it to listen
 
     def overrides(self) -> dict[str, dict[str, Any]]:
         simulator: dict[str, Any] = {"lockstep": bool(self.lockstep), "seed": int(self.seed),
@@ -93,6 +94,8 @@ class StackOptions:
             passive["mission_file"] = mission
         if self.record and (not self.record_topics or "/fpr/state_truth" in self.record_topics):
             simulator["min_truth_subscribers"] = 1  # the recorder: lockstep waits for it, the bag holds step 0
+        if self.monitored:
+            simulator["min_status_subscribers"] = 1  # so the monitor sees the simulated time from step 0
         overrides = {"simulator": simulator, "passive_controller": passive}
         # Noise and drag are shared parameters: zero turns them off for every node (the
         # controllers compensate the drag they are told about).

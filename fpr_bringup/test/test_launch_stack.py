@@ -61,13 +61,14 @@ def test_options_reach_the_right_nodes(tmp_path):
     mission = tmp_path / "m.yaml"
     mission.write_text("mission: {}\n")
     options = StackOptions(mission=str(mission), seed=7, noise=False, drag=False, lockstep=False, max_steps=200,
-                           record=str(tmp_path / "rec"), use_sim_time=True, log_level="warn")
+                           record=str(tmp_path / "rec"), use_sim_time=True, log_level="warn", monitored=True)
     nodes = {n.label: n for n in options.nodes("/tmp/p.yaml")}
     assert list(nodes) == LABELS + ["recorder"]
     off = {"disturbance.noise_amplitude": 0.0, "disturbance.rate_noise_amplitude": 0.0,
            "disturbance.drag": [0.0, 0.0, 0.0]}  # shared parameters: every node sees them
     assert nodes["simulator"].parameter_dict == {**off, "lockstep": False, "seed": 7, "max_steps": 200,
-                                                 "min_truth_subscribers": 1, "mission_file": str(mission)}
+                                                 "min_truth_subscribers": 1, "min_status_subscribers": 1,
+                                                 "mission_file": str(mission)}
     assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True}
     assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True}
     assert nodes["recorder"].parameter_dict["output"] == str(tmp_path / "rec")

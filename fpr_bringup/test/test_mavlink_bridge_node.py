@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -97,14 +98,24 @@ def hover_thrust(thrust_n, hover_throttle, mass_kg):
 
 # ------------------------------------------------------------------ helpers
 def free_udp_ports(count):
-    sockets = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(count)]
+    """`count` free UDP ports below the kernel's ephemeral range: DDS participants (the bridge's own
+    among them) bind ephemeral ports as they start, and once took a port handed out here."""
     try:
-        for item in sockets:
-            item.bind(("127.0.0.1", 0))
-        return [item.getsockname()[1] for item in sockets]
-    finally:
-        for item in sockets:
-            item.close()
+        ephemeral_low = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        ephemeral_low = 32768
+    rng = random.Random()
+    ports = []
+    while len(ports) < count:
+        port = rng.randrange(20000, ephemeral_low)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        if port not in ports:
+            ports.append(port)
+    return ports
 
 
 def bridge_executable() -> Path:

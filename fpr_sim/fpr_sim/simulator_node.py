@@ -27,6 +27,7 @@ from fpr_control.kinematics import leg_directions, leg_tip_positions
 from fpr_control.parameters import ParameterError
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, STATE_TOPIC,
+                                       STATUS_TOPIC,
                                        TRUTH_TOPIC, Diagnostics, declare, declare_robot_parameters, run_node, drone_topic,
                                        finite_vector)
 from fpr_control.trajectory import Mission, MissionError
@@ -58,6 +59,9 @@ class SimulatorNode(Node):
         self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
                                              "many subscribers listen to the ground truth (a recorder), so that "
                                              "a recording holds step 0", 0, 100)
+        self.min_status_subscribers = declare(self, "min_status_subscribers", 0, "lockstep starts only once this "
+                                              f"many nodes listen to {STATUS_TOPIC} (fpr-launch's monitor, so that "
+                                              "a stop after a simulated duration comes on time)", 0, 100)
 
         mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
         self.plant = Plant(self.params)
@@ -188,6 +192,7 @@ class SimulatorNode(Node):
             connected = (all(p.get_subscription_count() > 0 for p in self.drone_publishers)
                          and self.state_publisher.get_subscription_count() > 0
                          and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
+                         and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
                          and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
             if not connected:
                 self.connected_since = None
