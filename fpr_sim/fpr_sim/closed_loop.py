@@ -12,6 +12,7 @@ from typing import Callable
 import numpy as np
 
 from fpr_control.attitude_controller import AttitudeController
+from fpr_control.compiled import kernel
 from fpr_control.parameters import RobotParameters
 from fpr_control.passive_controller import PassiveController, hover_setpoint
 from fpr_control.reduced_model import ReducedModel
@@ -73,19 +74,15 @@ class ClosedLoop:
         t1 = clock()
         measured_q, measured_rate = self.noise.apply(q, q_dot) if self.noise else (q, q_dot)
         t2 = clock()
-        setpoint = self.passive.update(self.time, measured_q, measured_rate)
+        setpoint = self.passive.update(self.step_index * self.params.dt, measured_q, measured_rate)
         t3 = clock()
         thrust, torque = self.attitude.update_stacked(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
                                                       setpoint.buffer)
         t4 = clock()
         if record is not None:
-            k = self.step_index
-            record.time[k] = self.time
-            record.coordinates[k] = q
-            record.reference[k] = setpoint.reference[0]
-            record.attitude_setpoint[k] = setpoint.eta.ravel()
-            record.thrust[k] = thrust
-            record.torque[k] = torque
+            _record_step(self.step_index, self.params.dt, q, setpoint.reference, setpoint.eta, thrust, torque,
+                         record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust,
+                         record.torque)
         self.plant.step(self.state, thrust, torque, drag=self.drag, out=self.state)
         t5 = clock()
         self.step_index += 1
@@ -116,3 +113,15 @@ class ClosedLoop:
 
 def _no_clock() -> float:
     return 0.0
+
+
+@kernel
+def _record_step(k, dt, q, reference, eta, thrust, torque, time_log, coordinates_log, reference_log, setpoint_log,
+                 thrust_log, torque_log):
+    """Row k of a RunRecord in one compiled call (six numpy row writes cost more than the controllers' maths)."""
+    time_log[k] = k * dt
+    coordinates_log[k] = q
+    reference_log[k] = reference[0]
+    setpoint_log[k] = eta.ravel()
+    thrust_log[k] = thrust
+    torque_log[k] = torque
