@@ -40,7 +40,7 @@ clean:
 	rm -rf $(ROOT)/build $(ROOT)/install $(ROOT)/log $(ROOT)/.pytest_cache
 	find $(ROOT) -path $(ROOT)/.venv -prune -o -path $(ROOT)/.git -prune -o \
 	  \( -name __pycache__ -o -name '*.egg-info' \) -type d -print0 | xargs -0 rm -rf
-	rm -f $(ROOT)/fpr_sim/fpr_sim/_rk4_step*.so    # the compiled RK4 step, built in place by --symlink-install
+	rm -f $(ROOT)/fpr_control/fpr_control/_pinocchio_bridge*.so    # the C++ bridge, built in place by --symlink-install
 
 distclean: clean
 	rm -rf $(ROOT)/.venv $(ROOT)/.fpr-setup.lock

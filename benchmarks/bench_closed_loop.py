@@ -1,4 +1,9 @@
-"""In-process closed loop at 1 kHz (plant + noise + controllers, no ROS): real-time factor and microseconds per part."""
+"""In-process closed loop at 1 kHz (plant + noise + controllers, no ROS): real-time factor and microseconds per part.
+
+The real-time factor is that of `ClosedLoop.run`, the compiled loop; the parts are timed on
+`ClosedLoop.step`, which calls the same kernels one object at a time from Python (as the ROS
+nodes do), so they include each call's Python overhead.
+"""
 from __future__ import annotations
 
 import argparse
@@ -25,8 +30,10 @@ def main() -> None:
         timed.run(min(args.duration, 3.0), timed=True)
         parts.append(timed.times)
     factors.sort()
-    print(f"real-time factor at {params.control_rate_hz:g} Hz over {args.duration:g} s: median "
-          f"{factors[len(factors) // 2]:.1f}, best {factors[-1]:.1f} ({args.runs} runs)")
+    print(f"real-time factor of ClosedLoop.run at {params.control_rate_hz:g} Hz over {args.duration:g} s: median "
+          f"{factors[len(factors) // 2]:.1f}, best {factors[-1]:.1f} ({args.runs} runs), "
+          f"{1e6 / params.control_rate_hz / factors[len(factors) // 2]:.1f} us per step (median)")
+    print("ClosedLoop.step, the objects called one by one from Python:")
     best = min(parts, key=lambda t: t.plant + t.noise + t.passive + t.attitude)
     steps = best.steps
     for name in ("plant", "noise", "passive", "attitude"):

@@ -23,6 +23,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <!-- the compiled bridge to Pinocchio (src/pinocchio_bridge.cpp, built by setup.py against pin's cmeel prefix) -->
+  <build_depend>pybind11-dev</build_depend>
+  <build_depend>eigen</build_depend>
 
   <test_depend>python3-pytest</test_depend>
 

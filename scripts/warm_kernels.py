@@ -1,18 +1,54 @@
-"""Compile and cache the numba kernels once (`make setup` runs this), so no node or test pays the compile time at start."""
+"""Compile and cache the numba kernels once (`make setup` runs this), so no node or test pays the compile time at start.
+
+Numba compiles a kernel per argument-type signature on first call: this calls each public entry
+point the nodes and tools use, with the array types they pass.
+"""
 import time
 
 import numpy as np
 
+from fpr_control.attitude_controller import AttitudeController, sliding_mode_acceleration
 from fpr_control.config_files import config_path
-from fpr_control.drone_attitude import attitude_acceleration
-from fpr_control.kinematics import singularity_measure
+from fpr_control.drone_attitude import attitude_acceleration, attitude_torque
+from fpr_control.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
 from fpr_control.parameters import RobotParameters
-from fpr_control.trajectory import Mission
+from fpr_control.reduced_model import ReducedModel
+from fpr_control.rotations import angle_rates, angular_velocity_matrix, bryant_angles, bryant_rotation, cross
+from fpr_control.thrust_mapping import desired_roll_pitch, saturate_thrust, thrust_direction, thrust_input
+from fpr_control.trajectory import Mission, blend
 from fpr_sim.closed_loop import ClosedLoop
 
 start = time.perf_counter()
 params = RobotParameters()
-ClosedLoop(params, Mission.from_yaml(config_path("mission_short.yaml")), seed=0).run(0.01)
-singularity_measure(np.full((2, 3), -0.5), params)
-attitude_acceleration(np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), params.drone_inertia_matrix)
+loop = ClosedLoop(params, Mission.from_yaml(config_path("mission_short.yaml")), seed=0)
+loop.run(0.01)          # the compiled loop
+loop.step()             # the objects one by one, as the nodes call them
+plant, state = loop.plant, loop.state
+plant.ground_truth(state)
+plant.to_paper(state, near=np.zeros(18))
+plant.forward_dynamics(*plant.to_paper(state), np.full(3, 20.0), np.zeros((3, 3)), drag=True)
+model = ReducedModel(params)
+q = loop.mission.start
+model.dynamics(q, np.zeros(9))
+model.jacobian(q)
+one, three, grid = np.zeros(3), np.zeros((3, 3)), np.full((2, 2, 3), -0.5)
+AttitudeController(params).update(one, one, np.array([0.0, 0.0, 20.0]), one, one, one)
+AttitudeController(params).update(three, three, np.full((3, 3), 20.0), three, three, three)
+for angles in (one, three, grid):
+    bryant_angles(bryant_rotation(angles))
+    angular_velocity_matrix(angles)
+    angle_rates(angles, angles)
+    cross(angles, angles)
+    thrust_direction(angles)
+    thrust_input(angles + [0.0, 0.0, 1.0], angles)
+    desired_roll_pitch(angles + [0.0, 0.0, 1.0])
+    saturate_thrust(angles, 1.0, 60.0)
+    sliding_mode_acceleration(angles, angles, angles, 15.0, 10.0, 1.0)
+    attitude_torque(angles, angles, angles, params.drone_inertia_matrix)
+    attitude_acceleration(angles, angles, angles, params.drone_inertia_matrix)
+    singularity_matrix(angles, params)
+    singularity_measure(angles, params)
+leg_tip_positions(np.zeros((2, 9)), params)
+blend(np.linspace(0.0, 1.0, 3), 4)
+loop.mission.evaluate(np.linspace(0.0, 1.0, 3), order=2)
 print(f"[fpr setup] compiled kernels ready in {time.perf_counter() - start:.1f} s")

@@ -76,7 +76,7 @@ class AttitudeController:
     def __init__(self, params: RobotParameters) -> None:
         self.params = params
         self.inertia = np.ascontiguousarray(params.drone_inertia_matrix, dtype=float)
-        self._gains = np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust], dtype=float)
+        self.gains = np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust], dtype=float)
 
     def reset(self) -> None:
         """Nothing to forget: the law uses the current measurement and setpoint only."""
@@ -102,7 +102,7 @@ class AttitudeController:
         t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`)."""
         count = len(eta)
         thrust, torque = np.empty(count), np.empty((count, 3))
-        if not attitude_control_into(eta, eta_dot, setpoints, self.inertia, self._gains, thrust, torque):
+        if not attitude_control_into(eta, eta_dot, setpoints, self.inertia, self.gains, thrust, torque):
             raise ValueError(f"expected eta, eta_dot of shape (n, 3) and setpoints (4, n, 3), got {np.shape(eta)}, "
                              f"{np.shape(eta_dot)} and {np.shape(setpoints)}")
         return thrust, torque

@@ -25,10 +25,11 @@ import numpy as np
 from .compiled import kernel, matvec_into
 from .kinematics import leg_directions, singularity_measure_of
 from .parameters import RobotParameters
-from .reduced_model import ReducedModel, stack_tip_jacobians_into
+from .pinocchio_bridge import contiguous
+from .reduced_model import ReducedModel, generalized_forces_into, jacobian_into
 from .rotations import rotation_into
 from .thrust_mapping import attitude_for_thrust_into, attitude_for_thrusts
-from .trajectory import Mission
+from .trajectory import Mission, reference_into
 
 
 @kernel
@@ -132,21 +133,28 @@ class AttitudeFeedforward:
 
 
 # Layout of the controller's constant settings, one float array handed to the step kernel.
-_DRAG_COMPENSATION, _SMOOTHING_GAIN, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, \
-    _FEEDFORWARD_PERIOD, _DRAG = range(9)
+_KP, _KD, _DRAG_COMPENSATION, _SMOOTHING_GAIN, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, \
+    _FEEDFORWARD_PERIOD, _DRAG = range(11)
 
 
 @kernel
-def _setpoints_step(t, generalized, leg1, leg2, leg3, jacobian, coordinates, rates, settings, radial, tables,
-                    smoothed, started, setpoints, saturated) -> float:
-    """From M nu_1 + c to the attitude setpoints: eq. (26), drag compensation, feedforward, smoothing, eqs. (28)-(29).
+def passive_step(t, coordinates, rates, address, start, ends, durations, origins, deltas, settings, radial, tables,
+                 smoothed, started, reference, tracking_error, setpoints, saturated) -> float:
+    """One step of the passive controller: eqs. (33), (26), drag compensation, feedforward, smoothing, (28)-(29).
 
-    setpoints (4, 3, 3) receives t^d, eta^d, eta_dot^d, eta_ddot^d; tables (3, n, 3, 3) holds the
-    feedforward's thrusts, rates and accelerations. Returns |det A| at the measured leg angles.
+    coordinates, rates (18,): the measured state; address: the reduced model's bridge handle;
+    start..deltas: the mission (`Mission.kernel_arrays`); tables (3, n, 3, 3): the feedforward's
+    thrusts, rates and accelerations; smoothed (3, 3): the smoothing state. Writes reference (3, 9),
+    tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d, eta_ddot^d and saturated (3,);
+    returns |det A| at the measured leg angles.
     """
-    stack_tip_jacobians_into(leg1, leg2, leg3, jacobian)
+    q, q_dot = coordinates[:9], rates[:9]
+    reference_into(t, start, ends, durations, origins, deltas, 2, reference)
+    acceleration, generalized, jacobian = np.empty(9), np.empty(9), np.empty((9, 9))
+    tracking_acceleration_into(q, q_dot, reference, settings[_KP], settings[_KD], tracking_error, acceleration)
+    generalized_forces_into(address, q, q_dot, acceleration, generalized)
+    jacobian_into(address, q, jacobian)
     demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
-    q_dot = rates[:9]
     if settings[_DRAG_COMPENSATION] > 0.0:
         compensation, tip_velocities = np.empty((3, 3)), np.empty(9)
         matvec_into(jacobian, q_dot, tip_velocities)
@@ -188,14 +196,12 @@ class PassiveController:
     def __init__(self, params: RobotParameters, mission: Mission, model: ReducedModel | None = None) -> None:
         self.params = params
         self.model = model or ReducedModel(params)
-        self._jacobian = np.empty((9, 9))
-        self._acceleration = np.empty(9)
         self._smoothed_feedback = np.zeros((3, 3))
         self._smoothing_started = False
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         # Feedback smoothing: alpha = dt / (T + dt); alpha = 1 (no smoothing) for T = 0.
         smoothing_gain = params.dt / (max(params.feedback_smoothing, 0.0) + params.dt)
-        self._settings = np.array([params.drag_compensation, smoothing_gain, params.min_thrust_z, params.max_thrust,
+        self._settings = np.array([params.kp, params.kd, params.drag_compensation, smoothing_gain, params.min_thrust_z, params.max_thrust,
                                    params.yaw_reference, params.platform_radius, params.leg_length,
                                    FEEDFORWARD_PERIOD_S, *params.drag], dtype=float)
         self.setpoints = AttitudeSetpoints()
@@ -211,16 +217,20 @@ class PassiveController:
         self.setpoints = AttitudeSetpoints()
 
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray) -> AttitudeSetpoints:
-        """One control step from the measured state (18 coordinates and rates, float arrays) at mission time t."""
-        out, model = self.setpoints, self.model
-        q, q_dot = coordinates[:9], rates[:9]
-        self.mission.reference_into(t, out.reference)
-        tracking_acceleration_into(q, q_dot, out.reference, self.params.kp, self.params.kd, out.tracking_error,
-                                   self._acceleration)
-        generalized = model.generalized_forces(q, q_dot, self._acceleration)
-        out.singularity_margin = _setpoints_step(t, generalized, *model.tip_jacobian_blocks(q), self._jacobian,
-                                                 coordinates, rates, self._settings, self._radial, self._tables,
-                                                 self._smoothed_feedback, self._smoothing_started, out.buffer,
-                                                 out.saturated)
+        """One control step from the measured state (18 coordinates and rates) at mission time t."""
+        out = self.setpoints
+        out.singularity_margin = passive_step(float(t), contiguous(coordinates, 18, "coordinates"),
+                                              contiguous(rates, 18, "rates"), *self.kernel_arguments(), out.reference,
+                                              out.tracking_error, out.buffer, out.saturated)
         self._smoothing_started = True
         return out
+
+    def step_taken(self, singularity_margin: float) -> None:
+        """Note a step a compiled loop ran with `passive_step` on `kernel_arguments()` and `setpoints`' arrays."""
+        self.setpoints.singularity_margin = singularity_margin
+        self._smoothing_started = True
+
+    def kernel_arguments(self) -> tuple:
+        """`passive_step`'s arguments from `address` to `started`: the model, the mission and the controller's state."""
+        return (self.model.address, *self.mission.kernel_arrays, self._settings, self._radial, self._tables,
+                self._smoothed_feedback, self._smoothing_started)

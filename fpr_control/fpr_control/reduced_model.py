@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from .compiled import kernel
+from .pinocchio_bridge import contiguous, model_handle, rnea_c, tip_jacobian_c
 from .parameters import RobotParameters
 
 _PLATFORM_CHAIN = (pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ,
@@ -22,13 +23,15 @@ PASSIVE_COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q
 
 
 @kernel
-def stack_tip_jacobians_into(leg1, leg2, leg3, out):
-    """J (9 x 9): the linear rows of the three leg-tip frame Jacobians, stacked (v = J q_p_dot, eq. 10)."""
-    for row in range(3):
-        for column in range(9):
-            out[row, column] = leg1[row, column]
-            out[3 + row, column] = leg2[row, column]
-            out[6 + row, column] = leg3[row, column]
+def generalized_forces_into(address, q, q_dot, q_ddot, out):
+    """out = M q_ddot + c (9,), the left side of eq. (22), by Pinocchio's RNEA in the bridge (C-contiguous arrays)."""
+    rnea_c(address, q.ctypes, q_dot.ctypes, q_ddot.ctypes, out.ctypes)
+
+
+@kernel
+def jacobian_into(address, q, out):
+    """out = J (9 x 9, C-contiguous) of eq. (10), v = J q_p_dot: the tip frames' linear Jacobian rows, stacked."""
+    tip_jacobian_c(address, q.ctypes, out.ctypes)
 
 
 @dataclass
@@ -49,6 +52,8 @@ class ReducedModel:
         self.data = self.model.createData()
         self.tip_frames = [self.model.getFrameId(f"leg{i}_tip") for i in (1, 2, 3)]
         self._dynamics = ReducedDynamics(np.zeros((9, 9)), np.zeros(9), np.zeros((9, 9)))
+        self.bridge = model_handle(self.model, tip_frames=self.tip_frames)   # for the compiled kernels
+        self.address = self.bridge.address
 
     @staticmethod
     def _build(params: RobotParameters) -> pin.Model:
@@ -81,30 +86,25 @@ class ReducedModel:
         lower = np.tril_indices(9, -1)
         out.mass_matrix[lower] = out.mass_matrix.T[lower]
         out.bias[:] = data.nle
-        stack_tip_jacobians_into(*self._frame_jacobians(), out.jacobian)
+        self.jacobian(passive_coordinates, out=out.jacobian)
         return out
 
-    def tip_jacobian_blocks(self, passive_coordinates: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The three leg-tip frame Jacobians (6 x 9 each, LOCAL_WORLD_ALIGNED), whose linear rows make up J."""
-        pin.computeJointJacobians(self.model, self.data, passive_coordinates)
-        return self._frame_jacobians()
-
-    def _frame_jacobians(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        model, data, frames, aligned = self.model, self.data, self.tip_frames, pin.LOCAL_WORLD_ALIGNED
-        return (pin.getFrameJacobian(model, data, frames[0], aligned),
-                pin.getFrameJacobian(model, data, frames[1], aligned),
-                pin.getFrameJacobian(model, data, frames[2], aligned))
-
     def jacobian(self, passive_coordinates: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """J of eq. (10): stacked leg-tip velocities v = J q_p_dot (9x9; written into `out` if given)."""
+        """J of eq. (10): stacked leg-tip velocities v = J q_p_dot (9x9; written into `out` if given, C-contiguous)."""
         out = np.empty((9, 9)) if out is None else out
-        stack_tip_jacobians_into(*self.tip_jacobian_blocks(passive_coordinates), out)
+        if out.shape != (9, 9) or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError("out must be a C-contiguous float (9, 9) array")
+        jacobian_into(self.address, contiguous(passive_coordinates, 9, "q_p"), out)
         return out
 
     def generalized_forces(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,
                            passive_accelerations: np.ndarray) -> np.ndarray:
         """M q_p_ddot + c, the left side of eq. (22), by Pinocchio's inverse dynamics (RNEA), without forming M."""
-        return pin.rnea(self.model, self.data, passive_coordinates, passive_rates, passive_accelerations)
+        out = np.empty(9)
+        generalized_forces_into(self.address, contiguous(passive_coordinates, 9, "q_p"),
+                                contiguous(passive_rates, 9, "q_p_dot"), contiguous(passive_accelerations, 9, "q_p_ddot"),
+                                out)
+        return out
 
     def potential_energy(self, passive_coordinates: np.ndarray) -> float:
         return float(pin.computePotentialEnergy(self.model, self.data, passive_coordinates))

@@ -44,8 +44,14 @@ def blend_into(u: float, order: int, out) -> None:
 
 
 @kernel
-def reference_into(t: float, ends, durations, origins, deltas, order: int, out) -> None:
-    """q_p^d and its time derivatives up to `order` at time t into out (order + 1, 9); held after the end."""
+def reference_into(t: float, start, ends, durations, origins, deltas, order: int, out) -> None:
+    """q_p^d and its time derivatives up to `order` at time t into out (order + 1, 9); held after the end.
+
+    A mission without segments holds its start."""
+    if len(durations) == 0:
+        out[:] = 0.0
+        out[0] = start
+        return
     index = min(max(np.searchsorted(ends, t, side="right") - 1, 0), len(durations) - 1)
     duration = durations[index]
     shape = np.empty(order + 1)
@@ -60,10 +66,10 @@ def reference_into(t: float, ends, durations, origins, deltas, order: int, out) 
 
 
 @kernel
-def _references(times, ends, durations, origins, deltas, order, out):
+def _references(times, start, ends, durations, origins, deltas, order, out):
     sample = np.empty((order + 1, 9))
     for n in range(len(times)):
-        reference_into(times[n], ends, durations, origins, deltas, order, sample)
+        reference_into(times[n], start, ends, durations, origins, deltas, order, sample)
         out[:, n, :] = sample
 
 
@@ -111,7 +117,7 @@ class Mission:
         object.__setattr__(self, "_ends", np.concatenate([[0.0], np.cumsum(durations)]))
         origins = np.vstack([start, waypoints[:-1]]) if len(waypoints) else start[None, :]
         object.__setattr__(self, "_origins", origins)
-        object.__setattr__(self, "_deltas", np.ascontiguousarray(waypoints - origins[:len(waypoints)]))
+        object.__setattr__(self, "_deltas", np.ascontiguousarray(waypoints - origins[:len(waypoints)]).reshape(-1, 9))
 
     @property
     def duration(self) -> float:
@@ -127,21 +133,18 @@ class Mission:
             return self.reference_into(float(t), np.empty((order + 1, 9)))
         times = np.ascontiguousarray(np.asarray(t, dtype=float).ravel())
         out = np.empty((order + 1, len(times), 9))
-        if not len(self.durations):
-            out[:] = 0.0
-            out[0] = self.start
-        else:
-            _references(times, self._ends, self.durations, self._origins, self._deltas, int(order), out)
+        _references(times, *self.kernel_arrays, int(order), out)
         return out
 
     def reference_into(self, t: float, out: np.ndarray) -> np.ndarray:
         """`evaluate` at one time into out (order + 1, 9), the order given by out's shape: the per-step path."""
-        if not len(self.durations):
-            out[:] = 0.0
-            out[0] = self.start
-        else:
-            reference_into(t, self._ends, self.durations, self._origins, self._deltas, out.shape[0] - 1, out)
+        reference_into(t, *self.kernel_arrays, out.shape[0] - 1, out)
         return out
+
+    @property
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """(start, segment end times, durations, origins, deltas): the mission as `reference_into` takes it."""
+        return self.start, self._ends, self.durations, self._origins, self._deltas
 
     @classmethod
     def from_dict(cls, document: Mapping[str, Any]) -> "Mission":

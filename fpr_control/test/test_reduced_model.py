@@ -1,5 +1,6 @@
 """The reduced model of eq. (22): M symmetric positive definite and equal to an independent kinetic energy, c at rest = grad V."""
 import numpy as np
+import pytest
 
 from conftest import random_passive_state
 from fpr_control.kinematics import leg_directions, leg_tip_positions
@@ -76,6 +77,21 @@ def test_inverse_dynamics_equals_m_qddot_plus_c(params, rng):
     expected = model.dynamics(q, q_dot)
     expected = expected.mass_matrix @ q_ddot + expected.bias
     np.testing.assert_allclose(model.generalized_forces(q, q_dot, q_ddot), expected, atol=1e-10)
+
+
+def test_bridge_calls_refuse_wrong_sizes_and_take_any_layout(params, rng):
+    # The C++ bridge reads as many numbers as the model has: sizes are checked before it is called.
+    model = ReducedModel(params)
+    with pytest.raises(ValueError, match="9 numbers"):
+        model.generalized_forces(np.zeros(8), np.zeros(9), np.zeros(9))
+    with pytest.raises(ValueError, match="9 numbers"):
+        model.jacobian(np.zeros(10))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        model.jacobian(np.zeros(9), out=np.zeros((9, 9)).T)
+    q, q_dot = random_passive_state(rng)
+    strided = np.zeros((9, 2))
+    strided[:, 0] = q
+    np.testing.assert_array_equal(model.jacobian(strided[:, 0]), model.jacobian(q))
 
 
 def test_static_hover_thrusts_hold_the_reduced_model(params):

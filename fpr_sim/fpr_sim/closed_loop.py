@@ -1,25 +1,29 @@
 """The whole robot in one process: plant, measurement noise, passive and attitude controllers at the control rate.
 
 This is the loop of section V without ROS; the ROS stack runs the same objects in separate
-nodes and must end in the same state (the determinism test holds it to that).
+nodes and must end in the same state (the determinism test holds it to that). `step()` composes
+the objects' public methods; `run()` runs the same kernels in one compiled loop (`_run_steps`),
+with no Python between steps, and falls back to `step()` where that loop stops (a body about to
+change chart, the platform out of its flight chart); a test holds the two bit-identical.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
-from fpr_control.attitude_controller import AttitudeController
+from fpr_control.attitude_controller import AttitudeController, attitude_control_into
 from fpr_control.compiled import kernel
 from fpr_control.parameters import RobotParameters
-from fpr_control.passive_controller import PassiveController, hover_setpoint
+from fpr_control.passive_controller import PassiveController, hover_setpoint, passive_step
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.trajectory import Mission, check_mission
 
 from .noise import MeasurementNoise
-from .plant import Plant
+from .plant import Plant, PlantError, flying_in_loaded_charts, input_wrenches_into, rk4_into, to_paper_into
 from .report import RunRecord
 
 
@@ -67,7 +71,8 @@ class ClosedLoop:
         """Ground-truth paper coordinates (q, q_dot) of the current state."""
         return self.plant.to_paper(self.state)
 
-    def step(self, record: RunRecord | None = None, timed: bool = False) -> None:
+    def step(self, record: RunRecord | None = None, timed: bool = False, row: int | None = None) -> None:
+        """One control period; with `record`, its row `row` (default: the step index) is written."""
         clock = time.perf_counter if timed else _no_clock
         t0 = clock()
         q, q_dot = self.plant.to_paper(self.state)
@@ -80,9 +85,8 @@ class ClosedLoop:
                                                       setpoint.buffer)
         t4 = clock()
         if record is not None:
-            _record_step(self.step_index, self.params.dt, q, setpoint.reference, setpoint.eta, thrust, torque,
-                         record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust,
-                         record.torque)
+            _record_step(self.step_index if row is None else row, self.step_index, self.params.dt, q,
+                         setpoint.reference, setpoint.eta, thrust, torque, *_record_arrays(record))
         self.plant.step(self.state, thrust, torque, drag=self.drag, out=self.state)
         t5 = clock()
         self.step_index += 1
@@ -96,32 +100,108 @@ class ClosedLoop:
 
     def run(self, duration: float | None = None, progress: Callable[[float], None] | None = None,
             timed: bool = False) -> tuple[RunRecord, float]:
-        """Run `duration` seconds (default: the mission plus its last hold); returns the record and the RTF."""
+        """Run `duration` seconds (default: the mission plus its last hold); returns the record and the RTF.
+
+        timed: take `step()` every period and sum the time of each part into `times`."""
         duration = self.mission.duration if duration is None else duration
         steps = int(round(duration / self.params.dt))
         record = RunRecord.allocate(steps)
         start = time.perf_counter()
         report_every = max(steps // 20, 1)
-        for k in range(steps):
-            self.step(record, timed)
-            if progress and (k + 1) % report_every == 0:
-                progress((k + 1) / steps)
+        done = 0
+        while done < steps:
+            chunk = min(steps - done, report_every - done % report_every)
+            ran = 0 if timed else self._run_compiled(record, done, chunk)
+            if ran == 0:  # where the compiled loop stops: one step the composed way
+                self.step(record, timed, row=done)
+                ran = 1
+            done += ran
+            if progress and done % report_every == 0:
+                progress(done / steps)
         wall = time.perf_counter() - start
         self.times.total += wall
         return record, (duration / wall if wall > 0 else float("inf"))
+
+    def _run_compiled(self, record: RunRecord, row: int, count: int) -> int:
+        """Up to `count` steps in `_run_steps`, recorded from `row`; returns how many ran."""
+        noise_rows = self.noise.next_rows(count) if self.noise else _NO_NOISE
+        if self.noise:
+            count = len(noise_rows)
+        ran, status, margin = _run_steps(
+            self.step_index, row, count, self.params.dt, self.state, noise_rows, self.noise is not None,
+            *self.plant.kernel_arguments(), bool(self.drag), *self.passive.kernel_arguments(),
+            self.passive.setpoints.reference, self.passive.setpoints.tracking_error, self.passive.setpoints.buffer,
+            self.passive.setpoints.saturated, self.attitude.inertia, self.attitude.gains, *_record_arrays(record))
+        if self.noise and ran < count:
+            self.noise.unread(count - ran)
+        if ran:
+            self.step_index += ran
+            self.passive.step_taken(margin)
+        if status == _BAD_INPUT:
+            raise ValueError("the controllers produced a non-finite or negative thrust or torque")
+        if status == _BAD_STEP:
+            raise PlantError("the RK4 step produced a non-finite or huge state; the state was not advanced")
+        return ran
 
 
 def _no_clock() -> float:
     return 0.0
 
 
+def _record_arrays(record: RunRecord) -> tuple[np.ndarray, ...]:
+    return record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust, record.torque
+
+
 @kernel
-def _record_step(k, dt, q, reference, eta, thrust, torque, time_log, coordinates_log, reference_log, setpoint_log,
-                 thrust_log, torque_log):
-    """Row k of a RunRecord in one compiled call (six numpy row writes cost more than the controllers' maths)."""
-    time_log[k] = k * dt
-    coordinates_log[k] = q
-    reference_log[k] = reference[0]
-    setpoint_log[k] = eta.ravel()
-    thrust_log[k] = thrust
-    torque_log[k] = torque
+def _record_step(row, k, dt, q, reference, eta, thrust, torque, time_log, coordinates_log, reference_log,
+                 setpoint_log, thrust_log, torque_log):
+    """Row `row` of a RunRecord for step k in one compiled call (six numpy row writes cost more than the maths)."""
+    time_log[row] = k * dt
+    coordinates_log[row] = q
+    reference_log[row] = reference[0]
+    setpoint_log[row] = eta.ravel()
+    thrust_log[row] = thrust
+    torque_log[row] = torque
+
+
+_NO_NOISE = np.zeros((0, 36))
+_RAN, _CHART_CHANGE, _BAD_INPUT, _BAD_STEP = range(4)
+
+
+@kernel
+def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy,
+               plant_address, input_map, wrenches, drag_map_t, new, rotations, velocities, no_near, loaded_charts, drag,
+               passive_address, start, ends, durations, origins, deltas, settings, radial, tables, smoothed, started,
+               reference, tracking_error, setpoints, saturated, inertia, gains,
+               time_log, coordinates_log, reference_log, setpoint_log, thrust_log, torque_log):
+    """`ClosedLoop.step` `count` times in one compiled call, the same kernels in the same order.
+
+    Returns (steps run, status, the last |det A|): it stops before a step whose state needs a chart
+    change (_CHART_CHANGE, nothing of that step done) or at a bad input or step (_BAD_INPUT, _BAD_STEP).
+    """
+    q, q_dot = np.empty(18), np.empty(18)
+    measured_q, measured_rate = np.empty(18), np.empty(18)
+    thrust, torque = np.empty(3), np.empty((3, 3))
+    margin = 0.0
+    for n in range(count):
+        if not flying_in_loaded_charts(state, loaded_charts):
+            return n, _CHART_CHANGE, margin
+        k = first_step + n
+        to_paper_into(plant_address, state, no_near, False, rotations, velocities, q, q_dot)
+        for j in range(18):
+            measured_q[j] = q[j] + noise_rows[n, j] if noisy else q[j]
+            measured_rate[j] = q_dot[j] + noise_rows[n, 18 + j] if noisy else q_dot[j]
+        margin = passive_step(k * dt, measured_q, measured_rate, passive_address, start, ends, durations, origins,
+                              deltas, settings, radial, tables, smoothed, started or n > 0, reference, tracking_error,
+                              setpoints, saturated)
+        attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints, inertia,
+                              gains, thrust, torque)
+        _record_step(first_row + n, k, dt, q, reference, setpoints[1], thrust, torque, time_log, coordinates_log,
+                     reference_log, setpoint_log, thrust_log, torque_log)
+        if input_wrenches_into(thrust, torque, input_map, wrenches) != 0:
+            return n, _BAD_INPUT, margin
+        if not math.isfinite(rk4_into(plant_address, state, wrenches, drag_map_t, drag, dt, new)):
+            return n, _BAD_STEP, margin
+        for j in range(36):
+            state[j] = new[j // 18, j % 18]
+    return count, _RAN, margin

@@ -70,11 +70,30 @@ class MeasurementNoise:
         block instead of per step; a PCG64 stream gives the same numbers either way.
         """
         if self._next == len(self._block):
-            self._block = self._rng.random((BLOCK_STEPS, 2 * NQ)) * self._width + self._low   # U[-a, a) per entry
-            self._next = 0
+            self._refill()
         draw = self._block[self._next]
         self._next += 1
         return draw[:NQ], draw[NQ:]
+
+    def _refill(self) -> None:
+        self._block = self._rng.random((BLOCK_STEPS, 2 * NQ)) * self._width + self._low   # U[-a, a) per entry
+        self._next = 0
+
+    def next_rows(self, count: int) -> np.ndarray:
+        """The next draws, at most `count` and at least one, consumed: rows (n, 36) of n_q then n_qdot.
+
+        The same sequence as `sample`, a block at a time, for a compiled loop."""
+        if self._next == len(self._block):
+            self._refill()
+        rows = self._block[self._next:self._next + max(int(count), 1)]
+        self._next += len(rows)
+        return rows
+
+    def unread(self, count: int) -> None:
+        """Give back the last `count` draws of `next_rows`, which the caller did not use."""
+        if not 0 <= count <= self._next:
+            raise ValueError(f"cannot give back {count} draws, {self._next} were read from this block")
+        self._next -= count
 
     def apply(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:
         """Noisy copies (q + n_q, qdot + n_qdot) of the true coordinates and rates; the inputs are not modified."""

@@ -43,9 +43,9 @@ Drone angles are converted to the paper's absolute Bryant angles only on request
 conventions come from `fpr_control.rotations` (its compiled kernels in `to_paper`, which
 runs every control step): R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) eta_dot
 (eq. 20), its inverse and dT/dt (eq. 21); the plant's own math is only that of its ZYX joint
-charts. The RK4 step itself runs in C++ (`fpr_sim._rk4_step`, built from src/rk4_step.cpp by
-colcon) on a serialised copy of this model: four stages of Pinocchio's forward kinematics and
-ABA with the drone wrenches, with no Python between them.
+charts. The RK4 step itself runs in C++ (`fpr_control.pinocchio_bridge`, built from
+fpr_control/src/pinocchio_bridge.cpp by colcon) on a serialised copy of this model: four stages
+of Pinocchio's forward kinematics and ABA with the drone wrenches, with no Python between them.
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -67,8 +67,7 @@ import pinocchio as pin
 
 from fpr_control.parameters import RobotParameters
 from fpr_control.compiled import kernel, matvec_into
-
-from ._rk4_step import Rk4Stepper
+from fpr_control.pinocchio_bridge import contiguous, drone_frames_c, model_handle, rk4_step_c
 from fpr_control.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
                                    angular_velocity_matrix_rate, bryant_angles, bryant_rotation)
 
@@ -207,8 +206,9 @@ class Plant:
         self.drag_matrix = p.drag_matrix
         self.model = self._build_model(p)
         self.data = self.model.createData()
-        # The RK4 step runs in C++ (src/rk4_step.cpp) on a copy of this very model.
-        self._stepper = Rk4Stepper(self.model.saveToString(), [int(j) for j in self._drone_joints])
+        # The RK4 step and to_paper's kinematics run in C++ (fpr_control's Pinocchio bridge) on a copy of this model.
+        self._bridge = model_handle(self.model, drone_joints=self._drone_joints)
+        self._address = self._bridge.address
         self._setup_buffers(strided_views)
 
     # ------------------------------------------------------------------ model
@@ -252,6 +252,7 @@ class Plant:
         self._slot_joints = (platform, *drones)
         self._slot_placements = (tuple(_se3(m, np.zeros(3)) for m in _P_CHARTS),) + (drone_placements,) * 3
         self._loaded_charts = [0.0, 0.0, 0.0, 0.0]
+        self._loaded_chart_array = np.zeros(4)   # the same, for `kernel_arguments`
         return model
 
     def _setup_buffers(self, strided: bool) -> None:
@@ -262,6 +263,7 @@ class Plant:
             self._fext.append(pin.Force.Zero())
         self._zero_tau = np.zeros(NQ)
         self._no_near = np.zeros(NQ)
+        self._frame_rotations, self._frame_velocities = np.zeros((3, 3, 3)), np.zeros((3, 6))   # to_paper's scratch
         pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(NQ), np.zeros(NQ))
 
         # Numpy views into Pinocchio storage, which is never reallocated (Data and fext keep
@@ -322,9 +324,10 @@ class Plant:
             if chart not in (0.0, 1.0):
                 raise ValueError(f"state[{2 * NQ + slot}] (a chart index) must be 0 or 1, got {chart}")
             if chart != self._loaded_charts[slot]:
+                self._loaded_chart_array[slot] = chart
                 placement = self._slot_placements[slot][int(chart)]
                 self.model.jointPlacements[self._slot_joints[slot]] = placement
-                self._stepper.set_joint_placement(self._slot_joints[slot], placement.rotation, placement.translation)
+                self._bridge.set_joint_placement(self._slot_joints[slot], placement.rotation, placement.translation)
                 self._loaded_charts[slot] = chart
 
     def _recharted(self, state: np.ndarray) -> np.ndarray:
@@ -364,7 +367,7 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if u1.shape != (3,) or tau.shape != (3, 3):
             raise ValueError(f"expected u1 of shape (3,) and tau of shape (3, 3), got {u1.shape} and {tau.shape}")
-        problem = _input_wrenches(u1, tau, self._input_map, self._wrench_const)
+        problem = input_wrenches_into(u1, tau, self._input_map, self._wrench_const)
         if problem:
             raise ValueError(f"non-finite input: u1 = {u1.tolist()}, tau = {tau.tolist()}" if problem == 1 else
                              f"thrust u1 must be >= 0 (the rotors push along +z only), got {u1.tolist()}")
@@ -437,8 +440,7 @@ class Plant:
         h = float(h)
         self._set_inputs(u1, tau)
         new = self._new
-        size = self._stepper.step(x[:NQ], x[NQ:2 * NQ], self._wrench_const, self._drag_map_t, bool(drag), h,
-                                  new[0], new[1])
+        size = rk4_into(self._address, x, self._wrench_const, self._drag_map_t, bool(drag), h, new)
         if not math.isfinite(size):
             raise PlantError("the RK4 step produced a non-finite or huge state (unbounded inputs or "
                              "velocities); the state was not advanced")
@@ -447,6 +449,12 @@ class Plant:
         out[:2 * NQ] = new.reshape(2 * NQ)
         out[_CHART] = x[_CHART]
         return out
+
+    def kernel_arguments(self) -> tuple:
+        """What a compiled loop needs to step this plant and convert its state (see fpr_sim.closed_loop):
+        (bridge address, input map, wrench buffer, drag map, result buffer, frame scratch (2), no-near, loaded charts)."""
+        return (self._address, self._input_map, self._wrench_const, self._drag_map_t, self._new, self._frame_rotations,
+                self._frame_velocities, self._no_near, self._loaded_chart_array)
 
     def simulate(self, state: np.ndarray, u1, tau, steps: int, dt: float | None = None,
                  drag: bool = True) -> np.ndarray:
@@ -519,13 +527,13 @@ class Plant:
         drones (and of the platform in chart 1) are shifted by whole turns to the values
         nearest near's (e.g. the previous sample, to unwrap a yaw).
         """
-        state = self._prepare(state)
-        pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
+        state = np.ascontiguousarray(self._prepare(state))
         use_near = near is not None
-        near = np.asarray(near, dtype=float) if use_near else self._no_near
+        near = contiguous(near, NQ, "near") if use_near else self._no_near
         q, qdot = np.empty(NQ), np.empty(NQ)
-        _paper_coordinates(state, self._drone_joint_rotations(), self._drone_velocities(), near, use_near, q, qdot)
-        if state[2 * NQ] != 0.0:
+        to_paper_into(self._address, state, near, use_near, self._frame_rotations, self._frame_velocities, q, qdot)
+        if state[2 * NQ] != 0.0:   # platform in chart 1 (tumbling): its angles from the Python model's kinematics
+            pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
             q[:9], qdot[:9] = self._platform_and_legs(state, near if use_near else None)
         return q, qdot
 
@@ -637,7 +645,32 @@ def _paper_coordinates(state, joint_rotations, joint_velocities, near, use_near,
 
 
 @kernel
-def _input_wrenches(u1, tau, input_map, out) -> int:
+def rk4_into(address, state, wrenches, drag_map_t, drag, h, new) -> float:
+    """One RK4 step of the internal (q, v) = state[:36] in the bridge into new (2, 18); its squared norm."""
+    return rk4_step_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, wrenches.ctypes, drag_map_t.ctypes,
+                      1 if drag else 0, h, new[0].ctypes, new[1].ctypes)
+
+
+@kernel
+def to_paper_into(address, state, near, use_near, rotations, velocities, q, qdot):
+    """`Plant.to_paper` of a state whose platform is in chart 0: the bridge's kinematics, then `_paper_coordinates`."""
+    drone_frames_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, rotations.ctypes, velocities.ctypes)
+    _paper_coordinates(state, rotations, velocities, near, use_near, q, qdot)
+
+
+@kernel
+def flying_in_loaded_charts(state, loaded_charts) -> bool:
+    """True if `state` needs no chart change, is in the charts the model has loaded, and its platform is in chart 0."""
+    if state[2 * NQ] != 0.0:
+        return False
+    for slot in range(4):
+        if state[2 * NQ + slot] != loaded_charts[slot] or abs(math.cos(state[_SLOT_ANGLE[slot] + 1])) < _SWITCH_BELOW:
+            return False
+    return True
+
+
+@kernel
+def input_wrenches_into(u1, tau, input_map, out) -> int:
     """Drone wrenches in the joint frames (3, 6) from thrusts and torques: 0, or 1 for a non-finite, 2 a negative thrust."""
     for i in range(3):
         if not (math.isfinite(u1[i]) and math.isfinite(tau[i, 0]) and math.isfinite(tau[i, 1])

@@ -73,3 +73,20 @@ def test_closed_loop_stays_bounded_when_thrust_saturates(short_mission):
     assert saturated_steps > 100
     assert np.all(np.isfinite(record.coordinates)) and np.all(record.thrust <= params.max_thrust + 1e-9)
     assert np.abs(record.errors()[:, :9]).max() < 0.2  # degraded tracking, still bounded
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_compiled_run_is_bit_identical_to_composed_steps(short_mission, noise):
+    """run() takes the compiled loop, step() the objects' public methods: the same numbers, bit for bit."""
+    params = RobotParameters()
+    compiled = ClosedLoop(params, short_mission, seed=3, noise=noise)
+    record, _ = compiled.run(2.5)   # crosses a noise block (1024 draws) and 20 progress chunks
+    composed = ClosedLoop(params, short_mission, seed=3, noise=noise)
+    steps = report.RunRecord.allocate(len(record.time))
+    for _ in range(len(record.time)):
+        composed.step(steps)
+    np.testing.assert_array_equal(compiled.state, composed.state)
+    for name in ("time", "coordinates", "reference", "attitude_setpoint", "thrust", "torque"):
+        np.testing.assert_array_equal(getattr(record, name), getattr(steps, name), err_msg=name)
+    np.testing.assert_array_equal(compiled.passive.setpoints.buffer, composed.passive.setpoints.buffer)
+    assert compiled.passive.setpoints.singularity_margin == composed.passive.setpoints.singularity_margin

@@ -563,7 +563,7 @@ def test_rk4_is_fourth_order(offset_plant):
 
 @pytest.mark.parametrize("drag", [False, True])
 def test_compiled_step_is_textbook_rk4_on_the_python_aba(offset_plant, drag):
-    # The C++ step (src/rk4_step.cpp) against classical RK4 written here on internal_dynamics,
+    # The C++ step (fpr_control/src/pinocchio_bridge.cpp) against classical RK4 written here on internal_dynamics,
     # i.e. on Pinocchio's Python ABA with the wrenches the Python side builds.
     p = offset_plant
     rng = np.random.default_rng(33)
