@@ -35,8 +35,10 @@ _CACHE_ROOT = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
 numba.config.CACHE_DIR = os.path.join(_CACHE_ROOT, f"numba-{_sources_digest()}")
 
 # error_model="numpy": a division by zero gives inf/nan as in numpy instead of raising, so the
-# kernels keep the numpy semantics that the callers' finiteness checks rely on.
-kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
+# kernels keep the numpy semantics that the callers' finiteness checks rely on. The GIL is kept:
+# a kernel call is atomic for other Python threads, as a Pinocchio call is, so a model handle's
+# Data (fpr_control.pinocchio_bridge) is never used by two threads at once.
+kernel = numba.njit(cache=True, error_model="numpy")
 
 
 def as_rows(array, width: int = 3) -> tuple[np.ndarray, tuple[int, ...]]:

@@ -23,7 +23,8 @@ from fpr_control.reduced_model import ReducedModel
 from fpr_control.trajectory import Mission, check_mission
 
 from .noise import MeasurementNoise
-from .plant import Plant, PlantError, flying_in_loaded_charts, input_wrenches_into, rk4_into, to_paper_into
+from .plant import (STATE_SIZE, Plant, PlantError, flying_in_loaded_charts, input_wrenches_into, rk4_into,
+                    to_paper_into)
 from .report import RunRecord
 
 
@@ -124,6 +125,8 @@ class ClosedLoop:
 
     def _run_compiled(self, record: RunRecord, row: int, count: int) -> int:
         """Up to `count` steps in `_run_steps`, recorded from `row`; returns how many ran."""
+        if not (self.state.flags.c_contiguous and self.state.shape == (STATE_SIZE,) and self.state.dtype == float):
+            self.state = np.ascontiguousarray(self.state, dtype=float).reshape(STATE_SIZE)   # the C++ step's layout
         noise_rows = self.noise.next_rows(count) if self.noise else _NO_NOISE
         if self.noise:
             count = len(noise_rows)

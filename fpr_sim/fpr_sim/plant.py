@@ -310,7 +310,7 @@ class Plant:
     # ------------------------------------------------------------- charts
     def _prepare(self, state) -> np.ndarray:
         """Check the shape of an internal state and load its charts into the model."""
-        state = np.asarray(state, dtype=float)
+        state = np.ascontiguousarray(state, dtype=float)   # the C++ step reads it as plain memory
         if state.shape != (STATE_SIZE,):
             raise ValueError(f"internal state must have shape ({STATE_SIZE},), got {state.shape}; "
                              "build it with Plant.to_internal")
@@ -527,7 +527,7 @@ class Plant:
         drones (and of the platform in chart 1) are shifted by whole turns to the values
         nearest near's (e.g. the previous sample, to unwrap a yaw).
         """
-        state = np.ascontiguousarray(self._prepare(state))
+        state = self._prepare(state)
         use_near = near is not None
         near = contiguous(near, NQ, "near") if use_near else self._no_near
         q, qdot = np.empty(NQ), np.empty(NQ)
