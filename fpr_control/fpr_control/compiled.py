@@ -5,7 +5,7 @@ The control laws and conversions work on 3-vectors and 3x3 matrices, where a num
 Kernels are cached on disk (numba's `cache=True`), so only the first process after a change
 compiles them (`make setup` does it once). Numba checks only a kernel's own file for changes,
 not the files of the kernels it calls, so the cache lives in a folder named after a digest of
-every fpr module: any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
+every fpr module (and of the bridge and library versions): any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
 else $XDG_CACHE_HOME/fpr (default ~/.cache/fpr).
 """
 from __future__ import annotations
@@ -15,18 +15,23 @@ import importlib.util
 import os
 from pathlib import Path
 
+import llvmlite
 import numba
 import numpy as np
 
 
 def _sources_digest() -> str:
-    """Digest of the Python sources of fpr_control and fpr_sim (those that define or call kernels)."""
-    digest = hashlib.sha256()
+    """Digest of what the kernels are compiled from: the Python sources of fpr_control and fpr_sim (those that
+    define or call kernels), the bridge they link to (its size and time) and the numpy and llvmlite versions."""
+    digest = hashlib.sha256(f"numpy {np.__version__} llvmlite {llvmlite.__version__}".encode())
     for package in ("fpr_control", "fpr_sim"):
         spec = importlib.util.find_spec(package)
         for location in (spec.submodule_search_locations or []) if spec else []:
             for source in sorted(Path(location).glob("*.py")):
                 digest.update(source.name.encode() + source.read_bytes())
+            for binary in sorted(Path(location).glob("_pinocchio_bridge*.so")):
+                status = binary.stat()
+                digest.update(f"{binary.name} {status.st_size} {status.st_mtime_ns}".encode())
     return digest.hexdigest()[:16]
 
 

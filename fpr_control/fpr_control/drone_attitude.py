@@ -56,12 +56,18 @@ def _accelerations(eta, eta_dot, tau, inertia, out):
         attitude_acceleration_into(eta[i], eta_dot[i], tau[i], inertia, out[i])
 
 
+def _inertia(inertia) -> np.ndarray:
+    inertia = np.ascontiguousarray(inertia, dtype=float)
+    if inertia.shape != (3, 3):
+        raise ValueError(f"inertia must be a 3x3 matrix, got shape {inertia.shape}")
+    return inertia
+
+
 def attitude_torque(eta: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """Body torque tau that produces the angle accelerations eta_ddot, eq. (21)."""
-    return map_rows(_torques, (3,), eta, eta_dot, eta_ddot, constants=(np.ascontiguousarray(inertia, dtype=float),))
+    return map_rows(_torques, (3,), eta, eta_dot, eta_ddot, constants=(_inertia(inertia),))
 
 
 def attitude_acceleration(eta: np.ndarray, eta_dot: np.ndarray, tau: np.ndarray, inertia: np.ndarray) -> np.ndarray:
     """eta_ddot under the body torque tau: eq. (21) solved for the accelerations."""
-    return map_rows(_accelerations, (3,), eta, eta_dot, tau,
-                    constants=(np.ascontiguousarray(inertia, dtype=float),))
+    return map_rows(_accelerations, (3,), eta, eta_dot, tau, constants=(_inertia(inertia),))

@@ -54,6 +54,8 @@ def singularity_measure_of(leg_angles, radial, platform_radius, leg_length) -> f
     """|det A| (eqs. 8-9) at leg angles (3,)."""
     matrix = np.empty((4, 4))
     singularity_matrix_into(leg_angles, radial, platform_radius, leg_length, matrix)
+    if not np.all(np.isfinite(matrix)):
+        return np.nan   # numpy's det gives NaN here; numba's would raise
     return abs(np.linalg.det(matrix))
 
 

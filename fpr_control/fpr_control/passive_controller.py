@@ -20,6 +20,8 @@ Beyond the paper, two documented options (parameters; both 0 give the paper's co
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .compiled import kernel, matvec_into
@@ -39,11 +41,18 @@ def solve_thrusts(jacobian, generalized):
     Near a singularity J^-T grows without bound; an exactly singular J falls back to the
     least-squares thrust, and the thrust saturation downstream bounds the rest.
     """
+    if not (np.all(np.isfinite(jacobian)) and np.all(np.isfinite(generalized))):
+        return np.full(generalized.shape[0], np.nan)   # as numpy's solve would give; the plant refuses it
     transposed = np.ascontiguousarray(jacobian.T)
+    solved = True
     try:
-        return np.linalg.solve(transposed, generalized)
+        thrusts = np.linalg.solve(transposed, generalized)
     except Exception:  # numba raises LinAlgError for an exactly singular J
-        return np.linalg.lstsq(transposed, generalized)[0]
+        solved = False
+        thrusts = np.empty(0)
+    if not solved:  # numpy's default cut-off, machine epsilon times the size
+        thrusts = np.linalg.lstsq(transposed, generalized, rcond=np.finfo(np.float64).eps * transposed.shape[0])[0]
+    return thrusts
 
 
 def thrust_for_acceleration(model: ReducedModel, jacobian: np.ndarray, passive_coordinates: np.ndarray,
@@ -77,8 +86,9 @@ def drag_compensation_into(drone_angles, tip_velocities, drag, out):
 
 @kernel
 def interpolate_into(table, period, t, out):
-    """Row-linear interpolation of a table sampled every `period` s from t = 0, at t (held at both ends)."""
-    position = min(max(t / period, 0.0), table.shape[0] - 1.0)
+    """Row-linear interpolation of a table sampled every `period` s from t = 0, at t (held at both ends; NaN: start)."""
+    position = t / period
+    position = min(position, table.shape[0] - 1.0) if position > 0.0 else 0.0
     index = min(int(position), table.shape[0] - 2)
     fraction = position - index
     out[:] = (1.0 - fraction) * table[index] + fraction * table[index + 1]
@@ -219,6 +229,8 @@ class PassiveController:
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray) -> AttitudeSetpoints:
         """One control step from the measured state (18 coordinates and rates) at mission time t."""
         out = self.setpoints
+        if not math.isfinite(t):
+            raise ValueError(f"mission time must be finite, got {t!r}")
         out.singularity_margin = passive_step(float(t), contiguous(coordinates, 18, "coordinates"),
                                               contiguous(rates, 18, "rates"), *self.kernel_arguments(), out.reference,
                                               out.tracking_error, out.buffer, out.saturated)

@@ -13,7 +13,12 @@ import numpy as np
 import pinocchio as pin
 from numba import types
 
-from ._pinocchio_bridge import Handle, symbols
+from ._pinocchio_bridge import Handle, pinocchio_version, symbols
+
+if pinocchio_version != pin.__version__:
+    raise ImportError(f"fpr_control's Pinocchio bridge was built against Pinocchio {pinocchio_version}, but Python "
+                      f"imports pinocchio {pin.__version__} (from {pin.__file__}); the models it is handed are "
+                      "serialised by the latter. Rebuild with the same Pinocchio (make build).")
 
 for _name, _address in symbols().items():
     llvm.add_symbol(_name, _address)

@@ -25,12 +25,17 @@ PASSIVE_COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q
 @kernel
 def generalized_forces_into(address, q, q_dot, q_ddot, out):
     """out = M q_ddot + c (9,), the left side of eq. (22), by Pinocchio's RNEA in the bridge (C-contiguous arrays)."""
+    for array in (q, q_dot, q_ddot, out):
+        if not (array.flags.c_contiguous and array.size == 9):
+            raise ValueError("generalized_forces_into needs C-contiguous arrays of 9 numbers")
     rnea_c(address, q.ctypes, q_dot.ctypes, q_ddot.ctypes, out.ctypes)
 
 
 @kernel
 def jacobian_into(address, q, out):
     """out = J (9 x 9, C-contiguous) of eq. (10), v = J q_p_dot: the tip frames' linear Jacobian rows, stacked."""
+    if not (q.flags.c_contiguous and q.size == 9 and out.flags.c_contiguous and out.size == 81):
+        raise ValueError("jacobian_into needs C-contiguous q (9,) and out (9, 9)")
     tip_jacobian_c(address, q.ctypes, out.ctypes)
 
 

@@ -129,6 +129,8 @@ class Mission:
 
     def evaluate(self, t: float | np.ndarray, order: int = 2) -> np.ndarray:
         """q_p^d and its time derivatives up to `order` at time(s) t: shape (order + 1, 9) or (order + 1, len(t), 9)."""
+        if not (isinstance(order, (int, np.integer)) and order >= 0):
+            raise ValueError(f"order must be an integer >= 0, got {order!r}")
         if np.ndim(t) == 0:
             return self.reference_into(float(t), np.empty((order + 1, 9)))
         times = np.ascontiguousarray(np.asarray(t, dtype=float).ravel())
@@ -138,6 +140,9 @@ class Mission:
 
     def reference_into(self, t: float, out: np.ndarray) -> np.ndarray:
         """`evaluate` at one time into out (order + 1, 9), the order given by out's shape: the per-step path."""
+        if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.ndim == 2 and out.shape[0] >= 1
+                and out.shape[1] == 9):
+            raise ValueError(f"out must be a float array of shape (order + 1, 9), got {getattr(out, 'shape', out)!r}")
         reference_into(t, *self.kernel_arrays, out.shape[0] - 1, out)
         return out
 

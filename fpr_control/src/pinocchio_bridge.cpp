@@ -151,6 +151,8 @@ void fpr_tip_jacobian(void* handle, const double* q, double* out) {
 
 PYBIND11_MODULE(_pinocchio_bridge, module) {
   module.doc() = "Pinocchio model handles and the C functions compiled kernels call (src/pinocchio_bridge.cpp).";
+  // The serialised models come from the Python `pinocchio`: it must be the Pinocchio built against.
+  module.attr("pinocchio_version") = PINOCCHIO_VERSION;
   py::class_<Handle>(module, "Handle")
       .def(py::init<const std::string&, const std::vector<int>&, const std::vector<int>&>(), py::arg("model_text"),
            py::arg("drone_joints") = std::vector<int>(), py::arg("tip_frames") = std::vector<int>())

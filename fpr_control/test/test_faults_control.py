@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from fpr_control.drone_attitude import attitude_torque
 from fpr_control.kinematics import singularity_measure
 from fpr_control.passive_controller import PassiveController
 from fpr_control.trajectory import Mission
@@ -39,3 +40,25 @@ def test_a_large_tracking_error_saturates_and_reports(params, hover_mission):
     out = controller.update(0.0, state, np.zeros(18))
     assert out.saturated.all()
     np.testing.assert_allclose(np.linalg.norm(out.thrust_world, axis=1), 30.0)
+
+
+def test_non_finite_measurements_give_non_finite_setpoints_not_an_internal_error(params, hover_mission):
+    # The node refuses such a state before; the controller object itself answers NaN, as numpy did.
+    controller = PassiveController(params, hover_mission)
+    state = np.concatenate([hover_mission.start, np.zeros(9)])
+    state[6] = np.nan   # a leg angle: det A is undefined too
+    out = controller.update(0.0, state, np.zeros(18))
+    assert np.isnan(out.thrust_world).any() and np.isnan(out.singularity_margin)
+    with pytest.raises(ValueError, match="mission time"):
+        controller.update(float("nan"), np.concatenate([hover_mission.start, np.zeros(9)]), np.zeros(18))
+
+
+def test_compiled_kernels_refuse_shapes_they_would_overrun(params, hover_mission):
+    with pytest.raises(ValueError, match="3x3"):
+        attitude_torque(np.zeros(3), np.zeros(3), np.zeros(3), np.eye(2))
+    wide = np.zeros((3, 12))
+    with pytest.raises(ValueError, match=r"\(order \+ 1, 9\)"):
+        hover_mission.reference_into(1.0, wide[:, :3])
+    assert not wide.any()
+    with pytest.raises(ValueError, match="order"):
+        hover_mission.evaluate(1.0, order=-1)

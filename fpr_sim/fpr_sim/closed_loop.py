@@ -86,8 +86,10 @@ class ClosedLoop:
                                                       setpoint.buffer)
         t4 = clock()
         if record is not None:
-            _record_step(self.step_index if row is None else row, self.step_index, self.params.dt, q,
-                         setpoint.reference, setpoint.eta, thrust, torque, *_record_arrays(record))
+            row = self.step_index if row is None else row
+            _check_rows(record, row, 1)
+            _record_step(row, self.step_index, self.params.dt, q, setpoint.reference, setpoint.eta, thrust, torque,
+                         *_record_arrays(record))
         self.plant.step(self.state, thrust, torque, drag=self.drag, out=self.state)
         t5 = clock()
         self.step_index += 1
@@ -124,7 +126,11 @@ class ClosedLoop:
         return record, (duration / wall if wall > 0 else float("inf"))
 
     def _run_compiled(self, record: RunRecord, row: int, count: int) -> int:
-        """Up to `count` steps in `_run_steps`, recorded from `row`; returns how many ran."""
+        """Up to `count` steps in `_run_steps`, recorded from `row`; returns how many ran.
+
+        A step that fails is accounted for as `step()` leaves it (its noise draw and the controller's
+        smoothing consumed, the step index not advanced) before the error is raised."""
+        _check_rows(record, row, count)
         if not (self.state.flags.c_contiguous and self.state.shape == (STATE_SIZE,) and self.state.dtype == float):
             self.state = np.ascontiguousarray(self.state, dtype=float).reshape(STATE_SIZE)   # the C++ step's layout
         noise_rows = self.noise.next_rows(count) if self.noise else _NO_NOISE
@@ -135,10 +141,11 @@ class ClosedLoop:
             *self.plant.kernel_arguments(), bool(self.drag), *self.passive.kernel_arguments(),
             self.passive.setpoints.reference, self.passive.setpoints.tracking_error, self.passive.setpoints.buffer,
             self.passive.setpoints.saturated, self.attitude.inertia, self.attitude.gains, *_record_arrays(record))
-        if self.noise and ran < count:
-            self.noise.unread(count - ran)
-        if ran:
-            self.step_index += ran
+        attempted = ran if status == _CHART_CHANGE else ran + (status != _RAN)   # steps whose controllers ran
+        if self.noise and attempted < count:
+            self.noise.unread(count - attempted)
+        self.step_index += ran
+        if attempted:
             self.passive.step_taken(margin)
         if status == _BAD_INPUT:
             raise ValueError("the controllers produced a non-finite or negative thrust or torque")
@@ -149,6 +156,17 @@ class ClosedLoop:
 
 def _no_clock() -> float:
     return 0.0
+
+
+def _check_rows(record: RunRecord, row: int, count: int) -> None:
+    """The compiled writers check no bounds: rows row .. row + count - 1 must exist in every array of `record`."""
+    steps = len(record.time)
+    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3)]
+    arrays = _record_arrays(record)
+    if not (0 <= row and row + count <= steps and all(a.shape == s for a, s in zip(arrays[1:], shapes))
+            and all(a.dtype == np.float64 for a in arrays)):
+        raise ValueError(f"record rows {row}..{row + count - 1} do not exist in a record of {steps} steps "
+                         f"(arrays {[a.shape for a in arrays]})")
 
 
 def _record_arrays(record: RunRecord) -> tuple[np.ndarray, ...]:

@@ -645,8 +645,16 @@ def _paper_coordinates(state, joint_rotations, joint_velocities, near, use_near,
 
 
 @kernel
+def _plain(array, size) -> bool:
+    """Whether the bridge may read `array` as `size` doubles of plain memory (numba checks no bounds)."""
+    return array.flags.c_contiguous and array.size == size
+
+
+@kernel
 def rk4_into(address, state, wrenches, drag_map_t, drag, h, new) -> float:
     """One RK4 step of the internal (q, v) = state[:36] in the bridge into new (2, 18); its squared norm."""
+    if not (_plain(state, STATE_SIZE) and _plain(new, 2 * NQ) and _plain(wrenches, 18) and _plain(drag_map_t, 36)):
+        raise ValueError("rk4_into needs C-contiguous arrays: state (40,), new (2, 18), wrenches (3, 6), drag (6, 6)")
     return rk4_step_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, wrenches.ctypes, drag_map_t.ctypes,
                       1 if drag else 0, h, new[0].ctypes, new[1].ctypes)
 
@@ -654,6 +662,8 @@ def rk4_into(address, state, wrenches, drag_map_t, drag, h, new) -> float:
 @kernel
 def to_paper_into(address, state, near, use_near, rotations, velocities, q, qdot):
     """`Plant.to_paper` of a state whose platform is in chart 0: the bridge's kinematics, then `_paper_coordinates`."""
+    if not (_plain(state, STATE_SIZE) and _plain(rotations, 27) and _plain(velocities, 18)):
+        raise ValueError("to_paper_into needs C-contiguous arrays: state (40,), rotations (3, 3, 3), velocities (3, 6)")
     drone_frames_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, rotations.ctypes, velocities.ctypes)
     _paper_coordinates(state, rotations, velocities, near, use_near, q, qdot)
 
