@@ -94,8 +94,11 @@ def test_reset_service_and_free_running_mode(ros_node):
         assert accepted.success, accepted.message
         reset_step = int(re.search(r"step (\d+)", accepted.message).group(1))
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and not any(t.step >= reset_step for t in truths):
+        while time.monotonic() < deadline and truths[-1].step < reset_step:
             rclpy.spin_once(ros_node, timeout_sec=0.05)
         first_after = next(t for t in truths if t.step >= reset_step)  # older ones were still in flight
-        np.testing.assert_allclose(first_after.q, q, atol=1e-12)  # the plant jumped to the requested state
+        # The plant jumped to the requested state: exactly at the reset step, and within g t^2 of it
+        # (from rest) if this reader, too slow for 1 kHz, lost that message (KEEP_LAST 10).
+        elapsed = (first_after.step - reset_step) * 1e-3
+        np.testing.assert_allclose(first_after.q, q, atol=1e-12 + 9.81 * elapsed ** 2)
         assert not stack.check(), stack.dead
