@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import signal
 import sys
 import time
 from pathlib import Path
@@ -163,18 +162,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{params.control_rate_hz:g} Hz, noise and drag on, seed {args.seed}), {limit:g} s simulated; "
           f"node output in {log_path}")
 
-    interrupted = []
-    with open(log_path, "w", buffering=1) as log:
-        stack = Stack(nodes, output=log, announce=log, monitor=True)
-
-        def on_signal(signum, _frame) -> None:
-            interrupted.append(signum)
-            if len(interrupted) == 1:
-                stack.request_stop()
-            else:
-                stack.hurry()
-
-        previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGINT, signal.SIGTERM)}
+    with open(log_path, "w", buffering=1) as log, \
+            Stack(nodes, output=log, announce=log, monitor=options.monitored).stopping_on_signals() as stack:
         wall_start = time.monotonic()
         reason = "?"
         stalled = False
@@ -208,8 +197,6 @@ def main(argv: list[str] | None = None) -> int:
                 print()
         finally:
             report_codes = stack.stop()
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
         wall = time.monotonic() - wall_start
 
     if stack.failure is not None:
@@ -219,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: simulated time stuck at {stack.monitor.sim_time} s for {STALL_SECONDS:g} s; "
               f"stack stopped (see {log_path})", file=sys.stderr)
         return 1
+    interrupted = stack.signals_seen
     if interrupted:
         print(f"fpr-demo: interrupted at simulated time {stack.monitor.sim_time} s; reporting what was recorded")
     print(f"fpr-demo: stack stopped ({reason}) after {wall:.1f} s wall; live real-time factor "

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import ctypes
 import os
 import signal
@@ -224,6 +225,7 @@ class Stack:
         self.started_at: float | None = None
         self._stop_requested = threading.Event()
         self._hurry = threading.Event()
+        self.signals_seen: list[int] = []   # by stopping_on_signals()
         self._output_lock = threading.Lock()
         self._stopped = False
 
@@ -268,6 +270,24 @@ class Stack:
     def request_stop(self) -> None:
         """Ask wait() to return 'stop' (signal handlers call this; safe from any thread)."""
         self._stop_requested.set()
+
+    @contextlib.contextmanager
+    def stopping_on_signals(self):
+        """While inside: SIGINT/SIGTERM ask wait() to return 'stop', a second one hurries stop(); the signals
+        received are in `signals_seen`. The previous handlers come back on exit."""
+        def on_signal(signum, _frame) -> None:
+            self.signals_seen.append(signum)
+            if len(self.signals_seen) == 1:
+                self.request_stop()
+            else:
+                self.hurry()
+
+        previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
 
     def check(self) -> list[tuple[str, int]]:
         """Nodes that exited unasked since the last call; records the first as `failure`."""
@@ -448,8 +468,9 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{option}: no such file: {path}")
     if args.record is not None and args.record.exists():
         parser.error(f"--record: {args.record} exists already (rosbag2 refuses to overwrite a recording)")
+    options = options_from_args(args)
     try:
-        nodes = options_from_args(args).nodes(args.params)
+        nodes = options.nodes(args.params)
     except (FileNotFoundError, ValueError) as error:
         print(f"fpr-launch: {error}", file=sys.stderr)
         return 2
@@ -462,36 +483,24 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{spec.label}: {error}")
         return 0
 
-    stack = Stack(nodes, monitor=args.duration is not None or args.until_done,
-                  shutdown_timeout=args.shutdown_timeout)
-    signals_seen = []
-
-    def on_signal(signum, _frame) -> None:
-        signals_seen.append(signum)
-        if len(signals_seen) == 1:
-            stack.request_stop()
-        else:
-            stack.hurry()
-
-    previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    stack = Stack(nodes, monitor=options.monitored, shutdown_timeout=args.shutdown_timeout)
+    with stack.stopping_on_signals():
         try:
-            stack.start()
-        except FileNotFoundError as error:
-            print(f"fpr-launch: {error}", file=sys.stderr)
-            return 2
-        reason = stack.wait(sim_time=args.duration, until_done=args.until_done)
-        if reason == "died":
-            stack._say(f"{stack.failure_message()}; stopping the others")
-        elif reason == "stop":
-            stack._say(f"{signal.Signals(signals_seen[0]).name} received; stopping the stack")
-        elif reason in ("sim_time", "done"):
-            stack._say(f"simulated time {stack.monitor.sim_time:.3f} s"
-                       + (" (mission done)" if reason == "done" else "") + "; stopping the stack")
-    finally:
-        stack.stop()
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+            try:
+                stack.start()
+            except FileNotFoundError as error:
+                print(f"fpr-launch: {error}", file=sys.stderr)
+                return 2
+            reason = stack.wait(sim_time=args.duration, until_done=args.until_done)
+            if reason == "died":
+                stack._say(f"{stack.failure_message()}; stopping the others")
+            elif reason == "stop":
+                stack._say(f"{signal.Signals(stack.signals_seen[0]).name} received; stopping the stack")
+            elif reason in ("sim_time", "done"):
+                stack._say(f"simulated time {stack.monitor.sim_time:.3f} s"
+                           + (" (mission done)" if reason == "done" else "") + "; stopping the stack")
+        finally:
+            stack.stop()
     if stack.failure is not None:
         print(f"fpr-launch: {stack.failure_message()}", file=sys.stderr)
         return 1

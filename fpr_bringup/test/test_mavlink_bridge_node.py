@@ -462,23 +462,23 @@ def test_vehicle_command_service_arms_and_starts_offboard(rig):
 def test_bad_thrust_scaling_refuses_to_start(tmp_path):
     ports = free_udp_ports(3)
     parameters = make_parameters(ports)
+
+    def exit_code_and_log(name):
+        bridge = BridgeProcess(write_parameters(tmp_path / f"{name}.yaml", parameters), tmp_path / f"{name}.log")
+        try:
+            return bridge.process.wait(timeout=START_TIMEOUT_S), bridge.log()
+        finally:
+            bridge.stop()
+
     parameters["vehicle2"]["thrust_model"] = {"model": "max_thrust", "max_thrust_N": 0.01}
-    bridge = BridgeProcess(write_parameters(tmp_path / "bad.yaml", parameters), tmp_path / "bad.log")
-    try:
-        code = bridge.process.wait(timeout=START_TIMEOUT_S)
-    finally:
-        bridge.stop()
-    assert code == 2, bridge.log()
-    assert "refusing to start" in bridge.log() and "vehicle2.thrust_model.max_thrust_N" in bridge.log(), bridge.log()
+    code, log = exit_code_and_log("bad")
+    assert code == 2, log
+    assert "refusing to start" in log and "vehicle2.thrust_model.max_thrust_N" in log, log
 
     del parameters["vehicle2"]["thrust_model"]
-    bridge = BridgeProcess(write_parameters(tmp_path / "missing.yaml", parameters), tmp_path / "missing.log")
-    try:
-        code = bridge.process.wait(timeout=START_TIMEOUT_S)
-    finally:
-        bridge.stop()
-    assert code == 2, bridge.log()
-    assert "vehicle2.thrust_model is missing" in bridge.log(), bridge.log()
+    code, log = exit_code_and_log("missing")
+    assert code == 2, log
+    assert "vehicle2.thrust_model is missing" in log, log
 
 
 def test_attitude_rates_mode_sends_the_body_rate_feedforward(tmp_path):

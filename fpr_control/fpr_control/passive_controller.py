@@ -109,14 +109,15 @@ class AttitudeFeedforward:
 
     Built once per mission: the thrusts of eq. (26) with nu_1 = q_p_ddot^d on the reference (plus
     the drag compensation, if on), mapped to angles by eqs. (28)-(29), differentiated twice by
-    central differences of the table.
+    central differences of the table. `tables` (3, n, 3, 3) holds the thrusts t_ff, eta_dot^d and
+    eta_ddot^d per row of 5 ms, as `passive_step` interpolates them.
     """
 
     def __init__(self, mission: Mission, model: ReducedModel, params: RobotParameters) -> None:
         # The reference is a 9th-degree polynomial per segment: a 5 ms table resolves its angle
         # derivatives to far below the noise, at a tenth of the cost of one entry per control step.
-        self.dt = FEEDFORWARD_PERIOD_S
-        times = np.arange(0.0, mission.duration + 2.0 * self.dt, self.dt)
+        period = FEEDFORWARD_PERIOD_S
+        times = np.arange(0.0, mission.duration + 2.0 * period, period)
         reference = mission.evaluate(times, order=2)
         jacobian = np.empty((9, 9))
         angles = np.empty((len(times), 3, 3))
@@ -130,16 +131,8 @@ class AttitudeFeedforward:
             thrusts += drag * (jacobian @ reference[1, k]).reshape(3, 3)
             thrust_table[k], _, _ = attitude_for_thrusts(thrusts, params.min_thrust_z, params.max_thrust,
                                                          params.yaw_reference, angles=angles[k])
-        self.thrusts = thrust_table
-        self.rates = np.gradient(angles, self.dt, axis=0)
-        self.accelerations = np.gradient(self.rates, self.dt, axis=0)
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(t_ff, eta_dot^d, eta_ddot^d), each (3 drones, 3), linearly interpolated at time t (held after the end)."""
-        out = np.empty((3, 3, 3))
-        for table, row in zip((self.thrusts, self.rates, self.accelerations), out):
-            interpolate_into(table, self.dt, float(t), row)
-        return out[0], out[1], out[2]
+        rates = np.gradient(angles, period, axis=0)
+        self.tables = np.stack([thrust_table, rates, np.gradient(rates, period, axis=0)])
 
 
 # Layout of the controller's constant settings, one float array handed to the step kernel.
@@ -220,7 +213,6 @@ class PassiveController:
     def load_mission(self, mission: Mission) -> None:
         self.mission = mission
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
-        self._tables = np.stack([self.feedforward.thrusts, self.feedforward.rates, self.feedforward.accelerations])
 
     def reset(self) -> None:
         self._smoothing_started = False
@@ -244,5 +236,5 @@ class PassiveController:
 
     def kernel_arguments(self) -> tuple:
         """`passive_step`'s arguments from `address` to `started`: the model, the mission and the controller's state."""
-        return (self.model.address, *self.mission.kernel_arrays, self._settings, self._radial, self._tables,
+        return (self.model.address, *self.mission.kernel_arrays, self._settings, self._radial, self.feedforward.tables,
                 self._smoothed_feedback, self._smoothing_started)
