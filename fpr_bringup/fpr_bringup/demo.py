@@ -225,7 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     record, steps, counts = build_record(messages, params.dt, limit)
     problem = check_steps(steps)
     if steps and steps[0] != 0:
-        problem = problem or f"the recording starts at step {steps[0]}, not 0"
+        firsts = ", ".join(f"{topic} {min((int(m.step) for _t, m in messages.get(topic, [])), default='none')}"
+                           for topic in RECORDED_TOPICS)
+        problem = problem or f"the recording starts at step {steps[0]}, not 0 (first step of {firsts})"
     metadata = read_metadata(recording)
     print(f"fpr-demo: read {sum(len(v) for v in messages.values())} messages of {metadata['message_count']} "
           f"recorded in {time.monotonic() - started:.1f} s; {len(steps)} complete steps "

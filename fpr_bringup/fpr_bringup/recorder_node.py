@@ -15,12 +15,18 @@ Foxglove Studio and PlotJuggler, and `ros2 bag play` / `ros2 bag info` read it o
   queue (parameter `queue_depth`, default 1000): compatible with every publisher of the stack,
   and a burst of 1 kHz messages is buffered instead of dropped while the recorder catches up.
   Other topics: RELIABLE, VOLATILE, same depth (BEST_EFFORT if their publishers are).
+* Start of a lockstep run: the simulator waits for a subscriber of /fpr/state_truth before its
+  step 0 (`min_truth_subscribers`), so the recorder subscribes to that topic last, once each of
+  its other control topics has matched a publisher. A discovery that is slow for one pair of
+  processes then delays the start instead of costing the bag the first steps of a topic. If some
+  control topic has no publisher after `match_timeout_s`, the recorder warns, naming it, and
+  subscribes anyway (0 = subscribe to everything at once).
 * SIGINT / SIGTERM: the node stops taking messages, finishes the MCAP file (summary, index) and
   writes metadata.yaml, so the recording is complete and readable; then exits 0.
 
 Parameters: `output` (folder, required; must not hold a recording unless `overwrite`), `topics`
 (string array: 'name' or 'name:pkg/msg/Type'; default: every fpr topic but the markers),
-`queue_depth`, `compression` ('zstd', 'lz4' or 'none'), `overwrite`.
+`queue_depth`, `compression` ('zstd', 'lz4' or 'none'), `overwrite`, `match_timeout_s` (default 10).
 
 `read_recording(folder)` reads a recording back: topic -> [(log_time_ns, decoded message)].
 """
@@ -37,6 +43,7 @@ from typing import Any, Iterable
 
 import yaml
 
+GATE_TOPIC = "/fpr/state_truth"  # the topic whose subscriber the lockstep simulator waits for
 METADATA_VERSION = 8  # rosbag2 bag information format (Jazzy reads 1..9)
 SEPARATOR = "=" * 80
 
@@ -337,10 +344,13 @@ def make_node_class():
             self.queue_depth = int(self.declare_parameter("queue_depth", 1000).value)
             compression = self.declare_parameter("compression", "zstd").value
             overwrite = bool(self.declare_parameter("overwrite", False).value)
+            self.match_timeout = float(self.declare_parameter("match_timeout_s", 10.0).value)
             if not output:
                 raise RecorderError("parameter 'output' (the recording folder) is required")
             if not 1 <= self.queue_depth <= 1_000_000:
                 raise RecorderError(f"queue_depth {self.queue_depth} outside [1, 1000000]")
+            if not 0.0 <= self.match_timeout <= 3600.0:
+                raise RecorderError(f"match_timeout_s {self.match_timeout} outside [0, 3600]")
             self.wanted = parse_topics(entries)
             for name, type_name in self.wanted.items():
                 if type_name:
@@ -354,10 +364,14 @@ def make_node_class():
             self.subscriptions_by_topic: dict[str, Any] = {}
             self._stamp_readers: dict[str, Any] = {}
             self.stopping = False
+            self.gated = self.match_timeout > 0.0 and bool(self.wanted.get(GATE_TOPIC))
             for name, type_name in self.wanted.items():
-                if type_name:
+                if type_name and not self.held_back(name):
                     self.subscribe(name, type_name)
-            if len(self.subscriptions_by_topic) < len(self.wanted):
+            if self.gated:
+                self.gate_deadline = time.monotonic() + self.match_timeout
+                self.gate_timer = self.create_timer(0.02, self.open_gate)
+            if not all(name in self.subscriptions_by_topic or self.held_back(name) for name in self.wanted):
                 self.discovery_timer = self.create_timer(0.5, self.discover)
             self.get_logger().info(f"recording {len(self.wanted)} topics to {self.bag.folder / self.bag.file_name}")
 
@@ -377,10 +391,30 @@ def make_node_class():
             except Exception:  # noqa: BLE001 - graph queries are best effort
                 return ""
 
+        def held_back(self, name: str) -> bool:
+            return self.gated and name == GATE_TOPIC and name not in self.subscriptions_by_topic
+
+        def open_gate(self) -> None:
+            """Subscribe to GATE_TOPIC once every other control topic has a matched publisher (or on timeout)."""
+            unmatched = [name for name, subscription in self.subscriptions_by_topic.items()
+                         if name in CONTROL_TOPICS and subscription is not None
+                         and subscription.get_publisher_count() == 0]
+            if unmatched and time.monotonic() < self.gate_deadline:
+                return
+            self.destroy_timer(self.gate_timer)
+            if unmatched:
+                self.get_logger().warning(f"no publisher matched on {', '.join(unmatched)} within "
+                                          f"{self.match_timeout:g} s; recording {GATE_TOPIC} anyway (the "
+                                          "recording may miss the first messages of those topics)")
+            else:
+                self.get_logger().info(f"every recorded control topic has a publisher; recording {GATE_TOPIC}")
+            self.subscribe(GATE_TOPIC, self.wanted[GATE_TOPIC])
+
         def discover(self) -> None:
             known = dict(self.get_topic_names_and_types())
             for name, type_name in self.wanted.items():
-                if name in self.subscriptions_by_topic or name not in known or not known[name]:
+                if (name in self.subscriptions_by_topic or self.held_back(name) or name not in known
+                        or not known[name]):
                     continue
                 type_name = known[name][0]
                 try:
@@ -392,7 +426,7 @@ def make_node_class():
                     self.get_logger().error(f"cannot record {name}: {error}")
                     self.wanted[name] = type_name
                     self.subscriptions_by_topic[name] = None
-            if len(self.subscriptions_by_topic) == len(self.wanted):
+            if all(name in self.subscriptions_by_topic or self.held_back(name) for name in self.wanted):
                 self.destroy_timer(self.discovery_timer)
 
         def on_message(self, topic: str, data: bytes) -> None:

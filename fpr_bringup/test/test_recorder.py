@@ -149,11 +149,8 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
                                                    CONTROL_QOS if topic in ("/fpr/state_truth", "/fpr/reference",
                                                                             "/drone2/command") else 10)
                       for topic in TOPICS}
-        deadline = time.monotonic() + 60
-        while any(p.get_subscription_count() == 0 for p in publishers.values()):
-            assert recorder.poll() is None, recorder.communicate()
-            assert time.monotonic() < deadline, "the recorder never subscribed"
-            time.sleep(0.05)
+        wait_for(lambda: all(p.get_subscription_count() > 0 for p in publishers.values()), recorder,
+                 "the recorder's subscriptions", timeout=60)
         time.sleep(0.5)  # matching both ways
         wall_start = time.time_ns()
         sent = {topic: [] for topic in TOPICS}
@@ -200,6 +197,48 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
         for _schema, channel, message in reader.iter_messages(topics=["/fpr/state_truth", "/clock"]):
             step_ns = (message.sequence - 1) * 1_000_000  # the k-th message has stamp k ms
             assert message.publish_time == step_ns  # header stamp (sim time), not the receive time
+
+
+def wait_for(condition, recorder: subprocess.Popen, what: str, timeout: float = 30.0) -> float:
+    """Seconds until condition() holds; fails if the recorder exits or the timeout passes."""
+    start = time.monotonic()
+    while not condition():
+        assert recorder.poll() is None, recorder.communicate()
+        assert time.monotonic() - start < timeout, f"{what}: not within {timeout} s"
+        time.sleep(0.02)
+    return time.monotonic() - start
+
+
+@pytest.mark.timeout(120)
+def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publishers(tmp_path, ros_context):
+    """The lockstep simulator starts on the truth subscriber: no other control topic may still be unmatched."""
+    import rclpy
+    from fpr_control.ros_interface import CONTROL_QOS
+    from fpr_msgs.msg import PassiveReference, RobotState
+
+    topics = ("/fpr/state_truth", "/fpr/reference")
+    node = rclpy.create_node("recorder_gate_test", context=ros_context)
+    patient = start_recorder(tmp_path / "patient", topics, "-p", "match_timeout_s:=60.0")
+    try:
+        truth = node.create_publisher(RobotState, "/fpr/state_truth", CONTROL_QOS)
+        wait_for(lambda: node.count_subscribers("/fpr/reference") > 0, patient, "the recorder's reference reader")
+        time.sleep(1.0)
+        assert truth.get_subscription_count() == 0, "ground truth taken before /fpr/reference had a publisher"
+        reference = node.create_publisher(PassiveReference, "/fpr/reference", CONTROL_QOS)
+        wait_for(lambda: truth.get_subscription_count() > 0, patient, "the truth subscription after the match")
+        assert reference.get_subscription_count() == 1
+    finally:
+        code, output = stop(patient)
+    assert code == 0 and "no publisher matched" not in output, output
+
+    hasty = start_recorder(tmp_path / "hasty", ("/fpr/state_truth", "/drone1/command"), "-p", "match_timeout_s:=0.5")
+    try:
+        wait_for(lambda: truth.get_subscription_count() > 0, hasty, "the truth subscription after the timeout")
+    finally:
+        code, output = stop(hasty)
+        node.destroy_node()
+    assert code == 0, output
+    assert "no publisher matched on /drone1/command within 0.5 s" in output, output
 
 
 @pytest.mark.timeout(60)
