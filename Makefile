@@ -5,6 +5,9 @@
 #   make build   colcon build only (skips the pip check; a missing venv is still set up)
 #   make test    setup (fast when nothing changed), then pytest over every <pkg>/test/
 #                e.g. make test PYTEST_ARGS='-m "not slow"'   or   PYTEST_ARGS='-k roundtrip'
+#   make test-bounds  setup, then the ROS-free tests again on kernels compiled with numba's bounds
+#                checks (NUMBA_BOUNDSCHECK=1, own cache under build/): an out-of-range index in a
+#                kernel raises IndexError instead of reading or writing past an array
 #   make demo    setup, then the fpr-demo console script of fpr_bringup (DEMO_ARGS=...)
 #   make bench   setup, then every benchmarks/*.py
 #   make clean   remove build/ install/ log/ and the compiled extension (make distclean also .venv/)
@@ -17,7 +20,7 @@ PYTEST_ARGS ?=
 DEMO_ARGS ?=
 TEST_DIRS = $(sort $(wildcard $(ROOT)/*/test))
 
-.PHONY: setup build test demo bench clean distclean
+.PHONY: setup build test test-bounds demo bench clean distclean
 
 setup:
 	bash $(ROOT)/scripts/setup.sh
@@ -27,6 +30,10 @@ build:
 
 test: setup
 	$(ENV) FPR_REQUIRE_ROS=1 python -m pytest $(TEST_DIRS) $(PYTEST_ARGS)
+
+test-bounds: setup
+	$(ENV) NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(ROOT)/build/numba-boundscheck \
+	  python -m pytest $(TEST_DIRS) -m "not ros" -p no:cacheprovider $(PYTEST_ARGS)
 
 demo: setup
 	$(ENV) "$(ROOT)/install/fpr_bringup/lib/fpr_bringup/fpr-demo" $(DEMO_ARGS)
