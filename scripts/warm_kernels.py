@@ -1,13 +1,15 @@
 """Compile and cache the numba kernels once (`make setup` runs this), so no node or test pays the compile time at start.
 
 Numba compiles a kernel per argument-type signature on first call: this calls each public entry
-point the nodes and tools use, with the array types they pass.
+point the nodes and tools use, with the array types they pass. Then it removes the caches of
+older sources (fpr_control.compiled.prune_stale_caches).
 """
 import time
 
 import numpy as np
 
 from fpr_control.attitude_controller import AttitudeController, sliding_mode_acceleration
+from fpr_control.compiled import prune_stale_caches
 from fpr_control.config_files import config_path
 from fpr_control.drone_attitude import attitude_acceleration, attitude_torque
 from fpr_control.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
@@ -51,4 +53,6 @@ for angles in (one, three, grid):
 leg_tip_positions(np.zeros((2, 9)), params)
 blend(np.linspace(0.0, 1.0, 3), 4)
 loop.mission.evaluate(np.linspace(0.0, 1.0, 3), order=2)
-print(f"[fpr setup] compiled kernels ready in {time.perf_counter() - start:.1f} s")
+removed = prune_stale_caches()
+print(f"[fpr setup] compiled kernels ready in {time.perf_counter() - start:.1f} s"
+      + (f"; removed {len(removed)} cache folder(s) of older sources" if removed else ""))

@@ -6,13 +6,16 @@ Kernels are cached on disk (numba's `cache=True`), so only the first process aft
 compiles them (`make setup` does it once). Numba checks only a kernel's own file for changes,
 not the files of the kernels it calls, so the cache lives in a folder named after a digest of
 every fpr module (and of the bridge and library versions): any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
-else $XDG_CACHE_HOME/fpr (default ~/.cache/fpr).
+else $XDG_CACHE_HOME/fpr (default ~/.cache/fpr); `make setup` prunes the folders of older sources
+(`prune_stale_caches`), which would otherwise pile up, a few MB per edit.
 """
 from __future__ import annotations
 
 import hashlib
 import importlib.util
 import os
+import shutil
+import time
 from pathlib import Path
 
 import llvmlite
@@ -38,6 +41,24 @@ def _sources_digest() -> str:
 _CACHE_ROOT = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
     os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "fpr")
 numba.config.CACHE_DIR = os.path.join(_CACHE_ROOT, f"numba-{_sources_digest()}")
+
+
+def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _CACHE_ROOT,
+                       current: str | None = None) -> list[Path]:
+    """Remove the cache folders of other sources, but the `keep` most recently used ones and any used within
+    `min_idle_s` (another checkout may be running from it); the current folder always stays. Returns the removed."""
+    current = Path(current or numba.config.CACHE_DIR)
+    now = time.time()
+
+    def last_use(folder: Path) -> float:
+        return max((entry.stat().st_mtime for entry in folder.rglob("*")), default=folder.stat().st_mtime)
+
+    others = sorted((folder for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current),
+                    key=last_use, reverse=True)
+    removed = [folder for folder in others[keep:] if now - last_use(folder) > min_idle_s]
+    for folder in removed:
+        shutil.rmtree(folder, ignore_errors=True)
+    return removed
 
 # error_model="numpy": a division by zero gives inf/nan as in numpy instead of raising, so the
 # kernels keep the numpy semantics that the callers' finiteness checks rely on. The GIL is kept:
