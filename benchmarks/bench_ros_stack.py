@@ -1,14 +1,23 @@
 """Lockstep ROS 2 stack at 1 kHz: real-time factor with every node in its own process and with all in one
-process, and the latency of each hop (p50, p99) measured by a probe subscribed to the control topics."""
+process, the latency of each hop (p50, p99) measured by a probe subscribed to the control topics, and
+the CPU time each process spends per step (from /proc: where the two cores go)."""
 from __future__ import annotations
 
 import argparse
 import io
+import os
 import time
 
 import numpy as np
 
 from fpr_control.config_files import config_path
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (/proc/<pid>/stat fields 14 and 15)."""
+    with open(f"/proc/{pid}/stat") as stat:
+        fields = stat.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def multi_process(steps: int) -> dict:
@@ -37,10 +46,17 @@ def multi_process(steps: int) -> dict:
     executor.add_node(probe)
     log = io.StringIO()
     nodes = StackOptions(max_steps=steps, log_level="warn").nodes()
+    mark = steps // 5  # CPU accounting from here on: start-up (imports, discovery) left out
     with Stack(nodes, output=log, announce=log, monitor=False) as stack:
         deadline = time.monotonic() + 60.0 + steps * 0.02
+        cpu_start: dict[str, float] = {}
         while ("state", steps) not in seen and time.monotonic() < deadline and not stack.check():
             executor.spin_once(timeout_sec=0.05)
+            if not cpu_start and ("state", mark) in seen:
+                pids = {**stack.pids, "latency probe (this process)": os.getpid()}
+                cpu_start = {label: cpu_seconds(pid) for label, pid in pids.items()}
+        cpu_per_step = {label: (cpu_seconds(pids[label]) - start) / (steps - mark)
+                        for label, start in cpu_start.items()}
     probe.destroy_node()
     rclpy.try_shutdown()
     first = min(k for (kind, k) in seen if kind == "state")
@@ -59,7 +75,7 @@ def multi_process(steps: int) -> dict:
         hops["state -> setpoints (passive controller)"].append(setpoint - state)
         hops["setpoints -> commands (attitude controllers)"].append(command - setpoint)
         hops["commands -> next state (simulator)"].append(following - command)
-    return {"rtf": (last - first) * 1e-3 / wall, "hops": hops, "steps": last - first}
+    return {"rtf": (last - first) * 1e-3 / wall, "hops": hops, "steps": last - first, "cpu": cpu_per_step}
 
 
 def one_process(steps: int) -> float:
@@ -78,6 +94,11 @@ def main() -> None:
     for name, values in result["hops"].items():
         values = np.array(values) * 1e3
         print(f"  {name:<46} p50 {np.percentile(values, 50):6.2f} ms  p99 {np.percentile(values, 99):6.2f} ms")
+    wall_per_step = 1e-3 / result["rtf"]
+    print(f"  CPU time per step ({wall_per_step * 1e3:.2f} ms of wall time per step, two cores):")
+    for label, seconds in result["cpu"].items():
+        print(f"    {label:<44} {seconds * 1e3:6.2f} ms  ({100.0 * seconds / wall_per_step:4.0f} % of a core)")
+    print(f"    {'all':<44} {sum(result['cpu'].values()) * 1e3:6.2f} ms")
     print(f"one process, one EventsExecutor: real-time factor {one_process(args.steps):.2f}")
 
 
