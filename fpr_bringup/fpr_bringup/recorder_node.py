@@ -17,10 +17,13 @@ Foxglove Studio and PlotJuggler, and `ros2 bag play` / `ros2 bag info` read it o
   Other topics: RELIABLE, VOLATILE, same depth (BEST_EFFORT if their publishers are).
 * Start of a lockstep run: the simulator waits for a subscriber of /fpr/state_truth before its
   step 0 (`min_truth_subscribers`), so the recorder subscribes to that topic last, once each of
-  its other control topics has matched a publisher. A discovery that is slow for one pair of
-  processes then delays the start instead of costing the bag the first steps of a topic. If some
-  control topic has no publisher after `match_timeout_s`, the recorder warns, naming it, and
-  subscribes anyway (0 = subscribe to everything at once).
+  its other control topics has matched a publisher, and GATE_SETTLE_S later (the publisher's side
+  of a match is a discovery message of its own). A discovery that is slow for one pair of
+  processes then delays the start instead of costing the bag the first steps of a topic (best
+  effort: only the publishers know when they match). If some control topic has no publisher
+  after `match_timeout_s`, the recorder warns, naming it, and subscribes anyway (0 = subscribe to
+  everything at once). Its timers run on the steady clock, so under use_sim_time they do not
+  wait for a /clock that only starts with the lockstep.
 * SIGINT / SIGTERM: the node stops taking messages, finishes the MCAP file (summary, index) and
   writes metadata.yaml, so the recording is complete and readable; then exits 0.
 
@@ -44,6 +47,7 @@ from typing import Any, Iterable
 import yaml
 
 GATE_TOPIC = "/fpr/state_truth"  # the topic whose subscriber the lockstep simulator waits for
+GATE_SETTLE_S = 0.5  # after the recorder's readers matched: time for the publishers to match them too
 METADATA_VERSION = 8  # rosbag2 bag information format (Jazzy reads 1..9)
 SEPARATOR = "=" * 80
 
@@ -332,25 +336,26 @@ def message_class(type_name: str):
 
 
 def make_node_class():
-    from fpr_control.ros_interface import CONTROL_QOS
+    from fpr_control.ros_interface import CONTROL_QOS, declare
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     class RecorderNode(Node):
         def __init__(self, **kwargs) -> None:
             super().__init__("recorder", **kwargs)
-            output = self.declare_parameter("output", "").value
-            entries = self.declare_parameter("topics", [f"{n}:{t}" for n, t in DEFAULT_TOPICS.items()]).value
-            self.queue_depth = int(self.declare_parameter("queue_depth", 1000).value)
-            compression = self.declare_parameter("compression", "zstd").value
-            overwrite = bool(self.declare_parameter("overwrite", False).value)
-            self.match_timeout = float(self.declare_parameter("match_timeout_s", 10.0).value)
+            output = declare(self, "output", "", "recording folder (required; must not hold files unless overwrite)")
+            entries = declare(self, "topics", [f"{n}:{t}" for n, t in DEFAULT_TOPICS.items()],
+                              "topics to record: 'name' (type discovered) or 'name:pkg/msg/Type'")
+            self.queue_depth = declare(self, "queue_depth", 1000, "messages buffered per topic while the recorder "
+                                       "catches up", 1, 1_000_000)
+            compression = declare(self, "compression", "zstd", "chunk compression: zstd, lz4 or none")
+            overwrite = declare(self, "overwrite", False, "replace a recording already in the output folder")
+            self.match_timeout = declare(self, "match_timeout_s", 10.0, f"seconds to wait, before subscribing to "
+                                         f"{GATE_TOPIC}, for the other control topics to match a publisher (0: "
+                                         "subscribe to everything at once)", 0.0, 3600.0)
             if not output:
                 raise RecorderError("parameter 'output' (the recording folder) is required")
-            if not 1 <= self.queue_depth <= 1_000_000:
-                raise RecorderError(f"queue_depth {self.queue_depth} outside [1, 1000000]")
-            if not 0.0 <= self.match_timeout <= 3600.0:
-                raise RecorderError(f"match_timeout_s {self.match_timeout} outside [0, 3600]")
             self.wanted = parse_topics(entries)
             for name, type_name in self.wanted.items():
                 if type_name:
@@ -368,11 +373,14 @@ def make_node_class():
             for name, type_name in self.wanted.items():
                 if type_name and not self.held_back(name):
                     self.subscribe(name, type_name)
+            steady = Clock(clock_type=ClockType.STEADY_TIME)  # not /clock: it starts only after the gate opens
             if self.gated:
+                self.bag.add_topic(GATE_TOPIC, self.wanted[GATE_TOPIC])  # listed even if the gate never opens
                 self.gate_deadline = time.monotonic() + self.match_timeout
-                self.gate_timer = self.create_timer(0.02, self.open_gate)
+                self.matched_since: float | None = None
+                self.gate_timer = self.create_timer(0.02, self.open_gate, clock=steady)
             if not all(name in self.subscriptions_by_topic or self.held_back(name) for name in self.wanted):
-                self.discovery_timer = self.create_timer(0.5, self.discover)
+                self.discovery_timer = self.create_timer(0.5, self.discover, clock=steady)
             self.get_logger().info(f"recording {len(self.wanted)} topics to {self.bag.folder / self.bag.file_name}")
 
         def subscribe(self, name: str, type_name: str, best_effort: bool = False) -> None:
@@ -395,12 +403,20 @@ def make_node_class():
             return self.gated and name == GATE_TOPIC and name not in self.subscriptions_by_topic
 
         def open_gate(self) -> None:
-            """Subscribe to GATE_TOPIC once every other control topic has a matched publisher (or on timeout)."""
+            """Subscribe to GATE_TOPIC GATE_SETTLE_S after every other control topic has a matched publisher, or
+            on timeout. (Control topics are all in KNOWN_TYPES, so they are subscribed from the start.)"""
             unmatched = [name for name, subscription in self.subscriptions_by_topic.items()
                          if name in CONTROL_TOPICS and subscription is not None
                          and subscription.get_publisher_count() == 0]
-            if unmatched and time.monotonic() < self.gate_deadline:
-                return
+            now = time.monotonic()
+            if unmatched:
+                self.matched_since = None
+                if now < self.gate_deadline:
+                    return
+            else:
+                self.matched_since = self.matched_since or now
+                if now - self.matched_since < GATE_SETTLE_S:
+                    return
             self.destroy_timer(self.gate_timer)
             if unmatched:
                 self.get_logger().warning(f"no publisher matched on {', '.join(unmatched)} within "
@@ -454,6 +470,7 @@ def make_node_class():
 
 def main(args=None) -> int:
     import rclpy
+    from fpr_control.parameters import ParameterError
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -466,7 +483,7 @@ def main(args=None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     try:
         node = make_node_class()()
-    except RecorderError as error:
+    except (RecorderError, ParameterError) as error:
         print(f"recorder: refusing to start: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

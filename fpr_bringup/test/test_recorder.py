@@ -199,11 +199,11 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
             assert message.publish_time == step_ns  # header stamp (sim time), not the receive time
 
 
-def wait_for(condition, recorder: subprocess.Popen, what: str, timeout: float = 30.0) -> float:
-    """Seconds until condition() holds; fails if the recorder exits or the timeout passes."""
+def wait_for(condition, recorder: subprocess.Popen | None, what: str, timeout: float = 30.0) -> float:
+    """Seconds until condition() holds; fails if the recorder (when given) exits or the timeout passes."""
     start = time.monotonic()
     while not condition():
-        assert recorder.poll() is None, recorder.communicate()
+        assert recorder is None or recorder.poll() is None, recorder.communicate()
         assert time.monotonic() - start < timeout, f"{what}: not within {timeout} s"
         time.sleep(0.02)
     return time.monotonic() - start
@@ -211,26 +211,36 @@ def wait_for(condition, recorder: subprocess.Popen, what: str, timeout: float = 
 
 @pytest.mark.timeout(120)
 def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publishers(tmp_path, ros_context):
-    """The lockstep simulator starts on the truth subscriber: no other control topic may still be unmatched."""
+    """The lockstep simulator starts on the truth subscriber: no other control topic may still be unmatched.
+
+    The patient recorder runs on simulated time with no /clock at all (the simulator publishes it
+    only once the lockstep has started): its gate must run on the steady clock.
+    """
     import rclpy
     from fpr_control.ros_interface import CONTROL_QOS
     from fpr_msgs.msg import PassiveReference, RobotState
 
-    topics = ("/fpr/state_truth", "/fpr/reference")
+    from fpr_bringup.recorder_node import GATE_SETTLE_S, read_metadata
+
     node = rclpy.create_node("recorder_gate_test", context=ros_context)
-    patient = start_recorder(tmp_path / "patient", topics, "-p", "match_timeout_s:=60.0")
+    patient = start_recorder(tmp_path / "patient", ("/fpr/state_truth", "/fpr/reference"),
+                             "-p", "match_timeout_s:=60", "-p", "use_sim_time:=true")
     try:
         truth = node.create_publisher(RobotState, "/fpr/state_truth", CONTROL_QOS)
         wait_for(lambda: node.count_subscribers("/fpr/reference") > 0, patient, "the recorder's reference reader")
         time.sleep(1.0)
         assert truth.get_subscription_count() == 0, "ground truth taken before /fpr/reference had a publisher"
         reference = node.create_publisher(PassiveReference, "/fpr/reference", CONTROL_QOS)
-        wait_for(lambda: truth.get_subscription_count() > 0, patient, "the truth subscription after the match")
+        waited = wait_for(lambda: truth.get_subscription_count() > 0, patient, "the truth subscription after the match")
+        assert waited >= GATE_SETTLE_S  # the publishers' side of the match gets its time
         assert reference.get_subscription_count() == 1
     finally:
         code, output = stop(patient)
     assert code == 0 and "no publisher matched" not in output, output
+    assert {t["topic_metadata"]["name"] for t in read_metadata(tmp_path / "patient")["topics_with_message_count"]} \
+        == {"/fpr/state_truth", "/fpr/reference"}
 
+    wait_for(lambda: truth.get_subscription_count() == 0, None, "the patient recorder's truth reader to go")
     hasty = start_recorder(tmp_path / "hasty", ("/fpr/state_truth", "/drone1/command"), "-p", "match_timeout_s:=0.5")
     try:
         wait_for(lambda: truth.get_subscription_count() > 0, hasty, "the truth subscription after the timeout")
@@ -239,6 +249,18 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
         node.destroy_node()
     assert code == 0, output
     assert "no publisher matched on /drone1/command within 0.5 s" in output, output
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("setting, named", [("queue_depth:=deep", "queue_depth"),
+                                            ("match_timeout_s:=-1.0", "match_timeout_s")])
+def test_recorder_refuses_a_bad_parameter_in_one_line(tmp_path, setting, named):
+    process = subprocess.run([recorder_executable(), "--ros-args", "-p", f"output:={tmp_path / 'bag'}",
+                              "-p", setting], capture_output=True, text=True, timeout=50)
+    assert process.returncode == 2, process.stderr
+    assert process.stderr.strip().splitlines()[-1].startswith("recorder: refusing to start: parameter "
+                                                              f"'{named}'"), process.stderr
+    assert "Traceback" not in process.stderr and not (tmp_path / "bag").exists()
 
 
 @pytest.mark.timeout(60)
