@@ -56,6 +56,29 @@ def test_every_node_refuses_a_bad_parameter_file_naming_the_key(tmp_path, node, 
     assert "Traceback" not in result.stderr
 
 
+@pytest.mark.timeout(90)
+def test_a_float_parameter_takes_an_integer_and_refuses_a_word_in_one_line():
+    """`-p command_timeout_s:=2` is what users type: it means 2.0, not a crash on rclpy's type check."""
+    process = start("simulator", "-p", "command_timeout_s:=2", "-p", "lockstep:=true")
+    try:
+        deadline = time.monotonic() + 60
+        lines = []
+        while time.monotonic() < deadline and process.poll() is None:
+            lines.append(process.stdout.readline())
+            if "simulator ready" in lines[-1]:
+                break
+    finally:
+        output = "".join(lines) + stop(process)
+    assert "simulator ready" in output and "Traceback" not in output, output
+    result = subprocess.run([str(EXECUTABLES["simulator"]), "--ros-args", "--params-file",
+                             str(config_path("params.yaml")), "-p", "command_timeout_s:=two"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert result.stderr.strip().splitlines()[-1] == ("SimulatorNode: refusing to start: parameter "
+                                                      "'command_timeout_s' = 'two' refused: expected a number in "
+                                                      "[0.01, 60.0]"), result.stderr[-2000:]
+
+
 def start(executable: str, *args: str) -> subprocess.Popen:
     return subprocess.Popen([str(EXECUTABLES[executable]), "--ros-args", "--params-file",
                              str(config_path("params.yaml")), *args],

@@ -77,13 +77,28 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
 
 def declare(node: Node, name: str, default, description: str, low: float | None = None,
             high: float | None = None):
-    """Declare one node-specific parameter with a description (and a range for numbers); returns its value."""
-    descriptor = ParameterDescriptor(description=description)
+    """Declare one node-specific parameter with a description (and a range for numbers); returns its value.
+
+    A float parameter also takes an integer (`-p command_timeout_s:=2`), as a float. A value of
+    another type or out of range raises ParameterError naming the parameter and what it accepts.
+    """
+    is_float = isinstance(default, float)
+    descriptor = ParameterDescriptor(description=description, dynamic_typing=is_float)
     if low is not None and high is not None:
         descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
-    value = node.declare_parameter(name, default, descriptor).value
+    kind = ("a number" if is_float else "an integer" if isinstance(default, int) and not isinstance(default, bool)
+            else f"a {type(default).__name__}")
+    expected = f"{kind} in [{low}, {high}]" if low is not None and high is not None else kind
+    try:
+        value = node.declare_parameter(name, default, descriptor).value
+    except (InvalidParameterValueException, InvalidParameterTypeException) as error:
+        raise ParameterError(f"parameter '{name}' refused: expected {expected} ({error})") from error
+    if is_float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"parameter '{name}' = {value!r} refused: expected {expected}")
+        value = float(value)
     if low is not None and high is not None and not (low <= value <= high):
-        raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected a number in [{low}, {high}]")
+        raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected {expected}")
     return value
 
 
