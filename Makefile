@@ -33,7 +33,7 @@ test: setup
 
 test-bounds: setup
 	$(ENV) NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(ROOT)/build/numba-boundscheck \
-	  python -m pytest $(TEST_DIRS) -m "not ros" -p no:cacheprovider $(PYTEST_ARGS)
+	  python -m pytest $(TEST_DIRS) -p no:cacheprovider $(PYTEST_ARGS) -m "not ros"  # last -m wins: never ROS
 
 demo: setup
 	$(ENV) "$(ROOT)/install/fpr_bringup/lib/fpr_bringup/fpr-demo" $(DEMO_ARGS)

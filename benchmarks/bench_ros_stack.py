@@ -53,10 +53,13 @@ def multi_process(steps: int) -> dict:
         while ("state", steps) not in seen and time.monotonic() < deadline and not stack.check():
             executor.spin_once(timeout_sec=0.05)
             if not cpu_start and ("state", mark) in seen:
-                pids = {**stack.pids, "latency probe (this process)": os.getpid()}
+                pids = {**stack.pids, "latency probe + launcher (this process)": os.getpid()}
                 cpu_start = {label: cpu_seconds(pid) for label, pid in pids.items()}
-        cpu_per_step = {label: (cpu_seconds(pids[label]) - start) / (steps - mark)
-                        for label, start in cpu_start.items()}
+        try:
+            cpu_per_step = {label: (cpu_seconds(pids[label]) - start) / (steps - mark)
+                            for label, start in cpu_start.items()}
+        except FileNotFoundError:  # a node exited early: no CPU figures
+            cpu_per_step = {}
     probe.destroy_node()
     rclpy.try_shutdown()
     first = min(k for (kind, k) in seen if kind == "state")

@@ -70,9 +70,9 @@ def main() -> None:
 
     from fpr_control.ros_interface import CONTROL_QOS
 
-    other = subprocess.Popen([sys.executable, __file__, "--subscriber"])
     rclpy.init()
     node = rclpy.create_node("wake_cost_publisher")
+    other = subprocess.Popen([sys.executable, __file__, "--subscriber"])
     try:
         publisher = node.create_publisher(RobotState, TOPIC, CONTROL_QOS)
         deadline = time.monotonic() + 30.0

@@ -53,6 +53,8 @@ for angles in (one, three, grid):
 leg_tip_positions(np.zeros((2, 9)), params)
 blend(np.linspace(0.0, 1.0, 3), 4)
 loop.mission.evaluate(np.linspace(0.0, 1.0, 3), order=2)
-removed = prune_stale_caches()
-print(f"[fpr setup] compiled kernels ready in {time.perf_counter() - start:.1f} s"
-      + (f"; removed {len(removed)} cache folder(s) of older sources" if removed else ""))
+try:
+    pruned = f"; removed {len(removed)} cache folder(s) of older sources" if (removed := prune_stale_caches()) else ""
+except OSError as error:  # housekeeping: never fails the set-up
+    pruned = f"; old caches not pruned ({error})"
+print(f"[fpr setup] compiled kernels ready in {time.perf_counter() - start:.1f} s{pruned}")

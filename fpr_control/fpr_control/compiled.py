@@ -41,17 +41,39 @@ def _sources_digest() -> str:
 _CACHE_ROOT = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
     os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "fpr")
 numba.config.CACHE_DIR = os.path.join(_CACHE_ROOT, f"numba-{_sources_digest()}")
+LAST_USE_STAMP = ".last_use"  # touched by every process that imports this module: loading a cache writes nothing
+
+
+def _stamp_use(folder: str) -> None:
+    try:
+        os.makedirs(folder, exist_ok=True)
+        Path(folder, LAST_USE_STAMP).touch()
+    except OSError:
+        pass  # a read-only cache still works; only prune_stale_caches' idea of "recent" suffers
+
+
+_stamp_use(numba.config.CACHE_DIR)
 
 
 def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _CACHE_ROOT,
                        current: str | None = None) -> list[Path]:
     """Remove the cache folders of other sources, but the `keep` most recently used ones and any used within
-    `min_idle_s` (another checkout may be running from it); the current folder always stays. Returns the removed."""
+    `min_idle_s` (another checkout may be running from it); the current folder always stays. Returns the removed.
+
+    Last use: the folder's LAST_USE_STAMP, else its newest file. A folder whose files vanish while
+    it is read (another process pruning or writing) counts as in use."""
     current = Path(current or numba.config.CACHE_DIR)
     now = time.time()
 
     def last_use(folder: Path) -> float:
-        return max((entry.stat().st_mtime for entry in folder.rglob("*")), default=folder.stat().st_mtime)
+        try:
+            return (folder / LAST_USE_STAMP).stat().st_mtime
+        except OSError:
+            pass
+        try:
+            return max((entry.stat().st_mtime for entry in folder.rglob("*")), default=folder.stat().st_mtime)
+        except OSError:
+            return now
 
     others = sorted((folder for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current),
                     key=last_use, reverse=True)
@@ -59,6 +81,7 @@ def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _C
     for folder in removed:
         shutil.rmtree(folder, ignore_errors=True)
     return removed
+
 
 # error_model="numpy": a division by zero gives inf/nan as in numpy instead of raising, so the
 # kernels keep the numpy semantics that the callers' finiteness checks rely on. The GIL is kept:

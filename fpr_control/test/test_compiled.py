@@ -4,17 +4,22 @@ from __future__ import annotations
 import os
 import time
 
-from fpr_control.compiled import prune_stale_caches
+from fpr_control.compiled import LAST_USE_STAMP, prune_stale_caches
 
 
-def make_cache(root, name: str, age_s: float) -> None:
+def make_cache(root, name: str, age_s: float, used_s: float | None = None) -> None:
+    """A cache folder written age_s ago, and last used (stamp file) used_s ago when given."""
     folder = root / name
     (folder / "sub").mkdir(parents=True)
     index = folder / "sub" / "kernel.nbi"
     index.write_bytes(b"x")
-    stamp = time.time() - age_s
-    for path in (index, folder / "sub", folder):
-        os.utime(path, (stamp, stamp))
+    paths = [index, folder / "sub", folder]
+    if used_s is not None:
+        stamp = folder / LAST_USE_STAMP
+        stamp.touch()
+        os.utime(stamp, (time.time() - used_s,) * 2)
+    for path in paths:
+        os.utime(path, (time.time() - age_s,) * 2)
 
 
 def test_prune_keeps_the_current_the_most_recent_and_the_recently_used(tmp_path):
@@ -23,6 +28,7 @@ def test_prune_keeps_the_current_the_most_recent_and_the_recently_used(tmp_path)
             "numba-d": 4 * days, "numba-e": 5 * days, "numba-busy": 600.0}
     for name, age in ages.items():
         make_cache(tmp_path, name, age)
+    make_cache(tmp_path, "numba-loaded", 9 * days, used_s=1200.0)  # compiled long ago, loaded 20 min ago
     (tmp_path / "unrelated").mkdir()
     current = str(tmp_path / "numba-current")
 
@@ -31,8 +37,8 @@ def test_prune_keeps_the_current_the_most_recent_and_the_recently_used(tmp_path)
         assert all(not path.exists() for path in removed)
         return sorted(path.name for path in removed)
 
-    # by last use: busy (10 min ago), a, b, c, d, e; the current one, 30 days old, never counts
-    assert prune(keep=2, min_idle_s=3600.0) == ["numba-b", "numba-c", "numba-d", "numba-e"]
-    assert prune(keep=0, min_idle_s=3600.0) == ["numba-a"]  # busy: used within the hour
-    assert prune(keep=0, min_idle_s=0.0) == ["numba-busy"]
+    # by last use: busy (10 min ago), loaded (20 min), a, b, c, d, e; the current one (30 days) never counts
+    assert prune(keep=3, min_idle_s=3600.0) == ["numba-b", "numba-c", "numba-d", "numba-e"]
+    assert prune(keep=0, min_idle_s=3600.0) == ["numba-a"]  # busy and loaded: used within the hour
+    assert prune(keep=0, min_idle_s=0.0) == ["numba-busy", "numba-loaded"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["numba-current", "unrelated"]
