@@ -79,6 +79,46 @@ def test_a_float_parameter_takes_an_integer_and_refuses_a_word_in_one_line():
                                                       "[0.01, 60.0]"), result.stderr[-2000:]
 
 
+HUNG_TEARDOWN_NODE = """
+import sys, time
+from rclpy.node import Node
+from fpr_control.ros_interface import run_node
+
+class HungTeardown(Node):
+    def __init__(self):
+        super().__init__("hung_teardown")
+        print("ready", flush=True)
+
+    def destroy_node(self):
+        time.sleep(60.0)  # a teardown that never finishes, as rclpy's has been seen to
+
+sys.exit(run_node(HungTeardown))
+"""
+
+
+@pytest.mark.timeout(90)
+def test_a_node_whose_teardown_hangs_still_exits_soon_after_sigint():
+    import sys
+
+    from fpr_control.ros_interface import SHUTDOWN_GRACE_S
+
+    process = subprocess.Popen([sys.executable, "-c", HUNG_TEARDOWN_NODE], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().strip() == "ready", process.stderr.read()
+        time.sleep(0.5)
+        signalled = time.monotonic()
+        process.send_signal(signal.SIGINT)
+        code = process.wait(timeout=SHUTDOWN_GRACE_S + 20.0)
+        took = time.monotonic() - signalled
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert code == 0
+    assert SHUTDOWN_GRACE_S <= took < SHUTDOWN_GRACE_S + 10.0
+    assert f"HungTeardown: shutdown still running {SHUTDOWN_GRACE_S:g} s after the signal" in process.stderr.read()
+
+
 def start(executable: str, *args: str) -> subprocess.Popen:
     return subprocess.Popen([str(EXECUTABLES[executable]), "--ros-args", "--params-file",
                              str(config_path("params.yaml")), *args],

@@ -9,6 +9,7 @@ Diagnostics and status use the default QoS at low rate.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import threading
@@ -181,11 +182,21 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     handlers shut the context down at once, in the middle of whatever callback is running, which
     then fails on an invalid context (exit 1 instead of a clean 0). `background(node)` may return
     further executors (with their nodes added) to spin in daemon threads, e.g. for blocking services.
+    A teardown (rclpy, DDS) still running SHUTDOWN_GRACE_S after the signal is cut short: the
+    process says so on stderr and exits 0, rather than wait for a launcher's SIGKILL.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
+
+    def on_signal(*_) -> None:
+        if not stop.is_set():
+            stop.set()
+            watchdog = threading.Timer(SHUTDOWN_GRACE_S, _exit_after_hung_teardown, args=(node_class.__name__,))
+            watchdog.daemon = True  # a teardown that finishes in time exits at once
+            watchdog.start()
+
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+        signal.signal(signum, on_signal)
     try:
         node = node_class()
     except refusals as error:
@@ -212,6 +223,15 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
             thread.join(timeout=2.0)
         rclpy.try_shutdown()
     return 0
+
+
+SHUTDOWN_GRACE_S = 5.0  # below fpr-launch's default SIGINT grace (10 s)
+
+
+def _exit_after_hung_teardown(name: str) -> None:
+    print(f"{name}: shutdown still running {SHUTDOWN_GRACE_S:g} s after the signal (rclpy/DDS teardown); "
+          "exiting without it", file=sys.stderr, flush=True)
+    os._exit(0)
 
 
 def _spin_quietly(executor) -> None:
