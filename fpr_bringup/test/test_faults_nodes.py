@@ -97,7 +97,7 @@ sys.exit(run_node(HungTeardown))
 
 
 @pytest.mark.timeout(90)
-def test_a_node_whose_teardown_hangs_still_exits_soon_after_sigint():
+def test_a_node_whose_teardown_hangs_exits_soon_after_sigint_showing_where():
     import sys
 
     from fpr_control.ros_interface import SHUTDOWN_GRACE_S
@@ -114,9 +114,10 @@ def test_a_node_whose_teardown_hangs_still_exits_soon_after_sigint():
     finally:
         if process.poll() is None:
             process.kill()
-    assert code == 0
+    assert code == 1  # faulthandler's exit: no clean teardown
     assert SHUTDOWN_GRACE_S <= took < SHUTDOWN_GRACE_S + 10.0
-    assert f"HungTeardown: shutdown still running {SHUTDOWN_GRACE_S:g} s after the signal" in process.stderr.read()
+    error = process.stderr.read()
+    assert error.startswith("Timeout (0:00:0") and "in destroy_node" in error, error  # where it hung
 
 
 def start(executable: str, *args: str) -> subprocess.Popen:

@@ -8,8 +8,8 @@ Diagnostics and status use the default QoS at low rate.
 """
 from __future__ import annotations
 
+import faulthandler
 import math
-import os
 import signal
 import sys
 import threading
@@ -182,8 +182,10 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     handlers shut the context down at once, in the middle of whatever callback is running, which
     then fails on an invalid context (exit 1 instead of a clean 0). `background(node)` may return
     further executors (with their nodes added) to spin in daemon threads, e.g. for blocking services.
-    A teardown (rclpy, DDS) still running SHUTDOWN_GRACE_S after the signal is cut short: the
-    process says so on stderr and exits 0, rather than wait for a launcher's SIGKILL.
+    A teardown (rclpy, DDS) still running SHUTDOWN_GRACE_S after the signal is cut short by
+    faulthandler's watchdog, a C thread that needs no GIL (a hang there may hold it): the process
+    prints every thread's traceback on stderr, to show where it hung, and exits 1, rather than
+    wait for a launcher's SIGKILL.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -191,9 +193,7 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     def on_signal(*_) -> None:
         if not stop.is_set():
             stop.set()
-            watchdog = threading.Timer(SHUTDOWN_GRACE_S, _exit_after_hung_teardown, args=(node_class.__name__,))
-            watchdog.daemon = True  # a teardown that finishes in time exits at once
-            watchdog.start()
+            faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
 
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, on_signal)
@@ -226,12 +226,6 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
 
 
 SHUTDOWN_GRACE_S = 5.0  # below fpr-launch's default SIGINT grace (10 s)
-
-
-def _exit_after_hung_teardown(name: str) -> None:
-    print(f"{name}: shutdown still running {SHUTDOWN_GRACE_S:g} s after the signal (rclpy/DDS teardown); "
-          "exiting without it", file=sys.stderr, flush=True)
-    os._exit(0)
 
 
 def _spin_quietly(executor) -> None:
