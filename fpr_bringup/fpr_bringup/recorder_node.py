@@ -379,7 +379,7 @@ def make_node_class():
                 self.gate_deadline = time.monotonic() + self.match_timeout
                 self.matched_since: float | None = None
                 self.gate_timer = self.create_timer(0.02, self.open_gate, clock=steady)
-            if not all(name in self.subscriptions_by_topic or self.held_back(name) for name in self.wanted):
+            if not self.all_typed_topics_subscribed():
                 self.discovery_timer = self.create_timer(0.5, self.discover, clock=steady)
             self.get_logger().info(f"recording {len(self.wanted)} topics to {self.bag.folder / self.bag.file_name}")
 
@@ -401,6 +401,10 @@ def make_node_class():
 
         def held_back(self, name: str) -> bool:
             return self.gated and name == GATE_TOPIC and name not in self.subscriptions_by_topic
+
+        def all_typed_topics_subscribed(self) -> bool:
+            """Every wanted topic subscribed (or given up on), but the held-back gate topic: discovery is done."""
+            return all(name in self.subscriptions_by_topic or self.held_back(name) for name in self.wanted)
 
         def open_gate(self) -> None:
             """Subscribe to GATE_TOPIC GATE_SETTLE_S after every other control topic has a matched publisher, or
@@ -442,7 +446,7 @@ def make_node_class():
                     self.get_logger().error(f"cannot record {name}: {error}")
                     self.wanted[name] = type_name
                     self.subscriptions_by_topic[name] = None
-            if all(name in self.subscriptions_by_topic or self.held_back(name) for name in self.wanted):
+            if self.all_typed_topics_subscribed():
                 self.destroy_timer(self.discovery_timer)
 
         def on_message(self, topic: str, data: bytes) -> None:

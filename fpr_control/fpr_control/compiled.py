@@ -75,9 +75,9 @@ def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _C
         except OSError:
             return now
 
-    others = sorted((folder for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current),
-                    key=last_use, reverse=True)
-    removed = [folder for folder in others[keep:] if now - last_use(folder) > min_idle_s]
+    uses = {folder: last_use(folder) for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current}
+    by_recency = sorted(uses, key=uses.get, reverse=True)
+    removed = [folder for folder in by_recency[keep:] if now - uses[folder] > min_idle_s]
     for folder in removed:
         shutil.rmtree(folder, ignore_errors=True)
     return removed

@@ -174,6 +174,9 @@ def make_executor():
         return SingleThreadedExecutor()
 
 
+SHUTDOWN_GRACE_S = 5.0  # below fpr-launch's default SIGINT grace (10 s)
+
+
 def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None,
              background=None) -> int:
     """Build and spin one node; a configuration error (`refusals`) exits 2 with one clear line, before any output.
@@ -223,9 +226,6 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
             thread.join(timeout=2.0)
         rclpy.try_shutdown()
     return 0
-
-
-SHUTDOWN_GRACE_S = 5.0  # below fpr-launch's default SIGINT grace (10 s)
 
 
 def _spin_quietly(executor) -> None:
