@@ -580,7 +580,8 @@ class MavlinkBridgeNode(Node):
             "local_address": status.local_address, "peer_address": status.peer_address or "none",
             "datagrams_received": link.datagrams_received, "messages_accepted": link.messages_accepted,
             "rejected_wrong_source": link.rejected_wrong_source, "rejected_signature": link.rejected_signature,
-            "bad_data": link.bad_data, "messages_sent": link.messages_sent,
+            "bad_data": link.bad_data, "garbage_datagrams": link.garbage_datagrams,
+            "garbage_bytes": link.garbage_bytes, "messages_sent": link.messages_sent,
             "send_skipped_no_peer": link.send_skipped_no_peer, "send_errors": link.send_errors,
             "signing": bool(self.config.vehicles[index - 1].signing_key),
         }

@@ -25,6 +25,12 @@ Connection strings (the pymavlink spellings, UDP only):
 
 The peer address of a ``udpin`` link is learnt only from packets that passed the source-id and
 signing checks, so traffic from another system cannot redirect the link.
+
+Parsing: a UDP datagram carries whole MAVLink frames (PX4's mavlink_main.cpp sends its buffer of
+complete messages per sendto), so each datagram is parsed on its own. Bytes left in pymavlink's
+parser after a datagram (a short or truncated datagram, or a stray frame header) are garbage:
+they are counted (`garbage_datagrams`, `garbage_bytes`) and dropped with the parser state, so they
+cannot swallow the valid frames of the next datagrams, as a stream parser would.
 """
 from __future__ import annotations
 
@@ -162,7 +168,9 @@ class LinkCounters:
     messages_accepted: int = 0
     rejected_wrong_source: int = 0  # another system (or component) id than the configured one
     rejected_signature: int = 0  # unsigned or wrongly signed while a key is set
-    bad_data: int = 0  # corrupt or undecodable packets
+    bad_data: int = 0  # corrupt or undecodable frames (bad CRC, bad prefix bytes, unknown flags)
+    garbage_datagrams: int = 0  # datagrams that ended inside a frame (short, truncated or stray bytes)
+    garbage_bytes: int = 0  # the bytes those datagrams left unparsed, dropped
     messages_sent: int = 0
     send_skipped_no_peer: int = 0  # udpin link that has not heard its vehicle yet
     send_errors: int = 0  # socket refused the datagram (buffer full, unreachable, ...)
@@ -252,7 +260,7 @@ class MavlinkLink:
                 raise
             self._counters.datagrams_received += 1
             from_expected_source = False
-            for message in self.mav.parse_buffer(datagram) or ():
+            for message in self._parse_datagram(datagram):
                 kind = message.get_type()
                 if kind == "BAD_DATA":
                     if getattr(message, "reason", "") != "Invalid signature":  # counted by the callback
@@ -270,6 +278,19 @@ class MavlinkLink:
                 self._peer = sender
         self._counters.messages_accepted += len(accepted)
         return accepted
+
+    def _parse_datagram(self, datagram: bytes) -> list[mavlink2.MAVLink_message]:
+        """The frames of one datagram; what is left in the parser afterwards is counted and dropped."""
+        messages = self.mav.parse_buffer(datagram) or []
+        leftover = self.mav.buf_len()
+        if leftover:
+            self._counters.garbage_datagrams += 1
+            self._counters.garbage_bytes += leftover
+            # The state pymavlink's MAVLink.__init__ starts from: no bytes, waiting for a header.
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        return messages
 
     # -- send --
     def send(self, message: mavlink2.MAVLink_message) -> float | None:

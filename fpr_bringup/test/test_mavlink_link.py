@@ -4,6 +4,7 @@ import socket
 import time
 
 import pytest
+from pymavlink.dialects.v20 import common as mavlink2
 
 from fpr_bringup.mavlink_link import (
     MavlinkLink,
@@ -150,6 +151,44 @@ def test_garbage_datagrams_are_counted_not_raised(links):
     assert wait_until(lambda: bridge.counters().datagrams_received == 2, 2.0, poll=bridge.poll)
     assert bridge.counters().messages_accepted == 0
     assert bridge.peer_address is None
+
+
+def heartbeat_frame(system_id=1):
+    """One packed HEARTBEAT frame from `system_id`, as bytes (pymavlink's own packing, not the link's)."""
+    sender = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=1)
+    return bytes(sender.heartbeat_encode(2, 12, 0, 0, 3).pack(sender))
+
+
+FRAME = heartbeat_frame()
+
+
+# (name, datagrams sent in this order, valid frames among them, datagrams and bytes the parser drops as garbage)
+DATAGRAM_CASES = [
+    *[(f"{n}-byte frame start, then a frame", [FRAME[:n], FRAME], 1, 1, n) for n in range(1, len(FRAME))],
+    *[(f"{n} magic bytes, then a frame", [b"\xfd" * n, FRAME], 1, 1, n) for n in (1, 2, 3, 5, 13)],
+    ("truncated frame, then a frame", [FRAME[:-1], FRAME], 1, 1, len(FRAME) - 1),
+    ("garbage prefix and a frame in one datagram", [b"\x01\x02\x03" + FRAME], 1, 0, 0),
+    ("a frame with a stray header after it, then a frame", [FRAME + FRAME[:4], FRAME], 2, 1, 4),
+    ("two frames in one datagram", [FRAME + FRAME], 2, 0, 0),
+    ("five short datagrams, then five frames", [FRAME[:2]] * 5 + [FRAME] * 5, 5, 5, 10),
+]
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("datagrams", "frames", "garbage_datagrams", "garbage_bytes"),
+                         [case[1:] for case in DATAGRAM_CASES], ids=[case[0] for case in DATAGRAM_CASES])
+def test_each_datagram_is_parsed_on_its_own(links, datagrams, frames, garbage_datagrams, garbage_bytes):
+    bridge = links(listening_link)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
+        for datagram in datagrams:
+            raw.sendto(datagram, bridge.local_address)
+    received = []
+    assert wait_until(lambda: bridge.counters().datagrams_received == len(datagrams), 2.0,
+                      poll=lambda: received.extend(bridge.poll()))
+    assert [message.get_type() for message in received] == ["HEARTBEAT"] * frames
+    counters = bridge.counters()
+    assert (counters.garbage_datagrams, counters.garbage_bytes) == (garbage_datagrams, garbage_bytes)
+    assert bridge.peer_address is not None
 
 
 @pytest.mark.parametrize(("vehicle_key", "accepted"), [(KEY, True), (None, False), (OTHER_KEY, False)])
