@@ -34,7 +34,7 @@ q = loop.mission.start
 model.dynamics(q, np.zeros(9))
 model.jacobian(q)
 one, three, grid = np.zeros(3), np.zeros((3, 3)), np.full((2, 2, 3), -0.5)
-AttitudeController(params).update(one, one, np.array([0.0, 0.0, 20.0]), one, one, one)
+AttitudeController(params, drones=1).update(one, one, np.array([0.0, 0.0, 20.0]), one, one, one)
 AttitudeController(params).update(three, three, np.full((3, 3), 20.0), three, three, three)
 for angles in (one, three, grid):
     bryant_angles(bryant_rotation(angles))

@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="mission YAML (default: fpr_bringup/config/mission_paper.yaml)")
     parser.add_argument("--params", type=Path, default=None,
                         help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
+    parser.add_argument("--plant-params", type=Path, default=None, metavar="FILE",
+                        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
+                             "drag, noise) where it differs from the controllers' model; the simulator only")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
     parser.add_argument("--no-record", action="store_true",
                         help="run without the recorder (progress and real-time factor only, no report)")
@@ -128,18 +131,20 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.duration is not None and not args.duration > 0:
         parser.error("--duration must be positive")
-    for option, path in (("--params", args.params), ("--mission", args.mission)):
+    for option, path in (("--params", args.params), ("--mission", args.mission), ("--plant-params", args.plant_params)):
         if path is not None and not path.is_file():
             parser.error(f"{option}: no such file: {path}")
 
     from fpr_control.config_files import config_path
-    from fpr_control.parameters import ParameterError, RobotParameters
+    from fpr_control.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters
     from fpr_control.trajectory import Mission, MissionError
     from fpr_sim import report
 
     try:
         params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
+        overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
+        plant_parameters(params, overrides)   # refuse a bad combination before starting anything
     except (ParameterError, MissionError, FileNotFoundError) as error:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return 2
@@ -153,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return 2
     limit = args.duration if args.duration is not None else mission.duration
-    options = StackOptions(mission=str(args.mission or ""), seed=args.seed, noise=True, drag=True, lockstep=True,
+    options = StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed, noise=True, drag=True, lockstep=True,
                            record="" if args.no_record else str(recording),
                            record_topics=() if args.no_record else record_topics(args.lean_recording), monitored=True)
     nodes = options.nodes(args.params)
@@ -237,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(steps) < 2:
             return 1
     real_time_factor = recorded_real_time_factor(messages, params.dt)
-    summary = report.summarise(record, args.seed, real_time_factor)
+    summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     path = report.write_summary(summary, out)
     plots = [] if args.no_plots else report.plot(record, out)
     print(report.table(summary))

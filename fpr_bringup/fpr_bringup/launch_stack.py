@@ -428,6 +428,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--mission", type=Path, default=None,
                         help="mission YAML for the simulator's start and the passive controller "
                              "(default: fpr_bringup/config/mission_paper.yaml)")
+    parser.add_argument("--plant-params", type=Path, default=None, metavar="FILE",
+                        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
+                             "drag, noise) where it differs from the controllers' model; the simulator only")
     parser.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
     parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
@@ -450,7 +453,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def options_from_args(args: argparse.Namespace) -> StackOptions:
-    return StackOptions(mission=str(args.mission) if args.mission else "", seed=args.seed, noise=not args.no_noise,
+    return StackOptions(mission=str(args.mission) if args.mission else "",
+                        plant_params=str(args.plant_params) if args.plant_params else "", seed=args.seed,
+                        noise=not args.no_noise,
                         drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
                         record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
                         log_level=args.log_level, monitored=args.duration is not None or args.until_done)
@@ -463,7 +468,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--duration must be positive")
     if args.max_steps < 0:
         parser.error("--max-steps must be >= 0")
-    for option, path in (("--params", args.params), ("--mission", args.mission)):
+    for option, path in (("--params", args.params), ("--mission", args.mission), ("--plant-params", args.plant_params)):
         if path is not None and not path.is_file():
             parser.error(f"{option}: no such file: {path}")
     if args.record is not None and args.record.exists():

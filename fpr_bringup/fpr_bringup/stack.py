@@ -9,7 +9,7 @@ The stack:
 
 | label                        | package      | executable          | namespace | extra parameters            |
 |------------------------------|--------------|---------------------|-----------|-----------------------------|
-| `simulator`                  | fpr_sim      | simulator           | /         | lockstep, seed, mission_file, max_steps |
+| `simulator`                  | fpr_sim      | simulator           | /         | lockstep, seed, mission_file, max_steps, plant_params_file |
 | `passive_controller`         | fpr_control  | passive_controller  | /         | mission_file                |
 | `drone1/attitude_controller` | fpr_control  | attitude_controller | /drone1   | drone_index: 1              |
 | `drone2/attitude_controller` | fpr_control  | attitude_controller | /drone2   | drone_index: 2              |
@@ -73,6 +73,7 @@ class StackOptions:
     """What a user chooses when starting the stack (the options of `fpr-launch` and the launch arguments)."""
 
     mission: str = ""  # mission YAML for the simulator's start and the passive controller ("" = shipped paper mission)
+    plant_params: str = ""  # partial parameter file: the true world, for the simulator only ("" = the shared file)
     seed: int = 0
     noise: bool = True
     drag: bool = True
@@ -92,13 +93,15 @@ class StackOptions:
             mission = str(Path(self.mission).expanduser().resolve())
             simulator["mission_file"] = mission
             passive["mission_file"] = mission
+        if self.plant_params:
+            simulator["plant_params_file"] = str(Path(self.plant_params).expanduser().resolve())
         if self.record and (not self.record_topics or "/fpr/state_truth" in self.record_topics):
             simulator["min_truth_subscribers"] = 1  # the recorder: lockstep waits for it, the bag holds step 0
         if self.monitored:
             simulator["min_status_subscribers"] = 1  # so the monitor sees the simulated time from step 0
         overrides = {"simulator": simulator, "passive_controller": passive}
-        # Noise and drag are shared parameters: zero turns them off for every node (the
-        # controllers compensate the drag they are told about).
+        # Noise and drag are the world's (disturbance.*): only the simulator reads them; the controllers'
+        # belief of the drag is their own control.drag_model.
         shared: dict[str, Any] = {}
         if not self.noise:
             shared.update({"disturbance.noise_amplitude": 0.0, "disturbance.rate_noise_amplitude": 0.0})

@@ -5,6 +5,17 @@ nu_2  = eta_ddot^d - lambda (eta_dot - eta_dot^d) - Ks sat(sigma / eps)  (37), (
 tau   = the torque giving eta_ddot = nu_2 by eq. (21)                       (34)
 u1    = z_i . t_i^d with the drone's measured attitude                      (30)
 Arrays may hold one drone (shape (3,)) or several (shape (n, 3)); one compiled call serves all.
+
+Beyond the paper (`control.attitude_observer_gain`, 0 gives the paper's law): eq. (21) is exact
+only for a drone whose spherical joint is at its centre of mass. An offset joint, or an inertia
+error, adds an angular acceleration that the switching term Ks sat(sigma / eps) (at most Ks =
+10 rad/s^2, a P gain Ks / eps inside the boundary layer) cannot hold: a 1 cm offset under a
+~20 N leg force is ~0.2 N m, ~15 rad/s^2 on the paper's drone. A disturbance observer
+(`attitude_observer_into`) estimates that acceleration d_a from the measured angle rates and the
+acceleration commanded in the last step, and the torque of eq. (34) is computed for nu_2 - d_a.
+Sizing: the observer's noise is its gain times the rate noise (40 x 1e-2 / sqrt(3) ~ 0.2 rad/s^2,
+~3e-3 N m on the paper's drone), its time constant 1/gain = 25 ms is well inside the sliding
+surface's 1/lambda = 67 ms, and the boundary layer is left as the paper's (no chattering added).
 """
 from __future__ import annotations
 
@@ -33,24 +44,58 @@ def sliding_mode_acceleration_into(error, error_rate, eta_ddot_desired, smc_lamb
 
 
 @kernel
-def attitude_control_into(eta, eta_dot, setpoints, inertia, gains, thrust, torque) -> bool:
+def attitude_observer_into(eta_dot, observer, gain, limit, dt, started):
+    """The estimate d_a of the angle accelerations eq. (21) misses, eta_ddot = nu_2 + d_a, for one drone; observer (3, 3).
+
+    observer = (w, d_a, c): w, the observer's copy of eta_dot; d_a, the estimate; c, the angle
+    acceleration commanded in the last step (nu_2 - d_a, what the torque was computed for).
+    w' = c + d_a, d_a = gain (eta_dot - w): d_a follows the true one with time constant 1/gain.
+    Each component is clamped to +-limit, w held where the bound is met (no windup); gain 0: d_a = 0.
+    """
+    rate, estimate, commanded = observer[0], observer[1], observer[2]
+    if gain <= 0.0:
+        estimate[:] = 0.0
+        return
+    for k in range(3):
+        if started:
+            rate[k] += dt * (commanded[k] + estimate[k])
+        else:
+            rate[k] = eta_dot[k]
+        innovation = gain * (eta_dot[k] - rate[k])
+        if abs(innovation) > limit:
+            innovation = math.copysign(limit, innovation)
+            rate[k] = eta_dot[k] - innovation / gain
+        estimate[k] = innovation
+
+
+# Layout of the attitude controller's constant settings (`gains`), one float array for the kernel.
+_LAMBDA, _KS, _EPS, _MAX_THRUST, _DT, _OBSERVER_GAIN, _OBSERVER_LIMIT = range(7)
+
+
+@kernel
+def attitude_control_into(eta, eta_dot, setpoints, inertia, gains, observer, started, thrust, torque) -> bool:
     """(u1, tau) of drones i = 0..n-1 into thrust (n,) and torque (n, 3).
 
     eta, eta_dot: (n, 3) measured; setpoints: (4, n, 3), the stack t^d, eta^d, eta_dot^d, eta_ddot^d;
-    gains: (lambda, Ks, eps, max_thrust). Returns False, writing nothing, if the shapes disagree.
+    gains: see `_LAMBDA`..; observer (n, 3, 3): each drone's `attitude_observer_into` state, started:
+    whether it holds a previous step. Returns False, writing nothing, if the shapes disagree.
     """
     n = eta.shape[0]
     if (eta.shape[1] != 3 or eta_dot.shape[0] != n or eta_dot.shape[1] != 3 or setpoints.shape[0] != 4
             or setpoints.shape[1] != n or setpoints.shape[2] != 3 or thrust.shape[0] != n or torque.shape[0] != n
-            or torque.shape[1] != 3):
+            or torque.shape[1] != 3 or observer.shape[0] != n or observer.shape[1] != 3 or observer.shape[2] != 3):
         return False
-    smc_lambda, smc_ks, smc_eps, max_thrust = gains[0], gains[1], gains[2], gains[3]
+    smc_lambda, smc_ks, smc_eps, max_thrust = gains[_LAMBDA], gains[_KS], gains[_EPS], gains[_MAX_THRUST]
     error, error_rate, nu2 = np.empty(3), np.empty(3), np.empty(3)
     for i in range(n):
         for k in range(3):
             error[k] = wrapped_angle(eta[i, k] - setpoints[1, i, k])
             error_rate[k] = eta_dot[i, k] - setpoints[2, i, k]
         sliding_mode_acceleration_into(error, error_rate, setpoints[3, i], smc_lambda, smc_ks, smc_eps, nu2)
+        attitude_observer_into(eta_dot[i], observer[i], gains[_OBSERVER_GAIN], gains[_OBSERVER_LIMIT], gains[_DT],
+                               started)
+        nu2 -= observer[i, 1]
+        observer[i, 2] = nu2
         attitude_torque_into(eta[i], eta_dot[i], nu2, inertia, torque[i])
         thrust[i] = min(max(thrust_input_of(setpoints[0, i], eta[i]), 0.0), max_thrust)
     return True
@@ -71,15 +116,30 @@ def sliding_mode_acceleration(error: np.ndarray, error_rate: np.ndarray, eta_ddo
 
 
 class AttitudeController:
-    """Eqs. (30), (34)-(37), (41) for one drone or several at once. Stateless: `reset()` is there for symmetry."""
+    """Eqs. (30), (34)-(37), (41) and the attitude observer for `drones` drones; `reset()` forgets the observer."""
 
-    def __init__(self, params: RobotParameters) -> None:
+    def __init__(self, params: RobotParameters, drones: int = 3) -> None:
         self.params = params
         self.inertia = np.ascontiguousarray(params.drone_inertia_matrix, dtype=float)
-        self.gains = np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust], dtype=float)
+        self.gains = np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust, params.dt,
+                               params.attitude_observer_gain, params.attitude_observer_limit], dtype=float)
+        self.observer = np.zeros((drones, 3, 3))
+        self.started = False
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """Each drone's estimate d_a (drones, 3) of the angle accelerations eq. (21) misses (rad/s^2), a copy."""
+        return self.observer[:, 1].copy()
+
+    @property
+    def disturbance_clamped(self) -> np.ndarray:
+        """Per drone: some component of d_a at its bound (`control.attitude_observer_limit`)."""
+        return np.any(np.abs(self.observer[:, 1]) >= self.params.attitude_observer_limit, axis=1)
 
     def reset(self) -> None:
-        """Nothing to forget: the law uses the current measurement and setpoint only."""
+        """Forget the observer: it restarts from the next measurement."""
+        self.observer[:] = 0.0
+        self.started = False
 
     def update(self, eta: np.ndarray, eta_dot: np.ndarray, thrust_world: np.ndarray, eta_desired: np.ndarray,
                eta_dot_desired: np.ndarray, eta_ddot_desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,7 +162,10 @@ class AttitudeController:
         t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`)."""
         count = len(eta)
         thrust, torque = np.empty(count), np.empty((count, 3))
-        if not attitude_control_into(eta, eta_dot, setpoints, self.inertia, self.gains, thrust, torque):
-            raise ValueError(f"expected eta, eta_dot of shape (n, 3) and setpoints (4, n, 3), got {np.shape(eta)}, "
-                             f"{np.shape(eta_dot)} and {np.shape(setpoints)}")
+        if not attitude_control_into(eta, eta_dot, setpoints, self.inertia, self.gains, self.observer, self.started,
+                                     thrust, torque):
+            raise ValueError(f"expected eta, eta_dot of shape ({len(self.observer)}, 3) and setpoints "
+                             f"(4, {len(self.observer)}, 3), got {np.shape(eta)}, {np.shape(eta_dot)} and "
+                             f"{np.shape(setpoints)}")
+        self.started = True
         return thrust, torque

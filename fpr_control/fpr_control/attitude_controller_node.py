@@ -22,7 +22,7 @@ class AttitudeControllerNode(Node):
         super().__init__("attitude_controller", **node_options)
         self.params = declare_robot_parameters(self)
         self.index = declare(self, "drone_index", 1, "which drone (1, 2 or 3) this controller flies", 1, 3)
-        self.controller = AttitudeController(self.params)
+        self.controller = AttitudeController(self.params, drones=1)
         self.state: tuple[int, np.ndarray, np.ndarray] | None = None
         self.setpoint: tuple[int, AttitudeSetpoint] | None = None
         self.last_answered = -1

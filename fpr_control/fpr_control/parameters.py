@@ -91,13 +91,29 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         low=0.0, low_inclusive=False, high=1.0),
     "control.joint_limit": ParameterSpec("joint_limit", "largest accepted |q_i| of a leg angle (rad)",
                                          low=0.0, low_inclusive=False, high=math.pi / 2),
-    "control.drag_compensation": ParameterSpec(
-        "drag_compensation", "fraction of the modelled drag (eq. 42) added to the desired thrusts; "
-        "0 gives the paper's controller exactly", low=0.0, high=1.0),
+    "control.drag_model": ParameterSpec(
+        "drag_model", "what the controller believes of the drag of eq. (42): diagonal of A (kg/s) whose drag it "
+        "adds to the desired thrusts; 0 (the paper's controller, which does not know the drag) by default, never "
+        "read from disturbance.drag (the world's)", length=3, low=0.0, high=1e3),
     "control.feedback_smoothing_s": ParameterSpec(
         "feedback_smoothing", "time constant of the first-order low-pass on the feedback part of the desired "
         "thrusts, t_i^d minus their value along the reference (s); keeps measurement noise out of the "
         "attitude setpoints; 0 disables it", low=0.0, high=10.0),
+    "control.observer_gain": ParameterSpec(
+        "observer_gain", "bandwidth of the passive architecture's disturbance observer (1/s): the estimate of "
+        "the generalised force the model of eq. (22) misses follows it with time constant 1/gain; 0 turns the "
+        "observer off (the paper's controller)", low=0.0, high=1e3),
+    "control.observer_limit": ParameterSpec(
+        "observer_limit", "bound on each component of that estimate, as an acceleration of the passive "
+        "coordinates (m/s^2 or rad/s^2); an estimate beyond it is clamped and reported", low=0.0,
+        low_inclusive=False, high=1e3),
+    "control.attitude_observer_gain": ParameterSpec(
+        "attitude_observer_gain", "bandwidth of each drone's attitude disturbance observer on eq. (21) (1/s), "
+        "which estimates the angular acceleration the model misses (e.g. the torque of an offset joint); 0 "
+        "turns it off (the paper's controller)", low=0.0, high=1e4),
+    "control.attitude_observer_limit": ParameterSpec(
+        "attitude_observer_limit", "bound on each component of a drone's attitude disturbance estimate "
+        "(rad/s^2); an estimate beyond it is clamped and reported", low=0.0, low_inclusive=False, high=1e5),
     "disturbance.drag": ParameterSpec(
         "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
         length=3, low=0.0, high=1e3),
@@ -108,6 +124,15 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         "rate_noise_amplitude", "half-width of the uniform white noise on each measured rate (m/s or rad/s)",
         low=0.0, high=100.0),
 }
+
+
+# What a plant override may replace: the true world's bodies, geometry, gravity, drag and noise. Gains,
+# rates, limits and the controller's beliefs (control.*, drone.max_thrust, drone.min_thrust_z) are the
+# controller's own and stay those of the shared file.
+PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
+    name for name in PARAMETER_SCHEMA
+    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance")
+    or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
 
 
 def _diag(values: tuple[float, float, float]) -> np.ndarray:
@@ -139,8 +164,12 @@ class RobotParameters:
     yaw_reference: float = 0.0
     singularity_threshold: float = 1e-2
     joint_limit: float = math.pi / 2
-    drag_compensation: float = 1.0
+    drag_model: tuple[float, float, float] = (0.0, 0.0, 0.0)
     feedback_smoothing: float = 0.05
+    observer_gain: float = 10.0
+    observer_limit: float = 20.0
+    attitude_observer_gain: float = 40.0
+    attitude_observer_limit: float = 200.0
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
     rate_noise_amplitude: float = 1e-2
@@ -214,6 +243,43 @@ class RobotParameters:
     def from_yaml(cls, path: str | Path) -> "RobotParameters":
         """Read the `/**: ros__parameters:` block of a ROS 2 parameter file."""
         return cls.from_flat(load_shared_parameters(path))
+
+
+def load_plant_overrides(path: str | Path) -> dict[str, Any]:
+    """A plant override file: a partial parameter file (the `/**: ros__parameters:` block, or the same tree at
+    its top level) whose keys, all of PLANT_OVERRIDE_KEYS, replace the shared ones for the plant only."""
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ParameterError(f"cannot read plant override file {path}: {error}") from error
+    if isinstance(document, Mapping) and isinstance(document.get("/**"), Mapping):
+        document = document["/**"].get("ros__parameters")
+    if not isinstance(document, Mapping) or not document:
+        raise ParameterError(f"{path}: a plant override file holds a mapping of parameters, e.g. 'drone: {{mass: 1.65}}'")
+    overrides = flatten(document)
+    check_plant_overrides(overrides, str(path))
+    return overrides
+
+
+def check_plant_overrides(overrides: Mapping[str, Any], source: str = "plant override") -> None:
+    """ParameterError unless every key may be overridden for the plant (PLANT_OVERRIDE_KEYS)."""
+    refused = sorted(set(overrides) - set(PLANT_OVERRIDE_KEYS))
+    if refused:
+        kind = ["controller parameters (the plant keeps the shared ones)" if name in PARAMETER_SCHEMA
+                else "unknown" for name in refused]
+        raise ParameterError(f"{source}: {', '.join(f'{n} ({k})' for n, k in zip(refused, kind))} cannot be "
+                             f"overridden for the plant; accepted keys: {', '.join(PLANT_OVERRIDE_KEYS)}")
+
+
+def plant_parameters(shared: RobotParameters, overrides: Mapping[str, Any] | None) -> RobotParameters:
+    """The plant's parameters: `shared` with the override's keys replaced (`shared` itself without an override)."""
+    if not overrides:
+        return shared
+    check_plant_overrides(overrides)
+    flat = shared.to_flat()
+    flat.update(overrides)
+    return RobotParameters.from_flat(flat)
 
 
 def load_shared_parameters(path: str | Path) -> dict[str, Any]:

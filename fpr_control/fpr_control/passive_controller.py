@@ -7,7 +7,7 @@ the angles that the model needs along the reference trajectory, which is known i
 are exact and noise-free; the feedback part of eta^d is left to the sliding-mode loop (its
 derivative, differentiated from noisy measurements, would inject noise at the control rate).
 
-Beyond the paper, two documented options (parameters; both 0 give the paper's controller):
+Beyond the paper, three documented options (parameters; all 0 give the paper's controller):
 - `control.feedback_smoothing_s`: t^d is split into its value along the reference (the
   feedforward, smooth and exact) and the rest, the feedback, which carries all the measurement
   noise (through the PD and through J, M, c evaluated on noisy coordinates); only the feedback
@@ -15,8 +15,19 @@ Beyond the paper, two documented options (parameters; both 0 give the paper's co
   Filtering the measured state instead (a Kalman filter on the double integrator of eq. 25 was
   tried) made matters worse: it turns white noise, which the slow PD loop rejects, into
   low-frequency estimate errors, which it follows.
-- `control.drag_compensation`: the drag of eq. (42), whose matrix A is a parameter, is added to
-  t^d (drone velocities J q_p_dot, measured attitudes) and to the feedforward.
+- `control.drag_model`: what the controller believes of the drag of eq. (42) (the diagonal of A;
+  default 0, unknown, as in the paper); its drag is added to t^d (drone velocities J q_p_dot,
+  measured attitudes) and to the feedforward. It is never the world's `disturbance.drag`.
+- `control.observer_gain`, `control.observer_limit`: a disturbance observer of what eq. (22) gets
+  wrong (drag, mass and inertia errors, joint offsets), fed back into eq. (26) (see
+  `disturbance_observer_into`).
+
+Why an observer and not an integral action: both remove a steady mass error's sag, but the errors
+of a real robot are mostly not steady: a mass error acts through M q_p_ddot along the whole
+mission, the drag through the velocities. An integral on the tracking error only sees such a force
+once it has built up an error, and is as slow as the PD (Kp = Kd = 4: ~0.5 s); the observer sees it
+in the velocities the model did not predict, within 1/observer_gain (0.1 s), before it becomes a
+position error, and needs no anti-windup on the tracking loop.
 """
 from __future__ import annotations
 
@@ -28,9 +39,9 @@ from .compiled import kernel, matvec_into
 from .kinematics import leg_directions, singularity_measure_of
 from .parameters import RobotParameters
 from .pinocchio_bridge import contiguous
-from .reduced_model import ReducedModel, generalized_forces_into, jacobian_into
+from .reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from .rotations import rotation_into
-from .thrust_mapping import attitude_for_thrust_into, attitude_for_thrusts
+from .thrust_mapping import attitude_for_thrust_into, attitude_for_thrusts, thrust_direction_into, thrust_input_of
 from .trajectory import Mission, reference_into
 
 
@@ -85,6 +96,56 @@ def drag_compensation_into(drone_angles, tip_velocities, drag, out):
 
 
 @kernel
+def disturbance_observer_into(q_dot, observer, gain, limit, dt, started):
+    """The estimate d of the passive accelerations the model misses, q_p_ddot = M^-1 (J^T t - c) + d; observer (4, 9).
+
+    observer = (v, d, a, a_before): v, the observer's copy of q_p_dot; d, the estimate; a and
+    a_before, the accelerations the model predicted for the thrusts applied in the last step and
+    the one before (`applied_acceleration_into`). A first-order observer of the velocities,
+    v' = a + d, d = gain (q_p_dot - v), so that d' = gain (d_true - d): d follows the true one with
+    time constant 1/gain, from the measured rates alone (no acceleration measured, no Coriolis
+    matrix: the model's ABA gives a). M d is the generalised force the controller then cancels in
+    eq. (26). v is integrated by Adams-Bashforth 2 (a at the middle of the step, from the last
+    two): with a taken at the start of the step, as Euler would, a moving robot shows a phantom
+    d of dt/2 times the jerk (~1e-3 m/s^2 on the paper's mission), which the PD then follows.
+    Each component is clamped to +-limit, v held where the bound is met (no windup); gain 0: d
+    stays 0 (the paper's controller).
+    """
+    velocity, estimate, predicted, predicted_before = observer[0], observer[1], observer[2], observer[3]
+    if gain <= 0.0:
+        estimate[:] = 0.0
+        return
+    for j in range(9):
+        if started:
+            velocity[j] += dt * (1.5 * predicted[j] - 0.5 * predicted_before[j] + estimate[j])
+        else:
+            velocity[j] = q_dot[j]
+        innovation = gain * (q_dot[j] - velocity[j])
+        if abs(innovation) > limit:
+            innovation = math.copysign(limit, innovation)
+            velocity[j] = q_dot[j] - innovation / gain
+        estimate[j] = innovation
+
+
+@kernel
+def applied_acceleration_into(address, q, q_dot, drone_angles, jacobian, thrusts, max_thrust, out):
+    """M^-1 (J^T t - c) (9,): eq. (22)'s accelerations for the thrusts t the drones produce from t^d (3, 3).
+
+    Each drone gives u1 = z_i . t_i^d (eq. 30, clipped to [0, max_thrust] as the attitude controller
+    does) along its measured z_i, not t_i^d itself: the attitude loop's lag is the drones' doing,
+    not a disturbance for the observer to learn.
+    """
+    applied, generalized, direction = np.empty(9), np.empty(9), np.empty(3)
+    for i in range(3):
+        thrust_direction_into(drone_angles[i], direction)
+        u1 = min(max(thrust_input_of(thrusts[i], drone_angles[i]), 0.0), max_thrust)
+        for k in range(3):
+            applied[3 * i + k] = u1 * direction[k]
+    matvec_into(jacobian.T, applied, generalized)
+    forward_dynamics_into(address, q, q_dot, generalized, out)
+
+
+@kernel
 def interpolate_into(table, period, t, out):
     """Row-linear interpolation of a table sampled every `period` s from t = 0, at t (held at both ends; NaN: start)."""
     position = t / period
@@ -122,7 +183,7 @@ class AttitudeFeedforward:
         jacobian = np.empty((9, 9))
         angles = np.empty((len(times), 3, 3))
         thrust_table = np.empty((len(times), 3, 3))
-        drag = np.asarray(params.drag) * params.drag_compensation
+        drag = np.asarray(params.drag_model)
         for k in range(len(times)):
             thrusts = thrust_for_acceleration(model, jacobian, reference[0, k], reference[1, k],
                                               reference[2, k]).reshape(3, 3)
@@ -136,18 +197,19 @@ class AttitudeFeedforward:
 
 
 # Layout of the controller's constant settings, one float array handed to the step kernel.
-_KP, _KD, _DRAG_COMPENSATION, _SMOOTHING_GAIN, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, \
-    _FEEDFORWARD_PERIOD, _DRAG = range(11)
+_KP, _KD, _SMOOTHING_GAIN, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, _FEEDFORWARD_PERIOD, \
+    _DT, _OBSERVER_GAIN, _OBSERVER_LIMIT, _DRAG = range(13)
 
 
 @kernel
 def passive_step(t, coordinates, rates, address, start, ends, durations, origins, deltas, settings, radial, tables,
-                 smoothed, started, reference, tracking_error, setpoints, saturated) -> float:
-    """One step of the passive controller: eqs. (33), (26), drag compensation, feedforward, smoothing, (28)-(29).
+                 smoothed, observer, started, reference, tracking_error, setpoints, saturated) -> float:
+    """One step of the passive controller: eqs. (33), the observer, (26), drag model, feedforward, smoothing, (28)-(29).
 
     coordinates, rates (18,): the measured state; address: the reduced model's bridge handle;
     start..deltas: the mission (`Mission.kernel_arrays`); tables (3, n, 3, 3): the feedforward's
-    thrusts, rates and accelerations; smoothed (3, 3): the smoothing state. Writes reference (3, 9),
+    thrusts, rates and accelerations; smoothed (3, 3): the smoothing state; observer (4, 9): the
+    disturbance observer's (`disturbance_observer_into`). Writes reference (3, 9),
     tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d, eta_ddot^d and saturated (3,);
     returns |det A| at the measured leg angles.
     """
@@ -155,15 +217,18 @@ def passive_step(t, coordinates, rates, address, start, ends, durations, origins
     reference_into(t, start, ends, durations, origins, deltas, 2, reference)
     acceleration, generalized, jacobian = np.empty(9), np.empty(9), np.empty((9, 9))
     tracking_acceleration_into(q, q_dot, reference, settings[_KP], settings[_KD], tracking_error, acceleration)
+    disturbance_observer_into(q_dot, observer, settings[_OBSERVER_GAIN], settings[_OBSERVER_LIMIT], settings[_DT],
+                              started)
+    acceleration -= observer[1]
     generalized_forces_into(address, q, q_dot, acceleration, generalized)
     jacobian_into(address, q, jacobian)
     demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
-    if settings[_DRAG_COMPENSATION] > 0.0:
+    drag = settings[_DRAG:_DRAG + 3]
+    if drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0:
         compensation, tip_velocities = np.empty((3, 3)), np.empty(9)
         matvec_into(jacobian, q_dot, tip_velocities)
-        drag_compensation_into(coordinates[9:].reshape(3, 3), tip_velocities.reshape(3, 3),
-                               settings[_DRAG:_DRAG + 3], compensation)
-        demanded += settings[_DRAG_COMPENSATION] * compensation
+        drag_compensation_into(coordinates[9:].reshape(3, 3), tip_velocities.reshape(3, 3), drag, compensation)
+        demanded += compensation
     feedforward = np.empty((3, 3))
     period = settings[_FEEDFORWARD_PERIOD]
     interpolate_into(tables[0], period, t, feedforward)
@@ -178,6 +243,12 @@ def passive_step(t, coordinates, rates, address, start, ends, durations, origins
     for i in range(3):
         saturated[i] = attitude_for_thrust_into(demanded[i], settings[_MIN_THRUST_Z], settings[_MAX_THRUST],
                                                 settings[_YAW], setpoints[0, i], setpoints[1, i])
+    if settings[_OBSERVER_GAIN] > 0.0:
+        observer[3] = observer[2]
+        applied_acceleration_into(address, q, q_dot, coordinates[9:].reshape(3, 3), jacobian, setpoints[0],
+                                  settings[_MAX_THRUST], observer[2])
+        if not started:   # no step before the first: AB2 starts as Euler
+            observer[3] = observer[2]
     return singularity_measure_of(coordinates[6:9], radial, settings[_PLATFORM_RADIUS], settings[_LEG_LENGTH])
 
 
@@ -191,6 +262,8 @@ class AttitudeSetpoints:
         self.singularity_margin = 0.0
         self.tracking_error = np.zeros(9)
         self.reference = np.zeros((3, 9))   # q_p^d and its two derivatives
+        self.disturbance = np.zeros(9)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
+        self.disturbance_clamped = False    # some component of d at its bound
 
 
 class PassiveController:
@@ -200,13 +273,15 @@ class PassiveController:
         self.params = params
         self.model = model or ReducedModel(params)
         self._smoothed_feedback = np.zeros((3, 3))
-        self._smoothing_started = False
+        self._observer = np.zeros((4, 9))
+        self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         # Feedback smoothing: alpha = dt / (T + dt); alpha = 1 (no smoothing) for T = 0.
         smoothing_gain = params.dt / (max(params.feedback_smoothing, 0.0) + params.dt)
-        self._settings = np.array([params.kp, params.kd, params.drag_compensation, smoothing_gain, params.min_thrust_z, params.max_thrust,
+        self._settings = np.array([params.kp, params.kd, smoothing_gain, params.min_thrust_z, params.max_thrust,
                                    params.yaw_reference, params.platform_radius, params.leg_length,
-                                   FEEDFORWARD_PERIOD_S, *params.drag], dtype=float)
+                                   FEEDFORWARD_PERIOD_S, params.dt, params.observer_gain, params.observer_limit,
+                                   *params.drag_model], dtype=float)
         self.setpoints = AttitudeSetpoints()
         self.load_mission(mission)
 
@@ -215,7 +290,11 @@ class PassiveController:
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
 
     def reset(self) -> None:
-        self._smoothing_started = False
+        """Start over: the smoothing and the disturbance estimate restart from the next measured state.
+
+        A new mission (`load_mission`) keeps the estimate: the world it learnt has not changed."""
+        self._started = False
+        self._observer[:] = 0.0
         self.setpoints = AttitudeSetpoints()
 
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray) -> AttitudeSetpoints:
@@ -226,15 +305,18 @@ class PassiveController:
         out.singularity_margin = passive_step(float(t), contiguous(coordinates, 18, "coordinates"),
                                               contiguous(rates, 18, "rates"), *self.kernel_arguments(), out.reference,
                                               out.tracking_error, out.buffer, out.saturated)
-        self._smoothing_started = True
+        self.step_taken(out.singularity_margin)
         return out
 
     def step_taken(self, singularity_margin: float) -> None:
         """Note a step a compiled loop ran with `passive_step` on `kernel_arguments()` and `setpoints`' arrays."""
-        self.setpoints.singularity_margin = singularity_margin
-        self._smoothing_started = True
+        out = self.setpoints
+        out.singularity_margin = singularity_margin
+        out.disturbance[:] = self._observer[1]
+        out.disturbance_clamped = bool(np.any(np.abs(out.disturbance) >= self.params.observer_limit))
+        self._started = True
 
     def kernel_arguments(self) -> tuple:
         """`passive_step`'s arguments from `address` to `started`: the model, the mission and the controller's state."""
         return (self.model.address, *self.mission.kernel_arrays, self._settings, self._radial, self.feedforward.tables,
-                self._smoothed_feedback, self._smoothing_started)
+                self._smoothed_feedback, self._observer, self._started)

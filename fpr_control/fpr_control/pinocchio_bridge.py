@@ -33,6 +33,8 @@ drone_frames_c = types.ExternalFunction("fpr_drone_frames", types.void(_HANDLE, 
 rnea_c = types.ExternalFunction("fpr_rnea", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
 # void fpr_tip_jacobian(handle, q, out (3 tips x nv)): linear rows of the tip frames' Jacobians, stacked
 tip_jacobian_c = types.ExternalFunction("fpr_tip_jacobian", types.void(_HANDLE, _ARRAY, _ARRAY))
+# void fpr_aba(handle, q, v, tau, out): M(q)^-1 (tau - c(q, v))
+aba_c = types.ExternalFunction("fpr_aba", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
 
 
 def model_handle(model: pin.Model, drone_joints=(), tip_frames=()) -> Handle:

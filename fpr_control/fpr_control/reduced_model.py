@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from .compiled import kernel
-from .pinocchio_bridge import contiguous, model_handle, rnea_c, tip_jacobian_c
+from .pinocchio_bridge import aba_c, contiguous, model_handle, rnea_c, tip_jacobian_c
 from .parameters import RobotParameters
 
 _PLATFORM_CHAIN = (pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ,
@@ -29,6 +29,15 @@ def generalized_forces_into(address, q, q_dot, q_ddot, out):
         if not (array.flags.c_contiguous and array.size == 9):
             raise ValueError("generalized_forces_into needs C-contiguous arrays of 9 numbers")
     rnea_c(address, q.ctypes, q_dot.ctypes, q_ddot.ctypes, out.ctypes)
+
+
+@kernel
+def forward_dynamics_into(address, q, q_dot, tau, out):
+    """out = M^-1 (tau - c) (9,): eq. (22) solved for q_p_ddot under generalised forces tau, by Pinocchio's ABA."""
+    for array in (q, q_dot, tau, out):
+        if not (array.flags.c_contiguous and array.size == 9):
+            raise ValueError("forward_dynamics_into needs C-contiguous arrays of 9 numbers")
+    aba_c(address, q.ctypes, q_dot.ctypes, tau.ctypes, out.ctypes)
 
 
 @kernel

@@ -7,7 +7,8 @@
 //                    wrenches with the drag of eq. 42, ABA), fpr_sim/plant.py;
 //   fpr_drone_frames forward kinematics, then the drone joints' rotations and local velocities;
 //   fpr_rnea         M(q) a + c(q, v) by RNEA, the left side of eq. 22;
-//   fpr_tip_jacobian the stacked linear rows of the tip frames' Jacobians (J of eq. 10).
+//   fpr_tip_jacobian the stacked linear rows of the tip frames' Jacobians (J of eq. 10);
+//   fpr_aba          M(q)^-1 (tau - c(q, v)) by ABA, eq. 22 solved for the accelerations.
 // Arrays are C-contiguous doubles; matrices row-major. Python registers the functions' addresses
 // with LLVM under these names (fpr_control/pinocchio_bridge.py), so cached kernels link to them.
 #include <pinocchio/algorithm/aba.hpp>
@@ -147,6 +148,14 @@ void fpr_tip_jacobian(void* handle, const double* q, double* out) {
   }
 }
 
+// out = M(q)^-1 (tau - c(q, v)): Pinocchio's ABA.
+void fpr_aba(void* handle, const double* q, const double* v, const double* tau, double* out) {
+  Handle& self = *static_cast<Handle*>(handle);
+  const Eigen::Index n = self.model.nv;
+  Eigen::Map<Vector>(out, n) = pinocchio::aba(self.model, self.data, Eigen::Map<const Vector>(q, self.model.nq),
+                                              Eigen::Map<const Vector>(v, n), Eigen::Map<const Vector>(tau, n));
+}
+
 }  // extern "C"
 
 PYBIND11_MODULE(_pinocchio_bridge, module) {
@@ -174,6 +183,7 @@ PYBIND11_MODULE(_pinocchio_bridge, module) {
         {"fpr_rk4_step", reinterpret_cast<std::uintptr_t>(&fpr_rk4_step)},
         {"fpr_drone_frames", reinterpret_cast<std::uintptr_t>(&fpr_drone_frames)},
         {"fpr_rnea", reinterpret_cast<std::uintptr_t>(&fpr_rnea)},
-        {"fpr_tip_jacobian", reinterpret_cast<std::uintptr_t>(&fpr_tip_jacobian)}};
+        {"fpr_tip_jacobian", reinterpret_cast<std::uintptr_t>(&fpr_tip_jacobian)},
+        {"fpr_aba", reinterpret_cast<std::uintptr_t>(&fpr_aba)}};
   }, "name -> address of the C functions, for LLVM's symbol table.");
 }

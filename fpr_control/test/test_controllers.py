@@ -51,7 +51,7 @@ def test_sliding_mode_on_the_surface_feeds_forward_and_saturates_outside(params)
 
 
 def test_attitude_torque_produces_the_sliding_mode_acceleration(params, rng):
-    noiseless = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0)
+    noiseless = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0, attitude_observer_gain=0.0)
     controller = AttitudeController(noiseless)
     eta, eta_dot = rng.uniform(-0.3, 0.3, (3, 3)), rng.normal(scale=0.2, size=(3, 3))
     setpoint = [rng.uniform(-0.3, 0.3, (3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))]
@@ -68,7 +68,7 @@ def test_feedback_smoothing_cuts_setpoint_jitter_as_a_first_order_low_pass(param
     start = np.concatenate([mission.start, np.zeros(9)])
     jitter = {}
     for smoothing in (0.0, 0.03):
-        controller = PassiveController(params.replace(feedback_smoothing=smoothing, drag_compensation=0.0), mission)
+        controller = PassiveController(params.replace(feedback_smoothing=smoothing, observer_gain=0.0), mission)
         noise = np.random.default_rng(7)
         thrusts = [controller.update(0.0, start + noise.uniform(-0.01, 0.01, 18),
                                      noise.uniform(-0.01, 0.01, 18)).thrust_world.copy() for _ in range(6000)]
@@ -81,7 +81,7 @@ def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
     """The controllers on a plant that is their own model (eq. 22 + eq. 21), noise-free: mean errors below 1e-4."""
     mission = Mission.from_dict({"start": [0.0] * 6 + [-0.7854] * 3,
                                  "segments": [{"to": {"x": 0.3, "psi_p": 0.2, "q2": -1.0}, "duration": 1.5}]})
-    clean = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0, drag_compensation=0.0)
+    clean = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0)
     passive, attitude, model = PassiveController(clean, mission), AttitudeController(clean), ReducedModel(clean)
     # The noise-free loop must track with and without the feedback smoothing (default on).
     q, q_dot, eta_dot = mission.start.copy(), np.zeros(9), np.zeros((3, 3))

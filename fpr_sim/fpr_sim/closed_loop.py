@@ -17,7 +17,7 @@ import numpy as np
 
 from fpr_control.attitude_controller import AttitudeController, attitude_control_into
 from fpr_control.compiled import kernel
-from fpr_control.parameters import RobotParameters
+from fpr_control.parameters import RobotParameters, plant_parameters
 from fpr_control.passive_controller import PassiveController, hover_setpoint, passive_step
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.trajectory import Mission, check_mission
@@ -47,16 +47,20 @@ class StepTimes:
 
 
 class ClosedLoop:
-    """Plant + noise + controllers; `step()` advances one control period, `run()` a whole mission."""
+    """Plant + noise + controllers; `step()` advances one control period, `run()` a whole mission.
+
+    params: the controllers' parameters (what they believe); plant_overrides: the true world where it
+    differs (`fpr_control.parameters.PLANT_OVERRIDE_KEYS`, dotted names), for the plant and the
+    measurement noise only; `plant_params` is the result. drag=False: the plant has no drag.
+    """
 
     def __init__(self, params: RobotParameters, mission: Mission, seed: int = 0, noise: bool = True,
-                 drag: bool = True) -> None:
+                 drag: bool = True, plant_overrides: dict | None = None) -> None:
         check_mission(mission, params)
-        if not drag:  # no drag at all: the controllers' drag model (A) is zero too
-            params = params.replace(drag=(0.0, 0.0, 0.0))
-        self.params, self.mission, self.seed, self.drag = params, mission, seed, drag
-        self.plant = Plant(params)
-        self.noise = MeasurementNoise(params, seed) if noise else None
+        plant_params = plant_parameters(params, plant_overrides)
+        self.params, self.plant_params, self.mission, self.seed, self.drag = params, plant_params, mission, seed, drag
+        self.plant = Plant(plant_params)
+        self.noise = MeasurementNoise(plant_params, seed) if noise else None
         self.passive = PassiveController(params, mission)
         self.attitude = AttitudeController(params)
         q0, qdot0 = initial_coordinates(params, mission)
@@ -136,17 +140,20 @@ class ClosedLoop:
         noise_rows = self.noise.next_rows(count) if self.noise else _NO_NOISE
         if self.noise:
             count = len(noise_rows)
+        attitude = self.attitude
         ran, status, margin = _run_steps(
             self.step_index, row, count, self.params.dt, self.state, noise_rows, self.noise is not None,
             *self.plant.kernel_arguments(), bool(self.drag), *self.passive.kernel_arguments(),
             self.passive.setpoints.reference, self.passive.setpoints.tracking_error, self.passive.setpoints.buffer,
-            self.passive.setpoints.saturated, self.attitude.inertia, self.attitude.gains, *_record_arrays(record))
+            self.passive.setpoints.saturated, attitude.inertia, attitude.gains, attitude.observer, attitude.started,
+            *_record_arrays(record))
         attempted = ran if status == _CHART_CHANGE else ran + (status != _RAN)   # steps whose controllers ran
         if self.noise and attempted < count:
             self.noise.unread(count - attempted)
         self.step_index += ran
         if attempted:
             self.passive.step_taken(margin)
+            attitude.started = True
         if status == _BAD_INPUT:
             raise ValueError("the controllers produced a non-finite or negative thrust or torque")
         if status == _BAD_STEP:
@@ -192,9 +199,9 @@ _RAN, _CHART_CHANGE, _BAD_INPUT, _BAD_STEP = range(4)
 @kernel
 def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy,
                plant_address, input_map, wrenches, drag_map_t, new, rotations, velocities, no_near, loaded_charts, drag,
-               passive_address, start, ends, durations, origins, deltas, settings, radial, tables, smoothed, started,
-               reference, tracking_error, setpoints, saturated, inertia, gains,
-               time_log, coordinates_log, reference_log, setpoint_log, thrust_log, torque_log):
+               passive_address, start, ends, durations, origins, deltas, settings, radial, tables, smoothed, observer,
+               started, reference, tracking_error, setpoints, saturated, inertia, gains, attitude_observer,
+               attitude_started, time_log, coordinates_log, reference_log, setpoint_log, thrust_log, torque_log):
     """`ClosedLoop.step` `count` times in one compiled call, the same kernels in the same order.
 
     Returns (steps run, status, the last |det A|): it stops before a step whose state needs a chart
@@ -213,10 +220,10 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy,
             measured_q[j] = q[j] + noise_rows[n, j] if noisy else q[j]
             measured_rate[j] = q_dot[j] + noise_rows[n, 18 + j] if noisy else q_dot[j]
         margin = passive_step(k * dt, measured_q, measured_rate, passive_address, start, ends, durations, origins,
-                              deltas, settings, radial, tables, smoothed, started or n > 0, reference, tracking_error,
-                              setpoints, saturated)
+                              deltas, settings, radial, tables, smoothed, observer, started or n > 0, reference,
+                              tracking_error, setpoints, saturated)
         attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints, inertia,
-                              gains, thrust, torque)
+                              gains, attitude_observer, attitude_started or n > 0, thrust, torque)
         _record_step(first_row + n, k, dt, q, reference, setpoints[1], thrust, torque, time_log, coordinates_log,
                      reference_log, setpoint_log, thrust_log, torque_log)
         if input_wrenches_into(thrust, torque, input_map, wrenches) != 0:

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from fpr_control.config_files import config_path
-from fpr_control.parameters import ParameterError, RobotParameters
+from fpr_control.parameters import ParameterError, RobotParameters, load_plant_overrides
 from fpr_control.trajectory import Mission, MissionError
 
 from . import report
@@ -24,6 +24,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="mission YAML (default: fpr_bringup/config/mission_paper.yaml)")
     parser.add_argument("--params", type=Path, default=None,
                         help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
+    parser.add_argument("--plant-params", type=Path, default=None, metavar="FILE",
+                        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
+                             "drag, noise) where it differs from the controllers' model")
     parser.add_argument("--out", type=Path, default=Path("results/paper_sim"), help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json only")
     return parser
@@ -35,7 +38,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
-        loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag)
+        overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
+        loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag,
+                          plant_overrides=overrides)
     except (ParameterError, MissionError, FileNotFoundError) as error:
         print(f"fpr-paper-sim: {error}", file=sys.stderr)
         return 2
@@ -47,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
 
     record, real_time_factor = loop.run(args.duration, progress=progress)
     print()
-    summary = report.summarise(record, args.seed, real_time_factor)
+    summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     path = report.write_summary(summary, args.out)
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))

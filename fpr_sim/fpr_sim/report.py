@@ -48,13 +48,21 @@ class RunRecord:
         return errors
 
 
-def summarise(record: RunRecord, seed: int, real_time_factor: float) -> dict:
+def summarise(record: RunRecord, seed: int, real_time_factor: float, params=None, plant_overrides=None) -> dict:
+    """Mean and max |error| per coordinate; with `params` (the controllers' RobotParameters) also both parameter
+    sets: `controller_parameters` and `plant_parameters` (the same, with `plant_overrides` replaced)."""
     errors = np.abs(record.errors())
-    return {"mean_abs_error": dict(zip(COORDINATE_NAMES, errors.mean(axis=0).tolist())),
+    summary = {"mean_abs_error": dict(zip(COORDINATE_NAMES, errors.mean(axis=0).tolist())),
             "max_abs_error": dict(zip(COORDINATE_NAMES, errors.max(axis=0).tolist())),
             "duration_s": float(record.time[-1] - record.time[0] + (record.time[1] - record.time[0])
                                 if len(record.time) > 1 else 0.0),
             "seed": int(seed), "real_time_factor": float(real_time_factor)}
+    if params is not None:
+        from fpr_control.parameters import plant_parameters
+        summary["controller_parameters"] = params.to_flat()
+        summary["plant_overrides"] = dict(plant_overrides or {})
+        summary["plant_parameters"] = plant_parameters(params, plant_overrides).to_flat()
+    return summary
 
 
 def within_paper_bounds(summary: dict) -> bool:

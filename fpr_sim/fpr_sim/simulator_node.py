@@ -4,8 +4,9 @@ Lockstep (default): the state of step k goes out, and the plant integrates to k 
 the three commands answering step k are in, so a run is the same on a loaded machine as on an
 idle one. A command that does not come within `command_timeout_s` is reported (log and
 diagnostics) and the state of step k is published again, so a restarted controller picks up
-where the loop stopped; the simulator never integrates on missing commands. Noise and drag come from the shared parameters
-(`disturbance.*`; zero turns them off, for the controllers' drag model too). Free-running mode
+where the loop stopped; the simulator never integrates on missing commands. The plant, its noise and
+drag come from the shared parameters, with the keys of `plant_params_file` (a partial override: the
+true world where it differs from the controllers' model) replaced for the simulator only. Free-running mode
 (`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold).
 """
 from __future__ import annotations
@@ -24,7 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fpr_control.config_files import config_path
 from fpr_control.kinematics import leg_directions, leg_tip_positions
-from fpr_control.parameters import ParameterError
+from fpr_control.parameters import ParameterError, load_plant_overrides, plant_parameters
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, STATE_TOPIC,
                                        STATUS_TOPIC,
@@ -63,6 +64,11 @@ class SimulatorNode(Node):
                                               f"many nodes listen to {STATUS_TOPIC} (fpr-launch's monitor, so that "
                                               "a stop after a simulated duration comes on time)", 0, 100)
 
+        plant_file = declare(self, "plant_params_file", "", "partial parameter file whose keys (masses, inertias, "
+                             "geometry, joint offset, drag, noise) replace the shared ones for the plant only "
+                             "(empty: the plant is the controllers' model)")
+        # From here on self.params is the true world's; the controllers keep the shared parameters.
+        self.params = plant_parameters(self.params, load_plant_overrides(plant_file) if plant_file else None)
         mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
         self.plant = Plant(self.params)
         self.model = ReducedModel(self.params)  # for the drone velocities a sensor reports, v = J q_p_dot

@@ -31,7 +31,7 @@ def test_noise_and_drag_stay_below_half_the_papers_bounds(short_mission):
 
 def test_the_papers_own_controller_holds_its_bounds_on_passive_coordinates(short_mission):
     """No feedback smoothing, no drag compensation: the controller of section IV as published."""
-    errors = mean_errors(RobotParameters(feedback_smoothing=0.0, drag_compensation=0.0), short_mission)
+    errors = mean_errors(RobotParameters(feedback_smoothing=0.0, observer_gain=0.0, attitude_observer_gain=0.0), short_mission)
     assert errors[:9].max() < 1.5 * report.PASSIVE_BOUND  # a shorter, brisker mission than Fig. 6
     assert errors[:9].max() > 2 * mean_errors(RobotParameters(), short_mission)[:9].max()
 
