@@ -58,10 +58,14 @@ from __future__ import annotations
 import concurrent.futures
 import logging
 import math
+import os
 import re
 import sys
 import threading
 import time
+import traceback
+from collections import deque
+from collections.abc import Callable
 from dataclasses import fields
 
 import numpy as np
@@ -74,7 +78,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
@@ -103,8 +107,9 @@ MAX_VEHICLES = 3  # the robot has three drones; topics are /drone1 .. /drone3
 _BRIDGE_DEFAULTS = {item.name: item.default for item in fields(BridgeConfig) if item.name != "vehicles"}
 _BRIDGE_DESCRIPTIONS = {
     "setpoint_rate_hz": "SET_ATTITUDE_TARGET stream rate per vehicle (PX4 needs > 2 Hz)",
-    "setpoint_mode": "'attitude': attitude + thrust (type_mask 7); 'attitude_rates': also the body-rate "
-                     "feedforward omega = T(eta_desired) @ eta_dot_desired (type_mask 0)",
+    "setpoint_mode": "'attitude': attitude + thrust (type_mask 7); 'attitude_rates': also the world-z yaw-rate "
+                     "part of omega = T(eta_desired) @ eta_dot_desired (type_mask 3; PX4 takes no roll or pitch "
+                     "rate beside an attitude)",
     "heartbeat_rate_hz": "rate of the bridge's own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER)",
     "link_timeout_s": "a vehicle whose last HEARTBEAT is older is 'link lost'",
     "arm_max_heartbeat_age_s": "arm is refused unless a HEARTBEAT arrived this recently",
@@ -121,6 +126,9 @@ _BRIDGE_DESCRIPTIONS = {
                                      "(between 1 and this they are clamped to full throttle and counted)",
     "source_system": "the bridge's own MAVLink system id (must differ from every vehicle's)",
     "source_component": "the bridge's own MAVLink component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)",
+    "configure_streams": "ask each vehicle (SET_MESSAGE_INTERVAL) for the streams the bridge uses and stop the "
+                         "others",
+    "telemetry_stream_rate_hz": "configure_streams: rate asked for ATTITUDE_QUATERNION and LOCAL_POSITION_NED",
 }
 _THRUST_KEYS = {
     "model": (None, None, "", "thrust scaling of this vehicle: 'max_thrust' (u1 / max_thrust_N) or 'hover' "
@@ -153,6 +161,10 @@ def ros_parameter_names(text: str) -> str:
 def _stamp(seconds_ns: int) -> Time:
     seconds_ns = max(int(seconds_ns), 0)
     return Time(sec=seconds_ns // 1_000_000_000, nanosec=seconds_ns % 1_000_000_000)
+
+
+def _distribution_text(distribution: tuple[float, float, float] | None) -> str:
+    return "no data" if distribution is None else " ".join(f"{value:.1f}" for value in distribution)
 
 
 def _stamp_seconds(stamp: Time) -> float:
@@ -213,6 +225,8 @@ class MavlinkBridgeNode(Node):
         self._published = [dict() for _ in range(self.count + 1)]  # last received_s published, per group
         self._last_status_key = [None] * (self.count + 1)
         self._service_calls = 0
+        self._service_errors = 0
+        self.command_executor: SupervisedExecutor | None = None  # set by vehicle_command_executor
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pose_publishers, self.twist_publishers, self.battery_publishers = {}, {}, {}
@@ -293,6 +307,8 @@ class MavlinkBridgeNode(Node):
                 mapping[key] = self._declare(key, default, description, choices=SETPOINT_MODES)
             elif key == "failsafe_action":
                 mapping[key] = self._declare(key, default, description, choices=FAILSAFE_ACTIONS)
+            elif key == "configure_streams":
+                mapping[key] = self._declare(key, default, description, choices=("true", "false"))
             else:  # pragma: no cover - a key added to BridgeConfig without a declaration here
                 mapping[key] = self._declare(key, default, description)
         global_key_file = self._declare("signing_key_file", "", "MAVLink 2 signing key file (64 hex digits or 32 raw "
@@ -358,7 +374,10 @@ class MavlinkBridgeNode(Node):
             self.get_logger().warning(f"drone {index}: command rejected ({total} so far): {reason}")
 
     def on_command(self, index: int, message: DroneCommand) -> None:
-        """Validate one DroneCommand and hand it to the core; bad input is rejected, counted and reported."""
+        """Validate one DroneCommand and hand it to the core; bad input is rejected, counted and reported.
+        Its age counts from this callback's entry (rclpy's EventsExecutor passes no MessageInfo, so the
+        middleware's reception time is not available here)."""
+        received_at = time.monotonic()  # the core's clock
         self.commands_received[index] += 1
         try:
             if message.drone_index != index:
@@ -380,13 +399,29 @@ class MavlinkBridgeNode(Node):
             return
         # The core checks the rest (negative or implausible thrust, tilt, rate limits) and counts and logs
         # its own rejections; diagnostics report both counts.
-        self.core.on_command(index, thrust, eta, rates, _stamp_seconds(message.header.stamp))
+        self.core.on_command(index, thrust, eta, rates, _stamp_seconds(message.header.stamp), received_at)
 
     # ------------------------------------------------------------------ vehicle commands
     def on_vehicle_command(self, request: VehicleCommandSrv.Request, response: VehicleCommandSrv.Response):
-        """Send the command, then wait (in this reentrant callback's own thread) for every answer."""
+        """Answer every call, whatever happens inside: an exception is logged with its traceback and
+        answered success = false with the reason (an unanswered call leaves the operator blind, and a
+        callback that raises stops rclpy's executor; see SupervisedExecutor)."""
         with self._lock:
             self._service_calls += 1
+        try:
+            return self._vehicle_command(request, response)
+        except Exception as error:  # the answer must go out whatever the bug
+            with self._lock:
+                self._service_errors += 1
+            self.get_logger().error(f"vehicle command {request.command!r} for drone {request.drone_index}: "
+                                    f"bridge error {error!r}\n{traceback.format_exc()}")
+            response.success = False
+            response.message = (f"{request.command}: bridge error {error!r}; the command may or may not have "
+                                f"reached the vehicle, check /droneN/link_status")
+            return response
+
+    def _vehicle_command(self, request: VehicleCommandSrv.Request, response: VehicleCommandSrv.Response):
+        """Send the command, then wait (in this reentrant callback's own thread) for every answer."""
         try:
             command = VehicleCommand(request.command.strip().lower())
         except ValueError:
@@ -422,8 +457,12 @@ class MavlinkBridgeNode(Node):
             results.append(f"drone {number}: {result.outcome.value}{detail}")
         response.success = success
         response.message = f"{command.value}: " + "; ".join(results)
-        log = self.get_logger().info if success else self.get_logger().warning
-        log(response.message)
+        # One call site per severity: rclpy binds a logging call site to the severity of its first call
+        # and raises ValueError('Logger severity cannot be changed between calls.') on another.
+        if success:
+            self.get_logger().info(response.message)
+        else:
+            self.get_logger().warning(response.message)
         return response
 
     # ------------------------------------------------------------------ telemetry out
@@ -584,6 +623,13 @@ class MavlinkBridgeNode(Node):
             "garbage_bytes": link.garbage_bytes, "messages_sent": link.messages_sent,
             "send_skipped_no_peer": link.send_skipped_no_peer, "send_errors": link.send_errors,
             "signing": bool(self.config.vehicles[index - 1].signing_key),
+            "unknown_messages": link.unknown_messages, "unused_messages": status.unused_messages,
+            "streams_configured": status.streams_configured,
+            "stream_requests_refused": status.stream_requests_refused,
+            "command_age_ms_p50_p95_max": _distribution_text(status.command_age_ms),
+            "command_arrival_gap_ms_p50_p95_max": _distribution_text(status.command_arrival_gap_ms),
+            "command_stamp_gap_ms_p50_p95_max": _distribution_text(status.command_stamp_gap_ms),
+            "last_vehicle_notice": status.last_vehicle_notice,
         }
         return DiagnosticStatus(level=level, name=f"fpr mavlink bridge drone {index}", message=message,
                                 hardware_id=f"mavlink system {status.system_id}",
@@ -593,8 +639,12 @@ class MavlinkBridgeNode(Node):
         statuses = [self._vehicle_diagnostic(index) for index in range(1, self.count + 1)]
         with self._lock:
             rejected = sum(self.rejected)
-            calls = self._service_calls
+            calls, errors = self._service_calls, self._service_errors
+        executor = self.command_executor
+        failures = 0 if executor is None else executor.failures
         worst = max(status.level for status in statuses)
+        if errors or failures:
+            worst = max(worst, DiagnosticStatus.WARN)
         node_status = DiagnosticStatus(
             level=worst, name="fpr mavlink bridge",
             message="; ".join(f"drone {i}: {s.message}" for i, s in enumerate(statuses, start=1)),
@@ -603,7 +653,11 @@ class MavlinkBridgeNode(Node):
                     KeyValue(key="setpoint_mode", value=self.config.setpoint_mode),
                     KeyValue(key="setpoint_rate_hz_configured", value=f"{self.config.setpoint_rate_hz:g}"),
                     KeyValue(key="rejected_inputs", value=str(rejected)),
-                    KeyValue(key="vehicle_command_calls", value=str(calls))])
+                    KeyValue(key="vehicle_command_calls", value=str(calls)),
+                    KeyValue(key="vehicle_command_errors", value=str(errors)),
+                    KeyValue(key="vehicle_command_executor_failures", value=str(failures)),
+                    KeyValue(key="vehicle_command_executor_last_failure",
+                             value="" if executor is None else executor.last_failure)])
         array = DiagnosticArray(status=[node_status, *statuses])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -622,10 +676,67 @@ class MavlinkBridgeNode(Node):
         super().destroy_node()
 
 
+def exit_loudly(reason: str) -> None:
+    """Take the bridge down at once with exit status 1 and the reason on stderr (SupervisedExecutor's last
+    resort): PX4's own offboard-loss failsafe (COM_OF_LOSS_T) then takes over, as for a crash."""
+    print(f"mavlink_bridge: {reason}; exiting with status 1", file=sys.stderr, flush=True)
+    os._exit(1)
+
+
+class SupervisedExecutor(MultiThreadedExecutor):
+    """A MultiThreadedExecutor that survives its callbacks. rclpy's spin re-raises the exception of a
+    finished callback (MultiThreadedExecutor._spin_once_impl: future.result()), which ends spin() for good:
+    the service then stops answering. Here the exception is logged with its traceback, counted
+    (`failures`, on /diagnostics) and spinning resumes; more than `max_failures` within `window_s`
+    means the executor itself is broken, and `give_up` (default: exit_loudly) takes the node down."""
+
+    def __init__(self, logger, num_threads: int = 3, max_failures: int = 5, window_s: float = 10.0,
+                 give_up: Callable[[str], None] = exit_loudly, context=None) -> None:
+        super().__init__(num_threads=num_threads, context=context)
+        self._logger = logger
+        self._recent_failures: deque = deque(maxlen=max_failures + 1)
+        self._window_s = window_s
+        self._give_up = give_up
+        self._stopping = False
+        self._last_error: Exception | None = None
+        self.failures = 0
+        self.last_failure = ""
+
+    def spin(self) -> None:
+        while not self._stopping and self.context.ok():
+            try:
+                self.spin_once()
+            except ExternalShutdownException:
+                return
+            except Exception as error:  # a callback's bug: report it and keep serving
+                self._record_failure(error)
+
+    def _record_failure(self, error: Exception) -> None:
+        if error is self._last_error:
+            return  # rclpy may re-raise a failed callback's exception from a later spin_once too
+        self._last_error = error
+        now = time.monotonic()
+        self.failures += 1
+        self.last_failure = repr(error)
+        self._recent_failures.append(now)
+        self._logger.error(f"vehicle-command executor: a callback raised {error!r} (failure {self.failures}); "
+                           f"spinning on\n{''.join(traceback.format_exception(error))}")
+        window = self._recent_failures
+        if len(window) == window.maxlen and now - window[0] <= self._window_s:
+            self._stopping = True
+            self._give_up(f"vehicle-command executor failed {len(window)} times within {self._window_s:g} s "
+                          f"(last: {error!r})")
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        self._stopping = True
+        return super().shutdown(timeout_sec)
+
+
 def vehicle_command_executor(node: MavlinkBridgeNode) -> list:
-    """The service's helper node on a MultiThreadedExecutor of its own, spun beside the node (module docstring)."""
-    executor = MultiThreadedExecutor(num_threads=3)
+    """The service's helper node on a SupervisedExecutor of its own, spun beside the node (module docstring)."""
+    executor = SupervisedExecutor(node.get_logger(), num_threads=3, context=node.context)
     executor.add_node(node.service_node)
+    node.command_executor = executor
     return [executor]
 
 

@@ -7,7 +7,10 @@ graph (localhost discovery, the per-run ROS_DOMAIN_ID of the root conftest).
 - telemetry and LinkStatus topics carry the responders' configured NED/FRD pose converted to ENU/FLU;
 - /fpr/vehicle_command: arm all, then offboard_start after streaming, answered with the COMMAND_ACKs;
 - NaN and mis-addressed commands are rejected, counted on /diagnostics, never sent, and the node lives on;
-- attitude_rates mode sends the body-rate feedforward T(eta_d) @ eta_dot_d in FRD (type_mask 0);
+- attitude_rates mode sends the attitude and the world-z yaw rate of T(eta_d) @ eta_dot_d (type_mask 3);
+- a command PX4 refuses (TEMPORARILY_REJECTED, with a STATUSTEXT reason) is answered with the reason, and
+  the land and emergency_stop after it are answered too;
+- the vehicle-command executor survives a callback that raises, and gives up loudly when it keeps failing;
 - a bad thrust scaling makes the node refuse to start: exit 2, the message names the parameter.
 
 Every wait is bounded; every process is ended by the fixtures, also when a test fails.
@@ -40,6 +43,7 @@ try:  # guarded so that the file loads when the workspace is not sourced (confte
     from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
     from sensor_msgs.msg import BatteryState
 
+    from fpr_bringup.mavlink_bridge_node import SupervisedExecutor
     from fpr_bringup.px4_responder import ResponderProcess
 except ImportError:  # pragma: no cover
     if os.environ.get("FPR_REQUIRE_ROS") == "1":
@@ -296,6 +300,37 @@ def responder_args(index):
             "--battery=" + ",".join(map(str, PX4_BATTERY)))
 
 
+@pytest.mark.faults
+def test_a_refused_command_is_answered_and_so_are_land_and_emergency_stop(tmp_path):
+    # Placed before the module's rig starts: two bridges would both serve /fpr/vehicle_command.
+    port, = free_udp_ports(1)
+    reason = "Disarming denied: vehicle in flight"
+    ros = RosSide(count=1)
+    bridge = BridgeProcess(write_parameters(tmp_path / "deny.yaml", make_parameters([port])), tmp_path / "deny.log")
+    responder = ResponderProcess(port, tmp_path / "px4_deny.jsonl", system_id=1, duration_s=120.0,
+                                 extra_args=(*responder_args(1), "--deny=disarm", "--deny-result=1",
+                                             f"--deny-reason={reason}"))
+    try:
+        responder.start()
+        assert wait_until(lambda: ros.get("link_status", 1) is not None and ros.get("link_status", 1).connected,
+                          START_TIMEOUT_S), bridge.log()
+        for _ in range(2):  # the same refusal twice: the second used to find a dead executor
+            refused = ros.call(1, "disarm", force=False)
+            assert not refused.success
+            assert "MAV_RESULT_TEMPORARILY_REJECTED" in refused.message and reason in refused.message, refused.message
+        landed = ros.call(1, "land")
+        assert landed.success, landed.message
+        stopped = ros.call(1, "emergency_stop")
+        assert stopped.success, stopped.message
+        assert bridge.process.poll() is None, bridge.log()
+        assert "Logger severity" not in bridge.log() and "executor stopped" not in bridge.log()
+        assert reason in bridge.log()  # the vehicle's STATUSTEXT is logged too
+    finally:
+        ros.close()
+        bridge.stop()
+        responder.stop()
+
+
 @pytest.fixture(scope="module")
 def rig(tmp_path_factory):
     """Three fake PX4s, the bridge process and the test's ROS node, for the module's tests."""
@@ -481,7 +516,7 @@ def test_bad_thrust_scaling_refuses_to_start(tmp_path):
     assert "vehicle2.thrust_model is missing" in log, log
 
 
-def test_attitude_rates_mode_sends_the_body_rate_feedforward(tmp_path):
+def test_attitude_rates_mode_sends_the_world_yaw_rate_feedforward(tmp_path):
     port, = free_udp_ports(1)
     parameters = make_parameters([port], setpoint_mode="attitude_rates")
     ros = RosSide(count=1)
@@ -493,10 +528,10 @@ def test_attitude_rates_mode_sends_the_body_rate_feedforward(tmp_path):
         ros.feeding.set()
         assert wait_until(lambda: len(responder.records("setpoint")) > 20, 20.0), bridge.log()
         eta, eta_dot = np.array(COMMAND_ETA[1]), np.array(COMMAND_ETA_DOT[1])
-        expected_rates_frd = FRD_FROM_FLU @ t_matrix(eta) @ eta_dot
+        yaw_rate_down = (NED_FROM_ENU @ bryant(eta) @ t_matrix(eta) @ eta_dot)[2]  # omega about world z, NED
         for record in responder.records("setpoint")[-10:]:
-            assert record["type_mask"] == 0, f"failsafe hover? feeder paused up to {ros.max_feed_gap_s:.3f} s"
-            np.testing.assert_allclose(record["rates"], expected_rates_frd, atol=1e-6)
+            assert record["type_mask"] == 3, f"failsafe hover? feeder paused up to {ros.max_feed_gap_s:.3f} s"
+            np.testing.assert_allclose(record["rates"], [0.0, 0.0, yaw_rate_down], atol=1e-6)
             np.testing.assert_allclose(quat_matrix(record["q"]), expected_setpoint_rotation(1), atol=1e-6)
         # a NaN rate is rejected in this mode, and the stream goes on with the last valid command
         ros.rates[1] = (math.nan, 0.0, 0.0)
@@ -507,3 +542,75 @@ def test_attitude_rates_mode_sends_the_body_rate_feedforward(tmp_path):
         ros.close()
         bridge.stop()
         responder.stop()
+
+
+class _Flaky:
+    """A timer callback that raises `failures` times, then counts its calls."""
+
+    def __init__(self, failures):
+        self.failures, self.calls = failures, 0
+
+    def __call__(self):
+        self.calls += 1
+        if self.calls <= self.failures:
+            raise RuntimeError(f"injected failure {self.calls}")
+
+
+def _spin_in_thread(executor):
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    return thread
+
+
+@pytest.mark.faults
+def test_the_command_executor_survives_a_callback_that_raises():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("flaky", context=context)
+    client_node = rclpy.create_node("flaky_client", context=context)
+    given_up = []
+    executor = SupervisedExecutor(node.get_logger(), num_threads=2, max_failures=5, window_s=10.0,
+                                  give_up=given_up.append, context=context)
+    try:
+        flaky = _Flaky(failures=2)
+        node.create_timer(0.05, flaky)
+        node.create_service(VehicleCommand, "/flaky/command", lambda request, response: response)
+        executor.add_node(node)
+        thread = _spin_in_thread(executor)
+        assert wait_until(lambda: flaky.calls >= 4, 5.0)
+        client = client_node.create_client(VehicleCommand, "/flaky/command")
+        client_executor = SingleThreadedExecutor(context=context)
+        client_executor.add_node(client_node)
+        assert client.wait_for_service(timeout_sec=5.0)
+        future = client.call_async(VehicleCommand.Request(drone_index=1, command="arm"))
+        client_executor.spin_until_future_complete(future, timeout_sec=5.0)
+        assert future.done(), "the service stopped answering after a callback raised"
+        assert executor.failures == 2 and "injected failure 2" in executor.last_failure and not given_up
+        assert thread.is_alive()
+        client_executor.shutdown(timeout_sec=1.0)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        client_node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.faults
+def test_the_command_executor_gives_up_loudly_when_it_keeps_failing():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("broken", context=context)
+    given_up = []
+    executor = SupervisedExecutor(node.get_logger(), num_threads=2, max_failures=3, window_s=10.0,
+                                  give_up=given_up.append, context=context)
+    try:
+        node.create_timer(0.02, _Flaky(failures=10**6))
+        executor.add_node(node)
+        thread = _spin_in_thread(executor)
+        thread.join(timeout=5.0)
+        assert not thread.is_alive(), "spin should end once the executor gives up"
+        assert executor.failures == 4 and len(given_up) == 1 and "4 times within 10 s" in given_up[0]
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
