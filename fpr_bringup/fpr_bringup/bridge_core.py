@@ -24,18 +24,45 @@ handle_message_set_attitude_target):
 - q = desired attitude, (w, x, y, z), LOCAL_NED -> BODY_FRD, from the drone's desired absolute
   Bryant angles through `frames` (the one ENU/FLU <-> NED/FRD module); thrust = u1 normalised by
   the vehicle's `ThrustModel`, clamped to [0, 1].
-- type_mask: bits 1, 2, 4 ignore roll, pitch, yaw rate, 64 ignores thrust, 128 attitude.
-  Mode "attitude" sends 1|2|4 (attitude + thrust). Mode "attitude_rates" clears them and also
-  sends the body rates (FLU -> FRD). PX4 (v1.14+) then publishes both an attitude and a rate
-  setpoint (it takes rates only when both the roll- and pitch-rate bits are clear) and the yaw
-  rate also becomes the attitude setpoint's yaw_sp_move_rate; with the attitude present its
-  attitude controller runs too and writes the same rate setpoint, so the rates are a short-lived
-  feedforward at most. Thrust is always sent, so every setpoint is a complete attitude + thrust
-  setpoint, whatever a PX4 version counts as offboard signal.
+- type_mask (common.xml ATTITUDE_TARGET_TYPEMASK): 1 ignore body roll rate, 2 pitch rate, 4 yaw
+  rate, 64 thrust, 128 attitude. What PX4 does with them (main of 2025, mavlink_receiver.cpp
+  handle_message_set_attitude_target; modules/mc_att_control/AttitudeControl/AttitudeControl.cpp):
+  * attitude bit (128) clear: publishes vehicle_attitude_setpoint (q, thrust) in OFFBOARD, and
+    offboard_control_mode.attitude; its attitude controller turns that into rate setpoints.
+  * yaw-rate bit (4) clear: body_yaw_rate becomes the attitude setpoint's yaw_sp_move_rate, which
+    AttitudeControl adds as a feedforward rotation about the *world* z (down) axis,
+    rate_sp += R^T e_z * yaw_rate; set, it is NaN (no feedforward).
+  * roll- and pitch-rate bits (1, 2) both clear: PX4 also publishes vehicle_rates_setpoint from the
+    three rate fields (a set bit makes that axis NaN) and offboard_control_mode.body_rate. With the
+    attitude also present, mc_att_control publishes its own rate setpoint too, and the rate loop
+    follows whichever came last: measured on SITL, roll 0 -> 9 deg took 0.51-0.63 s instead of
+    0.40-0.44 s. So this bridge never clears them.
+  Mode "attitude" sends 1|2|4 (attitude + thrust). Mode "attitude_rates" sends 1|2 (attitude +
+  thrust + yaw-rate feedforward): body_yaw_rate = the world-z (NED down) component of the desired
+  angular velocity, (R_NED<-FRD omega_FRD)_z, the only rate PX4 can take beside an attitude; the
+  roll and pitch rate fields are sent as 0 and ignored. Thrust is always sent, so every setpoint
+  is a complete attitude + thrust setpoint, whatever a PX4 version counts as offboard signal.
 - Mapping from the suite's attitude controller: PX4's own attitude and rate loops replace the
   sliding-mode attitude controller on a real vehicle. The bridge forwards that controller's
-  *inputs* (the attitude setpoint eta_desired and, in "attitude_rates", its rates) and the
-  collective thrust u1; the torques u2..u4 are not sent (no MAVLink setpoint takes torques).
+  *inputs* (the attitude setpoint eta_desired and, in "attitude_rates", the yaw part of its rates)
+  and the collective thrust u1; the torques u2..u4 are not sent (no MAVLink setpoint takes torques).
+
+Streams (MAVLink common.xml MAV_CMD_SET_MESSAGE_INTERVAL, 511: param1 message id, param2 interval
+in us, -1 stop, 0 default rate; PX4 mavlink_receiver.cpp set_message_interval answers FAILED for
+HEARTBEAT or a message it has no stream for, and configures only the link the command came in on):
+PX4's onboard link streams about 430 messages/s, most of them unused here. With configure_streams
+the bridge asks, once the link is up, for ATTITUDE_QUATERNION and LOCAL_POSITION_NED at
+telemetry_stream_rate_hz and SYS_STATUS at 1 Hz, and stops every other stream the first time one
+of its messages arrives (again after STREAM_RETRY_S if it keeps coming), one request at a time
+(a COMMAND_ACK names only the command, not the message). A refused request is not repeated.
+
+Refusal reasons: PX4 reports them as events (EVENT, #410, whose text lives in PX4's component
+metadata) and, for ground stations without the events interface, sends every event also as a
+STATUSTEXT ending in a tab (PX4 docs "Events Interface", v1.13 to main); older PX4 sends
+STATUSTEXT only. pymavlink (2.4.50) has no EVENT in its dialects, so the bridge reads the
+STATUSTEXT twin: every STATUSTEXT is logged, and those that arrived between sending a command and
+REASON_WAIT_S after its refusing COMMAND_ACK are added to the command's result (EVENTs count as
+`unknown_messages` on the link).
 
 Offboard (PX4 user guide, Offboard mode; Commander.cpp): PX4 needs a setpoint stream above 2 Hz
 for more than 1 s before it enables offboard, and falls back after COM_OF_LOSS_T (default 1 s)
@@ -55,7 +82,18 @@ level attitude with the last commanded heading and a hover thrust; after failsaf
 asks the vehicle to land (land_requested -> landing) or to hold (hold_requested -> holding),
 streaming the hover setpoint until the vehicle accepts, and retrying if it refuses. A fresh
 command returns to none from any of these (the vehicle stays in the mode it was put in until
-offboard is requested again). emergency_stop latches: nothing is streamed until an accepted arm.
+offboard is requested again). landing/holding follow what the vehicle reports: once it disarms
+(landed), or leaves the land/hold mode after having been seen in it, the failsafe is over and the
+state returns to no_command (PX4 reports its previous mode, e.g. OFFBOARD, again after a disarm;
+`offboard` and `armed` always show the heartbeat). emergency_stop latches: nothing is streamed
+until an accepted arm.
+
+Command age: `on_command` takes the time the command reached the bridge (`received_at_s`, the
+node's callback entry; else the call), and the failsafe measures the age from it. link_status
+reports the distribution (p50, p95, max over AGE_WINDOW_S) of the age of each command when it
+left in a setpoint, the gaps between arrivals, and the gaps between the commands' own stamps
+(the publisher's side): arrival gaps much larger than stamp gaps mean the commands queued on the
+way in, not that the controllers were late.
 
 Streaming: each vehicle's stream starts with its first valid command and keeps the configured
 rate on average (see `_setpoint_due`): a new command goes out as soon as the schedule allows,
@@ -99,7 +137,8 @@ LOGGER = logging.getLogger("fpr_bringup.mavlink_bridge")
 
 ALL_DRONES = 0  # request() target meaning every vehicle (fpr_msgs/VehicleCommand: drone_index 0)
 
-TYPE_MASK_IGNORE_BODY_RATES = 1 | 2 | 4
+TYPE_MASK_IGNORE_BODY_RATES = 1 | 2 | 4  # attitude + thrust
+TYPE_MASK_ATTITUDE_YAW_RATE = 1 | 2  # attitude + thrust + world-z yaw-rate feedforward (never 0: see above)
 SETPOINT_MODES = ("attitude", "attitude_rates")
 FAILSAFE_ACTIONS = ("land", "hold")
 PX4_SITL_OFFBOARD_PORT = 14540  # instance i sends its offboard link to 14540 + i
@@ -141,6 +180,7 @@ BRIDGE_RANGES: dict[str, tuple[float, float, str]] = {
     "implausible_thrust_normalised": (1.0, 10.0, ""),
     "source_system": (1, 255, ""),
     "source_component": (1, 255, ""),
+    "telemetry_stream_rate_hz": (1.0, 250.0, " Hz"),
 }
 INTEGER_KEYS = {"command_attempts", "source_system", "source_component"}
 _PREFIX = "mavlink_bridge."
@@ -178,11 +218,15 @@ class BridgeConfig:
     implausible_thrust_normalised: float = 2.0
     source_system: int = 245  # the bridge's own ids, outside the vehicles' 1..N
     source_component: int = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
+    configure_streams: bool = True  # ask the vehicle for the used streams only (SET_MESSAGE_INTERVAL)
+    telemetry_stream_rate_hz: float = 50.0  # ATTITUDE_QUATERNION and LOCAL_POSITION_NED, with configure_streams
 
     def __post_init__(self) -> None:
         for key, (low, high, unit) in BRIDGE_RANGES.items():
             value = _checked_number(getattr(self, key), _PREFIX + key, low, high, unit, key in INTEGER_KEYS)
             object.__setattr__(self, key, value)
+        if not isinstance(self.configure_streams, bool):
+            raise ValueError(f"{_PREFIX}configure_streams = {self.configure_streams!r}: expected true or false")
         if self.setpoint_mode not in SETPOINT_MODES:
             raise ValueError(f"{_PREFIX}setpoint_mode = {self.setpoint_mode!r}: "
                              f"expected one of {', '.join(SETPOINT_MODES)}")
@@ -332,7 +376,7 @@ class SetpointRecord:
     sent_at_s: float
     q_ned_frd: tuple[float, float, float, float]
     thrust: float
-    body_rates_frd: tuple[float, float, float]
+    body_rates_frd: tuple[float, float, float]  # the three rate fields as sent (see type_mask)
     type_mask: int
     failsafe_state: str
     command_received_at_s: float | None  # None for failsafe hover setpoints
@@ -382,6 +426,14 @@ class LinkStatus:
     local_address: str
     peer_address: str | None
     link: LinkCounters
+    # (p50, p95, max) in ms over the last AGE_WINDOW_S, None before two samples (module docstring)
+    command_age_ms: tuple[float, float, float] | None = None
+    command_arrival_gap_ms: tuple[float, float, float] | None = None
+    command_stamp_gap_ms: tuple[float, float, float] | None = None
+    last_vehicle_notice: str = ""  # latest STATUSTEXT from the vehicle
+    streams_configured: int = 0  # SET_MESSAGE_INTERVAL requests the vehicle accepted
+    stream_requests_refused: int = 0
+    unused_messages: int = 0  # messages received that the bridge does not use
 
 
 # --- per-vehicle state ----------------------------------------------------------------------------
@@ -395,7 +447,7 @@ class _Setpoint:
 
 @dataclass(frozen=True)
 class _AcceptedCommand:
-    received_at: float
+    received_at: float  # when it reached the bridge (core clock)
     stamp_s: float | None
     setpoint: _Setpoint
     heading_enu: float
@@ -412,6 +464,8 @@ class _PendingCommand:
     attempts_left: int
     confirmation: int = 0
     on_result: Callable[[CommandResult], None] | None = None  # runs under the vehicle lock
+    sent_at: float = 0.0
+    refusal: CommandResult | None = None  # a refusing ACK, held REASON_WAIT_S for the vehicle's reasons
 
 
 @dataclass
@@ -447,9 +501,37 @@ class _Vehicle:
     thrust_clamped: int = 0
     last_event: str = ""
     telemetry: Telemetry = field(default_factory=Telemetry)
+    engaged_mode_seen: bool = False  # landing/holding: the vehicle has reported the land/hold mode
+    notices: deque = field(default_factory=lambda: deque(maxlen=32))  # (time, STATUSTEXT) from the vehicle
+    ages: deque = field(default_factory=lambda: deque(maxlen=4096))  # (time, command age at send)
+    arrival_gaps: deque = field(default_factory=lambda: deque(maxlen=4096))  # (time, gap)
+    stamp_gaps: deque = field(default_factory=lambda: deque(maxlen=4096))  # (time, gap)
+    streams: _StreamRequests = field(default_factory=lambda: _StreamRequests())
+
+
+@dataclass
+class _StreamRequests:
+    """SET_MESSAGE_INTERVAL requests of one vehicle, one in flight at a time (module docstring)."""
+
+    queue: deque = field(default_factory=deque)  # (message id, interval us) still to ask for
+    in_flight: tuple[int, float, float] | None = None  # (message id, interval us, deadline)
+    asked_at: dict = field(default_factory=dict)  # message id -> when last asked
+    refused: set = field(default_factory=set)
+    configured: int = 0
+    refused_count: int = 0
+    unused_messages: int = 0
 
 
 _REJECT_LOG_INTERVAL_S = 1.0  # commands may come at 1 kHz: log rejections at most this often
+REASON_WAIT_S = 0.25  # a refusing COMMAND_ACK waits this long for the vehicle's STATUSTEXT / EVENT
+AGE_WINDOW_S = 10.0
+STREAM_RETRY_S = 5.0
+# Messages the bridge reads (never stopped) and the streams it asks for (name -> rate, None =
+# telemetry_stream_rate_hz); HEARTBEAT cannot be configured in PX4.
+_USED_MESSAGES = {"HEARTBEAT", "COMMAND_ACK", "STATUSTEXT", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED",
+                  "ODOMETRY", "SYS_STATUS"}
+_WANTED_STREAMS = {"ATTITUDE_QUATERNION": None, "LOCAL_POSITION_NED": None, "SYS_STATUS": 1.0}
+_STATUSTEXT_LEVELS = {severity: logging.ERROR for severity in range(4)} | {4: logging.WARNING}
 _RATE_WINDOW_S = 1.0
 _MAX_IDLE_S = 0.02  # the I/O thread wakes at least this often (stop requests, timeouts)
 _MAX_ANGLE_RAD = 2.0 * math.pi
@@ -537,13 +619,15 @@ class BridgeCore:
 
     # -- commands from the ROS side --
     def on_command(self, drone_index: int, thrust_N: float, eta_desired: Sequence[float],
-                   body_rates_flu: Sequence[float] | None = None, stamp_s: float | None = None) -> CommandVerdict:
+                   body_rates_flu: Sequence[float] | None = None, stamp_s: float | None = None,
+                   received_at_s: float | None = None) -> CommandVerdict:
         """Take the attitude controller's command for one drone: collective thrust u1 [N], desired
         absolute Bryant angles (ENU/FLU) [rad], and in "attitude_rates" mode the desired body rates
         omega = T(eta) eta_dot in FLU [rad/s] (fpr_control.rotations.angular_velocity_matrix).
         A non-finite, wrongly sized or out-of-range command is rejected, counted and reported; the
-        previous valid command stays in use until it goes stale. ValueError for an unknown drone."""
-        received_at = self._clock()
+        previous valid command stays in use until it goes stale. ValueError for an unknown drone.
+        `received_at_s`: when the command reached the bridge on the core's clock (default: now)."""
+        received_at = self._clock() if received_at_s is None else float(received_at_s)
         vehicle = self._vehicle(drone_index)
         try:
             accepted, verdict = self._prepare_command(vehicle, thrust_N, eta_desired, body_rates_flu, stamp_s,
@@ -557,6 +641,11 @@ class BridgeCore:
                 return verdict
             vehicle.commands_accepted += 1
             vehicle.thrust_clamped += verdict.thrust_clamped
+            previous = vehicle.last_command
+            if previous is not None:
+                vehicle.arrival_gaps.append((received_at, received_at - previous.received_at))
+                if previous.stamp_s is not None and accepted.stamp_s is not None:
+                    vehicle.stamp_gaps.append((received_at, accepted.stamp_s - previous.stamp_s))
             vehicle.last_command = accepted
             vehicle.last_command_sent = False
             vehicle.commands_since_send += 1
@@ -598,8 +687,11 @@ class BridgeCore:
             if np.linalg.norm(rates) > config.max_body_rate_rad_s:
                 return None, CommandVerdict(False, f"body rate {np.linalg.norm(rates):.2f} rad/s exceeds "
                                                    f"max_body_rate_rad_s {config.max_body_rate_rad_s:g}")
-            body_rates_frd = _tuple(frames.flu_to_frd(rates))
-            type_mask = 0
+            # PX4 takes only a world-z yaw rate beside an attitude (module docstring): the down component of
+            # the desired angular velocity in the world, R omega.
+            yaw_rate_down = float(frames.enu_to_ned(rotation @ rates)[2])
+            body_rates_frd = (0.0, 0.0, yaw_rate_down)
+            type_mask = TYPE_MASK_ATTITUDE_YAW_RATE
         stamp = float(stamp_s) if stamp_s is not None and math.isfinite(float(stamp_s)) else None
         q_ned_frd = frames.quat_enu_flu_to_ned_frd(frames.rotation_to_quat(rotation))
         setpoint = _Setpoint(_tuple(q_ned_frd), normalised.value, body_rates_frd, type_mask)
@@ -661,7 +753,7 @@ class BridgeCore:
         vehicle.pending[mav_command] = _PendingCommand(
             command=command, mav_command=mav_command, params=params, future=future,
             deadline=now + self.config.ack_timeout_s, attempts_left=self.config.command_attempts - 1,
-            on_result=on_result)
+            on_result=on_result, sent_at=now)
         self._send_command_long(vehicle, vehicle.pending[mav_command])
         LOGGER.info("drone %d: %s sent (MAV_CMD %d, params %s)", vehicle.index, command.value, mav_command, params)
         return future
@@ -724,6 +816,8 @@ class BridgeCore:
                 self._run_failsafe(vehicle, now, resolutions)
                 self._stream(vehicle, now)
                 self._send_heartbeat(vehicle, now)
+                if self.config.configure_streams:
+                    self._request_streams(vehicle, now)
                 next_due = min(next_due, vehicle.next_heartbeat_due)
                 if vehicle.failsafe in _STREAMING_STATES:
                     next_due = min(next_due, self._next_wake(vehicle, now))
@@ -739,7 +833,11 @@ class BridgeCore:
 
     def _handle_message(self, vehicle: _Vehicle, message, now: float, resolutions: list) -> None:
         kind = message.get_type()
-        if kind == "HEARTBEAT":
+        if kind not in _USED_MESSAGES:
+            vehicle.streams.unused_messages += 1
+            if self.config.configure_streams:
+                self._stop_stream(vehicle, message.get_msgId(), now)
+        elif kind == "HEARTBEAT":
             self._handle_heartbeat(vehicle, message, now)
         elif kind == "COMMAND_ACK":
             self._handle_ack(vehicle, message, now, resolutions)
@@ -752,6 +850,58 @@ class BridgeCore:
             self._handle_odometry(vehicle, message, now)
         elif kind == "SYS_STATUS":
             self._handle_sys_status(vehicle, message, now)
+        elif kind == "STATUSTEXT":
+            text = message.text.rstrip("\x00").rstrip()  # PX4 ends an event's STATUSTEXT twin with a tab
+            self._take_notice(vehicle, now, f"STATUSTEXT {text!r}",
+                              _STATUSTEXT_LEVELS.get(message.severity, logging.INFO))
+
+    def _take_notice(self, vehicle: _Vehicle, now: float, text: str, level: int) -> None:
+        vehicle.notices.append((now, text))
+        LOGGER.log(level, "drone %d: vehicle says %s", vehicle.index, text)
+
+    # -- stream configuration --
+    def _stop_stream(self, vehicle: _Vehicle, message_id: int, now: float) -> None:
+        streams = vehicle.streams
+        if message_id in streams.refused or now - streams.asked_at.get(message_id, -math.inf) < STREAM_RETRY_S:
+            return
+        streams.asked_at[message_id] = now
+        streams.queue.append((message_id, -1.0))
+
+    def _ask_for_wanted_streams(self, vehicle: _Vehicle, now: float) -> None:
+        for name, rate in _WANTED_STREAMS.items():
+            message_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
+            vehicle.streams.asked_at[message_id] = now
+            vehicle.streams.queue.append((message_id, 1e6 / (rate or self.config.telemetry_stream_rate_hz)))
+
+    def _request_streams(self, vehicle: _Vehicle, now: float) -> None:
+        streams = vehicle.streams
+        if streams.in_flight is not None:
+            if now < streams.in_flight[2]:
+                return
+            LOGGER.info("drone %d: no COMMAND_ACK for SET_MESSAGE_INTERVAL of message %d", vehicle.index,
+                        streams.in_flight[0])
+            streams.in_flight = None
+        if not streams.queue or vehicle.link.peer_address is None:
+            return
+        message_id, interval_us = streams.queue.popleft()
+        streams.in_flight = (message_id, interval_us, now + self.config.ack_timeout_s)
+        vehicle.link.send(vehicle.link.mav.command_long_encode(
+            vehicle.config.system_id, vehicle.config.component_id, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+            float(message_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0))
+
+    def _handle_stream_ack(self, vehicle: _Vehicle, result: int) -> None:
+        streams = vehicle.streams
+        if streams.in_flight is None:
+            return
+        message_id, interval_us, _ = streams.in_flight
+        streams.in_flight = None
+        if result == mavlink2.MAV_RESULT_ACCEPTED:
+            streams.configured += 1
+            return
+        streams.refused.add(message_id)
+        streams.refused_count += 1
+        LOGGER.info("drone %d: SET_MESSAGE_INTERVAL of message %d to %g us refused (%s); not asked again",
+                    vehicle.index, message_id, interval_us, mav_result_name(result))
 
     def _handle_heartbeat(self, vehicle: _Vehicle, message, now: float) -> None:
         vehicle.last_heartbeat_at = now
@@ -767,23 +917,62 @@ class BridgeCore:
             vehicle.expect_offboard = False
             self._event(vehicle, f"vehicle left offboard unasked (now {flight_mode})", logging.WARNING)
         vehicle.flight_mode, vehicle.offboard = flight_mode, offboard
+        self._follow_engaged_failsafe(vehicle, now)
+
+    def _follow_engaged_failsafe(self, vehicle: _Vehicle, now: float) -> None:
+        """landing / holding last as long as the vehicle says so (module docstring)."""
+        engaged_mode = {FailsafeState.LANDING: "AUTO_LAND", FailsafeState.HOLDING: "AUTO_LOITER"}.get(vehicle.failsafe)
+        if engaged_mode is None:
+            return
+        if vehicle.flight_mode == engaged_mode:
+            vehicle.engaged_mode_seen = True
+        if not vehicle.armed:
+            reason = f"vehicle disarmed ({vehicle.flight_mode}): failsafe over"
+        elif vehicle.engaged_mode_seen and vehicle.flight_mode != engaged_mode:
+            reason = f"vehicle left {engaged_mode} for {vehicle.flight_mode}: failsafe over"
+        else:
+            return
+        vehicle.last_command = None  # only commands sent from now on may drive the vehicle
+        self._set_failsafe(vehicle, FailsafeState.NO_COMMAND, now, reason)
 
     def _handle_ack(self, vehicle: _Vehicle, message, now: float, resolutions: list) -> None:
+        if message.target_system not in (0, self.config.source_system):
+            return
+        if message.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
+            self._handle_stream_ack(vehicle, message.result)
+            return
         pending = vehicle.pending.get(message.command)
-        if pending is None or message.target_system not in (0, self.config.source_system):
+        if pending is None or pending.refusal is not None:
             return
         if message.result == mavlink2.MAV_RESULT_IN_PROGRESS:
             pending.deadline = now + self.config.ack_timeout_s
             return
+        detail = f"COMMAND_ACK {mav_result_name(message.result)}"
+        if message.result != mavlink2.MAV_RESULT_ACCEPTED:
+            # Hold the answer briefly: PX4's reason (STATUSTEXT / EVENT) may follow the ACK.
+            pending.refusal = CommandResult(vehicle.index, pending.command, CommandOutcome.DENIED,
+                                            int(message.result), detail=detail)
+            pending.deadline = now + REASON_WAIT_S
+            return
         del vehicle.pending[message.command]
-        outcome = CommandOutcome.ACCEPTED if message.result == mavlink2.MAV_RESULT_ACCEPTED else CommandOutcome.DENIED
-        result = CommandResult(vehicle.index, pending.command, outcome, int(message.result),
-                               detail=f"COMMAND_ACK {mav_result_name(message.result)}")
+        result = CommandResult(vehicle.index, pending.command, CommandOutcome.ACCEPTED, int(message.result),
+                               detail=detail)
         self._finish_command(vehicle, pending, result, resolutions)
+
+    def _with_reasons(self, vehicle: _Vehicle, pending: _PendingCommand, result: CommandResult) -> CommandResult:
+        reasons = [text for received_at, text in vehicle.notices if received_at >= pending.sent_at]
+        if not reasons:
+            return replace(result, detail=f"{result.detail}; the vehicle gave no reason")
+        return replace(result, detail=f"{result.detail}; vehicle: {'; '.join(reasons)}")
 
     def _expire_commands(self, vehicle: _Vehicle, now: float, resolutions: list) -> None:
         for mav_command, pending in list(vehicle.pending.items()):
             if now < pending.deadline:
+                continue
+            if pending.refusal is not None:
+                del vehicle.pending[mav_command]
+                self._finish_command(vehicle, pending, self._with_reasons(vehicle, pending, pending.refusal),
+                                     resolutions)
                 continue
             if pending.attempts_left > 0:
                 pending.attempts_left -= 1
@@ -818,6 +1007,8 @@ class BridgeCore:
             vehicle.connected = connected
             if connected:
                 self._event(vehicle, f"link up: heartbeat from system {vehicle.config.system_id}", logging.INFO)
+                if self.config.configure_streams:
+                    self._ask_for_wanted_streams(vehicle, now)
             else:
                 self._event(vehicle, f"link lost: no heartbeat for {now - last:.2f} s", logging.WARNING)
 
@@ -828,6 +1019,7 @@ class BridgeCore:
         level = logging.INFO if state in (FailsafeState.NONE, FailsafeState.NO_COMMAND) else logging.WARNING
         self._event(vehicle, f"failsafe {vehicle.failsafe.value} -> {state.value}: {reason}", level)
         vehicle.failsafe = state
+        vehicle.engaged_mode_seen = False
         if state is FailsafeState.STALE_HOVER:
             vehicle.hover_started_at = now
 
@@ -944,6 +1136,8 @@ class BridgeCore:
             vehicle.commands_since_send = 0
         vehicle.send_times.append(sent_at)
         vehicle.setpoints_sent += 1
+        if fresh:
+            vehicle.ages.append((sent_at, sent_at - vehicle.last_command.received_at))
         if self._on_setpoint_sent is not None:
             self._on_setpoint_sent(SetpointRecord(
                 vehicle.index, sent_at, setpoint.q_ned_frd, setpoint.thrust, setpoint.body_rates_frd,
@@ -1051,7 +1245,22 @@ class BridgeCore:
                 last_event=vehicle.last_event,
                 last_command_stamp_s=None if vehicle.last_command is None else vehicle.last_command.stamp_s,
                 local_address=f"{host}:{port}", peer_address=None if peer is None else f"{peer[0]}:{peer[1]}",
-                link=vehicle.link.counters())
+                link=vehicle.link.counters(),
+                command_age_ms=_distribution_ms(vehicle.ages, now), command_arrival_gap_ms=_distribution_ms(
+                    vehicle.arrival_gaps, now), command_stamp_gap_ms=_distribution_ms(vehicle.stamp_gaps, now),
+                last_vehicle_notice=vehicle.notices[-1][1] if vehicle.notices else "",
+                streams_configured=vehicle.streams.configured,
+                stream_requests_refused=vehicle.streams.refused_count,
+                unused_messages=vehicle.streams.unused_messages)
+
+
+def _distribution_ms(samples: deque, now: float) -> tuple[float, float, float] | None:
+    """(p50, p95, max) in ms of the (time, seconds) samples of the last AGE_WINDOW_S."""
+    values = [value for at, value in samples if now - at <= AGE_WINDOW_S]
+    if len(values) < 2:
+        return None
+    p50, p95 = np.percentile(values, [50, 95])
+    return 1000.0 * float(p50), 1000.0 * float(p95), 1000.0 * max(values)
 
 
 def _same_params(first: tuple[float, ...], second: tuple[float, ...]) -> bool:

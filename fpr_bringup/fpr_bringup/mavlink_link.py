@@ -171,6 +171,7 @@ class LinkCounters:
     bad_data: int = 0  # corrupt or undecodable frames (bad CRC, bad prefix bytes, unknown flags)
     garbage_datagrams: int = 0  # datagrams that ended inside a frame (short, truncated or stray bytes)
     garbage_bytes: int = 0  # the bytes those datagrams left unparsed, dropped
+    unknown_messages: int = 0  # valid frames of a message the dialect does not define (e.g. EVENT, #410)
     messages_sent: int = 0
     send_skipped_no_peer: int = 0  # udpin link that has not heard its vehicle yet
     send_errors: int = 0  # socket refused the datagram (buffer full, unreachable, ...)
@@ -267,6 +268,7 @@ class MavlinkLink:
                         self._counters.bad_data += 1
                     continue
                 if kind.startswith("UNKNOWN"):
+                    self._counters.unknown_messages += 1
                     continue
                 if (message.get_srcSystem() != self.expected_system
                         or message.get_srcComponent() != self.expected_component):

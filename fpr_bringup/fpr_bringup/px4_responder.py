@@ -10,17 +10,25 @@ What it does, modelled on PX4 (see bridge_core for the sources):
 - COMMAND_LONG addressed to its system id answered with COMMAND_ACK: ARM_DISARM (400),
   DO_SET_MODE (176; OFFBOARD only if setpoints arrived within the last 0.5 s and have streamed
   for more than 1 s, else MAV_RESULT_TEMPORARILY_REJECTED like PX4's commander), NAV_LAND (21,
-  goes to AUTO_LAND); anything else MAV_RESULT_UNSUPPORTED. --deny NAME answers MAV_RESULT_DENIED.
+  goes to AUTO_LAND), SET_MESSAGE_INTERVAL (511, below); anything else MAV_RESULT_UNSUPPORTED.
+  Fault injection: --deny NAME answers --deny-result (MAV_RESULT_DENIED by default), after a
+  STATUSTEXT --deny-reason (with PX4's trailing tab) if given; --drop-ack NAME never answers.
+- With --land-disarm-after S it disarms S seconds into AUTO_LAND and then reports the mode it was
+  in before the landing again (PX4 reports OFFBOARD after a failsafe landing and disarm).
 - SET_ATTITUDE_TARGET for its system id (or broadcast 0) counts as offboard signal; it leaves
   OFFBOARD for AUTO_LOITER when the signal stops for --offboard-loss-s (PX4's COM_OF_LOSS_T),
   or for POSCTL --drop-offboard-after seconds after entering it (fault injection).
 - Streams ATTITUDE_QUATERNION, LOCAL_POSITION_NED (and ODOMETRY with --odometry) at
-  --telemetry-rate, SYS_STATUS at 1 Hz, from a fixed NED/FRD pose given on the command line.
+  --telemetry-rate, SYS_STATUS at 1 Hz, from a fixed NED/FRD pose given on the command line; with
+  --px4-streams also PX4's other onboard-link streams (PX4_EXTRA_STREAMS, zero-filled, about
+  400 messages/s). SET_MESSAGE_INTERVAL sets a stream's interval (us; -1 stops it, 0 restores its
+  default) and is answered ACCEPTED, or FAILED for HEARTBEAT and messages it does not stream, as
+  PX4's mavlink_receiver.cpp set_message_interval does.
 - With --signing-key every packet it sends is signed and unsigned or wrongly signed ones are dropped.
 - While the --silent-file exists it sends nothing and drops what it receives (a dead link).
 
 Every event is one JSON line in the --record file (flushed per line, so a test can read it while
-the responder runs): start, heartbeat_in, setpoint, setpoint_ignored, command, mode, exit.
+the responder runs): start, heartbeat_in, setpoint, setpoint_ignored, command, mode, stream, exit.
 ``t`` is time.monotonic(), which on Linux is one clock for every process of the machine.
 The process ends by itself after --duration seconds, or on SIGTERM/SIGINT.
 """
@@ -43,8 +51,14 @@ MODE_POSCTL = (3, 0)
 MODE_AUTO_LOITER = (4, 3)
 MODE_AUTO_LAND = (4, 6)
 MODE_OFFBOARD = (6, 0)
-RESULT_ACCEPTED, RESULT_TEMPORARILY_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED = 0, 1, 2, 3
+RESULT_ACCEPTED, RESULT_TEMPORARILY_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
 DENIABLE = ("arm", "disarm", "offboard", "hold", "set_mode", "land")
+# Streams of PX4's onboard MAVLink mode that the bridge does not use (mavlink_main.cpp
+# configure_streams_to_default, MAVLINK_MODE_ONBOARD), name -> rate in Hz.
+PX4_EXTRA_STREAMS = {"ATTITUDE": 100.0, "HIGHRES_IMU": 100.0, "ATTITUDE_TARGET": 50.0,
+                     "POSITION_TARGET_LOCAL_NED": 50.0, "GLOBAL_POSITION_INT": 50.0, "VFR_HUD": 10.0,
+                     "ALTITUDE": 10.0, "SERVO_OUTPUT_RAW": 10.0, "TIMESYNC": 10.0, "EXTENDED_SYS_STATE": 5.0,
+                     "SYSTEM_TIME": 1.0, "VIBRATION": 1.0}
 
 OFFBOARD_SIGNAL_RECENT_S = 0.5  # a setpoint this recent counts as "the stream is on"
 OFFBOARD_SIGNAL_MIN_S = 1.0  # PX4 enables offboard only after more than 1 s of stream
@@ -69,7 +83,15 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=60.0, help="exit after this many seconds")
     parser.add_argument("--signing-key", default="", help="64 hex digits: sign everything, require signed input")
     parser.add_argument("--deny", action="append", default=[], choices=DENIABLE,
-                        help="answer this command with MAV_RESULT_DENIED (repeatable)")
+                        help="answer this command with --deny-result (repeatable)")
+    parser.add_argument("--deny-result", type=int, default=RESULT_DENIED,
+                        help="the MAV_RESULT of a denied command (1 = TEMPORARILY_REJECTED, 2 = DENIED, 4 = FAILED)")
+    parser.add_argument("--deny-reason", default="", help="STATUSTEXT sent before a denial's COMMAND_ACK")
+    parser.add_argument("--drop-ack", action="append", default=[], choices=DENIABLE,
+                        help="never answer this command (repeatable)")
+    parser.add_argument("--land-disarm-after", type=float, default=None,
+                        help="disarm this long into AUTO_LAND, then report the mode from before the landing")
+    parser.add_argument("--px4-streams", action="store_true", help="also stream PX4_EXTRA_STREAMS")
     parser.add_argument("--drop-offboard-after", type=float, default=None,
                         help="leave OFFBOARD for POSCTL this many seconds after entering it")
     parser.add_argument("--offboard-loss-s", type=float, default=1.0, help="PX4 COM_OF_LOSS_T")
@@ -99,6 +121,15 @@ def _rotate(q: tuple[float, ...], vector: tuple[float, ...], inverse: bool = Fal
             vz + 2 * (w * cz + x * cy - y * cx))
 
 
+def _zero_message(message_class):
+    """A message of `message_class` with every field zero (arrays of zeros, empty strings)."""
+    values = []
+    for name, kind in zip(message_class.fieldnames, message_class.fieldtypes, strict=True):
+        length = message_class.array_lengths[message_class.ordered_fieldnames.index(name)]
+        values.append(b"" if kind == "char" else [0] * length if length else 0)
+    return message_class(*values)
+
+
 class FakePx4:
     """The responder's state machine around one pymavlink connection."""
 
@@ -113,8 +144,18 @@ class FakePx4:
         self.offboard_since: float | None = None
         self.last_setpoint: float | None = None
         self.stream_since: float | None = None
-        self.counters = {"setpoints": 0, "setpoints_ignored": 0, "commands": 0, "signature_rejected": 0, "bad_data": 0}
-        self.next_heartbeat = self.next_telemetry = self.next_status = self.started
+        self.counters = {"setpoints": 0, "setpoints_ignored": 0, "commands": 0, "signature_rejected": 0, "bad_data": 0,
+                         "extra_messages_sent": 0}
+        self.next_heartbeat = self.started
+        self.mode_before_land = self.mode
+        self.land_since: float | None = None
+        # message id -> [period s or None (stopped), next due, name, default period]
+        telemetry_period = 1.0 / args.telemetry_rate
+        names = {"ATTITUDE_QUATERNION": telemetry_period, "LOCAL_POSITION_NED": telemetry_period, "SYS_STATUS": 1.0,
+                 **({"ODOMETRY": telemetry_period} if args.odometry else {}),
+                 **({name: 1.0 / rate for name, rate in PX4_EXTRA_STREAMS.items()} if args.px4_streams else {})}
+        self.streams = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): [period, self.started, name, period]
+                        for name, period in names.items()}
 
     def record(self, event: str, **fields) -> None:
         self.record_file.write(json.dumps({"t": time.monotonic(), "event": event, **fields}) + "\n")
@@ -127,6 +168,8 @@ class FakePx4:
 
     def set_mode(self, mode: tuple[int, int], reason: str) -> None:
         if mode != self.mode:
+            if mode == MODE_AUTO_LAND:
+                self.mode_before_land, self.land_since = self.mode, time.monotonic()
             self.mode = mode
             self.offboard_since = time.monotonic() if mode == MODE_OFFBOARD else None
             self.record("mode", main=mode[0], sub=mode[1], reason=reason)
@@ -166,39 +209,59 @@ class FakePx4:
         self.counters["commands"] += 1
         params = [message.param1, message.param2, message.param3, message.param4,
                   message.param5, message.param6, message.param7]
-        result = self.execute(message.command, params)
-        ack = self.conn.mav.command_ack_encode(message.command, result, 0, 0,
-                                               message.get_srcSystem(), message.get_srcComponent())
-        self.conn.mav.send(ack)
+        name = self.command_name(message.command, params)
+        if name in self.args.drop_ack:
+            result = None
+        elif name in self.args.deny or (message.command == 176 and "set_mode" in self.args.deny):
+            result = self.args.deny_result
+            if self.args.deny_reason:
+                self.conn.mav.send(self.conn.mav.statustext_encode(self.mavlink.MAV_SEVERITY_CRITICAL,
+                                                                   (self.args.deny_reason + "\t").encode()))
+        else:
+            result = self.execute(message.command, params)
+        if result is not None:
+            self.conn.mav.send(self.conn.mav.command_ack_encode(message.command, result, 0, 0,
+                                                                message.get_srcSystem(), message.get_srcComponent()))
         self.record("command", command=message.command, params=[None if math.isnan(p) else p for p in params],
                     confirmation=message.confirmation, result=result, src_system=message.get_srcSystem(),
                     armed=self.armed, main=self.mode[0], sub=self.mode[1])
 
+    @staticmethod
+    def command_name(command: int, params: list[float]) -> str:
+        """The DENIABLE name of a COMMAND_LONG ('' for the others)."""
+        if command == 400:
+            return "arm" if params[0] >= 0.5 else "disarm"
+        if command == 176:
+            return {MODE_OFFBOARD: "offboard", MODE_AUTO_LOITER: "hold"}.get((int(params[1]), int(params[2])),
+                                                                             "set_mode")
+        return "land" if command == 21 else ""
+
     def execute(self, command: int, params: list[float]) -> int:
-        denied = set(self.args.deny)
         if command == 400:  # MAV_CMD_COMPONENT_ARM_DISARM
-            arm = params[0] >= 0.5
-            if ("arm" if arm else "disarm") in denied:
-                return RESULT_DENIED
-            self.armed = arm
+            self.armed = params[0] >= 0.5
             return RESULT_ACCEPTED
         if command == 176:  # MAV_CMD_DO_SET_MODE: param1 base mode flags, param2 main, param3 sub
             if not int(params[0]) & 1:
                 return RESULT_DENIED
             mode = (int(params[1]), int(params[2]))
-            name = {MODE_OFFBOARD: "offboard", MODE_AUTO_LOITER: "hold"}.get(mode, "set_mode")
-            if name in denied or "set_mode" in denied:
-                return RESULT_DENIED
             if mode == MODE_OFFBOARD and not self.offboard_signal_ok():
                 return RESULT_TEMPORARILY_REJECTED
             self.set_mode(mode, "DO_SET_MODE")
             return RESULT_ACCEPTED
         if command == 21:  # MAV_CMD_NAV_LAND
-            if "land" in denied:
-                return RESULT_DENIED
             self.set_mode(MODE_AUTO_LAND, "NAV_LAND")
             return RESULT_ACCEPTED
+        if command == 511:  # MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval us
+            return self.set_message_interval(int(round(params[0])), params[1])
         return RESULT_UNSUPPORTED
+
+    def set_message_interval(self, message_id: int, interval_us: float) -> int:
+        stream = self.streams.get(message_id)
+        if stream is None:
+            return RESULT_FAILED  # HEARTBEAT, or a message without a stream
+        stream[0] = None if interval_us < 0 else stream[3] if interval_us == 0 else interval_us / 1e6
+        self.record("stream", message_id=message_id, name=stream[2], period_s=stream[0])
+        return RESULT_ACCEPTED
 
     def offboard_signal_ok(self) -> bool:
         now = time.monotonic()
@@ -207,6 +270,10 @@ class FakePx4:
 
     # -- periodic --
     def periodic(self, now: float) -> None:
+        if (self.mode == MODE_AUTO_LAND and self.armed and self.args.land_disarm_after is not None
+                and now - self.land_since >= self.args.land_disarm_after):
+            self.armed = False
+            self.set_mode(self.mode_before_land, "landed and disarmed: back to the mode before the landing")
         if self.mode == MODE_OFFBOARD:
             if self.last_setpoint is None or now - self.last_setpoint > self.args.offboard_loss_s:
                 self.set_mode(MODE_AUTO_LOITER, "offboard signal lost")
@@ -222,22 +289,32 @@ class FakePx4:
             state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
             mav.send(mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
                                           base_mode, custom_mode, state))
-        if now >= self.next_telemetry:
-            self.next_telemetry = now + 1.0 / self.args.telemetry_rate
-            boot_ms = self.time_boot_ms(now)
-            q, rates = self.args.quat_ned_frd, self.args.rates_frd
-            position, velocity = self.args.position_ned, self.args.velocity_ned
-            mav.send(mav.attitude_quaternion_encode(boot_ms, *q, *rates))
-            mav.send(mav.local_position_ned_encode(boot_ms, *position, *velocity))
-            if self.args.odometry:
-                velocity_body = _rotate(q, velocity, inverse=True)
-                mav.send(mav.odometry_encode(boot_ms * 1000, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
-                                             *position, q, *velocity_body, *rates, [math.nan] * 21, [math.nan] * 21))
-        if now >= self.next_status:
-            self.next_status = now + 1.0
+        for stream in self.streams.values():
+            period, due, name, _ = stream
+            if period is not None and now >= due:
+                stream[1] = max(due + period, now - period)
+                mav.send(self.stream_message(name, now))
+
+    def stream_message(self, name: str, now: float):
+        """The next message of stream `name`: the configured pose and battery, or zeros for the others."""
+        mav, mavlink = self.conn.mav, self.mavlink
+        boot_ms = self.time_boot_ms(now)
+        q, rates = self.args.quat_ned_frd, self.args.rates_frd
+        position, velocity = self.args.position_ned, self.args.velocity_ned
+        if name == "ATTITUDE_QUATERNION":
+            return mav.attitude_quaternion_encode(boot_ms, *q, *rates)
+        if name == "LOCAL_POSITION_NED":
+            return mav.local_position_ned_encode(boot_ms, *position, *velocity)
+        if name == "ODOMETRY":
+            velocity_body = _rotate(q, velocity, inverse=True)
+            return mav.odometry_encode(boot_ms * 1000, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+                                       *position, q, *velocity_body, *rates, [math.nan] * 21, [math.nan] * 21)
+        if name == "SYS_STATUS":
             volts, amps, remaining = self.args.battery
-            mav.send(mav.sys_status_encode(0, 0, 0, 0, int(volts * 1000), int(amps * 100), int(remaining * 100),
-                                           0, 0, 0, 0, 0, 0))
+            return mav.sys_status_encode(0, 0, 0, 0, int(volts * 1000), int(amps * 100), int(remaining * 100),
+                                         0, 0, 0, 0, 0, 0)
+        self.counters["extra_messages_sent"] += 1
+        return _zero_message(getattr(mavlink, f"MAVLink_{name.lower()}_message"))
 
     def close(self) -> None:
         self.record("exit", counters=self.counters)

@@ -14,7 +14,7 @@ from fpr_bringup.bridge_core import (
     CommandOutcome,
     VehicleConfig,
 )
-from fpr_bringup.px4_responder import ResponderProcess
+from fpr_bringup.px4_responder import PX4_EXTRA_STREAMS, ResponderProcess
 from fpr_bringup.thrust_model import ThrustModel
 from independent_frames import FRD_FROM_FLU, NED_FROM_ENU, bryant, quat_matrix, wait_until
 
@@ -108,6 +108,11 @@ def make_px4(tmp_path):
         process.stop()
 
 
+def vehicle_commands(px4):
+    """The COMMAND_LONGs the fake PX4 received, without the stream requests (SET_MESSAGE_INTERVAL)."""
+    return [record for record in px4.records("command") if record["command"] != 511]
+
+
 def connected(core, drone=1):
     return lambda: core.link_status(drone).connected
 
@@ -199,12 +204,28 @@ def test_setpoint_quaternion_and_thrust_match_the_command(offline_core):
     assert sent[0].type_mask == 1 | 2 | 4
 
 
-def test_rates_mode_sends_frd_body_rates_and_clears_the_rate_bits(offline_core):
+def test_rates_mode_sends_the_attitude_and_only_the_world_yaw_rate(offline_core):
     core, clock, sent = offline_core(setpoint_mode="attitude_rates")
-    assert not core.on_command(1, 30.0, (0.0, 0.0, 0.0)).accepted  # rates are required in this mode
-    assert core.on_command(1, 30.0, (0.0, 0.0, 0.0), body_rates_flu=(0.1, 0.2, 0.3)).accepted
-    assert sent[-1].type_mask == 0
-    assert sent[-1].body_rates_frd == pytest.approx((0.1, -0.2, -0.3))
+    eta, omega_flu = (0.2, -0.15, 0.9), np.array([0.1, 0.2, 0.3])
+    assert not core.on_command(1, 30.0, eta).accepted  # rates are required in this mode
+    assert core.on_command(1, 30.0, eta, body_rates_flu=omega_flu).accepted
+    # roll and pitch rates ignored (bits 1, 2: PX4 then publishes no rate setpoint), yaw rate and attitude used
+    assert sent[-1].type_mask == 1 | 2
+    omega_world_ned = NED_FROM_ENU @ bryant(eta) @ omega_flu
+    assert sent[-1].body_rates_frd == pytest.approx((0.0, 0.0, omega_world_ned[2]))
+    assert np.allclose(quat_matrix(sent[-1].q_ned_frd), expected_ned_frd_rotation(eta), atol=1e-12)
+
+
+def test_command_age_and_gaps_are_measured_from_arrival(offline_core):
+    core, clock, sent = offline_core(setpoint_rate_hz=100.0, command_stale_ms=1000.0)
+    for step in range(50):  # commands stamped every 10 ms that reached the bridge 30 ms before the call
+        clock.now += 0.010
+        core.on_command(1, 30.0, (0.0, 0.0, 0.0), stamp_s=5.0 + 0.02 * step, received_at_s=clock.now - 0.030)
+        core.tick()
+    status = core.link_status(1)
+    assert status.command_age_ms[0] == pytest.approx(30.0, abs=0.5)  # p50
+    assert status.command_arrival_gap_ms == pytest.approx((10.0, 10.0, 10.0), abs=1e-6)
+    assert status.command_stamp_gap_ms == pytest.approx((20.0, 20.0, 20.0), abs=1e-6)
 
 
 def test_thrust_above_full_throttle_is_clamped_and_reported(offline_core):
@@ -393,7 +414,7 @@ def test_arming_and_offboard_sequence(make_bridge, make_px4):
         assert stopped.accepted
         assert wait_until(lambda: core.link_status(1).flight_mode == "AUTO_LOITER", 2.0)
     assert core.link_status(1).offboard_drops == 0  # we asked for it
-    commands = [(record["command"], record["params"][:3]) for record in px4.records("command")]
+    commands = [(record["command"], record["params"][:3]) for record in vehicle_commands(px4)]
     assert commands == [(400, [1.0, 0.0, 0.0]), (176, [1.0, 6.0, 0.0]), (176, [1.0, 4.0, 3.0])]
 
 
@@ -406,7 +427,7 @@ def test_arming_is_refused_unless_the_link_is_fresh(make_bridge, make_px4):
     time.sleep(0.8)
     result = core.request(1, "arm").result(timeout=1.0)
     assert result.outcome is CommandOutcome.REFUSED and "link not fresh" in result.detail
-    assert px4.records("command") == []
+    assert vehicle_commands(px4) == []
 
 
 @pytest.mark.parametrize(("setpoint_rate_hz", "command_rate_hz"), [(50.0, 100.0), (100.0, 30.0)])
@@ -440,7 +461,7 @@ def test_stale_commands_hover_then_land(make_bridge, make_px4, caplog):
         time.sleep(0.5)
     stopped = feeder.last_command_at
     assert wait_until(lambda: core.link_status(1).failsafe_state == "landing", 3.0)
-    lands = [record for record in px4.records("command") if record["command"] == 21]
+    lands = [record for record in vehicle_commands(px4) if record["command"] == 21]
     assert len(lands) == 1
     assert 0.1 + 0.5 <= lands[0]["t"] - stopped <= 0.1 + 0.5 + 0.3
     nose = bryant(eta)[:, 0]
@@ -580,7 +601,7 @@ def test_emergency_stop_for_all_lands_or_force_disarms(make_bridge, make_px4, fo
         for drone, px4 in zip((1, 2), px4s, strict=True):
             assert core.link_status(drone).failsafe_state == "emergency_stop"
             assert not [record for record in px4.records("setpoint") if record["t"] > stopped + 0.05]
-            command = px4.records("command")[-1]
+            command = vehicle_commands(px4)[-1]
             if force:
                 assert (command["command"], command["params"][:2]) == (400, [0.0, 21196.0])
             else:
@@ -588,3 +609,84 @@ def test_emergency_stop_for_all_lands_or_force_disarms(make_bridge, make_px4, fo
         assert core.request(1, "arm").result(timeout=3.0).accepted  # re-arming clears the latch
         assert wait_until(lambda: core.link_status(1).failsafe_state == "none", 1.0)
         assert core.link_status(2).failsafe_state == "emergency_stop"
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize("mav_result", [1, 2, 4])  # TEMPORARILY_REJECTED, DENIED, FAILED
+def test_a_refused_command_carries_the_reason_and_the_next_commands_are_answered(make_bridge, make_px4, mav_result):
+    core = make_bridge(**FAST_LINK)
+    reason = "Disarming denied: not landed"
+    make_px4(core, 1, args=("--deny", "disarm", "--deny-result", str(mav_result), "--deny-reason", reason))
+    assert wait_until(connected(core), 5.0)
+    refused = core.request(1, "disarm").result(timeout=3.0)
+    assert refused.outcome is CommandOutcome.DENIED and refused.mav_result == mav_result
+    assert reason in refused.detail and "\t" not in refused.detail, refused.detail
+    assert reason in core.link_status(1).last_vehicle_notice
+    assert core.request(1, "land").result(timeout=3.0).accepted
+    assert core.request(1, "emergency_stop").result(timeout=3.0).accepted
+
+
+@pytest.mark.faults
+def test_a_refusal_without_a_reason_says_so(make_bridge, make_px4):
+    core = make_bridge(**FAST_LINK)
+    make_px4(core, 1, args=("--deny", "arm"))
+    assert wait_until(connected(core), 5.0)
+    result = core.request(1, "arm").result(timeout=3.0)
+    assert result.outcome is CommandOutcome.DENIED and "the vehicle gave no reason" in result.detail
+
+
+@pytest.mark.faults
+def test_a_dropped_ack_times_out_and_emergency_stop_still_goes_through(make_bridge, make_px4):
+    core = make_bridge(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.2, command_attempts=2)
+    px4 = make_px4(core, 1, args=("--drop-ack", "arm"))
+    assert wait_until(connected(core), 5.0)
+    result = core.request(1, "arm").result(timeout=3.0)
+    assert result.outcome is CommandOutcome.TIMEOUT and "2 attempt(s)" in result.detail
+    assert [record["confirmation"] for record in vehicle_commands(px4)] == [0, 1]  # re-sent once, confirmation 1
+    assert core.request(1, "emergency_stop").result(timeout=3.0).accepted
+
+
+@pytest.mark.faults
+def test_the_failsafe_landing_ends_when_the_vehicle_disarms(make_bridge, make_px4):
+    core = make_bridge(command_stale_ms=100.0, failsafe_hover_s=0.3, **FAST_LINK)
+    make_px4(core, 1, args=("--land-disarm-after", "0.5"))
+    assert wait_until(connected(core), 5.0)
+    assert core.request(1, "arm").result(timeout=3.0).accepted
+    with CommandFeeder(core, [1], rate_hz=50.0):
+        time.sleep(1.4)
+        assert core.request(1, "offboard_start").result(timeout=3.0).accepted
+        assert wait_until(lambda: core.link_status(1).offboard, 2.0)
+    assert wait_until(lambda: core.link_status(1).failsafe_state == "landing", 3.0)
+    # the fake PX4 lands, disarms and reports OFFBOARD again, as PX4 does
+    assert wait_until(lambda: core.link_status(1).failsafe_state == "no_command", 3.0), core.link_status(1)
+    status = core.link_status(1)
+    assert not status.armed and status.offboard and status.flight_mode == "OFFBOARD"
+    assert "disarmed" in status.last_event
+    assert core.request(1, "offboard_start").result(timeout=1.0).outcome is CommandOutcome.REFUSED
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize("configure_streams", [True, False])
+def test_only_the_used_streams_stay_on(make_bridge, make_px4, configure_streams):
+    core = make_bridge(configure_streams=configure_streams, telemetry_stream_rate_hz=20.0, **FAST_LINK)
+    px4 = make_px4(core, 1, args=("--px4-streams",))
+    assert wait_until(connected(core), 5.0)
+    if not configure_streams:
+        time.sleep(1.0)
+        assert [record for record in px4.records("command") if record["command"] == 511] == []
+        return
+    unused = {name for name in PX4_EXTRA_STREAMS}
+    wanted = {"ATTITUDE_QUATERNION": 1 / 20.0, "LOCAL_POSITION_NED": 1 / 20.0, "SYS_STATUS": 1.0}
+
+    def periods():
+        return {record["name"]: record["period_s"] for record in px4.records("stream")}
+
+    assert wait_until(lambda: set(periods()) == unused | set(wanted), 10.0), periods()
+    assert all(periods()[name] is None for name in unused)
+    assert {name: periods()[name] for name in wanted} == pytest.approx(wanted)
+    before = core.link_status(1).unused_messages
+    time.sleep(0.5)
+    status = core.link_status(1)
+    assert status.unused_messages - before <= 2  # the floods stopped
+    assert status.streams_configured == len(unused) + len(wanted) and status.stream_requests_refused == 0
+    assert wait_until(lambda: core.telemetry(1).position_enu is not None, 2.0)
