@@ -1,5 +1,10 @@
-"""Benchmark of the MAVLink bridge core: three fake PX4 vehicles, setpoints at 100 Hz; prints the achieved
-setpoint rate per vehicle and the latency from on_command to the packet leaving the bridge (p50, p99).
+"""Benchmark of the MAVLink bridge core: three fake PX4 vehicles, setpoints at 100 Hz; prints the bridge's idle
+CPU, the achieved setpoint rate per vehicle, the latency from on_command to the packet leaving the bridge
+(p50, p99) and the command age distribution the failsafe sees.
+
+Idle CPU: with --px4-streams each fake PX4 floods its link like PX4's onboard mode (~430 messages/s);
+the process CPU time of the bridge (this process, no commands yet) over --idle seconds, with the
+bridge asking for the used streams only (default) or not (--no-configure-streams).
 
 Run through `make bench`, or from the repository root with PYTHONPATH=fpr_bringup:fpr_control.
 Each drone gets commands at --command-rate from one thread, as the attitude controllers would
@@ -59,6 +64,10 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=100.0, help="setpoint rate per vehicle [Hz]")
     parser.add_argument("--command-rate", type=float, default=100.0, help="on_command rate per drone [Hz]")
     parser.add_argument("--duration", type=float, default=10.0, help="measured seconds")
+    parser.add_argument("--idle", type=float, default=5.0, help="seconds of idle CPU measurement")
+    parser.add_argument("--px4-streams", action="store_true", help="fake PX4s stream like PX4 (~430 msg/s)")
+    parser.add_argument("--no-configure-streams", dest="configure_streams", action="store_false",
+                        help="do not ask the vehicles for the used streams only")
     args = parser.parse_args()
     if (args.duration + 2.0) * args.command_rate >= DISTINCT_COMMANDS:
         parser.error(f"--duration x --command-rate must stay below {DISTINCT_COMMANDS} commands "
@@ -66,7 +75,8 @@ def main() -> int:
 
     thrust_model = ThrustModel.from_params({"model": "max_thrust", "max_thrust_N": MAX_THRUST_N})
     config = BridgeConfig(vehicles=tuple(VehicleConfig("udpin:127.0.0.1:0", drone, thrust_model) for drone in DRONES),
-                          setpoint_rate_hz=args.rate, command_stale_ms=500.0)
+                          setpoint_rate_hz=args.rate, command_stale_ms=500.0,
+                          configure_streams=args.configure_streams)
     sent: list[SetpointRecord] = []
     with tempfile.TemporaryDirectory(prefix="bench_mavlink_") as workdir, \
             BridgeCore(config, on_setpoint_sent=sent.append) as core:
@@ -76,13 +86,22 @@ def main() -> int:
             for drone in DRONES:
                 port = int(core.link_status(drone).local_address.rsplit(":", 1)[1])
                 responders.append(ResponderProcess(port, Path(workdir) / f"px4_{drone}.jsonl", system_id=drone,
-                                                   duration_s=args.duration + 30.0).start())
+                                                   duration_s=args.duration + args.idle + 30.0,
+                                                   extra_args=("--px4-streams",) if args.px4_streams else ()
+                                                   ).start())
             deadline = time.monotonic() + 10.0
             while not all(core.link_status(drone).connected for drone in DRONES):
                 if time.monotonic() > deadline:
                     print("vehicles did not connect", file=sys.stderr)
                     return 1
                 time.sleep(0.05)
+            time.sleep(2.0)  # stream requests answered
+            messages_before = sum(core.link_status(drone).link.messages_accepted for drone in DRONES)
+            cpu_before, wall_before = time.process_time(), time.monotonic()
+            time.sleep(args.idle)
+            idle_cpu = (time.process_time() - cpu_before) / (time.monotonic() - wall_before)
+            idle_rate = (sum(core.link_status(drone).link.messages_accepted for drone in DRONES)
+                         - messages_before) / args.idle / len(DRONES)
             stop = threading.Event()
             feeder = threading.Thread(target=feed_commands, args=(core, args.command_rate, stop), daemon=True)
             feeder.start()
@@ -90,6 +109,7 @@ def main() -> int:
             start = time.monotonic()
             time.sleep(args.duration)
             end = time.monotonic()
+            ages = {drone: core.link_status(drone).command_age_ms for drone in DRONES}
             stop.set()
             feeder.join()
             time.sleep(0.2)  # let the last packets arrive
@@ -102,6 +122,8 @@ def main() -> int:
 
     print(f"MAVLink bridge, {len(DRONES)} vehicles, setpoints at {args.rate:g} Hz, "
           f"commands at {args.command_rate:g} Hz per drone, {args.duration:g} s measured")
+    print(f"  idle: {100 * idle_cpu:5.1f} % of a core, {idle_rate:6.1f} messages/s received per vehicle "
+          f"(px4 streams {'on' if args.px4_streams else 'off'}, configure_streams {args.configure_streams})")
     for drone in DRONES:
         window = [record for record in sent if record.drone_index == drone and start <= record.sent_at_s <= end]
         first_sends = [record for record in window if record.first_send_of_command]
@@ -117,6 +139,9 @@ def main() -> int:
         print(f"  drone {drone}: rate at vehicle {vehicle_rate:7.2f} Hz, sent {len(window) / (end - start):7.2f} Hz")
         print(f"           command -> socket   {percentiles_ms(to_socket)}")
         print(f"           command -> vehicle  {percentiles_ms(list(to_vehicle.values()))}")
+        age = ages[drone]
+        print("           command age at send " + ("n/a" if age is None else
+                                                   "p50 {:6.3f} ms  p95 {:6.3f} ms  max {:6.3f} ms".format(*age)))
     return 0
 
 

@@ -15,7 +15,8 @@
     # --- setpoint stream ---------------------------------------------------------------------
     setpoint_rate_hz: 50.0            # SET_ATTITUDE_TARGET per vehicle (5..250 Hz; PX4 needs > 2 Hz)
     setpoint_mode: attitude           # attitude (type_mask 7: attitude + thrust) or attitude_rates
-                                      # (type_mask 0: + body-rate feedforward T(eta_d) @ eta_dot_d)
+                                      # (type_mask 3: + the world-z yaw rate of T(eta_d) @ eta_dot_d; PX4
+                                      # takes no roll/pitch rate beside an attitude, see bridge_core)
     max_tilt_rad: 1.0                 # reject commands whose thrust axis tilts more than this
     max_body_rate_rad_s: 8.0          # attitude_rates: reject larger feedforward rates
     implausible_thrust_normalised: 2.0  # reject thrusts above this fraction of full throttle
@@ -26,6 +27,8 @@
     arm_max_heartbeat_age_s: 1.5      # arm only on a fresh link (PX4 beats at 1 Hz)
     source_system: 245                # the bridge's own MAVLink ids (not a vehicle's)
     source_component: 191             # MAV_COMP_ID_ONBOARD_COMPUTER
+    configure_streams: true           # ask PX4 (SET_MESSAGE_INTERVAL) for the used streams only, stop the rest
+    telemetry_stream_rate_hz: 50.0    # ATTITUDE_QUATERNION and LOCAL_POSITION_NED rate asked for
 
     # --- commands ------------------------------------------------------------------------------
     ack_timeout_s: 1.0                # per COMMAND_LONG attempt
@@ -55,7 +58,8 @@
     #   model: max_thrust   max_thrust_N   = collective thrust at full throttle (thrust = u1 / max_thrust_N)
     #   model: hover        hover_throttle = PX4 MPC_THR_HOVER, mass_kg = mass lifted at that throttle
     #                       (thrust = hover_throttle * u1 / (mass_kg * 9.81))
-    # SITL values below: PX4's gz_x500 airframe (4001_gz_x500) sets MPC_THR_HOVER 0.60. mass_kg is
+    # SITL values below: PX4's gz_x500 airframe (4001_gz_x500) sets MPC_THR_HOVER 0.60; PX4's SIH
+    # quadrotor (10040_sihsim_quadx) was measured to hover at 0.49: set hover_throttle 0.49 there. mass_kg is
     # the mass one FPR drone carries in the suite's model (drone 1.5 kg + leg 0.6 kg + a third of the
     # 1 kg platform = 2.433 kg), so the robot's hover thrust (~23.9 N per drone) maps to the x500's
     # hover throttle. ON A REAL VEHICLE, IDENTIFY AND SET THESE FOR THE ASSEMBLED ROBOT.
