@@ -27,6 +27,7 @@ setup(
     entry_points={
         'console_scripts': [
             'fpr-paper-sim = fpr_sim.paper_sim:main',
+            'fpr-robustness = fpr_sim.robustness:main',
             'simulator = fpr_sim.simulator_node:main',
         ],
     },

@@ -13,9 +13,11 @@ error, adds an angular acceleration that the switching term Ks sat(sigma / eps) 
 ~20 N leg force is ~0.2 N m, ~15 rad/s^2 on the paper's drone. A disturbance observer
 (`attitude_observer_into`) estimates that acceleration d_a from the measured angle rates and the
 acceleration commanded in the last step, and the torque of eq. (34) is computed for nu_2 - d_a.
-Sizing: the observer's noise is its gain times the rate noise (40 x 1e-2 / sqrt(3) ~ 0.2 rad/s^2,
-~3e-3 N m on the paper's drone), its time constant 1/gain = 25 ms is well inside the sliding
-surface's 1/lambda = 67 ms, and the boundary layer is left as the paper's (no chattering added).
+Sizing (`fpr-robustness` measured the choice): the observer's noise is its gain times the rate
+noise (80 x 1e-2 / sqrt(3) ~ 0.5 rad/s^2, ~7e-3 N m on the paper's drone), its time constant
+1/gain = 12.5 ms is well inside the sliding surface's 1/lambda = 67 ms; at gain 40 a 2 cm offset
+doubled the drone-angle error on the short mission. The boundary layer is left as the paper's:
+no switching gain is raised, so no chattering is added (torque RMS +25 % at nominal, all noise).
 """
 from __future__ import annotations
 

@@ -9,6 +9,7 @@ or, inside a node, from their declared ROS parameters via `from_flat`.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,9 +97,9 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         "adds to the desired thrusts; 0 (the paper's controller, which does not know the drag) by default, never "
         "read from disturbance.drag (the world's)", length=3, low=0.0, high=1e3),
     "control.feedback_smoothing_s": ParameterSpec(
-        "feedback_smoothing", "time constant of the first-order low-pass on the feedback part of the desired "
-        "thrusts, t_i^d minus their value along the reference (s); keeps measurement noise out of the "
-        "attitude setpoints; 0 disables it", low=0.0, high=10.0),
+        "feedback_smoothing", "delay of the critically damped second-order low-pass (both poles at -2/T) on "
+        "the feedback part of the desired thrusts, t_i^d minus their value along the reference (s); keeps "
+        "measurement noise out of the attitude setpoints and gives their rate; 0 disables it", low=0.0, high=10.0),
     "control.observer_gain": ParameterSpec(
         "observer_gain", "bandwidth of the passive architecture's disturbance observer (1/s): the estimate of "
         "the generalised force the model of eq. (22) misses follows it with time constant 1/gain; 0 turns the "
@@ -165,10 +166,10 @@ class RobotParameters:
     singularity_threshold: float = 1e-2
     joint_limit: float = math.pi / 2
     drag_model: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    feedback_smoothing: float = 0.05
+    feedback_smoothing: float = 0.08
     observer_gain: float = 10.0
     observer_limit: float = 20.0
-    attitude_observer_gain: float = 40.0
+    attitude_observer_gain: float = 80.0
     attitude_observer_limit: float = 200.0
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
@@ -231,7 +232,8 @@ class RobotParameters:
 
     @classmethod
     def from_flat(cls, values: Mapping[str, Any]) -> "RobotParameters":
-        """Build from dotted names; every key of PARAMETER_SCHEMA is required, unknown keys are ignored."""
+        """Build from dotted names; every key of PARAMETER_SCHEMA is required, an unknown key (a typo) is refused."""
+        refuse_unknown_keys(values, PARAMETER_SCHEMA, "shared parameters")
         kwargs: dict[str, Any] = {}
         for name, spec in PARAMETER_SCHEMA.items():
             if name not in values:
@@ -294,6 +296,20 @@ def load_shared_parameters(path: str | Path) -> dict[str, Any]:
     except (TypeError, KeyError) as error:
         raise ParameterError(f"{path}: no '/**: ros__parameters:' block") from error
     return flatten(block)
+
+
+def refuse_unknown_keys(names, known, where: str) -> None:
+    """ParameterError naming every name not in `known`, each with the closest known one (a typo must never pass)."""
+    unknown = sorted(set(names) - set(known))
+    if unknown:
+        raise ParameterError(f"unknown parameter{'s' if len(unknown) > 1 else ''} in the {where}: "
+                             + ", ".join(f"'{name}'{closest_hint(name, known)}" for name in unknown))
+
+
+def closest_hint(name: str, known) -> str:
+    """' (did you mean 'x'?)' for the closest known name, '' if none is close."""
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -128,21 +128,58 @@ def disturbance_observer_into(q_dot, observer, gain, limit, dt, started):
 
 
 @kernel
-def applied_acceleration_into(address, q, q_dot, drone_angles, jacobian, thrusts, max_thrust, out):
-    """M^-1 (J^T t - c) (9,): eq. (22)'s accelerations for the thrusts t the drones produce from t^d (3, 3).
+def applied_acceleration_into(address, q, q_dot, drone_angles, jacobian, thrusts, drag, max_thrust, out):
+    """M^-1 (J^T (t - drag) - c) (9,): eq. (22)'s accelerations for the thrusts t the drones produce from t^d (3, 3).
 
     Each drone gives u1 = z_i . t_i^d (eq. 30, clipped to [0, max_thrust] as the attitude controller
     does) along its measured z_i, not t_i^d itself: the attitude loop's lag is the drones' doing,
-    not a disturbance for the observer to learn.
+    not a disturbance for the observer to learn. drag (3, 3): the drag the controller believes in
+    (`control.drag_model`), which is part of its model, not of the disturbance.
     """
     applied, generalized, direction = np.empty(9), np.empty(9), np.empty(3)
     for i in range(3):
         thrust_direction_into(drone_angles[i], direction)
         u1 = min(max(thrust_input_of(thrusts[i], drone_angles[i]), 0.0), max_thrust)
         for k in range(3):
-            applied[3 * i + k] = u1 * direction[k]
+            applied[3 * i + k] = u1 * direction[k] - drag[i, k]
     matvec_into(jacobian.T, applied, generalized)
     forward_dynamics_into(address, q, q_dot, generalized, out)
+
+
+@kernel
+def feedback_low_pass_into(feedback, smoothed, pole, dt, started):
+    """Critically damped second-order low-pass of the feedback part of t^d; smoothed (2, 3, 3): value and rate.
+
+    x'' = p^2 (feedback - x) - 2 p x' with both poles at -p (`control.feedback_smoothing_s` = 2/p,
+    the filter's delay, as the first-order filter of that time constant had). The second order
+    gives the rate x' of the smoothed feedback with the noise filtered twice, so that the desired
+    angle rates can include it (`attitude_rate_of_feedback_into`). p = 0: no smoothing, rate 0.
+    """
+    value, rate = smoothed[0], smoothed[1]
+    if started and pole > 0.0:
+        rate += dt * (pole * pole * (feedback - value) - 2.0 * pole * rate)
+        value += dt * rate
+    else:
+        value[:] = feedback
+        rate[:] = 0.0
+
+
+@kernel
+def attitude_rate_of_feedback_into(thrust, thrust_rate, min_thrust_z, max_thrust, yaw, eta_dot):
+    """Adds to eta_dot^d (3,) the angle rates that the smoothed feedback's rate moves eqs. (28)-(29) by.
+
+    The feedforward table holds the rates of the angles along the reference only; the feedback part
+    of t^d moves eta^d too (a drag the model does not know, the observer's estimate), and an
+    attitude loop told a zero rate for it lags behind it by ~ rate / 6 rad (the sliding surface of
+    eq. 36). The derivative of the map of eqs. (28)-(29) is taken by central differences along
+    the feedback's rate (a thrust step of 1e-4 s of it: far above rounding, far below curvature).
+    """
+    step = 1e-4
+    ahead, behind, saturated = np.empty(3), np.empty(3), np.empty(3)
+    attitude_for_thrust_into(thrust + step * thrust_rate, min_thrust_z, max_thrust, yaw, saturated, ahead)
+    attitude_for_thrust_into(thrust - step * thrust_rate, min_thrust_z, max_thrust, yaw, saturated, behind)
+    for k in range(2):
+        eta_dot[k] += (ahead[k] - behind[k]) / (2.0 * step)
 
 
 @kernel
@@ -197,7 +234,7 @@ class AttitudeFeedforward:
 
 
 # Layout of the controller's constant settings, one float array handed to the step kernel.
-_KP, _KD, _SMOOTHING_GAIN, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, _FEEDFORWARD_PERIOD, \
+_KP, _KD, _SMOOTHING_POLE, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, _FEEDFORWARD_PERIOD, \
     _DT, _OBSERVER_GAIN, _OBSERVER_LIMIT, _DRAG = range(13)
 
 
@@ -208,7 +245,7 @@ def passive_step(t, coordinates, rates, address, start, ends, durations, origins
 
     coordinates, rates (18,): the measured state; address: the reduced model's bridge handle;
     start..deltas: the mission (`Mission.kernel_arrays`); tables (3, n, 3, 3): the feedforward's
-    thrusts, rates and accelerations; smoothed (3, 3): the smoothing state; observer (4, 9): the
+    thrusts, rates and accelerations; smoothed (2, 3, 3): the smoothing state; observer (4, 9): the
     disturbance observer's (`disturbance_observer_into`). Writes reference (3, 9),
     tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d, eta_ddot^d and saturated (3,);
     returns |det A| at the measured leg angles.
@@ -224,8 +261,9 @@ def passive_step(t, coordinates, rates, address, start, ends, durations, origins
     jacobian_into(address, q, jacobian)
     demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
     drag = settings[_DRAG:_DRAG + 3]
+    compensation = np.zeros((3, 3))
     if drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0:
-        compensation, tip_velocities = np.empty((3, 3)), np.empty(9)
+        tip_velocities = np.empty(9)
         matvec_into(jacobian, q_dot, tip_velocities)
         drag_compensation_into(coordinates[9:].reshape(3, 3), tip_velocities.reshape(3, 3), drag, compensation)
         demanded += compensation
@@ -234,19 +272,17 @@ def passive_step(t, coordinates, rates, address, start, ends, durations, origins
     interpolate_into(tables[0], period, t, feedforward)
     interpolate_into(tables[1], period, t, setpoints[2])
     interpolate_into(tables[2], period, t, setpoints[3])
-    # First-order low-pass of the feedback part only, started at its first value.
-    if started and settings[_SMOOTHING_GAIN] < 1.0:
-        smoothed += settings[_SMOOTHING_GAIN] * (demanded - feedforward - smoothed)
-    else:
-        smoothed[:] = demanded - feedforward
-    demanded = feedforward + smoothed
+    feedback_low_pass_into(demanded - feedforward, smoothed, settings[_SMOOTHING_POLE], settings[_DT], started)
+    demanded = feedforward + smoothed[0]
     for i in range(3):
         saturated[i] = attitude_for_thrust_into(demanded[i], settings[_MIN_THRUST_Z], settings[_MAX_THRUST],
                                                 settings[_YAW], setpoints[0, i], setpoints[1, i])
+        attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], settings[_MIN_THRUST_Z], settings[_MAX_THRUST],
+                                       settings[_YAW], setpoints[2, i])
     if settings[_OBSERVER_GAIN] > 0.0:
         observer[3] = observer[2]
         applied_acceleration_into(address, q, q_dot, coordinates[9:].reshape(3, 3), jacobian, setpoints[0],
-                                  settings[_MAX_THRUST], observer[2])
+                                  compensation, settings[_MAX_THRUST], observer[2])
         if not started:   # no step before the first: AB2 starts as Euler
             observer[3] = observer[2]
     return singularity_measure_of(coordinates[6:9], radial, settings[_PLATFORM_RADIUS], settings[_LEG_LENGTH])
@@ -272,13 +308,13 @@ class PassiveController:
     def __init__(self, params: RobotParameters, mission: Mission, model: ReducedModel | None = None) -> None:
         self.params = params
         self.model = model or ReducedModel(params)
-        self._smoothed_feedback = np.zeros((3, 3))
+        self._smoothed_feedback = np.zeros((2, 3, 3))
         self._observer = np.zeros((4, 9))
         self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
-        # Feedback smoothing: alpha = dt / (T + dt); alpha = 1 (no smoothing) for T = 0.
-        smoothing_gain = params.dt / (max(params.feedback_smoothing, 0.0) + params.dt)
-        self._settings = np.array([params.kp, params.kd, smoothing_gain, params.min_thrust_z, params.max_thrust,
+        # Feedback smoothing: both poles at -2/T (a delay of T); 0: none.
+        smoothing_pole = 2.0 / params.feedback_smoothing if params.feedback_smoothing > 0.0 else 0.0
+        self._settings = np.array([params.kp, params.kd, smoothing_pole, params.min_thrust_z, params.max_thrust,
                                    params.yaw_reference, params.platform_radius, params.leg_length,
                                    FEEDFORWARD_PERIOD_S, params.dt, params.observer_gain, params.observer_limit,
                                    *params.drag_model], dtype=float)
