@@ -469,6 +469,19 @@ class _PendingCommand:
 
 
 @dataclass
+class _StreamRequests:
+    """SET_MESSAGE_INTERVAL requests of one vehicle, one in flight at a time (module docstring)."""
+
+    queue: deque = field(default_factory=deque)  # (message id, interval us) still to ask for
+    in_flight: tuple[int, float, float] | None = None  # (message id, interval us, deadline)
+    asked_at: dict = field(default_factory=dict)  # message id -> when last asked
+    refused: set = field(default_factory=set)
+    configured: int = 0
+    refused_count: int = 0
+    unused_messages: int = 0
+
+
+@dataclass
 class _Vehicle:
     index: int
     config: VehicleConfig
@@ -506,20 +519,7 @@ class _Vehicle:
     ages: deque = field(default_factory=lambda: deque(maxlen=4096))  # (time, command age at send)
     arrival_gaps: deque = field(default_factory=lambda: deque(maxlen=4096))  # (time, gap)
     stamp_gaps: deque = field(default_factory=lambda: deque(maxlen=4096))  # (time, gap)
-    streams: _StreamRequests = field(default_factory=lambda: _StreamRequests())
-
-
-@dataclass
-class _StreamRequests:
-    """SET_MESSAGE_INTERVAL requests of one vehicle, one in flight at a time (module docstring)."""
-
-    queue: deque = field(default_factory=deque)  # (message id, interval us) still to ask for
-    in_flight: tuple[int, float, float] | None = None  # (message id, interval us, deadline)
-    asked_at: dict = field(default_factory=dict)  # message id -> when last asked
-    refused: set = field(default_factory=set)
-    configured: int = 0
-    refused_count: int = 0
-    unused_messages: int = 0
+    streams: _StreamRequests = field(default_factory=_StreamRequests)
 
 
 _REJECT_LOG_INTERVAL_S = 1.0  # commands may come at 1 kHz: log rejections at most this often

@@ -113,6 +113,13 @@ def vehicle_commands(px4):
     return [record for record in px4.records("command") if record["command"] != 511]
 
 
+def start_offboard(core, drone=1):
+    """Inside a CommandFeeder: wait out stream_before_offboard_s, switch to offboard, see it reported."""
+    time.sleep(1.4)
+    assert core.request(drone, "offboard_start").result(timeout=3.0).accepted
+    assert wait_until(lambda: core.link_status(drone).offboard, 2.0)
+
+
 def connected(core, drone=1):
     return lambda: core.link_status(drone).connected
 
@@ -528,12 +535,12 @@ def test_a_dead_link_is_detected_within_the_timeout(make_bridge, make_px4):
 
 
 @pytest.mark.faults
-def test_a_denied_command_reports_the_denial(make_bridge, make_px4):
+def test_a_denied_command_reports_the_denial_and_that_no_reason_came(make_bridge, make_px4):
     core = make_bridge(**FAST_LINK)
     make_px4(core, 1, args=("--deny", "arm"))
     assert wait_until(connected(core), 5.0)
     result = core.request(1, "arm").result(timeout=3.0)
-    assert result.outcome is CommandOutcome.DENIED
+    assert result.outcome is CommandOutcome.DENIED and "the vehicle gave no reason" in result.detail
     assert (result.mav_result, result.mav_result_name) == (2, "MAV_RESULT_DENIED")
     assert not core.link_status(1).armed
 
@@ -557,9 +564,7 @@ def test_a_vehicle_dropping_out_of_offboard_is_reported(make_bridge, make_px4):
     assert wait_until(connected(core), 5.0)
     assert core.request(1, "arm").result(timeout=3.0).accepted
     with CommandFeeder(core, [1], rate_hz=50.0):
-        time.sleep(1.4)
-        assert core.request(1, "offboard_start").result(timeout=3.0).accepted
-        assert wait_until(lambda: core.link_status(1).offboard, 2.0)
+        start_offboard(core)
         assert wait_until(lambda: not core.link_status(1).offboard, 2.0)
         status = core.link_status(1)
     assert status.offboard_drops == 1 and status.flight_mode == "POSCTL"
@@ -627,15 +632,6 @@ def test_a_refused_command_carries_the_reason_and_the_next_commands_are_answered
 
 
 @pytest.mark.faults
-def test_a_refusal_without_a_reason_says_so(make_bridge, make_px4):
-    core = make_bridge(**FAST_LINK)
-    make_px4(core, 1, args=("--deny", "arm"))
-    assert wait_until(connected(core), 5.0)
-    result = core.request(1, "arm").result(timeout=3.0)
-    assert result.outcome is CommandOutcome.DENIED and "the vehicle gave no reason" in result.detail
-
-
-@pytest.mark.faults
 def test_a_dropped_ack_times_out_and_emergency_stop_still_goes_through(make_bridge, make_px4):
     core = make_bridge(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.2, command_attempts=2)
     px4 = make_px4(core, 1, args=("--drop-ack", "arm"))
@@ -653,9 +649,7 @@ def test_the_failsafe_landing_ends_when_the_vehicle_disarms(make_bridge, make_px
     assert wait_until(connected(core), 5.0)
     assert core.request(1, "arm").result(timeout=3.0).accepted
     with CommandFeeder(core, [1], rate_hz=50.0):
-        time.sleep(1.4)
-        assert core.request(1, "offboard_start").result(timeout=3.0).accepted
-        assert wait_until(lambda: core.link_status(1).offboard, 2.0)
+        start_offboard(core)
     assert wait_until(lambda: core.link_status(1).failsafe_state == "landing", 3.0)
     # the fake PX4 lands, disarms and reports OFFBOARD again, as PX4 does
     assert wait_until(lambda: core.link_status(1).failsafe_state == "no_command", 3.0), core.link_status(1)
