@@ -3,6 +3,12 @@
 Each segment moves q_p from one waypoint to the next as q(t) = a + (b - a) s(t / T) with
 s(u) = 126 u^5 - 420 u^6 + 540 u^7 - 315 u^8 + 70 u^9, the unique 9th-degree polynomial with
 s(0) = 0, s(1) = 1 and zero velocity, acceleration, jerk and snap at both ends (section V).
+
+What can be flown is bounded before any work: at least one segment (in a file or a goal), each at
+least one control step long, at most MAX_SEGMENTS of them and MAX_MISSION_DURATION_S in all. The
+bound keeps what a mission costs finite: its check samples it in chunks of CHECK_CHUNK_SAMPLES,
+and the passive controller's feedforward table grows with the duration (about 0.15 MB and 40 ms
+of CPU per mission second here, so 10 minutes cost about 90 MB and 25 s to tabulate).
 """
 from __future__ import annotations
 
@@ -21,6 +27,10 @@ from .reduced_model import PASSIVE_COORDINATE_NAMES
 # s(u) coefficients of u^5..u^9, and those of its first four derivatives (each row: powers 5-k .. 9-k).
 _BLEND = np.array([126.0, -420.0, 540.0, -315.0, 70.0])
 _POWERS = np.arange(5, 10)  # numba freezes these module arrays into the kernels
+
+MAX_MISSION_DURATION_S = 600.0
+MAX_SEGMENTS = 10_000
+CHECK_CHUNK_SAMPLES = 20_000
 
 
 class MissionError(ValueError):
@@ -166,7 +176,9 @@ class Mission:
                 durations.append(float(segment["duration"]))
         except (KeyError, TypeError, ValueError) as error:
             raise MissionError(f"malformed mission: {error!r}") from error
-        return cls(start, np.array(waypoints).reshape(-1, 9), np.array(durations))
+        mission = cls(start, np.array(waypoints).reshape(-1, 9), np.array(durations))
+        _check_segment_count(len(durations))
+        return mission
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Mission":
@@ -194,13 +206,37 @@ def _coordinates(value: Any, previous: np.ndarray, where: str) -> np.ndarray:
     return out
 
 
-def check_mission(mission: Mission, params: RobotParameters, sample_rate_hz: float = 200.0) -> None:
-    """Refuse a mission that leaves |q_i| <= joint_limit or comes closer than the threshold to a singularity.
+def _check_segment_count(count: int) -> None:
+    """A mission given by a user (file or goal) has 1..MAX_SEGMENTS segments; refused before any array is built."""
+    if count == 0:
+        raise MissionError("mission has no segments: give at least one waypoint and its duration")
+    if count > MAX_SEGMENTS:
+        raise MissionError(f"mission has {count} segments, more than the {MAX_SEGMENTS} accepted")
 
-    The whole path is sampled (segment ends included); the error names the segment, time and value.
+
+def check_mission(mission: Mission, params: RobotParameters, sample_rate_hz: float = 200.0) -> None:
+    """Refuse a mission that is too long, has a segment shorter than one control step, leaves |q_i| <= joint_limit
+    or comes closer than the threshold to a singularity.
+
+    A mission without segments (a hold) passes. The whole path is sampled (segment ends included),
+    CHECK_CHUNK_SAMPLES at a time; the error names the segment, time and value.
     """
+    if len(mission.durations):  # a hold (no segment) passes
+        _check_segment_count(len(mission.durations))
+    if mission.duration > MAX_MISSION_DURATION_S:
+        raise MissionError(f"mission lasts {mission.duration:g} s, longer than the {MAX_MISSION_DURATION_S:g} s "
+                           "accepted")
+    short = np.nonzero(mission.durations < params.dt * (1.0 - 1e-9))[0]
+    if len(short):
+        raise MissionError(f"segment {short[0] + 1}: duration {mission.durations[short[0]]:g} s is shorter than one "
+                           f"control step ({params.dt:g} s)")
     count = max(int(np.ceil(mission.duration * sample_rate_hz)), 1) + 1
     times = np.union1d(np.linspace(0.0, mission.duration, count), mission._ends)
+    for first in range(0, len(times), CHECK_CHUNK_SAMPLES):
+        _check_samples(mission, params, times[first:first + CHECK_CHUNK_SAMPLES])
+
+
+def _check_samples(mission: Mission, params: RobotParameters, times: np.ndarray) -> None:
     legs = mission.evaluate(times, order=0)[0][:, 6:9]
     segments = mission.segment_index(times) + 1
 
@@ -223,4 +259,6 @@ def concatenate_segments(start: Sequence[float], waypoints: Sequence[float], dur
     waypoints = np.asarray(waypoints, dtype=float)
     if waypoints.size % 9:
         raise MissionError(f"waypoints must hold a multiple of 9 numbers, got {waypoints.size}")
-    return Mission(np.asarray(start, dtype=float), waypoints.reshape(-1, 9), np.asarray(durations, dtype=float))
+    mission = Mission(np.asarray(start, dtype=float), waypoints.reshape(-1, 9), np.asarray(durations, dtype=float))
+    _check_segment_count(len(mission.durations))
+    return mission

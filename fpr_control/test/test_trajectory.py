@@ -4,7 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fpr_control.trajectory import Mission, MissionError, blend, check_mission, concatenate_segments
+from fpr_control.trajectory import (CHECK_CHUNK_SAMPLES, MAX_MISSION_DURATION_S, MAX_SEGMENTS, Mission, MissionError,
+                                   blend, check_mission, concatenate_segments)
 
 CONFIG = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config"
 
@@ -71,3 +72,39 @@ def test_mission_beyond_the_joint_limit_is_refused(params):
     mission = concatenate_segments([0.0] * 6 + [-0.8] * 3, [0.0] * 6 + [-1.7, -0.8, -0.8], [2.0])
     with pytest.raises(MissionError, match=r"segment 1 at t = .*\|q1\| = .* exceeds the joint limit"):
         check_mission(mission, params)
+
+
+@pytest.mark.parametrize("build, words", [
+    (lambda: Mission.from_dict({"start": [0.0] * 6 + [-0.8] * 3, "segments": []}), "no segments"),
+    (lambda: concatenate_segments([0.0] * 6 + [-0.8] * 3, [], []), "no segments"),
+    (lambda: concatenate_segments([0.0] * 6 + [-0.8] * 3, [0.0] * 9 * (MAX_SEGMENTS + 1),
+                                  [0.01] * (MAX_SEGMENTS + 1)), "more than the 10000"),
+])
+def test_a_mission_without_segments_or_with_too_many_is_refused(build, words):
+    with pytest.raises(MissionError, match=words):
+        build()
+
+
+@pytest.mark.parametrize("durations, words", [
+    ([1e-6], "segment 1: duration 1e-06 s is shorter than one control step"),
+    ([1.0, 5e-4], "segment 2: duration 0.0005 s is shorter than one control step"),
+    ([MAX_MISSION_DURATION_S + 1.0], "longer than the 600 s"),
+    ([1e12], "longer than the 600 s"),
+    ([MAX_MISSION_DURATION_S / 2] * 3, "longer than the 600 s"),
+])
+def test_a_mission_too_short_or_too_long_to_fly_is_refused_before_any_sampling(params, durations, words):
+    start = [0.0] * 6 + [-0.8] * 3
+    mission = concatenate_segments(start, start * len(durations), durations)
+    with pytest.raises(MissionError, match=words):
+        check_mission(mission, params)
+
+
+def test_the_check_runs_in_chunks_and_still_finds_a_late_violation(params):
+    start = [0.0] * 6 + [-0.8] * 3
+    far = [0.0] * 6 + [0.3] * 3
+    # 9 minutes of hold, then a move through a singularity: far past the first chunk of samples.
+    mission = concatenate_segments(start, start + far, [540.0, 4.0])
+    assert mission.duration * 200 > 5 * CHECK_CHUNK_SAMPLES
+    with pytest.raises(MissionError, match=r"segment 2 at t = 54\d\.\d+ s: \|det A\|"):
+        check_mission(mission, params)
+    check_mission(concatenate_segments(start, start, [params.dt]), params)  # one step is enough
