@@ -69,3 +69,19 @@ def test_file_without_shared_block_is_refused(tmp_path):
     path.write_text("simulator:\n  ros__parameters: {}\n")
     with pytest.raises(ParameterError, match="no '/\\*\\*: ros__parameters:' block"):
         RobotParameters.from_yaml(path)
+
+
+@pytest.mark.parametrize("typo, closest", [
+    ("control.feedbak_smoothing_s", "control.feedback_smoothing_s"),
+    ("drone.mas", "drone.mass"),
+    ("disturbance.noise_amplitud", "disturbance.noise_amplitude"),
+    ("failsafe.hover_s", None),
+])
+def test_an_unknown_key_in_the_shared_block_is_refused_naming_the_closest(tmp_path, typo, closest):
+    flat = RobotParameters().to_flat()
+    flat[typo] = 0.1
+    with pytest.raises(ParameterError) as error:
+        RobotParameters.from_yaml(_write(tmp_path, flat))
+    message = str(error.value)
+    assert f"unknown parameter in the shared parameters: '{typo}'" in message
+    assert (f"did you mean '{closest}'?" in message) if closest else "did you mean" not in message
