@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from fpr_control import cli_types
 
 from .launch_stack import Stack
 from .stack import StackOptions
@@ -38,17 +39,18 @@ STALL_SECONDS = 60.0  # wall seconds without simulated-time progress before the 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-demo", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--duration", type=cli_types.duration_s, default=None,
                         help="simulated seconds to run (default: the whole mission)")
-    parser.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
-    parser.add_argument("--mission", type=Path, default=None,
+    parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
+    parser.add_argument("--mission", type=cli_types.existing_file, default=None,
                         help="mission YAML (default: fpr_bringup/config/mission_paper.yaml)")
-    parser.add_argument("--params", type=Path, default=None,
+    parser.add_argument("--params", type=cli_types.existing_file, default=None,
                         help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
-    parser.add_argument("--plant-params", type=Path, default=None, metavar="FILE",
+    parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results"),
+                        help="output folder (default results/)")
     parser.add_argument("--no-record", action="store_true",
                         help="run without the recorder (progress and real-time factor only, no report)")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json without the figures")
@@ -129,11 +131,6 @@ def check_steps(steps: list[int]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.duration is not None and not args.duration > 0:
-        parser.error("--duration must be positive")
-    for option, path in (("--params", args.params), ("--mission", args.mission), ("--plant-params", args.plant_params)):
-        if path is not None and not path.is_file():
-            parser.error(f"{option}: no such file: {path}")
 
     from fpr_control.config_files import config_path
     from fpr_control.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters

@@ -40,6 +40,8 @@ import time
 from pathlib import Path
 from typing import IO, Callable, Iterable, Sequence
 
+from fpr_control import cli_types
+
 from .stack import NodeSpec, StackOptions, describe
 
 _PR_SET_PDEATHSIG = 1
@@ -423,30 +425,30 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog="Exit status: 0 after Ctrl-C/SIGTERM/--duration, 1 if a node died, "
                                             "2 for bad options.")
-    parser.add_argument("--params", type=Path, default=None,
+    parser.add_argument("--params", type=cli_types.existing_file, default=None,
                         help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
-    parser.add_argument("--mission", type=Path, default=None,
+    parser.add_argument("--mission", type=cli_types.existing_file, default=None,
                         help="mission YAML for the simulator's start and the passive controller "
                              "(default: fpr_bringup/config/mission_paper.yaml)")
-    parser.add_argument("--plant-params", type=Path, default=None, metavar="FILE",
+    parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
-    parser.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
+    parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
     parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
     parser.add_argument("--free-running", action="store_true",
                         help="simulator on a wall timer instead of lockstep")
-    parser.add_argument("--max-steps", type=int, default=0,
+    parser.add_argument("--max-steps", type=cli_types.non_negative_int, default=0,
                         help="the simulator stops stepping after N steps (nodes stay up; 0 = unlimited)")
-    parser.add_argument("--record", type=Path, default=None, metavar="DIR",
+    parser.add_argument("--record", type=cli_types.writable_folder, default=None, metavar="DIR",
                         help="also start the recorder, writing an MCAP rosbag2 folder DIR (must not exist)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
+    parser.add_argument("--duration", type=cli_types.duration_s, default=None, metavar="S",
                         help="stop after S seconds of simulated time (from /fpr/controller_status)")
     parser.add_argument("--until-done", action="store_true",
                         help="stop when /fpr/controller_status reports mission_state 'done'")
     parser.add_argument("--use-sim-time", action="store_true", help="controllers and recorder follow /clock")
     parser.add_argument("--log-level", default="", help="ROS log level of every node (e.g. warn)")
-    parser.add_argument("--shutdown-timeout", type=float, default=10.0,
+    parser.add_argument("--shutdown-timeout", type=cli_types.positive_float, default=10.0,
                         help="seconds to wait after SIGINT before SIGTERM/SIGKILL (default 10)")
     parser.add_argument("--list", action="store_true", help="print the stack (nodes, parameters) and exit")
     return parser
@@ -464,13 +466,6 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.duration is not None and not args.duration > 0:
-        parser.error("--duration must be positive")
-    if args.max_steps < 0:
-        parser.error("--max-steps must be >= 0")
-    for option, path in (("--params", args.params), ("--mission", args.mission), ("--plant-params", args.plant_params)):
-        if path is not None and not path.is_file():
-            parser.error(f"{option}: no such file: {path}")
     if args.record is not None and args.record.exists():
         parser.error(f"--record: {args.record} exists already (rosbag2 refuses to overwrite a recording)")
     options = options_from_args(args)

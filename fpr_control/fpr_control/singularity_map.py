@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import cli_types
 from .kinematics import singularity_matrix
 from .parameters import ParameterError, RobotParameters
 
@@ -74,10 +75,12 @@ def plot(results: list[tuple[float, np.ndarray, np.ndarray]], threshold: float, 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fpr-singularity-map", description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=200, help="grid points per axis and panel (default 200)")
-    parser.add_argument("--output", type=Path, default=Path("results/singularity_map.png"), help="PNG path")
-    parser.add_argument("--threshold", type=float, default=FIGURE_THRESHOLD,
+    parser.add_argument("--output", type=cli_types.writable_file, default=Path("results/singularity_map.png"),
+                        help="PNG path")
+    parser.add_argument("--threshold", type=cli_types.positive_float, default=FIGURE_THRESHOLD,
                         help=f"|det A| below which a cell is singular (default {FIGURE_THRESHOLD:g}, as Fig. 4)")
-    parser.add_argument("--params", type=Path, default=None, help="ROS 2 parameter file (default: paper values)")
+    parser.add_argument("--params", type=cli_types.existing_file, default=None,
+                        help="ROS 2 parameter file (default: paper values)")
     args = parser.parse_args(argv)
     if args.resolution < 2 or args.resolution > 4000:
         parser.error("--resolution must be in [2, 4000]")
@@ -86,8 +89,6 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as error:
         parser.error(str(error))
     threshold = args.threshold
-    if not threshold > 0:
-        parser.error("--threshold must be positive")
 
     start = time.perf_counter()
     results = []

@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from fpr_control import cli_types
 from fpr_control.config_files import config_path
 from fpr_control.parameters import ParameterError, RobotParameters, load_plant_overrides
 from fpr_control.trajectory import Mission, MissionError
@@ -15,19 +16,20 @@ from .closed_loop import ClosedLoop
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-paper-sim", description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--duration", type=cli_types.duration_s, default=None,
                         help="simulated seconds (default: the whole mission)")
-    parser.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
+    parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
     parser.add_argument("--no-drag", action="store_true", help="no aerodynamic drag on the drones")
-    parser.add_argument("--mission", type=Path, default=None,
+    parser.add_argument("--mission", type=cli_types.existing_file, default=None,
                         help="mission YAML (default: fpr_bringup/config/mission_paper.yaml)")
-    parser.add_argument("--params", type=Path, default=None,
+    parser.add_argument("--params", type=cli_types.existing_file, default=None,
                         help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
-    parser.add_argument("--plant-params", type=Path, default=None, metavar="FILE",
+    parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model")
-    parser.add_argument("--out", type=Path, default=Path("results/paper_sim"), help="output folder")
+    parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results/paper_sim"),
+                        help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json only")
     return parser
 
@@ -41,11 +43,10 @@ def main(argv: list[str] | None = None) -> int:
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag,
                           plant_overrides=overrides)
-    except (ParameterError, MissionError, FileNotFoundError) as error:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except (ParameterError, MissionError, OSError) as error:
         print(f"fpr-paper-sim: {error}", file=sys.stderr)
         return 2
-    if args.duration is not None and not args.duration > 0:
-        parser.error("--duration must be positive")
 
     def progress(fraction: float) -> None:
         print(f"\r  simulated {fraction * 100:5.1f} %", end="", flush=True)
