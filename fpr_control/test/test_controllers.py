@@ -62,9 +62,9 @@ def test_attitude_torque_produces_the_sliding_mode_acceleration(params, rng):
     np.testing.assert_allclose(thrust, 20.0 * np.cos(eta[:, 0]) * np.cos(eta[:, 1]))
 
 
-def test_feedback_smoothing_cuts_setpoint_jitter_as_a_first_order_low_pass(params, rng):
-    """Static measurements with white noise: the setpoint jitter shrinks by sqrt(alpha / (2 - alpha))."""
-    mission = Mission.from_dict({"start": [0.0] * 6 + [-0.7854] * 3, "segments": []})
+def test_feedback_smoothing_cuts_setpoint_jitter_as_a_second_order_low_pass(params, rng):
+    """Static measurements with white noise: both poles at -p = -2/T cut the jitter by sqrt(p dt / 4)."""
+    mission = Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))   # hold the start
     start = np.concatenate([mission.start, np.zeros(9)])
     jitter = {}
     for smoothing in (0.0, 0.03):
@@ -73,8 +73,9 @@ def test_feedback_smoothing_cuts_setpoint_jitter_as_a_first_order_low_pass(param
         thrusts = [controller.update(0.0, start + noise.uniform(-0.01, 0.01, 18),
                                      noise.uniform(-0.01, 0.01, 18)).thrust_world.copy() for _ in range(6000)]
         jitter[smoothing] = np.std(np.array(thrusts[1000:]), axis=0)
-    alpha = params.dt / (0.03 + params.dt)
-    np.testing.assert_allclose(jitter[0.03] / jitter[0.0], np.sqrt(alpha / (2 - alpha)), rtol=0.25)
+    pole = 2.0 / 0.03
+    # The integral of |p^2 / (jw + p)^2|^2 dw / 2 pi is p / 4; white noise of variance s^2 has density s^2 dt.
+    np.testing.assert_allclose(jitter[0.03] / jitter[0.0], np.sqrt(pole * params.dt / 4.0), rtol=0.25)
 
 
 def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):

@@ -243,13 +243,17 @@ def main(argv: list[str] | None = None) -> int:
           f"plants x {len(missions)} missions x {len(args.seeds)} seeds) on {args.workers} processes")
     started = time.monotonic()
     rows = []
+    tty = sys.stdout.isatty()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for done, row in enumerate(pool.map(run_case, cases, chunksize=1), start=1):
             rows.append(row)
-            elapsed = time.monotonic() - started
-            print(f"\r  {done}/{len(cases)} runs, {sum(r['status'] != 'finished' for r in rows)} diverged, "
-                  f"{elapsed:.0f} s, ~{elapsed / done * (len(cases) - done):.0f} s left", end="", flush=True)
-    print()
+            if tty or done % max(len(cases) // 10, 1) == 0 or done == len(cases):   # a log gets ten lines
+                elapsed = time.monotonic() - started
+                print(("\r" if tty else "") + f"  {done}/{len(cases)} runs, "
+                      f"{sum(r['status'] != 'finished' for r in rows)} diverged, {elapsed:.0f} s, "
+                      f"~{elapsed / done * (len(cases) - done):.0f} s left", end="" if tty else "\n", flush=True)
+    if tty:
+        print()
     table = aggregate(rows)
     with open(args.out / "runs.csv", "w", newline="") as stream:
         columns = list(dict.fromkeys(key for row in rows for key in row))

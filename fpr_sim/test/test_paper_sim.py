@@ -30,8 +30,9 @@ def test_noise_and_drag_stay_below_half_the_papers_bounds(short_mission):
 
 
 def test_the_papers_own_controller_holds_its_bounds_on_passive_coordinates(short_mission):
-    """No feedback smoothing, no drag compensation: the controller of section IV as published."""
-    errors = mean_errors(RobotParameters(feedback_smoothing=0.0, observer_gain=0.0, attitude_observer_gain=0.0), short_mission)
+    """No feedback smoothing, no observers, no drag model: the controller of section IV as published."""
+    paper = RobotParameters(feedback_smoothing=0.0, observer_gain=0.0, attitude_observer_gain=0.0)
+    errors = mean_errors(paper, short_mission)
     assert errors[:9].max() < 1.5 * report.PASSIVE_BOUND  # a shorter, brisker mission than Fig. 6
     assert errors[:9].max() > 2 * mean_errors(RobotParameters(), short_mission)[:9].max()
 
@@ -45,7 +46,9 @@ def test_cli_writes_summary_and_plots(tmp_path, capsys):
     assert main(["--duration", "0.3", "--seed", "3", "--out", str(tmp_path),
                  "--mission", str(config_path("mission_short.yaml"))]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert set(summary) == {"mean_abs_error", "max_abs_error", "duration_s", "seed", "real_time_factor"}
+    assert set(summary) == {"mean_abs_error", "max_abs_error", "duration_s", "seed", "real_time_factor",
+                            "controller_parameters", "plant_overrides", "plant_parameters"}
+    assert summary["plant_overrides"] == {} and summary["plant_parameters"] == summary["controller_parameters"]
     assert list(summary["mean_abs_error"]) == list(report.COORDINATE_NAMES)
     assert summary["seed"] == 3 and abs(summary["duration_s"] - 0.3) < 1e-9
     for name in ("fig6_passive_coordinates.png", "fig7_drone1_attitude.png", "fig8_drone2_inputs.png"):
