@@ -20,7 +20,8 @@ STEPS = 1200
 SEED = 5
 
 
-def run_ros_stack(steps: int, seed: int, mission_file: str) -> tuple[np.ndarray, np.ndarray, str]:
+def run_ros_stack(steps: int, seed: int, mission_file: str,
+                  plant_params: str = "") -> tuple[np.ndarray, np.ndarray, str]:
     import rclpy
     from fpr_msgs.msg import RobotState
     from rclpy.node import Node
@@ -40,7 +41,8 @@ def run_ros_stack(steps: int, seed: int, mission_file: str) -> tuple[np.ndarray,
     node.create_subscription(RobotState, TRUTH_TOPIC, on_truth, CONTROL_QOS)
     log = io.StringIO()
     try:
-        nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="warn").nodes()
+        nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="warn",
+                             plant_params=plant_params).nodes()
         with Stack(nodes, output=log, announce=log, monitor=False) as stack:
             deadline = time.monotonic() + 240.0
             while "state" not in final and time.monotonic() < deadline:
@@ -64,3 +66,18 @@ def test_lockstep_stack_matches_the_in_process_loop_to_1e9():
     assert np.abs(ros_q - q).max() < 1e-9, np.abs(ros_q - q)
     assert np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q_dot - q_dot)
     assert np.abs(q[:9] - loop.mission.start).max() > 1e-3  # the robot did move: the test compares a motion
+
+
+def test_with_a_plant_that_differs_from_the_model_the_stack_still_matches_the_in_process_loop(tmp_path):
+    """The simulator's plant_params_file is the in-process plant override; the observers learn the same in both."""
+    override = tmp_path / "world.yaml"
+    override.write_text("platform:\n  mass: 1.2\ndrone:\n  joint_offset: [0.01, 0.0, 0.005]\n")
+    mission_file = str(config_path("mission_short.yaml"))
+    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override))
+    loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
+                      seed=SEED, plant_overrides={"platform.mass": 1.2, "drone.joint_offset": [0.01, 0.0, 0.005]})
+    for _ in range(STEPS):
+        loop.step()
+    q, q_dot = loop.coordinates()
+    assert np.abs(ros_q - q).max() < 1e-9 and np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q - q)
+    assert np.abs(loop.passive.setpoints.disturbance).max() > 0.1   # the observers did learn a different world

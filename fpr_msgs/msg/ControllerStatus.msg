@@ -23,3 +23,10 @@ bool[3] thrust_saturated
 
 # tracking error, measured minus desired, passive coordinates [m, rad]
 float64[9] tracking_error
+
+# the passive disturbance observer's estimate d of the accelerations the model of eq. (22) misses,
+# passive coordinates (control.observer_gain; zeros when off) [m/s^2, rad/s^2]
+float64[9] disturbance_estimate
+
+# some component of that estimate at its bound (control.observer_limit): the world is far from the model
+bool disturbance_clamped

@@ -63,7 +63,7 @@ class ClosedLoop:
         self.noise = MeasurementNoise(plant_params, seed) if noise else None
         self.passive = PassiveController(params, mission)
         self.attitude = AttitudeController(params)
-        q0, qdot0 = initial_coordinates(params, mission)
+        q0, qdot0 = initial_coordinates(plant_params, mission)   # at rest in the world, as the simulator node starts
         self.state = self.plant.to_internal(q0, qdot0)
         self.step_index = 0
         self.times = StepTimes()

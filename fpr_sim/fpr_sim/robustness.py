@@ -5,8 +5,8 @@ controllers keep the shared parameters (plus a named configuration's changes), t
 override of `PLANT_CASES`. The table gives, per configuration and plant case, the worst mean
 |error| over missions and seeds as a multiple of the paper's bounds (passive coordinates 7.5e-3,
 drone angles 1.5e-3), the RMS of the commanded torques (chattering) and the share of steps at
-which a thrust demand saturated. A run that diverges (non-finite state, or a leg beyond its joint
-limit) is a row saying so, not a crash.
+which a thrust demand saturated. A run that diverges (non-finite state, a leg beyond its joint limit,
+or a passive coordinate 1 m or rad off its reference) is a row saying so, not a crash.
 """
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ from fpr_control.trajectory import Mission, MissionError
 from . import report
 
 _OFFSETS_M = (0.005, 0.01, 0.02, 0.05)
+LOST_TRACK = 1.0   # m or rad: a passive coordinate this far from its reference has lost the mission
 
 
 def _default_plant_cases() -> dict[str, dict[str, Any]]:
@@ -100,11 +101,14 @@ def run_case(case: Case) -> dict[str, Any]:
         return {**row, "status": "diverged", "reason": f"at t = {loop.time:.3f} s: {error}",
                 "wall_s": time.perf_counter() - started}
     legs = record.coordinates[:, 6:9]
+    with np.errstate(invalid="ignore"):
+        lost = np.any(np.abs(record.errors()[:, :9]) > LOST_TRACK, axis=1)
     beyond = np.flatnonzero(~np.all(np.isfinite(record.coordinates), axis=1)
-                            | np.any(np.abs(legs) > params.joint_limit, axis=1))
+                            | np.any(np.abs(legs) > params.joint_limit, axis=1) | lost)
     if beyond.size:
         return {**row, "status": "diverged", "reason": f"at t = {record.time[beyond[0]]:.3f} s: a leg beyond its "
-                f"joint limit or a non-finite state", "wall_s": time.perf_counter() - started}
+                f"joint limit, a non-finite state or a passive coordinate {LOST_TRACK:g} m or rad off its reference",
+                "wall_s": time.perf_counter() - started}
     summary = report.summarise(record, case.seed, 0.0)
     means = np.array([summary["mean_abs_error"][name] for name in report.COORDINATE_NAMES])
     row.update(status="finished", passive_ratio=float(means[:9].max() / report.PASSIVE_BOUND),
