@@ -163,6 +163,26 @@ def markdown(table: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def comparison(table: list[dict[str, Any]]) -> str:
+    """One row per plant case, one column per configuration: 'passive / drone angles' ratios, or the runs that diverged."""
+    configurations = list(dict.fromkeys(row["configuration"] for row in table))
+    cells = {(row["plant_case"], row["configuration"]): row for row in table}
+    lines = ["| plant (true world) | " + " | ".join(configurations) + " |",
+             "|---|" + "---|" * len(configurations)]
+    for plant_case in dict.fromkeys(row["plant_case"] for row in table):
+        entries = []
+        for configuration in configurations:
+            row = cells.get((plant_case, configuration))
+            if row is None:
+                entries.append("")
+            elif row["diverged"]:
+                entries.append(f"diverged ({row['diverged']} of {row['runs']})")
+            else:
+                entries.append(f"{row['passive_ratio']:.2f} / {row['drone_ratio']:.2f}")
+        lines.append(f"| {plant_case} | " + " | ".join(entries) + " |")
+    return "\n".join(lines)
+
+
 def plot(table: list[dict[str, Any]], path: Path) -> Path:
     """Worst error against the joint offset (x and z), one line per configuration, log scale, bounds at 1."""
     import matplotlib
@@ -270,6 +290,8 @@ def main(argv: list[str] | None = None) -> int:
         writer.writerows(table)
     text = markdown(table)
     (args.out / "table.md").write_text(text + "\n")
+    compared = comparison(table)
+    (args.out / "comparison.md").write_text(compared + "\n")
     summary = {"configurations": {name: CONFIGURATIONS[name] for name in args.configurations},
                "plant_cases": plant_cases, "missions": [Path(m).name for m in missions], "seeds": args.seeds,
                "params_file": params_file, "plant_override_keys": list(PLANT_OVERRIDE_KEYS),
@@ -277,8 +299,8 @@ def main(argv: list[str] | None = None) -> int:
                "table": table, "wall_s": time.monotonic() - started}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     plot(table, args.out / "robustness_offsets.png")
-    print(text)
-    print(f"wrote {args.out}/table.md, table.csv, runs.csv, summary.json, robustness_offsets.png")
+    print(compared)
+    print(f"wrote {args.out}/comparison.md, table.md, table.csv, runs.csv, summary.json, robustness_offsets.png")
     return 0
 
 
