@@ -1,0 +1,44 @@
+"""The limits of a plausible robot state: a reset beyond them is refused, and the simulator never publishes one.
+
+They bound what the robot can physically do, far beyond any mission but well below what a
+diverging integration reaches: the platform within MAX_POSITION_M of the origin, linear rates
+below MAX_SPEED_M_S, angular and leg rates below MAX_ANGULAR_RATE_RAD_S, every angle within
+[-pi, pi], the middle Bryant angle theta of the platform and of each drone strictly inside
+(-pi/2, pi/2) (where T(eta) of eq. 20 is invertible), and the legs within |q_i| <= pi/2 (the
+auto-collision limit of section II-B.2).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .reduced_model import PASSIVE_COORDINATE_NAMES
+
+MAX_POSITION_M = 1000.0
+MAX_SPEED_M_S = 50.0
+MAX_ANGULAR_RATE_RAD_S = 100.0
+
+COORDINATE_NAMES = PASSIVE_COORDINATE_NAMES + tuple(f"{angle}{i}" for i in (1, 2, 3)
+                                                    for angle in ("phi", "theta", "psi"))
+# (which vector, indices, bound, bound excluded, unit)
+_LIMITS = (("q", np.arange(0, 3), MAX_POSITION_M, False, "m"),
+           ("q", np.arange(3, 18), math.pi, False, "rad"),
+           ("q", np.array([4, 10, 13, 16]), math.pi / 2, True, "rad"),  # theta of the platform and drones 1..3
+           ("q", np.arange(6, 9), math.pi / 2 + 1e-9, False, "rad"),
+           ("q_dot", np.arange(0, 3), MAX_SPEED_M_S, False, "m/s"),
+           ("q_dot", np.arange(3, 18), MAX_ANGULAR_RATE_RAD_S, False, "rad/s"))
+
+
+def state_violation(q: np.ndarray, q_dot: np.ndarray) -> str | None:
+    """None if (q, q_dot), 18 values each, is plausible, else which value breaks which limit (NaN breaks all)."""
+    vectors = {"q": np.asarray(q, dtype=float), "q_dot": np.asarray(q_dot, dtype=float)}
+    for vector, indices, bound, excluded, unit in _LIMITS:
+        magnitude = np.abs(vectors[vector][indices])
+        over = np.flatnonzero(~(magnitude < bound) if excluded else ~(magnitude <= bound))
+        if over.size:
+            index = indices[over[0]]
+            name = COORDINATE_NAMES[index] + ("_dot" if vector == "q_dot" else "")
+            interval = f"({-bound:g}, {bound:g})" if excluded else f"[{-bound:g}, {bound:g}]"
+            return f"{name} = {vectors[vector][index]:.6g} {unit} outside {interval}"
+    return None
