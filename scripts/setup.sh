@@ -152,6 +152,14 @@ set +u
 FPR_ENV_NO_WORKSPACE=1 FPR_ENV_QUIET=1 source "$ROOT/scripts/env.sh"
 set -u
 cd "$ROOT"
+# setuptools under colcon's symlink install does not see an edited C++ source: a bridge older than
+# its source is removed with its build folder, so colcon compiles it again.
+for so in "$ROOT"/fpr_control/fpr_control/_pinocchio_bridge*.so; do
+  if [ -f "$so" ] && [ "$ROOT/fpr_control/src/pinocchio_bridge.cpp" -nt "$so" ]; then
+    log "fpr_control/src/pinocchio_bridge.cpp changed: rebuilding the C++ bridge"
+    rm -rf "$so" "$ROOT/build/fpr_control/build"
+  fi
+done
 t_build=$(date +%s%N)
 log "colcon build --symlink-install (prefix: ${AMENT_PREFIX_PATH%%:*})"
 # --symlink-install: Python sources, config/*.yaml and launch/*.py are linked, not copied,

@@ -20,6 +20,10 @@ if pinocchio_version != pin.__version__:
                       f"imports pinocchio {pin.__version__} (from {pin.__file__}); the models it is handed are "
                       "serialised by the latter. Rebuild with the same Pinocchio (make build).")
 
+_EXPECTED = {"fpr_rk4_step", "fpr_drone_frames", "fpr_rnea", "fpr_tip_jacobian", "fpr_aba"}
+if not _EXPECTED <= set(symbols()):   # a kernel calling a missing one would abort the process in LLVM
+    raise ImportError(f"fpr_control's Pinocchio bridge lacks {sorted(_EXPECTED - set(symbols()))}: it is older than "
+                      "src/pinocchio_bridge.cpp; rebuild it (make build)")
 for _name, _address in symbols().items():
     llvm.add_symbol(_name, _address)
 
