@@ -1,0 +1,99 @@
+"""Quad-X rotor model against closed forms: hover at the computed output, single-rotor moments, the lag, bad outputs."""
+import math
+
+import numpy as np
+import pytest
+
+from fpr_control.config_files import config_path
+from fpr_control.parameters import RobotParameters
+from fpr_sim.hil_config import HilConfig, ParameterError, RotorParameters
+from fpr_sim.rotor_model import QuadXRotors
+
+ROTOR = RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
+                        motor_time_constant=0.02)
+D = 0.25 / math.sqrt(2.0)
+
+
+def test_hover_output_of_the_shipped_parameters_holds_one_drone_share_of_the_weight():
+    config = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+    params = RobotParameters.from_yaml(config_path("params.yaml"))
+    rotors = QuadXRotors(config.rotor)
+    weight = (params.drone_mass + params.leg_mass + params.platform_mass / 3.0) * params.gravity
+    outputs = rotors.outputs_for(weight, np.zeros(3))
+    # Closed form (linear thrust curve): four equal rotors, u = W / (4 T_max).
+    np.testing.assert_allclose(outputs, weight / (4.0 * config.rotor.max_rotor_thrust), rtol=1e-12)
+    rotors.command(outputs)
+    for _ in range(2000):  # 2 s of 1 ms steps: 100 time constants
+        rotors.advance(1e-3)
+    u1, tau = rotors.wrench()
+    assert u1 == pytest.approx(weight, rel=1e-9)
+    np.testing.assert_allclose(tau, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("rotor, expected", [
+    # rotor i alone at thrust T: FLU torque = (y_flu T, -x_flu T, -KM_frd T); positions FRD -> FLU flip y.
+    (0, (-D, -D, -0.05)),   # front-right CCW: roll left (-x), pitch nose up (-y in FLU), yaw reaction CW
+    (1, (D, D, -0.05)),     # rear-left CCW
+    (2, (D, -D, 0.05)),     # front-left CW
+    (3, (-D, D, 0.05)),     # rear-right CW
+])
+def test_single_rotor_moment_matches_the_lever_arm_and_the_spin(rotor, expected):
+    thrusts = np.zeros(4)
+    thrusts[rotor] = 2.0
+    u1, tau = QuadXRotors(ROTOR).wrench(thrusts)
+    assert u1 == pytest.approx(2.0)
+    np.testing.assert_allclose(tau, 2.0 * np.array(expected), atol=1e-12)
+
+
+def test_front_rotors_up_pitch_the_nose_up_and_ccw_rotors_yaw_the_body_clockwise():
+    rotors = QuadXRotors(ROTOR)
+    _, front = rotors.wrench([1.0, 0.0, 1.0, 0.0])
+    assert front[1] < 0.0 and abs(front[0]) < 1e-12  # FLU pitch about +y_left: nose up is negative
+    _, ccw = rotors.wrench([1.0, 1.0, 0.0, 0.0])
+    assert ccw[2] < 0.0 and np.allclose(ccw[:2], 0.0)  # reaction of CCW rotors: clockwise from above
+
+
+def test_inverse_mixer_round_trips_any_reachable_wrench_and_the_thrust_curve():
+    curved = QuadXRotors(RotorParameters(0.3, 10.0, 0.4, 0.02, 0.0))
+    outputs = np.array([0.2, 0.7, 0.45, 0.9])
+    curved.command(outputs)
+    curved.advance(1e-3)  # no lag: the thrusts are the targets at once
+    relative = 0.6 * outputs + 0.4 * outputs ** 2
+    np.testing.assert_allclose(curved.thrusts, 10.0 * relative, rtol=1e-12)
+    u1, tau = curved.wrench()
+    np.testing.assert_allclose(curved.outputs_for(u1, tau), outputs, rtol=1e-9)
+
+
+def test_first_order_lag_reaches_one_minus_one_over_e_after_one_time_constant():
+    rotors = QuadXRotors(ROTOR)
+    rotors.command([1.0, 1.0, 1.0, 1.0])
+    for _ in range(20):
+        rotors.advance(1e-3)  # 20 ms = one time constant
+    np.testing.assert_allclose(rotors.thrusts, 15.0 * (1.0 - math.exp(-1.0)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("outputs", [[0.5, 0.5, 0.5], [0.5, math.nan, 0.5, 0.5], [0.5, 1.5, 0.5, 0.5],
+                                     [0.5, math.inf, 0.5, 0.5]])
+def test_bad_outputs_are_refused_and_the_previous_command_kept(outputs):
+    rotors = QuadXRotors(ROTOR)
+    rotors.command([0.4] * 4)
+    with pytest.raises(ValueError, match="motor outputs"):
+        rotors.command(outputs)
+    np.testing.assert_allclose(rotors.target, 6.0)
+
+
+def test_negative_outputs_give_no_thrust():
+    np.testing.assert_allclose(QuadXRotors(ROTOR).thrust_targets([-0.5, 0.0, 0.5, -1.0]), [0.0, 0.0, 7.5, 0.0])
+
+
+def test_parameter_file_typo_and_range_are_refused(tmp_path):
+    text = config_path("px4_sitl.yaml").read_text()
+    (tmp_path / "typo.yaml").write_text(text.replace("arm_length:", "arm_lenght:"))
+    with pytest.raises(ParameterError, match="arm_lenght.*did you mean 'rotor.arm_length'"):
+        HilConfig.from_yaml(tmp_path / "typo.yaml")
+    (tmp_path / "range.yaml").write_text(text.replace("motor_time_constant: 0.02", "motor_time_constant: -1"))
+    with pytest.raises(ParameterError, match="rotor.motor_time_constant"):
+        HilConfig.from_yaml(tmp_path / "range.yaml")
+    (tmp_path / "port.yaml").write_text(text.replace("base_port: 4560", "base_port: 4560.5"))
+    with pytest.raises(ParameterError, match="link.base_port.*integer"):
+        HilConfig.from_yaml(tmp_path / "port.yaml")
