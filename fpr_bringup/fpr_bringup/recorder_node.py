@@ -336,7 +336,7 @@ def message_class(type_name: str):
 
 
 def make_node_class():
-    from fpr_control.ros_interface import CONTROL_QOS, declare
+    from fpr_control.ros_interface import CONTROL_QOS, declare, refuse_unknown_parameters
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -354,6 +354,7 @@ def make_node_class():
             self.match_timeout = declare(self, "match_timeout_s", 10.0, f"seconds to wait, before subscribing to "
                                          f"{GATE_TOPIC}, for the other control topics to match a publisher (0: "
                                          "subscribe to everything at once)", 0.0, 3600.0)
+            refuse_unknown_parameters(self)
             if not output:
                 raise RecorderError("parameter 'output' (the recording folder) is required")
             self.wanted = parse_topics(entries)
@@ -475,9 +476,10 @@ def make_node_class():
 def main(args=None) -> int:
     import rclpy
     from fpr_control.parameters import ParameterError
-    from rclpy.signals import SignalHandlerOptions
+    from fpr_control.ros_interface import init_ros
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not init_ros(args, "recorder"):
+        return 2
     stop = {"signal": None}
 
     def on_signal(signum, _frame) -> None:

@@ -15,16 +15,18 @@ import sys
 import threading
 import time
 import numpy as np
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters
+from .parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters, refuse_unknown_keys
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
@@ -101,6 +103,54 @@ def declare(node: Node, name: str, default, description: str, low: float | None 
     if low is not None and high is not None and not (low <= value <= high):
         raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected {expected}")
     return value
+
+
+def refuse_unknown_parameters(node: Node) -> None:
+    """ParameterError naming every parameter given to the node (file or -p) that it does not declare.
+
+    The shared keys (PARAMETER_SCHEMA) pass: the `/**` block reaches every node, also those that
+    do not use it. rclpy's own `qos_overrides.*` pass too. Call it once every parameter is declared.
+    """
+    given = [name for name in node._parameter_overrides if not name.startswith("qos_overrides.")]
+    declared = node.list_parameters([], 0).names
+    refuse_unknown_keys(given, [*declared, *PARAMETER_SCHEMA], f"parameters of node '{node.get_name()}'")
+
+
+def parameter_files(args) -> list[str]:
+    """The `--params-file` paths of a ROS command line (inside `--ros-args`, as rcl reads them)."""
+    files, inside = [], False
+    tokens = list(args)
+    for position, token in enumerate(tokens):
+        if token == "--ros-args":
+            inside = True
+        elif token == "--":
+            inside = False
+        elif inside and token == "--params-file" and position + 1 < len(tokens):
+            files.append(tokens[position + 1])
+    return files
+
+
+def check_parameter_files(args) -> None:
+    """ParameterError in one line naming a `--params-file` that does not exist, cannot be read or is not YAML."""
+    for path in parameter_files(args):
+        try:
+            with open(path, encoding="utf-8") as stream:
+                yaml.safe_load(stream)
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+            reason = " ".join(str(getattr(error, "strerror", None) or error).split())
+            raise ParameterError(f"cannot read parameter file {path}: {reason}") from error
+
+
+def init_ros(args, program: str) -> bool:
+    """rclpy.init (our signal handling), after checking the parameter files; False, with one line on stderr, if
+    the command line cannot be used (rcl's own parse error is caught too: it parses YAML more strictly)."""
+    try:
+        check_parameter_files(sys.argv if args is None else args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except (ParameterError, rclpy_implementation.RCLError) as error:
+        print(f"{program}: refusing to start: {' '.join(str(error).split())}", file=sys.stderr)
+        return False
+    return True
 
 
 def finite_vector(values, length: int, what: str) -> np.ndarray:
@@ -181,6 +231,9 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
              background=None) -> int:
     """Build and spin one node; a configuration error (`refusals`) exits 2 with one clear line, before any output.
 
+    A node that finds a reason to refuse only once it runs, but before it publishes (e.g. another
+    simulator discovered late), sets `node.refusal` to it: the node stops the same way, exit 2.
+
     SIGINT and SIGTERM only raise a flag that the spin loop checks between callbacks: rclpy's own
     handlers shut the context down at once, in the middle of whatever callback is running, which
     then fails on an invalid context (exit 1 instead of a clean 0). `background(node)` may return
@@ -190,7 +243,8 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     prints every thread's traceback on stderr, to show where it hung, and exits 1, rather than
     wait for a launcher's SIGKILL.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not init_ros(args, node_class.__name__):
+        return 2
     stop = threading.Event()
 
     def on_signal(*_) -> None:
@@ -212,9 +266,14 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     threads = [threading.Thread(target=_spin_quietly, args=(other,), daemon=True) for other in extra]
     for thread in threads:
         thread.start()
+    code = 0
     try:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.2)
+            if getattr(node, "refusal", None):  # found while starting, before the node published anything
+                print(f"{node_class.__name__}: refusing to start: {node.refusal}", file=sys.stderr)
+                code = 2
+                break
     except ExternalShutdownException:
         pass
     finally:
@@ -225,7 +284,7 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
         for thread in threads:
             thread.join(timeout=2.0)
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 def _spin_quietly(executor) -> None:

@@ -39,7 +39,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .parameters import ParameterError, RobotParameters
 from .ros_interface import (CONTROL_QOS, PLATFORM_POSE_TOPIC, STATE_TOPIC, Diagnostics, declare,
-                            declare_robot_parameters, drone_topic, run_node)
+                            declare_robot_parameters, drone_topic, refuse_unknown_parameters, run_node)
 from .rotations import angular_velocity_matrix, bryant_rotation
 from .state_estimator import (DroneMeasurement, EstimatorInputError, PlatformMeasurement, PoseDifferentiator,
                               StateEstimator, rotation_from_quaternion)
@@ -90,6 +90,7 @@ class StateEstimatorNode(Node):
                             ("frame_id", self.frame_id)):
             if not isinstance(value, str) or not value:
                 raise ParameterError(f"parameter '{name}' = {value!r}: expected a non-empty string")
+        refuse_unknown_parameters(self)
 
         self.estimator = StateEstimator(self.params, leg_length_tolerance_m=tolerance,
                                         velocity_tolerance_m_s=velocity_tolerance)
