@@ -1,7 +1,17 @@
-"""A test-side rclpy node (`ros_node` fixture) and spinning helpers shared by the ROS tests of fpr_bringup."""
+"""A test-side rclpy node (`ros_node` fixture), spinning helpers and node processes shared by the ROS tests of fpr_bringup."""
+import signal
+import subprocess
 import time
+from pathlib import Path
 
 import pytest
+
+INSTALL = Path(__file__).resolve().parents[2] / "install"
+NODE_EXECUTABLES = {"simulator": INSTALL / "fpr_sim/lib/fpr_sim/simulator",
+                    "passive_controller": INSTALL / "fpr_control/lib/fpr_control/passive_controller",
+                    "attitude_controller": INSTALL / "fpr_control/lib/fpr_control/attitude_controller",
+                    "state_estimator": INSTALL / "fpr_control/lib/fpr_control/state_estimator",
+                    "recorder": INSTALL / "fpr_bringup/lib/fpr_bringup/recorder"}
 
 
 @pytest.fixture
@@ -27,3 +37,23 @@ def spin_until(node, condition, timeout: float) -> bool:
         if condition():
             return True
     return False
+
+
+def start_node(name: str, *arguments: str) -> subprocess.Popen:
+    """The node's executable with the shipped parameter file and `arguments` (inside --ros-args), output merged."""
+    from fpr_control.config_files import config_path
+
+    return subprocess.Popen([str(NODE_EXECUTABLES[name]), "--ros-args", "--params-file",
+                             str(config_path("params.yaml")), *arguments],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def stop_node(process: subprocess.Popen, timeout: float = 15.0) -> str:
+    """SIGINT (SIGKILL after `timeout`), then the whole output."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+    return process.communicate()[0]

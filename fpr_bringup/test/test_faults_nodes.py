@@ -12,17 +12,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_probe import ros_node, spin_until  # noqa: F401 (a fixture)
+from ros_probe import NODE_EXECUTABLES, ros_node, spin_until  # noqa: F401 (a fixture)
+from ros_probe import start_node as start, stop_node as stop
 import yaml
 
 from fpr_control.config_files import config_path
 
 pytestmark = [pytest.mark.ros, pytest.mark.faults]
 
-INSTALL = Path(__file__).resolve().parents[2] / "install"
-EXECUTABLES = {"simulator": INSTALL / "fpr_sim/lib/fpr_sim/simulator",
-               "passive_controller": INSTALL / "fpr_control/lib/fpr_control/passive_controller",
-               "attitude_controller": INSTALL / "fpr_control/lib/fpr_control/attitude_controller"}
+EXECUTABLES = {name: NODE_EXECUTABLES[name] for name in ("simulator", "passive_controller", "attitude_controller")}
 
 
 def params_with(tmp_path: Path, change) -> Path:
@@ -118,22 +116,6 @@ def test_a_node_whose_teardown_hangs_exits_soon_after_sigint_showing_where():
     assert SHUTDOWN_GRACE_S <= took < SHUTDOWN_GRACE_S + 10.0
     error = process.stderr.read()
     assert error.startswith("Timeout (0:00:0") and "in destroy_node" in error, error  # where it hung
-
-
-def start(executable: str, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([str(EXECUTABLES[executable]), "--ros-args", "--params-file",
-                             str(config_path("params.yaml")), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def stop(process: subprocess.Popen) -> str:
-    if process.poll() is None:
-        process.send_signal(signal.SIGINT)
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-    return process.communicate()[0]
 
 
 def diagnostics_of(node, name: str):

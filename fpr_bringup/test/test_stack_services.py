@@ -35,14 +35,19 @@ def start_stack(**options):
 
 def test_mission_action_refuses_a_singular_goal_and_flies_a_valid_one(ros_node):
     from fpr_msgs.action import RunMission
+    from fpr_msgs.msg import RobotState
     from rclpy.action import ActionClient
 
-    from fpr_control.ros_interface import MISSION_ACTION
+    from fpr_control.ros_interface import CONTROL_QOS, MISSION_ACTION, STATE_TOPIC
 
+    states = []
+    ros_node.create_subscription(RobotState, STATE_TOPIC, states.append, CONTROL_QOS)
     stack, log = start_stack(passive={"mission_file": "none"})
     with stack:
         client = ActionClient(ros_node, RunMission, MISSION_ACTION)
         assert client.wait_for_server(timeout_sec=60), log.getvalue()[-2000:]
+        # A goal's start is checked against the measured state: send it once the state flows.
+        assert spin_until(ros_node, lambda: len(states) > 10, 120), log.getvalue()[-2000:]
         start = [0.0] * 6 + [-0.7854] * 3
         singular = RunMission.Goal(start=start, use_current_start=False,
                                    waypoints=[0.0] * 6 + [0.2] * 3, durations=[2.0])

@@ -3,6 +3,9 @@
 Started three times with `drone_index` 1, 2, 3 (in namespaces /drone1.. /drone3). It answers a
 step only when it holds both the drone's state and the passive controller's setpoint of that
 same step, so it never acts on an old setpoint; when either stops coming it stops commanding.
+Steps are taken in sequence only (`fpr_control.lockstep.StepPairing`): a forged or far-ahead step on
+either input is dropped and counted; a confirmed new sequence of states (a restarted or reset
+simulator) clears the controller's observer and what it paired.
 """
 from __future__ import annotations
 
@@ -13,8 +16,10 @@ from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, DroneState
 from rclpy.node import Node
 
 from .attitude_controller import AttitudeController
+from .lockstep import StepPairing
 from .parameters import ParameterError
-from .ros_interface import CONTROL_QOS, Diagnostics, declare, declare_robot_parameters, run_node, drone_topic, finite_vector
+from .ros_interface import (CONTROL_QOS, Diagnostics, declare, declare_robot_parameters, drone_topic, finite_vector,
+                            refuse_unknown_parameters, run_node)
 
 
 class AttitudeControllerNode(Node):
@@ -22,16 +27,22 @@ class AttitudeControllerNode(Node):
         super().__init__("attitude_controller", **node_options)
         self.params = declare_robot_parameters(self)
         self.index = declare(self, "drone_index", 1, "which drone (1, 2 or 3) this controller flies", 1, 3)
+        refuse_unknown_parameters(self)
         self.controller = AttitudeController(self.params, drones=1)
-        self.state: tuple[int, np.ndarray, np.ndarray] | None = None
-        self.setpoint: tuple[int, AttitudeSetpoint] | None = None
-        self.last_answered = -1
+        self.pairing = StepPairing()
         self.publisher = self.create_publisher(DroneCommand, drone_topic(self.index, "command"), CONTROL_QOS)
         self.create_subscription(DroneState, drone_topic(self.index, "state"), self.on_state, CONTROL_QOS)
         self.create_subscription(AttitudeSetpoint, drone_topic(self.index, "setpoint"), self.on_setpoint,
                                  CONTROL_QOS)
         self.diagnostics = Diagnostics(self, f"fpr attitude controller {self.index}",
-                                       extra=lambda: (("last_step", self.last_answered),))
+                                       extra=lambda: (
+                                           ("last_step", -1 if self.pairing.answered is None else self.pairing.answered),
+                                           ("states_out_of_sequence", self.pairing.states.dropped),
+                                           ("setpoints_out_of_sequence", self.pairing.setpoints.dropped),
+                                           ("resynchronisations", self.pairing.states.resyncs),
+                                           ("disturbance_estimate",
+                                            [round(v, 3) for v in self.controller.disturbance[0].tolist()]),
+                                           ("disturbance_clamped", bool(self.controller.disturbance_clamped[0]))))
         self.command = DroneCommand(drone_index=self.index)
 
     def on_state(self, message: DroneState) -> None:
@@ -43,13 +54,8 @@ class AttitudeControllerNode(Node):
         except ValueError as error:
             self.diagnostics.reject("drone state", error)
             return
-        if message.step == self.last_answered:
-            self.publisher.publish(self.command)  # re-sent after a timeout: the command may have been lost
-            return
-        if message.step < self.last_answered:
-            return
-        self.state = (message.step, eta, eta_dot)
-        self.try_answer()
+        self.act(self.pairing.offer_state(message.step, (eta, eta_dot)), "drone state", message.step,
+                 self.pairing.states)
 
     def on_setpoint(self, message: AttitudeSetpoint) -> None:
         try:
@@ -62,22 +68,30 @@ class AttitudeControllerNode(Node):
         except ValueError as error:
             self.diagnostics.reject("setpoint", error)
             return
-        if message.step == self.last_answered:
-            self.publisher.publish(self.command)
-            return
-        if message.step < self.last_answered:
-            return
-        self.setpoint = (message.step, message)
-        self.try_answer()
+        self.act(self.pairing.offer_setpoint(message.step, message), "setpoint", message.step,
+                 self.pairing.setpoints)
 
-    def try_answer(self) -> None:
-        if self.state is None or self.setpoint is None or self.state[0] != self.setpoint[0]:
-            return
-        step, eta, eta_dot = self.state
-        setpoint = self.setpoint[1]
+    def act(self, outcome: tuple, what: str, step: int, sequence) -> None:
+        """Carry out what the pairing decided for one message."""
+        if self.pairing.resynchronised:
+            self.pairing.resynchronised = False
+            self.controller.reset()
+            self.get_logger().warning(f"the state source restarted or was reset (now step {step}); controller reset")
+        if outcome[0] == "drop":
+            self.diagnostics.reject(what, ValueError(sequence.explain(outcome[1], step)))
+        elif outcome[0] == "repeat":
+            self.publisher.publish(self.command)  # re-sent after a timeout: the command may have been lost
+        elif outcome[0] == "answer":
+            self.answer(*outcome[1], outcome[2])
+
+    def answer(self, eta: np.ndarray, eta_dot: np.ndarray, setpoint: AttitudeSetpoint) -> None:
+        step = setpoint.step
         thrust_world = np.array([setpoint.thrust_world.x, setpoint.thrust_world.y, setpoint.thrust_world.z])
         thrust, torque = self.controller.update(eta, eta_dot, thrust_world, np.asarray(setpoint.eta),
                                                 np.asarray(setpoint.eta_dot), np.asarray(setpoint.eta_ddot))
+        self.diagnostics.problem("disturbance", (
+            f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
+            f"{self.params.attitude_observer_limit:g} rad/s^2") if self.controller.disturbance_clamped[0] else None)
         command = self.command
         command.header.stamp = setpoint.header.stamp
         command.step = step
@@ -87,7 +101,6 @@ class AttitudeControllerNode(Node):
         command.eta_dot_desired = setpoint.eta_dot
         command.saturated = setpoint.saturated
         self.publisher.publish(command)
-        self.last_answered = step
         self.diagnostics.loop_tick()
 
 

@@ -5,6 +5,13 @@ no client) or from the RunMission action. A ROS 2 action cannot attach a reason 
 so a goal that fails the mission check is accepted and at once aborted, its result's message
 giving the reason (segment, time, value); nothing moves. Mission time is counted in state steps
 (step - start step) * dt, never from a wall clock, so lockstep runs are exactly repeatable.
+
+States are taken in sequence only (`fpr_control.lockstep`): an out-of-sequence step (forged, or
+far ahead) is dropped and counted; a confirmed new sequence (a restarted or reset simulator)
+clears the controller's filters and observer, ends the mission (a goal in progress is aborted
+with the reason) and holds the measured configuration. A goal whose start lies farther than
+`goal_start_tolerance` from the measured configuration is refused (as MoveIt refuses a trajectory
+whose start deviates from the current state): send `use_current_start` instead.
 """
 from __future__ import annotations
 
@@ -18,14 +25,17 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from .config_files import config_path
+from .lockstep import StepSequence, Verdict
 from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
 from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, Diagnostics,
-                            declare, declare_robot_parameters, drone_topic, finite_vector, run_node)
+                            declare, declare_robot_parameters, drone_topic, finite_vector, refuse_unknown_parameters,
+                            run_node)
 from .trajectory import Mission, MissionError, check_mission, concatenate_segments
 
 
+MISSION_COMPLETED = "mission completed"
 NEUTRAL_CONFIGURATION = np.array([0.0] * 6 + [-np.pi / 4] * 3)  # platform level, legs mid-workspace
 
 
@@ -38,6 +48,10 @@ class PassiveControllerNode(Node):
         self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps",
                                     1, 100000)
         self.feedback_every = declare(self, "feedback_every_steps", 100, "action feedback every N steps", 1, 100000)
+        self.start_tolerance = declare(self, "goal_start_tolerance", 0.05, "largest accepted distance (m or rad, "
+                                       "per coordinate) between a goal's start and the measured configuration",
+                                       0.0, 10.0)
+        refuse_unknown_parameters(self)
         if mission_file == "none":
             # Until a goal comes, hold the configuration of the first state (set in on_state).
             mission, self.mission_state = Mission(NEUTRAL_CONFIGURATION, np.zeros((0, 9)), np.zeros(0)), "idle"
@@ -48,6 +62,7 @@ class PassiveControllerNode(Node):
         self.controller = PassiveController(self.params, mission)
         self.start_step: int | None = None
         self.last_step = -1
+        self.states = StepSequence()
         self.last_passive = np.zeros(9)
         self.error_sum, self.error_max, self.error_count = np.zeros(9), np.zeros(9), 0
         self.goal_handle = None
@@ -64,7 +79,10 @@ class PassiveControllerNode(Node):
         self.diagnostics = Diagnostics(self, "fpr passive controller", extra=lambda: (
             ("mission_state", self.mission_state), ("singularity_margin",
                                                     f"{self.controller.setpoints.singularity_margin:.3e}"),
-            ("thrust_saturated", self.controller.setpoints.saturated.tolist())))
+            ("thrust_saturated", self.controller.setpoints.saturated.tolist()),
+            ("states_out_of_sequence", self.states.dropped), ("resynchronisations", self.states.resyncs),
+            ("disturbance_estimate", [round(v, 4) for v in self.controller.setpoints.disturbance.tolist()]),
+            ("disturbance_clamped", self.controller.setpoints.disturbance_clamped)))
         self._setpoints = [AttitudeSetpoint(drone_index=i) for i in (1, 2, 3)]
         self._reference = PassiveReference()
         self._status = ControllerStatus()
@@ -80,13 +98,17 @@ class PassiveControllerNode(Node):
         except ValueError as error:
             self.diagnostics.reject("robot state", error)
             return
-        if message.step < self.last_step:
-            return  # reordered: a newer state was answered already
-        if message.step == self.last_step:
+        verdict = self.states.classify(message.step)
+        if verdict in (Verdict.OLD, Verdict.JUMP):
+            self.diagnostics.reject("robot state", ValueError(self.states.explain(verdict, message.step)))
+            return
+        if verdict is Verdict.REPEAT:
             # Re-sent by the simulator after a timeout: a setpoint may have been lost; send the same again.
             for publisher, setpoint in zip(self.setpoint_publishers, self._setpoints):
                 publisher.publish(setpoint)
             return
+        if verdict is Verdict.RESYNC:
+            self.resynchronise(message.step, q)
         self.last_step = message.step
         self.last_passive = q[:9]
         if self.mission_state == "pending":
@@ -112,6 +134,18 @@ class PassiveControllerNode(Node):
         self.diagnostics.loop_tick()
         self.track(message)
 
+    def resynchronise(self, step: int, q: np.ndarray) -> None:
+        """A new sequence of states (the simulator restarted or was reset): start over from this state."""
+        reason = (f"the state source restarted or was reset (step {self.last_step} -> {step}); controller "
+                  "reset, holding the measured configuration")
+        self.get_logger().warning(reason)
+        self.controller.reset()
+        self.last_passive = q[:9]
+        if self.mission_state != "pending":
+            if self.goal_done is not None and not self.goal_done.done():
+                self.goal_done.set_result(f"aborted: {reason}")
+            self.hold_position()
+
     def track(self, message: RobotState) -> None:
         out = self.controller.setpoints
         margin_problem = None
@@ -119,6 +153,10 @@ class PassiveControllerNode(Node):
             margin_problem = (f"|det A| = {out.singularity_margin:.2e} below {self.params.singularity_threshold:g}: "
                               "near a singularity, thrust demands saturated")
         self.diagnostics.problem("singularity", margin_problem)
+        self.diagnostics.problem("disturbance", (
+            f"disturbance estimate at its bound control.observer_limit = {self.params.observer_limit:g}: the robot "
+            "is far from the controller's model (parameters, a joint offset, a collision?)")
+            if out.disturbance_clamped else None)
         if self.mission_state == "running":
             error = np.abs(out.tracking_error)
             self.error_sum += error
@@ -128,7 +166,7 @@ class PassiveControllerNode(Node):
                 self.mission_state = "done"
                 self.get_logger().info(f"mission done at step {message.step}")
                 if self.goal_done is not None and not self.goal_done.done():
-                    self.goal_done.set_result("done")
+                    self.goal_done.set_result(MISSION_COMPLETED)
             elif self.goal_handle is not None and message.step % self.feedback_every == 0:
                 feedback = RunMission.Feedback(progress=self.mission_time / self.controller.mission.duration,
                                                mission_time=self.mission_time,
@@ -143,6 +181,8 @@ class PassiveControllerNode(Node):
             status.singularity_margin = out.singularity_margin
             status.thrust_saturated = [bool(s) for s in out.saturated]
             status.tracking_error = out.tracking_error
+            status.disturbance_estimate = out.disturbance
+            status.disturbance_clamped = out.disturbance_clamped
             self.status_publisher.publish(status)
 
     async def execute_goal(self, goal_handle) -> RunMission.Result:
@@ -152,13 +192,14 @@ class PassiveControllerNode(Node):
             start = self.last_passive if goal.use_current_start else goal.start
             mission = concatenate_segments(start, goal.waypoints, goal.durations)
             check_mission(mission, self.params)
+            self.check_start(mission.start)
         except MissionError as error:
             result.success, result.message = False, f"mission rejected: {error}"
             self.get_logger().error(result.message)
             goal_handle.abort()
             return result
         if self.goal_done is not None and not self.goal_done.done():
-            self.goal_done.set_result("preempted")
+            self.goal_done.set_result("preempted by a newer goal")
         self.controller.load_mission(mission)
         self.error_sum[:], self.error_max[:], self.error_count = 0.0, 0.0, 0
         self.mission_state, self.goal_handle = "pending", goal_handle
@@ -176,10 +217,23 @@ class PassiveControllerNode(Node):
             self.goal_handle = None
         result.mean_abs_error = (self.error_sum / max(self.error_count, 1)).tolist()
         result.max_abs_error = self.error_max.tolist()
-        result.success = outcome == "done"
-        result.message = "mission completed" if result.success else "preempted by a newer goal"
+        result.success = outcome == MISSION_COMPLETED
+        result.message = outcome
         (goal_handle.succeed if result.success else goal_handle.abort)()
         return result
+
+    def check_start(self, start: np.ndarray) -> None:
+        """MissionError unless a state has come and `start` is within goal_start_tolerance of it."""
+        if self.last_step < 0:
+            raise MissionError("no measured state yet, so the goal's start cannot be checked; send it once "
+                               "/fpr/state flows")
+        deviation = np.abs(start - self.last_passive)
+        worst = int(np.argmax(deviation))
+        if deviation[worst] > self.start_tolerance:
+            raise MissionError(f"the goal's start is {deviation[worst]:.3f} (m or rad) from the measured "
+                               f"configuration in {PASSIVE_COORDINATE_NAMES[worst]}, beyond goal_start_tolerance "
+                               f"{self.start_tolerance:g}; start it at the measured configuration "
+                               "(use_current_start) or move there first")
 
     def hold_position(self) -> None:
         """Replace the mission by holding the last measured configuration."""

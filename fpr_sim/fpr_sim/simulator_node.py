@@ -8,6 +8,14 @@ where the loop stopped; the simulator never integrates on missing commands. The 
 drag come from the shared parameters, with the keys of `plant_params_file` (a partial override: the
 true world where it differs from the controllers' model) replaced for the simulator only. Free-running mode
 (`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold).
+
+Faults: a second simulator refuses to start when another node already publishes the suite's
+state (checked for `peer_check_s` after start). A reset to a state beyond the limits of
+`fpr_control.state_limits` is refused with the reason, and an integration step that would leave
+them is not taken (the state is kept, the fault is on /diagnostics as an ERROR), so no state beyond
+them is ever published. A reset moves the step counter `fpr_control.lockstep.RESET_STEP_GAP`
+steps ahead and, as the start does, sends its first state twice: the controllers see a new
+sequence, clear what they hold, and answers computed before the reset can never be integrated.
 """
 from __future__ import annotations
 
@@ -25,12 +33,14 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fpr_control.config_files import config_path
 from fpr_control.kinematics import leg_directions, leg_tip_positions
+from fpr_control.lockstep import RESET_STEP_GAP, StepAnswers
 from fpr_control.parameters import ParameterError, load_plant_overrides, plant_parameters
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, STATE_TOPIC,
                                        STATUS_TOPIC,
                                        TRUTH_TOPIC, Diagnostics, declare, declare_robot_parameters, run_node, drone_topic,
-                                       finite_vector)
+                                       finite_vector, refuse_unknown_parameters)
+from fpr_control.state_limits import state_violation
 from fpr_control.trajectory import Mission, MissionError
 
 from .closed_loop import initial_coordinates
@@ -49,7 +59,7 @@ class SimulatorNode(Node):
         self.params = declare_robot_parameters(self)
         self.lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
                                 "before integrating; false: free-running on a wall timer")
-        seed = declare(self, "seed", 0, "measurement-noise seed")
+        seed = declare(self, "seed", 0, "measurement-noise seed", 0, 2**32 - 1)
         mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
                                "(empty: fpr_bringup/config/mission_paper.yaml)")
         self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
@@ -67,6 +77,10 @@ class SimulatorNode(Node):
         plant_file = declare(self, "plant_params_file", "", "partial parameter file whose keys (masses, inertias, "
                              "geometry, joint offset, drag, noise) replace the shared ones for the plant only "
                              "(empty: the plant is the controllers' model)")
+        peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
+                             "state before starting (0: do not look)", 0.0, 30.0)
+        refuse_unknown_parameters(self)
+        self.refuse_a_second_simulator(peer_check)
         # From here on self.params is the true world's; the controllers keep the shared parameters.
         self.params = plant_parameters(self.params, load_plant_overrides(plant_file) if plant_file else None)
         mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
@@ -76,13 +90,16 @@ class SimulatorNode(Node):
         self.noise = MeasurementNoise(self.params, seed)
         self.initial = initial_coordinates(self.params, mission)
         self.state = self.plant.to_internal(*self.initial)
+        self._next_state = self.state.copy()
         self.dt_ns = int(round(1e9 / self.params.control_rate_hz))
         self.step = 0
+        self.steps_taken = 0
         self.thrust = np.zeros(3)
         self.torque = np.zeros((3, 3))
-        self.received = np.zeros(3, dtype=bool)  # commands answering self.step
+        self.answers = StepAnswers(3)  # commands answering self.step
         self.waiting_since = time.monotonic()
         self.started = False
+        self.refusal = ""  # set while starting: run_node stops the node, exit 2
         self.connected_since: float | None = None
         radial, _ = leg_directions(self.params)
         self.attachments = self.params.platform_radius * radial
@@ -102,7 +119,7 @@ class SimulatorNode(Node):
         self.diagnostics = Diagnostics(self, "fpr simulator", extra=lambda: (
             ("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
             ("mode", "lockstep" if self.lockstep else "free-running"),
-            ("waiting_for", [i + 1 for i in range(3) if not self.received[i]])))
+            ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead)))
         self._measured = RobotState()
         self._truth = RobotState()
         self._drone_messages = [DroneState(drone_index=i) for i in (1, 2, 3)]
@@ -114,7 +131,39 @@ class SimulatorNode(Node):
                                f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
                                f"drag {list(self.params.drag)} kg/s")
 
+    def refuse_a_second_simulator(self, seconds: float) -> None:
+        """ParameterError if, within `seconds`, another node is seen publishing the state or the ground truth."""
+        deadline = time.monotonic() + seconds
+        while True:
+            others = self.other_state_publishers(own_publishers=False)
+            if others:
+                raise ParameterError(others)
+            if time.monotonic() >= deadline:
+                return
+            time.sleep(0.05)
+
+    def other_state_publishers(self, own_publishers: bool = True) -> str:
+        """'' or why this simulator must not run: the other node(s) publishing the suite's state (a second
+        simulator has the same name, so this node's own publisher, once it exists, is taken out by count)."""
+        others = set()
+        for topic in (STATE_TOPIC, TRUTH_TOPIC):
+            names = sorted(f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                           if "_UNKNOWN_" not in info.node_name else "a node not yet named by discovery"
+                           for info in self.get_publishers_info_by_topic(topic))
+            if own_publishers and self.get_fully_qualified_name() in names:
+                names.remove(self.get_fully_qualified_name())
+            others.update(names)
+        if not others:
+            return ""
+        return (f"{', '.join(sorted(others))} already publish(es) {STATE_TOPIC} or {TRUTH_TOPIC} on this ROS "
+                "domain: one simulator per domain (stop it, or use another ROS_DOMAIN_ID)")
+
     # ------------------------------------------------------------------ stepping
+    def announce_state(self) -> None:
+        """Publish the state of a new sequence (start, reset) twice, so the controllers follow it at once."""
+        self.publish_state()
+        self.resend_state()
+
     def publish_state(self) -> None:
         q, q_dot = self.plant.to_paper(self.state)
         measured_q, measured_rate = self.noise.apply(q, q_dot)
@@ -159,13 +208,19 @@ class SimulatorNode(Node):
 
     def advance(self) -> bool:
         try:
-            self.plant.step(self.state, self.thrust, self.torque, out=self.state)
+            self.plant.step(self.state, self.thrust, self.torque, out=self._next_state)
+            violation = state_violation(*self.plant.to_paper(self._next_state))
+            if violation:
+                raise PlantError(f"the next state would leave the limits ({violation})")
         except (PlantError, ValueError) as error:
             self.diagnostics.problem("plant", f"plant step {self.step} failed, state kept: {error}")
             return False
+        self.state, self._next_state = self._next_state, self.state
         self.diagnostics.problem("plant", None)
         self.diagnostics.problem("lockstep", None)
         self.step += 1
+        self.steps_taken += 1
+        self.answers.begin(self.step)
         self.diagnostics.loop_tick()
         return True
 
@@ -180,14 +235,15 @@ class SimulatorNode(Node):
         except ValueError as error:
             self.diagnostics.reject(f"command of drone {index}", error)
             return
-        if self.lockstep and message.step != self.step:
+        if self.lockstep and not self.answers.offer(index - 1, message.step):
+            if message.step > self.step:
+                self.diagnostics.reject(f"command of drone {index}", ValueError(
+                    f"step {message.step} answers a state not yet published (now step {self.step})"))
             return  # an answer to an older state (e.g. re-sent after a timeout): already used or superseded
         self.thrust[index - 1] = thrust
         self.torque[index - 1] = torque
-        self.received[index - 1] = True
-        if self.lockstep and self.received.all():
-            self.received[:] = False
-            if self.max_steps and self.step >= self.max_steps:
+        if self.lockstep and self.answers.complete:
+            if self.max_steps and self.steps_taken >= self.max_steps:
                 return
             if self.advance():
                 self.publish_state()
@@ -195,6 +251,10 @@ class SimulatorNode(Node):
     def watchdog(self) -> None:
         """Lockstep: start once the controllers listen; re-send and report a step whose commands are late."""
         if not self.started:
+            # Discovery may show another simulator only now, on a loaded machine: refuse before publishing.
+            self.refusal = self.other_state_publishers()
+            if self.refusal:
+                return
             connected = (all(p.get_subscription_count() > 0 for p in self.drone_publishers)
                          and self.state_publisher.get_subscription_count() > 0
                          and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
@@ -207,13 +267,13 @@ class SimulatorNode(Node):
             elif time.monotonic() - self.connected_since > 0.3:  # let the controller-to-controller links match
                 self.started = True
                 self.get_logger().info("controllers connected; starting lockstep")
-                self.publish_state()
+                self.announce_state()
             return
         late = time.monotonic() - self.waiting_since
-        if self.max_steps and self.step >= self.max_steps:
+        if self.max_steps and self.steps_taken >= self.max_steps:
             return
         if late > self.command_timeout:
-            missing = [i + 1 for i in range(3) if not self.received[i]]
+            missing = self.answers.missing
             self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {missing} for "
                                      f"{late:.2f} s; state re-sent")
             self.resend_state()
@@ -226,19 +286,25 @@ class SimulatorNode(Node):
     def on_reset(self, request: ResetSimulation.Request, response: ResetSimulation.Response):
         try:
             if request.use_initial:
-                state = self.plant.to_internal(*self.initial)
+                q, q_dot = self.initial
             else:
-                state = self.plant.to_internal(finite_vector(request.q, 18, "q"), finite_vector(request.q_dot, 18,
-                                                                                                 "q_dot"))
+                q, q_dot = finite_vector(request.q, 18, "q"), finite_vector(request.q_dot, 18, "q_dot")
+            violation = state_violation(q, q_dot)
+            if violation:
+                raise ValueError(f"implausible state: {violation}")
+            state = self.plant.to_internal(q, q_dot)
         except ValueError as error:
             response.success, response.message = False, f"reset refused: {error}"
+            self.diagnostics.reject("reset", error)
             return response
         self.state[:] = state
-        self.received[:] = False
+        self.step += RESET_STEP_GAP  # a new sequence: no answer computed before the reset can match it
+        self.answers.begin(self.step)
+        self.diagnostics.problem("plant", None)
         response.success, response.message = True, f"state reset at step {self.step}"
         self.get_logger().info(response.message)
         if self.lockstep and self.started:
-            self.publish_state()
+            self.announce_state()
         return response
 
     def publish_poses(self, truth, header_stamp: Time) -> None:
