@@ -27,7 +27,7 @@ import numpy as np
 
 from .compiled import kernel, map_rows
 from .drone_attitude import attitude_torque_into
-from .parameters import RobotParameters
+from .parameters import TUNABLE_KEYS, RobotParameters
 from .thrust_mapping import thrust_input_of
 
 
@@ -47,7 +47,7 @@ def sliding_mode_acceleration_into(error, error_rate, eta_ddot_desired, smc_lamb
 
 @kernel
 def attitude_observer_into(eta_dot, observer, gain, limit, dt, started):
-    """The estimate d_a of the angle accelerations eq. (21) misses, eta_ddot = nu_2 + d_a, for one drone; observer (3, 3).
+    """The estimate d_a of the angle accelerations eq. (21) misses, eta_ddot = nu_2 + d_a,; observer (3, 3).
 
     observer = (w, d_a, c): w, the observer's copy of eta_dot; d_a, the estimate; c, the angle
     acceleration commanded in the last step (nu_2 - d_a, what the torque was computed for).
@@ -117,14 +117,21 @@ def sliding_mode_acceleration(error: np.ndarray, error_rate: np.ndarray, eta_ddo
                     constants=(float(smc_lambda), float(smc_ks), float(smc_eps)))
 
 
+
+
+def _gains_of(params: RobotParameters) -> np.ndarray:
+    """`attitude_control_into`'s settings array (layout `_LAMBDA`..) from the parameters."""
+    return np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust, params.dt,
+                     params.attitude_observer_gain, params.attitude_observer_limit], dtype=float)
+
+
 class AttitudeController:
     """Eqs. (30), (34)-(37), (41) and the attitude observer for `drones` drones; `reset()` forgets the observer."""
 
     def __init__(self, params: RobotParameters, drones: int = 3) -> None:
         self.params = params
         self.inertia = np.ascontiguousarray(params.drone_inertia_matrix, dtype=float)
-        self.gains = np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust, params.dt,
-                               params.attitude_observer_gain, params.attitude_observer_limit], dtype=float)
+        self.gains = _gains_of(params)
         self.observer = np.zeros((drones, 3, 3))
         self.started = False
 
@@ -137,6 +144,19 @@ class AttitudeController:
     def disturbance_clamped(self) -> np.ndarray:
         """Per drone: some component of d_a at its bound (`control.attitude_observer_limit`)."""
         return np.any(np.abs(self.observer[:, 1]) >= self.params.attitude_observer_limit, axis=1)
+
+    def retune(self, params: RobotParameters) -> list[str]:
+        """Take new gains (`TUNABLE_KEYS`) from the next step on; returns the keys that changed.
+
+        ValueError, changing nothing, if any other key differs. The observer's state is kept."""
+        changed = self.params.differences(params)
+        fixed = [name for name in changed if name not in TUNABLE_KEYS]
+        if fixed:
+            raise ValueError(f"{', '.join(fixed)} cannot change while the attitude controller runs; "
+                             f"tunable: {', '.join(TUNABLE_KEYS)}")
+        self.params = params
+        self.gains[:] = _gains_of(params)
+        return changed
 
     def reset(self) -> None:
         """Forget the observer: it restarts from the next measurement."""

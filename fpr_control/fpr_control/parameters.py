@@ -33,6 +33,7 @@ class ParameterSpec:
     low: float = -math.inf
     high: float = math.inf
     low_inclusive: bool = True
+    tunable: bool = False  # may change while the controllers run (a gain or filter, not the model)
 
     def accepted(self) -> str:
         left = "[" if self.low_inclusive else "("
@@ -74,15 +75,15 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
     "environment.gravity": ParameterSpec("gravity", "gravity magnitude, acting along -z of the world (m/s^2)",
                                          low=0.0, high=100.0),
     "control.kp": ParameterSpec("kp", "proportional gain Kp of the passive-architecture PD, eq. (33) (1/s^2)",
-                                low=0.0, low_inclusive=False, high=1e4),
+                                low=0.0, low_inclusive=False, high=1e4, tunable=True),
     "control.kd": ParameterSpec("kd", "derivative gain Kd of the passive-architecture PD, eq. (33) (1/s)",
-                                low=0.0, low_inclusive=False, high=1e4),
+                                low=0.0, low_inclusive=False, high=1e4, tunable=True),
     "control.smc_lambda": ParameterSpec("smc_lambda", "sliding-surface slope lambda, eq. (36) (1/s)",
-                                        low=0.0, low_inclusive=False, high=1e4),
+                                        low=0.0, low_inclusive=False, high=1e4, tunable=True),
     "control.smc_ks": ParameterSpec("smc_ks", "sliding-mode gain Ks, eq. (37) (rad/s^2)",
-                                    low=0.0, low_inclusive=False, high=1e5),
+                                    low=0.0, low_inclusive=False, high=1e5, tunable=True),
     "control.smc_eps": ParameterSpec("smc_eps", "boundary-layer width epsilon of sat(), eq. (41) (rad/s)",
-                                     low=0.0, low_inclusive=False, high=1e3),
+                                     low=0.0, low_inclusive=False, high=1e3, tunable=True),
     "control.rate_hz": ParameterSpec("control_rate_hz", "control and integration rate (Hz)",
                                      low=1.0, high=1e5),
     "control.yaw_reference": ParameterSpec("yaw_reference", "desired absolute yaw psi_i^d of every drone (rad)",
@@ -99,22 +100,24 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
     "control.feedback_smoothing_s": ParameterSpec(
         "feedback_smoothing", "delay of the critically damped second-order low-pass (both poles at -2/T) on "
         "the feedback part of the desired thrusts, t_i^d minus their value along the reference (s); keeps "
-        "measurement noise out of the attitude setpoints and gives their rate; 0 disables it", low=0.0, high=10.0),
+        "measurement noise out of the attitude setpoints and gives their rate; 0 disables it", low=0.0, high=10.0,
+        tunable=True),
     "control.observer_gain": ParameterSpec(
         "observer_gain", "bandwidth of the passive architecture's disturbance observer (1/s): the estimate of "
         "the generalised force the model of eq. (22) misses follows it with time constant 1/gain; 0 turns the "
-        "observer off (the paper's controller)", low=0.0, high=1e3),
+        "observer off (the paper's controller)", low=0.0, high=1e3, tunable=True),
     "control.observer_limit": ParameterSpec(
         "observer_limit", "bound on each component of that estimate, as an acceleration of the passive "
         "coordinates (m/s^2 or rad/s^2); an estimate beyond it is clamped and reported", low=0.0,
-        low_inclusive=False, high=1e3),
+        low_inclusive=False, high=1e3, tunable=True),
     "control.attitude_observer_gain": ParameterSpec(
         "attitude_observer_gain", "bandwidth of each drone's attitude disturbance observer on eq. (21) (1/s), "
         "which estimates the angular acceleration the model misses (e.g. the torque of an offset joint); 0 "
-        "turns it off (the paper's controller)", low=0.0, high=1e4),
+        "turns it off (the paper's controller)", low=0.0, high=1e4, tunable=True),
     "control.attitude_observer_limit": ParameterSpec(
         "attitude_observer_limit", "bound on each component of a drone's attitude disturbance estimate "
-        "(rad/s^2); an estimate beyond it is clamped and reported", low=0.0, low_inclusive=False, high=1e5),
+        "(rad/s^2); an estimate beyond it is clamped and reported", low=0.0, low_inclusive=False, high=1e5,
+        tunable=True),
     "disturbance.drag": ParameterSpec(
         "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
         length=3, low=0.0, high=1e3),
@@ -126,6 +129,9 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         low=0.0, high=100.0),
 }
 
+
+# What may change while the controllers run (live tuning): gains and filters.
+TUNABLE_KEYS: tuple[str, ...] = tuple(name for name, spec in PARAMETER_SCHEMA.items() if spec.tunable)
 
 # What a plant override may replace: the true world's bodies, geometry, gravity, drag and noise. Gains,
 # rates, limits and the controller's beliefs (control.*, drone.max_thrust, drone.min_thrust_z) are the
@@ -224,6 +230,11 @@ class RobotParameters:
     def replace(self, **changes: Any) -> "RobotParameters":
         return dataclasses.replace(self, **changes)
 
+    def differences(self, other: "RobotParameters") -> list[str]:
+        """The dotted names whose values differ in `other`, in the schema's order."""
+        mine, theirs = self.to_flat(), other.to_flat()
+        return [name for name in PARAMETER_SCHEMA if mine[name] != theirs[name]]
+
     # --- loading -----------------------------------------------------------------------------
     def to_flat(self) -> dict[str, Any]:
         """Dotted ROS parameter names -> values (lists for vectors), as the YAML holds them."""
@@ -258,7 +269,8 @@ def load_plant_overrides(path: str | Path) -> dict[str, Any]:
     if isinstance(document, Mapping) and isinstance(document.get("/**"), Mapping):
         document = document["/**"].get("ros__parameters")
     if not isinstance(document, Mapping) or not document:
-        raise ParameterError(f"{path}: a plant override file holds a mapping of parameters, e.g. 'drone: {{mass: 1.65}}'")
+        raise ParameterError(f"{path}: a plant override file holds a mapping of parameters, "
+                             "e.g. 'drone: {mass: 1.65}'")
     overrides = flatten(document)
     check_plant_overrides(overrides, str(path))
     return overrides

@@ -37,7 +37,7 @@ import numpy as np
 
 from .compiled import kernel, matvec_into
 from .kinematics import leg_directions, singularity_measure_of
-from .parameters import RobotParameters
+from .parameters import TUNABLE_KEYS, RobotParameters
 from .pinocchio_bridge import contiguous
 from .reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from .rotations import rotation_into
@@ -289,7 +289,7 @@ def passive_step(t, coordinates, rates, address, start, ends, durations, origins
 
 
 class AttitudeSetpoints:
-    """What the passive controller sends to the three attitude controllers (row i = drone i); rewritten in place each step."""
+    """What the passive controller sends to the three attitude controllers (row i = drone i); rewritten each step."""
 
     def __init__(self) -> None:
         self.buffer = np.zeros((4, 3, 3))   # t^d, eta^d, eta_dot^d, eta_ddot^d: one array for the step kernel
@@ -300,6 +300,17 @@ class AttitudeSetpoints:
         self.reference = np.zeros((3, 9))   # q_p^d and its two derivatives
         self.disturbance = np.zeros(9)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
         self.disturbance_clamped = False    # some component of d at its bound
+
+
+
+
+def _settings_of(params: RobotParameters) -> np.ndarray:
+    """`passive_step`'s settings array (layout `_KP`..) from the parameters."""
+    # Feedback smoothing: both poles at -2/T (a delay of T); 0: none.
+    smoothing_pole = 2.0 / params.feedback_smoothing if params.feedback_smoothing > 0.0 else 0.0
+    return np.array([params.kp, params.kd, smoothing_pole, params.min_thrust_z, params.max_thrust,
+                     params.yaw_reference, params.platform_radius, params.leg_length, FEEDFORWARD_PERIOD_S, params.dt,
+                     params.observer_gain, params.observer_limit, *params.drag_model], dtype=float)
 
 
 class PassiveController:
@@ -313,17 +324,27 @@ class PassiveController:
         self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         # Feedback smoothing: both poles at -2/T (a delay of T); 0: none.
-        smoothing_pole = 2.0 / params.feedback_smoothing if params.feedback_smoothing > 0.0 else 0.0
-        self._settings = np.array([params.kp, params.kd, smoothing_pole, params.min_thrust_z, params.max_thrust,
-                                   params.yaw_reference, params.platform_radius, params.leg_length,
-                                   FEEDFORWARD_PERIOD_S, params.dt, params.observer_gain, params.observer_limit,
-                                   *params.drag_model], dtype=float)
+        self._settings = _settings_of(params)
         self.setpoints = AttitudeSetpoints()
         self.load_mission(mission)
 
     def load_mission(self, mission: Mission) -> None:
         self.mission = mission
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
+
+    def retune(self, params: RobotParameters) -> list[str]:
+        """Take new gains (`TUNABLE_KEYS`) from the next step on; returns the keys that changed.
+
+        ValueError, changing nothing, if any other key differs: the model and its tables are built once.
+        The filters' and the observer's states are kept (a gain change is not a restart)."""
+        changed = self.params.differences(params)
+        fixed = [name for name in changed if name not in TUNABLE_KEYS]
+        if fixed:
+            raise ValueError(f"{', '.join(fixed)} cannot change while the passive controller runs; "
+                             f"tunable: {', '.join(TUNABLE_KEYS)}")
+        self.params = params
+        self._settings[:] = _settings_of(params)   # in place: a compiled loop holding the array sees it
+        return changed
 
     def reset(self) -> None:
         """Start over: the smoothing and the disturbance estimate restart from the next measured state.

@@ -1,4 +1,4 @@
-"""The disturbance observers of the passive and attitude loops: closed-form convergence, bounds, reset, no phantom estimate."""
+"""The disturbance observers of the passive and attitude loops: closed-form convergence, bounds, retuning."""
 import math
 
 import numpy as np
@@ -101,3 +101,24 @@ def test_the_controllers_read_no_plant_only_parameter(params, rng):
             run.append(np.concatenate([setpoint.buffer.ravel(), setpoint.disturbance, thrust, torque.ravel()]))
         outputs.append(np.array(run))
     np.testing.assert_array_equal(outputs[0], outputs[1])
+
+
+def test_retuning_changes_the_gains_from_the_next_step_and_refuses_the_model(params):
+    """A retuned controller computes what a fresh one with the new gains computes on the same state."""
+    import pytest as _pytest
+    new = params.replace(kp=6.0, kd=5.0, smc_lambda=12.0, smc_ks=14.0)
+    state = np.concatenate([HOLD.start, np.zeros(9)]) + 0.01
+    passive, attitude = PassiveController(params, HOLD), AttitudeController(params)
+    gains = ["control.kp", "control.kd", "control.smc_lambda", "control.smc_ks"]
+    assert passive.retune(new) == gains and attitude.retune(new) == gains
+    fresh_passive, fresh_attitude = PassiveController(new, HOLD), AttitudeController(new)
+    setpoints = passive.update(0.0, state, np.zeros(18)).buffer.copy()
+    np.testing.assert_array_equal(setpoints, fresh_passive.update(0.0, state, np.zeros(18)).buffer)
+    for mine, theirs in zip(attitude.update_stacked(state[9:].reshape(3, 3), np.zeros((3, 3)), setpoints),
+                            fresh_attitude.update_stacked(state[9:].reshape(3, 3), np.zeros((3, 3)), setpoints)):
+        np.testing.assert_array_equal(mine, theirs)
+    with _pytest.raises(ValueError, match="drone.mass cannot change"):
+        passive.retune(new.replace(drone_mass=2.0))
+    with _pytest.raises(ValueError, match="drone.inertia cannot change while the attitude controller"):
+        attitude.retune(new.replace(drone_inertia=(0.02, 0.02, 0.04)))
+    assert passive.params == new and attitude.params == new   # a refused change changed nothing

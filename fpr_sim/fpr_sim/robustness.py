@@ -1,4 +1,4 @@
-"""`fpr-robustness`: the controllers flown on plants that differ from their model (masses, inertias, joint offsets, drag), over seeds.
+"""`fpr-robustness`: the controllers flown on plants that differ from their model (masses, offsets, drag), over seeds.
 
 Each case is one in-process closed loop (`ClosedLoop`) of a mission with noise and drag: the
 controllers keep the shared parameters (plus a named configuration's changes), the plant takes one
@@ -134,7 +134,7 @@ def expand(configurations: dict[str, dict[str, Any]], plant_cases: dict[str, dic
 
 
 def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (configuration, plant case): worst ratios over missions and seeds, the runs that diverged, mean torque RMS."""
+    """Per (configuration, plant case): worst ratios over missions and seeds, runs that diverged, mean torque RMS."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in rows:
         groups.setdefault((row["configuration"], row["plant_case"]), []).append(row)
@@ -164,7 +164,7 @@ def markdown(table: list[dict[str, Any]]) -> str:
 
 
 def comparison(table: list[dict[str, Any]]) -> str:
-    """One row per plant case, one column per configuration: 'passive / drone angles' ratios, or the runs that diverged."""
+    """A row per plant case, a column per configuration: 'passive / drone angles' ratios, or the runs that diverged."""
     configurations = list(dict.fromkeys(row["configuration"] for row in table))
     cells = {(row["plant_case"], row["configuration"]): row for row in table}
     lines = ["| plant (true world) | " + " | ".join(configurations) + " |",

@@ -47,7 +47,7 @@ def test_with_a_perfect_model_the_estimates_stay_at_zero(params):
 
 
 def test_along_a_mission_a_perfect_model_shows_no_phantom_disturbance(params):
-    """Moving, noise-free, exact model: the estimate stays far below what any real error produces (0.5 m/s^2 at 10 %)."""
+    """Moving, noise-free, exact model: the estimate stays far below what a real error gives (0.5 m/s^2 at 10 %)."""
     loop = ClosedLoop(params, Mission.from_yaml(config_path("mission_short.yaml")), noise=False, drag=False)
     worst = 0.0
     for _ in range(30):
