@@ -23,6 +23,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <!-- fpr-sweep, fpr-tune: ray[tune] and pyarrow, pinned in requirements.txt (PyPI; no rosdep keys) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -27,6 +27,8 @@ setup(
     entry_points={
         'console_scripts': [
             'fpr-paper-sim = fpr_sim.paper_sim:main',
+            'fpr-sweep = fpr_sim.ray_runner:main',
+            'fpr-tune = fpr_sim.tune:main',
             'fpr-robustness = fpr_sim.robustness:main',
             'simulator = fpr_sim.simulator_node:main',
         ],
