@@ -1,0 +1,81 @@
+"""The plant in lockstep with three fake PX4s: held until armed, sensors at their rates and stamps, PX4's outputs fly it."""
+import numpy as np
+import pytest
+
+from fpr_control.config_files import config_path
+from fpr_control.parameters import RobotParameters
+from fpr_control.trajectory import Mission
+from fpr_sim.closed_loop import initial_coordinates
+from fpr_sim.hil_config import HilConfig
+from fpr_sim.hil_link import HilLink, HilLockstep, HilPeerError
+from fpr_sim.hil_loop import START_TIME_US, Px4Loop
+from fpr_sim.plant import Plant
+
+from fake_px4_hil import FakePx4Hil
+
+PARAMS = RobotParameters.from_yaml(config_path("params.yaml"))
+CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+
+
+@pytest.fixture
+def loop(request):
+    made = []
+
+    def build(**peer_options):
+        links = [HilLink(f"px4 instance {i}", 0) for i in range(3)]
+        peers = [FakePx4Hil(link.port, **peer_options) for link in links]
+        for peer in peers:
+            peer.start()
+        lockstep = HilLockstep(links, answer_timeout_s=2.0, late_after_s=0.05, boot_wait_s=2.0)
+        lockstep.connect(5.0)
+        plant = Plant(PARAMS)
+        made.append((lockstep, peers))
+        state = plant.to_internal(*initial_coordinates(PARAMS, Mission.from_yaml(config_path("mission_short.yaml"))))
+        return Px4Loop(plant, PARAMS, CONFIG, lockstep), state, peers
+
+    yield build
+    for lockstep, peers in made:
+        for peer in peers:
+            peer.stop()
+        lockstep.close()
+
+
+def run(px4, state, steps):
+    out = state.copy()
+    moved = [px4.step(out, out) for _ in range(steps)]
+    return out, moved
+
+
+def test_the_plant_is_held_while_px4_is_disarmed_and_the_clock_runs(loop):
+    px4, state, peers = loop(armed=False)
+    out, moved = run(px4, state, 400)
+    assert not any(moved) and px4.holding
+    np.testing.assert_array_equal(out, state)
+    assert px4.time_us == START_TIME_US + 400 * 1000
+    sensors = [m for m in peers[0].received if m.get_type() == "HIL_SENSOR"]
+    assert [m.time_usec for m in sensors] == [START_TIME_US + 4000 * k for k in range(1, 101)]
+    counts = {kind: sum(m.get_type() == kind for m in peers[0].received) for kind in ("HIL_GPS", "HIL_STATE_QUATERNION")}
+    assert counts == {"HIL_GPS": 4, "HIL_STATE_QUATERNION": 20}  # 0.4 s at 10 Hz and 50 Hz
+    assert sum(m.fields_updated & 0b111000000 == 0b111000000 for m in sensors) == 20  # mag at 50 Hz
+    assert sum(m.fields_updated & 0b1101000000000 == 0b1101000000000 for m in sensors) == 8  # baro at 20 Hz
+    accel = np.mean([[m.xacc, m.yacc, m.zacc] for m in sensors], axis=0)
+    assert np.linalg.norm(accel) == pytest.approx(PARAMS.gravity, abs=0.01)  # at rest: 1 g
+    assert np.all(px4.wrench()[0] == 0.0)
+
+
+def test_armed_px4_outputs_become_rotor_thrust_and_the_plant_moves(loop):
+    px4, state, _ = loop(hover_output=0.4)
+    out, moved = run(px4, state, 200)
+    assert not moved[0] or not px4.holding  # held only until the first armed answers
+    assert all(moved[8:]) and not np.array_equal(out, state)
+    u1, _ = px4.wrench()
+    # 0.2 s = 10 motor time constants after the first answer at 4 ms: thrust ~ 4 x 15 N x 0.4
+    np.testing.assert_allclose(u1, 24.0, rtol=1e-3)
+
+
+def test_a_px4_that_dies_mid_flight_is_named(loop):
+    px4, state, peers = loop(hover_output=0.4)
+    run(px4, state, 20)
+    peers[1].disconnect_after = peers[1].sensors
+    with pytest.raises(HilPeerError, match="px4 instance 1"):
+        run(px4, state, 20)
