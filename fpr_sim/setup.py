@@ -30,6 +30,7 @@ setup(
             'fpr-sweep = fpr_sim.ray_runner:main',
             'fpr-tune = fpr_sim.tune:main',
             'fpr-robustness = fpr_sim.robustness:main',
+            'px4_simulator = fpr_sim.px4_sim_node:main',
             'simulator = fpr_sim.simulator_node:main',
         ],
     },
