@@ -18,9 +18,12 @@ from rclpy.node import Node
 from .attitude_controller import AttitudeController
 from .lockstep import StepPairing
 from .parameters import ParameterError
-from .ros_interface import (CONTROL_QOS, Diagnostics, declare, declare_robot_parameters, drone_topic, finite_vector,
-                            refuse_unknown_parameters, run_node)
+from .ros_interface import (CONTROL_QOS, Diagnostics, accept_live_tuning, declare, declare_robot_parameters,
+                            drone_topic, finite_vector, refuse_unknown_parameters, run_node, values_text)
 
+
+# The tunable gains this node uses, shown on /diagnostics.
+GAINS = ("smc_lambda", "smc_ks", "smc_eps", "attitude_observer_gain", "attitude_observer_limit")
 
 class AttitudeControllerNode(Node):
     def __init__(self, **node_options) -> None:
@@ -29,6 +32,7 @@ class AttitudeControllerNode(Node):
         self.index = declare(self, "drone_index", 1, "which drone (1, 2 or 3) this controller flies", 1, 3)
         refuse_unknown_parameters(self)
         self.controller = AttitudeController(self.params, drones=1)
+        accept_live_tuning(self, lambda: self.params, self.retune)
         self.pairing = StepPairing()
         self.publisher = self.create_publisher(DroneCommand, drone_topic(self.index, "command"), CONTROL_QOS)
         self.create_subscription(DroneState, drone_topic(self.index, "state"), self.on_state, CONTROL_QOS)
@@ -42,7 +46,8 @@ class AttitudeControllerNode(Node):
                                            ("resynchronisations", self.pairing.states.resyncs),
                                            ("disturbance_estimate",
                                             [round(v, 3) for v in self.controller.disturbance[0].tolist()]),
-                                           ("disturbance_clamped", bool(self.controller.disturbance_clamped[0]))))
+                                           ("disturbance_clamped", bool(self.controller.disturbance_clamped[0])),
+                                           ("gains", values_text(self.params, GAINS))))
         self.command = DroneCommand(drone_index=self.index)
 
     def on_state(self, message: DroneState) -> None:
@@ -103,6 +108,12 @@ class AttitudeControllerNode(Node):
         self.publisher.publish(command)
         self.diagnostics.loop_tick()
 
+
+    def retune(self, params) -> list[str]:
+        """New gains from `ros2 param set` (ros_interface.accept_live_tuning), used from the next step on."""
+        changed = self.controller.retune(params)
+        self.params = params
+        return changed
 
 def main(args=None) -> int:
     return run_node(AttitudeControllerNode, (ParameterError,), args)

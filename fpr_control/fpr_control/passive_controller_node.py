@@ -30,14 +30,17 @@ from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
 from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, Diagnostics,
-                            declare, declare_robot_parameters, drone_topic, finite_vector, refuse_unknown_parameters,
-                            run_node)
+                            accept_live_tuning, declare, declare_robot_parameters, drone_topic, finite_vector,
+                            refuse_unknown_parameters, run_node, values_text)
 from .trajectory import Mission, MissionError, check_mission, concatenate_segments
 
 
 MISSION_COMPLETED = "mission completed"
 NEUTRAL_CONFIGURATION = np.array([0.0] * 6 + [-np.pi / 4] * 3)  # platform level, legs mid-workspace
 
+
+# The tunable gains this node uses, shown on /diagnostics.
+GAINS = ("kp", "kd", "feedback_smoothing", "observer_gain", "observer_limit")
 
 class PassiveControllerNode(Node):
     def __init__(self, **node_options) -> None:
@@ -60,6 +63,7 @@ class PassiveControllerNode(Node):
                 "pending"
         check_mission(mission, self.params)
         self.controller = PassiveController(self.params, mission)
+        accept_live_tuning(self, lambda: self.params, self.retune)
         self.start_step: int | None = None
         self.last_step = -1
         self.states = StepSequence()
@@ -82,7 +86,8 @@ class PassiveControllerNode(Node):
             ("thrust_saturated", self.controller.setpoints.saturated.tolist()),
             ("states_out_of_sequence", self.states.dropped), ("resynchronisations", self.states.resyncs),
             ("disturbance_estimate", [round(v, 4) for v in self.controller.setpoints.disturbance.tolist()]),
-            ("disturbance_clamped", self.controller.setpoints.disturbance_clamped)))
+            ("disturbance_clamped", self.controller.setpoints.disturbance_clamped),
+            ("gains", values_text(self.params, GAINS))))
         self._setpoints = [AttitudeSetpoint(drone_index=i) for i in (1, 2, 3)]
         self._reference = PassiveReference()
         self._status = ControllerStatus()
@@ -246,6 +251,12 @@ class PassiveControllerNode(Node):
         await future
         self.destroy_timer(timer)
 
+
+    def retune(self, params) -> list[str]:
+        """New gains from `ros2 param set` (ros_interface.accept_live_tuning), used from the next step on."""
+        changed = self.controller.retune(params)
+        self.params = params
+        return changed
 
 def main(args=None) -> int:
     return run_node(PassiveControllerNode, (ParameterError, MissionError, FileNotFoundError), args)

@@ -26,7 +26,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters, refuse_unknown_keys
+from .parameters import PARAMETER_SCHEMA, TUNABLE_KEYS, ParameterError, RobotParameters, refuse_unknown_keys
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
@@ -56,8 +56,9 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
     """
     values = {}
     for name, spec in PARAMETER_SCHEMA.items():
-        descriptor = ParameterDescriptor(description=f"{spec.description}; {spec.accepted()}",
-                                         dynamic_typing=True, read_only=True)
+        descriptor = ParameterDescriptor(description=f"{spec.description}; {spec.accepted()}"
+                                         + ("; tunable while the node runs" if spec.tunable else ""),
+                                         dynamic_typing=True, read_only=not spec.tunable)
         if spec.length == 0 and math.isfinite(spec.low) and math.isfinite(spec.high):
             descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
                                                                   to_value=float(spec.high), step=0.0)]
@@ -76,6 +77,40 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
             raise ParameterError(f"{error} -- no shared parameters at all: start the node with --ros-args "
                                  "--params-file <install>/share/fpr_bringup/config/params.yaml") from error
         raise
+
+
+def accept_live_tuning(node: Node, current, retune) -> None:
+    """Let `ros2 param set` change the tunable shared parameters (TUNABLE_KEYS) of a running node.
+
+    current() gives the node's RobotParameters; retune(new) applies a validated set (the controller's
+    `retune`) or raises ValueError. A value the schema refuses, or that retune refuses, is answered
+    with the reason and changes nothing. The callback runs on the node's executor between two
+    message callbacks, so a change takes effect at a step boundary: the next step uses the new gains.
+    """
+    from rcl_interfaces.msg import SetParametersResult
+
+    def on_set(parameters) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in TUNABLE_KEYS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        old = current()
+        try:
+            new = RobotParameters.from_flat({**old.to_flat(), **changes})
+            changed = retune(new)
+        except (ParameterError, ValueError) as error:
+            node.get_logger().warning(f"parameter change refused: {error}")
+            return SetParametersResult(successful=False, reason=str(error))
+        before, after = old.to_flat(), new.to_flat()
+        node.get_logger().info("retuned " + ", ".join(f"{name} {before[name]:g} -> {after[name]:g}"
+                                                      for name in changed))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+
+
+def values_text(params: RobotParameters, attributes) -> str:
+    """'kp=4 kd=4 ...': some parameters' current values, for /diagnostics."""
+    return " ".join(f"{name}={getattr(params, name):g}" for name in attributes)
 
 
 def declare(node: Node, name: str, default, description: str, low: float | None = None,
