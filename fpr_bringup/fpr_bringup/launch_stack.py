@@ -440,8 +440,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="simulator on a wall timer instead of lockstep")
     parser.add_argument("--max-steps", type=cli_types.non_negative_int, default=0,
                         help="the simulator stops stepping after N steps (nodes stay up; 0 = unlimited)")
-    parser.add_argument("--record", type=cli_types.writable_folder, default=None, metavar="DIR",
-                        help="also start the recorder, writing an MCAP rosbag2 folder DIR (must not exist)")
+    parser.add_argument("--record", type=cli_types.new_folder, default=None, metavar="DIR",
+                        help="also start the recorder, writing an MCAP rosbag2 folder DIR (must not exist: rosbag2 "
+                             "refuses to overwrite a recording)")
     parser.add_argument("--duration", type=cli_types.duration_s, default=None, metavar="S",
                         help="stop after S seconds of simulated time (from /fpr/controller_status)")
     parser.add_argument("--until-done", action="store_true",
@@ -466,8 +467,6 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.record is not None and args.record.exists():
-        parser.error(f"--record: {args.record} exists already (rosbag2 refuses to overwrite a recording)")
     options = options_from_args(args)
     try:
         nodes = options.nodes(args.params)

@@ -78,6 +78,23 @@ def writable_folder(text: str) -> Path:
     return path
 
 
+def new_folder(text: str) -> Path:
+    """A folder that does not exist yet (e.g. a recording) and can be made: its nearest existing ancestor is a
+    writable folder (probed with a file written there and removed; the folder itself is not made)."""
+    path = Path(text)
+    if path.exists():
+        raise argparse.ArgumentTypeError(f"{path} exists already")
+    ancestor = path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    try:
+        with tempfile.TemporaryFile(dir=ancestor):
+            pass
+    except OSError as error:
+        raise argparse.ArgumentTypeError(f"cannot write to {ancestor}: {error.strerror or error}") from None
+    return path
+
+
 def writable_file(text: str) -> Path:
     """A file name, not a folder, in a writable folder (created if missing)."""
     path = Path(text)

@@ -45,3 +45,14 @@ def test_an_input_file_must_exist(tmp_path):
         cli_types.existing_file(str(tmp_path / "missing.yaml"))
     with pytest.raises(argparse.ArgumentTypeError, match="no such file"):
         cli_types.existing_file(str(tmp_path))
+
+
+def test_a_new_folder_must_not_exist_and_is_not_made(tmp_path):
+    assert cli_types.new_folder(str(tmp_path / "bag" / "run1")) == tmp_path / "bag" / "run1"
+    assert not (tmp_path / "bag").exists()
+    with pytest.raises(argparse.ArgumentTypeError, match="exists already"):
+        cli_types.new_folder(str(tmp_path))
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(argparse.ArgumentTypeError, match="cannot write to"):
+        cli_types.new_folder(str(blocker / "bag"))

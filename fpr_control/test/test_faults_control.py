@@ -12,7 +12,7 @@ pytestmark = pytest.mark.faults
 
 @pytest.fixture
 def hover_mission():
-    return Mission.from_dict({"start": [0.0] * 6 + [-0.7854] * 3, "segments": []})
+    return Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))  # a hold: no segment
 
 
 def test_near_singular_measured_state_gives_bounded_reported_thrusts(params, hover_mission):
