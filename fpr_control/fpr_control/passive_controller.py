@@ -4,8 +4,9 @@ From the measured passive coordinates it computes each drone's desired world thr
 the attitude setpoint that realises it (eqs. 28-29). The derivatives of the desired drone angles
 are taken from the attitude feedforward (see `AttitudeFeedforward`): they are the derivatives of
 the angles that the model needs along the reference trajectory, which is known in advance, so they
-are exact and noise-free; the feedback part of eta^d is left to the sliding-mode loop (its
-derivative, differentiated from noisy measurements, would inject noise at the control rate).
+are exact and noise-free. The feedback part of eta^d moves too; its rate comes from the smoothing
+filter below (a second-order low-pass: the rate of the smoothed feedback, never a derivative of
+raw measurements, which would inject noise at the control rate).
 
 Beyond the paper, three documented options (parameters; all 0 give the paper's controller):
 - `control.feedback_smoothing_s`: t^d is split into its value along the reference (the
@@ -27,7 +28,11 @@ of a real robot are mostly not steady: a mass error acts through M q_p_ddot alon
 mission, the drag through the velocities. An integral on the tracking error only sees such a force
 once it has built up an error, and is as slow as the PD (Kp = Kd = 4: ~0.5 s); the observer sees it
 in the velocities the model did not predict, within 1/observer_gain (0.1 s), before it becomes a
-position error, and needs no anti-windup on the tracking loop.
+position error, and needs no anti-windup on the tracking loop. Measured (`fpr-robustness`, both
+missions, seeds 0-4): with it every mass, inertia and drag error of the study stays within 0.7 of
+the paper's bound (17-42 without), so an integral action, which would add a third state and its
+windup to tune, was not added. Gain 10: 20 gave half the passive error but 1.4 times the
+drone-angle noise (the estimate's noise, gain x rate noise, enters t^d).
 """
 from __future__ import annotations
 
