@@ -29,8 +29,8 @@ mission, the drag through the velocities. An integral on the tracking error only
 once it has built up an error, and is as slow as the PD (Kp = Kd = 4: ~0.5 s); the observer sees it
 in the velocities the model did not predict, within 1/observer_gain (0.1 s), before it becomes a
 position error, and needs no anti-windup on the tracking loop. Measured (`fpr-robustness`, both
-missions, seeds 0-4): with it every mass, inertia and drag error of the study stays within 0.7 of
-the paper's bound (17-42 without), so an integral action, which would add a third state and its
+missions, seeds 0-4): with it every mass, inertia and drag error of the study stays within 0.8 of
+the paper's bound (7-41 without), so an integral action, which would add a third state and its
 windup to tune, was not added. Gain 10: 20 gave half the passive error but 1.4 times the
 drone-angle noise (the estimate's noise, gain x rate noise, enters t^d).
 """
