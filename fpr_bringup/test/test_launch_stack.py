@@ -370,6 +370,23 @@ def test_list_prints_the_stack_and_its_commands():
 
 
 @pytest.mark.ros
+def test_a_plant_override_goes_to_the_simulator_only_and_a_bad_one_is_refused(tmp_path):
+    from ament_index_python.packages import get_package_prefix
+
+    executable = Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "fpr-launch"
+    world = tmp_path / "world.yaml"
+    world.write_text("drone: {mass: 1.65}\n")
+    result = subprocess.run([str(executable), "--list", "--plant-params", str(world)], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    commands = [line for line in result.stdout.splitlines() if "--ros-args" in line]
+    assert [line.split(":")[0] for line in commands if f"plant_params_file:={world}" in line] == ["simulator"]
+    result = subprocess.run([str(executable), "--list", "--plant-params", str(tmp_path / "missing.yaml")],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "--plant-params" in result.stderr
+
+
+@pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_real_stack_runs_and_ctrl_c_stops_every_node(launcher_factory):
