@@ -7,20 +7,19 @@
   <maintainer email="fpr@example.com">fpr maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every import is declared by its rosdep key; fpr_bringup/test/test_package_dependencies.py holds it. -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>fpr_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>fpr_control</exec_depend>
   <!-- Python libraries (rosdep keys; from PyPI in this workspace, see requirements.txt) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <!-- fpr-sweep, fpr-tune: ray[tune] and pyarrow, pinned in requirements.txt (PyPI; no rosdep keys) -->
