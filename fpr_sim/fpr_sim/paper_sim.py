@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results/paper_sim"),
                         help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json only")
+    parser.add_argument("--view", action="store_true",
+                        help="show the run live in a 3-D view in the browser (MeshCat on 127.0.0.1, its URL is "
+                             "printed), then replay it there at real time")
     return parser
 
 
@@ -48,8 +51,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-paper-sim: {error}", file=sys.stderr)
         return 2
 
+    view = None
+    if args.view:
+        from .viewer import LiveRunView  # noqa: PLC0415 (meshcat only with --view)
+        view = LiveRunView(loop)
+        print(f"viewer: {view.url}")
+
     def progress(fraction: float) -> None:
         print(f"\r  simulated {fraction * 100:5.1f} %", end="", flush=True)
+        if view is not None:
+            view.progress(fraction)
 
     record, real_time_factor = loop.run(args.duration, progress=progress)
     print()
@@ -58,6 +69,13 @@ def main(argv: list[str] | None = None) -> int:
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))
     print(f"wrote {path}" + "".join(f", {p.name}" for p in plots))
+    if view is not None:
+        print(f"replaying the run at real time in {view.url} (Ctrl-C stops)")
+        with view:
+            try:
+                view.replay(record)
+            except KeyboardInterrupt:
+                pass
     return 0
 
 
