@@ -27,10 +27,16 @@ The peer address of a ``udpin`` link is learnt only from packets that passed the
 signing checks, so traffic from another system cannot redirect the link.
 
 Parsing: a UDP datagram carries whole MAVLink frames (PX4's mavlink_main.cpp sends its buffer of
-complete messages per sendto), so each datagram is parsed on its own. Bytes left in pymavlink's
-parser after a datagram (a short or truncated datagram, or a stray frame header) are garbage:
-they are counted (`garbage_datagrams`, `garbage_bytes`) and dropped with the parser state, so they
-cannot swallow the valid frames of the next datagrams, as a stream parser would.
+complete messages per sendto), so each datagram is parsed on its own. A frame start that fails
+(bytes left in pymavlink's parser at the end of the datagram: a short or truncated frame, or a
+stray 0xFD/0xFE byte whose false header claims more bytes than follow; or a false frame that
+fails its CRC or header check) is not trusted: the datagram is scanned again from one byte past
+that start, so a valid frame behind a stray magic byte is still found. The bytes dropped that way
+are garbage: counted (`garbage_datagrams`, `garbage_bytes`) and dropped with the parser state, so
+they cannot swallow the valid frames of the next datagrams, as a stream parser would. Bytes that
+are no frame start at all (no magic byte) are pymavlink's "Bad prefix" BAD_DATA, counted in
+`bad_data`; a frame with a wrong signature is a whole frame, dropped and counted in
+`rejected_signature`.
 """
 from __future__ import annotations
 
@@ -282,17 +288,45 @@ class MavlinkLink:
         return accepted
 
     def _parse_datagram(self, datagram: bytes) -> list[mavlink2.MAVLink_message]:
-        """The frames of one datagram; what is left in the parser afterwards is counted and dropped."""
-        messages = self.mav.parse_buffer(datagram) or []
-        leftover = self.mav.buf_len()
-        if leftover:
-            self._counters.garbage_datagrams += 1
-            self._counters.garbage_bytes += leftover
-            # The state pymavlink's MAVLink.__init__ starts from: no bytes, waiting for a header.
-            self.mav.buf = bytearray()
-            self.mav.buf_index = 0
-            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        """The frames of one datagram, rescanning past every failed frame start (module docstring)."""
+        data = bytes(datagram)
+        messages, failed_at = self._parse_frames(data)
+        if failed_at is None:
+            return messages
+        kept = sum(len(message.get_msgbuf()) for message in messages)
+        while failed_at is not None:
+            start = failed_at + 1
+            found, failed = self._parse_frames(data[start:])
+            frames = [message for message in found if message.get_type() != "BAD_DATA"]  # skipped bytes: garbage
+            messages.extend(frames)
+            kept += sum(len(message.get_msgbuf()) for message in frames)
+            failed_at = None if failed is None else start + failed
+        self._counters.garbage_datagrams += 1
+        self._counters.garbage_bytes += len(data) - kept
         return messages
+
+    def _parse_frames(self, data: bytes) -> tuple[list[mavlink2.MAVLink_message], int | None]:
+        """Parse `data` from its start with a fresh parser: the messages (frames and "Bad prefix" runs) up
+        to the first failed frame start, and that start's offset (None if every byte was used)."""
+        messages: list[mavlink2.MAVLink_message] = []
+        offset = 0
+        message = self.mav.parse_char(data)
+        while message is not None:
+            if message.get_type() == "BAD_DATA" and message.reason not in ("Bad prefix", "Invalid signature"):
+                self._reset_parser()
+                return messages, offset  # a false or corrupt frame: its bytes may hold real frames
+            messages.append(message)
+            offset += len(message.get_msgbuf())
+            message = self.mav.parse_char(b"")
+        leftover = self.mav.buf_len()
+        self._reset_parser()
+        return messages, (len(data) - leftover if leftover else None)
+
+    def _reset_parser(self) -> None:
+        """The state pymavlink's MAVLink.__init__ starts from: no bytes, waiting for a header."""
+        self.mav.buf = bytearray()
+        self.mav.buf_index = 0
+        self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
 
     # -- send --
     def send(self, message: mavlink2.MAVLink_message) -> float | None:

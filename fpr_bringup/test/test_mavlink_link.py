@@ -168,6 +168,11 @@ DATAGRAM_CASES = [
     *[(f"{n} magic bytes, then a frame", [b"\xfd" * n, FRAME], 1, 1, n) for n in (1, 2, 3, 5, 13)],
     ("truncated frame, then a frame", [FRAME[:-1], FRAME], 1, 1, len(FRAME) - 1),
     ("garbage prefix and a frame in one datagram", [b"\x01\x02\x03" + FRAME], 1, 0, 0),
+    # a stray magic byte's false header claims more bytes than follow, or fails its checks: rescanned past it
+    ("a stray v2 magic byte and a frame in one datagram", [b"\xfd" + FRAME], 1, 1, 1),
+    ("a stray v1 magic byte and a frame in one datagram", [b"\xfe" + FRAME], 1, 1, 1),
+    ("a stray magic byte and fifteen frames in one datagram", [b"\xfd" + FRAME * 15], 15, 1, 1),
+    ("stray magic bytes between frames", [b"\xfd\xfd" + FRAME + b"\xfe" + FRAME], 2, 1, 3),
     ("a frame with a stray header after it, then a frame", [FRAME + FRAME[:4], FRAME], 2, 1, 4),
     ("two frames in one datagram", [FRAME + FRAME], 2, 0, 0),
     ("five short datagrams, then five frames", [FRAME[:2]] * 5 + [FRAME] * 5, 5, 5, 10),
