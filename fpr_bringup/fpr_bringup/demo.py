@@ -13,7 +13,8 @@
    field: ground truth from /fpr/state_truth, q_p^d from /fpr/reference, eta_i^d, u1 and tau from
    /droneN/command), and writes, as `fpr-paper-sim` does, `<out>/summary.json` (same keys), the
    plots of Figs. 6-8, and prints the error table against Table II. real_time_factor = simulated
-   duration / wall duration between the first and the last recorded ground-truth state.
+   duration / wall duration between the first and the last recorded ground-truth state (their
+   reception times, the recording's publish times).
 
 Exit status: 0 on success, 1 if a node died, the stack stalled or the recording is incomplete,
 2 for bad options.
@@ -107,13 +108,16 @@ def build_record(messages: dict, dt: float, limit_s: float | None):
     return record, steps, missing
 
 
-def recorded_real_time_factor(messages: dict, dt: float) -> float:
-    """Simulated seconds per wall second, between the first and last recorded ground-truth states."""
+def recorded_real_time_factor(messages: dict, wall_times_ns: list[int], dt: float) -> float:
+    """Simulated seconds per wall second, between the first and last recorded ground-truth states.
+
+    wall_times_ns: when the recorder received each of those states (`recorder_node.publish_times`),
+    in the same order; the log times are simulated time."""
     states = messages.get("/fpr/state_truth", [])
-    if len(states) < 2:
+    if len(states) < 2 or len(wall_times_ns) != len(states):
         return float("nan")
-    (first_log, first), (last_log, last) = states[0], states[-1]
-    wall = (last_log - first_log) * 1e-9
+    first, last = states[0][1], states[-1][1]
+    wall = (wall_times_ns[-1] - wall_times_ns[0]) * 1e-9
     return (int(last.step) - int(first.step)) * dt / wall if wall > 0 else float("inf")
 
 
@@ -220,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{report_codes.get('recorder')}); see {log_path}", file=sys.stderr)
         return 1
 
-    from .recorder_node import read_metadata, read_recording
+    from .recorder_node import publish_times, read_metadata, read_recording
 
     started = time.monotonic()
     messages = read_recording(recording, RECORDED_TOPICS)
@@ -238,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: incomplete recording: {problem}", file=sys.stderr)
         if len(steps) < 2:
             return 1
-    real_time_factor = recorded_real_time_factor(messages, params.dt)
+    real_time_factor = recorded_real_time_factor(messages, publish_times(recording, "/fpr/state_truth"), params.dt)
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     path = report.write_summary(summary, out)
     plots = [] if args.no_plots else report.plot(record, out)

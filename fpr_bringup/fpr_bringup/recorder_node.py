@@ -7,9 +7,12 @@ text after a line of 80 '=' and `MSG: pkg/Name`, as rosbag2's MCAP plugin writes
 Foxglove Studio and PlotJuggler, and `ros2 bag play` / `ros2 bag info` read it on a full install.
 
 * Subscriptions are `raw=True`: the node never deserialises a message, it only copies bytes.
-* Log time = the wall clock (ns since the epoch) at reception; publish time = the header stamp
-  (simulated time, step * dt) for types whose first field is a std_msgs/Header or a
-  builtin_interfaces/Time (e.g. /clock), else the log time.
+* Log time = the simulation time of the message, as `ros2 bag record --use-sim-time` records:
+  its header stamp (step * dt, set by the simulator) for types whose first field is a
+  std_msgs/Header or a builtin_interfaces/Time (e.g. /clock), else the latest stamp received on
+  any topic (`SimulationClock`; 0 before the first). So a replay and Foxglove's timeline run at
+  the simulation's pace, whatever the lockstep's speed. Publish time = the wall clock (ns since
+  the epoch) at reception, as rosbag2 keeps the send time there: what a real-time factor needs.
 * QoS: the control topics (state, ground truth, reference, per-drone state/setpoint/command) are
   read with fpr_control.ros_interface.CONTROL_QOS (RELIABLE, VOLATILE, KEEP_LAST) but a deeper
   queue (parameter `queue_depth`, default 1000): compatible with every publisher of the stack,
@@ -31,7 +34,8 @@ Parameters: `output` (folder, required; must not hold a recording unless `overwr
 (string array: 'name' or 'name:pkg/msg/Type'; default: every fpr topic but the markers),
 `queue_depth`, `compression` ('zstd', 'lz4' or 'none'), `overwrite`, `match_timeout_s` (default 10).
 
-`read_recording(folder)` reads a recording back: topic -> [(log_time_ns, decoded message)].
+`read_recording(folder)` reads a recording back: topic -> [(log_time_ns, decoded message)];
+`publish_times(folder, topic)` the wall-clock reception times of one topic.
 """
 from __future__ import annotations
 
@@ -192,6 +196,19 @@ def qos_yaml(profiles: Iterable[Any]) -> str:
     return yaml.safe_dump(entries, sort_keys=False, default_flow_style=False) if entries else ""
 
 
+class SimulationClock:
+    """The log time of each message: its own stamp, or for an unstamped one the latest stamp seen (0 before any)."""
+
+    def __init__(self) -> None:
+        self.latest_ns = 0
+
+    def log_time(self, stamp_ns: int | None) -> int:
+        if stamp_ns is None:
+            return self.latest_ns
+        self.latest_ns = max(self.latest_ns, stamp_ns)
+        return stamp_ns
+
+
 # ---------------------------------------------------------------------- writing
 class BagWriter:
     """One rosbag2 MCAP recording: register topics, add raw CDR messages, close() writes the summary and metadata."""
@@ -304,6 +321,19 @@ def read_recording(folder: str | Path, topics: Iterable[str] | None = None) -> d
     return out
 
 
+def publish_times(folder: str | Path, topic: str) -> list[int]:
+    """The publish times (the recorder's wall clock at reception, ns) of `topic`'s messages, in log-time order."""
+    from mcap.reader import make_reader
+
+    folder = Path(folder)
+    times: list[int] = []
+    for name in read_metadata(folder)["relative_file_paths"]:
+        with open(folder / name, "rb") as stream:
+            times += [message.publish_time for _schema, _channel, message
+                      in make_reader(stream).iter_messages(topics=[topic], log_time_order=True)]
+    return times
+
+
 def read_metadata(folder: str | Path) -> dict:
     """The `rosbag2_bagfile_information` mapping of a recording's metadata.yaml."""
     return yaml.safe_load((Path(folder) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -369,6 +399,7 @@ def make_node_class():
                                         history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth)
             self.subscriptions_by_topic: dict[str, Any] = {}
             self._stamp_readers: dict[str, Any] = {}
+            self.clock = SimulationClock()
             self.stopping = False
             self.gated = self.match_timeout > 0.0 and bool(self.wanted.get(GATE_TOPIC))
             for name, type_name in self.wanted.items():
@@ -458,7 +489,7 @@ def make_node_class():
             if entry["channel"] is None and not entry["qos"]:
                 entry["qos"] = self.offered_qos(topic)  # a publisher exists now: record what it offers
             reader = self._stamp_readers.get(topic)
-            self.bag.write(topic, data, now, reader(data) if reader is not None else None)
+            self.bag.write(topic, data, self.clock.log_time(reader(data) if reader is not None else None), now)
 
         def close(self) -> Path:
             self.stopping = True

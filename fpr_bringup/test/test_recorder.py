@@ -138,7 +138,7 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     from fpr_control.ros_interface import CONTROL_QOS
     from mcap.reader import make_reader
 
-    from fpr_bringup.recorder_node import read_metadata, read_recording
+    from fpr_bringup.recorder_node import publish_times, read_metadata, read_recording
 
     folder = tmp_path / "recording"
     recorder = start_recorder(folder, TOPICS)
@@ -184,9 +184,12 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     received = read_recording(folder)
     for topic in TOPICS:
         assert len(received[topic]) == N_MESSAGES, topic
-        for original, (log_time, decoded) in zip(sent[topic], received[topic]):
+        for k, (original, (log_time, decoded)) in enumerate(zip(sent[topic], received[topic])):
             assert_same(original, decoded, f"{topic}: ")
-            assert wall_start <= log_time <= wall_end
+            assert log_time == k * 1_000_000   # the k-th message has stamp k ms: simulation time
+        assert all(wall_start <= t <= wall_end for t in publish_times(folder, topic))   # the reception times
+    assert metadata["starting_time"]["nanoseconds_since_epoch"] == 0
+    assert metadata["duration"]["nanoseconds"] == (N_MESSAGES - 1) * 1_000_000
 
     with open(folder / "recording_0.mcap", "rb") as stream:
         reader = make_reader(stream)
@@ -195,8 +198,7 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
         assert {s.name: s.encoding for s in summary.schemas.values()} == {t: "ros2msg" for t in TOPICS.values()}
         assert all(c.message_encoding == "cdr" for c in summary.channels.values())
         for _schema, channel, message in reader.iter_messages(topics=["/fpr/state_truth", "/clock"]):
-            step_ns = (message.sequence - 1) * 1_000_000  # the k-th message has stamp k ms
-            assert message.publish_time == step_ns  # header stamp (sim time), not the receive time
+            assert message.log_time == (message.sequence - 1) * 1_000_000  # header stamp, not the receive time
 
 
 def wait_for(condition, recorder: subprocess.Popen | None, what: str, timeout: float = 30.0) -> float:
@@ -276,6 +278,17 @@ def test_recorder_refuses_a_folder_holding_files(tmp_path):
 
 
 # ---------------------------------------------------------------------- fpr-demo's run record from a recording
+def test_unstamped_messages_are_logged_at_the_latest_simulation_time():
+    from fpr_bringup.recorder_node import SimulationClock
+
+    clock = SimulationClock()
+    assert clock.log_time(None) == 0                     # before any stamp
+    assert clock.log_time(5_000_000) == 5_000_000        # a stamped message: its stamp
+    assert clock.log_time(None) == 5_000_000
+    assert clock.log_time(3_000_000) == 3_000_000        # a late, older stamp keeps its own time...
+    assert clock.log_time(None) == 5_000_000             # ...and does not move the clock back
+
+
 def test_demo_joins_the_recorded_topics_by_step():
     from types import SimpleNamespace as S
 
@@ -308,5 +321,7 @@ def test_demo_joins_the_recorded_topics_by_step():
     assert record.torque[row].tolist() == [[3, 1, -1], [3, 2, -1], [3, 3, -1]]
     record, steps, _ = build_record(messages, dt=1e-3, limit_s=3e-3)
     assert steps == [0, 1, 2] and check_steps(steps) == ""
-    # states logged 2 ms of wall clock apart for 1 ms steps: half real time
-    assert recorded_real_time_factor(messages, 1e-3) == pytest.approx(0.5)
+    # states received 2 ms of wall clock apart for 1 ms steps: half real time
+    received_ns = [1_000_000_000 + 2_000_000 * k for k in range(len(messages["/fpr/state_truth"]))]
+    assert recorded_real_time_factor(messages, received_ns, 1e-3) == pytest.approx(6e-3 / 14e-3)
+    assert np.isnan(recorded_real_time_factor(messages, received_ns[:-1], 1e-3))
