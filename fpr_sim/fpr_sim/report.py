@@ -90,8 +90,23 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
     return path
 
 
+SYMBOLS = ("$x$", "$y$", "$z$", r"$\phi_p$", r"$\theta_p$", r"$\psi_p$", "$q_1$", "$q_2$", "$q_3$",
+           *(rf"$\{angle}_{i}$" for i in (1, 2, 3) for angle in ("phi", "theta", "psi")))
+UNITS = ("m",) * 3 + ("rad",) * 15
+TORQUE_FILTER_S = 0.05   # Fig. 8: width of the moving average drawn over the raw torques
+
+
+def moving_average(signal: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average of `signal` over `width` samples (shorter at the ends, never padded with zeros)."""
+    if width < 1:
+        raise ValueError(f"width must be at least 1 sample, got {width}")
+    kernel = np.ones(width)
+    return np.convolve(signal, kernel, mode="same") / np.convolve(np.ones_like(signal), kernel, mode="same")
+
+
 def plot(record: RunRecord, out_dir: Path) -> list[Path]:
-    """Figs. 6 (passive coordinates), 7 (drone 1 attitude) and 8 (drone 2 inputs) as PNG files."""
+    """Figs. 6 (passive coordinates), 7 (drone 1 attitude), 8 (drone 2 inputs) and the tracking errors of
+    Table II, each as PNG and as PDF (vector, for a paper); returns the paths written."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -104,39 +119,59 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     for index, ax in enumerate(axes.ravel()):
         ax.plot(t, record.reference[:, index], "k--", linewidth=1, label="desired")
         ax.plot(t, record.coordinates[:, index], linewidth=1, label="tracked")
-        ax.set_title(COORDINATE_NAMES[index] + (" (m)" if index < 3 else " (rad)"))
+        ax.set_title(f"{SYMBOLS[index]} ({UNITS[index]})")
     axes[0, 0].legend()
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     figure.suptitle("Fig. 6: passive-architecture coordinates, desired and tracked (ground truth)")
-    paths.append(_save(figure, out_dir / "fig6_passive_coordinates.png"))
+    paths += _save(figure, out_dir / "fig6_passive_coordinates.png")
 
     figure, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for index, ax in enumerate(axes):
         ax.plot(t, record.attitude_setpoint[:, index], "k--", linewidth=1, label="desired")
         ax.plot(t, record.coordinates[:, 9 + index], linewidth=1, label="tracked")
-        ax.set_ylabel(COORDINATE_NAMES[9 + index] + " (rad)")
+        ax.set_ylabel(f"{SYMBOLS[9 + index]} (rad)")
     axes[0].legend()
     axes[-1].set_xlabel("time (s)")
     figure.suptitle("Fig. 7: drone 1 attitude, desired and tracked")
-    paths.append(_save(figure, out_dir / "fig7_drone1_attitude.png"))
+    paths += _save(figure, out_dir / "fig7_drone1_attitude.png")
 
     figure, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
     axes[0].plot(t, record.thrust[:, 1], linewidth=1)
-    axes[0].set_ylabel("u1 (N)")
+    axes[0].set_ylabel("$u_1$ (N)")
+    width = max(1, int(round(TORQUE_FILTER_S / (t[1] - t[0])))) if len(t) > 1 else 1
     for index, ax in enumerate(axes[1:], start=2):
-        ax.plot(t, record.torque[:, 1, index - 2], linewidth=0.6)
-        ax.set_ylabel(f"u{index} (N m)")
+        raw = record.torque[:, 1, index - 2]
+        ax.plot(t, raw, linewidth=0.4, color="0.75", label="commanded")
+        ax.plot(t, moving_average(raw, width), linewidth=1.2, color="C0",
+                label=f"{TORQUE_FILTER_S * 1e3:g} ms moving average")
+        ax.set_ylabel(f"$u_{index}$ (N m)")
+    axes[1].legend(loc="upper right")
     axes[-1].set_xlabel("time (s)")
     figure.suptitle("Fig. 8: drone 2 thrust and torque inputs")
-    paths.append(_save(figure, out_dir / "fig8_drone2_inputs.png"))
+    paths += _save(figure, out_dir / "fig8_drone2_inputs.png")
+
+    errors = record.errors()
+    figure, axes = plt.subplots(6, 3, figsize=(13, 15), sharex=True)
+    for index, ax in enumerate(axes.ravel()):
+        ax.plot(t, errors[:, index], linewidth=0.6)
+        ax.axhline(0.0, color="k", linewidth=0.5)
+        ax.set_title(f"{SYMBOLS[index]} error ({UNITS[index]}), mean |e| {np.abs(errors[:, index]).mean():.2e}",
+                     fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    figure.suptitle("Tracking errors (Table II: their mean |e|), ground truth minus desired")
+    paths += _save(figure, out_dir / "tracking_errors.png")
     return paths
 
 
-def _save(figure, path: Path) -> Path:
+def _save(figure, path: Path) -> list[Path]:
+    """The figure as `path` (PNG) and beside it as PDF; closes it."""
     import matplotlib.pyplot as plt
 
     figure.tight_layout()
     figure.savefig(path, dpi=110)
+    vector = path.with_suffix(".pdf")
+    figure.savefig(vector)
     plt.close(figure)
-    return path
+    return [path, vector]

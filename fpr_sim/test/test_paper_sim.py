@@ -56,6 +56,32 @@ def test_cli_writes_summary_and_plots(tmp_path, capsys):
     assert "Table II" in capsys.readouterr().out
 
 
+def test_the_plots_come_as_png_and_pdf_with_the_error_panels_and_symbol_labels(tmp_path):
+    steps = 400
+    record = report.RunRecord.allocate(steps)
+    record.time[:] = np.arange(steps) * 1e-3
+    record.reference[:, 6:9] = -0.8
+    record.coordinates[:, 6:9] = -0.8 + 2e-3   # q_i tracked 2 mrad off
+    paths = report.plot(record, tmp_path)
+    names = {path.name for path in paths}
+    for figure in ("fig6_passive_coordinates", "fig7_drone1_attitude", "fig8_drone2_inputs", "tracking_errors"):
+        assert {f"{figure}.png", f"{figure}.pdf"} <= names
+        assert (tmp_path / f"{figure}.pdf").read_bytes().startswith(b"%PDF")
+    assert len(paths) == 8 and all(path.exists() for path in paths)
+    assert report.SYMBOLS[3] == r"$\phi_p$" and report.SYMBOLS[6] == "$q_1$" and len(report.SYMBOLS) == 18
+
+
+def test_the_torque_filter_recovers_a_slow_signal_under_chattering():
+    t = np.arange(0.0, 2.0, 1e-3)
+    slow = np.sin(2 * np.pi * 0.5 * t)
+    chattering = 0.5 * np.where(np.arange(len(t)) % 2 == 0, 1.0, -1.0)   # a 500 Hz square wave
+    filtered = report.moving_average(slow + chattering, 50)
+    assert np.abs(filtered - slow)[50:-50].max() < 0.02          # inside: the signal, the band averaged out
+    assert np.allclose(report.moving_average(np.full(10, 3.0), 4), 3.0)   # the ends are not pulled to zero
+    with pytest.raises(ValueError, match="width"):
+        report.moving_average(slow, 0)
+
+
 def test_cli_refuses_a_bad_mission(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("mission:\n  start: [0, 0, 0, 0, 0, 0, -0.8, -0.8, -0.8]\n"
