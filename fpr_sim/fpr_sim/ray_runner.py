@@ -89,10 +89,10 @@ def _first_line(error: BaseException) -> str:
 class Progress:
     """A one-line progress bar on stderr: cases done, failures, time left (a line per 10 % when not a terminal)."""
 
-    def __init__(self, total: int, stream=sys.stderr) -> None:
-        self.total, self.done, self.failed, self.stream = total, 0, 0, stream
+    def __init__(self, total: int) -> None:
+        self.total, self.done, self.failed = total, 0, 0
         self.start = time.monotonic()
-        self.tty = stream.isatty()
+        self.tty = sys.stderr.isatty()   # the stream itself is not kept: Ray Tune pickles its callbacks
         self._last_tenth = -1
 
     def update(self, row: Mapping[str, Any]) -> None:
@@ -101,8 +101,8 @@ class Progress:
         tenth = 10 * self.done // max(self.total, 1)
         if self.tty or tenth != self._last_tenth or self.done == self.total:
             self._last_tenth = tenth
-            self.stream.write(("\r" if self.tty else "") + self.line() + ("" if self.tty else "\n"))
-            self.stream.flush()
+            sys.stderr.write(("\r" if self.tty else "") + self.line() + ("" if self.tty else "\n"))
+            sys.stderr.flush()
 
     def line(self) -> str:
         elapsed = time.monotonic() - self.start
@@ -114,7 +114,7 @@ class Progress:
 
     def close(self) -> None:
         if self.tty and self.done:
-            self.stream.write("\n")
+            sys.stderr.write("\n")
 
 
 def _clock(seconds: float) -> str:

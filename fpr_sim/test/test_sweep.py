@@ -21,6 +21,7 @@ from fpr_sim import report, sweep, sweep_table
 from fpr_sim.closed_loop import ClosedLoop
 from fpr_sim.ray_runner import main as sweep_main
 from fpr_sim.ray_runner import connect, run_cases
+from warm_check import assert_workers_were_warm
 
 REFUSED_MISSION = ("mission:\n  start: [0, 0, 0, 0, 0, 0, -0.8, -0.8, -0.8]\n"
                    "  segments:\n    - {to: {q1: 0.2, q2: 0.2, q3: 0.2}, duration: 2}\n")
@@ -244,24 +245,20 @@ def test_an_embedded_sweep_writes_a_row_per_case_with_failures_as_rows(embedded_
     csv_lines = (out / "results.csv").read_text().splitlines()
     assert len(csv_lines) == 13
     summary = json.loads((out / "summary.json").read_text())
-    assert_workers_were_warm(rows.values(), summary)
     assert summary["statuses"] == {"finished": 4, "diverged": 0, "refused": 8, "crashed": 0}
     assert summary["cases_in_sweep"] == 12 and summary["interrupted"] is False
-    assert summary["configurations"][0]["worst_case_objective"] == min(
-        max(r["objective"] for r in rows.values() if r.get("controller.control.kp") == kp and r["mission"] ==
-            "mission_short.yaml") for kp in (4.0, 6.0))
+    configurations = {(c["configuration"]["controller.control.kp"], c["configuration"]["controller_label"]): c
+                      for c in summary["configurations"]}
+    assert set(configurations) == {(4.0, None), (6.0, None), (-1.0, "bad gain")}
+    for (kp, _), configuration in configurations.items():   # worst over missions and seeds: the refused mission too
+        members = [r for r in rows.values() if r["controller.control.kp"] == kp]
+        assert configuration["cases"] == len(members) == 4
+        assert configuration["worst_case_objective"] == max(r["objective"] for r in members) == math.inf
+    assert summary["best_case"]["objective"] == min(r["objective"] for r in rows.values()) < math.inf
     for name in ("controller.control.kp", "mission", "controller_label"):
         assert (out / f"error_vs_{name}.png").stat().st_size > 10_000
-
-
-def assert_workers_were_warm(rows, summary):
-    """No worker compiled a kernel: the driver's warm-up filled the cache they load. (Only where a worker runs the
-    driver's sources: in a tree being edited meanwhile, a worker started after an edit has a new cache to fill.)"""
-    same_sources = [row for row in rows if row["code_version"] == summary["driver_code_version"]]
-    if not same_sources:
-        pytest.xfail("the sources changed between the driver's warm-up and the workers' start")
-    assert [row["kernels_compiled"] for row in same_sources] == [0] * len(same_sources)
-    assert summary["kernels_compiled_in_workers"] == sum(row["kernels_compiled"] for row in rows)
+    assert summary["kernels_compiled_in_workers"] == sum(row["kernels_compiled"] for row in rows.values())
+    assert_workers_were_warm(rows.values(), summary["driver_code_version"])   # last: it may xfail (see there)
 
 
 def test_a_worker_that_dies_is_a_crashed_row_and_the_sweep_goes_on(embedded_ray, small_sweep):
@@ -395,5 +392,5 @@ def test_a_two_node_cluster_gives_the_embedded_results_case_by_case(embedded_res
         if row["status"] == "finished":
             for column in numbers:
                 assert abs(row[column] - embedded[case_hash][column]) <= 1e-12, (case_hash, column)
-    assert_workers_were_warm(cluster.values(), json.loads((out / "summary.json").read_text()))
     assert len({r["ray_node"] for r in cluster.values() if r["status"] == "finished"}) == 2   # both nodes ran cases
+    assert_workers_were_warm(cluster.values(), json.loads((out / "summary.json").read_text())["driver_code_version"])
