@@ -109,7 +109,7 @@ def main() -> int:
             start = time.monotonic()
             time.sleep(args.duration)
             end = time.monotonic()
-            ages = {drone: core.link_status(drone).command_age_ms for drone in DRONES}
+            ages = {drone: core.command_timing(drone).age_ms for drone in DRONES}
             stop.set()
             feeder.join()
             time.sleep(0.2)  # let the last packets arrive

@@ -7,6 +7,7 @@ The ROS node (mavlink_bridge_node) is a thin shell around one `BridgeCore`:
     core.on_command(i, u1, eta_desired, omega_flu, stamp_s)   # per DroneCommand, i = 1..N
     future = core.request(i or ALL_DRONES, "arm")  # concurrent.futures.Future -> CommandResult
     core.telemetry(i), core.link_status(i)         # snapshots for PoseStamped, BatteryState, ...
+    core.command_timing(i)                         # command age and gap percentiles (diagnostics)
     core.close()
 
 Threading: every public method may be called from any thread. Each vehicle has its own lock,
@@ -25,18 +26,21 @@ handle_message_set_attitude_target):
   Bryant angles through `frames` (the one ENU/FLU <-> NED/FRD module); thrust = u1 normalised by
   the vehicle's `ThrustModel`, clamped to [0, 1].
 - type_mask (common.xml ATTITUDE_TARGET_TYPEMASK): 1 ignore body roll rate, 2 pitch rate, 4 yaw
-  rate, 64 thrust, 128 attitude. What PX4 does with them (main of 2025, mavlink_receiver.cpp
-  handle_message_set_attitude_target; modules/mc_att_control/AttitudeControl/AttitudeControl.cpp):
+  rate, 64 thrust, 128 attitude. What PX4 does with them (PX4-Autopilot
+  src/modules/mavlink/mavlink_receiver.cpp, handle_message_set_attitude_target, read in the
+  version with the 2012-2021 copyright header (v1.12/v1.13 era), whose structure is
+  `if (attitude) {...} else if (body_rates) {...}`; modules/mc_att_control/AttitudeControl):
   * attitude bit (128) clear: publishes vehicle_attitude_setpoint (q, thrust) in OFFBOARD, and
     offboard_control_mode.attitude; its attitude controller turns that into rate setpoints.
   * yaw-rate bit (4) clear: body_yaw_rate becomes the attitude setpoint's yaw_sp_move_rate, which
     AttitudeControl adds as a feedforward rotation about the *world* z (down) axis,
     rate_sp += R^T e_z * yaw_rate; set, it is NaN (no feedforward).
-  * roll- and pitch-rate bits (1, 2) both clear: PX4 also publishes vehicle_rates_setpoint from the
-    three rate fields (a set bit makes that axis NaN) and offboard_control_mode.body_rate. With the
-    attitude also present, mc_att_control publishes its own rate setpoint too, and the rate loop
-    follows whichever came last: measured on SITL, roll 0 -> 9 deg took 0.51-0.63 s instead of
-    0.40-0.44 s. So this bridge never clears them.
+  * roll- and pitch-rate bits (1, 2): used only when the attitude is ignored (the else branch:
+    vehicle_rates_setpoint from the rate fields, offboard_control_mode.body_rate). Beside an
+    attitude, that source ignores the roll and pitch rates whatever these bits say. The bridge
+    still never clears them: with them clear, SITL measured a slower response (roll 0 -> 9 deg
+    in 0.51-0.63 s instead of 0.40-0.44 s, issue 14), which that source does not explain; other
+    PX4 versions may differ, so the bits say what is meant.
   Mode "attitude" sends 1|2|4 (attitude + thrust). Mode "attitude_rates" sends 1|2 (attitude +
   thrust + yaw-rate feedforward): body_yaw_rate = the world-z (NED down) component of the desired
   angular velocity, (R_NED<-FRD omega_FRD)_z, the only rate PX4 can take beside an attitude; the
@@ -54,7 +58,11 @@ PX4's onboard link streams about 430 messages/s, most of them unused here. With 
 the bridge asks, once the link is up, for ATTITUDE_QUATERNION and LOCAL_POSITION_NED at
 telemetry_stream_rate_hz and SYS_STATUS at 1 Hz, and stops every other stream the first time one
 of its messages arrives (again after STREAM_RETRY_S if it keeps coming), one request at a time
-(a COMMAND_ACK names only the command, not the message). A refused request is not repeated.
+(a COMMAND_ACK names only the command, not the message). A request without an ACK within
+ack_timeout_s is asked again, up to command_attempts times; after such a timeout nothing is sent
+for another ack_timeout_s, and an ACK arriving while nothing is in flight or after the request's
+deadline is ignored, so a late answer is never credited to the next request. A refused request
+is not repeated.
 
 Refusal reasons: PX4 reports them as events (EVENT, #410, whose text lives in PX4's component
 metadata) and, for ground stations without the events interface, sends every event also as a
@@ -62,7 +70,10 @@ STATUSTEXT ending in a tab (PX4 docs "Events Interface", v1.13 to main); older P
 STATUSTEXT only. pymavlink (2.4.50) has no EVENT in its dialects, so the bridge reads the
 STATUSTEXT twin: every STATUSTEXT is logged, and those that arrived between sending a command and
 REASON_WAIT_S after its refusing COMMAND_ACK are added to the command's result (EVENTs count as
-`unknown_messages` on the link).
+`unknown_messages` on the link). A refused command leaves the commands in flight the moment its
+ACK arrives and waits for its reason apart (`_Vehicle.refused`): a new request of the same
+MAV_CMD (an emergency_stop after a refused land, a forced disarm after a refused disarm) is sent
+anew and gets its own answer; only a command still awaiting its ACK is shared.
 
 Offboard (PX4 user guide, Offboard mode; Commander.cpp): PX4 needs a setpoint stream above 2 Hz
 for more than 1 s before it enables offboard, and falls back after COM_OF_LOSS_T (default 1 s)
@@ -85,15 +96,19 @@ command returns to none from any of these (the vehicle stays in the mode it was 
 offboard is requested again). landing/holding follow what the vehicle reports: once it disarms
 (landed), or leaves the land/hold mode after having been seen in it, the failsafe is over and the
 state returns to no_command (PX4 reports its previous mode, e.g. OFFBOARD, again after a disarm;
-`offboard` and `armed` always show the heartbeat). emergency_stop latches: nothing is streamed
-until an accepted arm.
+`offboard` and `armed` always show the heartbeat). land_requested/hold_requested end the same way
+when the vehicle disarms (nothing left to land). emergency_stop latches: nothing is streamed
+until an accepted arm that was asked for after the emergency stop (an arm still in flight when
+it came does not release it). An emergency_stop for all drones stops every addressed stream
+first, then sends the commands, each vehicle on its own (an error on one costs the others nothing).
 
 Command age: `on_command` takes the time the command reached the bridge (`received_at_s`, the
-node's callback entry; else the call), and the failsafe measures the age from it. link_status
-reports the distribution (p50, p95, max over AGE_WINDOW_S) of the age of each command when it
-left in a setpoint, the gaps between arrivals, and the gaps between the commands' own stamps
-(the publisher's side): arrival gaps much larger than stamp gaps mean the commands queued on the
-way in, not that the controllers were late.
+node's callback entry; else the call), and the failsafe measures the age from it, so time spent
+queued before that (middleware, executor) is not in the age. `command_timing` reports the
+distribution (p50, p95, max over AGE_WINDOW_S) of the age of each command when it left in a
+setpoint, the gaps between arrivals, and the gaps between the commands' own stamps (the
+publisher's side): arrival gaps much larger than stamp gaps mean the commands queued on the way
+in, not that the controllers were late.
 
 Streaming: each vehicle's stream starts with its first valid command and keeps the configured
 rate on average (see `_setpoint_due`): a new command goes out as soon as the schedule allows,
@@ -337,6 +352,9 @@ class FailsafeState(enum.StrEnum):
 _STREAMING_STATES = {FailsafeState.NONE, FailsafeState.STALE_HOVER, FailsafeState.LAND_REQUESTED,
                      FailsafeState.HOLD_REQUESTED}
 _HOVER_STATES = {FailsafeState.STALE_HOVER, FailsafeState.LAND_REQUESTED, FailsafeState.HOLD_REQUESTED}
+# The failsafe states that follow the vehicle, and the PX4 mode each one waits for (None: not engaged yet).
+_ENGAGED_MODES = {FailsafeState.LAND_REQUESTED: None, FailsafeState.HOLD_REQUESTED: None,
+                  FailsafeState.LANDING: "AUTO_LAND", FailsafeState.HOLDING: "AUTO_LOITER"}
 
 
 @dataclass(frozen=True)
@@ -376,7 +394,9 @@ class SetpointRecord:
     sent_at_s: float
     q_ned_frd: tuple[float, float, float, float]
     thrust: float
-    body_rates_frd: tuple[float, float, float]  # the three rate fields as sent (see type_mask)
+    # (body_roll_rate, body_pitch_rate, body_yaw_rate) as sent: roll and pitch are always 0 and ignored
+    # (type_mask); body_yaw_rate is the world-z (NED down) yaw rate PX4 takes as feedforward, or 0 and ignored.
+    rate_fields: tuple[float, float, float]
     type_mask: int
     failsafe_state: str
     command_received_at_s: float | None  # None for failsafe hover setpoints
@@ -426,14 +446,20 @@ class LinkStatus:
     local_address: str
     peer_address: str | None
     link: LinkCounters
-    # (p50, p95, max) in ms over the last AGE_WINDOW_S, None before two samples (module docstring)
-    command_age_ms: tuple[float, float, float] | None = None
-    command_arrival_gap_ms: tuple[float, float, float] | None = None
-    command_stamp_gap_ms: tuple[float, float, float] | None = None
     last_vehicle_notice: str = ""  # latest STATUSTEXT from the vehicle
     streams_configured: int = 0  # SET_MESSAGE_INTERVAL requests the vehicle accepted
     stream_requests_refused: int = 0
     unused_messages: int = 0  # messages received that the bridge does not use
+
+
+@dataclass(frozen=True)
+class CommandTiming:
+    """How one drone's commands came and left (module docstring): (p50, p95, max) in ms over the last
+    AGE_WINDOW_S, None before two samples."""
+
+    age_ms: tuple[float, float, float] | None  # from reaching the bridge to leaving in a setpoint
+    arrival_gap_ms: tuple[float, float, float] | None  # between arrivals at the bridge
+    stamp_gap_ms: tuple[float, float, float] | None  # between the commands' own stamps
 
 
 # --- per-vehicle state ----------------------------------------------------------------------------
@@ -441,7 +467,7 @@ class LinkStatus:
 class _Setpoint:
     q_ned_frd: tuple[float, float, float, float]
     thrust: float
-    body_rates_frd: tuple[float, float, float]
+    rate_fields: tuple[float, float, float]  # see SetpointRecord
     type_mask: int
 
 
@@ -465,16 +491,26 @@ class _PendingCommand:
     confirmation: int = 0
     on_result: Callable[[CommandResult], None] | None = None  # runs under the vehicle lock
     sent_at: float = 0.0
-    refusal: CommandResult | None = None  # a refusing ACK, held REASON_WAIT_S for the vehicle's reasons
+    refusal: CommandResult | None = None  # the refusing ACK's result, once it is in `_Vehicle.refused`
+    releases_latch: bool = False  # an arm asked for while (or before) no emergency stop was in force
+
+
+@dataclass
+class _StreamRequest:
+    message_id: int
+    interval_us: float  # -1 stops the stream
+    attempts_left: int
+    deadline: float = math.inf  # of the attempt in flight
 
 
 @dataclass
 class _StreamRequests:
     """SET_MESSAGE_INTERVAL requests of one vehicle, one in flight at a time (module docstring)."""
 
-    queue: deque = field(default_factory=deque)  # (message id, interval us) still to ask for
-    in_flight: tuple[int, float, float] | None = None  # (message id, interval us, deadline)
-    asked_at: dict = field(default_factory=dict)  # message id -> when last asked
+    queue: deque = field(default_factory=deque)  # _StreamRequest still to send (again)
+    in_flight: _StreamRequest | None = None
+    quiet_until: float = -math.inf  # after an unanswered request: no new one, and stray ACKs are ignored
+    stop_asked_at: dict = field(default_factory=dict)  # message id -> when its stop was last asked
     refused: set = field(default_factory=set)
     configured: int = 0
     refused_count: int = 0
@@ -506,7 +542,8 @@ class _Vehicle:
     flight_mode: str = "UNKNOWN"
     expect_offboard: bool = False
     offboard_drops: int = 0
-    pending: dict[int, _PendingCommand] = field(default_factory=dict)
+    pending: dict[int, _PendingCommand] = field(default_factory=dict)  # MAV_CMD -> awaiting its COMMAND_ACK
+    refused: list[_PendingCommand] = field(default_factory=list)  # refused, waiting REASON_WAIT_S for a reason
     commands_accepted: int = 0
     commands_rejected: int = 0
     last_reject_reason: str = ""
@@ -607,7 +644,10 @@ class BridgeCore:
                 for pending in vehicle.pending.values():
                     resolutions.append((pending.future, CommandResult(vehicle.index, pending.command,
                                                                       CommandOutcome.REFUSED, detail="bridge closed")))
+                for pending in vehicle.refused:
+                    resolutions.append((pending.future, self._with_reasons(vehicle, pending)))
                 vehicle.pending.clear()
+                vehicle.refused.clear()
                 vehicle.link.close()
         self._resolve(resolutions)
 
@@ -676,7 +716,7 @@ class BridgeCore:
         tilt = math.acos(min(max(up_z, -1.0), 1.0))
         if tilt > config.max_tilt_rad:
             return None, CommandVerdict(False, f"tilt {tilt:.3f} rad exceeds max_tilt_rad {config.max_tilt_rad:g}")
-        body_rates_frd = (0.0, 0.0, 0.0)
+        rate_fields = (0.0, 0.0, 0.0)
         type_mask = TYPE_MASK_IGNORE_BODY_RATES
         if config.setpoint_mode == "attitude_rates":
             if body_rates_flu is None:
@@ -690,11 +730,11 @@ class BridgeCore:
             # PX4 takes only a world-z yaw rate beside an attitude (module docstring): the down component of
             # the desired angular velocity in the world, R omega.
             yaw_rate_down = float(frames.enu_to_ned(rotation @ rates)[2])
-            body_rates_frd = (0.0, 0.0, yaw_rate_down)
+            rate_fields = (0.0, 0.0, yaw_rate_down)
             type_mask = TYPE_MASK_ATTITUDE_YAW_RATE
         stamp = float(stamp_s) if stamp_s is not None and math.isfinite(float(stamp_s)) else None
         q_ned_frd = frames.quat_enu_flu_to_ned_frd(frames.rotation_to_quat(rotation))
-        setpoint = _Setpoint(_tuple(q_ned_frd), normalised.value, body_rates_frd, type_mask)
+        setpoint = _Setpoint(_tuple(q_ned_frd), normalised.value, rate_fields, type_mask)
         accepted = _AcceptedCommand(received_at=received_at, stamp_s=stamp, setpoint=setpoint,
                                     heading_enu=frames.heading_enu(rotation), vertical_thrust_N=thrust * max(up_z, 0.0))
         return accepted, CommandVerdict(True, thrust_normalised=normalised.value, thrust_clamped=normalised.clamped)
@@ -717,26 +757,43 @@ class BridgeCore:
         than stream_before_offboard_s. These pre-checks cannot be forced."""
         command = VehicleCommand(command)
         vehicles = self._vehicles if drone_index == ALL_DRONES else [self._vehicle(drone_index)]
+        if command is VehicleCommand.EMERGENCY_STOP:
+            # Every addressed stream stops before any command goes out, whatever happens to the commands.
+            for vehicle in vehicles:
+                with vehicle.lock:
+                    self._latch_emergency_stop(vehicle, self._clock())
         futures, resolutions = [], []
         for vehicle in vehicles:
-            with vehicle.lock:
-                futures.append(self._request_locked(vehicle, command, force, self._clock(), resolutions))
+            future: Future = Future()
+            try:
+                with vehicle.lock:
+                    future = self._request_locked(vehicle, command, force, self._clock(), resolutions)
+            except Exception as error:  # one vehicle's failure must not cost the others their command
+                LOGGER.exception("drone %d: %s failed in the bridge", vehicle.index, command.value)
+                resolutions.append((future, CommandResult(vehicle.index, command, CommandOutcome.REFUSED,
+                                                          detail=f"bridge error {error!r}")))
+            futures.append(future)
         self._resolve(resolutions)
         return futures if drone_index == ALL_DRONES else futures[0]
+
+    def _latch_emergency_stop(self, vehicle: _Vehicle, now: float) -> None:
+        """Stop streaming; only an arm asked for from now on may release the latch (module docstring)."""
+        self._set_failsafe(vehicle, FailsafeState.EMERGENCY_STOP, now, "emergency stop requested")
+        for pending in vehicle.pending.values():
+            pending.releases_latch = False
 
     def _request_locked(self, vehicle: _Vehicle, command: VehicleCommand, force: bool, now: float,
                         resolutions: list, on_result: Callable[[CommandResult], None] | None = None) -> Future:
         future: Future = Future()
-        if command is VehicleCommand.EMERGENCY_STOP:
-            # Stop streaming first, whatever happens to the command itself.
-            self._set_failsafe(vehicle, FailsafeState.EMERGENCY_STOP, now, "emergency stop requested")
         refusal = self._precheck(vehicle, command, now)
         mav_command, params = self._command_long_of(command, force)
-        pending = vehicle.pending.get(mav_command)
+        pending = vehicle.pending.get(mav_command)  # only commands still awaiting their COMMAND_ACK
         if not refusal and pending is not None:
             if _same_params(pending.params, params):
+                # The same command is in flight: share its answer, which is not known yet.
                 pending.on_result = pending.on_result or on_result
-                return pending.future  # the same command is already in flight: share its answer
+                pending.releases_latch = pending.releases_latch or command is VehicleCommand.ARM
+                return pending.future
             if command is VehicleCommand.EMERGENCY_STOP:
                 del vehicle.pending[mav_command]
                 superseded = CommandResult(vehicle.index, pending.command, CommandOutcome.REFUSED,
@@ -753,7 +810,7 @@ class BridgeCore:
         vehicle.pending[mav_command] = _PendingCommand(
             command=command, mav_command=mav_command, params=params, future=future,
             deadline=now + self.config.ack_timeout_s, attempts_left=self.config.command_attempts - 1,
-            on_result=on_result, sent_at=now)
+            on_result=on_result, sent_at=now, releases_latch=command is VehicleCommand.ARM)
         self._send_command_long(vehicle, vehicle.pending[mav_command])
         LOGGER.info("drone %d: %s sent (MAV_CMD %d, params %s)", vehicle.index, command.value, mav_command, params)
         return future
@@ -860,48 +917,58 @@ class BridgeCore:
         LOGGER.log(level, "drone %d: vehicle says %s", vehicle.index, text)
 
     # -- stream configuration --
+    def _queue_stream_request(self, vehicle: _Vehicle, message_id: int, interval_us: float) -> None:
+        vehicle.streams.queue.append(_StreamRequest(message_id, interval_us, self.config.command_attempts))
+
     def _stop_stream(self, vehicle: _Vehicle, message_id: int, now: float) -> None:
         streams = vehicle.streams
-        if message_id in streams.refused or now - streams.asked_at.get(message_id, -math.inf) < STREAM_RETRY_S:
+        if message_id in streams.refused or now - streams.stop_asked_at.get(message_id, -math.inf) < STREAM_RETRY_S:
             return
-        streams.asked_at[message_id] = now
-        streams.queue.append((message_id, -1.0))
+        streams.stop_asked_at[message_id] = now
+        self._queue_stream_request(vehicle, message_id, -1.0)
 
-    def _ask_for_wanted_streams(self, vehicle: _Vehicle, now: float) -> None:
+    def _ask_for_wanted_streams(self, vehicle: _Vehicle) -> None:
         for name, rate in _WANTED_STREAMS.items():
-            message_id = getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")
-            vehicle.streams.asked_at[message_id] = now
-            vehicle.streams.queue.append((message_id, 1e6 / (rate or self.config.telemetry_stream_rate_hz)))
+            self._queue_stream_request(vehicle, getattr(mavlink2, f"MAVLINK_MSG_ID_{name}"),
+                                       1e6 / (rate or self.config.telemetry_stream_rate_hz))
 
     def _request_streams(self, vehicle: _Vehicle, now: float) -> None:
         streams = vehicle.streams
-        if streams.in_flight is not None:
-            if now < streams.in_flight[2]:
+        request = streams.in_flight
+        if request is not None:
+            if now < request.deadline:
                 return
-            LOGGER.info("drone %d: no COMMAND_ACK for SET_MESSAGE_INTERVAL of message %d", vehicle.index,
-                        streams.in_flight[0])
             streams.in_flight = None
-        if not streams.queue or vehicle.link.peer_address is None:
+            streams.quiet_until = now + self.config.ack_timeout_s  # a late ACK may still come: let it pass
+            retry = request.attempts_left > 0
+            LOGGER.info("drone %d: no COMMAND_ACK for SET_MESSAGE_INTERVAL of message %d%s", vehicle.index,
+                        request.message_id, "; asking again" if retry else f" after {self.config.command_attempts} "
+                        f"attempt(s); not asked again")
+            if retry:
+                streams.queue.append(request)
+        if not streams.queue or now < streams.quiet_until or vehicle.link.peer_address is None:
             return
-        message_id, interval_us = streams.queue.popleft()
-        streams.in_flight = (message_id, interval_us, now + self.config.ack_timeout_s)
+        request = streams.queue.popleft()
+        request.attempts_left -= 1
+        request.deadline = now + self.config.ack_timeout_s
+        streams.in_flight = request
         vehicle.link.send(vehicle.link.mav.command_long_encode(
             vehicle.config.system_id, vehicle.config.component_id, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-            float(message_id), interval_us, 0.0, 0.0, 0.0, 0.0, 0.0))
+            float(request.message_id), request.interval_us, 0.0, 0.0, 0.0, 0.0, 0.0))
 
-    def _handle_stream_ack(self, vehicle: _Vehicle, result: int) -> None:
+    def _handle_stream_ack(self, vehicle: _Vehicle, result: int, now: float) -> None:
         streams = vehicle.streams
-        if streams.in_flight is None:
-            return
-        message_id, interval_us, _ = streams.in_flight
+        request = streams.in_flight
+        if request is None or now > request.deadline:
+            return  # nothing asked, or the answer to a request that already timed out: no one's to credit
         streams.in_flight = None
         if result == mavlink2.MAV_RESULT_ACCEPTED:
             streams.configured += 1
             return
-        streams.refused.add(message_id)
+        streams.refused.add(request.message_id)
         streams.refused_count += 1
         LOGGER.info("drone %d: SET_MESSAGE_INTERVAL of message %d to %g us refused (%s); not asked again",
-                    vehicle.index, message_id, interval_us, mav_result_name(result))
+                    vehicle.index, request.message_id, request.interval_us, mav_result_name(result))
 
     def _handle_heartbeat(self, vehicle: _Vehicle, message, now: float) -> None:
         vehicle.last_heartbeat_at = now
@@ -920,15 +987,15 @@ class BridgeCore:
         self._follow_engaged_failsafe(vehicle, now)
 
     def _follow_engaged_failsafe(self, vehicle: _Vehicle, now: float) -> None:
-        """landing / holding last as long as the vehicle says so (module docstring)."""
-        engaged_mode = {FailsafeState.LANDING: "AUTO_LAND", FailsafeState.HOLDING: "AUTO_LOITER"}.get(vehicle.failsafe)
-        if engaged_mode is None:
+        """land/hold requested, landing and holding last as long as the vehicle says so (module docstring)."""
+        if vehicle.failsafe not in _ENGAGED_MODES:
             return
-        if vehicle.flight_mode == engaged_mode:
+        engaged_mode = _ENGAGED_MODES[vehicle.failsafe]  # None while requested: only a disarm ends it then
+        if engaged_mode is not None and vehicle.flight_mode == engaged_mode:
             vehicle.engaged_mode_seen = True
         if not vehicle.armed:
             reason = f"vehicle disarmed ({vehicle.flight_mode}): failsafe over"
-        elif vehicle.engaged_mode_seen and vehicle.flight_mode != engaged_mode:
+        elif engaged_mode is not None and vehicle.engaged_mode_seen and vehicle.flight_mode != engaged_mode:
             reason = f"vehicle left {engaged_mode} for {vehicle.flight_mode}: failsafe over"
         else:
             return
@@ -939,40 +1006,43 @@ class BridgeCore:
         if message.target_system not in (0, self.config.source_system):
             return
         if message.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
-            self._handle_stream_ack(vehicle, message.result)
+            self._handle_stream_ack(vehicle, message.result, now)
             return
         pending = vehicle.pending.get(message.command)
-        if pending is None or pending.refusal is not None:
+        if pending is None:
             return
         if message.result == mavlink2.MAV_RESULT_IN_PROGRESS:
             pending.deadline = now + self.config.ack_timeout_s
             return
+        del vehicle.pending[message.command]  # answered: a new request of this MAV_CMD goes out anew
         detail = f"COMMAND_ACK {mav_result_name(message.result)}"
         if message.result != mavlink2.MAV_RESULT_ACCEPTED:
             # Hold the answer briefly: PX4's reason (STATUSTEXT / EVENT) may follow the ACK.
             pending.refusal = CommandResult(vehicle.index, pending.command, CommandOutcome.DENIED,
                                             int(message.result), detail=detail)
             pending.deadline = now + REASON_WAIT_S
+            vehicle.refused.append(pending)
             return
-        del vehicle.pending[message.command]
         result = CommandResult(vehicle.index, pending.command, CommandOutcome.ACCEPTED, int(message.result),
                                detail=detail)
         self._finish_command(vehicle, pending, result, resolutions)
 
-    def _with_reasons(self, vehicle: _Vehicle, pending: _PendingCommand, result: CommandResult) -> CommandResult:
-        reasons = [text for received_at, text in vehicle.notices if received_at >= pending.sent_at]
+    @staticmethod
+    def _with_reasons(vehicle: _Vehicle, pending: _PendingCommand) -> CommandResult:
+        """A refusal with the vehicle's notices from the first send to the end of the reason wait."""
+        result = pending.refusal
+        reasons = [text for received_at, text in vehicle.notices if pending.sent_at <= received_at <= pending.deadline]
         if not reasons:
             return replace(result, detail=f"{result.detail}; the vehicle gave no reason")
         return replace(result, detail=f"{result.detail}; vehicle: {'; '.join(reasons)}")
 
     def _expire_commands(self, vehicle: _Vehicle, now: float, resolutions: list) -> None:
+        waited = [pending for pending in vehicle.refused if now >= pending.deadline]
+        for pending in waited:
+            vehicle.refused.remove(pending)
+            self._finish_command(vehicle, pending, self._with_reasons(vehicle, pending), resolutions)
         for mav_command, pending in list(vehicle.pending.items()):
             if now < pending.deadline:
-                continue
-            if pending.refusal is not None:
-                del vehicle.pending[mav_command]
-                self._finish_command(vehicle, pending, self._with_reasons(vehicle, pending, pending.refusal),
-                                     resolutions)
                 continue
             if pending.attempts_left > 0:
                 pending.attempts_left -= 1
@@ -992,7 +1062,7 @@ class BridgeCore:
                    vehicle.index, result.command.value, result.outcome.value, result.detail)
         if result.accepted and result.command is VehicleCommand.OFFBOARD_START:
             vehicle.expect_offboard = True
-        re_armed = result.accepted and result.command is VehicleCommand.ARM
+        re_armed = result.accepted and result.command is VehicleCommand.ARM and pending.releases_latch
         if re_armed and vehicle.failsafe is FailsafeState.EMERGENCY_STOP:
             vehicle.last_command = None  # only commands sent after the re-arm may drive the vehicle
             self._set_failsafe(vehicle, FailsafeState.NO_COMMAND, self._clock(), "re-armed after emergency stop")
@@ -1008,7 +1078,7 @@ class BridgeCore:
             if connected:
                 self._event(vehicle, f"link up: heartbeat from system {vehicle.config.system_id}", logging.INFO)
                 if self.config.configure_streams:
-                    self._ask_for_wanted_streams(vehicle, now)
+                    self._ask_for_wanted_streams(vehicle)
             else:
                 self._event(vehicle, f"link lost: no heartbeat for {now - last:.2f} s", logging.WARNING)
 
@@ -1109,7 +1179,7 @@ class BridgeCore:
         setpoint = self._hover_setpoint(vehicle) if hovering else vehicle.last_command.setpoint
         message = vehicle.link.mav.set_attitude_target_encode(
             int(1000 * (now - self._started_at)) & 0xFFFFFFFF, vehicle.config.system_id, vehicle.config.component_id,
-            setpoint.type_mask, setpoint.q_ned_frd, *setpoint.body_rates_frd, setpoint.thrust)
+            setpoint.type_mask, setpoint.q_ned_frd, *setpoint.rate_fields, setpoint.thrust)
         sent_at = vehicle.link.send(message)
         if sent_at is None:
             return
@@ -1140,7 +1210,7 @@ class BridgeCore:
             vehicle.ages.append((sent_at, sent_at - vehicle.last_command.received_at))
         if self._on_setpoint_sent is not None:
             self._on_setpoint_sent(SetpointRecord(
-                vehicle.index, sent_at, setpoint.q_ned_frd, setpoint.thrust, setpoint.body_rates_frd,
+                vehicle.index, sent_at, setpoint.q_ned_frd, setpoint.thrust, setpoint.rate_fields,
                 setpoint.type_mask, vehicle.failsafe.value,
                 None if hovering else vehicle.last_command.received_at, fresh))
 
@@ -1246,15 +1316,23 @@ class BridgeCore:
                 last_command_stamp_s=None if vehicle.last_command is None else vehicle.last_command.stamp_s,
                 local_address=f"{host}:{port}", peer_address=None if peer is None else f"{peer[0]}:{peer[1]}",
                 link=vehicle.link.counters(),
-                command_age_ms=_distribution_ms(vehicle.ages, now), command_arrival_gap_ms=_distribution_ms(
-                    vehicle.arrival_gaps, now), command_stamp_gap_ms=_distribution_ms(vehicle.stamp_gaps, now),
                 last_vehicle_notice=vehicle.notices[-1][1] if vehicle.notices else "",
                 streams_configured=vehicle.streams.configured,
                 stream_requests_refused=vehicle.streams.refused_count,
                 unused_messages=vehicle.streams.unused_messages)
 
+    def command_timing(self, drone_index: int) -> CommandTiming:
+        """The command age and gap distributions of one drone. The samples are copied under the vehicle's
+        lock and the percentiles computed outside it, so the I/O loop and on_command never wait for them;
+        meant for the low-rate diagnostics, not for every telemetry tick."""
+        vehicle = self._vehicle(drone_index)
+        with vehicle.lock:
+            now = self._clock()
+            samples = (list(vehicle.ages), list(vehicle.arrival_gaps), list(vehicle.stamp_gaps))
+        return CommandTiming(*(_distribution_ms(values, now) for values in samples))
 
-def _distribution_ms(samples: deque, now: float) -> tuple[float, float, float] | None:
+
+def _distribution_ms(samples: list, now: float) -> tuple[float, float, float] | None:
     """(p50, p95, max) in ms of the (time, seconds) samples of the last AGE_WINDOW_S."""
     values = [value for at, value in samples if now - at <= AGE_WINDOW_S]
     if len(values) < 2:

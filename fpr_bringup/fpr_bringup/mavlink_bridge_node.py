@@ -4,8 +4,8 @@ It flies the suite's controllers on up to three PX4 autopilots (SITL first, then
 
     /droneN/command (fpr_msgs/DroneCommand, CONTROL_QOS)  --validate--> BridgeCore.on_command
         --> SET_ATTITUDE_TARGET to vehicle N (attitude from eta_desired, thrust from u1 through the
-            vehicle's thrust model; in setpoint_mode 'attitude_rates' also the body-rate feedforward
-            omega_FLU = T(eta_desired) @ eta_dot_desired, eq. 20)
+            vehicle's thrust model; in setpoint_mode 'attitude_rates' also the world-z yaw-rate part of
+            omega_FLU = T(eta_desired) @ eta_dot_desired, eq. 20, PX4's only rate beside an attitude)
     vehicle N telemetry (HEARTBEAT, ATTITUDE_QUATERNION, LOCAL_POSITION_NED / ODOMETRY, SYS_STATUS)
         --> /droneN/telemetry/pose      geometry_msgs/PoseStamped   ENU position, FLU-body attitude, frame 'world'
             /droneN/telemetry/twist     geometry_msgs/TwistStamped  frame 'world': linear = ENU velocity,
@@ -23,6 +23,8 @@ It flies the suite's controllers on up to three PX4 autopilots (SITL first, then
         (or the core's retries timed out). `force` forces disarm / turns emergency_stop into a forced disarm;
         the core's pre-checks (fresh link for arm, > stream_before_offboard_s of fresh setpoints for offboard)
         are never skipped.
+    /fpr/emergency_stop (fpr_msgs/srv/VehicleCommand, `command` empty or 'emergency_stop'): the same
+        emergency_stop, on a service and executor of its own, so it never waits behind other calls.
 
 Executors (why this node does not use `ros_interface.run_node` as is): a service answer must wait for
 COMMAND_ACKs, up to ack_timeout_s * command_attempts (3 s by default), while the commands must keep flowing --
@@ -35,8 +37,14 @@ which delayed 100 Hz commands by more than 200 ms now and then on a loaded 2-cor
 So `main` runs two executors: this node (commands, telemetry, status, diagnostics) on the EventsExecutor in the
 main thread, exactly as run_node does, and the service on a small helper node (`<name>_commands`, no parameters,
 no command-line remapping) on a MultiThreadedExecutor in a second thread, in a reentrant callback group, where a
-callback may block on the core's concurrent.futures (bounded wait) without holding up the command path, and an
-emergency_stop is not queued behind a slow arm.
+callback may block on the core's concurrent.futures (bounded wait) without holding up the command path. Each
+waiting call holds one of that executor's 3 threads, so a 4th call, an emergency_stop too, would queue until one
+answers (up to ack_timeout_s * command_attempts + 2 s). /fpr/emergency_stop therefore lives on a helper node of
+its own (`<name>_emergency`) with an executor of its own whose pool has EMERGENCY_STOP_THREADS threads, made on
+demand and used by nothing else: the stream stops the moment a call is received, and only that many emergency
+stops waiting at once could delay another. Not async callbacks: rclpy's executor re-runs a waiting coroutine on
+every pass of its wait loop (Executor._wait_for_ready_callbacks yields every task not done), so a coroutine
+awaiting the ACKs would busy-spin a core for seconds, in an emergency, on a 2-core vehicle computer.
 
 Time: link timing (heartbeat age, stale commands, setpoint schedule) is the core's monotonic clock, never ROS
 time; this node's timers run on the steady clock too, so status and telemetry keep flowing when the rest of
@@ -103,6 +111,8 @@ from .bridge_core import (
 
 NODE_NAME = "mavlink_bridge"
 VEHICLE_COMMAND_SERVICE = "/fpr/vehicle_command"  # fpr_msgs/srv/VehicleCommand
+EMERGENCY_STOP_SERVICE = "/fpr/emergency_stop"  # fpr_msgs/srv/VehicleCommand, emergency_stop only
+EMERGENCY_STOP_THREADS = 16  # emergency stops that may wait for their ACKs at once (module docstring)
 MAX_VEHICLES = 3  # the robot has three drones; topics are /drone1 .. /drone3
 _BRIDGE_DEFAULTS = {item.name: item.default for item in fields(BridgeConfig) if item.name != "vehicles"}
 _BRIDGE_DESCRIPTIONS = {
@@ -226,7 +236,7 @@ class MavlinkBridgeNode(Node):
         self._last_status_key = [None] * (self.count + 1)
         self._service_calls = 0
         self._service_errors = 0
-        self.command_executor: SupervisedExecutor | None = None  # set by vehicle_command_executor
+        self.command_executors: list[SupervisedExecutor] = []  # set by vehicle_command_executors
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.pose_publishers, self.twist_publishers, self.battery_publishers = {}, {}, {}
@@ -250,6 +260,11 @@ class MavlinkBridgeNode(Node):
                                  start_parameter_services=False)
         self.service_node.create_service(VehicleCommandSrv, VEHICLE_COMMAND_SERVICE, self.on_vehicle_command,
                                          callback_group=self._service_group)
+        self.emergency_node = Node(f"{self.get_name()}_emergency", namespace=self.get_namespace(),
+                                   context=self.context, use_global_arguments=False,
+                                   start_parameter_services=False)
+        self.emergency_node.create_service(VehicleCommandSrv, EMERGENCY_STOP_SERVICE, self.on_emergency_stop,
+                                           callback_group=ReentrantCallbackGroup())
         self.create_timer(1.0 / options["telemetry_rate_hz"], self.publish_telemetry, callback_group=self._io_group,
                           clock=steady)
         self.create_timer(1.0 / options["status_rate_hz"], self.publish_link_status, callback_group=self._io_group,
@@ -420,6 +435,16 @@ class MavlinkBridgeNode(Node):
                                 f"reached the vehicle, check /droneN/link_status")
             return response
 
+    def on_emergency_stop(self, request: VehicleCommandSrv.Request, response: VehicleCommandSrv.Response):
+        """/fpr/emergency_stop: `command` must be empty or 'emergency_stop'; then as on_vehicle_command."""
+        if request.command.strip().lower() not in ("", VehicleCommand.EMERGENCY_STOP.value):
+            response.success = False
+            response.message = (f"{EMERGENCY_STOP_SERVICE} only stops: command {request.command!r} refused "
+                                f"(give '' or 'emergency_stop'; other commands: {VEHICLE_COMMAND_SERVICE})")
+            return response
+        request.command = VehicleCommand.EMERGENCY_STOP.value
+        return self.on_vehicle_command(request, response)
+
     def _vehicle_command(self, request: VehicleCommandSrv.Request, response: VehicleCommandSrv.Response):
         """Send the command, then wait (in this reentrant callback's own thread) for every answer."""
         try:
@@ -586,6 +611,7 @@ class MavlinkBridgeNode(Node):
 
     def _vehicle_diagnostic(self, index: int) -> DiagnosticStatus:
         status = self.core.link_status(index)
+        timing = self.core.command_timing(index)
         with self._lock:
             rejected_here, last_here = self.rejected[index], self.last_rejection[index]
         rejected = rejected_here + status.commands_rejected
@@ -626,9 +652,9 @@ class MavlinkBridgeNode(Node):
             "unknown_messages": link.unknown_messages, "unused_messages": status.unused_messages,
             "streams_configured": status.streams_configured,
             "stream_requests_refused": status.stream_requests_refused,
-            "command_age_ms_p50_p95_max": _distribution_text(status.command_age_ms),
-            "command_arrival_gap_ms_p50_p95_max": _distribution_text(status.command_arrival_gap_ms),
-            "command_stamp_gap_ms_p50_p95_max": _distribution_text(status.command_stamp_gap_ms),
+            "command_age_ms_p50_p95_max": _distribution_text(timing.age_ms),
+            "command_arrival_gap_ms_p50_p95_max": _distribution_text(timing.arrival_gap_ms),
+            "command_stamp_gap_ms_p50_p95_max": _distribution_text(timing.stamp_gap_ms),
             "last_vehicle_notice": status.last_vehicle_notice,
         }
         return DiagnosticStatus(level=level, name=f"fpr mavlink bridge drone {index}", message=message,
@@ -640,8 +666,9 @@ class MavlinkBridgeNode(Node):
         with self._lock:
             rejected = sum(self.rejected)
             calls, errors = self._service_calls, self._service_errors
-        executor = self.command_executor
-        failures = 0 if executor is None else executor.failures
+        executors = self.command_executors
+        failures = sum(executor.failures for executor in executors)
+        last_failure = next((executor.last_failure for executor in executors if executor.last_failure), "")
         worst = max(status.level for status in statuses)
         if errors or failures:
             worst = max(worst, DiagnosticStatus.WARN)
@@ -656,8 +683,7 @@ class MavlinkBridgeNode(Node):
                     KeyValue(key="vehicle_command_calls", value=str(calls)),
                     KeyValue(key="vehicle_command_errors", value=str(errors)),
                     KeyValue(key="vehicle_command_executor_failures", value=str(failures)),
-                    KeyValue(key="vehicle_command_executor_last_failure",
-                             value="" if executor is None else executor.last_failure)])
+                    KeyValue(key="vehicle_command_executor_last_failure", value=last_failure)])
         array = DiagnosticArray(status=[node_status, *statuses])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -670,9 +696,10 @@ class MavlinkBridgeNode(Node):
         handler = getattr(self, "_log_handler", None)
         if handler is not None:
             logging.getLogger("fpr_bringup.mavlink_bridge").removeHandler(handler)
-        service_node = getattr(self, "service_node", None)
-        if service_node is not None:
-            service_node.destroy_node()
+        for helper in ("service_node", "emergency_node"):
+            helper_node = getattr(self, helper, None)
+            if helper_node is not None:
+                helper_node.destroy_node()
         super().destroy_node()
 
 
@@ -732,18 +759,21 @@ class SupervisedExecutor(MultiThreadedExecutor):
         return super().shutdown(timeout_sec)
 
 
-def vehicle_command_executor(node: MavlinkBridgeNode) -> list:
-    """The service's helper node on a SupervisedExecutor of its own, spun beside the node (module docstring)."""
-    executor = SupervisedExecutor(node.get_logger(), num_threads=3, context=node.context)
-    executor.add_node(node.service_node)
-    node.command_executor = executor
-    return [executor]
+def vehicle_command_executors(node: MavlinkBridgeNode) -> list:
+    """Each service's helper node on a SupervisedExecutor of its own, spun beside the node (module docstring)."""
+    executors = []
+    for helper, threads in ((node.service_node, 3), (node.emergency_node, EMERGENCY_STOP_THREADS)):
+        executor = SupervisedExecutor(node.get_logger(), num_threads=threads, context=node.context)
+        executor.add_node(helper)
+        executors.append(executor)
+    node.command_executors = executors
+    return executors
 
 
 def main(args=None) -> int:
     """The node on the EventsExecutor, the vehicle-command service on its own executor; a parameter problem
     exits 2 with one line on stderr, before anything is published or sent."""
-    return run_node(MavlinkBridgeNode, (ParameterError,), args, background=vehicle_command_executor)
+    return run_node(MavlinkBridgeNode, (ParameterError,), args, background=vehicle_command_executors)
 
 
 if __name__ == "__main__":

@@ -11,8 +11,11 @@ What it does, modelled on PX4 (see bridge_core for the sources):
   DO_SET_MODE (176; OFFBOARD only if setpoints arrived within the last 0.5 s and have streamed
   for more than 1 s, else MAV_RESULT_TEMPORARILY_REJECTED like PX4's commander), NAV_LAND (21,
   goes to AUTO_LAND), SET_MESSAGE_INTERVAL (511, below); anything else MAV_RESULT_UNSUPPORTED.
-  Fault injection: --deny NAME answers --deny-result (MAV_RESULT_DENIED by default), after a
-  STATUSTEXT --deny-reason (with PX4's trailing tab) if given; --drop-ack NAME never answers.
+  Fault injection: --deny NAME answers --deny-result (MAV_RESULT_DENIED by default), only the
+  first --deny-count times if given, with a STATUSTEXT --deny-reason (with PX4's trailing tab) if
+  given: before the COMMAND_ACK, or --deny-reason-delay seconds after it; --drop-ack NAME never
+  answers; --delay-ack NAME answers --ack-delay seconds late. NAME message_interval is
+  SET_MESSAGE_INTERVAL.
 - With --land-disarm-after S it disarms S seconds into AUTO_LAND and then reports the mode it was
   in before the landing again (PX4 reports OFFBOARD after a failsafe landing and disarm).
 - SET_ATTITUDE_TARGET for its system id (or broadcast 0) counts as offboard signal; it leaves
@@ -52,7 +55,7 @@ MODE_AUTO_LOITER = (4, 3)
 MODE_AUTO_LAND = (4, 6)
 MODE_OFFBOARD = (6, 0)
 RESULT_ACCEPTED, RESULT_TEMPORARILY_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED, RESULT_FAILED = 0, 1, 2, 3, 4
-DENIABLE = ("arm", "disarm", "offboard", "hold", "set_mode", "land")
+DENIABLE = ("arm", "disarm", "offboard", "hold", "set_mode", "land", "message_interval")
 # Streams of PX4's onboard MAVLink mode that the bridge does not use (mavlink_main.cpp
 # configure_streams_to_default, MAVLINK_MODE_ONBOARD), name -> rate in Hz.
 PX4_EXTRA_STREAMS = {"ATTITUDE": 100.0, "HIGHRES_IMU": 100.0, "ATTITUDE_TARGET": 50.0,
@@ -86,9 +89,16 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="answer this command with --deny-result (repeatable)")
     parser.add_argument("--deny-result", type=int, default=RESULT_DENIED,
                         help="the MAV_RESULT of a denied command (1 = TEMPORARILY_REJECTED, 2 = DENIED, 4 = FAILED)")
-    parser.add_argument("--deny-reason", default="", help="STATUSTEXT sent before a denial's COMMAND_ACK")
+    parser.add_argument("--deny-count", type=int, default=None,
+                        help="deny only the first this many --deny commands, then execute them")
+    parser.add_argument("--deny-reason", default="", help="STATUSTEXT sent with a denial")
+    parser.add_argument("--deny-reason-delay", type=float, default=0.0,
+                        help="send the --deny-reason this long after the COMMAND_ACK (0: just before it)")
     parser.add_argument("--drop-ack", action="append", default=[], choices=DENIABLE,
                         help="never answer this command (repeatable)")
+    parser.add_argument("--delay-ack", action="append", default=[], choices=DENIABLE,
+                        help="answer this command --ack-delay seconds late (repeatable)")
+    parser.add_argument("--ack-delay", type=float, default=1.0, help="delay of the --delay-ack answers")
     parser.add_argument("--land-disarm-after", type=float, default=None,
                         help="disarm this long into AUTO_LAND, then report the mode from before the landing")
     parser.add_argument("--px4-streams", action="store_true", help="also stream PX4_EXTRA_STREAMS")
@@ -149,6 +159,8 @@ class FakePx4:
         self.next_heartbeat = self.started
         self.mode_before_land = self.mode
         self.land_since: float | None = None
+        self.denials = 0
+        self.scheduled: list[tuple[float, object]] = []  # (when, message) to send later
         # message id -> [period s or None (stopped), next due, name, default period]
         telemetry_period = 1.0 / args.telemetry_rate
         names = {"ATTITUDE_QUATERNION": telemetry_period, "LOCAL_POSITION_NED": telemetry_period, "SYS_STATUS": 1.0,
@@ -210,21 +222,35 @@ class FakePx4:
         params = [message.param1, message.param2, message.param3, message.param4,
                   message.param5, message.param6, message.param7]
         name = self.command_name(message.command, params)
+        now = time.monotonic()
+        deny = name in self.args.deny or (message.command == 176 and "set_mode" in self.args.deny)
+        if deny and self.args.deny_count is not None:
+            deny = self.denials < self.args.deny_count
         if name in self.args.drop_ack:
             result = None
-        elif name in self.args.deny or (message.command == 176 and "set_mode" in self.args.deny):
+        elif deny:
+            self.denials += 1
             result = self.args.deny_result
             if self.args.deny_reason:
-                self.conn.mav.send(self.conn.mav.statustext_encode(self.mavlink.MAV_SEVERITY_CRITICAL,
-                                                                   (self.args.deny_reason + "\t").encode()))
+                reason = self.conn.mav.statustext_encode(self.mavlink.MAV_SEVERITY_CRITICAL,
+                                                         (self.args.deny_reason + "\t").encode())
+                self.send_at(now + self.args.deny_reason_delay if self.args.deny_reason_delay > 0 else None, reason)
         else:
             result = self.execute(message.command, params)
         if result is not None:
-            self.conn.mav.send(self.conn.mav.command_ack_encode(message.command, result, 0, 0,
-                                                                message.get_srcSystem(), message.get_srcComponent()))
+            ack = self.conn.mav.command_ack_encode(message.command, result, 0, 0, message.get_srcSystem(),
+                                                   message.get_srcComponent())
+            self.send_at(now + self.args.ack_delay if name in self.args.delay_ack else None, ack)
         self.record("command", command=message.command, params=[None if math.isnan(p) else p for p in params],
                     confirmation=message.confirmation, result=result, src_system=message.get_srcSystem(),
                     armed=self.armed, main=self.mode[0], sub=self.mode[1])
+
+    def send_at(self, when: float | None, message) -> None:
+        """Send `message` now (when None) or at `when` (periodic sends it, in order)."""
+        if when is None:
+            self.conn.mav.send(message)
+        else:
+            self.scheduled.append((when, message))
 
     @staticmethod
     def command_name(command: int, params: list[float]) -> str:
@@ -234,7 +260,7 @@ class FakePx4:
         if command == 176:
             return {MODE_OFFBOARD: "offboard", MODE_AUTO_LOITER: "hold"}.get((int(params[1]), int(params[2])),
                                                                              "set_mode")
-        return "land" if command == 21 else ""
+        return {21: "land", 511: "message_interval"}.get(command, "")
 
     def execute(self, command: int, params: list[float]) -> int:
         if command == 400:  # MAV_CMD_COMPONENT_ARM_DISARM
@@ -281,6 +307,10 @@ class FakePx4:
                   and now - self.offboard_since >= self.args.drop_offboard_after):
                 self.set_mode(MODE_POSCTL, "fault injection: dropped out of offboard")
         mav, mavlink = self.conn.mav, self.mavlink
+        due = [item for item in self.scheduled if item[0] <= now]
+        for item in due:
+            self.scheduled.remove(item)
+            mav.send(item[1])
         if now >= self.next_heartbeat:
             self.next_heartbeat = now + 1.0 / self.args.heartbeat_rate
             armed_flag = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0

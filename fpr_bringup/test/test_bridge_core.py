@@ -9,11 +9,13 @@ import pytest
 
 from fpr_bringup.bridge_core import (
     ALL_DRONES,
+    REASON_WAIT_S,
     BridgeConfig,
     BridgeCore,
     CommandOutcome,
     VehicleConfig,
 )
+from fpr_bringup.mavlink_link import MavlinkLink
 from fpr_bringup.px4_responder import PX4_EXTRA_STREAMS, ResponderProcess
 from fpr_bringup.thrust_model import ThrustModel
 from independent_frames import FRD_FROM_FLU, NED_FROM_ENU, bryant, quat_matrix, wait_until
@@ -106,6 +108,35 @@ def make_px4(tmp_path):
     yield make
     for process in processes:
         process.stop()
+
+
+@pytest.fixture
+def frozen_bridge():
+    """A core on a clock that stands still until the test moves it, ticked by the test (no I/O thread):
+    a refusal then waits for its reason for as long as the test wants."""
+    cores = []
+
+    def make(**config):
+        clock = FakeClock()
+        core = BridgeCore(BridgeConfig(vehicles=vehicles(1), configure_streams=False, link_timeout_s=30.0,
+                                       **config), clock=clock)
+        cores.append(core)
+        return core, clock
+
+    yield make
+    for core in cores:
+        core.close()
+
+
+def tick_until(core, predicate, timeout_s=5.0):
+    """Tick `core` (real time passes, its clock may not) until `predicate()` holds, at most timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        core.tick()
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return False
 
 
 def vehicle_commands(px4):
@@ -219,7 +250,7 @@ def test_rates_mode_sends_the_attitude_and_only_the_world_yaw_rate(offline_core)
     # roll and pitch rates ignored (bits 1, 2: PX4 then publishes no rate setpoint), yaw rate and attitude used
     assert sent[-1].type_mask == 1 | 2
     omega_world_ned = NED_FROM_ENU @ bryant(eta) @ omega_flu
-    assert sent[-1].body_rates_frd == pytest.approx((0.0, 0.0, omega_world_ned[2]))
+    assert sent[-1].rate_fields == pytest.approx((0.0, 0.0, omega_world_ned[2]))
     assert np.allclose(quat_matrix(sent[-1].q_ned_frd), expected_ned_frd_rotation(eta), atol=1e-12)
 
 
@@ -229,10 +260,36 @@ def test_command_age_and_gaps_are_measured_from_arrival(offline_core):
         clock.now += 0.010
         core.on_command(1, 30.0, (0.0, 0.0, 0.0), stamp_s=5.0 + 0.02 * step, received_at_s=clock.now - 0.030)
         core.tick()
-    status = core.link_status(1)
-    assert status.command_age_ms[0] == pytest.approx(30.0, abs=0.5)  # p50
-    assert status.command_arrival_gap_ms == pytest.approx((10.0, 10.0, 10.0), abs=1e-6)
-    assert status.command_stamp_gap_ms == pytest.approx((20.0, 20.0, 20.0), abs=1e-6)
+    timing = core.command_timing(1)
+    assert timing.age_ms[0] == pytest.approx(30.0, abs=0.5)  # p50
+    assert timing.arrival_gap_ms == pytest.approx((10.0, 10.0, 10.0), abs=1e-6)
+    assert timing.stamp_gap_ms == pytest.approx((20.0, 20.0, 20.0), abs=1e-6)
+
+
+def test_link_status_computes_no_statistics_and_command_timing_holds_no_lock(offline_core, monkeypatch):
+    # link_status runs at the telemetry rate for every vehicle: no percentiles there; command_timing
+    # computes them outside the vehicle lock, so a command is taken meanwhile.
+    core, clock, sent = offline_core(command_stale_ms=1000.0)
+    for step in range(100):
+        clock.now += 0.01
+        core.on_command(1, 30.0, (0.0, 0.0, 0.0), stamp_s=float(step))
+        core.tick()
+    calls, taken = [], []
+    percentile = np.percentile
+
+    def percentile_taking_a_command(*args, **kwargs):
+        worker = threading.Thread(target=lambda: taken.append(core.on_command(1, 30.0, (0.0, 0.0, 0.0)).accepted))
+        worker.start()
+        worker.join(timeout=2.0)  # would wait out the timeout if the vehicle lock were held here
+        calls.append(not worker.is_alive())
+        return percentile(*args, **kwargs)
+
+    monkeypatch.setattr(np, "percentile", percentile_taking_a_command)
+    core.link_status(1)
+    assert calls == []
+    timing = core.command_timing(1)
+    assert calls == [True, True, True] and taken == [True, True, True]
+    assert timing.stamp_gap_ms == pytest.approx((1000.0, 1000.0, 1000.0))
 
 
 def test_thrust_above_full_throttle_is_clamped_and_reported(offline_core):
@@ -365,6 +422,36 @@ def test_emergency_stop_stops_streaming_at_once(offline_core):
     assert len(sent) == count
 
 
+@pytest.mark.faults
+def test_an_emergency_stop_for_all_stops_every_stream_though_one_vehicle_fails(monkeypatch):
+    clock, sent = FakeClock(), []
+    config = BridgeConfig(vehicles=tuple(VehicleConfig("udpout:127.0.0.1:9", number, THRUST_MODEL)
+                                         for number in (1, 2, 3)))
+    with BridgeCore(config, clock=clock, on_setpoint_sent=sent.append) as core:
+        for drone in (1, 2, 3):
+            core.on_command(drone, 30.0, (0.0, 0.0, 0.0))
+        send = MavlinkLink.send
+
+        def failing_send(link, message):  # the first vehicle's link breaks when the command goes out
+            if link.expected_system == 1 and message.get_type() == "COMMAND_LONG":
+                raise OSError("injected link failure")
+            return send(link, message)
+
+        monkeypatch.setattr(MavlinkLink, "send", failing_send)
+        futures = core.request(ALL_DRONES, "emergency_stop")
+        failed = futures[0].result(timeout=0)
+        assert failed.outcome is CommandOutcome.REFUSED and "injected link failure" in failed.detail
+        assert [future.done() for future in futures[1:]] == [False, False]  # sent, awaiting their ACKs
+        assert [core.link_status(drone).failsafe_state for drone in (1, 2, 3)] == ["emergency_stop"] * 3
+        count = len(sent)
+        for _ in range(10):
+            clock.now += 0.05
+            for drone in (1, 2, 3):
+                core.on_command(drone, 30.0, (0.0, 0.0, 0.0))
+            core.tick()
+        assert len(sent) == count
+
+
 def test_requests_without_any_link_are_refused_at_once(make_bridge):
     core = make_bridge()
     result = core.request(1, "arm").result(timeout=2.0)
@@ -463,6 +550,7 @@ def test_stale_commands_hover_then_land(make_bridge, make_px4, caplog):
     core = make_bridge(command_stale_ms=100.0, failsafe_hover_s=0.5, **FAST_LINK)
     px4 = make_px4(core, 1)
     assert wait_until(connected(core), 5.0)
+    assert core.request(1, "arm").result(timeout=3.0).accepted  # a disarmed vehicle has nothing to land
     eta = (0.2, -0.1, 0.8)
     with CommandFeeder(core, [1], rate_hz=50.0, thrust_N=30.0, eta=eta) as feeder:
         time.sleep(0.5)
@@ -684,3 +772,120 @@ def test_only_the_used_streams_stay_on(make_bridge, make_px4, configure_streams)
     assert status.unused_messages - before <= 2  # the floods stopped
     assert status.streams_configured == len(unused) + len(wanted) and status.stream_requests_refused == 0
     assert wait_until(lambda: core.telemetry(1).position_enu is not None, 2.0)
+
+
+REASON = "Command denied: preflight check"
+STREAM_MESSAGE_IDS = {31, 32, 1}  # ATTITUDE_QUATERNION, LOCAL_POSITION_NED, SYS_STATUS
+
+
+def feed_frozen(core, clock, seconds):
+    """Commands and ticks on the frozen core's clock, 50 Hz for `seconds` of its time."""
+    for _ in range(round(seconds / 0.02)):
+        clock.now += 0.02
+        core.on_command(1, 30.0, (0.0, 0.0, 0.0))
+        core.tick()
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("first", "second", "denied"), [
+    (("land", False), ("emergency_stop", False), "land"),  # the same NAV_LAND: sent again, answered anew
+    (("disarm", False), ("disarm", True), "disarm"),  # MAV_CMD 400 again, forced
+    (("offboard_start", False), ("offboard_stop", False), "offboard"),  # MAV_CMD 176 again, Hold
+    (("disarm", False), ("emergency_stop", True), "disarm"),  # a forced e-stop while the disarm's reason is awaited
+], ids=["emergency_stop after land", "forced disarm after disarm", "offboard_stop after offboard_start",
+        "forced emergency_stop after disarm"])
+def test_a_command_after_a_refusal_is_sent_and_answered_on_its_own(frozen_bridge, make_px4, first, second, denied):
+    core, clock = frozen_bridge()
+    px4 = make_px4(core, 1, args=("--deny", denied, "--deny-count", "1", "--deny-reason", REASON,
+                                  "--deny-reason-delay", "0.05"))
+    assert tick_until(core, connected(core))
+    if first[0] == "offboard_start":
+        feed_frozen(core, clock, 1.4)  # stream_before_offboard_s, on the core's clock
+    refused = core.request(1, *first)
+    # The reason follows the refusing ACK: once it is in, the refusal is waiting for it, with the clock stopped.
+    assert tick_until(core, lambda: REASON in core.link_status(1).last_vehicle_notice)
+    assert not refused.done()
+    answer = core.request(1, *second)
+    assert tick_until(core, answer.done)
+    assert answer.result().accepted, answer.result()
+    clock.now += REASON_WAIT_S + 0.01
+    core.tick()
+    result = refused.result(timeout=0)
+    assert result.outcome is CommandOutcome.DENIED and REASON in result.detail, result
+    sent = [record["command"] for record in vehicle_commands(px4)]
+    assert len(sent) == 2 and sent[0] == sent[1], sent  # the second went out, under the same MAV_CMD
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(("delay_s", "included"), [(0.1, True), (0.4, False)])
+def test_a_refusal_waits_for_a_reason_that_follows_its_ack(make_bridge, make_px4, delay_s, included):
+    core = make_bridge(**FAST_LINK)
+    make_px4(core, 1, args=("--deny", "arm", "--deny-reason", REASON, "--deny-reason-delay", str(delay_s)))
+    assert wait_until(connected(core), 5.0)
+    result = core.request(1, "arm").result(timeout=3.0)
+    assert result.outcome is CommandOutcome.DENIED
+    assert (REASON in result.detail) == included, result.detail
+    assert ("the vehicle gave no reason" in result.detail) == (not included), result.detail
+    assert wait_until(lambda: REASON in core.link_status(1).last_vehicle_notice, 2.0)  # it came, and is logged
+
+
+@pytest.mark.faults
+def test_an_arm_sent_before_an_emergency_stop_does_not_release_it(make_bridge, make_px4):
+    core = make_bridge(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=3.0, command_attempts=1)
+    px4 = make_px4(core, 1, args=("--delay-ack", "arm", "--ack-delay", "1.0"))
+    assert wait_until(connected(core), 5.0)
+    with CommandFeeder(core, [1], rate_hz=50.0):
+        assert wait_until(lambda: core.link_status(1).failsafe_state == "none", 2.0)
+        early_arm = core.request(1, "arm")
+        stop = core.request(1, "emergency_stop").result(timeout=3.0)
+        assert stop.accepted and not early_arm.done(), stop
+        assert early_arm.result(timeout=3.0).accepted  # PX4 armed, as asked before the stop
+        assert core.link_status(1).failsafe_state == "emergency_stop"
+        land_at = [record["t"] for record in vehicle_commands(px4) if record["command"] == 21][0]
+        assert not [record for record in px4.records("setpoint") if record["t"] > land_at]
+        assert core.request(1, "arm").result(timeout=3.0).accepted  # asked for after the stop: releases it
+        assert wait_until(lambda: core.link_status(1).failsafe_state == "none", 2.0)
+
+
+@pytest.mark.faults
+def test_a_vehicle_that_disarms_while_asked_to_land_ends_the_failsafe(make_bridge, make_px4):
+    core = make_bridge(command_stale_ms=100.0, failsafe_hover_s=0.3, **FAST_LINK)
+    px4 = make_px4(core, 1, args=("--deny", "land"))  # disarmed: PX4 refuses to land, there is nothing to land
+    assert wait_until(connected(core), 5.0)
+    with CommandFeeder(core, [1], rate_hz=50.0):
+        time.sleep(0.3)
+    assert wait_until(lambda: [r for r in vehicle_commands(px4) if r["command"] == 21], 3.0)
+    assert wait_until(lambda: core.link_status(1).failsafe_state == "no_command", 3.0), core.link_status(1)
+    assert "disarmed" in core.link_status(1).last_event
+    asked = len(vehicle_commands(px4))
+    time.sleep(1.0)
+    assert len(vehicle_commands(px4)) == asked  # not asked to land again
+    assert core.link_status(1).failsafe_state == "no_command"
+
+
+def stream_requests(px4):
+    return [record for record in px4.records("command") if record["command"] == 511]
+
+
+@pytest.mark.faults
+def test_unanswered_stream_requests_are_asked_again(make_bridge, make_px4):
+    core = make_bridge(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.2, command_attempts=2)
+    px4 = make_px4(core, 1, args=("--drop-ack", "message_interval"))
+    assert wait_until(lambda: len(stream_requests(px4)) >= 6, 10.0), stream_requests(px4)
+    time.sleep(1.0)
+    asked = [round(record["params"][0]) for record in stream_requests(px4)]
+    assert sorted(asked) == sorted(list(STREAM_MESSAGE_IDS) * 2), asked  # each wanted stream, command_attempts times
+    assert core.link_status(1).streams_configured == 0
+
+
+@pytest.mark.faults
+def test_a_late_stream_ack_is_credited_to_no_request(make_bridge, make_px4):
+    # Every SET_MESSAGE_INTERVAL is answered 0.6 s late, after its 0.4 s deadline: no answer may be taken for
+    # the next request's, so none is configured and each is asked command_attempts times.
+    core = make_bridge(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.4, command_attempts=2)
+    px4 = make_px4(core, 1, args=("--delay-ack", "message_interval", "--ack-delay", "0.6"))
+    assert wait_until(lambda: len(stream_requests(px4)) >= 6, 15.0), stream_requests(px4)
+    time.sleep(1.5)
+    asked = [round(record["params"][0]) for record in stream_requests(px4)]
+    assert sorted(asked) == sorted(list(STREAM_MESSAGE_IDS) * 2), asked
+    assert core.link_status(1).streams_configured == 0

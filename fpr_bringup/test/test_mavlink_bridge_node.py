@@ -10,10 +10,14 @@ graph (localhost discovery, the per-run ROS_DOMAIN_ID of the root conftest).
 - attitude_rates mode sends the attitude and the world-z yaw rate of T(eta_d) @ eta_dot_d (type_mask 3);
 - a command PX4 refuses (TEMPORARILY_REJECTED, with a STATUSTEXT reason) is answered with the reason, and
   the land and emergency_stop after it are answered too;
+- /fpr/emergency_stop is answered, and the stream stops, while three /fpr/vehicle_command calls wait for
+  COMMAND_ACKs the vehicle never sends (every thread of that service busy);
 - the vehicle-command executor survives a callback that raises, and gives up loudly when it keeps failing;
 - a bad thrust scaling makes the node refuse to start: exit 2, the message names the parameter.
 
-Every wait is bounded; every process is ended by the fixtures, also when a test fails.
+The tests that start a bridge of their own run it, and their ROS side, in a DDS domain of their own
+(PRIVATE_DOMAIN_ID), so that it never serves /fpr/vehicle_command beside the module rig's bridge, whatever order
+the tests run in. Every wait is bounded; every process is ended by the fixtures, also when a test fails.
 """
 from __future__ import annotations
 
@@ -64,6 +68,8 @@ PX4_BATTERY = (15.8, 7.5, 0.8)
 COMMAND_ETA = {1: (0.1, -0.2, 0.3), 2: (-0.15, 0.05, -1.0), 3: (0.0, 0.25, 2.5)}
 COMMAND_ETA_DOT = {1: (0.2, -0.1, 0.3), 2: (0.0, 0.4, -0.2), 3: (-0.3, 0.0, 0.1)}
 COMMAND_THRUST_N = {1: 20.0, 2: 23.9, 3: 27.5}
+# The root conftest gives each run a domain in 1..200; the standalone bridges take one above (Fast DDS needs < 233).
+PRIVATE_DOMAIN_ID = 201 + os.getpid() % 20
 
 
 # ------------------------------------------------------------------ independent frame maths
@@ -139,11 +145,12 @@ def write_parameters(path: Path, parameters: dict) -> Path:
 class BridgeProcess:
     """The installed bridge executable in its own process, output in a log file; always ended by stop()."""
 
-    def __init__(self, params_file: Path, log_path: Path, *extra: str) -> None:
+    def __init__(self, params_file: Path, log_path: Path, *extra: str, domain_id: int | None = None) -> None:
         self.log_path = log_path
         self.command = [str(bridge_executable()), "--ros-args", "--params-file", str(params_file), *extra]
         self._log = open(log_path, "wb")
-        self.process = subprocess.Popen(self.command, stdout=self._log, stderr=subprocess.STDOUT)
+        env = dict(os.environ, **({} if domain_id is None else {"ROS_DOMAIN_ID": str(domain_id)}))
+        self.process = subprocess.Popen(self.command, stdout=self._log, stderr=subprocess.STDOUT, env=env)
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace")
@@ -163,9 +170,9 @@ class BridgeProcess:
 class RosSide:
     """The test's own node: publishes commands, records every topic the bridge publishes, calls the service."""
 
-    def __init__(self, count: int = 3) -> None:
+    def __init__(self, count: int = 3, domain_id: int | None = None) -> None:
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("bridge_test", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -186,6 +193,7 @@ class RosSide:
                                               lambda message, key=(name, i): self._store(key, message), qos)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._store_diagnostics, 10)
         self.client = self.node.create_client(VehicleCommand, "/fpr/vehicle_command")
+        self.emergency_client = self.node.create_client(VehicleCommand, "/fpr/emergency_stop")
         self._stop = threading.Event()
         self._spinner = threading.Thread(target=self._spin, daemon=True)
         self._spinner.start()
@@ -249,10 +257,14 @@ class RosSide:
             next_time += period
             self._stop.wait(max(0.0, next_time - time.monotonic()))
 
-    def call(self, drone_index, command, force=False, timeout_s=15.0):
-        assert self.client.wait_for_service(timeout_sec=START_TIMEOUT_S), "no /fpr/vehicle_command service"
-        future = self.client.call_async(VehicleCommand.Request(drone_index=drone_index, command=command, force=force))
-        assert wait_until(future.done, timeout_s), f"vehicle_command {command} unanswered after {timeout_s} s"
+    def call_async(self, drone_index, command, force=False, client=None):
+        client = client or self.client
+        assert client.wait_for_service(timeout_sec=START_TIMEOUT_S), f"no {client.srv_name} service"
+        return client.call_async(VehicleCommand.Request(drone_index=drone_index, command=command, force=force))
+
+    def call(self, drone_index, command, force=False, timeout_s=15.0, client=None):
+        future = self.call_async(drone_index, command, force, client)
+        assert wait_until(future.done, timeout_s), f"{command} unanswered after {timeout_s} s"
         return future.result()
 
     def vehicle_values(self, index):
@@ -302,11 +314,11 @@ def responder_args(index):
 
 @pytest.mark.faults
 def test_a_refused_command_is_answered_and_so_are_land_and_emergency_stop(tmp_path):
-    # Placed before the module's rig starts: two bridges would both serve /fpr/vehicle_command.
     port, = free_udp_ports(1)
     reason = "Disarming denied: vehicle in flight"
-    ros = RosSide(count=1)
-    bridge = BridgeProcess(write_parameters(tmp_path / "deny.yaml", make_parameters([port])), tmp_path / "deny.log")
+    ros = RosSide(count=1, domain_id=PRIVATE_DOMAIN_ID)
+    bridge = BridgeProcess(write_parameters(tmp_path / "deny.yaml", make_parameters([port])), tmp_path / "deny.log",
+                           domain_id=PRIVATE_DOMAIN_ID)
     responder = ResponderProcess(port, tmp_path / "px4_deny.jsonl", system_id=1, duration_s=120.0,
                                  extra_args=(*responder_args(1), "--deny=disarm", "--deny-result=1",
                                              f"--deny-reason={reason}"))
@@ -325,6 +337,41 @@ def test_a_refused_command_is_answered_and_so_are_land_and_emergency_stop(tmp_pa
         assert bridge.process.poll() is None, bridge.log()
         assert "Logger severity" not in bridge.log() and "executor stopped" not in bridge.log()
         assert reason in bridge.log()  # the vehicle's STATUSTEXT is logged too
+    finally:
+        ros.close()
+        bridge.stop()
+        responder.stop()
+
+
+@pytest.mark.faults
+def test_emergency_stop_is_answered_while_every_command_thread_waits(tmp_path):
+    port, = free_udp_ports(1)
+    ros = RosSide(count=1, domain_id=PRIVATE_DOMAIN_ID)
+    parameters = make_parameters([port], ack_timeout_s=2.0)  # an unanswered arm waits 3 x 2 s
+    bridge = BridgeProcess(write_parameters(tmp_path / "estop.yaml", parameters), tmp_path / "estop.log",
+                           domain_id=PRIVATE_DOMAIN_ID)
+    responder = ResponderProcess(port, tmp_path / "px4_estop.jsonl", system_id=1, duration_s=120.0,
+                                 extra_args=(*responder_args(1), "--drop-ack=arm"))
+    try:
+        responder.start()
+        assert wait_until(lambda: ros.get("link_status", 1) is not None and ros.get("link_status", 1).connected,
+                          START_TIMEOUT_S), bridge.log()
+        other = ros.call(1, "arm", client=ros.emergency_client)
+        assert not other.success and "only stops" in other.message, other.message
+        ros.feeding.set()
+        assert wait_until(lambda: len(responder.records("setpoint")) > 10, 10.0), bridge.log()
+        stuck = [ros.call_async(1, "arm") for _ in range(3)]  # the vehicle never answers: 3 threads wait
+        assert wait_until(lambda: bridge.log().count("vehicle command arm for drone 1") == 3, 10.0), bridge.log()
+        stopped = ros.call(1, "emergency_stop", client=ros.emergency_client)
+        assert stopped.success and "drone 1: accepted" in stopped.message, stopped.message
+        assert not any(future.done() for future in stuck)  # answered while every command thread still waits
+        land_at = [record["t"] for record in responder.records("command") if record["command"] == 21][0]
+        assert not [record for record in responder.records("setpoint") if record["t"] > land_at]
+        for future in stuck:  # and they are answered too, in the end
+            assert wait_until(future.done, 15.0)
+            assert not future.result().success and "timeout" in future.result().message, future.result().message
+        assert wait_until(lambda: ros.get("link_status", 1).failsafe_state == "emergency_stop", 5.0)
+        assert bridge.process.poll() is None, bridge.log()
     finally:
         ros.close()
         bridge.stop()
@@ -499,7 +546,8 @@ def test_bad_thrust_scaling_refuses_to_start(tmp_path):
     parameters = make_parameters(ports)
 
     def exit_code_and_log(name):
-        bridge = BridgeProcess(write_parameters(tmp_path / f"{name}.yaml", parameters), tmp_path / f"{name}.log")
+        bridge = BridgeProcess(write_parameters(tmp_path / f"{name}.yaml", parameters), tmp_path / f"{name}.log",
+                               domain_id=PRIVATE_DOMAIN_ID)
         try:
             return bridge.process.wait(timeout=START_TIMEOUT_S), bridge.log()
         finally:
@@ -519,8 +567,9 @@ def test_bad_thrust_scaling_refuses_to_start(tmp_path):
 def test_attitude_rates_mode_sends_the_world_yaw_rate_feedforward(tmp_path):
     port, = free_udp_ports(1)
     parameters = make_parameters([port], setpoint_mode="attitude_rates")
-    ros = RosSide(count=1)
-    bridge = BridgeProcess(write_parameters(tmp_path / "rates.yaml", parameters), tmp_path / "rates.log")
+    ros = RosSide(count=1, domain_id=PRIVATE_DOMAIN_ID)
+    bridge = BridgeProcess(write_parameters(tmp_path / "rates.yaml", parameters), tmp_path / "rates.log",
+                           domain_id=PRIVATE_DOMAIN_ID)
     responder = ResponderProcess(port, tmp_path / "px4_rates.jsonl", system_id=1, duration_s=120.0,
                                  extra_args=responder_args(1))
     try:
