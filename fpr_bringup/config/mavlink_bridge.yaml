@@ -31,8 +31,8 @@
     telemetry_stream_rate_hz: 50.0    # ATTITUDE_QUATERNION and LOCAL_POSITION_NED rate asked for
 
     # --- commands ------------------------------------------------------------------------------
-    ack_timeout_s: 1.0                # per COMMAND_LONG attempt
-    command_attempts: 3
+    ack_timeout_s: 1.0                # per COMMAND_LONG attempt (vehicle commands and stream requests)
+    command_attempts: 3               # attempts before a command times out (a stream request is given up)
     stream_before_offboard_s: 1.2     # PX4 enables offboard after > 1 s of setpoints
 
     # --- failsafe (commands from ROS stale) ----------------------------------------------------
