@@ -21,6 +21,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
+from fpr_control.cli_types import existing_file, non_negative_int
+
 from . import sweep, sweep_table
 
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -150,16 +152,29 @@ def git_version() -> str | None:
     return result.stdout.strip() or None
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    value = non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be at least 1")
+    return value
+
+
+def add_ray_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """--address and --workers, as fpr-sweep and fpr-tune take them (`what`: what a worker runs, plural)."""
+    parser.add_argument("--address", default=None,
+                        help="join a Ray cluster: 'auto' or HOST:PORT (default: an embedded Ray on this machine)")
+    parser.add_argument("--workers", type=positive_int, default=None,
+                        help=f"{what} in flight at most (default: every CPU of the machine or cluster)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-sweep", description=__doc__.splitlines()[0])
-    parser.add_argument("sweep_file", type=Path, help="sweep YAML (see fpr_bringup/config/sweep_example.yaml)")
+    parser.add_argument("sweep_file", type=existing_file, help="sweep YAML (see fpr_bringup/config/sweep_example.yaml)")
     parser.add_argument("--out", type=Path, default=None,
                         help="results folder (default: results/<name of the sweep file>)")
     parser.add_argument("--dry-run", action="store_true", help="print the cases and their count, run nothing")
-    parser.add_argument("--address", default=None,
-                        help="join a Ray cluster: 'auto' or HOST:PORT (default: an embedded Ray on this machine)")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="cases in flight at most (default: every CPU of the machine or cluster)")
+    add_ray_arguments(parser, "cases")
     parser.add_argument("--retry-crashed", action="store_true",
                         help="run again the cases of the folder whose worker crashed (default: skip every case there)")
     parser.add_argument("--no-plots", action="store_true", help="tables and summary.json only")
@@ -169,8 +184,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser.error("--workers must be at least 1")
     try:
         cases = sweep.load_sweep(args.sweep_file)
     except sweep.SweepError as error:

@@ -28,10 +28,11 @@ from typing import Any, Mapping
 
 import yaml
 
+from fpr_control.cli_types import existing_file
 from fpr_control.parameters import PARAMETER_SCHEMA
 
 from . import sweep, sweep_table
-from .ray_runner import Progress, connect, warm_kernels
+from .ray_runner import Progress, add_ray_arguments, connect, positive_int, warm_kernels
 
 os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")   # the trials table is ours
 os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")                   # with verbose=0: no tables on stdout
@@ -197,11 +198,10 @@ def plot(rows: list[Mapping[str, Any]], keys: list[str], folder: Path) -> Path:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-tune", description=__doc__.splitlines()[0])
-    parser.add_argument("tune_file", type=Path, help="tune YAML (see fpr_bringup/config/tune_example.yaml)")
+    parser.add_argument("tune_file", type=existing_file, help="tune YAML (see fpr_bringup/config/tune_example.yaml)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: results/<tune file name>)")
-    parser.add_argument("--trials", type=int, default=None, help="trial budget (default: the file's `trials`)")
-    parser.add_argument("--address", default=None, help="join a Ray cluster: 'auto' or HOST:PORT (default: embedded)")
-    parser.add_argument("--workers", type=int, default=None, help="trials in flight at most (default: every CPU)")
+    parser.add_argument("--trials", type=positive_int, default=None, help="trial budget (default: the file's `trials`)")
+    add_ray_arguments(parser, "trials")
     parser.add_argument("--no-plots", action="store_true", help="no tuning.png")
     return parser
 
@@ -209,10 +209,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser.error("--workers must be at least 1")
-    if args.trials is not None and args.trials < 1:
-        parser.error("--trials must be at least 1")
     try:
         base_cases, space, trials, search_seed = load_tune(args.tune_file)
     except sweep.SweepError as error:
