@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from .compiled import kernel, map_rows
+from .disturbance_observer import observe_disturbance_into
 from .drone_attitude import attitude_torque_into
 from .parameters import TUNABLE_KEYS, RobotParameters
 from .thrust_mapping import thrust_input_of
@@ -47,27 +48,12 @@ def sliding_mode_acceleration_into(error, error_rate, eta_ddot_desired, smc_lamb
 
 @kernel
 def attitude_observer_into(eta_dot, observer, gain, limit, dt, started):
-    """The estimate d_a of the angle accelerations eq. (21) misses, eta_ddot = nu_2 + d_a,; observer (3, 3).
+    """The estimate d_a of the angle accelerations eq. (21) misses, eta_ddot = nu_2 + d_a, of one drone (3, 3).
 
-    observer = (w, d_a, c): w, the observer's copy of eta_dot; d_a, the estimate; c, the angle
-    acceleration commanded in the last step (nu_2 - d_a, what the torque was computed for).
-    w' = c + d_a, d_a = gain (eta_dot - w): d_a follows the true one with time constant 1/gain.
-    Each component is clamped to +-limit, w held where the bound is met (no windup); gain 0: d_a = 0.
+    observer = (w, d_a, c): the observer's copy of eta_dot and d_a (`disturbance_observer`), and c,
+    the angle acceleration commanded in the last step (nu_2 - d_a, what the torque was computed for).
     """
-    rate, estimate, commanded = observer[0], observer[1], observer[2]
-    if gain <= 0.0:
-        estimate[:] = 0.0
-        return
-    for k in range(3):
-        if started:
-            rate[k] += dt * (commanded[k] + estimate[k])
-        else:
-            rate[k] = eta_dot[k]
-        innovation = gain * (eta_dot[k] - rate[k])
-        if abs(innovation) > limit:
-            innovation = math.copysign(limit, innovation)
-            rate[k] = eta_dot[k] - innovation / gain
-        estimate[k] = innovation
+    observe_disturbance_into(eta_dot, observer[0], observer[1], observer[2], gain, limit, dt, started)
 
 
 # Layout of the attitude controller's constant settings (`gains`), one float array for the kernel.

@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from .compiled import kernel, matvec_into
+from .disturbance_observer import observe_disturbance_into
 from .kinematics import leg_directions, singularity_measure_of
 from .parameters import TUNABLE_KEYS, RobotParameters
 from .pinocchio_bridge import contiguous
@@ -104,32 +105,16 @@ def drag_compensation_into(drone_angles, tip_velocities, drag, out):
 def disturbance_observer_into(q_dot, observer, gain, limit, dt, started):
     """The estimate d of the passive accelerations the model misses, q_p_ddot = M^-1 (J^T t - c) + d; observer (4, 9).
 
-    observer = (v, d, a, a_before): v, the observer's copy of q_p_dot; d, the estimate; a and
-    a_before, the accelerations the model predicted for the thrusts applied in the last step and
-    the one before (`applied_acceleration_into`). A first-order observer of the velocities,
-    v' = a + d, d = gain (q_p_dot - v), so that d' = gain (d_true - d): d follows the true one with
-    time constant 1/gain, from the measured rates alone (no acceleration measured, no Coriolis
-    matrix: the model's ABA gives a). M d is the generalised force the controller then cancels in
-    eq. (26). v is integrated by Adams-Bashforth 2 (a at the middle of the step, from the last
-    two): with a taken at the start of the step, as Euler would, a moving robot shows a phantom
-    d of dt/2 times the jerk (~1e-3 m/s^2 on the paper's mission), which the PD then follows.
-    Each component is clamped to +-limit, v held where the bound is met (no windup); gain 0: d
-    stays 0 (the paper's controller).
+    observer = (v, d, a, a_before): the observer's copy of q_p_dot and d (`disturbance_observer`),
+    and the accelerations the model predicted for the thrusts applied in the last step and the one
+    before (`applied_acceleration_into`: the model's ABA, so no Coriolis matrix is needed). M d is
+    the generalised force the controller cancels in eq. (26). The prediction over the step is
+    Adams-Bashforth 2's, 1.5 a - 0.5 a_before (a at the middle of the step): with a taken at its
+    start, as Euler would, a moving robot shows a phantom d of dt/2 times the jerk (~1e-3 m/s^2 on
+    the paper's mission), which the PD then follows.
     """
-    velocity, estimate, predicted, predicted_before = observer[0], observer[1], observer[2], observer[3]
-    if gain <= 0.0:
-        estimate[:] = 0.0
-        return
-    for j in range(9):
-        if started:
-            velocity[j] += dt * (1.5 * predicted[j] - 0.5 * predicted_before[j] + estimate[j])
-        else:
-            velocity[j] = q_dot[j]
-        innovation = gain * (q_dot[j] - velocity[j])
-        if abs(innovation) > limit:
-            innovation = math.copysign(limit, innovation)
-            velocity[j] = q_dot[j] - innovation / gain
-        estimate[j] = innovation
+    observe_disturbance_into(q_dot, observer[0], observer[1], 1.5 * observer[2] - 0.5 * observer[3], gain, limit,
+                             dt, started)
 
 
 @kernel

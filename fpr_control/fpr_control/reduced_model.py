@@ -23,20 +23,24 @@ PASSIVE_COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q
 
 
 @kernel
+def _require_nine(q, q_dot, x, out):
+    """ValueError unless the four arrays are C-contiguous with 9 numbers each (what the bridge's C reads)."""
+    for array in (q, q_dot, x, out):
+        if not (array.flags.c_contiguous and array.size == 9):
+            raise ValueError("the reduced model's bridge functions need C-contiguous arrays of 9 numbers")
+
+
+@kernel
 def generalized_forces_into(address, q, q_dot, q_ddot, out):
     """out = M q_ddot + c (9,), the left side of eq. (22), by Pinocchio's RNEA in the bridge (C-contiguous arrays)."""
-    for array in (q, q_dot, q_ddot, out):
-        if not (array.flags.c_contiguous and array.size == 9):
-            raise ValueError("generalized_forces_into needs C-contiguous arrays of 9 numbers")
+    _require_nine(q, q_dot, q_ddot, out)
     rnea_c(address, q.ctypes, q_dot.ctypes, q_ddot.ctypes, out.ctypes)
 
 
 @kernel
 def forward_dynamics_into(address, q, q_dot, tau, out):
     """out = M^-1 (tau - c) (9,): eq. (22) solved for q_p_ddot under generalised forces tau, by Pinocchio's ABA."""
-    for array in (q, q_dot, tau, out):
-        if not (array.flags.c_contiguous and array.size == 9):
-            raise ValueError("forward_dynamics_into needs C-contiguous arrays of 9 numbers")
+    _require_nine(q, q_dot, tau, out)
     aba_c(address, q.ctypes, q_dot.ctypes, tau.ctypes, out.ctypes)
 
 
