@@ -206,21 +206,34 @@ class AttitudeFeedforward:
         # derivatives to far below the noise, at a tenth of the cost of one entry per control step.
         period = FEEDFORWARD_PERIOD_S
         times = np.arange(0.0, mission.duration + 2.0 * period, period)
-        reference = mission.evaluate(times, order=2)
-        jacobian = np.empty((9, 9))
+        reference = np.ascontiguousarray(mission.evaluate(times, order=2))
         angles = np.empty((len(times), 3, 3))
         thrust_table = np.empty((len(times), 3, 3))
-        drag = np.asarray(params.drag_model)
-        for k in range(len(times)):
-            thrusts = thrust_for_acceleration(model, jacobian, reference[0, k], reference[1, k],
-                                              reference[2, k]).reshape(3, 3)
-            # The drag compensation along the reference; an anisotropic A is taken in the world
-            # frame here (exact for the isotropic A of the paper).
-            thrusts += drag * (jacobian @ reference[1, k]).reshape(3, 3)
-            thrust_table[k], _, _ = attitude_for_thrusts(thrusts, params.min_thrust_z, params.max_thrust,
-                                                         params.yaw_reference, angles=angles[k])
+        _feedforward_rows(model.address, reference, np.asarray(params.drag_model, dtype=float), params.min_thrust_z,
+                          params.max_thrust, params.yaw_reference, thrust_table, angles)
         rates = np.gradient(angles, period, axis=0)
         self.tables = np.stack([thrust_table, rates, np.gradient(rates, period, axis=0)])
+
+
+@kernel
+def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, thrust_table, angles):
+    """Each row of the table: eq. (26) with nu_1 = q_p_ddot^d on the reference (3, n, 9), drag, then (28)-(29).
+
+    One compiled loop: a 600 s mission is 120,000 rows (a few seconds; ~40 ms a mission second as a
+    Python loop). The believed drag along the reference is taken in the world frame here (exact for
+    the isotropic A of the paper)."""
+    generalized, jacobian, tip_velocities = np.empty(9), np.empty((9, 9)), np.empty(9)
+    q, q_dot, q_ddot = np.empty(9), np.empty(9), np.empty(9)
+    for k in range(reference.shape[1]):
+        q[:], q_dot[:], q_ddot[:] = reference[0, k], reference[1, k], reference[2, k]
+        generalized_forces_into(address, q, q_dot, q_ddot, generalized)
+        jacobian_into(address, q, jacobian)
+        thrusts = solve_thrusts(jacobian, generalized).reshape(3, 3)
+        matvec_into(jacobian, q_dot, tip_velocities)
+        for i in range(3):
+            for j in range(3):
+                thrusts[i, j] += drag[j] * tip_velocities[3 * i + j]
+            attitude_for_thrust_into(thrusts[i], min_thrust_z, max_thrust, yaw, thrust_table[k, i], angles[k, i])
 
 
 # Layout of the controller's constant settings, one float array handed to the step kernel.

@@ -111,3 +111,24 @@ def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
     passive_errors, attitude_errors = np.array(passive_errors), np.array(attitude_errors)
     assert passive_errors.mean(axis=0).max() < 1e-4 and attitude_errors.mean(axis=0).max() < 1e-4
     assert passive_errors.max() < 1e-3 and attitude_errors.max() < 1e-3
+
+
+def test_the_compiled_feedforward_table_is_eq_26_then_28_29_row_by_row(params):
+    """Oracle: eq. (26) along the reference, the believed drag, then (28)-(29), one Python call per 5 ms row."""
+    from fpr_control.passive_controller import FEEDFORWARD_PERIOD_S, AttitudeFeedforward, thrust_for_acceleration
+    from fpr_control.thrust_mapping import attitude_for_thrusts
+
+    believed = params.replace(drag_model=(1.0, 0.5, 2.0))
+    mission = Mission.from_yaml(CONFIG / "mission_short.yaml")
+    model = ReducedModel(believed)
+    times = np.arange(0.0, mission.duration + 2.0 * FEEDFORWARD_PERIOD_S, FEEDFORWARD_PERIOD_S)
+    reference = mission.evaluate(times, order=2)
+    jacobian, angles, thrust_table = np.empty((9, 9)), np.empty((len(times), 3, 3)), np.empty((len(times), 3, 3))
+    for k in range(len(times)):
+        thrusts = thrust_for_acceleration(model, jacobian, reference[0, k], reference[1, k], reference[2, k])
+        thrusts = thrusts.reshape(3, 3) + np.asarray(believed.drag_model) * (jacobian @ reference[1, k]).reshape(3, 3)
+        thrust_table[k], _, _ = attitude_for_thrusts(thrusts, believed.min_thrust_z, believed.max_thrust,
+                                                     believed.yaw_reference, angles=angles[k])
+    rates = np.gradient(angles, FEEDFORWARD_PERIOD_S, axis=0)
+    expected = np.stack([thrust_table, rates, np.gradient(rates, FEEDFORWARD_PERIOD_S, axis=0)])
+    np.testing.assert_allclose(AttitudeFeedforward(mission, model, believed).tables, expected, rtol=0, atol=1e-9)
