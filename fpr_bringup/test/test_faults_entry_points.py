@@ -136,7 +136,7 @@ def write_mission(tmp_path: Path, segments) -> Path:
     ("fpr-launch", ["--shutdown-timeout", "inf"], "--shutdown-timeout"),
     ("fpr-launch", ["--record", "{file}/bag"], "--record"),
     ("fpr-singularity-map", ["--threshold", "nan"], "--threshold"),
-    ("fpr-singularity-map", ["--output", "{file}/map.png"], "--output"),
+    ("fpr-singularity-map", ["--out", "{file}/map.png"], "--out"),
 ])
 def test_every_cli_checks_its_options_before_any_work(tmp_path, cli, arguments, words):
     blocker = tmp_path / "a_file"

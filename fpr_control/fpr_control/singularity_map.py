@@ -75,8 +75,9 @@ def plot(results: list[tuple[float, np.ndarray, np.ndarray]], threshold: float, 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fpr-singularity-map", description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=200, help="grid points per axis and panel (default 200)")
-    parser.add_argument("--output", type=cli_types.writable_file, default=Path("results/singularity_map.png"),
-                        help="PNG path")
+    # --out as on every fpr CLI; --output, its former name, still works.
+    parser.add_argument("--out", "--output", dest="out", type=cli_types.writable_file,
+                        default=Path("results/singularity_map.png"), help="PNG path")
     parser.add_argument("--threshold", type=cli_types.positive_float, default=FIGURE_THRESHOLD,
                         help=f"|det A| below which a cell is singular (default {FIGURE_THRESHOLD:g}, as Fig. 4)")
     parser.add_argument("--params", type=cli_types.existing_file, default=None,
@@ -96,9 +97,9 @@ def main(argv: list[str] | None = None) -> int:
         axis, signed = signed_det_grid(q1, args.resolution, params)
         results.append((q1, axis, singular_cells(signed, threshold)))
     compute_s = time.perf_counter() - start
-    plot(results, threshold, args.output)
+    plot(results, threshold, args.out)
     workspace = check_nominal_workspace(params)
-    print(f"computed 4 x {args.resolution}x{args.resolution} cells in {compute_s:.3f} s; wrote {args.output}")
+    print(f"computed 4 x {args.resolution}x{args.resolution} cells in {compute_s:.3f} s; wrote {args.out}")
     for q1, _, mask in results:
         print(f"  q1 = {q1:+.4f} rad: {mask.mean() * 100:5.2f} % of cells singular")
     verdict = "is singularity-free" if workspace["singularity_free"] else "CONTAINS a singularity"
