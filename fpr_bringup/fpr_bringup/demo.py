@@ -16,21 +16,30 @@
    duration / wall duration between the first and the last recorded ground-truth state (their
    reception times, the recording's publish times).
 
-Exit status: 0 on success, 1 if a node died, the stack stalled or the recording is incomplete,
-2 for bad options.
+With `--px4` (README, Flying PX4, step 8) three PX4 SITL autopilots fly the drones: px4_simulator
+replaces the simulator, the MAVLink bridge streams the setpoints, and the three PX4 instances are
+started from `--px4-bin` (working folders in `<out>/px4/` unless `--px4-run-dir`) or by the user.
+The demo switches them to OFFBOARD and arms them once they accept (the plant is held until then, and
+the stall watch waits), and adds to summary.json a `px4` block: the share of exchanges at which a PX4
+answered late and the per-instance counters, from the simulator's last recorded /diagnostics. The
+real-time factor then counts from the last recorded state of the held first step.
+
+Exit status: 0 on success, 1 if a node died, the stack stalled, the PX4s could not be armed or the
+recording is incomplete, 2 for bad options.
 """
 from __future__ import annotations
 
 import argparse
 import shutil
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 from fpr_control import cli_types
 
-from .launch_stack import Stack
+from .launch_stack import PX4_TAKE_OFF_TIMEOUT_S, Stack, add_px4_arguments, px4_options, take_off_px4
 from .stack import StackOptions
 
 RECORDED_TOPICS = ("/fpr/state_truth", "/fpr/reference", "/drone1/command", "/drone2/command", "/drone3/command")
@@ -58,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--lean-recording", action="store_true",
                         help="record only what the report needs plus status, /clock, poses and diagnostics "
                              "(default: every fpr topic but the markers, the recorder's list)")
+    add_px4_arguments(parser)
     return parser
 
 
@@ -109,15 +119,19 @@ def build_record(messages: dict, dt: float, limit_s: float | None):
 
 
 def recorded_real_time_factor(messages: dict, wall_times_ns: list[int], dt: float) -> float:
-    """Simulated seconds per wall second, between the first and last recorded ground-truth states.
+    """Simulated seconds per wall second, between the last recorded ground-truth state of the first step (with
+    PX4 in the loop that step is held, and published again, while the PX4s boot and arm) and the last one.
 
     wall_times_ns: when the recorder received each of those states (`recorder_node.publish_times`),
     in the same order; the log times are simulated time."""
     states = messages.get("/fpr/state_truth", [])
     if len(states) < 2 or len(wall_times_ns) != len(states):
         return float("nan")
-    first, last = states[0][1], states[-1][1]
-    wall = (wall_times_ns[-1] - wall_times_ns[0]) * 1e-9
+    moved = next((index for index, (_log, state) in enumerate(states) if state.step != states[0][1].step), None)
+    if moved is None:
+        return float("nan")
+    first, last = states[moved - 1][1], states[-1][1]
+    wall = (wall_times_ns[-1] - wall_times_ns[moved - 1]) * 1e-9
     return (int(last.step) - int(first.step)) * dt / wall if wall > 0 else float("inf")
 
 
@@ -132,9 +146,35 @@ def check_steps(steps: list[int]) -> str:
     return ""
 
 
+def px4_summary(messages: dict) -> dict:
+    """The simulator's PX4 link counters (px4_*) from its last recorded /diagnostics status ({} if none)."""
+    for _log_time, array in reversed(messages.get("/diagnostics", [])):
+        for status in array.status:
+            values = {item.key: item.value for item in status.values}
+            if "px4_late_share" in values:
+                return {key: _value(text) for key, text in values.items() if key.startswith("px4_")}
+    return {}
+
+
+def _value(text: str):
+    """A diagnostics value (always a string) as the number or flag it spells, else the string."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return {"True": True, "False": False}.get(text, text)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        px4 = px4_options(args)
+    except ValueError as error:
+        parser.error(str(error))
+    if px4.get("px4_bin") and not px4["px4_run_dir"]:
+        px4["px4_run_dir"] = str((args.out / "px4").resolve())
 
     from fpr_control.config_files import config_path
     from fpr_control.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters
@@ -161,20 +201,33 @@ def main(argv: list[str] | None = None) -> int:
     limit = args.duration if args.duration is not None else mission.duration
     options = StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed, noise=True, drag=True, lockstep=True,
                            record="" if args.no_record else str(recording),
-                           record_topics=() if args.no_record else record_topics(args.lean_recording), monitored=True)
-    nodes = options.nodes(args.params)
+                           record_topics=() if args.no_record else record_topics(args.lean_recording), monitored=True,
+                           **px4)
+    try:
+        nodes = options.nodes(args.params) + options.processes()
+    except (FileNotFoundError, ValueError) as error:  # a bad PX4 SITL file or binary
+        print(f"fpr-demo: {error}", file=sys.stderr)
+        return 2
     log_path = out / "launch.log"
     print(f"fpr-demo: section V run on the ROS 2 stack ({len(nodes)} processes, lockstep at "
-          f"{params.control_rate_hz:g} Hz, noise and drag on, seed {args.seed}), {limit:g} s simulated; "
+          f"{params.control_rate_hz:g} Hz, noise and drag on, seed {args.seed}"
+          + (", three PX4 SITL autopilots in the loop" if args.px4 else "") + f"), {limit:g} s simulated; "
           f"node output in {log_path}")
 
     with open(log_path, "w", buffering=1) as log, \
-            Stack(nodes, output=log, announce=log, monitor=options.monitored).stopping_on_signals() as stack:
+            Stack(nodes, output=log, announce=log, monitor=options.monitored,
+                  watch_px4=args.px4).stopping_on_signals() as stack:
         wall_start = time.monotonic()
         reason = "?"
         stalled = False
+        take_off: list[str] = []  # '' once the PX4s are in OFFBOARD and armed, else why not
+        taking_off = threading.Thread(target=lambda: take_off.append(take_off_px4(
+            stack.monitor, PX4_TAKE_OFF_TIMEOUT_S, lambda text: print(f"fpr-demo: {text}", file=log, flush=True),
+            stop=stack.stopping)), name="fpr-demo-px4-take-off", daemon=True)
         try:
             stack.start()
+            if args.px4:
+                taking_off.start()
             last_progress, last_sim = time.monotonic(), None
             tty, last_line = sys.stdout.isatty(), 0.0
             while True:
@@ -183,10 +236,14 @@ def main(argv: list[str] | None = None) -> int:
                 sim = monitor.sim_time
                 rtf = monitor.real_time_factor()
                 now = time.monotonic()
+                if take_off and take_off[0]:
+                    stack.request_stop()
+                holding = taking_off.is_alive()
                 line = (f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s"
                         f"  ({100.0 * (sim or 0.0) / limit:5.1f} %)"
-                        f"  real-time factor {rtf:5.2f}" if rtf is not None else
-                        f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s  (starting)")
+                        f"  real-time factor {rtf:5.2f}" if rtf is not None and not holding else
+                        f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s  "
+                        + ("(PX4 booting: waiting for OFFBOARD and arming)" if holding else "(starting)"))
                 if tty:
                     print(f"\r{line}  wall {now - wall_start:6.1f} s ", end="", flush=True)
                 elif now - last_line >= 5.0 or reason != "timeout":  # a log, not a terminal: a line every 5 s
@@ -194,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
                     last_line = now
                 if reason != "timeout":
                     break
-                if sim != last_sim:
+                if sim != last_sim or holding:  # the plant is held while the PX4s boot and arm
                     last_progress, last_sim = now, sim
                 elif now - last_progress > STALL_SECONDS:
                     stalled = True
@@ -207,6 +264,9 @@ def main(argv: list[str] | None = None) -> int:
 
     if stack.failure is not None:
         print(f"fpr-demo: {stack.failure_message()} (see {log_path})", file=sys.stderr)
+        return 1
+    if take_off and take_off[0]:
+        print(f"fpr-demo: {take_off[0]} (see {log_path})", file=sys.stderr)
         return 1
     if stalled:
         print(f"fpr-demo: simulated time stuck at {stack.monitor.sim_time} s for {STALL_SECONDS:g} s; "
@@ -227,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     from .recorder_node import publish_times, read_metadata, read_recording
 
     started = time.monotonic()
-    messages = read_recording(recording, RECORDED_TOPICS)
+    messages = read_recording(recording, RECORDED_TOPICS + (("/diagnostics",) if args.px4 else ()))
     record, steps, counts = build_record(messages, params.dt, limit)
     problem = check_steps(steps)
     if steps and steps[0] != 0:
@@ -244,6 +304,10 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     real_time_factor = recorded_real_time_factor(messages, publish_times(recording, "/fpr/state_truth"), params.dt)
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
+    if args.px4:
+        summary["px4"] = px4_summary(messages)
+        print(f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "
+              f"{summary['px4'].get('px4_exchanges', '?')} exchanges (from the last recorded /diagnostics)")
     path = report.write_summary(summary, out)
     plots = [] if args.no_plots else report.plot(record, out)
     print(report.table(summary))

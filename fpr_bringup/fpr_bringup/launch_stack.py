@@ -40,11 +40,16 @@ import time
 from pathlib import Path
 from typing import IO, Callable, Iterable, Sequence
 
+import numpy as np
 from fpr_control import cli_types
 
-from .stack import NodeSpec, StackOptions, describe
+from .stack import NodeSpec, ProcessSpec, StackOptions, describe
 
 _PR_SET_PDEATHSIG = 1
+VEHICLE_COMMAND_SERVICE = "/fpr/vehicle_command"
+PX4_TAKE_OFF_COMMANDS = ("offboard_start", "arm")
+PX4_TAKE_OFF_TIMEOUT_S = 600.0  # wall seconds for the PX4s to boot and accept OFFBOARD and arming
+PX4_ATTITUDE_AGREEMENT_RAD = 0.1  # PX4's estimate vs the simulator's measurement (noise 1e-2) before arming
 
 
 def executable_path(spec: NodeSpec) -> str:
@@ -90,9 +95,9 @@ def _set_parent_death_signal() -> None:  # runs in the child between fork and ex
 
 
 class NodeProcess:
-    """One running node: its Popen, the thread prefixing its output, its last lines."""
+    """One running node (or other process of the stack): its Popen, the thread prefixing its output, its last lines."""
 
-    def __init__(self, spec: NodeSpec, command: list[str]) -> None:
+    def __init__(self, spec: NodeSpec | ProcessSpec, command: list[str]) -> None:
         self.spec = spec
         self.label = spec.label
         self.command = command
@@ -122,9 +127,14 @@ class NodeProcess:
 
 
 class Monitor:
-    """Watches /fpr/controller_status from a private rclpy context in a background thread."""
+    """Watches /fpr/controller_status from a private rclpy context in a background thread; with `watch_px4`
+    also each drone's attitude as the simulator measures it (/droneN/state) and as PX4 estimates it (the
+    bridge's /droneN/telemetry/state), and calls /fpr/vehicle_command."""
 
-    def __init__(self) -> None:
+    def __init__(self, watch_px4: bool = False) -> None:
+        self.watch_px4 = watch_px4
+        self.simulated_eta: dict[int, np.ndarray] = {}  # drone index -> latest measured Bryant angles
+        self.px4_eta: dict[int, np.ndarray] = {}  # drone index -> latest PX4 estimate, through the bridge
         self.sim_time: float | None = None  # header stamp of the latest status (s)
         self.step: int | None = None
         self.mission_state: str = ""
@@ -137,10 +147,12 @@ class Monitor:
         self._executor = None
         self._node = None
         self._thread: threading.Thread | None = None
+        self._vehicle_client = None
 
     def start(self) -> None:
         import rclpy
-        from fpr_msgs.msg import ControllerStatus
+        from fpr_msgs.msg import ControllerStatus, DroneState
+        from fpr_msgs.srv import VehicleCommand
         from rclpy.signals import SignalHandlerOptions
 
         self._context = rclpy.Context()
@@ -148,6 +160,12 @@ class Monitor:
         self._node = rclpy.create_node("fpr_launch_monitor", context=self._context,
                                        start_parameter_services=False, enable_rosout=False)
         self._node.create_subscription(ControllerStatus, "/fpr/controller_status", self._on_status, 10)
+        self._vehicle_client = self._node.create_client(VehicleCommand, VEHICLE_COMMAND_SERVICE)
+        for index in (1, 2, 3) if self.watch_px4 else ():
+            for topic, table in ((f"/drone{index}/state", self.simulated_eta),
+                                 (f"/drone{index}/telemetry/state", self.px4_eta)):
+                self._node.create_subscription(
+                    DroneState, topic, lambda m, i=index, t=table: t.__setitem__(i, np.array(m.eta, dtype=float)), 10)
         try:
             from rclpy.experimental import EventsExecutor
             self._executor = EventsExecutor(context=self._context)
@@ -177,6 +195,33 @@ class Monitor:
             self.done_event.set()
         self.updated.set()
 
+    def vehicle_command(self, command: str, timeout: float = 10.0, drone_index: int = 0) -> tuple[bool, str]:
+        """(success, message) of a /fpr/vehicle_command call to the MAVLink bridge (all drones by default);
+        (False, why) if the service is not there or does not answer within `timeout`."""
+        from fpr_msgs.srv import VehicleCommand
+
+        if not self._vehicle_client.wait_for_service(timeout_sec=timeout):
+            return False, f"no {VEHICLE_COMMAND_SERVICE} service within {timeout:g} s (is the MAVLink bridge up?)"
+        done = threading.Event()
+        future = self._vehicle_client.call_async(VehicleCommand.Request(drone_index=drone_index, command=command))
+        future.add_done_callback(lambda _future: done.set())
+        if not done.wait(timeout):
+            future.cancel()
+            return False, f"{command}: no answer from {VEHICLE_COMMAND_SERVICE} within {timeout:g} s"
+        response = future.result()
+        return bool(response.success), response.message
+
+    def px4_attitude_disagreement(self) -> float | None:
+        """Largest |PX4's estimated angle - the simulator's measured one| (rad, wrapped) over the three drones'
+        Bryant angles; None until both came for every drone."""
+        if len(self.simulated_eta) < 3 or len(self.px4_eta) < 3:
+            return None
+        worst = 0.0
+        for index in (1, 2, 3):
+            difference = np.angle(np.exp(1j * (self.px4_eta[index] - self.simulated_eta[index])))
+            worst = max(worst, float(np.max(np.abs(difference))))
+        return worst
+
     def real_time_factor(self) -> float | None:
         """Simulated seconds per wall second since the first status."""
         if self.first is None or self.last is None or self.last[0] - self.first[0] < 1e-3:
@@ -200,13 +245,56 @@ class Monitor:
         self._context = None
 
 
+def take_off_px4(monitor: Monitor, timeout: float, say: Callable[[str], None], retry_s: float = 2.0,
+                 stop: threading.Event | None = None) -> str:
+    """Wait until PX4's attitude estimates agree with the simulator, then offboard_start, then arm, the three
+    PX4s through the bridge, each retried every `retry_s` until accepted.
+
+    The wait: PX4 accepts arming as soon as its estimator runs, before it has aligned the heading with the
+    magnetometer (measured: armed 1.3 s after boot with a heading 90 deg off, which then flew the first
+    second of the mission in the wrong directions), so the three estimates (the bridge's telemetry) must agree
+    with the simulator's measured angles within PX4_ATTITUDE_AGREEMENT_RAD at two checks `retry_s` apart.
+    OFFBOARD first: PX4 then arms straight into the bridge's attitude setpoints, with no moment in Hold's
+    position control (px4_simulator holds the plant until all three are armed, and the controllers answer
+    the held state, so the setpoint stream PX4 needs before OFFBOARD is there). Returns '' once both are
+    accepted, else why not after `timeout` wall seconds (or when `stop` is set). `monitor` needs watch_px4."""
+    deadline = time.monotonic() + timeout
+    agreed = 0
+    while agreed < 2:
+        disagreement = monitor.px4_attitude_disagreement()
+        agreed = agreed + 1 if disagreement is not None and disagreement < PX4_ATTITUDE_AGREEMENT_RAD else 0
+        if agreed == 2:
+            say(f"PX4's attitude estimates agree with the simulator within {disagreement:.3f} rad")
+            break
+        if time.monotonic() + retry_s > deadline or (stop is not None and stop.is_set()):
+            return (f"PX4's attitude estimates did not agree with the simulator within {timeout:g} s (largest "
+                    f"difference {'unknown: no telemetry' if disagreement is None else f'{disagreement:.3f} rad'})")
+        if stop is not None:
+            stop.wait(retry_s)
+        else:
+            time.sleep(retry_s)
+    for command in PX4_TAKE_OFF_COMMANDS:
+        while True:
+            success, message = monitor.vehicle_command(command, timeout=max(1.0, min(30.0, deadline - time.monotonic())))
+            if success:
+                say(message)
+                break
+            if time.monotonic() + retry_s > deadline or (stop is not None and stop.is_set()):
+                return f"PX4 did not accept {command} within {timeout:g} s; last answer: {message}"
+            if stop is not None:
+                stop.wait(retry_s)
+            else:
+                time.sleep(retry_s)
+    return ""
+
+
 class Stack:
     """The stack's processes: start(), wait(...), stop(); `failure` names the first node that died."""
 
-    def __init__(self, nodes: Sequence[NodeSpec], output: IO[str] | None = None, monitor: bool = True,
+    def __init__(self, nodes: Sequence[NodeSpec | ProcessSpec], output: IO[str] | None = None, monitor: bool = True,
                  shutdown_timeout: float = 10.0, env: dict[str, str] | None = None, prefix: bool = True,
                  announce: IO[str] | None = None, stop_last: Iterable[str] = ("recorder",),
-                 resolve: Callable[[NodeSpec], str] | None = None) -> None:
+                 resolve: Callable[[NodeSpec], str] | None = None, watch_px4: bool = False) -> None:
         self.specs = list(nodes)
         self.resolve = resolve or executable_path  # NodeSpec -> path of its executable
         self.stop_last = frozenset(stop_last)
@@ -219,7 +307,7 @@ class Stack:
         self.shutdown_timeout = shutdown_timeout
         self.env = child_environment(env)
         self.nodes: list[NodeProcess] = []
-        self.monitor: Monitor | None = Monitor() if monitor else None
+        self.monitor: Monitor | None = Monitor(watch_px4) if monitor else None
         self.failure: tuple[str, int] | None = None  # first node seen dead while running
         self.dead: dict[str, int] = {}  # every node that exited unasked: label -> code
         self.shutdown_report: dict[str, int | None] = {}
@@ -233,15 +321,23 @@ class Stack:
 
     # ------------------------------------------------------------------ life cycle
     def start(self) -> "Stack":
-        commands = [(spec, spec.command(self.resolve(spec))) for spec in self.specs]  # all found, or none started
+        # All found, or none started; a ProcessSpec (a PX4 instance) carries its own command.
+        commands = [(spec, list(spec.argv) if isinstance(spec, ProcessSpec) else spec.command(self.resolve(spec)))
+                    for spec in self.specs]
         if self.monitor is not None:
             self.monitor.start()
         self.started_at = time.monotonic()
         try:
             for spec, command in commands:
                 node = NodeProcess(spec, command)
+                env, cwd = self.env, None
+                if isinstance(spec, ProcessSpec):
+                    env = {**self.env, **dict(spec.env)}
+                    if spec.cwd:
+                        Path(spec.cwd).mkdir(parents=True, exist_ok=True)
+                        cwd = spec.cwd
                 node.process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                                stderr=subprocess.STDOUT, env=self.env, process_group=0,
+                                                stderr=subprocess.STDOUT, env=env, cwd=cwd, process_group=0,
                                                 preexec_fn=_set_parent_death_signal, close_fds=True)
                 self.nodes.append(node)
                 node.reader = threading.Thread(target=self._pump, args=(node,), name=f"out-{node.label}",
@@ -272,6 +368,11 @@ class Stack:
     def request_stop(self) -> None:
         """Ask wait() to return 'stop' (signal handlers call this; safe from any thread)."""
         self._stop_requested.set()
+
+    @property
+    def stopping(self) -> threading.Event:
+        """Set once a stop was requested (for helper threads that must give up then)."""
+        return self._stop_requested
 
     @contextlib.contextmanager
     def stopping_on_signals(self):
@@ -452,7 +553,46 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--shutdown-timeout", type=cli_types.positive_float, default=10.0,
                         help="seconds to wait after SIGINT before SIGTERM/SIGKILL (default 10)")
     parser.add_argument("--list", action="store_true", help="print the stack (nodes, parameters) and exit")
+    add_px4_arguments(parser)
     return parser
+
+
+def add_px4_arguments(parser: argparse.ArgumentParser) -> None:
+    """--px4 and its options (fpr-launch and fpr-demo)."""
+    group = parser.add_argument_group("PX4 in the loop (README, Flying PX4, step 8)")
+    group.add_argument("--px4", action="store_true",
+                       help="three PX4 SITL autopilots fly the drones: px4_simulator instead of the simulator, and "
+                            "the MAVLink bridge; without --px4-bin the three PX4 instances are started by you")
+    group.add_argument("--px4-arm", action="store_true",
+                       help="with --px4: once the PX4s accept them, switch all three to OFFBOARD and arm them "
+                            "(through /fpr/vehicle_command; the plant is held until all three are armed)")
+    group.add_argument("--px4-bin", type=cli_types.existing_file, default=None, metavar="PATH",
+                       help="with --px4: start three instances of this PX4 SITL binary "
+                            "(PX4-Autopilot/build/px4_sitl_default/bin/px4)")
+    group.add_argument("--px4-sitl-file", type=cli_types.existing_file, default=None, metavar="FILE",
+                       help="with --px4: rotor, sensor and link parameters (default fpr_bringup/config/px4_sitl.yaml; "
+                            "its link.base_port - 4560 is the first PX4 instance)")
+    group.add_argument("--px4-run-dir", type=Path, default=None, metavar="DIR",
+                       help="with --px4-bin: the instances' working folders go here, px4-<instance> "
+                            "(default: a folder under the system's temporary folder)")
+    group.add_argument("--bridge-params", type=cli_types.existing_file, default=None, metavar="FILE",
+                       help="with --px4: the MAVLink bridge's parameter file (default fpr_bringup/config/"
+                            "mavlink_bridge.yaml; the vehicles' ports, system ids and thrust model are set from the "
+                            "PX4 SITL file)")
+
+
+def px4_options(args: argparse.Namespace) -> dict:
+    """The StackOptions fields of the --px4 arguments; ValueError for a PX4 option without --px4."""
+    given = [name for name in ("px4_bin", "px4_sitl_file", "px4_run_dir", "bridge_params")
+             if getattr(args, name) is not None] + (["px4_arm"] if getattr(args, "px4_arm", False) else [])
+    if given and not args.px4:
+        raise ValueError(f"--{given[0].replace('_', '-')} needs --px4")
+    if args.px4_run_dir is not None and args.px4_bin is None:
+        raise ValueError("--px4-run-dir needs --px4-bin (the folders are those of the instances it starts)")
+    if not args.px4:
+        return {}
+    return {"backend": "px4_sitl", "px4_bin": str(args.px4_bin or ""), "px4_sitl_file": str(args.px4_sitl_file or ""),
+            "px4_run_dir": str(args.px4_run_dir or ""), "bridge_params": str(args.bridge_params or "")}
 
 
 def options_from_args(args: argparse.Namespace) -> StackOptions:
@@ -461,28 +601,32 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
                         noise=not args.no_noise,
                         drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
                         record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
-                        log_level=args.log_level, monitored=args.duration is not None or args.until_done)
+                        log_level=args.log_level,
+                        monitored=args.duration is not None or args.until_done or args.px4_arm,
+                        **px4_options(args))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    options = options_from_args(args)
     try:
-        nodes = options.nodes(args.params)
-    except (FileNotFoundError, ValueError) as error:
+        options = options_from_args(args)
+        nodes = options.nodes(args.params) + options.processes()
+    except (FileNotFoundError, ValueError) as error:  # a bad parameter file is a ValueError too
         print(f"fpr-launch: {error}", file=sys.stderr)
         return 2
     if args.list:
         print(describe(nodes))
         for spec in nodes:
+            if isinstance(spec, ProcessSpec):
+                continue
             try:
                 print(f"{spec.label}: {' '.join(spec.command(executable_path(spec)))}")
             except FileNotFoundError as error:
                 print(f"{spec.label}: {error}")
         return 0
 
-    stack = Stack(nodes, monitor=options.monitored, shutdown_timeout=args.shutdown_timeout)
+    stack = Stack(nodes, monitor=options.monitored, shutdown_timeout=args.shutdown_timeout, watch_px4=args.px4_arm)
     with stack.stopping_on_signals():
         try:
             try:
@@ -490,8 +634,19 @@ def main(argv: list[str] | None = None) -> int:
             except FileNotFoundError as error:
                 print(f"fpr-launch: {error}", file=sys.stderr)
                 return 2
+            take_off_failure: list[str] = []
+            if args.px4_arm:
+                def take_off() -> None:
+                    failure = take_off_px4(stack.monitor, PX4_TAKE_OFF_TIMEOUT_S, stack._say, stop=stack.stopping)
+                    if failure:
+                        take_off_failure.append(failure)
+                        stack.request_stop()
+
+                threading.Thread(target=take_off, name="fpr-launch-px4-take-off", daemon=True).start()
             reason = stack.wait(sim_time=args.duration, until_done=args.until_done)
-            if reason == "died":
+            if take_off_failure:
+                stack._say(f"{take_off_failure[0]}; stopping the stack")
+            elif reason == "died":
                 stack._say(f"{stack.failure_message()}; stopping the others")
             elif reason == "stop":
                 stack._say(f"{signal.Signals(stack.signals_seen[0]).name} received; stopping the stack")
@@ -502,6 +657,9 @@ def main(argv: list[str] | None = None) -> int:
             stack.stop()
     if stack.failure is not None:
         print(f"fpr-launch: {stack.failure_message()}", file=sys.stderr)
+        return 1
+    if take_off_failure:
+        print(f"fpr-launch: {take_off_failure[0]}", file=sys.stderr)
         return 1
     if stack.escalated:
         stack._say(f"stopped, but {', '.join(stack.escalated)} needed SIGTERM/SIGKILL")

@@ -17,16 +17,44 @@ The stack:
 | `recorder` (optional)        | fpr_bringup  | recorder            | /         | output, topics              |
 
 Every node also gets `--params-file <params.yaml>` (the shared `/**` robot parameters).
+
+Backend `px4_sitl` (PX4 in the loop, README "Flying PX4" step 8): the `simulator` is the executable
+`px4_simulator` (the plant as the physics of three PX4 SITL instances, parameter `px4_sitl_file`),
+the attitude controllers still run (their commands' attitude and thrust are what the bridge forwards;
+their torques are unused), and `mavlink_bridge` (fpr_bringup, its own `mavlink_bridge.yaml`, not the
+robot's file) streams the setpoints to the three PX4s. Everything PX4-specific follows from the
+`px4_sitl.yaml` in use (`px4_sitl_setup`): PX4 instance i connects its simulator link to TCP
+4560 + i, so `link.base_port` = 4560 + first names the instances first..first + 2; the bridge's
+vehicle N listens on UDP 14540 + first + N - 1 for system id first + N (PX4's MAV_SYS_ID =
+instance + 1) with `thrust_model: max_thrust`, `max_thrust_N` = 4 x `rotor.max_rotor_thrust`.
+With a PX4 binary (`px4_bin`) the three instances are processes of the stack too (`ProcessSpec`,
+labels `px4_<instance>`): airframe 10016_none_iris (the external-simulator airframe), the rotor
+geometry and thrust curve of px4_sitl.yaml as PX4_PARAM_* variables (PX4's rcS sets them before
+the airframe's defaults), no RC (COM_RC_IN_MODE 4), `-d -i <instance> -w <run dir>/px4-<instance>`.
 A node's label is its fully qualified ROS name without the leading slash; it is unique and is
 what the launch script prefixes each output line with.
 """
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 PARAMS_FILE_NAME = "params.yaml"
+BRIDGE_PARAMS_FILE_NAME = "mavlink_bridge.yaml"
+PX4_SITL_FILE_NAME = "px4_sitl.yaml"
+BACKENDS = ("simulator", "px4_sitl")
+PX4_SIMULATOR_PORT = 4560  # PX4 SITL instance i connects to the simulator on TCP 4560 + i (px4-rc.mavlinksim)
+PX4_AIRFRAME = "10016"  # ROMFS init.d-posix/airframes/10016_none_iris: simulator_mavlink, no physics of its own
+PX4_MODEL = "none_iris"
+PX4_NO_RC = 4  # COM_RC_IN_MODE 4: no manual control input (PX4 offboard docs, SITL without a joystick)
+# The bridge times its link and commands on the wall clock, PX4 in lockstep on the simulator's: at a
+# real-time factor r, PX4's 1 Hz heartbeat comes every 1 / r wall seconds (about 7 s at the 0.15 measured
+# here with three PX4s on two cores), so the shipped 3 s link timeout and 1.5 s arming freshness would
+# flap and refuse. A bridge on /clock would not need this (README, Flying PX4, step 8).
+PX4_LOCKSTEP_BRIDGE = {"link_timeout_s": 30.0, "arm_max_heartbeat_age_s": 20.0, "command_stale_ms": 1000.0}
 ATTITUDE_GROUP = "attitude_controller"  # overrides key applying to the three attitude controllers
 ALL_NODES = "*"  # overrides key applying to every node
 
@@ -69,6 +97,74 @@ class NodeSpec:
 
 
 @dataclass(frozen=True)
+class ProcessSpec:
+    """A process of the stack that is not a ROS node (a PX4 SITL instance): its command, environment, working folder."""
+
+    label: str
+    argv: tuple[str, ...]
+    env: tuple[tuple[str, str], ...] = ()  # added to the stack's environment
+    cwd: str = ""  # created before the start ("" = the launcher's)
+
+
+@dataclass(frozen=True)
+class Px4Setup:
+    """What the stack derives from a px4_sitl.yaml (module docstring)."""
+
+    px4_sitl_file: str
+    first_instance: int
+    bridge_parameters: tuple[tuple[str, Any], ...]
+    px4_parameters: tuple[tuple[str, float], ...]  # PX4 parameter name -> value, set on each instance
+
+
+def px4_sitl_setup(px4_sitl_file: str | Path | None = None) -> Px4Setup:
+    """The instances, the bridge's vehicles and PX4's rotor parameters for a px4_sitl.yaml (default: the shipped one).
+
+    ParameterError (fpr_control.parameters) for a bad file, ValueError for a base port below 4560."""
+    from fpr_control.config_files import config_path
+    from fpr_sim.hil_config import HilConfig
+    from fpr_sim.rotor_model import px4_parameters
+
+    from .bridge_core import px4_sitl_connection
+
+    path = Path(px4_sitl_file).expanduser().resolve() if px4_sitl_file else Path(config_path(PX4_SITL_FILE_NAME))
+    config = HilConfig.from_yaml(path)
+    first = config.link.base_port - PX4_SIMULATOR_PORT
+    if first < 0 or first + 3 > 255:
+        raise ValueError(f"{path}: link.base_port {config.link.base_port} must be 4560 + the first PX4 instance "
+                         f"(4560..4812: PX4 instance i connects to TCP 4560 + i and has system id i + 1)")
+    bridge: dict[str, Any] = {"vehicle_count": 3, **PX4_LOCKSTEP_BRIDGE}
+    for drone in (1, 2, 3):
+        instance = first + drone - 1
+        bridge.update({f"vehicle{drone}.connection": px4_sitl_connection(instance),
+                       f"vehicle{drone}.system_id": instance + 1,
+                       # PX4's collective thrust is linear in force with THR_MDL_FAC = the model's thrust curve.
+                       f"vehicle{drone}.thrust_model.model": "max_thrust",
+                       f"vehicle{drone}.thrust_model.max_thrust_N": 4.0 * config.rotor.max_rotor_thrust})
+    px4 = {**px4_parameters(config.rotor), "COM_RC_IN_MODE": PX4_NO_RC}
+    return Px4Setup(str(path), first, tuple(bridge.items()), tuple(px4.items()))
+
+
+def px4_processes(px4_bin: str | Path, run_dir: str | Path, setup: Px4Setup) -> list[ProcessSpec]:
+    """The three PX4 SITL instances of `setup` from the binary of a PX4 SITL build (build/px4_sitl_default/bin/px4).
+
+    FileNotFoundError naming the path if the binary or its ROMFS (../etc/init.d-posix/rcS) is missing."""
+    binary = Path(px4_bin).expanduser().resolve()
+    if not (binary.is_file() and os.access(binary, os.X_OK)):
+        raise FileNotFoundError(f"PX4 binary not found or not executable: {binary}")
+    rootfs = binary.parent.parent / "etc"
+    if not (rootfs / "init.d-posix" / "rcS").is_file():
+        raise FileNotFoundError(f"{rootfs / 'init.d-posix' / 'rcS'} not found: --px4-bin must be the px4 of a PX4 "
+                                "SITL build (PX4-Autopilot/build/px4_sitl_default/bin/px4)")
+    run = Path(run_dir).expanduser().resolve()
+    env = (("PX4_SYS_AUTOSTART", PX4_AIRFRAME), ("PX4_SIM_MODEL", PX4_MODEL),
+           *((f"PX4_PARAM_{name}", format_parameter(value)) for name, value in setup.px4_parameters))
+    return [ProcessSpec(label=f"px4_{instance}", env=env, cwd=str(run / f"px4-{instance}"),
+                        argv=(str(binary), "-d", "-i", str(instance), "-w", str(run / f"px4-{instance}"),
+                              str(rootfs)))
+            for instance in range(setup.first_instance, setup.first_instance + 3)]
+
+
+@dataclass(frozen=True)
 class StackOptions:
     """What a user chooses when starting the stack (the options of `fpr-launch` and the launch arguments)."""
 
@@ -84,6 +180,17 @@ class StackOptions:
     use_sim_time: bool = False  # controllers and recorder on /clock (costs one /clock callback per step per node)
     log_level: str = ""  # e.g. "warn" for every node ("" = the nodes' default)
     monitored: bool = False  # a launcher watches the controller status: lockstep waits for it to listen
+    backend: str = "simulator"  # one of BACKENDS: the suite's simulator, or PX4 SITL in the loop
+    px4_sitl_file: str = ""  # px4_sitl: rotor/sensor/link file of px4_simulator ("" = the shipped px4_sitl.yaml)
+    bridge_params: str = ""  # px4_sitl: the bridge's parameter file ("" = the shipped mavlink_bridge.yaml)
+    px4_bin: str = ""  # px4_sitl: PX4 SITL binary whose three instances the stack starts ("" = started by the user)
+    px4_run_dir: str = ""  # px4_sitl with px4_bin: the instances' working folders go here (px4-<instance>)
+
+    def px4_setup(self) -> Px4Setup | None:
+        """None for the simulator backend; ValueError for an unknown backend."""
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend '{self.backend}': expected one of {', '.join(BACKENDS)}")
+        return px4_sitl_setup(self.px4_sitl_file or None) if self.backend == "px4_sitl" else None
 
     def overrides(self) -> dict[str, dict[str, Any]]:
         simulator: dict[str, Any] = {"lockstep": bool(self.lockstep), "seed": int(self.seed),
@@ -113,38 +220,58 @@ class StackOptions:
             overrides[ATTITUDE_GROUP] = {"use_sim_time": True}
             passive["use_sim_time"] = True
             overrides["recorder"] = {"use_sim_time": True}
+        setup = self.px4_setup()
+        if setup is not None:
+            simulator["px4_sitl_file"] = setup.px4_sitl_file
+            # PX4 flies the attitudes: the controllers' torques are unused, and their attitude observer would
+            # only saturate on a drone that does not follow them.
+            overrides.setdefault(ATTITUDE_GROUP, {})["control.attitude_observer_gain"] = 0.0
+            overrides["mavlink_bridge"] = dict(setup.bridge_parameters)
+            if self.use_sim_time:
+                overrides["mavlink_bridge"]["use_sim_time"] = True
         return overrides
 
     def nodes(self, params_file: str | Path | None = None) -> list[NodeSpec]:
-        """The stack these options describe."""
+        """The ROS nodes of the stack these options describe."""
         return stack_description(params_file, self.overrides(), record=self.record or None,
                                  record_topics=self.record_topics,
-                                 ros_arguments=("--log-level", self.log_level) if self.log_level else ())
+                                 ros_arguments=("--log-level", self.log_level) if self.log_level else (),
+                                 backend=self.backend, bridge_params_file=self.bridge_params or None)
+
+    def processes(self) -> list[ProcessSpec]:
+        """The processes besides the ROS nodes: the three PX4 instances with px4_sitl and a px4_bin, else none."""
+        setup = self.px4_setup()
+        if setup is None or not self.px4_bin:
+            return []
+        run_dir = self.px4_run_dir or Path(tempfile.gettempdir()) / f"fpr-px4-{os.getpid()}"
+        return px4_processes(self.px4_bin, run_dir, setup)
 
 
-def default_params_file() -> str:
-    """The shipped `fpr_bringup/config/params.yaml` (installed share folder, else the source tree)."""
+def default_params_file(name: str = PARAMS_FILE_NAME) -> str:
+    """A shipped `fpr_bringup/config/` file (default params.yaml; installed share folder, else the source tree)."""
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
         try:
-            candidate = Path(get_package_share_directory("fpr_bringup")) / "config" / PARAMS_FILE_NAME
+            candidate = Path(get_package_share_directory("fpr_bringup")) / "config" / name
             if candidate.is_file():
                 return str(candidate)
         except PackageNotFoundError:
             pass
     except ImportError:
         pass
-    candidate = Path(__file__).resolve().parents[1] / "config" / PARAMS_FILE_NAME
+    candidate = Path(__file__).resolve().parents[1] / "config" / name
     if candidate.is_file():
         return str(candidate)
-    raise FileNotFoundError(f"{PARAMS_FILE_NAME} not found in the fpr_bringup share folder nor at {candidate}")
+    raise FileNotFoundError(f"{name} not found in the fpr_bringup share folder nor at {candidate}")
 
 
 def stack_description(params_file: str | Path | None = None,
                       overrides: Mapping[str, Mapping[str, Any]] | None = None,
                       record: str | Path | None = None,
                       record_topics: Iterable[str] = (),
-                      ros_arguments: Iterable[str] = ()) -> list[NodeSpec]:
+                      ros_arguments: Iterable[str] = (),
+                      backend: str = "simulator",
+                      bridge_params_file: str | Path | None = None) -> list[NodeSpec]:
     """The nodes of the stack, in start order.
 
     params_file: the ROS 2 parameter file every node gets (default: the shipped params.yaml).
@@ -154,25 +281,35 @@ def stack_description(params_file: str | Path | None = None,
     record: a folder to record to; adds the recorder node (parameter `output`).
     record_topics: the recorder's topics (default: its own list).
     ros_arguments: extra `--ros-args` arguments for every node.
+    backend: 'simulator', or 'px4_sitl': px4_simulator in place of the simulator and the MAVLink bridge
+        (label 'mavlink_bridge', given `bridge_params_file` instead of the robot's file) after the controllers.
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend '{backend}': expected one of {', '.join(BACKENDS)}")
     params = str(Path(params_file).expanduser().resolve()) if params_file else default_params_file()
     overrides = {key: dict(value) for key, value in (overrides or {}).items()}
     extra = tuple(ros_arguments)
 
     def spec(package: str, executable: str, name: str, namespace: str = "", base: Mapping[str, Any] = (),
-             group: str | None = None) -> NodeSpec:
+             group: str | None = None, files: tuple[str, ...] = (params,)) -> NodeSpec:
         label = f"{namespace.strip('/')}/{name}" if namespace else name
         merged: dict[str, Any] = dict(base)
-        for key in (ALL_NODES, group, label):
+        # '*' holds robot parameters: not for a node that is not given the robot's file (the bridge).
+        for key in (ALL_NODES if params in files else None, group, label):
             if key is not None:
                 merged.update(overrides.pop(key, {}) if key == label else overrides.get(key, {}))
         return NodeSpec(package=package, executable=executable, name=name, namespace=namespace,
-                        params_files=(params,), parameters=tuple(merged.items()), ros_arguments=extra)
+                        params_files=files, parameters=tuple(merged.items()), ros_arguments=extra)
 
-    nodes = [spec("fpr_sim", "simulator", "simulator"),
+    px4 = backend == "px4_sitl"
+    nodes = [spec("fpr_sim", "px4_simulator" if px4 else "simulator", "simulator"),
              spec("fpr_control", "passive_controller", "passive_controller")]
     nodes += [spec("fpr_control", "attitude_controller", "attitude_controller", f"/drone{index}",
                    {"drone_index": index}, group=ATTITUDE_GROUP) for index in (1, 2, 3)]
+    if px4:
+        bridge = str(Path(bridge_params_file).expanduser().resolve()) if bridge_params_file else \
+            default_params_file(BRIDGE_PARAMS_FILE_NAME)
+        nodes.append(spec("fpr_bringup", "mavlink_bridge", "mavlink_bridge", files=(bridge,)))
     if record:
         base: dict[str, Any] = {"output": str(Path(record).expanduser().resolve())}
         topics = list(record_topics)
@@ -188,10 +325,15 @@ def stack_description(params_file: str | Path | None = None,
     return nodes
 
 
-def describe(nodes: Iterable[NodeSpec]) -> str:
+def describe(nodes: Iterable[NodeSpec | ProcessSpec]) -> str:
     """A human-readable listing (the output of `fpr-launch --list`)."""
     lines = []
     for node in nodes:
+        if isinstance(node, ProcessSpec):
+            lines.append(f"{node.label}: {' '.join(node.argv)}")
+            lines += [f"    in {node.cwd}"] if node.cwd else []
+            lines += [f"    env {name}={value}" for name, value in node.env]
+            continue
         lines.append(f"{node.label}: {node.package}/{node.executable}  namespace {node.namespace or '/'}")
         for path in node.params_files:
             lines.append(f"    params file {path}")
@@ -229,5 +371,5 @@ def _quoted(text: str) -> str:
     return "'" + text.replace("'", "''") + "'"
 
 
-__all__ = ["NodeSpec", "StackOptions", "stack_description", "default_params_file", "describe", "format_parameter",
-           "ATTITUDE_GROUP", "ALL_NODES"]
+__all__ = ["NodeSpec", "ProcessSpec", "Px4Setup", "StackOptions", "stack_description", "default_params_file",
+           "describe", "format_parameter", "px4_sitl_setup", "px4_processes", "ATTITUDE_GROUP", "ALL_NODES", "BACKENDS"]

@@ -8,10 +8,17 @@ Arguments (all optional):
     seed:=0  noise:=true  drag:=true  lockstep:=true  max_steps:=0
     record:=DIR          also start the recorder (MCAP in rosbag2 layout) writing to DIR
     use_sim_time:=false  log_level:=     (e.g. log_level:=warn)
+    backend:=simulator   or px4_sitl: three PX4 SITL autopilots fly the drones (README, Flying PX4, step 8)
+    px4_sitl_file:=FILE  px4_sitl: rotor/sensor/link parameters (default: config/px4_sitl.yaml)
+    px4_bin:=PATH        px4_sitl: start three instances of this PX4 SITL binary ('' = started by you)
+    px4_run_dir:=DIR     px4_sitl with px4_bin: the instances' working folders (default: under /tmp)
+    bridge_params:=FILE  px4_sitl: the MAVLink bridge's parameter file (default: config/mavlink_bridge.yaml)
 
 Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_bringup)/share/fpr_bringup/config/mission_short.yaml record:=/tmp/run1
+With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
+(then switch the PX4s to OFFBOARD and arm them through /fpr/vehicle_command, README step 4).
 """
-from fpr_bringup.stack import NodeSpec, StackOptions
+from fpr_bringup.stack import NodeSpec, ProcessSpec, StackOptions
 
 # name -> (default, description); every value arrives as a string
 LAUNCH_ARGUMENTS = {
@@ -25,6 +32,11 @@ LAUNCH_ARGUMENTS = {
     "record": ("", "recording folder ('' = no recorder)"),
     "use_sim_time": ("false", "controllers and recorder follow /clock"),
     "log_level": ("", "ROS log level of every node ('' = default)"),
+    "backend": ("simulator", "simulator, or px4_sitl: three PX4 SITL autopilots fly the drones"),
+    "px4_sitl_file": ("", "px4_sitl: rotor/sensor/link parameter file ('' = fpr_bringup/config/px4_sitl.yaml)"),
+    "px4_bin": ("", "px4_sitl: PX4 SITL binary to start three instances of ('' = started by you)"),
+    "px4_run_dir": ("", "px4_sitl with px4_bin: folder of the instances' working folders ('' = under /tmp)"),
+    "bridge_params": ("", "px4_sitl: MAVLink bridge parameter file ('' = fpr_bringup/config/mavlink_bridge.yaml)"),
 }
 
 
@@ -43,7 +55,9 @@ def stack_options(configuration: dict) -> tuple[StackOptions, str]:
     options = StackOptions(mission=value["mission"], seed=int(value["seed"]), noise=_flag(value["noise"]),
                            drag=_flag(value["drag"]), lockstep=_flag(value["lockstep"]),
                            max_steps=int(value["max_steps"]), record=value["record"],
-                           use_sim_time=_flag(value["use_sim_time"]), log_level=value["log_level"])
+                           use_sim_time=_flag(value["use_sim_time"]), log_level=value["log_level"],
+                           backend=value["backend"], px4_sitl_file=value["px4_sitl_file"], px4_bin=value["px4_bin"],
+                           px4_run_dir=value["px4_run_dir"], bridge_params=value["bridge_params"])
     return options, value["params_file"]
 
 
@@ -56,9 +70,22 @@ def launch_node(spec: NodeSpec):
                 ros_arguments=list(spec.ros_arguments), output="screen", emulate_tty=True)
 
 
+def launch_process(spec: ProcessSpec):
+    """A launch ExecuteProcess for one ProcessSpec of the stack (a PX4 SITL instance)."""
+    from pathlib import Path
+
+    from launch.actions import ExecuteProcess
+
+    if spec.cwd:
+        Path(spec.cwd).mkdir(parents=True, exist_ok=True)
+    return ExecuteProcess(cmd=list(spec.argv), name=spec.label, cwd=spec.cwd or None,
+                          additional_env=dict(spec.env), output="screen", emulate_tty=True)
+
+
 def _nodes(context, *_args, **_kwargs):
     options, params_file = stack_options(context.launch_configurations)
-    return [launch_node(spec) for spec in options.nodes(params_file or None)]
+    return ([launch_node(spec) for spec in options.nodes(params_file or None)]
+            + [launch_process(spec) for spec in options.processes()])
 
 
 def generate_launch_description():

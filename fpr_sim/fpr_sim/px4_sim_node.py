@@ -21,7 +21,6 @@ import sys
 from fpr_control.config_files import config_path
 from fpr_control.parameters import ParameterError
 from fpr_control.ros_interface import declare, run_node
-from fpr_control.state_limits import state_violation
 from fpr_control.trajectory import MissionError
 
 from .hil_config import HilConfig
@@ -32,15 +31,9 @@ from .simulator_node import SimulatorNode
 
 
 class Px4SimulatorNode(SimulatorNode):
-    _px4_declared = False
-
-    def declare_parameter(self, name, *args, **kwargs):
-        # The simulator node refuses parameters it has not declared once its own are: declare ours first.
-        if not self._px4_declared:
-            self._px4_declared = True
-            self.px4_file = declare(self, "px4_sitl_file", "", "PX4 SITL rotor/sensor/link parameter file "
-                                    "(empty: fpr_bringup/config/px4_sitl.yaml)")
-        return super().declare_parameter(name, *args, **kwargs)
+    def declare_plant_parameters(self) -> None:
+        self.px4_file = declare(self, "px4_sitl_file", "", "PX4 SITL rotor/sensor/link parameter file "
+                                "(empty: fpr_bringup/config/px4_sitl.yaml)")
 
     def __init__(self, **node_options) -> None:
         super().__init__(**node_options)
@@ -56,33 +49,32 @@ class Px4SimulatorNode(SimulatorNode):
             lockstep.close()
             raise
         self.get_logger().info("three PX4s connected; the plant is held until all three are armed")
+        simulator_values = self.diagnostics.extra
+        self.diagnostics.extra = lambda: (*simulator_values(), *self.link_values())
         self.create_timer(1.0, self.report_links)
 
-    def advance(self) -> bool:
+    def link_values(self) -> list[tuple[str, object]]:
+        """The PX4 links' counters on /diagnostics (fpr-demo --px4 reports the late share from them)."""
+        lockstep = self.px4.lockstep
+        values: list[tuple[str, object]] = [
+            ("px4_holding", self.px4.holding), ("px4_time_s", f"{self.px4.time_us * 1e-6:.3f}"),
+            ("px4_exchanges", lockstep.exchanges), ("px4_late_exchanges", lockstep.late_exchanges),
+            ("px4_late_share", f"{lockstep.late_share:.6f}"), ("px4_bad_outputs", self.px4.bad_outputs)]
+        for i, link in enumerate(lockstep.links):
+            stats = link.stats
+            values += [(f"px4_{i}_answers", stats.answers), (f"px4_{i}_late_answers", stats.late_answers),
+                       (f"px4_{i}_stale_answers", stats.stale_answers), (f"px4_{i}_lies", stats.lies),
+                       (f"px4_{i}_worst_wait_ms", f"{stats.worst_wait_s * 1e3:.1f}")]
+        return values
+
+    def integrate(self) -> bool:
+        """The plant driven by PX4's motor outputs through the rotor models (the commands' u1 and tau unused)."""
         try:
-            moved = self.px4.step(self.state, self._next_state)
-            violation = moved and state_violation(*self.plant.to_paper(self._next_state))
-            if violation:
-                raise PlantError(f"the next state would leave the limits ({violation})")
-        except (PlantError, ValueError) as error:
-            self.diagnostics.problem("plant", f"plant step {self.step} failed, state kept: {error}")
-            return False
+            return self.px4.step(self.state, self._next_state)
         except HilPeerError as error:
             self.get_logger().error(f"PX4 in the loop stopped: {error}")
             self.refusal = str(error)  # run_node stops the node with this line
-            return False
-        if not moved:
-            self.answers.begin(self.step)  # held: the same step again, answered again
-            return True
-        # The step is taken: the simulator's bookkeeping (limits, counters) on the state PX4 flew to.
-        self.thrust, self.torque = self.px4.wrench()
-        self.state, self._next_state = self._next_state, self.state
-        self.step += 1
-        self.steps_taken += 1
-        self.answers.begin(self.step)
-        self.diagnostics.problem("plant", None)
-        self.diagnostics.loop_tick()
-        return True
+            raise PlantError(f"PX4 in the loop stopped: {error}") from error
 
     def report_links(self) -> None:
         lockstep = self.px4.lockstep

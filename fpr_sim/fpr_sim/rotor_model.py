@@ -30,7 +30,7 @@ from fpr_bringup.frames import frd_to_flu
 
 from .hil_config import RotorParameters
 
-__all__ = ["QuadXRotors", "ROTOR_DIRECTIONS_FRD", "SPIN"]
+__all__ = ["QuadXRotors", "ROTOR_DIRECTIONS_FRD", "SPIN", "px4_parameters"]
 
 # Unit (x, y) of each rotor in FRD (times arm_length / sqrt 2) and the sign of its KM, PX4 quad-X order.
 ROTOR_DIRECTIONS_FRD = np.array([[1.0, 1.0], [-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0]])
@@ -47,6 +47,17 @@ def _effectiveness_flu(rotor: RotorParameters) -> np.ndarray:
         matrix[0, i] = frd_to_flu(_AXIS_FRD)[2]  # the thrust acts along the axis: +z_FLU
         matrix[1:, i] = frd_to_flu(moment_frd)
     return matrix
+
+
+def px4_parameters(rotor: RotorParameters) -> dict[str, float]:
+    """The PX4 parameters that make PX4's control allocation match this rotor model (name -> value):
+    quad-X geometry (CA_ROTOR_COUNT, CA_ROTORn_PX/PY in FRD, CA_ROTORn_KM) and thrust curve (THR_MDL_FAC)."""
+    offset = rotor.arm_length / math.sqrt(2.0)
+    values: dict[str, float] = {"CA_ROTOR_COUNT": 4, "THR_MDL_FAC": rotor.thrust_curve}
+    for i, ((x, y), spin) in enumerate(zip(ROTOR_DIRECTIONS_FRD * offset, SPIN)):
+        values.update({f"CA_ROTOR{i}_PX": float(x), f"CA_ROTOR{i}_PY": float(y),
+                       f"CA_ROTOR{i}_KM": float(spin * rotor.drag_torque_coefficient)})
+    return values
 
 
 class QuadXRotors:

@@ -79,6 +79,7 @@ class SimulatorNode(Node):
                              "(empty: the plant is the controllers' model)")
         peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
                              "state before starting (0: do not look)", 0.0, 30.0)
+        self.declare_plant_parameters()
         refuse_unknown_parameters(self)
         self.refuse_a_second_simulator(peer_check)
         # From here on self.params is the true world's; the controllers keep the shared parameters.
@@ -206,22 +207,33 @@ class SimulatorNode(Node):
         message.q = q
         message.q_dot = q_dot
 
+    # Extension hooks (fpr_sim.px4_sim_node): a plant driven by something other than the commands.
+    def declare_plant_parameters(self) -> None:
+        """Declare a subclass's own parameters (called before unknown parameters are refused)."""
+
+    def integrate(self) -> bool:
+        """Integrate self.state one step into self._next_state (scratch until the step is taken); False: the plant
+        is held, the same step is published and answered again. Raises PlantError or ValueError (state kept)."""
+        self.plant.step(self.state, self.thrust, self.torque, out=self._next_state)
+        return True
+
     def advance(self) -> bool:
         try:
-            self.plant.step(self.state, self.thrust, self.torque, out=self._next_state)
-            violation = state_violation(*self.plant.to_paper(self._next_state))
+            moved = self.integrate()
+            violation = moved and state_violation(*self.plant.to_paper(self._next_state))
             if violation:
                 raise PlantError(f"the next state would leave the limits ({violation})")
         except (PlantError, ValueError) as error:
             self.diagnostics.problem("plant", f"plant step {self.step} failed, state kept: {error}")
             return False
-        self.state, self._next_state = self._next_state, self.state
         self.diagnostics.problem("plant", None)
         self.diagnostics.problem("lockstep", None)
-        self.step += 1
-        self.steps_taken += 1
+        if moved:
+            self.state, self._next_state = self._next_state, self.state
+            self.step += 1
+            self.steps_taken += 1
+            self.diagnostics.loop_tick()
         self.answers.begin(self.step)
-        self.diagnostics.loop_tick()
         return True
 
     def on_command(self, index: int, message: DroneCommand) -> None:

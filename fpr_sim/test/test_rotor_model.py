@@ -7,7 +7,7 @@ import pytest
 from fpr_control.config_files import config_path
 from fpr_control.parameters import RobotParameters
 from fpr_sim.hil_config import HilConfig, ParameterError, RotorParameters
-from fpr_sim.rotor_model import QuadXRotors
+from fpr_sim.rotor_model import QuadXRotors, px4_parameters
 
 ROTOR = RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
                         motor_time_constant=0.02)
@@ -97,3 +97,17 @@ def test_parameter_file_typo_and_range_are_refused(tmp_path):
     (tmp_path / "port.yaml").write_text(text.replace("base_port: 4560", "base_port: 4560.5"))
     with pytest.raises(ParameterError, match="link.base_port.*integer"):
         HilConfig.from_yaml(tmp_path / "port.yaml")
+
+
+def test_px4_parameters_are_the_readme_geometry_of_the_iris_numbering():
+    # The values README step 8 lists for PX4 (quad-X, arm 0.25 m: 0.25 / sqrt 2 = 0.1768 m per axis, KM 0.05):
+    # rotor 0 front-right, 1 rear-left (both CCW, KM > 0), 2 front-left, 3 rear-right (CW, KM < 0), FRD.
+    expected = {"CA_ROTOR_COUNT": 4, "THR_MDL_FAC": 0.0,
+                "CA_ROTOR0_PX": 0.1768, "CA_ROTOR0_PY": 0.1768, "CA_ROTOR0_KM": 0.05,
+                "CA_ROTOR1_PX": -0.1768, "CA_ROTOR1_PY": -0.1768, "CA_ROTOR1_KM": 0.05,
+                "CA_ROTOR2_PX": 0.1768, "CA_ROTOR2_PY": -0.1768, "CA_ROTOR2_KM": -0.05,
+                "CA_ROTOR3_PX": -0.1768, "CA_ROTOR3_PY": 0.1768, "CA_ROTOR3_KM": -0.05}
+    values = px4_parameters(ROTOR)
+    assert sorted(values) == sorted(expected)
+    for name, value in expected.items():
+        assert values[name] == pytest.approx(value, abs=5e-5), name

@@ -1,0 +1,182 @@
+"""The whole `fpr-launch --px4` stack as processes against three fake PX4s (HIL peers and MAVLink autopilots): PX4's motor outputs fly the plant, the bridge streams the controllers' setpoints to the right vehicles, a dead PX4 is named.
+
+Each fake PX4 is two peers, as a PX4 SITL instance is: a simulator-API peer (fake_px4_hil: TCP to
+px4_simulator, answers HIL_SENSOR with the motor outputs of a levelling loop around a fixed thrust)
+and a MAVLink autopilot (fpr_bringup.px4_responder: UDP to the bridge, records every setpoint). The
+instances are numbered from a random first instance K (link.base_port 4560 + K of a px4_sitl.yaml
+copy), so the ports are 4560 + K + i and 14540 + K + i and the system ids K + i + 1, as for real
+PX4 instances K..K + 2, away from a PX4 SITL that may run on this machine.
+"""
+import math
+import random
+import threading
+
+import numpy as np
+import pytest
+
+from fpr_control.config_files import config_path
+from fpr_control.parameters import RobotParameters
+
+from fake_px4_hil import ROTOR, FakePx4Hil
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+PARAMS = RobotParameters.from_yaml(config_path("params.yaml"))
+HOVER_OUTPUT = 0.5  # each fake PX4 holds 4 x 15 N x 0.5 = 30 N: the robot (7.3 kg, 71.6 N) climbs
+FLOWN_STEPS = 400
+TIMEOUT_S = 600.0  # wall seconds for the stack to start (kernels load) and fly; generous on a loaded machine
+
+
+class Lines:
+    """The stack's output (a file-like object for Stack), kept for the test to look at."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.seen = threading.Condition()
+
+    def write(self, text: str) -> None:
+        with self.seen:
+            self.lines.append(text)
+            self.seen.notify_all()
+
+    def flush(self) -> None:
+        pass
+
+    def wait_for(self, fragment: str, timeout: float) -> bool:
+        with self.seen:
+            return self.seen.wait_for(lambda: any(fragment in line for line in self.lines), timeout)
+
+    def text(self) -> str:
+        with self.seen:
+            return "".join(self.lines)
+
+
+class Listener:
+    """A test-side node recording the ground truth and each drone's command thrust."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from fpr_control.ros_interface import CONTROL_QOS
+        from fpr_msgs.msg import DroneCommand, RobotState
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("px4_stack_test", context=self.context)
+        self.truth: dict[int, np.ndarray] = {}
+        self.thrusts: dict[int, list[float]] = {1: [], 2: [], 3: []}
+        self.node.create_subscription(RobotState, "/fpr/state_truth",
+                                      lambda m: self.truth.setdefault(int(m.step), np.array(m.q)), CONTROL_QOS)
+        for index in (1, 2, 3):
+            self.node.create_subscription(DroneCommand, f"/drone{index}/command",
+                                          lambda m, i=index: self.thrusts[i].append(float(m.thrust)), CONTROL_QOS)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except Exception:  # noqa: BLE001 - the context shut down under the spin
+            pass
+
+    def close(self) -> None:
+        self.context.try_shutdown()
+        self.thread.join(timeout=5.0)
+
+
+def vertical_lift(tilts_cos: np.ndarray, steps: int) -> float:
+    """Closed form of the climb: the robot as one rigid body of mass M, three thrusts of HOVER_OUTPUT x 60 N
+    reached through the motor lag from the first PX4 answer (step 4, when the plant starts), tilted by the
+    drones' start attitudes, gravity, no drag; z after `steps` steps of 1 ms (thrust held over each step)."""
+    mass = PARAMS.platform_mass + 3 * (PARAMS.leg_mass + PARAMS.drone_mass)
+    full = 4 * ROTOR.max_rotor_thrust * HOVER_OUTPUT
+    decay = math.exp(-PARAMS.dt / ROTOR.motor_time_constant)
+    z = v = 0.0
+    thrust = 0.0
+    for _ in range(steps):
+        thrust = full + (thrust - full) * decay  # the lag runs once before the step that uses it
+        a = thrust * float(np.sum(tilts_cos)) / mass - PARAMS.gravity
+        z += v * PARAMS.dt + 0.5 * a * PARAMS.dt ** 2
+        v += a * PARAMS.dt
+    return z
+
+
+def body_z_vertical(eta: np.ndarray) -> float:
+    """z component of R e_z for R = Rx(phi) Ry(theta) Rz(psi) (DESIGN.md): cos(phi) cos(theta)."""
+    return math.cos(eta[0]) * math.cos(eta[1])
+
+
+@pytest.fixture
+def px4_stack(tmp_path):
+    from fpr_bringup.launch_stack import Stack
+    from fpr_bringup.px4_responder import ResponderProcess
+    from fpr_bringup.stack import StackOptions
+
+    first = random.randint(100, 240)
+    text = config_path("px4_sitl.yaml").read_text()
+    assert "base_port: 4560" in text
+    sitl = tmp_path / "px4_sitl.yaml"
+    sitl.write_text(text.replace("base_port: 4560", f"base_port: {4560 + first}"))
+    responders = [ResponderProcess(14540 + first + i, tmp_path / f"autopilot{i}.jsonl", system_id=first + i + 1,
+                                   duration_s=TIMEOUT_S).start() for i in range(3)]
+    options = StackOptions(backend="px4_sitl", px4_sitl_file=str(sitl), mission=str(config_path("mission_short.yaml")),
+                           noise=False, drag=False, monitored=True)
+    output = Lines()
+    stack = Stack(options.nodes(), output=output, announce=output)
+    peers: list[FakePx4Hil] = []
+    listener = None
+    try:
+        stack.start()
+        listener = Listener()
+        yield stack, output, responders, listener, peers, first
+    finally:
+        stack.stop()
+        for peer in peers:
+            peer.stop()
+        for responder in responders:
+            responder.stop()
+        if listener is not None:
+            listener.close()
+
+
+def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_names_a_dead_px4(px4_stack):
+    stack, output, responders, listener, peers, first = px4_stack
+    assert output.wait_for(f"waiting for three PX4 SITL instances on TCP {4560 + first}", TIMEOUT_S), output.text()
+    peers += [FakePx4Hil(4560 + first + i, hover_output=HOVER_OUTPUT) for i in range(3)]
+    for peer in peers:
+        peer.start()
+    reason = stack.wait(timeout=TIMEOUT_S, sim_time=FLOWN_STEPS * PARAMS.dt)
+    assert reason == "sim_time", (reason, stack.failure_message(), output.text()[-4000:])
+    assert all(peer.error is None for peer in peers), [peer.error for peer in peers]
+
+    # The plant flew on PX4's outputs: the closed-form climb of three 30 N thrusts, level and centred.
+    assert {0, FLOWN_STEPS} <= set(listener.truth), sorted(listener.truth)[:5]
+    start, end = listener.truth[0], listener.truth[FLOWN_STEPS]
+    tilts = np.array([body_z_vertical(start[9 + 3 * i:12 + 3 * i]) for i in range(3)])
+    climb = vertical_lift(tilts, FLOWN_STEPS - 4)
+    assert climb > 0.05
+    assert end[2] - start[2] == pytest.approx(climb, rel=0.1), (end[2] - start[2], climb)  # measured: 2.6 % below
+    np.testing.assert_allclose(end[:2], start[:2], atol=0.02)  # three equal thrusts: no sideways drift
+    np.testing.assert_allclose(end[9:18], start[9:18], atol=0.05)  # the fakes hold their attitude
+
+    # The bridge streamed the controllers' commands to each autopilot, addressed to its system id, the thrust
+    # normalised by 4 x max_rotor_thrust (60 N, px4_sitl.yaml's rotors).
+    for index, responder in enumerate(responders, start=1):
+        setpoints = responder.records("setpoint")
+        assert len(setpoints) > 5, f"autopilot {index}: {len(setpoints)} setpoints"
+        assert {s["target_system"] for s in setpoints} == {first + index}
+        assert not responder.records("setpoint_ignored")
+        commanded = np.array(listener.thrusts[index]) / 60.0
+        assert commanded.size > FLOWN_STEPS // 2
+        thrusts = np.array([s["thrust"] for s in setpoints])
+        assert np.all((thrusts >= commanded.min() - 1e-3) & (thrusts <= commanded.max() + 1e-3)), \
+            (index, thrusts.min(), thrusts.max(), commanded.min(), commanded.max())
+
+    # A PX4 that dies is named: px4_simulator stops with the instance's name, fpr-launch reports the node.
+    peers[1].stop()
+    assert stack.wait(timeout=60.0) == "died", output.text()[-3000:]
+    label, _code = stack.failure
+    assert label == "simulator"
+    assert f"px4 instance 1 (TCP {4561 + first})" in stack.failure_message(), stack.failure_message()
