@@ -346,18 +346,18 @@ def _start_node(arguments: list[str], log: Path) -> subprocess.Popen:
 def two_node_cluster(tmp_path_factory):
     """`ray start --head` on a free port and a second node joining it, one CPU each; both stopped at the end
     (SIGTERM to the blocking `ray start`, which stops its node; stragglers of their sessions killed by pid).
-    Ray refuses a multi-node cluster on the loopback address, so the nodes use this machine's own address."""
-    import ray._private.services as services
-
+    Ray takes 127.0.0.1 for "this machine only" and refuses it to a cluster, so the two nodes take two other
+    addresses of the loopback range, 127.0.0.2 and 127.0.0.3: the traffic never leaves this machine."""
     logs = tmp_path_factory.mktemp("cluster")
-    address = f"{services.get_node_ip_address()}:{_free_port()}"
+    address = f"127.0.0.2:{_free_port()}"
     nodes = []
     env_key = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
     saved = os.environ.pop(env_key, None)   # the embedded runs' single-node switch must not reach the nodes
     try:
-        nodes.append(_start_node(["--head", "--port", address.rsplit(":", 1)[1], "--include-dashboard", "false",
-                                  "--temp-dir", f"/tmp/fpr-ray-{os.getpid()}"], logs / "head.log"))
-        nodes.append(_start_node(["--address", address], logs / "node2.log"))
+        nodes.append(_start_node(["--head", "--node-ip-address", "127.0.0.2", "--port", address.rsplit(":", 1)[1],
+                                  "--include-dashboard", "false", "--temp-dir", f"/tmp/fpr-ray-{os.getpid()}"],
+                                 logs / "head.log"))
+        nodes.append(_start_node(["--address", address, "--node-ip-address", "127.0.0.3"], logs / "node2.log"))
         yield address
     finally:
         if saved is not None:
