@@ -24,7 +24,6 @@
   <!-- Python libraries (rosdep keys; from PyPI in this workspace, see requirements.txt) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
 

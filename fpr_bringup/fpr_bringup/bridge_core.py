@@ -133,7 +133,7 @@ import numpy as np
 from fpr_control.rotations import bryant_rotation
 from pymavlink.dialects.v20 import common as mavlink2
 
-from . import frames
+from fpr_control import frames
 from .mavlink_link import (
     FORCE_ARM_DISARM_MAGIC,
     PX4_MAIN_MODE_AUTO,

@@ -1,4 +1,4 @@
-"""Frame maths for the bridge tests, built from the axis definitions, independently of fpr_bringup.frames."""
+"""Frame maths for the bridge tests, built from the axis definitions, independently of fpr_control.frames."""
 import math
 import time
 

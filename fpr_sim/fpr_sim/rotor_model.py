@@ -16,7 +16,7 @@ PX4's side, as relied on here (PX4-Autopilot sources):
 Model: rotor i's thrust target is max_rotor_thrust * ((1 - f) u_i + f u_i^2); its thrust follows the
 target through a first-order lag of time constant motor_time_constant (exact discretisation over a
 step, the command held); rotor i's reaction torque is KM_i * thrust_i. The wrench is PX4's
-effectiveness above, built in FRD and brought to the drone's FLU frame by fpr_bringup.frames (the one
+effectiveness above, built in FRD and brought to the drone's FLU frame by fpr_control.frames (the one
 ENU/NED module): u1 = sum of the thrusts along +z_FLU, tau = the moments in FLU. Parameters: the
 `rotor` block of fpr_bringup/config/px4_sitl.yaml (fpr_sim.hil_config.RotorParameters).
 """
@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from fpr_bringup.frames import frd_to_flu
+from fpr_control.frames import frd_to_flu
 
 from .hil_config import RotorParameters
 

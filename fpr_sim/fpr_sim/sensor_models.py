@@ -3,8 +3,7 @@
 Frames (DESIGN.md): the plant gives each drone's rotation R (FLU body -> ENU world), its centre of
 mass's ENU position and velocity and its angular velocity in FLU (`fpr_sim.plant.Plant.ground_truth`).
 PX4 takes body vectors in FRD and world vectors in NED; every conversion goes through
-fpr_bringup.frames (the one ENU/NED module; fpr_sim imports it at run time only, a package
-dependency would be a cycle: fpr_bringup depends on fpr_sim).
+fpr_control.frames (the one ENU/NED module, beside the other frame maths of the suite).
 
 - Accelerometer: the specific force f = R^T (a - g) in FRD, g = (0, 0, -9.81) ENU; at rest it reads
   (0, 0, -g) in FRD (1 g upwards: PX4's accelerometer convention, e.g. simulator_sih/sih.cpp's
@@ -35,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fpr_bringup.frames import enu_to_ned, flu_to_frd, ned_to_enu, quat_enu_flu_to_ned_frd, rotation_to_quat
+from fpr_control.frames import enu_to_ned, flu_to_frd, ned_to_enu, quat_enu_flu_to_ned_frd, rotation_to_quat
 
 from .hil_config import HomePoint, SensorParameters
 
