@@ -39,3 +39,13 @@ px4_sitl:
     connect_timeout_s: 60.0       # wait this long for each PX4 to connect
     answer_timeout_s: 2.0         # a PX4 that has not answered a HIL_SENSOR in this long is reported dead
     late_after_s: 0.05            # an answer slower than this counts as late (reported in the share of late steps)
+  # PX4 parameters that fpr-launch --px4 --px4-bin (and fpr-demo --px4) set on the instances it starts
+  # (as PX4_PARAM_<NAME>, which PX4's rcS applies before the airframe's defaults); with PX4 instances
+  # you start yourself, set them in each pxh> shell. The rotor geometry and thrust curve (CA_ROTOR*,
+  # THR_MDL_FAC) come from the rotor block, and COM_RC_IN_MODE is 4 (no RC) unless set here.
+  px4_parameters:
+    # Roll and pitch attitude gains at PX4's maximum: the robot's tracking error follows the drones'
+    # attitude lag (1 / gain); PX4's default 4 (main of August 2025) lags 0.25 s and gave up to 4 times
+    # the errors on mission_short (README, Flying PX4, step 8). MC_YAW_P 5 (default 2.8) changed nothing.
+    MC_ROLL_P: 12.0
+    MC_PITCH_P: 12.0

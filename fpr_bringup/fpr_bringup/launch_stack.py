@@ -139,7 +139,7 @@ class Monitor:
         self.step: int | None = None
         self.mission_state: str = ""
         self.mission_time: float = 0.0
-        self.first: tuple[float, float] | None = None  # (wall, sim) at the first status
+        self.first: tuple[float, float] | None = None  # (wall, sim) at the last status of the first step
         self.last: tuple[float, float] | None = None  # (wall, sim) at the latest status
         self.done_event = threading.Event()
         self.updated = threading.Event()
@@ -188,7 +188,7 @@ class Monitor:
         sim = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
         self.sim_time, self.step = sim, int(message.step)
         self.mission_state, self.mission_time = message.mission_state, float(message.mission_time)
-        if self.first is None:
+        if self.first is None or self.first[1] == sim:  # a held first step (PX4 booting) is not simulated time
             self.first = (now, sim)
         self.last = (now, sim)
         if message.mission_state == "done":

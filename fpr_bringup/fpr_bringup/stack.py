@@ -29,8 +29,9 @@ vehicle N listens on UDP 14540 + first + N - 1 for system id first + N (PX4's MA
 instance + 1) with `thrust_model: max_thrust`, `max_thrust_N` = 4 x `rotor.max_rotor_thrust`.
 With a PX4 binary (`px4_bin`) the three instances are processes of the stack too (`ProcessSpec`,
 labels `px4_<instance>`): airframe 10016_none_iris (the external-simulator airframe), the rotor
-geometry and thrust curve of px4_sitl.yaml as PX4_PARAM_* variables (PX4's rcS sets them before
-the airframe's defaults), no RC (COM_RC_IN_MODE 4), `-d -i <instance> -w <run dir>/px4-<instance>`.
+geometry and thrust curve of px4_sitl.yaml, no RC (COM_RC_IN_MODE 4) and the file's px4_parameters
+as PX4_PARAM_* variables (PX4's rcS sets them before the airframe's defaults),
+`-d -i <instance> -w <run dir>/px4-<instance>`.
 A node's label is its fully qualified ROS name without the leading slash; it is unique and is
 what the launch script prefixes each output line with.
 """
@@ -140,7 +141,7 @@ def px4_sitl_setup(px4_sitl_file: str | Path | None = None) -> Px4Setup:
                        # PX4's collective thrust is linear in force with THR_MDL_FAC = the model's thrust curve.
                        f"vehicle{drone}.thrust_model.model": "max_thrust",
                        f"vehicle{drone}.thrust_model.max_thrust_N": 4.0 * config.rotor.max_rotor_thrust})
-    px4 = {**px4_parameters(config.rotor), "COM_RC_IN_MODE": PX4_NO_RC}
+    px4 = {**px4_parameters(config.rotor), "COM_RC_IN_MODE": PX4_NO_RC, **dict(config.px4_parameters)}
     return Px4Setup(str(path), first, tuple(bridge.items()), tuple(px4.items()))
 
 

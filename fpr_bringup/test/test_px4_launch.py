@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+import types
 
 import numpy as np
 import pytest
@@ -84,6 +85,7 @@ def test_px4_instances_start_from_the_users_binary_with_the_external_simulator_a
         env = dict(spec.env)
         assert env["PX4_SYS_AUTOSTART"] == "10016" and env["PX4_SIM_MODEL"] == "none_iris"
         assert env["PX4_PARAM_COM_RC_IN_MODE"] == "4"
+        assert (env["PX4_PARAM_MC_ROLL_P"], env["PX4_PARAM_MC_PITCH_P"]) == ("12.0", "12.0")  # px4_parameters
         assert float(env["PX4_PARAM_THR_MDL_FAC"]) == 0.0
         signs = {0: (1, 1, 1), 1: (-1, -1, 1), 2: (1, -1, -1), 3: (-1, 1, -1)}  # front-right, rear-left, ...
         for rotor, (x, y, km) in signs.items():
@@ -222,3 +224,25 @@ def test_the_monitor_measures_the_attitude_disagreement_wrapped():
     assert monitor.px4_attitude_disagreement() == pytest.approx(0.03)
     monitor.px4_eta[2] = np.array([0.2, 0.1, math.pi - 0.01])
     assert monitor.px4_attitude_disagreement() == pytest.approx(0.2)
+
+
+def test_real_time_factors_start_after_the_held_first_step(monkeypatch):
+    from fpr_bringup.demo import recorded_real_time_factor
+    from fpr_bringup.launch_stack import Monitor
+
+    # step 0 held (published again) for 100 ms of wall clock while PX4 boots, then 1 ms steps 1 ms apart
+    steps = [0] * 5 + [1, 2, 3, 4]
+    received_ns = [k * 25_000_000 for k in range(5)] + [100_000_000 + k * 1_000_000 for k in range(1, 5)]
+    messages = {"/fpr/state_truth": [(0, types.SimpleNamespace(step=step)) for step in steps]}
+    assert recorded_real_time_factor(messages, received_ns, 1e-3) == pytest.approx(1.0)
+    assert np.isnan(recorded_real_time_factor({"/fpr/state_truth": messages["/fpr/state_truth"][:5]},
+                                              received_ns[:5], 1e-3))  # never left the first step
+
+    monitor = Monitor()
+    clock = iter([0.0, 5.0, 10.0, 10.5, 11.0])
+    monkeypatch.setattr("fpr_bringup.launch_stack.time", types.SimpleNamespace(monotonic=lambda: next(clock)))
+    for step in (0, 0, 0, 10, 20):  # a status every 10 steps of 1 ms; the first three while held
+        monitor._on_status(types.SimpleNamespace(
+            header=types.SimpleNamespace(stamp=types.SimpleNamespace(sec=0, nanosec=step * 1_000_000)),
+            step=step, mission_state="running", mission_time=step * 1e-3))
+    assert monitor.real_time_factor() == pytest.approx(0.02 / 1.0)

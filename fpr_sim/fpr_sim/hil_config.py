@@ -1,12 +1,16 @@
-"""The PX4-in-the-loop parameters (rotor, sensors, home point, link): the `px4_sitl` block of fpr_bringup/config/px4_sitl.yaml.
+"""The PX4-in-the-loop parameters (rotor, sensors, home point, link, PX4's own): the `px4_sitl` block of fpr_bringup/config/px4_sitl.yaml.
 
-Every key is required and checked (finite, in range); an unknown key is refused naming the closest
-known one, so a typo never falls back to a default. ROS-free: the simulator node, the launcher and
-the tests read the same file through `HilConfig.from_yaml`.
+Every key of rotor, sensors, home and link is required and checked (finite, in range); an unknown
+key is refused naming the closest known one, so a typo never falls back to a default. The optional
+`px4_parameters` block names PX4 parameters (NAME: number) that the launcher sets on the PX4
+instances it starts (fpr_bringup.stack); names are checked for PX4's form (upper case, at most 16
+characters), values for being finite numbers, and the rotor geometry is the rotor block's alone. ROS-free:
+the simulator node, the launcher and the tests read the same file through `HilConfig.from_yaml`.
 """
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -18,6 +22,9 @@ from fpr_control.parameters import ParameterError, flatten, refuse_unknown_keys
 __all__ = ["RotorParameters", "SensorParameters", "HomePoint", "LinkParameters", "HilConfig", "ParameterError"]
 
 BLOCK = "px4_sitl"
+PX4_PARAMETERS = "px4_parameters"
+_PX4_NAME = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
+_ROTOR_OWNED = re.compile(r"CA_ROTOR.*|THR_MDL_FAC")  # set from the rotor block (fpr_sim.rotor_model.px4_parameters)
 
 
 @dataclass(frozen=True)
@@ -103,13 +110,16 @@ class HilConfig:
     sensors: SensorParameters
     home: HomePoint
     link: LinkParameters
+    px4_parameters: tuple[tuple[str, float], ...] = ()  # PX4 parameter name -> value, in the file's order
 
     @classmethod
     def from_mapping(cls, block: Mapping[str, Any], source: str = BLOCK) -> "HilConfig":
         """From the contents of the `px4_sitl` block; ParameterError naming the key and what is accepted."""
-        flat = flatten(block) if isinstance(block, Mapping) else None
-        if flat is None:
+        if not isinstance(block, Mapping):
             raise ParameterError(f"{source}: the '{BLOCK}' block must be a mapping")
+        block = dict(block)
+        px4 = _px4_parameters(block.pop(PX4_PARAMETERS, {}), source)
+        flat = flatten(block)
         refuse_unknown_keys(flat, _RANGES, source)
         missing = sorted(set(_RANGES) - set(flat))
         if missing:
@@ -130,7 +140,7 @@ class HilConfig:
 
         sections = {section: kind(**{f.name: typed(f"{section}.{f.name}") for f in fields(kind)})
                     for section, kind in _SECTIONS.items()}
-        return cls(**sections)
+        return cls(**sections, px4_parameters=px4)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "HilConfig":
@@ -142,3 +152,23 @@ class HilConfig:
         if not isinstance(document, Mapping) or BLOCK not in document:
             raise ParameterError(f"{path}: no '{BLOCK}:' block")
         return cls.from_mapping(document[BLOCK], f"{path} ({BLOCK})")
+
+
+def _px4_parameters(block: Any, source: str) -> tuple[tuple[str, float], ...]:
+    """The checked `px4_parameters` block: ((NAME, value), ...)."""
+    if block is None:
+        return ()
+    if not isinstance(block, Mapping):
+        raise ParameterError(f"{source}: '{PX4_PARAMETERS}' must be a mapping of PX4 parameter names to numbers")
+    checked = []
+    for name, value in block.items():
+        if not isinstance(name, str) or not _PX4_NAME.fullmatch(name):
+            raise ParameterError(f"{source}: '{PX4_PARAMETERS}.{name}' is not a PX4 parameter name (upper case "
+                                 "letters, digits and '_', at most 16 characters)")
+        if _ROTOR_OWNED.fullmatch(name):
+            raise ParameterError(f"{source}: '{PX4_PARAMETERS}.{name}' is set from the rotor block; change the "
+                                 "rotor block instead")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f"{source}: '{PX4_PARAMETERS}.{name}' = {value!r}; expected a finite number")
+        checked.append((name, value))
+    return tuple(checked)

@@ -111,3 +111,21 @@ def test_px4_parameters_are_the_readme_geometry_of_the_iris_numbering():
     assert sorted(values) == sorted(expected)
     for name, value in expected.items():
         assert values[name] == pytest.approx(value, abs=5e-5), name
+
+
+def test_px4_parameters_block_is_read_and_a_bad_name_value_or_rotor_key_is_refused(tmp_path):
+    shipped = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+    assert dict(shipped.px4_parameters) == {"MC_ROLL_P": 12.0, "MC_PITCH_P": 12.0}
+    text = config_path("px4_sitl.yaml").read_text()
+    assert "    MC_PITCH_P: 12.0\n" in text
+    for line, message in [("    mc_pitch_p: 12.0\n", "not a PX4 parameter name"),
+                          ("    MC_PITCH_P_FAR_TOO_LONG: 12.0\n", "not a PX4 parameter name"),
+                          ("    MC_PITCH_P: fast\n", "MC_PITCH_P' = 'fast'; expected a finite number"),
+                          ("    MC_PITCH_P: .nan\n", "expected a finite number"),
+                          ("    CA_ROTOR0_PX: 0.2\n", "set from the rotor block")]:
+        (tmp_path / "bad.yaml").write_text(text.replace("    MC_PITCH_P: 12.0\n", line))
+        with pytest.raises(ParameterError, match=message):
+            HilConfig.from_yaml(tmp_path / "bad.yaml")
+    (tmp_path / "typo.yaml").write_text(text.replace("  px4_parameters:", "  px4_paramters:"))
+    with pytest.raises(ParameterError, match="unknown parameters.*'px4_paramters.MC_ROLL_P'"):
+        HilConfig.from_yaml(tmp_path / "typo.yaml")
