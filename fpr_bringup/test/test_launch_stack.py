@@ -158,12 +158,15 @@ def test_launch_file_is_built_from_the_stack_description():
     assert "def generate_launch_description" in source
 
 
+NEVER_CREATED = f"/tmp/fpr-never-created-{os.getpid()}"   # --record wants a new folder: one per test run
+
+
 @pytest.mark.parametrize("cli, arguments", [
     ([], {}),
     (["--mission", str(SHORT_MISSION), "--seed", "3", "--no-noise", "--free-running", "--max-steps", "50",
-      "--record", "/tmp/fpr-never-created", "--log-level", "warn"],
+      "--record", NEVER_CREATED, "--log-level", "warn"],
      {"mission": str(SHORT_MISSION), "seed": "3", "noise": "false", "lockstep": "false", "max_steps": "50",
-      "record": "/tmp/fpr-never-created", "log_level": "warn"}),
+      "record": NEVER_CREATED, "log_level": "warn"}),
 ])
 def test_launch_file_and_launch_script_start_the_same_nodes(monkeypatch, cli, arguments):
     from fpr_bringup.launch_stack import build_parser, options_from_args
