@@ -316,12 +316,14 @@ def test_a_second_simulator_is_refused_and_a_restarted_one_resumes_the_loop(ros_
             os.kill(simulator.pid, signal.SIGKILL)
             simulator.wait(timeout=10)
         spin_until(ros_node, lambda: False, 1.0)  # take what the killed simulator left in the queue
+        old_last = max(steps)
         steps.clear()
         restarted = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
-            # The controllers held steps above 200; the new simulator starts at 0, and the loop runs on.
+            # The controllers held steps above 200; the new simulator starts at 0, and the loop runs on. (Its
+            # first steps may go out before this probe's subscription matches it: seen, a restarted count.)
             assert spin_until(ros_node, lambda: steps and max(steps) > 300, 120), log.getvalue()[-2000:]
-            assert min(steps) == 0, steps[:5]
+            assert min(steps) < min(old_last, 300), (steps[:5], old_last)
         finally:
             stop(restarted)
         assert not stack.check(), stack.dead
