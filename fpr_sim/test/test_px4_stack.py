@@ -24,6 +24,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PARAMS = RobotParameters.from_yaml(config_path("params.yaml"))
 HOVER_OUTPUT = 0.5  # each fake PX4 holds 4 x 15 N x 0.5 = 30 N: the robot (7.3 kg, 71.6 N) climbs
 FLOWN_STEPS = 400
+SETTLED_STEP = 100  # the motors' lag (20 ms) settled: 5 time constants after the plant starts (held until
+#                     the three fake PX4s have answered once, which varies on a loaded machine)
 TIMEOUT_S = 600.0  # wall seconds for the stack to start (kernels load) and fly; generous on a loaded machine
 
 
@@ -62,10 +64,11 @@ class Listener:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("px4_stack_test", context=self.context)
-        self.truth: dict[int, np.ndarray] = {}
+        self.truth: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # step -> (q, q_dot)
         self.thrusts: dict[int, list[float]] = {1: [], 2: [], 3: []}
         self.node.create_subscription(RobotState, "/fpr/state_truth",
-                                      lambda m: self.truth.setdefault(int(m.step), np.array(m.q)), CONTROL_QOS)
+                                      lambda m: self.truth.setdefault(int(m.step), (np.array(m.q), np.array(m.q_dot))),
+                                      CONTROL_QOS)
         for index in (1, 2, 3):
             self.node.create_subscription(DroneCommand, f"/drone{index}/command",
                                           lambda m, i=index: self.thrusts[i].append(float(m.thrust)), CONTROL_QOS)
@@ -86,21 +89,13 @@ class Listener:
         self.thread.join(timeout=5.0)
 
 
-def vertical_lift(tilts_cos: np.ndarray, steps: int) -> float:
-    """Closed form of the climb: the robot as one rigid body of mass M, three thrusts of HOVER_OUTPUT x 60 N
-    reached through the motor lag from the first PX4 answer (step 4, when the plant starts), tilted by the
-    drones' start attitudes, gravity, no drag; z after `steps` steps of 1 ms (thrust held over each step)."""
+def vertical_lift(tilts_cos: np.ndarray, vertical_speed: float, duration: float) -> float:
+    """Closed form of the climb: the robot as one rigid body of mass M under three thrusts of HOVER_OUTPUT x
+    60 N (the motor lag long settled), tilted by the drones' attitudes, and gravity, no drag, from a vertical
+    speed: z gained over `duration` seconds."""
     mass = PARAMS.platform_mass + 3 * (PARAMS.leg_mass + PARAMS.drone_mass)
-    full = 4 * ROTOR.max_rotor_thrust * HOVER_OUTPUT
-    decay = math.exp(-PARAMS.dt / ROTOR.motor_time_constant)
-    z = v = 0.0
-    thrust = 0.0
-    for _ in range(steps):
-        thrust = full + (thrust - full) * decay  # the lag runs once before the step that uses it
-        a = thrust * float(np.sum(tilts_cos)) / mass - PARAMS.gravity
-        z += v * PARAMS.dt + 0.5 * a * PARAMS.dt ** 2
-        v += a * PARAMS.dt
-    return z
+    acceleration = 4 * ROTOR.max_rotor_thrust * HOVER_OUTPUT * float(np.sum(tilts_cos)) / mass - PARAMS.gravity
+    return vertical_speed * duration + 0.5 * acceleration * duration ** 2
 
 
 def body_z_vertical(eta: np.ndarray) -> float:
@@ -152,12 +147,12 @@ def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_name
     assert all(peer.error is None for peer in peers), [peer.error for peer in peers]
 
     # The plant flew on PX4's outputs: the closed-form climb of three 30 N thrusts, level and centred.
-    assert {0, FLOWN_STEPS} <= set(listener.truth), sorted(listener.truth)[:5]
-    start, end = listener.truth[0], listener.truth[FLOWN_STEPS]
-    tilts = np.array([body_z_vertical(start[9 + 3 * i:12 + 3 * i]) for i in range(3)])
-    climb = vertical_lift(tilts, FLOWN_STEPS - 4)
+    assert {0, SETTLED_STEP, FLOWN_STEPS} <= set(listener.truth), sorted(listener.truth)[:5]
+    (start, _), (settled, settled_rate), (end, _) = (listener.truth[k] for k in (0, SETTLED_STEP, FLOWN_STEPS))
+    tilts = np.array([body_z_vertical(settled[9 + 3 * i:12 + 3 * i]) for i in range(3)])
+    climb = vertical_lift(tilts, settled_rate[2], (FLOWN_STEPS - SETTLED_STEP) * PARAMS.dt)
     assert climb > 0.05
-    assert end[2] - start[2] == pytest.approx(climb, rel=0.1), (end[2] - start[2], climb)  # measured: 2.6 % below
+    assert end[2] - settled[2] == pytest.approx(climb, rel=0.02), (end[2] - settled[2], climb)  # measured: 0.5 %
     np.testing.assert_allclose(end[:2], start[:2], atol=0.02)  # three equal thrusts: no sideways drift
     np.testing.assert_allclose(end[9:18], start[9:18], atol=0.05)  # the fakes hold their attitude
 
