@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--lean-recording", action="store_true",
                         help="record only what the report needs plus status, /clock, poses and diagnostics "
                              "(default: every fpr topic but the markers, the recorder's list)")
-    add_px4_arguments(parser)
+    add_px4_arguments(parser, launcher=False)
     return parser
 
 

@@ -557,15 +557,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def add_px4_arguments(parser: argparse.ArgumentParser) -> None:
-    """--px4 and its options (fpr-launch and fpr-demo)."""
+def add_px4_arguments(parser: argparse.ArgumentParser, launcher: bool = True) -> None:
+    """--px4 and its options: fpr-launch's (launcher), or fpr-demo's (which always arms, and keeps the
+    instances' folders in its output folder)."""
     group = parser.add_argument_group("PX4 in the loop (README, Flying PX4, step 8)")
     group.add_argument("--px4", action="store_true",
                        help="three PX4 SITL autopilots fly the drones: px4_simulator instead of the simulator, and "
                             "the MAVLink bridge; without --px4-bin the three PX4 instances are started by you")
-    group.add_argument("--px4-arm", action="store_true",
-                       help="with --px4: once the PX4s accept them, switch all three to OFFBOARD and arm them "
-                            "(through /fpr/vehicle_command; the plant is held until all three are armed)")
+    if launcher:
+        group.add_argument("--px4-arm", action="store_true",
+                           help="with --px4: once the PX4s accept them, switch all three to OFFBOARD and arm them "
+                                "(through /fpr/vehicle_command; the plant is held until all three are armed)")
     group.add_argument("--px4-bin", type=cli_types.existing_file, default=None, metavar="PATH",
                        help="with --px4: start three instances of this PX4 SITL binary "
                             "(PX4-Autopilot/build/px4_sitl_default/bin/px4)")
@@ -573,8 +575,8 @@ def add_px4_arguments(parser: argparse.ArgumentParser) -> None:
                        help="with --px4: rotor, sensor and link parameters (default fpr_bringup/config/px4_sitl.yaml; "
                             "its link.base_port - 4560 is the first PX4 instance)")
     group.add_argument("--px4-run-dir", type=Path, default=None, metavar="DIR",
-                       help="with --px4-bin: the instances' working folders go here, px4-<instance> "
-                            "(default: a folder under the system's temporary folder)")
+                       help="with --px4-bin: the instances' working folders go here, px4-<instance> (default: "
+                            + ("a folder under the system's temporary folder)" if launcher else "<out>/px4)"))
     group.add_argument("--bridge-params", type=cli_types.existing_file, default=None, metavar="FILE",
                        help="with --px4: the MAVLink bridge's parameter file (default fpr_bringup/config/"
                             "mavlink_bridge.yaml; the vehicles' ports, system ids and thrust model are set from the "
