@@ -308,10 +308,10 @@ def test_a_second_simulator_is_refused_and_a_restarted_one_resumes_the_loop(ros_
     with stack:
         simulator = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
-            assert spin_until(ros_node, lambda: steps and max(steps) > 200, 120), log.getvalue()[-2000:]
+            assert spin_until(ros_node, lambda: steps and max(steps) > 1000, 120), log.getvalue()[-2000:]
             second = subprocess.run(command, capture_output=True, text=True, timeout=90)
             refused_in_one_line(second, "already publish", "/fpr/state", "one simulator per domain")
-            assert max(steps) > 200 and simulator.poll() is None
+            assert max(steps) > 1000 and simulator.poll() is None
         finally:
             os.kill(simulator.pid, signal.SIGKILL)
             simulator.wait(timeout=10)
@@ -320,10 +320,11 @@ def test_a_second_simulator_is_refused_and_a_restarted_one_resumes_the_loop(ros_
         steps.clear()
         restarted = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
-            # The controllers held steps above 200; the new simulator starts at 0, and the loop runs on. (Its
-            # first steps may go out before this probe's subscription matches it: seen, a restarted count.)
+            # The controllers held steps above 1000; the new simulator starts at 0, and the loop runs on. (Its
+            # first steps may go out before this probe's subscription matches it: what counts is a count below
+            # the old one.)
             assert spin_until(ros_node, lambda: steps and max(steps) > 300, 120), log.getvalue()[-2000:]
-            assert min(steps) < min(old_last, 300), (steps[:5], old_last)
+            assert min(steps) < old_last, (steps[:5], old_last)
         finally:
             stop(restarted)
         assert not stack.check(), stack.dead

@@ -158,8 +158,7 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
             for topic, message in make_messages(k).items():
                 publishers[topic].publish(message)
                 sent[topic].append(message)
-            if k % 20 == 0:
-                time.sleep(0.002)
+            time.sleep(0.001)   # about the stack's pace: bursts of 2,000 a second outrun KEEP_LAST(10) on a busy host
         time.sleep(1.5)
         wall_end = time.time_ns()
     finally:
