@@ -1,4 +1,4 @@
-"""The whole `fpr-launch --px4` stack as processes against three fake PX4s (HIL peers and MAVLink autopilots): PX4's motor outputs fly the plant, the bridge streams the controllers' setpoints to the right vehicles, a dead PX4 is named.
+"""The whole `fpr-launch --px4` stack, and `fpr-demo --px4`, as processes against three fake PX4s (HIL peers and MAVLink autopilots): PX4's motor outputs fly the plant, the bridge streams the controllers' setpoints to the right vehicles, a dead PX4 is named, the demo arms the PX4s and writes its report.
 
 Each fake PX4 is two peers, as a PX4 SITL instance is: a simulator-API peer (fake_px4_hil: TCP to
 px4_simulator, answers HIL_SENSOR with the motor outputs of a levelling loop around a fixed thrust)
@@ -175,3 +175,78 @@ def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_name
     label, _code = stack.failure
     assert label == "simulator"
     assert f"px4 instance 1 (TCP {4561 + first})" in stack.failure_message(), stack.failure_message()
+
+
+def connect_when_listening(port: int, deadline_s: float) -> FakePx4Hil:
+    """A disarmed fake PX4 HIL peer connected to px4_simulator's port, retried while the node is not listening yet."""
+    import time
+
+    deadline = time.monotonic() + deadline_s
+    while True:
+        peer = FakePx4Hil(port, hover_output=0.398, armed=False)  # the robot's hover: 23.9 N of 60 N per drone
+        peer.start()
+        peer.join(0.3)
+        if peer.is_alive():
+            return peer
+        if time.monotonic() > deadline:
+            raise AssertionError(f"px4_simulator never listened on TCP {port}: {peer.error!r}")
+        time.sleep(0.5)
+
+
+def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from fpr_bringup.px4_responder import ResponderProcess
+    from fpr_control.frames import bryant_to_quat_ned_frd
+    from fpr_control.trajectory import Mission
+    from fpr_sim.closed_loop import initial_coordinates
+
+    first = random.randint(100, 240)
+    sitl = tmp_path / "px4_sitl.yaml"
+    sitl.write_text(config_path("px4_sitl.yaml").read_text().replace("base_port: 4560", f"base_port: {4560 + first}"))
+    mission = config_path("mission_short.yaml")
+    q0, _ = initial_coordinates(PARAMS, Mission.from_yaml(mission))
+    # Each autopilot reports the attitude its drone starts with: the demo arms once the estimates agree.
+    responders = [ResponderProcess(
+        14540 + first + i, tmp_path / f"autopilot{i}.jsonl", system_id=first + i + 1, duration_s=TIMEOUT_S,
+        extra_args=("--quat-ned-frd", ",".join(f"{v:.9f}" for v in bryant_to_quat_ned_frd(q0[9 + 3 * i:12 + 3 * i]))))
+        .start() for i in range(3)]
+    out = tmp_path / "out"
+    demo = subprocess.Popen([sys.executable, "-m", "fpr_bringup.demo", "--px4", "--px4-sitl-file", str(sitl),
+                             "--mission", str(mission), "--duration", "0.3", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    peers = []
+    done = threading.Event()
+
+    def arm_as_the_autopilots_are_armed() -> None:  # one PX4: its HIL outputs arm with its MAVLink side
+        while not done.wait(0.05):
+            for peer, responder in zip(peers, responders):
+                peer.armed = peer.armed or any(c["command"] == 400 and c["result"] == 0
+                                               for c in responder.records("command"))
+
+    arming = threading.Thread(target=arm_as_the_autopilots_are_armed, daemon=True)
+    try:
+        peers += [connect_when_listening(4560 + first + i, TIMEOUT_S) for i in range(3)]
+        arming.start()
+        stdout, _ = demo.communicate(timeout=TIMEOUT_S)
+    finally:
+        done.set()
+        if demo.poll() is None:
+            demo.kill()
+        for peer in peers:
+            peer.stop()
+        for responder in responders:
+            responder.stop()
+    assert demo.returncode == 0, stdout[-3000:]
+    for responder in responders:  # OFFBOARD first, then armed: each autopilot saw both, in that order
+        commands = [(c["command"], c["result"]) for c in responder.records("command") if c["command"] in (176, 400)]
+        assert commands[-2:] == [(176, 0), (400, 0)], commands
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["duration_s"] == pytest.approx(0.3)
+    assert set(summary) >= {"mean_abs_error", "max_abs_error", "real_time_factor", "seed", "controller_parameters"}
+    assert summary["px4"]["px4_exchanges"] > 0 and summary["px4"]["px4_late_share"] >= 0.0
+    assert (out / "recording" / "metadata.yaml").is_file()
+    assert (out / "fig6_passive_coordinates.png").is_file() and (out / "tracking_errors.png").is_file()
+    assert "Table II" in stdout and "PX4 in the loop: late answers at" in stdout
