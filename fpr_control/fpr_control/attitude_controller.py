@@ -28,7 +28,7 @@ import numpy as np
 from .compiled import kernel, map_rows
 from .disturbance_observer import observe_disturbance_into
 from .drone_attitude import attitude_torque_into
-from .parameters import TUNABLE_KEYS, RobotParameters
+from .parameters import RobotParameters
 from .thrust_mapping import thrust_input_of
 
 
@@ -135,11 +135,7 @@ class AttitudeController:
         """Take new gains (`TUNABLE_KEYS`) from the next step on; returns the keys that changed.
 
         ValueError, changing nothing, if any other key differs. The observer's state is kept."""
-        changed = self.params.differences(params)
-        fixed = [name for name in changed if name not in TUNABLE_KEYS]
-        if fixed:
-            raise ValueError(f"{', '.join(fixed)} cannot change while the attitude controller runs; "
-                             f"tunable: {', '.join(TUNABLE_KEYS)}")
+        changed = self.params.tunable_differences(params, "the attitude controller")
         self.params = params
         self.gains[:] = _gains_of(params)
         return changed

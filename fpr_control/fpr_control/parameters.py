@@ -235,6 +235,15 @@ class RobotParameters:
         mine, theirs = self.to_flat(), other.to_flat()
         return [name for name in PARAMETER_SCHEMA if mine[name] != theirs[name]]
 
+    def tunable_differences(self, other: "RobotParameters", who: str) -> list[str]:
+        """`differences`, or ValueError naming those that may not change while `who` runs (not TUNABLE_KEYS)."""
+        changed = self.differences(other)
+        fixed = [name for name in changed if not PARAMETER_SCHEMA[name].tunable]
+        if fixed:
+            raise ValueError(f"{', '.join(fixed)} cannot change while {who} runs; "
+                             f"tunable: {', '.join(TUNABLE_KEYS)}")
+        return changed
+
     # --- loading -----------------------------------------------------------------------------
     def to_flat(self) -> dict[str, Any]:
         """Dotted ROS parameter names -> values (lists for vectors), as the YAML holds them."""

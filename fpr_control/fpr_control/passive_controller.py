@@ -43,7 +43,7 @@ import numpy as np
 from .compiled import kernel, matvec_into
 from .disturbance_observer import observe_disturbance_into
 from .kinematics import leg_directions, singularity_measure_of
-from .parameters import TUNABLE_KEYS, RobotParameters
+from .parameters import RobotParameters
 from .pinocchio_bridge import contiguous
 from .reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from .rotations import rotation_into
@@ -340,11 +340,7 @@ class PassiveController:
 
         ValueError, changing nothing, if any other key differs: the model and its tables are built once.
         The filters' and the observer's states are kept (a gain change is not a restart)."""
-        changed = self.params.differences(params)
-        fixed = [name for name in changed if name not in TUNABLE_KEYS]
-        if fixed:
-            raise ValueError(f"{', '.join(fixed)} cannot change while the passive controller runs; "
-                             f"tunable: {', '.join(TUNABLE_KEYS)}")
+        changed = self.params.tunable_differences(params, "the passive controller")
         self.params = params
         self._settings[:] = _settings_of(params)   # in place: a compiled loop holding the array sees it
         return changed
