@@ -108,9 +108,12 @@ class PassiveControllerNode(Node):
             self.diagnostics.reject("robot state", ValueError(self.states.explain(verdict, message.step)))
             return
         if verdict is Verdict.REPEAT:
-            # Re-sent by the simulator after a timeout: a setpoint may have been lost; send the same again.
+            # Re-sent by the simulator after a timeout (or held while PX4 boots): a setpoint may have been lost,
+            # or a recorder matched late; send the same again, the reference of that step too.
             for publisher, setpoint in zip(self.setpoint_publishers, self._setpoints):
                 publisher.publish(setpoint)
+            if self._reference.step == message.step:
+                self.reference_publisher.publish(self._reference)
             return
         if verdict is Verdict.RESYNC:
             self.resynchronise(message.step, q)
