@@ -56,8 +56,10 @@ def test_every_key_has_one_row_with_its_default_and_flags(generator):
     # the unit, not a later remark in parentheses ("(the paper's controller)")
     ("control.observer_gain", "1/s"),
 ])
-def test_the_unit_is_read_from_the_description(generator, name, unit):
-    assert _rows(generator.render())[name][3] == unit
+def test_the_unit_column(generator, name, unit):
+    # A `unit` field in the schema, should it come, wins over the description's parentheses.
+    expected = getattr(PARAMETER_SCHEMA[name], "unit", None) or unit
+    assert _rows(generator.render())[name][3] == expected
 
 
 def test_main_prints_the_page(generator, capsys):
