@@ -26,9 +26,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- rosbags writes the recordings (rosdep/python.yaml: pip package rosbags) -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>rosidl_parser</test_depend>
+  <test_depend>visualization_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

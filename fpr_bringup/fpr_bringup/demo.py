@@ -7,14 +7,14 @@
    the real-time factor (simulated seconds per wall second since the first status).
 3. Stops when the controller reports mission_state 'done' (or at `--duration` seconds of
    simulated time), then shuts the stack down (the recorder last); the recorder closes
-   `<out>/recording/`, every fpr topic but the markers as an MCAP file in rosbag2 layout
-   (Foxglove, PlotJuggler, `ros2 bag play`).
+   `<out>/recording/`, every fpr topic (the markers included) as a rosbag2 recording in MCAP
+   storage, on the simulation clock (Foxglove, PlotJuggler, `ros2 bag play`).
 4. From the recording builds the run record (one row per control step, joined by the `step`
    field: ground truth from /fpr/state_truth, q_p^d from /fpr/reference, eta_i^d, u1 and tau from
    /droneN/command), and writes, as `fpr-paper-sim` does, `<out>/summary.json` (same keys), the
    plots of Figs. 6-8, and prints the error table against Table II. real_time_factor = simulated
    duration / wall duration between the first and the last recorded ground-truth state (their
-   reception times, the recording's publish times).
+   reception times, which the recorder keeps on its wall-clock channel).
 
 With `--px4` (README, Flying PX4, step 8) three PX4 SITL autopilots fly the drones: px4_simulator
 replaces the simulator, the MAVLink bridge streams the setpoints, and the three PX4 instances are
@@ -66,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-plots", action="store_true", help="write summary.json without the figures")
     parser.add_argument("--lean-recording", action="store_true",
                         help="record only what the report needs plus status, /clock, poses and diagnostics "
-                             "(default: every fpr topic but the markers, the recorder's list)")
+                             "(default: every fpr topic, the markers included: the recorder's list)")
     add_px4_arguments(parser, launcher=False)
     return parser
 
@@ -122,7 +122,7 @@ def recorded_real_time_factor(messages: dict, wall_times_ns: list[int], dt: floa
     """Simulated seconds per wall second, between the last recorded ground-truth state of the first step (with
     PX4 in the loop that step is held, and published again, while the PX4s boot and arm) and the last one.
 
-    wall_times_ns: when the recorder received each of those states (`recorder_node.publish_times`),
+    wall_times_ns: when the recorder received each of those states (`recorder_node.reception_times`),
     in the same order; the log times are simulated time."""
     states = messages.get("/fpr/state_truth", [])
     if len(states) < 2 or len(wall_times_ns) != len(states):
@@ -284,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{report_codes.get('recorder')}); see {log_path}", file=sys.stderr)
         return 1
 
-    from .recorder_node import publish_times, read_metadata, read_recording
+    from .recorder_node import read_metadata, read_recording, reception_times
 
     started = time.monotonic()
     messages = read_recording(recording, RECORDED_TOPICS + (("/diagnostics",) if args.px4 else ()))
@@ -302,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: incomplete recording: {problem}", file=sys.stderr)
         if len(steps) < 2:
             return 1
-    real_time_factor = recorded_real_time_factor(messages, publish_times(recording, "/fpr/state_truth"), params.dt)
+    real_time_factor = recorded_real_time_factor(messages, reception_times(recording), params.dt)
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     if args.px4:
         summary["px4"] = px4_summary(messages)

@@ -15,7 +15,8 @@ pytestmark = pytest.mark.ros
 N_MESSAGES = 300
 TOPICS = {"/fpr/state_truth": "fpr_msgs/msg/RobotState", "/fpr/reference": "fpr_msgs/msg/PassiveReference",
           "/fpr/controller_status": "fpr_msgs/msg/ControllerStatus", "/drone2/command": "fpr_msgs/msg/DroneCommand",
-          "/clock": "rosgraph_msgs/msg/Clock"}
+          "/clock": "rosgraph_msgs/msg/Clock", "/fpr/markers": "visualization_msgs/msg/MarkerArray"}
+UNSTAMPED = ("/fpr/markers",)  # logged at the latest simulation time the recorder saw
 
 
 def recorder_executable() -> str:
@@ -29,6 +30,7 @@ def make_messages(k: int) -> dict:
     from builtin_interfaces.msg import Time
     from fpr_msgs.msg import ControllerStatus, DroneCommand, PassiveReference, RobotState
     from rosgraph_msgs.msg import Clock
+    from visualization_msgs.msg import Marker, MarkerArray
 
     stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
     state = RobotState(step=k, q=[k + 0.01 * i for i in range(18)], q_dot=[-k - 0.5 * i for i in range(18)])
@@ -44,8 +46,10 @@ def make_messages(k: int) -> dict:
                            eta_dot_desired=[k, 0.0, -k], saturated=bool(k % 3 == 0))
     command.header.stamp, command.header.frame_id = stamp, "drone2"
     command.torque.x, command.torque.y, command.torque.z = 1e-3 * k, -2e-3 * k, 0.25
+    marker = Marker(ns="platform", id=k, type=Marker.SPHERE)
+    marker.header.frame_id, marker.pose.position.z = "world", 0.5 + 1e-3 * k
     return {"/fpr/state_truth": state, "/fpr/reference": reference, "/fpr/controller_status": status,
-            "/drone2/command": command, "/clock": Clock(clock=stamp)}
+            "/drone2/command": command, "/clock": Clock(clock=stamp), "/fpr/markers": MarkerArray(markers=[marker])}
 
 
 def assert_same(original, decoded, path: str = "") -> None:
@@ -54,6 +58,10 @@ def assert_same(original, decoded, path: str = "") -> None:
         value, other = getattr(original, field), getattr(decoded, field)
         if hasattr(value, "get_fields_and_field_types"):
             assert_same(value, other, f"{path}{field}.")
+        elif isinstance(value, list) and value and hasattr(value[0], "get_fields_and_field_types"):
+            assert len(other) == len(value), f"{path}{field} length"
+            for index, (item, decoded_item) in enumerate(zip(value, other)):
+                assert_same(item, decoded_item, f"{path}{field}[{index}].")
         elif isinstance(value, (str, bool, int, float)):
             assert other == value, f"{path}{field}: {other!r} != {value!r}"
         else:  # arrays (numpy or list)
@@ -63,43 +71,117 @@ def assert_same(original, decoded, path: str = "") -> None:
 
 # ---------------------------------------------------------------------- in-process (no nodes)
 def test_schema_text_holds_every_dependency_in_ros2msg_layout():
-    from fpr_bringup.recorder_node import KNOWN_TYPES, SEPARATOR, message_definition
+    from fpr_bringup.recorder_node import DEFAULT_TOPICS, MessageTypes
     from mcap_ros2._dynamic import generate_dynamic
 
-    text = message_definition("fpr_msgs/msg/DroneCommand")
-    assert text.startswith("# Input of one drone")
+    types = MessageTypes()
+    text, _ = types.store.generate_msgdef(types.ensure("fpr_msgs/DroneCommand"), ros_version=2)
     for dependency in ("std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Vector3"):
-        assert f"{SEPARATOR}\nMSG: {dependency}\n" in text
+        assert f"{'=' * 80}\nMSG: {dependency}\n" in text
     assert text.count("MSG: ") == 3
-    for type_name in set(KNOWN_TYPES.values()):
-        assert type_name in generate_dynamic(type_name, message_definition(type_name)), type_name
+    for type_name in set(DEFAULT_TOPICS.values()):
+        definition, _ = types.store.generate_msgdef(types.ensure(type_name), ros_version=2)
+        assert type_name in generate_dynamic(type_name, definition), type_name
+
+
+@pytest.mark.parametrize("type_name", ["fpr_msgs/msg/RobotState", "fpr_msgs/msg/DroneCommand",
+                                       "fpr_msgs/msg/ControllerStatus", "visualization_msgs/msg/MarkerArray"])
+def test_type_hash_is_the_one_rosidl_computed(type_name):
+    """rosbags' RIHS01 of a type registered from its .msg text = the hash rosidl wrote beside it at build time."""
+    import json
+
+    from fpr_bringup.recorder_node import MessageTypes, msg_file
+
+    hashes = {entry["type_name"]: entry["hash_string"]
+              for entry in json.loads(msg_file(type_name).with_suffix(".json").read_text())["type_hashes"]}
+    types = MessageTypes()
+    assert types.store.hash_rihs01(types.ensure(type_name)) == hashes[type_name]
+
+
+def test_stamp_reader_reads_a_header_or_a_time_first_and_nothing_else():
+    from builtin_interfaces.msg import Time
+    from fpr_msgs.msg import RobotState
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from visualization_msgs.msg import MarkerArray
+
+    from fpr_bringup.recorder_node import MessageTypes
+
+    types = MessageTypes()
+    state = RobotState(step=4)
+    state.header.stamp = Time(sec=3, nanosec=250)
+    assert types.stamp_reader("fpr_msgs/msg/RobotState")(serialize_message(state)) == 3_000_000_250
+    assert types.stamp_reader("rosgraph_msgs/msg/Clock")(serialize_message(Clock(clock=Time(sec=7)))) == 7 * 10**9
+    assert types.stamp_reader("visualization_msgs/msg/MarkerArray") is None
+    assert serialize_message(MarkerArray())  # (the type exists: None above is not a failed look-up)
+
+
+@pytest.mark.parametrize("bad, named", [("fpr_msgs/msg/NoSuchType", "NoSuchType.msg missing"),
+                                        ("no_such_package/msg/X", "message package 'no_such_package' not found"),
+                                        ("RobotState", "not a message type name")])
+def test_an_unknown_type_is_refused_by_name(bad, named):
+    from fpr_bringup.recorder_node import MessageTypes, RecorderError
+
+    with pytest.raises(RecorderError, match=named):
+        MessageTypes().ensure(bad)
 
 
 def test_bag_writer_round_trip_and_metadata(tmp_path):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
 
-    from fpr_bringup.recorder_node import BagWriter, read_metadata, read_recording
+    from fpr_bringup.recorder_node import BagWriter, RecorderError, read_metadata, read_recording
 
     bag = BagWriter(tmp_path / "bag")
     for topic, type_name in TOPICS.items():
-        bag.add_topic(topic, type_name)
+        bag.add_topic(topic, type_name, [QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT)])
+    bag.add_topic("/never", "geometry_msgs/PoseStamped")  # no message: listed with count 0
     sent = []
     for k in range(20):
         for topic, message in make_messages(k).items():
-            bag.write(topic, serialize_message(message), log_time=1_000 + k, publish_time=k)
+            bag.write(topic, serialize_message(message), log_time=1_000 + k)
             sent.append((topic, message))
     bag.close()
-    assert sorted(p.name for p in (tmp_path / "bag").iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+    assert sorted(p.name for p in (tmp_path / "bag").iterdir()) == ["bag.mcap", "metadata.yaml"]
     received = read_recording(tmp_path / "bag")
     assert {topic: len(v) for topic, v in received.items()} == {topic: 20 for topic in TOPICS}
     for topic in TOPICS:
         originals = [m for t, m in sent if t == topic]
-        for original, (log_time, decoded) in zip(originals, received[topic]):
+        for k, (original, (log_time, decoded)) in enumerate(zip(originals, received[topic])):
             assert_same(original, decoded)
+            assert log_time == 1_000 + k
     metadata = read_metadata(tmp_path / "bag")
     assert metadata["message_count"] == 20 * len(TOPICS) and metadata["storage_identifier"] == "mcap"
-    with pytest.raises(Exception, match="not empty"):
+    assert metadata["version"] == 8 and metadata["relative_file_paths"] == ["bag.mcap"]
+    assert metadata["starting_time"]["nanoseconds_since_epoch"] == 1_000
+    assert metadata["duration"]["nanoseconds"] == 19
+    listed = {t["topic_metadata"]["name"]: t for t in metadata["topics_with_message_count"]}
+    assert listed["/never"]["message_count"] == 0 and listed["/never"]["topic_metadata"]["offered_qos_profiles"] == ""
+    qos = yaml.safe_load(listed["/fpr/reference"]["topic_metadata"]["offered_qos_profiles"])
+    assert (qos[0]["depth"], qos[0]["reliability"]) == (7, 2)   # as offered: BEST_EFFORT is rmw's 2
+    with pytest.raises(RecorderError, match="not empty"):
         BagWriter(tmp_path / "bag")
+    with pytest.raises(RecorderError, match="compression 'lz4' unknown"):
+        BagWriter(tmp_path / "other", compression="lz4")
+    assert not (tmp_path / "other").exists()
+    BagWriter(tmp_path / "bag", overwrite=True).close()
+    assert read_metadata(tmp_path / "bag")["message_count"] == 0
+
+
+def test_the_default_topics_are_every_fpr_topic_with_the_markers():
+    from fpr_control import ros_interface as ri
+
+    from fpr_bringup.recorder_node import DEFAULT_TOPICS, RecorderError, WALL_CLOCK_TOPIC, parse_topics
+
+    fpr_topics = {ri.STATE_TOPIC, ri.TRUTH_TOPIC, ri.REFERENCE_TOPIC, ri.STATUS_TOPIC, ri.PLATFORM_POSE_TOPIC,
+                  ri.MARKERS_TOPIC, ri.DIAGNOSTICS_TOPIC, "/clock",
+                  *(ri.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose"))}
+    assert set(DEFAULT_TOPICS) == fpr_topics
+    assert DEFAULT_TOPICS["/fpr/markers"] == "visualization_msgs/msg/MarkerArray"
+    assert parse_topics(["fpr/markers", "/x:std_msgs/msg/String"]) == {
+        "/fpr/markers": "visualization_msgs/msg/MarkerArray", "/x": "std_msgs/msg/String"}
+    with pytest.raises(RecorderError, match="the recorder's own channel"):
+        parse_topics([WALL_CLOCK_TOPIC])
 
 
 # ---------------------------------------------------------------------- a live recorder node
@@ -138,7 +220,7 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     from fpr_control.ros_interface import CONTROL_QOS
     from mcap.reader import make_reader
 
-    from fpr_bringup.recorder_node import publish_times, read_metadata, read_recording
+    from fpr_bringup.recorder_node import WALL_CLOCK_TOPIC, read_metadata, read_recording, reception_times
 
     folder = tmp_path / "recording"
     recorder = start_recorder(folder, TOPICS)
@@ -167,17 +249,19 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     assert code == 0, output
 
     metadata = read_metadata(folder)
-    assert metadata["version"] >= 8 and metadata["storage_identifier"] == "mcap"
-    assert metadata["relative_file_paths"] == ["recording_0.mcap"]
+    assert metadata["version"] == 8 and metadata["storage_identifier"] == "mcap"
+    assert metadata["relative_file_paths"] == ["recording.mcap"]
+    recorded = {**TOPICS, WALL_CLOCK_TOPIC: "rosgraph_msgs/msg/Clock"}  # the truth's reception times besides
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in metadata["topics_with_message_count"]}
-    assert counts == {topic: N_MESSAGES for topic in TOPICS}
+    assert counts == {topic: N_MESSAGES for topic in recorded}
     types_ = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in metadata["topics_with_message_count"]}
-    assert types_ == TOPICS
+    assert types_ == recorded
     for entry in metadata["topics_with_message_count"]:
         assert entry["topic_metadata"]["serialization_format"] == "cdr"
         assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
-        assert yaml.safe_load(entry["topic_metadata"]["offered_qos_profiles"])[0]["reliability"] == 1
-    assert metadata["message_count"] == N_MESSAGES * len(TOPICS)
+        if entry["topic_metadata"]["name"] != WALL_CLOCK_TOPIC:   # written by the recorder: no publisher
+            assert yaml.safe_load(entry["topic_metadata"]["offered_qos_profiles"])[0]["reliability"] == 1
+    assert metadata["message_count"] == N_MESSAGES * len(recorded)
     assert metadata["files"][0]["message_count"] == metadata["message_count"]
 
     received = read_recording(folder)
@@ -185,19 +269,24 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
         assert len(received[topic]) == N_MESSAGES, topic
         for k, (original, (log_time, decoded)) in enumerate(zip(sent[topic], received[topic])):
             assert_same(original, decoded, f"{topic}: ")
-            assert log_time == k * 1_000_000   # the k-th message has stamp k ms: simulation time
-        assert all(wall_start <= t <= wall_end for t in publish_times(folder, topic))   # the reception times
+            if topic not in UNSTAMPED:
+                assert log_time == k * 1_000_000   # the k-th message has stamp k ms: simulation time
+    for topic in UNSTAMPED:   # the latest stamp seen: a simulation time, never the wall clock
+        log_times = [log_time for log_time, _message in received[topic]]
+        assert set(log_times) <= {k * 1_000_000 for k in range(N_MESSAGES)}, topic
+        assert log_times[-1] >= (N_MESSAGES - 2) * 1_000_000, topic
+    arrivals = reception_times(folder)
+    assert len(arrivals) == N_MESSAGES and arrivals == sorted(arrivals)   # one per state, arriving in step order
+    assert wall_start <= arrivals[0] and arrivals[-1] <= wall_end
+    assert [t for t, _m in received[WALL_CLOCK_TOPIC]] == [t for t, _m in received["/fpr/state_truth"]]
     assert metadata["starting_time"]["nanoseconds_since_epoch"] == 0
     assert metadata["duration"]["nanoseconds"] == (N_MESSAGES - 1) * 1_000_000
 
-    with open(folder / "recording_0.mcap", "rb") as stream:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        assert summary is not None and summary.statistics.message_count == metadata["message_count"]
-        assert {s.name: s.encoding for s in summary.schemas.values()} == {t: "ros2msg" for t in TOPICS.values()}
-        assert all(c.message_encoding == "cdr" for c in summary.channels.values())
-        for _schema, channel, message in reader.iter_messages(topics=["/fpr/state_truth", "/clock"]):
-            assert message.log_time == (message.sequence - 1) * 1_000_000  # header stamp, not the receive time
+    with open(folder / "recording.mcap", "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics.message_count == metadata["message_count"]
+    assert {s.name: s.encoding for s in summary.schemas.values()} == {t: "ros2msg" for t in recorded.values()}
+    assert {c.topic: c.message_encoding for c in summary.channels.values()} == {t: "cdr" for t in recorded}
 
 
 def wait_for(condition, recorder: subprocess.Popen | None, what: str, timeout: float = 30.0) -> float:
@@ -221,7 +310,7 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
     from fpr_control.ros_interface import CONTROL_QOS
     from fpr_msgs.msg import PassiveReference, RobotState
 
-    from fpr_bringup.recorder_node import GATE_SETTLE_S, read_metadata
+    from fpr_bringup.recorder_node import GATE_SETTLE_S, WALL_CLOCK_TOPIC, read_metadata
 
     node = rclpy.create_node("recorder_gate_test", context=ros_context)
     patient = start_recorder(tmp_path / "patient", ("/fpr/state_truth", "/fpr/reference"),
@@ -239,7 +328,7 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
         code, output = stop(patient)
     assert code == 0 and "no publisher matched" not in output, output
     assert {t["topic_metadata"]["name"] for t in read_metadata(tmp_path / "patient")["topics_with_message_count"]} \
-        == {"/fpr/state_truth", "/fpr/reference"}
+        == {"/fpr/state_truth", "/fpr/reference", WALL_CLOCK_TOPIC}
 
     wait_for(lambda: truth.get_subscription_count() == 0, None, "the patient recorder's truth reader to go")
     hasty = start_recorder(tmp_path / "hasty", ("/fpr/state_truth", "/drone1/command"), "-p", "match_timeout_s:=0.5")
