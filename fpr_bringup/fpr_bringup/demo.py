@@ -1,8 +1,9 @@
 """`fpr-demo` (`make demo`): the paper's section V run on the full multi-process ROS 2 stack, recorded, then reported.
 
 1. Starts the stack (simulator in lockstep, passive controller, three attitude controllers, the
-   recorder) with the shipped params.yaml and mission_paper.yaml, noise and drag on
-   (`fpr_bringup.launch_stack.Stack`); the nodes' output goes to `<out>/launch.log`.
+   recorder) with the shipped params.yaml and mission_paper.yaml, noise and drag on unless
+   `--no-noise` / `--no-drag` (`fpr_bringup.launch_stack.Stack`); `--use-sim-time` and
+   `--log-level` as for fpr-launch; the nodes' output goes to `<out>/launch.log`.
 2. Shows progress on one line, twice a second: simulated time (from /fpr/controller_status) and
    the real-time factor (simulated seconds per wall second since the first status).
 3. Stops when the controller reports mission_state 'done' (or at `--duration` seconds of
@@ -12,7 +13,8 @@
 4. From the recording builds the run record (one row per control step, joined by the `step`
    field: ground truth from /fpr/state_truth, q_p^d from /fpr/reference, eta_i^d, u1 and tau from
    /droneN/command), and writes, as `fpr-paper-sim` does, `<out>/summary.json` (same keys), the
-   plots of Figs. 6-8, and prints the error table against Table II. real_time_factor = simulated
+   plots of Figs. 6-8, and prints the error table against Table II; summary.json's `stack_options`
+   records noise, drag, use_sim_time and log_level. real_time_factor = simulated
    duration / wall duration between the first and the last recorded ground-truth state (their
    reception times, which the recorder keeps on its wall-clock channel).
 
@@ -61,6 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
                              "drag, noise) where it differs from the controllers' model; the simulator only")
     parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results"),
                         help="output folder (default results/)")
+    # the same four options as fpr-launch's (launch_stack.build_parser; test_demo_cli holds them equal)
+    parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
+    parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
+    parser.add_argument("--use-sim-time", action="store_true", help="controllers and recorder follow /clock")
+    parser.add_argument("--log-level", default="", help="ROS log level of every node (e.g. warn)")
     parser.add_argument("--no-record", action="store_true",
                         help="run without the recorder (progress and real-time factor only, no report)")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json without the figures")
@@ -69,6 +76,21 @@ def build_parser() -> argparse.ArgumentParser:
                              "(default: every fpr topic, the markers included: the recorder's list)")
     add_px4_arguments(parser, launcher=False)
     return parser
+
+
+def stack_options(args: argparse.Namespace, recording: Path, px4: dict) -> StackOptions:
+    """The stack fpr-demo starts: lockstep, watched, recording to `recording` unless --no-record."""
+    return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
+                        noise=not args.no_noise, drag=not args.no_drag, lockstep=True,
+                        record="" if args.no_record else str(recording),
+                        record_topics=() if args.no_record else record_topics(args.lean_recording),
+                        use_sim_time=args.use_sim_time, log_level=args.log_level, monitored=True, **px4)
+
+
+def run_options(options: StackOptions) -> dict:
+    """summary.json's `stack_options`: what changes a run's physics or its nodes beyond the parameter files."""
+    return {"noise": options.noise, "drag": options.drag, "use_sim_time": options.use_sim_time,
+            "log_level": options.log_level}
 
 
 def record_topics(lean: bool) -> tuple[str, ...]:
@@ -199,10 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return 2
     limit = args.duration if args.duration is not None else mission.duration
-    options = StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed, noise=True, drag=True, lockstep=True,
-                           record="" if args.no_record else str(recording),
-                           record_topics=() if args.no_record else record_topics(args.lean_recording), monitored=True,
-                           **px4)
+    options = stack_options(args, recording, px4)
     try:
         nodes = options.nodes(args.params) + options.processes()
     except (FileNotFoundError, ValueError) as error:  # a bad PX4 SITL file or binary
@@ -210,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     log_path = out / "launch.log"
     print(f"fpr-demo: section V run on the ROS 2 stack ({len(nodes)} processes, lockstep at "
-          f"{params.control_rate_hz:g} Hz, noise and drag on, seed {args.seed}"
+          f"{params.control_rate_hz:g} Hz, noise {'on' if options.noise else 'off'}, drag "
+          f"{'on' if options.drag else 'off'}, seed {args.seed}"
           + (", three PX4 SITL autopilots in the loop" if args.px4 else "") + f"), {limit:g} s simulated; "
           f"node output in {log_path}")
 
@@ -304,6 +324,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     real_time_factor = recorded_real_time_factor(messages, reception_times(recording), params.dt)
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
+    summary["stack_options"] = run_options(options)
     if args.px4:
         summary["px4"] = px4_summary(messages)
         print(f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "

@@ -1,0 +1,81 @@
+"""fpr-demo speaks fpr-launch's vocabulary: --no-noise, --no-drag, --use-sim-time, --log-level reach the stack and summary.json."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+SHARED = ("--no-noise", "--no-drag", "--use-sim-time", "--log-level")
+
+
+def actions(parser) -> dict:
+    return {option: action for action in parser._actions for option in action.option_strings}
+
+
+def test_the_four_options_are_defined_as_fpr_launch_defines_them():
+    from fpr_bringup import demo, launch_stack
+
+    ours, theirs = actions(demo.build_parser()), actions(launch_stack.build_parser())
+    for option in SHARED:
+        mine, reference = ours[option], theirs[option]
+        assert (type(mine), mine.dest, mine.default, mine.help, mine.nargs) == \
+            (type(reference), reference.dest, reference.default, reference.help, reference.nargs), option
+
+
+def test_help_documents_them(capsys):
+    from fpr_bringup.demo import build_parser
+
+    with pytest.raises(SystemExit) as stopped:
+        build_parser().parse_args(["--help"])
+    assert stopped.value.code == 0
+    text = capsys.readouterr().out
+    for option in SHARED:
+        assert option in text, option
+    assert "perfect measurements" in text and "ROS log level of every node" in text
+
+
+def options_for(argv: list[str], tmp_path: Path):
+    from fpr_bringup.demo import build_parser, stack_options
+    from fpr_bringup.launch_stack import px4_options
+
+    args = build_parser().parse_args(argv + ["--out", str(tmp_path)])
+    return stack_options(args, tmp_path / "recording", px4_options(args))
+
+
+def test_they_reach_the_stack_options_and_its_nodes(tmp_path):
+    from fpr_bringup.demo import run_options
+
+    options = options_for(["--no-noise", "--no-drag", "--use-sim-time", "--log-level", "warn", "--seed", "3"],
+                          tmp_path)
+    assert (options.noise, options.drag, options.use_sim_time, options.log_level) == (False, False, True, "warn")
+    assert (options.lockstep, options.monitored, options.seed) == (True, True, 3)
+    assert options.record == str(tmp_path / "recording")
+    assert run_options(options) == {"noise": False, "drag": False, "use_sim_time": True, "log_level": "warn"}
+    nodes = {node.label: node for node in options.nodes("/tmp/p.yaml")}
+    assert nodes["simulator"].parameter_dict["disturbance.noise_amplitude"] == 0.0
+    assert nodes["simulator"].parameter_dict["disturbance.drag"] == [0.0, 0.0, 0.0]
+    assert nodes["recorder"].parameter_dict["use_sim_time"] is True
+    assert nodes["passive_controller"].parameter_dict["use_sim_time"] is True
+    assert all(node.ros_arguments == ("--log-level", "warn") for node in nodes.values())
+
+
+def test_without_them_the_demo_runs_the_paper_scenario(tmp_path):
+    from fpr_bringup.demo import run_options
+
+    options = options_for([], tmp_path)
+    assert run_options(options) == {"noise": True, "drag": True, "use_sim_time": False, "log_level": ""}
+    nodes = {node.label: node for node in options.nodes("/tmp/p.yaml")}
+    assert "disturbance.noise_amplitude" not in nodes["simulator"].parameter_dict   # the parameter file's noise
+    assert "use_sim_time" not in nodes["recorder"].parameter_dict
+    assert all(node.ros_arguments == () for node in nodes.values())
+    assert options_for(["--no-record"], tmp_path).record == ""
+
+
+def test_a_log_level_needs_its_value(capsys):
+    from fpr_bringup.demo import build_parser
+
+    with pytest.raises(SystemExit) as stopped:
+        build_parser().parse_args(["--log-level"])
+    assert stopped.value.code == 2 and "--log-level" in capsys.readouterr().err
