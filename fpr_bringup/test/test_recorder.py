@@ -150,6 +150,13 @@ def test_bag_writer_round_trip_and_metadata(tmp_path):
         for k, (original, (log_time, decoded)) in enumerate(zip(originals, received[topic])):
             assert_same(original, decoded)
             assert log_time == 1_000 + k
+    from rosbags.highlevel import AnyReader   # a rosbag2 reader, decoding with the bag's own definitions
+
+    with AnyReader([tmp_path / "bag"]) as reader:
+        states = [reader.deserialize(data, connection.msgtype) for connection, _t, data
+                  in reader.messages([c for c in reader.connections if c.topic == "/fpr/state_truth"])]
+    assert [int(state.step) for state in states] == list(range(20))
+    assert list(states[3].q) == [m for t, m in sent if t == "/fpr/state_truth"][3].q.tolist()
     metadata = read_metadata(tmp_path / "bag")
     assert metadata["message_count"] == 20 * len(TOPICS) and metadata["storage_identifier"] == "mcap"
     assert metadata["version"] == 8 and metadata["relative_file_paths"] == ["bag.mcap"]
