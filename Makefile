@@ -10,7 +10,7 @@
 #                kernel raises IndexError instead of reading or writing past an array
 #   make demo    setup, then the fpr-demo console script of fpr_bringup (DEMO_ARGS=...)
 #   make bench   setup, then every benchmarks/*.py
-#   make clean   remove build/ install/ log/ and the compiled extension (make distclean also .venv/)
+#   make clean   remove build/ install/ log/ and the compiled extensions (make distclean also .venv/)
 
 SHELL := /bin/bash
 .SHELLFLAGS := -eu -o pipefail -c
@@ -47,7 +47,8 @@ clean:
 	rm -rf $(ROOT)/build $(ROOT)/install $(ROOT)/log $(ROOT)/.pytest_cache
 	find $(ROOT) -path $(ROOT)/.venv -prune -o -path $(ROOT)/.git -prune -o \
 	  \( -name __pycache__ -o -name '*.egg-info' \) -type d -print0 | xargs -0 rm -rf
-	rm -f $(ROOT)/fpr_control/fpr_control/_pinocchio_bridge*.so    # the C++ bridge, built in place by --symlink-install
+	rm -f $(ROOT)/fpr_control/fpr_control/_pinocchio_bridge*.so $(ROOT)/fpr_sim/fpr_sim/_plant_step*.so  # the C++
+	# extensions (the controller's bridge, the plant's step), built in place by --symlink-install
 
 distclean: clean
 	rm -rf $(ROOT)/.venv $(ROOT)/.fpr-setup.lock

@@ -44,8 +44,6 @@ def main() -> None:
          lambda: plant.step(state, u1, tau, out=out)),
         ("step(..., drag=False)                one RK4 step, internal, no drag",
          lambda: plant.step(state, u1, tau, drag=False, out=out)),
-        ("internal_dynamics(state, u1, tau)    one ABA evaluation, internal",
-         lambda: plant.internal_dynamics(state, u1, tau)),
         ("to_paper(state)                      internal -> paper (q, qdot)",
          lambda: plant.to_paper(state)),
         ("to_internal(q, qdot)                 paper -> internal",

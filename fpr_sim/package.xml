@@ -14,13 +14,16 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>fpr_control</exec_depend>
+  <!-- and at build time: its share/fpr_control/cmake holds the recipe of the compiled plant step (setup.py) -->
+  <depend>fpr_control</depend>
   <!-- Python libraries (rosdep keys; from PyPI in this workspace, see requirements.txt) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pymavlink-pip</exec_depend>
-  <exec_depend>pinocchio</exec_depend>
+  <!-- Pinocchio: its Python module at run time, its C++ library and headers for the plant step
+       (src/plant_step.cpp; see fpr_control's package.xml for the rest of the C++ tool chain) -->
+  <depend>pinocchio</depend>
   <exec_depend>python3-numba</exec_depend>
   <!-- fpr-sweep, fpr-tune: ray[tune] and pyarrow, pinned in requirements.txt (PyPI; no rosdep keys) -->
 

@@ -152,14 +152,20 @@ set +u
 FPR_ENV_NO_WORKSPACE=1 FPR_ENV_QUIET=1 source "$ROOT/scripts/env.sh"
 set -u
 cd "$ROOT"
-# setuptools under colcon's symlink install does not see an edited C++ source: a bridge older than
-# its source is removed with its build folder, so colcon compiles it again.
-for so in "$ROOT"/fpr_control/fpr_control/_pinocchio_bridge*.so; do
-  if [ -f "$so" ] && [ "$ROOT/fpr_control/src/pinocchio_bridge.cpp" -nt "$so" ]; then
-    log "fpr_control/src/pinocchio_bridge.cpp changed: rebuilding the C++ bridge"
-    rm -rf "$so" "$ROOT/build/fpr_control/build"
-  fi
-done
+# setuptools under colcon's symlink install does not see an edited C++ source or CMake recipe: an
+# extension older than its source or the shared recipe (fpr_control/src/pinocchio_module.cmake) is
+# removed with its build folder, so colcon compiles it again.
+rebuild_if_stale() {  # package module source
+  local so
+  for so in "$ROOT/$1/$1/$2"*.so; do
+    if [ -f "$so" ] && { [ "$ROOT/$1/src/$3" -nt "$so" ] || [ "$ROOT/fpr_control/src/pinocchio_module.cmake" -nt "$so" ]; }; then
+      log "$1/src/$3 or its CMake recipe changed: rebuilding $1's C++ extension $2"
+      rm -rf "$so" "$ROOT/build/$1/build"
+    fi
+  done
+}
+rebuild_if_stale fpr_control _pinocchio_bridge pinocchio_bridge.cpp
+rebuild_if_stale fpr_sim _plant_step plant_step.cpp
 t_build=$(date +%s%N)
 log "colcon build --symlink-install (prefix: ${AMENT_PREFIX_PATH%%:*})"
 # --symlink-install: Python sources, config/*.yaml and launch/*.py are linked, not copied,

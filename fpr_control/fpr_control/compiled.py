@@ -5,7 +5,7 @@ The control laws and conversions work on 3-vectors and 3x3 matrices, where a num
 Kernels are cached on disk (numba's `cache=True`), so only the first process after a change
 compiles them (`make setup` does it once). Numba checks only a kernel's own file for changes,
 not the files of the kernels it calls, so the cache lives in a folder named after a digest of
-every fpr module (and of the bridge and library versions): any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
+every fpr module (and of the compiled extensions and library versions): any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
 else $XDG_CACHE_HOME/fpr (default ~/.cache/fpr); `make setup` prunes the folders of older sources
 (`prune_stale_caches`), which would otherwise pile up, a few MB per edit.
 """
@@ -19,8 +19,10 @@ import time
 from pathlib import Path
 
 import llvmlite
+import llvmlite.binding as llvm
 import numba
 import numpy as np
+import pinocchio as pin
 
 
 def _sources_digest() -> str:
@@ -32,7 +34,7 @@ def _sources_digest() -> str:
         for location in (spec.submodule_search_locations or []) if spec else []:
             for source in sorted(Path(location).glob("*.py")):
                 digest.update(source.name.encode() + source.read_bytes())
-            for binary in sorted(Path(location).glob("_pinocchio_bridge*.so")):
+            for binary in sorted(Path(location).glob("_*.so")):   # the compiled extensions kernels link to
                 status = binary.stat()
                 digest.update(f"{binary.name} {status.st_size} {status.st_mtime_ns}".encode())
     return digest.hexdigest()[:16]
@@ -88,6 +90,23 @@ def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _C
 # a kernel call is atomic for other Python threads, as a Pinocchio call is, so a model handle's
 # Data (fpr_control.pinocchio_bridge) is never used by two threads at once.
 kernel = numba.njit(cache=True, error_model="numpy")
+
+
+def link_extension(extension, expected: set, source: str) -> None:
+    """Register a compiled extension's C functions (`extension.symbols()`) with LLVM by name, so kernels cached on
+    disk link to them in every process; ImportError if it was built against another Pinocchio than Python imports
+    (the models it is handed are serialised by the latter) or lacks one of `expected` (a kernel calling a missing
+    one would abort the process in LLVM). source: its C++ file, for the messages."""
+    if extension.pinocchio_version != pin.__version__:
+        raise ImportError(f"{extension.__name__} was built against Pinocchio {extension.pinocchio_version}, but Python "
+                          f"imports pinocchio {pin.__version__} (from {pin.__file__}); rebuild it with the same "
+                          "Pinocchio (make build)")
+    symbols = extension.symbols()
+    if not expected <= set(symbols):
+        raise ImportError(f"{extension.__name__} lacks {sorted(expected - set(symbols))}: it is older than {source}; "
+                          "rebuild it (make build)")
+    for name, address in symbols.items():
+        llvm.add_symbol(name, address)
 
 
 def as_rows(array, width: int = 3) -> tuple[np.ndarray, tuple[int, ...]]:

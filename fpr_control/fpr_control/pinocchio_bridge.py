@@ -8,31 +8,17 @@ the model's sizes: callers check shapes first (`contiguous`), since C does not.
 """
 from __future__ import annotations
 
-import llvmlite.binding as llvm
 import numpy as np
 import pinocchio as pin
 from numba import types
 
-from ._pinocchio_bridge import Handle, pinocchio_version, symbols
+from . import _pinocchio_bridge
+from ._pinocchio_bridge import Handle
+from .compiled import link_extension
 
-if pinocchio_version != pin.__version__:
-    raise ImportError(f"fpr_control's Pinocchio bridge was built against Pinocchio {pinocchio_version}, but Python "
-                      f"imports pinocchio {pin.__version__} (from {pin.__file__}); the models it is handed are "
-                      "serialised by the latter. Rebuild with the same Pinocchio (make build).")
-
-_EXPECTED = {"fpr_rk4_step", "fpr_drone_frames", "fpr_rnea", "fpr_tip_jacobian", "fpr_aba"}
-if not _EXPECTED <= set(symbols()):   # a kernel calling a missing one would abort the process in LLVM
-    raise ImportError(f"fpr_control's Pinocchio bridge lacks {sorted(_EXPECTED - set(symbols()))}: it is older than "
-                      "src/pinocchio_bridge.cpp; rebuild it (make build)")
-for _name, _address in symbols().items():
-    llvm.add_symbol(_name, _address)
+link_extension(_pinocchio_bridge, {"fpr_rnea", "fpr_tip_jacobian", "fpr_aba"}, "fpr_control/src/pinocchio_bridge.cpp")
 
 _HANDLE, _ARRAY = types.intp, types.voidptr
-# double fpr_rk4_step(handle, q, v, constant_wrenches (drones x 6), drag_map_t (6 x 6), drag, h, q_out, v_out)
-rk4_step_c = types.ExternalFunction("fpr_rk4_step", types.float64(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY, types.int64,
-                                                                    types.float64, _ARRAY, _ARRAY))
-# void fpr_drone_frames(handle, q, v, rotations (drones x 3 x 3), velocities (drones x 6))
-drone_frames_c = types.ExternalFunction("fpr_drone_frames", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
 # void fpr_rnea(handle, q, v, a, out): M(q) a + c(q, v)
 rnea_c = types.ExternalFunction("fpr_rnea", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
 # void fpr_tip_jacobian(handle, q, out (3 tips x nv)): linear rows of the tip frames' Jacobians, stacked
@@ -41,9 +27,9 @@ tip_jacobian_c = types.ExternalFunction("fpr_tip_jacobian", types.void(_HANDLE, 
 aba_c = types.ExternalFunction("fpr_aba", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
 
 
-def model_handle(model: pin.Model, drone_joints=(), tip_frames=()) -> Handle:
-    """A C++ copy of `model` for the bridge's functions (drone joints for the plant, tip frames for J)."""
-    return Handle(model.saveToString(), [int(j) for j in drone_joints], [int(f) for f in tip_frames])
+def model_handle(model: pin.Model, tip_frames=()) -> Handle:
+    """A C++ copy of `model` for the bridge's functions (the tip frames of J)."""
+    return Handle(model.saveToString(), [int(f) for f in tip_frames])
 
 
 def contiguous(array, size: int, name: str) -> np.ndarray:

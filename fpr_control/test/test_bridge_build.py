@@ -99,7 +99,7 @@ def test_the_bridge_builds_and_runs_against_a_pinocchio_found_outside_the_wheel(
     assert bridge.pinocchio_version == pin.__version__
     # its ABA, called as the kernels call it (by address), against Python's Pinocchio
     model = pin.buildSampleModelManipulator()
-    handle = bridge.Handle(model.saveToString(), [], [])
+    handle = bridge.Handle(model.saveToString())
     aba = ctypes.CFUNCTYPE(None, ctypes.c_void_p, *[ctypes.c_void_p] * 4)(bridge.symbols()['fpr_aba'])
     rng = np.random.default_rng(3)
     q, v, tau = (rng.normal(size=model.nv) for _ in range(3))

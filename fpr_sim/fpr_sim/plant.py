@@ -43,9 +43,10 @@ Drone angles are converted to the paper's absolute Bryant angles only on request
 conventions come from `fpr_control.rotations` (its compiled kernels in `to_paper`, which
 runs every control step): R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) eta_dot
 (eq. 20), its inverse and dT/dt (eq. 21); the plant's own math is only that of its ZYX joint
-charts. The RK4 step itself runs in C++ (`fpr_control.pinocchio_bridge`, built from
-fpr_control/src/pinocchio_bridge.cpp by colcon) on a serialised copy of this model: four stages
-of Pinocchio's forward kinematics and ABA with the drone wrenches, with no Python between them.
+charts. The RK4 step itself runs in C++ (`fpr_sim.plant_step`, built from fpr_sim/src/plant_step.cpp
+by colcon) on a serialised copy of this model: four stages of Pinocchio's forward kinematics and
+ABA with the drone wrenches, with no Python between them; the drone wrenches (with the drag of
+eq. 42) are built there only, `forward_dynamics` included.
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -66,10 +67,12 @@ import numpy as np
 import pinocchio as pin
 
 from fpr_control.parameters import RobotParameters
-from fpr_control.compiled import kernel, matvec_into
-from fpr_control.pinocchio_bridge import contiguous, drone_frames_c, model_handle, rk4_step_c
+from fpr_control.compiled import kernel
+from fpr_control.pinocchio_bridge import contiguous
 from fpr_control.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
                                    angular_velocity_matrix_rate, bryant_angles, bryant_rotation)
+
+from .plant_step import accelerations_c, drone_frames_c, plant_handle, rk4_step_c
 
 __all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
 
@@ -171,34 +174,10 @@ def _solve(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
     return np.linalg.solve(matrix, vector[..., None])[..., 0]
 
 
-def _address(array: np.ndarray) -> int:
-    return array.__array_interface__["data"][0]
-
-
-def _strided_view(views: list[np.ndarray]) -> np.ndarray | None:
-    """One (n, ...) array over n equally spaced blocks of Pinocchio storage, or None.
-
-    Pinocchio hands out numpy views into its std::vector storage (data.v, data.oMi,
-    fext). The blocks of consecutive joints are equally spaced, so one strided view
-    reads or writes all three drones in a single numpy call. The layout is verified
-    block by block; on any mismatch the caller gathers block by block instead.
-    """
-    base = views[0]
-    step = _address(views[1]) - _address(base)
-    for k, v in enumerate(views):
-        if v.shape != base.shape or v.strides != base.strides or _address(v) - _address(base) != k * step:
-            return None
-    view = np.lib.stride_tricks.as_strided(base, shape=(len(views),) + base.shape,
-                                           strides=(step,) + base.strides)
-    if not all(_address(view[k]) == _address(v) and np.array_equal(view[k], v) for k, v in enumerate(views)):
-        return None
-    return view
-
-
 class Plant:
     """The full multibody plant; see the module docstring for coordinates and inputs."""
 
-    def __init__(self, params: RobotParameters | None = None, *, strided_views: bool = True) -> None:
+    def __init__(self, params: RobotParameters | None = None) -> None:
         self.params = params if params is not None else RobotParameters()
         p = self.params
         self.dt = p.dt
@@ -206,10 +185,10 @@ class Plant:
         self.drag_matrix = p.drag_matrix
         self.model = self._build_model(p)
         self.data = self.model.createData()
-        # The RK4 step and to_paper's kinematics run in C++ (fpr_control's Pinocchio bridge) on a copy of this model.
-        self._bridge = model_handle(self.model, drone_joints=self._drone_joints)
+        # The RK4 step, the accelerations and to_paper's kinematics run in C++ (fpr_sim.plant_step) on a copy of it.
+        self._bridge = plant_handle(self.model, self._drone_joints)
         self._address = self._bridge.address
-        self._setup_buffers(strided_views)
+        self._setup_buffers()
 
     # ------------------------------------------------------------------ model
     def _build_model(self, p: RobotParameters) -> pin.Model:
@@ -255,34 +234,21 @@ class Plant:
         self._loaded_chart_array = np.zeros(4)   # the same, for `kernel_arguments`
         return model
 
-    def _setup_buffers(self, strided: bool) -> None:
+    def _setup_buffers(self) -> None:
         model, data = self.model, self.data
         drones = self._drone_joints
-        self._fext = pin.StdVec_Force()
-        for _ in range(model.njoints):
-            self._fext.append(pin.Force.Zero())
-        self._zero_tau = np.zeros(NQ)
         self._no_near = np.zeros(NQ)
         self._frame_rotations, self._frame_velocities = np.zeros((3, 3, 3)), np.zeros((3, 6))   # to_paper's scratch
         pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(NQ), np.zeros(NQ))
 
-        # Numpy views into Pinocchio storage, which is never reallocated (Data and fext keep
-        # their sizes); they are valid as long as this object holds `data` and `_fext`.
-        self._fext_views = [self._fext[j].np for j in drones]
+        # Numpy views into Pinocchio storage, which is never reallocated (Data keeps its sizes);
+        # they are valid as long as this object holds `data`.
         self._v_views = [data.v[j].np for j in drones]
         self._a_views = [data.a[j].np for j in drones]
         self._rot_views = [data.oMi[j].rotation for j in drones]
         self._pos_views = [data.oMi[j].translation for j in drones]
         self._platform_rot_view = data.oMi[self._platform_joint].rotation
         self._platform_omega_view = data.v[self._platform_joint].angular
-        views = [None] * 5
-        if strided:
-            views = [_strided_view(v) for v in (self._fext_views, self._v_views, self._a_views,
-                                                 self._rot_views, self._pos_views)]
-        self.uses_strided_views = all(v is not None for v in views)
-        if not self.uses_strided_views:
-            views = [None] * 5
-        self._fext_all, self._v_all, self._a_all, self._rot_all, self._pos_all = views
 
         # Wrench per unit input in the drone joint frame J, rows u1, tau_x, tau_y, tau_z: the thrust
         # acts along z_D through the centre of mass c (drone frame), the torques are couples.
@@ -351,16 +317,16 @@ class Plant:
     # --------------------------------------------------------- pinocchio access
     def _drone_velocities(self) -> np.ndarray:
         """(3, 6) local spatial velocities of the drone joints, after forward kinematics."""
-        return self._v_all if self._v_all is not None else np.array(self._v_views)
+        return np.array(self._v_views)
 
     def _drone_accelerations(self) -> np.ndarray:
-        return self._a_all if self._a_all is not None else np.array(self._a_views)
+        return np.array(self._a_views)
 
     def _drone_joint_rotations(self) -> np.ndarray:
-        return self._rot_all if self._rot_all is not None else np.array(self._rot_views)
+        return np.array(self._rot_views)
 
     def _drone_joint_positions(self) -> np.ndarray:
-        return self._pos_all if self._pos_all is not None else np.array(self._pos_views)
+        return np.array(self._pos_views)
 
     def _set_inputs(self, u1, tau) -> None:
         u1 = np.asarray(u1, dtype=float)
@@ -372,31 +338,7 @@ class Plant:
             raise ValueError(f"non-finite input: u1 = {u1.tolist()}, tau = {tau.tolist()}" if problem == 1 else
                              f"thrust u1 must be >= 0 (the rotors push along +z only), got {u1.tolist()}")
 
-    def _apply_wrenches(self, q: np.ndarray, v: np.ndarray, drag: bool) -> None:
-        """Write the drone wrenches at (q, v) into fext; drag needs the forward kinematics at (q, v)."""
-        if drag:
-            pin.forwardKinematics(self.model, self.data, q, v)
-            if self._fext_all is not None:
-                _drag_wrenches(self._v_all, self._drag_map_t, self._wrench_const, self._fext_all)
-                return
-            wrenches = self._drone_velocities() @ self._drag_map_t + self._wrench_const
-        else:
-            if self._fext_all is not None:
-                self._fext_all[...] = self._wrench_const
-                return
-            wrenches = self._wrench_const
-        for view, wrench in zip(self._fext_views, wrenches):
-            view[...] = wrench
-
     # ------------------------------------------------------------ dynamics
-    def internal_dynamics(self, state: np.ndarray, u1, tau, drag: bool = False) -> np.ndarray:
-        """d(xv)/dt: the 18 internal accelerations at an internal state, a new array."""
-        state = self._prepare(state)
-        self._set_inputs(u1, tau)
-        q, v = state[:NQ], state[NQ:2 * NQ]
-        self._apply_wrenches(q, v, drag)
-        return pin.aba(self.model, self.data, q, v, self._zero_tau, self._fext)
-
     def forward_dynamics(self, q, qdot, u1, tau, drag: bool = False) -> np.ndarray:
         """The 18 second derivatives of the paper coordinates (drones: of the absolute Bryant angles).
 
@@ -407,8 +349,8 @@ class Plant:
         self._set_inputs(u1, tau)
         state = self.to_internal(q, qdot)        # loads the state's charts
         xq, xv = state[:NQ], state[NQ:2 * NQ]
-        self._apply_wrenches(xq, xv, drag)
-        xa = pin.aba(self.model, self.data, xq, xv, self._zero_tau, self._fext)
+        xa = np.empty(NQ)
+        accelerations_into(self._address, state, self._wrench_const, self._drag_map_t, bool(drag), xa)
         pin.forwardKinematics(self.model, self.data, xq, xv, xa)
         qddot = np.empty(NQ)
         qddot[:9] = xa[:9]
@@ -660,6 +602,16 @@ def rk4_into(address, state, wrenches, drag_map_t, drag, h, new) -> float:
 
 
 @kernel
+def accelerations_into(address, state, wrenches, drag_map_t, drag, out):
+    """The 18 internal accelerations at state[:36] under the drone wrenches (and the drag, with drag) into out."""
+    if not (_plain(state, STATE_SIZE) and _plain(out, NQ) and _plain(wrenches, 18) and _plain(drag_map_t, 36)):
+        raise ValueError("accelerations_into needs C-contiguous arrays: state (40,), out (18,), wrenches (3, 6), "
+                         "drag (6, 6)")
+    accelerations_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, wrenches.ctypes, drag_map_t.ctypes,
+                    1 if drag else 0, out.ctypes)
+
+
+@kernel
 def to_paper_into(address, state, near, use_near, rotations, velocities, q, qdot):
     """`Plant.to_paper` of a state whose platform is in chart 0: the bridge's kinematics, then `_paper_coordinates`."""
     if not (_plain(state, STATE_SIZE) and _plain(rotations, 27) and _plain(velocities, 18)):
@@ -693,14 +645,6 @@ def input_wrenches_into(u1, tau, input_map, out) -> int:
             out[i, j] = u1[i] * input_map[0, j] + tau[i, 0] * input_map[1, j] + tau[i, 1] * input_map[2, j] \
                 + tau[i, 2] * input_map[3, j]
     return 0
-
-
-@kernel
-def _drag_wrenches(velocities, drag_map_t, constant, fext):
-    """fext rows = constant wrench + drag of eq. (42), linear in the drone joints' local velocities."""
-    for i in range(3):
-        matvec_into(drag_map_t.T, velocities[i], fext[i])
-        fext[i] += constant[i]
 
 
 def _bryant_second_derivatives(eta: np.ndarray, eta_dot: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:

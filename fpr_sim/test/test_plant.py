@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from fpr_control.parameters import RobotParameters
@@ -45,6 +46,30 @@ def random_rates(rng, scale=1.0):
 
 def random_inputs(rng):
     return rng.uniform(5.0, 30.0, 3), rng.normal(size=(3, 3)) * 0.2
+
+
+# The drone frame D in its joint's frame J (plant.py's convention): x_D = y_J, y_D = z_J, z_D = x_J.
+G_DRONE = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def reference_accelerations(plant, state, u1, tau, drag):
+    """The plant's 18 internal accelerations by Pinocchio's Python ABA, the drone wrenches built here from their
+    definitions: thrust u1 along z_D and the drag -A v_com (eq. 42) at the centre of mass c, torques tau in D."""
+    model, data = plant.model, plant.data
+    plant.to_paper(state)   # loads the state's charts into the model
+    q, v = state[:18], state[18:36]
+    pin.forwardKinematics(model, data, q, v)
+    c = np.asarray(plant.params.joint_offset, dtype=float)
+    fext = pin.StdVec_Force()
+    for _ in range(model.njoints):
+        fext.append(pin.Force.Zero())
+    for i in range(3):
+        joint = model.getJointId(f"drone{i + 1}")
+        velocity = data.v[joint]
+        v_com = G_DRONE.T @ velocity.linear + np.cross(G_DRONE.T @ velocity.angular, c)
+        force = np.array([0.0, 0.0, u1[i]]) - (plant.params.drag_matrix @ v_com if drag else 0.0)
+        fext[joint] = pin.Force(G_DRONE @ force, G_DRONE @ (np.cross(c, force) + tau[i]))
+    return pin.aba(model, data, q, v, np.zeros(18), fext)
 
 
 def leg_geometry(params, i):
@@ -444,7 +469,7 @@ def test_paper_rates_and_accelerations_match_finite_differences_of_the_internal_
         qdot = random_rates(rng)
         u1, tau = random_inputs(rng)
         state = p.to_internal(q, qdot)
-        xa = p.internal_dynamics(state, u1, tau, drag=True)
+        xa = reference_accelerations(p, state, u1, tau, drag=True)
 
         def paper(t):
             moved = state.copy()
@@ -563,8 +588,8 @@ def test_rk4_is_fourth_order(offset_plant):
 
 @pytest.mark.parametrize("drag", [False, True])
 def test_compiled_step_is_textbook_rk4_on_the_python_aba(offset_plant, drag):
-    # The C++ step (fpr_control/src/pinocchio_bridge.cpp) against classical RK4 written here on internal_dynamics,
-    # i.e. on Pinocchio's Python ABA with the wrenches the Python side builds.
+    # The C++ step (fpr_sim/src/plant_step.cpp) against classical RK4 written here on Pinocchio's Python ABA with
+    # the drone wrenches built here (reference_accelerations).
     p = offset_plant
     rng = np.random.default_rng(33)
     for _ in range(5):
@@ -573,7 +598,7 @@ def test_compiled_step_is_textbook_rk4_on_the_python_aba(offset_plant, drag):
         h = 2e-3
 
         def derivative(x):
-            return np.concatenate([x[18:36], p.internal_dynamics(x, u1, tau, drag=drag)])
+            return np.concatenate([x[18:36], reference_accelerations(p, x, u1, tau, drag)])
 
         def moved(by):
             x = state.copy()
@@ -610,23 +635,6 @@ def test_simulate_is_repeated_steps(plant):
     for _ in range(25):
         expected = plant.step(expected, u1, tau)
     np.testing.assert_array_equal(plant.simulate(state, u1, tau, 25), expected)
-
-
-def test_strided_views_and_gathering_agree(params, plant):
-    gathering = Plant(params, strided_views=False)
-    assert plant.uses_strided_views and not gathering.uses_strided_views
-    rng = np.random.default_rng(33)
-    q = random_configuration(rng)
-    qdot = random_rates(rng)
-    u1, tau = random_inputs(rng)
-    state = plant.to_internal(q, qdot)
-    np.testing.assert_array_equal(state, gathering.to_internal(q, qdot))
-    np.testing.assert_allclose(plant.step(state, u1, tau), gathering.step(state, u1, tau), rtol=0, atol=1e-15)
-    np.testing.assert_allclose(plant.forward_dynamics(q, qdot, u1, tau, drag=True),
-                               gathering.forward_dynamics(q, qdot, u1, tau, drag=True), atol=1e-13)
-    truth, truth2 = plant.ground_truth(state), gathering.ground_truth(state)
-    for name in ("q", "qdot", "drone_positions", "drone_velocities", "drone_rotations"):
-        np.testing.assert_allclose(getattr(truth, name), getattr(truth2, name), atol=1e-15)
 
 
 # ------------------------------------------------------------------------- bad input
