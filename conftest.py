@@ -6,14 +6,20 @@
   two test runs at the same time on one machine (several developers, CI) never see each
   other's topics.
 * RMW_IMPLEMENTATION defaults to rmw_fastrtps_cpp, the only RMW the wheels bring.
+* fpr_bringup/test is on sys.path, so every package's tests import its test-support modules
+  (`px4_responder`, the fake PX4) by name.
 * Tests marked `ros` are skipped with a clear reason when rclpy or fpr_msgs cannot be
   imported (workspace not built or not sourced), except under FPR_REQUIRE_ROS=1 (set by
   `make test`), where they run and fail loudly instead.
 """
 import importlib.util
 import os
+import sys
+from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "fpr_bringup" / "test"))
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")

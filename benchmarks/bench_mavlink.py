@@ -26,9 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from fpr_bringup.bridge_core import BridgeConfig, BridgeCore, SetpointRecord, VehicleConfig
-from fpr_bringup.px4_responder import ResponderProcess
-from fpr_bringup.thrust_model import ThrustModel
+from fpr_bringup.mavlink.config import BridgeConfig, VehicleConfig
+from fpr_bringup.mavlink.core import BridgeCore
+from fpr_bringup.mavlink.setpoints import SetpointRecord
+from fpr_bringup.mavlink.thrust_model import ThrustModel
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fpr_bringup" / "test"))  # the fake PX4, not installed
+from px4_responder import ResponderProcess  # noqa: E402
 
 MAX_THRUST_N = 60.0
 DRONES = (1, 2, 3)

@@ -31,8 +31,8 @@ setup(
         'console_scripts': [
             'fpr-launch = fpr_bringup.launch_stack:main',
             'fpr-demo = fpr_bringup.demo:main',
-            'fpr-mavlink-bridge = fpr_bringup.mavlink_bridge_node:main',
-            'mavlink_bridge = fpr_bringup.mavlink_bridge_node:main',
+            'fpr-mavlink-bridge = fpr_bringup.mavlink.node:main',
+            'mavlink_bridge = fpr_bringup.mavlink.node:main',
             'recorder = fpr_bringup.recorder_node:main',
         ],
     },

@@ -1,4 +1,6 @@
 # Parameters of the MAVLink bridge node (fpr_bringup mavlink_bridge / fpr-mavlink-bridge), ROS 2 format.
+# Every key is one entry of the schema in fpr_bringup/fpr_bringup/mavlink/parameters.py (same name; `fpr-mavlink-bridge
+# --help` lists them with their ranges). PX4 set-up, SITL and real vehicles: docs/px4.md.
 #
 #   install/fpr_bringup/lib/fpr_bringup/mavlink_bridge --ros-args \
 #       --params-file install/fpr_bringup/share/fpr_bringup/config/mavlink_bridge.yaml
@@ -16,7 +18,7 @@
     setpoint_rate_hz: 50.0            # SET_ATTITUDE_TARGET per vehicle (5..250 Hz; PX4 needs > 2 Hz)
     setpoint_mode: attitude           # attitude (type_mask 7: attitude + thrust) or attitude_rates
                                       # (type_mask 3: + the world-z yaw rate of T(eta_d) @ eta_dot_d; PX4
-                                      # takes no roll/pitch rate beside an attitude, see bridge_core)
+                                      # takes no roll/pitch rate beside an attitude, see mavlink/setpoints.py)
     max_tilt_rad: 1.0                 # reject commands whose thrust axis tilts more than this
     max_body_rate_rad_s: 8.0          # attitude_rates: reject larger feedforward rates
     implausible_thrust_normalised: 2.0  # reject thrusts above this fraction of full throttle

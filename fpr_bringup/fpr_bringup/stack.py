@@ -125,7 +125,7 @@ def px4_sitl_setup(px4_sitl_file: str | Path | None = None) -> Px4Setup:
     from fpr_sim.hil_config import HilConfig
     from fpr_sim.rotor_model import px4_parameters
 
-    from .bridge_core import px4_sitl_connection
+    from .mavlink.config import px4_sitl_connection
 
     path = Path(px4_sitl_file).expanduser().resolve() if px4_sitl_file else Path(config_path(PX4_SITL_FILE_NAME))
     config = HilConfig.from_yaml(path)

@@ -1,12 +1,13 @@
-"""MAVLink link of fpr_bringup.mavlink_link on 127.0.0.1: parsing, PX4 mode names, source filtering, signing;
+"""MAVLink link of fpr_bringup.mavlink.link on 127.0.0.1: parsing, PX4 mode names, source filtering, signing;
 and the fake PX4's offboard rule that the bridge's tests rely on."""
 import socket
 import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
+from px4_responder import ResponderProcess
 
-from fpr_bringup.mavlink_link import (
+from fpr_bringup.mavlink.link import (
     MavlinkLink,
     load_signing_key,
     mav_result_name,
@@ -15,7 +16,6 @@ from fpr_bringup.mavlink_link import (
     px4_flight_mode_name,
     px4_mode_parts,
 )
-from fpr_bringup.px4_responder import ResponderProcess
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))

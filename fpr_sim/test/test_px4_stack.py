@@ -2,7 +2,7 @@
 
 Each fake PX4 is two peers, as a PX4 SITL instance is: a simulator-API peer (fake_px4_hil: TCP to
 px4_simulator, answers HIL_SENSOR with the motor outputs of a levelling loop around a fixed thrust)
-and a MAVLink autopilot (fpr_bringup.px4_responder: UDP to the bridge, records every setpoint). The
+and a MAVLink autopilot (px4_responder in fpr_bringup/test: UDP to the bridge, records every setpoint). The
 instances are numbered from a random first instance K (link.base_port 4560 + K of a px4_sitl.yaml
 copy), so the ports are 4560 + K + i and 14540 + K + i and the system ids K + i + 1, as for real
 PX4 instances K..K + 2, away from a PX4 SITL that may run on this machine.
@@ -106,7 +106,7 @@ def body_z_vertical(eta: np.ndarray) -> float:
 @pytest.fixture
 def px4_stack(tmp_path):
     from fpr_bringup.launch_stack import Stack
-    from fpr_bringup.px4_responder import ResponderProcess
+    from px4_responder import ResponderProcess
     from fpr_bringup.stack import StackOptions
 
     first = random.randint(100, 240)
@@ -198,7 +198,7 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
     import subprocess
     import sys
 
-    from fpr_bringup.px4_responder import ResponderProcess
+    from px4_responder import ResponderProcess
     from fpr_control.frames import bryant_to_quat_ned_frd
     from fpr_control.trajectory import Mission
     from fpr_sim.closed_loop import initial_coordinates

@@ -1,6 +1,6 @@
-"""A non-blocking MAVLink 2 UDP link to one vehicle (source filter, signing, counters), and PX4 protocol constants.
+"""A non-blocking MAVLink 2 UDP link to one vehicle (source filter, signing, heartbeats, counters), PX4 constants.
 
-Facts relied on (MAVLink common.xml and PX4 sources, see also bridge_core):
+Facts relied on (MAVLink common.xml and PX4 sources, see also the modules of fpr_bringup.mavlink):
 - PX4 reports its flight mode in HEARTBEAT.custom_mode as the union px4_custom_mode
   (src/modules/commander/px4_custom_mode.h): main mode in bits 16-23, sub mode in bits 24-31.
   Main modes 1 MANUAL, 2 ALTCTL, 3 POSCTL, 4 AUTO, 5 ACRO, 6 OFFBOARD, 7 STABILIZED,
@@ -97,6 +97,25 @@ def mav_result_name(result: int) -> str:
     entry = mavlink2.enums["MAV_RESULT"].get(int(result))
     return entry.name if entry is not None else f"MAV_RESULT_{int(result)}"
 
+
+
+@dataclass(frozen=True)
+class VehicleHeartbeat:
+    """What a vehicle's HEARTBEAT says: armed, PX4 flight mode name ('UNKNOWN' if not PX4), offboard."""
+
+    armed: bool
+    flight_mode: str
+    offboard: bool
+
+
+def read_heartbeat(message: mavlink2.MAVLink_heartbeat_message) -> VehicleHeartbeat:
+    """Arming and PX4 mode of a HEARTBEAT; custom_mode counts only from a PX4 with CUSTOM_MODE_ENABLED."""
+    is_px4_mode = bool(message.autopilot == mavlink2.MAV_AUTOPILOT_PX4
+                       and message.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+    return VehicleHeartbeat(
+        armed=bool(message.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED),
+        flight_mode=px4_flight_mode_name(message.custom_mode) if is_px4_mode else "UNKNOWN",
+        offboard=is_px4_mode and px4_mode_parts(message.custom_mode)[0] == PX4_MAIN_MODE_OFFBOARD)
 
 # --- connection strings and keys ----------------------------------------------------------------
 @dataclass(frozen=True)
@@ -337,6 +356,11 @@ class MavlinkLink:
         self._last_send_time = None
         self.mav.send(message)
         return self._last_send_time
+
+    def send_heartbeat(self) -> float | None:
+        """The bridge's own HEARTBEAT (an onboard controller, no autopilot); returns as `send`."""
+        return self.send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
+                                                   0, 0, mavlink2.MAV_STATE_ACTIVE))
 
     def _send_datagram(self, packet: bytes) -> None:
         try:

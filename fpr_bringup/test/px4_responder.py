@@ -1,10 +1,11 @@
 """A fake PX4 autopilot speaking MAVLink 2 over UDP, for the bridge's tests and benchmark.
 
-Run it as ``python -m fpr_bringup.px4_responder --connect udpout:127.0.0.1:PORT --record F.jsonl``
-(see --help), or from a test through `ResponderProcess`. It is built on pymavlink's mavutil, not
-on the bridge's own link code, so a bug there cannot hide behind the same bug here.
+A test-support module, not installed: run it as ``python fpr_bringup/test/px4_responder.py --connect
+udpout:127.0.0.1:PORT --record F.jsonl`` (see --help), or from a test through `ResponderProcess`
+(importable as `px4_responder`: the root conftest.py puts fpr_bringup/test on sys.path). It is built
+on pymavlink's mavutil, not on the bridge's own link code, so a bug there cannot hide behind the same bug here.
 
-What it does, modelled on PX4 (see bridge_core for the sources):
+What it does, modelled on PX4 (see fpr_bringup.mavlink's modules for the sources):
 - HEARTBEAT (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4) with base_mode CUSTOM_MODE_ENABLED and
   SAFETY_ARMED when armed, custom_mode = its PX4 main/sub mode; it starts in AUTO_LOITER.
 - COMMAND_LONG addressed to its system id answered with COMMAND_ACK: ARM_DISARM (400),
@@ -76,7 +77,7 @@ def _floats(text: str, count: int, name: str) -> tuple[float, ...]:
 
 
 def _parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m fpr_bringup.px4_responder", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="px4_responder.py", description=__doc__.splitlines()[0])
     parser.add_argument("--connect", default="udpout:127.0.0.1:14540",
                         help="pymavlink connection: udpout:HOST:PORT sends to a bridge that listens (default, like "
                              "PX4 SITL's offboard link), udpin:HOST:PORT waits for the bridge")
@@ -395,18 +396,15 @@ class ResponderProcess:
         self.silent_path = self.record_path.with_suffix(".silent")
         self.log_path = self.record_path.with_suffix(".log")
         self.system_id = system_id
-        self.command = [sys.executable, "-m", "fpr_bringup.px4_responder", "--connect", f"udpout:{host}:{bridge_port}",
+        self.command = [sys.executable, str(Path(__file__).resolve()), "--connect", f"udpout:{host}:{bridge_port}",
                         "--system-id", str(system_id), "--record", str(self.record_path),
                         "--duration", str(duration_s), "--silent-file", str(self.silent_path), *extra_args]
         self.process: subprocess.Popen | None = None
 
     def start(self, ready_timeout_s: float = 10.0) -> ResponderProcess:
         """Start it and wait until it has opened its socket (its 'start' record)."""
-        package_root = str(Path(__file__).resolve().parents[1])  # the directory holding fpr_bringup/
-        env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_root, env.get("PYTHONPATH")]))
         with open(self.log_path, "wb") as log:
-            self.process = subprocess.Popen(self.command, stdout=log, stderr=subprocess.STDOUT, env=env)
+            self.process = subprocess.Popen(self.command, stdout=log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + ready_timeout_s
         while not self.records("start"):
             if self.process.poll() is not None or time.monotonic() > deadline:

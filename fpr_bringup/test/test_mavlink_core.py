@@ -1,4 +1,4 @@
-"""BridgeCore: configuration, command checks, setpoint content and the failsafe state machine on a fake
+"""BridgeCore (fpr_bringup.mavlink.core): start-up, command checks, setpoint content and the failsafe state machine on a fake
 clock, then handshake, commands, streaming and faults against fake PX4 processes on 127.0.0.1."""
 import math
 import threading
@@ -7,17 +7,13 @@ import time
 import numpy as np
 import pytest
 
-from fpr_bringup.bridge_core import (
-    ALL_DRONES,
-    REASON_WAIT_S,
-    BridgeConfig,
-    BridgeCore,
-    CommandOutcome,
-    VehicleConfig,
-)
-from fpr_bringup.mavlink_link import MavlinkLink
-from fpr_bringup.px4_responder import PX4_EXTRA_STREAMS, ResponderProcess
-from fpr_bringup.thrust_model import ThrustModel
+from px4_responder import PX4_EXTRA_STREAMS, ResponderProcess
+
+from fpr_bringup.mavlink.commands import REASON_WAIT_S, CommandOutcome
+from fpr_bringup.mavlink.config import BridgeConfig, VehicleConfig
+from fpr_bringup.mavlink.core import ALL_DRONES, BridgeCore
+from fpr_bringup.mavlink.link import MavlinkLink
+from fpr_bringup.mavlink.thrust_model import ThrustModel
 from independent_frames import FRD_FROM_FLU, NED_FROM_ENU, bryant, quat_matrix, wait_until
 
 MAX_THRUST_N = 60.0
@@ -155,59 +151,7 @@ def connected(core, drone=1):
     return lambda: core.link_status(drone).connected
 
 
-# --- configuration ------------------------------------------------------------------------------
-def test_defaults_fit_px4_multi_vehicle_sitl():
-    config = BridgeConfig.from_mapping({"vehicles": [{"thrust_model": THRUST_PARAMS}] * 3})
-    assert [vehicle.connection for vehicle in config.vehicles] == [
-        "udpin:127.0.0.1:14540", "udpin:127.0.0.1:14541", "udpin:127.0.0.1:14542"]
-    assert [vehicle.system_id for vehicle in config.vehicles] == [1, 2, 3]
-    assert config.setpoint_rate_hz == 50.0 and config.stream_before_offboard_s == 1.2
-
-
-def test_from_mapping_reads_keys_and_signing(tmp_path):
-    key_file = tmp_path / "key.hex"
-    key_file.write_text(KEY_HEX)
-    config = BridgeConfig.from_mapping({
-        "setpoint_rate_hz": 100, "failsafe_action": "hold", "command_attempts": 2,
-        "vehicles": [{"connection": "udpout:127.0.0.1:14580", "system_id": 4, "signing_key_file": str(key_file),
-                      "thrust_model": {"model": "hover", "hover_throttle": 0.5, "mass_kg": 2.0}}]})
-    assert config.setpoint_rate_hz == 100.0 and config.failsafe_action == "hold" and config.command_attempts == 2
-    assert config.vehicles[0].signing_key == bytes.fromhex(KEY_HEX)
-    assert config.vehicles[0].thrust_model.model == "hover"
-
-
-@pytest.mark.faults
-@pytest.mark.parametrize(("changes", "message"), [
-    ({"setpoint_rate_hz": 1000}, r"mavlink_bridge\.setpoint_rate_hz = 1000 is out of range: accepted range 5 <= "),
-    ({"setpoint_rate_hz": 1.0}, r"setpoint_rate_hz = 1.0 is out of range"),
-    ({"command_stale_ms": -5}, r"command_stale_ms = -5 is out of range"),
-    ({"stream_before_offboard_s": 0.5}, r"stream_before_offboard_s = 0.5 is out of range: accepted range 1 <="),
-    ({"command_attempts": 1.5}, r"command_attempts = 1.5 is not an integer"),
-    ({"setpoint_mode": "rates"}, r"setpoint_mode = 'rates': expected one of attitude, attitude_rates"),
-    ({"failsafe_action": "rtl"}, r"failsafe_action = 'rtl'"),
-    ({"max_tilt_rad": "big"}, r"max_tilt_rad = 'big' is not a number"),
-    ({"source_system": 1}, r"source_system = 1 equals a vehicle's system_id"),
-    ({"arm_max_heartbeat_age_s": 5.0}, r"arm_max_heartbeat_age_s = 5.0 must not exceed"),
-    ({"setpont_rate_hz": 50}, r"unknown mavlink_bridge parameter\(s\): setpont_rate_hz"),
-    ({"vehicles": []}, r"vehicles must be a non-empty list"),
-    ({"vehicles": [{"thrust_model": THRUST_PARAMS}, {"thrust_model": THRUST_PARAMS, "system_id": 1}]},
-     r"vehicles\[2\]\.system_id = 1 is used by more than one vehicle"),
-    ({"vehicles": [{}]}, r"vehicles\[1\]\.thrust_model is missing: every vehicle needs a thrust scaling"),
-    ({"vehicles": [{"thrust_model": {"model": "linear"}}]}, r"vehicles\[1\]\.thrust_model\.model = 'linear'"),
-    ({"vehicles": [{"thrust_model": {"model": "max_thrust"}}]},
-     r"vehicles\[1\]\.thrust_model\.max_thrust_N is missing"),
-    ({"vehicles": [{"thrust_model": THRUST_PARAMS, "signing_key_hex": "abcd"}]},
-     r"vehicles\[1\]\.signing key: .*32 bytes"),
-    ({"vehicles": [{"thrust_model": THRUST_PARAMS, "conection": "udpin:0.0.0.0:1"}]},
-     r"unknown .*vehicles\[1\] .*conection"),
-    ({"vehicles": [{"thrust_model": THRUST_PARAMS, "failsafe_hover_force_N": 500.0}]},
-     r"vehicles\[1\]\.failsafe_hover_force_N = 500.0 is out of range"),
-])
-def test_bad_configuration_is_refused_with_the_key_and_range(changes, message):
-    with pytest.raises(ValueError, match=message):
-        BridgeConfig.from_mapping({"vehicles": [{"thrust_model": THRUST_PARAMS}], **changes})
-
-
+# --- start-up -----------------------------------------------------------------------------------
 def test_a_bad_connection_string_fails_at_start():
     with pytest.raises(ValueError, match="connection 'udp:127.0.0.1:14540'"):
         BridgeCore(BridgeConfig(vehicles=(VehicleConfig("udp:127.0.0.1:14540", 1, THRUST_MODEL),)))

@@ -14,21 +14,20 @@ a scaling, and two are in use:
   legs, when the hover throttle was identified on the assembled robot).
 
 Users of other bridges found thrust silently ignored until a scaling was configured, so here a
-missing or implausible scaling is a start-up ValueError naming the parameter and the accepted
-range, never a silent default. Outputs are clamped to [0, 1] and every clamp is reported.
+missing or implausible scaling is a start-up BridgeParameterError (a ValueError) naming the
+parameter and the accepted range (parameters.THRUST_MODEL_SCHEMA), never a silent default. Outputs are clamped to [0, 1] and every clamp is reported.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-GRAVITY = 9.81  # m/s^2, DESIGN.md's g
+from fpr_control.parameters import refuse_unknown_keys
 
-MAX_THRUST_RANGE_N = (1.0, 1000.0)
-HOVER_THROTTLE_RANGE = (0.05, 0.95)
-MASS_RANGE_KG = (0.05, 100.0)
-MODELS = ("max_thrust", "hover")
+from .parameters import THRUST_MODEL_KEYS, THRUST_MODEL_SCHEMA, BridgeParameterError, checked
+
+GRAVITY = 9.81  # m/s^2, DESIGN.md's g
+MODELS = tuple(THRUST_MODEL_KEYS)
 
 
 @dataclass(frozen=True)
@@ -38,20 +37,6 @@ class NormalisedThrust:
     value: float
     unclamped: float
     clamped: bool
-
-
-def _number(params: Mapping, key: str, prefix: str, bounds: tuple[float, float], unit: str, needed_for: str) -> float:
-    low, high = bounds
-    accepted = f"accepted range {low:g} <= {key} <= {high:g}{unit}"
-    if key not in params or params[key] is None:
-        raise ValueError(f"{prefix}{key} is missing: it is required by {needed_for} ({accepted})")
-    value = params[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{prefix}{key} = {value!r} is not a number ({accepted})")
-    value = float(value)
-    if not math.isfinite(value) or not low <= value <= high:
-        raise ValueError(f"{prefix}{key} = {value!r} is implausible: {accepted}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -64,20 +49,19 @@ class ThrustModel:
     @classmethod
     def from_params(cls, params: Mapping, prefix: str = "thrust_model.") -> ThrustModel:
         """Build from {'model': 'max_thrust', 'max_thrust_N': ...} or
-        {'model': 'hover', 'hover_throttle': ..., 'mass_kg': ...}; `prefix` names the keys in errors."""
+        {'model': 'hover', 'hover_throttle': ..., 'mass_kg': ...} (parameters.THRUST_MODEL_SCHEMA);
+        `prefix` names the keys in errors (e.g. 'vehicle2.thrust_model.')."""
         if not isinstance(params, Mapping):
-            raise ValueError(f"{prefix.rstrip('.')} must be a mapping with a 'model' key "
-                             f"(one of {', '.join(MODELS)}), got {params!r}")
-        model = params.get("model")
-        if model not in MODELS:
-            raise ValueError(f"{prefix}model = {model!r}: expected one of {', '.join(MODELS)}")
+            raise BridgeParameterError(f"parameter '{prefix.rstrip('.')}' = {params!r}: expected a mapping with a "
+                                       f"'model' key (one of {', '.join(MODELS)})")
+        refuse_unknown_keys(params, THRUST_MODEL_SCHEMA, f"thrust model '{prefix.rstrip('.')}'")
+        model = checked(prefix + "model", THRUST_MODEL_SCHEMA["model"], params.get("model"))
+        values = {key: checked(prefix + key, THRUST_MODEL_SCHEMA[key], params.get(key))
+                  for key in THRUST_MODEL_KEYS[model]}
         if model == "max_thrust":
-            max_thrust = _number(params, "max_thrust_N", prefix, MAX_THRUST_RANGE_N, " N", "model 'max_thrust'")
-            return cls(model=model, full_throttle_force_N=max_thrust)
-        hover_throttle = _number(params, "hover_throttle", prefix, HOVER_THROTTLE_RANGE, "", "model 'hover'")
-        mass = _number(params, "mass_kg", prefix, MASS_RANGE_KG, " kg", "model 'hover'")
+            return cls(model=model, full_throttle_force_N=values["max_thrust_N"])
         # hover_throttle * u1 / (m g) reaches 1 at u1 = m g / hover_throttle.
-        return cls(model=model, full_throttle_force_N=mass * GRAVITY / hover_throttle)
+        return cls(model=model, full_throttle_force_N=values["mass_kg"] * GRAVITY / values["hover_throttle"])
 
     def normalise(self, thrust_N: float) -> NormalisedThrust:
         """Normalised thrust of u1 = thrust_N, clamped to [0, 1]; the caller rejects non-finite input."""

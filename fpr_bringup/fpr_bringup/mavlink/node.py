@@ -1,4 +1,4 @@
-"""The MAVLink bridge node (`mavlink_bridge`): a thin ROS 2 shell around `bridge_core.BridgeCore`.
+"""The MAVLink bridge node (`mavlink_bridge`): a thin ROS 2 shell around `core.BridgeCore`.
 
 It flies the suite's controllers on up to three PX4 autopilots (SITL first, then real vehicles):
 
@@ -51,12 +51,12 @@ time; this node's timers run on the steady clock too, so status and telemetry ke
 the stack runs on a paused simulated clock. Header stamps use the node clock (ROS time, honours use_sim_time),
 back-dated by the sample's age on the monotonic clock.
 
-Parameters (all read-only, loaded from fpr_bringup/config/mavlink_bridge.yaml; see that file): vehicle_count,
-every BridgeConfig key under the same name (setpoint_rate_hz, setpoint_mode, ..., see bridge_core), the global
-signing_key_file, and per vehicle `vehicleN.{connection, system_id, component_id, signing_key_file,
-failsafe_hover_force_N, thrust_model.{model, max_thrust_N, hover_throttle, mass_kg}}`. A missing or implausible
-value -- above all a missing or implausible thrust scaling -- is a start-up refusal: exit status 2 and one line
-on stderr naming the parameter and its accepted range, before anything is published or sent.
+Parameters (all read-only): the schema of `parameters` (BRIDGE_SCHEMA, and VEHICLE_SCHEMA under
+`vehicleN.` for N = 1..vehicle_count), declared under those names with their descriptions and ranges; the
+shipped values are fpr_bringup/config/mavlink_bridge.yaml (`fpr-mavlink-bridge --help` lists them and prints
+that file's installed path). A missing or implausible value -- above all a missing or implausible thrust
+scaling -- is a start-up refusal: exit status 2 and one line on stderr naming the parameter and what it
+accepts, before anything is published or sent.
 
 Signing keys are read from files only: a ROS parameter is readable by every node of the graph through the
 parameter services, so a key given as a parameter would be no secret.
@@ -67,14 +67,12 @@ import concurrent.futures
 import logging
 import math
 import os
-import re
 import sys
 import threading
 import time
 import traceback
 from collections import deque
 from collections.abc import Callable
-from dataclasses import fields
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -95,77 +93,17 @@ from fpr_control.parameters import ParameterError
 from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, drone_topic, run_node
 from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
 
-from . import thrust_model as thrust_model_module
-from .bridge_core import (
-    BRIDGE_RANGES,
-    INTEGER_KEYS,
-    ALL_DRONES,
-    FAILSAFE_ACTIONS,
-    SETPOINT_MODES,
-    BridgeConfig,
-    BridgeCore,
-    CommandResult,
-    VehicleCommand,
-    px4_sitl_connection,
-)
+from .commands import CommandResult, VehicleCommand
+from .config import BridgeConfig, parameters_help, shipped_parameter_file, vehicle_default
+from .core import ALL_DRONES, BridgeCore
+from .parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA, BridgeParameterError, BridgeParameterSpec, checked
 
 NODE_NAME = "mavlink_bridge"
 VEHICLE_COMMAND_SERVICE = "/fpr/vehicle_command"  # fpr_msgs/srv/VehicleCommand
 EMERGENCY_STOP_SERVICE = "/fpr/emergency_stop"  # fpr_msgs/srv/VehicleCommand, emergency_stop only
 EMERGENCY_STOP_THREADS = 16  # emergency stops that may wait for their ACKs at once (module docstring)
-MAX_VEHICLES = 3  # the robot has three drones; topics are /drone1 .. /drone3
-_BRIDGE_DEFAULTS = {item.name: item.default for item in fields(BridgeConfig) if item.name != "vehicles"}
-_BRIDGE_DESCRIPTIONS = {
-    "setpoint_rate_hz": "SET_ATTITUDE_TARGET stream rate per vehicle (PX4 needs > 2 Hz)",
-    "setpoint_mode": "'attitude': attitude + thrust (type_mask 7); 'attitude_rates': also the world-z yaw-rate "
-                     "part of omega = T(eta_desired) @ eta_dot_desired (type_mask 3; PX4 takes no roll or pitch "
-                     "rate beside an attitude)",
-    "heartbeat_rate_hz": "rate of the bridge's own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER)",
-    "link_timeout_s": "a vehicle whose last HEARTBEAT is older is 'link lost'",
-    "arm_max_heartbeat_age_s": "arm is refused unless a HEARTBEAT arrived this recently",
-    "command_stale_ms": "commands older than this are stale: stop forwarding, hover, then land or hold",
-    "failsafe_hover_s": "how long the failsafe streams a level hover setpoint before asking to land or hold",
-    "failsafe_action": "what the failsafe asks for after the hover: 'land' (NAV_LAND) or 'hold' (AUTO_LOITER)",
-    "stream_before_offboard_s": "offboard_start is refused unless fresh setpoints streamed longer than this "
-                                "(PX4 needs more than 1 s)",
-    "ack_timeout_s": "wait this long for a COMMAND_ACK before re-sending the COMMAND_LONG",
-    "command_attempts": "COMMAND_LONG attempts before a command times out",
-    "max_tilt_rad": "commands whose desired attitude tilts the thrust axis more than this are rejected",
-    "max_body_rate_rad_s": "'attitude_rates': commands with a larger body-rate feedforward are rejected",
-    "implausible_thrust_normalised": "thrust commands above this fraction of full throttle are rejected "
-                                     "(between 1 and this they are clamped to full throttle and counted)",
-    "source_system": "the bridge's own MAVLink system id (must differ from every vehicle's)",
-    "source_component": "the bridge's own MAVLink component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)",
-    "configure_streams": "ask each vehicle (SET_MESSAGE_INTERVAL) for the streams the bridge uses and stop the "
-                         "others",
-    "telemetry_stream_rate_hz": "configure_streams: rate asked for ATTITUDE_QUATERNION and LOCAL_POSITION_NED",
-}
-_THRUST_KEYS = {
-    "model": (None, None, "", "thrust scaling of this vehicle: 'max_thrust' (u1 / max_thrust_N) or 'hover' "
-                              "(hover_throttle * u1 / (mass_kg * g)); required, there is no default"),
-    "max_thrust_N": (*thrust_model_module.MAX_THRUST_RANGE_N, " N",
-                     "model 'max_thrust': collective thrust at full throttle"),
-    "hover_throttle": (*thrust_model_module.HOVER_THROTTLE_RANGE, "",
-                       "model 'hover': normalised thrust that hovers mass_kg (PX4's MPC_THR_HOVER)"),
-    "mass_kg": (*thrust_model_module.MASS_RANGE_KG, " kg",
-                "model 'hover': mass the drone lifts at hover_throttle (its own mass plus its share of the "
-                "platform and legs when the hover throttle was identified on the assembled robot)"),
-}
 _COMMAND_WAIT_MARGIN_S = 2.0
 _ENGAGED_FAILSAFES = ("stale_hover", "land_requested", "landing", "hold_requested", "holding", "emergency_stop")
-
-
-class BridgeParameterError(ParameterError):
-    """A bridge parameter is missing, of the wrong type or out of range: the node refuses to start."""
-
-
-def ros_parameter_names(text: str) -> str:
-    """BridgeConfig's key names ('mavlink_bridge.vehicles[2].thrust_model.mass_kg') -> this node's ROS
-    parameter names ('vehicle2.thrust_model.mass_kg'), so a refusal names what the user has to fix."""
-    text = re.sub(r"mavlink_bridge\.vehicles\[(\d+)\]\.", r"vehicle\1.", text)
-    text = re.sub(r"mavlink_bridge\.vehicles\[(\d+)\]", r"vehicle\1", text)
-    text = text.replace("mavlink_bridge.vehicles", "vehicle_count").replace("mavlink_bridge.", "")
-    return text
 
 
 def _stamp(seconds_ns: int) -> Time:
@@ -208,13 +146,9 @@ class MavlinkBridgeNode(Node):
         super().__init__(NODE_NAME, **node_options)
         self._io_group = MutuallyExclusiveCallbackGroup()  # everything on the fast path: one at a time, in order
         self._service_group = ReentrantCallbackGroup()  # vehicle commands: may block, may overlap
-        config_mapping, options = self._read_parameters()
-        try:
-            self.config = BridgeConfig.from_mapping(config_mapping)
-        except ValueError as error:
-            raise BridgeParameterError(ros_parameter_names(str(error))) from None
+        self.config = BridgeConfig.from_parameters(self._declare_parameters())
         self.count = len(self.config.vehicles)
-        self.frame_id = options["frame_id"]
+        self.frame_id = self.config.frame_id
         self.rates_mode = self.config.setpoint_mode == "attitude_rates"
         self._log_handler = _RosLogHandler(self)
         core_logger = logging.getLogger("fpr_bringup.mavlink_bridge")
@@ -265,11 +199,11 @@ class MavlinkBridgeNode(Node):
                                    start_parameter_services=False)
         self.emergency_node.create_service(VehicleCommandSrv, EMERGENCY_STOP_SERVICE, self.on_emergency_stop,
                                            callback_group=ReentrantCallbackGroup())
-        self.create_timer(1.0 / options["telemetry_rate_hz"], self.publish_telemetry, callback_group=self._io_group,
+        self.create_timer(1.0 / self.config.telemetry_rate_hz, self.publish_telemetry, callback_group=self._io_group,
                           clock=steady)
-        self.create_timer(1.0 / options["status_rate_hz"], self.publish_link_status, callback_group=self._io_group,
+        self.create_timer(1.0 / self.config.status_rate_hz, self.publish_link_status, callback_group=self._io_group,
                           clock=steady)
-        self.create_timer(options["diagnostics_period_s"], self.publish_diagnostics, callback_group=self._io_group,
+        self.create_timer(self.config.diagnostics_period_s, self.publish_diagnostics, callback_group=self._io_group,
                           clock=steady)
         self.core.start()
         described = "; ".join(
@@ -281,99 +215,35 @@ class MavlinkBridgeNode(Node):
                                f"{self.config.setpoint_rate_hz:g} Hz: {described}")
 
     # ------------------------------------------------------------------ parameters
-    def _declare(self, name: str, default, description: str, low=None, high=None, unit: str = "",
-                 integer: bool = False, choices=None):
-        """Declare one read-only parameter (dynamic typing, so that a wrong type reaches our own check, which
-        names the accepted range); rclpy's range check failing becomes a BridgeParameterError."""
-        accepted = ""
-        if low is not None and high is not None:
-            accepted = f"accepted range {low:g} <= {name} <= {high:g}{unit}"
-        elif choices:
-            accepted = f"one of {', '.join(choices)}"
-        descriptor = ParameterDescriptor(description=f"{description}; {accepted}" if accepted else description,
-                                         dynamic_typing=True, read_only=True, additional_constraints=accepted)
-        if low is not None and high is not None:
-            if integer:
-                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
-            else:
-                descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high),
-                                                                      step=0.0)]
+    def _declare(self, name: str, spec: BridgeParameterSpec, default):
+        """Declare one read-only parameter from its spec; returns its value (None if unset). Dynamic typing, so
+        that a wrong type reaches the schema's own check (`checked`), which names what it accepts; rclpy's
+        range check failing is refused the same way."""
+        accepted = spec.accepted()
+        descriptor = ParameterDescriptor(description=f"{spec.description}; {accepted}", dynamic_typing=True,
+                                         read_only=True, additional_constraints=accepted)
+        if spec.kind == "integer":
+            descriptor.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        elif spec.kind == "number" and math.isfinite(spec.low) and math.isfinite(spec.high):
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                                  to_value=float(spec.high), step=0.0)]
         try:
             parameter = self.declare_parameter(name, default, descriptor)
-        except ParameterException as error:
+        except ParameterException:
             override = self._parameter_overrides.get(name)
             value = override.value if override is not None else default
-            raise BridgeParameterError(f"{name} = {value!r} is out of range: {accepted or error}") from None
+            raise BridgeParameterError(f"parameter '{name}' = {value!r} is out of range; expected {accepted}") from None
         return None if parameter.type_ is Parameter.Type.NOT_SET else parameter.value
 
-    def _read_parameters(self) -> tuple[dict, dict]:
-        """Declare every parameter; returns (BridgeConfig mapping, node options)."""
-        count = self._declare("vehicle_count", MAX_VEHICLES, "number of vehicles, drones 1..vehicle_count",
-                              1, MAX_VEHICLES, integer=True)
-        if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_VEHICLES:
-            raise BridgeParameterError(f"vehicle_count = {count!r}: expected an integer in 1..{MAX_VEHICLES}")
-        mapping = {}
-        for key, default in _BRIDGE_DEFAULTS.items():
-            description = _BRIDGE_DESCRIPTIONS.get(key, key)
-            if key in BRIDGE_RANGES:
-                low, high, unit = BRIDGE_RANGES[key]
-                mapping[key] = self._declare(key, default, description, low, high, unit, integer=key in INTEGER_KEYS)
-            elif key == "setpoint_mode":
-                mapping[key] = self._declare(key, default, description, choices=SETPOINT_MODES)
-            elif key == "failsafe_action":
-                mapping[key] = self._declare(key, default, description, choices=FAILSAFE_ACTIONS)
-            elif key == "configure_streams":
-                mapping[key] = self._declare(key, default, description, choices=("true", "false"))
-            else:  # pragma: no cover - a key added to BridgeConfig without a declaration here
-                mapping[key] = self._declare(key, default, description)
-        global_key_file = self._declare("signing_key_file", "", "MAVLink 2 signing key file (64 hex digits or 32 raw "
-                                        "bytes) for every vehicle without its own; '' = signing off")
-        vehicles = []
-        for index in range(1, count + 1):
-            prefix = f"vehicle{index}."
-            vehicle = {
-                "connection": self._declare(prefix + "connection", px4_sitl_connection(index - 1),
-                                            "'udpin:HOST:PORT' (listen where PX4 sends; SITL instance i sends its "
-                                            "offboard link to 14540 + i) or 'udpout:HOST:PORT'"),
-                "system_id": self._declare(prefix + "system_id", index, "the vehicle's MAVLink system id (PX4 "
-                                           "MAV_SYS_ID; SITL instance i has i + 1)", 1, 255, integer=True),
-                "component_id": self._declare(prefix + "component_id", 1, "the autopilot's component id",
-                                              1, 255, integer=True),
-            }
-            key_file = self._declare(prefix + "signing_key_file", "", "this vehicle's signing key file; '' = the "
-                                     "global signing_key_file")
-            key_file = key_file or global_key_file
-            if key_file:
-                vehicle["signing_key_file"] = key_file
-            hover_force = self._declare(prefix + "failsafe_hover_force_N", None, "thrust of the failsafe's hover "
-                                        "setpoint; unset = vertical part of the last valid command's thrust")
-            if hover_force is not None:
-                vehicle["failsafe_hover_force_N"] = hover_force
-            thrust = {}
-            for key, (low, high, unit, description) in _THRUST_KEYS.items():
-                value = self._declare(prefix + "thrust_model." + key, None, description, low, high, unit)
-                if value is not None:
-                    thrust[key] = value
-            vehicle["thrust_model"] = thrust or None  # None: BridgeConfig refuses with "thrust_model is missing"
-            vehicles.append(vehicle)
-        mapping["vehicles"] = vehicles
-        options = {
-            "telemetry_rate_hz": self._declare("telemetry_rate_hz", 50.0, "highest rate of the telemetry topics "
-                                               "(a sample is published once, when it is new)", 1.0, 500.0, " Hz"),
-            "status_rate_hz": self._declare("status_rate_hz", 5.0, "rate of /droneN/link_status (a change of "
-                                            "state is also published at once)", 0.5, 50.0, " Hz"),
-            "diagnostics_period_s": self._declare("diagnostics_period_s", 1.0, "period of /diagnostics",
-                                                  0.1, 60.0, " s"),
-            "frame_id": self._declare("frame_id", "world", "frame_id of the telemetry (the ENU world frame)"),
-        }
-        for key in ("telemetry_rate_hz", "status_rate_hz", "diagnostics_period_s"):
-            value = options[key]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise BridgeParameterError(f"{key} = {value!r} is not a positive number")
-            options[key] = float(value)
-        if not isinstance(options["frame_id"], str) or not options["frame_id"]:
-            raise BridgeParameterError(f"frame_id = {options['frame_id']!r}: expected a non-empty string")
-        return mapping, options
+    def _declare_parameters(self) -> dict:
+        """Declare every parameter of the schema (vehicleN.* for N = 1..vehicle_count); returns their values."""
+        values = {name: self._declare(name, spec, spec.default) for name, spec in BRIDGE_SCHEMA.items()}
+        count = checked("vehicle_count", BRIDGE_SCHEMA["vehicle_count"], values["vehicle_count"])
+        for number in range(1, count + 1):
+            for key, spec in VEHICLE_SCHEMA.items():
+                name = f"vehicle{number}.{key}"
+                values[name] = self._declare(name, spec, vehicle_default(key, number))
+        return values
 
     # ------------------------------------------------------------------ commands in
     def _reject(self, index: int, reason: str) -> None:
@@ -770,9 +640,25 @@ def vehicle_command_executors(node: MavlinkBridgeNode) -> list:
     return executors
 
 
+def usage() -> str:
+    """What `--help` prints: how to start the bridge with the shipped parameter file, and every parameter."""
+    shipped = shipped_parameter_file()
+    return (f"usage: fpr-mavlink-bridge [--help] --ros-args --params-file FILE [-p NAME:=VALUE ...]\n\n"
+            f"The MAVLink bridge node ({NODE_NAME}): flies the suite's controllers on PX4 vehicles.\n"
+            f"Shipped parameter file (PX4 SITL, three vehicles; copy and edit it for real vehicles):\n"
+            f"  {shipped}\n"
+            f"  fpr-mavlink-bridge --ros-args --params-file {shipped}\n\n{parameters_help()}")
+
+
 def main(args=None) -> int:
     """The node on the EventsExecutor, the vehicle-command service on its own executor; a parameter problem
-    exits 2 with one line on stderr, before anything is published or sent."""
+    exits 2 with one line on stderr, before anything is published or sent. `-h`/`--help` before any
+    `--ros-args` prints `usage()` without starting ROS."""
+    argv = sys.argv[1:] if args is None else list(args)
+    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "-h" in own or "--help" in own:
+        print(usage())
+        return 0
     return run_node(MavlinkBridgeNode, (ParameterError,), args, background=vehicle_command_executors)
 
 

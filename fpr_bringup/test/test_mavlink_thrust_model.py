@@ -1,9 +1,9 @@
-"""Thrust scaling of fpr_bringup.thrust_model: both models, the clamp report, and start-up errors."""
+"""Thrust scaling of fpr_bringup.mavlink.thrust_model: both models, the clamp report, and start-up errors."""
 import math
 
 import pytest
 
-from fpr_bringup.thrust_model import GRAVITY, ThrustModel
+from fpr_bringup.mavlink.thrust_model import GRAVITY, ThrustModel
 
 
 def test_max_thrust_model_divides_by_full_throttle_force():
@@ -35,7 +35,7 @@ def test_out_of_range_outputs_are_clamped_and_reported(force, value, unclamped):
     ({"model": "hover", "hover_throttle": 0.5}, "mass_kg"),
 ])
 def test_a_missing_scaling_is_a_start_up_error_naming_the_key(params, key):
-    with pytest.raises(ValueError, match=rf"thrust_model\.{key} is missing.*accepted range"):
+    with pytest.raises(ValueError, match=rf"'thrust_model\.{key}' is missing; expected a number in \["):
         ThrustModel.from_params(params)
 
 
@@ -52,7 +52,8 @@ def test_a_missing_scaling_is_a_start_up_error_naming_the_key(params, key):
     ({"model": "hover", "hover_throttle": 0.5, "mass_kg": 0.0}, "mass_kg"),
 ])
 def test_an_implausible_scaling_is_a_start_up_error_with_the_accepted_range(params, key):
-    with pytest.raises(ValueError, match=rf"thrust_model\.{key} = .*accepted range .* <= {key} <= "):
+    with pytest.raises(ValueError, match=rf"'thrust_model\.{key}' = .* (is out of range|has the wrong type); "
+                                         rf"expected a number in \["):
         ThrustModel.from_params(params)
 
 
@@ -63,5 +64,10 @@ def test_an_unknown_or_absent_model_lists_the_models(params):
 
 
 def test_errors_carry_the_callers_prefix():
-    with pytest.raises(ValueError, match=r"mavlink_bridge\.vehicles\[2\]\.thrust_model\.max_thrust_N is missing"):
-        ThrustModel.from_params({"model": "max_thrust"}, prefix="mavlink_bridge.vehicles[2].thrust_model.")
+    with pytest.raises(ValueError, match=r"'vehicle2\.thrust_model\.max_thrust_N' is missing"):
+        ThrustModel.from_params({"model": "max_thrust"}, prefix="vehicle2.thrust_model.")
+
+
+def test_an_unknown_key_is_refused_with_the_closest_name():
+    with pytest.raises(ValueError, match=r"'max_thrust' \(did you mean 'max_thrust_N'\?\)"):
+        ThrustModel.from_params({"model": "max_thrust", "max_thrust": 60.0})

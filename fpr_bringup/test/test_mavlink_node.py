@@ -1,5 +1,5 @@
 """The MAVLink bridge node end to end (marker `ros`): the installed `mavlink_bridge` executable against three fake
-PX4 processes (fpr_bringup.px4_responder) on free 127.0.0.1 UDP ports, driven and observed through a real ROS 2
+PX4 processes (px4_responder) on free 127.0.0.1 UDP ports, driven and observed through a real ROS 2
 graph (localhost discovery, the per-run ROS_DOMAIN_ID of the root conftest).
 
 - DroneCommand at 100 Hz for the three drones -> SET_ATTITUDE_TARGET with the quaternion and thrust computed
@@ -47,8 +47,8 @@ try:  # guarded so that the file loads when the workspace is not sourced (confte
     from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
     from sensor_msgs.msg import BatteryState
 
-    from fpr_bringup.mavlink_bridge_node import SupervisedExecutor
-    from fpr_bringup.px4_responder import ResponderProcess
+    from fpr_bringup.mavlink.node import SupervisedExecutor
+    from px4_responder import ResponderProcess
 except ImportError:  # pragma: no cover
     if os.environ.get("FPR_REQUIRE_ROS") == "1":
         raise
@@ -289,8 +289,8 @@ class RosSide:
 def make_parameters(ports, **changes) -> dict:
     """The shipped parameter file, pointed at `ports`, with fast link timing for the tests."""
     parameters = shipped_parameters()
-    # command_stale_ms 1 s: these tests check content, rates and commands, not the failsafe (bridge_core's tests
-    # do), and a loaded test machine may pause the Python command feeder for longer than the 200 ms default.
+    # command_stale_ms 1 s: these tests check content, rates and commands, not the failsafe (test_mavlink_core
+    # does), and a loaded test machine may pause the Python command feeder for longer than the 200 ms default.
     parameters.update(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.5, status_rate_hz=10.0,
                       command_stale_ms=1000.0)
     for index, port in enumerate(ports, start=1):
@@ -561,7 +561,17 @@ def test_bad_thrust_scaling_refuses_to_start(tmp_path):
     del parameters["vehicle2"]["thrust_model"]
     code, log = exit_code_and_log("missing")
     assert code == 2, log
-    assert "vehicle2.thrust_model is missing" in log, log
+    assert "parameter 'vehicle2.thrust_model' is missing" in log, log
+
+
+def test_help_needs_no_configuration_and_points_to_the_shipped_file(tmp_path):
+    executable = Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "fpr-mavlink-bridge"
+    result = subprocess.run([str(executable), "--help"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    shipped = Path(get_package_share_directory("fpr_bringup")) / "config" / "mavlink_bridge.yaml"
+    assert shipped.is_file() and f"--params-file {shipped}" in result.stdout, result.stdout
+    for name in ("setpoint_rate_hz: a number in [5.0, 250.0]", "vehicleN.thrust_model.max_thrust_N"):
+        assert name in result.stdout
 
 
 def test_attitude_rates_mode_sends_the_world_yaw_rate_feedforward(tmp_path):
