@@ -10,10 +10,12 @@ What is this suite's own:
 
 * Subscriptions are `raw=True`: the node never deserialises a message, it only copies bytes.
 * Log time = the simulation time of the message, as `ros2 bag record --use-sim-time` records:
-  its header stamp (step * dt, set by the simulator) for types whose first field is a
-  std_msgs/Header or a builtin_interfaces/Time (e.g. /clock), else the latest stamp received on
-  any topic (`SimulationClock`; 0 before the first). So a replay and Foxglove's timeline run at
-  the simulation's pace, whatever the lockstep's speed.
+  its header stamp for the topics the suite stamps with simulation time (step * dt: every
+  default topic but /diagnostics, whose stamps are each node's own clock, the wall clock for the
+  simulator) when their type's first field is a std_msgs/Header or a builtin_interfaces/Time
+  (e.g. /clock); for any other message the latest such stamp received (`SimulationClock`; 0
+  before the first). So a replay and Foxglove's timeline run at the simulation's pace, whatever
+  the lockstep's speed.
 * The wall clock: rosbags writes the publish time equal to the log time, so the recorder keeps
   the wall clock (ns since the epoch) at which each ground-truth state arrived on a channel of its
   own, WALL_CLOCK_TOPIC (rosgraph_msgs/Clock, logged at that state's simulation time): what a
@@ -92,6 +94,8 @@ DEFAULT_TOPICS: dict[str, str] = {
 CONTROL_TOPICS = frozenset({STATE_TOPIC, TRUTH_TOPIC, REFERENCE_TOPIC,
                             *(drone_topic(i, name) for i in DRONES for name in ("state", "setpoint", "command"))})
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")  # a first field that holds the message's time
+# the topics whose stamps are simulation time (the simulator's step * dt); /diagnostics is on each node's clock
+SIMULATION_STAMPED = frozenset(DEFAULT_TOPICS) - {DIAGNOSTICS_TOPIC}
 
 
 class RecorderError(Exception):
@@ -397,7 +401,7 @@ class RecorderNode(Node):
         if best_effort:
             qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth)
-        self._stamp_readers[name] = self.bag.types.stamp_reader(type_name)
+        self._stamp_readers[name] = self.bag.types.stamp_reader(type_name) if name in SIMULATION_STAMPED else None
         self.bag.add_topic(name, type_name, self.offered_qos(name))
         self.subscriptions_by_topic[name] = self.create_subscription(
             message_class(type_name), name, lambda data, topic=name: self.on_message(topic, data), qos, raw=True)

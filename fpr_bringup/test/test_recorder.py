@@ -15,8 +15,11 @@ pytestmark = pytest.mark.ros
 N_MESSAGES = 300
 TOPICS = {"/fpr/state_truth": "fpr_msgs/msg/RobotState", "/fpr/reference": "fpr_msgs/msg/PassiveReference",
           "/fpr/controller_status": "fpr_msgs/msg/ControllerStatus", "/drone2/command": "fpr_msgs/msg/DroneCommand",
-          "/clock": "rosgraph_msgs/msg/Clock", "/fpr/markers": "visualization_msgs/msg/MarkerArray"}
-UNSTAMPED = ("/fpr/markers",)  # logged at the latest simulation time the recorder saw
+          "/clock": "rosgraph_msgs/msg/Clock", "/fpr/markers": "visualization_msgs/msg/MarkerArray",
+          "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+# logged at the latest simulation time the recorder saw: no stamp, or (diagnostics) a stamp on the wall clock
+UNSTAMPED = ("/fpr/markers", "/diagnostics")
+WALL_EPOCH_S = 1_797_000_000  # a wall-clock time (2026), as the simulator stamps its /diagnostics
 
 
 def recorder_executable() -> str:
@@ -28,6 +31,7 @@ def recorder_executable() -> str:
 # ---------------------------------------------------------------------- messages of each topic
 def make_messages(k: int) -> dict:
     from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray
     from fpr_msgs.msg import ControllerStatus, DroneCommand, PassiveReference, RobotState
     from rosgraph_msgs.msg import Clock
     from visualization_msgs.msg import Marker, MarkerArray
@@ -48,8 +52,11 @@ def make_messages(k: int) -> dict:
     command.torque.x, command.torque.y, command.torque.z = 1e-3 * k, -2e-3 * k, 0.25
     marker = Marker(ns="platform", id=k, type=Marker.SPHERE)
     marker.header.frame_id, marker.pose.position.z = "world", 0.5 + 1e-3 * k
+    diagnostics = DiagnosticArray()
+    diagnostics.header.stamp = Time(sec=WALL_EPOCH_S + k, nanosec=0)
     return {"/fpr/state_truth": state, "/fpr/reference": reference, "/fpr/controller_status": status,
-            "/drone2/command": command, "/clock": Clock(clock=stamp), "/fpr/markers": MarkerArray(markers=[marker])}
+            "/drone2/command": command, "/clock": Clock(clock=stamp), "/fpr/markers": MarkerArray(markers=[marker]),
+            "/diagnostics": diagnostics}
 
 
 def assert_same(original, decoded, path: str = "") -> None:
@@ -178,13 +185,15 @@ def test_bag_writer_round_trip_and_metadata(tmp_path):
 def test_the_default_topics_are_every_fpr_topic_with_the_markers():
     from fpr_control import ros_interface as ri
 
-    from fpr_bringup.recorder_node import DEFAULT_TOPICS, RecorderError, WALL_CLOCK_TOPIC, parse_topics
+    from fpr_bringup.recorder_node import (DEFAULT_TOPICS, SIMULATION_STAMPED, WALL_CLOCK_TOPIC, RecorderError,
+                                           parse_topics)
 
     fpr_topics = {ri.STATE_TOPIC, ri.TRUTH_TOPIC, ri.REFERENCE_TOPIC, ri.STATUS_TOPIC, ri.PLATFORM_POSE_TOPIC,
                   ri.MARKERS_TOPIC, ri.DIAGNOSTICS_TOPIC, "/clock",
                   *(ri.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose"))}
     assert set(DEFAULT_TOPICS) == fpr_topics
     assert DEFAULT_TOPICS["/fpr/markers"] == "visualization_msgs/msg/MarkerArray"
+    assert SIMULATION_STAMPED == fpr_topics - {"/diagnostics"}   # stamped on each node's clock: the wall's, often
     assert parse_topics(["fpr/markers", "/x:std_msgs/msg/String"]) == {
         "/fpr/markers": "visualization_msgs/msg/MarkerArray", "/x": "std_msgs/msg/String"}
     with pytest.raises(RecorderError, match="the recorder's own channel"):
