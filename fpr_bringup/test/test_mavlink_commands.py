@@ -12,23 +12,12 @@ from fpr_bringup.mavlink.commands import (
     VehicleCommand,
     command_long_of,
 )
+from recording_link import RecordingLink
 
 ACK_TIMEOUT_S = 1.0
 ATTEMPTS = 3
 ARM_DISARM, SET_MODE, NAV_LAND = 400, 176, 21  # MAV_CMD numbers, common.xml
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, IN_PROGRESS = 0, 1, 2, 5  # MAV_RESULT numbers, common.xml
-
-
-class RecordingLink:
-    """Encodes with pymavlink like MavlinkLink and keeps every message it is given to send."""
-
-    def __init__(self):
-        self.mav = mavlink2.MAVLink(None, srcSystem=245, srcComponent=191)
-        self.sent = []
-
-    def send(self, message):
-        self.sent.append(message)
-        return 0.0
 
 
 class Vehicle:
