@@ -144,20 +144,21 @@ class MessageTypes:
         self.store = get_typestore(Stores.ROS2_JAZZY)
 
     def ensure(self, type_name: str) -> str:
-        """Register `type_name` and the dependencies the store lacks; returns its 'pkg/msg/Name'."""
+        """Register `type_name` and the dependencies the store lacks, all or none; returns its 'pkg/msg/Name'."""
         name = full_type_name(type_name)
+        found: dict[str, Any] = {}
         pending = [name]
         while pending:
             current = pending.pop()
-            if current in self.store.fielddefs:
+            if current in self.store.fielddefs or current in found:
                 continue
             text = msg_file(current).read_text()
             try:
-                types = get_types_from_msg(text, current)
+                found.update(get_types_from_msg(text, current))
             except Exception as error:  # noqa: BLE001 - rosbags' parser errors have no common base
                 raise RecorderError(f"cannot parse the definition of {current}: {error}") from error
-            self.store.register(types)
-            pending += [dependency for field in types[current][1] for dependency in _named_types(field[1])]
+            pending += [dependency for field in found[current][1] for dependency in _named_types(field[1])]
+        self.store.register(found)  # only once every dependency is known: a half-registered type cannot be written
         return name
 
     def stamp_reader(self, type_name: str):

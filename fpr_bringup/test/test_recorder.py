@@ -133,6 +133,28 @@ def test_an_unknown_type_is_refused_by_name(bad, named):
         MessageTypes().ensure(bad)
 
 
+def test_a_type_with_a_missing_dependency_registers_nothing(tmp_path, monkeypatch):
+    import fpr_bringup.recorder_node as recorder
+
+    texts = {"demo_msgs/msg/Outer": "demo_msgs/Inner inner\nfloat64 x\n"}   # Inner's .msg is missing
+
+    def msg_file(type_name):
+        if type_name not in texts:
+            raise recorder.RecorderError(f"no message definition for {type_name}")
+        path = tmp_path / type_name.replace("/", "_")
+        path.write_text(texts[type_name])
+        return path
+
+    monkeypatch.setattr(recorder, "msg_file", msg_file)
+    types = recorder.MessageTypes()
+    with pytest.raises(recorder.RecorderError, match="demo_msgs/msg/Inner"):
+        types.ensure("demo_msgs/msg/Outer")
+    assert "demo_msgs/msg/Outer" not in types.store.fielddefs
+    texts["demo_msgs/msg/Inner"] = "uint8 level\n"   # once it is installed, both are
+    assert types.ensure("demo_msgs/Outer") == "demo_msgs/msg/Outer"
+    assert "uint8 level" in types.store.generate_msgdef("demo_msgs/msg/Outer", ros_version=2)[0]
+
+
 def test_bag_writer_round_trip_and_metadata(tmp_path):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
