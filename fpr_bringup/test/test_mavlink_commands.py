@@ -1,4 +1,4 @@
-"""Command transactions of fpr_bringup.mavlink.commands on a recording link: COMMAND_LONG, ACK, retry, timeout, reasons."""
+"""Command transactions of fpr_bringup.mavlink.commands on a recording link: COMMAND_LONG, ACK, retries, reasons."""
 import math
 from collections import deque
 
@@ -12,7 +12,7 @@ from fpr_bringup.mavlink.commands import (
     VehicleCommand,
     command_long_of,
 )
-from recording_link import RecordingLink
+from mavlink_fakes import RecordingLink
 
 ACK_TIMEOUT_S = 1.0
 ATTEMPTS = 3

@@ -2,7 +2,7 @@
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fpr_bringup.mavlink.message_streams import STREAM_RETRY_S, StreamRequests
-from recording_link import RecordingLink
+from mavlink_fakes import RecordingLink
 
 ACK_TIMEOUT_S = 0.5
 ATTEMPTS = 2

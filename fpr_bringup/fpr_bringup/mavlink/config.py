@@ -103,7 +103,8 @@ class BridgeConfig:
             changes = {key: checked(prefix + key, VEHICLE_SCHEMA[key], getattr(vehicle, key))
                        for key in ("connection", "system_id", "component_id")}
             if vehicle.failsafe_hover_force_N is not None:
-                spec = replace(VEHICLE_SCHEMA["failsafe_hover_force_N"], high=vehicle.thrust_model.full_throttle_force_N)
+                spec = replace(VEHICLE_SCHEMA["failsafe_hover_force_N"],
+                               high=vehicle.thrust_model.full_throttle_force_N)
                 changes["failsafe_hover_force_N"] = checked(prefix + "failsafe_hover_force_N", spec,
                                                             vehicle.failsafe_hover_force_N)
             checked_vehicles.append(replace(vehicle, **changes))
@@ -125,7 +126,8 @@ class BridgeConfig:
         values = {key: value for key, value in values.items() if value is not None}
         count = checked("vehicle_count", BRIDGE_SCHEMA["vehicle_count"],
                         values.get("vehicle_count", _default("vehicle_count")))
-        known = [*BRIDGE_SCHEMA, *(f"vehicle{number}.{key}" for number in range(1, count + 1) for key in VEHICLE_SCHEMA)]
+        known = [*BRIDGE_SCHEMA,
+                 *(f"vehicle{number}.{key}" for number in range(1, count + 1) for key in VEHICLE_SCHEMA)]
         refuse_unknown_keys(values, known, f"mavlink bridge parameters (vehicle_count {count})")
         signing_key_file = checked("signing_key_file", BRIDGE_SCHEMA["signing_key_file"],
                                    values.get("signing_key_file", _default("signing_key_file")))

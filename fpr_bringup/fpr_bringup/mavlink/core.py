@@ -1,4 +1,4 @@
-"""ROS-free core of the MAVLink bridge: the I/O loop that runs link, setpoint stream, commands and telemetry of N vehicles.
+"""ROS-free core of the MAVLink bridge: the I/O loop running link, setpoints, commands and telemetry of N vehicles.
 
 The ROS node (`node`) is a thin shell around one `BridgeCore`:
 

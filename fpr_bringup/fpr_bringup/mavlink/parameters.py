@@ -106,7 +106,8 @@ BRIDGE_SCHEMA: dict[str, BridgeParameterSpec] = {
         "(between 1 and this they are clamped to full throttle and counted)", 1.0, 10.0, 2.0),
     # --- link
     "heartbeat_rate_hz": _number("heartbeat_rate_hz", "rate of the bridge's own HEARTBEAT (MAV_TYPE_ONBOARD_"
-                                 "CONTROLLER; the MAVLink heartbeat protocol needs at least 1 Hz) (Hz)", 1.0, 10.0, 1.0),
+                                 "CONTROLLER; the MAVLink heartbeat protocol needs at least 1 Hz) (Hz)",
+                                 1.0, 10.0, 1.0),
     "link_timeout_s": _number("link_timeout_s", "a vehicle whose last HEARTBEAT is older is 'link lost' (s; PX4's "
                               "own MAVLink module uses 3 s for 'connected')", 0.2, 30.0, 3.0),
     "arm_max_heartbeat_age_s": _number("arm_max_heartbeat_age_s", "arm is refused unless a HEARTBEAT arrived this "

@@ -15,7 +15,8 @@ a scaling, and two are in use:
 
 Users of other bridges found thrust silently ignored until a scaling was configured, so here a
 missing or implausible scaling is a start-up BridgeParameterError (a ValueError) naming the
-parameter and the accepted range (parameters.THRUST_MODEL_SCHEMA), never a silent default. Outputs are clamped to [0, 1] and every clamp is reported.
+parameter and the accepted range (parameters.THRUST_MODEL_SCHEMA), never a silent default.
+Outputs are clamped to [0, 1] and every clamp is reported.
 """
 from __future__ import annotations
 
