@@ -1,17 +1,45 @@
 """In-process closed loop at 1 kHz (plant + noise + controllers, no ROS): real-time factor and microseconds per part.
 
-The real-time factor is that of `ClosedLoop.run`, the compiled loop; the parts are timed on
-`ClosedLoop.step`, which calls the same kernels one object at a time from Python (as the ROS
-nodes do), so they include each call's Python overhead.
+The real-time factor is that of `ClosedLoop.run`, the compiled loop; the parts are timed on the
+objects' public methods called one by one from Python, as the ROS nodes call them (`composed_steps`
+here), so they include each call's Python overhead.
 """
 from __future__ import annotations
 
 import argparse
+import time
 
 from fpr_control.config_files import config_path
 from fpr_control.parameters import RobotParameters
 from fpr_control.trajectory import Mission
 from fpr_sim.closed_loop import ClosedLoop
+
+PARTS = ("plant", "noise", "passive", "attitude")
+
+
+def composed_steps(loop: ClosedLoop, steps: int) -> dict[str, float]:
+    """`steps` control periods of `loop` by its objects' methods; seconds spent per part (plant: step and to_paper)."""
+    spent = dict.fromkeys(PARTS, 0.0)
+    clock = time.perf_counter
+    plant, noise, passive, attitude, dt = loop.plant, loop.noise, loop.passive, loop.attitude, loop.params.dt
+    for k in range(steps):
+        t0 = clock()
+        q, q_dot = plant.to_paper(loop.state)
+        t1 = clock()
+        measured_q, measured_rate = noise.apply(q, q_dot)
+        t2 = clock()
+        setpoint = passive.update(k * dt, measured_q, measured_rate)
+        t3 = clock()
+        thrust, torque = attitude.update_stacked(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
+                                                 setpoint.buffer)
+        t4 = clock()
+        plant.step(loop.state, thrust, torque, drag=loop.drag, out=loop.state)
+        t5 = clock()
+        spent["plant"] += (t1 - t0) + (t5 - t4)
+        spent["noise"] += t2 - t1
+        spent["passive"] += t3 - t2
+        spent["attitude"] += t4 - t3
+    return spent
 
 
 def main() -> None:
@@ -22,23 +50,20 @@ def main() -> None:
     params = RobotParameters.from_yaml(config_path("params.yaml"))
     mission = Mission.from_yaml(config_path("mission_paper.yaml"))
     factors, parts = [], []
+    steps = int(round(min(args.duration, 3.0) / params.dt))
     for _ in range(args.runs):
-        loop = ClosedLoop(params, mission, seed=0)
-        _, factor = loop.run(args.duration)  # untimed: the real-time factor without clock reads
+        _, factor = ClosedLoop(params, mission, seed=0).run(args.duration)
         factors.append(factor)
-        timed = ClosedLoop(params, mission, seed=0)
-        timed.run(min(args.duration, 3.0), timed=True)
-        parts.append(timed.times)
+        parts.append(composed_steps(ClosedLoop(params, mission, seed=0), steps))
     factors.sort()
     print(f"real-time factor of ClosedLoop.run at {params.control_rate_hz:g} Hz over {args.duration:g} s: median "
           f"{factors[len(factors) // 2]:.1f}, best {factors[-1]:.1f} ({args.runs} runs), "
           f"{1e6 / params.control_rate_hz / factors[len(factors) // 2]:.1f} us per step (median)")
-    print("ClosedLoop.step, the objects called one by one from Python:")
-    best = min(parts, key=lambda t: t.plant + t.noise + t.passive + t.attitude)
-    steps = best.steps
-    for name in ("plant", "noise", "passive", "attitude"):
-        print(f"  {name:<9} {getattr(best, name) / steps * 1e6:7.1f} us/step")
-    print(f"  {'total':<9} {(best.plant + best.noise + best.passive + best.attitude) / steps * 1e6:7.1f} us/step "
+    print("the objects called one by one from Python, as the nodes call them:")
+    best = min(parts, key=lambda spent: sum(spent.values()))
+    for name in PARTS:
+        print(f"  {name:<9} {best[name] / steps * 1e6:7.1f} us/step")
+    print(f"  {'total':<9} {sum(best.values()) / steps * 1e6:7.1f} us/step "
           f"(plant includes the conversion to paper coordinates)")
 
 

@@ -12,7 +12,7 @@ SOURCE_DIR = Path(__file__).resolve().parent / 'src'
 
 
 def fpr_control_cmake_dir() -> str:
-    """share/fpr_control/cmake on the ament prefixes: the recipe of the suite's compiled extensions (a build dependency)."""
+    """share/fpr_control/cmake on the ament prefixes: the recipe of the suite's compiled extensions (fpr_control's)."""
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         folder = os.path.join(prefix, 'share', 'fpr_control', 'cmake')
         if prefix and os.path.isfile(os.path.join(folder, 'cmake_extension.py')):

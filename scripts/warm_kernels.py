@@ -24,8 +24,12 @@ start = time.perf_counter()
 params = RobotParameters()
 loop = ClosedLoop(params, Mission.from_yaml(config_path("mission_short.yaml")), seed=0)
 loop.run(0.01)          # the compiled loop
-loop.step()             # the objects one by one, as the nodes call them
+loop.step()
 plant, state = loop.plant, loop.state
+q, q_dot = plant.to_paper(state)   # the objects one by one, as the nodes call them
+setpoint = loop.passive.update(0.0, q, q_dot)
+thrust, torque = loop.attitude.update_stacked(q[9:].reshape(3, 3), q_dot[9:].reshape(3, 3), setpoint.buffer)
+plant.step(state, thrust, torque)
 plant.ground_truth(state)
 plant.to_paper(state, near=np.zeros(18))
 plant.forward_dynamics(*plant.to_paper(state), np.full(3, 20.0), np.zeros((3, 3)), drag=True)

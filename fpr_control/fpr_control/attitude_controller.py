@@ -22,6 +22,7 @@ no switching gain is raised, so no chattering is added (torque RMS +25 % at nomi
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -56,31 +57,34 @@ def attitude_observer_into(eta_dot, observer, gain, limit, dt, started):
     observe_disturbance_into(eta_dot, observer[0], observer[1], observer[2], gain, limit, dt, started)
 
 
-# Layout of the attitude controller's constant settings (`gains`), one float array for the kernel.
-_LAMBDA, _KS, _EPS, _MAX_THRUST, _DT, _OBSERVER_GAIN, _OBSERVER_LIMIT = range(7)
+# The attitude controllers as `attitude_control_into` reads them: the drones' inertia (3, 3), the parameters
+# (`RobotParameters.record`) and each drone's `attitude_observer_into` state (n, 3, 3).
+AttitudeKernel = namedtuple("AttitudeKernel", "inertia parameters observer")
 
 
 @kernel
-def attitude_control_into(eta, eta_dot, setpoints, inertia, gains, observer, started, thrust, torque) -> bool:
+def attitude_control_into(eta, eta_dot, setpoints, controller, started, thrust, torque) -> bool:
     """(u1, tau) of drones i = 0..n-1 into thrust (n,) and torque (n, 3).
 
     eta, eta_dot: (n, 3) measured; setpoints: (4, n, 3), the stack t^d, eta^d, eta_dot^d, eta_ddot^d;
-    gains: see `_LAMBDA`..; observer (n, 3, 3): each drone's `attitude_observer_into` state, started:
-    whether it holds a previous step. Returns False, writing nothing, if the shapes disagree.
+    controller: an `AttitudeKernel`; started: whether its observers hold a previous step. Returns False,
+    writing nothing, if the shapes disagree.
     """
+    inertia, observer, p = controller.inertia, controller.observer, controller.parameters[0]
     n = eta.shape[0]
     if (eta.shape[1] != 3 or eta_dot.shape[0] != n or eta_dot.shape[1] != 3 or setpoints.shape[0] != 4
             or setpoints.shape[1] != n or setpoints.shape[2] != 3 or thrust.shape[0] != n or torque.shape[0] != n
             or torque.shape[1] != 3 or observer.shape[0] != n or observer.shape[1] != 3 or observer.shape[2] != 3):
         return False
-    smc_lambda, smc_ks, smc_eps, max_thrust = gains[_LAMBDA], gains[_KS], gains[_EPS], gains[_MAX_THRUST]
+    smc_lambda, smc_ks, smc_eps, max_thrust = p.smc_lambda, p.smc_ks, p.smc_eps, p.max_thrust
+    dt = 1.0 / p.control_rate_hz
     error, error_rate, nu2 = np.empty(3), np.empty(3), np.empty(3)
     for i in range(n):
         for k in range(3):
             error[k] = wrapped_angle(eta[i, k] - setpoints[1, i, k])
             error_rate[k] = eta_dot[i, k] - setpoints[2, i, k]
         sliding_mode_acceleration_into(error, error_rate, setpoints[3, i], smc_lambda, smc_ks, smc_eps, nu2)
-        attitude_observer_into(eta_dot[i], observer[i], gains[_OBSERVER_GAIN], gains[_OBSERVER_LIMIT], gains[_DT],
+        attitude_observer_into(eta_dot[i], observer[i], p.attitude_observer_gain, p.attitude_observer_limit, dt,
                                started)
         nu2 -= observer[i, 1]
         observer[i, 2] = nu2
@@ -105,21 +109,19 @@ def sliding_mode_acceleration(error: np.ndarray, error_rate: np.ndarray, eta_ddo
 
 
 
-def _gains_of(params: RobotParameters) -> np.ndarray:
-    """`attitude_control_into`'s settings array (layout `_LAMBDA`..) from the parameters."""
-    return np.array([params.smc_lambda, params.smc_ks, params.smc_eps, params.max_thrust, params.dt,
-                     params.attitude_observer_gain, params.attitude_observer_limit], dtype=float)
-
-
 class AttitudeController:
     """Eqs. (30), (34)-(37), (41) and the attitude observer for `drones` drones; `reset()` forgets the observer."""
 
     def __init__(self, params: RobotParameters, drones: int = 3) -> None:
         self.params = params
         self.inertia = np.ascontiguousarray(params.drone_inertia_matrix, dtype=float)
-        self.gains = _gains_of(params)
+        self.parameters = params.record()
         self.observer = np.zeros((drones, 3, 3))
         self.started = False
+
+    def kernel_record(self) -> AttitudeKernel:
+        """The controllers as `attitude_control_into` reads them."""
+        return AttitudeKernel(self.inertia, self.parameters, self.observer)
 
     @property
     def disturbance(self) -> np.ndarray:
@@ -137,7 +139,7 @@ class AttitudeController:
         ValueError, changing nothing, if any other key differs. The observer's state is kept."""
         changed = self.params.tunable_differences(params, "the attitude controller")
         self.params = params
-        self.gains[:] = _gains_of(params)
+        self.parameters[:] = params.record()   # in place: a compiled loop holding the record sees it
         return changed
 
     def reset(self) -> None:
@@ -166,8 +168,7 @@ class AttitudeController:
         t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`)."""
         count = len(eta)
         thrust, torque = np.empty(count), np.empty((count, 3))
-        if not attitude_control_into(eta, eta_dot, setpoints, self.inertia, self.gains, self.observer, self.started,
-                                     thrust, torque):
+        if not attitude_control_into(eta, eta_dot, setpoints, self.kernel_record(), self.started, thrust, torque):
             raise ValueError(f"expected eta, eta_dot of shape ({len(self.observer)}, 3) and setpoints "
                              f"(4, {len(self.observer)}, 3), got {np.shape(eta)}, {np.shape(eta_dot)} and "
                              f"{np.shape(setpoints)}")

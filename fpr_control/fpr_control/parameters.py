@@ -142,6 +142,13 @@ PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
     or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
 
 
+# The parameters as compiled kernels read them (`RobotParameters.record`): one record whose fields are the
+# attributes of the schema (a vector: a float array of its length), so that a parameter keeps its name from
+# the YAML file into the kernel (`parameters[0].kp`) and a new one needs no layout of its own.
+KERNEL_RECORD = np.dtype([(spec.attribute, np.float64, (spec.length,)) if spec.length else (spec.attribute, np.float64)
+                          for spec in PARAMETER_SCHEMA.values()])
+
+
 def _diag(values: tuple[float, float, float]) -> np.ndarray:
     return np.diag(np.asarray(values, dtype=float))
 
@@ -226,6 +233,13 @@ class RobotParameters:
     @property
     def total_mass(self) -> float:
         return self.platform_mass + 3.0 * (self.leg_mass + self.drone_mass)
+
+    def record(self) -> np.ndarray:
+        """The parameters as a (1,) array of KERNEL_RECORD, what compiled kernels read."""
+        out = np.zeros(1, dtype=KERNEL_RECORD)
+        for spec in PARAMETER_SCHEMA.values():
+            out[0][spec.attribute] = getattr(self, spec.attribute)
+        return out
 
     def replace(self, **changes: Any) -> "RobotParameters":
         return dataclasses.replace(self, **changes)

@@ -37,6 +37,7 @@ drone-angle noise (the estimate's noise, gain x rate noise, enters t^d).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -236,34 +237,38 @@ def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, t
             attitude_for_thrust_into(thrusts[i], min_thrust_z, max_thrust, yaw, thrust_table[k, i], angles[k, i])
 
 
-# Layout of the controller's constant settings, one float array handed to the step kernel.
-_KP, _KD, _SMOOTHING_POLE, _MIN_THRUST_Z, _MAX_THRUST, _YAW, _PLATFORM_RADIUS, _LEG_LENGTH, _FEEDFORWARD_PERIOD, \
-    _DT, _OBSERVER_GAIN, _OBSERVER_LIMIT, _DRAG = range(13)
+# The passive controller as `passive_step` reads it: the reduced model's bridge handle (address), the mission's
+# `MissionTables`, the parameters (`RobotParameters.record`), the legs' radial directions (3, 3), the feedforward's
+# tables (3, n, 3, 3: thrusts, rates, accelerations), the smoothing's state (2, 3, 3) and the disturbance
+# observer's (4, 9, `disturbance_observer_into`).
+PassiveKernel = namedtuple("PassiveKernel", "address mission parameters radial tables smoothed observer")
+# What it writes each step: reference (3, 9), tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d,
+# eta_ddot^d and saturated (3,).
+SetpointArrays = namedtuple("SetpointArrays", "reference tracking_error setpoints saturated")
 
 
 @kernel
-def passive_step(t, coordinates, rates, address, start, ends, durations, origins, deltas, settings, radial, tables,
-                 smoothed, observer, started, reference, tracking_error, setpoints, saturated) -> float:
+def passive_step(t, coordinates, rates, controller, started, out) -> float:
     """One step of the passive controller: eqs. (33), the observer, (26), drag model, feedforward, smoothing, (28)-(29).
 
-    coordinates, rates (18,): the measured state; address: the reduced model's bridge handle;
-    start..deltas: the mission (`Mission.kernel_arrays`); tables (3, n, 3, 3): the feedforward's
-    thrusts, rates and accelerations; smoothed (2, 3, 3): the smoothing state; observer (4, 9): the
-    disturbance observer's (`disturbance_observer_into`). Writes reference (3, 9),
-    tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d, eta_ddot^d and saturated (3,);
-    returns |det A| at the measured leg angles.
+    coordinates, rates (18,): the measured state; controller: a `PassiveKernel`; started: whether the
+    filters hold a previous step; out: the `SetpointArrays` written. Returns |det A| at the measured leg angles.
     """
+    address, tables, smoothed, observer = controller.address, controller.tables, controller.smoothed, \
+        controller.observer
+    p = controller.parameters[0]
+    reference, tracking_error, setpoints, saturated = out
+    dt = 1.0 / p.control_rate_hz
     q, q_dot = coordinates[:9], rates[:9]
-    reference_into(t, start, ends, durations, origins, deltas, 2, reference)
+    reference_into(t, controller.mission, 2, reference)
     acceleration, generalized, jacobian = np.empty(9), np.empty(9), np.empty((9, 9))
-    tracking_acceleration_into(q, q_dot, reference, settings[_KP], settings[_KD], tracking_error, acceleration)
-    disturbance_observer_into(q_dot, observer, settings[_OBSERVER_GAIN], settings[_OBSERVER_LIMIT], settings[_DT],
-                              started)
+    tracking_acceleration_into(q, q_dot, reference, p.kp, p.kd, tracking_error, acceleration)
+    disturbance_observer_into(q_dot, observer, p.observer_gain, p.observer_limit, dt, started)
     acceleration -= observer[1]
     generalized_forces_into(address, q, q_dot, acceleration, generalized)
     jacobian_into(address, q, jacobian)
     demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
-    drag = settings[_DRAG:_DRAG + 3]
+    drag = p.drag_model
     compensation = np.zeros((3, 3))
     if drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0:
         tip_velocities = np.empty(9)
@@ -271,24 +276,25 @@ def passive_step(t, coordinates, rates, address, start, ends, durations, origins
         drag_compensation_into(coordinates[9:].reshape(3, 3), tip_velocities.reshape(3, 3), drag, compensation)
         demanded += compensation
     feedforward = np.empty((3, 3))
-    period = settings[_FEEDFORWARD_PERIOD]
-    interpolate_into(tables[0], period, t, feedforward)
-    interpolate_into(tables[1], period, t, setpoints[2])
-    interpolate_into(tables[2], period, t, setpoints[3])
-    feedback_low_pass_into(demanded - feedforward, smoothed, settings[_SMOOTHING_POLE], settings[_DT], started)
+    interpolate_into(tables[0], FEEDFORWARD_PERIOD_S, t, feedforward)
+    interpolate_into(tables[1], FEEDFORWARD_PERIOD_S, t, setpoints[2])
+    interpolate_into(tables[2], FEEDFORWARD_PERIOD_S, t, setpoints[3])
+    # Feedback smoothing: both poles at -2/T (a delay of T); 0: none.
+    pole = 2.0 / p.feedback_smoothing if p.feedback_smoothing > 0.0 else 0.0
+    feedback_low_pass_into(demanded - feedforward, smoothed, pole, dt, started)
     demanded = feedforward + smoothed[0]
     for i in range(3):
-        saturated[i] = attitude_for_thrust_into(demanded[i], settings[_MIN_THRUST_Z], settings[_MAX_THRUST],
-                                                settings[_YAW], setpoints[0, i], setpoints[1, i])
-        attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], settings[_MIN_THRUST_Z], settings[_MAX_THRUST],
-                                       settings[_YAW], setpoints[2, i])
-    if settings[_OBSERVER_GAIN] > 0.0:
+        saturated[i] = attitude_for_thrust_into(demanded[i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
+                                                setpoints[0, i], setpoints[1, i])
+        attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
+                                       setpoints[2, i])
+    if p.observer_gain > 0.0:
         observer[3] = observer[2]
         applied_acceleration_into(address, q, q_dot, coordinates[9:].reshape(3, 3), jacobian, setpoints[0],
-                                  compensation, settings[_MAX_THRUST], observer[2])
+                                  compensation, p.max_thrust, observer[2])
         if not started:   # no step before the first: AB2 starts as Euler
             observer[3] = observer[2]
-    return singularity_measure_of(coordinates[6:9], radial, settings[_PLATFORM_RADIUS], settings[_LEG_LENGTH])
+    return singularity_measure_of(coordinates[6:9], controller.radial, p.platform_radius, p.leg_length)
 
 
 class AttitudeSetpoints:
@@ -303,17 +309,7 @@ class AttitudeSetpoints:
         self.reference = np.zeros((3, 9))   # q_p^d and its two derivatives
         self.disturbance = np.zeros(9)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
         self.disturbance_clamped = False    # some component of d at its bound
-
-
-
-
-def _settings_of(params: RobotParameters) -> np.ndarray:
-    """`passive_step`'s settings array (layout `_KP`..) from the parameters."""
-    # Feedback smoothing: both poles at -2/T (a delay of T); 0: none.
-    smoothing_pole = 2.0 / params.feedback_smoothing if params.feedback_smoothing > 0.0 else 0.0
-    return np.array([params.kp, params.kd, smoothing_pole, params.min_thrust_z, params.max_thrust,
-                     params.yaw_reference, params.platform_radius, params.leg_length, FEEDFORWARD_PERIOD_S, params.dt,
-                     params.observer_gain, params.observer_limit, *params.drag_model], dtype=float)
+        self.arrays = SetpointArrays(self.reference, self.tracking_error, self.buffer, self.saturated)   # the kernel's
 
 
 class PassiveController:
@@ -326,8 +322,7 @@ class PassiveController:
         self._observer = np.zeros((4, 9))
         self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
-        # Feedback smoothing: both poles at -2/T (a delay of T); 0: none.
-        self._settings = _settings_of(params)
+        self._parameters = params.record()
         self.setpoints = AttitudeSetpoints()
         self.load_mission(mission)
 
@@ -342,7 +337,7 @@ class PassiveController:
         The filters' and the observer's states are kept (a gain change is not a restart)."""
         changed = self.params.tunable_differences(params, "the passive controller")
         self.params = params
-        self._settings[:] = _settings_of(params)   # in place: a compiled loop holding the array sees it
+        self._parameters[:] = params.record()   # in place: a compiled loop holding the record sees it
         return changed
 
     def reset(self) -> None:
@@ -359,20 +354,25 @@ class PassiveController:
         if not math.isfinite(t):
             raise ValueError(f"mission time must be finite, got {t!r}")
         out.singularity_margin = passive_step(float(t), contiguous(coordinates, 18, "coordinates"),
-                                              contiguous(rates, 18, "rates"), *self.kernel_arguments(), out.reference,
-                                              out.tracking_error, out.buffer, out.saturated)
+                                              contiguous(rates, 18, "rates"), self.kernel_record(), self._started,
+                                              out.arrays)
         self.step_taken(out.singularity_margin)
         return out
 
     def step_taken(self, singularity_margin: float) -> None:
-        """Note a step a compiled loop ran with `passive_step` on `kernel_arguments()` and `setpoints`' arrays."""
+        """Note a step a compiled loop ran with `passive_step` on `kernel_record()` and `setpoints.arrays`."""
         out = self.setpoints
         out.singularity_margin = singularity_margin
         out.disturbance[:] = self._observer[1]
         out.disturbance_clamped = bool(np.any(np.abs(out.disturbance) >= self.params.observer_limit))
         self._started = True
 
-    def kernel_arguments(self) -> tuple:
-        """`passive_step`'s arguments from `address` to `started`: the model, the mission and the controller's state."""
-        return (self.model.address, *self.mission.kernel_arrays, self._settings, self._radial, self.feedforward.tables,
-                self._smoothed_feedback, self._observer, self._started)
+    @property
+    def started(self) -> bool:
+        """Whether the smoothing and the observer hold a previous step (`passive_step`'s `started`)."""
+        return self._started
+
+    def kernel_record(self) -> PassiveKernel:
+        """The controller as `passive_step` reads it: the model, the mission, the parameters and its state."""
+        return PassiveKernel(self.model.address, self.mission.tables, self._parameters, self._radial,
+                             self.feedforward.tables, self._smoothed_feedback, self._observer)

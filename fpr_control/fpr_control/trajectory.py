@@ -12,6 +12,7 @@ of CPU per mission second here, so 10 minutes cost about 90 MB and 25 s to tabul
 """
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -54,10 +55,11 @@ def blend_into(u: float, order: int, out) -> None:
 
 
 @kernel
-def reference_into(t: float, start, ends, durations, origins, deltas, order: int, out) -> None:
+def reference_into(t: float, mission, order: int, out) -> None:
     """q_p^d and its time derivatives up to `order` at time t into out (order + 1, 9); held after the end.
 
-    A mission without segments holds its start."""
+    mission: its `MissionTables`. A mission without segments holds its start."""
+    start, ends, durations, origins, deltas = mission
     if len(durations) == 0:
         out[:] = 0.0
         out[0] = start
@@ -76,10 +78,10 @@ def reference_into(t: float, start, ends, durations, origins, deltas, order: int
 
 
 @kernel
-def _references(times, start, ends, durations, origins, deltas, order, out):
+def _references(times, mission, order, out):
     sample = np.empty((order + 1, 9))
     for n in range(len(times)):
-        reference_into(times[n], start, ends, durations, origins, deltas, order, sample)
+        reference_into(times[n], mission, order, sample)
         out[:, n, :] = sample
 
 
@@ -97,6 +99,11 @@ def blend(u: np.ndarray, order: int) -> np.ndarray:
     out = np.empty((order + 1, u.size))
     _blends(np.ascontiguousarray(u.ravel()), int(order), out)
     return out.reshape((order + 1,) + u.shape)
+
+
+# A mission as compiled kernels read it: start (9,), segment end times (N + 1,) from 0, durations (N,), each
+# segment's origin (N, 9) and waypoint minus origin (N, 9).
+MissionTables = namedtuple("MissionTables", "start ends durations origins deltas")
 
 
 @dataclass(frozen=True)
@@ -145,7 +152,7 @@ class Mission:
             return self.reference_into(float(t), np.empty((order + 1, 9)))
         times = np.ascontiguousarray(np.asarray(t, dtype=float).ravel())
         out = np.empty((order + 1, len(times), 9))
-        _references(times, *self.kernel_arrays, int(order), out)
+        _references(times, self.tables, int(order), out)
         return out
 
     def reference_into(self, t: float, out: np.ndarray) -> np.ndarray:
@@ -153,13 +160,13 @@ class Mission:
         if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.ndim == 2 and out.shape[0] >= 1
                 and out.shape[1] == 9):
             raise ValueError(f"out must be a float array of shape (order + 1, 9), got {getattr(out, 'shape', out)!r}")
-        reference_into(t, *self.kernel_arrays, out.shape[0] - 1, out)
+        reference_into(t, self.tables, out.shape[0] - 1, out)
         return out
 
     @property
-    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
-        """(start, segment end times, durations, origins, deltas): the mission as `reference_into` takes it."""
-        return self.start, self._ends, self.durations, self._origins, self._deltas
+    def tables(self) -> MissionTables:
+        """The mission as `reference_into` takes it."""
+        return MissionTables(self.start, self._ends, self.durations, self._origins, self._deltas)
 
     @classmethod
     def from_dict(cls, document: Mapping[str, Any]) -> "Mission":

@@ -14,7 +14,7 @@ CMAKE_DIR = Path(__file__).resolve().parent   # this file and pinocchio_module.c
 
 
 def wheel_prefixes() -> list:
-    """The CMake folders of the pip wheels `pin` (its cmeel prefix) and `pybind11`, those installed; [] on a ROS install."""
+    """The CMake folders of the pip wheels `pin` (its cmeel prefix) and `pybind11`, those installed (none on ROS)."""
     prefixes = []
     # a ROS install has neither (pybind11-dev's CMake package instead): a failed query adds nothing
     for query in (['cmeel', 'cmake'], ['pybind11', '--cmakedir']):
@@ -25,8 +25,8 @@ def wheel_prefixes() -> list:
 
 
 def cmake_build_ext(build_ext: type, source_dir: Path, sources: list) -> type:
-    """A subclass of setuptools' `build_ext` that builds every extension of setup() from source_dir/CMakeLists.txt, unless the module is
-    newer than `sources` (names in source_dir) and this file's CMake recipe."""
+    """A subclass of setuptools' `build_ext` that builds every extension of setup() from source_dir/CMakeLists.txt,
+    unless the module is newer than `sources` (names in source_dir), that CMakeLists.txt and the shared recipe."""
 
     class CMakeBuildExt(build_ext):
         def build_extension(self, ext):
@@ -40,14 +40,17 @@ def cmake_build_ext(build_ext: type, source_dir: Path, sources: list) -> type:
             build_dir.mkdir(parents=True, exist_ok=True)
             output_dir = build_dir / 'module'
             shutil.rmtree(output_dir, ignore_errors=True)
-            subprocess.run(['cmake', '--no-warn-unused-cli', '-S', str(source_dir), '-B', str(build_dir), '-DCMAKE_BUILD_TYPE=Release',
-                            f'-DPython_EXECUTABLE={sys.executable}', f'-DFPR_BRIDGE_OUTPUT_DIR={output_dir}',
-                            f'-DFPR_CMAKE_DIR={CMAKE_DIR}', '-DFPR_WHEEL_PREFIXES=' + ';'.join(wheel_prefixes())],
+            # --no-warn-unused-cli: fpr_control's CMakeLists.txt includes the recipe beside it, not FPR_CMAKE_DIR's
+            subprocess.run(['cmake', '--no-warn-unused-cli', '-S', str(source_dir), '-B', str(build_dir),
+                            '-DCMAKE_BUILD_TYPE=Release', f'-DPython_EXECUTABLE={sys.executable}',
+                            f'-DFPR_BRIDGE_OUTPUT_DIR={output_dir}', f'-DFPR_CMAKE_DIR={CMAKE_DIR}',
+                            '-DFPR_WHEEL_PREFIXES=' + ';'.join(wheel_prefixes())],
                            check=True)
             subprocess.run(['cmake', '--build', str(build_dir), '--parallel', str(os.cpu_count() or 1)], check=True)
             built = sorted(output_dir.glob(module + '*'))
             if len(built) != 1:
-                raise RuntimeError(f'the build of {module} left {[b.name for b in built]} in {output_dir}, not one module')
+                raise RuntimeError(f'the build of {module} left {[b.name for b in built]} in {output_dir}, '
+                                   'not one module')
             target.parent.mkdir(parents=True, exist_ok=True)
             target.unlink(missing_ok=True)
             shutil.copy(built[0], target)

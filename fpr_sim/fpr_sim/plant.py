@@ -61,6 +61,7 @@ Not thread-safe: one Pinocchio `Data` serves every call of a `Plant`.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,7 +73,7 @@ from fpr_control.pinocchio_bridge import contiguous
 from fpr_control.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
                                    angular_velocity_matrix_rate, bryant_angles, bryant_rotation)
 
-from .plant_step import accelerations_c, drone_frames_c, plant_handle, rk4_step_c
+from .plant_step import accelerations_c, frames_c, plant_handle, rk4_step_c
 
 __all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
 
@@ -102,6 +103,13 @@ _SWITCH_BELOW = 0.5   # |cos b| under which a body changes chart (the other one 
 _SLOT_ANGLE = (3, 9, 12, 15)
 _SLOT_PARENTS = (_P_CHARTS, _F_CHARTS, _F_CHARTS, _F_CHARTS)
 _TWO_PI = 2.0 * math.pi
+
+
+# A plant as a compiled loop steps it: the step's handle (address), the wrench per unit input (input_map, 4 x 6), the
+# inputs' wrenches (3 x 6), the drag map (6 x 6), the step's result (2 x 18), the frames' scratch (4 x 3 x 3, 4 x 6),
+# zeros for `near` and the charts the handle has loaded (4,).
+PlantKernel = namedtuple("PlantKernel", "address input_map wrenches drag_map_t new rotations velocities no_near "
+                                        "loaded_charts")
 
 
 class PlantError(RuntimeError):
@@ -186,7 +194,7 @@ class Plant:
         self.model = self._build_model(p)
         self.data = self.model.createData()
         # The RK4 step, the accelerations and to_paper's kinematics run in C++ (fpr_sim.plant_step) on a copy of it.
-        self._bridge = plant_handle(self.model, self._drone_joints)
+        self._bridge = plant_handle(self.model, self._drone_joints, self._platform_joint)
         self._address = self._bridge.address
         self._setup_buffers()
 
@@ -231,14 +239,14 @@ class Plant:
         self._slot_joints = (platform, *drones)
         self._slot_placements = (tuple(_se3(m, np.zeros(3)) for m in _P_CHARTS),) + (drone_placements,) * 3
         self._loaded_charts = [0.0, 0.0, 0.0, 0.0]
-        self._loaded_chart_array = np.zeros(4)   # the same, for `kernel_arguments`
+        self._loaded_chart_array = np.zeros(4)   # the same, for `kernel_record`
         return model
 
     def _setup_buffers(self) -> None:
         model, data = self.model, self.data
         drones = self._drone_joints
         self._no_near = np.zeros(NQ)
-        self._frame_rotations, self._frame_velocities = np.zeros((3, 3, 3)), np.zeros((3, 6))   # to_paper's scratch
+        self._frame_rotations, self._frame_velocities = np.zeros((4, 3, 3)), np.zeros((4, 6))   # to_paper's scratch
         pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(NQ), np.zeros(NQ))
 
         # Numpy views into Pinocchio storage, which is never reallocated (Data keeps its sizes);
@@ -296,8 +304,10 @@ class Plant:
                 self._bridge.set_joint_placement(self._slot_joints[slot], placement.rotation, placement.translation)
                 self._loaded_charts[slot] = chart
 
-    def _recharted(self, state: np.ndarray) -> np.ndarray:
-        """`state`, or a copy whose bodies near their chart singularity are in their other chart."""
+    def rechart(self, state: np.ndarray) -> np.ndarray:
+        """`state` (made C-contiguous), or a copy whose bodies near their chart singularity are in their other chart;
+        loads its charts into the model."""
+        state = self._prepare(state)
         b = state[4:17:3].tolist()        # b of the platform, q2 (unused), b of drones 1, 2, 3
         cos = math.cos
         if min(abs(cos(b[0])), abs(cos(b[2])), abs(cos(b[3])), abs(cos(b[4]))) >= _SWITCH_BELOW:
@@ -375,7 +385,7 @@ class Plant:
         a new array, or `out` (which may be `state` itself). Nothing is written when the step
         fails: ValueError for bad inputs, PlantError when the result is not finite.
         """
-        x = self._recharted(self._prepare(state))
+        x = self.rechart(state)
         h = self.dt if dt is None else dt
         if h is not self.dt and not (isinstance(h, (int, float, np.floating)) and math.isfinite(h) and h > 0.0):
             raise ValueError(f"dt must be a positive finite number, got {dt!r}")
@@ -392,11 +402,10 @@ class Plant:
         out[_CHART] = x[_CHART]
         return out
 
-    def kernel_arguments(self) -> tuple:
-        """What a compiled loop needs to step this plant and convert its state (see fpr_sim.closed_loop):
-        (bridge address, input map, wrench buffer, drag map, result buffer, frame scratch (2), no-near, loaded charts)."""
-        return (self._address, self._input_map, self._wrench_const, self._drag_map_t, self._new, self._frame_rotations,
-                self._frame_velocities, self._no_near, self._loaded_chart_array)
+    def kernel_record(self) -> "PlantKernel":
+        """What a compiled loop needs to step this plant and convert its state (see fpr_sim.closed_loop)."""
+        return PlantKernel(self._address, self._input_map, self._wrench_const, self._drag_map_t, self._new,
+                           self._frame_rotations, self._frame_velocities, self._no_near, self._loaded_chart_array)
 
     def simulate(self, state: np.ndarray, u1, tau, steps: int, dt: float | None = None,
                  drag: bool = True) -> np.ndarray:
@@ -474,9 +483,6 @@ class Plant:
         near = contiguous(near, NQ, "near") if use_near else self._no_near
         q, qdot = np.empty(NQ), np.empty(NQ)
         to_paper_into(self._address, state, near, use_near, self._frame_rotations, self._frame_velocities, q, qdot)
-        if state[2 * NQ] != 0.0:   # platform in chart 1 (tumbling): its angles from the Python model's kinematics
-            pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
-            q[:9], qdot[:9] = self._platform_and_legs(state, near if use_near else None)
         return q, qdot
 
     def _platform_and_legs(self, state: np.ndarray, near) -> tuple[list, list]:
@@ -561,29 +567,43 @@ def _bryant_coordinates(rotation: np.ndarray, omega: np.ndarray, near=None) -> t
 
 
 @kernel
-def _paper_coordinates(state, joint_rotations, joint_velocities, near, use_near, q, qdot):
-    """Paper (q, qdot) of a state whose platform is in chart 0, from the drones' joint frames after forward kinematics.
+def _body_coordinates(rotation, omega, near, use_near, angles, rates):
+    """A body's Bryant angles and their rates from its frame (rotation, omega in the body frame):
+    `fpr_control.rotations`' angles and T(eta)^-1; with use_near, phi and psi are shifted by whole turns to the values nearest near's (3,)."""
+    angles_into(rotation, angles)
+    if use_near:
+        for k in (0, 2):
+            angles[k] += _TWO_PI * np.round((near[k] - angles[k]) / _TWO_PI)
+    angle_rates_into(angles, omega, rates)
 
-    Platform and legs: the internal values, theta_p = -b. Drones: R_D = R_J G, i.e.
-    R_D[k, l] = R_J[k, (l + 1) % 3], and omega_D = omega_J[[1, 2, 0]], then `fpr_control.rotations`'
-    angles and T(eta)^-1; with use_near, phi and psi are shifted by whole turns to the values
-    nearest near's (18,).
+
+@kernel
+def _paper_coordinates(state, joint_rotations, joint_velocities, near, use_near, q, qdot):
+    """Paper (q, qdot) from the drones' and the platform's joint frames after forward kinematics (`frames_c`).
+
+    Platform and legs: the internal values, theta_p = -b, in the platform's chart 0; in chart 1
+    (tumbling), R_p = R_J P_0 and omega_p = P_0 omega_J, whose columns and entries are R_J's and
+    omega_J's permuted (P_0 = [[0, 0, 1], [0, -1, 0], [1, 0, 0]]), then its Bryant angles.
+    Drones: R_D = R_J G, i.e. R_D[k, l] = R_J[k, (l + 1) % 3], and omega_D = omega_J[[1, 2, 0]].
+    With use_near, the phi and psi of the drones (and of a platform in chart 1) are the values nearest near's (18,).
     """
     for j in range(9):
         q[j], qdot[j] = state[j], state[NQ + j]
     q[4], qdot[4] = -q[4], -qdot[4]
     rotation, omega = np.empty((3, 3)), np.empty(3)
+    if state[2 * NQ] != 0.0:
+        for k in range(3):
+            rotation[k, 0], rotation[k, 1], rotation[k, 2] = \
+                joint_rotations[3, k, 2], -joint_rotations[3, k, 1], joint_rotations[3, k, 0]
+        omega[0], omega[1], omega[2] = joint_velocities[3, 5], -joint_velocities[3, 4], joint_velocities[3, 3]
+        _body_coordinates(rotation, omega, near[3:6], use_near, q[3:6], qdot[3:6])
     for i in range(3):
         for k in range(3):
             for col in range(3):
                 rotation[k, col] = joint_rotations[i, k, (col + 1) % 3]
         omega[0], omega[1], omega[2] = joint_velocities[i, 4], joint_velocities[i, 5], joint_velocities[i, 3]
-        angles, rates = q[9 + 3 * i:12 + 3 * i], qdot[9 + 3 * i:12 + 3 * i]
-        angles_into(rotation, angles)
-        if use_near:
-            for k in (0, 2):
-                angles[k] += _TWO_PI * np.round((near[9 + 3 * i + k] - angles[k]) / _TWO_PI)
-        angle_rates_into(angles, omega, rates)
+        _body_coordinates(rotation, omega, near[9 + 3 * i:12 + 3 * i], use_near, q[9 + 3 * i:12 + 3 * i],
+                          qdot[9 + 3 * i:12 + 3 * i])
 
 
 @kernel
@@ -613,18 +633,16 @@ def accelerations_into(address, state, wrenches, drag_map_t, drag, out):
 
 @kernel
 def to_paper_into(address, state, near, use_near, rotations, velocities, q, qdot):
-    """`Plant.to_paper` of a state whose platform is in chart 0: the bridge's kinematics, then `_paper_coordinates`."""
-    if not (_plain(state, STATE_SIZE) and _plain(rotations, 27) and _plain(velocities, 18)):
-        raise ValueError("to_paper_into needs C-contiguous arrays: state (40,), rotations (3, 3, 3), velocities (3, 6)")
-    drone_frames_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, rotations.ctypes, velocities.ctypes)
+    """`Plant.to_paper`: the compiled step's kinematics, then `_paper_coordinates`."""
+    if not (_plain(state, STATE_SIZE) and _plain(rotations, 36) and _plain(velocities, 24)):
+        raise ValueError("to_paper_into needs C-contiguous arrays: state (40,), rotations (4, 3, 3), velocities (4, 6)")
+    frames_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, rotations.ctypes, velocities.ctypes)
     _paper_coordinates(state, rotations, velocities, near, use_near, q, qdot)
 
 
 @kernel
-def flying_in_loaded_charts(state, loaded_charts) -> bool:
-    """True if `state` needs no chart change, is in the charts the model has loaded, and its platform is in chart 0."""
-    if state[2 * NQ] != 0.0:
-        return False
+def in_loaded_charts(state, loaded_charts) -> bool:
+    """True if `state` needs no chart change and is in the charts the model has loaded (else: `Plant.rechart`)."""
     for slot in range(4):
         if state[2 * NQ + slot] != loaded_charts[slot] or abs(math.cos(state[_SLOT_ANGLE[slot] + 1])) < _SWITCH_BELOW:
             return False

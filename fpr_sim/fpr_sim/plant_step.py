@@ -16,7 +16,7 @@ from fpr_control.compiled import link_extension
 from . import _plant_step
 from ._plant_step import PlantHandle
 
-link_extension(_plant_step, {"fpr_plant_accelerations", "fpr_plant_rk4_step", "fpr_plant_drone_frames"},
+link_extension(_plant_step, {"fpr_plant_accelerations", "fpr_plant_rk4_step", "fpr_plant_frames"},
                "fpr_sim/src/plant_step.cpp")
 
 _HANDLE, _ARRAY = types.intp, types.voidptr
@@ -26,10 +26,10 @@ accelerations_c = types.ExternalFunction("fpr_plant_accelerations", types.void(_
 # double fpr_plant_rk4_step(handle, q, v, constant_wrenches, drag_map_t, drag, h, q_out, v_out)
 rk4_step_c = types.ExternalFunction("fpr_plant_rk4_step", types.float64(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY,
                                                                         types.int64, types.float64, _ARRAY, _ARRAY))
-# void fpr_plant_drone_frames(handle, q, v, rotations (drones x 3 x 3), velocities (drones x 6))
-drone_frames_c = types.ExternalFunction("fpr_plant_drone_frames", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
+# void fpr_plant_frames(handle, q, v, rotations (4 x 3 x 3), velocities (4 x 6)): the drone joints', then the platform's
+frames_c = types.ExternalFunction("fpr_plant_frames", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
 
 
-def plant_handle(model: pin.Model, drone_joints) -> PlantHandle:
+def plant_handle(model: pin.Model, drone_joints, platform_joint: int) -> PlantHandle:
     """A C++ copy of the plant's `model` for the step's functions (the drone joints take the drone wrenches)."""
-    return PlantHandle(model.saveToString(), [int(j) for j in drone_joints])
+    return PlantHandle(model.saveToString(), [int(j) for j in drone_joints], int(platform_joint))

@@ -6,7 +6,8 @@
 //   fpr_plant_accelerations  the 18 accelerations (ABA) at (q, v) under the drone wrenches: the inputs' wrench
 //                            rows plus, with drag, the drag of eq. (42), built here and only here;
 //   fpr_plant_rk4_step       one classical RK4 step: four stages of those accelerations;
-//   fpr_plant_drone_frames   forward kinematics, then the drone joints' rotations and local velocities.
+//   fpr_plant_frames         forward kinematics, then the rotations and local velocities of the drone joints and
+//                            of the platform's.
 // Arrays are C-contiguous doubles; matrices row-major. Python registers the functions' addresses with
 // LLVM under these names (fpr_sim/plant_step.py), so cached kernels link to them.
 #include <pinocchio/algorithm/aba.hpp>
@@ -29,11 +30,13 @@ using Vector = Eigen::VectorXd;
 namespace {
 
 struct PlantHandle {
-  PlantHandle(const std::string& model_text, const std::vector<int>& drone_joints) : drone_joints(drone_joints) {
+  PlantHandle(const std::string& model_text, const std::vector<int>& drone_joints, int platform_joint)
+      : drone_joints(drone_joints), frame_joints(drone_joints) {
     model.loadFromString(model_text);
     data = pinocchio::Data(model);
-    for (int joint : drone_joints) {
-      if (joint <= 0 || joint >= model.njoints) throw std::invalid_argument("drone joint id out of range");
+    frame_joints.push_back(platform_joint);
+    for (int joint : frame_joints) {
+      if (joint <= 0 || joint >= model.njoints) throw std::invalid_argument("joint id out of range");
     }
     fext.assign(model.njoints, pinocchio::Force::Zero());
     zero_tau = Vector::Zero(model.nv);
@@ -58,6 +61,7 @@ struct PlantHandle {
   }
 
   std::vector<int> drone_joints;
+  std::vector<int> frame_joints;  // the drone joints, then the platform's: the bodies of fpr_plant_frames
   pinocchio::Model model;
   pinocchio::Data data;
   pinocchio::container::aligned_vector<pinocchio::Force> fext;
@@ -111,16 +115,16 @@ double fpr_plant_rk4_step(void* handle, const double* q, const double* v, const 
   return q_new.squaredNorm() + v_new.squaredNorm();
 }
 
-// Forward kinematics at (q, v); rotations (drones x 3 x 3, row-major) and local spatial velocities
-// (drones x 6, linear then angular) of the drone joints.
-void fpr_plant_drone_frames(void* handle, const double* q, const double* v, double* rotations, double* velocities) {
+// Forward kinematics at (q, v); rotations (bodies x 3 x 3, row-major) and local spatial velocities
+// (bodies x 6, linear then angular) of the drone joints, then of the platform joint (bodies = drones + 1).
+void fpr_plant_frames(void* handle, const double* q, const double* v, double* rotations, double* velocities) {
   PlantHandle& self = *static_cast<PlantHandle*>(handle);
   pinocchio::forwardKinematics(self.model, self.data, Eigen::Map<const Vector>(q, self.model.nq),
                                Eigen::Map<const Vector>(v, self.model.nv));
-  for (std::size_t i = 0; i < self.drone_joints.size(); ++i) {
+  for (std::size_t i = 0; i < self.frame_joints.size(); ++i) {
     Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(rotations + 9 * i) =
-        self.data.oMi[self.drone_joints[i]].rotation();
-    Eigen::Map<Eigen::Matrix<double, 6, 1>>(velocities + 6 * i) = self.data.v[self.drone_joints[i]].toVector();
+        self.data.oMi[self.frame_joints[i]].rotation();
+    Eigen::Map<Eigen::Matrix<double, 6, 1>>(velocities + 6 * i) = self.data.v[self.frame_joints[i]].toVector();
   }
 }
 
@@ -131,7 +135,8 @@ PYBIND11_MODULE(_plant_step, module) {
   // The serialised model comes from the Python `pinocchio`: it must be the Pinocchio built against.
   module.attr("pinocchio_version") = PINOCCHIO_VERSION;
   py::class_<PlantHandle>(module, "PlantHandle")
-      .def(py::init<const std::string&, const std::vector<int>&>(), py::arg("model_text"), py::arg("drone_joints"))
+      .def(py::init<const std::string&, const std::vector<int>&, int>(), py::arg("model_text"),
+           py::arg("drone_joints"), py::arg("platform_joint"))
       .def_property_readonly("address", [](PlantHandle& self) { return reinterpret_cast<std::uintptr_t>(&self); })
       .def(
           "set_joint_placement",
@@ -149,6 +154,6 @@ PYBIND11_MODULE(_plant_step, module) {
     return std::map<std::string, std::uintptr_t>{
         {"fpr_plant_accelerations", reinterpret_cast<std::uintptr_t>(&fpr_plant_accelerations)},
         {"fpr_plant_rk4_step", reinterpret_cast<std::uintptr_t>(&fpr_plant_rk4_step)},
-        {"fpr_plant_drone_frames", reinterpret_cast<std::uintptr_t>(&fpr_plant_drone_frames)}};
+        {"fpr_plant_frames", reinterpret_cast<std::uintptr_t>(&fpr_plant_frames)}};
   }, "name -> address of the C functions, for LLVM's symbol table.");
 }

@@ -1,0 +1,130 @@
+"""The in-process closed loop (fpr_sim.closed_loop): its compiled loop against the objects composed one call at a time."""
+import numpy as np
+import pytest
+
+from fpr_control.config_files import config_path
+from fpr_control.parameters import RobotParameters
+from fpr_control.trajectory import Mission
+from fpr_sim import report
+from fpr_sim.closed_loop import ClosedLoop
+from fpr_sim.plant import PlantError
+
+
+@pytest.fixture(scope="module")
+def short_mission():
+    return Mission.from_yaml(config_path("mission_short.yaml"))
+
+
+def composed_step(loop, record):
+    """One control period composed of the objects' public methods, as the nodes call them: the oracle of the
+    compiled loop. Row loop.step_index of `record` is written."""
+    loop.state = loop.plant.rechart(loop.state)   # a body due to change chart changes it first, as in the loop
+    q, q_dot = loop.plant.to_paper(loop.state)
+    measured_q, measured_rate = loop.noise.apply(q, q_dot) if loop.noise else (q, q_dot)
+    setpoint = loop.passive.update(loop.step_index * loop.params.dt, measured_q, measured_rate)
+    thrust, torque = loop.attitude.update_stacked(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
+                                                  setpoint.buffer)
+    row = loop.step_index
+    record.time[row] = row * loop.params.dt
+    record.coordinates[row] = q
+    record.reference[row] = setpoint.reference[0]
+    record.attitude_setpoint[row] = setpoint.eta.ravel()
+    record.thrust[row], record.torque[row] = thrust, torque
+    loop.plant.step(loop.state, thrust, torque, drag=loop.drag, out=loop.state)
+    loop.step_index += 1
+
+
+@pytest.mark.faults
+def test_closed_loop_stays_bounded_when_thrust_saturates(short_mission):
+    """Thrust capped at 25 N a drone (hover needs about 24 N): saturation on every fast motion, no divergence."""
+    params = RobotParameters(max_thrust=25.0)
+    loop = ClosedLoop(params, short_mission, seed=0)
+    saturated_steps = 0
+    record = report.RunRecord.allocate(int(short_mission.duration / params.dt))
+    for _ in range(len(record.time)):
+        loop.step(record)
+        saturated_steps += bool(loop.passive.setpoints.saturated.any())
+    assert saturated_steps > 100
+    assert np.all(np.isfinite(record.coordinates)) and np.all(record.thrust <= params.max_thrust + 1e-9)
+    assert np.abs(record.errors()[:, :9]).max() < 0.2  # degraded tracking, still bounded
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_compiled_run_is_bit_identical_to_composed_steps(short_mission, noise):
+    """run() takes the compiled loop, composed_step the objects' public methods: the same numbers, bit for bit."""
+    params = RobotParameters()
+    compiled = ClosedLoop(params, short_mission, seed=3, noise=noise)
+    record, _ = compiled.run(2.5)   # crosses a noise block (1024 draws) and 20 progress chunks
+    composed = ClosedLoop(params, short_mission, seed=3, noise=noise)
+    steps = report.RunRecord.allocate(len(record.time))
+    for _ in range(len(record.time)):
+        composed_step(composed, steps)
+    np.testing.assert_array_equal(compiled.state, composed.state)
+    for name in ("time", "coordinates", "reference", "attitude_setpoint", "thrust", "torque"):
+        np.testing.assert_array_equal(getattr(record, name), getattr(steps, name), err_msg=name)
+    np.testing.assert_array_equal(compiled.passive.setpoints.buffer, composed.passive.setpoints.buffer)
+    assert compiled.passive.setpoints.singularity_margin == composed.passive.setpoints.singularity_margin
+
+
+def _tumbling_loop(short_mission, spin):
+    """Drones spun up with the attitude loop switched off, so they tumble through their chart changes."""
+    loop = ClosedLoop(RobotParameters(), short_mission, seed=1)
+    q, q_dot = loop.coordinates()
+    q_dot = q_dot.copy()
+    q_dot[9], q_dot[13] = spin, -spin
+    loop.state = loop.plant.to_internal(q, q_dot)
+    loop.attitude.parameters[0]["smc_lambda"], loop.attitude.parameters[0]["smc_ks"] = 1e-9, 0.0   # no torque
+    return loop
+
+
+def test_compiled_run_takes_chart_changes_like_composed_steps(short_mission):
+    compiled, composed = _tumbling_loop(short_mission, 8.0), _tumbling_loop(short_mission, 8.0)
+    steps = 400
+    record, _ = compiled.run(steps * compiled.params.dt)
+    by_step, charts = report.RunRecord.allocate(steps), set()
+    for _ in range(steps):
+        composed_step(composed, by_step)
+        charts.add(tuple(composed.state[36:].tolist()))
+    assert len(charts) > 1   # the drones did change chart
+    np.testing.assert_array_equal(compiled.state, composed.state)
+    np.testing.assert_array_equal(record.coordinates, by_step.coordinates)
+    assert compiled.noise._next == composed.noise._next
+
+
+def test_a_failing_compiled_run_raises_cleanly_and_leaves_what_step_leaves(short_mission):
+    runs = []
+    for use_run in (True, False):
+        loop = ClosedLoop(RobotParameters(), short_mission, seed=2)
+        loop.state[24] = 1e155   # a rate the controllers cannot answer with finite thrusts
+        with pytest.raises((ValueError, PlantError)):
+            if use_run:
+                loop.run(0.1)
+            else:
+                record = report.RunRecord.allocate(100)
+                for _ in range(100):
+                    composed_step(loop, record)
+        runs.append(loop)
+    compiled, composed = runs
+    assert compiled.step_index == composed.step_index
+    assert compiled.noise._next == composed.noise._next
+    np.testing.assert_array_equal(compiled.state, composed.state)
+
+
+def test_record_rows_out_of_range_are_refused(short_mission):
+    loop = ClosedLoop(RobotParameters(), short_mission, seed=0)
+    loop.run(0.01)
+    for row in (None, -1, 10**6):   # None: the step index, 10, in a record of 2 rows
+        with pytest.raises(ValueError, match="record rows"):
+            loop.step(report.RunRecord.allocate(2), row=row)
+
+
+def test_step_and_run_are_one_path(short_mission):
+    """step() is the compiled loop for one period: stepping gives run()'s numbers, bit for bit."""
+    stepped, ran = (ClosedLoop(RobotParameters(), short_mission, seed=4) for _ in range(2))
+    record = report.RunRecord.allocate(300)
+    for _ in range(300):
+        stepped.step(record)
+    expected, _ = ran.run(300 * ran.params.dt)
+    np.testing.assert_array_equal(stepped.state, ran.state)
+    np.testing.assert_array_equal(record.coordinates, expected.coordinates)
+    np.testing.assert_array_equal(record.thrust, expected.thrust)
