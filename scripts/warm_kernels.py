@@ -8,15 +8,13 @@ import time
 
 import numpy as np
 
-from fpr_control.attitude_controller import AttitudeController, sliding_mode_acceleration
+from fpr_control.attitude_controller import AttitudeController
 from fpr_control.compiled import prune_stale_caches
 from fpr_control.config_files import config_path
-from fpr_control.drone_attitude import attitude_acceleration, attitude_torque
 from fpr_control.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
 from fpr_control.parameters import RobotParameters
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.rotations import angle_rates, angular_velocity_matrix, bryant_angles, bryant_rotation, cross
-from fpr_control.thrust_mapping import desired_roll_pitch, saturate_thrust, thrust_direction, thrust_input
 from fpr_control.trajectory import Mission, blend
 from fpr_sim.closed_loop import ClosedLoop
 
@@ -45,13 +43,6 @@ for angles in (one, three, grid):
     angular_velocity_matrix(angles)
     angle_rates(angles, angles)
     cross(angles, angles)
-    thrust_direction(angles)
-    thrust_input(angles + [0.0, 0.0, 1.0], angles)
-    desired_roll_pitch(angles + [0.0, 0.0, 1.0])
-    saturate_thrust(angles, 1.0, 60.0)
-    sliding_mode_acceleration(angles, angles, angles, 15.0, 10.0, 1.0)
-    attitude_torque(angles, angles, angles, params.drone_inertia_matrix)
-    attitude_acceleration(angles, angles, angles, params.drone_inertia_matrix)
     singularity_matrix(angles, params)
     singularity_measure(angles, params)
 leg_tip_positions(np.zeros((2, 9)), params)

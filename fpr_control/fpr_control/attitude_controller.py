@@ -26,7 +26,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .compiled import kernel, map_rows
+from .compiled import kernel
 from .disturbance_observer import observe_disturbance_into
 from .drone_attitude import attitude_torque_into
 from .parameters import RobotParameters
@@ -91,22 +91,6 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, started, thrust, 
         attitude_torque_into(eta[i], eta_dot[i], nu2, inertia, torque[i])
         thrust[i] = min(max(thrust_input_of(setpoints[0, i], eta[i]), 0.0), max_thrust)
     return True
-
-
-@kernel
-def _sliding_mode_rows(error, error_rate, eta_ddot_desired, smc_lambda, smc_ks, smc_eps, out):
-    for i in range(error.shape[0]):
-        sliding_mode_acceleration_into(error[i], error_rate[i], eta_ddot_desired[i], smc_lambda, smc_ks, smc_eps,
-                                       out[i])
-
-
-def sliding_mode_acceleration(error: np.ndarray, error_rate: np.ndarray, eta_ddot_desired: np.ndarray,
-                              smc_lambda: float, smc_ks: float, smc_eps: float) -> np.ndarray:
-    """nu_2 of eq. (37) with the sat() of eq. (41), for arrays (..., 3)."""
-    return map_rows(_sliding_mode_rows, (3,), error, error_rate, eta_ddot_desired,
-                    constants=(float(smc_lambda), float(smc_ks), float(smc_eps)))
-
-
 
 
 class AttitudeController:

@@ -5,7 +5,7 @@ it (eq. 28 needs t_z > 0; the horizontal components are kept, so the drone tilts
 atan(|t_xy| / min_thrust_z)); then a vector longer than `max_thrust` is scaled down to that length,
 direction kept. Both are reported per drone.
 
-The kernels (`*_into`, `*_of`) serve one drone; the public functions take arrays (..., 3).
+The kernels (`*_into`, `*_of`) serve one drone; `attitude_for_thrusts` takes arrays (..., 3).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .compiled import as_rows, kernel, map_rows
+from .compiled import as_rows, kernel
 
 
 @kernel
@@ -70,24 +70,6 @@ def _attitudes(thrust_world, min_thrust_z, max_thrust, yaw, saturated, flags, an
         flags[i] = attitude_for_thrust_into(thrust_world[i], min_thrust_z, max_thrust, yaw, saturated[i], angles[i])
 
 
-@kernel
-def _roll_pitches(thrust_world, out):
-    for i in range(thrust_world.shape[0]):
-        out[i, 0], out[i, 1] = roll_pitch_of(thrust_world[i])
-
-
-@kernel
-def _directions(eta, out):
-    for i in range(eta.shape[0]):
-        thrust_direction_into(eta[i], out[i])
-
-
-@kernel
-def _inputs(thrust_world, eta, out):
-    for i in range(eta.shape[0]):
-        out[i] = thrust_input_of(thrust_world[i], eta[i])
-
-
 def attitude_for_thrusts(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float, yaw: float,
                          angles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(saturated thrusts, saturation flags, desired angles (..., 3)): saturation, then eqs. (28)-(29), yaw given.
@@ -101,25 +83,3 @@ def attitude_for_thrusts(thrust_world: np.ndarray, min_thrust_z: float, max_thru
     else:
         angles[...] = angle_rows.reshape(shape + (3,))
     return saturated.reshape(shape + (3,)), flags.reshape(shape), angles
-
-
-def saturate_thrust(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float) -> tuple[np.ndarray, np.ndarray]:
-    """Saturated copy of desired thrust vectors (..., 3) and a boolean (...) flag of which were changed."""
-    saturated, flags, _ = attitude_for_thrusts(thrust_world, min_thrust_z, max_thrust, 0.0)
-    return saturated, flags
-
-
-def desired_roll_pitch(thrust_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """phi^d = -atan2(t_y, t_z) (eq. 28) and theta^d = asin(t_x / |t|) (eq. 29), no saturation."""
-    angles = map_rows(_roll_pitches, (2,), thrust_world)
-    return angles[..., 0], angles[..., 1]
-
-
-def thrust_direction(eta: np.ndarray) -> np.ndarray:
-    """The drone's z axis in the world, R(eta) [0, 0, 1] (eq. 27); shape (..., 3)."""
-    return map_rows(_directions, (3,), eta)
-
-
-def thrust_input(thrust_world: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    """u1 = z_i . t_i^d (eq. 30): the desired thrust projected on the drone's measured z axis; shape (...)."""
-    return map_rows(_inputs, (), thrust_world, eta)

@@ -1,8 +1,16 @@
-"""Eq. (21) against Euler's equations with omega = T eta_dot differentiated numerically, and its inverse."""
+"""Eq. (21) against Euler's equations with omega = T eta_dot differentiated numerically, and against their inverse."""
 import numpy as np
+from conftest import angle_accelerations
 
-from fpr_control.drone_attitude import attitude_acceleration, attitude_torque
+from fpr_control.drone_attitude import attitude_torque_into
 from fpr_control.rotations import angular_velocity_matrix
+
+
+def attitude_torque(eta, eta_dot, eta_ddot, inertia):
+    out = np.empty(3)
+    attitude_torque_into(np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float),
+                         np.asarray(eta_ddot, dtype=float), inertia, out)
+    return out
 
 
 def test_torque_matches_euler_equations_along_a_path(params, rng):
@@ -25,10 +33,8 @@ def test_torque_matches_euler_equations_along_a_path(params, rng):
         np.testing.assert_allclose(torque, expected, atol=1e-6)
 
 
-def test_acceleration_inverts_torque_for_three_drones(params, rng):
+def test_the_torque_gives_its_accelerations_back_through_eulers_equations(params, rng):
     inertia = params.drone_inertia_matrix
     eta, eta_dot, eta_ddot = rng.uniform(-1, 1, (3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
-    torque = attitude_torque(eta, eta_dot, eta_ddot, inertia)
-    np.testing.assert_allclose(attitude_acceleration(eta, eta_dot, torque, inertia), eta_ddot, atol=1e-10)
-    for i in range(3):
-        np.testing.assert_allclose(attitude_torque(eta[i], eta_dot[i], eta_ddot[i], inertia), torque[i], atol=1e-14)
+    torque = np.array([attitude_torque(*row, inertia) for row in zip(eta, eta_dot, eta_ddot)])
+    np.testing.assert_allclose(angle_accelerations(eta, eta_dot, torque, inertia), eta_ddot, atol=1e-10)

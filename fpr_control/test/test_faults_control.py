@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from fpr_control.drone_attitude import attitude_torque
 from fpr_control.kinematics import singularity_measure
 from fpr_control.passive_controller import PassiveController
+from fpr_control.thrust_mapping import attitude_for_thrusts
 from fpr_control.trajectory import Mission
 
 pytestmark = pytest.mark.faults
@@ -54,8 +54,8 @@ def test_non_finite_measurements_give_non_finite_setpoints_not_an_internal_error
 
 
 def test_compiled_kernels_refuse_shapes_they_would_overrun(params, hover_mission):
-    with pytest.raises(ValueError, match="3x3"):
-        attitude_torque(np.zeros(3), np.zeros(3), np.zeros(3), np.eye(2))
+    with pytest.raises(ValueError, match="last axis has 3 entries"):
+        attitude_for_thrusts(np.zeros((3, 2)), params.min_thrust_z, params.max_thrust, 0.0)
     wide = np.zeros((3, 12))
     with pytest.raises(ValueError, match=r"\(order \+ 1, 9\)"):
         hover_mission.reference_into(1.0, wide[:, :3])

@@ -3,9 +3,9 @@ import math
 
 import numpy as np
 import pytest
+from conftest import angle_accelerations
 
 from fpr_control.attitude_controller import AttitudeController, attitude_observer_into
-from fpr_control.drone_attitude import attitude_acceleration
 from fpr_control.passive_controller import PassiveController, disturbance_observer_into
 from fpr_control.trajectory import Mission
 
@@ -76,7 +76,7 @@ def test_the_attitude_observer_cancels_a_constant_disturbance_torque(params):
         zero = np.zeros(3)
         for _ in range(1000):
             _, torque = controller.update(eta, eta_dot, np.array([0, 0, 20.0]), zero, zero, zero)
-            eta_ddot = attitude_acceleration(eta, eta_dot, torque + disturbance, inertia)
+            eta_ddot = angle_accelerations(eta, eta_dot, torque + disturbance, inertia)
             eta, eta_dot = eta + dt * eta_dot + 0.5 * dt * dt * eta_ddot, eta_dot + dt * eta_ddot
         errors[gain] = np.abs(eta).max()
         if gain:

@@ -1,65 +1,16 @@
-"""Thrust mapping (eqs. 27-32), saturation, sliding mode (eqs. 34-41), the filter, and the closed loop on the exact model."""
+"""The passive controller (eqs. 24-26, 33): the feedback smoothing, the feedforward table, the closed loop on the exact model."""
 from pathlib import Path
 
 import numpy as np
+from conftest import angle_accelerations
 
-from fpr_control.attitude_controller import AttitudeController, sliding_mode_acceleration
-from fpr_control.drone_attitude import attitude_acceleration
+from fpr_control.attitude_controller import AttitudeController
 from fpr_control.passive_controller import PassiveController
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.rotations import bryant_rotation
-from fpr_control.thrust_mapping import desired_roll_pitch, saturate_thrust, thrust_direction, thrust_input
 from fpr_control.trajectory import Mission
 
 CONFIG = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config"
-
-
-def test_desired_attitude_and_thrust_input_realise_the_thrust_vector(rng):
-    """Eq. (32): with the angles of (28)-(29) and u1 of (30), R [0, 0, u1] = t^d whatever the yaw."""
-    for _ in range(20):
-        desired = rng.normal(size=3) + [0, 0, 5.0]
-        desired[2] = abs(desired[2])
-        roll, pitch = desired_roll_pitch(desired)
-        eta = np.array([roll, pitch, rng.uniform(-3, 3)])
-        u1 = thrust_input(desired, eta)
-        np.testing.assert_allclose(u1, np.linalg.norm(desired), rtol=1e-12)  # eq. (31)
-        np.testing.assert_allclose(bryant_rotation(eta) @ [0, 0, u1], desired, atol=1e-12)
-
-
-def test_thrust_direction_is_the_third_column_of_r(rng):
-    eta = rng.uniform(-1.5, 1.5, (5, 3, 3))
-    np.testing.assert_allclose(thrust_direction(eta), bryant_rotation(eta)[..., :, 2], atol=1e-15)
-
-
-def test_saturation_raises_low_vertical_thrust_and_caps_the_norm():
-    thrusts = np.array([[1.0, 2.0, -3.0], [0.0, 0.0, 100.0], [1.0, 1.0, 10.0]])
-    saturated, flags = saturate_thrust(thrusts, min_thrust_z=1.0, max_thrust=60.0)
-    np.testing.assert_allclose(saturated[0], [1.0, 2.0, 1.0])
-    np.testing.assert_allclose(saturated[1], [0.0, 0.0, 60.0])
-    np.testing.assert_allclose(saturated[2], thrusts[2])
-    assert flags.tolist() == [True, True, False]
-
-
-def test_sliding_mode_on_the_surface_feeds_forward_and_saturates_outside(params):
-    zero = np.zeros(3)
-    desired = np.array([0.1, -0.2, 0.3])
-    np.testing.assert_allclose(sliding_mode_acceleration(zero, zero, desired, 15, 10, 1), desired)
-    far = sliding_mode_acceleration(np.array([1.0, -1.0, 0.0]), zero, zero, 15, 10, 1)
-    np.testing.assert_allclose(far, [-10.0, 10.0, 0.0])  # |sigma| > eps: -Ks sign(sigma)
-    inside = sliding_mode_acceleration(np.array([0.01, 0, 0]), zero, zero, 15, 10, 1)
-    np.testing.assert_allclose(inside, [-10 * 0.15, 0, 0])  # -Ks sigma / eps
-
-
-def test_attitude_torque_produces_the_sliding_mode_acceleration(params, rng):
-    noiseless = params.replace(noise_amplitude=0.0, rate_noise_amplitude=0.0, attitude_observer_gain=0.0)
-    controller = AttitudeController(noiseless)
-    eta, eta_dot = rng.uniform(-0.3, 0.3, (3, 3)), rng.normal(scale=0.2, size=(3, 3))
-    setpoint = [rng.uniform(-0.3, 0.3, (3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))]
-    thrust, torque = controller.update(eta, eta_dot, np.array([[0, 0, 20.0]] * 3), *setpoint)
-    expected = sliding_mode_acceleration(eta - setpoint[0], eta_dot - setpoint[1], setpoint[2], 15, 10, 1)
-    np.testing.assert_allclose(attitude_acceleration(eta, eta_dot, torque, params.drone_inertia_matrix), expected,
-                               atol=1e-10)
-    np.testing.assert_allclose(thrust, 20.0 * np.cos(eta[:, 0]) * np.cos(eta[:, 1]))
 
 
 def test_feedback_smoothing_cuts_setpoint_jitter_as_a_second_order_low_pass(params, rng):
@@ -100,7 +51,7 @@ def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
             q, q_dot, eta, eta_dot = state
             world_thrusts = (bryant_rotation(eta)[:, :, 2] * thrust[:, None]).ravel()
             return (q_dot, model.forward_dynamics(q, q_dot, world_thrusts), eta_dot,
-                    attitude_acceleration(eta, eta_dot, torque, clean.drone_inertia_matrix))
+                    angle_accelerations(eta, eta_dot, torque, clean.drone_inertia_matrix))
 
         state = (q, q_dot, eta, eta_dot)
         k1 = rates(state)
