@@ -102,10 +102,11 @@ class AttitudeController:
         self.parameters = params.record()
         self.observer = np.zeros((drones, 3, 3))
         self.started = False
+        self._record = AttitudeKernel(self.inertia, self.parameters, self.observer)   # its arrays change in place
 
     def kernel_record(self) -> AttitudeKernel:
         """The controllers as `attitude_control_into` reads them."""
-        return AttitudeKernel(self.inertia, self.parameters, self.observer)
+        return self._record
 
     @property
     def disturbance(self) -> np.ndarray:

@@ -329,6 +329,9 @@ class PassiveController:
     def load_mission(self, mission: Mission) -> None:
         self.mission = mission
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
+        # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each step)
+        self._record = PassiveKernel(self.model.address, mission.tables, self._parameters, self._radial,
+                                     self.feedforward.tables, self._smoothed_feedback, self._observer)
 
     def retune(self, params: RobotParameters) -> list[str]:
         """Take new gains (`TUNABLE_KEYS`) from the next step on; returns the keys that changed.
@@ -374,5 +377,4 @@ class PassiveController:
 
     def kernel_record(self) -> PassiveKernel:
         """The controller as `passive_step` reads it: the model, the mission, the parameters and its state."""
-        return PassiveKernel(self.model.address, self.mission.tables, self._parameters, self._radial,
-                             self.feedforward.tables, self._smoothed_feedback, self._observer)
+        return self._record

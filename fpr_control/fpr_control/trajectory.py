@@ -135,6 +135,7 @@ class Mission:
         origins = np.vstack([start, waypoints[:-1]]) if len(waypoints) else start[None, :]
         object.__setattr__(self, "_origins", origins)
         object.__setattr__(self, "_deltas", np.ascontiguousarray(waypoints - origins[:len(waypoints)]).reshape(-1, 9))
+        object.__setattr__(self, "tables", MissionTables(start, self._ends, durations, origins, self._deltas))
 
     @property
     def duration(self) -> float:
@@ -162,11 +163,6 @@ class Mission:
             raise ValueError(f"out must be a float array of shape (order + 1, 9), got {getattr(out, 'shape', out)!r}")
         reference_into(t, self.tables, out.shape[0] - 1, out)
         return out
-
-    @property
-    def tables(self) -> MissionTables:
-        """The mission as `reference_into` takes it."""
-        return MissionTables(self.start, self._ends, self.durations, self._origins, self._deltas)
 
     @classmethod
     def from_dict(cls, document: Mapping[str, Any]) -> "Mission":

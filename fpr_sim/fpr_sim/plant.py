@@ -280,6 +280,9 @@ class Plant:
         self._offset_is_zero = not np.any(c)
 
         self._new = np.zeros((2, NQ))   # the step's result, copied out only when it is finite
+        self._record = PlantKernel(self._address, self._input_map, self._wrench_const, self._drag_map_t, self._new,
+                                   self._frame_rotations, self._frame_velocities, self._no_near,
+                                   self._loaded_chart_array)   # its arrays change in place
 
     # ------------------------------------------------------------- charts
     def _prepare(self, state) -> np.ndarray:
@@ -404,8 +407,7 @@ class Plant:
 
     def kernel_record(self) -> "PlantKernel":
         """What a compiled loop needs to step this plant and convert its state (see fpr_sim.closed_loop)."""
-        return PlantKernel(self._address, self._input_map, self._wrench_const, self._drag_map_t, self._new,
-                           self._frame_rotations, self._frame_velocities, self._no_near, self._loaded_chart_array)
+        return self._record
 
     def simulate(self, state: np.ndarray, u1, tau, steps: int, dt: float | None = None,
                  drag: bool = True) -> np.ndarray:
