@@ -71,9 +71,14 @@ def render() -> str:
         "in one line naming the key. *Default* is `RobotParameters()`, the paper's Table I and section V "
         "with the suite's additions, and the value the shipped file holds. *Live* keys may be set on a "
         "running controller node (a ROS parameter set, `ros2 param set` on a full ROS install); setting any "
-        "other key there is refused, as they make the model. *Plant* keys "
+        "other key there is refused (the model does not change while the controllers run). *Plant* keys "
         "may be replaced for the plant alone by a plant override file (`--plant-params`), the true world "
         "apart from the controllers' model.",
+        "",
+        "Not in this table: each node's own parameters (e.g. the simulator's `lockstep` and `command_timeout_s`), "
+        "which the node declares with a description and range (`ros2 param describe` on a full ROS "
+        "install), and the MAVLink bridge's, declared by `fpr_bringup/fpr_bringup/mavlink/parameters.py` and "
+        "described in [px4.md](px4.md).",
         "",
         "| key | default | accepted | unit | live | plant | description |",
         "|---|---|---|---|---|---|---|",
