@@ -34,6 +34,7 @@ setup(
             'fpr-mavlink-bridge = fpr_bringup.mavlink.node:main',
             'mavlink_bridge = fpr_bringup.mavlink.node:main',
             'recorder = fpr_bringup.recorder_node:main',
+            'fpr_stack = fpr_bringup.single_process:main_stack',
         ],
     },
 )

@@ -43,7 +43,7 @@ from typing import IO, Callable, Iterable, Sequence
 import numpy as np
 from fpr_control import cli_types
 
-from .stack import NodeSpec, ProcessSpec, StackOptions, describe
+from .stack import DEFAULT_LAYOUT, LAYOUTS, NodeSpec, ProcessSpec, StackOptions, describe
 
 _PR_SET_PDEATHSIG = 1
 VEHICLE_COMMAND_SERVICE = "/fpr/vehicle_command"
@@ -537,6 +537,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
     parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
+    parser.add_argument("--layout", choices=LAYOUTS, default=DEFAULT_LAYOUT,
+                        help=f"which nodes share a process (default {DEFAULT_LAYOUT}): separate = one process per "
+                             "node; composed = the three attitude controllers in one process; single = simulator "
+                             "and controllers in one process (the fastest; simulator backend only)")
     parser.add_argument("--free-running", action="store_true",
                         help="simulator on a wall timer instead of lockstep")
     parser.add_argument("--max-steps", type=cli_types.non_negative_int, default=0,
@@ -603,7 +607,7 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
                         noise=not args.no_noise,
                         drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
                         record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
-                        log_level=args.log_level,
+                        log_level=args.log_level, layout=args.layout,
                         monitored=args.duration is not None or args.until_done or args.px4_arm,
                         **px4_options(args))
 

@@ -3,7 +3,8 @@
 The nodes are the same classes as the separate processes' (simulator, passive controller, three
 attitude controllers), constructed with their namespaces and parameter overrides and spun by
 one EventsExecutor, so messages stay in the process's DDS participant and no process switch sits
-between two hops.
+between two hops. `fpr_stack` (`fpr-launch --layout single`) is that process as an executable,
+configured like any ROS process of several nodes: a parameter file with a section per node.
 """
 from __future__ import annotations
 
@@ -20,10 +21,10 @@ from fpr_control.ros_interface import make_executor
 from fpr_sim.simulator_node import SimulatorNode
 
 
-def build_nodes(simulator_parameters: dict, passive_parameters: dict | None = None) -> list:
-    """The five nodes; parameters as {name: value} overrides on top of the params file given to rclpy.init."""
-    def overrides(values: dict) -> list[Parameter]:
-        return [Parameter(name, value=value) for name, value in values.items()]
+def build_nodes(simulator_parameters: dict | None = None, passive_parameters: dict | None = None) -> list:
+    """The five nodes; parameters as {name: value} overrides on top of the params files given to rclpy.init."""
+    def overrides(values: dict | None) -> list[Parameter]:
+        return [Parameter(name, value=value) for name, value in (values or {}).items()]
 
     nodes = [PassiveControllerNode(parameter_overrides=overrides(passive_parameters or {}))]
     nodes += [AttitudeControllerNode(namespace=f"/drone{index}",
@@ -61,6 +62,15 @@ def run(params_file: str, steps: int, seed: int = 0, mission_file: str = "", tim
         return done, wall
     finally:
         rclpy.try_shutdown()
+
+
+def main_stack(args=None) -> int:
+    """`fpr_stack`: the simulator, the passive controller and the three attitude controllers in this process."""
+    from fpr_control.parameters import ParameterError
+    from fpr_control.ros_interface import run_nodes
+    from fpr_control.trajectory import MissionError
+
+    return run_nodes(build_nodes, "fpr_stack", (ParameterError, MissionError, FileNotFoundError), args)
 
 
 def main(argv: list[str] | None = None) -> int:

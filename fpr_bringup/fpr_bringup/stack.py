@@ -34,6 +34,15 @@ as PX4_PARAM_* variables (PX4's rcS sets them before the airframe's defaults),
 `-d -i <instance> -w <run dir>/px4-<instance>`.
 A node's label is its fully qualified ROS name without the leading slash; it is unique and is
 what the launch script prefixes each output line with.
+
+Layouts (`layout`, `fpr-launch --layout`): `separate` runs each node in its own process (the table
+above); `composed` (the default: the fastest layout that keeps the simulator apart from the
+controllers) runs the three attitude controllers as three nodes of one process (fpr_control
+`attitude_controllers`, label `attitude_controllers`); `single` runs the simulator, the passive
+controller and the three attitude controllers in one process (fpr_bringup `fpr_stack`, label
+`fpr_stack`; simulator backend only). A process that runs several nodes gets their inline
+parameters in a parameter file of its own, one `/<namespace>/<node>:` section per node (as a ROS
+component container's nodes are configured), written under the system's temporary folder.
 """
 from __future__ import annotations
 
@@ -41,12 +50,14 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 PARAMS_FILE_NAME = "params.yaml"
 BRIDGE_PARAMS_FILE_NAME = "mavlink_bridge.yaml"
 PX4_SITL_FILE_NAME = "px4_sitl.yaml"
 BACKENDS = ("simulator", "px4_sitl")
+LAYOUTS = ("separate", "composed", "single")
+DEFAULT_LAYOUT = "composed"
 PX4_SIMULATOR_PORT = 4560  # PX4 SITL instance i connects to the simulator on TCP 4560 + i (px4-rc.mavlinksim)
 PX4_AIRFRAME = "10016"  # ROMFS init.d-posix/airframes/10016_none_iris: simulator_mavlink, no physics of its own
 PX4_MODEL = "none_iris"
@@ -71,10 +82,12 @@ class NodeSpec:
     params_files: tuple[str, ...] = ()
     parameters: tuple[tuple[str, Any], ...] = ()  # inline parameters, applied after the files
     ros_arguments: tuple[str, ...] = ()  # extra `--ros-args` arguments (e.g. "--log-level", "warn")
+    members: tuple[str, ...] = ()  # a process of several nodes: their labels (no name or namespace remap)
 
     @property
     def label(self) -> str:
-        """Fully qualified node name without the leading slash: 'simulator', 'drone2/attitude_controller'."""
+        """Fully qualified node name without the leading slash: 'simulator', 'drone2/attitude_controller'
+        (a process of several nodes: its executable's name)."""
         return f"{self.namespace.strip('/')}/{self.name}" if self.namespace.strip("/") else self.name
 
     @property
@@ -83,7 +96,9 @@ class NodeSpec:
 
     def ros_args(self) -> list[str]:
         """The `--ros-args ...` part of the command line, as `ros2 run` / launch_ros would pass it."""
-        args = ["--ros-args", "-r", f"__node:={self.name}"]
+        args = ["--ros-args"]
+        if not self.members:  # the nodes of a composed process keep their own names
+            args += ["-r", f"__node:={self.name}"]
         if self.namespace:
             args += ["-r", f"__ns:={self.namespace}"]
         for path in self.params_files:
@@ -186,6 +201,7 @@ class StackOptions:
     bridge_params: str = ""  # px4_sitl: the bridge's parameter file ("" = the shipped mavlink_bridge.yaml)
     px4_bin: str = ""  # px4_sitl: PX4 SITL binary whose three instances the stack starts ("" = started by the user)
     px4_run_dir: str = ""  # px4_sitl with px4_bin: the instances' working folders go here (px4-<instance>)
+    layout: str = DEFAULT_LAYOUT  # one of LAYOUTS: which nodes share a process (module docstring)
 
     def px4_setup(self) -> Px4Setup | None:
         """None for the simulator backend; ValueError for an unknown backend."""
@@ -205,6 +221,9 @@ class StackOptions:
             simulator["plant_params_file"] = str(Path(self.plant_params).expanduser().resolve())
         if self.record and (not self.record_topics or "/fpr/state_truth" in self.record_topics):
             simulator["min_truth_subscribers"] = 1  # the recorder: lockstep waits for it, the bag holds step 0
+            simulator["truth_every_steps"] = 1  # a recording is evaluated on every step (fpr-demo's tables)
+        if self.record and (not self.record_topics or "/fpr/reference" in self.record_topics):
+            passive["reference_every_steps"] = 1
         if self.monitored:
             simulator["min_status_subscribers"] = 1  # so the monitor sees the simulated time from step 0
         overrides = {"simulator": simulator, "passive_controller": passive}
@@ -237,7 +256,8 @@ class StackOptions:
         return stack_description(params_file, self.overrides(), record=self.record or None,
                                  record_topics=self.record_topics,
                                  ros_arguments=("--log-level", self.log_level) if self.log_level else (),
-                                 backend=self.backend, bridge_params_file=self.bridge_params or None)
+                                 backend=self.backend, bridge_params_file=self.bridge_params or None,
+                                 layout=self.layout)
 
     def processes(self) -> list[ProcessSpec]:
         """The processes besides the ROS nodes: the three PX4 instances with px4_sitl and a px4_bin, else none."""
@@ -272,7 +292,8 @@ def stack_description(params_file: str | Path | None = None,
                       record_topics: Iterable[str] = (),
                       ros_arguments: Iterable[str] = (),
                       backend: str = "simulator",
-                      bridge_params_file: str | Path | None = None) -> list[NodeSpec]:
+                      bridge_params_file: str | Path | None = None,
+                      layout: str = DEFAULT_LAYOUT) -> list[NodeSpec]:
     """The nodes of the stack, in start order.
 
     params_file: the ROS 2 parameter file every node gets (default: the shipped params.yaml).
@@ -284,9 +305,15 @@ def stack_description(params_file: str | Path | None = None,
     ros_arguments: extra `--ros-args` arguments for every node.
     backend: 'simulator', or 'px4_sitl': px4_simulator in place of the simulator and the MAVLink bridge
         (label 'mavlink_bridge', given `bridge_params_file` instead of the robot's file) after the controllers.
+    layout: one of LAYOUTS (module docstring); 'single' needs the simulator backend.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend '{backend}': expected one of {', '.join(BACKENDS)}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout '{layout}': expected one of {', '.join(LAYOUTS)}")
+    if layout == "single" and backend != "simulator":
+        raise ValueError(f"layout 'single' runs the suite's simulator in the controllers' process; backend "
+                         f"'{backend}' needs layout 'separate' or 'composed'")
     params = str(Path(params_file).expanduser().resolve()) if params_file else default_params_file()
     overrides = {key: dict(value) for key, value in (overrides or {}).items()}
     extra = tuple(ros_arguments)
@@ -307,6 +334,10 @@ def stack_description(params_file: str | Path | None = None,
              spec("fpr_control", "passive_controller", "passive_controller")]
     nodes += [spec("fpr_control", "attitude_controller", "attitude_controller", f"/drone{index}",
                    {"drone_index": index}, group=ATTITUDE_GROUP) for index in (1, 2, 3)]
+    if layout == "composed":
+        nodes[2:5] = [compose(nodes[2:5], "fpr_control", "attitude_controllers")]
+    elif layout == "single":
+        nodes[0:5] = [compose(nodes[0:5], "fpr_bringup", "fpr_stack")]
     if px4:
         bridge = str(Path(bridge_params_file).expanduser().resolve()) if bridge_params_file else \
             default_params_file(BRIDGE_PARAMS_FILE_NAME)
@@ -326,6 +357,23 @@ def stack_description(params_file: str | Path | None = None,
     return nodes
 
 
+def compose(members: Sequence[NodeSpec], package: str, executable: str) -> NodeSpec:
+    """One process (`package`/`executable`) running `members`, which share params files and ROS arguments:
+    each member's inline parameters go into a parameter file of the process, in the member's own section."""
+    sections = {f"/{member.label}": {"ros__parameters": dict(member.parameters)}
+                for member in members if member.parameters}
+    folder = Path(tempfile.gettempdir()) / f"fpr-stack-{os.getpid()}"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{executable}.yaml"
+    import yaml
+
+    path.write_text("# written by fpr_bringup.stack.compose: the inline parameters of each node of this process\n"
+                    + yaml.safe_dump(sections, sort_keys=False), encoding="utf-8")
+    return NodeSpec(package=package, executable=executable, name=executable,
+                    params_files=(*members[0].params_files, str(path)), ros_arguments=members[0].ros_arguments,
+                    members=tuple(member.label for member in members))
+
+
 def describe(nodes: Iterable[NodeSpec | ProcessSpec]) -> str:
     """A human-readable listing (the output of `fpr-launch --list`)."""
     lines = []
@@ -336,6 +384,8 @@ def describe(nodes: Iterable[NodeSpec | ProcessSpec]) -> str:
             lines += [f"    env {name}={value}" for name, value in node.env]
             continue
         lines.append(f"{node.label}: {node.package}/{node.executable}  namespace {node.namespace or '/'}")
+        if node.members:
+            lines.append(f"    nodes {', '.join(node.members)}")
         for path in node.params_files:
             lines.append(f"    params file {path}")
         for key, value in node.parameters:
@@ -373,4 +423,5 @@ def _quoted(text: str) -> str:
 
 
 __all__ = ["NodeSpec", "ProcessSpec", "Px4Setup", "StackOptions", "stack_description", "default_params_file",
-           "describe", "format_parameter", "px4_sitl_setup", "px4_processes", "ATTITUDE_GROUP", "ALL_NODES", "BACKENDS"]
+           "describe", "format_parameter", "px4_sitl_setup", "px4_processes", "compose", "ATTITUDE_GROUP", "ALL_NODES",
+           "BACKENDS", "LAYOUTS", "DEFAULT_LAYOUT"]

@@ -8,6 +8,8 @@ Arguments (all optional):
     seed:=0  noise:=true  drag:=true  lockstep:=true  max_steps:=0
     record:=DIR          also start the recorder (MCAP in rosbag2 layout) writing to DIR
     use_sim_time:=false  log_level:=     (e.g. log_level:=warn)
+    layout:=composed     separate (a process per node), composed (the three attitude controllers in one
+                         process) or single (simulator and controllers in one process)
     backend:=simulator   or px4_sitl: three PX4 SITL autopilots fly the drones (README, Flying PX4, step 8)
     px4_sitl_file:=FILE  px4_sitl: rotor/sensor/link parameters (default: config/px4_sitl.yaml)
     px4_bin:=PATH        px4_sitl: start three instances of this PX4 SITL binary ('' = started by you)
@@ -18,7 +20,7 @@ Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_br
 With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
 (then switch the PX4s to OFFBOARD and arm them through /fpr/vehicle_command, README step 4).
 """
-from fpr_bringup.stack import NodeSpec, ProcessSpec, StackOptions
+from fpr_bringup.stack import DEFAULT_LAYOUT, NodeSpec, ProcessSpec, StackOptions
 
 # name -> (default, description); every value arrives as a string
 LAUNCH_ARGUMENTS = {
@@ -32,6 +34,7 @@ LAUNCH_ARGUMENTS = {
     "record": ("", "recording folder ('' = no recorder)"),
     "use_sim_time": ("false", "controllers and recorder follow /clock"),
     "log_level": ("", "ROS log level of every node ('' = default)"),
+    "layout": (DEFAULT_LAYOUT, "separate, composed (three attitude controllers in one process) or single"),
     "backend": ("simulator", "simulator, or px4_sitl: three PX4 SITL autopilots fly the drones"),
     "px4_sitl_file": ("", "px4_sitl: rotor/sensor/link parameter file ('' = fpr_bringup/config/px4_sitl.yaml)"),
     "px4_bin": ("", "px4_sitl: PX4 SITL binary to start three instances of ('' = started by you)"),
@@ -57,7 +60,8 @@ def stack_options(configuration: dict) -> tuple[StackOptions, str]:
                            max_steps=int(value["max_steps"]), record=value["record"],
                            use_sim_time=_flag(value["use_sim_time"]), log_level=value["log_level"],
                            backend=value["backend"], px4_sitl_file=value["px4_sitl_file"], px4_bin=value["px4_bin"],
-                           px4_run_dir=value["px4_run_dir"], bridge_params=value["bridge_params"])
+                           px4_run_dir=value["px4_run_dir"], bridge_params=value["bridge_params"],
+                           layout=value["layout"])
     return options, value["params_file"]
 
 
@@ -65,7 +69,8 @@ def launch_node(spec: NodeSpec):
     """A launch_ros Node for one NodeSpec of the stack."""
     from launch_ros.actions import Node
 
-    return Node(package=spec.package, executable=spec.executable, name=spec.name,
+    # A process of several nodes (spec.members) keeps its nodes' own names; their parameters are in its files.
+    return Node(package=spec.package, executable=spec.executable, name=None if spec.members else spec.name,
                 namespace=spec.namespace or None, parameters=[*spec.params_files, spec.parameter_dict],
                 ros_arguments=list(spec.ros_arguments), output="screen", emulate_tty=True)
 

@@ -50,6 +50,8 @@ class PassiveControllerNode(Node):
                                "(empty: fpr_bringup/config/mission_paper.yaml; 'none': wait for an action goal)")
         self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps",
                                     1, 100000)
+        self.reference_every = declare(self, "reference_every_steps", 10, f"publish {REFERENCE_TOPIC} every N steps "
+                                       "(1: every step, for a recorder that evaluates tracking errors)", 1, 100000)
         self.feedback_every = declare(self, "feedback_every_steps", 100, "action feedback every N steps", 1, 100000)
         self.start_tolerance = declare(self, "goal_start_tolerance", 0.05, "largest accepted distance (m or rad, "
                                        "per coordinate) between a goal's start and the measured configuration",
@@ -132,13 +134,16 @@ class PassiveControllerNode(Node):
                 out.thrust_world[index].tolist()
             setpoint.eta, setpoint.eta_dot, setpoint.eta_ddot = out.eta[index], out.eta_dot[index], \
                 out.eta_ddot[index]
+            # The drone's own measured angles: the attitude controller needs no second message.
+            setpoint.measured_eta = q[9 + 3 * index:12 + 3 * index]
+            setpoint.measured_eta_dot = q_dot[9 + 3 * index:12 + 3 * index]
             setpoint.saturated = bool(out.saturated[index])
             setpoint.singularity_margin = out.singularity_margin
             publisher.publish(setpoint)
-        reference = out.reference
-        self._reference.header.stamp, self._reference.step = message.header.stamp, message.step
-        self._reference.q_p, self._reference.q_p_dot, self._reference.q_p_ddot = reference
-        self.reference_publisher.publish(self._reference)
+        if message.step % self.reference_every == 0:
+            self._reference.header.stamp, self._reference.step = message.header.stamp, message.step
+            self._reference.q_p, self._reference.q_p_dot, self._reference.q_p_ddot = out.reference
+            self.reference_publisher.publish(self._reference)
         self.diagnostics.loop_tick()
         self.track(message)
 

@@ -188,16 +188,31 @@ def init_ros(args, program: str) -> bool:
     return True
 
 
+INPUT_LIMIT = 1e6  # larger magnitudes in a state, setpoint or command are refused as implausible
+
+
 def finite_vector(values, length: int, what: str) -> np.ndarray:
-    """The message field as a float array, or ValueError saying why it was refused."""
+    """The message field as a float array, or ValueError saying why it was refused.
+
+    One pass on the hot path (it runs for every field of every control message): NaN fails both
+    comparisons, so finite and within INPUT_LIMIT is a single min/max check; the reason is worked
+    out only for a refused field.
+    """
     array = np.asarray(values, dtype=float)
     if array.shape != (length,):
         raise ValueError(f"{what} has {array.size} values, expected {length}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{what} holds NaN or infinite values")
-    if np.any(np.abs(array) > 1e6):
-        raise ValueError(f"{what} holds values beyond 1e6")
+    if not (-INPUT_LIMIT <= array.min() and array.max() <= INPUT_LIMIT):
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"{what} holds NaN or infinite values")
+        raise ValueError(f"{what} holds values beyond {INPUT_LIMIT:g}")
     return array
+
+
+def finite_xyz(x: float, y: float, z: float, what: str) -> np.ndarray:
+    """A Vector3's components as a float array, or ValueError (finite_vector's check, without a numpy round trip)."""
+    if not (-INPUT_LIMIT <= x <= INPUT_LIMIT and -INPUT_LIMIT <= y <= INPUT_LIMIT and -INPUT_LIMIT <= z <= INPUT_LIMIT):
+        return finite_vector((x, y, z), 3, what)  # raises, with the reason
+    return np.array((x, y, z))
 
 
 class Diagnostics:
@@ -278,7 +293,17 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     prints every thread's traceback on stderr, to show where it hung, and exits 1, rather than
     wait for a launcher's SIGKILL.
     """
-    if not init_ros(args, node_class.__name__):
+    return run_nodes(lambda: [node_class()], node_class.__name__, refusals, args, background)
+
+
+def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None,
+              background=None) -> int:
+    """run_node for several nodes of one process (a composed executable) on one executor.
+
+    build() returns the nodes, in start order; a refusal by any of them stops all of them (exit 2),
+    before any publishes. `background` is called with the first node.
+    """
+    if not init_ros(args, program):
         return 2
     stop = threading.Event()
 
@@ -290,14 +315,15 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, on_signal)
     try:
-        node = node_class()
+        nodes = build()
     except refusals as error:
-        print(f"{node_class.__name__}: refusing to start: {error}", file=sys.stderr)
+        print(f"{program}: refusing to start: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor = make_executor()
-    executor.add_node(node)
-    extra = list(background(node)) if background else []
+    for node in nodes:
+        executor.add_node(node)
+    extra = list(background(nodes[0])) if background else []
     threads = [threading.Thread(target=_spin_quietly, args=(other,), daemon=True) for other in extra]
     for thread in threads:
         thread.start()
@@ -305,15 +331,17 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     try:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.2)
-            if getattr(node, "refusal", None):  # found while starting, before the node published anything
-                print(f"{node_class.__name__}: refusing to start: {node.refusal}", file=sys.stderr)
+            refusal = next((node.refusal for node in nodes if getattr(node, "refusal", None)), None)
+            if refusal:  # found while starting, before the node published anything
+                print(f"{program}: refusing to start: {refusal}", file=sys.stderr)
                 code = 2
                 break
     except ExternalShutdownException:
         pass
     finally:
-        executor.remove_node(node)
-        node.destroy_node()  # first: a node may have to stop output (a link, a stream) before anything else
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()  # first: a node may have to stop output (a link, a stream) before anything else
         for other in extra:
             other.shutdown(timeout_sec=1.0)
         for thread in threads:

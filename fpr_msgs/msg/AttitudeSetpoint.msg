@@ -1,6 +1,8 @@
 # Output of the passive-architecture controller for one drone: the desired thrust
-# vector and the attitude reference that realises it (input of the attitude
-# controller).
+# vector and the attitude reference that realises it, with the drone's measured
+# angles and rates of the same state (the one input of the attitude controller:
+# it needs nothing else, so on the 1 kHz critical path state -> setpoint -> command
+# each attitude controller wakes once per step).
 #
 # Frames: world = ENU, z up. Angles: absolute Bryant angles,
 # R = Rx(phi) @ Ry(theta) @ Rz(psi) [rad].
@@ -25,6 +27,13 @@ float64[3] eta_dot
 
 # second time derivative of the desired angles [rad/s^2]
 float64[3] eta_ddot
+
+# the drone's measured absolute angles [phi, theta, psi] in the state of `step`
+# (RobotState q[9 + 3 (i - 1) : 12 + 3 (i - 1)]) [rad]
+float64[3] measured_eta
+
+# their time derivatives in that state [rad/s]
+float64[3] measured_eta_dot
 
 # true when the thrust demand was clipped (limits of u1 or tilt)
 bool saturated

@@ -1,5 +1,9 @@
 # State of one quadrotor of the flying parallel robot.
 #
+# From the simulator: telemetry, published every `telemetry_every_steps` steps (default 10, i.e.
+# 100 Hz), not on the critical path (the attitude controller reads the measured angles from its
+# AttitudeSetpoint). From the MAVLink bridge: the vehicle's own estimate, at its stream rate.
+#
 # Frames: world = ENU, z up; drone body frame = FLU (x forward, y left, z up).
 # Angles: absolute Bryant angles (w.r.t. the world, not the leg),
 # R = Rx(phi) @ Ry(theta) @ Rz(psi); a body vector v maps to the world as R @ v.

@@ -13,6 +13,10 @@
 #   index 12..14 : phi2, theta2, psi2  drone 2 absolute orientation [rad]
 #   index 15..17 : phi3, theta3, psi3  drone 3 absolute orientation [rad]
 # q[:9] are the passive-architecture coordinates q_p.
+#
+# /fpr/state (measured) goes out every step: it opens the critical path state -> setpoints ->
+# commands. /fpr/state_truth (ground truth) is telemetry, every `telemetry_every_steps` steps of the
+# simulator (default 10; every step for a recorder that asks for it) and always at its last step.
 
 # stamp = simulation (or measurement) time; frame_id = world frame name (e.g. "world")
 std_msgs/Header header

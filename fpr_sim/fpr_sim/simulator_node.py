@@ -1,13 +1,20 @@
 """The simulator node: integrates the plant at the control rate and publishes state, poses, markers and /clock.
 
-Lockstep (default): the state of step k goes out, and the plant integrates to k + 1 only once
-the three commands answering step k are in, so a run is the same on a loaded machine as on an
-idle one. A command that does not come within `command_timeout_s` is reported (log and
-diagnostics) and the state of step k is published again, so a restarted controller picks up
-where the loop stopped; the simulator never integrates on missing commands. The plant, its noise and
+Only the critical path runs at the control rate: the measured state /fpr/state goes out every
+step. The ground truth goes out every `truth_every_steps` steps, /clock and the drones' states
+every `telemetry_every_steps` steps (both also at the last step of a `max_steps` run), poses and
+markers at their own lower rates (all 100 Hz or less by default; a recorder asks for every step of
+the ground truth). Lockstep (default): the state of step k goes out, and the plant integrates
+to k + 1 only once the three commands answering step k are in, so a run is the same on a loaded
+machine as on an idle one. Commands missing after `resend_after_s` (a message lost, or a reader
+that matched late at the start) make the state of step k go out again, quietly (counted on
+diagnostics); missing after `command_timeout_s` they are reported (log and diagnostics), and the
+state keeps being re-sent, so a restarted controller picks up where the loop stopped; the simulator
+never integrates on missing commands. The plant, its noise and
 drag come from the shared parameters, with the keys of `plant_params_file` (a partial override: the
 true world where it differs from the controllers' model) replaced for the simulator only. Free-running mode
-(`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold).
+(`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold);
+diagnostics report the achieved step rate and the deadlines missed (timer periods skipped).
 
 Faults: a second simulator refuses to start when another node already publishes the suite's
 state (checked for `peer_check_s` after start). A reset to a state beyond the limits of
@@ -46,11 +53,13 @@ from fpr_control.trajectory import Mission, MissionError
 from .closed_loop import initial_coordinates
 from .noise import MeasurementNoise
 from .plant import Plant, PlantError
+from .step_timing import FreeRunningClock
 
 
-def stamp(step: int, dt_ns: int) -> Time:
-    nanoseconds = step * dt_ns
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+def set_stamp(stamp: Time, step: int, dt_ns: int) -> Time:
+    """Write the simulation time of `step` into an existing Time message (no message built per step)."""
+    stamp.sec, stamp.nanosec = divmod(step * dt_ns, 1_000_000_000)
+    return stamp
 
 
 class SimulatorNode(Node):
@@ -63,7 +72,14 @@ class SimulatorNode(Node):
         mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
                                "(empty: fpr_bringup/config/mission_paper.yaml)")
         self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
-                                       "of a step before it is reported and the state re-sent", 0.01, 60.0)
+                                       "of a step before it is reported (ERROR on diagnostics)", 0.01, 60.0)
+        self.resend_after = declare(self, "resend_after_s", 0.1, "lockstep: seconds without the commands of a "
+                                    "step before its state is re-sent (quietly: a lost message, or a reader that "
+                                    "matched late)", 0.01, 60.0)
+        self.truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
+                                   "steps (1: every step, for a recorder that evaluates a run)", 1, 100000)
+        self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
+                                       "N steps", 1, 100000)
         self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
         self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
         self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps (0: never)", 0, 10**12)
@@ -98,7 +114,10 @@ class SimulatorNode(Node):
         self.thrust = np.zeros(3)
         self.torque = np.zeros((3, 3))
         self.answers = StepAnswers(3)  # commands answering self.step
-        self.waiting_since = time.monotonic()
+        self.waiting_since = time.monotonic()  # when the state of self.step first went out
+        self.sent_at = self.waiting_since  # when it last went out
+        self.resends = 0
+        self.reported_step: int | None = None  # the step whose lateness was last reported
         self.started = False
         self.refusal = ""  # set while starting: run_node stops the node, exit 2
         self.connected_since: float | None = None
@@ -117,12 +136,19 @@ class SimulatorNode(Node):
             self.create_subscription(DroneCommand, drone_topic(index, "command"),
                                      lambda message, i=index: self.on_command(i, message), CONTROL_QOS)
         self.create_service(ResetSimulation, RESET_SERVICE, self.on_reset)
+        self.free_running = FreeRunningClock(self.params.dt)
         self.diagnostics = Diagnostics(self, "fpr simulator", extra=lambda: (
             ("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
             ("mode", "lockstep" if self.lockstep else "free-running"),
-            ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead)))
+            ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
+            ("states_re_sent", self.resends),
+            *(() if self.lockstep else (("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
+                                        ("missed_deadlines", self.free_running.missed)))))
         self._measured = RobotState()
+        self._measured.header.frame_id = "world"
         self._truth = RobotState()
+        self._truth.header.frame_id = "world"
+        self._clock_message = Clock()
         self._drone_messages = [DroneState(drone_index=i) for i in (1, 2, 3)]
         if self.lockstep:
             self.create_timer(0.05, self.watchdog)
@@ -166,13 +192,31 @@ class SimulatorNode(Node):
         self.resend_state()
 
     def publish_state(self) -> None:
+        """The measured state of this step (every step), and the telemetry when this step is one of its steps."""
         q, q_dot = self.plant.to_paper(self.state)
-        measured_q, measured_rate = self.noise.apply(q, q_dot)
-        header_stamp = stamp(self.step, self.dt_ns)
-        self._fill(self._measured, header_stamp, measured_q, measured_rate)
-        self._fill(self._truth, header_stamp, q, q_dot)
-        self.state_publisher.publish(self._measured)  # first: the passive controller is on the critical path
-        # Drone positions and velocities as a sensor would see them: from the measured coordinates.
+        measured_q, measured_rate = self.noise.apply(q, q_dot)  # one draw per step, telemetry or not
+        measured = self._measured
+        header_stamp = set_stamp(measured.header.stamp, self.step, self.dt_ns)
+        measured.step, measured.q, measured.q_dot = self.step, measured_q, measured_rate
+        self.state_publisher.publish(measured)  # first: the passive controller is on the critical path
+        last = bool(self.max_steps) and self.steps_taken >= self.max_steps
+        if self.step % self.truth_every == 0 or last:
+            truth = self._truth
+            truth.header.stamp, truth.step, truth.q, truth.q_dot = header_stamp, self.step, q, q_dot
+            self.truth_publisher.publish(truth)
+        if self.step % self.telemetry_every == 0 or last:
+            self.publish_telemetry(measured_q, measured_rate)
+        truth = self.plant.ground_truth(self.state) if (self.step % self.pose_every == 0 or
+                                                         self.step % self.marker_every == 0) else None
+        if truth is not None and self.step % self.pose_every == 0:
+            self.publish_poses(truth, header_stamp)
+        if truth is not None and self.step % self.marker_every == 0:
+            self.publish_markers(truth, header_stamp)
+        self.waiting_since = self.sent_at = time.monotonic()
+
+    def publish_telemetry(self, measured_q: np.ndarray, measured_rate: np.ndarray) -> None:
+        """/clock and the drones' states as a sensor would see them (from the measured coordinates)."""
+        header_stamp = self._measured.header.stamp
         positions = leg_tip_positions(measured_q[:9], self.params)
         velocities = (self.model.jacobian(measured_q[:9], out=self._jacobian) @ measured_rate[:9]).reshape(3, 3)
         for index, (publisher, message) in enumerate(zip(self.drone_publishers, self._drone_messages)):
@@ -183,29 +227,13 @@ class SimulatorNode(Node):
             message.position.x, message.position.y, message.position.z = positions[index].tolist()
             message.velocity.x, message.velocity.y, message.velocity.z = velocities[index].tolist()
             publisher.publish(message)
-        self.truth_publisher.publish(self._truth)
-        self.clock_publisher.publish(Clock(clock=header_stamp))
-        truth = self.plant.ground_truth(self.state) if (self.step % self.pose_every == 0 or
-                                                         self.step % self.marker_every == 0) else None
-        if truth is not None and self.step % self.pose_every == 0:
-            self.publish_poses(truth, header_stamp)
-        if truth is not None and self.step % self.marker_every == 0:
-            self.publish_markers(truth, header_stamp)
-        self.waiting_since = time.monotonic()
+        self._clock_message.clock = header_stamp
+        self.clock_publisher.publish(self._clock_message)
 
     def resend_state(self) -> None:
         """Publish the state of this step again, the same message (no new noise draw), for a lost one."""
-        for publisher, message in zip(self.drone_publishers, self._drone_messages):
-            publisher.publish(message)
         self.state_publisher.publish(self._measured)
-        self.waiting_since = time.monotonic()
-
-    def _fill(self, message: RobotState, header_stamp: Time, q: np.ndarray, q_dot: np.ndarray) -> None:
-        message.header.stamp = header_stamp
-        message.header.frame_id = "world"
-        message.step = self.step
-        message.q = q
-        message.q_dot = q_dot
+        self.sent_at = time.monotonic()
 
     # Extension hooks (fpr_sim.px4_sim_node): a plant driven by something other than the commands.
     def declare_plant_parameters(self) -> None:
@@ -267,8 +295,9 @@ class SimulatorNode(Node):
             self.refusal = self.other_state_publishers()
             if self.refusal:
                 return
-            connected = (all(p.get_subscription_count() > 0 for p in self.drone_publishers)
-                         and self.state_publisher.get_subscription_count() > 0
+            # The critical path: state -> passive controller -> setpoints -> attitude controllers -> commands.
+            connected = (self.state_publisher.get_subscription_count() > 0
+                         and all(self.count_subscribers(drone_topic(i, "setpoint")) > 0 for i in (1, 2, 3))
                          and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
                          and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
                          and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
@@ -281,16 +310,21 @@ class SimulatorNode(Node):
                 self.get_logger().info("controllers connected; starting lockstep")
                 self.announce_state()
             return
-        late = time.monotonic() - self.waiting_since
         if self.max_steps and self.steps_taken >= self.max_steps:
             return
-        if late > self.command_timeout:
-            missing = self.answers.missing
-            self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {missing} for "
-                                     f"{late:.2f} s; state re-sent")
-            self.resend_state()
+        now = time.monotonic()
+        if now - self.sent_at < self.resend_after:
+            return
+        late = now - self.waiting_since
+        if late > self.command_timeout and self.reported_step != self.step:
+            self.reported_step = self.step
+            self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {self.answers.missing} "
+                                     f"for {late:.2f} s; its state is re-sent every {self.resend_after:g} s")
+        self.resends += 1
+        self.resend_state()
 
     def free_running_step(self) -> None:
+        self.free_running.tick(time.monotonic())
         self.publish_state()
         self.advance()
 
