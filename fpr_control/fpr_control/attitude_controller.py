@@ -26,7 +26,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .compiled import kernel
+from .compiled import kernel, plain
 from .disturbance_observer import observe_disturbance_into
 from .drone_attitude import attitude_torque_into
 from .parameters import RobotParameters
@@ -93,6 +93,13 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, started, thrust, 
     return True
 
 
+@kernel
+def _attitude_update(eta, eta_dot, setpoints, controller, started, thrust, torque) -> bool:
+    """`attitude_control_into` on the plain form (`compiled.plain`) of an AttitudeKernel: the entry of
+    `AttitudeController.update_stacked`, the per-step call of the node."""
+    return attitude_control_into(eta, eta_dot, setpoints, AttitudeKernel(*controller), started, thrust, torque)
+
+
 class AttitudeController:
     """Eqs. (30), (34)-(37), (41) and the attitude observer for `drones` drones; `reset()` forgets the observer."""
 
@@ -103,6 +110,7 @@ class AttitudeController:
         self.observer = np.zeros((drones, 3, 3))
         self.started = False
         self._record = AttitudeKernel(self.inertia, self.parameters, self.observer)   # its arrays change in place
+        self._plain_record = plain(self._record)
 
     def kernel_record(self) -> AttitudeKernel:
         """The controllers as `attitude_control_into` reads them."""
@@ -153,7 +161,7 @@ class AttitudeController:
         t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`)."""
         count = len(eta)
         thrust, torque = np.empty(count), np.empty((count, 3))
-        if not attitude_control_into(eta, eta_dot, setpoints, self.kernel_record(), self.started, thrust, torque):
+        if not _attitude_update(eta, eta_dot, setpoints, self._plain_record, self.started, thrust, torque):
             raise ValueError(f"expected eta, eta_dot of shape ({len(self.observer)}, 3) and setpoints "
                              f"(4, {len(self.observer)}, 3), got {np.shape(eta)}, {np.shape(eta_dot)} and "
                              f"{np.shape(setpoints)}")

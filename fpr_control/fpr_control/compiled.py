@@ -109,6 +109,13 @@ def link_extension(extension, expected: set, source: str) -> None:
         llvm.add_symbol(name, address)
 
 
+def plain(record: tuple) -> tuple:
+    """A named-tuple record (nested ones too) as plain tuples, for the per-step entry points the nodes call: numba
+    types a plain tuple argument in C but a named one in Python at every call (~0.15 us a field, 3 us for the
+    passive controller's), so those entries take the plain form and name the records again inside."""
+    return tuple(plain(field) if isinstance(field, tuple) else field for field in record)
+
+
 def as_rows(array, width: int = 3) -> tuple[np.ndarray, tuple[int, ...]]:
     """(C-contiguous float (n, width) rows of `array` (..., width), its leading shape): the form row kernels take."""
     array = np.asarray(array, dtype=float)

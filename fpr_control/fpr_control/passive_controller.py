@@ -41,7 +41,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .compiled import kernel, matvec_into
+from .compiled import kernel, matvec_into, plain
 from .disturbance_observer import observe_disturbance_into
 from .kinematics import leg_directions, singularity_measure_of
 from .parameters import RobotParameters
@@ -49,7 +49,7 @@ from .pinocchio_bridge import contiguous
 from .reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from .rotations import rotation_into
 from .thrust_mapping import attitude_for_thrust_into, attitude_for_thrusts, thrust_direction_into, thrust_input_of
-from .trajectory import Mission, reference_into
+from .trajectory import Mission, MissionTables, reference_into
 
 
 @kernel
@@ -297,6 +297,14 @@ def passive_step(t, coordinates, rates, controller, started, out) -> float:
     return singularity_measure_of(coordinates[6:9], controller.radial, p.platform_radius, p.leg_length)
 
 
+@kernel
+def _passive_update(t, coordinates, rates, controller, started, out) -> float:
+    """`passive_step` on the plain forms (`compiled.plain`) of a PassiveKernel and of SetpointArrays: the entry of
+    `PassiveController.update`, the per-step call of the node."""
+    named = PassiveKernel(controller[0], MissionTables(*controller[1]), *controller[2:])
+    return passive_step(t, coordinates, rates, named, started, SetpointArrays(*out))
+
+
 class AttitudeSetpoints:
     """What the passive controller sends to the three attitude controllers (row i = drone i); rewritten each step."""
 
@@ -310,6 +318,7 @@ class AttitudeSetpoints:
         self.disturbance = np.zeros(9)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
         self.disturbance_clamped = False    # some component of d at its bound
         self.arrays = SetpointArrays(self.reference, self.tracking_error, self.buffer, self.saturated)   # the kernel's
+        self.plain_arrays = plain(self.arrays)
 
 
 class PassiveController:
@@ -332,6 +341,7 @@ class PassiveController:
         # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each step)
         self._record = PassiveKernel(self.model.address, mission.tables, self._parameters, self._radial,
                                      self.feedforward.tables, self._smoothed_feedback, self._observer)
+        self._plain_record = plain(self._record)
 
     def retune(self, params: RobotParameters) -> list[str]:
         """Take new gains (`TUNABLE_KEYS`) from the next step on; returns the keys that changed.
@@ -356,9 +366,9 @@ class PassiveController:
         out = self.setpoints
         if not math.isfinite(t):
             raise ValueError(f"mission time must be finite, got {t!r}")
-        out.singularity_margin = passive_step(float(t), contiguous(coordinates, 18, "coordinates"),
-                                              contiguous(rates, 18, "rates"), self.kernel_record(), self._started,
-                                              out.arrays)
+        out.singularity_margin = _passive_update(float(t), contiguous(coordinates, 18, "coordinates"),
+                                                 contiguous(rates, 18, "rates"), self._plain_record, self._started,
+                                                 out.plain_arrays)
         self.step_taken(out.singularity_margin)
         return out
 

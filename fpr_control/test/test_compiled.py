@@ -1,10 +1,12 @@
-"""The kernel cache housekeeping: stale cache folders of older sources are pruned, recent ones kept."""
+"""The compiled-kernel helpers: stale cache folders of older sources are pruned, recent ones kept; records made plain."""
 from __future__ import annotations
 
 import os
 import time
 
-from fpr_control.compiled import LAST_USE_STAMP, prune_stale_caches
+import numpy as np
+
+from fpr_control.compiled import LAST_USE_STAMP, plain, prune_stale_caches
 
 
 def make_cache(root, name: str, age_s: float, used_s: float | None = None) -> None:
@@ -42,3 +44,13 @@ def test_prune_keeps_the_current_the_most_recent_and_the_recently_used(tmp_path)
     assert prune(keep=0, min_idle_s=3600.0) == ["numba-a"]  # busy and loaded: used within the hour
     assert prune(keep=0, min_idle_s=0.0) == ["numba-busy", "numba-loaded"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["numba-current", "unrelated"]
+
+
+def test_plain_turns_nested_named_records_into_plain_tuples_of_the_same_arrays():
+    from collections import namedtuple
+
+    inner_type, outer_type = namedtuple("Inner", "a b"), namedtuple("Outer", "address inner c")
+    a, b, c = np.zeros(2), np.ones(3), np.arange(4.0)
+    flat = plain(outer_type(7, inner_type(a, b), c))
+    assert type(flat) is tuple and type(flat[1]) is tuple
+    assert flat[0] == 7 and flat[1][0] is a and flat[1][1] is b and flat[2] is c
