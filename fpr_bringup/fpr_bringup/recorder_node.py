@@ -20,11 +20,11 @@ What is this suite's own:
   the wall clock (ns since the epoch) at which each ground-truth state arrived on a channel of its
   own, WALL_CLOCK_TOPIC (rosgraph_msgs/Clock, logged at that state's simulation time): what a
   real-time factor needs (`reception_times`).
-* QoS: the control topics (state, ground truth, reference, per-drone state/setpoint/command) are
-  read with fpr_control.ros_interface.CONTROL_QOS (RELIABLE, VOLATILE, KEEP_LAST) but a deeper
-  queue (parameter `queue_depth`, default 1000): compatible with every publisher of the stack,
-  and a burst of 1 kHz messages is buffered instead of dropped while the recorder catches up.
-  Other topics: RELIABLE, VOLATILE, same depth (BEST_EFFORT if their publishers are).
+* QoS: the critical-path topics (state, per-drone setpoint/command) are read with
+  fpr_control.ros_interface.CONTROL_QOS (BEST_EFFORT, VOLATILE, KEEP_LAST, as they are published)
+  but a deeper queue (parameter `queue_depth`, default 1000), so a burst of 1 kHz messages is
+  buffered instead of dropped while the recorder catches up. Other topics, the ground truth and
+  the reference among them: RELIABLE, VOLATILE, same depth (BEST_EFFORT if their publishers are).
 * Start of a lockstep run: the simulator waits for a subscriber of /fpr/state_truth before its
   step 0 (`min_truth_subscribers`), so the recorder subscribes to that topic last, once each of
   its other control topics has matched a publisher, and GATE_SETTLE_S later (the publisher's side
@@ -91,8 +91,7 @@ DEFAULT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
-CONTROL_TOPICS = frozenset({STATE_TOPIC, TRUTH_TOPIC, REFERENCE_TOPIC,
-                            *(drone_topic(i, name) for i in DRONES for name in ("state", "setpoint", "command"))})
+CONTROL_TOPICS = frozenset({STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))})
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")  # a first field that holds the message's time
 # the topics whose stamps are simulation time (the simulator's step * dt); /diagnostics is on each node's clock
 SIMULATION_STAMPED = frozenset(DEFAULT_TOPICS) - {DIAGNOSTICS_TOPIC}

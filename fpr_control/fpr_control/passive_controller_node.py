@@ -20,6 +20,7 @@ import sys
 import numpy as np
 from fpr_msgs.action import RunMission
 from fpr_msgs.msg import AttitudeSetpoint, ControllerStatus, PassiveReference, RobotState
+from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.task import Future
@@ -29,9 +30,11 @@ from .lockstep import StepSequence, Verdict
 from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
-from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, Diagnostics,
+from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS,
+                            Diagnostics,
                             accept_live_tuning, declare, declare_robot_parameters, drone_topic, finite_vector,
                             refuse_unknown_parameters, run_node, values_text)
+from .scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
 from .trajectory import Mission, MissionError, check_mission, concatenate_segments
 
 
@@ -52,6 +55,10 @@ class PassiveControllerNode(Node):
                                     1, 100000)
         self.reference_every = declare(self, "reference_every_steps", 10, f"publish {REFERENCE_TOPIC} every N steps "
                                        "(1: every step, for a recorder that evaluates tracking errors)", 1, 100000)
+        self.path_every = declare(self, "path_every_steps", 200, f"add the reference's platform pose to "
+                                  f"{DESIRED_PATH_TOPIC} and publish it every N steps", 1, 100000)
+        self.desired_path = PathAccumulator(declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path",
+                                                    1, 100000))
         self.feedback_every = declare(self, "feedback_every_steps", 100, "action feedback every N steps", 1, 100000)
         self.start_tolerance = declare(self, "goal_start_tolerance", 0.05, "largest accepted distance (m or rad, "
                                        "per coordinate) between a goal's start and the measured configuration",
@@ -76,8 +83,9 @@ class PassiveControllerNode(Node):
 
         self.setpoint_publishers = [self.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
                                     for i in (1, 2, 3)]
-        self.reference_publisher = self.create_publisher(PassiveReference, REFERENCE_TOPIC, CONTROL_QOS)
+        self.reference_publisher = self.create_publisher(PassiveReference, REFERENCE_TOPIC, TELEMETRY_QOS)
         self.status_publisher = self.create_publisher(ControllerStatus, STATUS_TOPIC, 10)
+        self.path_publisher = self.create_publisher(Path, DESIRED_PATH_TOPIC, 10)
         self.create_subscription(RobotState, STATE_TOPIC, self.on_state, CONTROL_QOS)
         self.action_server = ActionServer(self, RunMission, MISSION_ACTION, execute_callback=self.execute_goal,
                                           goal_callback=lambda goal: GoalResponse.ACCEPT,
@@ -140,10 +148,14 @@ class PassiveControllerNode(Node):
             setpoint.saturated = bool(out.saturated[index])
             setpoint.singularity_margin = out.singularity_margin
             publisher.publish(setpoint)
+            if verdict is Verdict.RESYNC:
+                publisher.publish(setpoint)  # a new sequence, announced twice: the attitude controller follows at once
         if message.step % self.reference_every == 0:
             self._reference.header.stamp, self._reference.step = message.header.stamp, message.step
             self._reference.q_p, self._reference.q_p_dot, self._reference.q_p_ddot = out.reference
             self.reference_publisher.publish(self._reference)
+        if message.step % self.path_every == 0:
+            self.path_publisher.publish(self.desired_path.append_coordinates(message.header.stamp, out.reference[0]))
         self.diagnostics.loop_tick()
         self.track(message)
 
@@ -153,6 +165,7 @@ class PassiveControllerNode(Node):
                   "reset, holding the measured configuration")
         self.get_logger().warning(reason)
         self.controller.reset()
+        self.desired_path.clear()
         self.last_passive = q[:9]
         if self.mission_state != "pending":
             if self.goal_done is not None and not self.goal_done.done():

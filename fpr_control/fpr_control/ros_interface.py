@@ -1,10 +1,12 @@
 """What every fpr node shares: QoS profiles, topic names, declared robot parameters, diagnostics, input checks.
 
-QoS: state, setpoints and commands are RELIABLE, KEEP_LAST(10), VOLATILE. In lockstep a lost
-message would stall the loop until the simulator's timeout, so reliability is worth its cost on
-loopback; depth 10 absorbs bursts without letting a slow reader act on old data (every message
-carries the step it belongs to, and readers drop anything older than what they already used).
-Diagnostics and status use the default QoS at low rate.
+QoS, chosen by measurement (benchmarks/bench_ros_stack.py): the critical path (state, setpoints,
+commands) is BEST_EFFORT, KEEP_LAST(10), VOLATILE. On loopback a loss is rare, and lockstep already
+covers it (the simulator re-sends a state whose commands are missing, every reader answers a repeated
+step again), while RELIABLE's acknowledgements cost the empty-work lockstep a third of its rate on
+two cores. Telemetry (ground truth, reference, drone states: 100 Hz or less by default) is RELIABLE,
+KEEP_LAST(10): a recorder or a plot loses nothing. Every reader drops anything older than what it
+already used (each message carries its step). Diagnostics and status use the default QoS at low rate.
 """
 from __future__ import annotations
 
@@ -28,8 +30,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .parameters import PARAMETER_SCHEMA, TUNABLE_KEYS, ParameterError, RobotParameters, refuse_unknown_keys
 
-CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
+TELEMETRY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                           durability=DurabilityPolicy.VOLATILE)
 
 # Topic names (absolute ones are global; per-drone ones are relative to the /droneN namespace).
 STATE_TOPIC = "/fpr/state"  # fpr_msgs/RobotState, measured (noisy)

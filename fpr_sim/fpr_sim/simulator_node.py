@@ -34,6 +34,7 @@ from builtin_interfaces.msg import Time
 from fpr_msgs.msg import DroneCommand, DroneState, RobotState
 from fpr_msgs.srv import ResetSimulation
 from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Path
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
@@ -45,8 +46,10 @@ from fpr_control.parameters import ParameterError, load_plant_overrides, plant_p
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, STATE_TOPIC,
                                        STATUS_TOPIC,
-                                       TRUTH_TOPIC, Diagnostics, declare, declare_robot_parameters, run_node, drone_topic,
+                                       TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare, declare_robot_parameters, run_node, drone_topic,
                                        finite_vector, refuse_unknown_parameters)
+from fpr_control.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
+                                        SceneTransforms)
 from fpr_control.state_limits import state_violation
 from fpr_control.trajectory import Mission, MissionError
 
@@ -82,6 +85,9 @@ class SimulatorNode(Node):
                                        "N steps", 1, 100000)
         self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
         self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
+        self.path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
+                                  "and publish it every N steps", 1, 100000)
+        path_length = declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
         self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps (0: never)", 0, 10**12)
         self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
                                              "many subscribers listen to the ground truth (a recorder), so that "
@@ -125,13 +131,19 @@ class SimulatorNode(Node):
         self.attachments = self.params.platform_radius * radial
 
         self.state_publisher = self.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
-        self.truth_publisher = self.create_publisher(RobotState, TRUTH_TOPIC, CONTROL_QOS)
-        self.drone_publishers = [self.create_publisher(DroneState, drone_topic(i, "state"), CONTROL_QOS)
+        self.truth_publisher = self.create_publisher(RobotState, TRUTH_TOPIC, TELEMETRY_QOS)
+        self.drone_publishers = [self.create_publisher(DroneState, drone_topic(i, "state"), TELEMETRY_QOS)
                                  for i in (1, 2, 3)]
         self.pose_publishers = [self.create_publisher(PoseStamped, PLATFORM_POSE_TOPIC, 10)] + [
             self.create_publisher(PoseStamped, drone_topic(i, "pose"), 10) for i in (1, 2, 3)]
         self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, 10)
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10)
+        # RViz / Foxglove: TF where tf2_msgs is installed (a full ROS install), the path the platform flew.
+        self.transforms = SceneTransforms()
+        self.tf_publisher = (self.create_publisher(self.transforms.message_type, TF_TOPIC, 100)
+                             if self.transforms.available else None)
+        self.actual_path = PathAccumulator(path_length)
+        self.path_publisher = self.create_publisher(Path, ACTUAL_PATH_TOPIC, 10)
         for index in (1, 2, 3):
             self.create_subscription(DroneCommand, drone_topic(index, "command"),
                                      lambda message, i=index: self.on_command(i, message), CONTROL_QOS)
@@ -207,9 +219,17 @@ class SimulatorNode(Node):
         if self.step % self.telemetry_every == 0 or last:
             self.publish_telemetry(measured_q, measured_rate)
         truth = self.plant.ground_truth(self.state) if (self.step % self.pose_every == 0 or
-                                                         self.step % self.marker_every == 0) else None
+                                                         self.step % self.marker_every == 0 or
+                                                         self.step % self.path_every == 0) else None
         if truth is not None and self.step % self.pose_every == 0:
             self.publish_poses(truth, header_stamp)
+            if self.tf_publisher is not None:
+                self.tf_publisher.publish(self.transforms.build(header_stamp, truth.platform_position,
+                                                                truth.platform_rotation, truth.drone_positions,
+                                                                truth.drone_rotations))
+        if truth is not None and self.step % self.path_every == 0:
+            self.path_publisher.publish(self.actual_path.append(header_stamp, truth.platform_position,
+                                                                truth.platform_rotation))
         if truth is not None and self.step % self.marker_every == 0:
             self.publish_markers(truth, header_stamp)
         self.waiting_since = self.sent_at = time.monotonic()
@@ -344,6 +364,7 @@ class SimulatorNode(Node):
             self.diagnostics.reject("reset", error)
             return response
         self.state[:] = state
+        self.actual_path.clear()
         self.step += RESET_STEP_GAP  # a new sequence: no answer computed before the reset can match it
         self.answers.begin(self.step)
         self.diagnostics.problem("plant", None)
