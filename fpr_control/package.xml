@@ -15,6 +15,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <!-- imported through importlib where present (scene_messages: TF on a full install) -->
+  <exec_depend>tf2_msgs</exec_depend>
   <!-- Python libraries (rosdep keys; from PyPI in this workspace, see requirements.txt) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -14,6 +14,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
   <!-- and at build time: its share/fpr_control/cmake holds the recipe of the compiled plant step (setup.py) -->
   <depend>fpr_control</depend>
   <!-- Python libraries (rosdep keys; from PyPI in this workspace, see requirements.txt) -->

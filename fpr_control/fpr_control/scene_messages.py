@@ -57,9 +57,10 @@ def platform_pose(coordinates) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_stamp(stamp) -> Time:
+    """A copy of the stamp: a caller may reuse its Time message for the next step, a kept pose must not change."""
     if not isinstance(stamp, Time):
         raise TypeError(f"stamp must be a builtin_interfaces/Time, got {type(stamp).__name__}")
-    return stamp
+    return Time(sec=stamp.sec, nanosec=stamp.nanosec)
 
 
 def pose_stamped(stamp: Time, position, rotation, frame_id: str = WORLD_FRAME) -> PoseStamped:
