@@ -41,7 +41,8 @@ from pathlib import Path
 import numpy as np
 from fpr_control import cli_types
 
-from .launch_stack import PX4_TAKE_OFF_TIMEOUT_S, Stack, add_px4_arguments, px4_options, take_off_px4
+from .launch_stack import (PX4_TAKE_OFF_TIMEOUT_S, Stack, add_px4_arguments, add_stack_arguments, px4_options,
+                           take_off_px4)
 from .stack import StackOptions
 
 RECORDED_TOPICS = ("/fpr/state_truth", "/fpr/reference", "/drone1/command", "/drone2/command", "/drone3/command")
@@ -63,11 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "drag, noise) where it differs from the controllers' model; the simulator only")
     parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results"),
                         help="output folder (default results/)")
-    # the same four options as fpr-launch's (launch_stack.build_parser; test_demo_cli holds them equal)
-    parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
-    parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
-    parser.add_argument("--use-sim-time", action="store_true", help="controllers and recorder follow /clock")
-    parser.add_argument("--log-level", default="", help="ROS log level of every node (e.g. warn)")
+    add_stack_arguments(parser)  # --no-noise, --no-drag, --use-sim-time, --log-level, --layout: fpr-launch's own
     parser.add_argument("--no-record", action="store_true",
                         help="run without the recorder (progress and real-time factor only, no report)")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json without the figures")
@@ -78,19 +75,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def time_left(sim: float | None, limit: float, rtf: float | None) -> str:
+    """'about 1 min 05 s left': the wall time the rest of the run takes at the current real-time factor."""
+    if sim is None or not rtf or rtf <= 0.0:
+        return "time left unknown"
+    seconds = max(limit - sim, 0.0) / rtf
+    minutes, rest = divmod(int(round(seconds)), 60)
+    return f"about {minutes} min {rest:02d} s left" if minutes else f"about {rest} s left"
+
+
 def stack_options(args: argparse.Namespace, recording: Path, px4: dict) -> StackOptions:
     """The stack fpr-demo starts: lockstep, watched, recording to `recording` unless --no-record."""
     return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
                         noise=not args.no_noise, drag=not args.no_drag, lockstep=True,
                         record="" if args.no_record else str(recording),
                         record_topics=() if args.no_record else record_topics(args.lean_recording),
-                        use_sim_time=args.use_sim_time, log_level=args.log_level, monitored=True, **px4)
+                        use_sim_time=args.use_sim_time, log_level=args.log_level, layout=args.layout,
+                        monitored=True, **px4)
 
 
 def run_options(options: StackOptions) -> dict:
     """summary.json's `stack_options`: what changes a run's physics or its nodes beyond the parameter files."""
     return {"noise": options.noise, "drag": options.drag, "use_sim_time": options.use_sim_time,
-            "log_level": options.log_level}
+            "log_level": options.log_level, "layout": options.layout}
 
 
 def record_topics(lean: bool) -> tuple[str, ...]:
@@ -261,7 +268,8 @@ def main(argv: list[str] | None = None) -> int:
                 holding = taking_off.is_alive()
                 line = (f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s"
                         f"  ({100.0 * (sim or 0.0) / limit:5.1f} %)"
-                        f"  real-time factor {rtf:5.2f}" if rtf is not None and not holding else
+                        f"  real-time factor {rtf:5.2f}  {time_left(sim, limit, rtf)}"
+                        if rtf is not None and not holding else
                         f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s  "
                         + ("(PX4 booting: waiting for OFFBOARD and arming)" if holding else "(starting)"))
                 if tty:

@@ -535,12 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
-    parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
-    parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
-    parser.add_argument("--layout", choices=LAYOUTS, default=DEFAULT_LAYOUT,
-                        help=f"which nodes share a process (default {DEFAULT_LAYOUT}): separate = one process per "
-                             "node; composed = the three attitude controllers in one process; single = simulator "
-                             "and controllers in one process (the fastest; simulator backend only)")
+    add_stack_arguments(parser)
     parser.add_argument("--free-running", action="store_true",
                         help="simulator on a wall timer instead of lockstep")
     parser.add_argument("--max-steps", type=cli_types.non_negative_int, default=0,
@@ -552,13 +547,23 @@ def build_parser() -> argparse.ArgumentParser:
                         help="stop after S seconds of simulated time (from /fpr/controller_status)")
     parser.add_argument("--until-done", action="store_true",
                         help="stop when /fpr/controller_status reports mission_state 'done'")
-    parser.add_argument("--use-sim-time", action="store_true", help="controllers and recorder follow /clock")
-    parser.add_argument("--log-level", default="", help="ROS log level of every node (e.g. warn)")
     parser.add_argument("--shutdown-timeout", type=cli_types.positive_float, default=10.0,
                         help="seconds to wait after SIGINT before SIGTERM/SIGKILL (default 10)")
     parser.add_argument("--list", action="store_true", help="print the stack (nodes, parameters) and exit")
     add_px4_arguments(parser)
     return parser
+
+
+def add_stack_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options fpr-launch and fpr-demo share, defined once: noise, drag, clock, log level, layout."""
+    parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
+    parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
+    parser.add_argument("--use-sim-time", action="store_true", help="controllers and recorder follow /clock")
+    parser.add_argument("--log-level", default="", help="ROS log level of every node (e.g. warn)")
+    parser.add_argument("--layout", choices=LAYOUTS, default=DEFAULT_LAYOUT,
+                        help=f"which nodes share a process (default {DEFAULT_LAYOUT}): separate = one process per "
+                             "node; composed = the three attitude controllers in one process; single = simulator "
+                             "and controllers in one process (the fastest; simulator backend only)")
 
 
 def add_px4_arguments(parser: argparse.ArgumentParser, launcher: bool = True) -> None:
@@ -569,6 +574,10 @@ def add_px4_arguments(parser: argparse.ArgumentParser, launcher: bool = True) ->
                        help="three PX4 SITL autopilots fly the drones: px4_simulator instead of the simulator, and "
                             "the MAVLink bridge; without --px4-bin the three PX4 instances are started by you")
     if launcher:
+        group.add_argument("--vehicles", action="store_true",
+                           help="fly PX4 vehicles (docs/px4.md): the MAVLink bridge (--bridge-params) and the state "
+                                "estimator instead of a simulator; the passive controller waits for a RunMission "
+                                "goal unless --mission is given")
         group.add_argument("--px4-arm", action="store_true",
                            help="with --px4: once the PX4s accept them, switch all three to OFFBOARD and arm them "
                                 "(through /fpr/vehicle_command; the plant is held until all three are armed)")
@@ -591,6 +600,10 @@ def px4_options(args: argparse.Namespace) -> dict:
     """The StackOptions fields of the --px4 arguments; ValueError for a PX4 option without --px4."""
     given = [name for name in ("px4_bin", "px4_sitl_file", "px4_run_dir", "bridge_params")
              if getattr(args, name) is not None] + (["px4_arm"] if getattr(args, "px4_arm", False) else [])
+    if getattr(args, "vehicles", False):
+        if args.px4 or given != (["bridge_params"] if args.bridge_params is not None else []):
+            raise ValueError("--vehicles flies vehicles: of the PX4 options it takes --bridge-params only")
+        return {"backend": "px4", "bridge_params": str(args.bridge_params or "")}
     if given and not args.px4:
         raise ValueError(f"--{given[0].replace('_', '-')} needs --px4")
     if args.px4_run_dir is not None and args.px4_bin is None:

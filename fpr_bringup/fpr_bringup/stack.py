@@ -32,6 +32,11 @@ labels `px4_<instance>`): airframe 10016_none_iris (the external-simulator airfr
 geometry and thrust curve of px4_sitl.yaml, no RC (COM_RC_IN_MODE 4) and the file's px4_parameters
 as PX4_PARAM_* variables (PX4's rcS sets them before the airframe's defaults),
 `-d -i <instance> -w <run dir>/px4-<instance>`.
+Backend `px4` (vehicles, docs/px4.md): no simulator; `state_estimator` (fpr_control) builds /fpr/state
+from the platform pose and the bridge's /droneN/telemetry/state, the controllers run on it, and
+`mavlink_bridge` (its shipped `mavlink_bridge.yaml` or `bridge_params`) streams their commands to the
+vehicles named there. The passive controller then waits for a RunMission goal (`mission_file: none`)
+unless a mission is given: a vehicle never starts a mission by itself.
 A node's label is its fully qualified ROS name without the leading slash; it is unique and is
 what the launch script prefixes each output line with.
 
@@ -55,7 +60,7 @@ from typing import Any, Iterable, Mapping, Sequence
 PARAMS_FILE_NAME = "params.yaml"
 BRIDGE_PARAMS_FILE_NAME = "mavlink_bridge.yaml"
 PX4_SITL_FILE_NAME = "px4_sitl.yaml"
-BACKENDS = ("simulator", "px4_sitl")
+BACKENDS = ("simulator", "px4_sitl", "px4")
 LAYOUTS = ("separate", "composed", "single")
 DEFAULT_LAYOUT = "composed"
 PX4_SIMULATOR_PORT = 4560  # PX4 SITL instance i connects to the simulator on TCP 4560 + i (px4-rc.mavlinksim)
@@ -210,6 +215,8 @@ class StackOptions:
         return px4_sitl_setup(self.px4_sitl_file or None) if self.backend == "px4_sitl" else None
 
     def overrides(self) -> dict[str, dict[str, Any]]:
+        if self.backend == "px4":
+            return self.vehicle_overrides()
         simulator: dict[str, Any] = {"lockstep": bool(self.lockstep), "seed": int(self.seed),
                                      "max_steps": int(self.max_steps)}
         passive: dict[str, Any] = {}
@@ -249,6 +256,18 @@ class StackOptions:
             overrides["mavlink_bridge"] = dict(setup.bridge_parameters)
             if self.use_sim_time:
                 overrides["mavlink_bridge"]["use_sim_time"] = True
+        return overrides
+
+    def vehicle_overrides(self) -> dict[str, dict[str, Any]]:
+        """Backend px4: what a flight on vehicles takes from these options (no simulator, no plant, no noise)."""
+        passive: dict[str, Any] = {"mission_file": str(Path(self.mission).expanduser().resolve())
+                                   if self.mission else "none"}
+        overrides: dict[str, dict[str, Any]] = {"passive_controller": passive,
+                                                ATTITUDE_GROUP: {"control.attitude_observer_gain": 0.0}}
+        if self.use_sim_time:
+            raise ValueError("backend 'px4' flies vehicles on the wall clock: no --use-sim-time")
+        if self.record and (not self.record_topics or "/fpr/reference" in self.record_topics):
+            passive["reference_every_steps"] = 1
         return overrides
 
     def nodes(self, params_file: str | Path | None = None) -> list[NodeSpec]:
@@ -329,9 +348,10 @@ def stack_description(params_file: str | Path | None = None,
         return NodeSpec(package=package, executable=executable, name=name, namespace=namespace,
                         params_files=files, parameters=tuple(merged.items()), ros_arguments=extra)
 
-    px4 = backend == "px4_sitl"
-    nodes = [spec("fpr_sim", "px4_simulator" if px4 else "simulator", "simulator"),
-             spec("fpr_control", "passive_controller", "passive_controller")]
+    px4 = backend in ("px4_sitl", "px4")
+    source = (spec("fpr_control", "state_estimator", "state_estimator") if backend == "px4" else
+              spec("fpr_sim", "px4_simulator" if backend == "px4_sitl" else "simulator", "simulator"))
+    nodes = [source, spec("fpr_control", "passive_controller", "passive_controller")]
     nodes += [spec("fpr_control", "attitude_controller", "attitude_controller", f"/drone{index}",
                    {"drone_index": index}, group=ATTITUDE_GROUP) for index in (1, 2, 3)]
     if layout == "composed":

@@ -10,11 +10,12 @@ Arguments (all optional):
     use_sim_time:=false  log_level:=     (e.g. log_level:=warn)
     layout:=composed     separate (a process per node), composed (the three attitude controllers in one
                          process) or single (simulator and controllers in one process)
-    backend:=simulator   or px4_sitl: three PX4 SITL autopilots fly the drones (README, Flying PX4, step 8)
+    backend:=simulator   or px4_sitl: three PX4 SITL autopilots fly the drones (docs/px4.md, step 8), or px4:
+                         vehicles (the MAVLink bridge and the state estimator; no simulator)
     px4_sitl_file:=FILE  px4_sitl: rotor/sensor/link parameters (default: config/px4_sitl.yaml)
     px4_bin:=PATH        px4_sitl: start three instances of this PX4 SITL binary ('' = started by you)
     px4_run_dir:=DIR     px4_sitl with px4_bin: the instances' working folders (default: under /tmp)
-    bridge_params:=FILE  px4_sitl: the MAVLink bridge's parameter file (default: config/mavlink_bridge.yaml)
+    bridge_params:=FILE  px4_sitl, px4: the MAVLink bridge's parameter file (default: config/mavlink_bridge.yaml)
 
 Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_bringup)/share/fpr_bringup/config/mission_short.yaml record:=/tmp/run1
 With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
@@ -35,7 +36,8 @@ LAUNCH_ARGUMENTS = {
     "use_sim_time": ("false", "controllers and recorder follow /clock"),
     "log_level": ("", "ROS log level of every node ('' = default)"),
     "layout": (DEFAULT_LAYOUT, "separate, composed (three attitude controllers in one process) or single"),
-    "backend": ("simulator", "simulator, or px4_sitl: three PX4 SITL autopilots fly the drones"),
+    "backend": ("simulator", "simulator; px4_sitl: three PX4 SITL autopilots fly the drones; px4: vehicles "
+                             "(MAVLink bridge and state estimator, no simulator)"),
     "px4_sitl_file": ("", "px4_sitl: rotor/sensor/link parameter file ('' = fpr_bringup/config/px4_sitl.yaml)"),
     "px4_bin": ("", "px4_sitl: PX4 SITL binary to start three instances of ('' = started by you)"),
     "px4_run_dir": ("", "px4_sitl with px4_bin: folder of the instances' working folders ('' = under /tmp)"),

@@ -237,7 +237,7 @@ def test_passive_controller_drops_forged_steps_and_follows_a_restarted_simulator
 
 
 def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_simulator(ros_node):
-    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, DroneState
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
 
     from fpr_control.ros_interface import CONTROL_QOS, drone_topic
 
@@ -247,13 +247,10 @@ def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_sim
         ros_node.create_subscription(DroneCommand, drone_topic(2, "command"), lambda m: answered.append(m.step),
                                      CONTROL_QOS)
         status = diagnostics_of(ros_node, "fpr attitude controller 2")
-        states = ros_node.create_publisher(DroneState, drone_topic(2, "state"), CONTROL_QOS)
         setpoints = ros_node.create_publisher(AttitudeSetpoint, drone_topic(2, "setpoint"), CONTROL_QOS)
-        assert spin_until(ros_node, lambda: states.get_subscription_count() > 0
-                          and setpoints.get_subscription_count() > 0, 30)
+        assert spin_until(ros_node, lambda: setpoints.get_subscription_count() > 0, 30)
 
         def send(step: int) -> None:
-            states.publish(DroneState(drone_index=2, step=step))
             setpoint = AttitudeSetpoint(drone_index=2, step=step)
             setpoint.thrust_world.z = 23.9
             setpoints.publish(setpoint)
@@ -269,7 +266,7 @@ def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_sim
                 assert spin_until(ros_node, lambda: step in answered, 10), (step, answered)
                 step += 1
         assert forged_free(answered, step)
-        states.publish(DroneState(drone_index=2, step=0))  # a restarted simulator's first state, twice
+        send(0)  # a restarted simulator's first step: the passive controller announces it twice
         spin_until(ros_node, lambda: False, 0.1)
         send(0)
         assert spin_until(ros_node, lambda: answered[-1] == 0, 10), answered

@@ -129,7 +129,7 @@ def diagnostics_of(node, name: str):
 
 
 def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
-    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, DroneState
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
 
     from fpr_control.ros_interface import CONTROL_QOS, drone_topic
 
@@ -138,25 +138,24 @@ def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
         commands = []
         ros_node.create_subscription(DroneCommand, drone_topic(1, "command"), commands.append, CONTROL_QOS)
         status = diagnostics_of(ros_node, "fpr attitude controller 1")
-        state_publisher = ros_node.create_publisher(DroneState, drone_topic(1, "state"), CONTROL_QOS)
         setpoint_publisher = ros_node.create_publisher(AttitudeSetpoint, drone_topic(1, "setpoint"), CONTROL_QOS)
-        assert spin_until(ros_node, lambda: state_publisher.get_subscription_count() > 0
-                          and setpoint_publisher.get_subscription_count() > 0 and commands is not None, 20)
+        assert spin_until(ros_node, lambda: setpoint_publisher.get_subscription_count() > 0
+                          and ros_node.count_publishers(drone_topic(1, "command")) > 0, 20)
         time.sleep(0.5)
-        bad_state = DroneState(drone_index=1, step=1)
-        bad_state.eta = [float("nan"), 0.0, 0.0]
+        bad_measurement = AttitudeSetpoint(drone_index=1, step=1)
+        bad_measurement.thrust_world.z = 20.0
+        bad_measurement.measured_eta = [float("nan"), 0.0, 0.0]
         bad_setpoint = AttitudeSetpoint(drone_index=1, step=1)
         bad_setpoint.thrust_world.z = float("inf")
-        state_publisher.publish(bad_state)
+        setpoint_publisher.publish(bad_measurement)
         setpoint_publisher.publish(bad_setpoint)
-        good_state, good_setpoint = DroneState(drone_index=1, step=2), AttitudeSetpoint(drone_index=1, step=2)
+        good_setpoint = AttitudeSetpoint(drone_index=1, step=2)
         good_setpoint.thrust_world.z = 20.0
-        state_publisher.publish(good_state)
         setpoint_publisher.publish(good_setpoint)
         assert spin_until(ros_node, lambda: any(c.step == 2 for c in commands), 10), "no answer to a valid step"
         assert not any(c.step == 1 for c in commands)
         answer = next(c for c in commands if c.step == 2)
-        assert np.isfinite(answer.thrust) and abs(answer.thrust - 20.0) < 1e-9
+        assert np.isfinite(answer.thrust) and abs(answer.thrust - 20.0) < 1e-9  # level drone: u1 = z . t
         assert spin_until(ros_node, lambda: "fpr attitude controller 1" in status and
                           int(dict((v.key, v.value) for v in status["fpr attitude controller 1"].values)
                               ["rejected_inputs"]) >= 2, 5)
@@ -205,19 +204,20 @@ def test_passive_controller_rejects_a_malformed_state_and_keeps_answering(ros_no
 
 
 def test_simulator_never_integrates_a_nan_command(ros_node):
-    from fpr_msgs.msg import DroneCommand, DroneState, RobotState
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
 
     from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC, drone_topic
 
-    process = start("simulator", "-p", "command_timeout_s:=0.3")
+    process = start("simulator", "-p", "command_timeout_s:=0.3", "-p", "truth_every_steps:=1")
     try:
         truths = []
         ros_node.create_subscription(RobotState, TRUTH_TOPIC, truths.append, CONTROL_QOS)
         status = diagnostics_of(ros_node, "fpr simulator")
         # Stand in for the controllers so that the simulator starts its lockstep.
         ros_node.create_subscription(RobotState, "/fpr/state", lambda m: None, CONTROL_QOS)
-        for index in (1, 2, 3):
-            ros_node.create_subscription(DroneState, drone_topic(index, "state"), lambda m: None, CONTROL_QOS)
+        for index in (1, 2, 3):  # the simulator starts once the critical path is connected
+            ros_node.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), lambda m: None,
+                                         CONTROL_QOS)
         publishers = [ros_node.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS)
                       for i in (1, 2, 3)]
         assert spin_until(ros_node, lambda: len(truths) > 0, 30), "the simulator did not start"
@@ -247,7 +247,7 @@ def test_dead_controller_is_reported_and_a_restarted_one_resumes(tmp_path, ros_n
     ros_node.create_subscription(RobotState, TRUTH_TOPIC, lambda m: steps.append(m.step), CONTROL_QOS)
     status = diagnostics_of(ros_node, "fpr simulator")
     log = io.StringIO()
-    options = StackOptions(mission=str(config_path("mission_short.yaml")), log_level="warn")
+    options = StackOptions(mission=str(config_path("mission_short.yaml")), log_level="warn", layout="separate")
     nodes = [spec for spec in options.nodes() if spec.label != "drone2/attitude_controller"]
     drone2 = next(spec for spec in options.nodes() if spec.label == "drone2/attitude_controller")
     command = [str(EXECUTABLES["attitude_controller"]), *drone2.ros_args()]

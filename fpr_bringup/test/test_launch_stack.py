@@ -28,13 +28,14 @@ LAUNCH_FILE = PACKAGE_DIR / "launch" / "fpr.launch.py"
 SHORT_MISSION = PACKAGE_DIR / "config" / "mission_short.yaml"
 LABELS = ["simulator", "passive_controller", "drone1/attitude_controller", "drone2/attitude_controller",
           "drone3/attitude_controller"]
+PROCESS_LABELS = ["simulator", "passive_controller", "attitude_controllers"]  # the default (composed) layout
 START_TIMEOUT = 90.0  # wall seconds for every node to be up and the lockstep loop running (loaded 2-core machine)
 STOP_TIMEOUT = 30.0  # wall seconds for fpr-launch to stop everything
 
 
 # ---------------------------------------------------------------------- description (no processes)
 def test_description_lists_the_stack():
-    nodes = stack_description("/tmp/p.yaml")
+    nodes = stack_description("/tmp/p.yaml", layout="separate")
     assert [n.label for n in nodes] == LABELS
     assert [(n.package, n.executable) for n in nodes] == [
         ("fpr_sim", "simulator"), ("fpr_control", "passive_controller")] + [("fpr_control", "attitude_controller")] * 3
@@ -50,6 +51,34 @@ def test_description_lists_the_stack():
         assert f"drone_index:={index}" in args
 
 
+def test_composed_layout_runs_the_three_attitude_controllers_in_one_process_each_in_its_own_section():
+    nodes = stack_description("/tmp/p.yaml", {ATTITUDE_GROUP: {"a": 2}, "drone2/attitude_controller": {"b": 4}},
+                              layout="composed")
+    assert [n.label for n in nodes] == ["simulator", "passive_controller", "attitude_controllers"]
+    composed = nodes[2]
+    assert (composed.package, composed.executable) == ("fpr_control", "attitude_controllers")
+    assert composed.members == tuple(LABELS[2:])
+    assert composed.params_files[0] == "/tmp/p.yaml" and composed.parameters == ()
+    sections = yaml.safe_load(Path(composed.params_files[1]).read_text())
+    assert sections == {f"/drone{i}/attitude_controller": {"ros__parameters": {"drone_index": i, "a": 2,
+                                                                                 **({"b": 4} if i == 2 else {})}}
+                        for i in (1, 2, 3)}
+    assert not any(arg.startswith("__node:=") for arg in composed.ros_args())  # the nodes keep their names
+
+
+def test_single_layout_runs_simulator_and_controllers_in_one_process_and_needs_the_simulator_backend():
+    nodes = stack_description("/tmp/p.yaml", {"simulator": {"seed": 3}}, record="/tmp/r", layout="single")
+    assert [n.label for n in nodes] == ["fpr_stack", "recorder"]
+    assert nodes[0].members == tuple(LABELS)
+    sections = yaml.safe_load(Path(nodes[0].params_files[1]).read_text())
+    assert sections["/simulator"] == {"ros__parameters": {"seed": 3}}
+    assert sections["/drone3/attitude_controller"] == {"ros__parameters": {"drone_index": 3}}
+    with pytest.raises(ValueError, match="layout 'single'"):
+        stack_description("/tmp/p.yaml", backend="px4_sitl", layout="single")
+    with pytest.raises(ValueError, match="expected one of separate, composed, single"):
+        stack_description("/tmp/p.yaml", layout="threads")
+
+
 def test_default_params_file_is_the_shipped_one():
     nodes = stack_description()
     path = Path(nodes[0].params_files[0])
@@ -61,15 +90,17 @@ def test_options_reach_the_right_nodes(tmp_path):
     mission = tmp_path / "m.yaml"
     mission.write_text("mission: {}\n")
     options = StackOptions(mission=str(mission), seed=7, noise=False, drag=False, lockstep=False, max_steps=200,
-                           record=str(tmp_path / "rec"), use_sim_time=True, log_level="warn", monitored=True)
+                           record=str(tmp_path / "rec"), use_sim_time=True, log_level="warn", monitored=True,
+                           layout="separate")
     nodes = {n.label: n for n in options.nodes("/tmp/p.yaml")}
     assert list(nodes) == LABELS + ["recorder"]
     off = {"disturbance.noise_amplitude": 0.0, "disturbance.rate_noise_amplitude": 0.0,
            "disturbance.drag": [0.0, 0.0, 0.0]}  # shared parameters: every node sees them
     assert nodes["simulator"].parameter_dict == {**off, "lockstep": False, "seed": 7, "max_steps": 200,
-                                                 "min_truth_subscribers": 1, "min_status_subscribers": 1,
-                                                 "mission_file": str(mission)}
-    assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True}
+                                                 "min_truth_subscribers": 1, "truth_every_steps": 1,
+                                                 "min_status_subscribers": 1, "mission_file": str(mission)}
+    assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True,
+                                                          "reference_every_steps": 1}  # a recording: every step
     assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True}
     assert nodes["recorder"].parameter_dict["output"] == str(tmp_path / "rec")
     assert all(n.ros_arguments == ("--log-level", "warn") for n in nodes.values())
@@ -78,7 +109,8 @@ def test_options_reach_the_right_nodes(tmp_path):
 
 def test_overrides_by_label_group_and_all():
     nodes = {n.label: n for n in stack_description("/p.yaml", {"*": {"a": 1}, ATTITUDE_GROUP: {"a": 2, "b": 3},
-                                                              "drone2/attitude_controller": {"b": 4}})}
+                                                              "drone2/attitude_controller": {"b": 4}},
+                                                   layout="separate")}
     assert nodes["simulator"].parameter_dict == {"a": 1}
     assert nodes["drone1/attitude_controller"].parameter_dict == {"drone_index": 1, "a": 2, "b": 3}
     assert nodes["drone2/attitude_controller"].parameter_dict == {"drone_index": 2, "a": 2, "b": 4}
@@ -95,7 +127,7 @@ def test_parameter_values_keep_their_type_on_the_command_line(value, text):
 
 
 def test_describe_names_every_node():
-    listing = describe(stack_description("/p.yaml", record="/tmp/r"))
+    listing = describe(stack_description("/p.yaml", record="/tmp/r", layout="separate"))
     for label in LABELS + ["recorder"]:
         assert f"{label}:" in listing
 
@@ -147,7 +179,8 @@ def _launched_nodes(monkeypatch, arguments: dict[str, str]) -> list[dict]:
 
 
 def _as_launch_kwargs(spec: NodeSpec) -> dict:
-    return {"package": spec.package, "executable": spec.executable, "name": spec.name,
+    # A process of several nodes (composed) keeps its nodes' names: no name for launch_ros to remap.
+    return {"package": spec.package, "executable": spec.executable, "name": None if spec.members else spec.name,
             "namespace": spec.namespace or None, "parameters": [*spec.params_files, spec.parameter_dict],
             "ros_arguments": list(spec.ros_arguments)}
 
@@ -164,9 +197,11 @@ NEVER_CREATED = f"/tmp/fpr-never-created-{os.getpid()}"   # --record wants a new
 @pytest.mark.parametrize("cli, arguments", [
     ([], {}),
     (["--mission", str(SHORT_MISSION), "--seed", "3", "--no-noise", "--free-running", "--max-steps", "50",
-      "--record", NEVER_CREATED, "--log-level", "warn"],
+      "--record", NEVER_CREATED, "--log-level", "warn", "--layout", "separate"],
      {"mission": str(SHORT_MISSION), "seed": "3", "noise": "false", "lockstep": "false", "max_steps": "50",
-      "record": NEVER_CREATED, "log_level": "warn"}),
+      "record": NEVER_CREATED, "log_level": "warn", "layout": "separate"}),
+    (["--layout", "single"], {"layout": "single"}),
+    (["--vehicles"], {"backend": "px4"}),
 ])
 def test_launch_file_and_launch_script_start_the_same_nodes(monkeypatch, cli, arguments):
     from fpr_bringup.launch_stack import build_parser, options_from_args
@@ -363,7 +398,8 @@ def test_list_prints_the_stack_and_its_commands():
     from ament_index_python.packages import get_package_prefix
 
     executable = Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "fpr-launch"
-    result = subprocess.run([str(executable), "--list", "--record", "/tmp/fpr-never-created-by-list"],
+    result = subprocess.run([str(executable), "--list", "--layout", "separate", "--record",
+                             "/tmp/fpr-never-created-by-list"],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     for label in LABELS + ["recorder"]:
@@ -395,11 +431,11 @@ def test_a_plant_override_goes_to_the_simulator_only_and_a_bad_one_is_refused(tm
 def test_real_stack_runs_and_ctrl_c_stops_every_node(launcher_factory):
     launcher = launcher_factory("--mission", str(SHORT_MISSION), "--max-steps", "400")
     launcher.wait_running()
-    assert sorted(launcher.children) == sorted(LABELS)
+    assert sorted(launcher.children) == sorted(PROCESS_LABELS)
     pids = list(launcher.children.values())
     time.sleep(1.0)
     assert not [label for label, pid in launcher.children.items() if _gone(pid)], launcher.transcript()
-    assert all(line.split("] ", 1)[0].lstrip("[") in LABELS for line in launcher.stdout if line.startswith("["))
+    assert all(line.split("] ", 1)[0].lstrip("[") in PROCESS_LABELS for line in launcher.stdout if line.startswith("["))
     started = time.monotonic()
     launcher.process.send_signal(signal.SIGINT)
     code = launcher.exit_code(STOP_TIMEOUT)
@@ -428,7 +464,7 @@ def test_duration_stops_the_stack_on_simulated_time(launcher_factory):
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_a_killed_node_stops_the_stack_and_is_named(launcher_factory):
-    launcher = launcher_factory("--mission", str(SHORT_MISSION))
+    launcher = launcher_factory("--mission", str(SHORT_MISSION), "--layout", "separate")
     launcher.wait_running()
     victim = launcher.children["drone2/attitude_controller"]
     others = [pid for label, pid in launcher.children.items() if pid != victim]
@@ -457,7 +493,7 @@ def test_a_node_refusing_its_parameters_is_named(launcher_factory, tmp_path):
     assert final, launcher.transcript()
     # The nodes' contract is exit code 2 with one line; any non-zero code must be named by the launcher.
     match = re.match(r"fpr-launch: node '([^']+)' died with exit code (\d+)", final[-1])
-    assert match and match.group(1) in LABELS and int(match.group(2)) != 0, launcher.transcript()
+    assert match and match.group(1) in PROCESS_LABELS and int(match.group(2)) != 0, launcher.transcript()
     assert "mass" in final[-1], launcher.transcript()  # the node's one-line refusal is quoted
     assert _wait_gone(launcher.children.values()) == []
 
@@ -480,7 +516,7 @@ def test_stack_api_runs_to_a_simulated_time(tmp_path):
             assert reason == "sim_time", output.getvalue()[-3000:]
             assert stack.monitor.mission_state == "running" and stack.monitor.sim_time >= 0.1
             assert stack.failure is None and all(not _gone(pid) for pid in pids)
-        assert set(stack.shutdown_report) == set(LABELS) and not stack.escalated
+        assert set(stack.shutdown_report) == set(PROCESS_LABELS) and not stack.escalated
     finally:
         for pid in pids:
             if not _gone(pid):
@@ -493,7 +529,7 @@ def test_stack_api_runs_to_a_simulated_time(tmp_path):
 @pytest.mark.timeout(240)
 def test_nodes_do_not_outlive_a_killed_launcher(launcher_factory):
     launcher = launcher_factory("--mission", str(SHORT_MISSION))
-    launcher.wait_for(lambda: len(launcher.children) == len(LABELS), START_TIMEOUT, "every node to start")
+    launcher.wait_for(lambda: len(launcher.children) == len(PROCESS_LABELS), START_TIMEOUT, "every node to start")
     pids = list(launcher.children.values())
     launcher.process.kill()  # SIGKILL: no clean-up code runs in fpr-launch; the parent-death signal must do it
     launcher.exit_code(10.0)

@@ -17,14 +17,13 @@ def _set(node, client, name, value):
     return future.result().results[0]
 
 
-def _command_for(ros_node, state_publisher, setpoint_publisher, commands, step):
-    from fpr_msgs.msg import AttitudeSetpoint, DroneState
+def _command_for(ros_node, setpoint_publisher, commands, step):
+    from fpr_msgs.msg import AttitudeSetpoint
 
-    state, setpoint = DroneState(drone_index=1, step=step), AttitudeSetpoint(drone_index=1, step=step)
-    state.eta = [0.05, -0.02, 0.0]
+    setpoint = AttitudeSetpoint(drone_index=1, step=step)
+    setpoint.measured_eta = [0.05, -0.02, 0.0]
     setpoint.thrust_world.z = 20.0
     for _ in range(20):   # re-sent as the simulator's watchdog would: an answer lost before discovery settled
-        state_publisher.publish(state)
         setpoint_publisher.publish(setpoint)
         if spin_until(ros_node, lambda: any(c.step == step for c in commands), 0.5):
             return next(c for c in commands if c.step == step)
@@ -32,7 +31,7 @@ def _command_for(ros_node, state_publisher, setpoint_publisher, commands, step):
 
 
 def test_a_running_attitude_controller_takes_new_gains_and_refuses_bad_ones(ros_node):
-    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, DroneState
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
     from rclpy.parameter_client import AsyncParameterClient
 
     from fpr_control.attitude_controller import AttitudeController
@@ -45,16 +44,15 @@ def test_a_running_attitude_controller_takes_new_gains_and_refuses_bad_ones(ros_
     try:
         commands = []
         ros_node.create_subscription(DroneCommand, drone_topic(1, "command"), commands.append, CONTROL_QOS)
-        states = ros_node.create_publisher(DroneState, drone_topic(1, "state"), CONTROL_QOS)
         setpoints = ros_node.create_publisher(AttitudeSetpoint, drone_topic(1, "setpoint"), CONTROL_QOS)
         client = AsyncParameterClient(ros_node, "/drone1/attitude_controller")
         assert spin_until(ros_node, lambda: client.services_are_ready(), 20)
-        assert spin_until(ros_node, lambda: states.get_subscription_count() and setpoints.get_subscription_count()
+        assert spin_until(ros_node, lambda: setpoints.get_subscription_count()
                           and ros_node.count_publishers(drone_topic(1, "command")), 20)
         time.sleep(0.5)
-        before = _command_for(ros_node, states, setpoints, commands, 1)
+        before = _command_for(ros_node, setpoints, commands, 1)
         assert _set(ros_node, client, "control.smc_ks", 30).successful          # an integer for a float: taken
-        after = _command_for(ros_node, states, setpoints, commands, 2)
+        after = _command_for(ros_node, setpoints, commands, 2)
         # Independent expectation: the pure controller with the new gain, on the same state and setpoint.
         expected = {}
         for ks in (10.0, 30.0):
@@ -70,7 +68,7 @@ def test_a_running_attitude_controller_takes_new_gains_and_refuses_bad_ones(ros_
         assert not refused.successful and "out of range" in refused.reason
         refused = _set(ros_node, client, "drone.mass", 2.0)
         assert not refused.successful and "read-only" in refused.reason.lower()
-        unchanged = _command_for(ros_node, states, setpoints, commands, 3)   # still the accepted gain
+        unchanged = _command_for(ros_node, setpoints, commands, 3)   # still the accepted gain
         np.testing.assert_allclose([unchanged.torque.x, unchanged.torque.y, unchanged.torque.z], expected[30.0],
                                    atol=1e-12)
         assert process.poll() is None

@@ -8,6 +8,7 @@ import sys
 import threading
 import time
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,7 +43,8 @@ def sitl_file(tmp_path, base_port: int):
 
 # ---------------------------------------------------------------------- description
 def test_px4_backend_swaps_the_simulator_and_adds_the_bridge_configured_for_the_instances(tmp_path):
-    options = StackOptions(backend="px4_sitl", px4_sitl_file=str(sitl_file(tmp_path, 4563)), noise=False)
+    options = StackOptions(backend="px4_sitl", px4_sitl_file=str(sitl_file(tmp_path, 4563)), noise=False,
+                           layout="separate")
     nodes = {node.label: node for node in options.nodes("/tmp/p.yaml")}
     assert list(nodes) == ["simulator", "passive_controller", "drone1/attitude_controller",
                            "drone2/attitude_controller", "drone3/attitude_controller", "mavlink_bridge"]
@@ -149,7 +151,8 @@ def test_launch_file_backend_px4_sitl_starts_what_fpr_launch_px4_starts(monkeypa
     processes = [item for item in launched if "cmd" in item]
     expected = options.nodes()
     assert [(n["package"], n["executable"], n["name"], n["parameters"]) for n in nodes] == \
-        [(s.package, s.executable, s.name, [*s.params_files, s.parameter_dict]) for s in expected]
+        [(s.package, s.executable, None if s.members else s.name, [*s.params_files, s.parameter_dict])
+         for s in expected]
     assert [(p["cmd"], p["cwd"], p["additional_env"], p["name"]) for p in processes] == \
         [(list(s.argv), s.cwd, dict(s.env), s.label) for s in options.processes()]
 
@@ -246,3 +249,29 @@ def test_real_time_factors_start_after_the_held_first_step(monkeypatch):
             header=types.SimpleNamespace(stamp=types.SimpleNamespace(sec=0, nanosec=step * 1_000_000)),
             step=step, mission_state="running", mission_time=step * 1e-3))
     assert monitor.real_time_factor() == pytest.approx(0.02 / 1.0)
+
+
+def test_the_vehicles_backend_has_no_simulator_and_never_starts_a_mission_by_itself(tmp_path):
+    nodes = {node.label: node for node in StackOptions(backend="px4", layout="separate").nodes("/tmp/p.yaml")}
+    assert list(nodes) == ["state_estimator", "passive_controller", "drone1/attitude_controller",
+                           "drone2/attitude_controller", "drone3/attitude_controller", "mavlink_bridge"]
+    assert (nodes["state_estimator"].package, nodes["state_estimator"].executable) == ("fpr_control",
+                                                                                      "state_estimator")
+    assert nodes["passive_controller"].parameter_dict["mission_file"] == "none"   # waits for a RunMission goal
+    assert [p.rsplit("/", 1)[-1] for p in nodes["mavlink_bridge"].params_files] == ["mavlink_bridge.yaml"]
+    assert nodes["mavlink_bridge"].parameter_dict == {}   # the vehicles are the file's, not PX4 SITL's
+    mission = tmp_path / "m.yaml"
+    mission.write_text("mission: {}\n")
+    given = {n.label: n for n in StackOptions(backend="px4", mission=str(mission)).nodes("/tmp/p.yaml")}
+    assert given["passive_controller"].parameter_dict["mission_file"] == str(mission)
+    with pytest.raises(ValueError, match="wall clock"):
+        StackOptions(backend="px4", use_sim_time=True).nodes("/tmp/p.yaml")
+    with pytest.raises(ValueError, match="layout 'single'"):
+        StackOptions(backend="px4", layout="single").nodes("/tmp/p.yaml")
+
+
+def test_fpr_launch_vehicles_selects_the_vehicles_backend_and_refuses_sitl_options():
+    options = options_from_args(build_parser().parse_args(["--vehicles", "--bridge-params", str(Path(__file__))]))
+    assert (options.backend, options.bridge_params) == ("px4", str(Path(__file__)))
+    with pytest.raises(ValueError, match="--bridge-params only"):
+        options_from_args(build_parser().parse_args(["--vehicles", "--px4"]))
