@@ -9,7 +9,9 @@ PACKAGE_NAME = 'fpr_bringup'
 data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
     (os.path.join('share', PACKAGE_NAME), ['package.xml']),
-    (os.path.join('share', PACKAGE_NAME, 'config'), sorted(glob('config/*.yaml'))),
+    # parameter files and missions, the RViz config and the Foxglove layout
+    (os.path.join('share', PACKAGE_NAME, 'config'), sorted(glob('config/*.yaml') + glob('config/*.rviz')
+                                                          + glob('config/*.json'))),
     (os.path.join('share', PACKAGE_NAME, 'launch'), sorted(glob('launch/*.py'))),
 ]
 # setuptools rejects empty file lists on some versions: drop them.

@@ -25,7 +25,8 @@ ROSDEP_KEY = {
 PIP_ONLY = {'ray': 'ray', 'pyarrow': 'pyarrow', 'meshcat': 'meshcat', 'playwright': 'playwright'}
 # declared, though no source imports them: what runs beside the code
 NOT_IMPORTED = {
-    'fpr_control': {'pybind11-dev', 'python3-dev', 'eigen', 'cmake', 'pkg-config'},   # build the C++ bridge
+    # build the C++ bridge; tf2_msgs: scene_messages imports it through importlib where installed
+    'fpr_control': {'pybind11-dev', 'python3-dev', 'eigen', 'cmake', 'pkg-config', 'tf2_msgs'},
 }
 
 
@@ -37,7 +38,8 @@ def sources(package: str):
 
 
 def third_party_imports(path: Path) -> set:
-    """Top-level names `path` imports, less the standard library and modules beside it (test helpers)."""
+    """Top-level names `path` imports, less the standard library, modules beside it and the shared test-support
+    modules of fpr_bringup/test (on every test's path through the root conftest.py)."""
     names = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
@@ -45,7 +47,8 @@ def third_party_imports(path: Path) -> set:
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
             names.add(node.module.split('.')[0])
     return {name for name in names
-            if name not in sys.stdlib_module_names and not (path.parent / f'{name}.py').exists()}
+            if name not in sys.stdlib_module_names and not (path.parent / f'{name}.py').exists()
+            and not (ROOT / 'fpr_bringup' / 'test' / f'{name}.py').exists()}
 
 
 def declared(package: str) -> tuple[set, set]:
