@@ -64,23 +64,32 @@ def measure(pids: list[int], step_of, steps: int, timeout_s: float, spin) -> dic
     return {"rtf": done * DT / wall, "cpu_ms_per_step": cpu / done * 1e3}
 
 
-def run_stack(layout: str, steps: int) -> dict:
-    """One run of this (or the baseline's) workspace's stack; the probe listens to the ground truth only."""
+def truth_probe(name: str):
+    """rclpy initialised and a node that keeps the highest ground-truth step it saw: (node, executor, step list)."""
     import rclpy
     from fpr_msgs.msg import RobotState
     from rclpy.node import Node
 
-    from fpr_bringup.launch_stack import Stack
-    from fpr_bringup.stack import StackOptions
     from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC, make_executor
 
     rclpy.init()
-    probe = Node("rtf_probe")
+    probe = Node(name)
     last = [-1]
     probe.create_subscription(RobotState, TRUTH_TOPIC, lambda m: last.__setitem__(0, max(last[0], m.step)),
                               CONTROL_QOS)
     executor = make_executor()
     executor.add_node(probe)
+    return probe, executor, last
+
+
+def run_stack(layout: str, steps: int) -> dict:
+    """One run of this (or the baseline's) workspace's stack; the probe listens to the ground truth only."""
+    import rclpy
+
+    from fpr_bringup.launch_stack import Stack
+    from fpr_bringup.stack import StackOptions
+
+    probe, executor, last = truth_probe("rtf_probe")
     options = {"max_steps": steps, "log_level": "warn"}
     if layout != "default":
         options["layout"] = layout
@@ -100,20 +109,10 @@ def run_stack(layout: str, steps: int) -> dict:
 def run_ceiling(steps: int) -> dict:
     """The same five processes and seven messages per step, doing no work (this file's --role processes)."""
     import rclpy
-    from fpr_msgs.msg import RobotState
-    from rclpy.node import Node
-
-    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC, make_executor
 
     roles = [["simulator", str(steps)], ["passive"], *(["attitude", str(i)] for i in (1, 2, 3))]
     processes = [subprocess.Popen([sys.executable, str(HERE), "--role", *role]) for role in roles]
-    rclpy.init()
-    probe = Node("ceiling_probe")
-    last = [-1]
-    probe.create_subscription(RobotState, TRUTH_TOPIC, lambda m: last.__setitem__(0, max(last[0], m.step)),
-                              CONTROL_QOS)
-    executor = make_executor()
-    executor.add_node(probe)
+    probe, executor, last = truth_probe("ceiling_probe")
     try:
         while last[0] < 0:
             executor.spin_once(timeout_sec=0.05)
@@ -134,9 +133,11 @@ def empty_role(role: list[str]) -> None:
     """One process of the empty-work lockstep: the stack's topics, types and QoS, no maths."""
     import rclpy
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
+    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
 
-    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, TRUTH_TOPIC, drone_topic, make_executor
+    from fpr_control.ros_interface import (CONTROL_QOS, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, drone_topic,
+                                           make_executor)
 
     rclpy.init()
     node = Node(f"empty_{'_'.join(role)}")
@@ -145,7 +146,7 @@ def empty_role(role: list[str]) -> None:
     if role[0] == "simulator":
         steps = int(role[1])
         state_publisher = node.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
-        truth_publisher = node.create_publisher(RobotState, TRUTH_TOPIC, CONTROL_QOS)
+        truth_publisher = node.create_publisher(RobotState, TRUTH_TOPIC, TELEMETRY_QOS)
         state, answers, sent = RobotState(), set(), [time.monotonic()]
 
         def publish() -> None:
@@ -190,7 +191,7 @@ def empty_role(role: list[str]) -> None:
     try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.5)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # the benchmark's SIGTERM
         pass
 
 

@@ -3,8 +3,8 @@
 Missions come from the parameter `mission_file` (started at the first state, so the demo needs
 no client) or from the RunMission action. A ROS 2 action cannot attach a reason to a rejection,
 so a goal that fails the mission check is accepted and at once aborted, its result's message
-giving the reason (segment, time, value); nothing moves. Mission time is counted in state steps
-(step - start step) * dt, never from a wall clock, so lockstep runs are exactly repeatable.
+giving the reason (segment, time, value); nothing moves. The mission's state, its time (in state
+steps, never from a wall clock) and its error statistics are `mission_supervisor.MissionSupervisor`'s.
 
 States are taken in sequence only (`fpr_control.lockstep`): an out-of-sequence step (forged, or
 far ahead) is dropped and counted; a confirmed new sequence (a restarted or reset simulator)
@@ -27,6 +27,7 @@ from rclpy.task import Future
 
 from .config_files import config_path
 from .lockstep import StepSequence, Verdict
+from .mission_supervisor import MissionSupervisor
 from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
@@ -66,18 +67,17 @@ class PassiveControllerNode(Node):
         refuse_unknown_parameters(self)
         if mission_file == "none":
             # Until a goal comes, hold the configuration of the first state (set in on_state).
-            mission, self.mission_state = Mission(NEUTRAL_CONFIGURATION, np.zeros((0, 9)), np.zeros(0)), "idle"
+            mission = Mission(NEUTRAL_CONFIGURATION, np.zeros((0, 9)), np.zeros(0))
+            self.mission = MissionSupervisor(self.params.dt, "idle")
         else:
-            mission, self.mission_state = Mission.from_yaml(mission_file or config_path("mission_paper.yaml")), \
-                "pending"
+            mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
+            self.mission = MissionSupervisor(self.params.dt)
+            self.mission.begin(mission.duration)
         check_mission(mission, self.params)
         self.controller = PassiveController(self.params, mission)
         accept_live_tuning(self, lambda: self.params, self.retune)
-        self.start_step: int | None = None
-        self.last_step = -1
         self.states = StepSequence()
         self.last_passive = np.zeros(9)
-        self.error_sum, self.error_max, self.error_count = np.zeros(9), np.zeros(9), 0
         self.goal_handle = None
         self.goal_done: Future | None = None
 
@@ -91,7 +91,7 @@ class PassiveControllerNode(Node):
                                           goal_callback=lambda goal: GoalResponse.ACCEPT,
                                           cancel_callback=lambda goal: CancelResponse.ACCEPT)
         self.diagnostics = Diagnostics(self, "fpr passive controller", extra=lambda: (
-            ("mission_state", self.mission_state), ("singularity_margin",
+            ("mission_state", self.mission.state), ("singularity_margin",
                                                     f"{self.controller.setpoints.singularity_margin:.3e}"),
             ("thrust_saturated", self.controller.setpoints.saturated.tolist()),
             ("states_out_of_sequence", self.states.dropped), ("resynchronisations", self.states.resyncs),
@@ -101,10 +101,6 @@ class PassiveControllerNode(Node):
         self._setpoints = [AttitudeSetpoint(drone_index=i) for i in (1, 2, 3)]
         self._reference = PassiveReference()
         self._status = ControllerStatus()
-
-    @property
-    def mission_time(self) -> float:
-        return 0.0 if self.start_step is None else (self.last_step - self.start_step) * self.params.dt
 
     def on_state(self, message: RobotState) -> None:
         try:
@@ -127,13 +123,12 @@ class PassiveControllerNode(Node):
             return
         if verdict is Verdict.RESYNC:
             self.resynchronise(message.step, q)
-        self.last_step = message.step
         self.last_passive = q[:9]
-        if self.mission_state == "pending":
-            self.start_step, self.mission_state = message.step, "running"
-        elif self.mission_state == "idle":
+        idle = self.mission.state == "idle"
+        self.mission.on_state(message.step)
+        if idle:
             self.hold_position()
-        t = self.mission_time
+        t = self.mission.mission_time
         out = self.controller.update(t, q, q_dot)
         for index, (publisher, setpoint) in enumerate(zip(self.setpoint_publishers, self._setpoints)):
             setpoint.header.stamp = message.header.stamp
@@ -161,13 +156,13 @@ class PassiveControllerNode(Node):
 
     def resynchronise(self, step: int, q: np.ndarray) -> None:
         """A new sequence of states (the simulator restarted or was reset): start over from this state."""
-        reason = (f"the state source restarted or was reset (step {self.last_step} -> {step}); controller "
+        reason = (f"the state source restarted or was reset (step {self.mission.last_step} -> {step}); controller "
                   "reset, holding the measured configuration")
         self.get_logger().warning(reason)
         self.controller.reset()
         self.desired_path.clear()
         self.last_passive = q[:9]
-        if self.mission_state != "pending":
+        if self.mission.state != "pending":
             if self.goal_done is not None and not self.goal_done.done():
                 self.goal_done.set_result(f"aborted: {reason}")
             self.hold_position()
@@ -183,27 +178,22 @@ class PassiveControllerNode(Node):
             f"disturbance estimate at its bound control.observer_limit = {self.params.observer_limit:g}: the robot "
             "is far from the controller's model (parameters, a joint offset, a collision?)")
             if out.disturbance_clamped else None)
-        if self.mission_state == "running":
-            error = np.abs(out.tracking_error)
-            self.error_sum += error
-            np.maximum(self.error_max, error, out=self.error_max)
-            self.error_count += 1
-            if self.mission_time >= self.controller.mission.duration:
-                self.mission_state = "done"
-                self.get_logger().info(f"mission done at step {message.step}")
-                if self.goal_done is not None and not self.goal_done.done():
-                    self.goal_done.set_result(MISSION_COMPLETED)
-            elif self.goal_handle is not None and message.step % self.feedback_every == 0:
-                feedback = RunMission.Feedback(progress=self.mission_time / self.controller.mission.duration,
-                                               mission_time=self.mission_time,
-                                               segment=int(self.controller.mission.segment_index(
-                                                   self.mission_time)) + 1,
-                                               tracking_error=out.tracking_error)
-                self.goal_handle.publish_feedback(feedback)
+        mission = self.mission
+        if mission.on_answer(out.tracking_error):
+            self.get_logger().info(f"mission done at step {message.step}")
+            if self.goal_done is not None and not self.goal_done.done():
+                self.goal_done.set_result(MISSION_COMPLETED)
+        elif mission.state == "running" and self.goal_handle is not None and message.step % self.feedback_every == 0:
+            feedback = RunMission.Feedback(progress=mission.mission_time / mission.duration,
+                                           mission_time=mission.mission_time,
+                                           segment=int(self.controller.mission.segment_index(
+                                               mission.mission_time)) + 1,
+                                           tracking_error=out.tracking_error)
+            self.goal_handle.publish_feedback(feedback)
         if message.step % self.status_every == 0:
             status = self._status
             status.header.stamp, status.step = message.header.stamp, message.step
-            status.mission_state, status.mission_time = self.mission_state, self.mission_time
+            status.mission_state, status.mission_time = mission.state, mission.mission_time
             status.singularity_margin = out.singularity_margin
             status.thrust_saturated = [bool(s) for s in out.saturated]
             status.tracking_error = out.tracking_error
@@ -227,8 +217,8 @@ class PassiveControllerNode(Node):
         if self.goal_done is not None and not self.goal_done.done():
             self.goal_done.set_result("preempted by a newer goal")
         self.controller.load_mission(mission)
-        self.error_sum[:], self.error_max[:], self.error_count = 0.0, 0.0, 0
-        self.mission_state, self.goal_handle = "pending", goal_handle
+        self.mission.begin(mission.duration)
+        self.goal_handle = goal_handle
         self.goal_done = done = Future()
         self.get_logger().info(f"mission accepted: {len(goal.durations)} segments, {mission.duration:.1f} s")
         while not done.done():
@@ -241,8 +231,8 @@ class PassiveControllerNode(Node):
         outcome = done.result()
         if self.goal_handle is goal_handle:
             self.goal_handle = None
-        result.mean_abs_error = (self.error_sum / max(self.error_count, 1)).tolist()
-        result.max_abs_error = self.error_max.tolist()
+        result.mean_abs_error = self.mission.mean_abs_error.tolist()
+        result.max_abs_error = self.mission.error_max.tolist()
         result.success = outcome == MISSION_COMPLETED
         result.message = outcome
         (goal_handle.succeed if result.success else goal_handle.abort)()
@@ -250,7 +240,7 @@ class PassiveControllerNode(Node):
 
     def check_start(self, start: np.ndarray) -> None:
         """MissionError unless a state has come and `start` is within goal_start_tolerance of it."""
-        if self.last_step < 0:
+        if not self.mission.has_state:
             raise MissionError("no measured state yet, so the goal's start cannot be checked; send it once "
                                "/fpr/state flows")
         deviation = np.abs(start - self.last_passive)
@@ -264,7 +254,8 @@ class PassiveControllerNode(Node):
     def hold_position(self) -> None:
         """Replace the mission by holding the last measured configuration."""
         self.controller.load_mission(Mission(self.last_passive.copy(), np.zeros((0, 9)), np.zeros(0)))
-        self.mission_state, self.goal_handle = "holding", None
+        self.mission.hold()
+        self.goal_handle = None
 
     async def sleep(self, seconds: float) -> None:
         future = Future()

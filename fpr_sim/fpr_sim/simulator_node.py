@@ -199,19 +199,21 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ stepping
     def announce_state(self) -> None:
-        """Publish the state of a new sequence (start, reset) twice, so the controllers follow it at once."""
-        self.publish_state()
+        """Publish the state of a new sequence (start, reset) twice, so the controllers follow it at once; its
+        telemetry goes out too, whatever the step (a reset's first state is the state it was asked for)."""
+        self.publish_state(sequence_start=True)
         self.resend_state()
 
-    def publish_state(self) -> None:
-        """The measured state of this step (every step), and the telemetry when this step is one of its steps."""
+    def publish_state(self, sequence_start: bool = False) -> None:
+        """The measured state of this step (every step), and the telemetry when this step is one of its steps
+        (or the first of a sequence, or the last of a max_steps run)."""
         q, q_dot = self.plant.to_paper(self.state)
         measured_q, measured_rate = self.noise.apply(q, q_dot)  # one draw per step, telemetry or not
         measured = self._measured
         header_stamp = set_stamp(measured.header.stamp, self.step, self.dt_ns)
         measured.step, measured.q, measured.q_dot = self.step, measured_q, measured_rate
         self.state_publisher.publish(measured)  # first: the passive controller is on the critical path
-        last = bool(self.max_steps) and self.steps_taken >= self.max_steps
+        last = sequence_start or (bool(self.max_steps) and self.steps_taken >= self.max_steps)
         if self.step % self.truth_every == 0 or last:
             truth = self._truth
             truth.header.stamp, truth.step, truth.q, truth.q_dot = header_stamp, self.step, q, q_dot
