@@ -25,6 +25,12 @@
   <!-- Pinocchio: its Python module at run time, its C++ library and headers for the plant step
        (src/plant_step.cpp; see fpr_control's package.xml for the rest of the C++ tool chain) -->
   <depend>pinocchio</depend>
+  <!-- the plant's compiled step (src/plant_step.cpp, built by setup.py with fpr_control's CMake recipe) -->
+  <buildtool_depend>cmake</buildtool_depend>
+  <buildtool_depend>pkg-config</buildtool_depend>
+  <build_depend>pybind11-dev</build_depend>
+  <build_depend>python3-dev</build_depend>
+  <build_depend>eigen</build_depend>
   <exec_depend>python3-numba</exec_depend>
   <!-- fpr-sweep, fpr-tune: ray[tune] and pyarrow, pinned in requirements.txt (PyPI; no rosdep keys) -->
 

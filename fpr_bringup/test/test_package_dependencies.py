@@ -27,6 +27,7 @@ PIP_ONLY = {'ray': 'ray', 'pyarrow': 'pyarrow', 'meshcat': 'meshcat', 'playwrigh
 NOT_IMPORTED = {
     # build the C++ bridge; tf2_msgs: scene_messages imports it through importlib where installed
     'fpr_control': {'pybind11-dev', 'python3-dev', 'eigen', 'cmake', 'pkg-config', 'tf2_msgs'},
+    'fpr_sim': {'pybind11-dev', 'python3-dev', 'eigen', 'cmake', 'pkg-config'},   # build the plant's step
 }
 
 
