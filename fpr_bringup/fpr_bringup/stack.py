@@ -382,13 +382,22 @@ def compose(members: Sequence[NodeSpec], package: str, executable: str) -> NodeS
     each member's inline parameters go into a parameter file of the process, in the member's own section."""
     sections = {f"/{member.label}": {"ros__parameters": dict(member.parameters)}
                 for member in members if member.parameters}
-    folder = Path(tempfile.gettempdir()) / f"fpr-stack-{os.getpid()}"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{executable}.yaml"
+    import hashlib
+
     import yaml
 
-    path.write_text("# written by fpr_bringup.stack.compose: the inline parameters of each node of this process\n"
-                    + yaml.safe_dump(sections, sort_keys=False), encoding="utf-8")
+    class NoAliases(yaml.SafeDumper):  # rcl's parameter parser refuses YAML anchors (a list shared by two nodes)
+        def ignore_aliases(self, data) -> bool:
+            return True
+
+    text = ("# written by fpr_bringup.stack.compose: the inline parameters of each node of this process\n"
+            + yaml.dump(sections, Dumper=NoAliases, sort_keys=False, default_flow_style=None))
+    # Named after its content: describing another stack never rewrites the file of a process still starting.
+    folder = Path(tempfile.gettempdir()) / f"fpr-stack-{os.getpid()}"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{executable}-{hashlib.sha256(text.encode()).hexdigest()[:12]}.yaml"
+    if not path.exists():
+        path.write_text(text, encoding="utf-8")
     return NodeSpec(package=package, executable=executable, name=executable,
                     params_files=(*members[0].params_files, str(path)), ros_arguments=members[0].ros_arguments,
                     members=tuple(member.label for member in members))

@@ -52,17 +52,18 @@ def test_description_lists_the_stack():
 
 
 def test_composed_layout_runs_the_three_attitude_controllers_in_one_process_each_in_its_own_section():
-    nodes = stack_description("/tmp/p.yaml", {ATTITUDE_GROUP: {"a": 2}, "drone2/attitude_controller": {"b": 4}},
-                              layout="composed")
+    shared = [0.0, 0.0, 0.0]  # one list object for every node: the file must not use a YAML alias (rcl refuses them)
+    nodes = stack_description("/tmp/p.yaml", {ATTITUDE_GROUP: {"a": 2, "drag": shared},
+                                              "drone2/attitude_controller": {"b": 4}}, layout="composed")
     assert [n.label for n in nodes] == ["simulator", "passive_controller", "attitude_controllers"]
     composed = nodes[2]
     assert (composed.package, composed.executable) == ("fpr_control", "attitude_controllers")
     assert composed.members == tuple(LABELS[2:])
     assert composed.params_files[0] == "/tmp/p.yaml" and composed.parameters == ()
-    sections = yaml.safe_load(Path(composed.params_files[1]).read_text())
-    assert sections == {f"/drone{i}/attitude_controller": {"ros__parameters": {"drone_index": i, "a": 2,
-                                                                                 **({"b": 4} if i == 2 else {})}}
-                        for i in (1, 2, 3)}
+    text = Path(composed.params_files[1]).read_text()
+    assert "&" not in text and "*" not in text
+    assert yaml.safe_load(text) == {f"/drone{i}/attitude_controller": {"ros__parameters": {
+        "drone_index": i, "a": 2, "drag": shared, **({"b": 4} if i == 2 else {})}} for i in (1, 2, 3)}
     assert not any(arg.startswith("__node:=") for arg in composed.ros_args())  # the nodes keep their names
 
 

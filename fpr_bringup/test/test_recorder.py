@@ -255,7 +255,7 @@ def stop(process: subprocess.Popen, signum=signal.SIGINT, timeout: float = 20.0)
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     import rclpy
-    from fpr_control.ros_interface import CONTROL_QOS
+    from fpr_control.ros_interface import CONTROL_QOS, TELEMETRY_QOS
     from mcap.reader import make_reader
 
     from fpr_bringup.recorder_node import WALL_CLOCK_TOPIC, read_metadata, read_recording, reception_times
@@ -265,9 +265,9 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     node = rclpy.create_node("recorder_test_publisher", context=ros_context)
     try:
         samples = make_messages(0)
-        publishers = {topic: node.create_publisher(type(samples[topic]), topic,
-                                                   CONTROL_QOS if topic in ("/fpr/state_truth", "/fpr/reference",
-                                                                            "/drone2/command") else 10)
+        # the stack's QoS: telemetry RELIABLE, the critical path BEST_EFFORT, the rest the default
+        qos = {"/fpr/state_truth": TELEMETRY_QOS, "/fpr/reference": TELEMETRY_QOS, "/drone2/command": CONTROL_QOS}
+        publishers = {topic: node.create_publisher(type(samples[topic]), topic, qos.get(topic, 10))
                       for topic in TOPICS}
         wait_for(lambda: all(p.get_subscription_count() > 0 for p in publishers.values()), recorder,
                  "the recorder's subscriptions", timeout=60)
@@ -345,7 +345,7 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
     only once the lockstep has started): its gate must run on the steady clock.
     """
     import rclpy
-    from fpr_control.ros_interface import CONTROL_QOS
+    from fpr_control.ros_interface import TELEMETRY_QOS
     from fpr_msgs.msg import PassiveReference, RobotState
 
     from fpr_bringup.recorder_node import GATE_SETTLE_S, WALL_CLOCK_TOPIC, read_metadata
@@ -354,11 +354,11 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
     patient = start_recorder(tmp_path / "patient", ("/fpr/state_truth", "/fpr/reference"),
                              "-p", "match_timeout_s:=60", "-p", "use_sim_time:=true")
     try:
-        truth = node.create_publisher(RobotState, "/fpr/state_truth", CONTROL_QOS)
+        truth = node.create_publisher(RobotState, "/fpr/state_truth", TELEMETRY_QOS)
         wait_for(lambda: node.count_subscribers("/fpr/reference") > 0, patient, "the recorder's reference reader")
         time.sleep(1.0)
         assert truth.get_subscription_count() == 0, "ground truth taken before /fpr/reference had a publisher"
-        reference = node.create_publisher(PassiveReference, "/fpr/reference", CONTROL_QOS)
+        reference = node.create_publisher(PassiveReference, "/fpr/reference", TELEMETRY_QOS)
         waited = wait_for(lambda: truth.get_subscription_count() > 0, patient, "the truth subscription after the match")
         assert waited >= GATE_SETTLE_S  # the publishers' side of the match gets its time
         assert reference.get_subscription_count() == 1
