@@ -43,7 +43,12 @@ def test_every_key_has_one_row_with_its_default_and_flags(generator):
     for name, cells in rows.items():
         key, default, accepted, unit, live, plant, description = cells
         value = defaults[name]
-        assert default == (str([float(v) for v in value]) if isinstance(value, list) else repr(float(value)))
+        if isinstance(value, list):
+            assert default == str([float(v) for v in value])
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            assert default == repr(float(value))
+        else:  # a flag or a word, should the schema gain one
+            assert default == str(value)
         assert accepted == PARAMETER_SCHEMA[name].accepted()
         assert live == ("yes" if name in TUNABLE_KEYS else "no")
         assert plant == ("yes" if name in PLANT_OVERRIDE_KEYS else "no")
