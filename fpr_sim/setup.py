@@ -51,6 +51,7 @@ setup(
             'fpr-robustness = fpr_sim.robustness:main',
             'px4_simulator = fpr_sim.px4_sim_node:main',
             'simulator = fpr_sim.simulator_node:main',
+            'viewer = fpr_sim.viewer_node:main',
         ],
     },
 )

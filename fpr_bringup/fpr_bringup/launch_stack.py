@@ -549,6 +549,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="stop when /fpr/controller_status reports mission_state 'done'")
     parser.add_argument("--shutdown-timeout", type=cli_types.positive_float, default=10.0,
                         help="seconds to wait after SIGINT before SIGTERM/SIGKILL (default 10)")
+    parser.add_argument("--view", action="store_true",
+                        help="also the viewer node: the robot live in the browser (MeshCat on 127.0.0.1; its URL "
+                             "is in the viewer's first log line), drawn from the ground truth off the 1 kHz path")
     parser.add_argument("--list", action="store_true", help="print the stack (nodes, parameters) and exit")
     add_px4_arguments(parser)
     return parser
@@ -620,7 +623,7 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
                         noise=not args.no_noise,
                         drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
                         record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
-                        log_level=args.log_level, layout=args.layout,
+                        log_level=args.log_level, layout=args.layout, view=args.view,
                         monitored=args.duration is not None or args.until_done or args.px4_arm,
                         **px4_options(args))
 

@@ -91,7 +91,9 @@ DEFAULT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
-CONTROL_TOPICS = frozenset({STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))})
+# the critical path, published BEST_EFFORT (read with CONTROL_QOS), and every topic the lockstep gate waits for
+CRITICAL_PATH_TOPICS = frozenset({STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))})
+CONTROL_TOPICS = CRITICAL_PATH_TOPICS | {TRUTH_TOPIC, REFERENCE_TOPIC, *(drone_topic(i, "state") for i in DRONES)}
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")  # a first field that holds the message's time
 # the topics whose stamps are simulation time (the simulator's step * dt); /diagnostics is on each node's clock
 SIMULATION_STAMPED = frozenset(DEFAULT_TOPICS) - {DIAGNOSTICS_TOPIC}
@@ -397,7 +399,7 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {len(self.wanted)} topics to {self.bag.folder / self.bag.file_name}")
 
     def subscribe(self, name: str, type_name: str, best_effort: bool = False) -> None:
-        qos = self.control_qos if name in CONTROL_TOPICS else self.other_qos
+        qos = self.control_qos if name in CRITICAL_PATH_TOPICS else self.other_qos
         if best_effort:
             qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth)

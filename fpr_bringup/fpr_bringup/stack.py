@@ -207,6 +207,7 @@ class StackOptions:
     px4_bin: str = ""  # px4_sitl: PX4 SITL binary whose three instances the stack starts ("" = started by the user)
     px4_run_dir: str = ""  # px4_sitl with px4_bin: the instances' working folders go here (px4-<instance>)
     layout: str = DEFAULT_LAYOUT  # one of LAYOUTS: which nodes share a process (module docstring)
+    view: bool = False  # also the viewer node (fpr_sim viewer: MeshCat in the browser, from the ground truth)
 
     def px4_setup(self) -> Px4Setup | None:
         """None for the simulator backend; ValueError for an unknown backend."""
@@ -226,6 +227,7 @@ class StackOptions:
             passive["mission_file"] = mission
         if self.plant_params:
             simulator["plant_params_file"] = str(Path(self.plant_params).expanduser().resolve())
+
         if self.record and (not self.record_topics or "/fpr/state_truth" in self.record_topics):
             simulator["min_truth_subscribers"] = 1  # the recorder: lockstep waits for it, the bag holds step 0
             simulator["truth_every_steps"] = 1  # a recording is evaluated on every step (fpr-demo's tables)
@@ -234,6 +236,8 @@ class StackOptions:
         if self.monitored:
             simulator["min_status_subscribers"] = 1  # so the monitor sees the simulated time from step 0
         overrides = {"simulator": simulator, "passive_controller": passive}
+        if self.view:
+            overrides["viewer"] = {"plant_params_file": simulator.get("plant_params_file", "")}
         # Noise and drag are the world's (disturbance.*): only the simulator reads them; the controllers'
         # belief of the drag is their own control.drag_model.
         shared: dict[str, Any] = {}
@@ -276,7 +280,7 @@ class StackOptions:
                                  record_topics=self.record_topics,
                                  ros_arguments=("--log-level", self.log_level) if self.log_level else (),
                                  backend=self.backend, bridge_params_file=self.bridge_params or None,
-                                 layout=self.layout)
+                                 layout=self.layout, view=self.view)
 
     def processes(self) -> list[ProcessSpec]:
         """The processes besides the ROS nodes: the three PX4 instances with px4_sitl and a px4_bin, else none."""
@@ -312,7 +316,7 @@ def stack_description(params_file: str | Path | None = None,
                       ros_arguments: Iterable[str] = (),
                       backend: str = "simulator",
                       bridge_params_file: str | Path | None = None,
-                      layout: str = DEFAULT_LAYOUT) -> list[NodeSpec]:
+                      layout: str = DEFAULT_LAYOUT, view: bool = False) -> list[NodeSpec]:
     """The nodes of the stack, in start order.
 
     params_file: the ROS 2 parameter file every node gets (default: the shipped params.yaml).
@@ -325,6 +329,7 @@ def stack_description(params_file: str | Path | None = None,
     backend: 'simulator', or 'px4_sitl': px4_simulator in place of the simulator and the MAVLink bridge
         (label 'mavlink_bridge', given `bridge_params_file` instead of the robot's file) after the controllers.
     layout: one of LAYOUTS (module docstring); 'single' needs the simulator backend.
+    view: add the viewer node (label 'viewer', fpr_sim), which draws the ground truth in the browser.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend '{backend}': expected one of {', '.join(BACKENDS)}")
@@ -362,6 +367,8 @@ def stack_description(params_file: str | Path | None = None,
         bridge = str(Path(bridge_params_file).expanduser().resolve()) if bridge_params_file else \
             default_params_file(BRIDGE_PARAMS_FILE_NAME)
         nodes.append(spec("fpr_bringup", "mavlink_bridge", "mavlink_bridge", files=(bridge,)))
+    if view:
+        nodes.append(spec("fpr_sim", "viewer", "viewer"))
     if record:
         base: dict[str, Any] = {"output": str(Path(record).expanduser().resolve())}
         topics = list(record_topics)
@@ -370,7 +377,7 @@ def stack_description(params_file: str | Path | None = None,
         nodes.append(spec("fpr_bringup", "recorder", "recorder", base=base))
     overrides.pop(ALL_NODES, None)
     overrides.pop(ATTITUDE_GROUP, None)
-    unknown = sorted(key for key in overrides if key != "recorder" or record)
+    unknown = sorted(key for key in overrides if (key != "recorder" or record) and (key != "viewer" or view))
     if unknown:
         raise ValueError(f"overrides name unknown nodes {unknown}; known: {[n.label for n in nodes]}, "
                          f"'{ATTITUDE_GROUP}', '{ALL_NODES}'")

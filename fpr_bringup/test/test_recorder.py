@@ -297,8 +297,10 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     for entry in metadata["topics_with_message_count"]:
         assert entry["topic_metadata"]["serialization_format"] == "cdr"
         assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
-        if entry["topic_metadata"]["name"] != WALL_CLOCK_TOPIC:   # written by the recorder: no publisher
-            assert yaml.safe_load(entry["topic_metadata"]["offered_qos_profiles"])[0]["reliability"] == 1
+        name = entry["topic_metadata"]["name"]
+        if name != WALL_CLOCK_TOPIC:   # written by the recorder: no publisher
+            offered = yaml.safe_load(entry["topic_metadata"]["offered_qos_profiles"])[0]["reliability"]
+            assert offered == (2 if name == "/drone2/command" else 1), name   # what each publisher offered
     assert metadata["message_count"] == N_MESSAGES * len(recorded)
     assert metadata["files"][0]["message_count"] == metadata["message_count"]
 

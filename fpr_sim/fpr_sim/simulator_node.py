@@ -123,6 +123,7 @@ class SimulatorNode(Node):
         self.waiting_since = time.monotonic()  # when the state of self.step first went out
         self.sent_at = self.waiting_since  # when it last went out
         self.resends = 0
+        self.sequence_start = False  # the next state opens a sequence (start, reset): its telemetry goes out
         self.reported_step: int | None = None  # the step whose lateness was last reported
         self.started = False
         self.refusal = ""  # set while starting: run_node stops the node, exit 2
@@ -201,10 +202,11 @@ class SimulatorNode(Node):
     def announce_state(self) -> None:
         """Publish the state of a new sequence (start, reset) twice, so the controllers follow it at once; its
         telemetry goes out too, whatever the step (a reset's first state is the state it was asked for)."""
-        self.publish_state(sequence_start=True)
+        self.sequence_start = True
+        self.publish_state()
         self.resend_state()
 
-    def publish_state(self, sequence_start: bool = False) -> None:
+    def publish_state(self) -> None:
         """The measured state of this step (every step), and the telemetry when this step is one of its steps
         (or the first of a sequence, or the last of a max_steps run)."""
         q, q_dot = self.plant.to_paper(self.state)
@@ -213,7 +215,8 @@ class SimulatorNode(Node):
         header_stamp = set_stamp(measured.header.stamp, self.step, self.dt_ns)
         measured.step, measured.q, measured.q_dot = self.step, measured_q, measured_rate
         self.state_publisher.publish(measured)  # first: the passive controller is on the critical path
-        last = sequence_start or (bool(self.max_steps) and self.steps_taken >= self.max_steps)
+        last = self.sequence_start or (bool(self.max_steps) and self.steps_taken >= self.max_steps)
+        self.sequence_start = False
         if self.step % self.truth_every == 0 or last:
             truth = self._truth
             truth.header.stamp, truth.step, truth.q, truth.q_dot = header_stamp, self.step, q, q_dot
@@ -367,6 +370,7 @@ class SimulatorNode(Node):
             return response
         self.state[:] = state
         self.actual_path.clear()
+        self.sequence_start = True
         self.step += RESET_STEP_GAP  # a new sequence: no answer computed before the reset can match it
         self.answers.begin(self.step)
         self.diagnostics.problem("plant", None)

@@ -11,8 +11,8 @@ drives), chosen over `viser` because:
 
 The bodies' poses come from the plant's own Pinocchio model (`Plant.ground_truth` of the paper
 coordinates), not from the controllers' model. A `RobotView` draws one frame per `show` call; the
-callers decide the display rate (`LiveRunView` in `fpr-paper-sim --view`, fpr_bringup's
-`viewer` node in `fpr-launch --view`). Scene paths: /fpr/platform, /fpr/leg{i}, /fpr/drone{i},
+callers decide the display rate (`LiveRunView` in `fpr-paper-sim --view`, the `viewer` node,
+`fpr_sim.viewer_node`, in `fpr-launch --view`). Scene paths: /fpr/platform, /fpr/leg{i}, /fpr/drone{i},
 /fpr/thrust{i}, /fpr/path/desired, /fpr/path/actual.
 """
 from __future__ import annotations
@@ -71,7 +71,7 @@ def decimated(points: np.ndarray, most: int = PATH_POINTS) -> np.ndarray:
 class RobotView:
     """The robot in a MeshCat scene; `show` moves it. `url` is the page to open (127.0.0.1)."""
 
-    def __init__(self, params: RobotParameters, visualizer=None) -> None:
+    def __init__(self, params: RobotParameters, visualizer=None, thrusts: bool = True) -> None:
         import meshcat  # noqa: PLC0415 (only the views need it)
         import meshcat.geometry as geometry  # noqa: PLC0415
 
@@ -86,7 +86,8 @@ class RobotView:
         for i in (1, 2, 3):
             root[f"leg{i}"].set_object(geometry.Cylinder(1.0, 0.012), phong(color=_LEG_COLOUR))
             root[f"drone{i}"].set_object(geometry.Box([0.35, 0.35, 0.05]), phong(color=_DRONE_COLOUR))
-            root[f"thrust{i}"].set_object(geometry.Cylinder(1.0, 0.01), phong(color=_THRUST_COLOUR))
+            if thrusts:  # without them (the stack's viewer node: no 1 kHz thrust stream off the hot path)
+                root[f"thrust{i}"].set_object(geometry.Cylinder(1.0, 0.01), phong(color=_THRUST_COLOUR))
         # the platform's cylinder lies along y: turn it to lie in the platform plane (axis along z_p)
         self._platform_shape = np.eye(4)
         self._platform_shape[:3, :3] = _align_y(np.array([0.0, 0.0, 1.0]))
