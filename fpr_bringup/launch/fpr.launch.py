@@ -5,9 +5,11 @@ Arguments (all optional):
 
     params_file:=FILE    ROS 2 parameter file (default: the shipped config/params.yaml)
     mission:=FILE        mission YAML for the simulator and the passive controller (default: mission_paper.yaml)
+    plant_params:=FILE   the true world where it differs from the controllers' model (simulator only)
     seed:=0  noise:=true  drag:=true  lockstep:=true  max_steps:=0
     record:=DIR          also start the recorder (MCAP in rosbag2 layout) writing to DIR
     use_sim_time:=false  log_level:=     (e.g. log_level:=warn)
+    view:=false          also the viewer node (the robot in the browser, MeshCat; its URL is in its log)
     layout:=composed     separate (a process per node), composed (the three attitude controllers in one
                          process) or single (simulator and controllers in one process)
     backend:=simulator   or px4_sitl: three PX4 SITL autopilots fly the drones (docs/px4.md, step 8), or px4:
@@ -27,6 +29,8 @@ from fpr_bringup.stack import DEFAULT_LAYOUT, NodeSpec, ProcessSpec, StackOption
 LAUNCH_ARGUMENTS = {
     "params_file": ("", "ROS 2 parameter file ('' = fpr_bringup/config/params.yaml)"),
     "mission": ("", "mission YAML ('' = fpr_bringup/config/mission_paper.yaml)"),
+    "plant_params": ("", "partial parameter file: the true world where it differs from the controllers' model "
+                         "(simulator only; '' = none)"),
     "seed": ("0", "measurement-noise seed"),
     "noise": ("true", "measurement noise of section V"),
     "drag": ("true", "drag of eq. (42)"),
@@ -35,6 +39,7 @@ LAUNCH_ARGUMENTS = {
     "record": ("", "recording folder ('' = no recorder)"),
     "use_sim_time": ("false", "controllers and recorder follow /clock"),
     "log_level": ("", "ROS log level of every node ('' = default)"),
+    "view": ("false", "also the viewer node: the robot live in the browser (MeshCat, URL in its log)"),
     "layout": (DEFAULT_LAYOUT, "separate, composed (three attitude controllers in one process) or single"),
     "backend": ("simulator", "simulator; px4_sitl: three PX4 SITL autopilots fly the drones; px4: vehicles "
                              "(MAVLink bridge and state estimator, no simulator)"),
@@ -57,13 +62,13 @@ def _flag(text: str) -> bool:
 def stack_options(configuration: dict) -> tuple[StackOptions, str]:
     """StackOptions and params file from the launch configurations (strings)."""
     value = {name: str(configuration.get(name, default)) for name, (default, _) in LAUNCH_ARGUMENTS.items()}
-    options = StackOptions(mission=value["mission"], seed=int(value["seed"]), noise=_flag(value["noise"]),
-                           drag=_flag(value["drag"]), lockstep=_flag(value["lockstep"]),
+    options = StackOptions(mission=value["mission"], plant_params=value["plant_params"], seed=int(value["seed"]),
+                           noise=_flag(value["noise"]), drag=_flag(value["drag"]), lockstep=_flag(value["lockstep"]),
                            max_steps=int(value["max_steps"]), record=value["record"],
                            use_sim_time=_flag(value["use_sim_time"]), log_level=value["log_level"],
                            backend=value["backend"], px4_sitl_file=value["px4_sitl_file"], px4_bin=value["px4_bin"],
                            px4_run_dir=value["px4_run_dir"], bridge_params=value["bridge_params"],
-                           layout=value["layout"])
+                           layout=value["layout"], view=_flag(value["view"]))
     return options, value["params_file"]
 
 

@@ -80,6 +80,14 @@ def test_single_layout_runs_simulator_and_controllers_in_one_process_and_needs_t
         stack_description("/tmp/p.yaml", layout="threads")
 
 
+def test_view_adds_the_viewer_node_with_the_plants_override():
+    plain = [n.label for n in StackOptions().nodes("/tmp/p.yaml")]
+    nodes = {n.label: n for n in StackOptions(view=True, plant_params="/tmp/world.yaml").nodes("/tmp/p.yaml")}
+    assert list(nodes) == plain + ["viewer"]
+    assert (nodes["viewer"].package, nodes["viewer"].executable) == ("fpr_sim", "viewer")
+    assert nodes["viewer"].parameter_dict == {"plant_params_file": "/tmp/world.yaml"}
+
+
 def test_default_params_file_is_the_shipped_one():
     nodes = stack_description()
     path = Path(nodes[0].params_files[0])
@@ -202,6 +210,7 @@ NEVER_CREATED = f"/tmp/fpr-never-created-{os.getpid()}"   # --record wants a new
      {"mission": str(SHORT_MISSION), "seed": "3", "noise": "false", "lockstep": "false", "max_steps": "50",
       "record": NEVER_CREATED, "log_level": "warn", "layout": "separate"}),
     (["--layout", "single"], {"layout": "single"}),
+    (["--view", "--plant-params", str(SHORT_MISSION)], {"view": "true", "plant_params": str(SHORT_MISSION)}),
     (["--vehicles"], {"backend": "px4"}),
 ])
 def test_launch_file_and_launch_script_start_the_same_nodes(monkeypatch, cli, arguments):
