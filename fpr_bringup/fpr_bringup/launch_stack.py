@@ -155,6 +155,8 @@ class Monitor:
         from fpr_msgs.srv import VehicleCommand
         from rclpy.signals import SignalHandlerOptions
 
+        from fpr_control.ros_interface import CONTROL_QOS
+
         self._context = rclpy.Context()
         rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node("fpr_launch_monitor", context=self._context,
@@ -164,8 +166,9 @@ class Monitor:
         for index in (1, 2, 3) if self.watch_px4 else ():
             for topic, table in ((f"/drone{index}/state", self.simulated_eta),
                                  (f"/drone{index}/telemetry/state", self.px4_eta)):
-                self._node.create_subscription(
-                    DroneState, topic, lambda m, i=index, t=table: t.__setitem__(i, np.array(m.eta, dtype=float)), 10)
+                self._node.create_subscription(  # BEST_EFFORT: matches a publisher of either reliability
+                    DroneState, topic, lambda m, i=index, t=table: t.__setitem__(i, np.array(m.eta, dtype=float)),
+                    CONTROL_QOS)
         try:
             from rclpy.experimental import EventsExecutor
             self._executor = EventsExecutor(context=self._context)

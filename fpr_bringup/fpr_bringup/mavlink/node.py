@@ -90,7 +90,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 
 from fpr_control.parameters import ParameterError
-from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, drone_topic, run_node
+from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic, run_node
 from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
 
 from .commands import CommandResult, VehicleCommand
@@ -182,7 +182,7 @@ class MavlinkBridgeNode(Node):
             self.battery_publishers[index] = self.create_publisher(BatteryState,
                                                                    drone_topic(index, "telemetry/battery"), 10)
             self.state_publishers[index] = self.create_publisher(DroneState, drone_topic(index, "telemetry/state"),
-                                                                 CONTROL_QOS)
+                                                                 TELEMETRY_QOS)
             self.link_publishers[index] = self.create_publisher(LinkStatus, drone_topic(index, "link_status"), 10)
             self.create_subscription(DroneCommand, drone_topic(index, "command"),
                                      lambda message, index=index: self.on_command(index, message), CONTROL_QOS,
