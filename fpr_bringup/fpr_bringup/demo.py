@@ -36,6 +36,7 @@ import shutil
 import sys
 import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -195,6 +196,111 @@ def _value(text: str):
     return {"True": True, "False": False}.get(text, text)
 
 
+@dataclass
+class Flight:
+    """How the stack's run ended: what stopped it, whether it stalled or the PX4s refused, the recorder's exit."""
+
+    reason: str = "?"
+    stalled: bool = False
+    take_off_failure: str = ""
+    wall_s: float = 0.0
+    exit_codes: dict = field(default_factory=dict)
+
+
+def progress_line(sim: float | None, limit: float, rtf: float | None, holding: bool) -> str:
+    done = f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s"
+    if rtf is not None and not holding:
+        return (f"{done}  ({100.0 * (sim or 0.0) / limit:5.1f} %)  real-time factor {rtf:5.2f}  "
+                f"{time_left(sim, limit, rtf)}")
+    return f"{done}  " + ("(PX4 booting: waiting for OFFBOARD and arming)" if holding else "(starting)")
+
+
+def fly(stack: Stack, args: argparse.Namespace, limit: float, log) -> Flight:
+    """Start the stack, show progress until the simulated time, the mission's end, a stall or a signal; stop it."""
+    flight = Flight()
+    wall_start = time.monotonic()
+    take_off: list[str] = []  # '' once the PX4s are in OFFBOARD and armed, else why not
+    taking_off = threading.Thread(target=lambda: take_off.append(take_off_px4(
+        stack.monitor, PX4_TAKE_OFF_TIMEOUT_S, lambda text: print(f"fpr-demo: {text}", file=log, flush=True),
+        stop=stack.stopping)), name="fpr-demo-px4-take-off", daemon=True)
+    try:
+        stack.start()
+        if args.px4:
+            taking_off.start()
+        last_progress, last_sim = time.monotonic(), None
+        tty, last_line = sys.stdout.isatty(), 0.0
+        while True:
+            flight.reason = stack.wait(timeout=0.5, sim_time=limit, until_done=args.duration is None)
+            sim = stack.monitor.sim_time
+            now = time.monotonic()
+            if take_off and take_off[0]:
+                stack.request_stop()
+            holding = taking_off.is_alive()
+            line = progress_line(sim, limit, stack.monitor.real_time_factor(), holding)
+            if tty:
+                print(f"\r{line}  wall {now - wall_start:6.1f} s ", end="", flush=True)
+            elif now - last_line >= 5.0 or flight.reason != "timeout":  # a log, not a terminal: a line every 5 s
+                print(f"{line}  wall {now - wall_start:6.1f} s", flush=True)
+                last_line = now
+            if flight.reason != "timeout":
+                break
+            if sim != last_sim or holding:  # the plant is held while the PX4s boot and arm
+                last_progress, last_sim = now, sim
+            elif now - last_progress > STALL_SECONDS:
+                flight.stalled = True
+                break
+        if tty:
+            print()
+    finally:
+        flight.exit_codes = stack.stop()
+    flight.wall_s = time.monotonic() - wall_start
+    flight.take_off_failure = take_off[0] if take_off else ""
+    return flight
+
+
+def report_recording(recording: Path, args: argparse.Namespace, params, overrides, options: StackOptions,
+                     limit: float, interrupted: bool) -> int:
+    """Read the recording back, check its steps, write summary.json, the figures and the table; the exit code."""
+    from fpr_sim import report
+
+    from .recorder_node import read_metadata, read_recording, reception_times
+
+    started = time.monotonic()
+    messages = read_recording(recording, RECORDED_TOPICS + (("/diagnostics",) if args.px4 else ()))
+    record, steps, counts = build_record(messages, params.dt, limit)
+    problem = check_steps(steps)
+    if steps and steps[0] != 0:
+        firsts = ", ".join(f"{topic} {min((int(m.step) for _t, m in messages.get(topic, [])), default='none')}"
+                           for topic in RECORDED_TOPICS)
+        problem = problem or f"the recording starts at step {steps[0]}, not 0 (first step of {firsts})"
+    metadata = read_metadata(recording)
+    print(f"fpr-demo: read {sum(len(v) for v in messages.values())} messages of {metadata['message_count']} "
+          f"recorded in {time.monotonic() - started:.1f} s; {len(steps)} complete steps "
+          f"({', '.join(f'{t} {n}' for t, n in counts.items())})")
+    if problem:
+        print(f"fpr-demo: incomplete recording: {problem}", file=sys.stderr)
+        if len(steps) < 2:
+            return 1
+    real_time_factor = recorded_real_time_factor(messages, reception_times(recording), params.dt)
+    summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
+    summary["stack_options"] = run_options(options)
+    if args.px4:
+        summary["px4"] = px4_summary(messages)
+        print(f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "
+              f"{summary['px4'].get('px4_exchanges', '?')} exchanges (from the last recorded /diagnostics)")
+    path = report.write_summary(summary, args.out)
+    plots = [] if args.no_plots else report.plot(record, args.out)
+    print(report.table(summary))
+    print(f"wrote {path}" + "".join(f", {p.name}" for p in plots) + f"; recording in {recording}")
+    if problem:
+        return 1
+    expected = int(round(limit / params.dt))
+    if not interrupted and len(steps) < expected:
+        print(f"fpr-demo: only {len(steps)} of the {expected} steps were recorded", file=sys.stderr)
+        return 1
+    return 130 if interrupted else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -208,7 +314,6 @@ def main(argv: list[str] | None = None) -> int:
     from fpr_control.config_files import config_path
     from fpr_control.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters
     from fpr_control.trajectory import Mission, MissionError
-    from fpr_sim import report
 
     try:
         params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
@@ -244,110 +349,30 @@ def main(argv: list[str] | None = None) -> int:
     with open(log_path, "w", buffering=1) as log, \
             Stack(nodes, output=log, announce=log, monitor=options.monitored,
                   watch_px4=args.px4).stopping_on_signals() as stack:
-        wall_start = time.monotonic()
-        reason = "?"
-        stalled = False
-        take_off: list[str] = []  # '' once the PX4s are in OFFBOARD and armed, else why not
-        taking_off = threading.Thread(target=lambda: take_off.append(take_off_px4(
-            stack.monitor, PX4_TAKE_OFF_TIMEOUT_S, lambda text: print(f"fpr-demo: {text}", file=log, flush=True),
-            stop=stack.stopping)), name="fpr-demo-px4-take-off", daemon=True)
-        try:
-            stack.start()
-            if args.px4:
-                taking_off.start()
-            last_progress, last_sim = time.monotonic(), None
-            tty, last_line = sys.stdout.isatty(), 0.0
-            while True:
-                reason = stack.wait(timeout=0.5, sim_time=limit, until_done=args.duration is None)
-                monitor = stack.monitor
-                sim = monitor.sim_time
-                rtf = monitor.real_time_factor()
-                now = time.monotonic()
-                if take_off and take_off[0]:
-                    stack.request_stop()
-                holding = taking_off.is_alive()
-                line = (f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s"
-                        f"  ({100.0 * (sim or 0.0) / limit:5.1f} %)"
-                        f"  real-time factor {rtf:5.2f}  {time_left(sim, limit, rtf)}"
-                        if rtf is not None and not holding else
-                        f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s  "
-                        + ("(PX4 booting: waiting for OFFBOARD and arming)" if holding else "(starting)"))
-                if tty:
-                    print(f"\r{line}  wall {now - wall_start:6.1f} s ", end="", flush=True)
-                elif now - last_line >= 5.0 or reason != "timeout":  # a log, not a terminal: a line every 5 s
-                    print(f"{line}  wall {now - wall_start:6.1f} s", flush=True)
-                    last_line = now
-                if reason != "timeout":
-                    break
-                if sim != last_sim or holding:  # the plant is held while the PX4s boot and arm
-                    last_progress, last_sim = now, sim
-                elif now - last_progress > STALL_SECONDS:
-                    stalled = True
-                    break
-            if tty:
-                print()
-        finally:
-            report_codes = stack.stop()
-        wall = time.monotonic() - wall_start
+        flight = fly(stack, args, limit, log)
 
     if stack.failure is not None:
         print(f"fpr-demo: {stack.failure_message()} (see {log_path})", file=sys.stderr)
         return 1
-    if take_off and take_off[0]:
-        print(f"fpr-demo: {take_off[0]} (see {log_path})", file=sys.stderr)
+    if flight.take_off_failure:
+        print(f"fpr-demo: {flight.take_off_failure} (see {log_path})", file=sys.stderr)
         return 1
-    if stalled:
+    if flight.stalled:
         print(f"fpr-demo: simulated time stuck at {stack.monitor.sim_time} s for {STALL_SECONDS:g} s; "
               f"stack stopped (see {log_path})", file=sys.stderr)
         return 1
-    interrupted = stack.signals_seen
+    interrupted = bool(stack.signals_seen)
     if interrupted:
         print(f"fpr-demo: interrupted at simulated time {stack.monitor.sim_time} s; reporting what was recorded")
-    print(f"fpr-demo: stack stopped ({reason}) after {wall:.1f} s wall; live real-time factor "
+    print(f"fpr-demo: stack stopped ({flight.reason}) after {flight.wall_s:.1f} s wall; live real-time factor "
           f"{stack.monitor.real_time_factor() or float('nan'):.2f}")
     if args.no_record:
         return 0
-    if report_codes.get("recorder") not in (0,) or not (recording / "metadata.yaml").is_file():
+    if flight.exit_codes.get("recorder") not in (0,) or not (recording / "metadata.yaml").is_file():
         print(f"fpr-demo: the recorder did not close {recording} cleanly (exit code "
-              f"{report_codes.get('recorder')}); see {log_path}", file=sys.stderr)
+              f"{flight.exit_codes.get('recorder')}); see {log_path}", file=sys.stderr)
         return 1
-
-    from .recorder_node import read_metadata, read_recording, reception_times
-
-    started = time.monotonic()
-    messages = read_recording(recording, RECORDED_TOPICS + (("/diagnostics",) if args.px4 else ()))
-    record, steps, counts = build_record(messages, params.dt, limit)
-    problem = check_steps(steps)
-    if steps and steps[0] != 0:
-        firsts = ", ".join(f"{topic} {min((int(m.step) for _t, m in messages.get(topic, [])), default='none')}"
-                           for topic in RECORDED_TOPICS)
-        problem = problem or f"the recording starts at step {steps[0]}, not 0 (first step of {firsts})"
-    metadata = read_metadata(recording)
-    print(f"fpr-demo: read {sum(len(v) for v in messages.values())} messages of {metadata['message_count']} "
-          f"recorded in {time.monotonic() - started:.1f} s; {len(steps)} complete steps "
-          f"({', '.join(f'{t} {n}' for t, n in counts.items())})")
-    if problem:
-        print(f"fpr-demo: incomplete recording: {problem}", file=sys.stderr)
-        if len(steps) < 2:
-            return 1
-    real_time_factor = recorded_real_time_factor(messages, reception_times(recording), params.dt)
-    summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
-    summary["stack_options"] = run_options(options)
-    if args.px4:
-        summary["px4"] = px4_summary(messages)
-        print(f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "
-              f"{summary['px4'].get('px4_exchanges', '?')} exchanges (from the last recorded /diagnostics)")
-    path = report.write_summary(summary, out)
-    plots = [] if args.no_plots else report.plot(record, out)
-    print(report.table(summary))
-    print(f"wrote {path}" + "".join(f", {p.name}" for p in plots) + f"; recording in {recording}")
-    if problem:
-        return 1
-    expected = int(round(limit / params.dt))
-    if not interrupted and len(steps) < expected:
-        print(f"fpr-demo: only {len(steps)} of the {expected} steps were recorded", file=sys.stderr)
-        return 1
-    return 130 if interrupted else 0
+    return report_recording(recording, args, params, overrides, options, limit, interrupted)
 
 
 if __name__ == "__main__":

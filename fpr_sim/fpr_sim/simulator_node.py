@@ -69,38 +69,7 @@ class SimulatorNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("simulator", **node_options)
         self.params = declare_robot_parameters(self)
-        self.lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
-                                "before integrating; false: free-running on a wall timer")
-        seed = declare(self, "seed", 0, "measurement-noise seed", 0, 2**32 - 1)
-        mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
-                               "(empty: fpr_bringup/config/mission_paper.yaml)")
-        self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
-                                       "of a step before it is reported (ERROR on diagnostics)", 0.01, 60.0)
-        self.resend_after = declare(self, "resend_after_s", 0.1, "lockstep: seconds without the commands of a "
-                                    "step before its state is re-sent (quietly: a lost message, or a reader that "
-                                    "matched late)", 0.01, 60.0)
-        self.truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
-                                   "steps (1: every step, for a recorder that evaluates a run)", 1, 100000)
-        self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
-                                       "N steps", 1, 100000)
-        self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
-        self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
-        self.path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
-                                  "and publish it every N steps", 1, 100000)
-        path_length = declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
-        self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps (0: never)", 0, 10**12)
-        self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
-                                             "many subscribers listen to the ground truth (a recorder), so that "
-                                             "a recording holds step 0", 0, 100)
-        self.min_status_subscribers = declare(self, "min_status_subscribers", 0, "lockstep starts only once this "
-                                              f"many nodes listen to {STATUS_TOPIC} (fpr-launch's monitor, so that "
-                                              "a stop after a simulated duration comes on time)", 0, 100)
-
-        plant_file = declare(self, "plant_params_file", "", "partial parameter file whose keys (masses, inertias, "
-                             "geometry, joint offset, drag, noise) replace the shared ones for the plant only "
-                             "(empty: the plant is the controllers' model)")
-        peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
-                             "state before starting (0: do not look)", 0.0, 30.0)
+        seed, mission_file, path_length, plant_file, peer_check = self.declare_own_parameters()
         self.declare_plant_parameters()
         refuse_unknown_parameters(self)
         self.refuse_a_second_simulator(peer_check)
@@ -170,6 +139,46 @@ class SimulatorNode(Node):
         self.get_logger().info(f"simulator ready: {'lockstep' if self.lockstep else 'free-running'} at "
                                f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
                                f"drag {list(self.params.drag)} kg/s")
+
+    def declare_own_parameters(self) -> tuple:
+        """Declare the simulator's own parameters: rates and lockstep timing become attributes; the values only
+        the constructor uses are returned (seed, mission_file, path_length, plant_params_file, peer_check_s)."""
+        self.lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
+                                "before integrating; false: free-running on a wall timer")
+        seed = declare(self, "seed", 0, "measurement-noise seed", 0, 2**32 - 1)
+        mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
+                               "(empty: fpr_bringup/config/mission_paper.yaml)")
+        self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
+                                       "of a step before it is reported (ERROR on diagnostics)", 0.01, 60.0)
+        self.startup_grace = declare(self, "startup_grace_s", 5.0, "lockstep: seconds the first step may wait for "
+                                     "its commands before it is reported (the controllers' links to each other "
+                                     "may still be matching when the simulator sees them all)", 0.0, 600.0)
+        self.resend_after = declare(self, "resend_after_s", 0.1, "lockstep: seconds without the commands of a "
+                                    "step before its state is re-sent (quietly: a lost message, or a reader that "
+                                    "matched late)", 0.01, 60.0)
+        self.truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
+                                   "steps (1: every step, for a recorder that evaluates a run)", 1, 100000)
+        self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
+                                       "N steps", 1, 100000)
+        self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
+        self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
+        self.path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
+                                  "and publish it every N steps", 1, 100000)
+        path_length = declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
+        self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps (0: never)", 0, 10**12)
+        self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
+                                             "many subscribers listen to the ground truth (a recorder), so that "
+                                             "a recording holds step 0", 0, 100)
+        self.min_status_subscribers = declare(self, "min_status_subscribers", 0, "lockstep starts only once this "
+                                              f"many nodes listen to {STATUS_TOPIC} (fpr-launch's monitor, so that "
+                                              "a stop after a simulated duration comes on time)", 0, 100)
+
+        plant_file = declare(self, "plant_params_file", "", "partial parameter file whose keys (masses, inertias, "
+                             "geometry, joint offset, drag, noise) replace the shared ones for the plant only "
+                             "(empty: the plant is the controllers' model)")
+        peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
+                             "state before starting (0: do not look)", 0.0, 30.0)
+        return seed, mission_file, path_length, plant_file, peer_check
 
     def refuse_a_second_simulator(self, seconds: float) -> None:
         """ParameterError if, within `seconds`, another node is seen publishing the state or the ground truth."""
@@ -341,7 +350,8 @@ class SimulatorNode(Node):
         if now - self.sent_at < self.resend_after:
             return
         late = now - self.waiting_since
-        if late > self.command_timeout and self.reported_step != self.step:
+        timeout = max(self.command_timeout, self.startup_grace) if self.steps_taken == 0 else self.command_timeout
+        if late > timeout and self.reported_step != self.step:
             self.reported_step = self.step
             self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {self.answers.missing} "
                                      f"for {late:.2f} s; its state is re-sent every {self.resend_after:g} s")
