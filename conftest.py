@@ -8,6 +8,7 @@
 * RMW_IMPLEMENTATION defaults to rmw_fastrtps_cpp, the only RMW the wheels bring.
 * fpr_bringup/test is on sys.path, so every package's tests import its test-support modules
   (`px4_responder`, the fake PX4) by name.
+* `ros_context`: an rclpy context of a test's own, for nodes run in the test's process.
 * Tests marked `ros` are skipped with a clear reason when rclpy or fpr_msgs cannot be
   imported (workspace not built or not sourced), except under FPR_REQUIRE_ROS=1 (set by
   `make test`), where they run and fail loudly instead.
@@ -56,3 +57,14 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "ros" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture
+def ros_context():
+    """An rclpy context of the test's own (initialised, shut down after): in-process nodes without the global one."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()

@@ -223,16 +223,6 @@ def test_the_default_topics_are_every_fpr_topic_with_the_markers():
 
 
 # ---------------------------------------------------------------------- a live recorder node
-@pytest.fixture
-def ros_context():
-    import rclpy
-
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    context.try_shutdown()
-
-
 def start_recorder(folder: Path, topics, *extra: str) -> subprocess.Popen:
     entries = "[" + ", ".join(f"'{topic}'" for topic in topics) + "]"
     return subprocess.Popen([recorder_executable(), "--ros-args", "-p", f"output:={folder}", "-p",

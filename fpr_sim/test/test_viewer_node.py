@@ -9,16 +9,6 @@ from test_viewer import RecordingVisualizer, flying_configuration, paper_leg_tip
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def ros_context():
-    import rclpy
-
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    context.try_shutdown()
-
-
 def test_the_viewer_node_draws_the_latest_ground_truth_and_the_flown_path(ros_context):
     import rclpy
     from fpr_msgs.msg import RobotState
