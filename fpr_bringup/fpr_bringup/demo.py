@@ -18,7 +18,7 @@
    duration / wall duration between the first and the last recorded ground-truth state (their
    reception times, which the recorder keeps on its wall-clock channel).
 
-With `--px4` (README, Flying PX4, step 8) three PX4 SITL autopilots fly the drones: px4_simulator
+With `--px4` (docs/px4.md, step 8) three PX4 SITL autopilots fly the drones: px4_simulator
 replaces the simulator, the MAVLink bridge streams the setpoints, and the three PX4 instances are
 started from `--px4-bin` (working folders in `<out>/px4/` unless `--px4-run-dir`) or by the user.
 The demo switches them to OFFBOARD and arms them once they accept (the plant is held until then, and

@@ -575,7 +575,7 @@ def add_stack_arguments(parser: argparse.ArgumentParser) -> None:
 def add_px4_arguments(parser: argparse.ArgumentParser, launcher: bool = True) -> None:
     """--px4 and its options: fpr-launch's (launcher), or fpr-demo's (which always arms, and keeps the
     instances' folders in its output folder)."""
-    group = parser.add_argument_group("PX4 in the loop (README, Flying PX4, step 8)")
+    group = parser.add_argument_group("PX4 in the loop (docs/px4.md, step 8)")
     group.add_argument("--px4", action="store_true",
                        help="three PX4 SITL autopilots fly the drones: px4_simulator instead of the simulator, and "
                             "the MAVLink bridge; without --px4-bin the three PX4 instances are started by you")

@@ -18,7 +18,7 @@ The stack:
 
 Every node also gets `--params-file <params.yaml>` (the shared `/**` robot parameters).
 
-Backend `px4_sitl` (PX4 in the loop, README "Flying PX4" step 8): the `simulator` is the executable
+Backend `px4_sitl` (PX4 in the loop, docs/px4.md step 8): the `simulator` is the executable
 `px4_simulator` (the plant as the physics of three PX4 SITL instances, parameter `px4_sitl_file`),
 the attitude controllers still run (their commands' attitude and thrust are what the bridge forwards;
 their torques are unused), and `mavlink_bridge` (fpr_bringup, its own `mavlink_bridge.yaml`, not the
@@ -70,7 +70,7 @@ PX4_NO_RC = 4  # COM_RC_IN_MODE 4: no manual control input (PX4 offboard docs, S
 # The bridge times its link and commands on the wall clock, PX4 in lockstep on the simulator's: at a
 # real-time factor r, PX4's 1 Hz heartbeat comes every 1 / r wall seconds (about 7 s at the 0.15 measured
 # here with three PX4s on two cores), so the shipped 3 s link timeout and 1.5 s arming freshness would
-# flap and refuse. A bridge on /clock would not need this (README, Flying PX4, step 8).
+# flap and refuse. A bridge on /clock would not need this (docs/px4.md, step 8).
 PX4_LOCKSTEP_BRIDGE = {"link_timeout_s": 30.0, "arm_max_heartbeat_age_s": 20.0, "command_stale_ms": 1000.0}
 ATTITUDE_GROUP = "attitude_controller"  # overrides key applying to the three attitude controllers
 ALL_NODES = "*"  # overrides key applying to every node

@@ -21,7 +21,7 @@ Arguments (all optional):
 
 Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_bringup)/share/fpr_bringup/config/mission_short.yaml record:=/tmp/run1
 With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
-(then switch the PX4s to OFFBOARD and arm them through /fpr/vehicle_command, README step 4).
+(then switch the PX4s to OFFBOARD and arm them through /fpr/vehicle_command, docs/px4.md step 4).
 """
 from fpr_bringup.stack import DEFAULT_LAYOUT, NodeSpec, ProcessSpec, StackOptions
 

@@ -1,7 +1,7 @@
 """Bad input at every entry point a user reaches (executables, CLIs, topics, services, actions), issue 16.
 
 Each class is tried with several variants, through the executable or the interface a user would
-use, and asserts what a user expects (README, "Failure behaviour"): a refusal is one line naming
+use, and asserts what a user expects (docs/failure_behaviour.md): a refusal is one line naming
 the problem and exit status 2; a node stays alive and keeps answering valid input; a loop resumes;
 no state beyond the limits is ever published.
 """

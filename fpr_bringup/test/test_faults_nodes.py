@@ -1,7 +1,7 @@
 """Fault injection against the real node processes: bad parameter files, bad messages, a dead controller in lockstep.
 
 Each case drives the executables that `ros2 run` would start and asserts the documented outcome
-(README, "Failure behaviour").
+(docs/failure_behaviour.md).
 """
 import io
 import os

@@ -1,4 +1,4 @@
-"""Lockstep bookkeeping without ROS: which messages are in sequence, when a source restarted, what pairs with what.
+"""Lockstep bookkeeping without ROS: which messages are in sequence, when a source restarted, which answers are in.
 
 Every control message carries the step k of the state it belongs to. A reader trusts a step only
 in sequence: the step it answered last (a re-send: answer the same again) or at most
@@ -7,14 +7,14 @@ confused peer) is dropped and counted, and starts a candidate sequence; once
 RESYNC_CONFIRMATIONS messages of one candidate sequence came with no message in sequence between
 them (a restarted simulator begins at 0 again, a reset moves its counter RESET_STEP_GAP ahead),
 the reader follows it and reports a resynchronisation, on which it forgets what it holds
-(filters, observers, paired messages). The simulator announces a new sequence, at start and
-after a reset, by sending its first state twice, so readers follow it at once; one lying message
+(filters, observers). The simulator announces a new sequence, at start and after a reset, by
+sending its first state twice, and the passive controller the setpoints answering it, so readers
+follow it at once; one lying message
 cannot move a reader, since the next message in sequence cancels its candidate.
 """
 from __future__ import annotations
 
 import enum
-from typing import Any
 
 import numpy as np
 
@@ -75,52 +75,6 @@ class StepSequence:
         if verdict is Verdict.JUMP:
             return f"step {step} is more than {self.max_jump} steps ahead of the last step {self.last}"
         return f"step {step}: {verdict.value}"
-
-
-class StepPairing:
-    """An attitude controller's two inputs, the drone's state and its setpoint, paired by step.
-
-    `offer_state` / `offer_setpoint` return what to do: ("answer", state, setpoint) for a new
-    pair, ("repeat",) to send the last answer again, ("drop", verdict) or ("wait",). A
-    resynchronised state stream (a restarted or reset simulator) forgets the setpoint stream and
-    the last answer, and sets `resynchronised` until the caller clears it.
-    """
-
-    def __init__(self) -> None:
-        self.states = StepSequence()
-        self.setpoints = StepSequence()
-        self.state: tuple[int, Any] | None = None
-        self.setpoint: tuple[int, Any] | None = None
-        self.answered: int | None = None
-        self.resynchronised = False
-        self._dropped_setpoint: tuple[int, Any] | None = None
-
-    def offer_state(self, step: int, payload: Any) -> tuple:
-        verdict = self.states.classify(step)
-        if verdict is Verdict.RESYNC:
-            self.resynchronised = True
-            self.setpoints.forget()
-            self.setpoint, self.answered = None, None
-            if self._dropped_setpoint is not None and self._dropped_setpoint[0] == int(step):
-                self.offer_setpoint(*self._dropped_setpoint)  # it came before the states' resynchronisation
-        return self._after(verdict, step, payload, "state")
-
-    def offer_setpoint(self, step: int, payload: Any) -> tuple:
-        verdict = self.setpoints.classify(step)
-        self._dropped_setpoint = (int(step), payload) if verdict in (Verdict.OLD, Verdict.JUMP) else None
-        return self._after(verdict, step, payload, "setpoint")
-
-    def _after(self, verdict: Verdict, step: int, payload: Any, kind: str) -> tuple:
-        if verdict in (Verdict.OLD, Verdict.JUMP):
-            return ("drop", verdict)
-        if verdict is Verdict.REPEAT:
-            return ("repeat",) if self.answered == int(step) else ("wait",)
-        setattr(self, kind, (int(step), payload))
-        if self.state is None or self.setpoint is None or self.state[0] != self.setpoint[0] \
-                or self.answered == self.state[0]:
-            return ("wait",)
-        self.answered = self.state[0]
-        return ("answer", self.state[1], self.setpoint[1])
 
 
 class StepAnswers:

@@ -1,7 +1,7 @@
 """The lockstep bookkeeping (fpr_control.lockstep) against honest, restarted, reset and lying peers."""
 import pytest
 
-from fpr_control.lockstep import (MAX_STEP_JUMP, RESET_STEP_GAP, StepAnswers, StepPairing, StepSequence, Verdict)
+from fpr_control.lockstep import (MAX_STEP_JUMP, RESET_STEP_GAP, StepAnswers, StepSequence, Verdict)
 
 
 def run(sequence: StepSequence, steps) -> list[Verdict]:
@@ -67,37 +67,15 @@ def test_forget_starts_a_new_sequence():
     assert sequence.classify(3) is Verdict.NEW
 
 
-def test_pairing_answers_only_a_state_and_a_setpoint_of_the_same_step():
-    pairing = StepPairing()
-    assert pairing.offer_state(0, "s0") == ("wait",)
-    assert pairing.offer_setpoint(0, "p0") == ("answer", "s0", "p0")
-    assert pairing.offer_state(0, "s0") == ("repeat",)  # re-sent after a timeout
-    assert pairing.offer_setpoint(1, "p1") == ("wait",)
-    assert pairing.offer_state(1, "s1") == ("answer", "s1", "p1")
-
-
-def test_pairing_drops_a_forged_setpoint_and_keeps_answering():
-    pairing = StepPairing()
-    pairing.offer_state(0, "s0")
-    pairing.offer_setpoint(0, "p0")
-    assert pairing.offer_setpoint(10**12, "forged") == ("drop", Verdict.JUMP)
-    assert pairing.offer_state(1, "s1") == ("wait",)
-    assert pairing.offer_setpoint(1, "p1") == ("answer", "s1", "p1")
-
-
-def test_pairing_follows_a_restarted_simulator_and_forgets_the_old_setpoints():
-    pairing = StepPairing()
-    for step in range(700, 710):
-        pairing.offer_state(step, f"s{step}")
-        pairing.offer_setpoint(step, f"p{step}")
-    # The restarted simulator's step 0, announced twice; the passive controller's setpoint for it may come first.
-    assert pairing.offer_setpoint(0, "p0") == ("drop", Verdict.OLD)
-    assert pairing.offer_state(0, "s0") == ("drop", Verdict.OLD)
-    assert not pairing.resynchronised
-    assert pairing.offer_state(0, "s0") == ("answer", "s0", "p0")
-    assert pairing.resynchronised
-    assert pairing.offer_state(1, "s1") == ("wait",)
-    assert pairing.offer_setpoint(1, "p1") == ("answer", "s1", "p1")
+def test_a_new_sequence_announced_twice_is_followed_at_once_and_one_lie_moves_nothing():
+    """What an attitude controller sees: setpoints 700.., a restarted simulator's step 0 sent twice, one forged step."""
+    sequence = StepSequence()
+    run(sequence, range(700, 710))
+    assert sequence.classify(0) is Verdict.OLD          # the first of the announcement: a candidate only
+    assert sequence.classify(0) is Verdict.RESYNC       # the second: followed
+    assert sequence.classify(1) is Verdict.NEW
+    assert sequence.classify(10**12) is Verdict.JUMP    # a lie
+    assert sequence.classify(2) is Verdict.NEW and sequence.resyncs == 1
 
 
 def test_answers_count_only_the_current_step():

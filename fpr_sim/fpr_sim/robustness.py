@@ -224,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--params", type=Path, default=None,
                         help="ROS 2 parameter file of the controllers (default: fpr_bringup/config/params.yaml)")
     parser.add_argument("--plant-cases", nargs="+", default=None, metavar="NAME",
-                        help=f"plant cases to run (default: all {len(PLANT_CASES)}: " + "; ".join(PLANT_CASES) + ")")
+                        help=f"plant cases to run (default: all {len(PLANT_CASES)}: " + "; ".join(PLANT_CASES).replace("%", "%%") + ")")
     parser.add_argument("--plant-params", type=Path, action="append", default=[], metavar="FILE",
                         help="add a plant case from a partial parameter file (repeatable); named after the file")
     parser.add_argument("--mission", type=Path, action="append", default=None,

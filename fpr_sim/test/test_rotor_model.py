@@ -100,7 +100,7 @@ def test_parameter_file_typo_and_range_are_refused(tmp_path):
 
 
 def test_px4_parameters_are_the_readme_geometry_of_the_iris_numbering():
-    # The values README step 8 lists for PX4 (quad-X, arm 0.25 m: 0.25 / sqrt 2 = 0.1768 m per axis, KM 0.05):
+    # The values docs/px4.md step 8 lists for PX4 (quad-X, arm 0.25 m: 0.25 / sqrt 2 = 0.1768 m per axis, KM 0.05):
     # rotor 0 front-right, 1 rear-left (both CCW, KM > 0), 2 front-left, 3 rear-right (CW, KM < 0), FRD.
     expected = {"CA_ROTOR_COUNT": 4, "THR_MDL_FAC": 0.0,
                 "CA_ROTOR0_PX": 0.1768, "CA_ROTOR0_PY": 0.1768, "CA_ROTOR0_KM": 0.05,
