@@ -300,6 +300,8 @@ def test_node_publishes_the_estimate_and_stops_on_inconsistent_data(tmp_path, rn
     plant = Plant(params)
     q0, qdot = random_configuration(rng), random_rates(rng)
     q0[5] = 0.4  # keep the platform's yaw away from a half turn over the run
+    from fpr_control.ros_interface import CONTROL_QOS
+
     output = "/test/estimated_state"
     executable = Path(get_package_prefix("fpr_control")) / "lib" / "fpr_control" / "state_estimator"
     params_file = Path(get_package_share_directory("fpr_bringup")) / "config" / "params.yaml"
@@ -310,7 +312,7 @@ def test_node_publishes_the_estimate_and_stops_on_inconsistent_data(tmp_path, rn
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     received, diagnostics = [], []
-    node.create_subscription(RobotState, output, received.append, 10)
+    node.create_subscription(RobotState, output, received.append, CONTROL_QOS)  # as the controllers read it
     node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
     pose_publisher = node.create_publisher(PoseStamped, "/test/platform_pose", 10)
     drone_publishers = [node.create_publisher(DroneState, f"/drone{i}/telemetry/state", 10) for i in (1, 2, 3)]
