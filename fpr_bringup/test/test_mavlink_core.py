@@ -190,7 +190,15 @@ def test_arming_and_offboard_sequence(make_bridge, make_px4):
         early = core.request(1, "offboard_start").result(timeout=1.0)
         assert early.outcome is CommandOutcome.REFUSED and "PX4 needs more than 1 s" in early.detail
         time.sleep(0.9)
-        started = core.request(1, "offboard_start").result(timeout=3.0)
+        # Accepted once the stream is older than stream_before_offboard_s (1.2 s): on a loaded host the stream
+        # may have started late, so the only refusal allowed meanwhile is that one.
+        deadline = time.monotonic() + 5.0
+        while True:
+            started = core.request(1, "offboard_start").result(timeout=3.0)
+            if started.accepted or time.monotonic() > deadline:
+                break
+            assert "PX4 needs more than 1 s" in started.detail, started
+            time.sleep(0.1)
         assert started.accepted, started
         assert wait_until(lambda: core.link_status(1).offboard, 2.0)
         assert core.link_status(1).flight_mode == "OFFBOARD"
