@@ -568,8 +568,9 @@ def add_stack_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-level", default="", help="ROS log level of every node (e.g. warn)")
     parser.add_argument("--layout", choices=LAYOUTS, default=DEFAULT_LAYOUT,
                         help=f"which nodes share a process (default {DEFAULT_LAYOUT}): separate = one process per "
-                             "node; composed = the three attitude controllers in one process; single = simulator "
-                             "and controllers in one process (the fastest; simulator backend only)")
+                             "node; composed = the passive and the three attitude controllers in one process, the "
+                             "simulator in another; single = simulator and controllers in one process (the "
+                             "fastest; simulator backend only)")
 
 
 def add_px4_arguments(parser: argparse.ArgumentParser, launcher: bool = True) -> None:

@@ -8,27 +8,16 @@ configured like any ROS process of several nodes: a parameter file with a sectio
 """
 from __future__ import annotations
 
-from rclpy.parameter import Parameter
-
-from fpr_control.attitude_controller_node import AttitudeControllerNode
-from fpr_control.passive_controller_node import PassiveControllerNode
+from fpr_control.composed_controllers import CONTROLLER_REFUSALS, controller_nodes
+from fpr_control.ros_interface import run_nodes
 from fpr_sim.simulator_node import SimulatorNode
 
 
 def build_nodes() -> list:
     """The five nodes, in start order (the simulator last); their parameters come from the process's files."""
-    nodes = [PassiveControllerNode()]
-    nodes += [AttitudeControllerNode(namespace=f"/drone{index}",
-                                     parameter_overrides=[Parameter("drone_index", value=index)])
-              for index in (1, 2, 3)]
-    nodes.append(SimulatorNode())
-    return nodes
+    return [*controller_nodes(), SimulatorNode()]
 
 
 def main_stack(args=None) -> int:
     """`fpr_stack`: the simulator, the passive controller and the three attitude controllers in this process."""
-    from fpr_control.parameters import ParameterError
-    from fpr_control.ros_interface import run_nodes
-    from fpr_control.trajectory import MissionError
-
-    return run_nodes(build_nodes, "fpr_stack", (ParameterError, MissionError, FileNotFoundError), args)
+    return run_nodes(build_nodes, "fpr_stack", CONTROLLER_REFUSALS, args)

@@ -42,8 +42,9 @@ what the launch script prefixes each output line with.
 
 Layouts (`layout`, `fpr-launch --layout`): `separate` runs each node in its own process (the table
 above); `composed` (the default: the fastest layout that keeps the simulator apart from the
-controllers) runs the three attitude controllers as three nodes of one process (fpr_control
-`attitude_controllers`, label `attitude_controllers`); `single` runs the simulator, the passive
+controllers) runs the passive controller and the three attitude controllers as four nodes of one
+process (fpr_control `controllers`, label `controllers`), so the setpoint hop stays in that process;
+`single` runs the simulator, the passive
 controller and the three attitude controllers in one process (fpr_bringup `fpr_stack`, label
 `fpr_stack`; simulator backend only). A process that runs several nodes gets their inline
 parameters in a parameter file of its own, one `/<namespace>/<node>:` section per node (as a ROS
@@ -360,7 +361,7 @@ def stack_description(params_file: str | Path | None = None,
     nodes += [spec("fpr_control", "attitude_controller", "attitude_controller", f"/drone{index}",
                    {"drone_index": index}, group=ATTITUDE_GROUP) for index in (1, 2, 3)]
     if layout == "composed":
-        nodes[2:5] = [compose(nodes[2:5], "fpr_control", "attitude_controllers")]
+        nodes[1:5] = [compose(nodes[1:5], "fpr_control", "controllers")]
     elif layout == "single":
         nodes[0:5] = [compose(nodes[0:5], "fpr_bringup", "fpr_stack")]
     if px4:

@@ -10,8 +10,8 @@ Arguments (all optional):
     record:=DIR          also start the recorder (MCAP in rosbag2 layout) writing to DIR
     use_sim_time:=false  log_level:=     (e.g. log_level:=warn)
     view:=false          also the viewer node (the robot in the browser, MeshCat; its URL is in its log)
-    layout:=composed     separate (a process per node), composed (the three attitude controllers in one
-                         process) or single (simulator and controllers in one process)
+    layout:=composed     separate (a process per node), composed (the passive and the three attitude
+                         controllers in one process) or single (simulator and controllers in one process)
     backend:=simulator   or px4_sitl: three PX4 SITL autopilots fly the drones (docs/px4.md, step 8), or px4:
                          vehicles (the MAVLink bridge and the state estimator; no simulator)
     px4_sitl_file:=FILE  px4_sitl: rotor/sensor/link parameters (default: config/px4_sitl.yaml)
@@ -40,7 +40,7 @@ LAUNCH_ARGUMENTS = {
     "use_sim_time": ("false", "controllers and recorder follow /clock"),
     "log_level": ("", "ROS log level of every node ('' = default)"),
     "view": ("false", "also the viewer node: the robot live in the browser (MeshCat, URL in its log)"),
-    "layout": (DEFAULT_LAYOUT, "separate, composed (three attitude controllers in one process) or single"),
+    "layout": (DEFAULT_LAYOUT, "separate, composed (the four controllers in one process) or single"),
     "backend": ("simulator", "simulator; px4_sitl: three PX4 SITL autopilots fly the drones; px4: vehicles "
                              "(MAVLink bridge and state estimator, no simulator)"),
     "px4_sitl_file": ("", "px4_sitl: rotor/sensor/link parameter file ('' = fpr_bringup/config/px4_sitl.yaml)"),

@@ -10,6 +10,8 @@ INSTALL = Path(__file__).resolve().parents[2] / "install"
 NODE_EXECUTABLES = {"simulator": INSTALL / "fpr_sim/lib/fpr_sim/simulator",
                     "passive_controller": INSTALL / "fpr_control/lib/fpr_control/passive_controller",
                     "attitude_controller": INSTALL / "fpr_control/lib/fpr_control/attitude_controller",
+                    "attitude_controllers": INSTALL / "fpr_control/lib/fpr_control/attitude_controllers",
+                    "controllers": INSTALL / "fpr_control/lib/fpr_control/controllers",
                     "state_estimator": INSTALL / "fpr_control/lib/fpr_control/state_estimator",
                     "recorder": INSTALL / "fpr_bringup/lib/fpr_bringup/recorder"}
 

@@ -281,6 +281,46 @@ def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_sim
     assert "Traceback" not in output
 
 
+def test_attitude_controllers_runs_three_namespaced_nodes_each_configured_by_its_own_section(ros_node, tmp_path):
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
+
+    from fpr_control.ros_interface import CONTROL_QOS, drone_topic
+
+    params = params_with(tmp_path, lambda d: d.__setitem__(
+        "/drone3/attitude_controller", {"ros__parameters": {"control": {"smc_ks": 12.5}}}))
+    process = subprocess.Popen([str(NODES["attitude_controllers"]), "--ros-args", "--params-file", str(params)],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        steps, indices = {i: [] for i in (1, 2, 3)}, {i: set() for i in (1, 2, 3)}
+        for i in (1, 2, 3):
+            ros_node.create_subscription(DroneCommand, drone_topic(i, "command"), lambda m, i=i: (
+                steps[i].append(m.step), indices[i].add(m.drone_index)), CONTROL_QOS)
+        names = {i: f"fpr attitude controller {i}" for i in (1, 2, 3)}
+        status = {i: diagnostics_of(ros_node, names[i]) for i in (1, 2, 3)}
+        setpoints = {i: ros_node.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
+                     for i in (1, 2, 3)}
+        assert spin_until(ros_node, lambda: all(p.get_subscription_count() > 0 for p in setpoints.values()), 30)
+
+        def send(topic_index: int, drone_index: int, step: int) -> None:
+            setpoint = AttitudeSetpoint(drone_index=drone_index, step=step)
+            setpoint.thrust_world.z = 23.9
+            setpoints[topic_index].publish(setpoint)
+
+        for i in (1, 2, 3):
+            assert answers_once_matched(ros_node, lambda i=i: send(i, i, 0), steps[i]), steps
+        assert indices == {1: {1}, 2: {2}, 3: {3}}  # each node answers in its own namespace as its own drone
+        send(2, 1, 1)  # drone 1's setpoint on drone 2's topic: refused, not answered
+        assert spin_until(ros_node, lambda: all(names[i] in status[i] for i in (1, 2, 3)) and
+                          int(status[2][names[2]]["rejected_inputs"]) >= 1, 10), status
+        assert 1 not in steps[2] and indices[2] == {2}
+        gains = {i: status[i][names[i]]["gains"] for i in (1, 2, 3)}
+        assert "smc_ks=12.5" in gains[3] and "smc_ks=10 " in gains[1] and "smc_ks=10 " in gains[2], gains
+        assert process.poll() is None
+    finally:
+        output = stop(process)
+    assert "Traceback" not in output
+
+
 def stack_without(labels=()):
     """The lockstep stack on the short mission without the nodes labelled `labels`; (stack, log, every spec)."""
     from fpr_bringup.launch_stack import Stack

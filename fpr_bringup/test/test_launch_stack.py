@@ -28,7 +28,7 @@ LAUNCH_FILE = PACKAGE_DIR / "launch" / "fpr.launch.py"
 SHORT_MISSION = PACKAGE_DIR / "config" / "mission_short.yaml"
 LABELS = ["simulator", "passive_controller", "drone1/attitude_controller", "drone2/attitude_controller",
           "drone3/attitude_controller"]
-PROCESS_LABELS = ["simulator", "passive_controller", "attitude_controllers"]  # the default (composed) layout
+PROCESS_LABELS = ["simulator", "controllers"]  # the default (composed) layout
 START_TIMEOUT = 90.0  # wall seconds for every node to be up and the lockstep loop running (loaded 2-core machine)
 STOP_TIMEOUT = 30.0  # wall seconds for fpr-launch to stop everything
 
@@ -51,19 +51,22 @@ def test_description_lists_the_stack():
         assert f"drone_index:={index}" in args
 
 
-def test_composed_layout_runs_the_three_attitude_controllers_in_one_process_each_in_its_own_section():
+def test_composed_layout_runs_the_four_controllers_in_one_process_each_in_its_own_section():
     shared = [0.0, 0.0, 0.0]  # one list object for every node: the file must not use a YAML alias (rcl refuses them)
     nodes = stack_description("/tmp/p.yaml", {ATTITUDE_GROUP: {"a": 2, "drag": shared},
-                                              "drone2/attitude_controller": {"b": 4}}, layout="composed")
-    assert [n.label for n in nodes] == ["simulator", "passive_controller", "attitude_controllers"]
-    composed = nodes[2]
-    assert (composed.package, composed.executable) == ("fpr_control", "attitude_controllers")
-    assert composed.members == tuple(LABELS[2:])
+                                              "drone2/attitude_controller": {"b": 4},
+                                              "passive_controller": {"mission_file": "/m.yaml"}}, layout="composed")
+    assert [n.label for n in nodes] == ["simulator", "controllers"]
+    composed = nodes[1]
+    assert (composed.package, composed.executable) == ("fpr_control", "controllers")
+    assert composed.members == tuple(LABELS[1:])
     assert composed.params_files[0] == "/tmp/p.yaml" and composed.parameters == ()
     text = Path(composed.params_files[1]).read_text()
     assert "&" not in text and "*" not in text
-    assert yaml.safe_load(text) == {f"/drone{i}/attitude_controller": {"ros__parameters": {
-        "drone_index": i, "a": 2, "drag": shared, **({"b": 4} if i == 2 else {})}} for i in (1, 2, 3)}
+    assert yaml.safe_load(text) == {
+        "/passive_controller": {"ros__parameters": {"mission_file": "/m.yaml"}},
+        **{f"/drone{i}/attitude_controller": {"ros__parameters": {
+            "drone_index": i, "a": 2, "drag": shared, **({"b": 4} if i == 2 else {})}} for i in (1, 2, 3)}}
     assert not any(arg.startswith("__node:=") for arg in composed.ros_args())  # the nodes keep their names
 
 

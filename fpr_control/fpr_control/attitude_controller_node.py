@@ -1,7 +1,7 @@
 """Attitude-controller node for one drone: answers each setpoint of a step with u1 and tau for that step.
 
 Started three times with `drone_index` 1, 2, 3 (in namespaces /drone1.. /drone3), or three in one
-process (`attitude_controllers`). Its one input is the passive controller's AttitudeSetpoint, which
+process (`fpr_control.composed_controllers`). Its one input is the passive controller's AttitudeSetpoint, which
 carries the drone's measured angles and rates of the same state, so the node wakes once per step and
 never pairs a setpoint with a state of another step; when setpoints stop coming it stops commanding.
 Setpoints are taken in sequence only (`fpr_control.lockstep.StepSequence`): a forged or far-ahead
@@ -16,14 +16,13 @@ import sys
 import numpy as np
 from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from .attitude_controller import AttitudeController
 from .lockstep import StepSequence, Verdict
 from .parameters import ParameterError
 from .ros_interface import (CONTROL_QOS, Diagnostics, accept_live_tuning, declare, declare_robot_parameters,
                             drone_topic, finite_vector, finite_xyz, refuse_unknown_parameters, run_node,
-                            run_nodes, values_text)
+                            values_text)
 
 
 # The tunable gains this node uses, shown on /diagnostics.
@@ -101,18 +100,6 @@ class AttitudeControllerNode(Node):
 
 def main(args=None) -> int:
     return run_node(AttitudeControllerNode, (ParameterError,), args)
-
-
-def main_composed(args=None) -> int:
-    """`attitude_controllers`: the three attitude controllers as nodes /droneN/attitude_controller of one process.
-
-    Each is the same node as a separate `attitude_controller` (drone_index N, namespace /droneN) on one
-    executor: one process less to wake per step. A parameter file configures one drone through its
-    section `/droneN/attitude_controller:` (or all through `/**:`); `-p` applies to all three.
-    """
-    return run_nodes(lambda: [AttitudeControllerNode(namespace=f"/drone{index}",
-                                                     parameter_overrides=[Parameter("drone_index", value=index)])
-                              for index in (1, 2, 3)], "attitude_controllers", (ParameterError,), args)
 
 
 if __name__ == "__main__":
