@@ -6,9 +6,9 @@ Every configuration runs in a fresh subprocess, and the configurations are inter
   separate / composed / single   this workspace's stack in each layout (fpr_bringup.stack LAYOUTS)
   baseline                       another fpr workspace's stack (--baseline DIR: a checkout of an
                                  earlier commit, built with `make build`), its default layout
-  ceiling                        an empty-work lockstep of the same messages in the same processes:
-                                 state -> 3 setpoints -> 3 commands -> next state, with no maths
-                                 (what the ROS transport alone allows on this machine)
+  ceiling-<layout>               an empty-work lockstep of the same messages in the processes of
+                                 that layout: state -> 3 setpoints -> 3 commands -> next state, with
+                                 no maths (what the ROS transport alone allows on this machine)
 
 The real-time factor is measured from the ground truth's steps against the wall clock (a probe
 subscribed to /fpr/state_truth only, off the critical path); CPU is user + system time of every
@@ -106,12 +106,22 @@ def run_stack(layout: str, steps: int) -> dict:
         rclpy.try_shutdown()
 
 
-def run_ceiling(steps: int) -> dict:
-    """The same five processes and seven messages per step, doing no work (this file's --role processes)."""
+# The processes of each layout's empty-work lockstep (roles as `--role` takes them), as the stack's layouts group them.
+CEILING_PROCESSES = {
+    "separate": [[["simulator"]], [["passive"]], [["attitude", "1"]], [["attitude", "2"]], [["attitude", "3"]]],
+    "composed": [[["simulator"]], [["passive"], ["attitude", "1"], ["attitude", "2"], ["attitude", "3"]]],
+    "single": [[["simulator"], ["passive"], ["attitude", "1"], ["attitude", "2"], ["attitude", "3"]]],
+}
+CEILINGS = {f"ceiling-{layout}": layout for layout in CEILING_PROCESSES}
+
+
+def run_ceiling(layout: str, steps: int) -> dict:
+    """The same messages in the same processes as `layout`, doing no work (this file's --role processes)."""
     import rclpy
 
-    roles = [["simulator", str(steps)], ["passive"], *(["attitude", str(i)] for i in (1, 2, 3))]
-    processes = [subprocess.Popen([sys.executable, str(HERE), "--role", *role]) for role in roles]
+    processes = [subprocess.Popen([sys.executable, str(HERE), "--steps", str(steps),
+                                   *(argument for role in roles for argument in ("--role", *role))])
+                 for roles in CEILING_PROCESSES[layout]]
     probe, executor, last = truth_probe("ceiling_probe")
     try:
         while last[0] < 0:
@@ -129,22 +139,34 @@ def run_ceiling(steps: int) -> dict:
         rclpy.try_shutdown()
 
 
-def empty_role(role: list[str]) -> None:
-    """One process of the empty-work lockstep: the stack's topics, types and QoS, no maths."""
+def empty_process(roles: list[list[str]], steps: int) -> None:
+    """One process of the empty-work lockstep: a node per role on one executor, the stack's topics, types and
+    QoS, no maths."""
     import rclpy
-    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
     from rclpy.executors import ExternalShutdownException
-    from rclpy.node import Node
 
-    from fpr_control.ros_interface import (CONTROL_QOS, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, drone_topic,
-                                           make_executor)
+    from fpr_control.ros_interface import make_executor
 
     rclpy.init()
-    node = Node(f"empty_{'_'.join(role)}")
     executor = make_executor()
-    executor.add_node(node)
+    for role in roles:
+        executor.add_node(empty_node(role, steps))
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
+    except (KeyboardInterrupt, ExternalShutdownException):  # the benchmark's SIGTERM
+        pass
+
+
+def empty_node(role: list[str], steps: int):
+    """The node of one role: simulator (stops after `steps`), passive, or attitude N."""
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
+    from rclpy.node import Node
+
+    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, drone_topic
+
+    node = Node(f"empty_{'_'.join(role)}")
     if role[0] == "simulator":
-        steps = int(role[1])
         state_publisher = node.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
         truth_publisher = node.create_publisher(RobotState, TRUTH_TOPIC, TELEMETRY_QOS)
         state, answers, sent = RobotState(), set(), [time.monotonic()]
@@ -188,11 +210,7 @@ def empty_role(role: list[str]) -> None:
             publisher.publish(command)
 
         node.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), on_setpoint, CONTROL_QOS)
-    try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
-    except (KeyboardInterrupt, ExternalShutdownException):  # the benchmark's SIGTERM
-        pass
+    return node
 
 
 def workspace_python(workspace: Path, arguments: list[str]) -> list[str]:
@@ -273,18 +291,19 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3, help="rounds over the configurations (default 3)")
     parser.add_argument("--baseline", type=Path, default=None, metavar="DIR",
                         help="an fpr workspace built at an earlier commit, run as the baseline in the same rounds")
-    parser.add_argument("--configurations", nargs="+", default=["separate", "composed", "single", "ceiling"],
-                        choices=["separate", "composed", "single", "ceiling"], help="what to run besides the baseline")
+    parser.add_argument("--configurations", nargs="+", default=[*CEILING_PROCESSES, *CEILINGS],
+                        choices=[*CEILING_PROCESSES, *CEILINGS], help="what to run besides the baseline")
     parser.add_argument("--hops", action="store_true", help="also print the latency of each hop (separate layout)")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # internal: one run, JSON on stdout
-    parser.add_argument("--role", nargs="+", help=argparse.SUPPRESS)  # internal: a process of the ceiling
+    parser.add_argument("--role", nargs="+", action="append", help=argparse.SUPPRESS)  # internal: a ceiling's node
     args = parser.parse_args()
     # A DDS domain of its own (inherited by every process it starts): other stacks on the machine stay apart.
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 200))
     if args.role:
-        return empty_role(args.role)
+        return empty_process(args.role, args.steps)
     if args.one:
-        result = run_ceiling(args.steps) if args.one == "ceiling" else run_stack(args.one, args.steps)
+        result = run_ceiling(CEILINGS[args.one], args.steps) if args.one in CEILINGS else \
+            run_stack(args.one, args.steps)
         print(json.dumps(result))
         return None
     configurations = (["baseline"] if args.baseline else []) + args.configurations
@@ -294,21 +313,23 @@ def main() -> None:
             result = one(name, args.steps, args.baseline)
             if result is not None:
                 results[name].append(result)
-                print(f"  round {round_index + 1} {name:<9} RTF {result['rtf']:.2f}  CPU "
+                print(f"  round {round_index + 1} {name:<17} RTF {result['rtf']:.2f}  CPU "
                       f"{result['cpu_ms_per_step']:.2f} ms/step", flush=True)
     print(f"\nmedians over {args.runs} rounds of {args.steps} steps (RTF; CPU ms per step of every process):")
-    base = results.get("baseline") or []
-    for name, values in results.items():
-        if not values:
-            print(f"  {name:<9} no successful run")
+    medians = {name: (statistics.median(v["rtf"] for v in values),
+                      statistics.median(v["cpu_ms_per_step"] for v in values))
+               for name, values in results.items() if values}
+    for name in results:
+        if name not in medians:
+            print(f"  {name:<17} no successful run")
             continue
-        rtf = statistics.median(v["rtf"] for v in values)
-        cpu = statistics.median(v["cpu_ms_per_step"] for v in values)
+        rtf, cpu = medians[name]
         versus = ""
-        if base and name != "baseline":
-            versus = (f"   x{rtf / statistics.median(v['rtf'] for v in base):.2f} RTF, "
-                      f"x{cpu / statistics.median(v['cpu_ms_per_step'] for v in base):.2f} CPU vs baseline")
-        print(f"  {name:<9} RTF {rtf:5.2f}   CPU {cpu:5.2f} ms/step{versus}")
+        if "baseline" in medians and name != "baseline":
+            versus = f"   x{rtf / medians['baseline'][0]:.2f} RTF, x{cpu / medians['baseline'][1]:.2f} CPU vs baseline"
+        if f"ceiling-{name}" in medians:
+            versus += f"; {rtf / medians[f'ceiling-{name}'][0]:.2f} of its ceiling's RTF"
+        print(f"  {name:<17} RTF {rtf:5.2f}   CPU {cpu:5.2f} ms/step{versus}")
     if args.hops:
         hops(args.steps)
 

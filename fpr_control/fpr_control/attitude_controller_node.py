@@ -21,12 +21,15 @@ from .attitude_controller import AttitudeController
 from .lockstep import StepSequence, Verdict
 from .parameters import ParameterError
 from .ros_interface import (CONTROL_QOS, Diagnostics, accept_live_tuning, declare, declare_robot_parameters,
-                            drone_topic, finite_vector, finite_xyz, refuse_unknown_parameters, run_node,
+                            drone_topic, finite_rows, refuse_unknown_parameters, run_node,
                             values_text)
 
 
 # The tunable gains this node uses, shown on /diagnostics.
 GAINS = ("smc_lambda", "smc_ks", "smc_eps", "attitude_observer_gain", "attitude_observer_limit")
+
+SETPOINT_FIELDS = ("thrust_world", "eta", "eta_dot", "eta_ddot", "measured_eta", "measured_eta_dot")
+
 
 class AttitudeControllerNode(Node):
     def __init__(self, **node_options) -> None:
@@ -51,16 +54,21 @@ class AttitudeControllerNode(Node):
                                            ("disturbance_clamped", bool(self.controller.disturbance_clamped[0])),
                                            ("gains", values_text(self.params, GAINS))))
         self.command = DroneCommand(drone_index=self.index)
+        # A setpoint's fields as rows (SETPOINT_FIELDS), filled in place: one finite check per message, and
+        # rows 0-3 are the (4, 1, 3) stack of t^d, eta^d, eta_dot^d, eta_ddot^d update_stacked takes.
+        self._inputs = np.empty((len(SETPOINT_FIELDS), 3))
+        self._setpoint_stack = self._inputs[:4].reshape(4, 1, 3)
 
     def on_setpoint(self, message: AttitudeSetpoint) -> None:
+        inputs = self._inputs
         try:
             if message.drone_index != self.index:
                 raise ValueError(f"drone_index {message.drone_index}, expected {self.index}")
             thrust = message.thrust_world
-            thrust_world = finite_xyz(thrust.x, thrust.y, thrust.z, "thrust_world")
-            eta, eta_dot, eta_ddot, measured_eta, measured_eta_dot = (
-                finite_vector(getattr(message, field), 3, field)
-                for field in ("eta", "eta_dot", "eta_ddot", "measured_eta", "measured_eta_dot"))
+            inputs[0] = thrust.x, thrust.y, thrust.z
+            inputs[1], inputs[2], inputs[3] = message.eta, message.eta_dot, message.eta_ddot
+            inputs[4], inputs[5] = message.measured_eta, message.measured_eta_dot
+            finite_rows(inputs, SETPOINT_FIELDS)
         except ValueError as error:
             self.diagnostics.reject("setpoint", error)
             return
@@ -76,17 +84,17 @@ class AttitudeControllerNode(Node):
             self.controller.reset()
             self.get_logger().warning(f"the state source restarted or was reset (now step {message.step}); "
                                       "controller reset")
-        thrust, torque = self.controller.update(measured_eta, measured_eta_dot, thrust_world, eta, eta_dot, eta_ddot)
+        thrust, torque = self.controller.update_stacked(inputs[4:5], inputs[5:6], self._setpoint_stack)
         self.diagnostics.problem("disturbance", (
             f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
             f"{self.params.attitude_observer_limit:g} rad/s^2") if self.controller.disturbance_clamped[0] else None)
         command = self.command
         command.header.stamp = message.header.stamp
         command.step = message.step
-        command.thrust = float(thrust)
-        command.torque.x, command.torque.y, command.torque.z = torque.tolist()
-        command.eta_desired = eta
-        command.eta_dot_desired = eta_dot
+        command.thrust = float(thrust[0])
+        command.torque.x, command.torque.y, command.torque.z = torque[0].tolist()
+        command.eta_desired[:] = inputs[1]  # copies: the buffer is the next setpoint's
+        command.eta_dot_desired[:] = inputs[2]
         command.saturated = message.saturated
         self.answered = message.step
         self.publisher.publish(command)

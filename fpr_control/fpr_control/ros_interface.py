@@ -212,6 +212,14 @@ def finite_vector(values, length: int, what: str) -> np.ndarray:
     return array
 
 
+def finite_rows(block: np.ndarray, names) -> None:
+    """ValueError naming the first row of `block` (one message field each) that finite_vector refuses:
+    a single min/max check over the whole block when every field passes."""
+    if not (-INPUT_LIMIT <= block.min() and block.max() <= INPUT_LIMIT):
+        for row, name in zip(block, names):
+            finite_vector(row, len(row), name)
+
+
 def finite_xyz(x: float, y: float, z: float, what: str) -> np.ndarray:
     """A Vector3's components as a float array, or ValueError (finite_vector's check, without a numpy round trip)."""
     if not (-INPUT_LIMIT <= x <= INPUT_LIMIT and -INPUT_LIMIT <= y <= INPUT_LIMIT and -INPUT_LIMIT <= z <= INPUT_LIMIT):
@@ -279,6 +287,7 @@ def make_executor():
 
 
 SHUTDOWN_GRACE_S = 5.0  # below fpr-launch's default SIGINT grace (10 s)
+RUN_CHECK_PERIOD_S = 0.05  # how often the spin loop looks at rclpy.ok() and the nodes' refusals
 
 
 def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None,
@@ -332,11 +341,18 @@ def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (Para
     for thread in threads:
         thread.start()
     code = 0
+    next_check = 0.0
     try:
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set():
             executor.spin_once(timeout_sec=0.2)
+            now = time.monotonic()
+            if now < next_check:  # the checks below cost a few us: not after each of 7+ callbacks per step
+                continue
+            next_check = now + RUN_CHECK_PERIOD_S
+            if not rclpy.ok():
+                break
             refusal = next((node.refusal for node in nodes if getattr(node, "refusal", None)), None)
-            if refusal:  # found while starting, before the node published anything
+            if refusal:  # found while starting, before the node published anything (it waits for the start)
                 print(f"{program}: refusing to start: {refusal}", file=sys.stderr)
                 code = 2
                 break
