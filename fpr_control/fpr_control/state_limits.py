@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from .compiled import kernel
 from .reduced_model import PASSIVE_COORDINATE_NAMES
 
 MAX_POSITION_M = 1000.0
@@ -30,10 +31,38 @@ _LIMITS = (("q", np.arange(0, 3), MAX_POSITION_M, False, "m"),
            ("q_dot", np.arange(3, 18), MAX_ANGULAR_RATE_RAD_S, False, "rad/s"))
 
 
+def _coordinate_bounds() -> tuple[np.ndarray, np.ndarray]:
+    """_LIMITS per coordinate: (2, 18) inclusive and (2, 18) strict bounds on the magnitudes, rows q and q_dot
+    (inf where a coordinate has none), for `within_limits`."""
+    inclusive, strict = np.full((2, 18), np.inf), np.full((2, 18), np.inf)
+    for vector, indices, bound, excluded, _ in _LIMITS:
+        target = (strict if excluded else inclusive)[0 if vector == "q" else 1]
+        target[indices] = np.minimum(target[indices], bound)
+    return inclusive, strict
+
+
+_INCLUSIVE_BOUNDS, _STRICT_BOUNDS = _coordinate_bounds()
+
+
+@kernel
+def within_limits(q, q_dot, inclusive, strict) -> bool:
+    """Whether every |q_i| <= inclusive[0, i] and < strict[0, i], and |q_dot_i| the same against row 1 (NaN fails):
+    the simulator's per-step check, one pass without allocations."""
+    for i in range(q.shape[0]):
+        position, rate = abs(q[i]), abs(q_dot[i])
+        if not (position <= inclusive[0, i] and position < strict[0, i]
+                and rate <= inclusive[1, i] and rate < strict[1, i]):
+            return False
+    return True
+
+
 def state_violation(q: np.ndarray, q_dot: np.ndarray) -> str | None:
     """None if (q, q_dot), 18 values each, is plausible, else which value breaks which limit (NaN breaks all)."""
     vectors = {"q": np.asarray(q, dtype=float), "q_dot": np.asarray(q_dot, dtype=float)}
-    for vector, indices, bound, excluded, unit in _LIMITS:
+    if vectors["q"].shape == vectors["q_dot"].shape == (18,) and within_limits(
+            vectors["q"], vectors["q_dot"], _INCLUSIVE_BOUNDS, _STRICT_BOUNDS):
+        return None
+    for vector, indices, bound, excluded, unit in _LIMITS:  # which limit, worked out only for a refused state
         magnitude = np.abs(vectors[vector][indices])
         over = np.flatnonzero(~(magnitude < bound) if excluded else ~(magnitude <= bound))
         if over.size:

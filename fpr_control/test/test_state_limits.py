@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from fpr_control.state_limits import state_violation
+from fpr_control.state_limits import _LIMITS, state_violation
 
 
 def hover():
@@ -34,3 +34,28 @@ def test_implausible_values_are_named(vector, index, value, words):
     q, q_dot = hover()
     {"q": q, "q_dot": q_dot}[vector][index] = value
     assert words in state_violation(q, q_dot)
+
+
+def limit_by_limit(q, q_dot) -> bool:
+    """The oracle: every entry of _LIMITS checked on its own, as the module docstring states them."""
+    vectors = {"q": q, "q_dot": q_dot}
+    return all(np.all(np.abs(vectors[v][i]) < bound) if excluded else np.all(np.abs(vectors[v][i]) <= bound)
+               for v, i, bound, excluded, _ in _LIMITS)
+
+
+def test_the_one_pass_check_agrees_with_each_limit_on_states_at_and_around_the_bounds():
+    rng = np.random.default_rng(3)
+    bounds = np.array([1000.0] * 3 + [math.pi] * 15), np.array([50.0] * 3 + [100.0] * 15)
+    bounds[0][[4, 10, 13, 16]] = math.pi / 2
+    bounds[0][6:9] = math.pi / 2 + 1e-9
+    refused = 0
+    for _ in range(3000):
+        # Each coordinate near its bound: below, at, just above, or far beyond it (and now and then NaN).
+        q, q_dot = (bound * rng.choice([0.5, 0.999999, 1.0, 1.000001, 3.0], 18, p=[0.9, 0.03, 0.03, 0.03, 0.01])
+                    * rng.choice([-1.0, 1.0], 18) for bound in bounds)
+        if rng.random() < 0.01:
+            q[rng.integers(18)] = float("nan")
+        expected = limit_by_limit(q, q_dot)
+        assert (state_violation(q, q_dot) is None) == expected, (q, q_dot)
+        refused += not expected
+    assert 300 < refused < 2900  # both outcomes well represented

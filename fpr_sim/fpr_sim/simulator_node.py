@@ -45,9 +45,9 @@ from fpr_control.lockstep import RESET_STEP_GAP, StepAnswers
 from fpr_control.parameters import ParameterError, load_plant_overrides, plant_parameters
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, STATE_TOPIC,
-                                       STATUS_TOPIC,
-                                       TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare, declare_robot_parameters, run_node, drone_topic,
-                                       finite_vector, refuse_unknown_parameters)
+                                       STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
+                                       declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
+                                       refuse_unknown_parameters, run_node)
 from fpr_control.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
                                         SceneTransforms)
 from fpr_control.state_limits import state_violation
@@ -83,6 +83,7 @@ class SimulatorNode(Node):
         self.initial = initial_coordinates(self.params, mission)
         self.state = self.plant.to_internal(*self.initial)
         self._next_state = self.state.copy()
+        self._paper = None  # plant.to_paper(self.state) when advance() worked it out for its limit check
         self.dt_ns = int(round(1e9 / self.params.control_rate_hz))
         self.step = 0
         self.steps_taken = 0
@@ -132,6 +133,9 @@ class SimulatorNode(Node):
         self._truth.header.frame_id = "world"
         self._clock_message = Clock()
         self._drone_messages = [DroneState(drone_index=i) for i in (1, 2, 3)]
+        self._pose_messages = [PoseStamped() for _ in self.pose_publishers]
+        for pose in self._pose_messages:
+            pose.header.frame_id = "world"
         if self.lockstep:
             self.create_timer(0.05, self.watchdog)
         else:
@@ -218,7 +222,7 @@ class SimulatorNode(Node):
     def publish_state(self) -> None:
         """The measured state of this step (every step), and the telemetry when this step is one of its steps
         (or the first of a sequence, or the last of a max_steps run)."""
-        q, q_dot = self.plant.to_paper(self.state)
+        q, q_dot = self._paper if self._paper is not None else self.plant.to_paper(self.state)
         measured_q, measured_rate = self.noise.apply(q, q_dot)  # one draw per step, telemetry or not
         measured = self._measured
         header_stamp = set_stamp(measured.header.stamp, self.step, self.dt_ns)
@@ -282,7 +286,8 @@ class SimulatorNode(Node):
     def advance(self) -> bool:
         try:
             moved = self.integrate()
-            violation = moved and state_violation(*self.plant.to_paper(self._next_state))
+            paper = self.plant.to_paper(self._next_state) if moved else None
+            violation = moved and state_violation(*paper)
             if violation:
                 raise PlantError(f"the next state would leave the limits ({violation})")
         except (PlantError, ValueError) as error:
@@ -292,6 +297,7 @@ class SimulatorNode(Node):
         self.diagnostics.problem("lockstep", None)
         if moved:
             self.state, self._next_state = self._next_state, self.state
+            self._paper = paper
             self.step += 1
             self.steps_taken += 1
             self.diagnostics.loop_tick()
@@ -302,9 +308,9 @@ class SimulatorNode(Node):
         try:
             if message.drone_index != index:
                 raise ValueError(f"drone_index {message.drone_index} on the topic of drone {index}")
-            thrust = float(message.thrust)
-            torque = finite_vector((message.torque.x, message.torque.y, message.torque.z), 3, "torque")
-            if not (np.isfinite(thrust) and 0.0 <= thrust <= 2.0 * self.params.max_thrust):
+            thrust = message.thrust
+            torque = finite_xyz(message.torque.x, message.torque.y, message.torque.z, "torque")
+            if not 0.0 <= thrust <= 2.0 * self.params.max_thrust:  # NaN fails it too
                 raise ValueError(f"thrust {thrust} outside [0, {2.0 * self.params.max_thrust}] N")
         except ValueError as error:
             self.diagnostics.reject(f"command of drone {index}", error)
@@ -379,6 +385,7 @@ class SimulatorNode(Node):
             self.diagnostics.reject("reset", error)
             return response
         self.state[:] = state
+        self._paper = None
         self.actual_path.clear()
         self.sequence_start = True
         self.step += RESET_STEP_GAP  # a new sequence: no answer computed before the reset can match it
@@ -393,9 +400,9 @@ class SimulatorNode(Node):
     def publish_poses(self, truth, header_stamp: Time) -> None:
         positions = [truth.platform_position, *truth.drone_positions]
         quaternions = [truth.platform_quaternion(), *truth.drone_quaternions()]
-        for publisher, position, quaternion in zip(self.pose_publishers, positions, quaternions):
-            pose = PoseStamped()
-            pose.header.stamp, pose.header.frame_id = header_stamp, "world"
+        for publisher, pose, position, quaternion in zip(self.pose_publishers, self._pose_messages, positions,
+                                                         quaternions):
+            pose.header.stamp = header_stamp
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position.tolist()
             (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
              pose.pose.orientation.w) = quaternion.tolist()
