@@ -124,7 +124,12 @@ class AttitudeController:
     @property
     def disturbance_clamped(self) -> np.ndarray:
         """Per drone: some component of d_a at its bound (`control.attitude_observer_limit`)."""
-        return np.any(np.abs(self.observer[:, 1]) >= self.params.attitude_observer_limit, axis=1)
+        return np.array([self.drone_disturbance_clamped(drone) for drone in range(len(self.observer))])
+
+    def drone_disturbance_clamped(self, drone: int = 0) -> bool:
+        """`disturbance_clamped[drone]`, without arrays (the node asks it every step)."""
+        limit = self.params.attitude_observer_limit
+        return any(abs(value) >= limit for value in self.observer[drone, 1].tolist())
 
     def retune(self, params: RobotParameters) -> list[str]:
         """Take new gains (`TUNABLE_KEYS`) from the next step on; returns the keys that changed.

@@ -87,7 +87,7 @@ class AttitudeControllerNode(Node):
         thrust, torque = self.controller.update_stacked(inputs[4:5], inputs[5:6], self._setpoint_stack)
         self.diagnostics.problem("disturbance", (
             f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
-            f"{self.params.attitude_observer_limit:g} rad/s^2") if self.controller.disturbance_clamped[0] else None)
+            f"{self.params.attitude_observer_limit:g} rad/s^2") if self.controller.drone_disturbance_clamped() else None)
         command = self.command
         command.header.stamp = message.header.stamp
         command.step = message.step

@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .parameters import PARAMETER_SCHEMA, TUNABLE_KEYS, ParameterError, RobotParameters, refuse_unknown_keys
+from .state_limits import within_magnitude
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
@@ -198,14 +199,14 @@ INPUT_LIMIT = 1e6  # larger magnitudes in a state, setpoint or command are refus
 def finite_vector(values, length: int, what: str) -> np.ndarray:
     """The message field as a float array, or ValueError saying why it was refused.
 
-    One pass on the hot path (it runs for every field of every control message): NaN fails both
-    comparisons, so finite and within INPUT_LIMIT is a single min/max check; the reason is worked
-    out only for a refused field.
+    One compiled pass on the hot path (it runs for every control message): NaN fails the
+    comparison, so finite and within INPUT_LIMIT is one check; the reason is worked out only for a
+    refused field.
     """
     array = np.asarray(values, dtype=float)
     if array.shape != (length,):
         raise ValueError(f"{what} has {array.size} values, expected {length}")
-    if not (-INPUT_LIMIT <= array.min() and array.max() <= INPUT_LIMIT):
+    if not within_magnitude(array, INPUT_LIMIT):
         if not np.all(np.isfinite(array)):
             raise ValueError(f"{what} holds NaN or infinite values")
         raise ValueError(f"{what} holds values beyond {INPUT_LIMIT:g}")
@@ -215,7 +216,7 @@ def finite_vector(values, length: int, what: str) -> np.ndarray:
 def finite_rows(block: np.ndarray, names) -> None:
     """ValueError naming the first row of `block` (one message field each) that finite_vector refuses:
     a single min/max check over the whole block when every field passes."""
-    if not (-INPUT_LIMIT <= block.min() and block.max() <= INPUT_LIMIT):
+    if not within_magnitude(block, INPUT_LIMIT):
         for row, name in zip(block, names):
             finite_vector(row, len(row), name)
 

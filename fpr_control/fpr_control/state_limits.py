@@ -56,6 +56,15 @@ def within_limits(q, q_dot, inclusive, strict) -> bool:
     return True
 
 
+@kernel
+def within_magnitude(values, limit: float) -> bool:
+    """Whether every |value| <= limit (NaN fails): the one-pass check of a message's numbers (ros_interface)."""
+    for value in values.flat:
+        if not abs(value) <= limit:
+            return False
+    return True
+
+
 def state_violation(q: np.ndarray, q_dot: np.ndarray) -> str | None:
     """None if (q, q_dot), 18 values each, is plausible, else which value breaks which limit (NaN breaks all)."""
     vectors = {"q": np.asarray(q, dtype=float), "q_dot": np.asarray(q_dot, dtype=float)}

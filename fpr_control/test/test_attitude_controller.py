@@ -42,3 +42,15 @@ def test_attitude_torque_produces_the_sliding_mode_acceleration(params, rng):
     np.testing.assert_allclose(angle_accelerations(eta, eta_dot, torque, params.drone_inertia_matrix), expected,
                                atol=1e-10)
     np.testing.assert_allclose(thrust, 20.0 * np.cos(eta[:, 0]) * np.cos(eta[:, 1]))
+
+
+def test_the_clamp_flag_of_one_drone_is_a_component_at_the_observer_limit(params):
+    controller = AttitudeController(params, drones=3)
+    limit = params.attitude_observer_limit
+    controller.observer[0, 1] = [0.5 * limit, -0.999 * limit, 0.0]
+    controller.observer[1, 1] = [0.0, -limit, 0.0]
+    controller.observer[2, 1] = [0.0, 0.0, 1.5 * limit]
+    expected = np.any(np.abs(controller.observer[:, 1]) >= limit, axis=1)  # the oracle
+    assert expected.tolist() == [False, True, True]
+    assert [controller.drone_disturbance_clamped(i) for i in range(3)] == expected.tolist()
+    assert controller.disturbance_clamped.tolist() == expected.tolist()

@@ -59,3 +59,16 @@ def test_the_one_pass_check_agrees_with_each_limit_on_states_at_and_around_the_b
         assert (state_violation(q, q_dot) is None) == expected, (q, q_dot)
         refused += not expected
     assert 300 < refused < 2900  # both outcomes well represented
+
+
+@pytest.mark.parametrize("shape", [(18,), (6, 3)])
+def test_within_magnitude_accepts_the_limit_and_refuses_beyond_it_nan_and_inf(shape, rng):
+    from fpr_control.state_limits import within_magnitude
+
+    values = rng.uniform(-1.0, 1.0, shape)
+    assert within_magnitude(values, 1.0)
+    for bad, expected in ((1.0, True), (-1.0, True), (1.0 + 1e-12, False), (float("nan"), False),
+                          (float("-inf"), False)):
+        trial = values.copy()
+        trial.flat[rng.integers(trial.size)] = bad
+        assert within_magnitude(trial, 1.0) is expected == bool(np.all(np.abs(trial) <= 1.0)), bad

@@ -133,6 +133,7 @@ class SimulatorNode(Node):
         self._truth.header.frame_id = "world"
         self._clock_message = Clock()
         self._drone_messages = [DroneState(drone_index=i) for i in (1, 2, 3)]
+        self._markers: MarkerArray | None = None  # scene_markers builds it once
         self._pose_messages = [PoseStamped() for _ in self.pose_publishers]
         for pose in self._pose_messages:
             pose.header.frame_id = "world"
@@ -409,30 +410,44 @@ class SimulatorNode(Node):
             publisher.publish(pose)
 
     def publish_markers(self, truth, header_stamp: Time) -> None:
+        self.marker_publisher.publish(self.scene_markers(truth, header_stamp))
+
+    def scene_markers(self, truth, header_stamp: Time) -> MarkerArray:
+        """The platform's outline, the legs and the drones of `truth` as RViz markers: one message, built at the first
+        call, whose points and poses each call moves (building a Marker costs tens of us)."""
+        if self._markers is None:
+            platform = Marker(ns="platform", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+            platform.points = [Point() for _ in range(len(self.attachments) + 1)]  # a closed outline
+            platform.scale.x = 0.02
+            platform.color.r, platform.color.a = 0.9, 1.0
+            legs = Marker(ns="legs", id=1, type=Marker.LINE_LIST, action=Marker.ADD)
+            legs.points = [Point() for _ in range(2 * len(self.attachments))]  # joint, leg tip of each leg
+            legs.scale.x = 0.015
+            legs.color.g = legs.color.b = 0.7
+            legs.color.a = 1.0
+            markers = [platform, legs]
+            for index in range(3):
+                drone = Marker(ns="drones", id=2 + index, type=Marker.CUBE, action=Marker.ADD)
+                drone.scale.x = drone.scale.y = 0.35
+                drone.scale.z = 0.05
+                drone.color.b, drone.color.a = 0.9, 0.8
+                markers.append(drone)
+            for marker in markers:
+                marker.header.frame_id = "world"
+            self._markers = MarkerArray(markers=markers)
+        platform, legs, *drones = self._markers.markers
         joints = truth.platform_position + self.attachments @ truth.platform_rotation.T
-        platform = Marker(ns="platform", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
-        platform.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in (*joints, joints[0])]
-        platform.scale.x = 0.02
-        platform.color.r, platform.color.a = 0.9, 1.0
-        legs = Marker(ns="legs", id=1, type=Marker.LINE_LIST, action=Marker.ADD)
-        legs.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-                       for pair in zip(joints, truth.joint_positions) for p in pair]
-        legs.scale.x = 0.015
-        legs.color.g = legs.color.b = 0.7
-        legs.color.a = 1.0
-        markers = [platform, legs]
-        for index, (position, quaternion) in enumerate(zip(truth.drone_positions, truth.drone_quaternions())):
-            drone = Marker(ns="drones", id=2 + index, type=Marker.CUBE, action=Marker.ADD)
+        for point, position in zip(platform.points, (*joints, joints[0])):
+            point.x, point.y, point.z = position.tolist()
+        for point, position in zip(legs.points, (p for pair in zip(joints, truth.joint_positions) for p in pair)):
+            point.x, point.y, point.z = position.tolist()
+        for drone, position, quaternion in zip(drones, truth.drone_positions, truth.drone_quaternions()):
             drone.pose.position.x, drone.pose.position.y, drone.pose.position.z = position.tolist()
             (drone.pose.orientation.x, drone.pose.orientation.y, drone.pose.orientation.z,
              drone.pose.orientation.w) = quaternion.tolist()
-            drone.scale.x = drone.scale.y = 0.35
-            drone.scale.z = 0.05
-            drone.color.b, drone.color.a = 0.9, 0.8
-            markers.append(drone)
-        for marker in markers:
-            marker.header.stamp, marker.header.frame_id = header_stamp, "world"
-        self.marker_publisher.publish(MarkerArray(markers=markers))
+        for marker in self._markers.markers:
+            marker.header.stamp = header_stamp
+        return self._markers
 
 
 def main(args=None) -> int:
