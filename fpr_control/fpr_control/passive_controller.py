@@ -376,8 +376,10 @@ class PassiveController:
         """Note a step a compiled loop ran with `passive_step` on `kernel_record()` and `setpoints.arrays`."""
         out = self.setpoints
         out.singularity_margin = singularity_margin
-        out.disturbance[:] = self._observer[1]
-        out.disturbance_clamped = bool(np.any(np.abs(out.disturbance) >= self.params.observer_limit))
+        estimate = self._observer[1]
+        out.disturbance[:] = estimate
+        limit = self.params.observer_limit
+        out.disturbance_clamped = any(abs(value) >= limit for value in estimate.tolist())  # no arrays: every step
         self._started = True
 
     @property
