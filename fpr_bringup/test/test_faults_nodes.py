@@ -236,6 +236,59 @@ def test_simulator_never_integrates_a_nan_command(ros_node):
     assert "Traceback" not in output
 
 
+def test_a_lost_and_a_late_command_are_recovered_quietly_by_the_re_send(ros_node):
+    """A peer that drops one answer, then delays another below command_timeout_s: the simulator re-sends the state
+    after resend_after_s, the loop goes on, and nothing is reported as an error (the start-up handshake's path)."""
+    from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
+
+    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
+
+    lost_step, late_step, late_s = 20, 40, 0.4  # command_timeout_s 1 s, resend_after_s 0.1 s (the defaults)
+    process = start("simulator", "-p", "lockstep:=true")
+    try:
+        publishers = [ros_node.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS)
+                      for i in (1, 2, 3)]
+        for index in (1, 2, 3):  # the simulator starts once the critical path is connected
+            ros_node.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), lambda m: None,
+                                         CONTROL_QOS)
+        seen, late, answered_at = [], [], {}
+        status = diagnostics_of(ros_node, "fpr simulator")
+
+        def answer(step: int, drones=(1, 2, 3)) -> None:
+            for index in drones:  # no thrust, no torque: the robot falls for the few tens of ms of this test
+                publishers[index - 1].publish(DroneCommand(drone_index=index, step=step))
+
+        def on_state(message: RobotState) -> None:
+            seen.append(message.step)
+            first = seen.count(message.step) == 1
+            if message.step == lost_step and first:
+                answer(message.step, (1, 3))  # drone 2's command is lost
+            elif message.step == late_step and first:
+                answer(message.step, (1, 2))
+                late.append((time.monotonic() + late_s, message.step))  # drone 3 answers late, once
+            elif message.step != late_step:
+                answer(message.step)
+            answered_at.setdefault(message.step, time.monotonic())
+
+        def answer_late() -> None:
+            if late and time.monotonic() >= late[0][0]:
+                answer(late.pop()[1], (3,))
+
+        ros_node.create_subscription(RobotState, STATE_TOPIC, on_state, CONTROL_QOS)
+        ros_node.create_timer(0.02, answer_late)
+        assert spin_until(ros_node, lambda: seen and max(seen) >= 60, 60), seen[-20:]
+        assert seen.count(lost_step) >= 2 and seen.count(late_step) >= 2  # re-sent, not skipped
+        assert 0.08 < answered_at[lost_step + 1] - answered_at[lost_step] < 0.9  # one quiet re-send, no timeout
+        assert late_s - 0.05 < answered_at[late_step + 1] - answered_at[late_step] < 0.9
+        assert spin_until(ros_node, lambda: "fpr simulator" in status and int(dict(
+            (v.key, v.value) for v in status["fpr simulator"].values)["states_re_sent"]) >= 2, 10), status
+        assert status["fpr simulator"].level != b"\x02"  # no error on the simulator's diagnostics
+        assert process.poll() is None
+    finally:
+        output = stop(process)
+    assert "Traceback" not in output and "[ERROR]" not in output, output[-3000:]
+
+
 def test_dead_controller_is_reported_and_a_restarted_one_resumes(tmp_path, ros_node):
     from fpr_msgs.msg import RobotState
 
