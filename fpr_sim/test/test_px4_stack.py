@@ -10,6 +10,7 @@ PX4 instances K..K + 2, away from a PX4 SITL that may run on this machine.
 import math
 import random
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -44,9 +45,16 @@ class Lines:
     def flush(self) -> None:
         pass
 
-    def wait_for(self, fragment: str, timeout: float) -> bool:
+    def wait_for(self, fragment: str, timeout: float, given_up=lambda: False) -> bool:
+        """Whether a line holding `fragment` came within `timeout`; False as soon as given_up() (a node died)."""
+        deadline = time.monotonic() + timeout
         with self.seen:
-            return self.seen.wait_for(lambda: any(fragment in line for line in self.lines), timeout)
+            while not any(fragment in line for line in self.lines):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or given_up():
+                    return False
+                self.seen.wait(min(remaining, 1.0))
+            return True
 
     def text(self) -> str:
         with self.seen:
@@ -138,7 +146,9 @@ def px4_stack(tmp_path):
 
 def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_names_a_dead_px4(px4_stack):
     stack, output, responders, listener, peers, first = px4_stack
-    assert output.wait_for(f"waiting for three PX4 SITL instances on TCP {4560 + first}", TIMEOUT_S), output.text()
+    assert output.wait_for(f"waiting for three PX4 SITL instances on TCP {4560 + first}", TIMEOUT_S,
+                           given_up=lambda: stack.failure is not None or bool(stack.check())), \
+        (stack.failure_message(), output.text()[-4000:])
     peers += [FakePx4Hil(4560 + first + i, hover_output=HOVER_OUTPUT) for i in range(3)]
     for peer in peers:
         peer.start()
