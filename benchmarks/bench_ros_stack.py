@@ -4,6 +4,8 @@ Every configuration runs in a fresh subprocess, and the configurations are inter
 `--runs` rounds, so a shared machine's load falls on all of them alike; medians are printed.
 
   separate / composed / single   this workspace's stack in each layout (fpr_bringup.stack LAYOUTS)
+  recorded                       the default layout with a recorder of every fpr topic (make demo's
+                                 stack; the recorder asks for the truth and the reference every step)
   baseline                       another fpr workspace's stack (--baseline DIR: a checkout of an
                                  earlier commit, built with `make build`), its default layout
   ceiling-<layout>               an empty-work lockstep of the same messages in the processes of
@@ -21,9 +23,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -91,7 +95,9 @@ def run_stack(layout: str, steps: int) -> dict:
 
     probe, executor, last = truth_probe("rtf_probe")
     options = {"max_steps": steps, "log_level": "warn"}
-    if layout != "default":
+    if layout == RECORDED:  # what make demo runs: the default layout and a recorder of every fpr topic
+        options["record"] = tempfile.mkdtemp(prefix="bench-ros-stack-")
+    elif layout != "default":
         options["layout"] = layout
     log = open(os.devnull, "w")
     try:
@@ -104,6 +110,8 @@ def run_stack(layout: str, steps: int) -> dict:
     finally:
         probe.destroy_node()
         rclpy.try_shutdown()
+        if "record" in options:
+            shutil.rmtree(options["record"], ignore_errors=True)
 
 
 # The processes of each layout's empty-work lockstep (roles as `--role` takes them), as the stack's layouts group them.
@@ -113,6 +121,7 @@ CEILING_PROCESSES = {
     "single": [[["simulator"], ["passive"], ["attitude", "1"], ["attitude", "2"], ["attitude", "3"]]],
 }
 CEILINGS = {f"ceiling-{layout}": layout for layout in CEILING_PROCESSES}
+RECORDED = "recorded"  # the default layout with the recorder make demo starts
 
 
 def run_ceiling(layout: str, steps: int) -> dict:
@@ -292,7 +301,7 @@ def main() -> None:
     parser.add_argument("--baseline", type=Path, default=None, metavar="DIR",
                         help="an fpr workspace built at an earlier commit, run as the baseline in the same rounds")
     parser.add_argument("--configurations", nargs="+", default=[*CEILING_PROCESSES, *CEILINGS],
-                        choices=[*CEILING_PROCESSES, *CEILINGS], help="what to run besides the baseline")
+                        choices=[*CEILING_PROCESSES, RECORDED, *CEILINGS], help="what to run besides the baseline")
     parser.add_argument("--hops", action="store_true", help="also print the latency of each hop (separate layout)")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # internal: one run, JSON on stdout
     parser.add_argument("--role", nargs="+", action="append", help=argparse.SUPPRESS)  # internal: a ceiling's node

@@ -1,9 +1,10 @@
 """Attitude-controller node for one drone: answers each setpoint of a step with u1 and tau for that step.
 
 Started three times with `drone_index` 1, 2, 3 (in namespaces /drone1.. /drone3), or three in one
-process (`fpr_control.composed_controllers`). Its one input is the passive controller's AttitudeSetpoint, which
-carries the drone's measured angles and rates of the same state, so the node wakes once per step and
-never pairs a setpoint with a state of another step; when setpoints stop coming it stops commanding.
+process (`fpr_control.composed_controllers`). Its one input is the passive controller's
+AttitudeSetpoint, which carries the drone's measured angles and rates of the same state, so the node
+wakes once per step and never pairs a setpoint with a state of another step; when setpoints stop
+coming it stops commanding.
 Setpoints are taken in sequence only (`fpr_control.lockstep.StepSequence`): a forged or far-ahead
 step is dropped and counted; a repeated step is answered with the same command again (a re-send
 after a loss); a confirmed new sequence (a restarted or reset simulator) clears the controller's
@@ -21,8 +22,7 @@ from .attitude_controller import AttitudeController
 from .lockstep import StepSequence, Verdict
 from .parameters import ParameterError
 from .ros_interface import (CONTROL_QOS, Diagnostics, accept_live_tuning, declare, declare_robot_parameters,
-                            drone_topic, finite_rows, refuse_unknown_parameters, run_node,
-                            values_text)
+                            drone_topic, finite_rows, refuse_unknown_parameters, run_node, values_text)
 
 
 # The tunable gains this node uses, shown on /diagnostics.

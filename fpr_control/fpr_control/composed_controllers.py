@@ -27,7 +27,8 @@ CONTROLLER_REFUSALS = (ParameterError, MissionError, FileNotFoundError)  # the p
 
 def attitude_controller_nodes() -> list[AttitudeControllerNode]:
     """The three attitude controllers, /droneN/attitude_controller with drone_index N."""
-    return [AttitudeControllerNode(namespace=f"/drone{index}", parameter_overrides=[Parameter("drone_index", value=index)])
+    return [AttitudeControllerNode(namespace=f"/drone{index}",
+                                   parameter_overrides=[Parameter("drone_index", value=index)])
             for index in (1, 2, 3)]
 
 

@@ -215,7 +215,7 @@ def finite_vector(values, length: int, what: str) -> np.ndarray:
 
 def finite_rows(block: np.ndarray, names) -> None:
     """ValueError naming the first row of `block` (one message field each) that finite_vector refuses:
-    a single min/max check over the whole block when every field passes."""
+    one compiled pass over the whole block when every field passes."""
     if not within_magnitude(block, INPUT_LIMIT):
         for row, name in zip(block, names):
             finite_vector(row, len(row), name)
