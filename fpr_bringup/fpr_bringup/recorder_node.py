@@ -47,6 +47,7 @@ reception times of the ground-truth states.
 """
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 import struct
@@ -365,9 +366,14 @@ class RecorderNode(Node):
         self.match_timeout = declare(self, "match_timeout_s", 10.0, f"seconds to wait, before subscribing to "
                                      f"{GATE_TOPIC}, for the other control topics to match a publisher (0: "
                                      "subscribe to everything at once)", 0.0, 3600.0)
+        niceness = declare(self, "niceness", 10, "CPU niceness the recorder adds to its own at start (0: the "
+                           "launcher's): on a small machine it yields the cores to the control loop and catches "
+                           "up from its queues (queue_depth)", 0, 19)
         refuse_unknown_parameters(self)
         if not output:
             raise RecorderError("parameter 'output' (the recording folder) is required")
+        if niceness:
+            os.nice(niceness)
         self.wanted = parse_topics(entries)
         types = MessageTypes()
         for type_name in self.wanted.values():

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from fpr_bringup.launch_stack import Stack, build_parser, options_from_args, take_off_px4
 from fpr_bringup.stack import StackOptions, describe, px4_processes, px4_sitl_setup
@@ -262,8 +263,13 @@ def test_the_vehicles_backend_has_no_simulator_and_never_starts_a_mission_by_its
     assert nodes["mavlink_bridge"].parameter_dict == {}   # the vehicles are the file's, not PX4 SITL's
     mission = tmp_path / "m.yaml"
     mission.write_text("mission: {}\n")
-    given = {n.label: n for n in StackOptions(backend="px4", mission=str(mission)).nodes("/tmp/p.yaml")}
+    given = {n.label: n for n in StackOptions(backend="px4", mission=str(mission),
+                                              layout="separate").nodes("/tmp/p.yaml")}
     assert given["passive_controller"].parameter_dict["mission_file"] == str(mission)
+    composed = StackOptions(backend="px4").nodes("/tmp/p.yaml")  # the default layout: the controllers in one process
+    assert [n.label for n in composed] == ["state_estimator", "controllers", "mavlink_bridge"]
+    sections = yaml.safe_load(Path(composed[1].params_files[-1]).read_text())
+    assert sections["/passive_controller"]["ros__parameters"]["mission_file"] == "none"
     with pytest.raises(ValueError, match="wall clock"):
         StackOptions(backend="px4", use_sim_time=True).nodes("/tmp/p.yaml")
     with pytest.raises(ValueError, match="layout 'single'"):
