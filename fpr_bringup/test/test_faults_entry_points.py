@@ -431,7 +431,7 @@ def test_the_mission_action_refuses_goals_that_cannot_be_flown_or_start_away_fro
     log = io.StringIO()
     nodes = [spec if spec.label != "passive_controller" else
              type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("mission_file", "none"),)})
-             for spec in StackOptions(log_level="warn").nodes()]
+             for spec in StackOptions(log_level="warn", layout="separate").nodes()]  # the passive controller's own
     states = []
     ros_node.create_subscription(RobotState, STATE_TOPIC, lambda m: states.append(m.step), CONTROL_QOS)
     with Stack(nodes, output=log, announce=log, monitor=False) as stack:

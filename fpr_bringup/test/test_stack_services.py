@@ -24,12 +24,14 @@ def start_stack(**options):
     from fpr_bringup.stack import StackOptions
 
     log = io.StringIO()
-    nodes = StackOptions(log_level="warn", **options.pop("stack", {})).nodes()
     overrides = options.pop("passive", None)
+    stack = {"layout": "separate", **options.pop("stack", {})} if overrides else options.pop("stack", {})
+    nodes = StackOptions(log_level="warn", **stack).nodes()  # separate: the passive controller's own process
     if overrides:
         nodes = [spec if spec.label != "passive_controller" else
                  type(spec)(**{**spec.__dict__, "parameters": spec.parameters + tuple(overrides.items())})
                  for spec in nodes]
+    assert not overrides or any(spec.label == "passive_controller" for spec in nodes)
     return Stack(nodes, output=log, announce=log, monitor=False), log
 
 
