@@ -15,6 +15,7 @@ from fpr_control.kinematics import leg_tip_positions, singularity_matrix, singul
 from fpr_control.parameters import RobotParameters
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.rotations import angle_rates, angular_velocity_matrix, bryant_angles, bryant_rotation, cross
+from fpr_control.state_limits import state_violation, within_magnitude
 from fpr_control.trajectory import Mission, blend
 from fpr_sim.closed_loop import ClosedLoop
 
@@ -46,6 +47,9 @@ for angles in (one, three, grid):
     singularity_matrix(angles, params)
     singularity_measure(angles, params)
 leg_tip_positions(np.zeros((2, 9)), params)
+state_violation(*plant.to_paper(state))  # the simulator's limit check, and the nodes' message checks
+for values in (np.zeros(3), np.zeros(18), np.zeros((6, 3))):
+    within_magnitude(values, 1e6)
 blend(np.linspace(0.0, 1.0, 3), 4)
 loop.mission.evaluate(np.linspace(0.0, 1.0, 3), order=2)
 try:

@@ -427,7 +427,11 @@ class Stack:
                     return "sim_time"
             if deadline is not None and time.monotonic() >= deadline:
                 return "timeout"
-            time.sleep(poll)
+            if self.monitor is not None:  # woken by the next status (every 10 steps): a stop on sim time is on time
+                self.monitor.updated.clear()
+                self.monitor.updated.wait(poll)
+            else:
+                time.sleep(poll)
 
     def stop(self, timeout: float | None = None) -> dict[str, int | None]:
         """SIGINT every running node, wait up to `timeout` (default shutdown_timeout), then SIGTERM, then SIGKILL.

@@ -28,20 +28,22 @@ def run_ros_stack(steps: int, seed: int, mission_file: str,
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions
-    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC
+    from fpr_control.ros_interface import TELEMETRY_QOS, TRUTH_TOPIC
 
     rclpy.init()
     node = Node("determinism_probe")
     final: dict[str, RobotState] = {}
+    seen = [-1]
 
     def on_truth(message: RobotState) -> None:
+        seen[0] = max(seen[0], message.step)
         if message.step == steps:
             final["state"] = message
 
-    node.create_subscription(RobotState, TRUTH_TOPIC, on_truth, CONTROL_QOS)
+    node.create_subscription(RobotState, TRUTH_TOPIC, on_truth, TELEMETRY_QOS)  # reliable: the last step is one message
     log = io.StringIO()
     try:
-        nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="warn",
+        nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="info",
                              plant_params=plant_params).nodes()
         with Stack(nodes, output=log, announce=log, monitor=False) as stack:
             deadline = time.monotonic() + 240.0
@@ -51,7 +53,7 @@ def run_ros_stack(steps: int, seed: int, mission_file: str,
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    assert "state" in final, f"step {steps} never came\n{log.getvalue()[-3000:]}"
+    assert "state" in final, f"step {steps} never came (last seen: {seen[0]})\n{log.getvalue()[-3000:]}"
     return np.array(final["state"].q), np.array(final["state"].q_dot), log.getvalue()
 
 

@@ -127,12 +127,16 @@ def px4_stack(tmp_path):
     options = StackOptions(backend="px4_sitl", px4_sitl_file=str(sitl), mission=str(config_path("mission_short.yaml")),
                            noise=False, drag=False, monitored=True)
     output = Lines()
-    stack = Stack(options.nodes(), output=output, announce=output)
+    # The simulator starts once the listener reads the ground truth: it publishes the held step 0 only then.
+    nodes = [spec if spec.label != "simulator" else
+             type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("min_truth_subscribers", 1),)})
+             for spec in options.nodes()]
+    stack = Stack(nodes, output=output, announce=output)
     peers: list[FakePx4Hil] = []
     listener = None
     try:
-        stack.start()
         listener = Listener()
+        stack.start()
         yield stack, output, responders, listener, peers, first
     finally:
         stack.stop()
