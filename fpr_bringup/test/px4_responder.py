@@ -32,7 +32,8 @@ What it does, modelled on PX4 (see fpr_bringup.mavlink's modules for the sources
 - While the --silent-file exists it sends nothing and drops what it receives (a dead link).
 
 Every event is one JSON line in the --record file (flushed per line, so a test can read it while
-the responder runs): start, heartbeat_in, setpoint, setpoint_ignored, command, mode, stream, exit.
+the responder runs): start, heartbeat_in, setpoint, setpoint_ignored, command, mode, stream, silent,
+resumed, exit.
 ``t`` is time.monotonic(), which on Linux is one clock for every process of the machine.
 The process ends by itself after --duration seconds, or on SIGTERM/SIGINT.
 """
@@ -369,11 +370,15 @@ def run(argv: list[str] | None = None) -> int:
         signal.signal(signal_number, lambda *_: stop.append(True))
     px4.record("start", system_id=args.system_id, connect=args.connect, signing=bool(args.signing_key))
     end = px4.started + args.duration
+    was_silent = False
     try:
         while not stop and time.monotonic() < end:
             readable, _, _ = select.select([connection.port], [], [], 0.002)
             now = time.monotonic()
             silent = px4.silent()
+            if silent != was_silent:  # the test waits for this record before it relies on the silence
+                px4.record("silent" if silent else "resumed")
+                was_silent = silent
             if readable:
                 while (message := connection.recv_msg()) is not None:
                     if not silent:
@@ -427,8 +432,15 @@ class ResponderProcess:
                 events.append(item)
         return events
 
-    def go_silent(self) -> None:
+    def go_silent(self, timeout: float = 5.0) -> None:
+        """Kill the link and return once the responder has gone quiet (its 'silent' record), not before."""
+        count = len(self.records("silent"))
         self.silent_path.touch()
+        deadline = time.monotonic() + timeout
+        while len(self.records("silent")) == count:
+            if time.monotonic() > deadline:
+                raise RuntimeError("px4_responder did not go silent")
+            time.sleep(0.005)
 
     def resume(self) -> None:
         self.silent_path.unlink(missing_ok=True)
