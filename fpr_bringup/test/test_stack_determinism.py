@@ -45,6 +45,11 @@ def run_ros_stack(steps: int, seed: int, mission_file: str,
     try:
         nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="info",
                              plant_params=plant_params).nodes()
+        # The simulator starts once this probe reads the truth: at real time the 1200 steps can be over before a
+        # late-matching probe sees any of them.
+        nodes = [spec if spec.label != "simulator" else
+                 type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("min_truth_subscribers", 1),)})
+                 for spec in nodes]
         with Stack(nodes, output=log, announce=log, monitor=False) as stack:
             deadline = time.monotonic() + 240.0
             while "state" not in final and time.monotonic() < deadline:

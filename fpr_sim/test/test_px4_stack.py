@@ -66,20 +66,22 @@ class Listener:
 
     def __init__(self) -> None:
         import rclpy
-        from fpr_control.ros_interface import CONTROL_QOS
         from fpr_msgs.msg import DroneCommand, RobotState
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("px4_stack_test", context=self.context)
+        # Best effort, as the critical path is published, but deep: this Python executor may lag the 1 kHz stack.
+        deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.truth: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # step -> (q, q_dot)
         self.thrusts: dict[int, list[float]] = {1: [], 2: [], 3: []}
         self.node.create_subscription(RobotState, "/fpr/state_truth",
                                       lambda m: self.truth.setdefault(int(m.step), (np.array(m.q), np.array(m.q_dot))),
-                                      CONTROL_QOS)
+                                      deep)
         for index in (1, 2, 3):
             self.node.create_subscription(DroneCommand, f"/drone{index}/command",
-                                          lambda m, i=index: self.thrusts[i].append(float(m.thrust)), CONTROL_QOS)
+                                          lambda m, i=index: self.thrusts[i].append(float(m.thrust)), deep)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
