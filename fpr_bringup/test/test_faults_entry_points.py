@@ -341,7 +341,8 @@ def test_a_second_simulator_is_refused_and_a_restarted_one_resumes_the_loop(ros_
     steps = []
     ros_node.create_subscription(RobotState, TRUTH_TOPIC, lambda m: steps.append(m.step), CONTROL_QOS)
     stack, log, specs = stack_without(("simulator",))
-    command = [str(NODES["simulator"]), *specs["simulator"].ros_args()]
+    # peer_check_s 3: on a loaded machine discovery can take longer than the default 1 s
+    command = [str(NODES["simulator"]), *specs["simulator"].ros_args(), "-p", "peer_check_s:=3.0"]
     with stack:
         simulator = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:

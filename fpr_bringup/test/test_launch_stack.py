@@ -468,8 +468,11 @@ def test_duration_stops_the_stack_on_simulated_time(launcher_factory):
     launcher = launcher_factory("--mission", str(SHORT_MISSION), "--duration", "0.2")
     code = launcher.exit_code(START_TIMEOUT + STOP_TIMEOUT)
     assert code == 0, launcher.transcript()
-    assert any(re.search(r"simulated time 0\.2\d* s; stopping", line) for line in launcher.stderr), \
-        launcher.transcript()
+    # Stopped on simulated time: at 0.2 s, or at the first status the launcher's monitor got after it (at real
+    # time and more, statuses sent before the monitor matched the passive controller are not received).
+    stops = [float(m.group(1)) for line in launcher.stderr if (m := re.search(r"simulated time (\d+\.\d+) s; stopping",
+                                                                               line))]
+    assert len(stops) == 1 and 0.2 <= stops[0] <= 2.0, launcher.transcript()
     assert _wait_gone(launcher.children.values()) == []
 
 
