@@ -89,7 +89,7 @@ def stack_options(args: argparse.Namespace, recording: Path, px4: dict) -> Stack
     """The stack fpr-demo starts: lockstep, watched, recording to `recording` unless --no-record."""
     return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
                         noise=not args.no_noise, drag=not args.no_drag, lockstep=True,
-                        record="" if args.no_record else str(recording),
+                        duration=args.duration or 0.0, record="" if args.no_record else str(recording),
                         record_topics=() if args.no_record else record_topics(args.lean_recording),
                         use_sim_time=args.use_sim_time, log_level=args.log_level, layout=args.layout,
                         monitored=True, **px4)

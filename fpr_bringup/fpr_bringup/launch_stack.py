@@ -13,11 +13,12 @@ also get SIGTERM if the launcher itself dies (Linux parent-death signal), so non
 If any node exits while the stack runs, the others are stopped and `fpr-launch` exits 1, naming the
 node and its exit code. Exit 0 after Ctrl-C / SIGTERM or `--duration`; 2 for bad options.
 
-`--duration S` stops the stack once S seconds of simulated time have passed, as reported by the
-passive controller's `/fpr/controller_status` (header stamp = step * dt, published every
-`status_every_steps` steps, 10 ms by default): that topic runs at 1/10 of the control rate, so
-watching it costs the machine far less than `/clock` would. `--until-done` stops it when that
-topic reports mission_state 'done'.
+`--duration S` simulates exactly S seconds: the simulator holds at step S x control rate (its
+`max_steps`), and the stack stops once the monitor sees that simulated time, on /clock (re-sent while
+the simulator holds, so a monitor that matched late still sees it) or on the passive controller's
+`/fpr/controller_status` (header stamp = step * dt, every `status_every_steps` steps). Both run at
+1/10 of the control rate or less by default, so watching them costs the machine little.
+`--until-done` stops it when the status reports mission_state 'done'.
 
 Python API (used by the tests and `fpr-demo`):
 
@@ -127,7 +128,7 @@ class NodeProcess:
 
 
 class Monitor:
-    """Watches /fpr/controller_status from a private rclpy context in a background thread; with `watch_px4`
+    """Watches /fpr/controller_status and /clock from a private rclpy context in a background thread; with `watch_px4`
     also each drone's attitude as the simulator measures it (/droneN/state) and as PX4 estimates it (the
     bridge's /droneN/telemetry/state), and calls /fpr/vehicle_command."""
 
@@ -135,7 +136,7 @@ class Monitor:
         self.watch_px4 = watch_px4
         self.simulated_eta: dict[int, np.ndarray] = {}  # drone index -> latest measured Bryant angles
         self.px4_eta: dict[int, np.ndarray] = {}  # drone index -> latest PX4 estimate, through the bridge
-        self.sim_time: float | None = None  # header stamp of the latest status (s)
+        self.sim_time: float | None = None  # latest simulated time, of a status or of /clock (s)
         self.step: int | None = None
         self.mission_state: str = ""
         self.mission_time: float = 0.0
@@ -154,6 +155,7 @@ class Monitor:
         from fpr_msgs.msg import ControllerStatus, DroneState
         from fpr_msgs.srv import VehicleCommand
         from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
 
         from fpr_control.ros_interface import CONTROL_QOS
 
@@ -162,6 +164,7 @@ class Monitor:
         self._node = rclpy.create_node("fpr_launch_monitor", context=self._context,
                                        start_parameter_services=False, enable_rosout=False)
         self._node.create_subscription(ControllerStatus, "/fpr/controller_status", self._on_status, 10)
+        self._node.create_subscription(Clock, "/clock", self._on_clock, 10)
         self._vehicle_client = self._node.create_client(VehicleCommand, VEHICLE_COMMAND_SERVICE)
         for index in (1, 2, 3) if self.watch_px4 else ():
             for topic, table in ((f"/drone{index}/state", self.simulated_eta),
@@ -186,10 +189,21 @@ class Monitor:
         except Exception:  # noqa: BLE001 - shutdown races end the thread, nothing else to do
             pass
 
+    def _advance_sim_time(self, stamp) -> float:
+        """Simulated time only moves on (a status may come after a later /clock)."""
+        sim = stamp.sec + stamp.nanosec * 1e-9
+        if self.sim_time is None or sim > self.sim_time:
+            self.sim_time = sim
+        return sim
+
+    def _on_clock(self, message) -> None:
+        self._advance_sim_time(message.clock)
+        self.updated.set()
+
     def _on_status(self, message) -> None:
         now = time.monotonic()
-        sim = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
-        self.sim_time, self.step = sim, int(message.step)
+        sim = self._advance_sim_time(message.header.stamp)
+        self.step = int(message.step)
         self.mission_state, self.mission_time = message.mission_state, float(message.mission_time)
         if self.first is None or self.first[1] == sim:  # a held first step (PX4 booting) is not simulated time
             self.first = (now, sim)
@@ -551,7 +565,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also start the recorder, writing an MCAP rosbag2 folder DIR (must not exist: rosbag2 "
                              "refuses to overwrite a recording)")
     parser.add_argument("--duration", type=cli_types.duration_s, default=None, metavar="S",
-                        help="stop after S seconds of simulated time (from /fpr/controller_status)")
+                        help="simulate exactly S seconds (the simulator holds there), then stop the stack")
     parser.add_argument("--until-done", action="store_true",
                         help="stop when /fpr/controller_status reports mission_state 'done'")
     parser.add_argument("--shutdown-timeout", type=cli_types.positive_float, default=10.0,
@@ -630,6 +644,7 @@ def options_from_args(args: argparse.Namespace) -> StackOptions:
                         plant_params=str(args.plant_params) if args.plant_params else "", seed=args.seed,
                         noise=not args.no_noise,
                         drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
+                        duration=args.duration or 0.0,
                         record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
                         log_level=args.log_level, layout=args.layout, view=args.view,
                         monitored=args.duration is not None or args.until_done or args.px4_arm,

@@ -52,6 +52,7 @@ component container's nodes are configured), written under the system's temporar
 """
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -197,6 +198,7 @@ class StackOptions:
     drag: bool = True
     lockstep: bool = True
     max_steps: int = 0  # 0 = unlimited
+    duration: float = 0.0  # > 0: the simulator holds at this simulated time (fewer max_steps if max_steps is more)
     record: str = ""  # recording folder ("" = no recorder)
     record_topics: tuple[str, ...] = ()  # () = the recorder's default list
     use_sim_time: bool = False  # controllers and recorder on /clock (costs one /clock callback per step per node)
@@ -216,11 +218,25 @@ class StackOptions:
             raise ValueError(f"backend '{self.backend}': expected one of {', '.join(BACKENDS)}")
         return px4_sitl_setup(self.px4_sitl_file or None) if self.backend == "px4_sitl" else None
 
-    def overrides(self) -> dict[str, dict[str, Any]]:
+    def step_limit(self, params_file: str | Path | None = None) -> int:
+        """The simulator's max_steps: `max_steps`, or the steps of `duration` at the control rate of the parameter
+        file if that is fewer (0: no limit)."""
+        if self.duration <= 0.0:
+            return int(self.max_steps)
+        from fpr_control.parameters import RobotParameters
+
+        rate = RobotParameters.from_yaml(params_file or default_params_file()).control_rate_hz
+        # The first step at or after `duration` less half a nanosecond: its stamp (rounded to the nanosecond)
+        # then meets Stack.wait's 1 ns tolerance.
+        steps = max(1, math.ceil((self.duration - 0.5e-9) * rate))
+        return min(steps, int(self.max_steps)) if self.max_steps else steps
+
+    def overrides(self, params_file: str | Path | None = None) -> dict[str, dict[str, Any]]:
+        """Inline parameters per node label (see stack_description); `params_file` gives the control rate."""
         if self.backend == "px4":
             return self.vehicle_overrides()
         simulator: dict[str, Any] = {"lockstep": bool(self.lockstep), "seed": int(self.seed),
-                                     "max_steps": int(self.max_steps)}
+                                     "max_steps": self.step_limit(params_file)}
         passive: dict[str, Any] = {}
         if self.mission:
             mission = str(Path(self.mission).expanduser().resolve())
@@ -277,7 +293,7 @@ class StackOptions:
 
     def nodes(self, params_file: str | Path | None = None) -> list[NodeSpec]:
         """The ROS nodes of the stack these options describe."""
-        return stack_description(params_file, self.overrides(), record=self.record or None,
+        return stack_description(params_file, self.overrides(params_file), record=self.record or None,
                                  record_topics=self.record_topics,
                                  ros_arguments=("--log-level", self.log_level) if self.log_level else (),
                                  backend=self.backend, bridge_params_file=self.bridge_params or None,

@@ -7,6 +7,7 @@ Arguments (all optional):
     mission:=FILE        mission YAML for the simulator and the passive controller (default: mission_paper.yaml)
     plant_params:=FILE   the true world where it differs from the controllers' model (simulator only)
     seed:=0  noise:=true  drag:=true  lockstep:=true  max_steps:=0
+    duration:=0          > 0: the simulator holds after this many simulated seconds (as fpr-launch --duration)
     record:=DIR          also start the recorder (MCAP in rosbag2 layout) writing to DIR
     use_sim_time:=false  log_level:=     (e.g. log_level:=warn)
     view:=false          also the viewer node (the robot in the browser, MeshCat; its URL is in its log)
@@ -36,6 +37,8 @@ LAUNCH_ARGUMENTS = {
     "drag": ("true", "drag of eq. (42)"),
     "lockstep": ("true", "lockstep (true) or free-running (false) simulator"),
     "max_steps": ("0", "the simulator stops stepping after N steps (0 = never)"),
+    "duration": ("0", "the simulator holds after this many simulated seconds (0 = never; fewer steps than "
+                      "max_steps win)"),
     "record": ("", "recording folder ('' = no recorder)"),
     "use_sim_time": ("false", "controllers and recorder follow /clock"),
     "log_level": ("", "ROS log level of every node ('' = default)"),
@@ -64,7 +67,8 @@ def stack_options(configuration: dict) -> tuple[StackOptions, str]:
     value = {name: str(configuration.get(name, default)) for name, (default, _) in LAUNCH_ARGUMENTS.items()}
     options = StackOptions(mission=value["mission"], plant_params=value["plant_params"], seed=int(value["seed"]),
                            noise=_flag(value["noise"]), drag=_flag(value["drag"]), lockstep=_flag(value["lockstep"]),
-                           max_steps=int(value["max_steps"]), record=value["record"],
+                           max_steps=int(value["max_steps"]), duration=float(value["duration"]),
+                           record=value["record"],
                            use_sim_time=_flag(value["use_sim_time"]), log_level=value["log_level"],
                            backend=value["backend"], px4_sitl_file=value["px4_sitl_file"], px4_bin=value["px4_bin"],
                            px4_run_dir=value["px4_run_dir"], bridge_params=value["bridge_params"],

@@ -119,6 +119,25 @@ def test_options_reach_the_right_nodes(tmp_path):
     assert "use_sim_time" not in nodes["simulator"].parameter_dict  # the clock source runs on the wall clock
 
 
+def test_a_duration_holds_the_simulator_at_its_first_step_at_or_after_it(tmp_path, monkeypatch):
+    from fpr_bringup.stack import default_params_file
+
+    params = yaml.safe_load(Path(default_params_file()).read_text())
+    params["/**"]["ros__parameters"]["control"]["rate_hz"] = 300.0
+    slow = tmp_path / "slow.yaml"
+    slow.write_text(yaml.safe_dump(params))
+    limit = lambda params_file=None, **fields: {n.label: n for n in StackOptions(**fields).nodes(params_file)}[
+        "simulator"].parameter_dict["max_steps"]
+    assert limit(duration=0.2) == 200 and limit(duration=0.2054) == 206 and limit(duration=44.0) == 44000
+    assert limit(duration=0.2, max_steps=150) == 150 and limit(duration=0.2, max_steps=250) == 200  # fewer wins
+    assert limit(max_steps=7) == 7 and limit() == 0
+    assert limit(slow, duration=10.0) == 3000 and limit(slow, duration=0.01) == 3  # at the file's rate
+    from fpr_bringup.launch_stack import build_parser, options_from_args
+    assert options_from_args(build_parser().parse_args(["--duration", "1.5"])).step_limit() == 1500
+    launched = _launched_nodes(monkeypatch, {"duration": "0.5"})  # the launch file's duration:=
+    assert launched[0]["name"] == "simulator" and launched[0]["parameters"][1]["max_steps"] == 500
+
+
 def test_overrides_by_label_group_and_all():
     nodes = {n.label: n for n in stack_description("/p.yaml", {"*": {"a": 1}, ATTITUDE_GROUP: {"a": 2, "b": 3},
                                                               "drone2/attitude_controller": {"b": 4}},
@@ -468,11 +487,11 @@ def test_duration_stops_the_stack_on_simulated_time(launcher_factory):
     launcher = launcher_factory("--mission", str(SHORT_MISSION), "--duration", "0.2")
     code = launcher.exit_code(START_TIMEOUT + STOP_TIMEOUT)
     assert code == 0, launcher.transcript()
-    # Stopped on simulated time: at 0.2 s, or at the first status the launcher's monitor got after it (at real
-    # time and more, statuses sent before the monitor matched the passive controller are not received).
+    # Exactly 0.2 s simulated: the simulator holds at step 200, and the monitor learns it from a status or from
+    # /clock (re-sent while held, so even a monitor that matched late sees it).
     stops = [float(m.group(1)) for line in launcher.stderr if (m := re.search(r"simulated time (\d+\.\d+) s; stopping",
                                                                                line))]
-    assert len(stops) == 1 and 0.2 <= stops[0] <= 2.0, launcher.transcript()
+    assert stops == [0.2], launcher.transcript()
     assert _wait_gone(launcher.children.values()) == []
 
 
@@ -530,7 +549,12 @@ def test_stack_api_runs_to_a_simulated_time(tmp_path):
             pids = list(stack.pids.values())
             reason = stack.wait(timeout=START_TIMEOUT, sim_time=0.1)
             assert reason == "sim_time", output.getvalue()[-3000:]
-            assert stack.monitor.mission_state == "running" and stack.monitor.sim_time >= 0.1
+            assert stack.monitor.sim_time >= 0.1
+            # The simulated time may come from /clock before the first status: the controller's comes too.
+            deadline = time.monotonic() + 10.0
+            while stack.monitor.mission_state == "" and time.monotonic() < deadline:
+                stack.wait(timeout=0.1)
+            assert stack.monitor.mission_state == "running", output.getvalue()[-3000:]
             assert stack.failure is None and all(not _gone(pid) for pid in pids)
         assert set(stack.shutdown_report) == set(PROCESS_LABELS) and not stack.escalated
     finally:

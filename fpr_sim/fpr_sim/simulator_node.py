@@ -14,7 +14,9 @@ never integrates on missing commands. The plant, its noise and
 drag come from the shared parameters, with the keys of `plant_params_file` (a partial override: the
 true world where it differs from the controllers' model) replaced for the simulator only. Free-running mode
 (`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold);
-diagnostics report the achieved step rate and the deadlines missed (timer periods skipped).
+diagnostics report the achieved step rate and the deadlines missed (timer periods skipped). After
+`max_steps` steps (either mode) the plant holds at that step and /clock is re-sent every
+`HELD_CLOCK_PERIOD_S` at the held time, so a reader that matched late still learns where it stopped.
 
 Faults: a second simulator refuses to start when another node already publishes the suite's
 state (checked for `peer_check_s` after start). A reset to a state beyond the limits of
@@ -58,10 +60,12 @@ from .noise import MeasurementNoise
 from .plant import Plant, PlantError
 from .step_timing import FreeRunningClock
 
+HELD_CLOCK_PERIOD_S = 0.1  # /clock re-sent at this period while the plant holds at max_steps
 
-def set_stamp(stamp: Time, step: int, dt_ns: int) -> Time:
-    """Write the simulation time of `step` into an existing Time message (no message built per step)."""
-    stamp.sec, stamp.nanosec = divmod(step * dt_ns, 1_000_000_000)
+def set_stamp(stamp: Time, step: int, rate_hz: float) -> Time:
+    """Write the simulation time of `step`, step / rate to the nearest nanosecond (no drift at a rate that does
+    not divide 1e9), into an existing Time message (no message built per step)."""
+    stamp.sec, stamp.nanosec = divmod(round(step * 1e9 / rate_hz), 1_000_000_000)
     return stamp
 
 
@@ -84,7 +88,6 @@ class SimulatorNode(Node):
         self.state = self.plant.to_internal(*self.initial)
         self._next_state = self.state.copy()
         self._paper = None  # plant.to_paper(self.state) when advance() worked it out for its limit check
-        self.dt_ns = int(round(1e9 / self.params.control_rate_hz))
         self.step = 0
         self.steps_taken = 0
         self.thrust = np.zeros(3)
@@ -170,7 +173,8 @@ class SimulatorNode(Node):
         self.path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
                                   "and publish it every N steps", 1, 100000)
         path_length = declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
-        self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps (0: never)", 0, 10**12)
+        self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps and hold there, /clock "
+                                 "re-sent at the held time (0: never)", 0, 10**12)
         self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
                                              "many subscribers listen to the ground truth (a recorder), so that "
                                              "a recording holds step 0", 0, 100)
@@ -226,10 +230,10 @@ class SimulatorNode(Node):
         q, q_dot = self._paper if self._paper is not None else self.plant.to_paper(self.state)
         measured_q, measured_rate = self.noise.apply(q, q_dot)  # one draw per step, telemetry or not
         measured = self._measured
-        header_stamp = set_stamp(measured.header.stamp, self.step, self.dt_ns)
+        header_stamp = set_stamp(measured.header.stamp, self.step, self.params.control_rate_hz)
         measured.step, measured.q, measured.q_dot = self.step, measured_q, measured_rate
         self.state_publisher.publish(measured)  # first: the passive controller is on the critical path
-        last = self.sequence_start or (bool(self.max_steps) and self.steps_taken >= self.max_steps)
+        last = self.sequence_start or self.held
         self.sequence_start = False
         if self.step % self.truth_every == 0 or last:
             truth = self._truth
@@ -324,10 +328,21 @@ class SimulatorNode(Node):
         self.thrust[index - 1] = thrust
         self.torque[index - 1] = torque
         if self.lockstep and self.answers.complete:
-            if self.max_steps and self.steps_taken >= self.max_steps:
+            if self.held:
                 return
             if self.advance():
                 self.publish_state()
+
+    @property
+    def held(self) -> bool:
+        """True once `max_steps` steps are taken: the plant stays at that step."""
+        return bool(self.max_steps) and self.steps_taken >= self.max_steps
+
+    def resend_held_clock(self, now: float) -> None:
+        """While held, /clock at the held time every HELD_CLOCK_PERIOD_S (its last step's went out once only)."""
+        if now - self.sent_at >= HELD_CLOCK_PERIOD_S:
+            self.clock_publisher.publish(self._clock_message)
+            self.sent_at = now
 
     def watchdog(self) -> None:
         """Lockstep: start once the controllers listen; re-send and report a step whose commands are late."""
@@ -351,9 +366,10 @@ class SimulatorNode(Node):
                 self.get_logger().info("controllers connected; starting lockstep")
                 self.announce_state()
             return
-        if self.max_steps and self.steps_taken >= self.max_steps:
-            return
         now = time.monotonic()
+        if self.held:
+            self.resend_held_clock(now)
+            return
         if now - self.sent_at < self.resend_after:
             return
         late = now - self.waiting_since
@@ -366,9 +382,14 @@ class SimulatorNode(Node):
         self.resend_state()
 
     def free_running_step(self) -> None:
-        self.free_running.tick(time.monotonic())
+        now = time.monotonic()
+        if self.held:
+            self.resend_held_clock(now)
+            return
+        self.free_running.tick(now)
         self.publish_state()
-        self.advance()
+        if self.advance() and self.held:
+            self.publish_state()  # the held step's state and telemetry, once
 
     # ------------------------------------------------------------------ services and visualisation
     def on_reset(self, request: ResetSimulation.Request, response: ResetSimulation.Response):
