@@ -16,6 +16,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PassiveReference.msg"
   "msg/ControllerStatus.msg"
   "msg/LinkStatus.msg"
+  "msg/PlantLog.msg"
+  "msg/ReferenceLog.msg"
   "srv/ResetSimulation.srv"
   "srv/VehicleCommand.srv"
   "action/RunMission.action"

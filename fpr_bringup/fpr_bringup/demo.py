@@ -6,13 +6,14 @@
    `--log-level` as for fpr-launch; the nodes' output goes to `<out>/launch.log`.
 2. Shows progress on one line, twice a second: simulated time (from /fpr/controller_status) and
    the real-time factor (simulated seconds per wall second since the first status).
-3. Stops when the controller reports mission_state 'done' (or at `--duration` seconds of
-   simulated time), then shuts the stack down (the recorder last); the recorder closes
-   `<out>/recording/`, every fpr topic (the markers included) as a rosbag2 recording in MCAP
-   storage, on the simulation clock (Foxglove, PlotJuggler, `ros2 bag play`).
-4. From the recording builds the run record (one row per control step, joined by the `step`
-   field: ground truth from /fpr/state_truth, q_p^d from /fpr/reference, eta_i^d, u1 and tau from
-   /droneN/command), and writes, as `fpr-paper-sim` does, `<out>/summary.json` (same keys), the
+3. The simulator holds at the mission's end (or at `--duration` seconds of simulated time);
+   the demo then shuts the stack down (the recorder last); the recorder closes
+   `<out>/recording/`, every fpr topic (the markers included) but the 1 kHz critical path
+   (`--record-critical-path` adds it, `--lean-recording` keeps only a few) as a rosbag2 recording
+   in MCAP storage, on the simulation clock (Foxglove, PlotJuggler, `ros2 bag play`).
+4. From the recording builds the run record (one row per control step, by step: ground truth,
+   eta_i^d, u1 and tau from /fpr/plant_log, q_p^d from /fpr/reference_log, each a block of 10
+   steps per message, so the recorder wakes 200 times a second, not 5000), and writes, as `fpr-paper-sim` does, `<out>/summary.json` (same keys), the
    plots of Figs. 6-8, and prints the error table against Table II; summary.json's `stack_options`
    records noise, drag, use_sim_time and log_level. real_time_factor = simulated
    duration / wall duration between the first and the last recorded ground-truth state (their
@@ -41,12 +42,16 @@ from pathlib import Path
 
 import numpy as np
 from fpr_control import cli_types
+from fpr_control.ros_interface import PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC, TRUTH_TOPIC
+from fpr_control.step_log import PLANT_LOG_COLUMNS, REFERENCE_LOG_COLUMNS, unpack_blocks
 
 from .launch_stack import (PX4_TAKE_OFF_TIMEOUT_S, Stack, add_px4_arguments, add_stack_arguments, px4_options,
                            take_off_px4)
 from .stack import StackOptions
 
-RECORDED_TOPICS = ("/fpr/state_truth", "/fpr/reference", "/drone1/command", "/drone2/command", "/drone3/command")
+# The run record's sources (every step, a block per message) and the ground truth (its reception times give the
+# real-time factor).
+RECORDED_TOPICS = (PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC, TRUTH_TOPIC)
 STALL_SECONDS = 60.0  # wall seconds without simulated-time progress before the demo gives up
 
 
@@ -69,9 +74,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-record", action="store_true",
                         help="run without the recorder (progress and real-time factor only, no report)")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json without the figures")
-    parser.add_argument("--lean-recording", action="store_true",
-                        help="record only what the report needs plus status, /clock, poses and diagnostics "
-                             "(default: every fpr topic, the markers included: the recorder's list)")
+    recording = parser.add_mutually_exclusive_group()
+    recording.add_argument("--lean-recording", action="store_true",
+                           help="record only what the report needs plus status, /clock, poses and diagnostics "
+                                "(default: every fpr topic but the 1 kHz critical path, the markers included)")
+    recording.add_argument("--record-critical-path", action="store_true",
+                           help="also record the critical path, /fpr/state and each drone's setpoint and command "
+                                "at every step (default: not, the plant log holds the inputs of every step; "
+                                "these 7 messages per step slow the stack by about a third)")
     add_px4_arguments(parser, launcher=False)
     return parser
 
@@ -85,12 +95,14 @@ def time_left(sim: float | None, limit: float, rtf: float | None) -> str:
     return f"about {minutes} min {rest:02d} s left" if minutes else f"about {rest} s left"
 
 
-def stack_options(args: argparse.Namespace, recording: Path, px4: dict) -> StackOptions:
-    """The stack fpr-demo starts: lockstep, watched, recording to `recording` unless --no-record."""
+def stack_options(args: argparse.Namespace, recording: Path, px4: dict, mission_duration: float) -> StackOptions:
+    """The stack fpr-demo starts: lockstep, holding at --duration or at the mission's end, watched, recording to
+    `recording` unless --no-record."""
     return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
                         noise=not args.no_noise, drag=not args.no_drag, lockstep=True,
-                        duration=args.duration or 0.0, record="" if args.no_record else str(recording),
-                        record_topics=() if args.no_record else record_topics(args.lean_recording),
+                        duration=args.duration or mission_duration, record="" if args.no_record else str(recording),
+                        record_topics=() if args.no_record else record_topics(args.lean_recording,
+                                                                              args.record_critical_path),
                         use_sim_time=args.use_sim_time, log_level=args.log_level, layout=args.layout,
                         monitored=True, **px4)
 
@@ -101,9 +113,15 @@ def run_options(options: StackOptions) -> dict:
             "log_level": options.log_level, "layout": options.layout}
 
 
-def record_topics(lean: bool) -> tuple[str, ...]:
-    if not lean:
+def record_topics(lean: bool, critical_path: bool = False) -> tuple[str, ...]:
+    """The recorder's topics: its default list (every fpr topic) less the critical path unless `critical_path`;
+    with `lean` only what the report needs and a few low-rate topics."""
+    from .recorder_node import CRITICAL_PATH_TOPICS, DEFAULT_TOPICS
+
+    if critical_path:
         return ()  # the recorder's default list
+    if not lean:
+        return tuple(topic for topic in DEFAULT_TOPICS if topic not in CRITICAL_PATH_TOPICS)
     return RECORDED_TOPICS + ("/fpr/controller_status", "/clock", "/fpr/platform_pose", "/drone1/pose",
                               "/drone2/pose", "/drone3/pose", "/diagnostics")
 
@@ -120,32 +138,26 @@ def prepare_recording_folder(folder: Path) -> None:
 
 
 def build_record(messages: dict, dt: float, limit_s: float | None):
-    """RunRecord rows for every step present on all five topics (first message of a step wins), up to limit_s."""
+    """RunRecord rows for every step that both the plant log and the reference log hold (the first row of a step
+    wins), up to limit_s; also the steps and how many steps each log held."""
     from fpr_sim.report import RunRecord
 
-    def by_step(topic: str) -> dict:
-        table = {}
-        for _log_time, message in messages.get(topic, []):
-            table.setdefault(int(message.step), message)
-        return table
-
-    truth, reference = by_step("/fpr/state_truth"), by_step("/fpr/reference")
-    commands = [by_step(f"/drone{i}/command") for i in (1, 2, 3)]
-    steps = sorted(set(truth) & set(reference) & set(commands[0]) & set(commands[1]) & set(commands[2]))
+    plant_steps, plant = unpack_blocks((m for _t, m in messages.get(PLANT_LOG_TOPIC, [])), PLANT_LOG_COLUMNS)
+    reference_steps, reference = unpack_blocks((m for _t, m in messages.get(REFERENCE_LOG_TOPIC, [])),
+                                               REFERENCE_LOG_COLUMNS)
+    steps = np.intersect1d(plant_steps, reference_steps)
     if limit_s is not None:
-        steps = [step for step in steps if step * dt < limit_s - 1e-9]
+        steps = steps[steps * dt < limit_s - 1e-9]
+    rows, reference_rows = np.searchsorted(plant_steps, steps), np.searchsorted(reference_steps, steps)
     record = RunRecord.allocate(len(steps))
-    for row, step in enumerate(steps):
-        record.time[row] = step * dt
-        record.coordinates[row] = truth[step].q
-        record.reference[row] = reference[step].q_p
-        for index, command in enumerate(commands):
-            message = command[step]
-            record.attitude_setpoint[row, 3 * index:3 * index + 3] = message.eta_desired
-            record.thrust[row, index] = message.thrust
-            record.torque[row, index] = (message.torque.x, message.torque.y, message.torque.z)
-    missing = {topic: len(table) for topic, table in zip(RECORDED_TOPICS, (truth, reference, *commands))}
-    return record, steps, missing
+    record.time[:] = steps * dt
+    record.coordinates[:] = plant["q"][rows]
+    record.reference[:] = reference["q_p"][reference_rows]
+    record.attitude_setpoint[:] = plant["eta_desired"][rows]
+    record.thrust[:] = plant["thrust"][rows]
+    record.torque[:] = plant["torque"][rows].reshape(-1, 3, 3)
+    counts = {PLANT_LOG_TOPIC: len(plant_steps), REFERENCE_LOG_TOPIC: len(reference_steps)}
+    return record, [int(step) for step in steps], counts
 
 
 def recorded_real_time_factor(messages: dict, wall_times_ns: list[int], dt: float) -> float:
@@ -270,8 +282,8 @@ def report_recording(recording: Path, args: argparse.Namespace, params, override
     record, steps, counts = build_record(messages, params.dt, limit)
     problem = check_steps(steps)
     if steps and steps[0] != 0:
-        firsts = ", ".join(f"{topic} {min((int(m.step) for _t, m in messages.get(topic, [])), default='none')}"
-                           for topic in RECORDED_TOPICS)
+        firsts = ", ".join(f"{topic} {min((int(m.first_step) for _t, m in messages.get(topic, [])), default='none')}"
+                           for topic in (PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC))
         problem = problem or f"the recording starts at step {steps[0]}, not 0 (first step of {firsts})"
     metadata = read_metadata(recording)
     print(f"fpr-demo: read {sum(len(v) for v in messages.values())} messages of {metadata['message_count']} "
@@ -333,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return 2
     limit = args.duration if args.duration is not None else mission.duration
-    options = stack_options(args, recording, px4)
+    options = stack_options(args, recording, px4, mission.duration)
     try:
         nodes = options.nodes(args.params) + options.processes()
     except (FileNotFoundError, ValueError) as error:  # a bad PX4 SITL file or binary

@@ -59,9 +59,10 @@ from typing import Any, Iterable
 import rclpy
 import yaml
 from fpr_control.parameters import ParameterError
-from fpr_control.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, MARKERS_TOPIC, PLATFORM_POSE_TOPIC,
-                                       REFERENCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TRUTH_TOPIC, declare,
-                                       drone_topic, init_ros, refuse_unknown_parameters)
+from fpr_control.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, MARKERS_TOPIC, PLANT_LOG_TOPIC,
+                                       PLATFORM_POSE_TOPIC, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
+                                       STATUS_TOPIC, TRUTH_TOPIC, declare, drone_topic, init_ros,
+                                       refuse_unknown_parameters)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -82,6 +83,8 @@ DEFAULT_TOPICS: dict[str, str] = {
     STATE_TOPIC: "fpr_msgs/msg/RobotState",
     TRUTH_TOPIC: "fpr_msgs/msg/RobotState",
     REFERENCE_TOPIC: "fpr_msgs/msg/PassiveReference",
+    PLANT_LOG_TOPIC: "fpr_msgs/msg/PlantLog",
+    REFERENCE_LOG_TOPIC: "fpr_msgs/msg/ReferenceLog",
     STATUS_TOPIC: "fpr_msgs/msg/ControllerStatus",
     **{drone_topic(i, "state"): "fpr_msgs/msg/DroneState" for i in DRONES},
     **{drone_topic(i, "setpoint"): "fpr_msgs/msg/AttitudeSetpoint" for i in DRONES},
@@ -94,7 +97,8 @@ DEFAULT_TOPICS: dict[str, str] = {
 }
 # the critical path, published BEST_EFFORT (read with CONTROL_QOS), and every topic the lockstep gate waits for
 CRITICAL_PATH_TOPICS = frozenset({STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))})
-CONTROL_TOPICS = CRITICAL_PATH_TOPICS | {TRUTH_TOPIC, REFERENCE_TOPIC, *(drone_topic(i, "state") for i in DRONES)}
+CONTROL_TOPICS = CRITICAL_PATH_TOPICS | {TRUTH_TOPIC, REFERENCE_TOPIC, PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC,
+                                         *(drone_topic(i, "state") for i in DRONES)}
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")  # a first field that holds the message's time
 # the topics whose stamps are simulation time (the simulator's step * dt); /diagnostics is on each node's clock
 SIMULATION_STAMPED = frozenset(DEFAULT_TOPICS) - {DIAGNOSTICS_TOPIC}

@@ -76,6 +76,7 @@ PX4_NO_RC = 4  # COM_RC_IN_MODE 4: no manual control input (PX4 offboard docs, S
 PX4_LOCKSTEP_BRIDGE = {"link_timeout_s": 30.0, "arm_max_heartbeat_age_s": 20.0, "command_stale_ms": 1000.0}
 ATTITUDE_GROUP = "attitude_controller"  # overrides key applying to the three attitude controllers
 ALL_NODES = "*"  # overrides key applying to every node
+LOG_BLOCK_STEPS = 10  # steps per /fpr/plant_log and /fpr/reference_log message when recorded (100 Hz at 1 kHz)
 
 
 @dataclass(frozen=True)
@@ -245,11 +246,13 @@ class StackOptions:
         if self.plant_params:
             simulator["plant_params_file"] = str(Path(self.plant_params).expanduser().resolve())
 
-        if self.record and (not self.record_topics or "/fpr/state_truth" in self.record_topics):
+        if self.records("/fpr/state_truth"):
             simulator["min_truth_subscribers"] = 1  # the recorder: lockstep waits for it, the bag holds step 0
-            simulator["truth_every_steps"] = 1  # a recording is evaluated on every step (fpr-demo's tables)
-        if self.record and (not self.record_topics or "/fpr/reference" in self.record_topics):
-            passive["reference_every_steps"] = 1
+        # A recording is evaluated on every step (fpr-demo's tables): the logs hold them, a block per message.
+        if self.records("/fpr/plant_log"):
+            simulator["plant_log_steps"] = LOG_BLOCK_STEPS
+        if self.records("/fpr/reference_log"):
+            passive["reference_log_steps"] = LOG_BLOCK_STEPS
         if self.monitored:
             simulator["min_status_subscribers"] = 1  # so the monitor sees the simulated time from step 0
         overrides = {"simulator": simulator, "passive_controller": passive}
@@ -287,9 +290,13 @@ class StackOptions:
                                                 ATTITUDE_GROUP: {"control.attitude_observer_gain": 0.0}}
         if self.use_sim_time:
             raise ValueError("backend 'px4' flies vehicles on the wall clock: no --use-sim-time")
-        if self.record and (not self.record_topics or "/fpr/reference" in self.record_topics):
-            passive["reference_every_steps"] = 1
+        if self.records("/fpr/reference_log"):
+            passive["reference_log_steps"] = LOG_BLOCK_STEPS
         return overrides
+
+    def records(self, topic: str) -> bool:
+        """Whether the recorder of these options records `topic` (its default list holds every fpr topic)."""
+        return bool(self.record) and (not self.record_topics or topic in self.record_topics)
 
     def nodes(self, params_file: str | Path | None = None) -> list[NodeSpec]:
         """The ROS nodes of the stack these options describe."""

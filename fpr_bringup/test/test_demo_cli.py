@@ -43,7 +43,7 @@ def options_for(argv: list[str], tmp_path: Path):
     from fpr_bringup.launch_stack import px4_options
 
     args = build_parser().parse_args(argv + ["--out", str(tmp_path)])
-    return stack_options(args, tmp_path / "recording", px4_options(args))
+    return stack_options(args, tmp_path / "recording", px4_options(args), mission_duration=44.0)
 
 
 def test_they_reach_the_stack_options_and_its_nodes(tmp_path):
@@ -56,7 +56,7 @@ def test_they_reach_the_stack_options_and_its_nodes(tmp_path):
     assert options.record == str(tmp_path / "recording")
     assert run_options(options) == {"noise": False, "drag": False, "use_sim_time": True, "log_level": "warn",
                                     "layout": "separate"}
-    nodes = {node.label: node for node in options.nodes("/tmp/p.yaml")}
+    nodes = {node.label: node for node in options.nodes()}
     assert nodes["simulator"].parameter_dict["disturbance.noise_amplitude"] == 0.0
     assert nodes["simulator"].parameter_dict["disturbance.drag"] == [0.0, 0.0, 0.0]
     assert nodes["recorder"].parameter_dict["use_sim_time"] is True
@@ -70,7 +70,7 @@ def test_without_them_the_demo_runs_the_paper_scenario(tmp_path):
     options = options_for([], tmp_path)
     assert run_options(options) == {"noise": True, "drag": True, "use_sim_time": False, "log_level": "",
                                     "layout": "composed"}
-    nodes = {node.label: node for node in options.nodes("/tmp/p.yaml")}
+    nodes = {node.label: node for node in options.nodes()}
     assert "disturbance.noise_amplitude" not in nodes["simulator"].parameter_dict   # the parameter file's noise
     assert "use_sim_time" not in nodes["recorder"].parameter_dict
     assert all(node.ros_arguments == () for node in nodes.values())
@@ -96,3 +96,22 @@ def test_the_progress_line_gives_the_time_left_at_the_current_real_time_factor(s
     from fpr_bringup.demo import time_left
 
     assert time_left(sim, limit, rtf) == text
+
+
+def test_the_recording_holds_every_step_in_the_logs_and_the_critical_path_only_when_asked(tmp_path):
+    from fpr_bringup.recorder_node import CRITICAL_PATH_TOPICS, DEFAULT_TOPICS
+
+    default = options_for(["--layout", "separate"], tmp_path)
+    assert set(default.record_topics) == set(DEFAULT_TOPICS) - CRITICAL_PATH_TOPICS
+    assert {"/fpr/plant_log", "/fpr/reference_log", "/fpr/state_truth"} <= set(default.record_topics)
+    nodes = {node.label: node.parameter_dict for node in default.nodes()}
+    assert nodes["simulator"]["max_steps"] == 44000  # held at the mission's end (44 s at 1 kHz)
+    assert nodes["simulator"]["plant_log_steps"] == 10 and nodes["passive_controller"]["reference_log_steps"] == 10
+    assert "truth_every_steps" not in nodes["simulator"]  # the per-step truth stays at its telemetry rate
+    assert options_for(["--record-critical-path"], tmp_path).record_topics == ()  # the recorder's whole list
+    lean = options_for(["--lean-recording", "--duration", "2.5"], tmp_path)
+    assert not set(lean.record_topics) & CRITICAL_PATH_TOPICS and "/fpr/plant_log" in lean.record_topics
+    assert {node.label: node for node in lean.nodes()}["simulator"].parameter_dict["max_steps"] == 2500
+    with pytest.raises(SystemExit) as refused:
+        options_for(["--lean-recording", "--record-critical-path"], tmp_path)
+    assert refused.value.code == 2

@@ -109,10 +109,10 @@ def test_options_reach_the_right_nodes(tmp_path):
     off = {"disturbance.noise_amplitude": 0.0, "disturbance.rate_noise_amplitude": 0.0,
            "disturbance.drag": [0.0, 0.0, 0.0]}  # shared parameters: every node sees them
     assert nodes["simulator"].parameter_dict == {**off, "lockstep": False, "seed": 7, "max_steps": 200,
-                                                 "min_truth_subscribers": 1, "truth_every_steps": 1,
+                                                 "min_truth_subscribers": 1, "plant_log_steps": 10,
                                                  "min_status_subscribers": 1, "mission_file": str(mission)}
     assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True,
-                                                          "reference_every_steps": 1}  # a recording: every step
+                                                          "reference_log_steps": 10}  # a recording: every step
     assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True}
     assert nodes["recorder"].parameter_dict["output"] == str(tmp_path / "rec")
     assert all(n.ros_arguments == ("--log-level", "warn") for n in nodes.values())

@@ -211,6 +211,7 @@ def test_the_default_topics_are_every_fpr_topic_with_the_markers():
                                            parse_topics)
 
     fpr_topics = {ri.STATE_TOPIC, ri.TRUTH_TOPIC, ri.REFERENCE_TOPIC, ri.STATUS_TOPIC, ri.PLATFORM_POSE_TOPIC,
+                  ri.PLANT_LOG_TOPIC, ri.REFERENCE_LOG_TOPIC,
                   ri.MARKERS_TOPIC, ri.DIAGNOSTICS_TOPIC, "/clock",
                   *(ri.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose"))}
     assert set(DEFAULT_TOPICS) == fpr_topics
@@ -407,28 +408,36 @@ def test_unstamped_messages_are_logged_at_the_latest_simulation_time():
     assert clock.log_time(None) == 5_000_000             # ...and does not move the clock back
 
 
-def test_demo_joins_the_recorded_topics_by_step():
+def test_demo_joins_the_plant_log_and_the_reference_log_by_step():
     from types import SimpleNamespace as S
 
     import numpy as np
 
     from fpr_bringup.demo import build_record, check_steps, recorded_real_time_factor
 
-    def command(step, index):
-        return S(step=step, eta_desired=[index, step, -step], thrust=10.0 * index + step,
-                 torque=S(x=step, y=index, z=-1.0))
+    def plant_block(first, count):
+        steps = range(first, first + count)
+        return S(first_step=first, count=count, q=[k + 0.1 * i for k in steps for i in range(18)],
+                 q_dot=[0.0] * (18 * count), thrust=[10.0 * d + k for k in steps for d in (1, 2, 3)],
+                 torque=[v for k in steps for d in (1, 2, 3) for v in (k, d, -1.0)],
+                 eta_desired=[v for k in steps for d in (1, 2, 3) for v in (d, k, -k)])
 
-    messages = {
-        # step 3 re-sent (first wins), step 5 missing a command, out-of-order arrivals on one topic
-        "/fpr/state_truth": [(1_000_000_000 + 2_000_000 * k, S(step=k, q=[k + 0.1 * i for i in range(18)]))
-                             for k in (0, 1, 2, 3, 3, 4, 5, 6)],
-        "/fpr/reference": [(0, S(step=k, q_p=[-k] * 9)) for k in (1, 0, 2, 3, 4, 5, 6)],
-        **{f"/drone{i}/command": [(0, command(k, i)) for k in range(7) if not (i == 2 and k == 5)]
-           for i in (1, 2, 3)},
+    def reference_block(first, count):
+        return S(first_step=first, count=count, q_p=[-k for k in range(first, first + count) for _ in range(9)],
+                 q_p_dot=[0.0] * (9 * count), q_p_ddot=[0.0] * (9 * count))
+
+    resent = plant_block(2, 2)
+    resent.q = [99.0] * 36  # steps 2 and 3 again: the first rows received must win
+    messages = {  # the plant log lacks step 5 (a block lost); the reference log came out of order
+        "/fpr/plant_log": [(0, plant_block(0, 4)), (0, resent), (0, plant_block(4, 1)),
+                           (0, plant_block(6, 3))],
+        "/fpr/reference_log": [(0, reference_block(4, 4)), (0, reference_block(0, 4))],
+        # the truth at its telemetry rate, received 2 ms of wall clock apart for 1 ms steps
+        "/fpr/state_truth": [(0, S(step=k)) for k in (0, 0, 1, 2, 3, 4, 5, 6)],
     }
-    messages["/fpr/state_truth"][4][1].q = [99.0] * 18  # the re-sent copy must not replace the first
     record, steps, counts = build_record(messages, dt=1e-3, limit_s=None)
-    assert steps == [0, 1, 2, 3, 4, 6]
+    assert steps == [0, 1, 2, 3, 4, 6, 7]  # the steps both logs hold (the reference ends at 7)
+    assert counts == {"/fpr/plant_log": 8, "/fpr/reference_log": 8}
     assert check_steps(steps).startswith("1 gap(s)")
     row = steps.index(3)
     assert record.time[row] == pytest.approx(3e-3)
@@ -439,7 +448,11 @@ def test_demo_joins_the_recorded_topics_by_step():
     assert record.torque[row].tolist() == [[3, 1, -1], [3, 2, -1], [3, 3, -1]]
     record, steps, _ = build_record(messages, dt=1e-3, limit_s=3e-3)
     assert steps == [0, 1, 2] and check_steps(steps) == ""
-    # states received 2 ms of wall clock apart for 1 ms steps: half real time
+    broken = plant_block(9, 2)
+    broken.thrust = broken.thrust[:-1]
+    with pytest.raises(ValueError, match="says 2 rows but its 'thrust' holds 5 values"):
+        build_record({**messages, "/fpr/plant_log": [(0, broken)]}, dt=1e-3, limit_s=None)
+    # a held first step (its truth sent twice), then 2 ms of wall clock per 1 ms step: half real time
     received_ns = [1_000_000_000 + 2_000_000 * k for k in range(len(messages["/fpr/state_truth"]))]
-    assert recorded_real_time_factor(messages, received_ns, 1e-3) == pytest.approx(6e-3 / 14e-3)
+    assert recorded_real_time_factor(messages, received_ns, 1e-3) == pytest.approx(6e-3 / 12e-3)
     assert np.isnan(recorded_real_time_factor(messages, received_ns[:-1], 1e-3))

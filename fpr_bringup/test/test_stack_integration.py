@@ -25,3 +25,13 @@ def test_lockstep_stack_tracks_the_short_mission_within_half_the_papers_bounds(t
         assert means[name] < bound, (name, means[name], bound)
     assert "Table II" in result.stdout
     assert (tmp_path / "recording" / "metadata.yaml").is_file()
+    # The same run in one process (fpr-paper-sim, same mission and seed): the same table, every step of the
+    # recorded logs (truth, inputs, reference) matching the in-process loop's.
+    from fpr_sim.paper_sim import main as paper_sim
+
+    assert paper_sim(["--mission", str(config_path("mission_short.yaml")), "--out", str(tmp_path / "in_process"),
+                      "--no-plots"]) == 0
+    in_process = json.loads((tmp_path / "in_process" / "summary.json").read_text())
+    for key in ("mean_abs_error", "max_abs_error"):
+        for name, value in in_process[key].items():
+            assert summary[key][name] == pytest.approx(value, rel=1e-9, abs=1e-12), (key, name)

@@ -12,6 +12,10 @@ clears the controller's filters and observer, ends the mission (a goal in progre
 with the reason) and holds the measured configuration. A goal whose start lies farther than
 `goal_start_tolerance` from the measured configuration is refused (as MoveIt refuses a trajectory
 whose start deviates from the current state): send `use_current_start` instead.
+
+Besides the setpoints (every step), /fpr/reference and the status go out at lower rates; a recorder
+that evaluates tracking errors asks for /fpr/reference_log (`reference_log_steps`): every step's
+reference, a block of steps per message.
 """
 from __future__ import annotations
 
@@ -19,7 +23,7 @@ import sys
 
 import numpy as np
 from fpr_msgs.action import RunMission
-from fpr_msgs.msg import AttitudeSetpoint, ControllerStatus, PassiveReference, RobotState
+from fpr_msgs.msg import AttitudeSetpoint, ControllerStatus, PassiveReference, ReferenceLog, RobotState
 from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
@@ -31,11 +35,11 @@ from .mission_supervisor import MissionSupervisor
 from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
-from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS,
-                            Diagnostics,
-                            accept_live_tuning, declare, declare_robot_parameters, drone_topic, finite_vector,
+from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
+                            STATUS_TOPIC, TELEMETRY_QOS, Diagnostics, accept_live_tuning, declare, declare_robot_parameters, drone_topic, finite_vector,
                             refuse_unknown_parameters, run_node, values_text)
 from .scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
+from .step_log import REFERENCE_LOG_COLUMNS, StepBlock
 from .trajectory import Mission, MissionError, check_mission, concatenate_segments
 
 
@@ -56,6 +60,9 @@ class PassiveControllerNode(Node):
                                     1, 100000)
         self.reference_every = declare(self, "reference_every_steps", 10, f"publish {REFERENCE_TOPIC} every N steps "
                                        "(1: every step, for a recorder that evaluates tracking errors)", 1, 100000)
+        reference_log_steps = declare(self, "reference_log_steps", 0, f"publish {REFERENCE_LOG_TOPIC} (every step's "
+                                      "reference) once per N steps (0: not at all; a recorder that evaluates "
+                                      "tracking errors asks for it)", 0, 100000)
         self.path_every = declare(self, "path_every_steps", 200, f"add the reference's platform pose to "
                                   f"{DESIRED_PATH_TOPIC} and publish it every N steps", 1, 100000)
         self.desired_path = PathAccumulator(declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path",
@@ -84,6 +91,11 @@ class PassiveControllerNode(Node):
         self.setpoint_publishers = [self.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
                                     for i in (1, 2, 3)]
         self.reference_publisher = self.create_publisher(PassiveReference, REFERENCE_TOPIC, TELEMETRY_QOS)
+        self.reference_log = StepBlock(reference_log_steps, REFERENCE_LOG_COLUMNS) if reference_log_steps else None
+        self.reference_log_publisher = (self.create_publisher(ReferenceLog, REFERENCE_LOG_TOPIC, TELEMETRY_QOS)
+                                        if reference_log_steps else None)
+        self._reference_log_message = ReferenceLog()
+        self._reference_log_message.header.frame_id = "world"
         self.status_publisher = self.create_publisher(ControllerStatus, STATUS_TOPIC, 10)
         self.path_publisher = self.create_publisher(Path, DESIRED_PATH_TOPIC, 10)
         self.create_subscription(RobotState, STATE_TOPIC, self.on_state, CONTROL_QOS)
@@ -149,10 +161,31 @@ class PassiveControllerNode(Node):
             self._reference.header.stamp, self._reference.step = message.header.stamp, message.step
             self._reference.q_p, self._reference.q_p_dot, self._reference.q_p_ddot = out.reference
             self.reference_publisher.publish(self._reference)
+        if self.reference_log is not None:
+            self.log_reference(message, out.reference)
         if message.step % self.path_every == 0:
             self.path_publisher.publish(self.desired_path.append_coordinates(message.header.stamp, out.reference[0]))
         self.diagnostics.loop_tick()
         self.track(message)
+
+    def log_reference(self, message: RobotState, reference) -> None:
+        """This step's row of the reference log; the block goes out when full (or first, if a reset came between)."""
+        log = self.reference_log
+        if not log.continues(message.step):
+            self.send_reference_log()
+        self._reference_log_message.header.stamp = message.header.stamp  # the last row's
+        log.add(message.step, *reference)
+        if log.full:
+            self.send_reference_log()
+
+    def send_reference_log(self) -> None:
+        """Publish the rows the reference log holds (nothing if none), stamped with its last row's step."""
+        first, count, columns = self.reference_log.take()
+        if count:
+            log = self._reference_log_message
+            log.first_step, log.count = first, count
+            log.q_p, log.q_p_dot, log.q_p_ddot = columns["q_p"], columns["q_p_dot"], columns["q_p_ddot"]
+            self.reference_log_publisher.publish(log)
 
     def resynchronise(self, step: int, q: np.ndarray) -> None:
         """A new sequence of states (the simulator restarted or was reset): start over from this state."""

@@ -40,6 +40,8 @@ TELEMETRY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=Histo
 STATE_TOPIC = "/fpr/state"  # fpr_msgs/RobotState, measured (noisy)
 TRUTH_TOPIC = "/fpr/state_truth"  # fpr_msgs/RobotState, ground truth
 REFERENCE_TOPIC = "/fpr/reference"  # fpr_msgs/PassiveReference
+PLANT_LOG_TOPIC = "/fpr/plant_log"  # fpr_msgs/PlantLog: every step's truth and inputs, a block per message
+REFERENCE_LOG_TOPIC = "/fpr/reference_log"  # fpr_msgs/ReferenceLog: every step's reference, a block per message
 STATUS_TOPIC = "/fpr/controller_status"  # fpr_msgs/ControllerStatus
 MISSION_ACTION = "/fpr/run_mission"  # fpr_msgs/action/RunMission
 RESET_SERVICE = "/fpr/reset"  # fpr_msgs/srv/ResetSimulation

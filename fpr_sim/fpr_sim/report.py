@@ -104,6 +104,26 @@ def moving_average(signal: np.ndarray, width: int) -> np.ndarray:
     return np.convolve(signal, kernel, mode="same") / np.convolve(np.ones_like(signal), kernel, mode="same")
 
 
+PLOT_VERTICES = 4000  # at most this many vertices per drawn line (a 44 s run at 1 kHz has 44000 samples)
+
+
+def envelope(t: np.ndarray, y: np.ndarray, vertices: int = PLOT_VERTICES) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) thinned to about `vertices` samples that draw the same line at print resolution: of each of
+    vertices / 2 consecutive runs of samples the smallest and the largest (a spike stays), plus both ends, in
+    time order. Drawing and writing the PDFs of 44000-sample lines took most of a demo's reporting time."""
+    n = len(y)
+    if n <= vertices:
+        return t, y
+    run = -(-n // (vertices // 2))  # samples per run, rounded up
+    padded = np.concatenate((y, np.full(-n % run, y[-1])))  # the last run padded with the last sample
+    runs = padded.reshape(-1, run)
+    starts = np.arange(runs.shape[0]) * run
+    chosen = np.concatenate(([0, n - 1], np.minimum(starts + runs.argmin(axis=1), n - 1),
+                             np.minimum(starts + runs.argmax(axis=1), n - 1)))
+    keep = np.unique(chosen)
+    return t[keep], y[keep]
+
+
 def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     """Figs. 6 (passive coordinates), 7 (drone 1 attitude), 8 (drone 2 inputs) and the tracking errors of
     Table II, each as PNG and as PDF (vector, for a paper); returns the paths written."""
@@ -117,8 +137,8 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
 
     figure, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
     for index, ax in enumerate(axes.ravel()):
-        ax.plot(t, record.reference[:, index], "k--", linewidth=1, label="desired")
-        ax.plot(t, record.coordinates[:, index], linewidth=1, label="tracked")
+        ax.plot(*envelope(t, record.reference[:, index]), "k--", linewidth=1, label="desired")
+        ax.plot(*envelope(t, record.coordinates[:, index]), linewidth=1, label="tracked")
         ax.set_title(f"{SYMBOLS[index]} ({UNITS[index]})")
     axes[0, 0].legend()
     for ax in axes[-1]:
@@ -128,8 +148,8 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
 
     figure, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for index, ax in enumerate(axes):
-        ax.plot(t, record.attitude_setpoint[:, index], "k--", linewidth=1, label="desired")
-        ax.plot(t, record.coordinates[:, 9 + index], linewidth=1, label="tracked")
+        ax.plot(*envelope(t, record.attitude_setpoint[:, index]), "k--", linewidth=1, label="desired")
+        ax.plot(*envelope(t, record.coordinates[:, 9 + index]), linewidth=1, label="tracked")
         ax.set_ylabel(f"{SYMBOLS[9 + index]} (rad)")
     axes[0].legend()
     axes[-1].set_xlabel("time (s)")
@@ -137,13 +157,13 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     paths += _save(figure, out_dir / "fig7_drone1_attitude.png")
 
     figure, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
-    axes[0].plot(t, record.thrust[:, 1], linewidth=1)
+    axes[0].plot(*envelope(t, record.thrust[:, 1]), linewidth=1)
     axes[0].set_ylabel("$u_1$ (N)")
     width = max(1, int(round(TORQUE_FILTER_S / (t[1] - t[0])))) if len(t) > 1 else 1
     for index, ax in enumerate(axes[1:], start=2):
         raw = record.torque[:, 1, index - 2]
-        ax.plot(t, raw, linewidth=0.4, color="0.75", label="commanded")
-        ax.plot(t, moving_average(raw, width), linewidth=1.2, color="C0",
+        ax.plot(*envelope(t, raw), linewidth=0.4, color="0.75", label="commanded")
+        ax.plot(*envelope(t, moving_average(raw, width)), linewidth=1.2, color="C0",
                 label=f"{TORQUE_FILTER_S * 1e3:g} ms moving average")
         ax.set_ylabel(f"$u_{index}$ (N m)")
     axes[1].legend(loc="upper right")
@@ -154,7 +174,7 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     errors = record.errors()
     figure, axes = plt.subplots(6, 3, figsize=(13, 15), sharex=True)
     for index, ax in enumerate(axes.ravel()):
-        ax.plot(t, errors[:, index], linewidth=0.6)
+        ax.plot(*envelope(t, errors[:, index]), linewidth=0.6)
         ax.axhline(0.0, color="k", linewidth=0.5)
         ax.set_title(f"{SYMBOLS[index]} error ({UNITS[index]}), mean |e| {np.abs(errors[:, index]).mean():.2e}",
                      fontsize=9)

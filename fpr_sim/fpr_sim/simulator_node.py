@@ -3,8 +3,9 @@
 Only the critical path runs at the control rate: the measured state /fpr/state goes out every
 step. The ground truth goes out every `truth_every_steps` steps, /clock and the drones' states
 every `telemetry_every_steps` steps (both also at the last step of a `max_steps` run), poses and
-markers at their own lower rates (all 100 Hz or less by default; a recorder asks for every step of
-the ground truth). Lockstep (default): the state of step k goes out, and the plant integrates
+markers at their own lower rates (all 100 Hz or less by default). A recorder that evaluates a run
+asks for /fpr/plant_log (`plant_log_steps`): every step's truth and the inputs integrated from it,
+a block of steps per message, so every step is recorded at a fraction of the message rate. Lockstep (default): the state of step k goes out, and the plant integrates
 to k + 1 only once the three commands answering step k are in, so a run is the same on a loaded
 machine as on an idle one. Commands missing after `resend_after_s` (a message lost, or a reader
 that matched late at the start) make the state of step k go out again, quietly (counted on
@@ -33,7 +34,7 @@ import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from fpr_msgs.msg import DroneCommand, DroneState, RobotState
+from fpr_msgs.msg import DroneCommand, DroneState, PlantLog, RobotState
 from fpr_msgs.srv import ResetSimulation
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
@@ -46,13 +47,15 @@ from fpr_control.kinematics import leg_directions, leg_tip_positions
 from fpr_control.lockstep import RESET_STEP_GAP, StepAnswers
 from fpr_control.parameters import ParameterError, load_plant_overrides, plant_parameters
 from fpr_control.reduced_model import ReducedModel
-from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, STATE_TOPIC,
+from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE,
+                                       STATE_TOPIC,
                                        STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
                                        declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
                                        refuse_unknown_parameters, run_node)
 from fpr_control.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
                                         SceneTransforms)
 from fpr_control.state_limits import state_violation
+from fpr_control.step_log import PLANT_LOG_COLUMNS, StepBlock
 from fpr_control.trajectory import Mission, MissionError
 
 from .closed_loop import initial_coordinates
@@ -92,6 +95,7 @@ class SimulatorNode(Node):
         self.steps_taken = 0
         self.thrust = np.zeros(3)
         self.torque = np.zeros((3, 3))
+        self.eta_desired = np.zeros((3, 3))  # what each command answered, for the plant log only
         self.answers = StepAnswers(3)  # commands answering self.step
         self.waiting_since = time.monotonic()  # when the state of self.step first went out
         self.sent_at = self.waiting_since  # when it last went out
@@ -106,6 +110,11 @@ class SimulatorNode(Node):
 
         self.state_publisher = self.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
         self.truth_publisher = self.create_publisher(RobotState, TRUTH_TOPIC, TELEMETRY_QOS)
+        self.plant_log = StepBlock(self.plant_log_steps, PLANT_LOG_COLUMNS) if self.plant_log_steps else None
+        self.plant_log_publisher = (self.create_publisher(PlantLog, PLANT_LOG_TOPIC, TELEMETRY_QOS)
+                                    if self.plant_log_steps else None)
+        self._plant_log_message = PlantLog()
+        self._plant_log_message.header.frame_id = "world"
         self.drone_publishers = [self.create_publisher(DroneState, drone_topic(i, "state"), TELEMETRY_QOS)
                                  for i in (1, 2, 3)]
         self.pose_publishers = [self.create_publisher(PoseStamped, PLATFORM_POSE_TOPIC, 10)] + [
@@ -168,6 +177,9 @@ class SimulatorNode(Node):
                                    "steps (1: every step, for a recorder that evaluates a run)", 1, 100000)
         self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
                                        "N steps", 1, 100000)
+        self.plant_log_steps = declare(self, "plant_log_steps", 0, f"publish {PLANT_LOG_TOPIC} (every step's truth "
+                                       "and inputs) once per N steps (0: not at all; a recorder that evaluates a "
+                                       "run asks for it)", 0, 100000)
         self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
         self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
         self.path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
@@ -301,13 +313,36 @@ class SimulatorNode(Node):
         self.diagnostics.problem("plant", None)
         self.diagnostics.problem("lockstep", None)
         if moved:
+            if self.plant_log is not None:
+                self.log_step()
             self.state, self._next_state = self._next_state, self.state
             self._paper = paper
             self.step += 1
             self.steps_taken += 1
             self.diagnostics.loop_tick()
+            if self.plant_log is not None and (self.plant_log.full or self.held):
+                self.send_plant_log()
         self.answers.begin(self.step)
         return True
+
+    def log_step(self) -> None:
+        """The plant log's row of this step: its truth and the commands integrated from it."""
+        q, q_dot = self._paper if self._paper is not None else self.plant.to_paper(self.state)
+        if not self.plant_log.continues(self.step):  # a reset between: its rows go out first
+            self.send_plant_log()
+        self.plant_log.add(self.step, q, q_dot, self.thrust, self.torque.ravel(), self.eta_desired.ravel())
+
+    def send_plant_log(self) -> None:
+        """Publish the rows the plant log holds (nothing if none)."""
+        first, count, columns = self.plant_log.take()
+        if not count:
+            return
+        message = self._plant_log_message
+        set_stamp(message.header.stamp, first + count - 1, self.params.control_rate_hz)
+        message.first_step, message.count = first, count
+        message.q, message.q_dot = columns["q"], columns["q_dot"]
+        message.thrust, message.torque, message.eta_desired = columns["thrust"], columns["torque"], columns["eta_desired"]
+        self.plant_log_publisher.publish(message)
 
     def on_command(self, index: int, message: DroneCommand) -> None:
         try:
@@ -327,6 +362,7 @@ class SimulatorNode(Node):
             return  # an answer to an older state (e.g. re-sent after a timeout): already used or superseded
         self.thrust[index - 1] = thrust
         self.torque[index - 1] = torque
+        self.eta_desired[index - 1] = message.eta_desired
         if self.lockstep and self.answers.complete:
             if self.held:
                 return
@@ -406,6 +442,8 @@ class SimulatorNode(Node):
             response.success, response.message = False, f"reset refused: {error}"
             self.diagnostics.reject("reset", error)
             return response
+        if self.plant_log is not None:
+            self.send_plant_log()  # the rows before the reset
         self.state[:] = state
         self._paper = None
         self.actual_path.clear()
