@@ -8,7 +8,8 @@
 #  3. right after such an install, rewrites the build-machine paths (/opt/python/cp311-cp311/...)
 #     that the ROS wheels' exported CMake files still name (scripts/fix_ros_wheel_cmake.py);
 #  4. runs `colcon build --symlink-install` of the workspace's packages with .venv as the
-#     ROS prefix (AMENT_PREFIX_PATH = CMAKE_PREFIX_PATH = .venv; see scripts/env.sh);
+#     ROS prefix (AMENT_PREFIX_PATH = CMAKE_PREFIX_PATH = .venv; see scripts/env.sh), unless its
+#     inputs are those of the last build (stamp build/.fpr-build-inputs.sha256);
 #  5. compiles the numba kernels into their on-disk cache (scripts/warm_kernels.py).
 #
 # Two modes:
@@ -166,16 +167,40 @@ rebuild_if_stale() {  # package module source
 }
 rebuild_if_stale fpr_control _pinocchio_bridge pinocchio_bridge.cpp
 rebuild_if_stale fpr_sim _plant_step plant_step.cpp
-t_build=$(date +%s%N)
-log "colcon build --symlink-install (prefix: ${AMENT_PREFIX_PATH%%:*})"
-# --symlink-install: Python sources, config/*.yaml and launch/*.py are linked, not copied,
-# so edits to them need no rebuild; only new entry points / data files / interfaces do.
-# shellcheck disable=SC2086
-colcon build --symlink-install \
-  --event-handlers console_cohesion- status- desktop_notification- terminal_title- summary+ \
-  ${COLCON_ARGS:-}
+# --symlink-install: Python sources, config/*.yaml and launch/*.py are linked, not copied, so edits
+# to them need no rebuild; only new files (modules, entry points, data files) and edited interfaces,
+# package manifests, setup files or C++ sources do. So a build whose inputs are those of the last
+# one (the packages' file list and the contents of everything else colcon reads) is skipped: a
+# no-op colcon build still takes about 5 s, on every `make demo` and `make test`.
+build_inputs() {
+  local packages
+  packages=$(find . -mindepth 2 -maxdepth 2 -name package.xml -not -path './build/*' -not -path './install/*' \
+             -printf '%h\n' | sort)
+  {
+    echo "prefix ${AMENT_PREFIX_PATH%%:*} args ${COLCON_ARGS:-}"
+    # shellcheck disable=SC2086
+    find $packages -type f -not -path '*/__pycache__/*' -not -name '*.pyc' | LC_ALL=C sort
+    # shellcheck disable=SC2086
+    find $packages -type f \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
+      -o -name '*.msg' -o -name '*.srv' -o -name '*.action' -o -name '*.cpp' -o -name '*.hpp' -o -name '*.cmake' \
+      -o -path '*/resource/*' \) -not -path '*/__pycache__/*' -print0 | LC_ALL=C sort -z | xargs -0 sha256sum
+  } | sha256sum | cut -d' ' -f1
+}
+BUILD_STAMP="$ROOT/build/.fpr-build-inputs.sha256"
 elapsed() { local ms=$(( ($(date +%s%N) - $1) / 1000000 )); printf '%d.%01d' $((ms / 1000)) $(((ms % 1000) / 100)); }
-log "build took $(elapsed "$t_build") s"
+if [ -f "$BUILD_STAMP" ] && [ -f "$ROOT/install/setup.bash" ] && [ "$(cat "$BUILD_STAMP")" = "$(build_inputs)" ]; then
+  log "build inputs unchanged (stamp matches), skipping colcon"
+else
+  t_build=$(date +%s%N)
+  log "colcon build --symlink-install (prefix: ${AMENT_PREFIX_PATH%%:*})"
+  rm -f "$BUILD_STAMP"
+  # shellcheck disable=SC2086
+  colcon build --symlink-install \
+    --event-handlers console_cohesion- status- desktop_notification- terminal_title- summary+ \
+    ${COLCON_ARGS:-}
+  build_inputs > "$BUILD_STAMP"  # after the build: the C++ extensions it wrote are in the file list
+  log "build took $(elapsed "$t_build") s"
+fi
 # The numba kernels compile on first use and are cached next to their modules.
 set +u
 FPR_ENV_QUIET=1 source "$ROOT/scripts/env.sh"
