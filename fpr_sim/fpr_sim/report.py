@@ -7,6 +7,7 @@ drone angles against the attitude setpoint eta_i^d the controllers asked for at 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,16 +127,30 @@ def envelope(t: np.ndarray, y: np.ndarray, vertices: int = PLOT_VERTICES) -> tup
 
 def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     """Figs. 6 (passive coordinates), 7 (drone 1 attitude), 8 (drone 2 inputs) and the tracking errors of
-    Table II, each as PNG and as PDF (vector, for a paper); returns the paths written."""
+    Table II, each as PNG and as PDF (vector, for a paper); returns the paths written. The figures are drawn
+    two at a time in forked worker processes (matplotlib draws on one core; it was most of the reporting time)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figures = (_passive_coordinates_figure, _drone_attitude_figure, _drone_inputs_figure, _tracking_errors_figure)
+    with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1),
+                             mp_context=multiprocessing.get_context("fork")) as pool:
+        # the costliest (18 axes) first, so that the two workers finish together
+        drawn = {figure: pool.submit(figure, record, out_dir) for figure in reversed(figures)}
+        return [path for figure in figures for path in drawn[figure].result()]
+
+
+def _pyplot():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    return plt
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+
+def _passive_coordinates_figure(record: RunRecord, out_dir: Path) -> list[Path]:
     t = record.time
-    paths = []
-
-    figure, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
+    figure, axes = _pyplot().subplots(3, 3, figsize=(13, 9), sharex=True)
     for index, ax in enumerate(axes.ravel()):
         ax.plot(*envelope(t, record.reference[:, index]), "k--", linewidth=1, label="desired")
         ax.plot(*envelope(t, record.coordinates[:, index]), linewidth=1, label="tracked")
@@ -144,9 +159,12 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     figure.suptitle("Fig. 6: passive-architecture coordinates, desired and tracked (ground truth)")
-    paths += _save(figure, out_dir / "fig6_passive_coordinates.png")
+    return _save(figure, out_dir / "fig6_passive_coordinates.png")
 
-    figure, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+
+def _drone_attitude_figure(record: RunRecord, out_dir: Path) -> list[Path]:
+    t = record.time
+    figure, axes = _pyplot().subplots(3, 1, figsize=(10, 8), sharex=True)
     for index, ax in enumerate(axes):
         ax.plot(*envelope(t, record.attitude_setpoint[:, index]), "k--", linewidth=1, label="desired")
         ax.plot(*envelope(t, record.coordinates[:, 9 + index]), linewidth=1, label="tracked")
@@ -154,9 +172,12 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     axes[0].legend()
     axes[-1].set_xlabel("time (s)")
     figure.suptitle("Fig. 7: drone 1 attitude, desired and tracked")
-    paths += _save(figure, out_dir / "fig7_drone1_attitude.png")
+    return _save(figure, out_dir / "fig7_drone1_attitude.png")
 
-    figure, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+
+def _drone_inputs_figure(record: RunRecord, out_dir: Path) -> list[Path]:
+    t = record.time
+    figure, axes = _pyplot().subplots(4, 1, figsize=(10, 9), sharex=True)
     axes[0].plot(*envelope(t, record.thrust[:, 1]), linewidth=1)
     axes[0].set_ylabel("$u_1$ (N)")
     width = max(1, int(round(TORQUE_FILTER_S / (t[1] - t[0])))) if len(t) > 1 else 1
@@ -169,10 +190,13 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     axes[1].legend(loc="upper right")
     axes[-1].set_xlabel("time (s)")
     figure.suptitle("Fig. 8: drone 2 thrust and torque inputs")
-    paths += _save(figure, out_dir / "fig8_drone2_inputs.png")
+    return _save(figure, out_dir / "fig8_drone2_inputs.png")
 
+
+def _tracking_errors_figure(record: RunRecord, out_dir: Path) -> list[Path]:
+    t = record.time
     errors = record.errors()
-    figure, axes = plt.subplots(6, 3, figsize=(13, 15), sharex=True)
+    figure, axes = _pyplot().subplots(6, 3, figsize=(13, 15), sharex=True)
     for index, ax in enumerate(axes.ravel()):
         ax.plot(*envelope(t, errors[:, index]), linewidth=0.6)
         ax.axhline(0.0, color="k", linewidth=0.5)
@@ -181,8 +205,7 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     figure.suptitle("Tracking errors (Table II: their mean |e|), ground truth minus desired")
-    paths += _save(figure, out_dir / "tracking_errors.png")
-    return paths
+    return _save(figure, out_dir / "tracking_errors.png")
 
 
 def _save(figure, path: Path) -> list[Path]:

@@ -87,3 +87,23 @@ def test_cli_refuses_a_bad_mission(tmp_path, capsys):
                    "  segments:\n    - {to: {q1: 0.2, q2: 0.2, q3: 0.2}, duration: 2}\n")
     assert main(["--mission", str(bad), "--out", str(tmp_path)]) == 2
     assert "det A" in capsys.readouterr().err
+
+
+def test_a_drawn_line_keeps_every_run_of_samples_extremes_and_ends():
+    rng = np.random.default_rng(4)
+    t = np.arange(44000) * 1e-3
+    y = np.sin(t) + 0.01 * rng.standard_normal(t.size)
+    y[12345] = 5.0  # a one-sample spike
+    thin_t, thin_y = report.envelope(t, y, vertices=4000)
+    assert thin_t.size <= 4002 and np.all(np.diff(thin_t) > 0)
+    kept = np.searchsorted(t, thin_t)
+    assert np.array_equal(t[kept], thin_t) and np.array_equal(y[kept], thin_y)  # samples of the line, not made up
+    assert (thin_t[0], thin_t[-1]) == (t[0], t[-1]) and thin_y.max() == 5.0 and thin_y.min() == y.min()
+    run = -(-t.size // 2000)
+    for start in range(0, t.size, run):  # each run's extent (what a pixel column shows) is the same
+        inside = (kept >= start) & (kept < start + run)
+        assert thin_y[inside].max() == y[start:start + run].max()
+        assert thin_y[inside].min() == y[start:start + run].min()
+    short_t, short_y = report.envelope(t[:3000], y[:3000], vertices=4000)
+    assert np.array_equal(short_t, t[:3000])  # short enough: drawn as it is
+    assert np.array_equal(short_y, y[:3000])
