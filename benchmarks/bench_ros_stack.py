@@ -4,8 +4,8 @@ Every configuration runs in a fresh subprocess, and the configurations are inter
 `--runs` rounds, so a shared machine's load falls on all of them alike; medians are printed.
 
   separate / composed / single   this workspace's stack in each layout (fpr_bringup.stack LAYOUTS)
-  recorded                       the default layout with a recorder of every fpr topic (make demo's
-                                 stack; the recorder asks for the truth and the reference every step)
+  recorded                       the default layout with make demo's recorder (every fpr topic but the
+                                 1 kHz critical path; every step comes in the plant and reference logs)
   baseline                       another fpr workspace's stack (--baseline DIR: a checkout of an
                                  earlier commit, built with `make build`), its default layout
   ceiling-<layout>               an empty-work lockstep of the same messages in the processes of
@@ -95,8 +95,11 @@ def run_stack(layout: str, steps: int) -> dict:
 
     probe, executor, last = truth_probe("rtf_probe")
     options = {"max_steps": steps, "log_level": "warn"}
-    if layout == RECORDED:  # what make demo runs: the default layout and a recorder of every fpr topic
+    if layout == RECORDED:  # what make demo runs: the default layout and the demo's recorder
+        from fpr_bringup.demo import record_topics
+
         options["record"] = tempfile.mkdtemp(prefix="bench-ros-stack-")
+        options["record_topics"] = record_topics(lean=False)
     elif layout != "default":
         options["layout"] = layout
     log = open(os.devnull, "w")

@@ -59,7 +59,7 @@ class PassiveControllerNode(Node):
         self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps",
                                     1, 100000)
         self.reference_every = declare(self, "reference_every_steps", 10, f"publish {REFERENCE_TOPIC} every N steps "
-                                       "(1: every step, for a recorder that evaluates tracking errors)", 1, 100000)
+                                       "(a recorder that evaluates tracking errors reads every step from the reference log)", 1, 100000)
         reference_log_steps = declare(self, "reference_log_steps", 0, f"publish {REFERENCE_LOG_TOPIC} (every step's "
                                       "reference) once per N steps (0: not at all; a recorder that evaluates "
                                       "tracking errors asks for it)", 0, 100000)

@@ -5,8 +5,8 @@
 #   phi_p, theta_p, psi_p: platform Bryant angles, R = Rx Ry Rz [rad]
 #   q1, q2, q3: leg joint angles [rad]
 #
-# Published by the passive controller every `reference_every_steps` steps (default 10; a recorder
-# that evaluates tracking errors asks for every step: fpr-launch --record does).
+# Published by the passive controller every `reference_every_steps` steps (default 10); a recorder
+# that evaluates tracking errors reads every step from /fpr/reference_log (fpr_msgs/ReferenceLog).
 
 # stamp = time at which this reference applies; frame_id = world frame name
 std_msgs/Header header

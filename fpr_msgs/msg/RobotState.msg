@@ -15,8 +15,9 @@
 # q[:9] are the passive-architecture coordinates q_p.
 #
 # /fpr/state (measured) goes out every step: it opens the critical path state -> setpoints ->
-# commands. /fpr/state_truth (ground truth) is telemetry, every `telemetry_every_steps` steps of the
-# simulator (default 10; every step for a recorder that asks for it) and always at its last step.
+# commands. /fpr/state_truth (ground truth) is telemetry, every `truth_every_steps` steps of the
+# simulator (default 10) and always at its last step; a recorder that wants every step reads
+# /fpr/plant_log (fpr_msgs/PlantLog: the truth of every step, a block of steps per message).
 
 # stamp = simulation (or measurement) time; frame_id = world frame name (e.g. "world")
 std_msgs/Header header

@@ -5,9 +5,9 @@ step. The ground truth goes out every `truth_every_steps` steps, /clock and the 
 every `telemetry_every_steps` steps (both also at the last step of a `max_steps` run), poses and
 markers at their own lower rates (all 100 Hz or less by default). A recorder that evaluates a run
 asks for /fpr/plant_log (`plant_log_steps`): every step's truth and the inputs integrated from it,
-a block of steps per message, so every step is recorded at a fraction of the message rate. Lockstep (default): the state of step k goes out, and the plant integrates
-to k + 1 only once the three commands answering step k are in, so a run is the same on a loaded
-machine as on an idle one. Commands missing after `resend_after_s` (a message lost, or a reader
+a block of steps per message, so every step is recorded at a fraction of the message rate.
+Lockstep (default): the state of step k goes out, and the plant integrates to k + 1 only once the
+three commands answering step k are in, so a run is the same on a loaded machine as on an idle one. Commands missing after `resend_after_s` (a message lost, or a reader
 that matched late at the start) make the state of step k go out again, quietly (counted on
 diagnostics); missing after `command_timeout_s` they are reported (log and diagnostics), and the
 state keeps being re-sent, so a restarted controller picks up where the loop stopped; the simulator
@@ -48,8 +48,7 @@ from fpr_control.lockstep import RESET_STEP_GAP, StepAnswers
 from fpr_control.parameters import ParameterError, load_plant_overrides, plant_parameters
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE,
-                                       STATE_TOPIC,
-                                       STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
+                                       STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
                                        declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
                                        refuse_unknown_parameters, run_node)
 from fpr_control.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
@@ -174,7 +173,7 @@ class SimulatorNode(Node):
                                     "step before its state is re-sent (quietly: a lost message, or a reader that "
                                     "matched late)", 0.01, 60.0)
         self.truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
-                                   "steps (1: every step, for a recorder that evaluates a run)", 1, 100000)
+                                   "steps (a recorder that evaluates a run reads every step from the plant log)", 1, 100000)
         self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
                                        "N steps", 1, 100000)
         self.plant_log_steps = declare(self, "plant_log_steps", 0, f"publish {PLANT_LOG_TOPIC} (every step's truth "
