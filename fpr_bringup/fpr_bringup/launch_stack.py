@@ -657,6 +657,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         options = options_from_args(args)
         nodes = options.nodes(args.params) + options.processes()
+        # --duration past --max-steps: the simulator holds at max_steps, so the stack stops there
+        hold = options.hold_time(args.params) if args.duration is not None else None
+        stop_time = args.duration if hold is None else min(args.duration, hold)
     except (FileNotFoundError, ValueError) as error:  # a bad parameter file is a ValueError too
         print(f"fpr-launch: {error}", file=sys.stderr)
         return 2
@@ -688,7 +691,7 @@ def main(argv: list[str] | None = None) -> int:
                         stack.request_stop()
 
                 threading.Thread(target=take_off, name="fpr-launch-px4-take-off", daemon=True).start()
-            reason = stack.wait(sim_time=args.duration, until_done=args.until_done)
+            reason = stack.wait(sim_time=stop_time, until_done=args.until_done)
             if take_off_failure:
                 stack._say(f"{take_off_failure[0]}; stopping the stack")
             elif reason == "died":

@@ -224,13 +224,18 @@ class StackOptions:
         file if that is fewer (0: no limit)."""
         if self.duration <= 0.0:
             return int(self.max_steps)
-        from fpr_control.parameters import RobotParameters
-
-        rate = RobotParameters.from_yaml(params_file or default_params_file()).control_rate_hz
         # The first step at or after `duration` less half a nanosecond: its stamp (rounded to the nanosecond)
         # then meets Stack.wait's 1 ns tolerance.
-        steps = max(1, math.ceil((self.duration - 0.5e-9) * rate))
+        steps = max(1, math.ceil((self.duration - 0.5e-9) * control_rate_hz(params_file)))
         return min(steps, int(self.max_steps)) if self.max_steps else steps
+
+    def hold_time(self, params_file: str | Path | None = None) -> float | None:
+        """The simulated time (s) at which the simulator holds (max_steps, duration), None if it never does or the
+        backend has no simulator (vehicles)."""
+        steps = self.step_limit(params_file)
+        if not steps or self.backend == "px4":
+            return None
+        return steps / control_rate_hz(params_file)
 
     def overrides(self, params_file: str | Path | None = None) -> dict[str, dict[str, Any]]:
         """Inline parameters per node label (see stack_description); `params_file` gives the control rate."""
@@ -313,6 +318,13 @@ class StackOptions:
             return []
         run_dir = self.px4_run_dir or Path(tempfile.gettempdir()) / f"fpr-px4-{os.getpid()}"
         return px4_processes(self.px4_bin, run_dir, setup)
+
+
+def control_rate_hz(params_file: str | Path | None = None) -> float:
+    """control.rate_hz of a parameter file (default: the shipped one); ParameterError if it is unreadable."""
+    from fpr_control.parameters import RobotParameters
+
+    return RobotParameters.from_yaml(params_file or default_params_file()).control_rate_hz
 
 
 def default_params_file(name: str = PARAMS_FILE_NAME) -> str:

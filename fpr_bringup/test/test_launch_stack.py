@@ -131,6 +131,8 @@ def test_a_duration_holds_the_simulator_at_its_first_step_at_or_after_it(tmp_pat
     assert limit(duration=0.2) == 200 and limit(duration=0.2054) == 206 and limit(duration=44.0) == 44000
     assert limit(duration=0.2, max_steps=150) == 150 and limit(duration=0.2, max_steps=250) == 200  # fewer wins
     assert limit(max_steps=7) == 7 and limit() == 0
+    assert StackOptions(duration=0.2, max_steps=150).hold_time() == 0.15 and StackOptions(max_steps=7).hold_time() == 7e-3
+    assert StackOptions().hold_time() is None and StackOptions(duration=1.0, backend="px4").hold_time() is None
     assert limit(slow, duration=10.0) == 3000 and limit(slow, duration=0.01) == 3  # at the file's rate
     from fpr_bringup.launch_stack import build_parser, options_from_args
     assert options_from_args(build_parser().parse_args(["--duration", "1.5"])).step_limit() == 1500
@@ -483,15 +485,17 @@ def test_real_stack_runs_and_ctrl_c_stops_every_node(launcher_factory):
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-def test_duration_stops_the_stack_on_simulated_time(launcher_factory):
-    launcher = launcher_factory("--mission", str(SHORT_MISSION), "--duration", "0.2")
+@pytest.mark.parametrize("limits, held", [(("--duration", "0.2"), 0.2),
+                                          (("--duration", "30", "--max-steps", "150"), 0.15)])  # max_steps first
+def test_duration_stops_the_stack_on_simulated_time(launcher_factory, limits, held):
+    launcher = launcher_factory("--mission", str(SHORT_MISSION), *limits)
     code = launcher.exit_code(START_TIMEOUT + STOP_TIMEOUT)
     assert code == 0, launcher.transcript()
-    # Exactly 0.2 s simulated: the simulator holds at step 200, and the monitor learns it from a status or from
-    # /clock (re-sent while held, so even a monitor that matched late sees it).
+    # Exactly the held time simulated: the simulator holds at its first step at or after it (or at max_steps), and
+    # the monitor learns it from a status or from /clock (re-sent while held: even a monitor that matched late).
     stops = [float(m.group(1)) for line in launcher.stderr if (m := re.search(r"simulated time (\d+\.\d+) s; stopping",
                                                                                line))]
-    assert stops == [0.2], launcher.transcript()
+    assert stops == [held], launcher.transcript()
     assert _wait_gone(launcher.children.values()) == []
 
 

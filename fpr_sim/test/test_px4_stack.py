@@ -79,9 +79,10 @@ class Listener:
         self.node.create_subscription(RobotState, "/fpr/state_truth",
                                       lambda m: self.truth.setdefault(int(m.step), (np.array(m.q), np.array(m.q_dot))),
                                       deep)
-        for index in (1, 2, 3):
+        self.command_subscriptions = [
             self.node.create_subscription(DroneCommand, f"/drone{index}/command",
                                           lambda m, i=index: self.thrusts[i].append(float(m.thrust)), deep)
+            for index in (1, 2, 3)]
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -93,6 +94,18 @@ class Listener:
                 self.executor.spin_once(timeout_sec=0.1)
         except Exception:  # noqa: BLE001 - the context shut down under the spin
             pass
+
+    def wait_for_commands(self, timeout: float) -> bool:
+        """Whether the controllers' command publishers are in this node's graph within `timeout` (then half a second
+        more, for their side of the match): the truth's publisher may be seen long before the controllers' process,
+        and a flight of a few hundred steps can be over before a late match."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(subscription.get_publisher_count() > 0 for subscription in self.command_subscriptions):
+                time.sleep(0.5)
+                return True
+            time.sleep(0.05)
+        return False
 
     def close(self) -> None:
         self.context.try_shutdown()
@@ -155,6 +168,7 @@ def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_name
     assert output.wait_for(f"waiting for three PX4 SITL instances on TCP {4560 + first}", TIMEOUT_S,
                            given_up=lambda: stack.failure is not None or bool(stack.check())), \
         (stack.failure_message(), output.text()[-4000:])
+    assert listener.wait_for_commands(TIMEOUT_S), "the controllers' commands never reached the test's graph"
     peers += [FakePx4Hil(4560 + first + i, hover_output=HOVER_OUTPUT) for i in range(3)]
     for peer in peers:
         peer.start()
