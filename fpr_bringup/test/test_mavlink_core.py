@@ -44,9 +44,12 @@ class CommandFeeder:
     def _run(self):
         next_time = time.monotonic()
         while not self._stop.is_set():
+            # before the calls: the bridge times a command's age from its reception, inside on_command (taken
+            # after the call, the time could be later than that reception on a loaded host, by 1 ms in a CI run)
+            calling_at = time.monotonic()
             for drone in self.drones:
                 self.core.on_command(drone, self.thrust_N, self.eta, stamp_s=next_time)
-            self.last_command_at = time.monotonic()
+            self.last_command_at = calling_at
             next_time += self.period
             self._stop.wait(max(0.0, next_time - time.monotonic()))
 
