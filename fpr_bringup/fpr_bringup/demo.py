@@ -13,8 +13,8 @@
    in MCAP storage, on the simulation clock (Foxglove, PlotJuggler, `ros2 bag play`).
 4. From the recording builds the run record (one row per control step, by step: ground truth,
    eta_i^d, u1 and tau from /fpr/plant_log, q_p^d from /fpr/reference_log, each a block of 10
-   steps per message, so the recorder wakes 200 times a second, not 5000), and writes, as `fpr-paper-sim` does, `<out>/summary.json` (same keys), the
-   plots of Figs. 6-8, and prints the error table against Table II; summary.json's `stack_options`
+   steps per message, so the recorder wakes 200 times a second, not 5000), and writes, as
+   `fpr-paper-sim` does, `<out>/summary.json` (same keys), the plots of Figs. 6-8, and prints the error table against Table II; summary.json's `stack_options`
    records noise, drag, use_sim_time and log_level. real_time_factor = simulated
    duration / wall duration between the first and the last recorded ground-truth state (their
    reception times, which the recorder keeps on its wall-clock channel).
@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     recording.add_argument("--record-critical-path", action="store_true",
                            help="also record the critical path, /fpr/state and each drone's setpoint and command "
                                 "at every step (default: not, the plant log holds the inputs of every step; "
-                                "these 7 messages per step slow the stack by about a third)")
+                                "these 7 messages per step cost the stack about half its speed)")
     add_px4_arguments(parser, launcher=False)
     return parser
 

@@ -36,7 +36,8 @@ from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
 from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
-                            STATUS_TOPIC, TELEMETRY_QOS, Diagnostics, accept_live_tuning, declare, declare_robot_parameters, drone_topic, finite_vector,
+                            STATUS_TOPIC, TELEMETRY_QOS, Diagnostics, accept_live_tuning, declare,
+                            declare_robot_parameters, drone_topic, finite_vector,
                             refuse_unknown_parameters, run_node, values_text)
 from .scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
 from .step_log import REFERENCE_LOG_COLUMNS, StepBlock
@@ -59,7 +60,8 @@ class PassiveControllerNode(Node):
         self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps",
                                     1, 100000)
         self.reference_every = declare(self, "reference_every_steps", 10, f"publish {REFERENCE_TOPIC} every N steps "
-                                       "(a recorder that evaluates tracking errors reads every step from the reference log)", 1, 100000)
+                                       "(a recorder that evaluates tracking errors reads every step from the "
+                                       "reference log)", 1, 100000)
         reference_log_steps = declare(self, "reference_log_steps", 0, f"publish {REFERENCE_LOG_TOPIC} (every step's "
                                       "reference) once per N steps (0: not at all; a recorder that evaluates "
                                       "tracking errors asks for it)", 0, 100000)

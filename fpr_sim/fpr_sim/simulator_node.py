@@ -7,8 +7,9 @@ markers at their own lower rates (all 100 Hz or less by default). A recorder tha
 asks for /fpr/plant_log (`plant_log_steps`): every step's truth and the inputs integrated from it,
 a block of steps per message, so every step is recorded at a fraction of the message rate.
 Lockstep (default): the state of step k goes out, and the plant integrates to k + 1 only once the
-three commands answering step k are in, so a run is the same on a loaded machine as on an idle one. Commands missing after `resend_after_s` (a message lost, or a reader
-that matched late at the start) make the state of step k go out again, quietly (counted on
+three commands answering step k are in, so a run is the same on a loaded machine as on an idle one.
+Commands missing after `resend_after_s` (a message lost, or a reader that matched late at the
+start) make the state of step k go out again, quietly (counted on
 diagnostics); missing after `command_timeout_s` they are reported (log and diagnostics), and the
 state keeps being re-sent, so a restarted controller picks up where the loop stopped; the simulator
 never integrates on missing commands. The plant, its noise and
@@ -173,7 +174,8 @@ class SimulatorNode(Node):
                                     "step before its state is re-sent (quietly: a lost message, or a reader that "
                                     "matched late)", 0.01, 60.0)
         self.truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
-                                   "steps (a recorder that evaluates a run reads every step from the plant log)", 1, 100000)
+                                   "steps (a recorder that evaluates a run reads every step from the plant log)",
+                                   1, 100000)
         self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
                                        "N steps", 1, 100000)
         self.plant_log_steps = declare(self, "plant_log_steps", 0, f"publish {PLANT_LOG_TOPIC} (every step's truth "
@@ -340,7 +342,8 @@ class SimulatorNode(Node):
         set_stamp(message.header.stamp, first + count - 1, self.params.control_rate_hz)
         message.first_step, message.count = first, count
         message.q, message.q_dot = columns["q"], columns["q_dot"]
-        message.thrust, message.torque, message.eta_desired = columns["thrust"], columns["torque"], columns["eta_desired"]
+        message.thrust, message.torque = columns["thrust"], columns["torque"]
+        message.eta_desired = columns["eta_desired"]
         self.plant_log_publisher.publish(message)
 
     def on_command(self, index: int, message: DroneCommand) -> None:
