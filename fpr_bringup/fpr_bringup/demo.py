@@ -4,8 +4,8 @@
    recorder) with the shipped params.yaml and mission_paper.yaml, noise and drag on unless
    `--no-noise` / `--no-drag` (`fpr_bringup.launch_stack.Stack`); `--use-sim-time` and
    `--log-level` as for fpr-launch; the nodes' output goes to `<out>/launch.log`.
-2. Shows progress on one line, twice a second: simulated time (from /fpr/controller_status) and
-   the real-time factor (simulated seconds per wall second since the first status).
+2. Shows progress on one line, twice a second: simulated time (from /fpr/controller_status and
+   /clock) and the real-time factor (simulated seconds per wall second since the first status).
 3. The simulator holds at the mission's end (or at `--duration` seconds of simulated time);
    the demo then shuts the stack down (the recorder last); the recorder closes
    `<out>/recording/`, every fpr topic (the markers included) but the 1 kHz critical path
@@ -14,10 +14,11 @@
 4. From the recording builds the run record (one row per control step, by step: ground truth,
    eta_i^d, u1 and tau from /fpr/plant_log, q_p^d from /fpr/reference_log, each a block of 10
    steps per message, so the recorder wakes 200 times a second, not 5000), and writes, as
-   `fpr-paper-sim` does, `<out>/summary.json` (same keys), the plots of Figs. 6-8, and prints the error table against Table II; summary.json's `stack_options`
-   records noise, drag, use_sim_time and log_level. real_time_factor = simulated
-   duration / wall duration between the first and the last recorded ground-truth state (their
-   reception times, which the recorder keeps on its wall-clock channel).
+   `fpr-paper-sim` does, `<out>/summary.json` (same keys), the plots of Figs. 6-8, and prints the
+   error table against Table II; summary.json's `stack_options` records noise, drag, use_sim_time
+   and log_level. real_time_factor = simulated duration / wall duration between the first and the
+   last recorded ground-truth state (their reception times, which the recorder keeps on its
+   wall-clock channel).
 
 With `--px4` (docs/px4.md, step 8) three PX4 SITL autopilots fly the drones: px4_simulator
 replaces the simulator, the MAVLink bridge streams the setpoints, and the three PX4 instances are
@@ -95,12 +96,12 @@ def time_left(sim: float | None, limit: float, rtf: float | None) -> str:
     return f"about {minutes} min {rest:02d} s left" if minutes else f"about {rest} s left"
 
 
-def stack_options(args: argparse.Namespace, recording: Path, px4: dict, mission_duration: float) -> StackOptions:
-    """The stack fpr-demo starts: lockstep, holding at --duration or at the mission's end, watched, recording to
-    `recording` unless --no-record."""
+def stack_options(args: argparse.Namespace, recording: Path, px4: dict, limit: float) -> StackOptions:
+    """The stack fpr-demo starts: lockstep, holding at `limit` (--duration, or the mission's end), watched,
+    recording to `recording` unless --no-record."""
     return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
                         noise=not args.no_noise, drag=not args.no_drag, lockstep=True,
-                        duration=args.duration or mission_duration, record="" if args.no_record else str(recording),
+                        duration=limit, record="" if args.no_record else str(recording),
                         record_topics=() if args.no_record else record_topics(args.lean_recording,
                                                                               args.record_critical_path),
                         use_sim_time=args.use_sim_time, log_level=args.log_level, layout=args.layout,
@@ -345,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return 2
     limit = args.duration if args.duration is not None else mission.duration
-    options = stack_options(args, recording, px4, mission.duration)
+    options = stack_options(args, recording, px4, limit)
     try:
         nodes = options.nodes(args.params) + options.processes()
     except (FileNotFoundError, ValueError) as error:  # a bad PX4 SITL file or binary

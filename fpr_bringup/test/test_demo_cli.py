@@ -43,7 +43,8 @@ def options_for(argv: list[str], tmp_path: Path):
     from fpr_bringup.launch_stack import px4_options
 
     args = build_parser().parse_args(argv + ["--out", str(tmp_path)])
-    return stack_options(args, tmp_path / "recording", px4_options(args), mission_duration=44.0)
+    limit = args.duration if args.duration is not None else 44.0  # as fpr-demo's main: the paper mission's end
+    return stack_options(args, tmp_path / "recording", px4_options(args), limit)
 
 
 def test_they_reach_the_stack_options_and_its_nodes(tmp_path):

@@ -90,7 +90,7 @@ class SimulatorNode(Node):
         self.initial = initial_coordinates(self.params, mission)
         self.state = self.plant.to_internal(*self.initial)
         self._next_state = self.state.copy()
-        self._paper = None  # plant.to_paper(self.state) when advance() worked it out for its limit check
+        self._paper = None  # plant.to_paper(self.state), once per step (paper_state; advance's limit check)
         self.step = 0
         self.steps_taken = 0
         self.thrust = np.zeros(3)
@@ -240,7 +240,7 @@ class SimulatorNode(Node):
     def publish_state(self) -> None:
         """The measured state of this step (every step), and the telemetry when this step is one of its steps
         (or the first of a sequence, or the last of a max_steps run)."""
-        q, q_dot = self._paper if self._paper is not None else self.plant.to_paper(self.state)
+        q, q_dot = self.paper_state()
         measured_q, measured_rate = self.noise.apply(q, q_dot)  # one draw per step, telemetry or not
         measured = self._measured
         header_stamp = set_stamp(measured.header.stamp, self.step, self.params.control_rate_hz)
@@ -326,9 +326,15 @@ class SimulatorNode(Node):
         self.answers.begin(self.step)
         return True
 
+    def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q_dot) of self.state in the paper's coordinates, worked out once per step."""
+        if self._paper is None:
+            self._paper = self.plant.to_paper(self.state)
+        return self._paper
+
     def log_step(self) -> None:
         """The plant log's row of this step: its truth and the commands integrated from it."""
-        q, q_dot = self._paper if self._paper is not None else self.plant.to_paper(self.state)
+        q, q_dot = self.paper_state()
         if not self.plant_log.continues(self.step):  # a reset between: its rows go out first
             self.send_plant_log()
         self.plant_log.add(self.step, q, q_dot, self.thrust, self.torque.ravel(), self.eta_desired.ravel())
@@ -364,7 +370,8 @@ class SimulatorNode(Node):
             return  # an answer to an older state (e.g. re-sent after a timeout): already used or superseded
         self.thrust[index - 1] = thrust
         self.torque[index - 1] = torque
-        self.eta_desired[index - 1] = message.eta_desired
+        if self.plant_log is not None:
+            self.eta_desired[index - 1] = message.eta_desired
         if self.lockstep and self.answers.complete:
             if self.held:
                 return
