@@ -51,8 +51,9 @@ def sliding_mode_acceleration_into(error, error_rate, eta_ddot_desired, smc_lamb
 def attitude_observer_into(eta_dot, observer, gain, limit, dt, started):
     """The estimate d_a of the angle accelerations eq. (21) misses, eta_ddot = nu_2 + d_a, of one drone (3, 3).
 
-    observer = (w, d_a, c): the observer's copy of eta_dot and d_a (`disturbance_observer`), and c,
-    the angle acceleration commanded in the last step (nu_2 - d_a, what the torque was computed for).
+    observer = (v, d_a, c): the angle rates measured last and d_a (`disturbance_observer`), and c,
+    the angle acceleration commanded since (nu_2 - d_a, what the torque was computed for); dt: the
+    time since that measurement.
     """
     observe_disturbance_into(eta_dot, observer[0], observer[1], observer[2], gain, limit, dt, started)
 
@@ -63,12 +64,13 @@ AttitudeKernel = namedtuple("AttitudeKernel", "inertia parameters observer")
 
 
 @kernel
-def attitude_control_into(eta, eta_dot, setpoints, controller, started, thrust, torque) -> bool:
+def attitude_control_into(eta, eta_dot, setpoints, controller, dt, started, thrust, torque) -> bool:
     """(u1, tau) of drones i = 0..n-1 into thrust (n,) and torque (n, 3).
 
     eta, eta_dot: (n, 3) measured; setpoints: (4, n, 3), the stack t^d, eta^d, eta_dot^d, eta_ddot^d;
-    controller: an `AttitudeKernel`; started: whether its observers hold a previous step. Returns False,
-    writing nothing, if the shapes disagree.
+    controller: an `AttitudeKernel`; dt: the time since the last measurement (<= 0 holds the
+    observers); started: whether its observers hold a previous step. Returns False, writing nothing,
+    if the shapes disagree.
     """
     inertia, observer, p = controller.inertia, controller.observer, controller.parameters[0]
     n = eta.shape[0]
@@ -77,7 +79,6 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, started, thrust, 
             or torque.shape[1] != 3 or observer.shape[0] != n or observer.shape[1] != 3 or observer.shape[2] != 3):
         return False
     smc_lambda, smc_ks, smc_eps, max_thrust = p.smc_lambda, p.smc_ks, p.smc_eps, p.max_thrust
-    dt = 1.0 / p.control_rate_hz
     error, error_rate, nu2 = np.empty(3), np.empty(3), np.empty(3)
     for i in range(n):
         for k in range(3):
@@ -94,10 +95,10 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, started, thrust, 
 
 
 @kernel
-def _attitude_update(eta, eta_dot, setpoints, controller, started, thrust, torque) -> bool:
+def _attitude_update(eta, eta_dot, setpoints, controller, dt, started, thrust, torque) -> bool:
     """`attitude_control_into` on the plain form (`compiled.plain`) of an AttitudeKernel: the entry of
     `AttitudeController.update_stacked`, the per-step call of the node."""
-    return attitude_control_into(eta, eta_dot, setpoints, AttitudeKernel(*controller), started, thrust, torque)
+    return attitude_control_into(eta, eta_dot, setpoints, AttitudeKernel(*controller), dt, started, thrust, torque)
 
 
 class AttitudeController:
@@ -146,10 +147,11 @@ class AttitudeController:
         self.started = False
 
     def update(self, eta: np.ndarray, eta_dot: np.ndarray, thrust_world: np.ndarray, eta_desired: np.ndarray,
-               eta_dot_desired: np.ndarray, eta_ddot_desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               eta_dot_desired: np.ndarray, eta_ddot_desired: np.ndarray,
+               dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(u1, tau) from the measured attitude and the setpoint: u1 shape (drones,) and tau (drones, 3).
 
-        All arrays have shape (3,) for one drone or (n, 3) for n drones.
+        All arrays have shape (3,) for one drone or (n, 3) for n drones; dt as in `update_stacked`.
         """
         shapes = [np.shape(a) for a in (eta, eta_dot, thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired)]
         if len(set(shapes)) != 1 or shapes[0][-1:] != (3,) or len(shapes[0]) > 2:
@@ -157,16 +159,22 @@ class AttitudeController:
         setpoints = np.asarray([thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired],
                                dtype=float).reshape(4, -1, 3)
         thrust, torque = self.update_stacked(np.asarray(eta, dtype=float).reshape(-1, 3),
-                                             np.asarray(eta_dot, dtype=float).reshape(-1, 3), setpoints)
+                                             np.asarray(eta_dot, dtype=float).reshape(-1, 3), setpoints, dt)
         return (thrust[0], torque[0]) if len(shapes[0]) == 1 else (thrust, torque)
 
-    def update_stacked(self, eta: np.ndarray, eta_dot: np.ndarray,
-                       setpoints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def update_stacked(self, eta: np.ndarray, eta_dot: np.ndarray, setpoints: np.ndarray,
+                       dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """`update` for n drones from float arrays: eta, eta_dot (n, 3) and setpoints (4, n, 3), the stack of
-        t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`)."""
+        t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`).
+
+        dt: the time since the last measurement (`MeasurementClock.elapsed`; default the control period;
+        0 holds the observers)."""
         count = len(eta)
+        dt = self.params.dt if dt is None else float(dt)
+        if not math.isfinite(dt):
+            raise ValueError(f"the interval since the last measurement must be finite, got {dt!r}")
         thrust, torque = np.empty(count), np.empty((count, 3))
-        if not _attitude_update(eta, eta_dot, setpoints, self._plain_record, self.started, thrust, torque):
+        if not _attitude_update(eta, eta_dot, setpoints, self._plain_record, dt, self.started, thrust, torque):
             raise ValueError(f"expected eta, eta_dot of shape ({len(self.observer)}, 3) and setpoints "
                              f"(4, {len(self.observer)}, 3), got {np.shape(eta)}, {np.shape(eta_dot)} and "
                              f"{np.shape(setpoints)}")

@@ -106,16 +106,16 @@ def drag_compensation_into(drone_angles, tip_velocities, drag, out):
 def disturbance_observer_into(q_dot, observer, gain, limit, dt, started):
     """The estimate d of the passive accelerations the model misses, q_p_ddot = M^-1 (J^T t - c) + d; observer (4, 9).
 
-    observer = (v, d, a, a_before): the observer's copy of q_p_dot and d (`disturbance_observer`),
-    and the accelerations the model predicted for the thrusts applied in the last step and the one
-    before (`applied_acceleration_into`: the model's ABA, so no Coriolis matrix is needed). M d is
-    the generalised force the controller cancels in eq. (26). The prediction over the step is
-    Adams-Bashforth 2's, 1.5 a - 0.5 a_before (a at the middle of the step): with a taken at its
-    start, as Euler would, a moving robot shows a phantom d of dt/2 times the jerk (~1e-3 m/s^2 on
-    the paper's mission), which the PD then follows.
+    observer = (v, d, a, s): the rates measured last and d (`disturbance_observer`), the
+    acceleration the model predicted for the thrusts applied since (`applied_acceleration_into`:
+    the model's ABA, so no Coriolis matrix is needed) and its slope over the interval before. M d
+    is the generalised force the controller cancels in eq. (26). The prediction over an interval of
+    dt is a + s dt / 2, a at the interval's middle (Adams-Bashforth 2 for any spacing): with a taken
+    at its start, as Euler would, a moving robot shows a phantom d of dt/2 times the jerk (~1e-3
+    m/s^2 on the paper's mission), which the PD then follows.
     """
-    observe_disturbance_into(q_dot, observer[0], observer[1], 1.5 * observer[2] - 0.5 * observer[3], gain, limit,
-                             dt, started)
+    predicted = observer[2] + (0.5 * dt) * observer[3]
+    observe_disturbance_into(q_dot, observer[0], observer[1], predicted, gain, limit, dt, started)
 
 
 @kernel
@@ -142,17 +142,23 @@ def feedback_low_pass_into(feedback, smoothed, pole, dt, started):
     """Critically damped second-order low-pass of the feedback part of t^d; smoothed (2, 3, 3): value and rate.
 
     x'' = p^2 (feedback - x) - 2 p x' with both poles at -p (`control.feedback_smoothing_s` = 2/p,
-    the filter's delay, as the first-order filter of that time constant had). The second order
-    gives the rate x' of the smoothed feedback with the noise filtered twice, so that the desired
-    angle rates can include it (`attitude_rate_of_feedback_into`). p = 0: no smoothing, rate 0.
+    the filter's delay, as the first-order filter of that time constant had), advanced by its exact
+    solution over the dt since the last measurement with this feedback held over it, so any spacing
+    gives the same filter (dt <= 0: held). The second order gives the rate x' of the smoothed
+    feedback with the noise filtered twice, so that the desired angle rates can include it
+    (`attitude_rate_of_feedback_into`). p = 0: no smoothing, rate 0.
     """
     value, rate = smoothed[0], smoothed[1]
-    if started and pole > 0.0:
-        rate += dt * (pole * pole * (feedback - value) - 2.0 * pole * rate)
-        value += dt * rate
-    else:
+    if not (started and pole > 0.0):
         value[:] = feedback
         rate[:] = 0.0
+    elif dt > 0.0:
+        decay = math.exp(-pole * dt)
+        for i in range(feedback.shape[0]):
+            for k in range(feedback.shape[1]):
+                offset, slope = value[i, k] - feedback[i, k], rate[i, k]
+                value[i, k] = feedback[i, k] + decay * ((1.0 + pole * dt) * offset + dt * slope)
+                rate[i, k] = decay * ((1.0 - pole * dt) * slope - pole * pole * dt * offset)
 
 
 @kernel
@@ -248,17 +254,18 @@ SetpointArrays = namedtuple("SetpointArrays", "reference tracking_error setpoint
 
 
 @kernel
-def passive_step(t, coordinates, rates, controller, started, out) -> float:
+def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     """One step of the passive controller: eqs. (33), the observer, (26), drag model, feedforward, smoothing, (28)-(29).
 
-    coordinates, rates (18,): the measured state; controller: a `PassiveKernel`; started: whether the
-    filters hold a previous step; out: the `SetpointArrays` written. Returns |det A| at the measured leg angles.
+    t: mission time; dt: the time since the last measurement (the filters and the observer integrate
+    over it; <= 0 holds them); coordinates, rates (18,): the measured state; controller: a
+    `PassiveKernel`; started: whether the filters hold a previous step; out: the `SetpointArrays`
+    written. Returns |det A| at the measured leg angles.
     """
     address, tables, smoothed, observer = controller.address, controller.tables, controller.smoothed, \
         controller.observer
     p = controller.parameters[0]
     reference, tracking_error, setpoints, saturated = out
-    dt = 1.0 / p.control_rate_hz
     q, q_dot = coordinates[:9], rates[:9]
     reference_into(t, controller.mission, 2, reference)
     acceleration, generalized, jacobian = np.empty(9), np.empty(9), np.empty((9, 9))
@@ -289,20 +296,23 @@ def passive_step(t, coordinates, rates, controller, started, out) -> float:
         attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
                                        setpoints[2, i])
     if p.observer_gain > 0.0:
-        observer[3] = observer[2]
+        previous = observer[2].copy()
         applied_acceleration_into(address, q, q_dot, coordinates[9:].reshape(3, 3), jacobian, setpoints[0],
                                   compensation, p.max_thrust, observer[2])
-        if not started:   # no step before the first: AB2 starts as Euler
-            observer[3] = observer[2]
+        if started and dt > 0.0:
+            for j in range(9):
+                observer[3, j] = (observer[2, j] - previous[j]) / dt
+        else:   # no interval before this one: AB2 starts as Euler
+            observer[3] = 0.0
     return singularity_measure_of(coordinates[6:9], controller.radial, p.platform_radius, p.leg_length)
 
 
 @kernel
-def _passive_update(t, coordinates, rates, controller, started, out) -> float:
+def _passive_update(t, dt, coordinates, rates, controller, started, out) -> float:
     """`passive_step` on the plain forms (`compiled.plain`) of a PassiveKernel and of SetpointArrays: the entry of
     `PassiveController.update`, the per-step call of the node."""
     named = PassiveKernel(controller[0], MissionTables(*controller[1]), *controller[2:])
-    return passive_step(t, coordinates, rates, named, started, SetpointArrays(*out))
+    return passive_step(t, dt, coordinates, rates, named, started, SetpointArrays(*out))
 
 
 class AttitudeSetpoints:
@@ -361,12 +371,17 @@ class PassiveController:
         self._observer[:] = 0.0
         self.setpoints = AttitudeSetpoints()
 
-    def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray) -> AttitudeSetpoints:
-        """One control step from the measured state (18 coordinates and rates) at mission time t."""
+    def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray,
+               dt: float | None = None) -> AttitudeSetpoints:
+        """One control step from the measured state (18 coordinates and rates) at mission time t.
+
+        dt: the time since the last measurement (`MeasurementClock.elapsed`; default the control
+        period; 0 holds the filters and the observer)."""
         out = self.setpoints
-        if not math.isfinite(t):
-            raise ValueError(f"mission time must be finite, got {t!r}")
-        out.singularity_margin = _passive_update(float(t), contiguous(coordinates, 18, "coordinates"),
+        dt = self.params.dt if dt is None else dt
+        if not (math.isfinite(t) and math.isfinite(dt)):
+            raise ValueError(f"mission time and interval must be finite, got {t!r} and {dt!r}")
+        out.singularity_margin = _passive_update(float(t), float(dt), contiguous(coordinates, 18, "coordinates"),
                                                  contiguous(rates, 18, "rates"), self._plain_record, self._started,
                                                  out.plain_arrays)
         self.step_taken(out.singularity_margin)

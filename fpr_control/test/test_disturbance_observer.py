@@ -12,38 +12,55 @@ from fpr_control.trajectory import Mission
 HOLD = Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))   # hold the start
 
 
-def _observe(kernel, rows, size, gain, limit, dt, steps, true_disturbance, predicted):
-    """Feed an observer kernel the rates of a body whose acceleration is `predicted` + the true disturbance."""
+def _observe(kernel, rows, size, gain, limit, intervals, true_disturbance, predicted):
+    """Feed an observer kernel the rates of a body whose acceleration is `predicted` + the true disturbance,
+    measured after each of `intervals` (s; the first measurement at t = 0)."""
     state = np.zeros((rows, size))
     velocity = np.zeros(size)
     estimates = []
-    for k in range(steps):
+    for k, dt in enumerate(intervals):
+        velocity = velocity + dt * (predicted + true_disturbance) if k else velocity
         kernel(velocity, state, gain, limit, dt, k > 0)
         estimates.append(state[1].copy())
-        state[2] = predicted          # what the model expects over the next step
+        state[2] = predicted          # what the model expects over the next interval
         if rows == 4:
-            state[3] = predicted      # a constant prediction: AB2 and Euler agree
-        velocity = velocity + dt * (predicted + true_disturbance)
+            state[3] = 0.0            # a constant prediction: no slope
     return np.array(estimates)
 
 
 @pytest.mark.parametrize("kernel, rows, size", [(disturbance_observer_into, 4, 9), (attitude_observer_into, 3, 3)])
-def test_an_observer_follows_a_constant_disturbance_as_a_first_order_lag(kernel, rows, size):
-    """d(t) = d_true (1 - (1 - gain dt)^k): the discrete first-order step response, time constant 1/gain."""
-    gain, dt, steps = 10.0, 1e-3, 600
+def test_an_observer_follows_a_constant_disturbance_as_a_first_order_lag_at_any_spacing(kernel, rows, size):
+    """d_hat(t) = d (1 - exp(-gain t)) at every measurement, whatever the intervals between them: the lag's
+    exact solution (uneven intervals of 0.2 to 30 ms, as a loaded computer delivers them)."""
+    gain = 10.0
     true = np.linspace(-2.0, 2.0, size)
-    estimates = _observe(kernel, rows, size, gain, 50.0, dt, steps, true, predicted=np.full(size, 0.3))
-    k = np.arange(steps)[:, None]
-    np.testing.assert_allclose(estimates, true * (1.0 - (1.0 - gain * dt) ** k), atol=1e-12)
-    at_time_constant = int(round(1.0 / (gain * dt)))
-    np.testing.assert_allclose(estimates[at_time_constant], true * (1.0 - math.exp(-1.0)), rtol=0.01)
+    for intervals in (np.full(600, 1e-3), np.random.default_rng(4).uniform(2e-4, 3e-2, 200)):
+        intervals[0] = 0.0
+        estimates = _observe(kernel, rows, size, gain, 50.0, intervals, true, predicted=np.full(size, 0.3))
+        times = np.cumsum(intervals)[:, None]
+        np.testing.assert_allclose(estimates, true * (1.0 - np.exp(-gain * times)), atol=1e-12)
+
+
+@pytest.mark.parametrize("kernel, rows, size", [(disturbance_observer_into, 4, 9), (attitude_observer_into, 3, 3)])
+def test_a_repeated_measurement_changes_no_estimate_and_the_next_interval_starts_from_it(kernel, rows, size):
+    """dt = 0 (a repeated or stale stamp, or a gap too long to learn from): the estimate is held; the history
+    restarts at that measurement, so the next interval learns from it alone."""
+    gain, true, predicted = 40.0, np.full(size, 1.5), np.zeros(size)
+    state = np.zeros((rows, size))
+    kernel(np.zeros(size), state, gain, 50.0, 1e-3, False)
+    kernel(1e-3 * true, state, gain, 50.0, 1e-3, True)
+    learnt = state[1].copy()
+    kernel(1e-3 * true + 0.4, state, gain, 50.0, 0.0, True)   # same time, another (noisy) sample: held
+    np.testing.assert_array_equal(state[1], learnt)
+    kernel(1e-3 * true + 0.4 + 1e-3 * true, state, gain, 50.0, 1e-3, True)   # from the re-based sample on
+    np.testing.assert_allclose(state[1], learnt + (1.0 - math.exp(-gain * 1e-3)) * (true - learnt), atol=1e-12)
 
 
 @pytest.mark.parametrize("kernel, rows, size", [(disturbance_observer_into, 4, 9), (attitude_observer_into, 3, 3)])
 def test_an_estimate_beyond_its_bound_is_clamped_and_unwinds_at_once(kernel, rows, size):
     gain, dt, limit = 50.0, 1e-3, 1.0
     true = np.full(size, 5.0)
-    estimates = _observe(kernel, rows, size, gain, limit, dt, 400, true, predicted=np.zeros(size))
+    estimates = _observe(kernel, rows, size, gain, limit, np.full(400, dt), true, predicted=np.zeros(size))
     assert np.all(np.abs(estimates) <= limit) and np.allclose(estimates[-1], limit)
     # The disturbance vanishes: no windup, the estimate leaves its bound within the step.
     state = np.zeros((rows, size))
@@ -56,12 +73,30 @@ def test_an_estimate_beyond_its_bound_is_clamped_and_unwinds_at_once(kernel, row
         velocity = velocity + dt * (true if k < 200 else 0.0)
         if k == 201:
             assert np.all(state[1] < limit)
-    # ...and decays from it as from any other value: (1 - gain dt)^199 ~ 4e-5 of the bound after 199 steps.
+    # ...and decays from it as from any other value: exp(-gain dt)^198 ~ 5e-5 of the bound after 198 steps.
     assert np.all(np.abs(state[1]) < 1e-4 * limit)
 
 
+def test_the_passive_prediction_is_exact_for_a_linearly_changing_acceleration_at_uneven_intervals():
+    """a(t) = a0 + j t and no disturbance: the prediction a + s dt / 2 (s the slope over the interval before, as
+    passive_step keeps it) is the interval's mean acceleration, so nothing is learnt; a prediction taken at the
+    interval's start (Euler) would show a phantom d of j dt / 2."""
+    a0, jerk = np.linspace(-1.0, 1.0, 9), np.linspace(2.0, -3.0, 9)
+    intervals = np.random.default_rng(5).uniform(5e-4, 2e-2, 100)
+    state, time, velocity = np.zeros((4, 9)), 0.0, np.zeros(9)
+    for k, dt in enumerate(intervals):
+        if k:   # the rates integrate a exactly: v(t) = a0 t + j t^2 / 2
+            time += dt
+            velocity = a0 * time + 0.5 * jerk * time ** 2
+        disturbance_observer_into(velocity, state, 30.0, 50.0, dt, k > 0)
+        previous, state[2] = state[2].copy(), a0 + jerk * time
+        state[3] = (state[2] - previous) / dt if k else jerk   # a history before t = 0 with the same jerk
+        if k:
+            np.testing.assert_allclose(state[1], 0.0, atol=1e-9)
+
+
 def test_observers_off_give_the_papers_controller_whatever_their_state():
-    estimates = _observe(disturbance_observer_into, 4, 9, 0.0, 1.0, 1e-3, 10, np.ones(9), np.zeros(9))
+    estimates = _observe(disturbance_observer_into, 4, 9, 0.0, 1.0, np.full(10, 1e-3), np.ones(9), np.zeros(9))
     assert not estimates.any()
 
 

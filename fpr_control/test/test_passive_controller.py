@@ -5,7 +5,7 @@ import numpy as np
 from conftest import angle_accelerations
 
 from fpr_control.attitude_controller import AttitudeController
-from fpr_control.passive_controller import PassiveController
+from fpr_control.passive_controller import PassiveController, feedback_low_pass_into
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.rotations import bryant_rotation
 from fpr_control.trajectory import Mission
@@ -27,6 +27,24 @@ def test_feedback_smoothing_cuts_setpoint_jitter_as_a_second_order_low_pass(para
     pole = 2.0 / 0.03
     # The integral of |p^2 / (jw + p)^2|^2 dw / 2 pi is p / 4; white noise of variance s^2 has density s^2 dt.
     np.testing.assert_allclose(jitter[0.03] / jitter[0.0], np.sqrt(pole * params.dt / 4.0), rtol=0.25)
+
+
+def test_feedback_smoothing_follows_its_exact_step_response_at_uneven_intervals():
+    """A feedback step u from rest, measured at uneven intervals: x(t) = u (1 - e^-pt (1 + pt)) and
+    x'(t) = u p^2 t e^-pt, the critically damped low-pass's own solution, at every measurement; dt = 0 holds it."""
+    pole, step = 25.0, np.arange(9.0).reshape(3, 3) - 4.0
+    smoothed = np.zeros((2, 3, 3))
+    feedback_low_pass_into(np.zeros((3, 3)), smoothed, pole, 0.0, False)
+    time = 0.0
+    for dt in np.random.default_rng(6).uniform(1e-4, 4e-2, 60):
+        time += dt
+        feedback_low_pass_into(step, smoothed, pole, dt, True)
+        decay = np.exp(-pole * time)
+        np.testing.assert_allclose(smoothed[0], step * (1.0 - decay * (1.0 + pole * time)), atol=1e-12)
+        np.testing.assert_allclose(smoothed[1], step * pole ** 2 * time * decay, atol=1e-11)
+    held = smoothed.copy()
+    feedback_low_pass_into(step + 5.0, smoothed, pole, 0.0, True)
+    np.testing.assert_array_equal(smoothed, held)
 
 
 def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):

@@ -178,9 +178,9 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, plant
         for j in range(18):
             measured_q[j] = q[j] + noise_rows[n, j] if noisy else q[j]
             measured_rate[j] = q_dot[j] + noise_rows[n, 18 + j] if noisy else q_dot[j]
-        margin = passive_step(k * dt, measured_q, measured_rate, passive, passive_started or n > 0, setpoints)
+        margin = passive_step(k * dt, dt, measured_q, measured_rate, passive, passive_started or n > 0, setpoints)
         attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.setpoints,
-                              attitude, attitude_started or n > 0, thrust, torque)
+                              attitude, dt, attitude_started or n > 0, thrust, torque)
         _record_step(first_row + n, k, dt, q, setpoints.reference, setpoints.setpoints[1], thrust, torque, log)
         if input_wrenches_into(thrust, torque, plant.input_map, plant.wrenches) != 0:
             return n, _BAD_INPUT, margin
