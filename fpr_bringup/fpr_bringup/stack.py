@@ -261,6 +261,9 @@ class StackOptions:
         if self.monitored:
             simulator["min_status_subscribers"] = 1  # so the monitor sees the simulated time from step 0
         overrides = {"simulator": simulator, "passive_controller": passive}
+        if not self.lockstep:  # nothing waits for the controllers: they act on the newest state only
+            passive["lockstep"] = False
+            overrides[ATTITUDE_GROUP] = {"lockstep": False}
         if self.view:
             overrides["viewer"] = {"plant_params_file": simulator.get("plant_params_file", "")}
         # Noise and drag are the world's (disturbance.*): only the simulator reads them; the controllers'
@@ -273,7 +276,7 @@ class StackOptions:
         if shared:
             overrides[ALL_NODES] = shared
         if self.use_sim_time:
-            overrides[ATTITUDE_GROUP] = {"use_sim_time": True}
+            overrides.setdefault(ATTITUDE_GROUP, {})["use_sim_time"] = True
             passive["use_sim_time"] = True
             overrides["recorder"] = {"use_sim_time": True}
         setup = self.px4_setup()
@@ -290,9 +293,10 @@ class StackOptions:
     def vehicle_overrides(self) -> dict[str, dict[str, Any]]:
         """Backend px4: what a flight on vehicles takes from these options (no simulator, no plant, no noise)."""
         passive: dict[str, Any] = {"mission_file": str(Path(self.mission).expanduser().resolve())
-                                   if self.mission else "none"}
+                                   if self.mission else "none", "lockstep": False}  # vehicles wait for nobody
         overrides: dict[str, dict[str, Any]] = {"passive_controller": passive,
-                                                ATTITUDE_GROUP: {"control.attitude_observer_gain": 0.0}}
+                                                ATTITUDE_GROUP: {"control.attitude_observer_gain": 0.0,
+                                                                 "lockstep": False}}
         if self.use_sim_time:
             raise ValueError("backend 'px4' flies vehicles on the wall clock: no --use-sim-time")
         if self.records("/fpr/reference_log"):

@@ -20,9 +20,11 @@ from rclpy.node import Node
 
 from .attitude_controller import AttitudeController
 from .lockstep import StepSequence, Verdict
+from .measurement_clock import MeasurementClock, stamp_nanoseconds
 from .parameters import ParameterError
-from .ros_interface import (CONTROL_QOS, Diagnostics, accept_live_tuning, declare, declare_robot_parameters,
-                            drone_topic, finite_rows, refuse_unknown_parameters, run_node, values_text)
+from .ros_interface import (CONTROL_QOS, Diagnostics, accept_live_tuning, control_qos, declare,
+                            declare_latest_only, declare_measurement_gap, declare_robot_parameters, drone_topic,
+                            finite_rows, refuse_unknown_parameters, run_node, values_text)
 
 
 # The tunable gains this node uses, shown on /diagnostics.
@@ -36,6 +38,8 @@ class AttitudeControllerNode(Node):
         super().__init__("attitude_controller", **node_options)
         self.params = declare_robot_parameters(self)
         self.index = declare(self, "drone_index", 1, "which drone (1, 2 or 3) this controller flies", 1, 3)
+        self.clock = MeasurementClock(self.params.dt, declare_measurement_gap(self))
+        latest_only = declare_latest_only(self)
         refuse_unknown_parameters(self)
         self.controller = AttitudeController(self.params, drones=1)
         accept_live_tuning(self, lambda: self.params, self.retune)
@@ -43,12 +47,14 @@ class AttitudeControllerNode(Node):
         self.answered: int | None = None
         self.publisher = self.create_publisher(DroneCommand, drone_topic(self.index, "command"), CONTROL_QOS)
         self.create_subscription(AttitudeSetpoint, drone_topic(self.index, "setpoint"), self.on_setpoint,
-                                 CONTROL_QOS)
+                                 control_qos(latest_only))
         self.diagnostics = Diagnostics(self, f"fpr attitude controller {self.index}",
                                        extra=lambda: (
                                            ("last_step", -1 if self.answered is None else self.answered),
                                            ("setpoints_out_of_sequence", self.setpoints.dropped),
                                            ("resynchronisations", self.setpoints.resyncs),
+                                           ("stamps_not_advancing", self.clock.repeated),
+                                           ("measurement_gaps", self.clock.gaps),
                                            ("disturbance_estimate",
                                             [round(v, 3) for v in self.controller.disturbance[0].tolist()]),
                                            ("disturbance_clamped", bool(self.controller.disturbance_clamped[0])),
@@ -82,9 +88,11 @@ class AttitudeControllerNode(Node):
             return
         if verdict is Verdict.RESYNC:
             self.controller.reset()
+            self.clock.reset()
             self.get_logger().warning(f"the state source restarted or was reset (now step {message.step}); "
                                       "controller reset")
-        thrust, torque = self.controller.update_stacked(inputs[4:5], inputs[5:6], self._setpoint_stack)
+        dt = self.clock.elapsed(stamp_nanoseconds(message.header.stamp))
+        thrust, torque = self.controller.update_stacked(inputs[4:5], inputs[5:6], self._setpoint_stack, dt)
         self.diagnostics.problem("disturbance", (
             f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
             f"{self.params.attitude_observer_limit:g} rad/s^2") if self.controller.drone_disturbance_clamped() else None)

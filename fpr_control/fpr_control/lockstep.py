@@ -105,3 +105,39 @@ class StepAnswers:
     def missing(self) -> list[int]:
         """1-based indices whose answer to the current step is not in."""
         return [int(i) + 1 for i in np.flatnonzero(~self.received)]
+
+
+class HeldCommands:
+    """The free-running simulator's side: the newest command of each of `count` drones, held until the next.
+
+    A real actuator keeps its last input until a new one comes, so the plant integrates each
+    drone's newest command, however late it came: a command answering an older state than the one
+    already taken (a reordered or re-sent message) is never applied again. `step_integrated()`
+    counts, per drone, the steps integrated on a command taken for an earlier step (`held`) and
+    the age of the command in force (`age`: the steps between the state it answers and this one).
+    """
+
+    def __init__(self, count: int) -> None:
+        self.answered = np.full(count, -1, dtype=np.int64)  # the step each drone's command in force answers
+        self.renewed = np.zeros(count, dtype=bool)  # a new command came since the last integration
+        self.held = np.zeros(count, dtype=np.int64)
+        self.age = np.zeros(count, dtype=np.int64)
+
+    def offer(self, index: int, step: int) -> bool:
+        """Whether the command of `index` (0-based) answering `step` is newer than the one in force (take it)."""
+        if int(step) <= self.answered[index]:
+            return False
+        self.answered[index] = int(step)
+        self.renewed[index] = True
+        return True
+
+    def step_integrated(self, step: int) -> None:
+        """The plant integrated from `step` on the commands in force."""
+        self.held += ~self.renewed & (self.answered >= 0)
+        self.age[:] = np.where(self.answered >= 0, int(step) - self.answered, 0)
+        self.renewed[:] = False
+
+    def restart(self, step: int) -> None:
+        """A new sequence from `step` on (a reset): no command answering a state before it is taken."""
+        self.answered[:] = int(step) - 1
+        self.renewed[:] = False

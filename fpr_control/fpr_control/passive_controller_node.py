@@ -22,6 +22,7 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from fpr_msgs.action import RunMission
 from fpr_msgs.msg import AttitudeSetpoint, ControllerStatus, PassiveReference, ReferenceLog, RobotState
 from nav_msgs.msg import Path
@@ -31,13 +32,15 @@ from rclpy.task import Future
 
 from .config_files import config_path
 from .lockstep import StepSequence, Verdict
+from .measurement_clock import MeasurementClock, stamp_nanoseconds
 from .mission_supervisor import MissionSupervisor
 from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
-from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
-                            STATUS_TOPIC, TELEMETRY_QOS, Diagnostics, accept_live_tuning, declare,
-                            declare_robot_parameters, drone_topic, finite_vector,
+from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, RUN_FAILURE_QOS,
+                            RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS, Diagnostics, accept_live_tuning, control_qos, declare,
+                            declare_latest_only, declare_measurement_gap, declare_robot_parameters, drone_topic,
+                            finite_vector,
                             refuse_unknown_parameters, run_node, values_text)
 from .scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
 from .step_log import REFERENCE_LOG_COLUMNS, StepBlock
@@ -73,6 +76,8 @@ class PassiveControllerNode(Node):
         self.start_tolerance = declare(self, "goal_start_tolerance", 0.05, "largest accepted distance (m or rad, "
                                        "per coordinate) between a goal's start and the measured configuration",
                                        0.0, 10.0)
+        self.clock = MeasurementClock(self.params.dt, declare_measurement_gap(self))
+        self.latest_only = declare_latest_only(self)
         refuse_unknown_parameters(self)
         if mission_file == "none":
             # Until a goal comes, hold the configuration of the first state (set in on_state).
@@ -89,6 +94,7 @@ class PassiveControllerNode(Node):
         self.last_passive = np.zeros(9)
         self.goal_handle = None
         self.goal_done: Future | None = None
+        self.run_failure = ""  # why the run ended, if the simulator ended it (on_run_failure)
 
         self.setpoint_publishers = [self.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
                                     for i in (1, 2, 3)]
@@ -100,7 +106,8 @@ class PassiveControllerNode(Node):
         self._reference_log_message.header.frame_id = "world"
         self.status_publisher = self.create_publisher(ControllerStatus, STATUS_TOPIC, 10)
         self.path_publisher = self.create_publisher(Path, DESIRED_PATH_TOPIC, 10)
-        self.create_subscription(RobotState, STATE_TOPIC, self.on_state, CONTROL_QOS)
+        self.create_subscription(RobotState, STATE_TOPIC, self.on_state, control_qos(self.latest_only))
+        self.create_subscription(DiagnosticStatus, RUN_FAILURE_TOPIC, self.on_run_failure, RUN_FAILURE_QOS)
         self.action_server = ActionServer(self, RunMission, MISSION_ACTION, execute_callback=self.execute_goal,
                                           goal_callback=lambda goal: GoalResponse.ACCEPT,
                                           cancel_callback=lambda goal: CancelResponse.ACCEPT)
@@ -109,6 +116,7 @@ class PassiveControllerNode(Node):
                                                     f"{self.controller.setpoints.singularity_margin:.3e}"),
             ("thrust_saturated", self.controller.setpoints.saturated.tolist()),
             ("states_out_of_sequence", self.states.dropped), ("resynchronisations", self.states.resyncs),
+            ("stamps_not_advancing", self.clock.repeated), ("measurement_gaps", self.clock.gaps),
             ("disturbance_estimate", [round(v, 4) for v in self.controller.setpoints.disturbance.tolist()]),
             ("disturbance_clamped", self.controller.setpoints.disturbance_clamped),
             ("gains", values_text(self.params, GAINS))))
@@ -143,7 +151,7 @@ class PassiveControllerNode(Node):
         if idle:
             self.hold_position()
         t = self.mission.mission_time
-        out = self.controller.update(t, q, q_dot)
+        out = self.controller.update(t, q, q_dot, self.clock.elapsed(stamp_nanoseconds(message.header.stamp)))
         for index, (publisher, setpoint) in enumerate(zip(self.setpoint_publishers, self._setpoints)):
             setpoint.header.stamp = message.header.stamp
             setpoint.step = message.step
@@ -170,6 +178,14 @@ class PassiveControllerNode(Node):
         self.diagnostics.loop_tick()
         self.track(message)
 
+    def on_run_failure(self, status: DiagnosticStatus) -> None:
+        """The simulator ended the run (its plant refused to step): a goal in progress is aborted with the reason,
+        and so is any goal sent after it."""
+        self.run_failure = f"{status.name}: {status.message}"
+        self.get_logger().error(f"the run failed: {self.run_failure}")
+        if self.goal_done is not None and not self.goal_done.done():
+            self.goal_done.set_result(f"aborted: {self.run_failure}")
+
     def log_reference(self, message: RobotState, reference) -> None:
         """This step's row of the reference log; the block goes out when full (or first, if a reset came between)."""
         log = self.reference_log
@@ -195,6 +211,7 @@ class PassiveControllerNode(Node):
                   "reset, holding the measured configuration")
         self.get_logger().warning(reason)
         self.controller.reset()
+        self.clock.reset()
         self.desired_path.clear()
         self.last_passive = q[:9]
         if self.mission.state != "pending":
@@ -240,6 +257,8 @@ class PassiveControllerNode(Node):
         goal = goal_handle.request
         result = RunMission.Result(coordinate_names=list(PASSIVE_COORDINATE_NAMES))
         try:
+            if self.run_failure:
+                raise MissionError(f"the run has ended: {self.run_failure}")
             start = self.last_passive if goal.use_current_start else goal.start
             mission = concatenate_segments(start, goal.waypoints, goal.durations)
             check_mission(mission, self.params)

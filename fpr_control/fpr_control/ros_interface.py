@@ -33,8 +33,19 @@ from .state_limits import within_magnitude
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE)
+# Free-running (a wall-clock simulator, vehicles): a controller that fell behind acts on the newest state, not on
+# a queue of old ones whose answers would reach the drones late (CONTROL_QOS otherwise: lockstep sends one at a time).
+LATEST_CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1,
+                                durability=DurabilityPolicy.VOLATILE)
+DEFAULT_MEASUREMENT_GAP_S = 0.05
 TELEMETRY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                            durability=DurabilityPolicy.VOLATILE)
+
+# The end of a failed run (diagnostic_msgs/DiagnosticStatus, ERROR, the reason): latched, so a node that matches
+# while the failing node lingers (RUN_FAILURE_LINGER_S) still learns why.
+RUN_FAILURE_TOPIC = "/fpr/run_failure"
+RUN_FAILURE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # Topic names (absolute ones are global; per-drone ones are relative to the /droneN namespace).
 STATE_TOPIC = "/fpr/state"  # fpr_msgs/RobotState, measured (noisy)
@@ -145,6 +156,26 @@ def declare(node: Node, name: str, default, description: str, low: float | None 
     if low is not None and high is not None and not (low <= value <= high):
         raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected {expected}")
     return value
+
+
+def control_qos(latest_only: bool) -> QoSProfile:
+    """The critical path's subscription QoS: LATEST_CONTROL_QOS for a free-running loop, else CONTROL_QOS."""
+    return LATEST_CONTROL_QOS if latest_only else CONTROL_QOS
+
+
+def declare_latest_only(node: Node) -> bool:
+    """A controller's `lockstep` parameter: False keeps only the newest input (`control_qos`)."""
+    return not declare(node, "lockstep", True, "true: the state source waits for each step's answer, every "
+                       "input is taken in turn; false (a free-running simulator, vehicles): only the newest input is "
+                       "kept, so a controller that fell behind skips the backlog instead of answering old states")
+
+
+def declare_measurement_gap(node: Node) -> float:
+    """A controller's `max_measurement_gap_s` (fpr_control.measurement_clock)."""
+    return declare(node, "max_measurement_gap_s", DEFAULT_MEASUREMENT_GAP_S, "longest interval between two "
+                   "measurements (by their stamps) the observers and filters integrate over; after a longer one (a "
+                   "stall) they hold and start again from the next measurement (counted on /diagnostics)",
+                   0.001, 10.0)
 
 
 def refuse_unknown_parameters(node: Node) -> None:
@@ -290,6 +321,8 @@ def make_executor():
 
 
 SHUTDOWN_GRACE_S = 5.0  # below fpr-launch's default SIGINT grace (10 s)
+RUN_FAILED_EXIT = 3  # the exit status of a node whose run failed (`node.failure`)
+RUN_FAILURE_LINGER_S = 0.3  # a failed node spins this long before it exits, so that its last messages go out
 RUN_CHECK_PERIOD_S = 0.05  # how often the spin loop looks at rclpy.ok() and the nodes' refusals
 
 
@@ -299,6 +332,8 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
 
     A node that finds a reason to refuse only once it runs, but before it publishes (e.g. another
     simulator discovered late), sets `node.refusal` to it: the node stops the same way, exit 2.
+    A node whose run failed (the simulator's plant refused to step) sets `node.failure` to why: the
+    process spins RUN_FAILURE_LINGER_S more (its last messages go out), then exits RUN_FAILED_EXIT.
 
     SIGINT and SIGTERM only raise a flag that the spin loop checks between callbacks: rclpy's own
     handlers shut the context down at once, in the middle of whatever callback is running, which
@@ -345,9 +380,10 @@ def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (Para
         thread.start()
     code = 0
     next_check = 0.0
+    failed_at = None
     try:
         while not stop.is_set():
-            executor.spin_once(timeout_sec=0.2)
+            executor.spin_once(timeout_sec=RUN_CHECK_PERIOD_S if failed_at else 0.2)
             now = time.monotonic()
             if now < next_check:  # the checks below cost a few us: not after each of 7+ callbacks per step
                 continue
@@ -358,6 +394,13 @@ def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (Para
             if refusal:  # found while starting, before the node published anything (it waits for the start)
                 print(f"{program}: refusing to start: {refusal}", file=sys.stderr)
                 code = 2
+                break
+            failure = next((node.failure for node in nodes if getattr(node, "failure", None)), None)
+            if failure and failed_at is None:
+                failed_at = now
+            elif failure and now - failed_at >= RUN_FAILURE_LINGER_S:
+                print(f"{program}: {failure}", file=sys.stderr)
+                code = RUN_FAILED_EXIT
                 break
     except ExternalShutdownException:
         pass

@@ -1,7 +1,7 @@
 """The lockstep bookkeeping (fpr_control.lockstep) against honest, restarted, reset and lying peers."""
 import pytest
 
-from fpr_control.lockstep import (MAX_STEP_JUMP, RESET_STEP_GAP, StepAnswers, StepSequence, Verdict)
+from fpr_control.lockstep import MAX_STEP_JUMP, RESET_STEP_GAP, HeldCommands, StepAnswers, StepSequence, Verdict
 
 
 def run(sequence: StepSequence, steps) -> list[Verdict]:
@@ -87,3 +87,19 @@ def test_answers_count_only_the_current_step():
     assert answers.offer(1, 4) and answers.complete
     answers.begin(5)
     assert answers.missing == [1, 2, 3]
+
+
+def test_a_free_running_plant_holds_each_drones_newest_command_and_never_applies_an_older_one_again():
+    """Late commands are applied late, never twice: a re-sent or reordered command answering an older state than
+    the one in force is refused; the steps integrated on a held command and the command's age are counted."""
+    held = HeldCommands(3)
+    assert held.offer(0, 10) and held.offer(1, 10) and held.offer(2, 9)
+    held.step_integrated(10)
+    assert held.held.tolist() == [0, 0, 0] and held.age.tolist() == [0, 0, 1]
+    assert not held.offer(0, 10) and not held.offer(2, 8)   # a re-send, a reordered older one
+    assert held.offer(1, 11)
+    held.step_integrated(11)
+    held.step_integrated(12)
+    assert held.held.tolist() == [2, 1, 2] and held.age.tolist() == [2, 1, 3]
+    held.restart(2012)   # a reset: nothing answering a state before it is taken
+    assert not held.offer(0, 11) and held.offer(0, 2012)

@@ -35,6 +35,7 @@ import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from fpr_msgs.msg import DroneCommand, DroneState, PlantLog, RobotState
 from fpr_msgs.srv import ResetSimulation
 from geometry_msgs.msg import Point, PoseStamped
@@ -45,11 +46,12 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fpr_control.config_files import config_path
 from fpr_control.kinematics import leg_directions, leg_tip_positions
-from fpr_control.lockstep import RESET_STEP_GAP, StepAnswers
+from fpr_control.lockstep import RESET_STEP_GAP, HeldCommands, StepAnswers
 from fpr_control.parameters import ParameterError, load_plant_overrides, plant_parameters
 from fpr_control.reduced_model import ReducedModel
 from fpr_control.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE,
-                                       STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
+                                       RUN_FAILURE_QOS, RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS,
+                                       TRUTH_TOPIC, Diagnostics, declare,
                                        declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
                                        refuse_unknown_parameters, run_node)
 from fpr_control.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
@@ -96,7 +98,8 @@ class SimulatorNode(Node):
         self.thrust = np.zeros(3)
         self.torque = np.zeros((3, 3))
         self.eta_desired = np.zeros((3, 3))  # what each command answered, for the plant log only
-        self.answers = StepAnswers(3)  # commands answering self.step
+        self.answers = StepAnswers(3)  # lockstep: commands answering self.step
+        self.held_commands = HeldCommands(3)  # free-running: each drone's newest command
         self.waiting_since = time.monotonic()  # when the state of self.step first went out
         self.sent_at = self.waiting_since  # when it last went out
         self.resends = 0
@@ -104,6 +107,7 @@ class SimulatorNode(Node):
         self.reported_step: int | None = None  # the step whose lateness was last reported
         self.started = False
         self.refusal = ""  # set while starting: run_node stops the node, exit 2
+        self.failure = ""  # set when the plant refuses to step: the run ends (run_node: exit RUN_FAILED_EXIT)
         self.connected_since: float | None = None
         radial, _ = leg_directions(self.params)
         self.attachments = self.params.platform_radius * radial
@@ -121,6 +125,7 @@ class SimulatorNode(Node):
             self.create_publisher(PoseStamped, drone_topic(i, "pose"), 10) for i in (1, 2, 3)]
         self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, 10)
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10)
+        self.failure_publisher = self.create_publisher(DiagnosticStatus, RUN_FAILURE_TOPIC, RUN_FAILURE_QOS)
         # RViz / Foxglove: TF where tf2_msgs is installed (a full ROS install), the path the platform flew.
         self.transforms = SceneTransforms()
         self.tf_publisher = (self.create_publisher(self.transforms.message_type, TF_TOPIC, 100)
@@ -138,7 +143,9 @@ class SimulatorNode(Node):
             ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
             ("states_re_sent", self.resends),
             *(() if self.lockstep else (("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
-                                        ("missed_deadlines", self.free_running.missed)))))
+                                        ("missed_deadlines", self.free_running.missed),
+                                        ("steps_on_a_held_command", self.held_commands.held.tolist()),
+                                        ("command_age_steps", self.held_commands.age.tolist())))))
         self._measured = RobotState()
         self._measured.header.frame_id = "world"
         self._truth = RobotState()
@@ -309,7 +316,7 @@ class SimulatorNode(Node):
             if violation:
                 raise PlantError(f"the next state would leave the limits ({violation})")
         except (PlantError, ValueError) as error:
-            self.diagnostics.problem("plant", f"plant step {self.step} failed, state kept: {error}")
+            self.end_run(f"plant step {self.step} refused: {error}")
             return False
         self.diagnostics.problem("plant", None)
         self.diagnostics.problem("lockstep", None)
@@ -325,6 +332,22 @@ class SimulatorNode(Node):
                 self.send_plant_log()
         self.answers.begin(self.step)
         return True
+
+    def end_run(self, reason: str) -> None:
+        """The plant cannot go on (a leg at its stop, a limit crossed): the run ends as a failure.
+
+        The reason goes to the log and /diagnostics (ERROR) and on RUN_FAILURE_TOPIC (latched: the
+        passive controller aborts its mission with it); the node steps no more and its process exits
+        with RUN_FAILED_EXIT (run_node), so a launcher stops the stack with a non-zero exit."""
+        if self.failure:
+            return
+        self.failure = f"the run ends at step {self.step} ({self.step * self.params.dt:.3f} s): {reason}"
+        self.get_logger().error(self.failure)
+        self.diagnostics.problem("plant", self.failure)
+        self.diagnostics.publish()
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="fpr simulator", message=self.failure,
+                                  values=[KeyValue(key="step", value=str(self.step))])
+        self.failure_publisher.publish(status)
 
     def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, q_dot) of self.state in the paper's coordinates, worked out once per step."""
@@ -363,11 +386,16 @@ class SimulatorNode(Node):
         except ValueError as error:
             self.diagnostics.reject(f"command of drone {index}", error)
             return
-        if self.lockstep and not self.answers.offer(index - 1, message.step):
-            if message.step > self.step:
-                self.diagnostics.reject(f"command of drone {index}", ValueError(
-                    f"step {message.step} answers a state not yet published (now step {self.step})"))
-            return  # an answer to an older state (e.g. re-sent after a timeout): already used or superseded
+        if self.failure:
+            return
+        if message.step > self.step:
+            self.answers.ahead += 1
+            self.diagnostics.reject(f"command of drone {index}", ValueError(
+                f"step {message.step} answers a state not yet published (now step {self.step})"))
+            return
+        if not (self.answers.offer(index - 1, message.step) if self.lockstep else
+                self.held_commands.offer(index - 1, message.step)):
+            return  # an answer to an older state (re-sent, reordered, late): already used or superseded
         self.thrust[index - 1] = thrust
         self.torque[index - 1] = torque
         if self.plant_log is not None:
@@ -391,24 +419,10 @@ class SimulatorNode(Node):
 
     def watchdog(self) -> None:
         """Lockstep: start once the controllers listen; re-send and report a step whose commands are late."""
+        if self.failure:
+            return
         if not self.started:
-            # Discovery may show another simulator only now, on a loaded machine: refuse before publishing.
-            self.refusal = self.other_state_publishers()
-            if self.refusal:
-                return
-            # The critical path: state -> passive controller -> setpoints -> attitude controllers -> commands.
-            connected = (self.state_publisher.get_subscription_count() > 0
-                         and all(self.count_subscribers(drone_topic(i, "setpoint")) > 0 for i in (1, 2, 3))
-                         and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
-                         and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
-                         and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
-            if not connected:
-                self.connected_since = None
-            elif self.connected_since is None:
-                self.connected_since = time.monotonic()
-            elif time.monotonic() - self.connected_since > 0.3:  # let the controller-to-controller links match
-                self.started = True
-                self.get_logger().info("controllers connected; starting lockstep")
+            if self.ready_to_start():
                 self.announce_state()
             return
         now = time.monotonic()
@@ -426,19 +440,54 @@ class SimulatorNode(Node):
         self.resends += 1
         self.resend_state()
 
+    def ready_to_start(self) -> bool:
+        """Whether the controllers listen and answer (either mode starts only then: a real robot does not take off
+        before its controllers run); sets `started` and says so once they have for 0.3 s."""
+        # Discovery may show another simulator only now, on a loaded machine: refuse before publishing.
+        self.refusal = self.other_state_publishers()
+        if self.refusal:
+            return False
+        # The critical path: state -> passive controller -> setpoints -> attitude controllers -> commands.
+        connected = (self.state_publisher.get_subscription_count() > 0
+                     and all(self.count_subscribers(drone_topic(i, "setpoint")) > 0 for i in (1, 2, 3))
+                     and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
+                     and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
+                     and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
+        if not connected:
+            self.connected_since = None
+        elif self.connected_since is None:
+            self.connected_since = time.monotonic()
+        elif time.monotonic() - self.connected_since > 0.3:  # let the controller-to-controller links match
+            self.started = True
+            self.get_logger().info(f"controllers connected; starting {'lockstep' if self.lockstep else 'to step'}")
+        return self.started
+
     def free_running_step(self) -> None:
+        """One wall-timer tick: publish this step's state, integrate on each drone's newest command (held until
+        a newer one comes, as an actuator holds its input; `HeldCommands`)."""
         now = time.monotonic()
+        if self.failure:
+            return
+        if not self.started:
+            if self.ready_to_start():
+                self.sequence_start = True  # the first state's telemetry goes out
+            return
         if self.held:
             self.resend_held_clock(now)
             return
         self.free_running.tick(now)
         self.publish_state()
-        if self.advance() and self.held:
-            self.publish_state()  # the held step's state and telemetry, once
+        step = self.step
+        if self.advance():
+            self.held_commands.step_integrated(step)
+            if self.held:
+                self.publish_state()  # the held step's state and telemetry, once
 
     # ------------------------------------------------------------------ services and visualisation
     def on_reset(self, request: ResetSimulation.Request, response: ResetSimulation.Response):
         try:
+            if self.failure:
+                raise ValueError(self.failure)
             if request.use_initial:
                 q, q_dot = self.initial
             else:
@@ -459,6 +508,7 @@ class SimulatorNode(Node):
         self.sequence_start = True
         self.step += RESET_STEP_GAP  # a new sequence: no answer computed before the reset can match it
         self.answers.begin(self.step)
+        self.held_commands.restart(self.step)
         self.diagnostics.problem("plant", None)
         response.success, response.message = True, f"state reset at step {self.step}"
         self.get_logger().info(response.message)

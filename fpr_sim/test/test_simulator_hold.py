@@ -27,7 +27,10 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
     from rosgraph_msgs.msg import Clock
 
     from fpr_control.config_files import config_path
-    from fpr_control.ros_interface import CONTROL_QOS, PLANT_LOG_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, drone_topic
+    from fpr_msgs.msg import AttitudeSetpoint
+
+    from fpr_control.ros_interface import (CONTROL_QOS, PLANT_LOG_TOPIC, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC,
+                                           drone_topic)
     from fpr_control.step_log import PLANT_LOG_COLUMNS, unpack_blocks
     from fpr_sim.simulator_node import HELD_CLOCK_PERIOD_S, SimulatorNode
 
@@ -49,6 +52,10 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
         m.step, np.array(m.q))), TELEMETRY_QOS)
     listener.create_subscription(PlantLog, PLANT_LOG_TOPIC, logs.append, TELEMETRY_QOS)
     commands = [listener.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS) for i in (1, 2, 3)]
+    # Stand-ins for the controllers' inputs: free-running, the simulator too starts stepping only once they listen.
+    listener.create_subscription(RobotState, STATE_TOPIC, lambda _m: None, CONTROL_QOS)
+    for index in (1, 2, 3):
+        listener.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), lambda _m: None, CONTROL_QOS)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(simulator)
     executor.add_node(listener)
