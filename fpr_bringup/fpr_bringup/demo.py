@@ -2,8 +2,10 @@
 
 1. Starts the stack (simulator in lockstep, passive controller, three attitude controllers, the
    recorder) with the shipped params.yaml and mission_paper.yaml, noise and drag on unless
-   `--no-noise` / `--no-drag` (`fpr_bringup.launch_stack.Stack`); `--use-sim-time` and
-   `--log-level` as for fpr-launch; the nodes' output goes to `<out>/launch.log`.
+   `--no-noise` / `--no-drag` (`fpr_bringup.launch_stack.Stack`); `--use-sim-time`,
+   `--log-level` and `--free-running` as for fpr-launch; the nodes' output goes to
+   `<out>/launch.log`. Free-running, the plant steps on the wall clock whether the controllers kept
+   up or not, and the errors are those of the steps they answered.
 2. Shows progress on one line, twice a second: simulated time (from /fpr/controller_status and
    /clock) and the real-time factor (simulated seconds per wall second since the first status).
 3. The simulator holds at the mission's end (or at `--duration` seconds of simulated time);
@@ -97,10 +99,10 @@ def time_left(sim: float | None, limit: float, rtf: float | None) -> str:
 
 
 def stack_options(args: argparse.Namespace, recording: Path, px4: dict, limit: float) -> StackOptions:
-    """The stack fpr-demo starts: lockstep, holding at `limit` (--duration, or the mission's end), watched,
-    recording to `recording` unless --no-record."""
+    """The stack fpr-demo starts: lockstep unless --free-running, holding at `limit` (--duration, or the mission's
+    end), watched, recording to `recording` unless --no-record."""
     return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
-                        noise=not args.no_noise, drag=not args.no_drag, lockstep=True,
+                        noise=not args.no_noise, drag=not args.no_drag, lockstep=not args.free_running,
                         duration=limit, record="" if args.no_record else str(recording),
                         record_topics=() if args.no_record else record_topics(args.lean_recording,
                                                                               args.record_critical_path),
@@ -111,7 +113,7 @@ def stack_options(args: argparse.Namespace, recording: Path, px4: dict, limit: f
 def run_options(options: StackOptions) -> dict:
     """summary.json's `stack_options`: what changes a run's physics or its nodes beyond the parameter files."""
     return {"noise": options.noise, "drag": options.drag, "use_sim_time": options.use_sim_time,
-            "log_level": options.log_level, "layout": options.layout}
+            "log_level": options.log_level, "layout": options.layout, "lockstep": options.lockstep}
 
 
 def record_topics(lean: bool, critical_path: bool = False) -> tuple[str, ...]:
@@ -281,7 +283,8 @@ def report_recording(recording: Path, args: argparse.Namespace, params, override
     started = time.monotonic()
     messages = read_recording(recording, RECORDED_TOPICS + (("/diagnostics",) if args.px4 else ()))
     record, steps, counts = build_record(messages, params.dt, limit)
-    problem = check_steps(steps)
+    # Free-running, a controller that fell behind skips states: the errors are those of the steps it answered.
+    problem = check_steps(steps) if options.lockstep else "" if steps else "no complete step recorded"
     if steps and steps[0] != 0:
         firsts = ", ".join(f"{topic} {min((int(m.first_step) for _t, m in messages.get(topic, [])), default='none')}"
                            for topic in (PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC))
@@ -308,7 +311,10 @@ def report_recording(recording: Path, args: argparse.Namespace, params, override
     if problem:
         return 1
     expected = int(round(limit / params.dt))
-    if not interrupted and len(steps) < expected:
+    if not options.lockstep:
+        print(f"fpr-demo: free-running: the controllers answered {len(steps)} of the {counts[PLANT_LOG_TOPIC]} "
+              "steps the plant took; the errors are those of the answered steps")
+    elif not interrupted and len(steps) < expected:
         print(f"fpr-demo: only {len(steps)} of the {expected} steps were recorded", file=sys.stderr)
         return 1
     return 130 if interrupted else 0
@@ -353,7 +359,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return 2
     log_path = out / "launch.log"
-    print(f"fpr-demo: section V run on the ROS 2 stack ({len(nodes)} processes, lockstep at "
+    print(f"fpr-demo: section V run on the ROS 2 stack ({len(nodes)} processes, "
+          f"{'lockstep' if options.lockstep else 'free-running'} at "
           f"{params.control_rate_hz:g} Hz, noise {'on' if options.noise else 'off'}, drag "
           f"{'on' if options.drag else 'off'}, seed {args.seed}"
           + (", three PX4 SITL autopilots in the loop" if args.px4 else "") + f"), {limit:g} s simulated; "

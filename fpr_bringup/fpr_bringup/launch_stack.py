@@ -18,7 +18,11 @@ node and its exit code. Exit 0 after Ctrl-C / SIGTERM or `--duration`; 2 for bad
 the simulator holds, so a monitor that matched late still sees it) or on the passive controller's
 `/fpr/controller_status` (header stamp = step * dt, every `status_every_steps` steps). Both run at
 1/10 of the control rate or less by default, so watching them costs the machine little.
-`--until-done` stops it when the status reports mission_state 'done'.
+`--until-done` stops it when the status reports mission_state 'done'. Free-running, the simulated
+time follows the wall clock only as fast as the machine steps the plant, and a plant that refused to
+step ends the run (the simulator exits, `fpr-launch` exits 1 with its reason); `--duration S` is
+bounded on the wall clock too: at most S / FREE_RUNNING_MIN_RTF + STARTUP_ALLOWANCE_S wall seconds,
+after which the stack stops and `fpr-launch` exits 1, saying how far the simulation got.
 
 Python API (used by the tests and `fpr-demo`):
 
@@ -51,6 +55,13 @@ VEHICLE_COMMAND_SERVICE = "/fpr/vehicle_command"
 PX4_TAKE_OFF_COMMANDS = ("offboard_start", "arm")
 PX4_TAKE_OFF_TIMEOUT_S = 600.0  # wall seconds for the PX4s to boot and accept OFFBOARD and arming
 PX4_ATTITUDE_AGREEMENT_RAD = 0.1  # PX4's estimate vs the simulator's measurement (noise 1e-2) before arming
+FREE_RUNNING_MIN_RTF = 0.5  # free-running: a --duration not reached at half real time is a failed run
+STARTUP_ALLOWANCE_S = 30.0  # wall seconds for the nodes to start and match before the simulated time counts
+
+
+def free_running_wall_limit(duration_s: float) -> float:
+    """The wall seconds a free-running stack gets to simulate `duration_s`."""
+    return duration_s / FREE_RUNNING_MIN_RTF + STARTUP_ALLOWANCE_S
 
 
 def executable_path(spec: NodeSpec) -> str:
@@ -545,8 +556,9 @@ class Stack:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-launch", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
-                                     epilog="Exit status: 0 after Ctrl-C/SIGTERM/--duration, 1 if a node died, "
-                                            "2 for bad options.")
+                                     epilog="Exit status: 0 after Ctrl-C/SIGTERM/--duration, 1 if a node died "
+                                            "(e.g. the simulator, when its plant refused to step) or a free-running "
+                                            "--duration was not reached in time, 2 for bad options.")
     parser.add_argument("--params", type=cli_types.existing_file, default=None,
                         help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
     parser.add_argument("--mission", type=cli_types.existing_file, default=None,
@@ -557,8 +569,6 @@ def build_parser() -> argparse.ArgumentParser:
                              "drag, noise) where it differs from the controllers' model; the simulator only")
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     add_stack_arguments(parser)
-    parser.add_argument("--free-running", action="store_true",
-                        help="simulator on a wall timer instead of lockstep")
     parser.add_argument("--max-steps", type=cli_types.non_negative_int, default=0,
                         help="the simulator stops stepping after N steps (nodes stay up; 0 = unlimited)")
     parser.add_argument("--record", type=cli_types.new_folder, default=None, metavar="DIR",
@@ -580,6 +590,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_stack_arguments(parser: argparse.ArgumentParser) -> None:
     """The options fpr-launch and fpr-demo share, defined once: noise, drag, clock, log level, layout."""
+    parser.add_argument("--free-running", action="store_true",
+                        help="simulator on a wall timer instead of lockstep: the plant steps at the control rate "
+                             "whether the controllers kept up or not (each drone's newest command held), as a real "
+                             "robot would")
     parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
     parser.add_argument("--no-drag", action="store_true", help="no drag on the drones")
     parser.add_argument("--use-sim-time", action="store_true", help="controllers and recorder follow /clock")
@@ -682,18 +696,25 @@ def main(argv: list[str] | None = None) -> int:
             except FileNotFoundError as error:
                 print(f"fpr-launch: {error}", file=sys.stderr)
                 return 2
-            take_off_failure: list[str] = []
+            run_failure: list[str] = []
             if args.px4_arm:
                 def take_off() -> None:
                     failure = take_off_px4(stack.monitor, PX4_TAKE_OFF_TIMEOUT_S, stack._say, stop=stack.stopping)
                     if failure:
-                        take_off_failure.append(failure)
+                        run_failure.append(failure)
                         stack.request_stop()
 
                 threading.Thread(target=take_off, name="fpr-launch-px4-take-off", daemon=True).start()
-            reason = stack.wait(sim_time=stop_time, until_done=args.until_done)
-            if take_off_failure:
-                stack._say(f"{take_off_failure[0]}; stopping the stack")
+            wall_limit = free_running_wall_limit(stop_time) if stop_time is not None and not options.lockstep \
+                else None
+            reason = stack.wait(timeout=wall_limit, sim_time=stop_time, until_done=args.until_done)
+            if reason == "timeout":
+                reached = stack.monitor.sim_time or 0.0
+                run_failure.append(f"--duration {stop_time:g}: the free-running simulation reached {reached:.3f} s "
+                                   f"in {wall_limit:g} wall seconds (it must run at {FREE_RUNNING_MIN_RTF:g} x "
+                                   "real time or faster)")
+            if run_failure:
+                stack._say(f"{run_failure[0]}; stopping the stack")
             elif reason == "died":
                 stack._say(f"{stack.failure_message()}; stopping the others")
             elif reason == "stop":
@@ -706,8 +727,8 @@ def main(argv: list[str] | None = None) -> int:
     if stack.failure is not None:
         print(f"fpr-launch: {stack.failure_message()}", file=sys.stderr)
         return 1
-    if take_off_failure:
-        print(f"fpr-launch: {take_off_failure[0]}", file=sys.stderr)
+    if run_failure:
+        print(f"fpr-launch: {run_failure[0]}", file=sys.stderr)
         return 1
     if stack.escalated:
         stack._say(f"stopped, but {', '.join(stack.escalated)} needed SIGTERM/SIGKILL")

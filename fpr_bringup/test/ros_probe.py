@@ -41,6 +41,15 @@ def spin_until(node, condition, timeout: float) -> bool:
     return False
 
 
+def spin_future(node, future, timeout: float):
+    """Spin `node` until `future` is done (asserting it is within `timeout` s); its result."""
+    import rclpy
+
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    assert future.done(), "no answer in time"
+    return future.result()
+
+
 def start_node(name: str, *arguments: str) -> subprocess.Popen:
     """The node's executable with the shipped parameter file and `arguments` (inside --ros-args), output merged."""
     from fpr_control.config_files import config_path

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_probe import INSTALL, NODE_EXECUTABLES as NODES, ros_node, spin_until  # noqa: F401 (a fixture)
+from ros_probe import INSTALL, NODE_EXECUTABLES as NODES, ros_node, spin_future, spin_until  # noqa: F401 (a fixture)
 from ros_probe import start_node as start, stop_node as stop
 import yaml
 
@@ -369,14 +369,6 @@ def test_a_second_simulator_is_refused_and_a_restarted_one_resumes_the_loop(ros_
 
 
 # ---------------------------------------------------------------------- 6. resets
-def spin_future(node, future, timeout: float):
-    import rclpy
-
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    assert future.done(), "no answer in time"
-    return future.result()
-
-
 @pytest.mark.timeout(300)
 def test_an_implausible_reset_is_refused_and_a_valid_one_resumes_the_loop(ros_node):
     from fpr_msgs.msg import RobotState

@@ -6,17 +6,9 @@ import time
 
 import numpy as np
 import pytest
-from ros_probe import ros_node, spin_until  # noqa: F401 (a fixture)
+from ros_probe import ros_node, spin_future, spin_until  # noqa: F401 (a fixture)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-
-def spin_future(node, future, timeout: float):
-    import rclpy
-
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    assert future.done(), "no answer in time"
-    return future.result()
 
 
 def start_stack(**options):
