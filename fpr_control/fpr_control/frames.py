@@ -1,6 +1,6 @@
 """The one place where the suite's ENU/FLU frames meet PX4's NED/FRD frames on the MAVLink side.
 
-Conventions (DESIGN.md): world ENU z up, drone body FLU (x forward, y left, z up), drone
+Conventions (docs/conventions.md): world ENU z up, drone body FLU (x forward, y left, z up), drone
 attitude as absolute Bryant angles eta = (phi, theta, psi) with R = Rx(phi) Ry(theta) Rz(psi)
 mapping body vectors to the world. Quaternions are numpy arrays (w, x, y, z), Hamilton product,
 and a quaternion q "of a body frame" rotates body vectors into the world: v_world = R(q) v_body.

@@ -2,7 +2,7 @@
 
 On hardware nothing measures q directly. What is measured: the platform's pose (motion capture, or an
 odometry source that also gives its twist) and each drone's position, velocity, attitude and body rates
-(from PX4 through the MAVLink bridge, or motion capture). Conventions are DESIGN.md's: world ENU z up,
+(from PX4 through the MAVLink bridge, or motion capture). Conventions are docs/conventions.md's: world ENU z up,
 R = Rx(phi) Ry(theta) Rz(psi) maps local vectors to the world, omega = T(eta) eta_dot in the body frame
 (eq. 20), leg tip O_i = R_i + l_leg (cos q_i u_i - sin q_i z_p) in F_p.
 

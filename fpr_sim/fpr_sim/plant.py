@@ -1,12 +1,12 @@
 """The plant: the full 18-DoF multibody model of the flying parallel robot, built with Pinocchio.
 
 Platform, three legs on revolute joints at R_i, three quadrotors on spherical joints at
-the leg tips O_i (paper section II; conventions of DESIGN.md). It is built from
+the leg tips O_i (paper section II; conventions of docs/conventions.md). It is built from
 `RobotParameters` alone and shares nothing with `fpr_control`'s reduced model (the
 passive architecture with point-mass drones) but the parameters, so that a test can
 hold one against the other.
 
-Public coordinates (the paper's, DESIGN.md):
+Public coordinates (the paper's, docs/conventions.md):
     q    = [x, y, z, phi_p, theta_p, psi_p, q1, q2, q3, phi1, theta1, psi1, ..., psi3]
     qdot = dq/dt
 Platform and drone angles are Bryant angles, R = Rx(phi) Ry(theta) Rz(psi); the drone

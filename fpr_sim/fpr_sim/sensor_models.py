@@ -1,6 +1,6 @@
 """Sensor models of one drone from the plant's ground truth, in PX4's frames: IMU, magnetometer, barometer, GPS.
 
-Frames (DESIGN.md): the plant gives each drone's rotation R (FLU body -> ENU world), its centre of
+Frames (docs/conventions.md): the plant gives each drone's rotation R (FLU body -> ENU world), its centre of
 mass's ENU position and velocity and its angular velocity in FLU (`fpr_sim.plant.Plant.ground_truth`).
 PX4 takes body vectors in FRD and world vectors in NED; every conversion goes through
 fpr_control.frames (the one ENU/NED module, beside the other frame maths of the suite).

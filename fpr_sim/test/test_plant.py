@@ -99,7 +99,7 @@ def bodies(params, q):
 
 
 def leg_tip(params, q, i):
-    """O_i in the world: p + R_p (R_i + l_leg (cos q_i u_i - sin q_i z_p)) (DESIGN.md)."""
+    """O_i in the world: p + R_p (R_i + l_leg (cos q_i u_i - sin q_i z_p)) (docs/conventions.md)."""
     u, _ = leg_geometry(params, i)
     local = params.platform_radius * u + params.leg_length * (math.cos(q[6 + i]) * u - math.sin(q[6 + i]) * E_Z)
     return q[:3] + bryant_rotation(q[3:6]) @ local

@@ -122,7 +122,7 @@ def vertical_lift(tilts_cos: np.ndarray, vertical_speed: float, duration: float)
 
 
 def body_z_vertical(eta: np.ndarray) -> float:
-    """z component of R e_z for R = Rx(phi) Ry(theta) Rz(psi) (DESIGN.md): cos(phi) cos(theta)."""
+    """z component of R e_z for R = Rx(phi) Ry(theta) Rz(psi) (docs/conventions.md): cos(phi) cos(theta)."""
     return math.cos(eta[0]) * math.cos(eta[1])
 
 

@@ -41,7 +41,7 @@ def flying_configuration():
 
 
 def paper_leg_tips(params, q):
-    """O_i = O_p + R_p (R_i + l_leg (cos q_i u_i - sin q_i z_p)) (DESIGN.md conventions)."""
+    """O_i = O_p + R_p (R_i + l_leg (cos q_i u_i - sin q_i z_p)) (docs/conventions.md)."""
     rotation = bryant_rotation(q[3:6])
     tips = []
     for gamma, angle in zip(params.attachment_angles, q[6:9]):

@@ -27,7 +27,7 @@ from fpr_control.parameters import refuse_unknown_keys
 
 from .parameters import THRUST_MODEL_KEYS, THRUST_MODEL_SCHEMA, BridgeParameterError, checked
 
-GRAVITY = 9.81  # m/s^2, DESIGN.md's g
+GRAVITY = 9.81  # m/s^2, the g of docs/conventions.md
 MODELS = tuple(THRUST_MODEL_KEYS)
 
 
