@@ -41,11 +41,18 @@ def test_closed_loop_stays_bounded_when_thrust_saturates(short_mission):
     loop = ClosedLoop(params, short_mission, seed=0)
     saturated_steps = 0
     record = report.RunRecord.allocate(int(short_mission.duration / params.dt))
-    for _ in range(len(record.time)):
+    demand = np.empty((len(record.time), 3))   # |t_i^d| of each step, after the thrust mapping's saturation
+    for k in range(len(record.time)):
         loop.step(record)
         saturated_steps += bool(loop.passive.setpoints.saturated.any())
+        demand[k] = np.linalg.norm(loop.passive.setpoints.thrust_world, axis=1)
     assert saturated_steps > 100
-    assert np.all(np.isfinite(record.coordinates)) and np.all(record.thrust <= params.max_thrust + 1e-9)
+    assert np.all(np.isfinite(record.coordinates))
+    # The demands are cut to the cap, and the drones deliver them: u1 = z_i . t_i^d (eq. 30) never exceeds the
+    # demand, and where the demand is at the cap the drone's axis follows it closely enough to give 99 % of it.
+    capped = demand >= params.max_thrust - 1e-9
+    assert np.all(demand <= params.max_thrust + 1e-9) and capped.any(axis=1).sum() > 100
+    assert np.all(record.thrust <= demand + 1e-9) and np.all(record.thrust[capped] > 0.99 * params.max_thrust)
     assert np.abs(record.errors()[:, :9]).max() < 0.2  # degraded tracking, still bounded
 
 

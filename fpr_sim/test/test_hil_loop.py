@@ -66,7 +66,11 @@ def test_the_plant_is_held_while_px4_is_disarmed_and_the_clock_runs(loop):
 def test_armed_px4_outputs_become_rotor_thrust_and_the_plant_moves(loop):
     px4, state, _ = loop(hover_output=0.4)
     out, moved = run(px4, state, 200)
-    assert not moved[0] or not px4.holding  # held only until the first armed answers
+    # Held until the first armed answers, which come with the first IMU sample (4 ms: 4 plant steps); from
+    # then on it moves at every step.
+    first_answer = round(PARAMS.control_rate_hz / CONFIG.sensors.imu_rate_hz)
+    assert first_answer == 4 and not any(moved[:first_answer])
+    assert all(moved[moved.index(True):]) and not px4.holding
     assert all(moved[8:]) and not np.array_equal(out, state)
     u1, _ = px4.wrench()
     # 0.2 s = 10 motor time constants after the first answer at 4 ms: thrust ~ 4 x 15 N x 0.4

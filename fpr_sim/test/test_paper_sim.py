@@ -1,4 +1,5 @@
-"""The section V scenario in process, on the shipped short mission: the paper's bounds (and half of them), an exact model, the CLI."""
+"""The section V scenario in process, mostly on the shipped short mission: the paper's bounds (and half of them), an
+exact model, the CLI."""
 import json
 
 import numpy as np
@@ -28,12 +29,15 @@ def test_noise_and_drag_stay_below_half_the_papers_bounds(short_mission):
     assert errors[9:].max() < report.ATTITUDE_BOUND / 2, errors[9:]
 
 
-def test_the_papers_own_controller_holds_its_bounds_on_passive_coordinates(short_mission):
-    """No feedback smoothing, no observers, no drag model: the controller of section IV as published."""
+def test_the_papers_own_controller_holds_its_bounds_on_passive_coordinates_on_the_papers_mission():
+    """No feedback smoothing, no observers, no drag model: the controller of section IV as published, on the
+    44 s mission of section V (about 3 s a run). Its worst passive mean error is 5.4e-3 (q1), within the paper's
+    bound; on the brisker short mission it is 8.5e-3, beyond it. The drone angles are not within their bound."""
+    mission = Mission.from_yaml(config_path("mission_paper.yaml"))
     paper = RobotParameters(feedback_smoothing=0.0, observer_gain=0.0, attitude_observer_gain=0.0)
-    errors = mean_errors(paper, short_mission)
-    assert errors[:9].max() < 1.5 * report.PASSIVE_BOUND  # a shorter, brisker mission than Fig. 6
-    assert errors[:9].max() > 2 * mean_errors(RobotParameters(), short_mission)[:9].max()
+    errors = mean_errors(paper, mission)
+    assert errors[:9].max() < report.PASSIVE_BOUND, errors[:9]
+    assert errors[:9].max() > 2 * mean_errors(RobotParameters(), mission)[:9].max()
 
 
 def test_exact_model_tracks_below_1e4_without_noise_and_drag(short_mission):
