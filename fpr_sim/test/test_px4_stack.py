@@ -276,7 +276,14 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
     summary = json.loads((out / "summary.json").read_text())
     assert summary["duration_s"] == pytest.approx(0.3)
     assert set(summary) >= {"mean_abs_error", "max_abs_error", "real_time_factor", "seed", "controller_parameters"}
-    assert summary["px4"]["px4_exchanges"] > 0 and summary["px4"]["px4_late_share"] >= 0.0
+    px4 = summary["px4"]
+    assert px4["px4_exchanges"] > 0
+    # The late share is the share of exchanges in which some instance answered late: it agrees with the exchange
+    # counters and with each instance's own count of late answers (one late answer makes its exchange late).
+    late = [px4[f"px4_{i}_late_answers"] for i in range(3)]
+    assert max(late) <= px4["px4_late_exchanges"] <= min(sum(late), px4["px4_exchanges"]), px4
+    assert px4["px4_late_share"] == pytest.approx(px4["px4_late_exchanges"] / px4["px4_exchanges"], abs=1e-6)
+    assert all(0 < px4[f"px4_{i}_answers"] <= peer.sensors for i, peer in enumerate(peers)), px4
     assert (out / "recording" / "metadata.yaml").is_file()
     assert (out / "fig6_passive_coordinates.png").is_file() and (out / "tracking_errors.png").is_file()
     assert "Table II" in stdout and "PX4 in the loop: late answers at" in stdout
