@@ -25,8 +25,8 @@ def test_lockstep_stack_tracks_the_short_mission_within_half_the_papers_bounds(t
         assert means[name] < bound, (name, means[name], bound)
     assert "Table II" in result.stdout
     assert (tmp_path / "recording" / "metadata.yaml").is_file()
-    # The same run in one process (fpr-paper-sim, same mission and seed): the same table, every step of the
-    # recorded logs (truth, inputs, reference) matching the in-process loop's.
+    # The same run in one process (fpr-paper-sim, same mission and seed): the same error table, every mean and
+    # max absolute error of the 18 coordinates over the whole mission within a relative 1e-9.
     from fpr_sim.paper_sim import main as paper_sim
 
     assert paper_sim(["--mission", str(config_path("mission_short.yaml")), "--out", str(tmp_path / "in_process"),
