@@ -1,16 +1,13 @@
-"""The bridge's parameters (fpr_bringup.mavlink.parameters, .config): one schema, the YAML file's names, one refusal."""
+"""The bridge's parameters (fpr_bringup.mavlink.parameters, .config): one schema, the YAML file's names, one refusal.
+
+The spec class itself (kinds, conversions, refusals) is tested with the other schemas in
+fpr_control/test/test_parameter_spec.py."""
 import pytest
 import yaml
 
-from fpr_control.parameters import ParameterError, ParameterSpec, flatten
+from fpr_control.parameter_spec import ParameterError, ParameterSpec, flatten
 from fpr_bringup.mavlink.config import BridgeConfig, VehicleConfig, parameters_help, shipped_parameter_file
-from fpr_bringup.mavlink.parameters import (
-    BRIDGE_SCHEMA,
-    VEHICLE_SCHEMA,
-    BridgeParameterError,
-    BridgeParameterSpec,
-    checked,
-)
+from fpr_bringup.mavlink.parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA
 from fpr_bringup.mavlink.thrust_model import ThrustModel
 
 KEY_HEX = "2b" * 32
@@ -120,43 +117,20 @@ def test_bad_configuration_is_refused_with_the_key_and_range(changes, message):
 def test_a_bad_signing_key_file_names_its_parameter(tmp_path):
     key_file = tmp_path / "short.hex"
     key_file.write_text("abcd")
-    with pytest.raises(BridgeParameterError, match=r"'vehicle1.signing_key_file' = .*short.hex.*32 bytes"):
+    with pytest.raises(ParameterError, match=r"'vehicle1.signing_key_file' = .*short.hex.*32 bytes"):
         BridgeConfig.from_parameters({**ONE_VEHICLE, "vehicle1.signing_key_file": str(key_file)})
-    with pytest.raises(BridgeParameterError, match=r"parameter 'signing_key_file' = .*missing.hex"):
+    with pytest.raises(ParameterError, match=r"parameter 'signing_key_file' = .*missing.hex"):
         BridgeConfig.from_parameters({**ONE_VEHICLE, "signing_key_file": str(tmp_path / "missing.hex")})
 
 
 def test_a_directly_built_config_is_validated_by_the_same_schema():
     model = ThrustModel.from_params({"model": "max_thrust", "max_thrust_N": 60.0})
-    with pytest.raises(BridgeParameterError, match=r"'setpoint_rate_hz' = 1000 is out of range"):
+    with pytest.raises(ParameterError, match=r"'setpoint_rate_hz' = 1000 is out of range"):
         BridgeConfig(vehicles=(VehicleConfig("udpin:127.0.0.1:0", 1, model),), setpoint_rate_hz=1000)
-    with pytest.raises(BridgeParameterError, match=r"'vehicle1.component_id' = 0 is out of range"):
+    with pytest.raises(ParameterError, match=r"'vehicle1.component_id' = 0 is out of range"):
         BridgeConfig(vehicles=(VehicleConfig("udpin:127.0.0.1:0", 1, model, component_id=0),))
-    with pytest.raises(BridgeParameterError, match=r"'vehicle1.thrust_model' is missing"):
+    with pytest.raises(ParameterError, match=r"'vehicle1.thrust_model' is missing"):
         BridgeConfig(vehicles=(VehicleConfig("udpin:127.0.0.1:0", 1, None),))
-
-
-@pytest.mark.parametrize(("spec", "value", "expected"), [
-    (BridgeParameterSpec("x", "d", low=1, high=3, kind="integer"), 2.0, 2),
-    (BridgeParameterSpec("x", "d", low=0.0, high=1.0), 1, 1.0),
-    (BridgeParameterSpec("x", "d", kind="boolean"), False, False),
-    (BridgeParameterSpec("x", "d", kind="string"), "", ""),
-    (BridgeParameterSpec("x", "d", kind="choice", choices=("a", "b")), "b", "b"),
-])
-def test_checked_converts_accepted_values_to_their_kind(spec, value, expected):
-    result = checked("x", spec, value)
-    assert result == expected and type(result) is type(expected)
-
-
-@pytest.mark.parametrize("value", [True, float("nan"), float("inf"), -0.1, 1.1, "0.5", None])
-def test_checked_refuses_what_a_number_spec_does_not_accept(value):
-    with pytest.raises(BridgeParameterError, match=r"parameter 'x'"):
-        checked("x", BridgeParameterSpec("x", "d", low=0.0, high=1.0), value)
-
-
-def test_a_spec_of_unknown_kind_is_a_programming_error():
-    with pytest.raises(ValueError, match="kind 'float'"):
-        BridgeParameterSpec("x", "d", kind="float")
 
 
 def test_the_help_lists_every_parameter_with_what_it_accepts():

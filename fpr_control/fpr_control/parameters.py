@@ -2,14 +2,14 @@
 
 `RobotParameters()` gives the paper's values (Table I and section V). The same
 values ship in `fpr_bringup/config/params.yaml`, a ROS 2 parameter file whose
-`/**: ros__parameters:` block holds every key of `PARAMETER_SCHEMA` below; the
+`/**: ros__parameters:` block holds every key of `PARAMETER_SCHEMA` below (each one a
+`parameter_spec.ParameterSpec`, the spec class of every parameter file of the suite); the
 nodes and the in-process tools read that block through `RobotParameters.from_yaml`
 or, inside a node, from their declared ROS parameters via `from_flat`.
 """
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,28 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-
-class ParameterError(ValueError):
-    """A parameter is missing, of the wrong type or out of its accepted range."""
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One entry of the parameter file: where it goes, its shape and its accepted range."""
-
-    attribute: str
-    description: str
-    length: int = 0  # 0: a scalar; n: a list of n numbers
-    low: float = -math.inf
-    high: float = math.inf
-    low_inclusive: bool = True
-    tunable: bool = False  # may change while the controllers run (a gain or filter, not the model)
-
-    def accepted(self) -> str:
-        left = "[" if self.low_inclusive else "("
-        kind = "a number" if self.length == 0 else f"a list of {self.length} numbers, each"
-        return f"{kind} in {left}{self.low}, {self.high}]"
-
+from .parameter_spec import ParameterError, ParameterSpec, check_parameters, flatten, refuse_unknown_keys
 
 # Dotted ROS parameter name -> spec. The order is the order of the YAML file.
 PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
@@ -190,11 +169,7 @@ class RobotParameters:
 
     def __post_init__(self) -> None:
         for name, spec in PARAMETER_SCHEMA.items():
-            value = getattr(self, spec.attribute)
-            if spec.length:
-                value = tuple(float(v) for v in value)
-                object.__setattr__(self, spec.attribute, value)
-            _check_range(name, spec, value)
+            object.__setattr__(self, spec.attribute, spec.check(name, getattr(self, spec.attribute)))
         if self.leg_length <= self.platform_radius:
             raise ParameterError(
                 f"geometry.leg_length = {self.leg_length} must exceed geometry.platform_radius = "
@@ -267,13 +242,8 @@ class RobotParameters:
     @classmethod
     def from_flat(cls, values: Mapping[str, Any]) -> "RobotParameters":
         """Build from dotted names; every key of PARAMETER_SCHEMA is required, an unknown key (a typo) is refused."""
-        refuse_unknown_keys(values, PARAMETER_SCHEMA, "shared parameters")
-        kwargs: dict[str, Any] = {}
-        for name, spec in PARAMETER_SCHEMA.items():
-            if name not in values:
-                raise ParameterError(f"missing parameter '{name}' ({spec.description}); expected {spec.accepted()}")
-            kwargs[spec.attribute] = _coerce(name, spec, values[name])
-        return cls(**kwargs)
+        checked = check_parameters(values, PARAMETER_SCHEMA, "shared parameters")
+        return cls(**{PARAMETER_SCHEMA[name].attribute: value for name, value in checked.items()})
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "RobotParameters":
@@ -300,13 +270,14 @@ def load_plant_overrides(path: str | Path) -> dict[str, Any]:
 
 
 def check_plant_overrides(overrides: Mapping[str, Any], source: str = "plant override") -> None:
-    """ParameterError unless every key may be overridden for the plant (PLANT_OVERRIDE_KEYS)."""
+    """ParameterError unless every key is a shared parameter (an unknown one is named with the closest known
+    one) that may be overridden for the plant (PLANT_OVERRIDE_KEYS)."""
+    refuse_unknown_keys(overrides, PARAMETER_SCHEMA, f"shared parameters of {source}")
     refused = sorted(set(overrides) - set(PLANT_OVERRIDE_KEYS))
     if refused:
-        kind = ["controller parameters (the plant keeps the shared ones)" if name in PARAMETER_SCHEMA
-                else "unknown" for name in refused]
-        raise ParameterError(f"{source}: {', '.join(f'{n} ({k})' for n, k in zip(refused, kind))} cannot be "
-                             f"overridden for the plant; accepted keys: {', '.join(PLANT_OVERRIDE_KEYS)}")
+        named = ", ".join(f"{name} (controller parameters (the plant keeps the shared ones))" for name in refused)
+        raise ParameterError(f"{source}: {named} cannot be overridden for the plant; accepted keys: "
+                             f"{', '.join(PLANT_OVERRIDE_KEYS)}")
 
 
 def plant_parameters(shared: RobotParameters, overrides: Mapping[str, Any] | None) -> RobotParameters:
@@ -331,50 +302,3 @@ def load_shared_parameters(path: str | Path) -> dict[str, Any]:
     except (TypeError, KeyError) as error:
         raise ParameterError(f"{path}: no '/**: ros__parameters:' block") from error
     return flatten(block)
-
-
-def refuse_unknown_keys(names, known, where: str) -> None:
-    """ParameterError naming every name not in `known`, each with the closest known one (a typo must never pass)."""
-    unknown = sorted(set(names) - set(known))
-    if unknown:
-        raise ParameterError(f"unknown parameter{'s' if len(unknown) > 1 else ''} in the {where}: "
-                             + ", ".join(f"'{name}'{closest_hint(name, known)}" for name in unknown))
-
-
-def closest_hint(name: str, known) -> str:
-    """' (did you mean 'x'?)' for the closest known name, '' if none is close."""
-    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
-
-
-def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            flat.update(flatten(value, name + "."))
-        else:
-            flat[name] = value
-    return flat
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-
-
-def _coerce(name: str, spec: ParameterSpec, value: Any) -> Any:
-    if spec.length == 0:
-        if not _is_number(value):
-            raise ParameterError(f"parameter '{name}' = {value!r} has the wrong type; expected {spec.accepted()}")
-        return float(value)
-    if (not isinstance(value, (list, tuple, np.ndarray)) or len(value) != spec.length
-            or not all(_is_number(v) for v in value)):
-        raise ParameterError(f"parameter '{name}' = {value!r} has the wrong type; expected {spec.accepted()}")
-    return tuple(float(v) for v in value)
-
-
-def _check_range(name: str, spec: ParameterSpec, value: Any) -> None:
-    for v in (value if spec.length else (value,)):
-        too_low = v < spec.low or (v == spec.low and not spec.low_inclusive)
-        if not math.isfinite(v) or too_low or v > spec.high:
-            raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected {spec.accepted()}")

@@ -28,7 +28,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .parameters import PARAMETER_SCHEMA, TUNABLE_KEYS, ParameterError, RobotParameters, refuse_unknown_keys
+from .parameter_spec import refuse_unknown_keys
+from .parameters import PARAMETER_SCHEMA, TUNABLE_KEYS, ParameterError, RobotParameters
 from .state_limits import within_magnitude
 
 CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10,

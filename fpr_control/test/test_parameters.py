@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import yaml
 
-from fpr_control.parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters
+from fpr_control.parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters, check_plant_overrides
 
 PARAMS_YAML = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config" / "params.yaml"
 
@@ -61,7 +61,7 @@ def test_bad_values_are_refused_naming_the_key(tmp_path, key, value, words):
 def test_missing_key_is_refused(tmp_path):
     flat = RobotParameters().to_flat()
     del flat["control.kd"]
-    with pytest.raises(ParameterError, match=r"missing parameter 'control.kd'.*\(0.0, 10000.0\]"):
+    with pytest.raises(ParameterError, match=r"parameter 'control.kd' is missing; expected .*\(0.0, 10000.0\]"):
         RobotParameters.from_yaml(_write(tmp_path, flat))
 
 
@@ -96,3 +96,9 @@ def test_the_kernel_record_holds_every_parameter_under_its_attribute_name():
     assert record[0]["kp"] == 3.5 and record[0]["control_rate_hz"] == 500.0
     np.testing.assert_array_equal(record[0]["drag_model"], [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(record[0]["platform_inertia"], RobotParameters().platform_inertia)
+
+
+def test_an_unknown_key_of_a_plant_override_is_refused_naming_the_closest():
+    with pytest.raises(ParameterError, match=r"unknown parameter in the shared parameters of world.yaml: "
+                                             r"'drone.joint_ofset' \(did you mean 'drone.joint_offset'\?\)"):
+        check_plant_overrides({"drone.joint_ofset": [0.0, 0.0, 0.01]}, "world.yaml")

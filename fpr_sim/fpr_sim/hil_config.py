@@ -1,25 +1,28 @@
-"""The PX4-in-the-loop parameters (rotor, sensors, home point, link, PX4's own): the `px4_sitl` block of fpr_bringup/config/px4_sitl.yaml.
+"""The PX4-in-the-loop parameters (rotor, sensors, home, link, PX4's own): the `px4_sitl` block of px4_sitl.yaml.
 
-Every key of rotor, sensors, home and link is required and checked (finite, in range); an unknown
-key is refused naming the closest known one, so a typo never falls back to a default. The optional
+The file is fpr_bringup/config/px4_sitl.yaml. Every key of rotor, sensors, home and link is described,
+ranged and required by `PX4_SITL_SCHEMA` (the suite's one spec class, `fpr_control.parameter_spec`);
+an unknown key is refused naming the closest known one, so a typo never falls back to a default. The optional
 `px4_parameters` block names PX4 parameters (NAME: number) that the launcher sets on the PX4
-instances it starts (fpr_bringup.stack); names are checked for PX4's form (upper case, at most 16
-characters), values for being finite numbers, and the rotor geometry is the rotor block's alone. ROS-free:
-the simulator node, the launcher and the tests read the same file through `HilConfig.from_yaml`.
+instances it starts (fpr_bringup.stack); PX4 owns those names, so they are checked for PX4's form (upper case,
+at most 16 characters) rather than against a schema, values for being finite numbers, and the rotor geometry
+is the rotor block's alone. ROS-free: the simulator node, the launcher and the tests read the same file
+through `HilConfig.from_yaml`.
 """
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
-from fpr_control.parameters import ParameterError, flatten, refuse_unknown_keys
+from fpr_control.parameter_spec import ParameterError, check_parameters, flatten, integer_spec, number_spec
 
-__all__ = ["RotorParameters", "SensorParameters", "HomePoint", "LinkParameters", "HilConfig", "ParameterError"]
+__all__ = ["RotorParameters", "SensorParameters", "HomePoint", "LinkParameters", "HilConfig", "ParameterError",
+           "PX4_SITL_SCHEMA"]
 
 BLOCK = "px4_sitl"
 PX4_PARAMETERS = "px4_parameters"
@@ -70,38 +73,59 @@ class LinkParameters:
     late_after_s: float
 
 
-# (low, high, low inclusive) per key; every value is a finite number.
-_RANGES: dict[str, tuple[float, float, bool]] = {
-    "rotor.arm_length": (0.0, 5.0, False),
-    "rotor.max_rotor_thrust": (0.0, 1000.0, False),
-    "rotor.thrust_curve": (0.0, 1.0, True),
-    "rotor.drag_torque_coefficient": (0.0, 1.0, True),
-    "rotor.motor_time_constant": (0.0, 1.0, True),
-    "sensors.seed": (0.0, 2.0 ** 32 - 1, True),
-    "sensors.imu_rate_hz": (0.0, 2000.0, False),
-    "sensors.mag_rate_hz": (0.0, 2000.0, False),
-    "sensors.baro_rate_hz": (0.0, 2000.0, False),
-    "sensors.gps_rate_hz": (0.0, 2000.0, False),
-    "sensors.state_rate_hz": (0.0, 2000.0, True),
-    "sensors.accel_noise": (0.0, 10.0, True),
-    "sensors.gyro_noise": (0.0, 10.0, True),
-    "sensors.mag_noise": (0.0, 10.0, True),
-    "sensors.baro_noise": (0.0, 1000.0, True),
-    "sensors.gps_position_noise": (0.0, 100.0, True),
-    "sensors.gps_velocity_noise": (0.0, 100.0, True),
-    "sensors.mag_strength": (0.0, 10.0, False),
-    "sensors.mag_inclination": (-math.pi / 2, math.pi / 2, True),
-    "sensors.mag_declination": (-math.pi, math.pi, True),
-    "home.latitude_deg": (-89.0, 89.0, True),
-    "home.longitude_deg": (-180.0, 180.0, True),
-    "home.altitude_m": (-500.0, 9000.0, True),
-    "link.base_port": (1024.0, 65532.0, True),
-    "link.connect_timeout_s": (0.0, 3600.0, False),
-    "link.answer_timeout_s": (0.0, 600.0, False),
-    "link.late_after_s": (0.0, 600.0, False),
+# Dotted key of the px4_sitl block -> spec, in the order of the YAML file; `attribute` is the field of the
+# section's dataclass (_SECTIONS) that the key sets. Every key is required: none has a default.
+PX4_SITL_SCHEMA: dict[str, ParameterSpec] = {
+    "rotor.arm_length": number_spec("arm_length", "centre of mass to each rotor axis of the quad-X (m)", 0.0, 5.0,
+                                    low_inclusive=False),
+    "rotor.max_rotor_thrust": number_spec("max_rotor_thrust", "thrust of one rotor at normalised output 1 (N)",
+                                          0.0, 1000.0, low_inclusive=False),
+    "rotor.thrust_curve": number_spec("thrust_curve", "PX4's THR_MDL_FAC f: thrust / max = (1 - f) u + f u^2; 0 is "
+                                      "linear", 0.0, 1.0),
+    "rotor.drag_torque_coefficient": number_spec("drag_torque_coefficient", "reaction torque over thrust of a rotor, "
+                                                 "PX4's CA_ROTORn_KM (m)", 0.0, 1.0),
+    "rotor.motor_time_constant": number_spec("motor_time_constant", "first-order lag of each rotor's thrust (s)",
+                                             0.0, 1.0),
+    "sensors.seed": integer_spec("seed", "seed of the sensor noise generator (numpy PCG64)", 0, 2 ** 32 - 1),
+    "sensors.imu_rate_hz": number_spec("imu_rate_hz", "rate of HIL_SENSOR accelerometer and gyroscope samples (Hz)",
+                                       0.0, 2000.0, low_inclusive=False),
+    "sensors.mag_rate_hz": number_spec("mag_rate_hz", "rate of HIL_SENSOR magnetometer fields (Hz)", 0.0, 2000.0,
+                                       low_inclusive=False),
+    "sensors.baro_rate_hz": number_spec("baro_rate_hz", "rate of HIL_SENSOR pressure fields (Hz)", 0.0, 2000.0,
+                                        low_inclusive=False),
+    "sensors.gps_rate_hz": number_spec("gps_rate_hz", "rate of HIL_GPS (Hz)", 0.0, 2000.0, low_inclusive=False),
+    "sensors.state_rate_hz": number_spec("state_rate_hz", "rate of HIL_STATE_QUATERNION, 0 to send none (Hz)",
+                                         0.0, 2000.0),
+    "sensors.accel_noise": number_spec("accel_noise", "standard deviation of the accelerometer noise per axis "
+                                       "(m/s^2)", 0.0, 10.0),
+    "sensors.gyro_noise": number_spec("gyro_noise", "standard deviation of the gyroscope noise per axis (rad/s)",
+                                      0.0, 10.0),
+    "sensors.mag_noise": number_spec("mag_noise", "standard deviation of the magnetometer noise per axis (gauss)",
+                                     0.0, 10.0),
+    "sensors.baro_noise": number_spec("baro_noise", "standard deviation of the barometer noise (Pa)", 0.0, 1000.0),
+    "sensors.gps_position_noise": number_spec("gps_position_noise", "standard deviation of the GPS position noise "
+                                              "per axis (m)", 0.0, 100.0),
+    "sensors.gps_velocity_noise": number_spec("gps_velocity_noise", "standard deviation of the GPS velocity noise "
+                                              "per axis (m/s)", 0.0, 100.0),
+    "sensors.mag_strength": number_spec("mag_strength", "strength of the Earth's magnetic field at home (gauss)",
+                                        0.0, 10.0, low_inclusive=False),
+    "sensors.mag_inclination": number_spec("mag_inclination", "inclination of that field, positive down (rad)",
+                                           -math.pi / 2, math.pi / 2),
+    "sensors.mag_declination": number_spec("mag_declination", "declination of that field, positive east of north "
+                                           "(rad)", -math.pi, math.pi),
+    "home.latitude_deg": number_spec("latitude_deg", "latitude of the world frame's origin (deg)", -89.0, 89.0),
+    "home.longitude_deg": number_spec("longitude_deg", "longitude of the world frame's origin (deg)", -180.0, 180.0),
+    "home.altitude_m": number_spec("altitude_m", "altitude of the world frame's origin above mean sea level (m)",
+                                   -500.0, 9000.0),
+    "link.base_port": integer_spec("base_port", "PX4 instance i connects to TCP port base_port + i", 1024, 65532),
+    "link.connect_timeout_s": number_spec("connect_timeout_s", "how long to wait for each PX4 to connect (s)",
+                                          0.0, 3600.0, low_inclusive=False),
+    "link.answer_timeout_s": number_spec("answer_timeout_s", "a PX4 that has not answered a HIL_SENSOR for this long "
+                                         "is reported dead (s)", 0.0, 600.0, low_inclusive=False),
+    "link.late_after_s": number_spec("late_after_s", "an answer slower than this counts as late (s)", 0.0, 600.0,
+                                     low_inclusive=False),
 }
 _SECTIONS = {"rotor": RotorParameters, "sensors": SensorParameters, "home": HomePoint, "link": LinkParameters}
-_INTEGERS = ("sensors.seed", "link.base_port")
 
 
 @dataclass(frozen=True)
@@ -119,26 +143,12 @@ class HilConfig:
             raise ParameterError(f"{source}: the '{BLOCK}' block must be a mapping")
         block = dict(block)
         px4 = _px4_parameters(block.pop(PX4_PARAMETERS, {}), source)
-        flat = flatten(block)
-        refuse_unknown_keys(flat, _RANGES, source)
-        missing = sorted(set(_RANGES) - set(flat))
-        if missing:
-            raise ParameterError(f"{source}: missing parameter(s) {', '.join(missing)}")
-        for name, (low, high, low_inclusive) in _RANGES.items():
-            value = flat[name]
-            number = isinstance(value, (int, float)) and not isinstance(value, bool)
-            in_range = number and math.isfinite(value) and (value >= low if low_inclusive else value > low) \
-                and value <= high
-            if name in _INTEGERS and number and float(value) != int(value):
-                in_range = False
-            if not in_range:
-                kind = "an integer" if name in _INTEGERS else "a number"
-                raise ParameterError(f"{source}: '{name}' = {value!r}; expected {kind} in "
-                                     f"{'[' if low_inclusive else '('}{low:g}, {high:g}]")
-        def typed(name: str):
-            return int(flat[name]) if name in _INTEGERS else float(flat[name])
-
-        sections = {section: kind(**{f.name: typed(f"{section}.{f.name}") for f in fields(kind)})
+        try:
+            checked = check_parameters(flatten(block), PX4_SITL_SCHEMA, "PX4 SITL parameters")
+        except ParameterError as error:
+            raise ParameterError(f"{source}: {error}") from None
+        sections = {section: kind(**{spec.attribute: checked[name] for name, spec in PX4_SITL_SCHEMA.items()
+                                     if name.startswith(section + ".")})
                     for section, kind in _SECTIONS.items()}
         return cls(**sections, px4_parameters=px4)
 

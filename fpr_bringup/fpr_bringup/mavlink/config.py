@@ -1,9 +1,9 @@
 """The bridge's validated configuration (BridgeConfig, VehicleConfig), built from the parameter schema.
 
 `BridgeConfig.from_parameters` takes the parameters under the names of config/mavlink_bridge.yaml,
-flat (`vehicle2.thrust_model.mass_kg`, as ROS declares them; `fpr_control.parameters.flatten` turns
+flat (`vehicle2.thrust_model.mass_kg`, as ROS declares them; `fpr_control.parameter_spec.flatten` turns
 the YAML tree into that form); constructing a BridgeConfig directly validates it the same way. Every
-refusal is a `parameters.BridgeParameterError` naming that key and what it accepts.
+refusal is a `fpr_control.parameter_spec.ParameterError` naming that key and what it accepts.
 """
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from fpr_control.parameters import refuse_unknown_keys
+from fpr_control.parameter_spec import ParameterError, refuse_unknown_keys
 
 from .link import load_signing_key
-from .parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA, BridgeParameterError, checked
+from .parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA
 from .thrust_model import ThrustModel
 
 PX4_SITL_OFFBOARD_PORT = 14540  # instance i sends its offboard link to 14540 + i
@@ -87,36 +87,36 @@ class BridgeConfig:
     def __post_init__(self) -> None:
         for key, spec in BRIDGE_SCHEMA.items():
             if spec.attribute != "vehicles":
-                object.__setattr__(self, key, checked(key, spec, getattr(self, key)))
+                object.__setattr__(self, key, spec.check(key, getattr(self, key)))
         if self.arm_max_heartbeat_age_s > self.link_timeout_s:
-            raise BridgeParameterError(f"parameter 'arm_max_heartbeat_age_s' = {self.arm_max_heartbeat_age_s} must "
-                                       f"not exceed parameter 'link_timeout_s' = {self.link_timeout_s}")
+            raise ParameterError(f"parameter 'arm_max_heartbeat_age_s' = {self.arm_max_heartbeat_age_s} must "
+                                 f"not exceed parameter 'link_timeout_s' = {self.link_timeout_s}")
         vehicles = tuple(self.vehicles)
         if not vehicles:
-            raise BridgeParameterError("parameter 'vehicle_count': no vehicles configured; expected at least one")
+            raise ParameterError("parameter 'vehicle_count': no vehicles configured; expected at least one")
         checked_vehicles = []
         for number, vehicle in enumerate(vehicles, start=1):
             prefix = f"vehicle{number}."
             if not isinstance(vehicle.thrust_model, ThrustModel):
-                raise BridgeParameterError(f"parameter '{prefix}thrust_model' is missing: every vehicle needs a "
-                                           f"thrust scaling")
-            changes = {key: checked(prefix + key, VEHICLE_SCHEMA[key], getattr(vehicle, key))
+                raise ParameterError(f"parameter '{prefix}thrust_model' is missing: every vehicle needs a "
+                                     f"thrust scaling")
+            changes = {key: VEHICLE_SCHEMA[key].check(prefix + key, getattr(vehicle, key))
                        for key in ("connection", "system_id", "component_id")}
             if vehicle.failsafe_hover_force_N is not None:
                 spec = replace(VEHICLE_SCHEMA["failsafe_hover_force_N"],
                                high=vehicle.thrust_model.full_throttle_force_N)
-                changes["failsafe_hover_force_N"] = checked(prefix + "failsafe_hover_force_N", spec,
-                                                            vehicle.failsafe_hover_force_N)
+                changes["failsafe_hover_force_N"] = spec.check(prefix + "failsafe_hover_force_N",
+                                                               vehicle.failsafe_hover_force_N)
             checked_vehicles.append(replace(vehicle, **changes))
         object.__setattr__(self, "vehicles", tuple(checked_vehicles))
         system_ids = [vehicle.system_id for vehicle in self.vehicles]
         for number, system_id in enumerate(system_ids, start=1):
             if system_id in system_ids[:number - 1]:
-                raise BridgeParameterError(f"parameter 'vehicle{number}.system_id' = {system_id} is used by more "
-                                           f"than one vehicle")
+                raise ParameterError(f"parameter 'vehicle{number}.system_id' = {system_id} is used by more "
+                                     f"than one vehicle")
         if self.source_system in system_ids:
-            raise BridgeParameterError(f"parameter 'source_system' = {self.source_system} equals a vehicle's "
-                                       f"system_id: the bridge needs an id of its own")
+            raise ParameterError(f"parameter 'source_system' = {self.source_system} equals a vehicle's "
+                                 f"system_id: the bridge needs an id of its own")
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> BridgeConfig:
@@ -124,13 +124,13 @@ class BridgeConfig:
         takes its default (vehicle_default for `vehicleN.*`). Unknown keys are refused (with the closest
         known name), so a typo cannot silently fall back to a default; vehicleN.thrust_model is required."""
         values = {key: value for key, value in values.items() if value is not None}
-        count = checked("vehicle_count", BRIDGE_SCHEMA["vehicle_count"],
-                        values.get("vehicle_count", _default("vehicle_count")))
+        count = BRIDGE_SCHEMA["vehicle_count"].check("vehicle_count",
+                                                     values.get("vehicle_count", _default("vehicle_count")))
         known = [*BRIDGE_SCHEMA,
                  *(f"vehicle{number}.{key}" for number in range(1, count + 1) for key in VEHICLE_SCHEMA)]
         refuse_unknown_keys(values, known, f"mavlink bridge parameters (vehicle_count {count})")
-        signing_key_file = checked("signing_key_file", BRIDGE_SCHEMA["signing_key_file"],
-                                   values.get("signing_key_file", _default("signing_key_file")))
+        signing_key_file = BRIDGE_SCHEMA["signing_key_file"].check(
+            "signing_key_file", values.get("signing_key_file", _default("signing_key_file")))
         vehicles = tuple(_vehicle_from_parameters(values, number, signing_key_file) for number in range(1, count + 1))
         settings = {key: values.get(key, spec.default) for key, spec in BRIDGE_SCHEMA.items()
                     if spec.attribute != "vehicles"}
@@ -142,17 +142,17 @@ def _vehicle_from_parameters(values: Mapping[str, Any], number: int, global_key_
     thrust = {key.removeprefix("thrust_model."): values[prefix + key] for key in VEHICLE_SCHEMA
               if key.startswith("thrust_model.") and prefix + key in values}
     if not thrust:
-        raise BridgeParameterError(
+        raise ParameterError(
             f"parameter '{prefix}thrust_model' is missing: every vehicle needs a thrust scaling ({prefix}thrust_model."
             f"model 'max_thrust' with max_thrust_N, or 'hover' with hover_throttle and mass_kg)")
-    own_key_file = checked(prefix + "signing_key_file", VEHICLE_SCHEMA["signing_key_file"],
-                           values.get(prefix + "signing_key_file", ""))
+    own_key_file = VEHICLE_SCHEMA["signing_key_file"].check(prefix + "signing_key_file",
+                                                            values.get(prefix + "signing_key_file", ""))
     key_name = prefix + "signing_key_file" if own_key_file else "signing_key_file"
     key_file = own_key_file or global_key_file
     try:
         signing_key = load_signing_key(key_file=key_file or None)
     except (ValueError, OSError) as error:
-        raise BridgeParameterError(f"parameter '{key_name}' = {key_file!r}: {error}") from error
+        raise ParameterError(f"parameter '{key_name}' = {key_file!r}: {error}") from error
     return VehicleConfig(
         connection=values.get(prefix + "connection", vehicle_default("connection", number)),
         system_id=values.get(prefix + "system_id", vehicle_default("system_id", number)),

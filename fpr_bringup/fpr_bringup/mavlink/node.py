@@ -89,14 +89,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 
-from fpr_control.parameters import ParameterError
+from fpr_control.parameter_spec import ParameterError, ParameterSpec
 from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic, run_node
 from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
 
 from .commands import CommandResult, VehicleCommand
 from .config import BridgeConfig, parameters_help, shipped_parameter_file, vehicle_default
 from .core import ALL_DRONES, BridgeCore
-from .parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA, BridgeParameterError, BridgeParameterSpec, checked
+from .parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA
 
 NODE_NAME = "mavlink_bridge"
 VEHICLE_COMMAND_SERVICE = "/fpr/vehicle_command"  # fpr_msgs/srv/VehicleCommand
@@ -159,7 +159,7 @@ class MavlinkBridgeNode(Node):
             self.core = BridgeCore(self.config)
         except (OSError, ValueError) as error:  # a connection string that does not parse, a port in use
             core_logger.removeHandler(self._log_handler)
-            raise BridgeParameterError(f"cannot open the vehicle links: {error} (check vehicleN.connection)") from None
+            raise ParameterError(f"cannot open the vehicle links: {error} (check vehicleN.connection)") from None
         self._lock = threading.Lock()  # node-side counters, touched by the io group and the service threads
         self.rejected = [0] * (self.count + 1)  # per drone (index 0 unused): refused before reaching the core
         self.last_rejection = [""] * (self.count + 1)
@@ -215,10 +215,10 @@ class MavlinkBridgeNode(Node):
                                f"{self.config.setpoint_rate_hz:g} Hz: {described}")
 
     # ------------------------------------------------------------------ parameters
-    def _declare(self, name: str, spec: BridgeParameterSpec, default):
+    def _declare(self, name: str, spec: ParameterSpec, default):
         """Declare one read-only parameter from its spec; returns its value (None if unset). Dynamic typing, so
-        that a wrong type reaches the schema's own check (`checked`), which names what it accepts; rclpy's
-        range check failing is refused the same way."""
+        that a wrong type reaches the schema's own check (`ParameterSpec.check`), which names what it accepts;
+        rclpy's range check failing is refused the same way."""
         accepted = spec.accepted()
         descriptor = ParameterDescriptor(description=f"{spec.description}; {accepted}", dynamic_typing=True,
                                          read_only=True, additional_constraints=accepted)
@@ -232,13 +232,13 @@ class MavlinkBridgeNode(Node):
         except ParameterException:
             override = self._parameter_overrides.get(name)
             value = override.value if override is not None else default
-            raise BridgeParameterError(f"parameter '{name}' = {value!r} is out of range; expected {accepted}") from None
+            raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected {accepted}") from None
         return None if parameter.type_ is Parameter.Type.NOT_SET else parameter.value
 
     def _declare_parameters(self) -> dict:
         """Declare every parameter of the schema (vehicleN.* for N = 1..vehicle_count); returns their values."""
         values = {name: self._declare(name, spec, spec.default) for name, spec in BRIDGE_SCHEMA.items()}
-        count = checked("vehicle_count", BRIDGE_SCHEMA["vehicle_count"], values["vehicle_count"])
+        count = BRIDGE_SCHEMA["vehicle_count"].check("vehicle_count", values["vehicle_count"])
         for number in range(1, count + 1):
             for key, spec in VEHICLE_SCHEMA.items():
                 name = f"vehicle{number}.{key}"

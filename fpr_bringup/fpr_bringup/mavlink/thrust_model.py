@@ -14,7 +14,7 @@ a scaling, and two are in use:
   legs, when the hover throttle was identified on the assembled robot).
 
 Users of other bridges found thrust silently ignored until a scaling was configured, so here a
-missing or implausible scaling is a start-up BridgeParameterError (a ValueError) naming the
+missing or implausible scaling is a start-up ParameterError (a ValueError) naming the
 parameter and the accepted range (parameters.THRUST_MODEL_SCHEMA), never a silent default.
 Outputs are clamped to [0, 1] and every clamp is reported.
 """
@@ -23,9 +23,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from fpr_control.parameters import refuse_unknown_keys
+from fpr_control.parameter_spec import ParameterError, refuse_unknown_keys
 
-from .parameters import THRUST_MODEL_KEYS, THRUST_MODEL_SCHEMA, BridgeParameterError, checked
+from .parameters import THRUST_MODEL_KEYS, THRUST_MODEL_SCHEMA
 
 GRAVITY = 9.81  # m/s^2, DESIGN.md's g
 MODELS = tuple(THRUST_MODEL_KEYS)
@@ -53,11 +53,11 @@ class ThrustModel:
         {'model': 'hover', 'hover_throttle': ..., 'mass_kg': ...} (parameters.THRUST_MODEL_SCHEMA);
         `prefix` names the keys in errors (e.g. 'vehicle2.thrust_model.')."""
         if not isinstance(params, Mapping):
-            raise BridgeParameterError(f"parameter '{prefix.rstrip('.')}' = {params!r}: expected a mapping with a "
-                                       f"'model' key (one of {', '.join(MODELS)})")
+            raise ParameterError(f"parameter '{prefix.rstrip('.')}' = {params!r}: expected a mapping with a "
+                                 f"'model' key (one of {', '.join(MODELS)})")
         refuse_unknown_keys(params, THRUST_MODEL_SCHEMA, f"thrust model '{prefix.rstrip('.')}'")
-        model = checked(prefix + "model", THRUST_MODEL_SCHEMA["model"], params.get("model"))
-        values = {key: checked(prefix + key, THRUST_MODEL_SCHEMA[key], params.get(key))
+        model = THRUST_MODEL_SCHEMA["model"].check(prefix + "model", params.get("model"))
+        values = {key: THRUST_MODEL_SCHEMA[key].check(prefix + key, params.get(key))
                   for key in THRUST_MODEL_KEYS[model]}
         if model == "max_thrust":
             return cls(model=model, full_throttle_force_N=values["max_thrust_N"])
