@@ -123,6 +123,24 @@ def test_a_bad_signing_key_file_names_its_parameter(tmp_path):
         BridgeConfig.from_parameters({**ONE_VEHICLE, "signing_key_file": str(tmp_path / "missing.hex")})
 
 
+@pytest.mark.faults
+@pytest.mark.parametrize(("key", "misspelt", "unknown", "closest"), [
+    ("failsafe_hover_s", "failsafe_hover_sec", "failsafe_hover_sec", "failsafe_hover_s"),
+    ("vehicle2.thrust_model", "thrust_modle", "vehicle2.thrust_modle.model", "vehicle2.thrust_model.model"),
+])
+def test_a_misspelt_key_of_the_shipped_file_is_refused_naming_the_closest(key, misspelt, unknown, closest):
+    """Issue 25: the misspelt key used to leave the default in force without a word."""
+    tree = yaml.safe_load(shipped_parameter_file().read_text())["/**"]["ros__parameters"]
+    *groups, leaf = key.split(".")
+    parent = tree
+    for group in groups:
+        parent = parent[group]
+    parent[misspelt] = parent.pop(leaf)
+    with pytest.raises(ParameterError) as refusal:
+        BridgeConfig.from_parameters(flatten(tree))
+    assert f"'{unknown}' (did you mean '{closest}'?)" in str(refusal.value)
+
+
 def test_a_directly_built_config_is_validated_by_the_same_schema():
     model = ThrustModel.from_params({"model": "max_thrust", "max_thrust_N": 60.0})
     with pytest.raises(ParameterError, match=r"'setpoint_rate_hz' = 1000 is out of range"):

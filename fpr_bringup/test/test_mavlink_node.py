@@ -564,6 +564,29 @@ def test_bad_thrust_scaling_refuses_to_start(tmp_path):
     assert "parameter 'vehicle2.thrust_model' is missing" in log, log
 
 
+@pytest.mark.faults
+def test_an_unknown_key_in_the_file_or_on_the_command_line_refuses_to_start(tmp_path):
+    """Issue 25: a misspelt key used to leave its default in force without a word."""
+    def exit_code_and_log(name, parameters, *extra):
+        bridge = BridgeProcess(write_parameters(tmp_path / f"{name}.yaml", parameters), tmp_path / f"{name}.log",
+                               *extra, domain_id=PRIVATE_DOMAIN_ID)
+        try:
+            return bridge.process.wait(timeout=START_TIMEOUT_S), bridge.log()
+        finally:
+            bridge.stop()
+
+    misspelt = make_parameters(free_udp_ports(3))
+    misspelt["vehicle2"]["thrust_modle"] = misspelt["vehicle2"].pop("thrust_model")
+    code, log = exit_code_and_log("file", misspelt)
+    assert code == 2, log
+    assert "refusing to start" in log, log
+    assert "'vehicle2.thrust_modle.model' (did you mean 'vehicle2.thrust_model.model'?)" in log, log
+
+    code, log = exit_code_and_log("command_line", make_parameters(free_udp_ports(3)), "-p", "failsafe_hover_sec:=5.0")
+    assert code == 2, log
+    assert "'failsafe_hover_sec' (did you mean 'failsafe_hover_s'?)" in log, log
+
+
 def test_help_needs_no_configuration_and_points_to_the_shipped_file(tmp_path):
     executable = Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "fpr-mavlink-bridge"
     result = subprocess.run([str(executable), "--help"], capture_output=True, text=True, timeout=60, cwd=tmp_path)

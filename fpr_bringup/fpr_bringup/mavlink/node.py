@@ -56,7 +56,8 @@ Parameters (all read-only): the schema of `parameters` (BRIDGE_SCHEMA, and VEHIC
 shipped values are fpr_bringup/config/mavlink_bridge.yaml (`fpr-mavlink-bridge --help` lists them and prints
 that file's installed path). A missing or implausible value -- above all a missing or implausible thrust
 scaling -- is a start-up refusal: exit status 2 and one line on stderr naming the parameter and what it
-accepts, before anything is published or sent.
+accepts, before anything is published or sent. So is a key, in the file or on the command line, that the
+bridge does not declare (named with the closest declared one): a typo never leaves a default in force.
 
 Signing keys are read from files only: a ROS parameter is readable by every node of the graph through the
 parameter services, so a key given as a parameter would be no secret.
@@ -90,7 +91,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 
 from fpr_control.parameter_spec import ParameterError, ParameterSpec
-from fpr_control.ros_interface import CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic, run_node
+from fpr_control.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic,
+                                       refuse_unknown_parameters, run_node)
 from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
 
 from .commands import CommandResult, VehicleCommand
@@ -146,7 +148,9 @@ class MavlinkBridgeNode(Node):
         super().__init__(NODE_NAME, **node_options)
         self._io_group = MutuallyExclusiveCallbackGroup()  # everything on the fast path: one at a time, in order
         self._service_group = ReentrantCallbackGroup()  # vehicle commands: may block, may overlap
-        self.config = BridgeConfig.from_parameters(self._declare_parameters())
+        declared = self._declare_parameters()
+        refuse_unknown_parameters(self)  # before the config, which would report what the typo left missing
+        self.config = BridgeConfig.from_parameters(declared)
         self.count = len(self.config.vehicles)
         self.frame_id = self.config.frame_id
         self.rates_mode = self.config.setpoint_mode == "attitude_rates"
