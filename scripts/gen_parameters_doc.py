@@ -79,7 +79,8 @@ def shared_section() -> list[str]:
         "`ros2 param set` on a full ROS install); setting any other key there is refused (the model does not "
         "change while the controllers run). *Plant* keys may be replaced for the plant alone by a plant "
         "override file (`--plant-params`), the true world apart from the controllers' model; a controller "
-        "holds its own belief of such a quantity as a key of its own (`control.drag_model`), never the world's.",
+        "holds its own belief of such a quantity as a key of its own (`control.drag_model`, "
+        "`control.joint_offset_model`), never the world's.",
         "",
         *table(["key", "default", "accepted", "unit", "live", "plant", "description"], rows),
     ]

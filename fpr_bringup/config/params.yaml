@@ -31,6 +31,7 @@
       singularity_threshold: 0.01 # smallest accepted |det A| (eqs. 8-9) along a mission and in flight
       joint_limit: 1.5707963267948966 # largest accepted |q_i| (rad)
       drag_model: [0.0, 0.0, 0.0] # what the controller believes of the drag A (kg/s); 0: unknown, as in the paper
+      joint_offset_model: [0.0, 0.0, 0.0] # the estimator's belief of drone.joint_offset (m); 0 as in the paper
       feedback_smoothing_s: 0.08  # delay of the low-pass on the feedback part of t_i^d (s); 0: none
       observer_gain: 10.0         # passive disturbance observer bandwidth (1/s); 0: off (the paper)
       observer_limit: 20.0        # bound on each component of its estimate (m/s^2 or rad/s^2)

@@ -43,7 +43,8 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         length=3, low=0.0, low_inclusive=False, high=1e3),
     "drone.joint_offset": ParameterSpec(
         "joint_offset", "plant only: drone centre of mass minus spherical-joint centre, in the drone frame (m); "
-        "the paper's decoupling needs zero", length=3, low=-1.0, high=1.0),
+        "the paper's decoupling needs zero; the controllers' belief is control.joint_offset_model",
+        length=3, low=-1.0, high=1.0),
     "drone.max_thrust": ParameterSpec(
         "max_thrust", "largest thrust u1 one quadrotor can produce (N); demands above are saturated",
         low=0.0, low_inclusive=False, high=1e4),
@@ -76,6 +77,11 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         "drag_model", "what the controller believes of the drag of eq. (42): diagonal of A (kg/s) whose drag it "
         "adds to the desired thrusts; 0 (the paper's controller, which does not know the drag) by default, never "
         "read from disturbance.drag (the world's)", length=3, low=0.0, high=1e3),
+    "control.joint_offset_model": ParameterSpec(
+        "joint_offset_model", "what the state estimator believes of the joint offset: drone centre of mass minus "
+        "spherical-joint centre, in the drone frame (m), taken off each measured drone position to find its "
+        "joint; 0 (the paper's robot) by default, never read from drone.joint_offset (the world's)",
+        length=3, low=-1.0, high=1.0),
     "control.feedback_smoothing_s": ParameterSpec(
         "feedback_smoothing", "delay of the critically damped second-order low-pass (both poles at -2/T) on "
         "the feedback part of the desired thrusts, t_i^d minus their value along the reference (s); keeps "
@@ -158,6 +164,7 @@ class RobotParameters:
     singularity_threshold: float = 1e-2
     joint_limit: float = math.pi / 2
     drag_model: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    joint_offset_model: tuple[float, float, float] = (0.0, 0.0, 0.0)
     feedback_smoothing: float = 0.08
     observer_gain: float = 10.0
     observer_limit: float = 20.0

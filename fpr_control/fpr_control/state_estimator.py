@@ -16,7 +16,9 @@ Coordinates:
   |d_i| - l_leg, and the out-of-plane residual d_i . r_i (the leg turns about r_i, so d_i has no r_i
   part). Either beyond the tolerance means a wrong rigid body in the motion capture, a wrong vehicle,
   a bent leg or a stale sample: the estimate is flagged inconsistent (callers decide whether to use it).
-  O_i is the drone's centre of mass minus R_drone @ joint_offset (zero in the paper's robot).
+  O_i is the drone's centre of mass minus R_drone @ joint_offset_model: the estimator's own belief of the
+  offset (`control.joint_offset_model`, zero in the paper's robot), never the world's `drone.joint_offset`,
+  which only the plant reads.
 - drone i: eta_i = bryant_angles(R_drone_i) (absolute angles, w.r.t. the world).
 Rates:
 - platform: the twist when the source gives one (odometry: linear and angular velocity; the angular
@@ -177,7 +179,7 @@ class StateEstimator:
         self._radial = np.array(radial)  # u_i, rows
         self._axis = np.array(axis)  # r_i, rows
         self._attachments = params.platform_radius * self._radial  # R_i in F_p, rows
-        self._joint_offset = np.asarray(params.joint_offset, dtype=float)
+        self._joint_offset = np.asarray(params.joint_offset_model, dtype=float)  # the belief, not the world
         self._model = ReducedModel(params)
         self._jacobian = np.empty((9, 9))
         self._previous_q: np.ndarray | None = None

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from fpr_control.parameters import PARAMETER_SCHEMA, ParameterError, RobotParameters, check_plant_overrides
+from fpr_control.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters,
+                                    check_plant_overrides, plant_parameters)
 
 PARAMS_YAML = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config" / "params.yaml"
 
@@ -96,6 +97,17 @@ def test_the_kernel_record_holds_every_parameter_under_its_attribute_name():
     assert record[0]["kp"] == 3.5 and record[0]["control_rate_hz"] == 500.0
     np.testing.assert_array_equal(record[0]["drag_model"], [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(record[0]["platform_inertia"], RobotParameters().platform_inertia)
+
+
+def test_the_estimators_joint_offset_is_a_belief_of_its_own_apart_from_the_worlds():
+    """control.joint_offset_model is the controllers' (like control.drag_model); drone.joint_offset the plant's."""
+    shared = RobotParameters.from_yaml(PARAMS_YAML)
+    assert shared.joint_offset_model == shared.joint_offset == (0.0, 0.0, 0.0)
+    assert "drone.joint_offset" in PLANT_OVERRIDE_KEYS and "control.joint_offset_model" not in PLANT_OVERRIDE_KEYS
+    plant = plant_parameters(shared, {"drone.joint_offset": [0.0, 0.0, 0.01]})
+    assert plant.joint_offset == (0.0, 0.0, 0.01) and plant.joint_offset_model == (0.0, 0.0, 0.0)
+    with pytest.raises(ParameterError, match=r"control.joint_offset_model \(controller parameters"):
+        check_plant_overrides({"control.joint_offset_model": [0.0, 0.0, 0.01]})
 
 
 def test_an_unknown_key_of_a_plant_override_is_refused_naming_the_closest():

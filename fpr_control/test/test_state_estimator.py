@@ -1,7 +1,8 @@
 """The state estimator against the simulator's plant: what the plant says the bodies do (fpr_sim.plant.Plant
 ground truth, an independent Pinocchio model) goes in, the plant's own coordinates must come out.
 
-- exact inputs (poses, velocities, body rates) give q and q_dot to ~1e-9, also with a drone joint offset;
+- exact inputs (poses, velocities, body rates) give q and q_dot to ~1e-9, also with a drone joint offset
+  that the estimator believes (control.joint_offset_model; the world's drone.joint_offset it never reads);
 - poses alone, differentiated over a small step, give the rates to the finite-difference error;
 - a yaw crossing +-pi stays continuous;
 - drone positions off the rigid geometry (leg too long, out of the leg's plane) and tip velocities a leg
@@ -64,7 +65,8 @@ def measurements(truth):
 
 @pytest.fixture(params=[(0.0, 0.0, 0.0), OFFSET], ids=["no_offset", "joint_offset"])
 def robot(request):
-    params = RobotParameters(joint_offset=request.param)
+    """The world's offset (the plant's drone.joint_offset) and the estimator's belief of it agree."""
+    params = RobotParameters(joint_offset=request.param, joint_offset_model=request.param)
     return params, Plant(params), StateEstimator(params)
 
 
@@ -99,10 +101,26 @@ def test_leg_rates_use_the_jacobian_least_squares(robot, rng):
                                                                  - math.cos(q[6 + i]) * np.array([0, 0, 1.0])))
         omega_world = truth.platform_rotation @ truth.platform_angular_velocity
         tip_velocity = truth.drone_velocities[i] - truth.drone_rotations[i] @ np.cross(
-            truth.drone_angular_velocities[i], params.joint_offset)
+            truth.drone_angular_velocities[i], params.joint_offset_model)
         rigid = truth.platform_velocity + np.cross(omega_world, truth.joint_positions[i] - truth.platform_position)
         assert estimate.q_dot[6 + i] == pytest.approx(column @ (tip_velocity - rigid) / params.leg_length ** 2,
                                                       abs=1e-9)
+
+
+def test_the_joint_offset_comes_from_the_estimators_belief_never_from_the_world(rng):
+    """drone.joint_offset is the true world (the plant's): changing it leaves the estimate as it is, while
+    the estimator's own control.joint_offset_model moves it (to the truth when it equals the world's)."""
+    world = RobotParameters(joint_offset=OFFSET)
+    plant = Plant(world)
+    truth = plant.ground_truth(plant.to_internal(random_configuration(rng), random_rates(rng)))
+    with_world_offset = StateEstimator(world).estimate(*measurements(truth))
+    without_world_offset = StateEstimator(world.replace(joint_offset=(0.0, 0.0, 0.0))).estimate(*measurements(truth))
+    for field in ("q", "q_dot", "leg_length_residual", "leg_plane_residual", "velocity_residual"):
+        np.testing.assert_array_equal(getattr(with_world_offset, field), getattr(without_world_offset, field), field)
+    assert np.max(np.abs(wrapped(with_world_offset.q - truth.q))) > 1e-3  # the offset it does not believe in
+    believing = StateEstimator(world.replace(joint_offset_model=OFFSET)).estimate(*measurements(truth))
+    np.testing.assert_allclose(wrapped(believing.q - truth.q), 0.0, atol=1e-9)
+    np.testing.assert_allclose(believing.q_dot, truth.qdot, atol=1e-9)
 
 
 def test_without_rates_the_angles_are_still_estimated_and_flagged(robot, rng):
