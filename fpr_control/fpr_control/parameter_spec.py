@@ -66,32 +66,33 @@ class ParameterSpec:
         """`value` as its kind (float, tuple of `length` floats, int, bool, str), else ParameterError naming `name`.
 
         None is a missing value: the caller passes the default itself when the key has one."""
-        expected = self.accepted()
         if value is None:
-            raise ParameterError(f"parameter '{name}' is missing; expected {expected} ({self.description})")
-        wrong_type = ParameterError(f"parameter '{name}' = {value!r} has the wrong type; expected {expected}")
+            raise ParameterError(f"parameter '{name}' is missing; expected {self.accepted()} ({self.description})")
         if self.kind == "boolean":
             if not isinstance(value, bool):
-                raise wrong_type
+                raise self._refusal(name, value, "has the wrong type")
             return value
         if self.kind in ("string", "name", "choice"):
             if not isinstance(value, str):
-                raise wrong_type
+                raise self._refusal(name, value, "has the wrong type")
             if (self.kind == "name" and not value) or (self.kind == "choice" and value not in self.choices):
-                raise ParameterError(f"parameter '{name}' = {value!r} is not accepted; expected {expected}")
+                raise self._refusal(name, value, "is not accepted")
             return value
         if self.length and (not isinstance(value, (list, tuple, np.ndarray)) or len(value) != self.length):
-            raise wrong_type
+            raise self._refusal(name, value, "has the wrong type")
         numbers = tuple(value) if self.length else (value,)
-        if not all(_is_number(number) for number in numbers):
-            raise wrong_type
-        if self.kind == "integer" and not float(value).is_integer():
-            raise wrong_type
+        if not all(_is_number(number) for number in numbers) or (
+                self.kind == "integer" and not float(value).is_integer()):
+            raise self._refusal(name, value, "has the wrong type")
         if not all(self._within_range(float(number)) for number in numbers):
-            raise ParameterError(f"parameter '{name}' = {value!r} is out of range; expected {expected}")
+            raise self._refusal(name, value, "is out of range")
         if self.kind == "integer":
             return int(value)
         return tuple(float(number) for number in numbers) if self.length else float(value)
+
+    def _refusal(self, name: str, value: Any, reason: str) -> ParameterError:
+        # Built only on a refusal: a valid file is checked without formatting any message.
+        return ParameterError(f"parameter '{name}' = {value!r} {reason}; expected {self.accepted()}")
 
     def _within_range(self, number: float) -> bool:
         above_low = number > self.low or (number == self.low and self.low_inclusive)
