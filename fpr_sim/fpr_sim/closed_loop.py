@@ -124,31 +124,34 @@ class ClosedLoop:
 def _check_rows(record: RunRecord, row: int, count: int) -> None:
     """The compiled writers check no bounds: rows row .. row + count - 1 must exist in every array of `record`."""
     steps = len(record.time)
-    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3)]
+    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3)]
     arrays = _record_arrays(record)
+    dtypes = [np.float64] * 6 + [np.bool_]
     if not (0 <= row and row + count <= steps and all(a.shape == s for a, s in zip(arrays[1:], shapes))
-            and all(a.dtype == np.float64 for a in arrays)):
+            and all(a.dtype == d for a, d in zip(arrays, dtypes))):
         raise ValueError(f"record rows {row}..{row + count - 1} do not exist in a record of {steps} steps "
                          f"(arrays {[a.shape for a in arrays]})")
 
 
 def _record_arrays(record: RunRecord) -> tuple[np.ndarray, ...]:
-    return record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust, record.torque
+    return (record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust, record.torque,
+            record.saturated)
 
 
 # A RunRecord's arrays as `_run_steps` writes them, one row per step.
-RunLog = namedtuple("RunLog", "time coordinates reference attitude_setpoint thrust torque")
+RunLog = namedtuple("RunLog", "time coordinates reference attitude_setpoint thrust torque saturated")
 
 
 @kernel
-def _record_step(row, k, dt, q, reference, eta, thrust, torque, log):
-    """Row `row` of a RunLog for step k."""
+def _record_step(row, k, dt, q, setpoints, thrust, torque, log):
+    """Row `row` of a RunLog for step k (setpoints: the passive controller's `SetpointArrays` of that step)."""
     log.time[row] = k * dt
     log.coordinates[row] = q
-    log.reference[row] = reference[0]
-    log.attitude_setpoint[row] = eta.ravel()
+    log.reference[row] = setpoints.reference[0]
+    log.attitude_setpoint[row] = setpoints.setpoints[1].ravel()
     log.thrust[row] = thrust
     log.torque[row] = torque
+    log.saturated[row] = setpoints.saturated
 
 
 _NO_NOISE = np.zeros((0, 36))
@@ -181,7 +184,7 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, plant
         margin = passive_step(k * dt, measured_q, measured_rate, passive, passive_started or n > 0, setpoints)
         attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.setpoints,
                               attitude, attitude_started or n > 0, thrust, torque)
-        _record_step(first_row + n, k, dt, q, setpoints.reference, setpoints.setpoints[1], thrust, torque, log)
+        _record_step(first_row + n, k, dt, q, setpoints, thrust, torque, log)
         if input_wrenches_into(thrust, torque, plant.input_map, plant.wrenches) != 0:
             return n, _BAD_INPUT, margin
         if not math.isfinite(rk4_into(plant.address, state, plant.wrenches, plant.drag_map_t, drag, dt, new)):

@@ -35,11 +35,14 @@ class RunRecord:
     attitude_setpoint: np.ndarray  # (N, 9) eta_i^d, drones 1..3
     thrust: np.ndarray  # (N, 3) u1
     torque: np.ndarray  # (N, 3, 3) tau_i
+    # (N, 3) the passive controller's flag per drone: its thrust demand was saturated (thrust_mapping). Only the
+    # in-process loop records it; a record rebuilt from the ROS logs (fpr-demo) holds False.
+    saturated: np.ndarray
 
     @classmethod
     def allocate(cls, steps: int) -> "RunRecord":
         return cls(np.zeros(steps), np.zeros((steps, 18)), np.zeros((steps, 9)), np.zeros((steps, 9)),
-                   np.zeros((steps, 3)), np.zeros((steps, 3, 3)))
+                   np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 3), dtype=bool))
 
     def errors(self) -> np.ndarray:
         """(N, 18) signed errors: passive coordinates minus reference, drone angles minus setpoint (wrapped)."""

@@ -29,7 +29,7 @@ def composed_step(loop, record):
     record.coordinates[row] = q
     record.reference[row] = setpoint.reference[0]
     record.attitude_setpoint[row] = setpoint.eta.ravel()
-    record.thrust[row], record.torque[row] = thrust, torque
+    record.thrust[row], record.torque[row], record.saturated[row] = thrust, torque, setpoint.saturated
     loop.plant.step(loop.state, thrust, torque, drag=loop.drag, out=loop.state)
     loop.step_index += 1
 
@@ -45,6 +45,7 @@ def test_closed_loop_stays_bounded_when_thrust_saturates(short_mission):
         loop.step(record)
         saturated_steps += bool(loop.passive.setpoints.saturated.any())
     assert saturated_steps > 100
+    assert np.any(record.saturated, axis=1).sum() == saturated_steps   # the record carries the controller's flags
     assert np.all(np.isfinite(record.coordinates)) and np.all(record.thrust <= params.max_thrust + 1e-9)
     assert np.abs(record.errors()[:, :9]).max() < 0.2  # degraded tracking, still bounded
 
@@ -60,7 +61,7 @@ def test_compiled_run_is_bit_identical_to_composed_steps(short_mission, noise):
     for _ in range(len(record.time)):
         composed_step(composed, steps)
     np.testing.assert_array_equal(compiled.state, composed.state)
-    for name in ("time", "coordinates", "reference", "attitude_setpoint", "thrust", "torque"):
+    for name in ("time", "coordinates", "reference", "attitude_setpoint", "thrust", "torque", "saturated"):
         np.testing.assert_array_equal(getattr(record, name), getattr(steps, name), err_msg=name)
     np.testing.assert_array_equal(compiled.passive.setpoints.buffer, composed.passive.setpoints.buffer)
     assert compiled.passive.setpoints.singularity_margin == composed.passive.setpoints.singularity_margin
