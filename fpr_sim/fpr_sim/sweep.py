@@ -47,9 +47,7 @@ from fpr_control.trajectory import Mission, MissionError
 from . import report
 
 STATUSES = ("finished", "diverged", "refused", "crashed")
-# Once a desired thrust is clipped at drone.max_thrust, u1 = |t^d| cos(attitude error) sits just below the limit,
-# so a peak u1 within 1 % of it counts as saturated.
-SATURATION_FRACTION = 0.99
+LOST_TRACK = 1.0   # m or rad: a passive coordinate this far from its reference has lost the mission
 COMMON_KEYS = ("params", "missions", "seeds", "duration", "noise", "drag", "plant")
 _BLOCK_KEYS = ("product", "zip", "set", "label")
 _NOT_HASHED = ("hash", "index")
@@ -62,8 +60,8 @@ class SweepError(ValueError):
 # --- the objective: one function, reported by fpr-sweep and minimised by fpr-tune -------------------------------
 def objective(mean_abs_error: Mapping[str, float], saturated: bool) -> float:
     """The worst mean |error| over the 18 coordinates, each divided by the paper's bound for it (passive coordinates
-    report.PASSIVE_BOUND, drone angles report.ATTITUDE_BOUND): below 1 means within the paper's bounds. A run whose
-    thrust saturated (peak u1 >= SATURATION_FRACTION * drone.max_thrust) scores inf, as does a non-finite error."""
+    report.PASSIVE_BOUND, drone angles report.ATTITUDE_BOUND): below 1 means within the paper's bounds. A run in
+    which the passive controller saturated a thrust demand scores inf, as does a non-finite error."""
     if saturated:
         return math.inf
     ratios = [mean_abs_error[name] / (report.PASSIVE_BOUND if index < 9 else report.ATTITUDE_BOUND)
@@ -302,7 +300,7 @@ def _outcome(case: Mapping[str, Any], start: float) -> tuple[dict, float]:
     try:
         record, real_time_factor = loop.run(case["duration"])
     except (PlantError, ValueError) as error:
-        return failure(case, "diverged", f"{type(error).__name__}: {error}"), setup_s
+        return failure(case, "diverged", f"at t = {loop.time:.3f} s: {type(error).__name__}: {error}"), setup_s
     except Exception as error:  # noqa: BLE001
         return failure(case, "crashed", f"{type(error).__name__}: {error}"), setup_s
     return result_row(case, record, real_time_factor, params), setup_s
@@ -329,35 +327,47 @@ def failure(case: Mapping[str, Any], status: str, reason: str) -> dict:
 
 
 def result_row(case: Mapping[str, Any], record, real_time_factor: float, params: RobotParameters) -> dict:
-    """The row of a case that ran to the end: errors (report.summarise), objective, peak thrust, divergence."""
+    """The row of a case that ran to the end: errors (report.summarise), objective, peak thrust, the share of steps
+    at which the passive controller saturated some drone's thrust demand, torque RMS (chattering), divergence."""
     summary = report.summarise(record, case["seed"], real_time_factor)
     peak_thrust = float(np.max(record.thrust)) if len(record.thrust) else 0.0
-    saturated = bool(peak_thrust >= SATURATION_FRACTION * params.max_thrust)
+    saturated_share = float(np.mean(np.any(record.saturated, axis=1))) if len(record.time) else 0.0
     reason = divergence(record, params)
     means, peaks = summary["mean_abs_error"], summary["max_abs_error"]
     names = report.COORDINATE_NAMES
     return {**case_columns(case), "status": "diverged" if reason else "finished", "reason": reason or "",
-            "objective": math.inf if reason else objective(means, saturated),
+            "objective": math.inf if reason else objective(means, saturated_share > 0.0),
             "worst_passive_mean": max(means[n] for n in names[:9]),
             "worst_attitude_mean": max(means[n] for n in names[9:]),
-            "peak_thrust": peak_thrust, "saturated": saturated,
+            "peak_thrust": peak_thrust, "saturated": saturated_share > 0.0, "saturated_share": saturated_share,
+            "torque_rms": float(np.sqrt(np.mean(record.torque ** 2))) if len(record.time) else 0.0,
             **{f"mean.{n}": means[n] for n in names}, **{f"max.{n}": peaks[n] for n in names},
             "simulated_s": summary["duration_s"], "rtf": summary["real_time_factor"]}
 
 
 def divergence(record, params: RobotParameters) -> str | None:
-    """Why a finished run counts as diverged (a non-finite coordinate, a leg beyond the joint limit), else None."""
+    """Why a finished run counts as diverged, else None: 'at t = ... s: what' of the first step with a non-finite
+    coordinate, a leg beyond the joint limit or a passive coordinate more than LOST_TRACK off its reference."""
     coordinates = record.coordinates
-    bad = ~np.all(np.isfinite(coordinates), axis=1)
-    if bad.any():
-        return f"non-finite state at t = {record.time[np.argmax(bad)]:.3f} s"
     legs = np.abs(coordinates[:, 6:9])
-    beyond = legs > params.joint_limit
-    if beyond.any():
-        step, leg = np.unravel_index(np.argmax(beyond), beyond.shape)
-        return (f"leg {leg + 1} at |q| = {legs[step, leg]:.4f} rad beyond the joint limit {params.joint_limit:.4f} "
-                f"at t = {record.time[step]:.3f} s")
-    return None
+    with np.errstate(invalid="ignore"):   # a NaN compares False here: `non_finite` names those steps
+        off_track = np.abs(record.errors()[:, :9])
+        non_finite = ~np.all(np.isfinite(coordinates), axis=1)
+        beyond = np.any(legs > params.joint_limit, axis=1)
+        lost = np.any(off_track > LOST_TRACK, axis=1)
+    bad = non_finite | beyond | lost
+    if not bad.any():
+        return None
+    step = int(np.argmax(bad))
+    if non_finite[step]:
+        what = "non-finite state"
+    elif beyond[step]:
+        what = (f"leg {np.argmax(legs[step]) + 1} at |q| = {legs[step].max():.4f} rad beyond the joint limit "
+                f"{params.joint_limit:.4f}")
+    else:
+        what = (f"{report.COORDINATE_NAMES[np.argmax(off_track[step])]} {off_track[step].max():.3f} m or rad off its "
+                f"reference (the mission is lost beyond {LOST_TRACK:g})")
+    return f"at t = {record.time[step]:.3f} s: {what}"
 
 
 def compiled_kernel_count(packages: tuple[str, ...] = ("fpr_control", "fpr_sim")) -> int:

@@ -140,11 +140,15 @@ def test_a_finished_run_beyond_the_joint_limit_counts_as_diverged():
     record = report.RunRecord.allocate(4)
     record.time[:] = np.arange(4) * 0.001
     record.coordinates[:, 6:9] = -0.8
+    record.reference[:, 6:9] = -0.8
     assert sweep.divergence(record, params) is None
-    record.coordinates[2, 7] = -(params.joint_limit + 0.01)
-    assert sweep.divergence(record, params).startswith("leg 2 at |q| = 1.5808 rad beyond the joint limit")
+    record.coordinates[3, 2] = sweep.LOST_TRACK + 0.01   # z 1.01 m off its reference: the mission is lost
+    assert sweep.divergence(record, params).startswith("at t = 0.003 s: z 1.010 m or rad off its reference")
+    record.coordinates[2, 7] = -(params.joint_limit + 0.01)   # earlier: the first step's reason is given
+    assert sweep.divergence(record, params).startswith("at t = 0.002 s: leg 2 at |q| = 1.5808 rad beyond the joint "
+                                                       "limit")
     record.coordinates[1, 0] = math.nan
-    assert sweep.divergence(record, params) == "non-finite state at t = 0.001 s"
+    assert sweep.divergence(record, params) == "at t = 0.001 s: non-finite state"
 
 
 def test_run_case_is_the_bare_closed_loop_and_refuses_in_a_row(small_sweep):
