@@ -276,9 +276,13 @@ class RobotParameters:
         return cls(**kwargs)
 
     @classmethod
-    def from_yaml(cls, path: str | Path) -> "RobotParameters":
-        """Read the `/**: ros__parameters:` block of a ROS 2 parameter file."""
-        return cls.from_flat(load_shared_parameters(path))
+    def from_yaml(cls, path: str | Path, *overlays: str | Path) -> "RobotParameters":
+        """Read the `/**: ros__parameters:` block of a ROS 2 parameter file, then of each overlay in turn (a partial
+        file of the same form whose keys replace those before it, as repeated --params-file do in ROS 2)."""
+        flat = load_shared_parameters(path)
+        for overlay in overlays:
+            flat.update(load_parameter_overlay(overlay))
+        return cls.from_flat(flat)
 
 
 def load_plant_overrides(path: str | Path) -> dict[str, Any]:
@@ -331,6 +335,14 @@ def load_shared_parameters(path: str | Path) -> dict[str, Any]:
     except (TypeError, KeyError) as error:
         raise ParameterError(f"{path}: no '/**: ros__parameters:' block") from error
     return flatten(block)
+
+
+def load_parameter_overlay(path: str | Path) -> dict[str, Any]:
+    """The keys of a partial parameter file (e.g. config/paper_controller.yaml), unknown ones refused; their values
+    are checked once laid over a whole file (`RobotParameters.from_yaml`)."""
+    overlay = load_shared_parameters(path)
+    refuse_unknown_keys(overlay, PARAMETER_SCHEMA, f"parameter file {path}")
+    return overlay
 
 
 def refuse_unknown_keys(names, known, where: str) -> None:

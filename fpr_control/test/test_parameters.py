@@ -27,6 +27,29 @@ def test_shipped_yaml_holds_every_key_and_the_defaults():
     assert set(RobotParameters().to_flat()) == set(PARAMETER_SCHEMA)
 
 
+def test_the_paper_controller_file_turns_the_three_additions_off_and_nothing_else():
+    paper = RobotParameters.from_yaml(PARAMS_YAML, PARAMS_YAML.with_name("paper_controller.yaml"))
+    assert RobotParameters().differences(paper) == ["control.feedback_smoothing_s", "control.observer_gain",
+                                                    "control.attitude_observer_gain"]
+    assert (paper.feedback_smoothing, paper.observer_gain, paper.attitude_observer_gain) == (0.0, 0.0, 0.0)
+    assert paper.drag_model == (0.0, 0.0, 0.0)
+
+
+def test_overlays_replace_their_keys_in_turn_and_an_unknown_key_is_refused(tmp_path):
+    first, second, typo = tmp_path / "first.yaml", tmp_path / "second.yaml", tmp_path / "typo.yaml"
+    first.write_text("/**:\n  ros__parameters:\n    control: {kp: 6.0, kd: 5.0}\n")
+    second.write_text("/**:\n  ros__parameters:\n    control: {kp: 7.0}\n")
+    typo.write_text("/**:\n  ros__parameters:\n    control: {kpp: 7.0}\n")
+    layered = RobotParameters.from_yaml(PARAMS_YAML, first, second)
+    assert (layered.kp, layered.kd) == (7.0, 5.0) and RobotParameters().differences(layered) == ["control.kp",
+                                                                                             "control.kd"]
+    with pytest.raises(ParameterError, match=r"unknown parameter in the parameter file .*typo.yaml: 'control.kpp' "
+                                             r"\(did you mean 'control.kp'\?\)"):
+        RobotParameters.from_yaml(PARAMS_YAML, typo)
+    with pytest.raises(ParameterError, match="missing parameter"):   # an overlay alone is not a parameter file
+        RobotParameters.from_yaml(second)
+
+
 def _write(tmp_path, flat):
     tree = {}
     for name, value in flat.items():

@@ -23,8 +23,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-drag", action="store_true", help="no aerodynamic drag on the drones")
     parser.add_argument("--mission", type=cli_types.existing_file, default=None,
                         help="mission YAML (default: fpr_bringup/config/mission_paper.yaml)")
-    parser.add_argument("--params", type=cli_types.existing_file, default=None,
-                        help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
+    parser.add_argument("--params", type=cli_types.existing_file, action="append", default=None, metavar="FILE",
+                        help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml); repeated, each later "
+                             "file replaces the keys it holds, e.g. --params params.yaml --params "
+                             "paper_controller.yaml for the paper's controller")
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model")
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
+        params = RobotParameters.from_yaml(*(args.params or [config_path("params.yaml")]))
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag,

@@ -30,7 +30,7 @@ def test_noise_and_drag_stay_below_half_the_papers_bounds(short_mission):
 
 def test_the_papers_own_controller_holds_its_bounds_on_passive_coordinates(short_mission):
     """No feedback smoothing, no observers, no drag model: the controller of section IV as published."""
-    paper = RobotParameters(feedback_smoothing=0.0, observer_gain=0.0, attitude_observer_gain=0.0)
+    paper = RobotParameters.from_yaml(config_path("params.yaml"), config_path("paper_controller.yaml"))
     errors = mean_errors(paper, short_mission)
     assert errors[:9].max() < 1.5 * report.PASSIVE_BOUND  # a shorter, brisker mission than Fig. 6
     assert errors[:9].max() > 2 * mean_errors(RobotParameters(), short_mission)[:9].max()
@@ -53,6 +53,16 @@ def test_cli_writes_summary_and_plots(tmp_path, capsys):
     for name in ("fig6_passive_coordinates.png", "fig7_drone1_attitude.png", "fig8_drone2_inputs.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     assert "Table II" in capsys.readouterr().out
+
+
+def test_cli_lays_the_paper_controller_file_over_params_yaml(tmp_path):
+    """The README's command for the paper's controller: a whole file, then the partial one replacing its keys."""
+    files = [str(config_path("params.yaml")), str(config_path("paper_controller.yaml"))]
+    assert main(["--duration", "0.05", "--no-plots", "--out", str(tmp_path), "--mission",
+                 str(config_path("mission_short.yaml")), "--params", files[0], "--params", files[1]]) == 0
+    controller = json.loads((tmp_path / "summary.json").read_text())["controller_parameters"]
+    assert RobotParameters.from_flat(controller) == RobotParameters.from_yaml(*files)
+    assert controller["control.observer_gain"] == 0.0 and controller["control.feedback_smoothing_s"] == 0.0
 
 
 def test_the_plots_come_as_png_and_pdf_with_the_error_panels_and_symbol_labels(tmp_path):
