@@ -17,7 +17,4 @@ sweep:
   controller:
     - label: default               # params.yaml as shipped (feedback smoothing and observers on)
     - label: paper                 # the controller exactly as published
-      set:
-        control.feedback_smoothing_s: 0.0
-        control.observer_gain: 0.0
-        control.attitude_observer_gain: 0.0
+      set: paper_controller.yaml   # the keys of this partial parameter file

@@ -15,7 +15,8 @@ A sweep file is YAML with a top-level `sweep:` mapping:
 A grid is one block or a list of blocks (their union). A block is a mapping of
     product: {key: [values]}   every combination,
     zip: {key: [values]}       lists of one length advanced together (crossed with the product),
-    set: {key: value}          fixed in every case of the block,
+    set: {key: value}          fixed in every case of the block (or the name of a partial parameter file,
+                               `/**: ros__parameters:`, that holds them: e.g. paper_controller.yaml),
     label: name                recorded with each case (e.g. `paper` for the controller as published).
 A list of values may also be written {linspace: [first, last, count]} or {geomspace: [first, last, count]}.
 The cases are missions x controller x plant x seeds. A case is a plain dict holding the values themselves
@@ -41,7 +42,8 @@ import numpy as np
 import yaml
 
 from fpr_control.config_files import config_path
-from fpr_control.parameters import PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters
+from fpr_control.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters,
+                                    load_parameter_overlay)
 from fpr_control.trajectory import Mission, MissionError
 
 from . import report
@@ -94,7 +96,7 @@ def load_sweep(path: str | Path) -> list[dict]:
     """The cases of a sweep file, in order; SweepError (one line) if the file is malformed."""
     spec, base_dir = read_section(path, "sweep")
     check_keys(spec, COMMON_KEYS + ("controller",), f"{path}: sweep")
-    controller = grid(spec.get("controller"), PARAMETER_SCHEMA, f"{path}: controller")
+    controller = grid(spec.get("controller"), PARAMETER_SCHEMA, f"{path}: controller", base_dir)
     return expand(spec, base_dir, controller, str(path))
 
 
@@ -117,7 +119,7 @@ def expand(spec: Mapping[str, Any], base_dir: Path, controllers: list[tuple[str 
         flags[flag] = spec.get(flag, True)
         if not isinstance(flags[flag], bool):
             raise SweepError(f"{source}: {flag} = {flags[flag]!r} must be true or false")
-    plants = grid(spec.get("plant"), PLANT_OVERRIDE_KEYS, f"{source}: plant")
+    plants = grid(spec.get("plant"), PLANT_OVERRIDE_KEYS, f"{source}: plant", base_dir)
     cases, seen = [], {}
     for (mission, mission_spec), (c_label, c_values), (p_label, p_values), seed in itertools.product(
             missions, controllers, plants, seeds):
@@ -133,8 +135,9 @@ def expand(spec: Mapping[str, Any], base_dir: Path, controllers: list[tuple[str 
     return cases
 
 
-def grid(value: Any, allowed: Iterable[str], where: str) -> list[tuple[str | None, dict]]:
-    """(label, {dotted key: value}) for every combination of a grid (one block or a list of blocks)."""
+def grid(value: Any, allowed: Iterable[str], where: str, base_dir: Path) -> list[tuple[str | None, dict]]:
+    """(label, {dotted key: value}) for every combination of a grid (one block or a list of blocks); a file named
+    by `set` is looked for as the sweep's other files (`base_dir`, then the shipped config files)."""
     if value is None:
         return [(None, {})]
     blocks = value if isinstance(value, list) else [value]
@@ -148,6 +151,8 @@ def grid(value: Any, allowed: Iterable[str], where: str) -> list[tuple[str | Non
             raise SweepError(f"{here}: expected a mapping of {', '.join(_BLOCK_KEYS)}, got {block!r}")
         check_keys(block, _BLOCK_KEYS, here)
         parts = {part: block.get(part) or {} for part in ("product", "zip", "set")}
+        if isinstance(parts["set"], str):
+            parts["set"] = _parameter_overlay(parts["set"], base_dir, f"{here}: set")
         for part, mapping in parts.items():
             if not isinstance(mapping, Mapping):
                 raise SweepError(f"{here}: {part} must map parameter names to values, got {mapping!r}")
@@ -205,6 +210,13 @@ def _resolve(name: Any, base_dir: Path, where: str) -> Path:
     except FileNotFoundError:
         raise SweepError(f"{where}: {name} is neither a file beside the sweep file ({candidate}) nor a shipped "
                          f"config file") from None
+
+
+def _parameter_overlay(name: str, base_dir: Path, where: str) -> dict:
+    try:
+        return load_parameter_overlay(_resolve(name, base_dir, where))
+    except ParameterError as error:
+        raise SweepError(f"{where}: {error}") from error
 
 
 def _mission_spec(path: Path) -> dict:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
+from fpr_control.parameters import RobotParameters, load_parameter_overlay
 from fpr_control.trajectory import Mission, MissionError, check_mission
 from fpr_sim import report, sweep, sweep_table
 from fpr_sim.closed_loop import ClosedLoop
@@ -94,6 +94,15 @@ def test_a_case_hash_depends_on_the_case_not_on_its_place_or_number_spelling(tmp
     assert sweep.case_hash({**first[0], "seed": 7}) != first[0]["hash"]
 
 
+def test_a_set_may_name_a_partial_parameter_file_as_the_shipped_example_does_for_the_papers_controller():
+    cases = sweep.load_sweep(config_path("sweep_example.yaml"))
+    paper = {c["controller_label"]: c["controller"] for c in cases}["paper"]
+    assert paper == load_parameter_overlay(config_path("paper_controller.yaml"))
+    assert RobotParameters.from_flat({**cases[0]["params"], **paper}) == RobotParameters.from_yaml(
+        config_path("params.yaml"), config_path("paper_controller.yaml"))
+    assert len(cases) == 12
+
+
 @pytest.mark.parametrize("body, words", [
     ("  colour: red\n", "unknown key(s) colour"),
     ("  plant: {product: {control.kp: [4]}}\n", "control.kp cannot be swept here"),
@@ -102,6 +111,8 @@ def test_a_case_hash_depends_on_the_case_not_on_its_place_or_number_spelling(tmp
     ("  controller: {product: {control.kp: [4, 4.0]}}\n", "are the same case"),
     ("  missions: [no_such_mission.yaml]\n", "no_such_mission.yaml is neither a file"),
     ("  seeds: [-1]\n", "seeds are non-negative integers"),
+    ("  plant: {set: paper_controller.yaml}\n", "control.attitude_observer_gain, control.drag_model"),
+    ("  controller: {set: no_such_file.yaml}\n", "no_such_file.yaml is neither a file"),
     ("  duration: 0\n", "must be a positive number"),
 ])
 def test_a_malformed_sweep_file_gets_one_line_and_exit_2(tmp_path, capsys, body, words):
