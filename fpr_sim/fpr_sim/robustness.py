@@ -1,51 +1,61 @@
 """`fpr-robustness`: the controllers flown on plants that differ from their model (masses, offsets, drag), over seeds.
 
-Each case is one in-process closed loop (`ClosedLoop`) of a mission with noise and drag: the
-controllers keep the shared parameters (plus a named configuration's changes), the plant takes one
-override of `PLANT_CASES`. The table gives, per configuration and plant case, the worst mean
-|error| over missions and seeds as a multiple of the paper's bounds (passive coordinates 7.5e-3,
-drone angles 1.5e-3), the RMS of the commanded torques (chattering) and the share of steps at
-which a thrust demand saturated. A run that diverges (non-finite state, a leg beyond its joint limit,
-or a passive coordinate 1 m or rad off its reference) is a row saying so, not a crash.
+A preset of the one batch engine: its cases are sweep cases (`sweep.expand`), each run by
+`sweep.run_case` as a Ray task (`ray_runner`), so a row here is a sweep row. The controllers keep
+the `--params` file plus a named configuration's changes; the plant takes one plant case, computed
+from that same file (`plant_cases`). The table gives, per configuration and plant case, the worst
+mean |error| over missions and seeds as a multiple of the paper's bounds (passive coordinates
+7.5e-3, drone angles 1.5e-3), the RMS of the commanded torques (chattering) and the largest share
+of steps at which the passive controller saturated some drone's thrust demand (its own flag). A run
+that diverges (`sweep.divergence`) or is refused is a row saying so, not a crash.
 """
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from fpr_control.config_files import config_path
-from fpr_control.parameters import (PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters, check_plant_overrides,
-                                    load_plant_overrides)
+from fpr_control.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters,
+                                    load_parameter_overlay, load_plant_overrides)
 from fpr_control.trajectory import Mission, MissionError
 
-from . import report
+from . import ray_runner, report, sweep, sweep_table
 
 _OFFSETS_M = (0.005, 0.01, 0.02, 0.05)
-LOST_TRACK = 1.0   # m or rad: a passive coordinate this far from its reference has lost the mission
+MISSIONS = ("mission_paper.yaml", "mission_short.yaml")
+# Controller configurations: changes to the --params file (what the controllers believe and do); `paper` is the
+# shipped partial parameter file of the controller as published.
+CONFIGURATIONS: dict[str, dict[str, Any] | str] = {
+    "default": {},
+    "no-observers": {"control.observer_gain": 0.0, "control.attitude_observer_gain": 0.0},
+    "paper": "paper_controller.yaml",
+}
 
 
-def _default_plant_cases() -> dict[str, dict[str, Any]]:
-    base = RobotParameters()
+def configuration_changes(name: str) -> dict[str, Any]:
+    """The parameter changes of a configuration of CONFIGURATIONS (a shipped partial file read when asked for)."""
+    changes = CONFIGURATIONS[name]
+    return load_parameter_overlay(config_path(changes)) if isinstance(changes, str) else dict(changes)
+
+
+def plant_cases(base: RobotParameters) -> dict[str, dict[str, Any]]:
+    """The plant cases, as overrides of the parameters `base` the controllers run with (so "+10 %" is of its mass)."""
     cases: dict[str, dict[str, Any]] = {"nominal": {}}
     for axis, index in (("x", 0), ("z", 2)):
         for offset in _OFFSETS_M:
             vector = [0.0, 0.0, 0.0]
             vector[index] = offset
             cases[f"joint offset {axis} {offset * 1000:g} mm"] = {"drone.joint_offset": vector}
-    for sign, word in ((1.1, "+10 %"), (0.9, "-10 %")):
-        cases[f"drone mass {word}"] = {"drone.mass": base.drone_mass * sign}
-        cases[f"platform mass {word}"] = {"platform.mass": base.platform_mass * sign}
+    for factor, word in ((1.1, "+10 %"), (0.9, "-10 %")):
+        cases[f"drone mass {word}"] = {"drone.mass": base.drone_mass * factor}
+        cases[f"platform mass {word}"] = {"platform.mass": base.platform_mass * factor}
     cases["leg inertia x2"] = {"leg.inertia": [2.0 * v for v in base.leg_inertia]}
     cases["drag x2"] = {"disturbance.drag": [2.0 * v for v in base.drag]}
     cases["mass errors together"] = {"drone.mass": base.drone_mass * 1.1, "platform.mass": base.platform_mass * 0.9,
@@ -53,91 +63,27 @@ def _default_plant_cases() -> dict[str, dict[str, Any]]:
     return cases
 
 
-PLANT_CASES = _default_plant_cases()
-# Controller configurations: changes to the shared parameter file (what the controllers believe and do).
-CONFIGURATIONS: dict[str, dict[str, Any]] = {
-    "default": {},
-    "no-observers": {"control.observer_gain": 0.0, "control.attitude_observer_gain": 0.0},
-    "paper": {"control.observer_gain": 0.0, "control.attitude_observer_gain": 0.0,
-              "control.feedback_smoothing_s": 0.0, "control.drag_model": [0.0, 0.0, 0.0]},
-}
-MISSIONS = ("mission_paper.yaml", "mission_short.yaml")
+PLANT_CASE_NAMES = tuple(plant_cases(RobotParameters()))   # the names do not depend on the values
 
 
-@dataclass(frozen=True)
-class Case:
-    """One run: a controller configuration on one plant, one mission, one seed."""
-
-    configuration: str
-    controller_changes: tuple[tuple[str, Any], ...]
-    plant_case: str
-    plant_overrides: tuple[tuple[str, Any], ...]
-    mission: str
-    seed: int
-    params_file: str
-    duration: float | None = None
-
-
-def run_case(case: Case) -> dict[str, Any]:
-    """One closed-loop run; a row: status (finished / diverged / refused) with the reason, errors, torque RMS."""
-    from .closed_loop import ClosedLoop
-    from .plant import PlantError
-
-    row: dict[str, Any] = {"configuration": case.configuration, "plant_case": case.plant_case,
-                           "mission": Path(case.mission).name, "seed": case.seed, "reason": ""}
-    started = time.perf_counter()
-    try:
-        flat = RobotParameters.from_yaml(case.params_file).to_flat()
-        flat.update(dict(case.controller_changes))
-        params = RobotParameters.from_flat(flat)
-        loop = ClosedLoop(params, Mission.from_yaml(case.mission), seed=case.seed,
-                          plant_overrides=dict(case.plant_overrides))
-    except (ParameterError, MissionError, FileNotFoundError) as error:
-        return {**row, "status": "refused", "reason": str(error)}
-    try:
-        record, _ = loop.run(case.duration)
-        steps = len(record.time)
-    except (PlantError, ValueError) as error:
-        return {**row, "status": "diverged", "reason": f"at t = {loop.time:.3f} s: {error}",
-                "wall_s": time.perf_counter() - started}
-    legs = record.coordinates[:, 6:9]
-    with np.errstate(invalid="ignore"):
-        lost = np.any(np.abs(record.errors()[:, :9]) > LOST_TRACK, axis=1)
-    beyond = np.flatnonzero(~np.all(np.isfinite(record.coordinates), axis=1)
-                            | np.any(np.abs(legs) > params.joint_limit, axis=1) | lost)
-    if beyond.size:
-        return {**row, "status": "diverged", "reason": f"at t = {record.time[beyond[0]]:.3f} s: a leg beyond its "
-                f"joint limit, a non-finite state or a passive coordinate {LOST_TRACK:g} m or rad off its reference",
-                "wall_s": time.perf_counter() - started}
-    summary = report.summarise(record, case.seed, 0.0)
-    means = np.array([summary["mean_abs_error"][name] for name in report.COORDINATE_NAMES])
-    row.update(status="finished", passive_ratio=float(means[:9].max() / report.PASSIVE_BOUND),
-               drone_ratio=float(means[9:].max() / report.ATTITUDE_BOUND),
-               worst_passive=report.COORDINATE_NAMES[int(np.argmax(means[:9]))],
-               worst_drone=report.COORDINATE_NAMES[9 + int(np.argmax(means[9:]))],
-               torque_rms=float(np.sqrt(np.mean(record.torque ** 2))),
-               thrust_saturation=float(np.mean(record.thrust >= params.max_thrust)),
-               steps=steps, wall_s=time.perf_counter() - started)
-    row.update({f"mean_{name}": float(value) for name, value in zip(report.COORDINATE_NAMES, means)})
-    return row
-
-
-def expand(configurations: dict[str, dict[str, Any]], plant_cases: dict[str, dict[str, Any]], missions: list[str],
-           seeds: list[int], params_file: str, duration: float | None = None) -> list[Case]:
-    """Every (configuration, plant case, mission, seed), plant overrides checked first."""
-    for name, overrides in plant_cases.items():
-        check_plant_overrides(overrides, f"plant case '{name}'")
-    return [Case(configuration, tuple(changes.items()), plant_case, tuple(overrides.items()), mission, seed,
-                 params_file, duration)
-            for configuration, changes in configurations.items()
-            for plant_case, overrides in plant_cases.items() for mission in missions for seed in seeds]
+def expand(configurations: dict[str, dict[str, Any]], plants: dict[str, dict[str, Any]], missions: list[str],
+           seeds: list[int], params_file: str, duration: float | None = None) -> list[dict]:
+    """The sweep cases of every (mission, configuration, plant case, seed); SweepError if a key may not be changed
+    there (a plant case's key outside PLANT_OVERRIDE_KEYS, an unknown controller key). Missions are paths (from
+    the current folder) or shipped config names."""
+    spec = {"params": params_file, "missions": missions, "seeds": seeds, "duration": duration,
+            "plant": [{"label": name, "set": overrides} for name, overrides in plants.items()]}
+    controllers = sweep.grid([{"label": name, "set": changes} for name, changes in configurations.items()],
+                             PARAMETER_SCHEMA, "the study: configuration", Path.cwd())
+    return sweep.expand(spec, Path.cwd(), controllers, "the study")
 
 
 def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (configuration, plant case): worst ratios over missions and seeds, runs that diverged, mean torque RMS."""
+    """Per (configuration, plant case), in the order of the rows: worst ratios over missions and seeds, runs that
+    did not finish, mean torque RMS and the largest saturated share."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in rows:
-        groups.setdefault((row["configuration"], row["plant_case"]), []).append(row)
+        groups.setdefault((row["controller_label"], row["plant_label"]), []).append(row)
     table = []
     for (configuration, plant_case), members in groups.items():
         finished = [r for r in members if r["status"] == "finished"]
@@ -145,10 +91,10 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         table.append({
             "configuration": configuration, "plant_case": plant_case, "runs": len(members),
             "diverged": len(failed),
-            "passive_ratio": max((r["passive_ratio"] for r in finished), default=math.nan),
-            "drone_ratio": max((r["drone_ratio"] for r in finished), default=math.nan),
+            "passive_ratio": max((r["worst_passive_mean"] / report.PASSIVE_BOUND for r in finished), default=math.nan),
+            "drone_ratio": max((r["worst_attitude_mean"] / report.ATTITUDE_BOUND for r in finished), default=math.nan),
             "torque_rms": float(np.mean([r["torque_rms"] for r in finished])) if finished else math.nan,
-            "thrust_saturation": max((r["thrust_saturation"] for r in finished), default=math.nan),
+            "saturated_share": max((r["saturated_share"] for r in finished), default=math.nan),
             "first_failure": failed[0]["reason"] if failed else ""})
     return table
 
@@ -158,7 +104,7 @@ def markdown(table: list[dict[str, Any]]) -> str:
              "saturated steps | diverged |", "|---|---|---|---|---|---|---|"]
     for row in table:
         lines.append(f"| {row['configuration']} | {row['plant_case']} | {row['passive_ratio']:.2f} | "
-                     f"{row['drone_ratio']:.2f} | {row['torque_rms']:.4f} | {row['thrust_saturation']:.1%} | "
+                     f"{row['drone_ratio']:.2f} | {row['torque_rms']:.4f} | {row['saturated_share']:.1%} | "
                      f"{row['diverged']} of {row['runs']} |")
     return "\n".join(lines)
 
@@ -220,18 +166,21 @@ def plot(table: list[dict[str, Any]], path: Path) -> Path:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-robustness", description=__doc__.splitlines()[0])
     parser.add_argument("--configurations", nargs="+", default=["default", "paper"], choices=sorted(CONFIGURATIONS),
-                        help="controller configurations to compare (default: default paper)")
+                        help="controller configurations to compare (default: default paper; paper: the changes of "
+                             "fpr_bringup/config/paper_controller.yaml)")
     parser.add_argument("--params", type=Path, default=None,
-                        help="ROS 2 parameter file of the controllers (default: fpr_bringup/config/params.yaml)")
+                        help="ROS 2 parameter file of the controllers, which the plant cases change "
+                             "(default: fpr_bringup/config/params.yaml)")
     parser.add_argument("--plant-cases", nargs="+", default=None, metavar="NAME",
-                        help=f"plant cases to run (default: all {len(PLANT_CASES)}: " + "; ".join(PLANT_CASES).replace("%", "%%") + ")")
+                        help=f"plant cases to run (default: all {len(PLANT_CASE_NAMES)}: "
+                             + "; ".join(PLANT_CASE_NAMES).replace("%", "%%") + ")")
     parser.add_argument("--plant-params", type=Path, action="append", default=[], metavar="FILE",
                         help="add a plant case from a partial parameter file (repeatable); named after the file")
     parser.add_argument("--mission", type=Path, action="append", default=None,
                         help="mission YAML (repeatable; default: the paper mission and mission_short.yaml)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="noise seeds (default 0-4)")
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds (default: each mission)")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: every core)")
+    ray_runner.add_ray_arguments(parser, "runs")
     parser.add_argument("--out", type=Path, default=Path("results/robustness"), help="output folder")
     return parser
 
@@ -239,68 +188,64 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.workers < 1:
-        parser.error("--workers must be at least 1")
     if any(seed < 0 for seed in args.seeds):
         parser.error("--seeds must be >= 0")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         parser.error("--duration must be a positive number of seconds")
-    unknown = sorted(set(args.plant_cases or ()) - set(PLANT_CASES))
+    unknown = sorted(set(args.plant_cases or ()) - set(PLANT_CASE_NAMES))
     if unknown:
-        parser.error(f"unknown plant cases {unknown}; known: {list(PLANT_CASES)}")
+        parser.error(f"unknown plant cases {unknown}; known: {list(PLANT_CASE_NAMES)}")
+    names = list(dict.fromkeys(args.configurations))
     try:
-        plant_cases = {name: PLANT_CASES[name] for name in (args.plant_cases or PLANT_CASES)}
-        for path in args.plant_params:
-            plant_cases[path.stem] = load_plant_overrides(path)
-        missions = [str(m) for m in args.mission] if args.mission else [str(config_path(m)) for m in MISSIONS]
         params_file = str(args.params or config_path("params.yaml"))
-        RobotParameters.from_yaml(params_file)
-        for mission in missions:
-            Mission.from_yaml(mission)
-        cases = expand({name: CONFIGURATIONS[name] for name in args.configurations}, plant_cases, missions,
-                       args.seeds, params_file, args.duration)
+        every_plant_case = plant_cases(RobotParameters.from_yaml(params_file))
+        plants = {name: every_plant_case[name] for name in (args.plant_cases or PLANT_CASE_NAMES)}
+        for path in args.plant_params:
+            plants[path.stem] = load_plant_overrides(path)
+        configurations = {name: configuration_changes(name) for name in names}
+        missions = [str(m) for m in args.mission] if args.mission else list(MISSIONS)
+        cases = expand(configurations, plants, missions, args.seeds, params_file, args.duration)
+        for spec in {case["mission"]: case["mission_spec"] for case in cases}.values():
+            Mission.from_dict(spec)
         args.out.mkdir(parents=True, exist_ok=True)
-    except (ParameterError, MissionError, FileNotFoundError, OSError) as error:
+    except (ParameterError, MissionError, sweep.SweepError, OSError) as error:
         print(f"fpr-robustness: {error}", file=sys.stderr)
         return 2
-    print(f"fpr-robustness: {len(cases)} runs ({len(args.configurations)} configurations x {len(plant_cases)} "
-          f"plants x {len(missions)} missions x {len(args.seeds)} seeds) on {args.workers} processes")
-    started = time.monotonic()
-    rows = []
-    tty = sys.stdout.isatty()
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        for done, row in enumerate(pool.map(run_case, cases, chunksize=1), start=1):
-            rows.append(row)
-            if tty or done % max(len(cases) // 10, 1) == 0 or done == len(cases):   # a log gets ten lines
-                elapsed = time.monotonic() - started
-                print(("\r" if tty else "") + f"  {done}/{len(cases)} runs, "
-                      f"{sum(r['status'] != 'finished' for r in rows)} diverged, {elapsed:.0f} s, "
-                      f"~{elapsed / done * (len(cases) - done):.0f} s left", end="" if tty else "\n", flush=True)
-    if tty:
-        print()
+    started_at = time.monotonic()
+    ray_runner.warm_kernels()
+    started, slots = ray_runner.connect(args.address, args.workers)
+    print(f"fpr-robustness: {len(cases)} runs ({len(names)} configurations x {len(plants)} plants x "
+          f"{len(missions)} missions x {len(args.seeds)} seeds) on {slots} Ray workers")
+    rows: list[dict[str, Any]] = []
+    progress = ray_runner.Progress(len(cases))
+
+    def on_row(row: dict) -> None:
+        rows.append(row)
+        progress.update(row)
+
+    try:
+        ray_runner.run_cases(cases, on_row, slots)
+    finally:
+        progress.close()
+        if started:
+            import ray
+            ray.shutdown()
+    rows.sort(key=lambda row: row["case_index"])   # Ray hands them over as they finish
     table = aggregate(rows)
-    with open(args.out / "runs.csv", "w", newline="") as stream:
-        columns = list(dict.fromkeys(key for row in rows for key in row))
-        writer = csv.DictWriter(stream, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-    with open(args.out / "table.csv", "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(table[0]))
-        writer.writeheader()
-        writer.writerows(table)
-    text = markdown(table)
-    (args.out / "table.md").write_text(text + "\n")
+    sweep_table.write_table(rows, args.out / "runs")
+    sweep_table.write_table(table, args.out / "table")
+    (args.out / "table.md").write_text(markdown(table) + "\n")
     compared = comparison(table)
     (args.out / "comparison.md").write_text(compared + "\n")
-    summary = {"configurations": {name: CONFIGURATIONS[name] for name in args.configurations},
-               "plant_cases": plant_cases, "missions": [Path(m).name for m in missions], "seeds": args.seeds,
+    summary = {"configurations": configurations, "plant_cases": plants, "missions": missions, "seeds": args.seeds,
                "params_file": params_file, "plant_override_keys": list(PLANT_OVERRIDE_KEYS),
                "bounds": {"passive": report.PASSIVE_BOUND, "drone_angles": report.ATTITUDE_BOUND},
-               "table": table, "wall_s": time.monotonic() - started}
+               "table": table, "wall_s": time.monotonic() - started_at}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     plot(table, args.out / "robustness_offsets.png")
     print(compared)
-    print(f"wrote {args.out}/comparison.md, table.md, table.csv, runs.csv, summary.json, robustness_offsets.png")
+    print(f"wrote {args.out}/comparison.md, table.md, table.csv, table.parquet, runs.csv, runs.parquet, "
+          "summary.json, robustness_offsets.png")
     return 0
 
 

@@ -208,8 +208,7 @@ def _resolve(name: Any, base_dir: Path, where: str) -> Path:
     try:
         return config_path(name)
     except FileNotFoundError:
-        raise SweepError(f"{where}: {name} is neither a file beside the sweep file ({candidate}) nor a shipped "
-                         f"config file") from None
+        raise SweepError(f"{where}: {name} is neither a file ({candidate}) nor a shipped config file") from None
 
 
 def _parameter_overlay(name: str, base_dir: Path, where: str) -> dict:

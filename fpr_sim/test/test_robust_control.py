@@ -10,7 +10,8 @@ from fpr_control.passive_controller import PassiveController
 from fpr_control.trajectory import Mission
 from fpr_sim.closed_loop import ClosedLoop
 from fpr_sim.paper_sim import main as paper_sim
-from fpr_sim.robustness import CONFIGURATIONS, PLANT_CASES, expand, run_case
+from fpr_sim.robustness import configuration_changes, expand, plant_cases
+from fpr_sim.sweep import run_case
 
 HOLD = Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))   # hold the start
 
@@ -84,20 +85,20 @@ def test_a_plant_override_changes_the_plant_only(params):
 
 def test_the_robustness_rows_of_a_zero_override_are_fpr_paper_sims_numbers(params, tmp_path):
     mission = str(config_path("mission_short.yaml"))
-    case, = expand({"default": CONFIGURATIONS["default"]}, {"nominal": PLANT_CASES["nominal"]}, [mission], [2],
-                   str(config_path("params.yaml")), duration=0.4)
+    case, = expand({"default": configuration_changes("default")}, {"nominal": plant_cases(params)["nominal"]},
+                   [mission], [2], str(config_path("params.yaml")), duration=0.4)
     row = run_case(case)
     assert paper_sim(["--mission", mission, "--seed", "2", "--duration", "0.4", "--no-plots",
                       "--out", str(tmp_path)]) == 0
     means = json.loads((tmp_path / "summary.json").read_text())["mean_abs_error"]
     assert row["status"] == "finished"
     for name, value in means.items():
-        assert row[f"mean_{name}"] == value, name
+        assert row[f"mean.{name}"] == value, name
 
 
 def test_a_divergence_is_a_row_not_a_crash(params):
     """The paper's controller on a drone whose joint is 5 cm from its centre of mass leaves its joint limits."""
-    case, = expand({"paper": CONFIGURATIONS["paper"]}, {"offset": {"drone.joint_offset": [0.05, 0.0, 0.0]}},
+    case, = expand({"paper": configuration_changes("paper")}, {"offset": {"drone.joint_offset": [0.05, 0.0, 0.0]}},
                    [str(config_path("mission_short.yaml"))], [0], str(config_path("params.yaml")), duration=3.0)
     row = run_case(case)
     assert row["status"] == "diverged" and row["reason"].startswith("at t = ")
