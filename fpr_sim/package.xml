@@ -13,6 +13,7 @@
   <exec_depend>fpr_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <!-- and at build time: its share/fpr_control/cmake holds the recipe of the compiled plant step (setup.py) -->

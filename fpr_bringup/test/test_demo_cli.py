@@ -56,7 +56,7 @@ def test_they_reach_the_stack_options_and_its_nodes(tmp_path):
     assert (options.lockstep, options.monitored, options.seed, options.layout) == (True, True, 3, "separate")
     assert options.record == str(tmp_path / "recording")
     assert run_options(options) == {"noise": False, "drag": False, "use_sim_time": True, "log_level": "warn",
-                                    "layout": "separate"}
+                                    "layout": "separate", "lockstep": True}
     nodes = {node.label: node for node in options.nodes()}
     assert nodes["simulator"].parameter_dict["disturbance.noise_amplitude"] == 0.0
     assert nodes["simulator"].parameter_dict["disturbance.drag"] == [0.0, 0.0, 0.0]
@@ -70,7 +70,8 @@ def test_without_them_the_demo_runs_the_paper_scenario(tmp_path):
 
     options = options_for([], tmp_path)
     assert run_options(options) == {"noise": True, "drag": True, "use_sim_time": False, "log_level": "",
-                                    "layout": "composed"}
+                                    "layout": "composed", "lockstep": True}
+    assert not options_for(["--free-running"], tmp_path).lockstep
     nodes = {node.label: node for node in options.nodes()}
     assert "disturbance.noise_amplitude" not in nodes["simulator"].parameter_dict   # the parameter file's noise
     assert "use_sim_time" not in nodes["recorder"].parameter_dict

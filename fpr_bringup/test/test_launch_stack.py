@@ -111,9 +111,11 @@ def test_options_reach_the_right_nodes(tmp_path):
     assert nodes["simulator"].parameter_dict == {**off, "lockstep": False, "seed": 7, "max_steps": 200,
                                                  "min_truth_subscribers": 1, "plant_log_steps": 10,
                                                  "min_status_subscribers": 1, "mission_file": str(mission)}
+    # free-running: the controllers keep only the newest state
     assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True,
-                                                          "reference_log_steps": 10}  # a recording: every step
-    assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True}
+                                                          "reference_log_steps": 10, "lockstep": False}
+    assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True,
+                                                                  "lockstep": False}
     assert nodes["recorder"].parameter_dict["output"] == str(tmp_path / "rec")
     assert all(n.ros_arguments == ("--log-level", "warn") for n in nodes.values())
     assert "use_sim_time" not in nodes["simulator"].parameter_dict  # the clock source runs on the wall clock

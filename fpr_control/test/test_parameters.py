@@ -47,7 +47,7 @@ def test_overlays_replace_their_keys_in_turn_and_an_unknown_key_is_refused(tmp_p
     with pytest.raises(ParameterError, match=r"unknown parameter in the parameter file .*typo.yaml: 'control.kpp' "
                                              r"\(did you mean 'control.kp'\?\)"):
         RobotParameters.from_yaml(PARAMS_YAML, typo)
-    with pytest.raises(ParameterError, match="missing parameter"):   # an overlay alone is not a parameter file
+    with pytest.raises(ParameterError, match="is missing"):   # an overlay alone is not a parameter file
         RobotParameters.from_yaml(second)
 
 
