@@ -56,7 +56,7 @@ PX4_TAKE_OFF_COMMANDS = ("offboard_start", "arm")
 PX4_TAKE_OFF_TIMEOUT_S = 600.0  # wall seconds for the PX4s to boot and accept OFFBOARD and arming
 PX4_ATTITUDE_AGREEMENT_RAD = 0.1  # PX4's estimate vs the simulator's measurement (noise 1e-2) before arming
 FREE_RUNNING_MIN_RTF = 0.5  # free-running: a --duration not reached at half real time is a failed run
-STARTUP_ALLOWANCE_S = 30.0  # wall seconds for the nodes to start and match before the simulated time counts
+STARTUP_ALLOWANCE_S = 120.0  # wall seconds for the nodes to start (a cold kernel cache compiles for a minute or more)
 
 
 def free_running_wall_limit(duration_s: float) -> float:

@@ -131,6 +131,11 @@ class HeldCommands:
         self.renewed[index] = True
         return True
 
+    @property
+    def complete(self) -> bool:
+        """Every drone has a command in force."""
+        return bool((self.answered >= 0).all())
+
     def step_integrated(self, step: int) -> None:
         """The plant integrated from `step` on the commands in force."""
         self.held += ~self.renewed & (self.answered >= 0)

@@ -15,8 +15,11 @@ state keeps being re-sent, so a restarted controller picks up where the loop sto
 never integrates on missing commands. The plant, its noise and
 drag come from the shared parameters, with the keys of `plant_params_file` (a partial override: the
 true world where it differs from the controllers' model) replaced for the simulator only. Free-running mode
-(`lockstep: false`): a wall timer steps the plant with the latest valid commands (zero-order hold);
-diagnostics report the achieved step rate and the deadlines missed (timer periods skipped). After
+(`lockstep: false`): once the controllers listen and every drone has answered the first state (re-sent
+every FIRST_COMMAND_RESEND_S until then), a wall timer steps the plant on each drone's newest command
+(held until a newer one comes; `fpr_control.lockstep.HeldCommands`); diagnostics report the
+achieved step rate, the deadlines missed (timer periods skipped), the steps on a held command and
+the command ages. After
 `max_steps` steps (either mode) the plant holds at that step and /clock is re-sent every
 `HELD_CLOCK_PERIOD_S` at the held time, so a reader that matched late still learns where it stopped.
 
@@ -66,6 +69,7 @@ from .plant import Plant, PlantError
 from .step_timing import FreeRunningClock
 
 HELD_CLOCK_PERIOD_S = 0.1  # /clock re-sent at this period while the plant holds at max_steps
+FIRST_COMMAND_RESEND_S = 0.01  # free-running: the first state is re-sent at this period until every drone answers
 
 def set_stamp(stamp: Time, step: int, rate_hz: float) -> Time:
     """Write the simulation time of `step`, step / rate to the nearest nanosecond (no drift at a rate that does
@@ -471,6 +475,11 @@ class SimulatorNode(Node):
         if not self.started:
             if self.ready_to_start():
                 self.sequence_start = True  # the first state's telemetry goes out
+                self.publish_state()
+            return
+        if not self.held_commands.complete:  # a robot waits on the ground for every drone's first command
+            if now - self.sent_at >= FIRST_COMMAND_RESEND_S:
+                self.resend_state()
             return
         if self.held:
             self.resend_held_clock(now)
