@@ -6,10 +6,10 @@ control rate with the recorder on (make demo's topics), in a fresh stack, interl
 
   quiet    nothing beside the stack
   cpu      a CPU-bound process beside it (a busy loop at normal priority)
-  jitter   every critical-path message between the processes (the state, the three commands)
-           delayed by a random 0-5 ms: a relay process sits between the simulator and the controllers
-           (the simulator's topics are remapped to it), delivering each message on its own deadline,
-           so messages also overtake each other
+  jitter   every critical-path callback of the controllers (the passive controller's state, each
+           attitude controller's setpoint) delayed by a random 0-5 ms before it runs; each controller
+           in a process of its own (the separate layout: the drones' controllers run side by side, as
+           on three vehicles), started through this script with its callback wrapped
 
 Reported per run: the simulator's achieved step rate and missed deadlines, the steps integrated
 on a held command and the largest command age (the simulator's last /diagnostics), whether an
@@ -21,69 +21,36 @@ how the run ended if it did not complete.
 from __future__ import annotations
 
 import argparse
-import heapq
 import io
 import json
 import random
 import statistics
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve()
-RELAYED = ("/fpr/state", "/drone1/command", "/drone2/command", "/drone3/command")
-RELAY_SUFFIX = "_relayed"  # the simulator's side of a relayed topic
 
 
-def relay(max_delay_s: float) -> None:
-    """Deliver each message of RELAYED after a random delay of U(0, max_delay_s): the simulator publishes the state
-    on /fpr/state_relayed and reads the commands on /droneN/command_relayed (remapped)."""
-    import rclpy
-    from fpr_msgs.msg import DroneCommand, RobotState
-    from rclpy.node import Node
+def jittered_node(kind: str, max_delay_s: float, ros_args: list[str]) -> int:
+    """One controller node (`kind`: passive or attitude) whose critical-path callback (the passive controller's
+    state, the attitude controller's setpoint) is delayed by U(0, max_delay_s) before it runs."""
+    from fpr_control.attitude_controller_node import AttitudeControllerNode
+    from fpr_control.composed_controllers import CONTROLLER_REFUSALS
+    from fpr_control.passive_controller_node import PassiveControllerNode
+    from fpr_control.ros_interface import run_node
 
-    from fpr_control.ros_interface import CONTROL_QOS
+    node_class, callback = ((PassiveControllerNode, "on_state") if kind == "passive" else
+                            (AttitudeControllerNode, "on_setpoint"))
+    original = getattr(node_class, callback)
 
-    rclpy.init()
-    node = Node("critical_path_jitter")
-    pending, lock, wake = [], threading.Lock(), threading.Event()
-    order = [0]
+    def late(node, message):
+        time.sleep(random.uniform(0.0, max_delay_s))
+        return original(node, message)
 
-    def route(source: str, target: str, kind) -> None:
-        publisher = node.create_publisher(kind, target, CONTROL_QOS)
-
-        def on_message(message) -> None:
-            with lock:
-                order[0] += 1
-                heapq.heappush(pending, (time.monotonic() + random.uniform(0.0, max_delay_s), order[0], publisher,
-                                         message))
-            wake.set()
-
-        node.create_subscription(kind, source, on_message, CONTROL_QOS)
-
-    route("/fpr/state" + RELAY_SUFFIX, "/fpr/state", RobotState)
-    for index in (1, 2, 3):
-        route(f"/drone{index}/command", f"/drone{index}/command" + RELAY_SUFFIX, DroneCommand)
-
-    def deliver() -> None:
-        while rclpy.ok():
-            with lock:
-                due = pending[0][0] - time.monotonic() if pending else 0.01
-                if pending and due <= 0.0:
-                    _, _, publisher, message = heapq.heappop(pending)
-                    publisher.publish(message)
-                    continue
-            wake.clear()
-            wake.wait(max(due, 0.0))
-
-    threading.Thread(target=deliver, daemon=True).start()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
+    setattr(node_class, callback, late)
+    return run_node(node_class, CONTROLLER_REFUSALS, [node_class.__name__, *ros_args])
 
 
 def last_status(messages: dict, name: str) -> dict:
@@ -107,18 +74,18 @@ def run_once(configuration: str, mission: str, limit_s: float, folder: Path) -> 
 
     recording = folder / "recording"
     options = StackOptions(mission=mission, lockstep=False, duration=limit_s, record=str(recording),
-                           record_topics=record_topics(lean=False), monitored=True, log_level="warn")
+                           record_topics=record_topics(lean=False), monitored=True, log_level="warn",
+                           layout="separate" if configuration == "jitter" else "composed")
     nodes = options.nodes()
     if configuration == "jitter":
-        remaps = [argument for topic in RELAYED for argument in ("-r", f"{topic}:={topic}{RELAY_SUFFIX}")]
-        nodes = [type(spec)(**{**spec.__dict__, "ros_arguments": spec.ros_arguments + tuple(remaps)})
-                 if spec.label == "simulator" else spec for spec in nodes]
-        nodes.append(ProcessSpec("jitter", (sys.executable, str(HERE), "--relay", "0.005")))
+        kinds = {"passive_controller": "passive", **{f"drone{i}/attitude_controller": "attitude" for i in (1, 2, 3)}}
+        nodes = [ProcessSpec(spec.label, (sys.executable, str(HERE), "--jittered-node", kinds[spec.label], "0.005",
+                                          *spec.ros_args())) if spec.label in kinds else spec for spec in nodes]
     elif configuration == "cpu":
         nodes.append(ProcessSpec("cpu_load", (sys.executable, "-c", "while True: pass")))
     log = io.StringIO()
     wall_limit = free_running_wall_limit(limit_s)
-    with Stack(nodes, output=log, announce=log, stop_last=("recorder", "jitter", "cpu_load")) as stack:
+    with Stack(nodes, output=log, announce=log, stop_last=("recorder", "cpu_load")) as stack:
         reason = stack.wait(timeout=wall_limit, sim_time=limit_s)
     row = {"configuration": configuration, "ended": reason}
     if stack.failure is not None:
@@ -132,7 +99,8 @@ def run_once(configuration: str, mission: str, limit_s: float, folder: Path) -> 
     simulator = last_status(messages, "fpr simulator")
     clamped = [last_status(messages, name).get("disturbance_clamped") for name in
                ("fpr passive controller", *(f"fpr attitude controller {i}" for i in (1, 2, 3)))]
-    row.update(passive_ratio=max(means[:9]) / report.PASSIVE_BOUND, attitude_ratio=max(means[9:]) / report.ATTITUDE_BOUND,
+    row.update(passive_ratio=max(means[:9]) / report.PASSIVE_BOUND,
+               attitude_ratio=max(means[9:]) / report.ATTITUDE_BOUND,
                answered=len(steps) / max(counts[PLANT_LOG_TOPIC], 1),
                achieved_rate_hz=float(simulator.get("achieved_rate_hz", "nan")),
                missed_deadlines=int(simulator.get("missed_deadlines", -1)),
@@ -149,11 +117,9 @@ def main() -> int:
     parser.add_argument("--mission", default="", help="mission YAML (default: the shipped paper mission)")
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the mission's)")
     parser.add_argument("--json", type=Path, default=None, help="also write every row to this file")
-    parser.add_argument("--relay", type=float, default=None, help=argparse.SUPPRESS)  # the jitter relay process
+    if sys.argv[1:2] == ["--jittered-node"]:   # a controller's process of the jitter configuration
+        return jittered_node(sys.argv[2], float(sys.argv[3]), sys.argv[4:])
     args = parser.parse_args()
-    if args.relay is not None:
-        relay(args.relay)
-        return 0
     from fpr_control.config_files import config_path
     from fpr_control.trajectory import Mission
 
@@ -175,7 +141,7 @@ def main() -> int:
           f"{'drones x':>9}{'observer at bound':>19}")
     for configuration in args.configurations:
         mine = [row for row in rows if row["configuration"] == configuration]
-        done = [row for row in mine if "passive_ratio" in row]
+        done = [row for row in mine if row["ended"] == "sim_time"]
 
         def median(key: str) -> float:
             return statistics.median(row[key] for row in done) if done else float("nan")
