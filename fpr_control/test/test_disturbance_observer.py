@@ -45,7 +45,7 @@ def test_an_observer_follows_a_constant_disturbance_as_a_first_order_lag_at_any_
 def test_a_repeated_measurement_changes_no_estimate_and_the_next_interval_starts_from_it(kernel, rows, size):
     """dt = 0 (a repeated or stale stamp, or a gap too long to learn from): the estimate is held; the history
     restarts at that measurement, so the next interval learns from it alone."""
-    gain, true, predicted = 40.0, np.full(size, 1.5), np.zeros(size)
+    gain, true = 40.0, np.full(size, 1.5)
     state = np.zeros((rows, size))
     kernel(np.zeros(size), state, gain, 50.0, 1e-3, False)
     kernel(1e-3 * true, state, gain, 50.0, 1e-3, True)

@@ -19,7 +19,8 @@ from typing import Any, Mapping
 
 import yaml
 
-from fpr_control.parameter_spec import ParameterError, check_parameters, flatten, integer_spec, number_spec
+from fpr_control.parameter_spec import (ParameterError, ParameterSpec, check_parameters, flatten, integer_spec,
+                                       number_spec)
 
 __all__ = ["RotorParameters", "SensorParameters", "HomePoint", "LinkParameters", "HilConfig", "ParameterError",
            "PX4_SITL_SCHEMA"]
