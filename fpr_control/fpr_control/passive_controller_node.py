@@ -38,9 +38,9 @@ from .parameters import ParameterError
 from .passive_controller import PassiveController
 from .reduced_model import PASSIVE_COORDINATE_NAMES
 from .ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, RUN_FAILURE_QOS,
-                            RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS, Diagnostics, accept_live_tuning, control_qos, declare,
-                            declare_latest_only, declare_measurement_gap, declare_robot_parameters, drone_topic,
-                            finite_vector,
+                            RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS, Diagnostics,
+                            accept_live_tuning, control_qos, declare, declare_latest_only, declare_measurement_gap,
+                            declare_robot_parameters, drone_topic, finite_vector,
                             refuse_unknown_parameters, run_node, values_text)
 from .scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
 from .step_log import REFERENCE_LOG_COLUMNS, StepBlock
