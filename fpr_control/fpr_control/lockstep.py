@@ -118,10 +118,11 @@ class HeldCommands:
     """
 
     def __init__(self, count: int) -> None:
-        self.answered = np.full(count, -1, dtype=np.int64)  # the step each drone's command in force answers
-        self.renewed = np.zeros(count, dtype=bool)  # a new command came since the last integration
-        self.held = np.zeros(count, dtype=np.int64)
-        self.age = np.zeros(count, dtype=np.int64)
+        # Plain lists of `count` drones: these run at every free-running step, where numpy's per-call cost dominates.
+        self.answered = [-1] * count  # the step each drone's command in force answers
+        self.renewed = [False] * count  # a new command came since the last integration
+        self.held = [0] * count
+        self.age = [0] * count
 
     def offer(self, index: int, step: int) -> bool:
         """Whether the command of `index` (0-based) answering `step` is newer than the one in force (take it)."""
@@ -134,15 +135,17 @@ class HeldCommands:
     @property
     def complete(self) -> bool:
         """Every drone has a command in force."""
-        return bool((self.answered >= 0).all())
+        return min(self.answered) >= 0
 
     def step_integrated(self, step: int) -> None:
         """The plant integrated from `step` on the commands in force."""
-        self.held += ~self.renewed & (self.answered >= 0)
-        self.age[:] = np.where(self.answered >= 0, int(step) - self.answered, 0)
-        self.renewed[:] = False
+        for drone, answered in enumerate(self.answered):
+            if answered >= 0:
+                self.held[drone] += not self.renewed[drone]
+                self.age[drone] = step - answered
+            self.renewed[drone] = False
 
     def restart(self, step: int) -> None:
         """A new sequence from `step` on (a reset): no command answering a state before it is taken."""
-        self.answered[:] = int(step) - 1
-        self.renewed[:] = False
+        self.answered = [int(step) - 1] * len(self.answered)
+        self.renewed = [False] * len(self.answered)

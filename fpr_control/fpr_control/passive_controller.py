@@ -296,14 +296,11 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
         attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
                                        setpoints[2, i])
     if p.observer_gain > 0.0:
-        previous = observer[2].copy()
+        observer[3] = observer[2]   # the last prediction, until the slope replaces it
         applied_acceleration_into(address, q, q_dot, coordinates[9:].reshape(3, 3), jacobian, setpoints[0],
                                   compensation, p.max_thrust, observer[2])
-        if started and dt > 0.0:
-            for j in range(9):
-                observer[3, j] = (observer[2, j] - previous[j]) / dt
-        else:   # no interval before this one: AB2 starts as Euler
-            observer[3] = 0.0
+        for j in range(9):   # no interval before this one: AB2 starts as Euler
+            observer[3, j] = (observer[2, j] - observer[3, j]) / dt if started and dt > 0.0 else 0.0
     return singularity_measure_of(coordinates[6:9], controller.radial, p.platform_radius, p.leg_length)
 
 

@@ -95,11 +95,11 @@ def test_a_free_running_plant_holds_each_drones_newest_command_and_never_applies
     held = HeldCommands(3)
     assert held.offer(0, 10) and held.offer(1, 10) and held.offer(2, 9)
     held.step_integrated(10)
-    assert held.held.tolist() == [0, 0, 0] and held.age.tolist() == [0, 0, 1]
+    assert held.held == [0, 0, 0] and held.age == [0, 0, 1]
     assert not held.offer(0, 10) and not held.offer(2, 8)   # a re-send, a reordered older one
     assert held.offer(1, 11)
     held.step_integrated(11)
     held.step_integrated(12)
-    assert held.held.tolist() == [2, 1, 2] and held.age.tolist() == [2, 1, 3]
+    assert held.held == [2, 1, 2] and held.age == [2, 1, 3]
     held.restart(2012)   # a reset: nothing answering a state before it is taken
     assert not held.offer(0, 11) and held.offer(0, 2012)

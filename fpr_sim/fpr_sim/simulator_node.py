@@ -148,8 +148,8 @@ class SimulatorNode(Node):
             ("states_re_sent", self.resends),
             *(() if self.lockstep else (("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
                                         ("missed_deadlines", self.free_running.missed),
-                                        ("steps_on_a_held_command", self.held_commands.held.tolist()),
-                                        ("command_age_steps", self.held_commands.age.tolist())))))
+                                        ("steps_on_a_held_command", list(self.held_commands.held)),
+                                        ("command_age_steps", list(self.held_commands.age))))))
         self._measured = RobotState()
         self._measured.header.frame_id = "world"
         self._truth = RobotState()
