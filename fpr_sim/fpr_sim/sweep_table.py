@@ -31,7 +31,7 @@ SUMMARY = "summary.json"
 
 @contextlib.contextmanager
 def interrupts_deferred():
-    """Ctrl-C (SIGINT) held back until the block is done, then acted on (the handler in force before it): a journal
+    """Ctrl-C (SIGINT) held back until the block is done, then raised as KeyboardInterrupt: a journal
     line and the row the store keeps of it are written whole (a KeyboardInterrupt between the two left a table one
     row short of its journal). Outside the main thread, where no handler can be set, the block runs as it is."""
     if threading.current_thread() is not threading.main_thread():
@@ -43,8 +43,8 @@ def interrupts_deferred():
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
-        if received and callable(previous):
-            previous(signal.SIGINT, None)   # the default handler raises KeyboardInterrupt here
+        if received and previous is not signal.SIG_IGN:
+            raise KeyboardInterrupt   # Ctrl-C, now that the block is whole (whatever handler a library had set)
 
 
 @contextlib.contextmanager

@@ -338,8 +338,12 @@ def test_a_ctrl_c_during_a_journal_write_keeps_the_journal_and_the_table_in_step
         real_fsync(descriptor)
 
     monkeypatch.setattr(os, "fsync", interrupted_fsync)
-    with pytest.raises(KeyboardInterrupt):
-        store.append({"case_hash": "a", "case_index": 0})
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)   # as in a driver; earlier tests may differ
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            store.append({"case_hash": "a", "case_index": 0})
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert len(store.rows) == len(sweep_table.ResultStore(tmp_path).rows) == 1
 
 
