@@ -221,22 +221,21 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        with sweep_table.interrupts_ignored():   # the rows so far, written whole: a second Ctrl-C waits
-            progress.close()
-            if started:
-                import ray
-                ray.shutdown()
-            rows = store.latest()
-            paths = store.write_tables() if rows else []
-            wall = time.monotonic() - start
-            summary = sweep_table.summarise(
-                rows, sweep_file=str(args.sweep_file.resolve()), cases_in_sweep=len(cases), run_now=progress.done,
-                interrupted=interrupted, wall_s=wall, driver_code_version=sweep.code_version(), git=git_version(),
-                address=args.address or "embedded",
-                cases_per_hour=3600.0 * progress.done / wall if progress.done and wall > 0 else None)
-            paths.append(sweep_table.write_summary(summary, out))
-            if not args.no_plots:
-                paths += sweep_table.plot(rows, out)
+        progress.close()
+        if started:
+            import ray
+            ray.shutdown()
+        rows = store.latest()
+        paths = store.write_tables() if rows else []
+        wall = time.monotonic() - start
+        summary = sweep_table.summarise(
+            rows, sweep_file=str(args.sweep_file.resolve()), cases_in_sweep=len(cases), run_now=progress.done,
+            interrupted=interrupted, wall_s=wall, driver_code_version=sweep.code_version(), git=git_version(),
+            address=args.address or "embedded",
+            cases_per_hour=3600.0 * progress.done / wall if progress.done and wall > 0 else None)
+        paths.append(sweep_table.write_summary(summary, out))
+        if not args.no_plots:
+            paths += sweep_table.plot(rows, out)
     statuses = ", ".join(f"{n} {s}" for s, n in summary["statuses"].items() if n)
     if summary["kernels_compiled_in_workers"]:
         print(f"fpr-sweep: warning: workers compiled {summary['kernels_compiled_in_workers']} kernels (a cold cache "

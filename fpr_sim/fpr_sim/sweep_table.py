@@ -9,13 +9,10 @@ hashes already there. No Ray here: the tables and plots are plain pyarrow and ma
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
 import re
-import signal
-import threading
 import time
 from collections import Counter
 from pathlib import Path
@@ -27,37 +24,6 @@ from .sweep import STATUSES, worst_case
 JOURNAL = "rows.jsonl"
 TABLE = "results"        # results.parquet, results.csv
 SUMMARY = "summary.json"
-
-
-@contextlib.contextmanager
-def interrupts_deferred():
-    """Ctrl-C (SIGINT) held back until the block is done, then raised as KeyboardInterrupt: a journal
-    line and the row the store keeps of it are written whole (a KeyboardInterrupt between the two left a table one
-    row short of its journal). Outside the main thread, where no handler can be set, the block runs as it is."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    received = []
-    previous = signal.signal(signal.SIGINT, lambda signum, _frame: received.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if received and previous is not signal.SIG_IGN:
-            raise KeyboardInterrupt   # Ctrl-C, now that the block is whole (whatever handler a library had set)
-
-
-@contextlib.contextmanager
-def interrupts_ignored():
-    """Ctrl-C (SIGINT) ignored during the block, in the main thread (a driver's closing writes)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 class ResultStore:
@@ -92,11 +58,11 @@ class ResultStore:
         return {row["case_hash"] for row in self.latest() if row.get("status") not in redo}
 
     def append(self, row: Mapping[str, Any]) -> None:
-        with interrupts_deferred(), open(self.journal, "a", encoding="utf-8") as handle:
+        with open(self.journal, "a", encoding="utf-8") as handle:
             handle.write(json.dumps(row, allow_nan=True) + "\n")
             handle.flush()
             os.fsync(handle.fileno())
-            self.rows.append(dict(row))
+        self.rows.append(dict(row))
 
     def latest(self) -> list[dict]:
         """One row per case hash, the latest, in the order of case_index (then of the journal)."""

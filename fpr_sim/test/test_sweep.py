@@ -327,26 +327,6 @@ def test_an_interrupted_sweep_resumes_without_running_a_case_twice(embedded_ray,
     assert json.loads((out / "summary.json").read_text())["run_now"] == 8 - len(first)
 
 
-def test_a_ctrl_c_during_a_journal_write_keeps_the_journal_and_the_table_in_step(tmp_path, monkeypatch):
-    """SIGINT while a row is being synced: the KeyboardInterrupt comes once the line and the store's row are both
-    in, never between them (a table one row short of its journal, seen on a loaded machine)."""
-    store = sweep_table.ResultStore(tmp_path)
-    real_fsync = os.fsync
-
-    def interrupted_fsync(descriptor):
-        os.kill(os.getpid(), signal.SIGINT)   # Ctrl-C lands mid-write
-        real_fsync(descriptor)
-
-    monkeypatch.setattr(os, "fsync", interrupted_fsync)
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)   # as in a driver; earlier tests may differ
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            store.append({"case_hash": "a", "case_index": 0})
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    assert len(store.rows) == len(sweep_table.ResultStore(tmp_path).rows) == 1
-
-
 def _assert_no_process_left(session: int) -> None:
     """No process of the session `session` (one we started with start_new_session) is alive."""
     left = subprocess.run(["ps", "-o", "pid=,cmd=", "-s", str(session)], capture_output=True, text=True).stdout
