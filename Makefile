@@ -47,7 +47,7 @@ clean:
 	rm -rf $(ROOT)/build $(ROOT)/install $(ROOT)/log $(ROOT)/.pytest_cache
 	find $(ROOT) -path $(ROOT)/.venv -prune -o -path $(ROOT)/.git -prune -o \
 	  \( -name __pycache__ -o -name '*.egg-info' \) -type d -print0 | xargs -0 rm -rf
-	rm -f $(ROOT)/fpr_control/fpr_control/_pinocchio_bridge*.so $(ROOT)/fpr_sim/fpr_sim/_plant_step*.so  # the C++
+	rm -f $(ROOT)/fpr_control/fpr_control/maths/_pinocchio_bridge*.so $(ROOT)/fpr_sim/fpr_sim/plant/_plant_step*.so  # the C++
 	# extensions (the controller's bridge, the plant's step), built in place by --symlink-install
 
 distclean: clean

@@ -9,10 +9,10 @@ from __future__ import annotations
 import argparse
 import time
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_control.trajectory import Mission
-from fpr_sim.closed_loop import ClosedLoop
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop.closed_loop import ClosedLoop
 
 PARTS = ("plant", "noise", "passive", "attitude")
 

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from fpr_control.attitude_controller import AttitudeController
-from fpr_control.config_files import config_path
-from fpr_control.kinematics import singularity_measure
-from fpr_control.parameters import RobotParameters
-from fpr_control.passive_controller import PassiveController, thrust_for_acceleration
-from fpr_control.reduced_model import ReducedModel
-from fpr_control.trajectory import Mission
+from fpr_control.controllers.attitude_controller import AttitudeController
+from fpr_control.common.config_files import config_path
+from fpr_control.maths.kinematics import singularity_measure
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.controllers.passive_controller import PassiveController, thrust_for_acceleration
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.maths.trajectory import Mission
 
 from _timing import per_call_us, timing_arguments
 

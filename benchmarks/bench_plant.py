@@ -1,4 +1,4 @@
-"""Microseconds per call of the plant's hot paths (fpr_sim.plant), median of several batches.
+"""Microseconds per call of the plant's hot paths (fpr_sim.plant.plant), median of several batches.
 
 Run in the built workspace (`make bench`, or `python benchmarks/bench_plant.py` with fpr_sim
 and fpr_control importable). The state is a flying configuration of the paper's robot
@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from fpr_control.parameters import RobotParameters
-from fpr_sim.noise import MeasurementNoise
-from fpr_sim.plant import Plant
+from fpr_control.common.parameters import RobotParameters
+from fpr_sim.plant.noise import MeasurementNoise
+from fpr_sim.plant.plant import Plant
 
 from _timing import per_call_us, timing_arguments
 

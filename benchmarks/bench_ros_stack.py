@@ -74,7 +74,7 @@ def truth_probe(name: str):
     from fpr_msgs.msg import RobotState
     from rclpy.node import Node
 
-    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC, make_executor
+    from fpr_control.interface.ros_interface import CONTROL_QOS, TRUTH_TOPIC, make_executor
 
     rclpy.init()
     probe = Node(name)
@@ -157,7 +157,7 @@ def empty_process(roles: list[list[str]], steps: int) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from fpr_control.ros_interface import make_executor
+    from fpr_control.interface.ros_interface import make_executor
 
     rclpy.init()
     executor = make_executor()
@@ -175,7 +175,7 @@ def empty_node(role: list[str], steps: int):
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
     from rclpy.node import Node
 
-    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, drone_topic
 
     node = Node(f"empty_{'_'.join(role)}")
     if role[0] == "simulator":
@@ -254,7 +254,7 @@ def hops(steps: int) -> None:
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions
-    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic, make_executor
+    from fpr_control.interface.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic, make_executor
 
     rclpy.init()
     probe = Node("latency_probe")

@@ -4,7 +4,7 @@ All on the paper mission, in one embedded Ray with two CPUs. First each worker r
 case (starting the process and loading the kernels, a cost paid once per worker, printed apart).
 Then, in pairs, so that the host's load moves both sides alike:
   * bare: the cases one after the other in this process (`sweep.run_case`, no Ray);
-  * 1 worker: the same cases as Ray tasks, one in flight (`ray_runner.run_cases`, slots=1);
+  * 1 worker: the same cases as Ray tasks, one in flight (`sweep_runner.run_cases`, slots=1);
   * 2 workers: twice as many cases, two in flight.
 Overhead per case = (1-worker wall per case) / (bare wall per case) - 1, and the same in CPU
 seconds (this driver's plus the worker's, from /proc, against the bare run's), less blurred by a
@@ -18,9 +18,9 @@ import os
 import statistics
 import time
 
-from fpr_control.config_files import config_path
-from fpr_sim import sweep
-from fpr_sim.ray_runner import connect, run_cases, warm_kernels
+from fpr_control.common.config_files import config_path
+from fpr_sim.batch import sweep
+from fpr_sim.batch.sweep_runner import connect, run_cases, warm_kernels
 
 
 def cases(count: int, duration: float | None, first_seed: int = 0) -> list[dict]:

@@ -43,7 +43,7 @@ def subscriber(seconds: float) -> None:
     import rclpy
     from fpr_msgs.msg import RobotState
 
-    from fpr_control.ros_interface import CONTROL_QOS, make_executor
+    from fpr_control.interface.ros_interface import CONTROL_QOS, make_executor
 
     rclpy.init()
     node = rclpy.create_node("wake_cost_subscriber")
@@ -68,7 +68,7 @@ def main() -> None:
     from fpr_msgs.msg import RobotState
     from rclpy.serialization import serialize_message
 
-    from fpr_control.ros_interface import CONTROL_QOS
+    from fpr_control.interface.ros_interface import CONTROL_QOS
 
     rclpy.init()
     node = rclpy.create_node("wake_cost_publisher")

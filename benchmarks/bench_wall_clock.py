@@ -36,10 +36,10 @@ HERE = Path(__file__).resolve()
 def jittered_node(kind: str, max_delay_s: float, ros_args: list[str]) -> int:
     """One controller node (`kind`: passive or attitude) whose critical-path callback (the passive controller's
     state, the attitude controller's setpoint) is delayed by U(0, max_delay_s) before it runs."""
-    from fpr_control.attitude_controller_node import AttitudeControllerNode
-    from fpr_control.composed_controllers import CONTROLLER_REFUSALS
-    from fpr_control.passive_controller_node import PassiveControllerNode
-    from fpr_control.ros_interface import run_node
+    from fpr_control.nodes.attitude_controller_node import AttitudeControllerNode
+    from fpr_control.nodes.composed_controllers import CONTROLLER_REFUSALS
+    from fpr_control.nodes.passive_controller_node import PassiveControllerNode
+    from fpr_control.interface.ros_interface import run_node
 
     node_class, callback = ((PassiveControllerNode, "on_state") if kind == "passive" else
                             (AttitudeControllerNode, "on_setpoint"))
@@ -68,9 +68,9 @@ def run_once(configuration: str, mission: str, limit_s: float, folder: Path) -> 
     from fpr_bringup.launch_stack import Stack, free_running_wall_limit
     from fpr_bringup.recorder_node import read_recording
     from fpr_bringup.stack import ProcessSpec, StackOptions
-    from fpr_control.parameters import RobotParameters
-    from fpr_control.config_files import config_path
-    from fpr_sim import report
+    from fpr_control.common.parameters import RobotParameters
+    from fpr_control.common.config_files import config_path
+    from fpr_sim.loop import report
 
     recording = folder / "recording"
     options = StackOptions(mission=mission, lockstep=False, duration=limit_s, record=str(recording),
@@ -120,8 +120,8 @@ def main() -> int:
     if sys.argv[1:2] == ["--jittered-node"]:   # a controller's process of the jitter configuration
         return jittered_node(sys.argv[2], float(sys.argv[3]), sys.argv[4:])
     args = parser.parse_args()
-    from fpr_control.config_files import config_path
-    from fpr_control.trajectory import Mission
+    from fpr_control.common.config_files import config_path
+    from fpr_control.maths.trajectory import Mission
 
     mission = args.mission or str(config_path("mission_paper.yaml"))
     limit = args.duration or Mission.from_yaml(mission).duration

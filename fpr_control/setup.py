@@ -1,5 +1,6 @@
 """Setup script of the fpr_control ROS 2 package (ament_python), with its compiled bridge to Pinocchio's C++."""
 import os
+from glob import glob
 import sys
 from pathlib import Path
 
@@ -15,6 +16,8 @@ from cmake_extension import cmake_build_ext  # noqa: E402 (src/ holds the build 
 data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
     (os.path.join('share', PACKAGE_NAME), ['package.xml']),
+    # the robot's parameter files and missions
+    (os.path.join('share', PACKAGE_NAME, 'config'), sorted(glob('config/*.yaml'))),
     # the recipe of a compiled extension, for fpr_sim's setup.py
     (os.path.join('share', PACKAGE_NAME, 'cmake'), ['src/cmake_extension.py', 'src/pinocchio_module.cmake']),
 ]
@@ -25,7 +28,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
     data_files=data_files,
-    ext_modules=[Extension('fpr_control._pinocchio_bridge', sources=[])],
+    ext_modules=[Extension('fpr_control.maths._pinocchio_bridge', sources=[])],
     cmdclass={'build_ext': cmake_build_ext(build_ext, SOURCE_DIR, ['pinocchio_bridge.cpp'])},
     install_requires=['setuptools'],
     zip_safe=False,
@@ -36,12 +39,12 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'fpr-singularity-map = fpr_control.singularity_map:main',
-            'passive_controller = fpr_control.passive_controller_node:main',
-            'attitude_controller = fpr_control.attitude_controller_node:main',
-            'attitude_controllers = fpr_control.composed_controllers:main_attitude_controllers',
-            'controllers = fpr_control.composed_controllers:main_controllers',
-            'state_estimator = fpr_control.state_estimator_node:main',
+            'fpr-singularity-map = fpr_control.maths.singularity_map:main',
+            'passive_controller = fpr_control.nodes.passive_controller_node:main',
+            'attitude_controller = fpr_control.nodes.attitude_controller_node:main',
+            'attitude_controllers = fpr_control.nodes.composed_controllers:main_attitude_controllers',
+            'controllers = fpr_control.nodes.composed_controllers:main_controllers',
+            'state_estimator = fpr_control.nodes.state_estimator_node:main',
         ],
     },
 )

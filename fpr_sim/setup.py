@@ -1,5 +1,6 @@
 """Setup script of the fpr_sim ROS 2 package (ament_python), with its compiled plant step (src/plant_step.cpp)."""
 import os
+from glob import glob
 import sys
 from pathlib import Path
 
@@ -27,6 +28,8 @@ from cmake_extension import cmake_build_ext  # noqa: E402
 data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
     (os.path.join('share', PACKAGE_NAME), ['package.xml']),
+    # the PX4-in-the-loop file, the sample sweep and gain search
+    (os.path.join('share', PACKAGE_NAME, 'config'), sorted(glob('config/*.yaml'))),
 ]
 
 setup(
@@ -34,7 +37,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
     data_files=data_files,
-    ext_modules=[Extension('fpr_sim._plant_step', sources=[])],
+    ext_modules=[Extension('fpr_sim.plant._plant_step', sources=[])],
     cmdclass={'build_ext': cmake_build_ext(build_ext, SOURCE_DIR, ['plant_step.cpp'])},
     install_requires=['setuptools'],
     zip_safe=False,
@@ -45,13 +48,13 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'fpr-paper-sim = fpr_sim.paper_sim:main',
-            'fpr-sweep = fpr_sim.ray_runner:main',
-            'fpr-tune = fpr_sim.tune:main',
-            'fpr-robustness = fpr_sim.robustness:main',
-            'px4_simulator = fpr_sim.px4_sim_node:main',
-            'simulator = fpr_sim.simulator_node:main',
-            'viewer = fpr_sim.viewer_node:main',
+            'fpr-paper-sim = fpr_sim.loop.paper_sim:main',
+            'fpr-sweep = fpr_sim.batch.sweep_runner:main',
+            'fpr-tune = fpr_sim.batch.tune:main',
+            'fpr-robustness = fpr_sim.batch.robustness:main',
+            'px4_simulator = fpr_sim.nodes.px4_sim_node:main',
+            'simulator = fpr_sim.nodes.simulator_node:main',
+            'viewer = fpr_sim.nodes.viewer_node:main',
         ],
     },
 )

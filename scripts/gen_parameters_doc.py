@@ -1,8 +1,8 @@
 """Print docs/parameters.md, the tables of the suite's three parameter files, from their schemas (no ROS needed).
 
-Every key of the shared file (fpr_control.parameters.PARAMETER_SCHEMA), the MAVLink bridge's file
-(fpr_bringup.mavlink.parameters) and the PX4 SITL file (fpr_sim.hil_config.PX4_SITL_SCHEMA) is a
-`fpr_control.parameter_spec.ParameterSpec`; this page is their descriptions and ranges. Regenerate after
+Every key of the shared file (fpr_control.common.parameters.PARAMETER_SCHEMA), the MAVLink bridge's file
+(fpr_bringup.mavlink.parameters) and the PX4 SITL file (fpr_sim.px4.hil_config.PX4_SITL_SCHEMA) is a
+`fpr_control.common.parameter_spec.ParameterSpec`; this page is their descriptions and ranges. Regenerate after
 any change of a schema (or of the shipped px4_sitl.yaml, whose values the page lists):
 
     source scripts/env.sh && python scripts/gen_parameters_doc.py > docs/parameters.md
@@ -20,12 +20,12 @@ from pathlib import Path
 import yaml
 
 from fpr_bringup.mavlink import parameters as bridge
-from fpr_control import parameters
-from fpr_control.parameter_spec import flatten
-from fpr_sim import hil_config
+from fpr_control.common import parameters
+from fpr_control.common.parameter_spec import flatten
+from fpr_sim.px4 import hil_config
 
 REGENERATE = "source scripts/env.sh && python scripts/gen_parameters_doc.py > docs/parameters.md"
-PX4_SITL_FILE = Path(__file__).resolve().parents[1] / "fpr_bringup" / "config" / "px4_sitl.yaml"
+PX4_SITL_FILE = Path(__file__).resolve().parents[1] / "fpr_sim" / "config" / "px4_sitl.yaml"
 
 # A unit as the schemas' descriptions write it, in parentheses or opening them before a remark: "(kg m^2)",
 # "(m/s^2 or rad/s^2)", "(1/s)", "(Hz; PX4 needs more than 2 Hz)", "(N, at most the full throttle)".
@@ -70,9 +70,9 @@ def shared_section() -> list[str]:
              "yes" if spec.tunable else "no", "yes" if name in parameters.PLANT_OVERRIDE_KEYS else "no",
              spec.description] for name, spec in parameters.PARAMETER_SCHEMA.items()]
     return [
-        "## The shared parameters: `fpr_bringup/config/params.yaml`",
+        "## The shared parameters: `fpr_control/config/params.yaml`",
         "",
-        "Schema: `fpr_control.parameters.PARAMETER_SCHEMA`. Every key is required in the `/**: ros__parameters:` "
+        "Schema: `fpr_control.common.parameters.PARAMETER_SCHEMA`. Every key is required in the `/**: ros__parameters:` "
         "block of the parameter file, which every node and in-process tool reads. *Default* is "
         "`RobotParameters()`, the paper's Table I and section V with the suite's additions, and the value the "
         "shipped file holds. *Live* keys may be set on a running controller node (a ROS parameter set, "
@@ -108,9 +108,9 @@ def px4_sitl_section() -> list[str]:
     rows = [[f"`{name}`", value_text(shipped[name]), spec.accepted(), unit_of(spec), spec.description]
             for name, spec in hil_config.PX4_SITL_SCHEMA.items()]
     return [
-        "## PX4 in the loop: `fpr_bringup/config/px4_sitl.yaml`",
+        "## PX4 in the loop: `fpr_sim/config/px4_sitl.yaml`",
         "",
-        f"Schema: `fpr_sim.hil_config.PX4_SITL_SCHEMA`. Every key of the `{hil_config.BLOCK}` block is required; "
+        f"Schema: `fpr_sim.px4.hil_config.PX4_SITL_SCHEMA`. Every key of the `{hil_config.BLOCK}` block is required; "
         "*shipped* is the value the shipped file holds. The optional "
         f"`{hil_config.BLOCK}.{hil_config.PX4_PARAMETERS}` block (PX4 parameter `NAME: number`, set on the PX4 "
         "instances the launcher starts) holds PX4's own names: they are checked for PX4's form (upper case, at "
@@ -130,7 +130,7 @@ def render() -> str:
         "this page and the schemas differ.",
         "",
         "Every key of the suite's three parameter files is described, ranged and checked by one spec class, "
-        "`fpr_control.parameter_spec.ParameterSpec`. A value outside its range, of the wrong type, a missing "
+        "`fpr_control.common.parameter_spec.ParameterSpec`. A value outside its range, of the wrong type, a missing "
         "required key or an unknown one (a typo, named with the closest known key) is refused in one line "
         "naming the key.",
         "",

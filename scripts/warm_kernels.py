@@ -2,22 +2,22 @@
 
 Numba compiles a kernel per argument-type signature on first call: this calls each public entry
 point the nodes and tools use, with the array types they pass. Then it removes the caches of
-older sources (fpr_control.compiled.prune_stale_caches).
+older sources (fpr_control.common.compiled.prune_stale_caches).
 """
 import time
 
 import numpy as np
 
-from fpr_control.attitude_controller import AttitudeController
-from fpr_control.compiled import prune_stale_caches
-from fpr_control.config_files import config_path
-from fpr_control.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
-from fpr_control.parameters import RobotParameters
-from fpr_control.reduced_model import ReducedModel
-from fpr_control.rotations import angle_rates, angular_velocity_matrix, bryant_angles, bryant_rotation, cross
-from fpr_control.state_limits import state_violation, within_magnitude
-from fpr_control.trajectory import Mission, blend
-from fpr_sim.closed_loop import ClosedLoop
+from fpr_control.controllers.attitude_controller import AttitudeController
+from fpr_control.common.compiled import prune_stale_caches
+from fpr_control.common.config_files import config_path
+from fpr_control.maths.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.maths.rotations import angle_rates, angular_velocity_matrix, bryant_angles, bryant_rotation, cross
+from fpr_control.interface.state_limits import state_violation, within_magnitude
+from fpr_control.maths.trajectory import Mission, blend
+from fpr_sim.loop.closed_loop import ClosedLoop
 
 start = time.perf_counter()
 params = RobotParameters()

@@ -44,9 +44,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fpr_control import cli_types
-from fpr_control.ros_interface import PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC, TRUTH_TOPIC
-from fpr_control.step_log import PLANT_LOG_COLUMNS, REFERENCE_LOG_COLUMNS, unpack_blocks
+from fpr_control.common import cli_types
+from fpr_control.interface.ros_interface import PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC, TRUTH_TOPIC
+from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, REFERENCE_LOG_COLUMNS, unpack_blocks
 
 from .launch_stack import (PX4_TAKE_OFF_TIMEOUT_S, Stack, add_px4_arguments, add_stack_arguments, px4_options,
                            take_off_px4)
@@ -65,9 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="simulated seconds to run (default: the whole mission)")
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     parser.add_argument("--mission", type=cli_types.existing_file, default=None,
-                        help="mission YAML (default: fpr_bringup/config/mission_paper.yaml)")
+                        help="mission YAML (default: fpr_control/config/mission_paper.yaml)")
     parser.add_argument("--params", type=cli_types.existing_file, default=None,
-                        help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
+                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)")
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
@@ -143,7 +143,7 @@ def prepare_recording_folder(folder: Path) -> None:
 def build_record(messages: dict, dt: float, limit_s: float | None):
     """RunRecord rows for every step that both the plant log and the reference log hold (the first row of a step
     wins), up to limit_s; also the steps and how many steps each log held."""
-    from fpr_sim.report import RunRecord
+    from fpr_sim.loop.report import RunRecord
 
     plant_steps, plant = unpack_blocks((m for _t, m in messages.get(PLANT_LOG_TOPIC, [])), PLANT_LOG_COLUMNS)
     reference_steps, reference = unpack_blocks((m for _t, m in messages.get(REFERENCE_LOG_TOPIC, [])),
@@ -276,7 +276,7 @@ def fly(stack: Stack, args: argparse.Namespace, limit: float, log) -> Flight:
 def report_recording(recording: Path, args: argparse.Namespace, params, overrides, options: StackOptions,
                      limit: float, interrupted: bool) -> int:
     """Read the recording back, check its steps, write summary.json, the figures and the table; the exit code."""
-    from fpr_sim import report
+    from fpr_sim.loop import report
 
     from .recorder_node import read_metadata, read_recording, reception_times
 
@@ -330,9 +330,9 @@ def main(argv: list[str] | None = None) -> int:
     if px4.get("px4_bin") and not px4["px4_run_dir"]:
         px4["px4_run_dir"] = str((args.out / "px4").resolve())
 
-    from fpr_control.config_files import config_path
-    from fpr_control.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters
-    from fpr_control.trajectory import Mission, MissionError
+    from fpr_control.common.config_files import config_path
+    from fpr_control.common.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters
+    from fpr_control.maths.trajectory import Mission, MissionError
 
     try:
         params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))

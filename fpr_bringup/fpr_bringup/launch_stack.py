@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import IO, Callable, Iterable, Sequence
 
 import numpy as np
-from fpr_control import cli_types
+from fpr_control.common import cli_types
 
 from .stack import DEFAULT_LAYOUT, LAYOUTS, NodeSpec, ProcessSpec, StackOptions, describe
 
@@ -168,7 +168,7 @@ class Monitor:
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
 
-        from fpr_control.ros_interface import CONTROL_QOS
+        from fpr_control.interface.ros_interface import CONTROL_QOS
 
         self._context = rclpy.Context()
         rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
@@ -560,10 +560,10 @@ def build_parser() -> argparse.ArgumentParser:
                                             "(e.g. the simulator, when its plant refused to step) or a free-running "
                                             "--duration was not reached in time, 2 for bad options.")
     parser.add_argument("--params", type=cli_types.existing_file, default=None,
-                        help="ROS 2 parameter file (default: fpr_bringup/config/params.yaml)")
+                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)")
     parser.add_argument("--mission", type=cli_types.existing_file, default=None,
                         help="mission YAML for the simulator's start and the passive controller "
-                             "(default: fpr_bringup/config/mission_paper.yaml)")
+                             "(default: fpr_control/config/mission_paper.yaml)")
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
@@ -624,7 +624,7 @@ def add_px4_arguments(parser: argparse.ArgumentParser, launcher: bool = True) ->
                        help="with --px4: start three instances of this PX4 SITL binary "
                             "(PX4-Autopilot/build/px4_sitl_default/bin/px4)")
     group.add_argument("--px4-sitl-file", type=cli_types.existing_file, default=None, metavar="FILE",
-                       help="with --px4: rotor, sensor and link parameters (default fpr_bringup/config/px4_sitl.yaml; "
+                       help="with --px4: rotor, sensor and link parameters (default fpr_sim/config/px4_sitl.yaml; "
                             "its link.base_port - 4560 is the first PX4 instance)")
     group.add_argument("--px4-run-dir", type=Path, default=None, metavar="DIR",
                        help="with --px4-bin: the instances' working folders go here, px4-<instance> (default: "

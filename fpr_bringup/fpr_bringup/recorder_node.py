@@ -21,7 +21,7 @@ What is this suite's own:
   own, WALL_CLOCK_TOPIC (rosgraph_msgs/Clock, logged at that state's simulation time): what a
   real-time factor needs (`reception_times`).
 * QoS: the critical-path topics (state, per-drone setpoint/command) are read with
-  fpr_control.ros_interface.CONTROL_QOS (BEST_EFFORT, VOLATILE, KEEP_LAST, as they are published)
+  fpr_control.interface.ros_interface.CONTROL_QOS (BEST_EFFORT, VOLATILE, KEEP_LAST, as they are published)
   but a deeper queue (parameter `queue_depth`, default 1000), so a burst of 1 kHz messages is
   buffered instead of dropped while the recorder catches up. Other topics, the ground truth and
   the reference among them: RELIABLE, VOLATILE, same depth (BEST_EFFORT if their publishers are).
@@ -58,8 +58,8 @@ from typing import Any, Iterable
 
 import rclpy
 import yaml
-from fpr_control.parameters import ParameterError
-from fpr_control.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, MARKERS_TOPIC, PLANT_LOG_TOPIC,
+from fpr_control.common.parameters import ParameterError
+from fpr_control.interface.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, MARKERS_TOPIC, PLANT_LOG_TOPIC,
                                        PLATFORM_POSE_TOPIC, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
                                        STATUS_TOPIC, TRUTH_TOPIC, declare, drone_topic, init_ros,
                                        refuse_unknown_parameters)

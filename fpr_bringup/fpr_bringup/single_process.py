@@ -8,9 +8,9 @@ configured like any ROS process of several nodes: a parameter file with a sectio
 """
 from __future__ import annotations
 
-from fpr_control.composed_controllers import CONTROLLER_REFUSALS, controller_nodes
-from fpr_control.ros_interface import run_nodes
-from fpr_sim.simulator_node import SimulatorNode
+from fpr_control.nodes.composed_controllers import CONTROLLER_REFUSALS, controller_nodes
+from fpr_control.interface.ros_interface import run_nodes
+from fpr_sim.nodes.simulator_node import SimulatorNode
 
 
 def build_nodes() -> list:

@@ -143,14 +143,14 @@ class Px4Setup:
 def px4_sitl_setup(px4_sitl_file: str | Path | None = None) -> Px4Setup:
     """The instances, the bridge's vehicles and PX4's rotor parameters for a px4_sitl.yaml (default: the shipped one).
 
-    ParameterError (fpr_control.parameters) for a bad file, ValueError for a base port below 4560."""
-    from fpr_control.config_files import config_path
-    from fpr_sim.hil_config import HilConfig
-    from fpr_sim.rotor_model import px4_parameters
+    ParameterError (fpr_control.common.parameters) for a bad file, ValueError for a base port below 4560."""
+    from fpr_control.common.config_files import config_path
+    from fpr_sim.px4.hil_config import HilConfig
+    from fpr_sim.px4.rotor_model import px4_parameters
 
     from .mavlink.config import px4_sitl_connection
 
-    path = Path(px4_sitl_file).expanduser().resolve() if px4_sitl_file else Path(config_path(PX4_SITL_FILE_NAME))
+    path = Path(px4_sitl_file).expanduser().resolve() if px4_sitl_file else config_path(PX4_SITL_FILE_NAME, "fpr_sim")
     config = HilConfig.from_yaml(path)
     first = config.link.base_port - PX4_SIMULATOR_PORT
     if first < 0 or first + 3 > 255:
@@ -326,27 +326,16 @@ class StackOptions:
 
 def control_rate_hz(params_file: str | Path | None = None) -> float:
     """control.rate_hz of a parameter file (default: the shipped one); ParameterError if it is unreadable."""
-    from fpr_control.parameters import RobotParameters
+    from fpr_control.common.parameters import RobotParameters
 
     return RobotParameters.from_yaml(params_file or default_params_file()).control_rate_hz
 
 
 def default_params_file(name: str = PARAMS_FILE_NAME) -> str:
-    """A shipped `fpr_bringup/config/` file (default params.yaml; installed share folder, else the source tree)."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            candidate = Path(get_package_share_directory("fpr_bringup")) / "config" / name
-            if candidate.is_file():
-                return str(candidate)
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    candidate = Path(__file__).resolve().parents[1] / "config" / name
-    if candidate.is_file():
-        return str(candidate)
-    raise FileNotFoundError(f"{name} not found in the fpr_bringup share folder nor at {candidate}")
+    """A shipped file of fpr_bringup's or fpr_control's `config/` (default params.yaml, fpr_control's)."""
+    from fpr_control.common.config_files import config_path
+
+    return str(config_path(name, "fpr_bringup", "fpr_control"))
 
 
 def stack_description(params_file: str | Path | None = None,

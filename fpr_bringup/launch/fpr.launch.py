@@ -20,7 +20,7 @@ Arguments (all optional):
     px4_run_dir:=DIR     px4_sitl with px4_bin: the instances' working folders (default: under /tmp)
     bridge_params:=FILE  px4_sitl, px4: the MAVLink bridge's parameter file (default: config/mavlink_bridge.yaml)
 
-Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_bringup)/share/fpr_bringup/config/mission_short.yaml record:=/tmp/run1
+Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_control)/share/fpr_control/config/mission_short.yaml record:=/tmp/run1
 With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
 (then switch the PX4s to OFFBOARD and arm them through /fpr/vehicle_command, docs/px4.md step 4).
 """
@@ -28,8 +28,8 @@ from fpr_bringup.stack import DEFAULT_LAYOUT, NodeSpec, ProcessSpec, StackOption
 
 # name -> (default, description); every value arrives as a string
 LAUNCH_ARGUMENTS = {
-    "params_file": ("", "ROS 2 parameter file ('' = fpr_bringup/config/params.yaml)"),
-    "mission": ("", "mission YAML ('' = fpr_bringup/config/mission_paper.yaml)"),
+    "params_file": ("", "ROS 2 parameter file ('' = fpr_control/config/params.yaml)"),
+    "mission": ("", "mission YAML ('' = fpr_control/config/mission_paper.yaml)"),
     "plant_params": ("", "partial parameter file: the true world where it differs from the controllers' model "
                          "(simulator only; '' = none)"),
     "seed": ("0", "measurement-noise seed"),
@@ -46,7 +46,7 @@ LAUNCH_ARGUMENTS = {
     "layout": (DEFAULT_LAYOUT, "separate, composed (the four controllers in one process) or single"),
     "backend": ("simulator", "simulator; px4_sitl: three PX4 SITL autopilots fly the drones; px4: vehicles "
                              "(MAVLink bridge and state estimator, no simulator)"),
-    "px4_sitl_file": ("", "px4_sitl: rotor/sensor/link parameter file ('' = fpr_bringup/config/px4_sitl.yaml)"),
+    "px4_sitl_file": ("", "px4_sitl: rotor/sensor/link parameter file ('' = fpr_sim/config/px4_sitl.yaml)"),
     "px4_bin": ("", "px4_sitl: PX4 SITL binary to start three instances of ('' = started by you)"),
     "px4_run_dir": ("", "px4_sitl with px4_bin: folder of the instances' working folders ('' = under /tmp)"),
     "bridge_params": ("", "px4_sitl: MAVLink bridge parameter file ('' = fpr_bringup/config/mavlink_bridge.yaml)"),

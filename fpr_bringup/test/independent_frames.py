@@ -1,4 +1,4 @@
-"""Frame maths for the bridge tests, built from the axis definitions, independently of fpr_control.frames."""
+"""Frame maths for the bridge tests, built from the axis definitions, independently of fpr_control.interface.frames."""
 import math
 import time
 

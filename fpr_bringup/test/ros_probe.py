@@ -52,7 +52,7 @@ def spin_future(node, future, timeout: float):
 
 def start_node(name: str, *arguments: str) -> subprocess.Popen:
     """The node's executable with the shipped parameter file and `arguments` (inside --ros-args), output merged."""
-    from fpr_control.config_files import config_path
+    from fpr_control.common.config_files import config_path
 
     return subprocess.Popen([str(NODE_EXECUTABLES[name]), "--ros-args", "--params-file",
                              str(config_path("params.yaml")), *arguments],

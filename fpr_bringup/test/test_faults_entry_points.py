@@ -19,7 +19,7 @@ from ros_probe import INSTALL, NODE_EXECUTABLES as NODES, ros_node, spin_future,
 from ros_probe import start_node as start, stop_node as stop
 import yaml
 
-from fpr_control.config_files import config_path
+from fpr_control.common.config_files import config_path
 
 pytestmark = [pytest.mark.ros, pytest.mark.faults]
 
@@ -202,7 +202,7 @@ def robot_state(step: int, q=HOVER_Q):
 def test_passive_controller_drops_forged_steps_and_follows_a_restarted_simulator(ros_node):
     from fpr_msgs.msg import AttitudeSetpoint, RobotState
 
-    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
 
     process = start("passive_controller", "-p", f"mission_file:={config_path('mission_short.yaml')}")
     try:
@@ -239,7 +239,7 @@ def test_passive_controller_drops_forged_steps_and_follows_a_restarted_simulator
 def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_simulator(ros_node):
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
 
-    from fpr_control.ros_interface import CONTROL_QOS, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, drone_topic
 
     process = start("attitude_controller", "-r", "__ns:=/drone2", "-p", "drone_index:=2")
     try:
@@ -284,7 +284,7 @@ def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_sim
 def test_attitude_controllers_runs_three_namespaced_nodes_each_configured_by_its_own_section(ros_node, tmp_path):
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
 
-    from fpr_control.ros_interface import CONTROL_QOS, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, drone_topic
 
     params = params_with(tmp_path, lambda d: d.__setitem__(
         "/drone3/attitude_controller", {"ros__parameters": {"control": {"smc_ks": 12.5}}}))
@@ -336,7 +336,7 @@ def stack_without(labels=()):
 def test_a_second_simulator_is_refused_and_a_restarted_one_resumes_the_loop(ros_node):
     from fpr_msgs.msg import RobotState
 
-    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC
+    from fpr_control.interface.ros_interface import CONTROL_QOS, TRUTH_TOPIC
 
     steps = []
     ros_node.create_subscription(RobotState, TRUTH_TOPIC, lambda m: steps.append(m.step), CONTROL_QOS)
@@ -374,8 +374,8 @@ def test_an_implausible_reset_is_refused_and_a_valid_one_resumes_the_loop(ros_no
     from fpr_msgs.msg import RobotState
     from fpr_msgs.srv import ResetSimulation
 
-    from fpr_control.ros_interface import CONTROL_QOS, RESET_SERVICE, TRUTH_TOPIC
-    from fpr_control.state_limits import state_violation
+    from fpr_control.interface.ros_interface import CONTROL_QOS, RESET_SERVICE, TRUTH_TOPIC
+    from fpr_control.interface.state_limits import state_violation
 
     truths = []
     ros_node.create_subscription(RobotState, TRUTH_TOPIC, truths.append, CONTROL_QOS)
@@ -416,7 +416,7 @@ def test_the_mission_action_refuses_goals_that_cannot_be_flown_or_start_away_fro
     from fpr_msgs.msg import RobotState
     from rclpy.action import ActionClient
 
-    from fpr_control.ros_interface import CONTROL_QOS, MISSION_ACTION, STATE_TOPIC
+    from fpr_control.interface.ros_interface import CONTROL_QOS, MISSION_ACTION, STATE_TOPIC
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions

@@ -16,7 +16,7 @@ from ros_probe import NODE_EXECUTABLES, ros_node, spin_until  # noqa: F401 (a fi
 from ros_probe import start_node as start, stop_node as stop
 import yaml
 
-from fpr_control.config_files import config_path
+from fpr_control.common.config_files import config_path
 
 pytestmark = [pytest.mark.ros, pytest.mark.faults]
 
@@ -80,7 +80,7 @@ def test_a_float_parameter_takes_an_integer_and_refuses_a_word_in_one_line():
 HUNG_TEARDOWN_NODE = """
 import sys, time
 from rclpy.node import Node
-from fpr_control.ros_interface import run_node
+from fpr_control.interface.ros_interface import run_node
 
 class HungTeardown(Node):
     def __init__(self):
@@ -98,7 +98,7 @@ sys.exit(run_node(HungTeardown))
 def test_a_node_whose_teardown_hangs_exits_soon_after_sigint_showing_where():
     import sys
 
-    from fpr_control.ros_interface import SHUTDOWN_GRACE_S
+    from fpr_control.interface.ros_interface import SHUTDOWN_GRACE_S
 
     process = subprocess.Popen([sys.executable, "-c", HUNG_TEARDOWN_NODE], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
@@ -131,7 +131,7 @@ def diagnostics_of(node, name: str):
 def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
 
-    from fpr_control.ros_interface import CONTROL_QOS, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, drone_topic
 
     process = start("attitude_controller", "-p", "drone_index:=1")
     try:
@@ -168,7 +168,7 @@ def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
 def test_passive_controller_rejects_a_malformed_state_and_keeps_answering(ros_node):
     from fpr_msgs.msg import AttitudeSetpoint, RobotState
 
-    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
 
     process = start("passive_controller", "-p", f"mission_file:={config_path('mission_short.yaml')}")
     try:
@@ -206,7 +206,7 @@ def test_passive_controller_rejects_a_malformed_state_and_keeps_answering(ros_no
 def test_simulator_never_integrates_a_nan_command(ros_node):
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
 
-    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, TRUTH_TOPIC, drone_topic
 
     process = start("simulator", "-p", "command_timeout_s:=0.3", "-p", "truth_every_steps:=1")
     try:
@@ -241,7 +241,7 @@ def test_a_lost_and_a_late_command_are_recovered_quietly_by_the_re_send(ros_node
     after resend_after_s, the loop goes on, and nothing is reported as an error (the start-up handshake's path)."""
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand, RobotState
 
-    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
+    from fpr_control.interface.ros_interface import CONTROL_QOS, STATE_TOPIC, drone_topic
 
     lost_step, late_step, late_s = 20, 40, 0.4  # command_timeout_s 1 s, resend_after_s 0.1 s (the defaults)
     process = start("simulator", "-p", "lockstep:=true")
@@ -294,7 +294,7 @@ def test_dead_controller_is_reported_and_a_restarted_one_resumes(tmp_path, ros_n
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions
-    from fpr_control.ros_interface import CONTROL_QOS, TRUTH_TOPIC
+    from fpr_control.interface.ros_interface import CONTROL_QOS, TRUTH_TOPIC
 
     steps = []
     ros_node.create_subscription(RobotState, TRUTH_TOPIC, lambda m: steps.append(m.step), CONTROL_QOS)

@@ -34,10 +34,10 @@ def test_a_running_attitude_controller_takes_new_gains_and_refuses_bad_ones(ros_
     from fpr_msgs.msg import AttitudeSetpoint, DroneCommand
     from rclpy.parameter_client import AsyncParameterClient
 
-    from fpr_control.attitude_controller import AttitudeController
-    from fpr_control.config_files import config_path
-    from fpr_control.parameters import RobotParameters
-    from fpr_control.ros_interface import CONTROL_QOS, drone_topic
+    from fpr_control.controllers.attitude_controller import AttitudeController
+    from fpr_control.common.config_files import config_path
+    from fpr_control.common.parameters import RobotParameters
+    from fpr_control.interface.ros_interface import CONTROL_QOS, drone_topic
 
     process = start_node("attitude_controller", "-p", "drone_index:=1", "-r", "__ns:=/drone1",
                          "-p", "control.attitude_observer_gain:=0.0")

@@ -5,7 +5,7 @@ fpr_control/test/test_parameter_spec.py."""
 import pytest
 import yaml
 
-from fpr_control.parameter_spec import ParameterError, ParameterSpec, flatten
+from fpr_control.common.parameter_spec import ParameterError, ParameterSpec, flatten
 from fpr_bringup.mavlink.config import BridgeConfig, VehicleConfig, parameters_help, shipped_parameter_file
 from fpr_bringup.mavlink.parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA
 from fpr_bringup.mavlink.thrust_model import ThrustModel

@@ -3,7 +3,7 @@ PX4 processes (px4_responder) on free 127.0.0.1 UDP ports, driven and observed t
 graph (localhost discovery, the per-run ROS_DOMAIN_ID of the root conftest).
 
 - DroneCommand at 100 Hz for the three drones -> SET_ATTITUDE_TARGET with the quaternion and thrust computed
-  here independently of fpr_control.frames (axis permutations), at the configured 50 Hz;
+  here independently of fpr_control.interface.frames (axis permutations), at the configured 50 Hz;
 - telemetry and LinkStatus topics carry the responders' configured NED/FRD pose converted to ENU/FLU;
 - /fpr/vehicle_command: arm all, then offboard_start after streaming, answered with the COMMAND_ACKs;
 - NaN and mis-addressed commands are rejected, counted on /diagnostics, never sent, and the node lives on;

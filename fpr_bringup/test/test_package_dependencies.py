@@ -101,3 +101,51 @@ def test_the_import_scan_sees_lazy_imports_and_skips_the_standard_library_and_te
     module.write_text('import os, numpy.linalg\nfrom . import sibling\nimport helper\n'
                       'def f():\n    from pymavlink.dialects import v20\n')
     assert third_party_imports(module) == {'numpy', 'pymavlink'}
+
+
+# the subpackages of each package, lowest first: a module imports only from its own subpackage and those before it
+SUBPACKAGE_ORDER = {
+    'fpr_control': ('common', 'maths', 'controllers', 'interface', 'nodes'),
+    'fpr_sim': ('plant', 'view', 'loop', 'batch', 'px4', 'nodes'),
+}
+
+
+def package_imports(path: Path, package: str) -> set:
+    """The subpackages of `package` that `path` imports from (every import, lazy ones too)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        names = [alias.name for alias in node.names] if isinstance(node, ast.Import) else (
+            [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else [])
+        found |= {name.split('.')[1] for name in names if name.startswith(package + '.')}
+    return found
+
+
+def layering_violations(package: str) -> list:
+    order = SUBPACKAGE_ORDER[package]
+    violations = []
+    for path in sorted((ROOT / package / package).rglob('*.py')):
+        sub = path.relative_to(ROOT / package / package).parts[0]
+        if sub not in order:   # the package's own __init__.py
+            assert sub == '__init__.py', f'{path}: a module outside the subpackages {order}'
+            continue
+        above = {name for name in package_imports(path, package) if order.index(name) > order.index(sub)}
+        violations += [f'{path.relative_to(ROOT)} imports {package}.{name}' for name in sorted(above)]
+    return violations
+
+
+@pytest.mark.parametrize('package', sorted(SUBPACKAGE_ORDER))
+def test_every_import_inside_a_package_points_down_its_subpackages(package):
+    assert set(path.name for path in (ROOT / package / package).iterdir() if path.is_dir()
+               and path.name != '__pycache__') == set(SUBPACKAGE_ORDER[package])
+    assert not layering_violations(package)
+
+
+def test_the_layering_scan_sees_an_import_that_points_up(tmp_path, monkeypatch):
+    tree = tmp_path / 'fpr_sim' / 'fpr_sim'
+    for sub in SUBPACKAGE_ORDER['fpr_sim']:
+        (tree / sub).mkdir(parents=True)
+    (tree / '__init__.py').write_text('')
+    (tree / 'plant' / 'model.py').write_text('def f():\n    from fpr_sim.batch.sweep import run_case\n')
+    (tree / 'batch' / 'sweep.py').write_text('import fpr_sim.plant.model\n')
+    monkeypatch.setattr(sys.modules[__name__], 'ROOT', tmp_path)
+    assert layering_violations('fpr_sim') == ['fpr_sim/fpr_sim/plant/model.py imports fpr_sim.batch']

@@ -5,10 +5,10 @@ import yaml
 
 from fpr_bringup.mavlink.config import BridgeConfig
 from fpr_bringup.mavlink.parameters import BRIDGE_SCHEMA, THRUST_MODEL_SCHEMA, VEHICLE_SCHEMA
-from fpr_control.config_files import config_path
-from fpr_control.parameter_spec import ParameterError, ParameterSpec, flatten
-from fpr_control.parameters import PARAMETER_SCHEMA, RobotParameters
-from fpr_sim.hil_config import PX4_SITL_SCHEMA, HilConfig, HomePoint, LinkParameters, RotorParameters, SensorParameters
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameter_spec import ParameterError, ParameterSpec, flatten
+from fpr_control.common.parameters import PARAMETER_SCHEMA, RobotParameters
+from fpr_sim.px4.hil_config import PX4_SITL_SCHEMA, HilConfig, HomePoint, LinkParameters, RotorParameters, SensorParameters
 
 
 def bridge_config(path):
@@ -45,7 +45,7 @@ def test_a_misspelt_key_is_refused_in_one_line_naming_the_closest_known_one(tmp_
 
 
 def test_the_shipped_px4_sitl_file_gives_its_values_with_integers_as_integers():
-    config = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+    config = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
     assert config == HilConfig(
         rotor=RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
                               motor_time_constant=0.02),

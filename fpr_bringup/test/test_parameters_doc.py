@@ -10,9 +10,9 @@ import pytest
 import yaml
 
 from fpr_bringup.mavlink.parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA
-from fpr_control.parameter_spec import flatten
-from fpr_control.parameters import PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, TUNABLE_KEYS, RobotParameters
-from fpr_sim.hil_config import PX4_SITL_SCHEMA
+from fpr_control.common.parameter_spec import flatten
+from fpr_control.common.parameters import PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, TUNABLE_KEYS, RobotParameters
+from fpr_sim.px4.hil_config import PX4_SITL_SCHEMA
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGE = ROOT / "docs" / "parameters.md"

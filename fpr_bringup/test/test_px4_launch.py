@@ -16,11 +16,11 @@ import yaml
 
 from fpr_bringup.launch_stack import Stack, build_parser, options_from_args, take_off_px4
 from fpr_bringup.stack import StackOptions, describe, px4_processes, px4_sitl_setup
-from fpr_control.config_files import config_path
+from fpr_control.common.config_files import config_path
 
 from test_launch_stack import _fake_launch_modules, _launched_nodes
 
-SHIPPED = config_path("px4_sitl.yaml")
+SHIPPED = config_path("px4_sitl.yaml", "fpr_sim")
 ARM = 0.25 / math.sqrt(2.0)  # px4_sitl.yaml's quad-X: arm 0.25 m
 
 

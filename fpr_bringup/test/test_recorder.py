@@ -205,7 +205,7 @@ def test_bag_writer_round_trip_and_metadata(tmp_path):
 
 
 def test_the_default_topics_are_every_fpr_topic_with_the_markers():
-    from fpr_control import ros_interface as ri
+    from fpr_control.interface import ros_interface as ri
 
     from fpr_bringup.recorder_node import (DEFAULT_TOPICS, SIMULATION_STAMPED, WALL_CLOCK_TOPIC, RecorderError,
                                            parse_topics)
@@ -246,7 +246,7 @@ def stop(process: subprocess.Popen, signum=signal.SIGINT, timeout: float = 20.0)
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     import rclpy
-    from fpr_control.ros_interface import CONTROL_QOS, TELEMETRY_QOS
+    from fpr_control.interface.ros_interface import CONTROL_QOS, TELEMETRY_QOS
     from mcap.reader import make_reader
 
     from fpr_bringup.recorder_node import WALL_CLOCK_TOPIC, read_metadata, read_recording, reception_times
@@ -338,7 +338,7 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
     only once the lockstep has started): its gate must run on the steady clock.
     """
     import rclpy
-    from fpr_control.ros_interface import TELEMETRY_QOS
+    from fpr_control.interface.ros_interface import TELEMETRY_QOS
     from fpr_msgs.msg import PassiveReference, RobotState
 
     from fpr_bringup.recorder_node import GATE_SETTLE_S, WALL_CLOCK_TOPIC, read_metadata

@@ -9,10 +9,10 @@ import time
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_control.trajectory import Mission
-from fpr_sim.closed_loop import ClosedLoop
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop.closed_loop import ClosedLoop
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -28,7 +28,7 @@ def run_ros_stack(steps: int, seed: int, mission_file: str,
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions
-    from fpr_control.ros_interface import TELEMETRY_QOS, TRUTH_TOPIC
+    from fpr_control.interface.ros_interface import TELEMETRY_QOS, TRUTH_TOPIC
 
     rclpy.init()
     node = Node("determinism_probe")

@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_sim import report
+from fpr_control.common.config_files import config_path
+from fpr_sim.loop import report
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -27,7 +27,7 @@ def test_lockstep_stack_tracks_the_short_mission_within_half_the_papers_bounds(t
     assert (tmp_path / "recording" / "metadata.yaml").is_file()
     # The same run in one process (fpr-paper-sim, same mission and seed): the same error table, every mean and
     # max absolute error of the 18 coordinates over the whole mission within a relative 1e-9.
-    from fpr_sim.paper_sim import main as paper_sim
+    from fpr_sim.loop.paper_sim import main as paper_sim
 
     assert paper_sim(["--mission", str(config_path("mission_short.yaml")), "--out", str(tmp_path / "in_process"),
                       "--no-plots"]) == 0

@@ -32,7 +32,7 @@ def test_mission_action_refuses_a_singular_goal_and_flies_a_valid_one(ros_node):
     from fpr_msgs.msg import RobotState
     from rclpy.action import ActionClient
 
-    from fpr_control.ros_interface import CONTROL_QOS, MISSION_ACTION, STATE_TOPIC
+    from fpr_control.interface.ros_interface import CONTROL_QOS, MISSION_ACTION, STATE_TOPIC
 
     states = []
     ros_node.create_subscription(RobotState, STATE_TOPIC, states.append, CONTROL_QOS)
@@ -71,7 +71,7 @@ def test_reset_service_and_free_running_mode(ros_node):
     from fpr_msgs.msg import RobotState
     from fpr_msgs.srv import ResetSimulation
 
-    from fpr_control.ros_interface import CONTROL_QOS, RESET_SERVICE, TRUTH_TOPIC
+    from fpr_control.interface.ros_interface import CONTROL_QOS, RESET_SERVICE, TRUTH_TOPIC
 
     truths = []
     ros_node.create_subscription(RobotState, TRUTH_TOPIC, truths.append, CONTROL_QOS)

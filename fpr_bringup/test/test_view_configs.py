@@ -15,7 +15,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 def suite_topics() -> set[str]:
     """Every topic the suite publishes: ros_interface's constants, the per-drone topics, TF and the two paths."""
-    from fpr_control import ros_interface, scene_messages
+    from fpr_control.interface import ros_interface, scene_messages
 
     topics = {value for name, value in vars(ros_interface).items() if name.endswith("_TOPIC")}
     topics |= {ros_interface.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose")}

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from ros_probe import INSTALL, ros_node, spin_future, spin_until  # noqa: F401 (a fixture)
 
-from fpr_control.config_files import config_path
+from fpr_control.common.config_files import config_path
 
 pytestmark = [pytest.mark.ros, pytest.mark.faults]
 
@@ -21,7 +21,7 @@ FPR_LAUNCH = INSTALL / "fpr_bringup/lib/fpr_bringup/fpr-launch"
 
 
 def at_a_joint_stop():
-    """A plausible state (fpr_control.state_limits) whose leg 1 reaches its stop within one step: q1 0.5 mrad
+    """A plausible state (fpr_control.interface.state_limits) whose leg 1 reaches its stop within one step: q1 0.5 mrad
     inside -pi/2, moving out at 2 rad/s."""
     q = np.concatenate([[0.0] * 6, [-np.pi / 2 + 5e-4, -0.7854, -0.7854], [0.0] * 9])
     q_dot = np.zeros(18)
@@ -34,7 +34,7 @@ def drive_into_a_joint_stop(ros_node, failures: list) -> float:
     from diagnostic_msgs.msg import DiagnosticStatus
     from fpr_msgs.srv import ResetSimulation
 
-    from fpr_control.ros_interface import RESET_SERVICE, RUN_FAILURE_QOS, RUN_FAILURE_TOPIC
+    from fpr_control.interface.ros_interface import RESET_SERVICE, RUN_FAILURE_QOS, RUN_FAILURE_TOPIC
 
     ros_node.create_subscription(DiagnosticStatus, RUN_FAILURE_TOPIC, failures.append, RUN_FAILURE_QOS)
     client = ros_node.create_client(ResetSimulation, RESET_SERVICE)
@@ -50,7 +50,7 @@ def drive_into_a_joint_stop(ros_node, failures: list) -> float:
 def test_a_free_running_stack_whose_plant_hits_a_joint_stop_ends_with_the_reason_and_exit_1(ros_node):
     from fpr_msgs.msg import RobotState
 
-    from fpr_control.ros_interface import CONTROL_QOS, STATE_TOPIC
+    from fpr_control.interface.ros_interface import CONTROL_QOS, STATE_TOPIC
 
     states, failures = [], []
     ros_node.create_subscription(RobotState, STATE_TOPIC, lambda m: states.append(m.step), CONTROL_QOS)
@@ -82,7 +82,7 @@ def test_in_lockstep_a_plant_that_refuses_to_step_ends_the_run_and_the_mission_a
     from fpr_msgs.msg import RobotState
     from rclpy.action import ActionClient
 
-    from fpr_control.ros_interface import CONTROL_QOS, MISSION_ACTION, STATE_TOPIC
+    from fpr_control.interface.ros_interface import CONTROL_QOS, MISSION_ACTION, STATE_TOPIC
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from fpr_control.parameters import RobotParameters
-from fpr_control.rotations import angular_velocity_matrix, angular_velocity_matrix_rate
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.rotations import angular_velocity_matrix, angular_velocity_matrix_rate
 
 
 @pytest.fixture

@@ -1,8 +1,8 @@
-"""The sliding-mode attitude controller (fpr_control.attitude_controller): eqs. (30), (34)-(37) with the sat() of (41)."""
+"""The sliding-mode attitude controller (fpr_control.controllers.attitude_controller): eqs. (30), (34)-(37) with the sat() of (41)."""
 import numpy as np
 from conftest import angle_accelerations
 
-from fpr_control.attitude_controller import AttitudeController, sliding_mode_acceleration_into
+from fpr_control.controllers.attitude_controller import AttitudeController, sliding_mode_acceleration_into
 
 
 def sliding_mode(error, error_rate, eta_ddot_desired, smc_lambda, smc_ks, smc_eps):

@@ -65,7 +65,7 @@ def build_bridge(tmp_path: Path, env: dict) -> tuple[Path, str]:
                            '--build-lib', str(tmp_path / 'lib_out')],
                           cwd=PACKAGE_DIR, env=env, capture_output=True, text=True, timeout=3000)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    (module,) = (tmp_path / 'lib_out' / 'fpr_control').glob('_pinocchio_bridge*.so')
+    (module,) = (tmp_path / 'lib_out' / 'fpr_control' / 'maths').glob('_pinocchio_bridge*.so')
     return module, done.stdout + done.stderr
 
 

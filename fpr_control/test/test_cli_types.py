@@ -1,10 +1,10 @@
-"""The shared argparse types (fpr_control.cli_types): each refuses a bad value with the reason, in one line."""
+"""The shared argparse types (fpr_control.common.cli_types): each refuses a bad value with the reason, in one line."""
 import argparse
 import os
 
 import pytest
 
-from fpr_control import cli_types
+from fpr_control.common import cli_types
 
 
 @pytest.mark.parametrize("kind, text, words", [

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from fpr_control.compiled import LAST_USE_STAMP, plain, prune_stale_caches
+from fpr_control.common.compiled import LAST_USE_STAMP, plain, prune_stale_caches
 
 
 def make_cache(root, name: str, age_s: float, used_s: float | None = None) -> None:

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from conftest import angle_accelerations
 
-from fpr_control.attitude_controller import AttitudeController, attitude_observer_into
-from fpr_control.passive_controller import PassiveController, disturbance_observer_into
-from fpr_control.trajectory import Mission
+from fpr_control.controllers.attitude_controller import AttitudeController, attitude_observer_into
+from fpr_control.controllers.passive_controller import PassiveController, disturbance_observer_into
+from fpr_control.maths.trajectory import Mission
 
 HOLD = Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))   # hold the start
 

@@ -2,8 +2,8 @@
 import numpy as np
 from conftest import angle_accelerations
 
-from fpr_control.drone_attitude import attitude_torque_into
-from fpr_control.rotations import angular_velocity_matrix
+from fpr_control.maths.drone_attitude import attitude_torque_into
+from fpr_control.maths.rotations import angular_velocity_matrix
 
 
 def attitude_torque(eta, eta_dot, eta_ddot, inertia):

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from fpr_control.kinematics import singularity_measure
-from fpr_control.passive_controller import PassiveController
-from fpr_control.thrust_mapping import attitude_for_thrusts
-from fpr_control.trajectory import Mission
+from fpr_control.maths.kinematics import singularity_measure
+from fpr_control.controllers.passive_controller import PassiveController
+from fpr_control.controllers.thrust_mapping import attitude_for_thrusts
+from fpr_control.maths.trajectory import Mission
 
 pytestmark = pytest.mark.faults
 

@@ -1,10 +1,10 @@
-"""ENU/FLU <-> NED/FRD conversions of fpr_control.frames against known vectors, quaternions and matrices."""
+"""ENU/FLU <-> NED/FRD conversions of fpr_control.interface.frames against known vectors, quaternions and matrices."""
 import math
 
 import numpy as np
 import pytest
 
-from fpr_control import frames
+from fpr_control.interface import frames
 
 SQRT_HALF = math.sqrt(0.5)
 # Built here from the axis definitions, independently of frames: columns are the images of x, y, z.

@@ -2,9 +2,9 @@
 import numpy as np
 
 from conftest import random_passive_state
-from fpr_control.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
-from fpr_control.reduced_model import ReducedModel
-from fpr_control.rotations import bryant_rotation
+from fpr_control.maths.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.maths.rotations import bryant_rotation
 
 
 def test_closed_form_tips_match_pinocchio_kinematics(params, rng):

@@ -2,7 +2,7 @@
 refuses to integrate (repeated, older, far-future stamps)."""
 import pytest
 
-from fpr_control.measurement_clock import NANOSECONDS, Interval, MeasurementClock
+from fpr_control.controllers.measurement_clock import NANOSECONDS, Interval, MeasurementClock
 
 
 def stamps_of_steps(steps, rate_hz):

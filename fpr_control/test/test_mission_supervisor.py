@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from fpr_control.mission_supervisor import MissionSupervisor
+from fpr_control.controllers.mission_supervisor import MissionSupervisor
 
 
 def test_a_mission_runs_from_its_first_state_and_ends_after_its_duration_in_steps():

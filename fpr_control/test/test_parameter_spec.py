@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from fpr_control.parameter_spec import ParameterError, ParameterSpec, check_parameters, flatten
+from fpr_control.common.parameter_spec import ParameterError, ParameterSpec, check_parameters, flatten
 
 
 @pytest.mark.parametrize(("spec", "value", "expected"), [

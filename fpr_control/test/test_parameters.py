@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 import yaml
 
-from fpr_control.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters,
+from fpr_control.common.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters,
                                     check_plant_overrides, plant_parameters)
 
-PARAMS_YAML = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config" / "params.yaml"
+PARAMS_YAML = Path(__file__).resolve().parents[2] / "fpr_control" / "config" / "params.yaml"
 
 
 def test_defaults_are_the_papers_values(params):

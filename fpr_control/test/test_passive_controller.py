@@ -4,13 +4,13 @@ from pathlib import Path
 import numpy as np
 from conftest import angle_accelerations
 
-from fpr_control.attitude_controller import AttitudeController
-from fpr_control.passive_controller import PassiveController, feedback_low_pass_into
-from fpr_control.reduced_model import ReducedModel
-from fpr_control.rotations import bryant_rotation
-from fpr_control.trajectory import Mission
+from fpr_control.controllers.attitude_controller import AttitudeController
+from fpr_control.controllers.passive_controller import PassiveController, feedback_low_pass_into
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.maths.rotations import bryant_rotation
+from fpr_control.maths.trajectory import Mission
 
-CONFIG = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "fpr_control" / "config"
 
 
 def test_feedback_smoothing_cuts_setpoint_jitter_as_a_second_order_low_pass(params, rng):
@@ -84,8 +84,8 @@ def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
 
 def test_the_compiled_feedforward_table_is_eq_26_then_28_29_row_by_row(params):
     """Oracle: eq. (26) along the reference, the believed drag, then (28)-(29), one Python call per 5 ms row."""
-    from fpr_control.passive_controller import FEEDFORWARD_PERIOD_S, AttitudeFeedforward, thrust_for_acceleration
-    from fpr_control.thrust_mapping import attitude_for_thrusts
+    from fpr_control.controllers.passive_controller import FEEDFORWARD_PERIOD_S, AttitudeFeedforward, thrust_for_acceleration
+    from fpr_control.controllers.thrust_mapping import attitude_for_thrusts
 
     believed = params.replace(drag_model=(1.0, 0.5, 2.0))
     mission = Mission.from_yaml(CONFIG / "mission_short.yaml")

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from conftest import random_passive_state
-from fpr_control.kinematics import leg_directions, leg_tip_positions
-from fpr_control.reduced_model import ReducedModel
-from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
+from fpr_control.maths.kinematics import leg_directions, leg_tip_positions
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.maths.rotations import angular_velocity_matrix, bryant_rotation
 
 
 def _body_positions(q, params):

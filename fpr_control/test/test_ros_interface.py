@@ -1,4 +1,4 @@
-"""The message checks of fpr_control.ros_interface: what each refuses, and the field it names."""
+"""The message checks of fpr_control.interface.ros_interface: what each refuses, and the field it names."""
 import numpy as np
 import pytest
 
@@ -8,7 +8,7 @@ SETPOINT_FIELDS = ("thrust_world", "eta", "eta_dot", "eta_ddot", "measured_eta",
 
 
 def test_finite_vector_keeps_a_plausible_field_and_refuses_each_kind_of_bad_one():
-    from fpr_control.ros_interface import INPUT_LIMIT, finite_vector
+    from fpr_control.interface.ros_interface import INPUT_LIMIT, finite_vector
 
     assert np.array_equal(finite_vector([1.0, -INPUT_LIMIT, INPUT_LIMIT], 3, "eta"), [1.0, -INPUT_LIMIT, INPUT_LIMIT])
     for values, words in (([1.0, 2.0], "eta has 2 values, expected 3"), ([0.0, np.nan, 0.0], "NaN or infinite"),
@@ -18,7 +18,7 @@ def test_finite_vector_keeps_a_plausible_field_and_refuses_each_kind_of_bad_one(
 
 
 def test_finite_rows_names_the_first_refused_field_and_passes_a_plausible_block():
-    from fpr_control.ros_interface import INPUT_LIMIT, finite_rows
+    from fpr_control.interface.ros_interface import INPUT_LIMIT, finite_rows
 
     block = np.arange(18.0).reshape(6, 3)
     finite_rows(block, SETPOINT_FIELDS)  # nothing raised

@@ -1,7 +1,7 @@
 """Bryant-angle conventions: R = Rx Ry Rz, its inverse, and T(eta) of eq. (20) against finite differences of R."""
 import numpy as np
 
-from fpr_control.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
+from fpr_control.maths.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
                                    bryant_rotation)
 
 

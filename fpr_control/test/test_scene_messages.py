@@ -49,7 +49,7 @@ def stamp(sec, nanosec=0):
 
 @pytest.mark.parametrize("eta", ETAS)
 def test_quaternion_is_the_one_of_rx_ry_rz(eta):
-    from fpr_control.scene_messages import quaternion_xyzw
+    from fpr_control.interface.scene_messages import quaternion_xyzw
 
     rotation = rx(eta[0]) @ ry(eta[1]) @ rz(eta[2])
     q = quaternion_xyzw(rotation)
@@ -63,7 +63,7 @@ def test_quaternion_is_the_one_of_rx_ry_rz(eta):
 
 
 def test_platform_pose_from_coordinates():
-    from fpr_control.scene_messages import platform_pose
+    from fpr_control.interface.scene_messages import platform_pose
 
     q = np.array([0.5, -0.25, 1.5, 0.3, -0.2, 1.1, -0.7, -0.8, -0.9, *[0.0] * 9])
     position, rotation = platform_pose(q)
@@ -101,7 +101,7 @@ def stand_in_tf2(monkeypatch):
 
 
 def test_transforms_world_to_platform_and_each_drone(stand_in_tf2):
-    from fpr_control.scene_messages import SceneTransforms
+    from fpr_control.interface.scene_messages import SceneTransforms
 
     (position, rotation), drones, rotations, drone_etas = scene()
     transforms = SceneTransforms()
@@ -120,7 +120,7 @@ def test_transforms_world_to_platform_and_each_drone(stand_in_tf2):
 
 
 def test_without_tf2_msgs_there_is_no_transform_message(monkeypatch):
-    from fpr_control.scene_messages import SceneTransforms
+    from fpr_control.interface.scene_messages import SceneTransforms
 
     monkeypatch.setitem(sys.modules, "tf2_msgs", None)   # import fails, as where tf2_msgs is not installed
     monkeypatch.setitem(sys.modules, "tf2_msgs.msg", None)
@@ -134,7 +134,7 @@ def test_without_tf2_msgs_there_is_no_transform_message(monkeypatch):
 
 def test_the_real_tf2_msgs_where_installed():
     tf2 = pytest.importorskip("tf2_msgs.msg")
-    from fpr_control.scene_messages import SceneTransforms
+    from fpr_control.interface.scene_messages import SceneTransforms
 
     (position, rotation), drones, rotations, _ = scene()
     message = SceneTransforms().build(stamp(2), position, rotation, drones, rotations)
@@ -144,7 +144,7 @@ def test_the_real_tf2_msgs_where_installed():
 def test_path_keeps_the_last_poses_in_order():
     from nav_msgs.msg import Path
 
-    from fpr_control.scene_messages import PathAccumulator
+    from fpr_control.interface.scene_messages import PathAccumulator
 
     path = PathAccumulator(max_length=3)
     for k in range(5):
@@ -165,14 +165,14 @@ def test_path_keeps_the_last_poses_in_order():
 
 @pytest.mark.parametrize("length", [0, -3, 2.5, True, "10"])
 def test_path_refuses_a_bad_length(length):
-    from fpr_control.scene_messages import PathAccumulator
+    from fpr_control.interface.scene_messages import PathAccumulator
 
     with pytest.raises(ValueError, match="max_length must be a positive integer"):
         PathAccumulator(max_length=length)
 
 
 def test_bad_poses_are_refused_by_name():
-    from fpr_control.scene_messages import PathAccumulator
+    from fpr_control.interface.scene_messages import PathAccumulator
 
     path = PathAccumulator()
     with pytest.raises(ValueError, match="position holds a non-finite value"):

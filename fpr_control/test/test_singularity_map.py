@@ -1,8 +1,8 @@
-"""The singularity map of Fig. 4 (fpr_control.singularity_map): its grid's orientation, the singular cells, the CLI."""
+"""The singularity map of Fig. 4 (fpr_control.maths.singularity_map): its grid's orientation, the singular cells, the CLI."""
 import numpy as np
 
-from fpr_control.kinematics import singularity_measure
-from fpr_control.singularity_map import check_nominal_workspace, main, signed_det_grid, singular_cells
+from fpr_control.maths.kinematics import singularity_measure
+from fpr_control.maths.singularity_map import check_nominal_workspace, main, signed_det_grid, singular_cells
 
 
 def test_singular_cells_are_small_determinants_and_sign_changes_to_a_neighbour():

@@ -1,4 +1,4 @@
-"""The state estimator against the simulator's plant: what the plant says the bodies do (fpr_sim.plant.Plant
+"""The state estimator against the simulator's plant: what the plant says the bodies do (fpr_sim.plant.plant.Plant
 ground truth, an independent Pinocchio model) goes in, the plant's own coordinates must come out.
 
 - exact inputs (poses, velocities, body rates) give q and q_dot to ~1e-9, also with a drone joint offset
@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fpr_control.parameters import RobotParameters
-from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
-from fpr_control.state_estimator import (DroneMeasurement, EstimatorInputError, PlatformMeasurement,
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.rotations import angular_velocity_matrix, bryant_rotation
+from fpr_control.controllers.state_estimator import (DroneMeasurement, EstimatorInputError, PlatformMeasurement,
                                          PoseDifferentiator, StateEstimator, rotation_from_quaternion, rotation_log)
-from fpr_sim.plant import Plant
+from fpr_sim.plant.plant import Plant
 
 ANGLES = [3, 4, 5] + list(range(6, 18))  # coordinates that are angles (legs too; their branch is unique)
 OFFSET = (0.03, -0.02, 0.05)
@@ -318,11 +318,11 @@ def test_node_publishes_the_estimate_and_stops_on_inconsistent_data(tmp_path, rn
     plant = Plant(params)
     q0, qdot = random_configuration(rng), random_rates(rng)
     q0[5] = 0.4  # keep the platform's yaw away from a half turn over the run
-    from fpr_control.ros_interface import CONTROL_QOS
+    from fpr_control.interface.ros_interface import CONTROL_QOS
 
     output = "/test/estimated_state"
     executable = Path(get_package_prefix("fpr_control")) / "lib" / "fpr_control" / "state_estimator"
-    params_file = Path(get_package_share_directory("fpr_bringup")) / "config" / "params.yaml"
+    params_file = Path(get_package_share_directory("fpr_control")) / "config" / "params.yaml"
     log_path = tmp_path / "estimator.log"
     context = rclpy.Context()
     rclpy.init(context=context)

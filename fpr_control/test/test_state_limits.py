@@ -1,10 +1,10 @@
-"""The limits of a plausible state (fpr_control.state_limits): what is refused, and what is named."""
+"""The limits of a plausible state (fpr_control.interface.state_limits): what is refused, and what is named."""
 import math
 
 import numpy as np
 import pytest
 
-from fpr_control.state_limits import _LIMITS, state_violation
+from fpr_control.interface.state_limits import _LIMITS, state_violation
 
 
 def hover():
@@ -63,7 +63,7 @@ def test_the_one_pass_check_agrees_with_each_limit_on_states_at_and_around_the_b
 
 @pytest.mark.parametrize("shape", [(18,), (6, 3)])
 def test_within_magnitude_accepts_the_limit_and_refuses_beyond_it_nan_and_inf(shape, rng):
-    from fpr_control.state_limits import within_magnitude
+    from fpr_control.interface.state_limits import within_magnitude
 
     values = rng.uniform(-1.0, 1.0, shape)
     assert within_magnitude(values, 1.0)

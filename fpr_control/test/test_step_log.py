@@ -4,7 +4,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from fpr_control.step_log import PLANT_LOG_COLUMNS, StepBlock, unpack_blocks
+from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, StepBlock, unpack_blocks
 
 WIDTHS = {"a": 2, "b": 3}
 

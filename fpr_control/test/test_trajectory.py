@@ -4,10 +4,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fpr_control.trajectory import (CHECK_CHUNK_SAMPLES, MAX_MISSION_DURATION_S, MAX_SEGMENTS, Mission, MissionError,
+from fpr_control.maths.trajectory import (CHECK_CHUNK_SAMPLES, MAX_MISSION_DURATION_S, MAX_SEGMENTS, Mission, MissionError,
                                    blend, check_mission, concatenate_segments)
 
-CONFIG = Path(__file__).resolve().parents[2] / "fpr_bringup" / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "fpr_control" / "config"
 
 
 def test_blend_is_rest_to_rest_up_to_snap():

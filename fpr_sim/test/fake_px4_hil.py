@@ -1,6 +1,6 @@
 """A fake PX4 SITL instance on the simulator MAVLink API, for tests: connects over TCP, answers HIL_SENSOR with HIL_ACTUATOR_CONTROLS.
 
-It behaves as PX4's simulator_mavlink does (fpr_sim.hil_link's docstring): heartbeat first, each
+It behaves as PX4's simulator_mavlink does (fpr_sim.px4.hil_link's docstring): heartbeat first, each
 answer stamped with the time_usec of the HIL_SENSOR it answers. Its controller is a small quad
 attitude + rate loop: the attitude integrated from the gyro (FRD, from level), a proportional
 attitude loop to level and a proportional rate loop, mixed to the four outputs with the inverse of
@@ -19,8 +19,8 @@ import time
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fpr_sim.hil_config import RotorParameters
-from fpr_sim.rotor_model import QuadXRotors
+from fpr_sim.px4.hil_config import RotorParameters
+from fpr_sim.px4.rotor_model import QuadXRotors
 
 ROTOR = RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
                         motor_time_constant=0.02)

@@ -1,13 +1,13 @@
-"""The in-process closed loop (fpr_sim.closed_loop): its compiled loop against the objects composed one call at a time."""
+"""The in-process closed loop (fpr_sim.loop.closed_loop): its compiled loop against the objects composed one call at a time."""
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_control.trajectory import Mission
-from fpr_sim import report
-from fpr_sim.closed_loop import ClosedLoop
-from fpr_sim.plant import PlantError
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop import report
+from fpr_sim.loop.closed_loop import ClosedLoop
+from fpr_sim.plant.plant import PlantError
 
 
 @pytest.fixture(scope="module")

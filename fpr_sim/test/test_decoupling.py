@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from fpr_control.parameters import RobotParameters
-from fpr_control.reduced_model import ReducedModel
-from fpr_control.rotations import bryant_rotation
-from fpr_sim.plant import Plant
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.maths.rotations import bryant_rotation
+from fpr_sim.plant.plant import Plant
 
 
 @pytest.fixture(scope="module")

@@ -12,17 +12,17 @@ import heapq
 import numpy as np
 import pytest
 
-from fpr_control.attitude_controller import AttitudeController
-from fpr_control.config_files import config_path
-from fpr_control.lockstep import HeldCommands, StepSequence, Verdict
-from fpr_control.measurement_clock import NANOSECONDS, MeasurementClock
-from fpr_control.parameters import RobotParameters
-from fpr_control.passive_controller import PassiveController
-from fpr_control.trajectory import Mission
-from fpr_sim import report
-from fpr_sim.closed_loop import ClosedLoop, initial_coordinates
-from fpr_sim.noise import MeasurementNoise
-from fpr_sim.plant import Plant
+from fpr_control.controllers.attitude_controller import AttitudeController
+from fpr_control.common.config_files import config_path
+from fpr_control.interface.lockstep import HeldCommands, StepSequence, Verdict
+from fpr_control.controllers.measurement_clock import NANOSECONDS, MeasurementClock
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.controllers.passive_controller import PassiveController
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop import report
+from fpr_sim.loop.closed_loop import ClosedLoop, initial_coordinates
+from fpr_sim.plant.noise import MeasurementNoise
+from fpr_sim.plant.plant import Plant
 
 STATE, COMMAND = 0, 1
 

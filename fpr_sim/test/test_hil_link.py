@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from fpr_sim.hil_link import ARMED_FLAG, BARO_FIELDS, HilLink, HilLockstep, HilPeerError
-from fpr_sim.sensor_models import BaroSample, GpsSample
+from fpr_sim.px4.hil_link import ARMED_FLAG, BARO_FIELDS, HilLink, HilLockstep, HilPeerError
+from fpr_sim.px4.sensor_models import BaroSample, GpsSample
 
 from fake_px4_hil import FakePx4Hil
 

@@ -2,19 +2,19 @@
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_control.trajectory import Mission
-from fpr_sim.closed_loop import initial_coordinates
-from fpr_sim.hil_config import HilConfig
-from fpr_sim.hil_link import HilLink, HilLockstep, HilPeerError
-from fpr_sim.hil_loop import START_TIME_US, Px4Loop
-from fpr_sim.plant import Plant
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop.closed_loop import initial_coordinates
+from fpr_sim.px4.hil_config import HilConfig
+from fpr_sim.px4.hil_link import HilLink, HilLockstep, HilPeerError
+from fpr_sim.px4.hil_loop import START_TIME_US, Px4Loop
+from fpr_sim.plant.plant import Plant
 
 from fake_px4_hil import FakePx4Hil
 
 PARAMS = RobotParameters.from_yaml(config_path("params.yaml"))
-CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
 
 
 @pytest.fixture

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from fpr_control.parameters import RobotParameters
-from fpr_sim.noise import MeasurementNoise
+from fpr_control.common.parameters import RobotParameters
+from fpr_sim.plant.noise import MeasurementNoise
 
 N = 20_000
 

@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_control.trajectory import Mission
-from fpr_sim import report
-from fpr_sim.closed_loop import ClosedLoop
-from fpr_sim.paper_sim import main
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop import report
+from fpr_sim.loop.closed_loop import ClosedLoop
+from fpr_sim.loop.paper_sim import main
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
 The reference quantities here come from closed forms written in this file (body poses as
 functions of the paper coordinates, Newton-Euler for the whole robot, a hand-derived
 static balance, eq. 21 of the paper), from finite differences of those closed forms, and
-from `fpr_control.rotations` (the shared Bryant conventions, tested on their own). None
+from `fpr_control.maths.rotations` (the shared Bryant conventions, tested on their own). None
 goes through the plant's Pinocchio model except where the quantity is the model's own
 (its energy).
 """
@@ -15,11 +15,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fpr_control.parameters import RobotParameters
-from fpr_control.rotations import (angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.rotations import (angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
                                    bryant_rotation)
-from fpr_sim import plant as plant_module
-from fpr_sim.plant import STATE_SIZE, Plant, PlantError
+from fpr_sim.plant import plant as plant_module
+from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError
 
 G = 9.81
 OFFSET = (0.03, -0.02, 0.05)
@@ -498,7 +498,7 @@ def test_to_paper_unwraps_drone_angles_near_a_reference(plant):
 
 def test_to_paper_drone_kernel_equals_the_shared_bryant_conventions():
     # to_paper converts the drones' joint frames in one compiled kernel; it must give
-    # fpr_control.rotations' bryant_angles and T(eta)^-1 (here by a linear solve), with unwrapping.
+    # fpr_control.maths.rotations' bryant_angles and T(eta)^-1 (here by a linear solve), with unwrapping.
     rng = np.random.default_rng(24)
     for _ in range(200):
         eta = np.column_stack([rng.uniform(-math.pi, math.pi, 3), rng.uniform(-1.5, 1.5, 3),

@@ -15,8 +15,8 @@ import time
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
 
 from fake_px4_hil import ROTOR, FakePx4Hil
 
@@ -133,7 +133,7 @@ def px4_stack(tmp_path):
     from fpr_bringup.stack import StackOptions
 
     first = random.randint(100, 240)
-    text = config_path("px4_sitl.yaml").read_text()
+    text = config_path("px4_sitl.yaml", "fpr_sim").read_text()
     assert "base_port: 4560" in text
     sitl = tmp_path / "px4_sitl.yaml"
     sitl.write_text(text.replace("base_port: 4560", f"base_port: {4560 + first}"))
@@ -229,13 +229,13 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
     import sys
 
     from px4_responder import ResponderProcess
-    from fpr_control.frames import bryant_to_quat_ned_frd
-    from fpr_control.trajectory import Mission
-    from fpr_sim.closed_loop import initial_coordinates
+    from fpr_control.interface.frames import bryant_to_quat_ned_frd
+    from fpr_control.maths.trajectory import Mission
+    from fpr_sim.loop.closed_loop import initial_coordinates
 
     first = random.randint(100, 240)
     sitl = tmp_path / "px4_sitl.yaml"
-    sitl.write_text(config_path("px4_sitl.yaml").read_text().replace("base_port: 4560", f"base_port: {4560 + first}"))
+    sitl.write_text(config_path("px4_sitl.yaml", "fpr_sim").read_text().replace("base_port: 4560", f"base_port: {4560 + first}"))
     mission = config_path("mission_short.yaml")
     q0, _ = initial_coordinates(PARAMS, Mission.from_yaml(mission))
     # Each autopilot reports the attitude its drone starts with: the demo arms once the estimates agree.

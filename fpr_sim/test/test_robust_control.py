@@ -4,14 +4,14 @@ import json
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_control.passive_controller import PassiveController
-from fpr_control.trajectory import Mission
-from fpr_sim.closed_loop import ClosedLoop
-from fpr_sim.paper_sim import main as paper_sim
-from fpr_sim.robustness import configuration_changes, expand, plant_cases
-from fpr_sim.sweep import run_case
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.controllers.passive_controller import PassiveController
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop.closed_loop import ClosedLoop
+from fpr_sim.loop.paper_sim import main as paper_sim
+from fpr_sim.batch.robustness import configuration_changes, expand, plant_cases
+from fpr_sim.batch.sweep import run_case
 
 HOLD = Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))   # hold the start
 

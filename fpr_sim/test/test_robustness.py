@@ -4,11 +4,11 @@ import json
 import pytest
 import yaml
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_sim import sweep, sweep_table
-from fpr_sim.ray_runner import connect
-from fpr_sim.robustness import expand, main, plant_cases
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_sim.batch import sweep, sweep_table
+from fpr_sim.batch.sweep_runner import connect
+from fpr_sim.batch.robustness import expand, main, plant_cases
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_sim.hil_config import HilConfig, ParameterError, RotorParameters
-from fpr_sim.rotor_model import QuadXRotors, px4_parameters
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_sim.px4.hil_config import HilConfig, ParameterError, RotorParameters
+from fpr_sim.px4.rotor_model import QuadXRotors, px4_parameters
 
 ROTOR = RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
                         motor_time_constant=0.02)
@@ -15,7 +15,7 @@ D = 0.25 / math.sqrt(2.0)
 
 
 def test_hover_output_of_the_shipped_parameters_holds_one_drone_share_of_the_weight():
-    config = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+    config = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
     params = RobotParameters.from_yaml(config_path("params.yaml"))
     rotors = QuadXRotors(config.rotor)
     weight = (params.drone_mass + params.leg_mass + params.platform_mass / 3.0) * params.gravity
@@ -87,7 +87,7 @@ def test_negative_outputs_give_no_thrust():
 
 
 def test_parameter_file_typo_and_range_are_refused(tmp_path):
-    text = config_path("px4_sitl.yaml").read_text()
+    text = config_path("px4_sitl.yaml", "fpr_sim").read_text()
     (tmp_path / "typo.yaml").write_text(text.replace("arm_length:", "arm_lenght:"))
     with pytest.raises(ParameterError, match="arm_lenght.*did you mean 'rotor.arm_length'"):
         HilConfig.from_yaml(tmp_path / "typo.yaml")
@@ -114,9 +114,9 @@ def test_px4_parameters_are_the_readme_geometry_of_the_iris_numbering():
 
 
 def test_px4_parameters_block_is_read_and_a_bad_name_value_or_rotor_key_is_refused(tmp_path):
-    shipped = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+    shipped = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
     assert dict(shipped.px4_parameters) == {"MC_ROLL_P": 12.0, "MC_PITCH_P": 12.0}
-    text = config_path("px4_sitl.yaml").read_text()
+    text = config_path("px4_sitl.yaml", "fpr_sim").read_text()
     assert "    MC_PITCH_P: 12.0\n" in text
     for line, message in [("    mc_pitch_p: 12.0\n", "not a PX4 parameter name"),
                           ("    MC_PITCH_P_FAR_TOO_LONG: 12.0\n", "not a PX4 parameter name"),

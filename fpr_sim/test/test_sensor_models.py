@@ -4,17 +4,17 @@ import math
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_control.rotations import bryant_rotation
-from fpr_control.trajectory import Mission
-from fpr_sim.closed_loop import initial_coordinates
-from fpr_sim.hil_config import HilConfig
-from fpr_sim.plant import Plant
-from fpr_sim.sensor_models import DroneSensors, GeodeticProjection, earth_field_ned, isa_pressure
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.rotations import bryant_rotation
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop.closed_loop import initial_coordinates
+from fpr_sim.px4.hil_config import HilConfig
+from fpr_sim.plant.plant import Plant
+from fpr_sim.px4.sensor_models import DroneSensors, GeodeticProjection, earth_field_ned, isa_pressure
 
 G = 9.81
-CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml"))
+CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
 QUIET = CONFIG.sensors.__class__(**{**CONFIG.sensors.__dict__, "accel_noise": 0.0, "gyro_noise": 0.0,
                                     "mag_noise": 0.0, "baro_noise": 0.0, "gps_position_noise": 0.0,
                                     "gps_velocity_noise": 0.0})

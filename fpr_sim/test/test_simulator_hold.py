@@ -9,7 +9,7 @@ pytestmark = pytest.mark.ros
 def test_a_stamp_is_the_step_over_the_rate_to_the_nanosecond_at_a_rate_that_does_not_divide_1e9():
     from builtin_interfaces.msg import Time
 
-    from fpr_sim.simulator_node import set_stamp
+    from fpr_sim.nodes.simulator_node import set_stamp
 
     # 3000 steps at 300 Hz are 10 s; 3000 x round(1e9 / 300) ns would be 1 us short.
     assert (lambda t: (t.sec, t.nanosec))(set_stamp(Time(), 3000, 300.0)) == (10, 0)
@@ -26,13 +26,13 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from fpr_control.config_files import config_path
+    from fpr_control.common.config_files import config_path
     from fpr_msgs.msg import AttitudeSetpoint
 
-    from fpr_control.ros_interface import (CONTROL_QOS, PLANT_LOG_TOPIC, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC,
+    from fpr_control.interface.ros_interface import (CONTROL_QOS, PLANT_LOG_TOPIC, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC,
                                            drone_topic)
-    from fpr_control.step_log import PLANT_LOG_COLUMNS, unpack_blocks
-    from fpr_sim.simulator_node import HELD_CLOCK_PERIOD_S, SimulatorNode
+    from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, unpack_blocks
+    from fpr_sim.nodes.simulator_node import HELD_CLOCK_PERIOD_S, SimulatorNode
 
     steps = 45
     context = rclpy.Context()

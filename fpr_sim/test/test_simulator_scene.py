@@ -10,8 +10,8 @@ def simulator():
     """An in-process simulator node on the shipped parameters, in a context of its own."""
     import rclpy
 
-    from fpr_control.config_files import config_path
-    from fpr_sim.simulator_node import SimulatorNode
+    from fpr_control.common.config_files import config_path
+    from fpr_sim.nodes.simulator_node import SimulatorNode
 
     context = rclpy.Context()
     rclpy.init(context=context, args=["--ros-args", "--params-file", str(config_path("params.yaml")),

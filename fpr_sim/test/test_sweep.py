@@ -14,13 +14,14 @@ import numba
 import numpy as np
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters, load_parameter_overlay
-from fpr_control.trajectory import Mission, MissionError, check_mission
-from fpr_sim import report, sweep, sweep_table
-from fpr_sim.closed_loop import ClosedLoop
-from fpr_sim.ray_runner import main as sweep_main
-from fpr_sim.ray_runner import connect, run_cases
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters, load_parameter_overlay
+from fpr_control.maths.trajectory import Mission, MissionError, check_mission
+from fpr_sim.loop import report
+from fpr_sim.batch import sweep, sweep_table
+from fpr_sim.loop.closed_loop import ClosedLoop
+from fpr_sim.batch.sweep_runner import main as sweep_main
+from fpr_sim.batch.sweep_runner import connect, run_cases
 from warm_check import assert_workers_were_warm
 
 REFUSED_MISSION = ("mission:\n  start: [0, 0, 0, 0, 0, 0, -0.8, -0.8, -0.8]\n"
@@ -95,7 +96,7 @@ def test_a_case_hash_depends_on_the_case_not_on_its_place_or_number_spelling(tmp
 
 
 def test_a_set_may_name_a_partial_parameter_file_as_the_shipped_example_does_for_the_papers_controller():
-    cases = sweep.load_sweep(config_path("sweep_example.yaml"))
+    cases = sweep.load_sweep(config_path("sweep_example.yaml", "fpr_sim"))
     paper = {c["controller_label"]: c["controller"] for c in cases}["paper"]
     assert paper == load_parameter_overlay(config_path("paper_controller.yaml"))
     assert RobotParameters.from_flat({**cases[0]["params"], **paper}) == RobotParameters.from_yaml(
@@ -301,7 +302,7 @@ def test_an_interrupted_sweep_resumes_without_running_a_case_twice(embedded_ray,
     path = write(tmp_path, "resume.yaml", "sweep:\n  missions: [mission_short.yaml]\n  seeds: {range: [0, 8]}\n")
     out = tmp_path / "out"
     journal = out / sweep_table.JOURNAL
-    driver = subprocess.Popen([sys.executable, "-m", "fpr_sim.ray_runner", str(path), "--out", str(out),
+    driver = subprocess.Popen([sys.executable, "-m", "fpr_sim.batch.sweep_runner", str(path), "--out", str(out),
                                "--workers", "1", "--no-plots"], start_new_session=True,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
@@ -396,7 +397,7 @@ def two_node_cluster(tmp_path_factory):
 def test_a_two_node_cluster_gives_the_embedded_results_case_by_case(embedded_results, two_node_cluster):
     path, embedded_out = embedded_results
     out = path.parent / "cluster"
-    result = subprocess.run([sys.executable, "-m", "fpr_sim.ray_runner", str(path), "--address", two_node_cluster,
+    result = subprocess.run([sys.executable, "-m", "fpr_sim.batch.sweep_runner", str(path), "--address", two_node_cluster,
                              "--out", str(out), "--no-plots"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     embedded, cluster = rows_by_hash(embedded_out), rows_by_hash(out)

@@ -4,10 +4,10 @@ import math
 
 import pytest
 
-from fpr_control.config_files import config_path
-from fpr_control.parameters import RobotParameters
-from fpr_sim import sweep, sweep_table, tune
-from fpr_sim.tune import main as tune_main
+from fpr_control.common.config_files import config_path
+from fpr_control.common.parameters import RobotParameters
+from fpr_sim.batch import sweep, sweep_table, tune
+from fpr_sim.batch.tune import main as tune_main
 from warm_check import assert_workers_were_warm
 
 TUNE = """tune:

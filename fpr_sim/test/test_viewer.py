@@ -5,9 +5,9 @@ import shutil
 import numpy as np
 import pytest
 
-from fpr_control.parameters import RobotParameters
-from fpr_control.rotations import bryant_rotation
-from fpr_sim.viewer import RobotView, decimated, segment_transform
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.rotations import bryant_rotation
+from fpr_sim.view.viewer import RobotView, decimated, segment_transform
 
 CHROMIUM = '/usr/bin/chromium'
 

@@ -16,11 +16,11 @@ def test_the_viewer_node_draws_the_latest_ground_truth_and_the_flown_path(ros_co
     from geometry_msgs.msg import PoseStamped
     from rclpy.parameter import Parameter
 
-    from fpr_control.config_files import config_path
-    from fpr_control.parameters import RobotParameters
-    from fpr_control.ros_interface import TELEMETRY_QOS, TRUTH_TOPIC
-    from fpr_control.scene_messages import DESIRED_PATH_TOPIC
-    from fpr_sim.viewer_node import ViewerNode
+    from fpr_control.common.config_files import config_path
+    from fpr_control.common.parameters import RobotParameters
+    from fpr_control.interface.ros_interface import TELEMETRY_QOS, TRUTH_TOPIC
+    from fpr_control.interface.scene_messages import DESIRED_PATH_TOPIC
+    from fpr_sim.nodes.viewer_node import ViewerNode
 
     params = RobotParameters.from_yaml(config_path("params.yaml"))
     overrides = [Parameter(name, value=value) for name, value in params.to_flat().items()]

@@ -11,5 +11,5 @@ Modules, one concern each (ROS-free unless named node):
 - `telemetry`: vehicle telemetry converted to the suite's frames (ENU world, FLU body).
 - `core`: `BridgeCore`, the I/O loop tying the above together for N vehicles.
 - `node`: the ROS 2 node `mavlink_bridge` around one `BridgeCore`.
-The ENU/FLU <-> NED/FRD conversion is `fpr_control.frames`, the one place for it.
+The ENU/FLU <-> NED/FRD conversion is `fpr_control.interface.frames`, the one place for it.
 """

@@ -1,9 +1,9 @@
 """The bridge's validated configuration (BridgeConfig, VehicleConfig), built from the parameter schema.
 
 `BridgeConfig.from_parameters` takes the parameters under the names of config/mavlink_bridge.yaml,
-flat (`vehicle2.thrust_model.mass_kg`, as ROS declares them; `fpr_control.parameter_spec.flatten` turns
+flat (`vehicle2.thrust_model.mass_kg`, as ROS declares them; `fpr_control.common.parameter_spec.flatten` turns
 the YAML tree into that form); constructing a BridgeConfig directly validates it the same way. Every
-refusal is a `fpr_control.parameter_spec.ParameterError` naming that key and what it accepts.
+refusal is a `fpr_control.common.parameter_spec.ParameterError` naming that key and what it accepts.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from fpr_control.parameter_spec import ParameterError, refuse_unknown_keys
+from fpr_control.common.parameter_spec import ParameterError, refuse_unknown_keys
 
 from .link import load_signing_key
 from .parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA

@@ -234,7 +234,7 @@ class BridgeCore:
                    received_at_s: float | None = None) -> CommandVerdict:
         """Take the attitude controller's command for one drone: collective thrust u1 [N], desired
         absolute Bryant angles (ENU/FLU) [rad], and in "attitude_rates" mode the desired body rates
-        omega = T(eta) eta_dot in FLU [rad/s] (fpr_control.rotations.angular_velocity_matrix).
+        omega = T(eta) eta_dot in FLU [rad/s] (fpr_control.maths.rotations.angular_velocity_matrix).
         A non-finite, wrongly sized or out-of-range command is rejected, counted and reported; the
         previous valid command stays in use until it goes stale. ValueError for an unknown drone.
         `received_at_s`: when the command reached the bridge on the core's clock (default: now)."""

@@ -90,10 +90,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 
-from fpr_control.parameter_spec import ParameterError, ParameterSpec
-from fpr_control.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic,
+from fpr_control.common.parameter_spec import ParameterError, ParameterSpec
+from fpr_control.interface.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic,
                                        refuse_unknown_parameters, run_node)
-from fpr_control.rotations import angular_velocity_matrix, bryant_rotation
+from fpr_control.maths.rotations import angular_velocity_matrix, bryant_rotation
 
 from .commands import CommandResult, VehicleCommand
 from .config import BridgeConfig, parameters_help, shipped_parameter_file, vehicle_default

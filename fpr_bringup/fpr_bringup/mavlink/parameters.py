@@ -1,6 +1,6 @@
 """The MAVLink bridge's parameter schema: one ParameterSpec per key, named exactly as in config/mavlink_bridge.yaml.
 
-Three tables of the suite's one spec class (`fpr_control.parameter_spec.ParameterSpec`, with a default
+Three tables of the suite's one spec class (`fpr_control.common.parameter_spec.ParameterSpec`, with a default
 and a kind per key): `BRIDGE_SCHEMA` (top-level keys), `VEHICLE_SCHEMA` (keys under `vehicleN.`,
 N = 1..vehicle_count) and `THRUST_MODEL_SCHEMA` (keys under `vehicleN.thrust_model.`). The node
 declares every ROS parameter from them, `config.BridgeConfig` validates with them, and
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from fpr_control.parameter_spec import ParameterSpec, integer_spec, number_spec
+from fpr_control.common.parameter_spec import ParameterSpec, integer_spec, number_spec
 
 MAX_VEHICLES = 3  # the robot has three drones; topics are /drone1 .. /drone3
 

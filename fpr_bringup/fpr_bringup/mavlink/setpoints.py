@@ -64,9 +64,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from fpr_control.rotations import bryant_rotation
+from fpr_control.maths.rotations import bryant_rotation
 
-from fpr_control import frames
+from fpr_control.interface import frames
 from .commands import CommandResult, Resolutions, VehicleCommand
 from .config import BridgeConfig, VehicleConfig
 from .link import MavlinkLink

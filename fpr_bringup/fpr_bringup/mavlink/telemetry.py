@@ -2,7 +2,7 @@
 
 Each `with_*` function returns the `Telemetry` updated by one message, or the same one when the
 message holds nothing usable (a non-unit quaternion, a non-finite position). All conversions go
-through `fpr_control.frames`, the one ENU/FLU <-> NED/FRD module.
+through `fpr_control.interface.frames`, the one ENU/FLU <-> NED/FRD module.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from fpr_control import frames
+from fpr_control.interface import frames
 
 TELEMETRY_MESSAGES = ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ODOMETRY", "SYS_STATUS")  # with_message takes
 

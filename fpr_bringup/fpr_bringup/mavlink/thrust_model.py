@@ -23,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from fpr_control.parameter_spec import ParameterError, refuse_unknown_keys
+from fpr_control.common.parameter_spec import ParameterError, refuse_unknown_keys
 
 from .parameters import THRUST_MODEL_KEYS, THRUST_MODEL_SCHEMA
 

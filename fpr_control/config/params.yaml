@@ -1,0 +1,43 @@
+# fpr parameter file (ROS 2 format). The `/**` block is shared by every node and by the
+# in-process tools (fpr_control.common.parameters.RobotParameters.from_yaml); every key is required.
+# Defaults: the paper's Table I and section V. SI units, angles in radians.
+/**:
+  ros__parameters:
+    geometry:
+      platform_radius: 0.1        # l_r, O_p to each revolute joint R_i (m)
+      leg_length: 0.8             # l_leg, R_i to the drone centre O_i (m)
+    platform:
+      mass: 1.0                   # kg
+      inertia: [0.03, 0.03, 0.05] # diag, F_p at the centroid (kg m^2)
+    leg:
+      mass: 0.6                   # kg, centre of mass at mid-leg
+      inertia: [1.0e-5, 0.01, 0.01] # diag, leg frame (x along the leg) (kg m^2)
+    drone:
+      mass: 1.5                   # kg
+      inertia: [0.015, 0.015, 0.03] # diag, drone frame (kg m^2)
+      joint_offset: [0.0, 0.0, 0.0] # plant only: centre of mass minus joint centre, drone frame (m)
+      max_thrust: 60.0            # largest u1 (N)
+      min_thrust_z: 1.0           # smallest accepted upward component of t_i^d (N)
+    environment:
+      gravity: 9.81               # m/s^2, along -z
+    control:
+      kp: 4.0                     # eq. (33)
+      kd: 4.0                     # eq. (33)
+      smc_lambda: 15.0            # eq. (36)
+      smc_ks: 10.0                # eq. (37)
+      smc_eps: 1.0                # eq. (41)
+      rate_hz: 1000.0             # control and integration rate (Hz)
+      yaw_reference: 0.0          # desired absolute yaw of every drone (rad)
+      singularity_threshold: 0.01 # smallest accepted |det A| (eqs. 8-9) along a mission and in flight
+      joint_limit: 1.5707963267948966 # largest accepted |q_i| (rad)
+      drag_model: [0.0, 0.0, 0.0] # what the controller believes of the drag A (kg/s); 0: unknown, as in the paper
+      joint_offset_model: [0.0, 0.0, 0.0] # the estimator's belief of drone.joint_offset (m); 0 as in the paper
+      feedback_smoothing_s: 0.08  # delay of the low-pass on the feedback part of t_i^d (s); 0: none
+      observer_gain: 10.0         # passive disturbance observer bandwidth (1/s); 0: off (the paper)
+      observer_limit: 20.0        # bound on each component of its estimate (m/s^2 or rad/s^2)
+      attitude_observer_gain: 80.0  # attitude disturbance observer bandwidth (1/s); 0: off (the paper)
+      attitude_observer_limit: 200.0 # bound on each component of its estimate (rad/s^2)
+    disturbance:
+      drag: [1.0, 1.0, 1.0]       # diag of A in eq. (42), drone frame (kg/s)
+      noise_amplitude: 0.01       # uniform white noise half-width on coordinates (m or rad)
+      rate_noise_amplitude: 0.01  # uniform white noise half-width on rates (m/s or rad/s)

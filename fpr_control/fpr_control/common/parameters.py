@@ -1,0 +1,323 @@
+"""Robot, control and disturbance parameters of the flying parallel robot, loaded from one YAML file.
+
+`RobotParameters()` gives the paper's values (Table I and section V). The same
+values ship in `fpr_control/config/params.yaml`, a ROS 2 parameter file whose
+`/**: ros__parameters:` block holds every key of `PARAMETER_SCHEMA` below (each one a
+`parameter_spec.ParameterSpec`, the spec class of every parameter file of the suite); the
+nodes and the in-process tools read that block through `RobotParameters.from_yaml`
+or, inside a node, from their declared ROS parameters via `from_flat`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from fpr_control.common.parameter_spec import ParameterError, ParameterSpec, check_parameters, flatten, refuse_unknown_keys
+
+# Dotted ROS parameter name -> spec. The order is the order of the YAML file.
+PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
+    "geometry.platform_radius": ParameterSpec(
+        "platform_radius", "distance l_r from the platform centroid O_p to each revolute joint R_i (m)",
+        low=0.0, low_inclusive=False, high=10.0),
+    "geometry.leg_length": ParameterSpec(
+        "leg_length", "leg length l_leg from R_i to the drone centre O_i (m); must exceed platform_radius",
+        low=0.0, low_inclusive=False, high=10.0),
+    "platform.mass": ParameterSpec("platform_mass", "platform mass (kg)", low=0.0, low_inclusive=False, high=1e3),
+    "platform.inertia": ParameterSpec(
+        "platform_inertia", "platform principal inertia diag(Ixx, Iyy, Izz) in F_p at the centroid (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
+    "leg.mass": ParameterSpec("leg_mass", "mass of one leg (kg), centre of mass at mid-leg",
+                              low=0.0, low_inclusive=False, high=1e3),
+    "leg.inertia": ParameterSpec(
+        "leg_inertia", "leg inertia diag in the leg frame (x along the leg) at its centre of mass (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
+    "drone.mass": ParameterSpec("drone_mass", "mass of one quadrotor (kg)", low=0.0, low_inclusive=False, high=1e3),
+    "drone.inertia": ParameterSpec(
+        "drone_inertia", "quadrotor inertia diag in its own frame at its centre of mass (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
+    "drone.joint_offset": ParameterSpec(
+        "joint_offset", "plant only: drone centre of mass minus spherical-joint centre, in the drone frame (m); "
+        "the paper's decoupling needs zero; the controllers' belief is control.joint_offset_model",
+        length=3, low=-1.0, high=1.0),
+    "drone.max_thrust": ParameterSpec(
+        "max_thrust", "largest thrust u1 one quadrotor can produce (N); demands above are saturated",
+        low=0.0, low_inclusive=False, high=1e4),
+    "drone.min_thrust_z": ParameterSpec(
+        "min_thrust_z", "smallest upward component t_z of a desired thrust vector (N); "
+        "demands with t_z below it are saturated up to it (eq. 28 assumes t_z > 0)",
+        low=0.0, low_inclusive=False, high=1e4),
+    "environment.gravity": ParameterSpec("gravity", "gravity magnitude, acting along -z of the world (m/s^2)",
+                                         low=0.0, high=100.0),
+    "control.kp": ParameterSpec("kp", "proportional gain Kp of the passive-architecture PD, eq. (33) (1/s^2)",
+                                low=0.0, low_inclusive=False, high=1e4, tunable=True),
+    "control.kd": ParameterSpec("kd", "derivative gain Kd of the passive-architecture PD, eq. (33) (1/s)",
+                                low=0.0, low_inclusive=False, high=1e4, tunable=True),
+    "control.smc_lambda": ParameterSpec("smc_lambda", "sliding-surface slope lambda, eq. (36) (1/s)",
+                                        low=0.0, low_inclusive=False, high=1e4, tunable=True),
+    "control.smc_ks": ParameterSpec("smc_ks", "sliding-mode gain Ks, eq. (37) (rad/s^2)",
+                                    low=0.0, low_inclusive=False, high=1e5, tunable=True),
+    "control.smc_eps": ParameterSpec("smc_eps", "boundary-layer width epsilon of sat(), eq. (41) (rad/s)",
+                                     low=0.0, low_inclusive=False, high=1e3, tunable=True),
+    "control.rate_hz": ParameterSpec("control_rate_hz", "control and integration rate (Hz)",
+                                     low=1.0, high=1e5),
+    "control.yaw_reference": ParameterSpec("yaw_reference", "desired absolute yaw psi_i^d of every drone (rad)",
+                                           low=-math.pi, high=math.pi),
+    "control.singularity_threshold": ParameterSpec(
+        "singularity_threshold", "smallest accepted |det A| (eqs. 8-9) along a mission and in flight",
+        low=0.0, low_inclusive=False, high=1.0),
+    "control.joint_limit": ParameterSpec("joint_limit", "largest accepted |q_i| of a leg angle (rad)",
+                                         low=0.0, low_inclusive=False, high=math.pi / 2),
+    "control.drag_model": ParameterSpec(
+        "drag_model", "what the controller believes of the drag of eq. (42): diagonal of A (kg/s) whose drag it "
+        "adds to the desired thrusts; 0 (the paper's controller, which does not know the drag) by default, never "
+        "read from disturbance.drag (the world's)", length=3, low=0.0, high=1e3),
+    "control.joint_offset_model": ParameterSpec(
+        "joint_offset_model", "what the state estimator believes of the joint offset: drone centre of mass minus "
+        "spherical-joint centre, in the drone frame (m), taken off each measured drone position to find its "
+        "joint; 0 (the paper's robot) by default, never read from drone.joint_offset (the world's)",
+        length=3, low=-1.0, high=1.0),
+    "control.feedback_smoothing_s": ParameterSpec(
+        "feedback_smoothing", "delay of the critically damped second-order low-pass (both poles at -2/T) on "
+        "the feedback part of the desired thrusts, t_i^d minus their value along the reference (s); keeps "
+        "measurement noise out of the attitude setpoints and gives their rate; 0 disables it", low=0.0, high=10.0,
+        tunable=True),
+    "control.observer_gain": ParameterSpec(
+        "observer_gain", "bandwidth of the passive architecture's disturbance observer (1/s): the estimate of "
+        "the generalised force the model of eq. (22) misses follows it with time constant 1/gain; 0 turns the "
+        "observer off (the paper's controller)", low=0.0, high=1e3, tunable=True),
+    "control.observer_limit": ParameterSpec(
+        "observer_limit", "bound on each component of that estimate, as an acceleration of the passive "
+        "coordinates (m/s^2 or rad/s^2); an estimate beyond it is clamped and reported", low=0.0,
+        low_inclusive=False, high=1e3, tunable=True),
+    "control.attitude_observer_gain": ParameterSpec(
+        "attitude_observer_gain", "bandwidth of each drone's attitude disturbance observer on eq. (21) (1/s), "
+        "which estimates the angular acceleration the model misses (e.g. the torque of an offset joint); 0 "
+        "turns it off (the paper's controller)", low=0.0, high=1e4, tunable=True),
+    "control.attitude_observer_limit": ParameterSpec(
+        "attitude_observer_limit", "bound on each component of a drone's attitude disturbance estimate "
+        "(rad/s^2); an estimate beyond it is clamped and reported", low=0.0, low_inclusive=False, high=1e5,
+        tunable=True),
+    "disturbance.drag": ParameterSpec(
+        "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
+        length=3, low=0.0, high=1e3),
+    "disturbance.noise_amplitude": ParameterSpec(
+        "noise_amplitude", "half-width of the uniform white noise on each measured coordinate (m or rad)",
+        low=0.0, high=10.0),
+    "disturbance.rate_noise_amplitude": ParameterSpec(
+        "rate_noise_amplitude", "half-width of the uniform white noise on each measured rate (m/s or rad/s)",
+        low=0.0, high=100.0),
+}
+
+
+# What may change while the controllers run (live tuning): gains and filters.
+TUNABLE_KEYS: tuple[str, ...] = tuple(name for name, spec in PARAMETER_SCHEMA.items() if spec.tunable)
+
+# What a plant override may replace: the true world's bodies, geometry, gravity, drag and noise. Gains,
+# rates, limits and the controller's beliefs (control.*, drone.max_thrust, drone.min_thrust_z) are the
+# controller's own and stay those of the shared file.
+PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
+    name for name in PARAMETER_SCHEMA
+    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance")
+    or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
+
+
+# The parameters as compiled kernels read them (`RobotParameters.record`): one record whose fields are the
+# attributes of the schema (a vector: a float array of its length), so that a parameter keeps its name from
+# the YAML file into the kernel (`parameters[0].kp`) and a new one needs no layout of its own.
+KERNEL_RECORD = np.dtype([(spec.attribute, np.float64, (spec.length,)) if spec.length else (spec.attribute, np.float64)
+                          for spec in PARAMETER_SCHEMA.values()])
+
+
+def _diag(values: tuple[float, float, float]) -> np.ndarray:
+    return np.diag(np.asarray(values, dtype=float))
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """Every number the model, plant and controllers share. Defaults: the paper's Table I and section V."""
+
+    platform_radius: float = 0.1
+    leg_length: float = 0.8
+    platform_mass: float = 1.0
+    platform_inertia: tuple[float, float, float] = (0.03, 0.03, 0.05)
+    leg_mass: float = 0.6
+    leg_inertia: tuple[float, float, float] = (1e-5, 0.01, 0.01)
+    drone_mass: float = 1.5
+    drone_inertia: tuple[float, float, float] = (0.015, 0.015, 0.03)
+    joint_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    max_thrust: float = 60.0
+    min_thrust_z: float = 1.0
+    gravity: float = 9.81
+    kp: float = 4.0
+    kd: float = 4.0
+    smc_lambda: float = 15.0
+    smc_ks: float = 10.0
+    smc_eps: float = 1.0
+    control_rate_hz: float = 1000.0
+    yaw_reference: float = 0.0
+    singularity_threshold: float = 1e-2
+    joint_limit: float = math.pi / 2
+    drag_model: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    joint_offset_model: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    feedback_smoothing: float = 0.08
+    observer_gain: float = 10.0
+    observer_limit: float = 20.0
+    attitude_observer_gain: float = 80.0
+    attitude_observer_limit: float = 200.0
+    drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    noise_amplitude: float = 1e-2
+    rate_noise_amplitude: float = 1e-2
+
+    def __post_init__(self) -> None:
+        for name, spec in PARAMETER_SCHEMA.items():
+            object.__setattr__(self, spec.attribute, spec.check(name, getattr(self, spec.attribute)))
+        if self.leg_length <= self.platform_radius:
+            raise ParameterError(
+                f"geometry.leg_length = {self.leg_length} must exceed geometry.platform_radius = "
+                f"{self.platform_radius} (a leg shorter than the platform radius folds into the platform)")
+
+    # --- derived quantities, named after the paper -------------------------------------------
+    @property
+    def attachment_angles(self) -> np.ndarray:
+        """gamma_i = 0, 2pi/3, -2pi/3 (rad)."""
+        return np.array([0.0, 2.0 * math.pi / 3.0, -2.0 * math.pi / 3.0])
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        return np.array([0.0, 0.0, -self.gravity])
+
+    @property
+    def drone_inertia_matrix(self) -> np.ndarray:
+        return _diag(self.drone_inertia)
+
+    @property
+    def platform_inertia_matrix(self) -> np.ndarray:
+        return _diag(self.platform_inertia)
+
+    @property
+    def leg_inertia_matrix(self) -> np.ndarray:
+        return _diag(self.leg_inertia)
+
+    @property
+    def drag_matrix(self) -> np.ndarray:
+        return _diag(self.drag)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def total_mass(self) -> float:
+        return self.platform_mass + 3.0 * (self.leg_mass + self.drone_mass)
+
+    def record(self) -> np.ndarray:
+        """The parameters as a (1,) array of KERNEL_RECORD, what compiled kernels read."""
+        out = np.zeros(1, dtype=KERNEL_RECORD)
+        for spec in PARAMETER_SCHEMA.values():
+            out[0][spec.attribute] = getattr(self, spec.attribute)
+        return out
+
+    def replace(self, **changes: Any) -> "RobotParameters":
+        return dataclasses.replace(self, **changes)
+
+    def differences(self, other: "RobotParameters") -> list[str]:
+        """The dotted names whose values differ in `other`, in the schema's order."""
+        mine, theirs = self.to_flat(), other.to_flat()
+        return [name for name in PARAMETER_SCHEMA if mine[name] != theirs[name]]
+
+    def tunable_differences(self, other: "RobotParameters", who: str) -> list[str]:
+        """`differences`, or ValueError naming those that may not change while `who` runs (not TUNABLE_KEYS)."""
+        changed = self.differences(other)
+        fixed = [name for name in changed if not PARAMETER_SCHEMA[name].tunable]
+        if fixed:
+            raise ValueError(f"{', '.join(fixed)} cannot change while {who} runs; "
+                             f"tunable: {', '.join(TUNABLE_KEYS)}")
+        return changed
+
+    # --- loading -----------------------------------------------------------------------------
+    def to_flat(self) -> dict[str, Any]:
+        """Dotted ROS parameter names -> values (lists for vectors), as the YAML holds them."""
+        return {name: (list(getattr(self, spec.attribute)) if spec.length else getattr(self, spec.attribute))
+                for name, spec in PARAMETER_SCHEMA.items()}
+
+    @classmethod
+    def from_flat(cls, values: Mapping[str, Any]) -> "RobotParameters":
+        """Build from dotted names; every key of PARAMETER_SCHEMA is required, an unknown key (a typo) is refused."""
+        checked = check_parameters(values, PARAMETER_SCHEMA, "shared parameters")
+        return cls(**{PARAMETER_SCHEMA[name].attribute: value for name, value in checked.items()})
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, *overlays: str | Path) -> "RobotParameters":
+        """Read the `/**: ros__parameters:` block of a ROS 2 parameter file, then of each overlay in turn (a partial
+        file of the same form whose keys replace those before it, as repeated --params-file do in ROS 2)."""
+        flat = load_shared_parameters(path)
+        for overlay in overlays:
+            flat.update(load_parameter_overlay(overlay))
+        return cls.from_flat(flat)
+
+
+def load_plant_overrides(path: str | Path) -> dict[str, Any]:
+    """A plant override file: a partial parameter file (the `/**: ros__parameters:` block, or the same tree at
+    its top level) whose keys, all of PLANT_OVERRIDE_KEYS, replace the shared ones for the plant only."""
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ParameterError(f"cannot read plant override file {path}: {error}") from error
+    if isinstance(document, Mapping) and isinstance(document.get("/**"), Mapping):
+        document = document["/**"].get("ros__parameters")
+    if not isinstance(document, Mapping) or not document:
+        raise ParameterError(f"{path}: a plant override file holds a mapping of parameters, "
+                             "e.g. 'drone: {mass: 1.65}'")
+    overrides = flatten(document)
+    check_plant_overrides(overrides, str(path))
+    return overrides
+
+
+def check_plant_overrides(overrides: Mapping[str, Any], source: str = "plant override") -> None:
+    """ParameterError unless every key is a shared parameter (an unknown one is named with the closest known
+    one) that may be overridden for the plant (PLANT_OVERRIDE_KEYS)."""
+    refuse_unknown_keys(overrides, PARAMETER_SCHEMA, f"shared parameters of {source}")
+    refused = sorted(set(overrides) - set(PLANT_OVERRIDE_KEYS))
+    if refused:
+        named = ", ".join(f"{name} (controller parameters (the plant keeps the shared ones))" for name in refused)
+        raise ParameterError(f"{source}: {named} cannot be overridden for the plant; accepted keys: "
+                             f"{', '.join(PLANT_OVERRIDE_KEYS)}")
+
+
+def plant_parameters(shared: RobotParameters, overrides: Mapping[str, Any] | None) -> RobotParameters:
+    """The plant's parameters: `shared` with the override's keys replaced (`shared` itself without an override)."""
+    if not overrides:
+        return shared
+    check_plant_overrides(overrides)
+    flat = shared.to_flat()
+    flat.update(overrides)
+    return RobotParameters.from_flat(flat)
+
+
+def load_shared_parameters(path: str | Path) -> dict[str, Any]:
+    """The `/**` block of a ROS 2 parameter file, flattened to dotted names."""
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ParameterError(f"cannot read parameter file {path}: {error}") from error
+    try:
+        block = document["/**"]["ros__parameters"]
+    except (TypeError, KeyError) as error:
+        raise ParameterError(f"{path}: no '/**: ros__parameters:' block") from error
+    return flatten(block)
+
+
+def load_parameter_overlay(path: str | Path) -> dict[str, Any]:
+    """The keys of a partial parameter file (e.g. config/paper_controller.yaml), unknown ones refused; their values
+    are checked once laid over a whole file (`RobotParameters.from_yaml`)."""
+    overlay = load_shared_parameters(path)
+    refuse_unknown_keys(overlay, PARAMETER_SCHEMA, f"parameter file {path}")
+    return overlay

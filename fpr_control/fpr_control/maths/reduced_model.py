@@ -1,0 +1,139 @@
+"""The controller's model of the robot, eq. (22): M(q_p) q_p_ddot + c(q_p, q_p_dot) = J(q_p)^T t.
+
+Built with Pinocchio on the equivalent passive architecture of section III-C: the platform and
+the three legs, each drone replaced by a point mass at its leg tip, and only the thrusts applied
+at the tips. The platform is a chain of three prismatic and three revolute joints (x, y, z, then
+Rx, Ry, Rz with massless links in between), so Pinocchio's configuration and velocity are exactly
+the paper's q_p = [x, y, z, phi_p, theta_p, psi_p, q1, q2, q3] and its time derivative.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from fpr_control.common.compiled import kernel
+from fpr_control.maths.pinocchio_bridge import aba_c, contiguous, model_handle, rnea_c, tip_jacobian_c
+from fpr_control.common.parameters import RobotParameters
+
+_PLATFORM_CHAIN = (pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ,
+                   pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
+PASSIVE_COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3")
+
+
+@kernel
+def _require_nine(q, q_dot, x, out):
+    """ValueError unless the four arrays are C-contiguous with 9 numbers each (what the bridge's C reads)."""
+    for array in (q, q_dot, x, out):
+        if not (array.flags.c_contiguous and array.size == 9):
+            raise ValueError("the reduced model's bridge functions need C-contiguous arrays of 9 numbers")
+
+
+@kernel
+def generalized_forces_into(address, q, q_dot, q_ddot, out):
+    """out = M q_ddot + c (9,), the left side of eq. (22), by Pinocchio's RNEA in the bridge (C-contiguous arrays)."""
+    _require_nine(q, q_dot, q_ddot, out)
+    rnea_c(address, q.ctypes, q_dot.ctypes, q_ddot.ctypes, out.ctypes)
+
+
+@kernel
+def forward_dynamics_into(address, q, q_dot, tau, out):
+    """out = M^-1 (tau - c) (9,): eq. (22) solved for q_p_ddot under generalised forces tau, by Pinocchio's ABA."""
+    _require_nine(q, q_dot, tau, out)
+    aba_c(address, q.ctypes, q_dot.ctypes, tau.ctypes, out.ctypes)
+
+
+@kernel
+def jacobian_into(address, q, out):
+    """out = J (9 x 9, C-contiguous) of eq. (10), v = J q_p_dot: the tip frames' linear Jacobian rows, stacked."""
+    if not (q.flags.c_contiguous and q.size == 9 and out.flags.c_contiguous and out.size == 81):
+        raise ValueError("jacobian_into needs C-contiguous q (9,) and out (9, 9)")
+    tip_jacobian_c(address, q.ctypes, out.ctypes)
+
+
+@dataclass
+class ReducedDynamics:
+    """M (9x9), c (9) and J (9x9) of eq. (22) at one state; arrays are owned by the model and reused."""
+
+    mass_matrix: np.ndarray
+    bias: np.ndarray
+    jacobian: np.ndarray
+
+
+class ReducedModel:
+    """Pinocchio model of the equivalent passive architecture; evaluates M, c and J of eq. (22)."""
+
+    def __init__(self, params: RobotParameters) -> None:
+        self.params = params
+        self.model = self._build(params)
+        self.data = self.model.createData()
+        self.tip_frames = [self.model.getFrameId(f"leg{i}_tip") for i in (1, 2, 3)]
+        self._dynamics = ReducedDynamics(np.zeros((9, 9)), np.zeros(9), np.zeros((9, 9)))
+        self.bridge = model_handle(self.model, tip_frames=self.tip_frames)   # for the compiled kernels
+        self.address = self.bridge.address
+
+    @staticmethod
+    def _build(params: RobotParameters) -> pin.Model:
+        model = pin.Model()
+        model.gravity.linear = params.gravity_vector
+        parent = 0
+        for index, joint in enumerate(_PLATFORM_CHAIN):
+            parent = model.addJoint(parent, joint(), pin.SE3.Identity(), f"platform_{index}")
+        model.appendBodyToJoint(parent, pin.Inertia(params.platform_mass, np.zeros(3),
+                                                    params.platform_inertia_matrix), pin.SE3.Identity())
+        leg_lever = np.array([params.leg_length / 2.0, 0.0, 0.0])
+        tip = np.array([params.leg_length, 0.0, 0.0])
+        for index, gamma in enumerate(params.attachment_angles, start=1):
+            # Leg frame: x along the leg, y along r_i, so q_i turns about local y (right-hand about r_i).
+            rotation = pin.utils.rotate("z", gamma)
+            attachment = params.platform_radius * rotation[:, 0]
+            leg = model.addJoint(parent, pin.JointModelRY(), pin.SE3(rotation, attachment), f"leg{index}")
+            leg_inertia = pin.Inertia(params.leg_mass, leg_lever, params.leg_inertia_matrix)
+            drone_point_mass = pin.Inertia(params.drone_mass, tip, np.zeros((3, 3)))
+            model.appendBodyToJoint(leg, leg_inertia + drone_point_mass, pin.SE3.Identity())
+            model.addFrame(pin.Frame(f"leg{index}_tip", leg, pin.SE3(np.eye(3), tip), pin.FrameType.OP_FRAME))
+        return model
+
+    def dynamics(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray) -> ReducedDynamics:
+        """M, c and J of eq. (22) at (q_p, q_p_dot). The returned arrays are overwritten by the next call."""
+        model, data, out = self.model, self.data, self._dynamics
+        pin.computeAllTerms(model, data, passive_coordinates, passive_rates)
+        out.mass_matrix[:] = data.M
+        # crba fills the upper triangle only.
+        lower = np.tril_indices(9, -1)
+        out.mass_matrix[lower] = out.mass_matrix.T[lower]
+        out.bias[:] = data.nle
+        self.jacobian(passive_coordinates, out=out.jacobian)
+        return out
+
+    def jacobian(self, passive_coordinates: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """J of eq. (10): stacked leg-tip velocities v = J q_p_dot (9x9; written into `out` if given, C-contiguous)."""
+        out = np.empty((9, 9)) if out is None else out
+        if out.shape != (9, 9) or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError("out must be a C-contiguous float (9, 9) array")
+        jacobian_into(self.address, contiguous(passive_coordinates, 9, "q_p"), out)
+        return out
+
+    def generalized_forces(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,
+                           passive_accelerations: np.ndarray) -> np.ndarray:
+        """M q_p_ddot + c, the left side of eq. (22), by Pinocchio's inverse dynamics (RNEA), without forming M."""
+        out = np.empty(9)
+        generalized_forces_into(self.address, contiguous(passive_coordinates, 9, "q_p"),
+                                contiguous(passive_rates, 9, "q_p_dot"), contiguous(passive_accelerations, 9, "q_p_ddot"),
+                                out)
+        return out
+
+    def potential_energy(self, passive_coordinates: np.ndarray) -> float:
+        return float(pin.computePotentialEnergy(self.model, self.data, passive_coordinates))
+
+    def tip_positions(self, passive_coordinates: np.ndarray) -> np.ndarray:
+        """Leg-tip positions (3, 3) from Pinocchio's forward kinematics (tests compare with the closed form)."""
+        pin.framesForwardKinematics(self.model, self.data, passive_coordinates)
+        return np.array([self.data.oMf[frame].translation for frame in self.tip_frames])
+
+    def forward_dynamics(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,
+                         thrusts: np.ndarray) -> np.ndarray:
+        """q_p_ddot = M^-1 (J^T t - c) for stacked world thrusts t (9,), eq. (22) solved for the accelerations."""
+        terms = self.dynamics(passive_coordinates, passive_rates)
+        return np.linalg.solve(terms.mass_matrix, terms.jacobian.T @ np.asarray(thrusts).ravel() - terms.bias)

@@ -1,0 +1,194 @@
+"""The whole robot in one process: plant, measurement noise, passive and attitude controllers at the control rate.
+
+This is the loop of section V without ROS; the ROS stack runs the same objects in separate
+nodes and must end in the same state (the determinism test holds it to that). Both `step()` and
+`run()` run one compiled loop (`_run_steps`) over the objects' records (`kernel_record()`: the same
+kernels the objects' public methods call, in the order the nodes call them), with no Python between
+steps; where a body is due to change chart the loop stops, the plant re-charts the state and the
+loop goes on. A test holds it bit-identical to the objects composed one call at a time.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import namedtuple
+from typing import Callable
+
+import numpy as np
+
+from fpr_control.controllers.attitude_controller import AttitudeController, attitude_control_into
+from fpr_control.common.compiled import kernel
+from fpr_control.common.parameters import RobotParameters, plant_parameters
+from fpr_control.controllers.passive_controller import PassiveController, hover_setpoint, passive_step
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.maths.trajectory import Mission, check_mission
+
+from fpr_sim.plant.noise import MeasurementNoise
+from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError, in_loaded_charts, input_wrenches_into, rk4_into, to_paper_into
+from fpr_sim.loop.report import RunRecord
+
+
+def initial_coordinates(params: RobotParameters, mission: Mission) -> tuple[np.ndarray, np.ndarray]:
+    """The robot at rest at the mission's start, drones tilted to their hover thrust directions."""
+    hover = hover_setpoint(params, ReducedModel(params), mission.start)
+    return np.concatenate([mission.start, hover.ravel()]), np.zeros(18)
+
+
+class ClosedLoop:
+    """Plant + noise + controllers; `step()` advances one control period, `run()` a whole mission.
+
+    params: the controllers' parameters (what they believe); plant_overrides: the true world where it
+    differs (`fpr_control.common.parameters.PLANT_OVERRIDE_KEYS`, dotted names), for the plant and the
+    measurement noise only; `plant_params` is the result. drag=False: the plant has no drag.
+    """
+
+    def __init__(self, params: RobotParameters, mission: Mission, seed: int = 0, noise: bool = True,
+                 drag: bool = True, plant_overrides: dict | None = None) -> None:
+        check_mission(mission, params)
+        plant_params = plant_parameters(params, plant_overrides)
+        self.params, self.plant_params, self.mission, self.seed, self.drag = params, plant_params, mission, seed, drag
+        self.plant = Plant(plant_params)
+        self.noise = MeasurementNoise(plant_params, seed) if noise else None
+        self.passive = PassiveController(params, mission)
+        self.attitude = AttitudeController(params)
+        q0, qdot0 = initial_coordinates(plant_params, mission)   # at rest in the world, as the simulator node starts
+        self.state = self.plant.to_internal(q0, qdot0)
+        self.step_index = 0
+        self._scratch = RunRecord.allocate(1)   # the row of a step() without a record
+
+    @property
+    def time(self) -> float:
+        return self.step_index * self.params.dt
+
+    def coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-truth paper coordinates (q, q_dot) of the current state."""
+        return self.plant.to_paper(self.state)
+
+    def step(self, record: RunRecord | None = None, row: int | None = None) -> None:
+        """One control period; with `record`, its row `row` (default: the step index) is written."""
+        if record is None:
+            record, row = self._scratch, 0
+        self._run_compiled(record, self.step_index if row is None else row, 1)
+
+    def run(self, duration: float | None = None,
+            progress: Callable[[float], None] | None = None) -> tuple[RunRecord, float]:
+        """Run `duration` seconds (default: the mission plus its last hold); returns the record and the RTF."""
+        duration = self.mission.duration if duration is None else duration
+        steps = int(round(duration / self.params.dt))
+        record = RunRecord.allocate(steps)
+        start = time.perf_counter()
+        report_every = max(steps // 20, 1)
+        done = 0
+        while done < steps:
+            done += self._run_compiled(record, done, min(steps - done, report_every - done % report_every))
+            if progress and done % report_every == 0:
+                progress(done / steps)
+        wall = time.perf_counter() - start
+        return record, (duration / wall if wall > 0 else float("inf"))
+
+    def _run_compiled(self, record: RunRecord, row: int, count: int) -> int:
+        """`count` steps in `_run_steps`, recorded from `row`; returns `count`.
+
+        A step that fails is accounted for as the nodes leave it (its noise draw and the controller's
+        smoothing consumed, the step index not advanced) before the error is raised."""
+        _check_rows(record, row, count)
+        log = RunLog(*_record_arrays(record))
+        plant, passive, attitude, noise = self.plant, self.passive, self.attitude, self.noise
+        done = 0
+        while done < count:
+            if not (self.state.flags.c_contiguous and self.state.shape == (STATE_SIZE,) and self.state.dtype == float):
+                self.state = np.ascontiguousarray(self.state, dtype=float).reshape(STATE_SIZE)   # the C++ step's layout
+            noise_rows = noise.next_rows(count - done) if noise else _NO_NOISE
+            todo = len(noise_rows) if noise else count - done
+            ran, status, margin = _run_steps(
+                self.step_index, row + done, todo, self.params.dt, self.state, noise_rows, noise is not None,
+                plant.kernel_record(), bool(self.drag), passive.kernel_record(), passive.started,
+                passive.setpoints.arrays, attitude.kernel_record(), attitude.started, log)
+            attempted = ran if status == _CHART_CHANGE else ran + (status != _RAN)   # steps whose controllers ran
+            if noise and attempted < todo:
+                noise.unread(todo - attempted)
+            self.step_index += ran
+            done += ran
+            if attempted:
+                passive.step_taken(margin)
+                attitude.started = True
+            if status == _CHART_CHANGE:   # a body near its chart singularity: the plant re-charts, the loop goes on
+                self.state = plant.rechart(self.state)
+            elif status == _BAD_INPUT:
+                raise ValueError("the controllers produced a non-finite or negative thrust or torque")
+            elif status == _BAD_STEP:
+                raise PlantError("the RK4 step produced a non-finite or huge state; the state was not advanced")
+        return done
+
+
+def _check_rows(record: RunRecord, row: int, count: int) -> None:
+    """The compiled writers check no bounds: rows row .. row + count - 1 must exist in every array of `record`."""
+    steps = len(record.time)
+    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3)]
+    arrays = _record_arrays(record)
+    dtypes = [np.float64] * 6 + [np.bool_]
+    if not (0 <= row and row + count <= steps and all(a.shape == s for a, s in zip(arrays[1:], shapes))
+            and all(a.dtype == d for a, d in zip(arrays, dtypes))):
+        raise ValueError(f"record rows {row}..{row + count - 1} do not exist in a record of {steps} steps "
+                         f"(arrays {[a.shape for a in arrays]})")
+
+
+def _record_arrays(record: RunRecord) -> tuple[np.ndarray, ...]:
+    return (record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust, record.torque,
+            record.saturated)
+
+
+# A RunRecord's arrays as `_run_steps` writes them, one row per step.
+RunLog = namedtuple("RunLog", "time coordinates reference attitude_setpoint thrust torque saturated")
+
+
+@kernel
+def _record_step(row, k, dt, q, setpoints, thrust, torque, log):
+    """Row `row` of a RunLog for step k (setpoints: the passive controller's `SetpointArrays` of that step)."""
+    log.time[row] = k * dt
+    log.coordinates[row] = q
+    log.reference[row] = setpoints.reference[0]
+    log.attitude_setpoint[row] = setpoints.setpoints[1].ravel()
+    log.thrust[row] = thrust
+    log.torque[row] = torque
+    log.saturated[row] = setpoints.saturated
+
+
+_NO_NOISE = np.zeros((0, 36))
+_RAN, _CHART_CHANGE, _BAD_INPUT, _BAD_STEP = range(4)
+
+
+@kernel
+def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, plant, drag, passive, passive_started,
+               setpoints, attitude, attitude_started, log):
+    """`count` control periods in one compiled call: what the nodes do, the same kernels in the same order.
+
+    plant, passive, attitude: the objects' `kernel_record()`s; setpoints: the passive controller's
+    `SetpointArrays`; log: the `RunLog` written from row first_row. Returns (steps run, status, the last
+    |det A|): it stops before a step whose state needs a chart change (_CHART_CHANGE, nothing of that step
+    done) or at a bad input or step (_BAD_INPUT, _BAD_STEP).
+    """
+    q, q_dot = np.empty(18), np.empty(18)
+    measured_q, measured_rate = np.empty(18), np.empty(18)
+    thrust, torque = np.empty(3), np.empty((3, 3))
+    new = plant.new
+    margin = 0.0
+    for n in range(count):
+        if not in_loaded_charts(state, plant.loaded_charts):
+            return n, _CHART_CHANGE, margin
+        k = first_step + n
+        to_paper_into(plant.address, state, plant.no_near, False, plant.rotations, plant.velocities, q, q_dot)
+        for j in range(18):
+            measured_q[j] = q[j] + noise_rows[n, j] if noisy else q[j]
+            measured_rate[j] = q_dot[j] + noise_rows[n, 18 + j] if noisy else q_dot[j]
+        margin = passive_step(k * dt, dt, measured_q, measured_rate, passive, passive_started or n > 0, setpoints)
+        attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.setpoints,
+                              attitude, dt, attitude_started or n > 0, thrust, torque)
+        _record_step(first_row + n, k, dt, q, setpoints, thrust, torque, log)
+        if input_wrenches_into(thrust, torque, plant.input_map, plant.wrenches) != 0:
+            return n, _BAD_INPUT, margin
+        if not math.isfinite(rk4_into(plant.address, state, plant.wrenches, plant.drag_map_t, drag, dt, new)):
+            return n, _BAD_STEP, margin
+        for j in range(36):
+            state[j] = new[j // 18, j % 18]
+    return count, _RAN, margin

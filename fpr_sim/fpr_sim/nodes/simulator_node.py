@@ -1,0 +1,585 @@
+"""The simulator node: integrates the plant at the control rate and publishes state, poses, markers and /clock.
+
+Only the critical path runs at the control rate: the measured state /fpr/state goes out every
+step. The ground truth goes out every `truth_every_steps` steps, /clock and the drones' states
+every `telemetry_every_steps` steps (both also at the last step of a `max_steps` run), poses and
+markers at their own lower rates (all 100 Hz or less by default). A recorder that evaluates a run
+asks for /fpr/plant_log (`plant_log_steps`): every step's truth and the inputs integrated from it,
+a block of steps per message, so every step is recorded at a fraction of the message rate.
+Lockstep (default): the state of step k goes out, and the plant integrates to k + 1 only once the
+three commands answering step k are in, so a run is the same on a loaded machine as on an idle one.
+Commands missing after `resend_after_s` (a message lost, or a reader that matched late at the
+start) make the state of step k go out again, quietly (counted on
+diagnostics); missing after `command_timeout_s` they are reported (log and diagnostics), and the
+state keeps being re-sent, so a restarted controller picks up where the loop stopped; the simulator
+never integrates on missing commands. The plant, its noise and
+drag come from the shared parameters, with the keys of `plant_params_file` (a partial override: the
+true world where it differs from the controllers' model) replaced for the simulator only. Free-running mode
+(`lockstep: false`): once the controllers listen and every drone has answered the first state (re-sent
+every FIRST_COMMAND_RESEND_S until then), a wall timer steps the plant on each drone's newest command
+(held until a newer one comes; `fpr_control.interface.lockstep.HeldCommands`); diagnostics report the
+achieved step rate, the deadlines missed (timer periods skipped), the steps on a held command and
+the command ages. After
+`max_steps` steps (either mode) the plant holds at that step and /clock is re-sent every
+`HELD_CLOCK_PERIOD_S` at the held time, so a reader that matched late still learns where it stopped.
+
+Faults: a second simulator refuses to start when another node already publishes the suite's
+state (checked for `peer_check_s` after start). A reset to a state beyond the limits of
+`fpr_control.interface.state_limits` is refused with the reason, and an integration step that would leave
+them is not taken (the state is kept, the fault is on /diagnostics as an ERROR), so no state beyond
+them is ever published. A reset moves the step counter `fpr_control.interface.lockstep.RESET_STEP_GAP`
+steps ahead and, as the start does, sends its first state twice: the controllers see a new
+sequence, clear what they hold, and answers computed before the reset can never be integrated.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from fpr_msgs.msg import DroneCommand, DroneState, PlantLog, RobotState
+from fpr_msgs.srv import ResetSimulation
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import Marker, MarkerArray
+
+from fpr_control.common.config_files import config_path
+from fpr_control.maths.kinematics import leg_directions, leg_tip_positions
+from fpr_control.interface.lockstep import RESET_STEP_GAP, HeldCommands, StepAnswers
+from fpr_control.common.parameters import ParameterError, load_plant_overrides, plant_parameters
+from fpr_control.maths.reduced_model import ReducedModel
+from fpr_control.interface.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE,
+                                       RUN_FAILURE_QOS, RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS,
+                                       TRUTH_TOPIC, Diagnostics, declare,
+                                       declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
+                                       refuse_unknown_parameters, run_node)
+from fpr_control.interface.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
+                                        SceneTransforms)
+from fpr_control.interface.state_limits import state_violation
+from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, StepBlock
+from fpr_control.maths.trajectory import Mission, MissionError
+
+from fpr_sim.loop.closed_loop import initial_coordinates
+from fpr_sim.plant.noise import MeasurementNoise
+from fpr_sim.plant.plant import Plant, PlantError
+from fpr_sim.nodes.step_timing import FreeRunningClock
+
+HELD_CLOCK_PERIOD_S = 0.1  # /clock re-sent at this period while the plant holds at max_steps
+FIRST_COMMAND_RESEND_S = 0.01  # free-running: the first state is re-sent at this period until every drone answers
+
+def set_stamp(stamp: Time, step: int, rate_hz: float) -> Time:
+    """Write the simulation time of `step`, step / rate to the nearest nanosecond (no drift at a rate that does
+    not divide 1e9), into an existing Time message (no message built per step)."""
+    stamp.sec, stamp.nanosec = divmod(round(step * 1e9 / rate_hz), 1_000_000_000)
+    return stamp
+
+
+class SimulatorNode(Node):
+    def __init__(self, **node_options) -> None:
+        super().__init__("simulator", **node_options)
+        self.params = declare_robot_parameters(self)
+        seed, mission_file, path_length, plant_file, peer_check = self.declare_own_parameters()
+        self.declare_plant_parameters()
+        refuse_unknown_parameters(self)
+        self.refuse_a_second_simulator(peer_check)
+        # From here on self.params is the true world's; the controllers keep the shared parameters.
+        self.params = plant_parameters(self.params, load_plant_overrides(plant_file) if plant_file else None)
+        mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
+        self.plant = Plant(self.params)
+        self.model = ReducedModel(self.params)  # for the drone velocities a sensor reports, v = J q_p_dot
+        self._jacobian = np.empty((9, 9))
+        self.noise = MeasurementNoise(self.params, seed)
+        self.initial = initial_coordinates(self.params, mission)
+        self.state = self.plant.to_internal(*self.initial)
+        self._next_state = self.state.copy()
+        self._paper = None  # plant.to_paper(self.state), once per step (paper_state; advance's limit check)
+        self.step = 0
+        self.steps_taken = 0
+        self.thrust = np.zeros(3)
+        self.torque = np.zeros((3, 3))
+        self.eta_desired = np.zeros((3, 3))  # what each command answered, for the plant log only
+        self.answers = StepAnswers(3)  # lockstep: commands answering self.step
+        self.held_commands = HeldCommands(3)  # free-running: each drone's newest command
+        self.waiting_since = time.monotonic()  # when the state of self.step first went out
+        self.sent_at = self.waiting_since  # when it last went out
+        self.resends = 0
+        self.sequence_start = False  # the next state opens a sequence (start, reset): its telemetry goes out
+        self.reported_step: int | None = None  # the step whose lateness was last reported
+        self.started = False
+        self.refusal = ""  # set while starting: run_node stops the node, exit 2
+        self.failure = ""  # set when the plant refuses to step: the run ends (run_node: exit RUN_FAILED_EXIT)
+        self.connected_since: float | None = None
+        radial, _ = leg_directions(self.params)
+        self.attachments = self.params.platform_radius * radial
+
+        self.state_publisher = self.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
+        self.truth_publisher = self.create_publisher(RobotState, TRUTH_TOPIC, TELEMETRY_QOS)
+        self.plant_log = StepBlock(self.plant_log_steps, PLANT_LOG_COLUMNS) if self.plant_log_steps else None
+        self.plant_log_publisher = (self.create_publisher(PlantLog, PLANT_LOG_TOPIC, TELEMETRY_QOS)
+                                    if self.plant_log_steps else None)
+        self._plant_log_message = PlantLog()
+        self._plant_log_message.header.frame_id = "world"
+        self.drone_publishers = [self.create_publisher(DroneState, drone_topic(i, "state"), TELEMETRY_QOS)
+                                 for i in (1, 2, 3)]
+        self.pose_publishers = [self.create_publisher(PoseStamped, PLATFORM_POSE_TOPIC, 10)] + [
+            self.create_publisher(PoseStamped, drone_topic(i, "pose"), 10) for i in (1, 2, 3)]
+        self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, 10)
+        self.clock_publisher = self.create_publisher(Clock, "/clock", 10)
+        self.failure_publisher = self.create_publisher(DiagnosticStatus, RUN_FAILURE_TOPIC, RUN_FAILURE_QOS)
+        # RViz / Foxglove: TF where tf2_msgs is installed (a full ROS install), the path the platform flew.
+        self.transforms = SceneTransforms()
+        self.tf_publisher = (self.create_publisher(self.transforms.message_type, TF_TOPIC, 100)
+                             if self.transforms.available else None)
+        self.actual_path = PathAccumulator(path_length)
+        self.path_publisher = self.create_publisher(Path, ACTUAL_PATH_TOPIC, 10)
+        for index in (1, 2, 3):
+            self.create_subscription(DroneCommand, drone_topic(index, "command"),
+                                     lambda message, i=index: self.on_command(i, message), CONTROL_QOS)
+        self.create_service(ResetSimulation, RESET_SERVICE, self.on_reset)
+        self.free_running = FreeRunningClock(self.params.dt)
+        self.diagnostics = Diagnostics(self, "fpr simulator", extra=lambda: (
+            ("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
+            ("mode", "lockstep" if self.lockstep else "free-running"),
+            ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
+            ("states_re_sent", self.resends),
+            *(() if self.lockstep else (("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
+                                        ("missed_deadlines", self.free_running.missed),
+                                        ("steps_on_a_held_command", list(self.held_commands.held)),
+                                        ("command_age_steps", list(self.held_commands.age))))))
+        self._measured = RobotState()
+        self._measured.header.frame_id = "world"
+        self._truth = RobotState()
+        self._truth.header.frame_id = "world"
+        self._clock_message = Clock()
+        self._drone_messages = [DroneState(drone_index=i) for i in (1, 2, 3)]
+        self._markers: MarkerArray | None = None  # scene_markers builds it once
+        self._pose_messages = [PoseStamped() for _ in self.pose_publishers]
+        for pose in self._pose_messages:
+            pose.header.frame_id = "world"
+        if self.lockstep:
+            self.create_timer(0.05, self.watchdog)
+        else:
+            self.create_timer(self.params.dt, self.free_running_step)
+        self.get_logger().info(f"simulator ready: {'lockstep' if self.lockstep else 'free-running'} at "
+                               f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
+                               f"drag {list(self.params.drag)} kg/s")
+
+    def declare_own_parameters(self) -> tuple:
+        """Declare the simulator's own parameters: rates and lockstep timing become attributes; the values only
+        the constructor uses are returned (seed, mission_file, path_length, plant_params_file, peer_check_s)."""
+        self.lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
+                                "before integrating; false: free-running on a wall timer")
+        seed = declare(self, "seed", 0, "measurement-noise seed", 0, 2**32 - 1)
+        mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
+                               "(empty: fpr_control/config/mission_paper.yaml)")
+        self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
+                                       "of a step before it is reported (ERROR on diagnostics)", 0.01, 60.0)
+        self.startup_grace = declare(self, "startup_grace_s", 5.0, "lockstep: seconds the first step may wait for "
+                                     "its commands before it is reported (the controllers' links to each other "
+                                     "may still be matching when the simulator sees them all)", 0.0, 600.0)
+        self.resend_after = declare(self, "resend_after_s", 0.1, "lockstep: seconds without the commands of a "
+                                    "step before its state is re-sent (quietly: a lost message, or a reader that "
+                                    "matched late)", 0.01, 60.0)
+        self.truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
+                                   "steps (a recorder that evaluates a run reads every step from the plant log)",
+                                   1, 100000)
+        self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
+                                       "N steps", 1, 100000)
+        self.plant_log_steps = declare(self, "plant_log_steps", 0, f"publish {PLANT_LOG_TOPIC} (every step's truth "
+                                       "and inputs) once per N steps (0: not at all; a recorder that evaluates a "
+                                       "run asks for it)", 0, 100000)
+        self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
+        self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
+        self.path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
+                                  "and publish it every N steps", 1, 100000)
+        path_length = declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
+        self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps and hold there, /clock "
+                                 "re-sent at the held time (0: never)", 0, 10**12)
+        self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
+                                             "many subscribers listen to the ground truth (a recorder), so that "
+                                             "a recording holds step 0", 0, 100)
+        self.min_status_subscribers = declare(self, "min_status_subscribers", 0, "lockstep starts only once this "
+                                              f"many nodes listen to {STATUS_TOPIC} (fpr-launch's monitor, so that "
+                                              "a stop after a simulated duration comes on time)", 0, 100)
+
+        plant_file = declare(self, "plant_params_file", "", "partial parameter file whose keys (masses, inertias, "
+                             "geometry, joint offset, drag, noise) replace the shared ones for the plant only "
+                             "(empty: the plant is the controllers' model)")
+        peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
+                             "state before starting (0: do not look)", 0.0, 30.0)
+        return seed, mission_file, path_length, plant_file, peer_check
+
+    def refuse_a_second_simulator(self, seconds: float) -> None:
+        """ParameterError if, within `seconds`, another node is seen publishing the state or the ground truth."""
+        deadline = time.monotonic() + seconds
+        while True:
+            others = self.other_state_publishers(own_publishers=False)
+            if others:
+                raise ParameterError(others)
+            if time.monotonic() >= deadline:
+                return
+            time.sleep(0.05)
+
+    def other_state_publishers(self, own_publishers: bool = True) -> str:
+        """'' or why this simulator must not run: the other node(s) publishing the suite's state (a second
+        simulator has the same name, so this node's own publisher, once it exists, is taken out by count)."""
+        others = set()
+        for topic in (STATE_TOPIC, TRUTH_TOPIC):
+            names = sorted(f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                           if "_UNKNOWN_" not in info.node_name else "a node not yet named by discovery"
+                           for info in self.get_publishers_info_by_topic(topic))
+            if own_publishers and self.get_fully_qualified_name() in names:
+                names.remove(self.get_fully_qualified_name())
+            others.update(names)
+        if not others:
+            return ""
+        return (f"{', '.join(sorted(others))} already publish(es) {STATE_TOPIC} or {TRUTH_TOPIC} on this ROS "
+                "domain: one simulator per domain (stop it, or use another ROS_DOMAIN_ID)")
+
+    # ------------------------------------------------------------------ stepping
+    def announce_state(self) -> None:
+        """Publish the state of a new sequence (start, reset) twice, so the controllers follow it at once; its
+        telemetry goes out too, whatever the step (a reset's first state is the state it was asked for)."""
+        self.sequence_start = True
+        self.publish_state()
+        self.resend_state()
+
+    def publish_state(self) -> None:
+        """The measured state of this step (every step), and the telemetry when this step is one of its steps
+        (or the first of a sequence, or the last of a max_steps run)."""
+        q, q_dot = self.paper_state()
+        measured_q, measured_rate = self.noise.apply(q, q_dot)  # one draw per step, telemetry or not
+        measured = self._measured
+        header_stamp = set_stamp(measured.header.stamp, self.step, self.params.control_rate_hz)
+        measured.step, measured.q, measured.q_dot = self.step, measured_q, measured_rate
+        self.state_publisher.publish(measured)  # first: the passive controller is on the critical path
+        last = self.sequence_start or self.held
+        self.sequence_start = False
+        if self.step % self.truth_every == 0 or last:
+            truth = self._truth
+            truth.header.stamp, truth.step, truth.q, truth.q_dot = header_stamp, self.step, q, q_dot
+            self.truth_publisher.publish(truth)
+        if self.step % self.telemetry_every == 0 or last:
+            self.publish_telemetry(measured_q, measured_rate)
+        truth = self.plant.ground_truth(self.state) if (self.step % self.pose_every == 0 or
+                                                         self.step % self.marker_every == 0 or
+                                                         self.step % self.path_every == 0) else None
+        if truth is not None and self.step % self.pose_every == 0:
+            self.publish_poses(truth, header_stamp)
+            if self.tf_publisher is not None:
+                self.tf_publisher.publish(self.transforms.build(header_stamp, truth.platform_position,
+                                                                truth.platform_rotation, truth.drone_positions,
+                                                                truth.drone_rotations))
+        if truth is not None and self.step % self.path_every == 0:
+            self.path_publisher.publish(self.actual_path.append(header_stamp, truth.platform_position,
+                                                                truth.platform_rotation))
+        if truth is not None and self.step % self.marker_every == 0:
+            self.publish_markers(truth, header_stamp)
+        self.waiting_since = self.sent_at = time.monotonic()
+
+    def publish_telemetry(self, measured_q: np.ndarray, measured_rate: np.ndarray) -> None:
+        """/clock and the drones' states as a sensor would see them (from the measured coordinates)."""
+        header_stamp = self._measured.header.stamp
+        positions = leg_tip_positions(measured_q[:9], self.params)
+        velocities = (self.model.jacobian(measured_q[:9], out=self._jacobian) @ measured_rate[:9]).reshape(3, 3)
+        for index, (publisher, message) in enumerate(zip(self.drone_publishers, self._drone_messages)):
+            message.header.stamp = header_stamp
+            message.step = self.step
+            message.eta = measured_q[9 + 3 * index:12 + 3 * index]
+            message.eta_dot = measured_rate[9 + 3 * index:12 + 3 * index]
+            message.position.x, message.position.y, message.position.z = positions[index].tolist()
+            message.velocity.x, message.velocity.y, message.velocity.z = velocities[index].tolist()
+            publisher.publish(message)
+        self._clock_message.clock = header_stamp
+        self.clock_publisher.publish(self._clock_message)
+
+    def resend_state(self) -> None:
+        """Publish the state of this step again, the same message (no new noise draw), for a lost one."""
+        self.state_publisher.publish(self._measured)
+        self.sent_at = time.monotonic()
+
+    # Extension hooks (fpr_sim.nodes.px4_sim_node): a plant driven by something other than the commands.
+    def declare_plant_parameters(self) -> None:
+        """Declare a subclass's own parameters (called before unknown parameters are refused)."""
+
+    def integrate(self) -> bool:
+        """Integrate self.state one step into self._next_state (scratch until the step is taken); False: the plant
+        is held, the same step is published and answered again. Raises PlantError or ValueError (state kept)."""
+        self.plant.step(self.state, self.thrust, self.torque, out=self._next_state)
+        return True
+
+    def advance(self) -> bool:
+        try:
+            moved = self.integrate()
+            paper = self.plant.to_paper(self._next_state) if moved else None
+            violation = moved and state_violation(*paper)
+            if violation:
+                raise PlantError(f"the next state would leave the limits ({violation})")
+        except (PlantError, ValueError) as error:
+            self.end_run(f"plant step {self.step} refused: {error}")
+            return False
+        self.diagnostics.problem("plant", None)
+        self.diagnostics.problem("lockstep", None)
+        if moved:
+            if self.plant_log is not None:
+                self.log_step()
+            self.state, self._next_state = self._next_state, self.state
+            self._paper = paper
+            self.step += 1
+            self.steps_taken += 1
+            self.diagnostics.loop_tick()
+            if self.plant_log is not None and (self.plant_log.full or self.held):
+                self.send_plant_log()
+        self.answers.begin(self.step)
+        return True
+
+    def end_run(self, reason: str) -> None:
+        """The plant cannot go on (a leg at its stop, a limit crossed): the run ends as a failure.
+
+        The reason goes to the log and /diagnostics (ERROR) and on RUN_FAILURE_TOPIC (latched: the
+        passive controller aborts its mission with it); the node steps no more and its process exits
+        with RUN_FAILED_EXIT (run_node), so a launcher stops the stack with a non-zero exit."""
+        if self.failure:
+            return
+        self.failure = f"the run ends at step {self.step} ({self.step * self.params.dt:.3f} s): {reason}"
+        self.get_logger().error(self.failure)
+        self.diagnostics.problem("plant", self.failure)
+        self.diagnostics.publish()
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="fpr simulator", message=self.failure,
+                                  values=[KeyValue(key="step", value=str(self.step))])
+        self.failure_publisher.publish(status)
+
+    def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q_dot) of self.state in the paper's coordinates, worked out once per step."""
+        if self._paper is None:
+            self._paper = self.plant.to_paper(self.state)
+        return self._paper
+
+    def log_step(self) -> None:
+        """The plant log's row of this step: its truth and the commands integrated from it."""
+        q, q_dot = self.paper_state()
+        if not self.plant_log.continues(self.step):  # a reset between: its rows go out first
+            self.send_plant_log()
+        self.plant_log.add(self.step, q, q_dot, self.thrust, self.torque.ravel(), self.eta_desired.ravel())
+
+    def send_plant_log(self) -> None:
+        """Publish the rows the plant log holds (nothing if none)."""
+        first, count, columns = self.plant_log.take()
+        if not count:
+            return
+        message = self._plant_log_message
+        set_stamp(message.header.stamp, first + count - 1, self.params.control_rate_hz)
+        message.first_step, message.count = first, count
+        message.q, message.q_dot = columns["q"], columns["q_dot"]
+        message.thrust, message.torque = columns["thrust"], columns["torque"]
+        message.eta_desired = columns["eta_desired"]
+        self.plant_log_publisher.publish(message)
+
+    def on_command(self, index: int, message: DroneCommand) -> None:
+        try:
+            if message.drone_index != index:
+                raise ValueError(f"drone_index {message.drone_index} on the topic of drone {index}")
+            thrust = message.thrust
+            torque = finite_xyz(message.torque.x, message.torque.y, message.torque.z, "torque")
+            if not 0.0 <= thrust <= 2.0 * self.params.max_thrust:  # NaN fails it too
+                raise ValueError(f"thrust {thrust} outside [0, {2.0 * self.params.max_thrust}] N")
+        except ValueError as error:
+            self.diagnostics.reject(f"command of drone {index}", error)
+            return
+        if self.failure:
+            return
+        if message.step > self.step:
+            self.answers.ahead += 1
+            self.diagnostics.reject(f"command of drone {index}", ValueError(
+                f"step {message.step} answers a state not yet published (now step {self.step})"))
+            return
+        if not (self.answers.offer(index - 1, message.step) if self.lockstep else
+                self.held_commands.offer(index - 1, message.step)):
+            return  # an answer to an older state (re-sent, reordered, late): already used or superseded
+        self.thrust[index - 1] = thrust
+        self.torque[index - 1] = torque
+        if self.plant_log is not None:
+            self.eta_desired[index - 1] = message.eta_desired
+        if self.lockstep and self.answers.complete:
+            if self.held:
+                return
+            if self.advance():
+                self.publish_state()
+
+    @property
+    def held(self) -> bool:
+        """True once `max_steps` steps are taken: the plant stays at that step."""
+        return bool(self.max_steps) and self.steps_taken >= self.max_steps
+
+    def resend_held_clock(self, now: float) -> None:
+        """While held, /clock at the held time every HELD_CLOCK_PERIOD_S (its last step's went out once only)."""
+        if now - self.sent_at >= HELD_CLOCK_PERIOD_S:
+            self.clock_publisher.publish(self._clock_message)
+            self.sent_at = now
+
+    def watchdog(self) -> None:
+        """Lockstep: start once the controllers listen; re-send and report a step whose commands are late."""
+        if self.failure:
+            return
+        if not self.started:
+            if self.ready_to_start():
+                self.announce_state()
+            return
+        now = time.monotonic()
+        if self.held:
+            self.resend_held_clock(now)
+            return
+        if now - self.sent_at < self.resend_after:
+            return
+        late = now - self.waiting_since
+        timeout = max(self.command_timeout, self.startup_grace) if self.steps_taken == 0 else self.command_timeout
+        if late > timeout and self.reported_step != self.step:
+            self.reported_step = self.step
+            self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {self.answers.missing} "
+                                     f"for {late:.2f} s; its state is re-sent every {self.resend_after:g} s")
+        self.resends += 1
+        self.resend_state()
+
+    def ready_to_start(self) -> bool:
+        """Whether the controllers listen and answer (either mode starts only then: a real robot does not take off
+        before its controllers run); sets `started` and says so once they have for 0.3 s."""
+        # Discovery may show another simulator only now, on a loaded machine: refuse before publishing.
+        self.refusal = self.other_state_publishers()
+        if self.refusal:
+            return False
+        # The critical path: state -> passive controller -> setpoints -> attitude controllers -> commands.
+        connected = (self.state_publisher.get_subscription_count() > 0
+                     and all(self.count_subscribers(drone_topic(i, "setpoint")) > 0 for i in (1, 2, 3))
+                     and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
+                     and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
+                     and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
+        if not connected:
+            self.connected_since = None
+        elif self.connected_since is None:
+            self.connected_since = time.monotonic()
+        elif time.monotonic() - self.connected_since > 0.3:  # let the controller-to-controller links match
+            self.started = True
+            self.get_logger().info(f"controllers connected; starting {'lockstep' if self.lockstep else 'to step'}")
+        return self.started
+
+    def free_running_step(self) -> None:
+        """One wall-timer tick: publish this step's state, integrate on each drone's newest command (held until
+        a newer one comes, as an actuator holds its input; `HeldCommands`)."""
+        now = time.monotonic()
+        if self.failure:
+            return
+        if not self.started:
+            if self.ready_to_start():
+                self.sequence_start = True  # the first state's telemetry goes out
+                self.publish_state()
+            return
+        if not self.held_commands.complete:  # a robot waits on the ground for every drone's first command
+            if now - self.sent_at >= FIRST_COMMAND_RESEND_S:
+                self.resend_state()
+            return
+        if self.held:
+            self.resend_held_clock(now)
+            return
+        self.free_running.tick(now)
+        self.publish_state()
+        step = self.step
+        if self.advance():
+            self.held_commands.step_integrated(step)
+            if self.held:
+                self.publish_state()  # the held step's state and telemetry, once
+
+    # ------------------------------------------------------------------ services and visualisation
+    def on_reset(self, request: ResetSimulation.Request, response: ResetSimulation.Response):
+        try:
+            if self.failure:
+                raise ValueError(self.failure)
+            if request.use_initial:
+                q, q_dot = self.initial
+            else:
+                q, q_dot = finite_vector(request.q, 18, "q"), finite_vector(request.q_dot, 18, "q_dot")
+            violation = state_violation(q, q_dot)
+            if violation:
+                raise ValueError(f"implausible state: {violation}")
+            state = self.plant.to_internal(q, q_dot)
+        except ValueError as error:
+            response.success, response.message = False, f"reset refused: {error}"
+            self.diagnostics.reject("reset", error)
+            return response
+        if self.plant_log is not None:
+            self.send_plant_log()  # the rows before the reset
+        self.state[:] = state
+        self._paper = None
+        self.actual_path.clear()
+        self.sequence_start = True
+        self.step += RESET_STEP_GAP  # a new sequence: no answer computed before the reset can match it
+        self.answers.begin(self.step)
+        self.held_commands.restart(self.step)
+        self.diagnostics.problem("plant", None)
+        response.success, response.message = True, f"state reset at step {self.step}"
+        self.get_logger().info(response.message)
+        if self.lockstep and self.started:
+            self.announce_state()
+        return response
+
+    def publish_poses(self, truth, header_stamp: Time) -> None:
+        positions = [truth.platform_position, *truth.drone_positions]
+        quaternions = [truth.platform_quaternion(), *truth.drone_quaternions()]
+        for publisher, pose, position, quaternion in zip(self.pose_publishers, self._pose_messages, positions,
+                                                         quaternions):
+            pose.header.stamp = header_stamp
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position.tolist()
+            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+             pose.pose.orientation.w) = quaternion.tolist()
+            publisher.publish(pose)
+
+    def publish_markers(self, truth, header_stamp: Time) -> None:
+        self.marker_publisher.publish(self.scene_markers(truth, header_stamp))
+
+    def scene_markers(self, truth, header_stamp: Time) -> MarkerArray:
+        """The platform's outline, the legs and the drones of `truth` as RViz markers: one message, built at the first
+        call, whose points and poses each call moves (building a Marker costs tens of us)."""
+        if self._markers is None:
+            platform = Marker(ns="platform", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+            platform.points = [Point() for _ in range(len(self.attachments) + 1)]  # a closed outline
+            platform.scale.x = 0.02
+            platform.color.r, platform.color.a = 0.9, 1.0
+            legs = Marker(ns="legs", id=1, type=Marker.LINE_LIST, action=Marker.ADD)
+            legs.points = [Point() for _ in range(2 * len(self.attachments))]  # joint, leg tip of each leg
+            legs.scale.x = 0.015
+            legs.color.g = legs.color.b = 0.7
+            legs.color.a = 1.0
+            markers = [platform, legs]
+            for index in range(3):
+                drone = Marker(ns="drones", id=2 + index, type=Marker.CUBE, action=Marker.ADD)
+                drone.scale.x = drone.scale.y = 0.35
+                drone.scale.z = 0.05
+                drone.color.b, drone.color.a = 0.9, 0.8
+                markers.append(drone)
+            for marker in markers:
+                marker.header.frame_id = "world"
+            self._markers = MarkerArray(markers=markers)
+        platform, legs, *drones = self._markers.markers
+        joints = truth.platform_position + self.attachments @ truth.platform_rotation.T
+        for point, position in zip(platform.points, (*joints, joints[0])):
+            point.x, point.y, point.z = position.tolist()
+        for point, position in zip(legs.points, (p for pair in zip(joints, truth.joint_positions) for p in pair)):
+            point.x, point.y, point.z = position.tolist()
+        for drone, position, quaternion in zip(drones, truth.drone_positions, truth.drone_quaternions()):
+            drone.pose.position.x, drone.pose.position.y, drone.pose.position.z = position.tolist()
+            (drone.pose.orientation.x, drone.pose.orientation.y, drone.pose.orientation.z,
+             drone.pose.orientation.w) = quaternion.tolist()
+        for marker in self._markers.markers:
+            marker.header.stamp = header_stamp
+        return self._markers
+
+
+def main(args=None) -> int:
+    return run_node(SimulatorNode, (ParameterError, MissionError, FileNotFoundError), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The browser view of the robot (`viewer`, MeshCat through Pinocchio's visualizer)."""
