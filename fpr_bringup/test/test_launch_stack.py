@@ -25,7 +25,7 @@ from fpr_bringup.stack import ATTITUDE_GROUP, NodeSpec, StackOptions, describe, 
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = PACKAGE_DIR / "launch" / "fpr.launch.py"
-SHORT_MISSION = PACKAGE_DIR / "config" / "mission_short.yaml"
+SHORT_MISSION = PACKAGE_DIR.parent / "fpr_control" / "config" / "mission_short.yaml"
 LABELS = ["simulator", "passive_controller", "drone1/attitude_controller", "drone2/attitude_controller",
           "drone3/attitude_controller"]
 PROCESS_LABELS = ["simulator", "controllers"]  # the default (composed) layout

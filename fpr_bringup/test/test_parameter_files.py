@@ -34,7 +34,7 @@ def test_every_key_of_every_schema_is_a_described_parameter_spec():
 ])
 def test_a_misspelt_key_is_refused_in_one_line_naming_the_closest_known_one(tmp_path, file, line, misspelt, unknown,
                                                                              closest):
-    text = config_path(file).read_text()
+    text = config_path(file, "fpr_bringup", "fpr_sim", "fpr_control").read_text()
     assert text.count(line) == 1, line
     path = tmp_path / file
     path.write_text(text.replace(line, misspelt))
