@@ -221,6 +221,18 @@ def test_the_journal_keeps_whole_rows_through_a_torn_line_and_tables_match(tmp_p
     assert csv.read_text().splitlines()[0].split(",")[:3] == ['"case_hash"', '"case_index"', '"status"']
 
 
+def test_a_reload_trusts_the_journal_over_rows_an_interrupt_left_behind(tmp_path):
+    store = sweep_table.ResultStore(tmp_path)
+    store.append({"case_hash": "a", "case_index": 0, "status": "finished"})
+    with open(tmp_path / sweep_table.JOURNAL, "a") as handle:   # Ctrl-C after the write, before `rows` had it
+        handle.write(json.dumps({"case_hash": "b", "case_index": 1, "status": "finished"}) + "\n")
+        handle.write('{"case_hash": "c", "sta')                   # and a line cut short
+    assert [row["case_hash"] for row in store.latest()] == ["a"]
+    store.reload()
+    assert [row["case_hash"] for row in store.latest()] == ["a", "b"] and store.torn == 1
+    assert [row["case_hash"] for row in sweep_table.read_table(store.write_tables()[0])] == ["a", "b"]
+
+
 # --- on Ray ---------------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def embedded_ray():

@@ -225,6 +225,8 @@ def main(argv: list[str] | None = None) -> int:
         if started:
             import ray
             ray.shutdown()
+        if interrupted:
+            store.reload()
         rows = store.latest()
         paths = store.write_tables() if rows else []
         wall = time.monotonic() - start

@@ -16,7 +16,7 @@ import re
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 from fpr_sim.loop import report
 from fpr_sim.batch.sweep import STATUSES, worst_case
@@ -38,6 +38,13 @@ class ResultStore:
         if self.journal.exists():
             self._read()
         self._written = time.monotonic()
+
+    def reload(self) -> None:
+        """The rows as the journal on disk holds them: a Ctrl-C between a row's write and its entry in `rows`
+        leaves the list one short of the journal, the record that a resumed sweep trusts."""
+        self.rows, self.torn = [], 0
+        if self.journal.exists():
+            self._read()
 
     def _read(self) -> None:
         data = self.journal.read_bytes()
@@ -77,7 +84,7 @@ class ResultStore:
         return write_table(self.latest(), self.folder / TABLE)
 
 
-def write_table(rows: list[Mapping[str, Any]], stem: Path) -> list[Path]:
+def write_table(rows: Sequence[Mapping[str, Any]], stem: Path) -> list[Path]:
     """`stem`.parquet and `stem`.csv of `rows` (columns: the union, in first-seen order); written atomically."""
     import pyarrow as pa
     import pyarrow.csv as pa_csv
@@ -116,7 +123,7 @@ def configuration_key(row: Mapping[str, Any]) -> str:
                       sort_keys=True)
 
 
-def summarise(rows: list[Mapping[str, Any]], **extra: Any) -> dict:
+def summarise(rows: Sequence[Mapping[str, Any]], **extra: Any) -> dict:
     """summary.json of a batch: counts per status, the objective (sweep.objective) per case and per configuration
     (its worst case over missions and seeds, sweep.worst_case), the best, and `extra` (e.g. code versions)."""
     statuses = Counter(row.get("status") for row in rows)
@@ -152,7 +159,7 @@ def write_summary(summary: Mapping[str, Any], folder: Path) -> Path:
     return path
 
 
-def swept_columns(rows: list[Mapping[str, Any]]) -> list[str]:
+def swept_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Columns naming a case that take more than one value over the rows (the swept parameters)."""
     columns: dict[str, None] = {}
     for row in rows:
@@ -161,7 +168,7 @@ def swept_columns(rows: list[Mapping[str, Any]]) -> list[str]:
     return [c for c in columns if len({json.dumps(row.get(c)) for row in rows}) > 1]
 
 
-def plot(rows: list[Mapping[str, Any]], folder: Path) -> list[Path]:
+def plot(rows: Sequence[Mapping[str, Any]], folder: Path) -> list[Path]:
     """One PNG per swept parameter (by seed if none): the worst passive and drone-angle mean |error| of each case
     against it, log scale, the paper's bounds drawn, cases that did not finish marked above the rest."""
     import matplotlib
