@@ -8,7 +8,8 @@
 * RMW_IMPLEMENTATION defaults to rmw_fastrtps_cpp, the only RMW the wheels bring.
 * fpr_bringup/test is on sys.path, so every package's tests import its test-support modules
   (`px4_responder`, the fake PX4) by name.
-* `ros_context`: an rclpy context of a test's own, for nodes run in the test's process.
+* `ros_context`: an rclpy context of a test's own, for nodes run in the test's process;
+  `ros_node`: a plain node in the global context, for tests that talk to node processes.
 * Tests marked `ros` are skipped with a clear reason when rclpy or fpr_msgs cannot be
   imported (workspace not built or not sourced), except under FPR_REQUIRE_ROS=1 (set by
   `make test`), where they run and fail loudly instead.
@@ -68,3 +69,16 @@ def ros_context():
     rclpy.init(context=context)
     yield context
     context.try_shutdown()
+
+
+@pytest.fixture
+def ros_node():
+    """An initialised global rclpy context with one plain node, shut down after the test."""
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node("test_probe")
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()

@@ -1,10 +1,9 @@
-"""A test-side rclpy node (`ros_node` fixture), spinning helpers and node processes shared by the ROS tests of fpr_bringup."""
+"""Spinning helpers and node processes shared by the ROS tests of fpr_bringup."""
 import signal
 import subprocess
 import time
 from pathlib import Path
 
-import pytest
 
 INSTALL = Path(__file__).resolve().parents[2] / "install"
 NODE_EXECUTABLES = {"simulator": INSTALL / "fpr_sim/lib/fpr_sim/simulator",
@@ -14,19 +13,6 @@ NODE_EXECUTABLES = {"simulator": INSTALL / "fpr_sim/lib/fpr_sim/simulator",
                     "controllers": INSTALL / "fpr_control/lib/fpr_control/controllers",
                     "state_estimator": INSTALL / "fpr_control/lib/fpr_control/state_estimator",
                     "recorder": INSTALL / "fpr_bringup/lib/fpr_bringup/recorder"}
-
-
-@pytest.fixture
-def ros_node():
-    """An initialised rclpy context with one plain node, shut down after the test."""
-    import rclpy
-    from rclpy.node import Node
-
-    rclpy.init()
-    node = Node("test_probe")
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
 
 
 def spin_until(node, condition, timeout: float) -> bool:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_probe import INSTALL, NODE_EXECUTABLES as NODES, ros_node, spin_future, spin_until  # noqa: F401 (a fixture)
+from ros_probe import INSTALL, NODE_EXECUTABLES as NODES, spin_future, spin_until
 from ros_probe import start_node as start, stop_node as stop
 import yaml
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_probe import NODE_EXECUTABLES, ros_node, spin_until  # noqa: F401 (a fixture)
+from ros_probe import NODE_EXECUTABLES, spin_until
 from ros_probe import start_node as start, stop_node as stop
 import yaml
 

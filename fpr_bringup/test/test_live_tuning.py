@@ -4,7 +4,7 @@ import time
 import numpy as np
 import pytest
 
-from ros_probe import ros_node, spin_until, start_node, stop_node  # noqa: F401 (a fixture)
+from ros_probe import spin_until, start_node, stop_node
 
 pytestmark = pytest.mark.ros
 

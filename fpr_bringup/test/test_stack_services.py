@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from ros_probe import ros_node, spin_future, spin_until  # noqa: F401 (a fixture)
+from ros_probe import spin_future, spin_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

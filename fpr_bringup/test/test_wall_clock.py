@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from ros_probe import INSTALL, ros_node, spin_future, spin_until  # noqa: F401 (a fixture)
+from ros_probe import INSTALL, spin_future, spin_until
 
 from fpr_control.common.config_files import config_path
 
