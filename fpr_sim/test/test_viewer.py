@@ -1,6 +1,5 @@
 """The MeshCat view: body placements from the plant against the paper's geometry, and the page in a real browser."""
 import os
-import shutil
 
 import numpy as np
 import pytest

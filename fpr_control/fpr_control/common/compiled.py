@@ -64,7 +64,7 @@ def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _C
 
     Last use: the folder's LAST_USE_STAMP, else its newest file. A folder whose files vanish while
     it is read (another process pruning or writing) counts as in use."""
-    current = Path(current or numba.config.CACHE_DIR)
+    current_folder = Path(current or numba.config.CACHE_DIR)
     now = time.time()
 
     def last_use(folder: Path) -> float:
@@ -77,8 +77,8 @@ def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _C
         except OSError:
             return now
 
-    uses = {folder: last_use(folder) for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current}
-    by_recency = sorted(uses, key=uses.get, reverse=True)
+    uses = {folder: last_use(folder) for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current_folder}
+    by_recency = sorted(uses, key=lambda folder: uses[folder], reverse=True)
     removed = [folder for folder in by_recency[keep:] if now - uses[folder] > min_idle_s]
     for folder in removed:
         shutil.rmtree(folder, ignore_errors=True)

@@ -13,7 +13,7 @@ of CPU per mission second here, so 10 minutes cost about 90 MB and 25 s to tabul
 from __future__ import annotations
 
 from collections import namedtuple
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -113,6 +113,11 @@ class Mission:
     start: np.ndarray  # (9,)
     waypoints: np.ndarray  # (N, 9)
     durations: np.ndarray  # (N,)
+    # derived in __post_init__: the segments' end times (N + 1,), origins, waypoint deltas and the kernels' tables
+    _ends: np.ndarray = field(init=False, repr=False, compare=False)
+    _origins: np.ndarray = field(init=False, repr=False, compare=False)
+    _deltas: np.ndarray = field(init=False, repr=False, compare=False)
+    tables: MissionTables = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         start = np.asarray(self.start, dtype=float)
@@ -259,9 +264,9 @@ def _check_samples(mission: Mission, params: RobotParameters, times: np.ndarray)
 
 def concatenate_segments(start: Sequence[float], waypoints: Sequence[float], durations: Sequence[float]) -> Mission:
     """A mission from flat arrays as the RunMission action carries them (waypoints flattened N x 9)."""
-    waypoints = np.asarray(waypoints, dtype=float)
-    if waypoints.size % 9:
-        raise MissionError(f"waypoints must hold a multiple of 9 numbers, got {waypoints.size}")
-    mission = Mission(np.asarray(start, dtype=float), waypoints.reshape(-1, 9), np.asarray(durations, dtype=float))
+    flat = np.asarray(waypoints, dtype=float)
+    if flat.size % 9:
+        raise MissionError(f"waypoints must hold a multiple of 9 numbers, got {flat.size}")
+    mission = Mission(np.asarray(start, dtype=float), flat.reshape(-1, 9), np.asarray(durations, dtype=float))
     _check_segment_count(len(mission.durations))
     return mission

@@ -120,7 +120,8 @@ def expand(spec: Mapping[str, Any], base_dir: Path, controllers: list[tuple[str 
         if not isinstance(flags[flag], bool):
             raise SweepError(f"{source}: {flag} = {flags[flag]!r} must be true or false")
     plants = grid(spec.get("plant"), PLANT_OVERRIDE_KEYS, f"{source}: plant", base_dir)
-    cases, seen = [], {}
+    cases: list[dict[str, Any]] = []
+    seen: dict[str, int] = {}
     for (mission, mission_spec), (c_label, c_values), (p_label, p_values), seed in itertools.product(
             missions, controllers, plants, seeds):
         case = {"index": len(cases), "mission": mission, "mission_spec": mission_spec, "params": base,
@@ -386,11 +387,11 @@ def compiled_kernel_count(packages: tuple[str, ...] = ("fpr_control", "fpr_sim")
     over the loaded modules of `packages` (numba's dispatcher statistics: a cache miss is a compilation)."""
     from numba.core.dispatcher import Dispatcher
 
-    dispatchers = {}
+    dispatchers: dict[int, Dispatcher] = {}
     for name, module in list(sys.modules.items()):
         if module is not None and name.split(".")[0] in packages:
             dispatchers.update((id(v), v) for v in list(vars(module).values()) if isinstance(v, Dispatcher))
-    return sum(sum(d.stats.cache_misses.values()) for d in dispatchers.values())
+    return sum(int(sum(d.stats.cache_misses.values())) for d in dispatchers.values())
 
 
 def code_version() -> str:

@@ -18,13 +18,12 @@ and `trials.csv` (a row per trial), `summary.json` and `tuning.png`.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import yaml
 
@@ -91,7 +90,7 @@ def trial_cases(base_cases: list[dict], config: Mapping[str, float], label: str)
     return cases
 
 
-def trial_metrics(rows: list[Mapping[str, Any]]) -> dict:
+def trial_metrics(rows: Sequence[Mapping[str, Any]]) -> dict:
     """What a trial reports: the objective (its worst case) and what explains it."""
     finished = [row for row in rows if row.get("status") == "finished"]
     failures = [row for row in rows if row.get("status") != "finished"]
@@ -157,8 +156,8 @@ def tune(base_cases: list[dict], space: Mapping[str, tuple[str, list]], trials: 
                                       callbacks=[_Progress()]))
     results = tuner.fit()
     progress.close()
-    rows = []
-    for result in sorted(results, key=lambda result: result.path):   # trial order: the base gains first
+    rows: list[dict[str, Any]] = []
+    for result in sorted(list(results), key=lambda result: result.path):   # trial order: the base gains first
         metrics, error = result.metrics or {}, result.error
         rows.append({"trial": len(rows), **{key: result.config.get(key) for key in space},
                      **{k: metrics.get(k) for k in trial_metrics([])},
@@ -167,7 +166,7 @@ def tune(base_cases: list[dict], space: Mapping[str, tuple[str, list]], trials: 
     return rows
 
 
-def plot(rows: list[Mapping[str, Any]], keys: list[str], folder: Path) -> Path:
+def plot(rows: Sequence[Mapping[str, Any]], keys: list[str], folder: Path) -> Path:
     """tuning.png: the objective of each trial and the best so far, then the objective against each gain (log)."""
     import matplotlib
     matplotlib.use("Agg")

@@ -118,6 +118,8 @@ class HilLink:
         self._socket = connection
 
     def fileno(self) -> int:
+        if self._socket is None:
+            raise HilPeerError(f"{self}: not connected")
         return self._socket.fileno()
 
     # ------------------------------------------------------------ sending

@@ -77,7 +77,7 @@ class GeodeticProjection:
         k = c / math.sin(c) if c > 0.0 else 1.0
         north = k * (self._cos0 * sin_lat - self._sin0 * cos_lat * cos_d_lon) * EARTH_RADIUS_M
         east = k * cos_lat * math.sin(lon - self._lon0) * EARTH_RADIUS_M
-        return ned_to_enu([north, east, self.home.altitude_m - altitude_m])
+        return ned_to_enu(np.array([north, east, self.home.altitude_m - altitude_m]))
 
 
 def isa_temperature_k(altitude_msl_m: float) -> float:
