@@ -3,9 +3,11 @@
 It behaves as PX4's simulator_mavlink does (fpr_sim.px4.hil_link's docstring): heartbeat first, each
 answer stamped with the time_usec of the HIL_SENSOR it answers. Its controller is a small quad
 attitude + rate loop: the attitude integrated from the gyro (FRD, from level), a proportional
-attitude loop to level and a proportional rate loop, mixed to the four outputs with the inverse of
-the quad-X mixer around `hover_output`. Misbehaviours, one per test: `delay_s` (slow), `boot_silence`
-(ignores its first N sensors, as PX4 while booting), `drop_after` (answers N sensors, then never),
+attitude loop to level and a proportional rate loop, mixed to the four outputs around
+`hover_output` by PX4's own control allocation (px4_control_allocation: written from PX4's
+geometry, not with the plant's rotor model, so that a sign error of the plant's mixer shows).
+Misbehaviours, one per test: `delay_s` (slow), `boot_silence` (ignores its first N sensors, as PX4
+while booting), `drop_after` (answers N sensors, then never),
 `disconnect_after` (closes the link after N sensors), `lie` ("ahead": an answer stamped ahead of
 the sensors first, "nan": non-finite controls first, "stale": the previous step's stamp first;
 each followed by the true answer), `garbage` (junk bytes before each answer).
@@ -20,7 +22,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fpr_sim.px4.hil_config import RotorParameters
-from fpr_sim.px4.rotor_model import QuadXRotors
+
+from px4_control_allocation import Px4QuadXAllocation
 
 ROTOR = RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
                         motor_time_constant=0.02)
@@ -47,7 +50,7 @@ class FakePx4Hil(threading.Thread):
         self.error: BaseException | None = None
         self._halt = threading.Event()
         self._mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self._mixer = QuadXRotors(ROTOR)
+        self._allocation = Px4QuadXAllocation(ROTOR)
         self._tilt = np.zeros(3)  # small-angle attitude (FRD roll, pitch, yaw) integrated from the gyro
         self._last_time_usec: int | None = None
 
@@ -62,9 +65,8 @@ class FakePx4Hil(threading.Thread):
         self._last_time_usec = sensor.time_usec
         rate_setpoint = -self.attitude_gain * self._tilt
         torque_frd = self.rate_gain * (rate_setpoint - gyro_frd)
-        torque_flu = torque_frd * np.array([1.0, -1.0, -1.0])
         hover_thrust = 4.0 * ROTOR.max_rotor_thrust * self.hover_output
-        motors = self._mixer.outputs_for(hover_thrust, torque_flu) if self.armed else np.zeros(4)
+        motors = self._allocation.outputs(hover_thrust, torque_frd) if self.armed else np.zeros(4)
         return list(motors) + [0.0] * 12
 
     def _answer(self, sock: socket.socket, time_usec: int, controls) -> None:

@@ -1,4 +1,5 @@
-"""The plant in lockstep with three fake PX4s: held until armed, sensors at their rates and stamps, PX4's outputs fly it."""
+"""The plant in lockstep with three fake PX4s: held until armed, sensors at their rates and stamps, PX4's outputs fly
+it, a sign error of the plant's mixer shows."""
 import numpy as np
 import pytest
 
@@ -10,11 +11,13 @@ from fpr_sim.px4.hil_config import HilConfig
 from fpr_sim.px4.hil_link import HilLink, HilLockstep, HilPeerError
 from fpr_sim.px4.hil_loop import START_TIME_US, Px4Loop
 from fpr_sim.plant.plant import Plant
+from fpr_sim.px4 import rotor_model
 
 from fake_px4_hil import FakePx4Hil
 
 PARAMS = RobotParameters.from_yaml(config_path("params.yaml"))
 CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
+SPIN_ETA_RATES = np.array([0.4, -0.3, 0.3])  # rad/s of each drone's Bryant angles at the start: a disturbance
 
 
 @pytest.fixture
@@ -83,3 +86,38 @@ def test_a_px4_that_dies_mid_flight_is_named(loop):
     peers[1].disconnect_after = peers[1].sensors
     with pytest.raises(HilPeerError, match="px4 instance 1"):
         run(px4, state, 20)
+
+
+def spinning(px4, state):
+    """`state` with every drone turning at SPIN_ETA_RATES (the rest at rest)."""
+    q, _ = px4.plant.to_paper(state)
+    q_dot = np.zeros(18)
+    q_dot[9:] = np.tile(SPIN_ETA_RATES, 3)
+    return px4.plant.to_internal(q, q_dot)
+
+
+def assert_the_fake_px4s_damp_the_spin(px4, state, steps=300):
+    """0.3 s after the spin, PX4's rate loops (through the plant's mixer) have slowed every drone's body rates."""
+    start = np.abs(px4.plant.ground_truth(state).drone_angular_velocities).max()
+    out, _ = run(px4, state, steps)
+    end = np.abs(px4.plant.ground_truth(out).drone_angular_velocities).max()
+    assert end < 0.5 * start, f"body rates grew from {start:.3f} to {end:.3f} rad/s"
+
+
+def test_the_fake_px4s_rate_loops_damp_a_spin_through_the_plants_mixer(loop):
+    px4, state, _ = loop(hover_output=0.4)
+    assert_the_fake_px4s_damp_the_spin(px4, spinning(px4, state))
+
+
+@pytest.mark.parametrize("mistake", ["yaw reaction", "left and right", "front and rear"])
+def test_a_sign_error_in_the_plants_mixer_fails_the_hil_test(loop, monkeypatch, mistake):
+    """The fake PX4s allocate with PX4's geometry of their own (px4_control_allocation): a wrong sign in the
+    plant's mapping of the outputs to torques no longer cancels out, it turns a rate loop into positive feedback."""
+    if mistake == "yaw reaction":
+        monkeypatch.setattr(rotor_model, "SPIN", -rotor_model.SPIN)
+    else:
+        flip = [1.0, -1.0] if mistake == "left and right" else [-1.0, 1.0]
+        monkeypatch.setattr(rotor_model, "ROTOR_DIRECTIONS_FRD", rotor_model.ROTOR_DIRECTIONS_FRD * flip)
+    px4, state, _ = loop(hover_output=0.4)
+    with pytest.raises(AssertionError, match="body rates grew"):
+        assert_the_fake_px4s_damp_the_spin(px4, spinning(px4, state))

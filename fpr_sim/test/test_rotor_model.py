@@ -1,4 +1,4 @@
-"""Quad-X rotor model against closed forms: hover at the computed output, single-rotor moments, the lag, bad outputs."""
+"""Quad-X rotor model against closed forms (hover, single-rotor moments, the lag, bad outputs) and PX4's allocation."""
 import math
 
 import numpy as np
@@ -8,6 +8,8 @@ from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import RobotParameters
 from fpr_sim.px4.hil_config import HilConfig, ParameterError, RotorParameters
 from fpr_sim.px4.rotor_model import QuadXRotors, px4_parameters
+
+from px4_control_allocation import Px4QuadXAllocation, ca_rotor_parameters
 
 ROTOR = RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
                         motor_time_constant=0.02)
@@ -129,3 +131,26 @@ def test_px4_parameters_block_is_read_and_a_bad_name_value_or_rotor_key_is_refus
     (tmp_path / "typo.yaml").write_text(text.replace("  px4_parameters:", "  px4_paramters:"))
     with pytest.raises(ParameterError, match="unknown parameters.*'px4_paramters.MC_ROLL_P'"):
         HilConfig.from_yaml(tmp_path / "typo.yaml")
+
+
+@pytest.mark.parametrize("rotor", [ROTOR, RotorParameters(0.3, 10.0, 0.4, 0.02, 0.0)], ids=["linear", "curved"])
+def test_px4s_allocation_written_apart_and_the_rotor_model_agree_on_every_wrench(rotor):
+    """The independent check of the plant's mixer: PX4's allocation (the fake PX4's, from PX4's geometry) of a
+    commanded thrust and FRD torque, through the rotor model, gives that wrench back in FLU."""
+    allocation, rotors = Px4QuadXAllocation(rotor), QuadXRotors(rotor)
+    hover = 2.0 * rotor.max_rotor_thrust
+    commands = [(hover, (0.0, 0.0, 0.0)), (hover, (0.3, 0.0, 0.0)), (hover, (0.0, -0.3, 0.0)),
+                (hover, (0.0, 0.0, 0.1)), (0.5 * hover, (-0.2, 0.25, -0.05)), (1.5 * hover, (0.1, 0.1, 0.05))]
+    for thrust, torque_frd in commands:
+        outputs = allocation.outputs(thrust, torque_frd)
+        assert np.all((outputs > 0.0) & (outputs < 1.0)), (thrust, torque_frd, outputs)  # not saturated
+        u1, tau_flu = rotors.wrench(rotors.thrust_targets(outputs))
+        assert u1 == pytest.approx(thrust, rel=1e-9)
+        # FRD -> FLU by hand (x forward kept, y and z flipped), apart from fpr_control.interface.frames too.
+        np.testing.assert_allclose(tau_flu, np.array(torque_frd) * [1.0, -1.0, -1.0], atol=1e-9)
+
+
+def test_px4s_rotor_parameters_written_apart_are_the_ones_the_rotor_model_sets_on_px4():
+    expected = ca_rotor_parameters(ROTOR)
+    values = {name: value for name, value in px4_parameters(ROTOR).items() if name.startswith("CA_ROTOR")}
+    assert values == pytest.approx(expected, abs=1e-12)
