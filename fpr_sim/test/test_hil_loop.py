@@ -1,5 +1,5 @@
 """The plant in lockstep with three fake PX4s: held until armed, sensors at their rates and stamps, PX4's outputs fly
-it, a sign error of the plant's mixer shows."""
+it, a sign error of the plant's mixer shows, HIL_STATE_QUATERNION is the noise-free truth."""
 import numpy as np
 import pytest
 
@@ -12,12 +12,16 @@ from fpr_sim.px4.hil_link import HilLink, HilLockstep, HilPeerError
 from fpr_sim.px4.hil_loop import START_TIME_US, Px4Loop
 from fpr_sim.plant.plant import Plant
 from fpr_sim.px4 import rotor_model
+from fpr_sim.px4.sensor_models import GeodeticProjection
 
 from fake_px4_hil import FakePx4Hil
 
 PARAMS = RobotParameters.from_yaml(config_path("params.yaml"))
 CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
 SPIN_ETA_RATES = np.array([0.4, -0.3, 0.3])  # rad/s of each drone's Bryant angles at the start: a disturbance
+# PX4 FRD / NED from the suite's FLU / ENU, by hand (apart from fpr_control.interface.frames, which the code uses).
+FRD_FROM_FLU = np.diag([1.0, -1.0, -1.0])
+NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 @pytest.fixture
@@ -121,3 +125,59 @@ def test_a_sign_error_in_the_plants_mixer_fails_the_hil_test(loop, monkeypatch, 
     px4, state, _ = loop(hover_output=0.4)
     with pytest.raises(AssertionError, match="body rates grew"):
         assert_the_fake_px4s_damp_the_spin(px4, spinning(px4, state))
+
+
+@pytest.mark.parametrize("misbehaviour", [{}, {"lie": "ahead", "garbage": True}, {"lie": "stale", "delay_s": 0.003}],
+                         ids=["honest", "lying-garbled", "stale-slow"])
+def test_hil_state_quaternion_is_the_noise_free_truth_and_hil_sensor_and_hil_gps_keep_their_noise(loop, misbehaviour):
+    sensors = CONFIG.sensors
+    assert min(sensors.accel_noise, sensors.gyro_noise, sensors.gps_position_noise, sensors.gps_velocity_noise) > 0
+    px4, state, peers = loop(hover_output=0.4, **misbehaviour)  # whatever PX4 answers, the truth it is sent holds
+    truths = {}  # HIL time (us) -> the plant's ground truth of the state whose sensors were sent then
+    exchange = px4.exchange
+
+    def recording_exchange(sent_state):
+        truths[px4.time_us] = px4.plant.ground_truth(sent_state)
+        exchange(sent_state)
+
+    px4.exchange = recording_exchange
+    run(px4, spinning(px4, state), 200)
+    projection = GeodeticProjection(CONFIG.home)
+    gravity_enu = np.array([0.0, 0.0, -PARAMS.gravity])
+    interval_s = 1.0 / sensors.imu_rate_hz
+    gyro_noise, gps_errors = [], []
+    for i, peer in enumerate(peers):
+        received = {(m.get_type(), m.time_usec): m for m in peer.received if m.get_type() != "HEARTBEAT"}
+        states = [m for (kind, _), m in received.items() if kind == "HIL_STATE_QUATERNION"]
+        assert len(states) == 10  # 0.2 s at 50 Hz
+        for message in states:
+            truth, before = truths[message.time_usec], truths[message.time_usec - round(interval_s * 1e6)]
+            rotation, omega = truth.drone_rotations[i], truth.drone_angular_velocities[i]
+            w, x, y, z = message.attitude_quaternion
+            attitude_ned_frd = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+            np.testing.assert_allclose(attitude_ned_frd, NED_FROM_ENU @ rotation @ FRD_FROM_FLU, atol=1e-6)
+            rates = [message.rollspeed, message.pitchspeed, message.yawspeed]
+            np.testing.assert_allclose(rates, FRD_FROM_FLU @ omega, rtol=1e-6, atol=1e-7)  # float32
+            assert np.abs(rates).max() > 0.05  # the drones turn: the truth is not trivially zero
+            # The integer fields: the truth to their resolution (degE7, mm, cm/s, mG).
+            latitude, longitude, altitude = projection.to_geodetic(truth.drone_positions[i])
+            velocity_ned = NED_FROM_ENU @ truth.drone_velocities[i]
+            acceleration = (truth.drone_velocities[i] - before.drone_velocities[i]) / interval_s
+            specific_force_frd = FRD_FROM_FLU @ rotation.T @ (acceleration - gravity_enu)
+            for value, exact in [(message.lat, latitude * 1e7), (message.lon, longitude * 1e7),
+                                 (message.alt, altitude * 1e3), *zip((message.vx, message.vy, message.vz),
+                                                                     velocity_ned * 100.0),
+                                 *zip((message.xacc, message.yacc, message.zacc),
+                                      specific_force_frd / 9.80665 * 1000.0)]:
+                assert abs(value - exact) <= 0.5 + 1e-6, (value, exact)
+            sensor = received["HIL_SENSOR", message.time_usec]
+            gyro_noise += (np.array([sensor.xgyro, sensor.ygyro, sensor.zgyro]) - rates).tolist()
+        for (kind, stamp), message in received.items():
+            if kind == "HIL_GPS":
+                position = projection.to_enu(message.lat * 1e-7, message.lon * 1e-7, message.alt * 1e-3)
+                gps_errors.append(np.linalg.norm(position - truths[stamp].drone_positions[i]))
+    # HIL_SENSOR's gyro is the truth plus its noise (float32 rounding aside), HIL_GPS off by its noise.
+    assert np.std(gyro_noise) == pytest.approx(sensors.gyro_noise, rel=0.3), np.std(gyro_noise)
+    assert len(gps_errors) == 6 and np.mean(gps_errors) > 0.5 * sensors.gps_position_noise, gps_errors

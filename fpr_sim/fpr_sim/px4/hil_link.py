@@ -9,7 +9,8 @@ PX4's side (PX4-Autopilot src/modules/simulation/simulator_mavlink/SimulatorMavl
   by 100), pressure_alt m, temperature deg C; fields_updated says which groups are new (PX4's
   SensorSource: ACCEL 0b111, GYRO 0b111000, MAG 0b111000000, BARO 0b1101000000000).
 - HIL_GPS (#113): lat/lon degE7, alt mm MSL, eph/epv cm, vel/vn/ve/vd cm/s, cog cdeg (65535: unknown).
-- HIL_STATE_QUATERNION (#115, optional, PX4 asks for it with MAV_CMD_SET_MESSAGE_INTERVAL): ground truth.
+- HIL_STATE_QUATERNION (#115, optional, PX4 asks for it with MAV_CMD_SET_MESSAGE_INTERVAL): ground truth,
+  noise-free (PX4 takes it as ground truth, its *_groundtruth topics for the logs, not as a measurement).
 - HIL_ACTUATOR_CONTROLS (#93) comes back whenever PX4's actuator outputs change (its sender thread
   polls actuator_outputs_sim, waits for the lockstep components, `send_controls`); time_usec is
   PX4's clock, i.e. the time_usec of the last HIL_SENSOR it has taken, controls[i] the output of
@@ -166,14 +167,16 @@ class HilLink:
             int(round(gps.altitude_m * 1000.0)), 30, 40, int(round(ground * 100.0)), int(round(vn * 100.0)),
             int(round(ve * 100.0)), int(round(vd * 100.0)), cog, 12, 0, 0))
 
-    def send_state(self, time_usec: int, quaternion_ned_frd, rates_frd, gps, accel_frd) -> None:
-        """HIL_STATE_QUATERNION (ground truth for PX4's logs): accelerations in mG as MAVLink defines them."""
-        vn, ve, vd = (float(v) for v in gps.velocity_ned)
-        mg = [int(round(a / 9.80665 * 1000.0)) for a in accel_frd]
+    def send_state(self, time_usec: int, state) -> None:
+        """HIL_STATE_QUATERNION of a sensor_models.TrueState (the noise-free ground truth); MAVLink's integer
+        fields rounded: lat/lon degE7, alt mm, velocity cm/s NED, acceleration (the specific force, FRD) mG."""
+        vn, ve, vd = (float(v) for v in state.velocity_ned)
+        mg = [int(round(a / 9.80665 * 1000.0)) for a in state.accel_frd]
         self._send(mavlink.MAVLink_hil_state_quaternion_message(
-            int(time_usec), [float(q) for q in quaternion_ned_frd], *map(float, rates_frd),
-            int(round(gps.latitude_deg * 1e7)), int(round(gps.longitude_deg * 1e7)), int(round(gps.altitude_m * 1e3)),
-            int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)), 0, 0, *mg))
+            int(time_usec), [float(q) for q in state.quaternion_ned_frd], *map(float, state.rates_frd),
+            int(round(state.latitude_deg * 1e7)), int(round(state.longitude_deg * 1e7)),
+            int(round(state.altitude_m * 1e3)), int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)),
+            0, 0, *mg))
 
     # ------------------------------------------------------------ receiving
     def read(self) -> None:

@@ -4,8 +4,8 @@ One call of `step` is one plant step (params.dt). The rotor thrusts are held ove
 hold, as the plant holds every input), the plant integrates, the rotors follow their command (the
 motor lag), and when an IMU sample is due (every dt_imu = 1 / imu_rate_hz, a whole number of plant
 steps) every instance gets the sensors of the new state stamped with the HIL clock, mag, baro, GPS and
-HIL_STATE_QUATERNION at their own rates, and the loop waits until all three have answered
-(fpr_sim.px4.hil_link.HilLockstep); their motor outputs are the rotors' next command.
+HIL_STATE_QUATERNION (the noise-free ground truth) at their own rates, and the loop waits until all
+three have answered (fpr_sim.px4.hil_link.HilLockstep); their motor outputs are the rotors' next command.
 
 Hold: a PX4 flies only once armed, and the robot starts in the air (the mission's first pose). Until
 every instance reports itself armed (MAV_MODE_FLAG_SAFETY_ARMED in HIL_ACTUATOR_CONTROLS.mode) the
@@ -94,14 +94,10 @@ class Px4Loop:
             mag = sensors.magnetometer(rotation) if _due(last_sample, now, rates.mag_rate_hz) else None
             baro = sensors.barometer(position) if _due(last_sample, now, rates.baro_rate_hz) else None
             link.send_sensor(now, imu.accel_frd, imu.gyro_frd, mag, baro)
-            gps_due = _due(last_sample, now, rates.gps_rate_hz)
-            state_due = _due(last_sample, now, rates.state_rate_hz)
-            if gps_due or state_due:
-                gps = sensors.gps(position, velocity)
-                if gps_due:
-                    link.send_gps(now, gps)
-                if state_due:
-                    link.send_state(now, sensors.attitude_ned_frd(rotation), imu.gyro_frd, gps, imu.accel_frd)
+            if _due(last_sample, now, rates.gps_rate_hz):
+                link.send_gps(now, sensors.gps(position, velocity))
+            if _due(last_sample, now, rates.state_rate_hz):
+                link.send_state(now, sensors.true_state(rotation, position, velocity, imu))
             if _due(last_sample, now, 1.0):
                 link.send_heartbeat()
         for rotors, answer in zip(self.rotors, self.lockstep.exchange(now)):

@@ -23,9 +23,13 @@ fpr_control.interface.frames (the one ENU/NED module, beside the other frame mat
   equidistant projection (lib/geo/geo.cpp, MapProjection::project/reproject, Earth radius 6371000 m),
   so that PX4's local position of a GPS fix is the suite's ENU position turned NED; velocity in NED.
 
-Noise: independent Gaussian per axis and sample, standard deviations from the `sensors` block of
-px4_sitl.yaml, drawn from a numpy Generator (PCG64) seeded per drone (seed, drone index), so a run is
-reproducible from its seed and one drone's draws never depend on another's.
+- Ground truth (HIL_STATE_QUATERNION, which PX4 documents as the simulator's true state): the attitude
+  quaternion NED/FRD, the body rates in FRD, the geodetic position and NED velocity of the centre of mass
+  and the accelerometer's specific force, all without noise.
+
+Noise: independent Gaussian per axis and sample on the sensors (not on the ground truth), standard
+deviations from the `sensors` block of px4_sitl.yaml, drawn from a numpy Generator (PCG64) seeded per
+drone (seed, drone index), so a run is reproducible from its seed and one drone's draws never depend on another's.
 """
 from __future__ import annotations
 
@@ -39,7 +43,7 @@ from fpr_control.interface.frames import enu_to_ned, flu_to_frd, ned_to_enu, qua
 from fpr_sim.px4.hil_config import HomePoint, SensorParameters
 
 __all__ = ["EARTH_RADIUS_M", "GeodeticProjection", "isa_pressure", "isa_temperature_c", "earth_field_ned",
-           "ImuSample", "BaroSample", "GpsSample", "DroneSensors"]
+           "ImuSample", "BaroSample", "GpsSample", "TrueState", "DroneSensors"]
 
 EARTH_RADIUS_M = 6371000.0  # PX4 lib/geo/geo.h CONSTANTS_RADIUS_OF_EARTH
 ISA_T_MSL_K = 288.0
@@ -103,8 +107,10 @@ def earth_field_ned(strength: float, inclination: float, declination: float) -> 
 
 @dataclass(frozen=True)
 class ImuSample:
-    accel_frd: np.ndarray  # specific force (m/s^2)
-    gyro_frd: np.ndarray   # (rad/s)
+    accel_frd: np.ndarray       # specific force (m/s^2), noisy
+    gyro_frd: np.ndarray        # (rad/s), noisy
+    true_accel_frd: np.ndarray  # the same without the noise
+    true_gyro_frd: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,19 @@ class GpsSample:
     longitude_deg: float
     altitude_m: float      # MSL
     velocity_ned: np.ndarray  # (m/s)
+
+
+@dataclass(frozen=True)
+class TrueState:
+    """One drone's noise-free state in PX4's frames: what HIL_STATE_QUATERNION carries."""
+
+    quaternion_ned_frd: np.ndarray  # (w, x, y, z) of the attitude
+    rates_frd: np.ndarray           # (rad/s)
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float               # MSL
+    velocity_ned: np.ndarray        # (m/s)
+    accel_frd: np.ndarray           # specific force (m/s^2), as the accelerometer without noise
 
 
 class DroneSensors:
@@ -143,9 +162,10 @@ class DroneSensors:
         previous = velocity if self._previous_velocity is None else self._previous_velocity
         self._previous_velocity = velocity.copy()
         acceleration = (velocity - previous) / interval_s
-        specific_force = np.asarray(rotation).T @ (acceleration - self.gravity_enu)
-        return ImuSample(flu_to_frd(specific_force) + self._noise(self.sensors.accel_noise),
-                         flu_to_frd(omega_flu) + self._noise(self.sensors.gyro_noise))
+        accel_frd = flu_to_frd(np.asarray(rotation).T @ (acceleration - self.gravity_enu))
+        gyro_frd = flu_to_frd(omega_flu)
+        return ImuSample(accel_frd + self._noise(self.sensors.accel_noise),
+                         gyro_frd + self._noise(self.sensors.gyro_noise), accel_frd, gyro_frd)
 
     def magnetometer(self, rotation: np.ndarray) -> np.ndarray:
         """Field in FRD [gauss]."""
@@ -162,7 +182,9 @@ class DroneSensors:
         velocity = enu_to_ned(np.asarray(velocity_enu, dtype=float) + self._noise(self.sensors.gps_velocity_noise))
         return GpsSample(latitude, longitude, altitude, velocity)
 
-    @staticmethod
-    def attitude_ned_frd(rotation: np.ndarray) -> np.ndarray:
-        """(w, x, y, z) quaternion of the attitude in NED/FRD (HIL_STATE_QUATERNION.attitude_quaternion)."""
-        return quat_enu_flu_to_ned_frd(rotation_to_quat(rotation))
+    def true_state(self, rotation: np.ndarray, position_enu, velocity_enu, imu: ImuSample) -> TrueState:
+        """The ground truth of this state, `imu` its IMU sample (for the noise-free rates and specific force);
+        draws no noise, so it leaves the sensors' draws as they would be without it."""
+        latitude, longitude, altitude = self.projection.to_geodetic(np.asarray(position_enu, dtype=float))
+        return TrueState(quat_enu_flu_to_ned_frd(rotation_to_quat(rotation)), imu.true_gyro_frd, latitude, longitude,
+                         altitude, enu_to_ned(np.asarray(velocity_enu, dtype=float)), imu.true_accel_frd)
