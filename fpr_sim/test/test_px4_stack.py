@@ -5,7 +5,8 @@ px4_simulator, answers HIL_SENSOR with the motor outputs of a levelling loop aro
 and a MAVLink autopilot (px4_responder in fpr_bringup/test: UDP to the bridge, records every setpoint). The
 instances are numbered from a random first instance K (link.base_port 4560 + K of a px4_sitl.yaml
 copy), so the ports are 4560 + K + i and 14540 + K + i and the system ids K + i + 1, as for real
-PX4 instances K..K + 2, away from a PX4 SITL that may run on this machine.
+PX4 instances K..K + 2, away from a PX4 SITL that may run on this machine. Every wait watches the
+processes (process_watch): a node or fake autopilot that dies ends it at once, naming it and its last lines.
 """
 import math
 import random
@@ -19,6 +20,7 @@ from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import RobotParameters
 
 from fake_px4_hil import ROTOR, FakePx4Hil
+from process_watch import Watched, wait_until, watch_popen, watch_stack
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -35,29 +37,21 @@ class Lines:
 
     def __init__(self) -> None:
         self.lines: list[str] = []
-        self.seen = threading.Condition()
+        self._lock = threading.Lock()
 
     def write(self, text: str) -> None:
-        with self.seen:
+        with self._lock:
             self.lines.append(text)
-            self.seen.notify_all()
 
     def flush(self) -> None:
         pass
 
-    def wait_for(self, fragment: str, timeout: float, given_up=lambda: False) -> bool:
-        """Whether a line holding `fragment` came within `timeout`; False as soon as given_up() (a node died)."""
-        deadline = time.monotonic() + timeout
-        with self.seen:
-            while not any(fragment in line for line in self.lines):
-                remaining = deadline - time.monotonic()
-                if remaining <= 0 or given_up():
-                    return False
-                self.seen.wait(min(remaining, 1.0))
-            return True
+    def has(self, fragment: str) -> bool:
+        with self._lock:
+            return any(fragment in line for line in self.lines)
 
     def text(self) -> str:
-        with self.seen:
+        with self._lock:
             return "".join(self.lines)
 
 
@@ -95,17 +89,10 @@ class Listener:
         except Exception:  # noqa: BLE001 - the context shut down under the spin
             pass
 
-    def wait_for_commands(self, timeout: float) -> bool:
-        """Whether the controllers' command publishers are in this node's graph within `timeout` (then half a second
-        more, for their side of the match): the truth's publisher may be seen long before the controllers' process,
-        and a flight of a few hundred steps can be over before a late match."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if all(subscription.get_publisher_count() > 0 for subscription in self.command_subscriptions):
-                time.sleep(0.5)
-                return True
-            time.sleep(0.05)
-        return False
+    def commands_matched(self) -> bool:
+        """Whether the controllers' command publishers are in this node's graph (the truth's publisher may be seen
+        long before the controllers' process)."""
+        return all(subscription.get_publisher_count() > 0 for subscription in self.command_subscriptions)
 
     def close(self) -> None:
         self.context.try_shutdown()
@@ -119,6 +106,11 @@ def vertical_lift(tilts_cos: np.ndarray, vertical_speed: float, duration: float)
     mass = PARAMS.platform_mass + 3 * (PARAMS.leg_mass + PARAMS.drone_mass)
     acceleration = 4 * ROTOR.max_rotor_thrust * HOVER_OUTPUT * float(np.sum(tilts_cos)) / mass - PARAMS.gravity
     return vertical_speed * duration + 0.5 * acceleration * duration ** 2
+
+
+def watch_responders(responders) -> list[Watched]:
+    return [watch_popen(f"fake autopilot {i} (px4_responder)", responder.process, responder.log_path)
+            for i, responder in enumerate(responders)]
 
 
 def body_z_vertical(eta: np.ndarray) -> float:
@@ -165,15 +157,17 @@ def px4_stack(tmp_path):
 
 def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_names_a_dead_px4(px4_stack):
     stack, output, responders, listener, peers, first = px4_stack
-    assert output.wait_for(f"waiting for three PX4 SITL instances on TCP {4560 + first}", TIMEOUT_S,
-                           given_up=lambda: stack.failure is not None or bool(stack.check())), \
-        (stack.failure_message(), output.text()[-4000:])
-    assert listener.wait_for_commands(TIMEOUT_S), "the controllers' commands never reached the test's graph"
+    watched = watch_stack(stack) + watch_responders(responders)
+    waiting = f"waiting for three PX4 SITL instances on TCP {4560 + first}"
+    wait_until(lambda: output.has(waiting), TIMEOUT_S, watched, f"px4_simulator's '{waiting}'")
+    wait_until(listener.commands_matched, TIMEOUT_S, watched, "the controllers' commands in the test's graph")
+    time.sleep(0.5)  # their side of the match: a flight of a few hundred steps can be over before a late one
     peers += [FakePx4Hil(4560 + first + i, hover_output=HOVER_OUTPUT) for i in range(3)]
     for peer in peers:
         peer.start()
-    reason = stack.wait(timeout=TIMEOUT_S, sim_time=FLOWN_STEPS * PARAMS.dt)
-    assert reason == "sim_time", (reason, stack.failure_message(), output.text()[-4000:])
+    flown_s = FLOWN_STEPS * PARAMS.dt
+    wait_until(lambda: (stack.monitor.sim_time or 0.0) >= flown_s - 1e-9, TIMEOUT_S, watched,
+               f"{flown_s:g} s of simulated flight")
     assert all(peer.error is None for peer in peers), [peer.error for peer in peers]
 
     # The plant flew on PX4's outputs: the closed-form climb of three 30 N thrusts, level and centred.
@@ -207,20 +201,20 @@ def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_name
     assert f"px4 instance 1 (TCP {4561 + first})" in stack.failure_message(), stack.failure_message()
 
 
-def connect_when_listening(port: int, deadline_s: float) -> FakePx4Hil:
+def connect_when_listening(port: int, deadline_s: float, watched: list[Watched]) -> FakePx4Hil:
     """A disarmed fake PX4 HIL peer connected to px4_simulator's port, retried while the node is not listening yet."""
-    import time
+    connected: list[FakePx4Hil] = []
 
-    deadline = time.monotonic() + deadline_s
-    while True:
+    def try_to_connect() -> bool:
         peer = FakePx4Hil(port, hover_output=0.398, armed=False)  # the robot's hover: 23.9 N of 60 N per drone
         peer.start()
         peer.join(0.3)
         if peer.is_alive():
-            return peer
-        if time.monotonic() > deadline:
-            raise AssertionError(f"px4_simulator never listened on TCP {port}: {peer.error!r}")
-        time.sleep(0.5)
+            connected.append(peer)
+        return bool(connected)
+
+    wait_until(try_to_connect, deadline_s, watched, f"px4_simulator listening on TCP {port}", poll_s=0.5)
+    return connected[0]
 
 
 def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(tmp_path):
@@ -244,9 +238,12 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
         extra_args=("--quat-ned-frd", ",".join(f"{v:.9f}" for v in bryant_to_quat_ned_frd(q0[9 + 3 * i:12 + 3 * i]))))
         .start() for i in range(3)]
     out = tmp_path / "out"
-    demo = subprocess.Popen([sys.executable, "-m", "fpr_bringup.demo", "--px4", "--px4-sitl-file", str(sitl),
-                             "--mission", str(mission), "--duration", "0.3", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    demo_log = tmp_path / "demo.log"
+    with open(demo_log, "wb") as log:  # a file, not a pipe: nobody reads the demo's output while the test waits
+        demo = subprocess.Popen([sys.executable, "-m", "fpr_bringup.demo", "--px4", "--px4-sitl-file", str(sitl),
+                                 "--mission", str(mission), "--duration", "0.3", "--out", str(out)],
+                                stdout=log, stderr=subprocess.STDOUT)
+    watched = [watch_popen("fpr-demo --px4", demo, demo_log), *watch_responders(responders)]
     peers = []
     done = threading.Event()
 
@@ -258,9 +255,9 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
 
     arming = threading.Thread(target=arm_as_the_autopilots_are_armed, daemon=True)
     try:
-        peers += [connect_when_listening(4560 + first + i, TIMEOUT_S) for i in range(3)]
+        peers += [connect_when_listening(4560 + first + i, TIMEOUT_S, watched) for i in range(3)]
         arming.start()
-        stdout, _ = demo.communicate(timeout=TIMEOUT_S)
+        demo.wait(timeout=TIMEOUT_S)
     finally:
         done.set()
         if demo.poll() is None:
@@ -269,6 +266,7 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
             peer.stop()
         for responder in responders:
             responder.stop()
+    stdout = demo_log.read_text(errors="replace")
     assert demo.returncode == 0, stdout[-3000:]
     for responder in responders:  # OFFBOARD first, then armed: each autopilot saw both, in that order
         commands = [(c["command"], c["result"]) for c in responder.records("command") if c["command"] in (176, 400)]
