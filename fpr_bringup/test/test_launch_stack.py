@@ -128,8 +128,10 @@ def test_a_duration_holds_the_simulator_at_its_first_step_at_or_after_it(tmp_pat
     params["/**"]["ros__parameters"]["control"]["rate_hz"] = 300.0
     slow = tmp_path / "slow.yaml"
     slow.write_text(yaml.safe_dump(params))
-    limit = lambda params_file=None, **fields: {n.label: n for n in StackOptions(**fields).nodes(params_file)}[
-        "simulator"].parameter_dict["max_steps"]
+    def limit(params_file=None, **fields):
+        nodes = {node.label: node for node in StackOptions(**fields).nodes(params_file)}
+        return nodes["simulator"].parameter_dict["max_steps"]
+
     assert limit(duration=0.2) == 200 and limit(duration=0.2054) == 206 and limit(duration=44.0) == 44000
     assert limit(duration=0.2, max_steps=150) == 150 and limit(duration=0.2, max_steps=250) == 200  # fewer wins
     assert limit(max_steps=7) == 7 and limit() == 0
