@@ -41,3 +41,21 @@
       drag: [1.0, 1.0, 1.0]       # diag of A in eq. (42), drone frame (kg/s)
       noise_amplitude: 0.01       # uniform white noise half-width on coordinates (m or rad)
       rate_noise_amplitude: 0.01  # uniform white noise half-width on rates (m/s or rad/s)
+    # The true world of a real robot, the plant's only (docs/robustness.md); every one off by default.
+    actuator:
+      time_constant: [0.0, 0.0, 0.0] # per drone, lag of thrust and torques (s); 0: none
+      thrust_gain: [1.0, 1.0, 1.0] # per drone, delivered / commanded thrust
+      torque_gain: [1.0, 1.0, 1.0] # per drone, delivered / commanded torques
+      max_thrust: [0.0, 0.0, 0.0]  # per drone, the rotors' own thrust limit (N); 0: none
+    sensing:
+      latency_s: 0.0              # age of the platform and legs measurement (s)
+      rate_hz: 0.0                # its rate (Hz), held between frames; 0: every control step
+      drone_latency_s: 0.0        # age of the drones' attitudes and rates (s)
+      drone_rate_hz: 0.0          # their rate (Hz); 0: every control step
+      drop_probability: 0.0       # a frame lost (the last one held)
+      outlier_probability: 0.0    # a frame an outlier
+      outlier_size: 0.0           # its offset on each coordinate, random sign (m or rad)
+    wind:
+      velocity: [0.0, 0.0, 0.0]   # steady wind, world frame (m/s), through the drag
+      turbulence_intensity: [0.0, 0.0, 0.0] # Dryden sigma_u, sigma_v, sigma_w (m/s); 0: none
+      turbulence_length: [23.05, 23.05, 3.048] # Dryden L_u, L_v, L_w (m): MIL-F-8785C at 10 ft

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from fpr_control.common.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters,
-                                    check_plant_overrides, plant_parameters)
+from fpr_control.common.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, TUNABLE_KEYS, ParameterError,
+                                           RobotParameters, check_plant_overrides, plant_parameters)
 
 PARAMS_YAML = Path(__file__).resolve().parents[2] / "fpr_control" / "config" / "params.yaml"
 
@@ -72,6 +72,9 @@ def _write(tmp_path, flat):
     ("control.smc_lambda", "fifteen", "wrong type"),
     ("leg.mass", True, "wrong type"),
     ("disturbance.drag", [1.0, float("nan"), 1.0], "out of range"),
+    ("actuator.thrust_gain", [1.0, 0.0, 1.0], "out of range"),
+    ("sensing.drop_probability", 1.5, "out of range"),
+    ("wind.turbulence_length", [10.0, 10.0], "wrong type"),
 ])
 def test_bad_values_are_refused_naming_the_key(tmp_path, key, value, words):
     flat = RobotParameters().to_flat()
@@ -137,3 +140,18 @@ def test_an_unknown_key_of_a_plant_override_is_refused_naming_the_closest():
     with pytest.raises(ParameterError, match=r"unknown parameter in the shared parameters of world.yaml: "
                                              r"'drone.joint_ofset' \(did you mean 'drone.joint_offset'\?\)"):
         check_plant_overrides({"drone.joint_ofset": [0.0, 0.0, 0.01]}, "world.yaml")
+
+
+def test_the_true_world_of_a_real_robot_is_the_plants_only_and_off_by_default():
+    """actuator.*, sensing.* and wind.*: plant override keys, never tuned live, and the defaults are off."""
+    new = [name for name in PARAMETER_SCHEMA if name.split(".")[0] in ("actuator", "sensing", "wind")]
+    assert len(new) == 14 and set(new) <= set(PLANT_OVERRIDE_KEYS) and not set(new) & set(TUNABLE_KEYS)
+    defaults = RobotParameters()
+    assert defaults.actuator_time_constant == (0.0,) * 3 and defaults.actuator_thrust_gain == (1.0,) * 3
+    assert defaults.actuator_torque_gain == (1.0,) * 3 and defaults.actuator_max_thrust == (0.0,) * 3
+    assert (defaults.sensing_latency, defaults.sensing_rate, defaults.sensing_drone_latency,
+            defaults.sensing_drone_rate, defaults.sensing_drop_probability,
+            defaults.sensing_outlier_probability) == (0.0,) * 6
+    assert defaults.wind_velocity == (0.0,) * 3 and defaults.turbulence_intensity == (0.0,) * 3
+    with pytest.raises(ParameterError, match=r"'sensing.latency' \(did you mean 'sensing.latency_s'\?\)"):
+        check_plant_overrides({"sensing.latency": 0.01}, "world.yaml")

@@ -18,7 +18,8 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from fpr_control.common.parameter_spec import ParameterError, ParameterSpec, check_parameters, flatten, refuse_unknown_keys
+from fpr_control.common.parameter_spec import (ParameterError, ParameterSpec, check_parameters, flatten,
+                                               refuse_unknown_keys)
 
 # Dotted ROS parameter name -> spec. The order is the order of the YAML file.
 PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
@@ -112,18 +113,64 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
     "disturbance.rate_noise_amplitude": ParameterSpec(
         "rate_noise_amplitude", "half-width of the uniform white noise on each measured rate (m/s or rad/s)",
         low=0.0, high=100.0),
+    # The true world of a real robot (fpr_sim.plant.actuators, .sensing, .wind): the plant's only, all off by default.
+    "actuator.time_constant": ParameterSpec(
+        "actuator_time_constant", "per drone, time constant of the first-order lag of the thrust and torques the "
+        "rotors deliver behind the command (s); 0: none", length=3, low=0.0, high=1.0),
+    "actuator.thrust_gain": ParameterSpec(
+        "actuator_thrust_gain", "per drone, delivered thrust per commanded thrust (a thrust coefficient error)",
+        length=3, low=0.0, low_inclusive=False, high=10.0),
+    "actuator.torque_gain": ParameterSpec(
+        "actuator_torque_gain", "per drone, delivered torque per commanded torque (a torque coefficient error)",
+        length=3, low=0.0, low_inclusive=False, high=10.0),
+    "actuator.max_thrust": ParameterSpec(
+        "actuator_max_thrust", "per drone, the largest thrust the rotors truly deliver (N), whatever the "
+        "controller's drone.max_thrust; 0: no limit of their own", length=3, low=0.0, high=1e4),
+    "sensing.latency_s": ParameterSpec(
+        "sensing_latency", "age of the platform and legs measurement when the controllers get it (s), rounded to "
+        "whole control steps", low=0.0, high=1.0),
+    "sensing.rate_hz": ParameterSpec(
+        "sensing_rate", "rate of the platform and legs measurement (Hz, e.g. motion capture), held between frames; "
+        "0: every control step", low=0.0, high=1e5),
+    "sensing.drone_latency_s": ParameterSpec(
+        "sensing_drone_latency", "age of the drones' attitudes and rates when the controllers get them (s), "
+        "rounded to whole control steps", low=0.0, high=1.0),
+    "sensing.drone_rate_hz": ParameterSpec(
+        "sensing_drone_rate", "rate of the drones' attitude and rate measurement (Hz), held between frames; 0: "
+        "every control step", low=0.0, high=1e5),
+    "sensing.drop_probability": ParameterSpec(
+        "sensing_drop_probability", "probability that a frame of either measurement is lost (the last one is held)",
+        low=0.0, high=1.0),
+    "sensing.outlier_probability": ParameterSpec(
+        "sensing_outlier_probability", "probability that a frame of either measurement is an outlier",
+        low=0.0, high=1.0),
+    "sensing.outlier_size": ParameterSpec(
+        "sensing_outlier_size", "offset of each coordinate of an outlier frame, of random sign (m or rad)",
+        low=0.0, high=10.0),
+    "wind.velocity": ParameterSpec(
+        "wind_velocity", "steady wind in the world frame (m/s); it acts through the drag of eq. (42), "
+        "disturbance.drag", length=3, low=-50.0, high=50.0),
+    "wind.turbulence_intensity": ParameterSpec(
+        "turbulence_intensity", "standard deviations sigma_u, sigma_v, sigma_w of the Dryden turbulence (m/s) "
+        "along the steady wind, across it and up; 0: none; needs a steady wind, which carries it past the robot",
+        length=3, low=0.0, high=20.0),
+    "wind.turbulence_length": ParameterSpec(
+        "turbulence_length", "Dryden scale lengths L_u, L_v, L_w (m), MIL-F-8785C's (MIL-HDBK-1797 writes 2 L_v, "
+        "2 L_w); default: its low-altitude values at 10 ft", length=3, low=0.0, low_inclusive=False, high=1e4),
 }
 
 
 # What may change while the controllers run (live tuning): gains and filters.
 TUNABLE_KEYS: tuple[str, ...] = tuple(name for name, spec in PARAMETER_SCHEMA.items() if spec.tunable)
 
-# What a plant override may replace: the true world's bodies, geometry, gravity, drag and noise. Gains,
+# What a plant override may replace: the true world's bodies, geometry, gravity, drag, noise, actuators, sensing
+# and wind. Gains,
 # rates, limits and the controller's beliefs (control.*, drone.max_thrust, drone.min_thrust_z) are the
 # controller's own and stay those of the shared file.
 PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
     name for name in PARAMETER_SCHEMA
-    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance")
+    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance", "actuator",
+                                "sensing", "wind")
     or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
 
 
@@ -173,6 +220,20 @@ class RobotParameters:
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
     rate_noise_amplitude: float = 1e-2
+    actuator_time_constant: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    actuator_thrust_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    actuator_torque_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    actuator_max_thrust: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sensing_latency: float = 0.0
+    sensing_rate: float = 0.0
+    sensing_drone_latency: float = 0.0
+    sensing_drone_rate: float = 0.0
+    sensing_drop_probability: float = 0.0
+    sensing_outlier_probability: float = 0.0
+    sensing_outlier_size: float = 0.0
+    wind_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence_intensity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence_length: tuple[float, float, float] = (23.05, 23.05, 3.048)
 
     def __post_init__(self) -> None:
         for name, spec in PARAMETER_SCHEMA.items():
