@@ -20,6 +20,7 @@
   <depend>fpr_control</depend>
   <!-- Python libraries (rosdep keys; from PyPI in this workspace, see requirements.txt) -->
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pymavlink-pip</exec_depend>

@@ -18,7 +18,7 @@ import pytest
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.rotations import (angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
                                    bryant_rotation)
-from fpr_sim.plant import plant as plant_module
+from fpr_sim.plant import joint_charts, plant_kernels
 from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError
 
 G = 9.81
@@ -511,9 +511,9 @@ def test_to_paper_drone_kernel_equals_the_shared_bryant_conventions():
 
         def convert(near):
             q, qdot = np.empty(18), np.empty(18)
-            plant_module._paper_coordinates(np.zeros(40), joint_rotation, joint_velocity,
-                                            np.zeros(18) if near is None else np.r_[np.zeros(9), near.ravel()],
-                                            near is not None, q, qdot)
+            plant_kernels._paper_coordinates(np.zeros(40), joint_rotation, joint_velocity,
+                                             np.zeros(18) if near is None else np.r_[np.zeros(9), near.ravel()],
+                                             near is not None, q, qdot)
             return q[9:].reshape(3, 3), qdot[9:].reshape(3, 3)
 
         angles, rates = convert(None)
@@ -555,7 +555,7 @@ def test_a_change_of_chart_changes_nothing_physical(offset_plant):
     a = p.to_internal(q, qdot)
     b = a.copy()
     for slot in range(4):
-        plant_module._switch_chart(b, slot)
+        joint_charts.switch_chart(b, slot)
     np.testing.assert_array_equal(b[36:], np.ones(4))
     assert np.abs(b[:36] - a[:36]).max() > 0.1
     for x, y in zip(p.to_paper(a), p.to_paper(b)):
