@@ -21,6 +21,8 @@ def composed_step(loop, record):
     loop.state = loop.plant.rechart(loop.state)   # a body due to change chart changes it first, as in the loop
     q, q_dot = loop.plant.to_paper(loop.state)
     measured_q, measured_rate = loop.noise.apply(q, q_dot) if loop.noise else (q, q_dot)
+    loop.sensing.measure(loop.step_index, measured_q, measured_rate)   # None between frames: the last one is held
+    measured_q, measured_rate = loop.sensing.latest
     setpoint = loop.passive.update(loop.step_index * loop.params.dt, measured_q, measured_rate)
     thrust, torque = loop.attitude.update_stacked(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
                                                   setpoint.buffer)
@@ -30,7 +32,9 @@ def composed_step(loop, record):
     record.reference[row] = setpoint.reference[0]
     record.attitude_setpoint[row] = setpoint.eta.ravel()
     record.thrust[row], record.torque[row], record.saturated[row] = thrust, torque, setpoint.saturated
-    loop.plant.step(loop.state, thrust, torque, drag=loop.drag, out=loop.state)
+    applied = loop.actuators.apply(loop.step_index, (thrust, torque))
+    wind = loop.wind.velocity(loop.step_index) if loop.wind.active else None
+    loop.plant.step(loop.state, *applied, drag=loop.drag, out=loop.state, wind=wind)
     loop.step_index += 1
 
 
@@ -72,6 +76,69 @@ def test_compiled_run_is_bit_identical_to_composed_steps(short_mission, noise):
         np.testing.assert_array_equal(getattr(record, name), getattr(steps, name), err_msg=name)
     np.testing.assert_array_equal(compiled.passive.setpoints.buffer, composed.passive.setpoints.buffer)
     assert compiled.passive.setpoints.singularity_margin == composed.passive.setpoints.singularity_margin
+
+
+# A world with every part of the true world on (fpr_sim.plant: actuators, sensing, wind).
+TRUE_WORLD = {"actuator.time_constant": [0.04, 0.03, 0.05], "actuator.thrust_gain": [0.95, 1.0, 1.05],
+              "actuator.torque_gain": [1.1, 0.9, 1.0], "actuator.max_thrust": [40.0, 0.0, 40.0],
+              "sensing.latency_s": 0.01, "sensing.rate_hz": 120.0, "sensing.drone_latency_s": 0.002,
+              "sensing.drone_rate_hz": 500.0, "sensing.drop_probability": 0.05, "sensing.outlier_probability": 0.01,
+              "sensing.outlier_size": 0.02, "wind.velocity": [2.0, 0.0, 0.0],
+              "wind.turbulence_intensity": [0.4, 0.4, 0.2]}
+
+
+@pytest.mark.parametrize("drag", [True, False])
+def test_true_world_compiled_run_is_bit_identical_to_composed_steps(short_mission, drag):
+    """The compiled loop and the step-level API a simulator calls (Sensing.measure, Actuators.apply,
+    Wind.velocity with Plant.step): the same numbers, bit for bit, across blocks of draws."""
+    compiled = ClosedLoop(RobotParameters(), short_mission, seed=5, drag=drag, plant_overrides=TRUE_WORLD)
+    record, _ = compiled.run(2.5)
+    composed = ClosedLoop(RobotParameters(), short_mission, seed=5, drag=drag, plant_overrides=TRUE_WORLD)
+    steps = report.RunRecord.allocate(len(record.time))
+    for _ in range(len(record.time)):
+        composed_step(composed, steps)
+    np.testing.assert_array_equal(compiled.state, composed.state)
+    for name in ("coordinates", "attitude_setpoint", "thrust", "torque"):
+        np.testing.assert_array_equal(getattr(record, name), getattr(steps, name), err_msg=name)
+    assert compiled.sensing.counts() == composed.sensing.counts()
+    assert compiled.sensing.counts()["platform and legs"]["dropped"] > 0
+
+
+# One change per true-world key (with the world it needs to act in).
+TRUE_WORLD_CHANGES = [
+    ({"actuator.time_constant": [0.03, 0.0, 0.0]}, {}), ({"actuator.thrust_gain": [1.0, 1.02, 1.0]}, {}),
+    ({"actuator.torque_gain": [1.0, 1.0, 0.9]}, {}), ({"actuator.max_thrust": [24.0, 60.0, 60.0]}, {}),
+    ({"sensing.latency_s": 0.005}, {}), ({"sensing.rate_hz": 200.0}, {}), ({"sensing.drone_latency_s": 0.003}, {}),
+    ({"sensing.drone_rate_hz": 250.0}, {}), ({"sensing.drop_probability": 0.1}, {}),
+    ({"sensing.outlier_probability": 0.05}, {"sensing.outlier_size": 0.05}),
+    ({"sensing.outlier_size": 0.05}, {"sensing.outlier_probability": 0.05}),
+    ({"wind.velocity": [0.0, 1.0, 0.0]}, {}),
+    ({"wind.turbulence_intensity": [0.3, 0.3, 0.3]}, {"wind.velocity": [2.0, 0.0, 0.0]}),
+    ({"wind.turbulence_length": [10.0, 10.0, 2.0]},
+     {"wind.velocity": [2.0, 0.0, 0.0], "wind.turbulence_intensity": [0.3, 0.3, 0.3]}),
+]
+
+
+def test_every_true_world_key_is_changed_by_one_case():
+    from fpr_control.common.parameters import PLANT_OVERRIDE_KEYS
+    true_world = {name for name in PLANT_OVERRIDE_KEYS if name.split(".")[0] in ("actuator", "sensing", "wind")}
+    assert true_world == {name for change, _ in TRUE_WORLD_CHANGES for name in change}
+
+
+@pytest.mark.parametrize("change, world", TRUE_WORLD_CHANGES, ids=[next(iter(c)) for c, _ in TRUE_WORLD_CHANGES])
+def test_a_true_world_key_changes_the_plant_side_only(short_mission, change, world):
+    """The controllers are built from the shared parameters whatever the true world; the run's truth changes."""
+    params = RobotParameters()
+    base = ClosedLoop(params, short_mission, seed=1, plant_overrides=world or None)
+    changed = ClosedLoop(params, short_mission, seed=1, plant_overrides={**world, **change})
+    for loop in (base, changed):
+        assert loop.passive.params is params and loop.attitude.params is params
+        np.testing.assert_array_equal(loop.passive.kernel_record().parameters, params.record())
+        np.testing.assert_array_equal(loop.attitude.kernel_record().parameters, params.record())
+    assert changed.plant_params.differences(base.plant_params) == list(change)
+    base_record, _ = base.run(0.3)
+    changed_record, _ = changed.run(0.3)
+    assert np.any(base_record.coordinates != changed_record.coordinates)
 
 
 def _tumbling_loop(short_mission, spin):

@@ -1,4 +1,4 @@
-"""The whole robot in one process: plant, measurement noise, passive and attitude controllers at the control rate.
+"""The whole robot in one process: plant, measurement, passive and attitude controllers at the control rate.
 
 This is the loop of section V without ROS; the ROS stack runs the same objects in separate
 nodes and must end in the same state (the determinism test holds it to that). Both `step()` and
@@ -6,6 +6,12 @@ nodes and must end in the same state (the determinism test holds it to that). Bo
 kernels the objects' public methods call, in the order the nodes call them), with no Python between
 steps; where a body is due to change chart the loop stops, the plant re-charts the state and the
 loop goes on. A test holds it bit-identical to the objects composed one call at a time.
+
+The true world's parts (`fpr_sim.plant`: the rotors, the sensing, the wind; off by default) sit
+between plant and controllers as a simulator would place them: at step k, the truth plus noise goes
+through `Sensing.measure` to the controllers, their commands through `Actuators.apply` to the plant,
+which steps with `Wind.velocity(k)`. Each is built from the plant's parameters, never shown to a
+controller, and skipped by the compiled loop while it is off (its defaults change nothing).
 """
 from __future__ import annotations
 
@@ -23,8 +29,13 @@ from fpr_control.controllers.passive_controller import PassiveController, hover_
 from fpr_control.maths.reduced_model import ReducedModel
 from fpr_control.maths.trajectory import Mission, check_mission
 
+from fpr_sim.plant.actuators import Actuators, actuate_into
 from fpr_sim.plant.noise import MeasurementNoise
-from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError, in_loaded_charts, input_wrenches_into, rk4_into, to_paper_into
+from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError
+from fpr_sim.plant.plant_kernels import (add_wind_wrenches, in_loaded_charts, input_wrenches_into, rk4_into,
+                                         to_paper_into)
+from fpr_sim.plant.sensing import Sensing, sense_into
+from fpr_sim.plant.wind import Wind
 from fpr_sim.loop.report import RunRecord
 
 
@@ -35,11 +46,12 @@ def initial_coordinates(params: RobotParameters, mission: Mission) -> tuple[np.n
 
 
 class ClosedLoop:
-    """Plant + noise + controllers; `step()` advances one control period, `run()` a whole mission.
+    """Plant + measurement + controllers; `step()` advances one control period, `run()` a whole mission.
 
     params: the controllers' parameters (what they believe); plant_overrides: the true world where it
-    differs (`fpr_control.common.parameters.PLANT_OVERRIDE_KEYS`, dotted names), for the plant and the
-    measurement noise only; `plant_params` is the result. drag=False: the plant has no drag.
+    differs (`fpr_control.common.parameters.PLANT_OVERRIDE_KEYS`, dotted names), for the plant, the
+    measurement (noise, sensing), the rotors and the wind only; `plant_params` is the result. drag=False:
+    the plant has no drag (and so no wind).
     """
 
     def __init__(self, params: RobotParameters, mission: Mission, seed: int = 0, noise: bool = True,
@@ -49,6 +61,9 @@ class ClosedLoop:
         self.params, self.plant_params, self.mission, self.seed, self.drag = params, plant_params, mission, seed, drag
         self.plant = Plant(plant_params)
         self.noise = MeasurementNoise(plant_params, seed) if noise else None
+        self.sensing = Sensing(plant_params, seed)
+        self.actuators = Actuators(plant_params)
+        self.wind = Wind(plant_params, seed)
         self.passive = PassiveController(params, mission)
         self.attitude = AttitudeController(params)
         q0, qdot0 = initial_coordinates(plant_params, mission)   # at rest in the world, as the simulator node starts
@@ -94,19 +109,26 @@ class ClosedLoop:
         _check_rows(record, row, count)
         log = RunLog(*_record_arrays(record))
         plant, passive, attitude, noise = self.plant, self.passive, self.attitude, self.noise
+        sensing, actuators, wind = self.sensing, self.actuators, self.wind
+        windy = wind.active and bool(self.drag)
         done = 0
         while done < count:
             if not (self.state.flags.c_contiguous and self.state.shape == (STATE_SIZE,) and self.state.dtype == float):
                 self.state = np.ascontiguousarray(self.state, dtype=float).reshape(STATE_SIZE)   # the C++ step's layout
-            noise_rows = noise.next_rows(count - done) if noise else _NO_NOISE
-            todo = len(noise_rows) if noise else count - done
+            todo = count - done
+            noise_rows = noise.next_rows(todo) if noise else _NO_NOISE
+            sensing_rows = sensing.draws.rows(self.step_index, todo) if sensing.active else _NO_SENSING_DRAWS
+            wind_rows = wind.draws.rows(self.step_index, todo) if windy else _NO_WIND
+            drawn = ((noise_rows, noise is not None), (sensing_rows, sensing.active), (wind_rows, windy))
+            todo = min([todo] + [len(rows) for rows, used in drawn if used])   # the steps every source has rows for
             ran, status, margin = _run_steps(
                 self.step_index, row + done, todo, self.params.dt, self.state, noise_rows, noise is not None,
-                plant.kernel_record(), bool(self.drag), passive.kernel_record(), passive.started,
-                passive.setpoints.arrays, attitude.kernel_record(), attitude.started, log)
+                sensing.kernel_record(), sensing.active, sensing_rows, plant.kernel_record(), bool(self.drag),
+                actuators.kernel_record(), actuators.active, wind_rows, windy, passive.kernel_record(),
+                passive.started, passive.setpoints.arrays, attitude.kernel_record(), attitude.started, log)
             attempted = ran if status == _CHART_CHANGE else ran + (status != _RAN)   # steps whose controllers ran
-            if noise and attempted < todo:
-                noise.unread(todo - attempted)
+            if noise and attempted < len(noise_rows):
+                noise.unread(len(noise_rows) - attempted)
             self.step_index += ran
             done += ran
             if attempted:
@@ -154,23 +176,26 @@ def _record_step(row, k, dt, q, setpoints, thrust, torque, log):
     log.saturated[row] = setpoints.saturated
 
 
-_NO_NOISE = np.zeros((0, 36))
+_NO_NOISE, _NO_SENSING_DRAWS, _NO_WIND = np.zeros((0, 36)), np.zeros((0, 22)), np.zeros((0, 3))
 _RAN, _CHART_CHANGE, _BAD_INPUT, _BAD_STEP = range(4)
 
 
 @kernel
-def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, plant, drag, passive, passive_started,
-               setpoints, attitude, attitude_started, log):
+def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, sensing, sensing_on, sensing_rows, plant,
+               drag, rotors, rotors_on, wind_rows, windy, passive, passive_started, setpoints, attitude,
+               attitude_started, log):
     """`count` control periods in one compiled call: what the nodes do, the same kernels in the same order.
 
-    plant, passive, attitude: the objects' `kernel_record()`s; setpoints: the passive controller's
-    `SetpointArrays`; log: the `RunLog` written from row first_row. Returns (steps run, status, the last
-    |det A|): it stops before a step whose state needs a chart change (_CHART_CHANGE, nothing of that step
+    sensing, plant, rotors, passive, attitude: the objects' `kernel_record()`s (sensing and rotors used only when
+    *_on; *_rows: the rows of draws of the steps, wind_rows the air's velocity, used when windy); setpoints: the
+    passive controller's `SetpointArrays`; log: the `RunLog` written from row first_row. Returns (steps run,
+    status, the last |det A|): it stops before a step whose state needs a chart change (_CHART_CHANGE, nothing of that step
     done) or at a bad input or step (_BAD_INPUT, _BAD_STEP).
     """
     q, q_dot = np.empty(18), np.empty(18)
     measured_q, measured_rate = np.empty(18), np.empty(18)
     thrust, torque = np.empty(3), np.empty((3, 3))
+    applied_thrust, applied_torque = np.empty(3), np.empty((3, 3))
     new = plant.new
     margin = 0.0
     for n in range(count):
@@ -181,12 +206,21 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, plant
         for j in range(18):
             measured_q[j] = q[j] + noise_rows[n, j] if noisy else q[j]
             measured_rate[j] = q_dot[j] + noise_rows[n, 18 + j] if noisy else q_dot[j]
+        if sensing_on:
+            sense_into(sensing, k, sensing_rows[n], measured_q, measured_rate)
         margin = passive_step(k * dt, dt, measured_q, measured_rate, passive, passive_started or n > 0, setpoints)
         attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.setpoints,
                               attitude, dt, attitude_started or n > 0, thrust, torque)
         _record_step(first_row + n, k, dt, q, setpoints, thrust, torque, log)
-        if input_wrenches_into(thrust, torque, plant.input_map, plant.wrenches) != 0:
+        if rotors_on:
+            actuate_into(rotors, thrust, torque, applied_thrust, applied_torque)
+            problem = input_wrenches_into(applied_thrust, applied_torque, plant.input_map, plant.wrenches)
+        else:
+            problem = input_wrenches_into(thrust, torque, plant.input_map, plant.wrenches)
+        if problem != 0:
             return n, _BAD_INPUT, margin
+        if windy:   # the frames of this step's state, from to_paper_into
+            add_wind_wrenches(plant.rotations, wind_rows[n], plant.wind_map, plant.wrenches)
         if not math.isfinite(rk4_into(plant.address, state, plant.wrenches, plant.drag_map_t, drag, dt, new)):
             return n, _BAD_STEP, margin
         for j in range(36):
