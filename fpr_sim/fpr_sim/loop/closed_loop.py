@@ -189,8 +189,8 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, sensi
     sensing, plant, rotors, passive, attitude: the objects' `kernel_record()`s (sensing and rotors used only when
     *_on; *_rows: the rows of draws of the steps, wind_rows the air's velocity, used when windy); setpoints: the
     passive controller's `SetpointArrays`; log: the `RunLog` written from row first_row. Returns (steps run,
-    status, the last |det A|): it stops before a step whose state needs a chart change (_CHART_CHANGE, nothing of that step
-    done) or at a bad input or step (_BAD_INPUT, _BAD_STEP).
+    status, the last |det A|): it stops before a step whose state needs a chart change (_CHART_CHANGE, nothing of
+    that step done) or at a bad input or step (_BAD_INPUT, _BAD_STEP).
     """
     q, q_dot = np.empty(18), np.empty(18)
     measured_q, measured_rate = np.empty(18), np.empty(18)
