@@ -196,6 +196,31 @@ class StateEstimator:
             for k in (start, start + 2):
                 q[k] += _TWO_PI * round((self._previous_q[k] - q[k]) / _TWO_PI)
 
+    def _solve_leg_rates(self, q: np.ndarray, q_dot: np.ndarray, tip_velocities: np.ndarray) -> np.ndarray:
+        """Fill q_dot[6:9] from the tip velocities, J[:, 6:9] q_leg_dot = v - J[:, :6] q_plat_dot (least
+        squares); returns the velocity residual of each leg (what it cannot produce)."""
+        jacobian = self._model.jacobian(q[:9], out=self._jacobian)
+        rhs = tip_velocities - jacobian[:, :6] @ q_dot[:6]
+        legs = jacobian[:, 6:9]
+        q_dot[6:9] = np.linalg.lstsq(legs, rhs, rcond=None)[0]
+        return np.linalg.norm((rhs - legs @ q_dot[6:9]).reshape(3, 3), axis=1)
+
+    def _problems(self, length_residual: np.ndarray, plane_residual: np.ndarray,
+                  velocity_residual: np.ndarray) -> list[str]:
+        """One line per residual beyond its tolerance, leg by leg."""
+        problems = []
+        for i in range(3):
+            if abs(length_residual[i]) > self.leg_length_tolerance_m:
+                problems.append(f"leg {i + 1}: drone {1000 * length_residual[i]:+.1f} mm from the leg length "
+                                f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)")
+            if abs(plane_residual[i]) > self.leg_length_tolerance_m:
+                problems.append(f"leg {i + 1}: drone {1000 * plane_residual[i]:+.1f} mm out of the leg's plane "
+                                f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)")
+            if velocity_residual[i] > self.velocity_tolerance_m_s:
+                problems.append(f"leg {i + 1}: tip velocity {velocity_residual[i]:.3f} m/s that the leg cannot "
+                                f"produce (tolerance {self.velocity_tolerance_m_s:g} m/s)")
+        return problems
+
     def estimate(self, platform: PlatformMeasurement, drones: Sequence[DroneMeasurement]) -> StateEstimate:
         """The state from one platform measurement and the three drones' (EstimatorInputError if malformed)."""
         if len(drones) != 3:
@@ -239,27 +264,12 @@ class StateEstimator:
 
         self._unwrap(q)
         rates_known = platform_rates_known and drone_rates_known
-        velocity_residual = np.zeros(3)
         if rates_known:
-            jacobian = self._model.jacobian(q[:9], out=self._jacobian)
-            rhs = tip_velocities - jacobian[:, :6] @ q_dot[:6]
-            legs = jacobian[:, 6:9]
-            q_dot[6:9] = np.linalg.lstsq(legs, rhs, rcond=None)[0]
-            velocity_residual = np.linalg.norm((rhs - legs @ q_dot[6:9]).reshape(3, 3), axis=1)
+            velocity_residual = self._solve_leg_rates(q, q_dot, tip_velocities)
         else:
+            velocity_residual = np.zeros(3)
             q_dot[:] = 0.0  # a rate built from some measured and some missing parts would mislead
-
-        problems = []
-        for i in range(3):
-            if abs(length_residual[i]) > self.leg_length_tolerance_m:
-                problems.append(f"leg {i + 1}: drone {1000 * length_residual[i]:+.1f} mm from the leg length "
-                                f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)")
-            if abs(plane_residual[i]) > self.leg_length_tolerance_m:
-                problems.append(f"leg {i + 1}: drone {1000 * plane_residual[i]:+.1f} mm out of the leg's plane "
-                                f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)")
-            if velocity_residual[i] > self.velocity_tolerance_m_s:
-                problems.append(f"leg {i + 1}: tip velocity {velocity_residual[i]:.3f} m/s that the leg cannot "
-                                f"produce (tolerance {self.velocity_tolerance_m_s:g} m/s)")
+        problems = self._problems(length_residual, plane_residual, velocity_residual)
         self._previous_q = q.copy()
         return StateEstimate(q=q, q_dot=q_dot, rates_known=rates_known, leg_length_residual=length_residual,
                              leg_plane_residual=plane_residual, velocity_residual=velocity_residual,
