@@ -357,15 +357,7 @@ def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (Para
     """
     if not init_ros(args, program):
         return 2
-    stop = threading.Event()
-
-    def on_signal(*_) -> None:
-        if not stop.is_set():
-            stop.set()
-            faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
-
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_signal)
+    stop = _stop_flag_on_signals()
     try:
         nodes = build()
     except refusals as error:
@@ -379,7 +371,35 @@ def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (Para
     threads = [threading.Thread(target=_spin_quietly, args=(other,), daemon=True) for other in extra]
     for thread in threads:
         thread.start()
-    code = 0
+    try:
+        return _spin_until_stopped(executor, nodes, program, stop)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()  # first: a node may have to stop output (a link, a stream) before anything else
+        for other in extra:
+            other.shutdown(timeout_sec=1.0)
+        for thread in threads:
+            thread.join(timeout=2.0)
+        rclpy.try_shutdown()
+
+
+def _stop_flag_on_signals() -> threading.Event:
+    """An event that SIGINT and SIGTERM set (run_node's docstring), arming the teardown watchdog."""
+    stop = threading.Event()
+
+    def on_signal(*_) -> None:
+        if not stop.is_set():
+            stop.set()
+            faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_signal)
+    return stop
+
+
+def _spin_until_stopped(executor, nodes: list, program: str, stop: threading.Event) -> int:
+    """Spin until `stop`, a ROS shutdown, a node's refusal (2) or failure (RUN_FAILED_EXIT, once it lingered)."""
     next_check = 0.0
     failed_at = None
     try:
@@ -394,27 +414,16 @@ def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (Para
             refusal = next((node.refusal for node in nodes if getattr(node, "refusal", None)), None)
             if refusal:  # found while starting, before the node published anything (it waits for the start)
                 print(f"{program}: refusing to start: {refusal}", file=sys.stderr)
-                code = 2
-                break
+                return 2
             failure = next((node.failure for node in nodes if getattr(node, "failure", None)), None)
             if failure and failed_at is None:
                 failed_at = now
             elif failure and now - failed_at >= RUN_FAILURE_LINGER_S:
                 print(f"{program}: {failure}", file=sys.stderr)
-                code = RUN_FAILED_EXIT
-                break
+                return RUN_FAILED_EXIT
     except ExternalShutdownException:
         pass
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()  # first: a node may have to stop output (a link, a stream) before anything else
-        for other in extra:
-            other.shutdown(timeout_sec=1.0)
-        for thread in threads:
-            thread.join(timeout=2.0)
-        rclpy.try_shutdown()
-    return code
+    return 0
 
 
 def _spin_quietly(executor) -> None:
