@@ -58,6 +58,26 @@ class PassiveControllerNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("passive_controller", **node_options)
         self.params = declare_robot_parameters(self)
+        mission_file, reference_log_steps = self.declare_own_parameters()
+        refuse_unknown_parameters(self)
+        mission = self.load_mission(mission_file)
+        check_mission(mission, self.params)
+        self.controller = PassiveController(self.params, mission)
+        accept_live_tuning(self, lambda: self.params, self.retune)
+        self.states = StepSequence()
+        self.last_passive = np.zeros(9)
+        self.goal_handle = None
+        self.goal_done: Future | None = None
+        self.run_failure = ""  # why the run ended, if the simulator ended it (on_run_failure)
+
+        self.create_topics(reference_log_steps)
+        self._setpoints = [AttitudeSetpoint(drone_index=i) for i in (1, 2, 3)]
+        self._reference = PassiveReference()
+        self._status = ControllerStatus()
+
+    def declare_own_parameters(self) -> tuple[str, int]:
+        """Declare the node's own parameters: rates and tolerances become attributes; the values only the
+        constructor uses are returned (mission_file, reference_log_steps)."""
         mission_file = declare(self, "mission_file", "", "mission YAML flown from the first state "
                                "(empty: fpr_control/config/mission_paper.yaml; 'none': wait for an action goal)")
         self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps",
@@ -78,7 +98,11 @@ class PassiveControllerNode(Node):
                                        0.0, 10.0)
         self.clock = MeasurementClock(self.params.dt, declare_measurement_gap(self))
         self.latest_only = declare_latest_only(self)
-        refuse_unknown_parameters(self)
+        return mission_file, reference_log_steps
+
+    def load_mission(self, mission_file: str) -> Mission:
+        """The mission of `mission_file` begun (or, for 'none', the neutral hold, idle until a goal); sets
+        self.mission, its supervisor."""
         if mission_file == "none":
             # Until a goal comes, hold the configuration of the first state (set in on_state).
             mission = Mission(NEUTRAL_CONFIGURATION, np.zeros((0, 9)), np.zeros(0))
@@ -87,15 +111,10 @@ class PassiveControllerNode(Node):
             mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
             self.mission = MissionSupervisor(self.params.dt)
             self.mission.begin(mission.duration)
-        check_mission(mission, self.params)
-        self.controller = PassiveController(self.params, mission)
-        accept_live_tuning(self, lambda: self.params, self.retune)
-        self.states = StepSequence()
-        self.last_passive = np.zeros(9)
-        self.goal_handle = None
-        self.goal_done: Future | None = None
-        self.run_failure = ""  # why the run ended, if the simulator ended it (on_run_failure)
+        return mission
 
+    def create_topics(self, reference_log_steps: int) -> None:
+        """Publishers, subscriptions, the RunMission action server and the diagnostics."""
         self.setpoint_publishers = [self.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
                                     for i in (1, 2, 3)]
         self.reference_publisher = self.create_publisher(PassiveReference, REFERENCE_TOPIC, TELEMETRY_QOS)
@@ -120,9 +139,6 @@ class PassiveControllerNode(Node):
             ("disturbance_estimate", [round(v, 4) for v in self.controller.setpoints.disturbance.tolist()]),
             ("disturbance_clamped", self.controller.setpoints.disturbance_clamped),
             ("gains", values_text(self.params, GAINS))))
-        self._setpoints = [AttitudeSetpoint(drone_index=i) for i in (1, 2, 3)]
-        self._reference = PassiveReference()
-        self._status = ControllerStatus()
 
     def on_state(self, message: RobotState) -> None:
         try:
