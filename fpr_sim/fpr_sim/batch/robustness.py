@@ -187,9 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """What argparse's types cannot check: the seeds, the duration and the plant cases' names (exit 2 if wrong)."""
     if any(seed < 0 for seed in args.seeds):
         parser.error("--seeds must be >= 0")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -197,6 +196,12 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(args.plant_cases or ()) - set(PLANT_CASE_NAMES))
     if unknown:
         parser.error(f"unknown plant cases {unknown}; known: {list(PLANT_CASE_NAMES)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    check_arguments(parser, args)
     names = list(dict.fromkeys(args.configurations))
     try:
         params_file = str(args.params or config_path("params.yaml"))

@@ -181,6 +181,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def print_dry_run(cases: list[dict], out: Path) -> None:
+    """--dry-run: every case, marked 'done' where the results folder already holds it, and the counts."""
+    done = sweep_table.ResultStore(out).done() if (out / sweep_table.JOURNAL).exists() else set()
+    for case in cases:
+        print(("done " if case["hash"] in done else "     ") + sweep.describe(case))
+    print(f"{len(cases)} cases, {sum(c['hash'] in done for c in cases)} of them already in {out}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -191,10 +199,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = args.out or Path("results") / args.sweep_file.stem
     if args.dry_run:
-        done = sweep_table.ResultStore(out).done() if (out / sweep_table.JOURNAL).exists() else set()
-        for case in cases:
-            print(("done " if case["hash"] in done else "     ") + sweep.describe(case))
-        print(f"{len(cases)} cases, {sum(c['hash'] in done for c in cases)} of them already in {out}")
+        print_dry_run(cases, out)
         return 0
     store = sweep_table.ResultStore(out)
     done = store.done(redo=("crashed",) if args.retry_crashed else ())
@@ -238,13 +243,18 @@ def main(argv: list[str] | None = None) -> int:
         paths.append(sweep_table.write_summary(summary, out))
         if not args.no_plots:
             paths += sweep_table.plot(rows, out)
+    print_outcome(summary, len(rows), out, paths, interrupted)
+    return 130 if interrupted else 0
+
+
+def print_outcome(summary: dict, rows: int, out: Path, paths: list[Path], interrupted: bool) -> None:
+    """The last lines on stderr: the rows and their statuses, what was written, and kernels the workers compiled."""
     statuses = ", ".join(f"{n} {s}" for s, n in summary["statuses"].items() if n)
     if summary["kernels_compiled_in_workers"]:
         print(f"fpr-sweep: warning: workers compiled {summary['kernels_compiled_in_workers']} kernels (a cold cache "
               "on a node, or sources changed during the sweep): run `make setup` on every node", file=sys.stderr)
-    print(f"fpr-sweep: {'interrupted: ' if interrupted else ''}{len(rows)} rows in {out} ({statuses or 'none'}); "
+    print(f"fpr-sweep: {'interrupted: ' if interrupted else ''}{rows} rows in {out} ({statuses or 'none'}); "
           f"wrote {', '.join(p.name for p in paths)}", file=sys.stderr)
-    return 130 if interrupted else 0
 
 
 if __name__ == "__main__":
