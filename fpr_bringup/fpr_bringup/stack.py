@@ -360,13 +360,7 @@ def stack_description(params_file: str | Path | None = None,
     layout: one of LAYOUTS (module docstring); 'single' needs the simulator backend.
     view: add the viewer node (label 'viewer', fpr_sim), which draws the ground truth in the browser.
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend '{backend}': expected one of {', '.join(BACKENDS)}")
-    if layout not in LAYOUTS:
-        raise ValueError(f"layout '{layout}': expected one of {', '.join(LAYOUTS)}")
-    if layout == "single" and backend != "simulator":
-        raise ValueError(f"layout 'single' runs the suite's simulator in the controllers' process; backend "
-                         f"'{backend}' needs layout 'separate' or 'composed'")
+    check_backend_and_layout(backend, layout)
     params = str(Path(params_file).expanduser().resolve()) if params_file else default_params_file()
     overrides = {key: dict(value) for key, value in (overrides or {}).items()}
     extra = tuple(ros_arguments)
@@ -399,18 +393,39 @@ def stack_description(params_file: str | Path | None = None,
     if view:
         nodes.append(spec("fpr_sim", "viewer", "viewer"))
     if record:
-        base: dict[str, Any] = {"output": str(Path(record).expanduser().resolve())}
-        topics = list(record_topics)
-        if topics:
-            base["topics"] = topics
-        nodes.append(spec("fpr_bringup", "recorder", "recorder", base=base))
-    overrides.pop(ALL_NODES, None)
-    overrides.pop(ATTITUDE_GROUP, None)
-    unknown = sorted(key for key in overrides if (key != "recorder" or record) and (key != "viewer" or view))
+        nodes.append(spec("fpr_bringup", "recorder", "recorder", base=recorder_parameters(record, record_topics)))
+    refuse_unknown_overrides(overrides, nodes, bool(record), view)
+    return nodes
+
+
+def recorder_parameters(record: str | Path, record_topics: Iterable[str]) -> dict[str, Any]:
+    """The recorder's inline parameters: its output folder, and its topics if given (else its own list)."""
+    parameters: dict[str, Any] = {"output": str(Path(record).expanduser().resolve())}
+    topics = list(record_topics)
+    if topics:
+        parameters["topics"] = topics
+    return parameters
+
+
+def check_backend_and_layout(backend: str, layout: str) -> None:
+    """ValueError for an unknown backend or layout, or a layout the backend cannot run in."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend '{backend}': expected one of {', '.join(BACKENDS)}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout '{layout}': expected one of {', '.join(LAYOUTS)}")
+    if layout == "single" and backend != "simulator":
+        raise ValueError(f"layout 'single' runs the suite's simulator in the controllers' process; backend "
+                         f"'{backend}' needs layout 'separate' or 'composed'")
+
+
+def refuse_unknown_overrides(left: dict, nodes: Sequence[NodeSpec], recording: bool, view: bool) -> None:
+    """ValueError if an override no node took (`left`: each node took out its label's) names a node not in the
+    stack; the recorder's and the viewer's are ignored when that node is not asked for."""
+    unknown = sorted(key for key in left if key not in (ALL_NODES, ATTITUDE_GROUP)
+                     and (key != "recorder" or recording) and (key != "viewer" or view))
     if unknown:
         raise ValueError(f"overrides name unknown nodes {unknown}; known: {[n.label for n in nodes]}, "
                          f"'{ATTITUDE_GROUP}', '{ALL_NODES}'")
-    return nodes
 
 
 def compose(members: Sequence[NodeSpec], package: str, executable: str) -> NodeSpec:
