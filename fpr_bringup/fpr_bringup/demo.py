@@ -2,7 +2,7 @@
 
 1. Starts the stack (simulator in lockstep, passive controller, three attitude controllers, the
    recorder) with the shipped params.yaml and mission_paper.yaml, noise and drag on unless
-   `--no-noise` / `--no-drag` (`fpr_bringup.launch_stack.Stack`); `--use-sim-time`,
+   `--no-noise` / `--no-drag` (`fpr_bringup.stack_processes.Stack`); `--use-sim-time`,
    `--log-level` and `--free-running` as for fpr-launch; the nodes' output goes to
    `<out>/launch.log`. Free-running, the plant steps on the wall clock whether the controllers kept
    up or not, and the errors are those of the steps they answered.
@@ -48,8 +48,9 @@ from fpr_control.common import cli_types
 from fpr_control.interface.ros_interface import PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC, TRUTH_TOPIC
 from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, REFERENCE_LOG_COLUMNS, unpack_blocks
 
-from .launch_stack import (PX4_TAKE_OFF_TIMEOUT_S, Stack, add_px4_arguments, add_stack_arguments, px4_options,
-                           take_off_px4)
+from .launch_arguments import add_px4_arguments, add_stack_arguments, px4_options
+from .stack_monitor import PX4_TAKE_OFF_TIMEOUT_S, take_off_px4
+from .stack_processes import Stack
 from .stack import StackOptions
 
 # The run record's sources (every step, a block per message) and the ground truth (its reception times give the

@@ -218,7 +218,7 @@ def test_take_off_gives_up_with_the_reason_when_px4_keeps_refusing_or_the_estima
 
 
 def test_the_monitor_measures_the_attitude_disagreement_wrapped():
-    from fpr_bringup.launch_stack import Monitor
+    from fpr_bringup.stack_monitor import Monitor
 
     monitor = Monitor(watch_px4=True)
     assert monitor.px4_attitude_disagreement() is None
@@ -232,7 +232,7 @@ def test_the_monitor_measures_the_attitude_disagreement_wrapped():
 
 def test_real_time_factors_start_after_the_held_first_step(monkeypatch):
     from fpr_bringup.demo import recorded_real_time_factor
-    from fpr_bringup.launch_stack import Monitor
+    from fpr_bringup.stack_monitor import Monitor
 
     # step 0 held (published again) for 100 ms of wall clock while PX4 boots, then 1 ms steps 1 ms apart
     steps = [0] * 5 + [1, 2, 3, 4]
@@ -244,7 +244,7 @@ def test_real_time_factors_start_after_the_held_first_step(monkeypatch):
 
     monitor = Monitor()
     clock = iter([0.0, 5.0, 10.0, 10.5, 11.0])
-    monkeypatch.setattr("fpr_bringup.launch_stack.time", types.SimpleNamespace(monotonic=lambda: next(clock)))
+    monkeypatch.setattr("fpr_bringup.stack_monitor.time", types.SimpleNamespace(monotonic=lambda: next(clock)))
     for step in (0, 0, 0, 10, 20):  # a status every 10 steps of 1 ms; the first three while held
         monitor._on_status(types.SimpleNamespace(
             header=types.SimpleNamespace(stamp=types.SimpleNamespace(sec=0, nanosec=step * 1_000_000)),
