@@ -321,16 +321,9 @@ def report_recording(recording: Path, args: argparse.Namespace, params, override
     return 130 if interrupted else 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        px4 = px4_options(args)
-    except ValueError as error:
-        parser.error(str(error))
-    if px4.get("px4_bin") and not px4["px4_run_dir"]:
-        px4["px4_run_dir"] = str((args.out / "px4").resolve())
-
+def read_run_inputs(args: argparse.Namespace) -> tuple | None:
+    """(parameters, mission, plant overrides) of the options, checked together before anything starts; None
+    (the reason on stderr) if one is refused."""
     from fpr_control.common.config_files import config_path
     from fpr_control.common.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters
     from fpr_control.maths.trajectory import Mission, MissionError
@@ -342,7 +335,36 @@ def main(argv: list[str] | None = None) -> int:
         plant_parameters(params, overrides)   # refuse a bad combination before starting anything
     except (ParameterError, MissionError, FileNotFoundError) as error:
         print(f"fpr-demo: {error}", file=sys.stderr)
+        return None
+    return params, mission, overrides
+
+
+def flight_failure(stack: Stack, flight: Flight, log_path: Path) -> str:
+    """Why the flight failed (a node died, the PX4s did not take off, the simulated time stalled); '' if not."""
+    if stack.failure is not None:
+        return f"{stack.failure_message()} (see {log_path})"
+    if flight.take_off_failure:
+        return f"{flight.take_off_failure} (see {log_path})"
+    if flight.stalled:
+        return (f"simulated time stuck at {stack.monitor.sim_time} s for {STALL_SECONDS:g} s; "
+                f"stack stopped (see {log_path})")
+    return ""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        px4 = px4_options(args)
+    except ValueError as error:
+        parser.error(str(error))
+    if px4.get("px4_bin") and not px4["px4_run_dir"]:
+        px4["px4_run_dir"] = str((args.out / "px4").resolve())
+
+    inputs = read_run_inputs(args)
+    if inputs is None:
         return 2
+    params, mission, overrides = inputs
     out = args.out
     recording = out / "recording"
     try:
@@ -372,15 +394,9 @@ def main(argv: list[str] | None = None) -> int:
                   watch_px4=args.px4).stopping_on_signals() as stack:
         flight = fly(stack, args, limit, log)
 
-    if stack.failure is not None:
-        print(f"fpr-demo: {stack.failure_message()} (see {log_path})", file=sys.stderr)
-        return 1
-    if flight.take_off_failure:
-        print(f"fpr-demo: {flight.take_off_failure} (see {log_path})", file=sys.stderr)
-        return 1
-    if flight.stalled:
-        print(f"fpr-demo: simulated time stuck at {stack.monitor.sim_time} s for {STALL_SECONDS:g} s; "
-              f"stack stopped (see {log_path})", file=sys.stderr)
+    failure = flight_failure(stack, flight, log_path)
+    if failure:
+        print(f"fpr-demo: {failure}", file=sys.stderr)
         return 1
     interrupted = bool(stack.signals_seen)
     if interrupted:
