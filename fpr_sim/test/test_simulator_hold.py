@@ -32,7 +32,8 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
     from fpr_control.interface.ros_interface import (CONTROL_QOS, PLANT_LOG_TOPIC, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC,
                                            drone_topic)
     from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, unpack_blocks
-    from fpr_sim.nodes.simulator_node import HELD_CLOCK_PERIOD_S, SimulatorNode
+    from fpr_sim.loop.simulator_core import HELD_CLOCK_PERIOD_S
+    from fpr_sim.nodes.simulator_node import SimulatorNode
 
     steps = 45
     context = rclpy.Context()

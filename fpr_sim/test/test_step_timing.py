@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from fpr_sim.nodes.step_timing import FreeRunningClock
+from fpr_sim.loop.step_timing import FreeRunningClock
 
 
 def test_on_time_ticks_give_the_nominal_rate_and_no_misses():

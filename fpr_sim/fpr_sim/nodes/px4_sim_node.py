@@ -70,7 +70,7 @@ class Px4SimulatorNode(SimulatorNode):
     def integrate(self) -> bool:
         """The plant driven by PX4's motor outputs through the rotor models (the commands' u1 and tau unused)."""
         try:
-            return self.px4.step(self.state, self._next_state)
+            return self.px4.step(self.core.state, self.core.next_state)
         except HilPeerError as error:
             self.get_logger().error(f"PX4 in the loop stopped: {error}")
             self.refusal = str(error)  # run_node stops the node with this line

@@ -1,5 +1,8 @@
 """The simulator node: integrates the plant at the control rate and publishes state, poses, markers and /clock.
 
+A thin ROS shell (parameters, topics, timers) around `fpr_sim.loop.simulator_core.SimulatorCore`, which
+holds the plant and decides everything below without ROS.
+
 Only the critical path runs at the control rate: the measured state /fpr/state goes out every
 step. The ground truth goes out every `truth_every_steps` steps, /clock and the drones' states
 every `telemetry_every_steps` steps (both also at the last step of a `max_steps` run), poses and
@@ -16,12 +19,12 @@ never integrates on missing commands. The plant, its noise and
 drag come from the shared parameters, with the keys of `plant_params_file` (a partial override: the
 true world where it differs from the controllers' model) replaced for the simulator only. Free-running mode
 (`lockstep: false`): once the controllers listen and every drone has answered the first state (re-sent
-every FIRST_COMMAND_RESEND_S until then), a wall timer steps the plant on each drone's newest command
+every simulator_core.FIRST_COMMAND_RESEND_S until then), a wall timer steps the plant on each drone's newest command
 (held until a newer one comes; `fpr_control.interface.lockstep.HeldCommands`); diagnostics report the
 achieved step rate, the deadlines missed (timer periods skipped), the steps on a held command and
 the command ages. After
 `max_steps` steps (either mode) the plant holds at that step and /clock is re-sent every
-`HELD_CLOCK_PERIOD_S` at the held time, so a reader that matched late still learns where it stopped.
+simulator_core.HELD_CLOCK_PERIOD_S at the held time, so a reader that matched late still learns where it stopped.
 
 Faults: a second simulator refuses to start when another node already publishes the suite's
 state (checked for `peer_check_s` after start). A reset to a state beyond the limits of
@@ -48,28 +51,19 @@ from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
 from fpr_control.common.config_files import config_path
-from fpr_control.maths.kinematics import leg_directions, leg_tip_positions
-from fpr_control.interface.lockstep import RESET_STEP_GAP, HeldCommands, StepAnswers
 from fpr_control.common.parameters import ParameterError, load_plant_overrides, plant_parameters
-from fpr_control.maths.reduced_model import ReducedModel
-from fpr_control.interface.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE,
-                                       RUN_FAILURE_QOS, RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS,
-                                       TRUTH_TOPIC, Diagnostics, declare,
-                                       declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
-                                       refuse_unknown_parameters, run_node)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC,
+                                                 RESET_SERVICE, RUN_FAILURE_QOS, RUN_FAILURE_TOPIC, STATE_TOPIC,
+                                                 STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
+                                                 declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
+                                                 refuse_unknown_parameters, run_node)
 from fpr_control.interface.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
-                                        SceneTransforms)
-from fpr_control.interface.state_limits import state_violation
-from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, StepBlock
+                                                  SceneTransforms)
+from fpr_control.maths.kinematics import leg_directions
 from fpr_control.maths.trajectory import Mission, MissionError
 
-from fpr_sim.loop.closed_loop import initial_coordinates
-from fpr_sim.plant.noise import MeasurementNoise
-from fpr_sim.plant.plant import Plant, PlantError
-from fpr_sim.nodes.step_timing import FreeRunningClock
+from fpr_sim.loop.simulator_core import LockstepTiming, OutputSchedule, SimulatorCore, StepOutcome
 
-HELD_CLOCK_PERIOD_S = 0.1  # /clock re-sent at this period while the plant holds at max_steps
-FIRST_COMMAND_RESEND_S = 0.01  # free-running: the first state is re-sent at this period until every drone answers
 
 def set_stamp(stamp: Time, step: int, rate_hz: float) -> Time:
     """Write the simulation time of `step`, step / rate to the nearest nanosecond (no drift at a rate that does
@@ -82,47 +76,57 @@ class SimulatorNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("simulator", **node_options)
         self.params = declare_robot_parameters(self)
-        seed, mission_file, path_length, plant_file, peer_check = self.declare_own_parameters()
+        core_options, mission_file, path_length, plant_file, peer_check = self.declare_own_parameters()
         self.declare_plant_parameters()
         refuse_unknown_parameters(self)
         self.refuse_a_second_simulator(peer_check)
         # From here on self.params is the true world's; the controllers keep the shared parameters.
         self.params = plant_parameters(self.params, load_plant_overrides(plant_file) if plant_file else None)
         mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
-        self.plant = Plant(self.params)
-        self.model = ReducedModel(self.params)  # for the drone velocities a sensor reports, v = J q_p_dot
-        self._jacobian = np.empty((9, 9))
-        self.noise = MeasurementNoise(self.params, seed)
-        self.initial = initial_coordinates(self.params, mission)
-        self.state = self.plant.to_internal(*self.initial)
-        self._next_state = self.state.copy()
-        self._paper = None  # plant.to_paper(self.state), once per step (paper_state; advance's limit check)
-        self.step = 0
-        self.steps_taken = 0
-        self.thrust = np.zeros(3)
-        self.torque = np.zeros((3, 3))
-        self.eta_desired = np.zeros((3, 3))  # what each command answered, for the plant log only
-        self.answers = StepAnswers(3)  # lockstep: commands answering self.step
-        self.held_commands = HeldCommands(3)  # free-running: each drone's newest command
-        self.waiting_since = time.monotonic()  # when the state of self.step first went out
-        self.sent_at = self.waiting_since  # when it last went out
-        self.resends = 0
-        self.sequence_start = False  # the next state opens a sequence (start, reset): its telemetry goes out
-        self.reported_step: int | None = None  # the step whose lateness was last reported
-        self.started = False
+        self.core = SimulatorCore(self.params, mission, send_plant_log=self.publish_plant_log,
+                                  integrate=self.integrate, now=time.monotonic(), **core_options)
+        self.plant = self.core.plant
         self.refusal = ""  # set while starting: run_node stops the node, exit 2
-        self.failure = ""  # set when the plant refuses to step: the run ends (run_node: exit RUN_FAILED_EXIT)
-        self.connected_since: float | None = None
         radial, _ = leg_directions(self.params)
         self.attachments = self.params.platform_radius * radial
+        self.create_topics(path_length)
+        self.create_messages()
+        lockstep = self.core.lockstep
+        if lockstep:
+            self.create_timer(0.05, self.watchdog)
+        else:
+            self.create_timer(self.params.dt, self.free_running_step)
+        self.get_logger().info(f"simulator ready: {'lockstep' if lockstep else 'free-running'} at "
+                               f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
+                               f"drag {list(self.params.drag)} kg/s")
 
+    # The core's state as the node's, read by tests and by run_node (failure).
+    @property
+    def state(self) -> np.ndarray:
+        return self.core.state
+
+    @property
+    def step(self) -> int:
+        return self.core.step
+
+    @property
+    def steps_taken(self) -> int:
+        return self.core.steps_taken
+
+    @property
+    def held(self) -> bool:
+        return self.core.held
+
+    @property
+    def failure(self) -> str:
+        return self.core.failure
+
+    def create_topics(self, path_length: int) -> None:
+        """Publishers, the command subscriptions, the reset service and the diagnostics."""
         self.state_publisher = self.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
         self.truth_publisher = self.create_publisher(RobotState, TRUTH_TOPIC, TELEMETRY_QOS)
-        self.plant_log = StepBlock(self.plant_log_steps, PLANT_LOG_COLUMNS) if self.plant_log_steps else None
         self.plant_log_publisher = (self.create_publisher(PlantLog, PLANT_LOG_TOPIC, TELEMETRY_QOS)
-                                    if self.plant_log_steps else None)
-        self._plant_log_message = PlantLog()
-        self._plant_log_message.header.frame_id = "world"
+                                    if self.core.plant_log is not None else None)
         self.drone_publishers = [self.create_publisher(DroneState, drone_topic(i, "state"), TELEMETRY_QOS)
                                  for i in (1, 2, 3)]
         self.pose_publishers = [self.create_publisher(PoseStamped, PLATFORM_POSE_TOPIC, 10)] + [
@@ -140,16 +144,12 @@ class SimulatorNode(Node):
             self.create_subscription(DroneCommand, drone_topic(index, "command"),
                                      lambda message, i=index: self.on_command(i, message), CONTROL_QOS)
         self.create_service(ResetSimulation, RESET_SERVICE, self.on_reset)
-        self.free_running = FreeRunningClock(self.params.dt)
-        self.diagnostics = Diagnostics(self, "fpr simulator", extra=lambda: (
-            ("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
-            ("mode", "lockstep" if self.lockstep else "free-running"),
-            ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
-            ("states_re_sent", self.resends),
-            *(() if self.lockstep else (("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
-                                        ("missed_deadlines", self.free_running.missed),
-                                        ("steps_on_a_held_command", list(self.held_commands.held)),
-                                        ("command_age_steps", list(self.held_commands.age))))))
+        self.diagnostics = Diagnostics(self, "fpr simulator", extra=self.core.diagnostic_values)
+
+    def create_messages(self) -> None:
+        """The messages each step fills in and publishes again (no message built per step)."""
+        self._plant_log_message = PlantLog()
+        self._plant_log_message.header.frame_id = "world"
         self._measured = RobotState()
         self._measured.header.frame_id = "world"
         self._truth = RobotState()
@@ -160,45 +160,20 @@ class SimulatorNode(Node):
         self._pose_messages = [PoseStamped() for _ in self.pose_publishers]
         for pose in self._pose_messages:
             pose.header.frame_id = "world"
-        if self.lockstep:
-            self.create_timer(0.05, self.watchdog)
-        else:
-            self.create_timer(self.params.dt, self.free_running_step)
-        self.get_logger().info(f"simulator ready: {'lockstep' if self.lockstep else 'free-running'} at "
-                               f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
-                               f"drag {list(self.params.drag)} kg/s")
 
     def declare_own_parameters(self) -> tuple:
-        """Declare the simulator's own parameters: rates and lockstep timing become attributes; the values only
-        the constructor uses are returned (seed, mission_file, path_length, plant_params_file, peer_check_s)."""
-        self.lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
-                                "before integrating; false: free-running on a wall timer")
+        """Declare the simulator's own parameters; returns the core's keyword arguments and the values only the
+        constructor uses (mission_file, path_length, plant_params_file, peer_check_s)."""
+        lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
+                           "before integrating; false: free-running on a wall timer")
         seed = declare(self, "seed", 0, "measurement-noise seed", 0, 2**32 - 1)
         mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
                                "(empty: fpr_control/config/mission_paper.yaml)")
-        self.command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
-                                       "of a step before it is reported (ERROR on diagnostics)", 0.01, 60.0)
-        self.startup_grace = declare(self, "startup_grace_s", 5.0, "lockstep: seconds the first step may wait for "
-                                     "its commands before it is reported (the controllers' links to each other "
-                                     "may still be matching when the simulator sees them all)", 0.0, 600.0)
-        self.resend_after = declare(self, "resend_after_s", 0.1, "lockstep: seconds without the commands of a "
-                                    "step before its state is re-sent (quietly: a lost message, or a reader that "
-                                    "matched late)", 0.01, 60.0)
-        self.truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
-                                   "steps (a recorder that evaluates a run reads every step from the plant log)",
-                                   1, 100000)
-        self.telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
-                                       "N steps", 1, 100000)
-        self.plant_log_steps = declare(self, "plant_log_steps", 0, f"publish {PLANT_LOG_TOPIC} (every step's truth "
-                                       "and inputs) once per N steps (0: not at all; a recorder that evaluates a "
-                                       "run asks for it)", 0, 100000)
-        self.pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
-        self.marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
-        self.path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
-                                  "and publish it every N steps", 1, 100000)
+        timing = self.declare_lockstep_timing()
+        schedule, plant_log_steps = self.declare_output_rates()
         path_length = declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
-        self.max_steps = declare(self, "max_steps", 0, "stop stepping after N steps and hold there, /clock "
-                                 "re-sent at the held time (0: never)", 0, 10**12)
+        max_steps = declare(self, "max_steps", 0, "stop stepping after N steps and hold there, /clock "
+                            "re-sent at the held time (0: never)", 0, 10**12)
         self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
                                              "many subscribers listen to the ground truth (a recorder), so that "
                                              "a recording holds step 0", 0, 100)
@@ -211,7 +186,39 @@ class SimulatorNode(Node):
                              "(empty: the plant is the controllers' model)")
         peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
                              "state before starting (0: do not look)", 0.0, 30.0)
-        return seed, mission_file, path_length, plant_file, peer_check
+        core_options = dict(seed=seed, lockstep=lockstep, max_steps=max_steps, plant_log_steps=plant_log_steps,
+                            timing=timing, schedule=schedule)
+        return core_options, mission_file, path_length, plant_file, peer_check
+
+    def declare_lockstep_timing(self) -> LockstepTiming:
+        command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
+                                  "of a step before it is reported (ERROR on diagnostics)", 0.01, 60.0)
+        startup_grace = declare(self, "startup_grace_s", 5.0, "lockstep: seconds the first step may wait for "
+                                "its commands before it is reported (the controllers' links to each other "
+                                "may still be matching when the simulator sees them all)", 0.0, 600.0)
+        resend_after = declare(self, "resend_after_s", 0.1, "lockstep: seconds without the commands of a "
+                               "step before its state is re-sent (quietly: a lost message, or a reader that "
+                               "matched late)", 0.01, 60.0)
+        return LockstepTiming(resend_after_s=resend_after, command_timeout_s=command_timeout,
+                              startup_grace_s=startup_grace)
+
+    def declare_output_rates(self) -> tuple[OutputSchedule, int]:
+        """Every how many steps each output goes out, and the plant log's block length (0: no plant log)."""
+        truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
+                              "steps (a recorder that evaluates a run reads every step from the plant log)",
+                              1, 100000)
+        telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
+                                  "N steps", 1, 100000)
+        plant_log_steps = declare(self, "plant_log_steps", 0, f"publish {PLANT_LOG_TOPIC} (every step's truth "
+                                  "and inputs) once per N steps (0: not at all; a recorder that evaluates a "
+                                  "run asks for it)", 0, 100000)
+        pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
+        marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
+        path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
+                             "and publish it every N steps", 1, 100000)
+        schedule = OutputSchedule(truth_every=truth_every, telemetry_every=telemetry_every, pose_every=pose_every,
+                                  path_every=path_every, marker_every=marker_every)
+        return schedule, plant_log_steps
 
     def refuse_a_second_simulator(self, seconds: float) -> None:
         """ParameterError if, within `seconds`, another node is seen publishing the state or the ground truth."""
@@ -244,51 +251,53 @@ class SimulatorNode(Node):
     def announce_state(self) -> None:
         """Publish the state of a new sequence (start, reset) twice, so the controllers follow it at once; its
         telemetry goes out too, whatever the step (a reset's first state is the state it was asked for)."""
-        self.sequence_start = True
+        self.core.sequence_start = True
         self.publish_state()
         self.resend_state()
 
     def publish_state(self) -> None:
-        """The measured state of this step (every step), and the telemetry when this step is one of its steps
-        (or the first of a sequence, or the last of a max_steps run)."""
-        q, q_dot = self.paper_state()
-        measured_q, measured_rate = self.noise.apply(q, q_dot)  # one draw per step, telemetry or not
+        """The measured state of this step (every step), and what else the core's schedule says is due."""
+        core = self.core
+        step = core.step
+        measured_q, measured_rate = core.measure()  # one draw per step, telemetry or not
         measured = self._measured
-        header_stamp = set_stamp(measured.header.stamp, self.step, self.params.control_rate_hz)
-        measured.step, measured.q, measured.q_dot = self.step, measured_q, measured_rate
+        header_stamp = set_stamp(measured.header.stamp, step, self.params.control_rate_hz)
+        measured.step, measured.q, measured.q_dot = step, measured_q, measured_rate
         self.state_publisher.publish(measured)  # first: the passive controller is on the critical path
-        last = self.sequence_start or self.held
-        self.sequence_start = False
-        if self.step % self.truth_every == 0 or last:
+        truth_due, telemetry_due, poses_due, path_due, markers_due = core.schedule.due(step, core.telemetry_forced())
+        if truth_due:
             truth = self._truth
-            truth.header.stamp, truth.step, truth.q, truth.q_dot = header_stamp, self.step, q, q_dot
+            truth.header.stamp, truth.step = header_stamp, step
+            truth.q, truth.q_dot = core.paper_state()
             self.truth_publisher.publish(truth)
-        if self.step % self.telemetry_every == 0 or last:
+        if telemetry_due:
             self.publish_telemetry(measured_q, measured_rate)
-        truth = self.plant.ground_truth(self.state) if (self.step % self.pose_every == 0 or
-                                                         self.step % self.marker_every == 0 or
-                                                         self.step % self.path_every == 0) else None
-        if truth is not None and self.step % self.pose_every == 0:
+        if poses_due or path_due or markers_due:
+            self.publish_scene(core.plant.ground_truth(core.state), header_stamp, poses_due, path_due, markers_due)
+        core.timer.sent(time.monotonic())
+
+    def publish_scene(self, truth, header_stamp: Time, poses: bool, path: bool, markers: bool) -> None:
+        """The poses (and TF), the path and the markers of the ground truth `truth`, those that are due."""
+        if poses:
             self.publish_poses(truth, header_stamp)
             if self.tf_publisher is not None:
                 self.tf_publisher.publish(self.transforms.build(header_stamp, truth.platform_position,
                                                                 truth.platform_rotation, truth.drone_positions,
                                                                 truth.drone_rotations))
-        if truth is not None and self.step % self.path_every == 0:
+        if path:
             self.path_publisher.publish(self.actual_path.append(header_stamp, truth.platform_position,
                                                                 truth.platform_rotation))
-        if truth is not None and self.step % self.marker_every == 0:
+        if markers:
             self.publish_markers(truth, header_stamp)
-        self.waiting_since = self.sent_at = time.monotonic()
 
     def publish_telemetry(self, measured_q: np.ndarray, measured_rate: np.ndarray) -> None:
         """/clock and the drones' states as a sensor would see them (from the measured coordinates)."""
         header_stamp = self._measured.header.stamp
-        positions = leg_tip_positions(measured_q[:9], self.params)
-        velocities = (self.model.jacobian(measured_q[:9], out=self._jacobian) @ measured_rate[:9]).reshape(3, 3)
+        positions, velocities = self.core.drone_motion(measured_q, measured_rate)
+        step = self.core.step
         for index, (publisher, message) in enumerate(zip(self.drone_publishers, self._drone_messages)):
             message.header.stamp = header_stamp
-            message.step = self.step
+            message.step = step
             message.eta = measured_q[9 + 3 * index:12 + 3 * index]
             message.eta_dot = measured_rate[9 + 3 * index:12 + 3 * index]
             message.position.x, message.position.y, message.position.z = positions[index].tolist()
@@ -300,77 +309,43 @@ class SimulatorNode(Node):
     def resend_state(self) -> None:
         """Publish the state of this step again, the same message (no new noise draw), for a lost one."""
         self.state_publisher.publish(self._measured)
-        self.sent_at = time.monotonic()
+        self.core.timer.sent_at = time.monotonic()
 
     # Extension hooks (fpr_sim.nodes.px4_sim_node): a plant driven by something other than the commands.
     def declare_plant_parameters(self) -> None:
         """Declare a subclass's own parameters (called before unknown parameters are refused)."""
 
     def integrate(self) -> bool:
-        """Integrate self.state one step into self._next_state (scratch until the step is taken); False: the plant
-        is held, the same step is published and answered again. Raises PlantError or ValueError (state kept)."""
-        self.plant.step(self.state, self.thrust, self.torque, out=self._next_state)
-        return True
+        """The core's `integrate`: self.core.state one step into self.core.next_state; False: the plant is held,
+        the same step is published and answered again. Raises PlantError or ValueError (state kept)."""
+        return self.core.integrate_commands()
 
     def advance(self) -> bool:
-        try:
-            moved = self.integrate()
-            paper = self.plant.to_paper(self._next_state) if moved else None
-            violation = moved and state_violation(*paper)
-            if violation:
-                raise PlantError(f"the next state would leave the limits ({violation})")
-        except (PlantError, ValueError) as error:
-            self.end_run(f"plant step {self.step} refused: {error}")
+        """Let the core take the step; False if the run ended (then reported)."""
+        outcome = self.core.advance()
+        if outcome is StepOutcome.REFUSED:
+            self.report_failure()
             return False
         self.diagnostics.problem("plant", None)
         self.diagnostics.problem("lockstep", None)
-        if moved:
-            if self.plant_log is not None:
-                self.log_step()
-            self.state, self._next_state = self._next_state, self.state
-            self._paper = paper
-            self.step += 1
-            self.steps_taken += 1
+        if outcome is StepOutcome.TAKEN:
             self.diagnostics.loop_tick()
-            if self.plant_log is not None and (self.plant_log.full or self.held):
-                self.send_plant_log()
-        self.answers.begin(self.step)
         return True
 
-    def end_run(self, reason: str) -> None:
-        """The plant cannot go on (a leg at its stop, a limit crossed): the run ends as a failure.
-
-        The reason goes to the log and /diagnostics (ERROR) and on RUN_FAILURE_TOPIC (latched: the
-        passive controller aborts its mission with it); the node steps no more and its process exits
-        with RUN_FAILED_EXIT (run_node), so a launcher stops the stack with a non-zero exit."""
-        if self.failure:
-            return
-        self.failure = f"the run ends at step {self.step} ({self.step * self.params.dt:.3f} s): {reason}"
-        self.get_logger().error(self.failure)
-        self.diagnostics.problem("plant", self.failure)
+    def report_failure(self) -> None:
+        """The run ended (the core's `failure`): the log, /diagnostics (ERROR) and RUN_FAILURE_TOPIC (latched: the
+        passive controller aborts its mission with it); the node steps no more and its process exits with
+        RUN_FAILED_EXIT (run_node), so a launcher stops the stack with a non-zero exit."""
+        failure = self.core.failure
+        self.get_logger().error(failure)
+        self.diagnostics.problem("plant", failure)
         self.diagnostics.publish()
-        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="fpr simulator", message=self.failure,
-                                  values=[KeyValue(key="step", value=str(self.step))])
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="fpr simulator", message=failure,
+                                  values=[KeyValue(key="step", value=str(self.core.step))])
         self.failure_publisher.publish(status)
 
-    def paper_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q, q_dot) of self.state in the paper's coordinates, worked out once per step."""
-        if self._paper is None:
-            self._paper = self.plant.to_paper(self.state)
-        return self._paper
-
-    def log_step(self) -> None:
-        """The plant log's row of this step: its truth and the commands integrated from it."""
-        q, q_dot = self.paper_state()
-        if not self.plant_log.continues(self.step):  # a reset between: its rows go out first
-            self.send_plant_log()
-        self.plant_log.add(self.step, q, q_dot, self.thrust, self.torque.ravel(), self.eta_desired.ravel())
-
-    def send_plant_log(self) -> None:
-        """Publish the rows the plant log holds (nothing if none)."""
-        first, count, columns = self.plant_log.take()
-        if not count:
-            return
+    def publish_plant_log(self, first: int, count: int, columns: dict) -> None:
+        """The core's `send_plant_log`: one PlantLog of `count` rows from step `first`."""
         message = self._plant_log_message
         set_stamp(message.header.stamp, first + count - 1, self.params.control_rate_hz)
         message.first_step, message.count = first, count
@@ -383,70 +358,43 @@ class SimulatorNode(Node):
         try:
             if message.drone_index != index:
                 raise ValueError(f"drone_index {message.drone_index} on the topic of drone {index}")
-            thrust = message.thrust
             torque = finite_xyz(message.torque.x, message.torque.y, message.torque.z, "torque")
-            if not 0.0 <= thrust <= 2.0 * self.params.max_thrust:  # NaN fails it too
-                raise ValueError(f"thrust {thrust} outside [0, {2.0 * self.params.max_thrust}] N")
+            complete = self.core.offer_command(index, message.step, message.thrust, torque, message.eta_desired)
         except ValueError as error:
             self.diagnostics.reject(f"command of drone {index}", error)
             return
-        if self.failure:
-            return
-        if message.step > self.step:
-            self.answers.ahead += 1
-            self.diagnostics.reject(f"command of drone {index}", ValueError(
-                f"step {message.step} answers a state not yet published (now step {self.step})"))
-            return
-        if not (self.answers.offer(index - 1, message.step) if self.lockstep else
-                self.held_commands.offer(index - 1, message.step)):
-            return  # an answer to an older state (re-sent, reordered, late): already used or superseded
-        self.thrust[index - 1] = thrust
-        self.torque[index - 1] = torque
-        if self.plant_log is not None:
-            self.eta_desired[index - 1] = message.eta_desired
-        if self.lockstep and self.answers.complete:
-            if self.held:
-                return
-            if self.advance():
-                self.publish_state()
-
-    @property
-    def held(self) -> bool:
-        """True once `max_steps` steps are taken: the plant stays at that step."""
-        return bool(self.max_steps) and self.steps_taken >= self.max_steps
+        if complete and self.advance():
+            self.publish_state()
 
     def resend_held_clock(self, now: float) -> None:
         """While held, /clock at the held time every HELD_CLOCK_PERIOD_S (its last step's went out once only)."""
-        if now - self.sent_at >= HELD_CLOCK_PERIOD_S:
+        if self.core.timer.held_clock_due(now):
             self.clock_publisher.publish(self._clock_message)
-            self.sent_at = now
 
     def watchdog(self) -> None:
         """Lockstep: start once the controllers listen; re-send and report a step whose commands are late."""
-        if self.failure:
+        core = self.core
+        if core.failure:
             return
-        if not self.started:
+        if not core.start_gate.started:
             if self.ready_to_start():
                 self.announce_state()
             return
         now = time.monotonic()
-        if self.held:
+        if core.held:
             self.resend_held_clock(now)
             return
-        if now - self.sent_at < self.resend_after:
+        if not core.timer.resend_due(now):
             return
-        late = now - self.waiting_since
-        timeout = max(self.command_timeout, self.startup_grace) if self.steps_taken == 0 else self.command_timeout
-        if late > timeout and self.reported_step != self.step:
-            self.reported_step = self.step
-            self.diagnostics.problem("lockstep", f"step {self.step}: no command from drone(s) {self.answers.missing} "
-                                     f"for {late:.2f} s; its state is re-sent every {self.resend_after:g} s")
-        self.resends += 1
+        lateness = core.timer.lateness(now, core.step, core.steps_taken == 0, core.answers.missing)
+        if lateness:
+            self.diagnostics.problem("lockstep", lateness)
+        core.timer.resends += 1
         self.resend_state()
 
     def ready_to_start(self) -> bool:
         """Whether the controllers listen and answer (either mode starts only then: a real robot does not take off
-        before its controllers run); sets `started` and says so once they have for 0.3 s."""
+        before its controllers run); starts, and says so, once they have for SETTLE_S."""
         # Discovery may show another simulator only now, on a loaded machine: refuse before publishing.
         self.refusal = self.other_state_publishers()
         if self.refusal:
@@ -457,71 +405,58 @@ class SimulatorNode(Node):
                      and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
                      and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
                      and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
-        if not connected:
-            self.connected_since = None
-        elif self.connected_since is None:
-            self.connected_since = time.monotonic()
-        elif time.monotonic() - self.connected_since > 0.3:  # let the controller-to-controller links match
-            self.started = True
-            self.get_logger().info(f"controllers connected; starting {'lockstep' if self.lockstep else 'to step'}")
-        return self.started
+        gate = self.core.start_gate
+        was_started = gate.started
+        if gate.update(connected, time.monotonic()) and not was_started:
+            self.get_logger().info(f"controllers connected; starting {'lockstep' if self.core.lockstep else 'to step'}")
+        return gate.started
 
     def free_running_step(self) -> None:
         """One wall-timer tick: publish this step's state, integrate on each drone's newest command (held until
         a newer one comes, as an actuator holds its input; `HeldCommands`)."""
         now = time.monotonic()
-        if self.failure:
+        core = self.core
+        if core.failure:
             return
-        if not self.started:
+        if not core.start_gate.started:
             if self.ready_to_start():
-                self.sequence_start = True  # the first state's telemetry goes out
+                core.sequence_start = True  # the first state's telemetry goes out
                 self.publish_state()
             return
-        if not self.held_commands.complete:  # a robot waits on the ground for every drone's first command
-            if now - self.sent_at >= FIRST_COMMAND_RESEND_S:
+        if not core.held_commands.complete:  # a robot waits on the ground for every drone's first command
+            if core.timer.first_command_resend_due(now):
                 self.resend_state()
             return
-        if self.held:
+        if core.held:
             self.resend_held_clock(now)
             return
-        self.free_running.tick(now)
+        core.free_running.tick(now)
         self.publish_state()
-        step = self.step
+        step = core.step
         if self.advance():
-            self.held_commands.step_integrated(step)
-            if self.held:
+            core.held_commands.step_integrated(step)
+            if core.held:
                 self.publish_state()  # the held step's state and telemetry, once
 
     # ------------------------------------------------------------------ services and visualisation
     def on_reset(self, request: ResetSimulation.Request, response: ResetSimulation.Response):
         try:
-            if self.failure:
-                raise ValueError(self.failure)
+            if self.core.failure:
+                raise ValueError(self.core.failure)
             if request.use_initial:
-                q, q_dot = self.initial
+                q, q_dot = self.core.initial
             else:
                 q, q_dot = finite_vector(request.q, 18, "q"), finite_vector(request.q_dot, 18, "q_dot")
-            violation = state_violation(q, q_dot)
-            if violation:
-                raise ValueError(f"implausible state: {violation}")
-            state = self.plant.to_internal(q, q_dot)
+            self.core.reset(q, q_dot)
         except ValueError as error:
             response.success, response.message = False, f"reset refused: {error}"
             self.diagnostics.reject("reset", error)
             return response
-        if self.plant_log is not None:
-            self.send_plant_log()  # the rows before the reset
-        self.state[:] = state
-        self._paper = None
         self.actual_path.clear()
-        self.sequence_start = True
-        self.step += RESET_STEP_GAP  # a new sequence: no answer computed before the reset can match it
-        self.answers.begin(self.step)
-        self.held_commands.restart(self.step)
         self.diagnostics.problem("plant", None)
-        response.success, response.message = True, f"state reset at step {self.step}"
+        response.success, response.message = True, f"state reset at step {self.core.step}"
         self.get_logger().info(response.message)
-        if self.lockstep and self.started:
+        if self.core.lockstep and self.core.start_gate.started:
             self.announce_state()
         return response
 
