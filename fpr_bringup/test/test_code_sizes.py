@@ -9,10 +9,6 @@ ROOT = Path(__file__).resolve().parents[2]
 PRODUCTION_PACKAGES = ('fpr_control/fpr_control', 'fpr_sim/fpr_sim', 'fpr_bringup/fpr_bringup')
 MAX_FUNCTION_LINES = 60
 MAX_MODULE_LINES = 600
-# Modules still over a limit, each with why; an entry is removed when its module is split.
-ALLOWED = {
-    'fpr_sim/fpr_sim/plant/plant.py',  # being split by another change of issue 22
-}
 
 
 def size_violations(path: Path, name: str) -> list[str]:
@@ -36,18 +32,10 @@ def production_modules():
 
 
 def test_no_production_function_or_module_is_too_long():
-    violations = [line for path, name in production_modules() if name not in ALLOWED
-                  for line in size_violations(path, name)]
+    violations = [line for path, name in production_modules() for line in size_violations(path, name)]
     print('\n'.join(violations))
     assert not violations, (f'over {MAX_FUNCTION_LINES} lines per function or {MAX_MODULE_LINES} per module:\n'
                             + '\n'.join(violations))
-
-
-def test_every_allowed_module_exists_and_is_still_too_long():
-    """An allow-list entry whose module was split (or renamed) must go."""
-    modules = dict((name, path) for path, name in production_modules())
-    for name in ALLOWED:
-        assert name in modules and size_violations(modules[name], name), f'{name}: remove it from ALLOWED'
 
 
 def test_the_scanner_finds_a_long_function_and_a_long_module(tmp_path):
