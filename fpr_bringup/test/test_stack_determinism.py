@@ -7,6 +7,7 @@ import io
 import time
 
 import numpy as np
+import yaml
 import pytest
 
 from fpr_control.common.config_files import config_path
@@ -88,3 +89,28 @@ def test_with_a_plant_that_differs_from_the_model_the_stack_still_matches_the_in
     q, q_dot = loop.coordinates()
     assert np.abs(ros_q - q).max() < 1e-9 and np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q - q)
     assert np.abs(loop.passive.setpoints.disturbance).max() > 0.1   # the observers did learn a different world
+
+
+def test_with_the_true_world_of_a_real_robot_the_stack_still_matches_the_in_process_loop(tmp_path):
+    """Rotor lag and gains, sensing at its own rates with latency, drops and outliers, and turbulent wind: the
+    simulator node applies them as the in-process loop does, step for step."""
+    world = {"actuator.time_constant": [0.03, 0.025, 0.035], "actuator.thrust_gain": [1.02, 0.98, 1.0],
+             "sensing.latency_s": 0.005, "sensing.rate_hz": 120.0, "sensing.drone_latency_s": 0.002,
+             "sensing.drone_rate_hz": 250.0, "sensing.drop_probability": 0.02, "sensing.outlier_probability": 0.01,
+             "sensing.outlier_size": 0.002, "wind.velocity": [1.0, 0.5, 0.0], "wind.turbulence_intensity": [0.2, 0.2, 0.1]}
+    override = tmp_path / "world.yaml"
+    nested: dict = {}
+    for key, value in world.items():
+        group, name = key.split(".")
+        nested.setdefault(group, {})[name] = value
+    override.write_text(yaml.safe_dump(nested))
+    mission_file = str(config_path("mission_short.yaml"))
+    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override))
+    loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
+                      seed=SEED, plant_overrides=world)
+    for _ in range(STEPS):
+        loop.step()
+    q, q_dot = loop.coordinates()
+    assert np.abs(ros_q - q).max() < 1e-9 and np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q - q)
+    counts = loop.sensing.counts()
+    assert counts["platform and legs"]["dropped"] > 0 and counts["platform and legs"]["outliers"] > 0, counts

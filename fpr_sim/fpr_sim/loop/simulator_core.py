@@ -37,8 +37,11 @@ from fpr_control.maths.trajectory import Mission
 
 from fpr_sim.loop.closed_loop import initial_coordinates
 from fpr_sim.loop.step_timing import FreeRunningClock
+from fpr_sim.plant.actuators import Actuators
 from fpr_sim.plant.noise import MeasurementNoise
 from fpr_sim.plant.plant import Plant, PlantError
+from fpr_sim.plant.sensing import Sensing
+from fpr_sim.plant.wind import Wind
 
 HELD_CLOCK_PERIOD_S = 0.1  # /clock re-sent at this period while the plant holds at max_steps
 FIRST_COMMAND_RESEND_S = 0.01  # free-running: the first state is re-sent at this period until every drone answers
@@ -152,6 +155,12 @@ class SimulatorCore:
         self.model = ReducedModel(params)  # for the drone velocities a sensor reports, v = J q_p_dot
         self._jacobian = np.empty((9, 9))
         self.noise = MeasurementNoise(params, seed)
+        # the true world between plant and controllers (off by default), as the in-process loop has it; indexed by
+        # steps_taken, which a reset does not move: rotors, air and sensors go on through a reset
+        self.sensing = Sensing(params, seed)
+        self.actuators = Actuators(params)
+        self.wind = Wind(params, seed)
+        self._sensed_at = -1  # steps_taken of the last frame handed to the sensing (a step is published again)
         self.initial = initial_coordinates(params, mission)
         self.state = self.plant.to_internal(*self.initial)
         self.next_state = self.state.copy()  # scratch until the step is taken
@@ -203,7 +212,11 @@ class SimulatorCore:
     def integrate_commands(self) -> bool:
         """Integrate self.state one step into self.next_state on the commands' thrust and torques (the default
         `integrate`); False would hold the plant. Raises PlantError or ValueError (state kept)."""
-        self.plant.step(self.state, self.thrust, self.torque, out=self.next_state)
+        thrust, torque = self.thrust, self.torque
+        if self.actuators.active:
+            thrust, torque = self.actuators.apply(self.steps_taken, (thrust, torque))
+        wind = self.wind.velocity(self.steps_taken) if self.wind.active else None
+        self.plant.step(self.state, thrust, torque, out=self.next_state, wind=wind)
         return True
 
     def advance(self) -> StepOutcome:
@@ -273,9 +286,17 @@ class SimulatorCore:
         return paper
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
-        """This step's measured (q, q_dot): the truth with its noise, one draw per call."""
+        """This step's measured (q, q_dot): the truth with its noise (one draw per call), through the sensing's
+        rates, latencies and faults when they are on (once per step: a state published again is the same frame)."""
         q, q_dot = self.paper_state()
-        return self.noise.apply(q, q_dot)
+        noisy = self.noise.apply(q, q_dot)
+        if not self.sensing.active:
+            return noisy
+        if self._sensed_at != self.steps_taken:
+            self.sensing.measure(self.steps_taken, *noisy)
+            self._sensed_at = self.steps_taken
+        measured_q, measured_rate = self.sensing.latest
+        return measured_q.copy(), measured_rate.copy()
 
     def drone_motion(self, measured_q: np.ndarray, measured_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The drones' positions (leg tips) and velocities (3 x 3 each) from the measured coordinates."""
@@ -307,6 +328,8 @@ class SimulatorCore:
                   ("mode", "lockstep" if self.lockstep else "free-running"),
                   ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
                   ("states_re_sent", self.timer.resends))
+        if self.sensing.active:
+            values = (*values, *((f"sensing_{name}", counts) for name, counts in self.sensing.counts().items()))
         if self.lockstep:
             return values
         return (*values, ("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
