@@ -1,6 +1,6 @@
 """The plant's compiled step (src/plant_step.cpp): its model handle, and the C functions its kernels call.
 
-A `PlantHandle` owns a C++ copy of the plant's Pinocchio model (built in fpr_sim/plant.py, passed
+A `PlantHandle` owns a C++ copy of the plant's Pinocchio model (built in fpr_sim/fpr_sim/plant/plant.py, passed
 serialised) with its own Data. Compiled kernels call its C functions through numba's
 `ExternalFunction`, passing `handle.address`; the functions are registered with LLVM by name at
 import (`fpr_control.common.compiled.link_extension`), so kernels cached on disk link to them in every
