@@ -37,6 +37,9 @@
       observer_limit: 20.0        # bound on each component of its estimate (m/s^2 or rad/s^2)
       attitude_observer_gain: 80.0  # attitude disturbance observer bandwidth (1/s); 0: off (the paper)
       attitude_observer_limit: 200.0 # bound on each component of its estimate (rad/s^2)
+      believed_latency_s: 0.0     # the platform and legs measurement's age the controllers predict over (s)
+      believed_drone_latency_s: 0.0 # the drones' measurement's age the attitude controllers predict over (s)
+      believed_rotor_time_constant_s: 0.0 # the rotors' lag the controllers believe in (s); 0: none
     disturbance:
       drag: [1.0, 1.0, 1.0]       # diag of A in eq. (42), drone frame (kg/s)
       noise_amplitude: 0.01       # uniform white noise half-width on coordinates (m or rad)

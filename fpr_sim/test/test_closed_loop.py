@@ -87,13 +87,18 @@ TRUE_WORLD = {"actuator.time_constant": [0.04, 0.03, 0.05], "actuator.thrust_gai
               "wind.turbulence_intensity": [0.4, 0.4, 0.2]}
 
 
-@pytest.mark.parametrize("drag", [True, False])
-def test_true_world_compiled_run_is_bit_identical_to_composed_steps(short_mission, drag):
+# Controllers told a delay and a rotor lag (their beliefs, fpr_control.controllers.delay_compensation).
+BELIEVING = RobotParameters(believed_latency=0.01, believed_drone_latency=0.002, believed_rotor_time_constant=0.04)
+
+
+@pytest.mark.parametrize("drag, params", [(True, RobotParameters()), (False, RobotParameters()), (True, BELIEVING)],
+                         ids=["drag", "no drag", "believing"])
+def test_true_world_compiled_run_is_bit_identical_to_composed_steps(short_mission, drag, params):
     """The compiled loop and the step-level API a simulator calls (Sensing.measure, Actuators.apply,
     Wind.velocity with Plant.step): the same numbers, bit for bit, across blocks of draws."""
-    compiled = ClosedLoop(RobotParameters(), short_mission, seed=5, drag=drag, plant_overrides=TRUE_WORLD)
+    compiled = ClosedLoop(params, short_mission, seed=5, drag=drag, plant_overrides=TRUE_WORLD)
     record, _ = compiled.run(2.5)
-    composed = ClosedLoop(RobotParameters(), short_mission, seed=5, drag=drag, plant_overrides=TRUE_WORLD)
+    composed = ClosedLoop(params, short_mission, seed=5, drag=drag, plant_overrides=TRUE_WORLD)
     steps = report.RunRecord.allocate(len(record.time))
     for _ in range(len(record.time)):
         composed_step(composed, steps)
@@ -127,14 +132,17 @@ def test_every_true_world_key_is_changed_by_one_case():
 
 @pytest.mark.parametrize("change, world", TRUE_WORLD_CHANGES, ids=[next(iter(c)) for c, _ in TRUE_WORLD_CHANGES])
 def test_a_true_world_key_changes_the_plant_side_only(short_mission, change, world):
-    """The controllers are built from the shared parameters whatever the true world; the run's truth changes."""
-    params = RobotParameters()
+    """The controllers are built from the shared parameters (their beliefs among them) whatever the true world;
+    the run's truth changes."""
+    params = BELIEVING
     base = ClosedLoop(params, short_mission, seed=1, plant_overrides=world or None)
     changed = ClosedLoop(params, short_mission, seed=1, plant_overrides={**world, **change})
     for loop in (base, changed):
         assert loop.passive.params is params and loop.attitude.params is params
         np.testing.assert_array_equal(loop.passive.kernel_record().parameters, params.record())
         np.testing.assert_array_equal(loop.attitude.kernel_record().parameters, params.record())
+        assert loop.passive.kernel_record().delivered.shape == (12, 9)   # 10 ms believed: 10 steps + 2
+        assert loop.attitude.kernel_record().delivered.shape == (3, 4, 3)
     assert changed.plant_params.differences(base.plant_params) == list(change)
     base_record, _ = base.run(0.3)
     changed_record, _ = changed.run(0.3)

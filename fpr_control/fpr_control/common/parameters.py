@@ -104,6 +104,19 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         "attitude_observer_limit", "bound on each component of a drone's attitude disturbance estimate "
         "(rad/s^2); an estimate beyond it is clamped and reported", low=0.0, low_inclusive=False, high=1e5,
         tunable=True),
+    # The controllers' beliefs of the true world (fpr_control.controllers.delay_compensation); 0: the paper's.
+    "control.believed_latency_s": ParameterSpec(
+        "believed_latency", "the age the controllers believe the platform and legs measurement has (s), rounded "
+        "to whole control periods; the passive controller predicts its state over it from the accelerations its "
+        "own commands gave since; 0: used as measured", low=0.0, high=0.5),
+    "control.believed_drone_latency_s": ParameterSpec(
+        "believed_drone_latency", "the age the controllers believe the drones' attitudes and rates have (s), "
+        "rounded to whole control periods; the attitude controllers predict them over it from their own "
+        "commands; 0: used as measured", low=0.0, high=0.5),
+    "control.believed_rotor_time_constant_s": ParameterSpec(
+        "believed_rotor_time_constant", "the time constant the controllers believe the rotors' first-order lag of "
+        "thrust and torques has (s): the predictions and the observers take the lagged command as the one "
+        "delivered; never read from actuator.time_constant (the world's); 0: none", low=0.0, high=1.0),
     "disturbance.drag": ParameterSpec(
         "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
         length=3, low=0.0, high=1e3),
@@ -217,6 +230,9 @@ class RobotParameters:
     observer_limit: float = 20.0
     attitude_observer_gain: float = 80.0
     attitude_observer_limit: float = 200.0
+    believed_latency: float = 0.0
+    believed_drone_latency: float = 0.0
+    believed_rotor_time_constant: float = 0.0
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
     rate_noise_amplitude: float = 1e-2

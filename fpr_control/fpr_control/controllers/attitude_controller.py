@@ -18,6 +18,10 @@ noise (80 x 1e-2 / sqrt(3) ~ 0.5 rad/s^2, ~7e-3 N m on the paper's drone), its t
 1/gain = 12.5 ms is well inside the sliding surface's 1/lambda = 67 ms; at gain 40 a 2 cm offset
 doubled the drone-angle error on the short mission. The boundary layer is left as the paper's:
 no switching gain is raised, so no chattering is added (torque RMS +25 % at nominal, all noise).
+
+With a believed drone latency or rotor lag (`delay_compensation`), the law runs on the angles
+predicted over the delay from the angle accelerations commanded since, through the believed lag,
+and the observer compares the measured rates with the one that moved them.
 """
 from __future__ import annotations
 
@@ -27,6 +31,8 @@ from collections import namedtuple
 import numpy as np
 
 from fpr_control.common.compiled import kernel, plain
+from fpr_control.controllers.delay_compensation import (delivered_history, lag_decay, predict_over_delay_into,
+                                                         remember_delivered_into)
 from fpr_control.controllers.disturbance_observer import observe_disturbance_into
 from fpr_control.maths.drone_attitude import attitude_torque_into
 from fpr_control.common.parameters import RobotParameters
@@ -59,8 +65,9 @@ def attitude_observer_into(eta_dot, observer, gain, limit, dt, started):
 
 
 # The attitude controllers as `attitude_control_into` reads them: the drones' inertia (3, 3), the parameters
-# (`RobotParameters.record`) and each drone's `attitude_observer_into` state (n, 3, 3).
-AttitudeKernel = namedtuple("AttitudeKernel", "inertia parameters observer")
+# (`RobotParameters.record`), each drone's `attitude_observer_into` state (n, 3, 3) and the angle accelerations its
+# rotors were believed to deliver (n, k + 2, 3, `delay_compensation`).
+AttitudeKernel = namedtuple("AttitudeKernel", "inertia parameters observer delivered")
 
 
 @kernel
@@ -72,7 +79,8 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, dt, started, thru
     observers); started: whether its observers hold a previous step. Returns False, writing nothing,
     if the shapes disagree.
     """
-    inertia, observer, p = controller.inertia, controller.observer, controller.parameters[0]
+    inertia, observer, delivered, p = controller.inertia, controller.observer, controller.delivered, \
+        controller.parameters[0]
     n = eta.shape[0]
     if (eta.shape[1] != 3 or eta_dot.shape[0] != n or eta_dot.shape[1] != 3 or setpoints.shape[0] != 4
             or setpoints.shape[1] != n or setpoints.shape[2] != 3 or thrust.shape[0] != n or torque.shape[0] != n
@@ -80,17 +88,27 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, dt, started, thru
         return False
     smc_lambda, smc_ks, smc_eps, max_thrust = p.smc_lambda, p.smc_ks, p.smc_eps, p.max_thrust
     error, error_rate, nu2 = np.empty(3), np.empty(3), np.empty(3)
+    delay = delivered.shape[1] - 2
+    compensating = delay > 0 or p.believed_rotor_time_constant > 0.0
+    period = 1.0 / p.control_rate_hz
+    decay = lag_decay(p.believed_rotor_time_constant, period)
+    angles, rates = np.empty(3), np.empty(3)
     for i in range(n):
-        for k in range(3):
-            error[k] = wrapped_angle(eta[i, k] - setpoints[1, i, k])
-            error_rate[k] = eta_dot[i, k] - setpoints[2, i, k]
-        sliding_mode_acceleration_into(error, error_rate, setpoints[3, i], smc_lambda, smc_ks, smc_eps, nu2)
+        if compensating:   # the observer learns from the acceleration that moved the measured rates
+            observer[i, 2] = delivered[i, delay]
         attitude_observer_into(eta_dot[i], observer[i], p.attitude_observer_gain, p.attitude_observer_limit, dt,
                                started)
+        predict_over_delay_into(delivered[i], observer[i, 1], period, eta[i], eta_dot[i], angles, rates)
+        for k in range(3):
+            error[k] = wrapped_angle(angles[k] - setpoints[1, i, k])
+            error_rate[k] = rates[k] - setpoints[2, i, k]
+        sliding_mode_acceleration_into(error, error_rate, setpoints[3, i], smc_lambda, smc_ks, smc_eps, nu2)
         nu2 -= observer[i, 1]
         observer[i, 2] = nu2
-        attitude_torque_into(eta[i], eta_dot[i], nu2, inertia, torque[i])
-        thrust[i] = min(max(thrust_input_of(setpoints[0, i], eta[i]), 0.0), max_thrust)
+        if compensating:
+            remember_delivered_into(delivered[i], nu2, decay, started)
+        attitude_torque_into(angles, rates, nu2, inertia, torque[i])
+        thrust[i] = min(max(thrust_input_of(setpoints[0, i], angles), 0.0), max_thrust)
     return True
 
 
@@ -109,8 +127,10 @@ class AttitudeController:
         self.inertia = np.ascontiguousarray(params.drone_inertia_matrix, dtype=float)
         self.parameters = params.record()
         self.observer = np.zeros((drones, 3, 3))
+        self.delivered = np.stack([delivered_history(params.believed_drone_latency, params.dt, 3)] * drones)
         self.started = False
-        self._record = AttitudeKernel(self.inertia, self.parameters, self.observer)   # its arrays change in place
+        # Its arrays change in place: a compiled loop holding the record sees them
+        self._record = AttitudeKernel(self.inertia, self.parameters, self.observer, self.delivered)
         self._plain_record = plain(self._record)
 
     def kernel_record(self) -> AttitudeKernel:
@@ -142,8 +162,9 @@ class AttitudeController:
         return changed
 
     def reset(self) -> None:
-        """Forget the observer: it restarts from the next measurement."""
+        """Forget the observer and the commands' history: they restart from the next measurement."""
         self.observer[:] = 0.0
+        self.delivered[:] = 0.0
         self.started = False
 
     def update(self, eta: np.ndarray, eta_dot: np.ndarray, thrust_world: np.ndarray, eta_desired: np.ndarray,

@@ -22,6 +22,10 @@ Beyond the paper, three documented options (parameters; all 0 give the paper's c
 - `control.observer_gain`, `control.observer_limit`: a disturbance observer of what eq. (22) gets
   wrong (drag, mass and inertia errors, joint offsets), fed back into eq. (26) (see
   `disturbance_observer_into`).
+- `control.believed_latency_s`, `control.believed_rotor_time_constant_s`: the law runs on the
+  passive state predicted over the believed delay from the accelerations the model gave the thrusts
+  sent since, through the believed rotor lag (`delay_compensation`); the drone angles it reads are
+  carried over `control.believed_drone_latency_s` by their measured rates.
 
 Why an observer and not an integral action: both remove a steady mass error's sag, but the errors
 of a real robot are mostly not steady: a mass error acts through M q_p_ddot along the whole
@@ -42,6 +46,8 @@ from collections import namedtuple
 import numpy as np
 
 from fpr_control.common.compiled import kernel, matvec_into, plain
+from fpr_control.controllers.delay_compensation import (delivered_history, lag_decay, predict_over_delay_into,
+                                                         remember_delivered_into)
 from fpr_control.controllers.disturbance_observer import observe_disturbance_into
 from fpr_control.maths.kinematics import leg_directions, singularity_measure_of
 from fpr_control.common.parameters import RobotParameters
@@ -245,9 +251,10 @@ def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, t
 
 # The passive controller as `passive_step` reads it: the reduced model's bridge handle (address), the mission's
 # `MissionTables`, the parameters (`RobotParameters.record`), the legs' radial directions (3, 3), the feedforward's
-# tables (3, n, 3, 3: thrusts, rates, accelerations), the smoothing's state (2, 3, 3) and the disturbance
-# observer's (4, 9, `disturbance_observer_into`).
-PassiveKernel = namedtuple("PassiveKernel", "address mission parameters radial tables smoothed observer")
+# tables (3, n, 3, 3: thrusts, rates, accelerations), the smoothing's state (2, 3, 3), the disturbance
+# observer's (4, 9, `disturbance_observer_into`) and the accelerations believed delivered (k + 2, 9,
+# `delay_compensation`).
+PassiveKernel = namedtuple("PassiveKernel", "address mission parameters radial tables smoothed observer delivered")
 # What it writes each step: reference (3, 9), tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d,
 # eta_ddot^d and saturated (3,).
 SetpointArrays = namedtuple("SetpointArrays", "reference tracking_error setpoints saturated")
@@ -262,15 +269,24 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     `PassiveKernel`; started: whether the filters hold a previous step; out: the `SetpointArrays`
     written. Returns |det A| at the measured leg angles.
     """
-    address, tables, smoothed, observer = controller.address, controller.tables, controller.smoothed, \
-        controller.observer
+    address, tables, smoothed, observer, delivered = controller.address, controller.tables, controller.smoothed, \
+        controller.observer, controller.delivered
     p = controller.parameters[0]
     reference, tracking_error, setpoints, saturated = out
-    q, q_dot = coordinates[:9], rates[:9]
+    delay, period = delivered.shape[0] - 2, 1.0 / p.control_rate_hz
+    compensating = delay > 0 or p.believed_rotor_time_constant > 0.0 or p.believed_drone_latency > 0.0
+    if compensating:   # the observer learns from the acceleration that moved the measured rates (AB2 as below)
+        for j in range(9):
+            observer[2, j] = delivered[delay, j]
+            observer[3, j] = (delivered[delay, j] - delivered[delay + 1, j]) / period if started else 0.0
+    disturbance_observer_into(rates[:9], observer, p.observer_gain, p.observer_limit, dt, started)
+    q, q_dot, drone_angles = np.empty(9), np.empty(9), coordinates[9:].copy()
+    predict_over_delay_into(delivered, observer[1], period, coordinates[:9], rates[:9], q, q_dot)
+    if p.believed_drone_latency > 0.0:
+        drone_angles += p.believed_drone_latency * rates[9:]
     reference_into(t, controller.mission, 2, reference)
     acceleration, generalized, jacobian = np.empty(9), np.empty(9), np.empty((9, 9))
     tracking_acceleration_into(q, q_dot, reference, p.kp, p.kd, tracking_error, acceleration)
-    disturbance_observer_into(q_dot, observer, p.observer_gain, p.observer_limit, dt, started)
     acceleration -= observer[1]
     generalized_forces_into(address, q, q_dot, acceleration, generalized)
     jacobian_into(address, q, jacobian)
@@ -280,7 +296,7 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     if drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0:
         tip_velocities = np.empty(9)
         matvec_into(jacobian, q_dot, tip_velocities)
-        drag_compensation_into(coordinates[9:].reshape(3, 3), tip_velocities.reshape(3, 3), drag, compensation)
+        drag_compensation_into(drone_angles.reshape(3, 3), tip_velocities.reshape(3, 3), drag, compensation)
         demanded += compensation
     feedforward = np.empty((3, 3))
     interpolate_into(tables[0], FEEDFORWARD_PERIOD_S, t, feedforward)
@@ -295,9 +311,14 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
                                                 setpoints[0, i], setpoints[1, i])
         attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
                                        setpoints[2, i])
-    if p.observer_gain > 0.0:
+    if compensating:
+        commanded = np.empty(9)
+        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(3, 3), jacobian, setpoints[0],
+                                  compensation, p.max_thrust, commanded)
+        remember_delivered_into(delivered, commanded, lag_decay(p.believed_rotor_time_constant, period), started)
+    elif p.observer_gain > 0.0:
         observer[3] = observer[2]   # the last prediction, until the slope replaces it
-        applied_acceleration_into(address, q, q_dot, coordinates[9:].reshape(3, 3), jacobian, setpoints[0],
+        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(3, 3), jacobian, setpoints[0],
                                   compensation, p.max_thrust, observer[2])
         for j in range(9):   # no interval before this one: AB2 starts as Euler
             observer[3, j] = (observer[2, j] - observer[3, j]) / dt if started and dt > 0.0 else 0.0
@@ -336,6 +357,7 @@ class PassiveController:
         self.model = model or ReducedModel(params)
         self._smoothed_feedback = np.zeros((2, 3, 3))
         self._observer = np.zeros((4, 9))
+        self._delivered = delivered_history(params.believed_latency, params.dt, 9)
         self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         self._parameters = params.record()
@@ -347,7 +369,7 @@ class PassiveController:
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
         # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each step)
         self._record = PassiveKernel(self.model.address, mission.tables, self._parameters, self._radial,
-                                     self.feedforward.tables, self._smoothed_feedback, self._observer)
+                                     self.feedforward.tables, self._smoothed_feedback, self._observer, self._delivered)
         self._plain_record = plain(self._record)
 
     def retune(self, params: RobotParameters) -> list[str]:
@@ -366,6 +388,7 @@ class PassiveController:
         A new mission (`load_mission`) keeps the estimate: the world it learnt has not changed."""
         self._started = False
         self._observer[:] = 0.0
+        self._delivered[:] = 0.0
         self.setpoints = AttitudeSetpoints()
 
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray,
