@@ -295,8 +295,9 @@ class SimulatorCore:
         if self._sensed_at != self.steps_taken:
             self.sensing.measure(self.steps_taken, *noisy)
             self._sensed_at = self.steps_taken
-        measured_q, measured_rate = self.sensing.latest
-        return measured_q.copy(), measured_rate.copy()
+        latest = self.sensing.latest
+        assert latest is not None  # measured at this step just above, or earlier at this step
+        return latest[0].copy(), latest[1].copy()
 
     def drone_motion(self, measured_q: np.ndarray, measured_rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The drones' positions (leg tips) and velocities (3 x 3 each) from the measured coordinates."""
@@ -324,7 +325,7 @@ class SimulatorCore:
 
     def diagnostic_values(self) -> tuple[tuple[str, object], ...]:
         """The simulator's values on /diagnostics: where it is, what it waits for, and, free-running, its pace."""
-        values = (("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
+        values: tuple[tuple[str, object], ...] = (("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
                   ("mode", "lockstep" if self.lockstep else "free-running"),
                   ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
                   ("states_re_sent", self.timer.resends))
