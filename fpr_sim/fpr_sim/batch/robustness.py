@@ -26,7 +26,7 @@ from fpr_control.common.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS
                                     load_parameter_overlay, load_plant_overrides)
 from fpr_control.maths.trajectory import Mission, MissionError
 
-from fpr_sim.batch import sweep_runner, sweep, sweep_table
+from fpr_sim.batch import monte_carlo_study, sweep_runner, sweep, sweep_table
 
 from fpr_sim.loop import report
 
@@ -183,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="noise seeds (default 0-4)")
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds (default: each mission)")
     sweep_runner.add_ray_arguments(parser, "runs")
+    monte_carlo_study.add_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("results/robustness"), help="output folder")
     return parser
 
@@ -202,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     check_arguments(parser, args)
+    if args.monte_carlo is not None:
+        return monte_carlo_study.study(args, configuration_changes)
     names = list(dict.fromkeys(args.configurations))
     try:
         params_file = str(args.params or config_path("params.yaml"))
