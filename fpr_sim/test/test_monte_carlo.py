@@ -11,8 +11,8 @@ from fpr_control.common.parameters import RobotParameters
 from fpr_sim.batch import monte_carlo, sweep_table
 from fpr_sim.batch.monte_carlo_study import TOLERANCE, load_tolerance, study_cases
 from fpr_sim.batch.robustness import main
-from fpr_sim.batch.sweep_runner import connect
 from fpr_sim.loop import paper_sim, report
+from test_robustness import embedded_ray  # noqa: F401 - its fixture: one embedded Ray of one CPU per module
 
 BASE = RobotParameters().to_flat()
 SHIPPED = config_path(TOLERANCE, "fpr_sim")
@@ -144,18 +144,8 @@ def test_the_success_rule_is_finished_and_within_the_reports_bounds():
     assert worst[1]["worst_attitude_mean"] == 2.0 * report.ATTITUDE_BOUND
 
 
-@pytest.fixture(scope="module")
-def embedded_ray():
-    import ray
-
-    started, _ = connect(None, 1)
-    yield
-    if started:
-        ray.shutdown()
-
-
 @pytest.mark.slow
-def test_a_small_study_writes_its_files_and_its_worst_case_replays_bit_for_bit(embedded_ray, tmp_path):
+def test_a_small_study_writes_its_files_and_its_worst_case_replays_bit_for_bit(embedded_ray, tmp_path):  # noqa: F811
     tolerance = tmp_path / "tolerance.yaml"
     tolerance.write_text("tolerance:\n  drone.mass: {relative: 0.1}\n  drone.joint_offset: {norm: [0, 0.01]}\n"
                          "  sensing.latency_s: {uniform: [0, 0.004]}\n")

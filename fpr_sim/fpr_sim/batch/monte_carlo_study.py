@@ -18,14 +18,13 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-import yaml
 
 from fpr_control.common import cli_types
 from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import (PARAMETER_SCHEMA, ParameterError, RobotParameters, plant_parameters)
 from fpr_control.maths.trajectory import Mission, MissionError
 
-from fpr_sim.batch import monte_carlo, sweep, sweep_runner, sweep_table
+from fpr_sim.batch import monte_carlo, sweep, sweep_runner, sweep_table, tune
 from fpr_sim.loop import report
 
 TOLERANCE = "tolerance_real_robot.yaml"
@@ -94,7 +93,7 @@ def study(args: argparse.Namespace, configuration_changes: Callable[[str], dict[
     print(f"fpr-robustness: Monte Carlo, {args.monte_carlo} plants from {tolerance_file} (seed {args.seed}) x "
           f"{len(configurations)} configurations = {len(cases)} runs")
     started_at = time.monotonic()
-    rows, flying_s = fly(cases, args.address, args.workers)
+    rows, flying_s = sweep_runner.run_all(cases, args.address, args.workers)
     setting = {"runs": args.monte_carlo, "seed": args.seed, "tolerance_file": tolerance_file,
                "tolerance": tolerance, "params_file": params_file, "mission": mission, "duration": args.duration,
                "configurations": configurations}
@@ -102,28 +101,6 @@ def study(args: argparse.Namespace, configuration_changes: Callable[[str], dict[
     print(summary["markdown"])
     print(f"wrote {args.out}/certificate.md, summary.json, runs.csv, runs.parquet, worst_ratios.png, worst/")
     return 0
-
-
-def fly(cases: Sequence[Mapping[str, Any]], address: str | None, workers: int | None) -> tuple[list[dict], float]:
-    """The cases' rows in case order, run on Ray (embedded, or the cluster at `address`), and the seconds from
-    the first case sent to the last row (the throughput's time: Ray's start-up left out)."""
-    sweep_runner.warm_kernels()
-    started, slots = sweep_runner.connect(address, workers)
-    rows: list[dict] = []
-    progress = sweep_runner.Progress(len(cases))
-
-    def on_row(row: dict) -> None:
-        rows.append(row)
-        progress.update(row)
-
-    try:
-        sweep_runner.run_cases(cases, on_row, slots)
-    finally:
-        progress.close()
-        if started:
-            import ray
-            ray.shutdown()
-    return sorted(rows, key=lambda row: row["case_index"]), time.monotonic() - progress.start
 
 
 def write_certificate(out: Path, rows: list[dict], cases: Sequence[Mapping[str, Any]], setting: Mapping[str, Any],
@@ -156,9 +133,8 @@ def controller_overlay(out: Path, name: str, changes: Mapping[str, Any]) -> Path
     """A partial parameter file of a configuration's changes, for the replay commands (None: no changes)."""
     if not changes:
         return None
-    path = out / f"controller_{name}.yaml"
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": tree(changes)}}, sort_keys=False))
-    return path
+    return tune.write_parameter_file(changes, out / f"controller_{name}.yaml",
+                                     f"the changes of the controller configuration {name}")
 
 
 def save_worst_case(folder: Path, rank: int, row: Mapping[str, Any], case: Mapping[str, Any],
@@ -173,23 +149,10 @@ def save_worst_case(folder: Path, rank: int, row: Mapping[str, Any], case: Mappi
                         *(["--duration", repr(case["duration"])] if case["duration"] is not None else [])])
     outcome = (f"{row['status']}: {row['reason']}" if row["status"] != "finished"
                else f"passive {passive:.4f} / drone angles {drone:.4f} of the paper's bounds")
-    header = (f"# Monte-Carlo {row['plant_label']} of seed {setting['seed']}, configuration "
-              f"{row['controller_label']}: {outcome}\n# replay: {command}\n")
-    path.write_text(header + yaml.safe_dump(tree(case["plant"]), sort_keys=False))
+    tune.write_parameter_file(case["plant"], path, f"Monte-Carlo {row['plant_label']} of seed {setting['seed']}, "
+                              f"configuration {row['controller_label']}: {outcome}\n# replay: {command}")
     return {"file": str(path), "run": row["plant_label"], "noise_seed": case["seed"], "status": row["status"],
             "reason": row["reason"], "passive_ratio": passive, "drone_ratio": drone, "replay": command}
-
-
-def tree(flat: Mapping[str, Any]) -> dict[str, Any]:
-    """Dotted names as a YAML tree ({'drone.mass': 1.5} -> {'drone': {'mass': 1.5}}), as parameter files hold them."""
-    nested: dict[str, Any] = {}
-    for name, value in flat.items():
-        *groups, leaf = name.split(".")
-        node = nested
-        for group in groups:
-            node = node.setdefault(group, {})
-        node[leaf] = value
-    return nested
 
 
 def markdown(certificates: Mapping[str, Mapping[str, Any]], runs_per_hour: float) -> str:

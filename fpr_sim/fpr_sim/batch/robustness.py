@@ -222,25 +222,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-robustness: {error}", file=sys.stderr)
         return 2
     started_at = time.monotonic()
-    sweep_runner.warm_kernels()
-    started, slots = sweep_runner.connect(args.address, args.workers)
     print(f"fpr-robustness: {len(cases)} runs ({len(names)} configurations x {len(plants)} plants x "
-          f"{len(missions)} missions x {len(args.seeds)} seeds) on {slots} Ray workers")
-    rows: list[dict[str, Any]] = []
-    progress = sweep_runner.Progress(len(cases))
-
-    def on_row(row: dict) -> None:
-        rows.append(row)
-        progress.update(row)
-
-    try:
-        sweep_runner.run_cases(cases, on_row, slots)
-    finally:
-        progress.close()
-        if started:
-            import ray
-            ray.shutdown()
-    rows.sort(key=lambda row: row["case_index"])   # Ray hands them over as they finish
+          f"{len(missions)} missions x {len(args.seeds)} seeds)")
+    rows, _ = sweep_runner.run_all(cases, args.address, args.workers)
     table = aggregate(rows)
     sweep_table.write_table(rows, args.out / "runs")
     sweep_table.write_table(table, args.out / "table")

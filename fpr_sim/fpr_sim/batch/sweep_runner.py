@@ -19,7 +19,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from fpr_control.common.cli_types import existing_file, non_negative_int
 
@@ -81,6 +81,28 @@ def run_cases(cases: Iterable[Mapping[str, Any]], on_row: Callable[[dict], None]
     finally:
         for ref in pending:
             ray.cancel(ref, force=True)
+
+
+def run_all(cases: Sequence[Mapping[str, Any]], address: str | None, workers: int | None) -> tuple[list[dict], float]:
+    """The cases' rows in case order, each run as a Ray task (embedded Ray, or the cluster at `address`), and the
+    seconds from the first case sent to the last row (the throughput's time: Ray's start-up left out)."""
+    warm_kernels()
+    started, slots = connect(address, workers)
+    rows: list[dict] = []
+    progress = Progress(len(cases))
+
+    def on_row(row: dict) -> None:
+        rows.append(row)
+        progress.update(row)
+
+    try:
+        run_cases(cases, on_row, slots)
+    finally:
+        progress.close()
+        if started:
+            import ray
+            ray.shutdown()
+    return sorted(rows, key=lambda row: row["case_index"]), time.monotonic() - progress.start
 
 
 def _first_line(error: BaseException) -> str:
