@@ -194,7 +194,7 @@ def plot(by_configuration: Mapping[str, Sequence[Mapping[str, Any]]], path: Path
     ax.set_ylabel("share of runs at or below")
     ax.set_title("Monte Carlo over the tolerance file")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper left")
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
