@@ -261,6 +261,18 @@ SetpointArrays = namedtuple("SetpointArrays", "reference tracking_error setpoint
 
 
 @kernel
+def _believed_drag_into(jacobian, q_dot, drone_angles, drag, out) -> bool:
+    """The drag of the controller's believed model (control.drag_model) at the drones' velocities J q_dot into out
+    (3, 3), zeros on entry; False, out untouched, without a believed drag."""
+    if not (drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0):
+        return False
+    tip_velocities = np.empty(9)
+    matvec_into(jacobian, q_dot, tip_velocities)
+    drag_compensation_into(drone_angles.reshape(3, 3), tip_velocities.reshape(3, 3), drag, out)
+    return True
+
+
+@kernel
 def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     """One step of the passive controller: eqs. (33), the observer, (26), drag model, feedforward, smoothing, (28)-(29).
 
@@ -291,12 +303,8 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     generalized_forces_into(address, q, q_dot, acceleration, generalized)
     jacobian_into(address, q, jacobian)
     demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
-    drag = p.drag_model
     compensation = np.zeros((3, 3))
-    if drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0:
-        tip_velocities = np.empty(9)
-        matvec_into(jacobian, q_dot, tip_velocities)
-        drag_compensation_into(drone_angles.reshape(3, 3), tip_velocities.reshape(3, 3), drag, compensation)
+    if _believed_drag_into(jacobian, q_dot, drone_angles, p.drag_model, compensation):
         demanded += compensation
     feedforward = np.empty((3, 3))
     interpolate_into(tables[0], FEEDFORWARD_PERIOD_S, t, feedforward)
