@@ -41,3 +41,14 @@
       drag: [1.0, 1.0, 1.0]       # diag of A in eq. (42), drone frame (kg/s)
       noise_amplitude: 0.01       # uniform white noise half-width on coordinates (m or rad)
       rate_noise_amplitude: 0.01  # uniform white noise half-width on rates (m/s or rad/s)
+    tool:                         # a tool on the platform (docs/interaction.md); none by default
+      geometry: none              # none, sphere or peg
+      tip_position: [0.0, 0.0, 0.0] # tool frame origin in F_p: sphere centre or peg end-face centre (m)
+      tip_orientation: [0.0, 0.0, 0.0] # Bryant angles of the tool frame in F_p; z_t points out of the tip (rad)
+      radius: 0.0                 # sphere or peg radius (m)
+      length: 0.0                 # peg length along -z_t (m)
+      mass: 0.0                   # kg, added to the platform's; 0: nothing added
+      center_of_mass: [0.0, 0.0, 0.0] # F_p (m)
+      inertia: [0.0, 0.0, 0.0]    # diag, F_p at its centre of mass (kg m^2)
+    scene:
+      offset: [0.0, 0.0, 0.0]     # translation of the scene the tool touches (m); a plant override moves it

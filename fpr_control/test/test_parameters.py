@@ -112,11 +112,12 @@ def test_an_unknown_key_in_the_shared_block_is_refused_naming_the_closest(tmp_pa
     assert (f"did you mean '{closest}'?" in message) if closest else "did you mean" not in message
 
 
-def test_the_kernel_record_holds_every_parameter_under_its_attribute_name():
+def test_the_kernel_record_holds_every_number_under_its_attribute_name():
     params = RobotParameters(kp=3.5, drag_model=(0.1, 0.2, 0.3), control_rate_hz=500.0)
     record = params.record()
     assert record.shape == (1,)
-    assert set(record.dtype.names) == {spec.attribute for spec in PARAMETER_SCHEMA.values()}
+    assert set(record.dtype.names) == {spec.attribute for spec in PARAMETER_SCHEMA.values() if spec.kind == "number"}
+    assert PARAMETER_SCHEMA["tool.geometry"].kind == "choice"   # a word: no kernel reads it
     assert record[0]["kp"] == 3.5 and record[0]["control_rate_hz"] == 500.0
     np.testing.assert_array_equal(record[0]["drag_model"], [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(record[0]["platform_inertia"], RobotParameters().platform_inertia)

@@ -104,3 +104,21 @@ def test_static_hover_thrusts_hold_the_reduced_model(params):
     np.testing.assert_allclose(thrusts.reshape(3, 3).sum(axis=0), [0, 0, params.total_mass * params.gravity],
                                atol=1e-9)
     np.testing.assert_allclose(model.forward_dynamics(q, np.zeros(9), thrusts), 0, atol=1e-12)
+
+
+def test_a_tool_is_part_of_the_platform_and_a_massless_one_changes_nothing(params):
+    """tool.* of mass m at c in F_p: the weight and the moment about O_p it adds; mass 0: the same model, bit for bit."""
+    q = np.zeros(9)
+    q[6:] = -np.pi / 4
+    bare = ReducedModel(params).dynamics(q, np.zeros(9)).bias.copy()
+    massless = params.replace(tool_geometry="sphere", tool_radius=0.01, tool_center_of_mass=(0.3, 0.0, -0.1))
+    assert np.array_equal(ReducedModel(massless).dynamics(q, np.zeros(9)).bias, bare)
+    mass, centre = 0.2, np.array([0.3, -0.1, -0.1])
+    tooled = ReducedModel(massless.replace(tool_mass=mass, tool_center_of_mass=tuple(centre)))
+    extra = tooled.dynamics(q, np.zeros(9)).bias - bare
+    weight = mass * params.gravity
+    # Platform level (R = I): holding the tool takes its weight on x, y, z and the opposite of its moment about O_p
+    # on phi and theta (the bias is the gradient of the potential energy).
+    np.testing.assert_allclose(extra[:3], [0.0, 0.0, weight], atol=1e-12)
+    np.testing.assert_allclose(extra[3:5], -np.cross(centre, [0.0, 0.0, -weight])[:2], atol=1e-12)
+    np.testing.assert_allclose(extra[5:], 0.0, atol=1e-12)

@@ -112,6 +112,31 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
     "disturbance.rate_noise_amplitude": ParameterSpec(
         "rate_noise_amplitude", "half-width of the uniform white noise on each measured rate (m/s or rad/s)",
         low=0.0, high=100.0),
+    # The tool on the platform (issue 23): a known part of the robot, so its mass and inertia belong to the
+    # platform's body in the plant and in the controllers' model alike (`platform_body_inertia`).
+    "tool.geometry": ParameterSpec(
+        "tool_geometry", "what of the tool touches the scene: none (no contact), sphere (a ball centred on the tool "
+        "frame's origin) or peg (a cylinder whose end face is centred on that origin, extending along -z_t)",
+        kind="choice", choices=("none", "sphere", "peg")),
+    "tool.tip_position": ParameterSpec(
+        "tool_tip_position", "origin O_t of the tool frame in F_p: the sphere's centre or the centre of the peg's "
+        "end face (m)", length=3, low=-10.0, high=10.0),
+    "tool.tip_orientation": ParameterSpec(
+        "tool_tip_orientation", "Bryant angles (phi, theta, psi) of the tool frame in F_p; its z axis z_t points "
+        "out of the tip, along a peg's axis (rad)", length=3, low=-math.pi, high=math.pi),
+    "tool.radius": ParameterSpec("tool_radius", "radius of the sphere or of the peg (m)", low=0.0, high=1.0),
+    "tool.length": ParameterSpec("tool_length", "length of the peg along -z_t from its end face (m); a sphere has "
+                                 "none", low=0.0, high=10.0),
+    "tool.mass": ParameterSpec("tool_mass", "tool mass (kg), added to the platform's; 0: nothing added",
+                               low=0.0, high=1e3),
+    "tool.center_of_mass": ParameterSpec("tool_center_of_mass", "tool centre of mass in F_p (m)", length=3,
+                                         low=-10.0, high=10.0),
+    "tool.inertia": ParameterSpec("tool_inertia", "tool inertia diag(Ixx, Iyy, Izz) in F_p at its centre of mass "
+                                  "(kg m^2)", length=3, low=0.0, high=1e3),
+    "scene.offset": ParameterSpec(
+        "scene_offset", "translation of every element of the scene the tool touches, in the world (m); a plant "
+        "override moves the true world's scene with it, the controllers keep the shared file's",
+        length=3, low=-100.0, high=100.0),
 }
 
 
@@ -123,15 +148,17 @@ TUNABLE_KEYS: tuple[str, ...] = tuple(name for name, spec in PARAMETER_SCHEMA.it
 # controller's own and stay those of the shared file.
 PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
     name for name in PARAMETER_SCHEMA
-    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance")
+    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance", "tool", "scene")
     or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
 
 
 # The parameters as compiled kernels read them (`RobotParameters.record`): one record whose fields are the
 # attributes of the schema (a vector: a float array of its length), so that a parameter keeps its name from
 # the YAML file into the kernel (`parameters[0].kp`) and a new one needs no layout of its own.
+# Words (tool.geometry) stay out of it: no kernel reads them.
+_KERNEL_SPECS = tuple(spec for spec in PARAMETER_SCHEMA.values() if spec.kind == "number")
 KERNEL_RECORD = np.dtype([(spec.attribute, np.float64, (spec.length,)) if spec.length else (spec.attribute, np.float64)
-                          for spec in PARAMETER_SCHEMA.values()])
+                          for spec in _KERNEL_SPECS])
 
 
 def _diag(values: tuple[float, float, float]) -> np.ndarray:
@@ -173,6 +200,15 @@ class RobotParameters:
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
     rate_noise_amplitude: float = 1e-2
+    tool_geometry: str = "none"
+    tool_tip_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tool_tip_orientation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tool_radius: float = 0.0
+    tool_length: float = 0.0
+    tool_mass: float = 0.0
+    tool_center_of_mass: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tool_inertia: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    scene_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name, spec in PARAMETER_SCHEMA.items():
@@ -201,6 +237,10 @@ class RobotParameters:
         return _diag(self.platform_inertia)
 
     @property
+    def tool_inertia_matrix(self) -> np.ndarray:
+        return _diag(self.tool_inertia)
+
+    @property
     def leg_inertia_matrix(self) -> np.ndarray:
         return _diag(self.leg_inertia)
 
@@ -214,12 +254,12 @@ class RobotParameters:
 
     @property
     def total_mass(self) -> float:
-        return self.platform_mass + 3.0 * (self.leg_mass + self.drone_mass)
+        return self.platform_mass + self.tool_mass + 3.0 * (self.leg_mass + self.drone_mass)
 
     def record(self) -> np.ndarray:
         """The parameters as a (1,) array of KERNEL_RECORD, what compiled kernels read."""
         out = np.zeros(1, dtype=KERNEL_RECORD)
-        for spec in PARAMETER_SCHEMA.values():
+        for spec in _KERNEL_SPECS:
             out[0][spec.attribute] = getattr(self, spec.attribute)
         return out
 

@@ -22,6 +22,18 @@ _PLATFORM_CHAIN = (pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ,
 PASSIVE_COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3")
 
 
+def platform_body_inertia(params: RobotParameters) -> pin.Inertia:
+    """The platform's rigid body in F_p: the platform, plus its tool when the tool has a mass (tool.*).
+
+    The plant and this model both build the platform from it, so the tool is a known part of the robot. A
+    massless tool adds nothing at all, not even a zero: (m c) / m need not give back c in floating point.
+    """
+    body = pin.Inertia(params.platform_mass, np.zeros(3), params.platform_inertia_matrix)
+    if params.tool_mass > 0.0:
+        body += pin.Inertia(params.tool_mass, np.asarray(params.tool_center_of_mass), params.tool_inertia_matrix)
+    return body
+
+
 @kernel
 def _require_nine(q, q_dot, x, out):
     """ValueError unless the four arrays are C-contiguous with 9 numbers each (what the bridge's C reads)."""
@@ -80,8 +92,7 @@ class ReducedModel:
         parent = 0
         for index, joint in enumerate(_PLATFORM_CHAIN):
             parent = model.addJoint(parent, joint(), pin.SE3.Identity(), f"platform_{index}")
-        model.appendBodyToJoint(parent, pin.Inertia(params.platform_mass, np.zeros(3),
-                                                    params.platform_inertia_matrix), pin.SE3.Identity())
+        model.appendBodyToJoint(parent, platform_body_inertia(params), pin.SE3.Identity())
         leg_lever = np.array([params.leg_length / 2.0, 0.0, 0.0])
         tip = np.array([params.leg_length, 0.0, 0.0])
         for index, gamma in enumerate(params.attachment_angles, start=1):

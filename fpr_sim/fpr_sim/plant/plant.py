@@ -70,6 +70,7 @@ import pinocchio as pin
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.common.compiled import kernel
 from fpr_control.maths.pinocchio_bridge import contiguous
+from fpr_control.maths.reduced_model import platform_body_inertia
 from fpr_control.maths.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
                                    angular_velocity_matrix_rate, bryant_angles, bryant_rotation)
 
@@ -208,9 +209,7 @@ class Plant:
         platform = model.addJoint(translation, pin.JointModelSphericalZYX(),
                                   _se3(_P_PLATFORM, np.zeros(3)), "platform")
         joint_from_platform = _se3(_P_PLATFORM.T, np.zeros(3))   # F_p expressed in the joint frame
-        model.appendBodyToJoint(
-            platform, joint_from_platform.act(pin.Inertia(p.platform_mass, np.zeros(3), p.platform_inertia_matrix)),
-            identity)
+        model.appendBodyToJoint(platform, joint_from_platform.act(platform_body_inertia(p)), identity)
         legs = []
         for i, gamma in enumerate(p.attachment_angles):
             # Leg frame at R_i: Rz(gamma_i) (x = u_i, y = r_i, z = z_p) turned by q_i about y = r_i,
