@@ -30,6 +30,8 @@ data_files = [
     (os.path.join('share', PACKAGE_NAME), ['package.xml']),
     # the PX4-in-the-loop file, the sample sweep and gain search
     (os.path.join('share', PACKAGE_NAME, 'config'), sorted(glob('config/*.yaml'))),
+    # the example scenes the tool may touch (fpr_sim/plant/scene.py), named by their stem (--scene wall)
+    (os.path.join('share', PACKAGE_NAME, 'config', 'scenes'), sorted(glob('config/scenes/*.yaml'))),
 ]
 
 setup(
