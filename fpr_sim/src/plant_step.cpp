@@ -7,7 +7,9 @@
 //                            rows plus, with drag, the drag of eq. (42), built here and only here;
 //   fpr_plant_rk4_step       one classical RK4 step: four stages of those accelerations;
 //   fpr_plant_frames         forward kinematics, then the rotations and local velocities of the drone joints and
-//                            of the platform's.
+//                            of the platform's;
+//   fpr_plant_contact_wrench the tool-scene contact wrench of the last RK4 step (contact.hpp), which the
+//                            accelerations apply to the platform when a scene is set (set_contact), at every stage.
 // Arrays are C-contiguous doubles; matrices row-major. Python registers the functions' addresses with
 // LLVM under these names (fpr_sim/plant_step.py), so cached kernels link to them.
 #include <pinocchio/algorithm/aba.hpp>
@@ -17,6 +19,8 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+
+#include "contact.hpp"
 
 #include <cstdint>
 #include <map>
@@ -31,7 +35,7 @@ namespace {
 
 struct PlantHandle {
   PlantHandle(const std::string& model_text, const std::vector<int>& drone_joints, int platform_joint)
-      : drone_joints(drone_joints), frame_joints(drone_joints) {
+      : drone_joints(drone_joints), frame_joints(drone_joints), platform_joint(platform_joint) {
     model.loadFromString(model_text);
     data = pinocchio::Data(model);
     frame_joints.push_back(platform_joint);
@@ -50,18 +54,22 @@ struct PlantHandle {
   // spatial velocity, so re-evaluated at every stage).
   template <typename Q, typename V>
   const Vector& accelerations(const Q& q, const V& v, const double* constant_wrenches, const double* drag_map_t, bool drag) {
-    if (drag) pinocchio::forwardKinematics(model, data, q, v);
+    if (drag || contact.active()) pinocchio::forwardKinematics(model, data, q, v);
     Eigen::Map<const Eigen::Matrix<double, 6, 6, Eigen::RowMajor>> drag_t(drag_map_t);
     for (std::size_t i = 0; i < drone_joints.size(); ++i) {
       Eigen::Matrix<double, 6, 1> wrench = Eigen::Map<const Eigen::Matrix<double, 6, 1>>(constant_wrenches + 6 * i);
       if (drag) wrench.noalias() += drag_t.transpose() * data.v[drone_joints[i]].toVector();
       fext[drone_joints[i]] = pinocchio::Force(wrench);
     }
+    if (contact.active()) fext[platform_joint] = contact.wrench(data.oMi[platform_joint], data.v[platform_joint]);
     return pinocchio::aba(model, data, q, v, zero_tau, fext, pinocchio::Convention::WORLD);
   }
 
   std::vector<int> drone_joints;
   std::vector<int> frame_joints;  // the drone joints, then the platform's: the bodies of fpr_plant_frames
+  int platform_joint;
+  fpr_contact::Contact contact;  // inactive (skipped) without a tool and a non-empty scene
+  Eigen::Matrix<double, 6, 1> contact_wrench = Eigen::Matrix<double, 6, 1>::Zero();  // the last step's, RK4-weighted
   pinocchio::Model model;
   pinocchio::Data data;
   pinocchio::container::aligned_vector<pinocchio::Force> fext;
@@ -96,6 +104,11 @@ double fpr_plant_rk4_step(void* handle, const double* q, const double* v, const 
   const double half = 0.5 * h;
   for (int k = 0; k < 4; ++k) {
     y.row(k) = self.accelerations(self.stage_q, self.stage_v, constant_wrenches, drag_map_t, drag != 0).transpose();
+    if (self.contact.active()) {  // the wrench the step's update applies: the stages' with RK4's weights
+      const double weight = (k == 0 || k == 3 ? 1.0 : 2.0) / 6.0;
+      if (k == 0) self.contact_wrench.setZero();
+      self.contact_wrench += weight * self.contact.world_wrench();
+    }
     // x + h/2 k1, x + h/2 k2, x + h k3 (q' = v, v' = a)
     if (k == 0) {
       self.stage_q = q0 + half * v0;
@@ -128,6 +141,13 @@ void fpr_plant_frames(void* handle, const double* q, const double* v, double* ro
   }
 }
 
+// out (6) = the contact wrench of the last RK4 step: force, then torque about the tool frame's origin, world frame
+// (the stages' wrenches with RK4's weights); zeros without contact.
+void fpr_plant_contact_wrench(void* handle, double* out) {
+  Eigen::Map<Eigen::Matrix<double, 6, 1>> wrench(out);
+  wrench = static_cast<PlantHandle*>(handle)->contact_wrench;
+}
+
 }  // extern "C"
 
 PYBIND11_MODULE(_plant_step, module) {
@@ -149,11 +169,40 @@ PYBIND11_MODULE(_plant_step, module) {
             self.model.jointPlacements[joint] = pinocchio::SE3(r, t);
           },
           py::arg("joint"), py::arg("rotation"), py::arg("translation"),
-          "Mirror a joint placement changed on the Python model (the plant's charts).");
+          "Mirror a joint placement changed on the Python model (the plant's charts).")
+      .def(
+          "set_contact",
+          [](PlantHandle& self, const std::vector<double>& tool, const std::vector<double>& planes,
+             const std::vector<double>& holes, const std::vector<double>& law) {
+            self.contact.set(tool, planes, holes, law);
+            self.contact_wrench.setZero();
+          },
+          py::arg("tool"), py::arg("planes"), py::arg("holes"), py::arg("law"),
+          "The tool (in the platform joint's frame) and the scene the accelerations apply the contact of "
+          "(contact.hpp gives the layouts); an empty scene or no tool switches the contact off.")
+      .def(
+          "contact_wrench_at",
+          [](PlantHandle& self, py::array_t<double, py::array::c_style | py::array::forcecast> q,
+             py::array_t<double, py::array::c_style | py::array::forcecast> v) {
+            if (q.size() != self.model.nq || v.size() != self.model.nv) throw std::invalid_argument("expected q, v");
+            std::vector<double> wrench(6, 0.0);
+            if (!self.contact.active()) return wrench;
+            pinocchio::forwardKinematics(self.model, self.data, Eigen::Map<const Vector>(q.data(), self.model.nq),
+                                         Eigen::Map<const Vector>(v.data(), self.model.nv));
+            self.contact.wrench(self.data.oMi[self.platform_joint], self.data.v[self.platform_joint]);
+            Eigen::Map<Eigen::Matrix<double, 6, 1>>(wrench.data()) = self.contact.world_wrench();
+            return wrench;
+          },
+          py::arg("q"), py::arg("v"),
+          "The contact wrench at the internal (q, v): force, then torque about the tool frame's origin, world frame.")
+      .def_property_readonly("contact_wrench",
+                             [](const PlantHandle& self) { return std::vector<double>(self.contact_wrench.data(),
+                                                                                      self.contact_wrench.data() + 6); });
   module.def("symbols", [] {
     return std::map<std::string, std::uintptr_t>{
         {"fpr_plant_accelerations", reinterpret_cast<std::uintptr_t>(&fpr_plant_accelerations)},
         {"fpr_plant_rk4_step", reinterpret_cast<std::uintptr_t>(&fpr_plant_rk4_step)},
-        {"fpr_plant_frames", reinterpret_cast<std::uintptr_t>(&fpr_plant_frames)}};
+        {"fpr_plant_frames", reinterpret_cast<std::uintptr_t>(&fpr_plant_frames)},
+        {"fpr_plant_contact_wrench", reinterpret_cast<std::uintptr_t>(&fpr_plant_contact_wrench)}};
   }, "name -> address of the C functions, for LLVM's symbol table.");
 }

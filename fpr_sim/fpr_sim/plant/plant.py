@@ -46,7 +46,9 @@ runs every control step): R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) e
 charts. The RK4 step itself runs in C++ (`fpr_sim.plant.plant_step`, built from fpr_sim/src/plant_step.cpp
 by colcon) on a serialised copy of this model: four stages of Pinocchio's forward kinematics and
 ABA with the drone wrenches, with no Python between them; the drone wrenches (with the drag of
-eq. 42) are built there only, `forward_dynamics` included.
+eq. 42) are built there only, `forward_dynamics` included. So is the contact of the tool (`tool.*`) with the
+scene (`fpr_sim.plant.scene`, moved by `scene.offset`): a wrench on the platform at every stage
+(src/contact.hpp); without a tool or with an empty scene the step does not evaluate it at all.
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -74,7 +76,8 @@ from fpr_control.maths.reduced_model import platform_body_inertia
 from fpr_control.maths.rotations import (angle_rates, angle_rates_into, angles_into, angular_velocity_matrix,
                                    angular_velocity_matrix_rate, bryant_angles, bryant_rotation)
 
-from fpr_sim.plant.plant_step import accelerations_c, frames_c, plant_handle, rk4_step_c
+from fpr_sim.plant.plant_step import accelerations_c, contact_wrench_c, frames_c, plant_handle, rk4_step_c
+from fpr_sim.plant.scene import EMPTY_SCENE, Scene
 
 __all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
 
@@ -186,9 +189,10 @@ def _solve(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
 class Plant:
     """The full multibody plant; see the module docstring for coordinates and inputs."""
 
-    def __init__(self, params: RobotParameters | None = None) -> None:
+    def __init__(self, params: RobotParameters | None = None, scene: Scene | None = None) -> None:
         self.params = params if params is not None else RobotParameters()
         p = self.params
+        self.scene = (scene or EMPTY_SCENE).moved(p.scene_offset)   # the true world's
         self.dt = p.dt
         self.joint_offset = np.asarray(p.joint_offset, dtype=float)
         self.drag_matrix = p.drag_matrix
@@ -197,7 +201,27 @@ class Plant:
         # The RK4 step, the accelerations and to_paper's kinematics run in C++ (fpr_sim.plant.plant_step) on a copy of it.
         self._bridge = plant_handle(self.model, self._drone_joints, self._platform_joint)
         self._address = self._bridge.address
+        if p.tool_geometry != "none" and not self.scene.is_empty:
+            self._bridge.set_contact(self._tool_array(p), *(array.ravel().tolist() for array in self.scene.arrays()))
         self._setup_buffers()
+
+    @staticmethod
+    def _tool_array(p: RobotParameters) -> list[float]:
+        """The tool as contact.hpp reads it: geometry, its frame in the platform joint's (origin, rotation), sizes."""
+        rotation = _P_PLATFORM.T @ bryant_rotation(np.asarray(p.tool_tip_orientation))   # F_p in the joint frame
+        origin = _P_PLATFORM.T @ np.asarray(p.tool_tip_position)
+        return [float(("none", "sphere", "peg").index(p.tool_geometry)), *origin, *rotation.ravel(), p.tool_radius,
+                p.tool_length]
+
+    def contact_wrench(self) -> np.ndarray:
+        """The tool-scene contact wrench of the last step (6,): force, then torque about the tool frame's origin,
+        world frame; the RK4 stages' wrenches with RK4's weights (zeros without contact)."""
+        return np.array(self._bridge.contact_wrench)
+
+    def contact_wrench_at(self, state: np.ndarray) -> np.ndarray:
+        """The contact wrench (6,) the step applies at an internal state (as `contact_wrench`, at one instant)."""
+        state = self._prepare(state)
+        return np.array(self._bridge.contact_wrench_at(state[:NQ], state[NQ:2 * NQ]))
 
     # ------------------------------------------------------------------ model
     def _build_model(self, p: RobotParameters) -> pin.Model:
@@ -639,6 +663,14 @@ def to_paper_into(address, state, near, use_near, rotations, velocities, q, qdot
         raise ValueError("to_paper_into needs C-contiguous arrays: state (40,), rotations (4, 3, 3), velocities (4, 6)")
     frames_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, rotations.ctypes, velocities.ctypes)
     _paper_coordinates(state, rotations, velocities, near, use_near, q, qdot)
+
+
+@kernel
+def contact_wrench_into(address, out):
+    """`Plant.contact_wrench` into out (6,), for a compiled loop."""
+    if not _plain(out, 6):
+        raise ValueError("contact_wrench_into needs a C-contiguous out (6,)")
+    contact_wrench_c(address, out.ctypes)
 
 
 @kernel

@@ -16,8 +16,8 @@ from fpr_control.common.compiled import link_extension
 from fpr_sim.plant import _plant_step
 from fpr_sim.plant._plant_step import PlantHandle
 
-link_extension(_plant_step, {"fpr_plant_accelerations", "fpr_plant_rk4_step", "fpr_plant_frames"},
-               "fpr_sim/src/plant_step.cpp")
+link_extension(_plant_step, {"fpr_plant_accelerations", "fpr_plant_rk4_step", "fpr_plant_frames",
+                             "fpr_plant_contact_wrench"}, "fpr_sim/src/plant_step.cpp")
 
 _HANDLE, _ARRAY = types.intp, types.voidptr
 # void fpr_plant_accelerations(handle, q, v, constant_wrenches (drones x 6), drag_map_t (6 x 6), drag, a_out)
@@ -28,6 +28,8 @@ rk4_step_c = types.ExternalFunction("fpr_plant_rk4_step", types.float64(_HANDLE,
                                                                         types.int64, types.float64, _ARRAY, _ARRAY))
 # void fpr_plant_frames(handle, q, v, rotations (4 x 3 x 3), velocities (4 x 6)): the drone joints', then the platform's
 frames_c = types.ExternalFunction("fpr_plant_frames", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY, _ARRAY))
+# void fpr_plant_contact_wrench(handle, out (6,)): the last step's contact wrench at the tool frame, world frame
+contact_wrench_c = types.ExternalFunction("fpr_plant_contact_wrench", types.void(_HANDLE, _ARRAY))
 
 
 def plant_handle(model: pin.Model, drone_joints, platform_joint: int) -> PlantHandle:
