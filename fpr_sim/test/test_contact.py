@@ -7,6 +7,8 @@ import pytest
 
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.rotations import bryant_rotation
+from fpr_control.maths.trajectory import Mission
+from fpr_sim.loop.closed_loop import ClosedLoop
 from fpr_sim.plant.plant import NQ, STATE_SIZE, Plant
 from fpr_sim.plant.scene import EMPTY_SCENE, Scene
 
@@ -156,6 +158,40 @@ def test_a_dropped_tool_bounces_losing_energy_and_never_gaining_any():
     flights = np.split(totals, np.flatnonzero(np.diff(touching)) + 1)[::2]
     assert len(flights) >= 2 and all(np.ptp(flight) < 1e-5 for flight in flights)
     assert all(later[0] < earlier[-1] - 1e-3 for earlier, later in zip(flights, flights[1:]))
+
+
+def test_a_sphere_resting_on_a_floor_settles_where_the_closed_form_says():
+    """The controllers hold the robot where its probe is 2 mm into a Hertzian floor: at rest the contact force is
+    k d^1.5 for the penetration the pose gives, and it is what the thrusts and the weight leave over."""
+    params = sphere_tool(tool_mass=0.05, tool_center_of_mass=(0.0, 0.0, -0.05))
+    start = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -math.pi / 4, -math.pi / 4, -math.pi / 4]
+    mission = Mission.from_dict({"start": start, "segments": [{"to": {}, "duration": 15.0}]})
+    floor_height = -SPHERE_BELOW - RADIUS + 0.002
+    loop = ClosedLoop(params, mission, noise=False, drag=False, scene=floor(floor_height, exponent=1.5))
+    record, _ = loop.run()
+    np.testing.assert_array_equal(record.contact_wrench[-1], loop.plant.contact_wrench())
+    q, qdot = loop.coordinates()
+    assert np.abs(qdot).max() < 1e-3   # the observers' last slow mode is still dying out
+    centre_height = q[2] + (bryant_rotation(q[3:6]) @ [0.0, 0.0, -SPHERE_BELOW])[2]
+    depth = RADIUS - (centre_height - floor_height)
+    force = record.contact_wrench[-1, :3]
+    assert force[2] == pytest.approx(STIFFNESS * depth ** 1.5, rel=1e-3)
+    thrusts = sum(u * bryant_rotation(eta)[:, 2] for u, eta in zip(record.thrust[-1], q[9:].reshape(3, 3)))
+    np.testing.assert_allclose(force, [0.0, 0.0, params.total_mass * params.gravity] - thrusts, atol=2e-3)
+
+
+def test_a_plant_override_moves_the_scene_of_the_plant_and_nothing_the_controllers_are_built_with():
+    """scene.offset is the true world's: lifted 10 cm, a floor out of reach comes under the hovering probe."""
+    params = sphere_tool()
+    mission = Mission.from_dict({"start": [0.0] * 6 + [-math.pi / 4] * 3, "segments": [{"to": {}, "duration": 1.0}]})
+    scene = floor(-SPHERE_BELOW - RADIUS - 0.098)
+    still = ClosedLoop(params, mission, noise=False, scene=scene)
+    moved = ClosedLoop(params, mission, noise=False, scene=scene, plant_overrides={"scene.offset": [0.0, 0.0, 0.1]})
+    assert moved.plant.scene.planes[0].point[2] == pytest.approx(scene.planes[0].point[2] + 0.1, abs=1e-15)
+    assert moved.passive.params is moved.attitude.params is params and params.scene_offset == (0.0, 0.0, 0.0)
+    assert moved.plant.params.scene_offset == (0.0, 0.0, 0.1)
+    still_record, moved_record = still.run()[0], moved.run()[0]
+    assert not still_record.contact_wrench.any() and moved_record.contact_wrench[:, 2].max() > 1.0
 
 
 PEG_RADIUS, PEG_LENGTH, HOLE_RADIUS, HOLE_DEPTH, CHAMFER = 0.01, 0.1, 0.012, 0.05, 0.002

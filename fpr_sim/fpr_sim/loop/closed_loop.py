@@ -24,7 +24,9 @@ from fpr_control.maths.reduced_model import ReducedModel
 from fpr_control.maths.trajectory import Mission, check_mission
 
 from fpr_sim.plant.noise import MeasurementNoise
-from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError, in_loaded_charts, input_wrenches_into, rk4_into, to_paper_into
+from fpr_sim.plant.plant import (STATE_SIZE, Plant, PlantError, contact_wrench_into, in_loaded_charts,
+                                 input_wrenches_into, rk4_into, to_paper_into)
+from fpr_sim.plant.scene import Scene
 from fpr_sim.loop.report import RunRecord
 
 
@@ -39,15 +41,16 @@ class ClosedLoop:
 
     params: the controllers' parameters (what they believe); plant_overrides: the true world where it
     differs (`fpr_control.common.parameters.PLANT_OVERRIDE_KEYS`, dotted names), for the plant and the
-    measurement noise only; `plant_params` is the result. drag=False: the plant has no drag.
+    measurement noise only; `plant_params` is the result. drag=False: the plant has no drag. scene: what the tool
+    touches (`fpr_sim.plant.scene`; none by default), the plant's alone, moved by the plant's `scene.offset`.
     """
 
     def __init__(self, params: RobotParameters, mission: Mission, seed: int = 0, noise: bool = True,
-                 drag: bool = True, plant_overrides: dict | None = None) -> None:
+                 drag: bool = True, plant_overrides: dict | None = None, scene: Scene | None = None) -> None:
         check_mission(mission, params)
         plant_params = plant_parameters(params, plant_overrides)
         self.params, self.plant_params, self.mission, self.seed, self.drag = params, plant_params, mission, seed, drag
-        self.plant = Plant(plant_params)
+        self.plant = Plant(plant_params, scene)
         self.noise = MeasurementNoise(plant_params, seed) if noise else None
         self.passive = PassiveController(params, mission)
         self.attitude = AttitudeController(params)
@@ -124,9 +127,9 @@ class ClosedLoop:
 def _check_rows(record: RunRecord, row: int, count: int) -> None:
     """The compiled writers check no bounds: rows row .. row + count - 1 must exist in every array of `record`."""
     steps = len(record.time)
-    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3)]
+    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3), (steps, 6)]
     arrays = _record_arrays(record)
-    dtypes = [np.float64] * 6 + [np.bool_]
+    dtypes = [np.float64] * 6 + [np.bool_, np.float64]
     if not (0 <= row and row + count <= steps and all(a.shape == s for a, s in zip(arrays[1:], shapes))
             and all(a.dtype == d for a, d in zip(arrays, dtypes))):
         raise ValueError(f"record rows {row}..{row + count - 1} do not exist in a record of {steps} steps "
@@ -135,11 +138,11 @@ def _check_rows(record: RunRecord, row: int, count: int) -> None:
 
 def _record_arrays(record: RunRecord) -> tuple[np.ndarray, ...]:
     return (record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust, record.torque,
-            record.saturated)
+            record.saturated, record.contact_wrench)
 
 
 # A RunRecord's arrays as `_run_steps` writes them, one row per step.
-RunLog = namedtuple("RunLog", "time coordinates reference attitude_setpoint thrust torque saturated")
+RunLog = namedtuple("RunLog", "time coordinates reference attitude_setpoint thrust torque saturated contact_wrench")
 
 
 @kernel
@@ -191,4 +194,5 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, plant
             return n, _BAD_STEP, margin
         for j in range(36):
             state[j] = new[j // 18, j % 18]
+        contact_wrench_into(plant.address, log.contact_wrench[first_row + n])
     return count, _RAN, margin

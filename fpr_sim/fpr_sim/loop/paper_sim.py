@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+
+import numpy as np
 from pathlib import Path
 
 from fpr_control.common import cli_types
@@ -12,6 +14,7 @@ from fpr_control.maths.trajectory import Mission, MissionError
 
 from fpr_sim.loop import report
 from fpr_sim.loop.closed_loop import ClosedLoop
+from fpr_sim.plant.scene import load_scene
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,6 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model")
+    parser.add_argument("--scene", default=None, metavar="FILE",
+                        help="what the tool (tool.* of the parameters) touches: a scene YAML file or the name of a "
+                             "shipped one (empty, wall, hole; fpr_sim/config/scenes/); default: nothing")
     parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results/paper_sim"),
                         help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json only")
@@ -46,8 +52,9 @@ def main(argv: list[str] | None = None) -> int:
         params = RobotParameters.from_yaml(*(args.params or [config_path("params.yaml")]))
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
+        scene = load_scene(args.scene) if args.scene else None
         loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag,
-                          plant_overrides=overrides)
+                          plant_overrides=overrides, scene=scene)
         args.out.mkdir(parents=True, exist_ok=True)
     except (ParameterError, MissionError, OSError) as error:
         print(f"fpr-paper-sim: {error}", file=sys.stderr)
@@ -67,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     record, real_time_factor = loop.run(args.duration, progress=progress)
     print()
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
+    if scene is not None:
+        summary["scene"] = {"source": loop.plant.scene.source,
+                            "max_contact_force": float(np.linalg.norm(record.contact_wrench[:, :3], axis=1).max()),
+                            "contact_steps": int(np.count_nonzero(record.contact_wrench[:, :3].any(axis=1)))}
     path = report.write_summary(summary, args.out)
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))

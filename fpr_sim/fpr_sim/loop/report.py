@@ -38,11 +38,15 @@ class RunRecord:
     # (N, 3) the passive controller's flag per drone: its thrust demand was saturated (thrust_mapping). Only the
     # in-process loop records it; a record rebuilt from the ROS logs (fpr-demo) holds False.
     saturated: np.ndarray
+    # (N, 6) ground truth: the tool-scene contact wrench of the step that followed the row's sample (force, then
+    # torque about the tool frame's origin, world frame; `Plant.contact_wrench`); zeros without contact.
+    contact_wrench: np.ndarray
 
     @classmethod
     def allocate(cls, steps: int) -> "RunRecord":
         return cls(np.zeros(steps), np.zeros((steps, 18)), np.zeros((steps, 9)), np.zeros((steps, 9)),
-                   np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 3), dtype=bool))
+                   np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 3), dtype=bool),
+                   np.zeros((steps, 6)))
 
     def errors(self) -> np.ndarray:
         """(N, 18) signed errors: passive coordinates minus reference, drone angles minus setpoint (wrapped)."""
