@@ -13,6 +13,7 @@ from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.trajectory import Mission
 from fpr_sim.loop.closed_loop import ClosedLoop
+from fpr_sim.plant.scene import load_scene
 
 PARTS = ("plant", "noise", "passive", "attitude")
 
@@ -46,15 +47,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run (default 10)")
     parser.add_argument("--runs", type=int, default=3, help="runs; the best is reported with the median")
+    parser.add_argument("--scene", default=None, help="a scene for the plant, e.g. wall (with --tool tool_probe.yaml)")
+    parser.add_argument("--tool", default=None, help="a partial parameter file laid over params.yaml, e.g. "
+                                                     "tool_probe.yaml")
     args = parser.parse_args()
-    params = RobotParameters.from_yaml(config_path("params.yaml"))
+    params = RobotParameters.from_yaml(config_path("params.yaml"), *([config_path(args.tool)] if args.tool else []))
+    scene = load_scene(args.scene) if args.scene else None
     mission = Mission.from_yaml(config_path("mission_paper.yaml"))
     factors, parts = [], []
     steps = int(round(min(args.duration, 3.0) / params.dt))
     for _ in range(args.runs):
-        _, factor = ClosedLoop(params, mission, seed=0).run(args.duration)
+        _, factor = ClosedLoop(params, mission, seed=0, scene=scene).run(args.duration)
         factors.append(factor)
-        parts.append(composed_steps(ClosedLoop(params, mission, seed=0), steps))
+        parts.append(composed_steps(ClosedLoop(params, mission, seed=0, scene=scene), steps))
     factors.sort()
     print(f"real-time factor of ClosedLoop.run at {params.control_rate_hz:g} Hz over {args.duration:g} s: median "
           f"{factors[len(factors) // 2]:.1f}, best {factors[-1]:.1f} ({args.runs} runs), "

@@ -13,6 +13,7 @@ import numpy as np
 from fpr_control.common.parameters import RobotParameters
 from fpr_sim.plant.noise import MeasurementNoise
 from fpr_sim.plant.plant import Plant
+from fpr_sim.plant.scene import Scene
 
 from _timing import per_call_us, timing_arguments
 
@@ -35,6 +36,21 @@ def main() -> None:
     out = state.copy()
     noise = MeasurementNoise(params, seed=0)
 
+    # The same state with a tool pressed on the scene: a sphere 1 mm into a wall, a peg 2 cm down a hole.
+    law = {"stiffness": 2e4, "damping": 2e3, "exponent": 1.0, "friction": 0.3, "friction_velocity": 1e-3}
+    probe_params = params.replace(tool_geometry="sphere", tool_tip_position=(0.25, 0.0, -0.1), tool_radius=0.01)
+    truth = plant.ground_truth(state)
+    probe = truth.platform_position + truth.platform_rotation @ np.array(probe_params.tool_tip_position)
+    probe_plant = Plant(probe_params, Scene.from_dict({"contact": law, "planes": [
+        {"point": (probe + [0.009, 0.0, 0.0]).tolist(), "normal": [-1.0, 0.0, 0.0]}]}))
+    peg_params = params.replace(tool_geometry="peg", tool_tip_position=(0.0, 0.0, -0.15),
+                                tool_tip_orientation=(math.pi, 0.0, 0.0), tool_radius=0.01, tool_length=0.1)
+    peg = truth.platform_position + truth.platform_rotation @ np.array(peg_params.tool_tip_position)
+    peg_plant = Plant(peg_params, Scene.from_dict({"contact": law, "holes": [
+        {"entry": (peg + [0.0, 0.0, 0.02]).tolist(), "axis": [0.0, 0.0, 1.0], "radius": 0.0105, "depth": 0.05,
+         "chamfer": 0.002, "block_size": [0.2, 0.1]}]}))
+    assert probe_plant.contact_wrench_at(state).any() and peg_plant.contact_wrench_at(state).any()
+
     cases = [
         ("forward_dynamics(q, qdot, u1, tau)   paper coordinates, no drag",
          lambda: plant.forward_dynamics(q, qdot, u1, tau)),
@@ -44,6 +60,10 @@ def main() -> None:
          lambda: plant.step(state, u1, tau, out=out)),
         ("step(..., drag=False)                one RK4 step, internal, no drag",
          lambda: plant.step(state, u1, tau, drag=False, out=out)),
+        ("step(...), a sphere tool on a wall   one RK4 step, internal, drag, contact",
+         lambda: probe_plant.step(state, u1, tau, out=out)),
+        ("step(...), a peg in a hole           one RK4 step, internal, drag, contact",
+         lambda: peg_plant.step(state, u1, tau, out=out)),
         ("to_paper(state)                      internal -> paper (q, qdot)",
          lambda: plant.to_paper(state)),
         ("to_internal(q, qdot)                 paper -> internal",
