@@ -14,9 +14,11 @@ import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 KINDS = ("number", "integer", "boolean", "string", "name", "choice")  # name: a non-empty string
 
@@ -130,6 +132,14 @@ def closest_hint(name: str, known: Iterable[str]) -> str:
     """' (did you mean 'x'?)' for the closest known name, '' if none is close."""
     close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def read_yaml_file(path: Path, what: str) -> Any:
+    """The YAML document of the file at `path`, or a ParameterError 'cannot read <what> <path>: <why>'."""
+    try:
+        return yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ParameterError(f"cannot read {what} {path}: {error}") from error
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -32,11 +32,10 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from fpr_control.common.config_files import config_path
 from fpr_control.common.parameter_spec import (ParameterError, ParameterSpec, check_parameters, number_spec,
-                                                 refuse_unknown_keys)
+                                                 read_yaml_file, refuse_unknown_keys)
 
 __all__ = ["Scene", "ContactLaw", "Plane", "HoleBlock", "load_scene", "CONTACT_SCHEMA", "PLANE_SCHEMA", "HOLE_SCHEMA",
            "EMPTY_SCENE"]
@@ -170,11 +169,7 @@ class Scene:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Scene":
-        path = Path(path)
-        try:
-            document = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as error:
-            raise ParameterError(f"cannot read scene file {path}: {error}") from error
+        document = read_yaml_file(path, "scene file")
         if not isinstance(document, Mapping) or set(document) != {"scene"}:
             raise ParameterError(f"{path}: a scene file holds one top-level 'scene:' mapping")
         return cls.from_dict(document["scene"] or {}, str(path))

@@ -17,10 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
 from fpr_control.common.parameter_spec import (ParameterError, ParameterSpec, check_parameters, flatten, integer_spec,
-                                       number_spec)
+                                       number_spec, read_yaml_file)
 
 __all__ = ["RotorParameters", "SensorParameters", "HomePoint", "LinkParameters", "HilConfig", "ParameterError",
            "PX4_SITL_SCHEMA"]
@@ -155,11 +153,7 @@ class HilConfig:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "HilConfig":
-        path = Path(path)
-        try:
-            document = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as error:
-            raise ParameterError(f"cannot read PX4 SITL parameter file {path}: {error}") from error
+        document = read_yaml_file(path, "PX4 SITL parameter file")
         if not isinstance(document, Mapping) or BLOCK not in document:
             raise ParameterError(f"{path}: no '{BLOCK}:' block")
         return cls.from_mapping(document[BLOCK], f"{path} ({BLOCK})")
