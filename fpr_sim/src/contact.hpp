@@ -73,7 +73,8 @@ class Contact {
       for (double s : {0.0, length_}) {
         for (int j = 0; j < kRingPoints; ++j) {
           const double angle = 2.0 * M_PI * j / kRingPoints;
-          body_points_.push_back(tool_origin_ - s * tool_axis_ + radius_ * (std::cos(angle) * x_t + std::sin(angle) * y_t));
+          const Vector3 rim = std::cos(angle) * x_t + std::sin(angle) * y_t;
+          body_points_.push_back(tool_origin_ - s * tool_axis_ + radius_ * rim);
         }
       }
     }

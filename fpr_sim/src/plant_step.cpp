@@ -195,9 +195,9 @@ PYBIND11_MODULE(_plant_step, module) {
           },
           py::arg("q"), py::arg("v"),
           "The contact wrench at the internal (q, v): force, then torque about the tool frame's origin, world frame.")
-      .def_property_readonly("contact_wrench",
-                             [](const PlantHandle& self) { return std::vector<double>(self.contact_wrench.data(),
-                                                                                      self.contact_wrench.data() + 6); });
+      .def_property_readonly("contact_wrench", [](const PlantHandle& self) {
+        return std::vector<double>(self.contact_wrench.data(), self.contact_wrench.data() + 6);
+      });
   module.def("symbols", [] {
     return std::map<std::string, std::uintptr_t>{
         {"fpr_plant_accelerations", reinterpret_cast<std::uintptr_t>(&fpr_plant_accelerations)},

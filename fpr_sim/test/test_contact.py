@@ -135,9 +135,9 @@ def test_a_push_below_mu_n_sticks_and_one_above_slides_at_mu_n():
 
 
 # ---------------------------------------------------------------------- in the robot's dynamics
-def test_a_dropped_tool_bounces_losing_energy_and_never_gaining_any():
-    """The whole robot, no thrust, falls 5 cm onto its sphere tool. Its energy plus the contact's elastic energy
-    k d^(n+1) / (n+1) may only fall; it is constant between contacts, and each bounce loses some."""
+def bounce():
+    """The whole robot, no thrust, falls 5 cm onto its sphere tool: (its energy plus the contact's elastic energy
+    k d^2 / 2 after each step, whether the tool touches then, the energy at the start)."""
     scene = floor(-SPHERE_BELOW - RADIUS - 0.05)
     plant = Plant(sphere_tool(), scene)
     state = robot_at_rest(plant)
@@ -148,21 +148,30 @@ def test_a_dropped_tool_bounces_losing_energy_and_never_gaining_any():
         depth = max(0.0, RADIUS - (sphere_centre(plant, state)[2] - floor_height))
         totals.append(plant.energy(state) + STIFFNESS * depth ** 2 / 2)
         touching.append(depth > 0.0)
-    totals, touching = np.array(totals), np.array(touching)
+    return np.array(totals), np.array(touching), start
+
+
+def flights(totals, touching):
+    """The totals of each flight (the runs of steps out of contact), in order."""
+    return np.split(totals, np.flatnonzero(np.diff(touching)) + 1)[::2]
+
+
+def test_a_dropped_tool_bounces_losing_energy_and_never_gaining_any():
+    """Energy plus elastic energy may only fall: constant between contacts, and each bounce loses some."""
+    totals, touching, start = bounce()
     assert touching.any() and not touching.all()
     # RK4's own error, largest (~2e-4 J) over the steps where the contact begins or ends (the force's kink inside
     # a step), is far below what a contact loses (~1 J).
     assert np.diff(totals).max() < 1e-3
     assert totals[-1] < start - 0.1
-    # Out of contact the robot is conservative: each flight keeps its energy, each contact loses some.
-    flights = np.split(totals, np.flatnonzero(np.diff(touching)) + 1)[::2]
-    assert len(flights) >= 2 and all(np.ptp(flight) < 1e-5 for flight in flights)
-    assert all(later[0] < earlier[-1] - 1e-3 for earlier, later in zip(flights, flights[1:]))
+    each = flights(totals, touching)
+    assert len(each) >= 2 and all(np.ptp(flight) < 1e-5 for flight in each)
+    assert all(later[0] < earlier[-1] - 1e-3 for earlier, later in zip(each, each[1:]))
 
 
-def test_a_sphere_resting_on_a_floor_settles_where_the_closed_form_says():
-    """The controllers hold the robot where its probe is 2 mm into a Hertzian floor: at rest the contact force is
-    k d^1.5 for the penetration the pose gives, and it is what the thrusts and the weight leave over."""
+def held_on_floor():
+    """The controllers hold the robot for 15 s (no noise, no drag) where its probe is 2 mm into a Hertzian floor:
+    (the final rates, the probe's penetration, the recorded contact force, the weight less the thrusts)."""
     params = sphere_tool(tool_mass=0.05, tool_center_of_mass=(0.0, 0.0, -0.05))
     start = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -math.pi / 4, -math.pi / 4, -math.pi / 4]
     mission = Mission.from_dict({"start": start, "segments": [{"to": {}, "duration": 15.0}]})
@@ -171,13 +180,19 @@ def test_a_sphere_resting_on_a_floor_settles_where_the_closed_form_says():
     record, _ = loop.run()
     np.testing.assert_array_equal(record.contact_wrench[-1], loop.plant.contact_wrench())
     q, qdot = loop.coordinates()
-    assert np.abs(qdot).max() < 1e-3   # the observers' last slow mode is still dying out
     centre_height = q[2] + (bryant_rotation(q[3:6]) @ [0.0, 0.0, -SPHERE_BELOW])[2]
-    depth = RADIUS - (centre_height - floor_height)
-    force = record.contact_wrench[-1, :3]
-    assert force[2] == pytest.approx(STIFFNESS * depth ** 1.5, rel=1e-3)
     thrusts = sum(u * bryant_rotation(eta)[:, 2] for u, eta in zip(record.thrust[-1], q[9:].reshape(3, 3)))
-    np.testing.assert_allclose(force, [0.0, 0.0, params.total_mass * params.gravity] - thrusts, atol=2e-3)
+    left_over = [0.0, 0.0, params.total_mass * params.gravity] - thrusts
+    return qdot, RADIUS - (centre_height - floor_height), record.contact_wrench[-1, :3], left_over
+
+
+def test_a_sphere_resting_on_a_floor_settles_where_the_closed_form_says():
+    """At rest the contact force is k d^1.5 for the penetration the pose gives, and it is what the thrusts and the
+    weight leave over."""
+    qdot, depth, force, left_over = held_on_floor()
+    assert np.abs(qdot).max() < 1e-3   # the observers' last slow mode is still dying out
+    assert force[2] == pytest.approx(STIFFNESS * depth ** 1.5, rel=1e-3)
+    np.testing.assert_allclose(force, left_over, atol=2e-3)
 
 
 def test_a_plant_override_moves_the_scene_of_the_plant_and_nothing_the_controllers_are_built_with():
@@ -217,12 +232,13 @@ def peg_in_hole(face_above_entry, lateral_velocity, tilt):
     return plant, plant.to_internal(q, qdot), entry
 
 
-@pytest.mark.parametrize("face_above_entry, lateral_velocity, tilt", [(0.01, 0.0, 0.0), (0.01, 0.0, 0.03),
-                                                                      (-0.01, 0.3, 0.0)])
-def test_a_peg_in_a_hole_with_clearance_never_crosses_its_walls_or_bottom(face_above_entry, lateral_velocity, tilt):
-    """Dropped into the hole, or thrown sideways against its wall from inside it, at the plant's 1 kHz."""
+PEG_CASES = [(0.01, 0.0, 0.0), (0.01, 0.0, 0.03), (-0.01, 0.3, 0.0)]
+
+
+def peg_depths(face_above_entry, lateral_velocity, tilt):
+    """`peg_in_hole` run 0.8 s: (how far the peg got into the wall, into the bottom, the largest contact force)."""
     plant, state, entry = peg_in_hole(face_above_entry, lateral_velocity, tilt)
-    into_wall, into_bottom, forces = -1.0, -1.0, []
+    into_wall, into_bottom, largest = -1.0, -1.0, 0.0
     for state in free_fall(plant, state, 800):
         truth = plant.ground_truth(state)
         axis = truth.platform_rotation @ [0.0, 0.0, -1.0]   # z_t: down along the peg
@@ -232,10 +248,17 @@ def test_a_peg_in_a_hole_with_clearance_never_crosses_its_walls_or_bottom(face_a
             if CHAMFER + 0.005 < entry[2] - centre[2] < HOLE_DEPTH:
                 into_wall = max(into_wall, np.linalg.norm((centre - entry)[:2]) + PEG_RADIUS - HOLE_RADIUS)
         into_bottom = max(into_bottom, entry[2] - HOLE_DEPTH - face[2])
-        forces.append(np.linalg.norm(plant.contact_wrench()[:3]))
-    assert max(forces) > 10.0   # it did touch
+        largest = max(largest, np.linalg.norm(plant.contact_wrench()[:3]))
+    return into_wall, into_bottom, largest
+
+
+@pytest.mark.parametrize("face_above_entry, lateral_velocity, tilt", PEG_CASES)
+def test_a_peg_in_a_hole_with_clearance_never_crosses_its_walls_or_bottom(face_above_entry, lateral_velocity, tilt):
+    """Dropped into the hole, or thrown sideways against its wall from inside it, at the plant's 1 kHz."""
+    into_wall, into_bottom, largest = peg_depths(face_above_entry, lateral_velocity, tilt)
+    assert largest > 10.0   # it did touch
     # 7 kg at up to 1.1 m/s on a face of 12 rim points of 20 kN/m each: some 6 mm into the bottom, never through.
     assert into_bottom < 0.01
     # The wall may take in at most what the whole robot's sideways kinetic energy compresses it by,
     # M v^2 / 2 = k d^2 / 2 (less: the legs' inertia is not all behind the peg), plus a millimetre for a drop.
-    assert into_wall < max(lateral_velocity, 0.05) * math.sqrt(plant.params.total_mass / STIFFNESS) + 0.001
+    assert into_wall < max(lateral_velocity, 0.05) * math.sqrt(RobotParameters().total_mass / STIFFNESS) + 0.001
