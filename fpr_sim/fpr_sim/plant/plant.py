@@ -46,7 +46,9 @@ runs every control step): R = Rx Ry Rz (eq. 1) and its inverse, omega = T(eta) e
 charts. The RK4 step itself runs in C++ (`fpr_sim.plant.plant_step`, built from fpr_sim/src/plant_step.cpp
 by colcon) on a serialised copy of this model: four stages of Pinocchio's forward kinematics and
 ABA with the drone wrenches, with no Python between them; the drone wrenches (with the drag of
-eq. 42) are built there only, `forward_dynamics` included.
+eq. 42) are built there only, `forward_dynamics` included. So is the contact of the tool (`tool.*`) with the
+scene (`fpr_sim.plant.scene`, moved by `scene.offset`): a wrench on the platform at every stage
+(src/contact.hpp); without a tool or with an empty scene the step does not evaluate it at all.
 
 Inputs: thrusts u1 (3,) >= 0 along each drone's +z through its centre of mass, torques
 tau (3, 3) in the drone frames (row i = drone i), and optionally the drag of eq. (42):
@@ -71,6 +73,7 @@ import pinocchio as pin
 
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
+from fpr_control.maths.reduced_model import platform_body_inertia
 from fpr_control.maths.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate,
                                          bryant_angles, bryant_rotation)
 
@@ -80,6 +83,7 @@ from fpr_sim.plant.joint_charts import (BODY_FROM_JOINT, CHART, DRONE_OMEGA, F_C
 from fpr_sim.plant.plant_kernels import (PlantKernel, accelerations_into, add_wind_wrenches, frames_into,
                                          input_wrenches_into, rk4_into, to_paper_into)
 from fpr_sim.plant.plant_step import plant_handle
+from fpr_sim.plant.scene import EMPTY_SCENE, Scene
 
 __all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
 
@@ -146,19 +150,40 @@ def _solve(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
 class Plant:
     """The full multibody plant; see the module docstring for coordinates and inputs."""
 
-    def __init__(self, params: RobotParameters | None = None) -> None:
+    def __init__(self, params: RobotParameters | None = None, scene: Scene | None = None) -> None:
         self.params = params if params is not None else RobotParameters()
         p = self.params
         self.dt = p.dt
         self.joint_offset = np.asarray(p.joint_offset, dtype=float)
         self.drag_matrix = p.drag_matrix
+        self.scene = (scene or EMPTY_SCENE).moved(p.scene_offset)   # the true world's
         self.model = self._build_model(p)
         self.data = self.model.createData()
         # The RK4 step, the accelerations and to_paper's kinematics run in C++ (fpr_sim.plant.plant_step) on a copy
         # of it.
         self._bridge = plant_handle(self.model, self._drone_joints, self._platform_joint)
         self._address = self._bridge.address
+        if p.tool_geometry != "none" and not self.scene.is_empty:
+            self._bridge.set_contact(self._tool_array(p), *(array.ravel().tolist() for array in self.scene.arrays()))
         self._setup_buffers()
+
+    @staticmethod
+    def _tool_array(p: RobotParameters) -> list[float]:
+        """The tool as contact.hpp reads it: geometry, its frame in the platform joint's (origin, rotation), sizes."""
+        rotation = P_PLATFORM.T @ bryant_rotation(np.asarray(p.tool_tip_orientation))   # F_p in the joint frame
+        origin = P_PLATFORM.T @ np.asarray(p.tool_tip_position)
+        return [float(("none", "sphere", "peg").index(p.tool_geometry)), *origin, *rotation.ravel(), p.tool_radius,
+                p.tool_length]
+
+    def contact_wrench(self) -> np.ndarray:
+        """The tool-scene contact wrench of the last step (6,): force, then torque about the tool frame's origin,
+        world frame; the RK4 stages' wrenches with RK4's weights (zeros without contact)."""
+        return np.array(self._bridge.contact_wrench)
+
+    def contact_wrench_at(self, state: np.ndarray) -> np.ndarray:
+        """The contact wrench (6,) the step applies at an internal state (as `contact_wrench`, at one instant)."""
+        state = self._prepare(state)
+        return np.array(self._bridge.contact_wrench_at(state[:NQ], state[NQ:2 * NQ]))
 
     # ------------------------------------------------------------------ model
     def _build_model(self, p: RobotParameters) -> pin.Model:
@@ -170,9 +195,7 @@ class Plant:
         platform = model.addJoint(translation, pin.JointModelSphericalZYX(),
                                   _se3(P_PLATFORM, np.zeros(3)), "platform")
         joint_from_platform = _se3(P_PLATFORM.T, np.zeros(3))   # F_p expressed in the joint frame
-        model.appendBodyToJoint(
-            platform, joint_from_platform.act(pin.Inertia(p.platform_mass, np.zeros(3), p.platform_inertia_matrix)),
-            identity)
+        model.appendBodyToJoint(platform, joint_from_platform.act(platform_body_inertia(p)), identity)
         legs = []
         for i, gamma in enumerate(p.attachment_angles):
             # Leg frame at R_i: Rz(gamma_i) (x = u_i, y = r_i, z = z_p) turned by q_i about y = r_i,

@@ -16,7 +16,7 @@ from fpr_control.common.compiled import kernel
 from fpr_control.maths.rotations import angle_rates_into, angles_into
 
 from fpr_sim.plant.joint_charts import NQ, SLOT_ANGLE, STATE_SIZE, SWITCH_BELOW, TWO_PI
-from fpr_sim.plant.plant_step import accelerations_c, frames_c, rk4_step_c
+from fpr_sim.plant.plant_step import accelerations_c, contact_wrench_c, frames_c, rk4_step_c
 
 # A plant as a compiled loop steps it: the step's handle (address), the wrench per unit input (input_map, 4 x 6), the
 # inputs' wrenches (3 x 6), the drag map (6 x 6), the wind's wrench per unit of wind in the drone joint frame
@@ -144,3 +144,11 @@ def add_wind_wrenches(joint_rotations, wind, wind_map, wrenches):
                 + joint_rotations[i, 2, k] * wind[2]
         for j in range(6):
             wrenches[i, j] += wind_map[j, 0] * local[0] + wind_map[j, 1] * local[1] + wind_map[j, 2] * local[2]
+
+
+@kernel
+def contact_wrench_into(address, out):
+    """`Plant.contact_wrench` into out (6,), for a compiled loop."""
+    if not _plain(out, 6):
+        raise ValueError("contact_wrench_into needs a C-contiguous out (6,)")
+    contact_wrench_c(address, out.ctypes)
