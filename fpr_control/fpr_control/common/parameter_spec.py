@@ -134,7 +134,7 @@ def closest_hint(name: str, known: Iterable[str]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-def read_yaml_file(path: Path, what: str) -> Any:
+def read_yaml_file(path: str | Path, what: str) -> Any:
     """The YAML document of the file at `path`, or a ParameterError 'cannot read <what> <path>: <why>'."""
     try:
         return yaml.safe_load(Path(path).read_text())
