@@ -1,4 +1,5 @@
 """Setup script of the fpr_control ROS 2 package (ament_python), with its compiled bridge to Pinocchio's C++."""
+
 import os
 from glob import glob
 import sys

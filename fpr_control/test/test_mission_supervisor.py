@@ -1,4 +1,5 @@
 """MissionSupervisor: states, mission time in steps, Table II statistics, against hand-computed sequences."""
+
 import numpy as np
 import pytest
 

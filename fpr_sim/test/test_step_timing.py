@@ -1,4 +1,5 @@
 """FreeRunningClock: achieved rate and missed deadlines from tick times with known gaps."""
+
 import math
 
 import pytest
