@@ -14,7 +14,6 @@
   imported (workspace not built or not sourced), except under FPR_REQUIRE_ROS=1 (set by
   `make test`), where they run and fail loudly instead.
 """
-
 import importlib.util
 import os
 import sys
@@ -43,11 +42,9 @@ def _ros_available() -> str:
 
 
 def pytest_report_header(config):
-    return (
-        f"fpr: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
-        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} "
-        f"RMW_IMPLEMENTATION={os.environ['RMW_IMPLEMENTATION']}"
-    )
+    return (f"fpr: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} "
+            f"RMW_IMPLEMENTATION={os.environ['RMW_IMPLEMENTATION']}")
 
 
 def pytest_collection_modifyitems(config, items):
@@ -56,9 +53,8 @@ def pytest_collection_modifyitems(config, items):
     reason = _ros_available()
     if not reason:
         return
-    skip = pytest.mark.skip(
-        reason=f"needs the built workspace ({reason}): run `make setup` and `source scripts/env.sh`"
-    )
+    skip = pytest.mark.skip(reason=f"needs the built workspace ({reason}): "
+                                   "run `make setup` and `source scripts/env.sh`")
     for item in items:
         if "ros" in item.keywords:
             item.add_marker(skip)

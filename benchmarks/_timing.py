@@ -1,5 +1,4 @@
 """Timing helper shared by the benchmark scripts (imported, not run)."""
-
 from __future__ import annotations
 
 import argparse
@@ -9,7 +8,7 @@ import time
 
 def per_call_us(function, calls: int, batches: int) -> tuple[float, float]:
     """(median, min) over `batches` of the mean time per call of `function`, in microseconds."""
-    for _ in range(min(calls, 200)):  # warm-up
+    for _ in range(min(calls, 200)):           # warm-up
         function()
     times = []
     for _ in range(batches):

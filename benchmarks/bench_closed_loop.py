@@ -4,7 +4,6 @@ The real-time factor is that of `ClosedLoop.run`, the compiled loop; the parts a
 objects' public methods called one by one from Python, as the ROS nodes call them (`composed_steps`
 here), so they include each call's Python overhead.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -32,9 +31,8 @@ def composed_steps(loop: ClosedLoop, steps: int) -> dict[str, float]:
         t2 = clock()
         setpoint = passive.update(k * dt, measured_q, measured_rate)
         t3 = clock()
-        thrust, torque = attitude.update_stacked(
-            measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoint.buffer
-        )
+        thrust, torque = attitude.update_stacked(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
+                                                 setpoint.buffer)
         t4 = clock()
         plant.step(loop.state, thrust, torque, drag=loop.drag, out=loop.state)
         t5 = clock()
@@ -50,9 +48,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run (default 10)")
     parser.add_argument("--runs", type=int, default=3, help="runs; the best is reported with the median")
     parser.add_argument("--scene", default=None, help="a scene for the plant, e.g. wall (with --tool tool_probe.yaml)")
-    parser.add_argument(
-        "--tool", default=None, help="a partial parameter file laid over params.yaml, e.g. tool_probe.yaml"
-    )
+    parser.add_argument("--tool", default=None, help="a partial parameter file laid over params.yaml, e.g. "
+                                                     "tool_probe.yaml")
     args = parser.parse_args()
     params = RobotParameters.from_yaml(config_path("params.yaml"), *([config_path(args.tool)] if args.tool else []))
     scene = load_scene(args.scene) if args.scene else None
@@ -64,19 +61,15 @@ def main() -> None:
         factors.append(factor)
         parts.append(composed_steps(ClosedLoop(params, mission, seed=0, scene=scene), steps))
     factors.sort()
-    print(
-        f"real-time factor of ClosedLoop.run at {params.control_rate_hz:g} Hz over {args.duration:g} s: median "
-        f"{factors[len(factors) // 2]:.1f}, best {factors[-1]:.1f} ({args.runs} runs), "
-        f"{1e6 / params.control_rate_hz / factors[len(factors) // 2]:.1f} us per step (median)"
-    )
+    print(f"real-time factor of ClosedLoop.run at {params.control_rate_hz:g} Hz over {args.duration:g} s: median "
+          f"{factors[len(factors) // 2]:.1f}, best {factors[-1]:.1f} ({args.runs} runs), "
+          f"{1e6 / params.control_rate_hz / factors[len(factors) // 2]:.1f} us per step (median)")
     print("the objects called one by one from Python, as the nodes call them:")
     best = min(parts, key=lambda spent: sum(spent.values()))
     for name in PARTS:
         print(f"  {name:<9} {best[name] / steps * 1e6:7.1f} us/step")
-    print(
-        f"  {'total':<9} {sum(best.values()) / steps * 1e6:7.1f} us/step "
-        f"(plant includes the conversion to paper coordinates)"
-    )
+    print(f"  {'total':<9} {sum(best.values()) / steps * 1e6:7.1f} us/step "
+          f"(plant includes the conversion to paper coordinates)")
 
 
 if __name__ == "__main__":

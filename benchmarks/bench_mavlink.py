@@ -15,7 +15,6 @@ send them. Latencies, per vehicle:
   record time; time.monotonic is one clock for all processes on Linux). Each command has its own
   thrust value, which identifies it at the vehicle.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -71,44 +70,29 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=10.0, help="measured seconds")
     parser.add_argument("--idle", type=float, default=5.0, help="seconds of idle CPU measurement")
     parser.add_argument("--px4-streams", action="store_true", help="fake PX4s stream like PX4 (~430 msg/s)")
-    parser.add_argument(
-        "--no-configure-streams",
-        dest="configure_streams",
-        action="store_false",
-        help="do not ask the vehicles for the used streams only",
-    )
+    parser.add_argument("--no-configure-streams", dest="configure_streams", action="store_false",
+                        help="do not ask the vehicles for the used streams only")
     args = parser.parse_args()
     if (args.duration + 2.0) * args.command_rate >= DISTINCT_COMMANDS:
-        parser.error(
-            f"--duration x --command-rate must stay below {DISTINCT_COMMANDS} commands (each needs its own thrust)"
-        )
+        parser.error(f"--duration x --command-rate must stay below {DISTINCT_COMMANDS} commands "
+                     f"(each needs its own thrust)")
 
     thrust_model = ThrustModel.from_params({"model": "max_thrust", "max_thrust_N": MAX_THRUST_N})
-    config = BridgeConfig(
-        vehicles=tuple(VehicleConfig("udpin:127.0.0.1:0", drone, thrust_model) for drone in DRONES),
-        setpoint_rate_hz=args.rate,
-        command_stale_ms=500.0,
-        configure_streams=args.configure_streams,
-    )
+    config = BridgeConfig(vehicles=tuple(VehicleConfig("udpin:127.0.0.1:0", drone, thrust_model) for drone in DRONES),
+                          setpoint_rate_hz=args.rate, command_stale_ms=500.0,
+                          configure_streams=args.configure_streams)
     sent: list[SetpointRecord] = []
-    with (
-        tempfile.TemporaryDirectory(prefix="bench_mavlink_") as workdir,
-        BridgeCore(config, on_setpoint_sent=sent.append) as core,
-    ):
+    with tempfile.TemporaryDirectory(prefix="bench_mavlink_") as workdir, \
+            BridgeCore(config, on_setpoint_sent=sent.append) as core:
         core.start()
         responders = []
         try:
             for drone in DRONES:
                 port = int(core.link_status(drone).local_address.rsplit(":", 1)[1])
-                responders.append(
-                    ResponderProcess(
-                        port,
-                        Path(workdir) / f"px4_{drone}.jsonl",
-                        system_id=drone,
-                        duration_s=args.duration + args.idle + 30.0,
-                        extra_args=("--px4-streams",) if args.px4_streams else (),
-                    ).start()
-                )
+                responders.append(ResponderProcess(port, Path(workdir) / f"px4_{drone}.jsonl", system_id=drone,
+                                                   duration_s=args.duration + args.idle + 30.0,
+                                                   extra_args=("--px4-streams",) if args.px4_streams else ()
+                                                   ).start())
             deadline = time.monotonic() + 10.0
             while not all(core.link_status(drone).connected for drone in DRONES):
                 if time.monotonic() > deadline:
@@ -120,11 +104,8 @@ def main() -> int:
             cpu_before, wall_before = time.process_time(), time.monotonic()
             time.sleep(args.idle)
             idle_cpu = (time.process_time() - cpu_before) / (time.monotonic() - wall_before)
-            idle_rate = (
-                (sum(core.link_status(drone).link.messages_accepted for drone in DRONES) - messages_before)
-                / args.idle
-                / len(DRONES)
-            )
+            idle_rate = (sum(core.link_status(drone).link.messages_accepted for drone in DRONES)
+                         - messages_before) / args.idle / len(DRONES)
             stop = threading.Event()
             feeder = threading.Thread(target=feed_commands, args=(core, args.command_rate, stop), daemon=True)
             feeder.start()
@@ -137,21 +118,16 @@ def main() -> int:
             feeder.join()
             time.sleep(0.2)  # let the last packets arrive
             core.close()  # before the commands go stale: no failsafe at the end of the run
-            records = {
-                drone: responder.records("setpoint") for drone, responder in zip(DRONES, responders, strict=True)
-            }
+            records = {drone: responder.records("setpoint")
+                       for drone, responder in zip(DRONES, responders, strict=True)}
         finally:
             for responder in responders:
                 responder.stop()
 
-    print(
-        f"MAVLink bridge, {len(DRONES)} vehicles, setpoints at {args.rate:g} Hz, "
-        f"commands at {args.command_rate:g} Hz per drone, {args.duration:g} s measured"
-    )
-    print(
-        f"  idle: {100 * idle_cpu:5.1f} % of a core, {idle_rate:6.1f} messages/s received per vehicle "
-        f"(px4 streams {'on' if args.px4_streams else 'off'}, configure_streams {args.configure_streams})"
-    )
+    print(f"MAVLink bridge, {len(DRONES)} vehicles, setpoints at {args.rate:g} Hz, "
+          f"commands at {args.command_rate:g} Hz per drone, {args.duration:g} s measured")
+    print(f"  idle: {100 * idle_cpu:5.1f} % of a core, {idle_rate:6.1f} messages/s received per vehicle "
+          f"(px4 streams {'on' if args.px4_streams else 'off'}, configure_streams {args.configure_streams})")
     for drone in DRONES:
         window = [record for record in sent if record.drone_index == drone and start <= record.sent_at_s <= end]
         first_sends = [record for record in window if record.first_send_of_command]
@@ -168,10 +144,8 @@ def main() -> int:
         print(f"           command -> socket   {percentiles_ms(to_socket)}")
         print(f"           command -> vehicle  {percentiles_ms(list(to_vehicle.values()))}")
         age = ages[drone]
-        print(
-            "           command age at send "
-            + ("n/a" if age is None else "p50 {:6.3f} ms  p95 {:6.3f} ms  max {:6.3f} ms".format(*age))
-        )
+        print("           command age at send " + ("n/a" if age is None else
+                                                   "p50 {:6.3f} ms  p95 {:6.3f} ms  max {:6.3f} ms".format(*age)))
     return 0
 
 

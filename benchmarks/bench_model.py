@@ -1,5 +1,4 @@
 """Microseconds per call of the controller's reduced model (eq. 22) and control laws, median of several batches."""
-
 from __future__ import annotations
 
 
@@ -40,8 +39,7 @@ def main() -> None:
         "mission reference at t (order 2)": lambda: mission.evaluate(7.3, order=2),
         "passive controller step (eqs. 24-33)": lambda: passive.update(7.3, state, rates),
         "attitude controller step, 3 drones (eqs. 30, 34-41)": lambda: attitude.update(
-            eta, eta_dot, setpoint.thrust_world, setpoint.eta, setpoint.eta_dot, setpoint.eta_ddot
-        ),
+            eta, eta_dot, setpoint.thrust_world, setpoint.eta, setpoint.eta_dot, setpoint.eta_ddot),
     }
     print(f"{'call':<55} {'median us':>10} {'min us':>8}")
     for name, function in cases.items():

@@ -4,7 +4,6 @@ Run in the built workspace (`make bench`, or `python benchmarks/bench_plant.py` 
 and fpr_control importable). The state is a flying configuration of the paper's robot
 (legs at -pi/4, tilted drones, non-zero rates) and the inputs are near hover.
 """
-
 from __future__ import annotations
 
 import math
@@ -42,72 +41,37 @@ def main() -> None:
     probe_params = params.replace(tool_geometry="sphere", tool_tip_position=(0.25, 0.0, -0.1), tool_radius=0.01)
     truth = plant.ground_truth(state)
     probe = truth.platform_position + truth.platform_rotation @ np.array(probe_params.tool_tip_position)
-    probe_plant = Plant(
-        probe_params,
-        Scene.from_dict(
-            {"contact": law, "planes": [{"point": (probe + [0.009, 0.0, 0.0]).tolist(), "normal": [-1.0, 0.0, 0.0]}]}
-        ),
-    )
-    peg_params = params.replace(
-        tool_geometry="peg",
-        tool_tip_position=(0.0, 0.0, -0.15),
-        tool_tip_orientation=(math.pi, 0.0, 0.0),
-        tool_radius=0.01,
-        tool_length=0.1,
-    )
+    probe_plant = Plant(probe_params, Scene.from_dict({"contact": law, "planes": [
+        {"point": (probe + [0.009, 0.0, 0.0]).tolist(), "normal": [-1.0, 0.0, 0.0]}]}))
+    peg_params = params.replace(tool_geometry="peg", tool_tip_position=(0.0, 0.0, -0.15),
+                                tool_tip_orientation=(math.pi, 0.0, 0.0), tool_radius=0.01, tool_length=0.1)
     peg = truth.platform_position + truth.platform_rotation @ np.array(peg_params.tool_tip_position)
-    peg_plant = Plant(
-        peg_params,
-        Scene.from_dict(
-            {
-                "contact": law,
-                "holes": [
-                    {
-                        "entry": (peg + [0.0, 0.0, 0.02]).tolist(),
-                        "axis": [0.0, 0.0, 1.0],
-                        "radius": 0.0105,
-                        "depth": 0.05,
-                        "chamfer": 0.002,
-                        "block_size": [0.2, 0.1],
-                    }
-                ],
-            }
-        ),
-    )
+    peg_plant = Plant(peg_params, Scene.from_dict({"contact": law, "holes": [
+        {"entry": (peg + [0.0, 0.0, 0.02]).tolist(), "axis": [0.0, 0.0, 1.0], "radius": 0.0105, "depth": 0.05,
+         "chamfer": 0.002, "block_size": [0.2, 0.1]}]}))
     assert probe_plant.contact_wrench_at(state).any() and peg_plant.contact_wrench_at(state).any()
 
     cases = [
-        (
-            "forward_dynamics(q, qdot, u1, tau)   paper coordinates, no drag",
-            lambda: plant.forward_dynamics(q, qdot, u1, tau),
-        ),
-        (
-            "forward_dynamics(..., drag=True)     paper coordinates",
-            lambda: plant.forward_dynamics(q, qdot, u1, tau, drag=True),
-        ),
-        (
-            "step(state, u1, tau, out=state)      one RK4 step, internal, drag",
-            lambda: plant.step(state, u1, tau, out=out),
-        ),
-        (
-            "step(..., drag=False)                one RK4 step, internal, no drag",
-            lambda: plant.step(state, u1, tau, drag=False, out=out),
-        ),
-        (
-            "step(...), a sphere tool on a wall   one RK4 step, internal, drag, contact",
-            lambda: probe_plant.step(state, u1, tau, out=out),
-        ),
-        (
-            "step(...), a peg in a hole           one RK4 step, internal, drag, contact",
-            lambda: peg_plant.step(state, u1, tau, out=out),
-        ),
-        ("to_paper(state)                      internal -> paper (q, qdot)", lambda: plant.to_paper(state)),
-        ("to_internal(q, qdot)                 paper -> internal", lambda: plant.to_internal(q, qdot)),
-        (
-            "ground_truth(state)                  poses, velocities, paper coordinates",
-            lambda: plant.ground_truth(state),
-        ),
-        ("MeasurementNoise.apply(q, qdot)      noisy copies", lambda: noise.apply(q, qdot)),
+        ("forward_dynamics(q, qdot, u1, tau)   paper coordinates, no drag",
+         lambda: plant.forward_dynamics(q, qdot, u1, tau)),
+        ("forward_dynamics(..., drag=True)     paper coordinates",
+         lambda: plant.forward_dynamics(q, qdot, u1, tau, drag=True)),
+        ("step(state, u1, tau, out=state)      one RK4 step, internal, drag",
+         lambda: plant.step(state, u1, tau, out=out)),
+        ("step(..., drag=False)                one RK4 step, internal, no drag",
+         lambda: plant.step(state, u1, tau, drag=False, out=out)),
+        ("step(...), a sphere tool on a wall   one RK4 step, internal, drag, contact",
+         lambda: probe_plant.step(state, u1, tau, out=out)),
+        ("step(...), a peg in a hole           one RK4 step, internal, drag, contact",
+         lambda: peg_plant.step(state, u1, tau, out=out)),
+        ("to_paper(state)                      internal -> paper (q, qdot)",
+         lambda: plant.to_paper(state)),
+        ("to_internal(q, qdot)                 paper -> internal",
+         lambda: plant.to_internal(q, qdot)),
+        ("ground_truth(state)                  poses, velocities, paper coordinates",
+         lambda: plant.ground_truth(state)),
+        ("MeasurementNoise.apply(q, qdot)      noisy copies",
+         lambda: noise.apply(q, qdot)),
     ]
     print(f"fpr_sim plant benchmark: {args.batches} batches x {args.calls} calls, median (min) us per call")
     results = {}
@@ -118,10 +82,8 @@ def main() -> None:
     step = results["step(state, u1, tau, out=state)      one RK4 step, internal, drag"]
     convert = results["to_paper(state)                      internal -> paper (q, qdot)"]
     budget = 1e6 * params.dt
-    print(
-        f"  plant share of a {budget:.0f} us control period (RK4 step with drag + to_paper): "
-        f"{step + convert:.1f} us, i.e. {budget / (step + convert):.0f}x faster than real time on its own"
-    )
+    print(f"  plant share of a {budget:.0f} us control period (RK4 step with drag + to_paper): "
+          f"{step + convert:.1f} us, i.e. {budget / (step + convert):.0f}x faster than real time on its own")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,4 @@
-"""Lockstep ROS 2 stack at 1 kHz: real-time factor and CPU per step of each layout, paired with a baseline and a
-ceiling.
+"""Lockstep ROS 2 stack at 1 kHz: real-time factor and CPU per step of each layout, paired with a baseline and a ceiling.
 
 Every configuration runs in a fresh subprocess, and the configurations are interleaved over
 `--runs` rounds, so a shared machine's load falls on all of them alike; medians are printed.
@@ -19,7 +18,6 @@ process of the stack per step, from /proc, after the first fifth of the steps (s
 With --hops, one more separate-layout run with a probe on the control topics gives the latency of
 each hop (that probe adds its own load, so it is not part of the RTF figures).
 """
-
 from __future__ import annotations
 
 import argparse
@@ -81,7 +79,8 @@ def truth_probe(name: str):
     rclpy.init()
     probe = Node(name)
     last = [-1]
-    probe.create_subscription(RobotState, TRUTH_TOPIC, lambda m: last.__setitem__(0, max(last[0], m.step)), CONTROL_QOS)
+    probe.create_subscription(RobotState, TRUTH_TOPIC, lambda m: last.__setitem__(0, max(last[0], m.step)),
+                              CONTROL_QOS)
     executor = make_executor()
     executor.add_node(probe)
     return probe, executor, last
@@ -109,9 +108,8 @@ def run_stack(layout: str, steps: int) -> dict:
             pids = list(stack.pids.values())
             while last[0] < 0 and not stack.check():
                 executor.spin_once(timeout_sec=0.05)
-            return measure(
-                pids, lambda: last[0], steps, 60.0 + steps * 0.02, lambda: executor.spin_once(timeout_sec=0.05)
-            )
+            return measure(pids, lambda: last[0], steps, 60.0 + steps * 0.02,
+                           lambda: executor.spin_once(timeout_sec=0.05))
     finally:
         probe.destroy_node()
         rclpy.try_shutdown()
@@ -133,31 +131,17 @@ def run_ceiling(layout: str, steps: int) -> dict:
     """The same messages in the same processes as `layout`, doing no work (this file's --role processes)."""
     import rclpy
 
-    processes = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                str(HERE),
-                "--steps",
-                str(steps),
-                *(argument for role in roles for argument in ("--role", *role)),
-            ]
-        )
-        for roles in CEILING_PROCESSES[layout]
-    ]
+    processes = [subprocess.Popen([sys.executable, str(HERE), "--steps", str(steps),
+                                   *(argument for role in roles for argument in ("--role", *role))])
+                 for roles in CEILING_PROCESSES[layout]]
     probe, executor, last = truth_probe("ceiling_probe")
     try:
         while last[0] < 0:
             executor.spin_once(timeout_sec=0.05)
             if any(p.poll() is not None for p in processes):
                 raise RuntimeError("an empty-work process exited early")
-        return measure(
-            [p.pid for p in processes],
-            lambda: last[0],
-            steps,
-            60.0 + steps * 0.02,
-            lambda: executor.spin_once(timeout_sec=0.05),
-        )
+        return measure([p.pid for p in processes], lambda: last[0], steps, 60.0 + steps * 0.02,
+                       lambda: executor.spin_once(timeout_sec=0.05))
     finally:
         for process in processes:
             process.terminate()
@@ -218,9 +202,8 @@ def empty_node(role: list[str], steps: int):
             node.create_subscription(DroneCommand, drone_topic(index, "command"), on_command, CONTROL_QOS)
         node.create_timer(0.1, lambda: publish() if time.monotonic() - sent[0] > 0.1 else None)  # start, losses
     elif role[0] == "passive":
-        publishers = [
-            node.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS) for i in (1, 2, 3)
-        ]
+        publishers = [node.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
+                      for i in (1, 2, 3)]
         setpoints = [AttitudeSetpoint(drone_index=i) for i in (1, 2, 3)]
 
         def on_state(message: RobotState) -> None:
@@ -282,29 +265,22 @@ def hops(steps: int) -> None:
 
     probe.create_subscription(RobotState, STATE_TOPIC, stamp("state"), CONTROL_QOS)
     for index in (1, 2, 3):
-        probe.create_subscription(
-            AttitudeSetpoint, drone_topic(index, "setpoint"), stamp(f"setpoint{index}"), CONTROL_QOS
-        )
-        probe.create_subscription(DroneCommand, drone_topic(index, "command"), stamp(f"command{index}"), CONTROL_QOS)
+        probe.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), stamp(f"setpoint{index}"),
+                                  CONTROL_QOS)
+        probe.create_subscription(DroneCommand, drone_topic(index, "command"), stamp(f"command{index}"),
+                                  CONTROL_QOS)
     executor = make_executor()
     executor.add_node(probe)
     log = open(os.devnull, "w")
-    with Stack(
-        StackOptions(max_steps=steps, log_level="warn", layout="separate").nodes(),
-        output=log,
-        announce=log,
-        monitor=False,
-    ):
+    with Stack(StackOptions(max_steps=steps, log_level="warn", layout="separate").nodes(), output=log,
+               announce=log, monitor=False):
         deadline = time.monotonic() + 60.0 + steps * 0.02
         while ("state", steps) not in seen and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
     probe.destroy_node()
     rclpy.try_shutdown()
-    names = {
-        "state -> setpoints (passive controller)": [],
-        "setpoints -> commands (attitude controllers)": [],
-        "commands -> next state (simulator)": [],
-    }
+    names = {"state -> setpoints (passive controller)": [], "setpoints -> commands (attitude controllers)": [],
+             "commands -> next state (simulator)": []}
     for k in range(steps):
         try:
             state = seen[("state", k)]
@@ -325,20 +301,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=5000, help="lockstep steps per run (default 5000)")
     parser.add_argument("--runs", type=int, default=3, help="rounds over the configurations (default 3)")
-    parser.add_argument(
-        "--baseline",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="an fpr workspace built at an earlier commit, run as the baseline in the same rounds",
-    )
-    parser.add_argument(
-        "--configurations",
-        nargs="+",
-        default=[*CEILING_PROCESSES, *CEILINGS],
-        choices=[*CEILING_PROCESSES, RECORDED, *CEILINGS],
-        help="what to run besides the baseline",
-    )
+    parser.add_argument("--baseline", type=Path, default=None, metavar="DIR",
+                        help="an fpr workspace built at an earlier commit, run as the baseline in the same rounds")
+    parser.add_argument("--configurations", nargs="+", default=[*CEILING_PROCESSES, *CEILINGS],
+                        choices=[*CEILING_PROCESSES, RECORDED, *CEILINGS], help="what to run besides the baseline")
     parser.add_argument("--hops", action="store_true", help="also print the latency of each hop (separate layout)")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # internal: one run, JSON on stdout
     parser.add_argument("--role", nargs="+", action="append", help=argparse.SUPPRESS)  # internal: a ceiling's node
@@ -348,9 +314,8 @@ def main() -> None:
     if args.role:
         return empty_process(args.role, args.steps)
     if args.one:
-        result = (
-            run_ceiling(CEILINGS[args.one], args.steps) if args.one in CEILINGS else run_stack(args.one, args.steps)
-        )
+        result = run_ceiling(CEILINGS[args.one], args.steps) if args.one in CEILINGS else \
+            run_stack(args.one, args.steps)
         print(json.dumps(result))
         return None
     configurations = (["baseline"] if args.baseline else []) + args.configurations
@@ -360,17 +325,12 @@ def main() -> None:
             result = one(name, args.steps, args.baseline)
             if result is not None:
                 results[name].append(result)
-                print(
-                    f"  round {round_index + 1} {name:<17} RTF {result['rtf']:.2f}  CPU "
-                    f"{result['cpu_ms_per_step']:.2f} ms/step",
-                    flush=True,
-                )
+                print(f"  round {round_index + 1} {name:<17} RTF {result['rtf']:.2f}  CPU "
+                      f"{result['cpu_ms_per_step']:.2f} ms/step", flush=True)
     print(f"\nmedians over {args.runs} rounds of {args.steps} steps (RTF; CPU ms per step of every process):")
-    medians = {
-        name: (statistics.median(v["rtf"] for v in values), statistics.median(v["cpu_ms_per_step"] for v in values))
-        for name, values in results.items()
-        if values
-    }
+    medians = {name: (statistics.median(v["rtf"] for v in values),
+                      statistics.median(v["cpu_ms_per_step"] for v in values))
+               for name, values in results.items() if values}
     for name in results:
         if name not in medians:
             print(f"  {name:<17} no successful run")

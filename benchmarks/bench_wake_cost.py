@@ -5,7 +5,6 @@ first work after an idle period runs several times slower than in a tight loop (
 a descheduled virtual CPU). This prints the median cost of each operation back to back and
 after sleeps of 0.1, 1 and 10 ms; the 1 ms column is the regime of the lockstep stack's nodes.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -84,20 +83,15 @@ def main() -> None:
         time.sleep(0.5)
         message = RobotState(step=1, q=np.linspace(0.0, 1.0, 18), q_dot=np.linspace(-1.0, 0.0, 18))
         message.header.frame_id = "world"
-        operations = {
-            "pure-Python loop (300 additions)": python_loop,
-            "serialize_message(RobotState)": lambda: serialize_message(message),
-            "publish(RobotState), 1 subscriber process": lambda: publisher.publish(message),
-        }
+        operations = {"pure-Python loop (300 additions)": python_loop,
+                      "serialize_message(RobotState)": lambda: serialize_message(message),
+                      "publish(RobotState), 1 subscriber process": lambda: publisher.publish(message)}
         print(f"median of {args.samples} calls, in microseconds, after a sleep of:")
         print(f"  {'':<44}" + "".join(f"{f'{p * 1e3:g} ms':>10}" for p in PAUSES_S))
         for label, operation in operations.items():
             costs = [median_after_pause(operation, pause, args.samples) for pause in PAUSES_S]
-            print(
-                f"  {label:<44}"
-                + "".join(f"{cost:10.1f}" for cost in costs)
-                + f"   ({costs[2] / costs[0]:.1f}x at 1 ms)"
-            )
+            print(f"  {label:<44}" + "".join(f"{cost:10.1f}" for cost in costs)
+                  + f"   ({costs[2] / costs[0]:.1f}x at 1 ms)")
     finally:
         other.kill()
         other.wait()

@@ -18,7 +18,6 @@ answered, and the worst mean |error| of the passive coordinates and of the drone
 multiples of the paper's bounds (on the answered steps, from the plant and reference logs), or
 how the run ended if it did not complete.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -42,9 +41,8 @@ def jittered_node(kind: str, max_delay_s: float, ros_args: list[str]) -> int:
     from fpr_control.nodes.passive_controller_node import PassiveControllerNode
     from fpr_control.interface.ros_interface import run_node
 
-    node_class, callback = (
-        (PassiveControllerNode, "on_state") if kind == "passive" else (AttitudeControllerNode, "on_setpoint")
-    )
+    node_class, callback = ((PassiveControllerNode, "on_state") if kind == "passive" else
+                            (AttitudeControllerNode, "on_setpoint"))
     original = getattr(node_class, callback)
 
     def late(node, message):
@@ -75,27 +73,14 @@ def run_once(configuration: str, mission: str, limit_s: float, folder: Path) -> 
     from fpr_sim.loop import report
 
     recording = folder / "recording"
-    options = StackOptions(
-        mission=mission,
-        lockstep=False,
-        duration=limit_s,
-        record=str(recording),
-        record_topics=record_topics(lean=False),
-        monitored=True,
-        log_level="warn",
-        layout="separate" if configuration == "jitter" else "composed",
-    )
+    options = StackOptions(mission=mission, lockstep=False, duration=limit_s, record=str(recording),
+                           record_topics=record_topics(lean=False), monitored=True, log_level="warn",
+                           layout="separate" if configuration == "jitter" else "composed")
     nodes = options.nodes()
     if configuration == "jitter":
         kinds = {"passive_controller": "passive", **{f"drone{i}/attitude_controller": "attitude" for i in (1, 2, 3)}}
-        nodes = [
-            ProcessSpec(
-                spec.label, (sys.executable, str(HERE), "--jittered-node", kinds[spec.label], "0.005", *spec.ros_args())
-            )
-            if spec.label in kinds
-            else spec
-            for spec in nodes
-        ]
+        nodes = [ProcessSpec(spec.label, (sys.executable, str(HERE), "--jittered-node", kinds[spec.label], "0.005",
+                                          *spec.ros_args())) if spec.label in kinds else spec for spec in nodes]
     elif configuration == "cpu":
         nodes.append(ProcessSpec("cpu_load", (sys.executable, "-c", "while True: pass")))
     log = io.StringIO()
@@ -112,20 +97,16 @@ def run_once(configuration: str, mission: str, limit_s: float, folder: Path) -> 
     summary = report.summarise(record, 0, 0.0)
     means = list(summary["mean_abs_error"].values())
     simulator = last_status(messages, "fpr simulator")
-    clamped = [
-        last_status(messages, name).get("disturbance_clamped")
-        for name in ("fpr passive controller", *(f"fpr attitude controller {i}" for i in (1, 2, 3)))
-    ]
-    row.update(
-        passive_ratio=max(means[:9]) / report.PASSIVE_BOUND,
-        attitude_ratio=max(means[9:]) / report.ATTITUDE_BOUND,
-        answered=len(steps) / max(counts[PLANT_LOG_TOPIC], 1),
-        achieved_rate_hz=float(simulator.get("achieved_rate_hz", "nan")),
-        missed_deadlines=int(simulator.get("missed_deadlines", -1)),
-        held_steps=simulator.get("steps_on_a_held_command", "?"),
-        command_age=simulator.get("command_age_steps", "?"),
-        observer_at_bound=any(value == "True" for value in clamped),
-    )
+    clamped = [last_status(messages, name).get("disturbance_clamped") for name in
+               ("fpr passive controller", *(f"fpr attitude controller {i}" for i in (1, 2, 3)))]
+    row.update(passive_ratio=max(means[:9]) / report.PASSIVE_BOUND,
+               attitude_ratio=max(means[9:]) / report.ATTITUDE_BOUND,
+               answered=len(steps) / max(counts[PLANT_LOG_TOPIC], 1),
+               achieved_rate_hz=float(simulator.get("achieved_rate_hz", "nan")),
+               missed_deadlines=int(simulator.get("missed_deadlines", -1)),
+               held_steps=simulator.get("steps_on_a_held_command", "?"),
+               command_age=simulator.get("command_age_steps", "?"),
+               observer_at_bound=any(value == "True" for value in clamped))
     return row
 
 
@@ -136,7 +117,7 @@ def main() -> int:
     parser.add_argument("--mission", default="", help="mission YAML (default: the shipped paper mission)")
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the mission's)")
     parser.add_argument("--json", type=Path, default=None, help="also write every row to this file")
-    if sys.argv[1:2] == ["--jittered-node"]:  # a controller's process of the jitter configuration
+    if sys.argv[1:2] == ["--jittered-node"]:   # a controller's process of the jitter configuration
         return jittered_node(sys.argv[2], float(sys.argv[3]), sys.argv[4:])
     args = parser.parse_args()
     from fpr_control.common.config_files import config_path
@@ -154,14 +135,10 @@ def main() -> int:
             print(json.dumps(row), flush=True)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
-    print(
-        f"\nmedians over {args.runs} run(s), {limit:g} s of {Path(mission).name}, free-running at the control rate, "
-        "recorder on"
-    )
-    print(
-        f"{'configuration':<14}{'completed':>10}{'rate Hz':>9}{'missed':>8}{'answered':>9}{'passive x':>10}"
-        f"{'drones x':>9}{'observer at bound':>19}"
-    )
+    print(f"\nmedians over {args.runs} run(s), {limit:g} s of {Path(mission).name}, free-running at the control rate, "
+          "recorder on")
+    print(f"{'configuration':<14}{'completed':>10}{'rate Hz':>9}{'missed':>8}{'answered':>9}{'passive x':>10}"
+          f"{'drones x':>9}{'observer at bound':>19}")
     for configuration in args.configurations:
         mine = [row for row in rows if row["configuration"] == configuration]
         done = [row for row in mine if row["ended"] == "sim_time"]
@@ -169,11 +146,9 @@ def main() -> int:
         def median(key: str) -> float:
             return statistics.median(row[key] for row in done) if done else float("nan")
 
-        print(
-            f"{configuration:<14}{len(done):>6}/{len(mine):<3}{median('achieved_rate_hz'):9.0f}"
-            f"{median('missed_deadlines'):8.0f}{median('answered'):9.2f}{median('passive_ratio'):10.2f}"
-            f"{median('attitude_ratio'):9.2f}{sum(row['observer_at_bound'] for row in done):>14}/{len(done)}"
-        )
+        print(f"{configuration:<14}{len(done):>6}/{len(mine):<3}{median('achieved_rate_hz'):9.0f}"
+              f"{median('missed_deadlines'):8.0f}{median('answered'):9.2f}{median('passive_ratio'):10.2f}"
+              f"{median('attitude_ratio'):9.2f}{sum(row['observer_at_bound'] for row in done):>14}/{len(done)}")
     return 0
 
 

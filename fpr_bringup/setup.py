@@ -1,5 +1,4 @@
 """Setup script of the fpr_bringup ROS 2 package (ament_python)."""
-
 import os
 from glob import glob
 
@@ -11,10 +10,8 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
     (os.path.join('share', PACKAGE_NAME), ['package.xml']),
     # parameter files and missions, the RViz config and the Foxglove layout
-    (
-        os.path.join('share', PACKAGE_NAME, 'config'),
-        sorted(glob('config/*.yaml') + glob('config/*.rviz') + glob('config/*.json')),
-    ),
+    (os.path.join('share', PACKAGE_NAME, 'config'), sorted(glob('config/*.yaml') + glob('config/*.rviz')
+                                                          + glob('config/*.json'))),
     (os.path.join('share', PACKAGE_NAME, 'launch'), sorted(glob('launch/*.py'))),
 ]
 # setuptools rejects empty file lists on some versions: drop them.

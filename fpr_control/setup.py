@@ -1,5 +1,4 @@
 """Setup script of the fpr_control ROS 2 package (ament_python), with its compiled bridge to Pinocchio's C++."""
-
 import os
 from glob import glob
 import sys

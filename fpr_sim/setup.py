@@ -1,5 +1,4 @@
 """Setup script of the fpr_sim ROS 2 package (ament_python), with its compiled plant step (src/plant_step.cpp)."""
-
 import os
 from glob import glob
 import sys
@@ -19,10 +18,8 @@ def fpr_control_cmake_dir() -> str:
         folder = os.path.join(prefix, 'share', 'fpr_control', 'cmake')
         if prefix and os.path.isfile(os.path.join(folder, 'cmake_extension.py')):
             return folder
-    raise RuntimeError(
-        'fpr_sim builds with fpr_control installed (share/fpr_control/cmake on AMENT_PREFIX_PATH): '
-        'build the workspace with colcon (make build), or source install/setup.bash first'
-    )
+    raise RuntimeError('fpr_sim builds with fpr_control installed (share/fpr_control/cmake on AMENT_PREFIX_PATH): '
+                       'build the workspace with colcon (make build), or source install/setup.bash first')
 
 
 sys.path.insert(0, fpr_control_cmake_dir())

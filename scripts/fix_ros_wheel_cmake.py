@@ -80,28 +80,23 @@ def build_rules(prefix: str) -> list[tuple[re.Pattern, str, str]]:
     rules: list[tuple[re.Pattern, str, str]] = []
     np_inc = _numpy_include()
     if np_inc:
-        rules.append(
-            (
-                re.compile(BUILD_ROOT_RE + r"/lib/python3\.\d+/site-packages/numpy/(?:_core|core)/include"),
-                np_inc,
-                "numpy include",
-            )
-        )
-    rules.append(
-        (re.compile(BUILD_ROOT_RE + r"/include/python3\.\d+m?"), sysconfig.get_paths()["include"], "Python include")
-    )
+        rules.append((
+            re.compile(BUILD_ROOT_RE + r"/lib/python3\.\d+/site-packages/numpy/(?:_core|core)/include"),
+            np_inc, "numpy include"))
+    rules.append((re.compile(BUILD_ROOT_RE + r"/include/python3\.\d+m?"),
+                  sysconfig.get_paths()["include"], "Python include"))
     lib = _libpython()
     if lib:
-        rules.append((re.compile(BUILD_ROOT_RE + r"/lib/libpython3\.\d+m?\.so(?:\.[\d.]+)?"), lib, "libpython"))
-    rules.append((re.compile(BUILD_ROOT_RE + r"/lib/python3\.\d+/site-packages"), site, "site-packages"))
+        rules.append((re.compile(BUILD_ROOT_RE + r"/lib/libpython3\.\d+m?\.so(?:\.[\d.]+)?"),
+                      lib, "libpython"))
+    rules.append((re.compile(BUILD_ROOT_RE + r"/lib/python3\.\d+/site-packages"),
+                  site, "site-packages"))
     return rules
 
 
 def cmake_files(prefix: str) -> list[str]:
-    pats = [
-        os.path.join(prefix, "share", "*", "cmake", "**", "*.cmake"),
-        os.path.join(prefix, "lib", "cmake", "**", "*.cmake"),
-    ]
+    pats = [os.path.join(prefix, "share", "*", "cmake", "**", "*.cmake"),
+            os.path.join(prefix, "lib", "cmake", "**", "*.cmake")]
     files: set[str] = set()
     for p in pats:
         files.update(glob.glob(p, recursive=True))
@@ -110,11 +105,11 @@ def cmake_files(prefix: str) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument(
-        "--prefix", default=sys.prefix, help="ROS prefix holding share/ and lib/cmake (default: this venv, %(default)s)"
-    )
+    ap.add_argument("--prefix", default=sys.prefix,
+                    help="ROS prefix holding share/ and lib/cmake (default: this venv, %(default)s)")
     ap.add_argument("--dry-run", action="store_true", help="report only, write nothing")
-    ap.add_argument("--strict", action="store_true", help="exit 1 if an /opt/python path is left that no rule maps")
+    ap.add_argument("--strict", action="store_true",
+                    help="exit 1 if an /opt/python path is left that no rule maps")
     args = ap.parse_args(argv)
 
     prefix = os.path.abspath(args.prefix)
@@ -154,17 +149,14 @@ def main(argv: list[str] | None = None) -> int:
                 os.replace(tmp, path)
 
     summary = ", ".join(f"{n} x {label}" for label, n in counts.items()) or "nothing to rewrite"
-    print(
-        f"fix_ros_wheel_cmake: scanned {len(files)} CMake files under {prefix}; "
-        f"{changed} file(s) {'to rewrite' if args.dry_run else 'rewritten'} ({summary})"
-    )
+    print(f"fix_ros_wheel_cmake: scanned {len(files)} CMake files under {prefix}; "
+          f"{changed} file(s) {'to rewrite' if args.dry_run else 'rewritten'} ({summary})")
     for pat, repl, label in rules:
         if counts.get(label):
             print(f"fix_ros_wheel_cmake:   {label} -> {repl}")
     for path, p in leftovers:
-        print(
-            f"fix_ros_wheel_cmake: warning: unmapped build path {p} in {os.path.relpath(path, prefix)}", file=sys.stderr
-        )
+        print(f"fix_ros_wheel_cmake: warning: unmapped build path {p} in {os.path.relpath(path, prefix)}",
+              file=sys.stderr)
     return 1 if (args.strict and leftovers) else 0
 
 

@@ -11,7 +11,6 @@ fpr_bringup/test/test_parameters_doc.py fails while the committed page differs f
 A `unit` field, should `ParameterSpec` gain one, is used when it appears; until then the unit is the
 last one the description writes in parentheses.
 """
-
 from __future__ import annotations
 
 import re
@@ -67,23 +66,13 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def shared_section() -> list[str]:
     defaults = parameters.RobotParameters().to_flat()
-    rows = [
-        [
-            f"`{name}`",
-            value_text(defaults[name]),
-            spec.accepted(),
-            unit_of(spec),
-            "yes" if spec.tunable else "no",
-            "yes" if name in parameters.PLANT_OVERRIDE_KEYS else "no",
-            spec.description,
-        ]
-        for name, spec in parameters.PARAMETER_SCHEMA.items()
-    ]
+    rows = [[f"`{name}`", value_text(defaults[name]), spec.accepted(), unit_of(spec),
+             "yes" if spec.tunable else "no", "yes" if name in parameters.PLANT_OVERRIDE_KEYS else "no",
+             spec.description] for name, spec in parameters.PARAMETER_SCHEMA.items()]
     return [
         "## The shared parameters: `fpr_control/config/params.yaml`",
         "",
-        "Schema: `fpr_control.common.parameters.PARAMETER_SCHEMA`. Every key is required in the "
-        "`/**: ros__parameters:` "
+        "Schema: `fpr_control.common.parameters.PARAMETER_SCHEMA`. Every key is required in the `/**: ros__parameters:` "
         "block of the parameter file, which every node and in-process tool reads. *Default* is "
         "`RobotParameters()`, the paper's Table I and section V with the suite's additions, and the value the "
         "shipped file holds. *Live* keys may be set on a running controller node (a ROS parameter set, "
@@ -98,20 +87,10 @@ def shared_section() -> list[str]:
 
 
 def bridge_section() -> list[str]:
-    keys = [
-        *((key, spec) for key, spec in bridge.BRIDGE_SCHEMA.items()),
-        *((f"vehicleN.{key}", spec) for key, spec in bridge.VEHICLE_SCHEMA.items()),
-    ]
-    rows = [
-        [
-            f"`{key}`",
-            "none" if spec.default is None else value_text(spec.default),
-            spec.accepted(),
-            unit_of(spec),
-            spec.description,
-        ]
-        for key, spec in keys
-    ]
+    keys = [*((key, spec) for key, spec in bridge.BRIDGE_SCHEMA.items()),
+            *((f"vehicleN.{key}", spec) for key, spec in bridge.VEHICLE_SCHEMA.items())]
+    rows = [[f"`{key}`", "none" if spec.default is None else value_text(spec.default), spec.accepted(),
+             unit_of(spec), spec.description] for key, spec in keys]
     return [
         "## The MAVLink bridge: `fpr_bringup/config/mavlink_bridge.yaml`",
         "",
@@ -126,10 +105,8 @@ def bridge_section() -> list[str]:
 
 def px4_sitl_section() -> list[str]:
     shipped = flatten(yaml.safe_load(PX4_SITL_FILE.read_text())[hil_config.BLOCK])
-    rows = [
-        [f"`{name}`", value_text(shipped[name]), spec.accepted(), unit_of(spec), spec.description]
-        for name, spec in hil_config.PX4_SITL_SCHEMA.items()
-    ]
+    rows = [[f"`{name}`", value_text(shipped[name]), spec.accepted(), unit_of(spec), spec.description]
+            for name, spec in hil_config.PX4_SITL_SCHEMA.items()]
     return [
         "## PX4 in the loop: `fpr_sim/config/px4_sitl.yaml`",
         "",

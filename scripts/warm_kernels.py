@@ -4,7 +4,6 @@ Numba compiles a kernel per argument-type signature on first call: this calls ea
 point the nodes and tools use, with the array types they pass. Then it removes the caches of
 older sources (fpr_control.common.compiled.prune_stale_caches).
 """
-
 import time
 
 import numpy as np
@@ -23,10 +22,10 @@ from fpr_sim.loop.closed_loop import ClosedLoop
 start = time.perf_counter()
 params = RobotParameters()
 loop = ClosedLoop(params, Mission.from_yaml(config_path("mission_short.yaml")), seed=0)
-loop.run(0.01)  # the compiled loop
+loop.run(0.01)          # the compiled loop
 loop.step()
 plant, state = loop.plant, loop.state
-q, q_dot = plant.to_paper(state)  # the objects one by one, as the nodes call them
+q, q_dot = plant.to_paper(state)   # the objects one by one, as the nodes call them
 setpoint = loop.passive.update(0.0, q, q_dot)
 thrust, torque = loop.attitude.update_stacked(q[9:].reshape(3, 3), q_dot[9:].reshape(3, 3), setpoint.buffer)
 plant.step(state, thrust, torque)

@@ -33,7 +33,6 @@ real-time factor then counts from the last recorded state of the held first step
 Exit status: 0 on success, 1 if a node died, the stack stalled, the PX4s could not be armed or the
 recording is incomplete, 2 for bad options.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -61,60 +60,32 @@ STALL_SECONDS = 60.0  # wall seconds without simulated-time progress before the 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="fpr-demo", description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument(
-        "--duration",
-        type=cli_types.duration_s,
-        default=None,
-        help="simulated seconds to run (default: the whole mission)",
-    )
+    parser = argparse.ArgumentParser(prog="fpr-demo", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration", type=cli_types.duration_s, default=None,
+                        help="simulated seconds to run (default: the whole mission)")
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
-    parser.add_argument(
-        "--mission",
-        type=cli_types.existing_file,
-        default=None,
-        help="mission YAML (default: fpr_control/config/mission_paper.yaml)",
-    )
-    parser.add_argument(
-        "--params",
-        type=cli_types.existing_file,
-        default=None,
-        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)",
-    )
-    parser.add_argument(
-        "--plant-params",
-        type=cli_types.existing_file,
-        default=None,
-        metavar="FILE",
-        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
-        "drag, noise) where it differs from the controllers' model; the simulator only",
-    )
-    parser.add_argument(
-        "--out", type=cli_types.writable_folder, default=Path("results"), help="output folder (default results/)"
-    )
+    parser.add_argument("--mission", type=cli_types.existing_file, default=None,
+                        help="mission YAML (default: fpr_control/config/mission_paper.yaml)")
+    parser.add_argument("--params", type=cli_types.existing_file, default=None,
+                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)")
+    parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
+                        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
+                             "drag, noise) where it differs from the controllers' model; the simulator only")
+    parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results"),
+                        help="output folder (default results/)")
     add_stack_arguments(parser)  # --no-noise, --no-drag, --use-sim-time, --log-level, --layout: fpr-launch's own
-    parser.add_argument(
-        "--no-record",
-        action="store_true",
-        help="run without the recorder (progress and real-time factor only, no report)",
-    )
+    parser.add_argument("--no-record", action="store_true",
+                        help="run without the recorder (progress and real-time factor only, no report)")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json without the figures")
     recording = parser.add_mutually_exclusive_group()
-    recording.add_argument(
-        "--lean-recording",
-        action="store_true",
-        help="record only what the report needs plus status, /clock, poses and diagnostics "
-        "(default: every fpr topic but the 1 kHz critical path, the markers included)",
-    )
-    recording.add_argument(
-        "--record-critical-path",
-        action="store_true",
-        help="also record the critical path, /fpr/state and each drone's setpoint and command "
-        "at every step (default: not, the plant log holds the inputs of every step; "
-        "these 7 messages per step cost the stack about half its speed)",
-    )
+    recording.add_argument("--lean-recording", action="store_true",
+                           help="record only what the report needs plus status, /clock, poses and diagnostics "
+                                "(default: every fpr topic but the 1 kHz critical path, the markers included)")
+    recording.add_argument("--record-critical-path", action="store_true",
+                           help="also record the critical path, /fpr/state and each drone's setpoint and command "
+                                "at every step (default: not, the plant log holds the inputs of every step; "
+                                "these 7 messages per step cost the stack about half its speed)")
     add_px4_arguments(parser, launcher=False)
     return parser
 
@@ -131,34 +102,19 @@ def time_left(sim: float | None, limit: float, rtf: float | None) -> str:
 def stack_options(args: argparse.Namespace, recording: Path, px4: dict, limit: float) -> StackOptions:
     """The stack fpr-demo starts: lockstep unless --free-running, holding at `limit` (--duration, or the mission's
     end), watched, recording to `recording` unless --no-record."""
-    return StackOptions(
-        mission=str(args.mission or ""),
-        plant_params=str(args.plant_params or ""),
-        seed=args.seed,
-        noise=not args.no_noise,
-        drag=not args.no_drag,
-        lockstep=not args.free_running,
-        duration=limit,
-        record="" if args.no_record else str(recording),
-        record_topics=() if args.no_record else record_topics(args.lean_recording, args.record_critical_path),
-        use_sim_time=args.use_sim_time,
-        log_level=args.log_level,
-        layout=args.layout,
-        monitored=True,
-        **px4,
-    )
+    return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
+                        noise=not args.no_noise, drag=not args.no_drag, lockstep=not args.free_running,
+                        duration=limit, record="" if args.no_record else str(recording),
+                        record_topics=() if args.no_record else record_topics(args.lean_recording,
+                                                                              args.record_critical_path),
+                        use_sim_time=args.use_sim_time, log_level=args.log_level, layout=args.layout,
+                        monitored=True, **px4)
 
 
 def run_options(options: StackOptions) -> dict:
     """summary.json's `stack_options`: what changes a run's physics or its nodes beyond the parameter files."""
-    return {
-        "noise": options.noise,
-        "drag": options.drag,
-        "use_sim_time": options.use_sim_time,
-        "log_level": options.log_level,
-        "layout": options.layout,
-        "lockstep": options.lockstep,
-    }
+    return {"noise": options.noise, "drag": options.drag, "use_sim_time": options.use_sim_time,
+            "log_level": options.log_level, "layout": options.layout, "lockstep": options.lockstep}
 
 
 def record_topics(lean: bool, critical_path: bool = False) -> tuple[str, ...]:
@@ -170,15 +126,8 @@ def record_topics(lean: bool, critical_path: bool = False) -> tuple[str, ...]:
         return ()  # the recorder's default list
     if not lean:
         return tuple(topic for topic in DEFAULT_TOPICS if topic not in CRITICAL_PATH_TOPICS)
-    return RECORDED_TOPICS + (
-        "/fpr/controller_status",
-        "/clock",
-        "/fpr/platform_pose",
-        "/drone1/pose",
-        "/drone2/pose",
-        "/drone3/pose",
-        "/diagnostics",
-    )
+    return RECORDED_TOPICS + ("/fpr/controller_status", "/clock", "/fpr/platform_pose", "/drone1/pose",
+                              "/drone2/pose", "/drone3/pose", "/diagnostics")
 
 
 def prepare_recording_folder(folder: Path) -> None:
@@ -198,9 +147,8 @@ def build_record(messages: dict, dt: float, limit_s: float | None):
     from fpr_sim.loop.report import RunRecord
 
     plant_steps, plant = unpack_blocks((m for _t, m in messages.get(PLANT_LOG_TOPIC, [])), PLANT_LOG_COLUMNS)
-    reference_steps, reference = unpack_blocks(
-        (m for _t, m in messages.get(REFERENCE_LOG_TOPIC, [])), REFERENCE_LOG_COLUMNS
-    )
+    reference_steps, reference = unpack_blocks((m for _t, m in messages.get(REFERENCE_LOG_TOPIC, [])),
+                                               REFERENCE_LOG_COLUMNS)
     steps = np.intersect1d(plant_steps, reference_steps)
     if limit_s is not None:
         steps = steps[steps * dt < limit_s - 1e-9]
@@ -239,9 +187,8 @@ def check_steps(steps: list[int]) -> str:
         return "no complete step recorded"
     gaps = np.flatnonzero(np.diff(steps) != 1)
     if gaps.size:
-        return (
-            f"{gaps.size} gap(s) in the recorded steps, first after step {steps[gaps[0]]} (next {steps[gaps[0] + 1]})"
-        )
+        return (f"{gaps.size} gap(s) in the recorded steps, first after step {steps[gaps[0]]} "
+                f"(next {steps[gaps[0] + 1]})")
     return ""
 
 
@@ -279,10 +226,8 @@ class Flight:
 def progress_line(sim: float | None, limit: float, rtf: float | None, holding: bool) -> str:
     done = f"  sim {sim if sim is not None else 0.0:7.3f} s / {limit:g} s"
     if rtf is not None and not holding:
-        return (
-            f"{done}  ({100.0 * (sim or 0.0) / limit:5.1f} %)  real-time factor {rtf:5.2f}  "
-            f"{time_left(sim, limit, rtf)}"
-        )
+        return (f"{done}  ({100.0 * (sim or 0.0) / limit:5.1f} %)  real-time factor {rtf:5.2f}  "
+                f"{time_left(sim, limit, rtf)}")
     return f"{done}  " + ("(PX4 booting: waiting for OFFBOARD and arming)" if holding else "(starting)")
 
 
@@ -291,18 +236,9 @@ def fly(stack: Stack, args: argparse.Namespace, limit: float, log) -> Flight:
     flight = Flight()
     wall_start = time.monotonic()
     take_off: list[str] = []  # '' once the PX4s are in OFFBOARD and armed, else why not
-    taking_off = threading.Thread(
-        target=lambda: take_off.append(
-            take_off_px4(
-                stack.monitor,
-                PX4_TAKE_OFF_TIMEOUT_S,
-                lambda text: print(f"fpr-demo: {text}", file=log, flush=True),
-                stop=stack.stopping,
-            )
-        ),
-        name="fpr-demo-px4-take-off",
-        daemon=True,
-    )
+    taking_off = threading.Thread(target=lambda: take_off.append(take_off_px4(
+        stack.monitor, PX4_TAKE_OFF_TIMEOUT_S, lambda text: print(f"fpr-demo: {text}", file=log, flush=True),
+        stop=stack.stopping)), name="fpr-demo-px4-take-off", daemon=True)
     try:
         stack.start()
         if args.px4:
@@ -338,9 +274,8 @@ def fly(stack: Stack, args: argparse.Namespace, limit: float, log) -> Flight:
     return flight
 
 
-def report_recording(
-    recording: Path, args: argparse.Namespace, params, overrides, options: StackOptions, limit: float, interrupted: bool
-) -> int:
+def report_recording(recording: Path, args: argparse.Namespace, params, overrides, options: StackOptions,
+                     limit: float, interrupted: bool) -> int:
     """Read the recording back, check its steps, write summary.json, the figures and the table; the exit code."""
     from fpr_sim.loop import report
 
@@ -352,17 +287,13 @@ def report_recording(
     # Free-running, a controller that fell behind skips states: the errors are those of the steps it answered.
     problem = check_steps(steps) if options.lockstep else "" if steps else "no complete step recorded"
     if steps and steps[0] != 0:
-        firsts = ", ".join(
-            f"{topic} {min((int(m.first_step) for _t, m in messages.get(topic, [])), default='none')}"
-            for topic in (PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC)
-        )
+        firsts = ", ".join(f"{topic} {min((int(m.first_step) for _t, m in messages.get(topic, [])), default='none')}"
+                           for topic in (PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC))
         problem = problem or f"the recording starts at step {steps[0]}, not 0 (first step of {firsts})"
     metadata = read_metadata(recording)
-    print(
-        f"fpr-demo: read {sum(len(v) for v in messages.values())} messages of {metadata['message_count']} "
-        f"recorded in {time.monotonic() - started:.1f} s; {len(steps)} complete steps "
-        f"({', '.join(f'{t} {n}' for t, n in counts.items())})"
-    )
+    print(f"fpr-demo: read {sum(len(v) for v in messages.values())} messages of {metadata['message_count']} "
+          f"recorded in {time.monotonic() - started:.1f} s; {len(steps)} complete steps "
+          f"({', '.join(f'{t} {n}' for t, n in counts.items())})")
     if problem:
         print(f"fpr-demo: incomplete recording: {problem}", file=sys.stderr)
         if len(steps) < 2:
@@ -372,10 +303,8 @@ def report_recording(
     summary["stack_options"] = run_options(options)
     if args.px4:
         summary["px4"] = px4_summary(messages)
-        print(
-            f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "
-            f"{summary['px4'].get('px4_exchanges', '?')} exchanges (from the last recorded /diagnostics)"
-        )
+        print(f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "
+              f"{summary['px4'].get('px4_exchanges', '?')} exchanges (from the last recorded /diagnostics)")
     path = report.write_summary(summary, args.out)
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))
@@ -384,10 +313,8 @@ def report_recording(
         return 1
     expected = int(round(limit / params.dt))
     if not options.lockstep:
-        print(
-            f"fpr-demo: free-running: the controllers answered {len(steps)} of the {counts[PLANT_LOG_TOPIC]} "
-            "steps the plant took; the errors are those of the answered steps"
-        )
+        print(f"fpr-demo: free-running: the controllers answered {len(steps)} of the {counts[PLANT_LOG_TOPIC]} "
+              "steps the plant took; the errors are those of the answered steps")
     elif not interrupted and len(steps) < expected:
         print(f"fpr-demo: only {len(steps)} of the {expected} steps were recorded", file=sys.stderr)
         return 1
@@ -405,7 +332,7 @@ def read_run_inputs(args: argparse.Namespace) -> tuple | None:
         params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
-        plant_parameters(params, overrides)  # refuse a bad combination before starting anything
+        plant_parameters(params, overrides)   # refuse a bad combination before starting anything
     except (ParameterError, MissionError, FileNotFoundError) as error:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return None
@@ -419,10 +346,8 @@ def flight_failure(stack: Stack, flight: Flight, log_path: Path) -> str:
     if flight.take_off_failure:
         return f"{flight.take_off_failure} (see {log_path})"
     if flight.stalled:
-        return (
-            f"simulated time stuck at {stack.monitor.sim_time} s for {STALL_SECONDS:g} s; "
-            f"stack stopped (see {log_path})"
-        )
+        return (f"simulated time stuck at {stack.monitor.sim_time} s for {STALL_SECONDS:g} s; "
+                f"stack stopped (see {log_path})")
     return ""
 
 
@@ -457,22 +382,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return 2
     log_path = out / "launch.log"
-    print(
-        f"fpr-demo: section V run on the ROS 2 stack ({len(nodes)} processes, "
-        f"{'lockstep' if options.lockstep else 'free-running'} at "
-        f"{params.control_rate_hz:g} Hz, noise {'on' if options.noise else 'off'}, drag "
-        f"{'on' if options.drag else 'off'}, seed {args.seed}"
-        + (", three PX4 SITL autopilots in the loop" if args.px4 else "")
-        + f"), {limit:g} s simulated; "
-        f"node output in {log_path}"
-    )
+    print(f"fpr-demo: section V run on the ROS 2 stack ({len(nodes)} processes, "
+          f"{'lockstep' if options.lockstep else 'free-running'} at "
+          f"{params.control_rate_hz:g} Hz, noise {'on' if options.noise else 'off'}, drag "
+          f"{'on' if options.drag else 'off'}, seed {args.seed}"
+          + (", three PX4 SITL autopilots in the loop" if args.px4 else "") + f"), {limit:g} s simulated; "
+          f"node output in {log_path}")
 
-    with (
-        open(log_path, "w", buffering=1) as log,
-        Stack(
-            nodes, output=log, announce=log, monitor=options.monitored, watch_px4=args.px4
-        ).stopping_on_signals() as stack,
-    ):
+    with open(log_path, "w", buffering=1) as log, \
+            Stack(nodes, output=log, announce=log, monitor=options.monitored,
+                  watch_px4=args.px4).stopping_on_signals() as stack:
         flight = fly(stack, args, limit, log)
 
     failure = flight_failure(stack, flight, log_path)
@@ -482,18 +401,13 @@ def main(argv: list[str] | None = None) -> int:
     interrupted = bool(stack.signals_seen)
     if interrupted:
         print(f"fpr-demo: interrupted at simulated time {stack.monitor.sim_time} s; reporting what was recorded")
-    print(
-        f"fpr-demo: stack stopped ({flight.reason}) after {flight.wall_s:.1f} s wall; live real-time factor "
-        f"{stack.monitor.real_time_factor() or float('nan'):.2f}"
-    )
+    print(f"fpr-demo: stack stopped ({flight.reason}) after {flight.wall_s:.1f} s wall; live real-time factor "
+          f"{stack.monitor.real_time_factor() or float('nan'):.2f}")
     if args.no_record:
         return 0
     if flight.exit_codes.get("recorder") not in (0,) or not (recording / "metadata.yaml").is_file():
-        print(
-            f"fpr-demo: the recorder did not close {recording} cleanly (exit code "
-            f"{flight.exit_codes.get('recorder')}); see {log_path}",
-            file=sys.stderr,
-        )
+        print(f"fpr-demo: the recorder did not close {recording} cleanly (exit code "
+              f"{flight.exit_codes.get('recorder')}); see {log_path}", file=sys.stderr)
         return 1
     return report_recording(recording, args, params, overrides, options, limit, interrupted)
 

@@ -1,5 +1,4 @@
-"""`fpr-launch`: start the fpr stack as separate processes, what `ros2 launch fpr_bringup fpr.launch.py` does on a full
-install.
+"""`fpr-launch`: start the fpr stack as separate processes, what `ros2 launch fpr_bringup fpr.launch.py` does on a full install.
 
 Every node of `fpr_bringup.stack.stack_description()` runs from `<prefix>/lib/<pkg>/<exe>` (the
 prefix found with ament_index `get_package_prefix`, as `ros2 run` does) with its namespace and the
@@ -7,8 +6,7 @@ parameter file. Each output line (stdout and stderr of the node, merged) is prin
 `[<node label>]`.
 
 Shutdown: Ctrl-C (SIGINT) or SIGTERM sends SIGINT to every node (the recorder last, once the
-nodes it records are down), waits up to `--shutdown-timeout` seconds, then SIGTERM, then SIGKILL (each node runs in
-its own process group, so a terminal's
+nodes it records are down), waits up to `--shutdown-timeout` seconds, then SIGTERM, then SIGKILL (each node runs in its own process group, so a terminal's
 Ctrl-C reaches the nodes once, through the launcher). A second Ctrl-C skips the wait. The nodes
 also get SIGTERM if the launcher itself dies (Linux parent-death signal), so none is orphaned.
 
@@ -32,7 +30,6 @@ Python API (used by the tests and `fpr-demo`; `fpr_bringup.stack_processes`, the
         reason = stack.wait(timeout=30.0, sim_time=1.0)           # 'sim_time', 'done', 'died', 'stop', 'timeout'
         print(stack.monitor.sim_time, stack.failure)              # failure: (label, returncode) or None
 """
-
 from __future__ import annotations
 
 import argparse
@@ -58,96 +55,50 @@ def free_running_wall_limit(duration_s: float) -> float:
 
 # ---------------------------------------------------------------------- command line
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="fpr-launch",
-        description=__doc__.splitlines()[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Exit status: 0 after Ctrl-C/SIGTERM/--duration, 1 if a node died "
-        "(e.g. the simulator, when its plant refused to step) or a free-running "
-        "--duration was not reached in time, 2 for bad options.",
-    )
-    parser.add_argument(
-        "--params",
-        type=cli_types.existing_file,
-        default=None,
-        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)",
-    )
-    parser.add_argument(
-        "--mission",
-        type=cli_types.existing_file,
-        default=None,
-        help="mission YAML for the simulator's start and the passive controller "
-        "(default: fpr_control/config/mission_paper.yaml)",
-    )
-    parser.add_argument(
-        "--plant-params",
-        type=cli_types.existing_file,
-        default=None,
-        metavar="FILE",
-        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
-        "drag, noise) where it differs from the controllers' model; the simulator only",
-    )
+    parser = argparse.ArgumentParser(prog="fpr-launch", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog="Exit status: 0 after Ctrl-C/SIGTERM/--duration, 1 if a node died "
+                                            "(e.g. the simulator, when its plant refused to step) or a free-running "
+                                            "--duration was not reached in time, 2 for bad options.")
+    parser.add_argument("--params", type=cli_types.existing_file, default=None,
+                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)")
+    parser.add_argument("--mission", type=cli_types.existing_file, default=None,
+                        help="mission YAML for the simulator's start and the passive controller "
+                             "(default: fpr_control/config/mission_paper.yaml)")
+    parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
+                        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
+                             "drag, noise) where it differs from the controllers' model; the simulator only")
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     add_stack_arguments(parser)
-    parser.add_argument(
-        "--max-steps",
-        type=cli_types.non_negative_int,
-        default=0,
-        help="the simulator stops stepping after N steps (nodes stay up; 0 = unlimited)",
-    )
-    parser.add_argument(
-        "--record",
-        type=cli_types.new_folder,
-        default=None,
-        metavar="DIR",
-        help="also start the recorder, writing an MCAP rosbag2 folder DIR (must not exist: rosbag2 "
-        "refuses to overwrite a recording)",
-    )
-    parser.add_argument(
-        "--duration",
-        type=cli_types.duration_s,
-        default=None,
-        metavar="S",
-        help="simulate exactly S seconds (the simulator holds there), then stop the stack",
-    )
-    parser.add_argument(
-        "--until-done", action="store_true", help="stop when /fpr/controller_status reports mission_state 'done'"
-    )
-    parser.add_argument(
-        "--shutdown-timeout",
-        type=cli_types.positive_float,
-        default=10.0,
-        help="seconds to wait after SIGINT before SIGTERM/SIGKILL (default 10)",
-    )
-    parser.add_argument(
-        "--view",
-        action="store_true",
-        help="also the viewer node: the robot live in the browser (MeshCat on 127.0.0.1; its URL "
-        "is in the viewer's first log line), drawn from the ground truth off the 1 kHz path",
-    )
+    parser.add_argument("--max-steps", type=cli_types.non_negative_int, default=0,
+                        help="the simulator stops stepping after N steps (nodes stay up; 0 = unlimited)")
+    parser.add_argument("--record", type=cli_types.new_folder, default=None, metavar="DIR",
+                        help="also start the recorder, writing an MCAP rosbag2 folder DIR (must not exist: rosbag2 "
+                             "refuses to overwrite a recording)")
+    parser.add_argument("--duration", type=cli_types.duration_s, default=None, metavar="S",
+                        help="simulate exactly S seconds (the simulator holds there), then stop the stack")
+    parser.add_argument("--until-done", action="store_true",
+                        help="stop when /fpr/controller_status reports mission_state 'done'")
+    parser.add_argument("--shutdown-timeout", type=cli_types.positive_float, default=10.0,
+                        help="seconds to wait after SIGINT before SIGTERM/SIGKILL (default 10)")
+    parser.add_argument("--view", action="store_true",
+                        help="also the viewer node: the robot live in the browser (MeshCat on 127.0.0.1; its URL "
+                             "is in the viewer's first log line), drawn from the ground truth off the 1 kHz path")
     parser.add_argument("--list", action="store_true", help="print the stack (nodes, parameters) and exit")
     add_px4_arguments(parser)
     return parser
 
 
 def options_from_args(args: argparse.Namespace) -> StackOptions:
-    return StackOptions(
-        mission=str(args.mission) if args.mission else "",
-        plant_params=str(args.plant_params) if args.plant_params else "",
-        seed=args.seed,
-        noise=not args.no_noise,
-        drag=not args.no_drag,
-        lockstep=not args.free_running,
-        max_steps=args.max_steps,
-        duration=args.duration or 0.0,
-        record=str(args.record) if args.record else "",
-        use_sim_time=args.use_sim_time,
-        log_level=args.log_level,
-        layout=args.layout,
-        view=args.view,
-        monitored=args.duration is not None or args.until_done or args.px4_arm,
-        **px4_options(args),
-    )
+    return StackOptions(mission=str(args.mission) if args.mission else "",
+                        plant_params=str(args.plant_params) if args.plant_params else "", seed=args.seed,
+                        noise=not args.no_noise,
+                        drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
+                        duration=args.duration or 0.0,
+                        record=str(args.record) if args.record else "", use_sim_time=args.use_sim_time,
+                        log_level=args.log_level, layout=args.layout, view=args.view,
+                        monitored=args.duration is not None or args.until_done or args.px4_arm,
+                        **px4_options(args))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -197,7 +148,6 @@ def run(stack: Stack, args: argparse.Namespace, lockstep: bool, stop_time: float
     the run failed, if it did without a node dying (first reason first)."""
     run_failure: list[str] = []
     if args.px4_arm:
-
         def take_off() -> None:
             failure = take_off_px4(stack.monitor, PX4_TAKE_OFF_TIMEOUT_S, stack._say, stop=stack.stopping)
             if failure:
@@ -209,11 +159,9 @@ def run(stack: Stack, args: argparse.Namespace, lockstep: bool, stop_time: float
     reason = stack.wait(timeout=wall_limit, sim_time=stop_time, until_done=args.until_done)
     if reason == "timeout":
         reached = stack.monitor.sim_time or 0.0
-        run_failure.append(
-            f"--duration {stop_time:g}: the free-running simulation reached {reached:.3f} s "
-            f"in {wall_limit:g} wall seconds (it must run at {FREE_RUNNING_MIN_RTF:g} x "
-            "real time or faster)"
-        )
+        run_failure.append(f"--duration {stop_time:g}: the free-running simulation reached {reached:.3f} s "
+                           f"in {wall_limit:g} wall seconds (it must run at {FREE_RUNNING_MIN_RTF:g} x "
+                           "real time or faster)")
     if run_failure:
         stack._say(f"{run_failure[0]}; stopping the stack")
     elif reason == "died":
@@ -221,11 +169,8 @@ def run(stack: Stack, args: argparse.Namespace, lockstep: bool, stop_time: float
     elif reason == "stop":
         stack._say(f"{signal.Signals(stack.signals_seen[0]).name} received; stopping the stack")
     elif reason in ("sim_time", "done"):
-        stack._say(
-            f"simulated time {stack.monitor.sim_time:.3f} s"
-            + (" (mission done)" if reason == "done" else "")
-            + "; stopping the stack"
-        )
+        stack._say(f"simulated time {stack.monitor.sim_time:.3f} s"
+                   + (" (mission done)" if reason == "done" else "") + "; stopping the stack")
     return run_failure
 
 
@@ -242,7 +187,6 @@ def exit_status(stack: Stack, run_failure: list[str]) -> int:
     else:
         stack._say("all nodes stopped")
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

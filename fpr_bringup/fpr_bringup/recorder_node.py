@@ -1,5 +1,4 @@
-"""The recorder node: writes topics, still serialised (CDR), to a rosbag2 recording (MCAP storage) on the simulation
-clock.
+"""The recorder node: writes topics, still serialised (CDR), to a rosbag2 recording (MCAP storage) on the simulation clock.
 
 The recording is written by `rosbags.rosbag2.Writer` (metadata.yaml version 8, MCAP storage, zstd
 chunks unless `compression:=none`): a folder holding `metadata.yaml` and `<folder name>.mcap`
@@ -46,7 +45,6 @@ Parameters: `output` (folder, required; must not hold a recording unless `overwr
 by rosbags from the definitions embedded in the file; `reception_times(folder)` the wall-clock
 reception times of the ground-truth states.
 """
-
 from __future__ import annotations
 
 import os
@@ -61,26 +59,15 @@ from typing import Any, Iterable
 import rclpy
 import yaml
 from fpr_control.common.parameters import ParameterError
-from fpr_control.interface.ros_interface import (
-    CONTROL_QOS,
-    DIAGNOSTICS_TOPIC,
-    MARKERS_TOPIC,
-    PLANT_LOG_TOPIC,
-    PLATFORM_POSE_TOPIC,
-    REFERENCE_LOG_TOPIC,
-    REFERENCE_TOPIC,
-    STATE_TOPIC,
-    STATUS_TOPIC,
-    TRUTH_TOPIC,
-    declare,
-    drone_topic,
-    init_ros,
-    refuse_unknown_parameters,
-)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, MARKERS_TOPIC, PLANT_LOG_TOPIC,
+                                       PLATFORM_POSE_TOPIC, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
+                                       STATUS_TOPIC, TRUTH_TOPIC, declare, drone_topic, init_ros,
+                                       refuse_unknown_parameters)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import Nodetype, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (Nodetype, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 from rosbags.rosbag2 import Writer, WriterError
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
@@ -109,16 +96,9 @@ DEFAULT_TOPICS: dict[str, str] = {
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 # the critical path, published BEST_EFFORT (read with CONTROL_QOS), and every topic the lockstep gate waits for
-CRITICAL_PATH_TOPICS = frozenset(
-    {STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))}
-)
-CONTROL_TOPICS = CRITICAL_PATH_TOPICS | {
-    TRUTH_TOPIC,
-    REFERENCE_TOPIC,
-    PLANT_LOG_TOPIC,
-    REFERENCE_LOG_TOPIC,
-    *(drone_topic(i, "state") for i in DRONES),
-}
+CRITICAL_PATH_TOPICS = frozenset({STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))})
+CONTROL_TOPICS = CRITICAL_PATH_TOPICS | {TRUTH_TOPIC, REFERENCE_TOPIC, PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC,
+                                         *(drone_topic(i, "state") for i in DRONES)}
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")  # a first field that holds the message's time
 # the topics whose stamps are simulation time (the simulator's step * dt); /diagnostics is on each node's clock
 SIMULATION_STAMPED = frozenset(DEFAULT_TOPICS) - {DIAGNOSTICS_TOPIC}
@@ -188,7 +168,7 @@ class MessageTypes:
         return name
 
     def stamp_reader(self, type_name: str):
-        """A function raw CDR bytes -> header stamp in ns if the type's first field is a Header or a Time, else None."""
+        """A function raw CDR bytes -> header stamp in ns, if the type's first field is a Header or a Time; else None."""
         fields = self.store.fielddefs[self.ensure(type_name)][1]
         if not fields or fields[0][1] not in [(Nodetype.NAME, stamp) for stamp in STAMP_TYPES]:
             return None
@@ -204,34 +184,25 @@ class MessageTypes:
 
     def wall_clock_message(self, wall_ns: int) -> bytes:
         """WALL_CLOCK_TOPIC's CDR message for a wall-clock time (ns since the epoch)."""
-        clock = self.store.types[WALL_CLOCK_TYPE](
-            clock=self.store.types["builtin_interfaces/msg/Time"](
-                sec=wall_ns // 1_000_000_000, nanosec=wall_ns % 1_000_000_000
-            )
-        )
+        clock = self.store.types[WALL_CLOCK_TYPE](clock=self.store.types["builtin_interfaces/msg/Time"](
+            sec=wall_ns // 1_000_000_000, nanosec=wall_ns % 1_000_000_000))
         return bytes(self.store.serialize_cdr(clock, WALL_CLOCK_TYPE))
 
 
 def bag_qos(profile) -> Qos:
     """An rclpy QoSProfile (a publisher's, from the graph) as rosbags' Qos; enums share rmw's values."""
-
     def duration(value) -> QosTime:
         nanoseconds = int(getattr(value, "nanoseconds", 0))
         if nanoseconds <= 0 or nanoseconds >= 2**63 - 1:  # 'infinite'/unspecified, as rosbag2 writes it
             return QosTime(sec=9223372036, nsec=854775807)
         return QosTime(sec=nanoseconds // 1_000_000_000, nsec=nanoseconds % 1_000_000_000)
 
-    return Qos(
-        history=QosHistory(int(profile.history)),
-        depth=int(profile.depth),
-        reliability=QosReliability(int(profile.reliability)),
-        durability=QosDurability(int(profile.durability)),
-        deadline=duration(profile.deadline),
-        lifespan=duration(profile.lifespan),
-        liveliness=QosLiveliness(int(profile.liveliness)),
-        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
-    )
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)), durability=QosDurability(int(profile.durability)),
+               deadline=duration(profile.deadline), lifespan=duration(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
 class SimulationClock:
@@ -254,9 +225,8 @@ class BagWriter:
     A topic's connection (MCAP channel, with its offered QoS) is made with its first message, once
     a publisher exists; a topic that got none is still listed in metadata.yaml, with count 0."""
 
-    def __init__(
-        self, folder: str | Path, compression: str = "zstd", overwrite: bool = False, types: MessageTypes | None = None
-    ) -> None:
+    def __init__(self, folder: str | Path, compression: str = "zstd", overwrite: bool = False,
+                 types: MessageTypes | None = None) -> None:
         if compression not in ("zstd", "none"):
             raise RecorderError(f"compression '{compression}' unknown; expected 'zstd' or 'none'")
         self.folder = Path(folder).expanduser().resolve()
@@ -295,9 +265,8 @@ class BagWriter:
     def _connection(self, topic: str):
         entry = self.topics[topic]
         if entry["connection"] is None:
-            entry["connection"] = self._writer.add_connection(
-                topic, entry["type"], typestore=self.types.store, offered_qos_profiles=entry["qos"]
-            )
+            entry["connection"] = self._writer.add_connection(topic, entry["type"], typestore=self.types.store,
+                                                              offered_qos_profiles=entry["qos"])
         return entry["connection"]
 
     def write(self, topic: str, data: bytes, log_time: int) -> None:
@@ -329,10 +298,8 @@ def read_recording(folder: str | Path, topics: Iterable[str] | None = None) -> d
 
     folder = Path(folder)
     if not (folder / "metadata.yaml").is_file():
-        raise FileNotFoundError(
-            f"no recording in {folder}: no metadata.yaml (a recorder that did not close its "
-            "recording writes none; its .mcap still opens in Foxglove)"
-        )
+        raise FileNotFoundError(f"no recording in {folder}: no metadata.yaml (a recorder that did not close its "
+                                "recording writes none; its .mcap still opens in Foxglove)")
     wanted = None if topics is None else list(topics)
     out: dict[str, list[tuple[int, Any]]] = {name: [] for name in wanted} if wanted else {}
     with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
@@ -347,10 +314,8 @@ def reception_times(folder: str | Path) -> list[int]:
 
     In the order of `read_recording(folder)[GATE_TOPIC]`: by simulation time, and among the copies
     of one re-sent state by arrival."""
-    arrivals = sorted(
-        (log_time, message.clock.sec * 1_000_000_000 + message.clock.nanosec)
-        for log_time, message in read_recording(folder, [WALL_CLOCK_TOPIC])[WALL_CLOCK_TOPIC]
-    )
+    arrivals = sorted((log_time, message.clock.sec * 1_000_000_000 + message.clock.nanosec)
+                      for log_time, message in read_recording(folder, [WALL_CLOCK_TOPIC])[WALL_CLOCK_TOPIC])
     return [wall for _log_time, wall in arrivals]
 
 
@@ -393,37 +358,18 @@ class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder", **kwargs)
         output = declare(self, "output", "", "recording folder (required; must not hold files unless overwrite)")
-        entries = declare(
-            self,
-            "topics",
-            [f"{n}:{t}" for n, t in DEFAULT_TOPICS.items()],
-            "topics to record: 'name' (type discovered) or 'name:pkg/msg/Type'",
-        )
-        self.queue_depth = declare(
-            self, "queue_depth", 1000, "messages buffered per topic while the recorder catches up", 1, 1_000_000
-        )
+        entries = declare(self, "topics", [f"{n}:{t}" for n, t in DEFAULT_TOPICS.items()],
+                          "topics to record: 'name' (type discovered) or 'name:pkg/msg/Type'")
+        self.queue_depth = declare(self, "queue_depth", 1000, "messages buffered per topic while the recorder "
+                                   "catches up", 1, 1_000_000)
         compression = declare(self, "compression", "zstd", "chunk compression: zstd or none")
         overwrite = declare(self, "overwrite", False, "replace a recording already in the output folder")
-        self.match_timeout = declare(
-            self,
-            "match_timeout_s",
-            10.0,
-            f"seconds to wait, before subscribing to "
-            f"{GATE_TOPIC}, for the other control topics to match a publisher (0: "
-            "subscribe to everything at once)",
-            0.0,
-            3600.0,
-        )
-        niceness = declare(
-            self,
-            "niceness",
-            10,
-            "CPU niceness the recorder adds to its own at start (0: the "
-            "launcher's): on a small machine it yields the cores to the control loop and catches "
-            "up from its queues (queue_depth)",
-            0,
-            19,
-        )
+        self.match_timeout = declare(self, "match_timeout_s", 10.0, f"seconds to wait, before subscribing to "
+                                     f"{GATE_TOPIC}, for the other control topics to match a publisher (0: "
+                                     "subscribe to everything at once)", 0.0, 3600.0)
+        niceness = declare(self, "niceness", 10, "CPU niceness the recorder adds to its own at start (0: the "
+                           "launcher's): on a small machine it yields the cores to the control loop and catches "
+                           "up from its queues (queue_depth)", 0, 19)
         refuse_unknown_parameters(self)
         if not output:
             raise RecorderError("parameter 'output' (the recording folder) is required")
@@ -435,18 +381,10 @@ class RecorderNode(Node):
             if type_name:
                 types.ensure(type_name)  # refuse a bad type before creating the recording
         self.bag = BagWriter(output, compression, overwrite, types)
-        self.control_qos = QoSProfile(
-            reliability=CONTROL_QOS.reliability,
-            durability=CONTROL_QOS.durability,
-            history=HistoryPolicy.KEEP_LAST,
-            depth=max(CONTROL_QOS.depth, self.queue_depth),
-        )
-        self.other_qos = QoSProfile(
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-            history=HistoryPolicy.KEEP_LAST,
-            depth=self.queue_depth,
-        )
+        self.control_qos = QoSProfile(reliability=CONTROL_QOS.reliability, durability=CONTROL_QOS.durability,
+                                      history=HistoryPolicy.KEEP_LAST, depth=max(CONTROL_QOS.depth, self.queue_depth))
+        self.other_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                                    history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth)
         self.subscriptions_by_topic: dict[str, Any] = {}
         self._stamp_readers: dict[str, Any] = {}
         self.clock = SimulationClock()
@@ -470,17 +408,12 @@ class RecorderNode(Node):
     def subscribe(self, name: str, type_name: str, best_effort: bool = False) -> None:
         qos = self.control_qos if name in CRITICAL_PATH_TOPICS else self.other_qos
         if best_effort:
-            qos = QoSProfile(
-                reliability=ReliabilityPolicy.BEST_EFFORT,
-                durability=DurabilityPolicy.VOLATILE,
-                history=HistoryPolicy.KEEP_LAST,
-                depth=self.queue_depth,
-            )
+            qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
+                             history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth)
         self._stamp_readers[name] = self.bag.types.stamp_reader(type_name) if name in SIMULATION_STAMPED else None
         self.bag.add_topic(name, type_name, self.offered_qos(name))
         self.subscriptions_by_topic[name] = self.create_subscription(
-            message_class(type_name), name, lambda data, topic=name: self.on_message(topic, data), qos, raw=True
-        )
+            message_class(type_name), name, lambda data, topic=name: self.on_message(topic, data), qos, raw=True)
 
     def offered_qos(self, name: str) -> list:
         try:
@@ -498,11 +431,8 @@ class RecorderNode(Node):
     def open_gate(self) -> None:
         """Subscribe to GATE_TOPIC GATE_SETTLE_S after every other control topic has a matched publisher, or
         on timeout. (Control topics are all in DEFAULT_TOPICS, so they are subscribed from the start.)"""
-        unmatched = [
-            name
-            for name, subscription in self.subscriptions_by_topic.items()
-            if name in CONTROL_TOPICS and subscription is not None and subscription.get_publisher_count() == 0
-        ]
+        unmatched = [name for name, subscription in self.subscriptions_by_topic.items()
+                     if name in CONTROL_TOPICS and subscription is not None and subscription.get_publisher_count() == 0]
         now = time.monotonic()
         if unmatched:
             self.matched_since = None
@@ -514,11 +444,9 @@ class RecorderNode(Node):
                 return
         self.destroy_timer(self.gate_timer)
         if unmatched:
-            self.get_logger().warning(
-                f"no publisher matched on {', '.join(unmatched)} within "
-                f"{self.match_timeout:g} s; recording {GATE_TOPIC} anyway (the "
-                "recording may miss the first messages of those topics)"
-            )
+            self.get_logger().warning(f"no publisher matched on {', '.join(unmatched)} within "
+                                      f"{self.match_timeout:g} s; recording {GATE_TOPIC} anyway (the "
+                                      "recording may miss the first messages of those topics)")
         else:
             self.get_logger().info(f"every recorded control topic has a publisher; recording {GATE_TOPIC}")
         self.subscribe(GATE_TOPIC, self.wanted[GATE_TOPIC])
@@ -530,10 +458,8 @@ class RecorderNode(Node):
                 continue
             type_name = known[name][0]
             try:
-                best_effort = any(
-                    int(info.qos_profile.reliability) == int(ReliabilityPolicy.BEST_EFFORT)
-                    for info in self.get_publishers_info_by_topic(name)
-                )
+                best_effort = any(int(info.qos_profile.reliability) == int(ReliabilityPolicy.BEST_EFFORT)
+                                  for info in self.get_publishers_info_by_topic(name))
                 self.subscribe(name, type_name, best_effort)
                 self.get_logger().info(f"discovered {name} ({type_name})")
             except RecorderError as error:
@@ -583,11 +509,9 @@ def main(args=None) -> int:
         return 2
     try:
         from rclpy.experimental import EventsExecutor
-
         executor = EventsExecutor()
     except ImportError:  # pragma: no cover - older rclpy
         from rclpy.executors import SingleThreadedExecutor
-
         executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -6,7 +6,6 @@ one EventsExecutor, so messages stay in the process's DDS participant and no pro
 between two hops. `fpr_stack` (`fpr-launch --layout single`) is that process as an executable,
 configured like any ROS process of several nodes: a parameter file with a section per node.
 """
-
 from __future__ import annotations
 
 from fpr_control.nodes.composed_controllers import CONTROLLER_REFUSALS, controller_nodes

@@ -7,14 +7,14 @@ shipped parameter file.
 
 The stack:
 
-| label | package | executable | namespace | extra parameters |
-|---|---|---|---|---|
-| `simulator` | fpr_sim | simulator | / | lockstep, seed, mission_file, max_steps, plant_params_file |
-| `passive_controller` | fpr_control | passive_controller | / | mission_file |
-| `drone1/attitude_controller` | fpr_control | attitude_controller | /drone1 | drone_index: 1 |
-| `drone2/attitude_controller` | fpr_control | attitude_controller | /drone2 | drone_index: 2 |
-| `drone3/attitude_controller` | fpr_control | attitude_controller | /drone3 | drone_index: 3 |
-| `recorder` (optional) | fpr_bringup | recorder | / | output, topics |
+| label                        | package      | executable          | namespace | extra parameters            |
+|------------------------------|--------------|---------------------|-----------|-----------------------------|
+| `simulator`                  | fpr_sim      | simulator           | /         | lockstep, seed, mission_file, max_steps, plant_params_file |
+| `passive_controller`         | fpr_control  | passive_controller  | /         | mission_file                |
+| `drone1/attitude_controller` | fpr_control  | attitude_controller | /drone1   | drone_index: 1              |
+| `drone2/attitude_controller` | fpr_control  | attitude_controller | /drone2   | drone_index: 2              |
+| `drone3/attitude_controller` | fpr_control  | attitude_controller | /drone3   | drone_index: 3              |
+| `recorder` (optional)        | fpr_bringup  | recorder            | /         | output, topics              |
 
 Every node also gets `--params-file <params.yaml>` (the shared `/**` robot parameters).
 
@@ -50,7 +50,6 @@ controller and the three attitude controllers in one process (fpr_bringup `fpr_s
 parameters in a parameter file of its own, one `/<namespace>/<node>:` section per node (as a ROS
 component container's nodes are configured), written under the system's temporary folder.
 """
-
 from __future__ import annotations
 
 import math
@@ -155,22 +154,16 @@ def px4_sitl_setup(px4_sitl_file: str | Path | None = None) -> Px4Setup:
     config = HilConfig.from_yaml(path)
     first = config.link.base_port - PX4_SIMULATOR_PORT
     if first < 0 or first + 3 > 255:
-        raise ValueError(
-            f"{path}: link.base_port {config.link.base_port} must be 4560 + the first PX4 instance "
-            f"(4560..4812: PX4 instance i connects to TCP 4560 + i and has system id i + 1)"
-        )
+        raise ValueError(f"{path}: link.base_port {config.link.base_port} must be 4560 + the first PX4 instance "
+                         f"(4560..4812: PX4 instance i connects to TCP 4560 + i and has system id i + 1)")
     bridge: dict[str, Any] = {"vehicle_count": 3, **PX4_LOCKSTEP_BRIDGE}
     for drone in (1, 2, 3):
         instance = first + drone - 1
-        bridge.update(
-            {
-                f"vehicle{drone}.connection": px4_sitl_connection(instance),
-                f"vehicle{drone}.system_id": instance + 1,
-                # PX4's collective thrust is linear in force with THR_MDL_FAC = the model's thrust curve.
-                f"vehicle{drone}.thrust_model.model": "max_thrust",
-                f"vehicle{drone}.thrust_model.max_thrust_N": 4.0 * config.rotor.max_rotor_thrust,
-            }
-        )
+        bridge.update({f"vehicle{drone}.connection": px4_sitl_connection(instance),
+                       f"vehicle{drone}.system_id": instance + 1,
+                       # PX4's collective thrust is linear in force with THR_MDL_FAC = the model's thrust curve.
+                       f"vehicle{drone}.thrust_model.model": "max_thrust",
+                       f"vehicle{drone}.thrust_model.max_thrust_N": 4.0 * config.rotor.max_rotor_thrust})
     px4 = {**px4_parameters(config.rotor), "COM_RC_IN_MODE": PX4_NO_RC, **dict(config.px4_parameters)}
     return Px4Setup(str(path), first, tuple(bridge.items()), tuple(px4.items()))
 
@@ -184,25 +177,15 @@ def px4_processes(px4_bin: str | Path, run_dir: str | Path, setup: Px4Setup) -> 
         raise FileNotFoundError(f"PX4 binary not found or not executable: {binary}")
     rootfs = binary.parent.parent / "etc"
     if not (rootfs / "init.d-posix" / "rcS").is_file():
-        raise FileNotFoundError(
-            f"{rootfs / 'init.d-posix' / 'rcS'} not found: --px4-bin must be the px4 of a PX4 "
-            "SITL build (PX4-Autopilot/build/px4_sitl_default/bin/px4)"
-        )
+        raise FileNotFoundError(f"{rootfs / 'init.d-posix' / 'rcS'} not found: --px4-bin must be the px4 of a PX4 "
+                                "SITL build (PX4-Autopilot/build/px4_sitl_default/bin/px4)")
     run = Path(run_dir).expanduser().resolve()
-    env = (
-        ("PX4_SYS_AUTOSTART", PX4_AIRFRAME),
-        ("PX4_SIM_MODEL", PX4_MODEL),
-        *((f"PX4_PARAM_{name}", format_parameter(value)) for name, value in setup.px4_parameters),
-    )
-    return [
-        ProcessSpec(
-            label=f"px4_{instance}",
-            env=env,
-            cwd=str(run / f"px4-{instance}"),
-            argv=(str(binary), "-d", "-i", str(instance), "-w", str(run / f"px4-{instance}"), str(rootfs)),
-        )
-        for instance in range(setup.first_instance, setup.first_instance + 3)
-    ]
+    env = (("PX4_SYS_AUTOSTART", PX4_AIRFRAME), ("PX4_SIM_MODEL", PX4_MODEL),
+           *((f"PX4_PARAM_{name}", format_parameter(value)) for name, value in setup.px4_parameters))
+    return [ProcessSpec(label=f"px4_{instance}", env=env, cwd=str(run / f"px4-{instance}"),
+                        argv=(str(binary), "-d", "-i", str(instance), "-w", str(run / f"px4-{instance}"),
+                              str(rootfs)))
+            for instance in range(setup.first_instance, setup.first_instance + 3)]
 
 
 @dataclass(frozen=True)
@@ -258,11 +241,8 @@ class StackOptions:
         """Inline parameters per node label (see stack_description); `params_file` gives the control rate."""
         if self.backend == "px4":
             return self.vehicle_overrides()
-        simulator: dict[str, Any] = {
-            "lockstep": bool(self.lockstep),
-            "seed": int(self.seed),
-            "max_steps": self.step_limit(params_file),
-        }
+        simulator: dict[str, Any] = {"lockstep": bool(self.lockstep), "seed": int(self.seed),
+                                     "max_steps": self.step_limit(params_file)}
         passive: dict[str, Any] = {}
         if self.mission:
             mission = str(Path(self.mission).expanduser().resolve())
@@ -312,14 +292,11 @@ class StackOptions:
 
     def vehicle_overrides(self) -> dict[str, dict[str, Any]]:
         """Backend px4: what a flight on vehicles takes from these options (no simulator, no plant, no noise)."""
-        passive: dict[str, Any] = {
-            "mission_file": str(Path(self.mission).expanduser().resolve()) if self.mission else "none",
-            "lockstep": False,
-        }  # vehicles wait for nobody
-        overrides: dict[str, dict[str, Any]] = {
-            "passive_controller": passive,
-            ATTITUDE_GROUP: {"control.attitude_observer_gain": 0.0, "lockstep": False},
-        }
+        passive: dict[str, Any] = {"mission_file": str(Path(self.mission).expanduser().resolve())
+                                   if self.mission else "none", "lockstep": False}  # vehicles wait for nobody
+        overrides: dict[str, dict[str, Any]] = {"passive_controller": passive,
+                                                ATTITUDE_GROUP: {"control.attitude_observer_gain": 0.0,
+                                                                 "lockstep": False}}
         if self.use_sim_time:
             raise ValueError("backend 'px4' flies vehicles on the wall clock: no --use-sim-time")
         if self.records("/fpr/reference_log"):
@@ -332,17 +309,11 @@ class StackOptions:
 
     def nodes(self, params_file: str | Path | None = None) -> list[NodeSpec]:
         """The ROS nodes of the stack these options describe."""
-        return stack_description(
-            params_file,
-            self.overrides(params_file),
-            record=self.record or None,
-            record_topics=self.record_topics,
-            ros_arguments=("--log-level", self.log_level) if self.log_level else (),
-            backend=self.backend,
-            bridge_params_file=self.bridge_params or None,
-            layout=self.layout,
-            view=self.view,
-        )
+        return stack_description(params_file, self.overrides(params_file), record=self.record or None,
+                                 record_topics=self.record_topics,
+                                 ros_arguments=("--log-level", self.log_level) if self.log_level else (),
+                                 backend=self.backend, bridge_params_file=self.bridge_params or None,
+                                 layout=self.layout, view=self.view)
 
     def processes(self) -> list[ProcessSpec]:
         """The processes besides the ROS nodes: the three PX4 instances with px4_sitl and a px4_bin, else none."""
@@ -367,17 +338,14 @@ def default_params_file(name: str = PARAMS_FILE_NAME) -> str:
     return str(config_path(name, "fpr_bringup", "fpr_control"))
 
 
-def stack_description(
-    params_file: str | Path | None = None,
-    overrides: Mapping[str, Mapping[str, Any]] | None = None,
-    record: str | Path | None = None,
-    record_topics: Iterable[str] = (),
-    ros_arguments: Iterable[str] = (),
-    backend: str = "simulator",
-    bridge_params_file: str | Path | None = None,
-    layout: str = DEFAULT_LAYOUT,
-    view: bool = False,
-) -> list[NodeSpec]:
+def stack_description(params_file: str | Path | None = None,
+                      overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                      record: str | Path | None = None,
+                      record_topics: Iterable[str] = (),
+                      ros_arguments: Iterable[str] = (),
+                      backend: str = "simulator",
+                      bridge_params_file: str | Path | None = None,
+                      layout: str = DEFAULT_LAYOUT, view: bool = False) -> list[NodeSpec]:
     """The nodes of the stack, in start order.
 
     params_file: the ROS 2 parameter file every node gets (default: the shipped params.yaml).
@@ -397,59 +365,30 @@ def stack_description(
     overrides = {key: dict(value) for key, value in (overrides or {}).items()}
     extra = tuple(ros_arguments)
 
-    def spec(
-        package: str,
-        executable: str,
-        name: str,
-        namespace: str = "",
-        base: Mapping[str, Any] = (),
-        group: str | None = None,
-        files: tuple[str, ...] = (params,),
-    ) -> NodeSpec:
+    def spec(package: str, executable: str, name: str, namespace: str = "", base: Mapping[str, Any] = (),
+             group: str | None = None, files: tuple[str, ...] = (params,)) -> NodeSpec:
         label = f"{namespace.strip('/')}/{name}" if namespace else name
         merged: dict[str, Any] = dict(base)
         # '*' holds robot parameters: not for a node that is not given the robot's file (the bridge).
         for key in (ALL_NODES if params in files else None, group, label):
             if key is not None:
                 merged.update(overrides.pop(key, {}) if key == label else overrides.get(key, {}))
-        return NodeSpec(
-            package=package,
-            executable=executable,
-            name=name,
-            namespace=namespace,
-            params_files=files,
-            parameters=tuple(merged.items()),
-            ros_arguments=extra,
-        )
+        return NodeSpec(package=package, executable=executable, name=name, namespace=namespace,
+                        params_files=files, parameters=tuple(merged.items()), ros_arguments=extra)
 
     px4 = backend in ("px4_sitl", "px4")
-    source = (
-        spec("fpr_control", "state_estimator", "state_estimator")
-        if backend == "px4"
-        else spec("fpr_sim", "px4_simulator" if backend == "px4_sitl" else "simulator", "simulator")
-    )
+    source = (spec("fpr_control", "state_estimator", "state_estimator") if backend == "px4" else
+              spec("fpr_sim", "px4_simulator" if backend == "px4_sitl" else "simulator", "simulator"))
     nodes = [source, spec("fpr_control", "passive_controller", "passive_controller")]
-    nodes += [
-        spec(
-            "fpr_control",
-            "attitude_controller",
-            "attitude_controller",
-            f"/drone{index}",
-            {"drone_index": index},
-            group=ATTITUDE_GROUP,
-        )
-        for index in (1, 2, 3)
-    ]
+    nodes += [spec("fpr_control", "attitude_controller", "attitude_controller", f"/drone{index}",
+                   {"drone_index": index}, group=ATTITUDE_GROUP) for index in (1, 2, 3)]
     if layout == "composed":
         nodes[1:5] = [compose(nodes[1:5], "fpr_control", "controllers")]
     elif layout == "single":
         nodes[0:5] = [compose(nodes[0:5], "fpr_bringup", "fpr_stack")]
     if px4:
-        bridge = (
-            str(Path(bridge_params_file).expanduser().resolve())
-            if bridge_params_file
-            else default_params_file(BRIDGE_PARAMS_FILE_NAME)
-        )
+        bridge = str(Path(bridge_params_file).expanduser().resolve()) if bridge_params_file else \
+            default_params_file(BRIDGE_PARAMS_FILE_NAME)
         nodes.append(spec("fpr_bringup", "mavlink_bridge", "mavlink_bridge", files=(bridge,)))
     if view:
         nodes.append(spec("fpr_sim", "viewer", "viewer"))
@@ -475,33 +414,25 @@ def check_backend_and_layout(backend: str, layout: str) -> None:
     if layout not in LAYOUTS:
         raise ValueError(f"layout '{layout}': expected one of {', '.join(LAYOUTS)}")
     if layout == "single" and backend != "simulator":
-        raise ValueError(
-            f"layout 'single' runs the suite's simulator in the controllers' process; backend "
-            f"'{backend}' needs layout 'separate' or 'composed'"
-        )
+        raise ValueError(f"layout 'single' runs the suite's simulator in the controllers' process; backend "
+                         f"'{backend}' needs layout 'separate' or 'composed'")
 
 
 def refuse_unknown_overrides(left: dict, nodes: Sequence[NodeSpec], recording: bool, view: bool) -> None:
     """ValueError if an override no node took (`left`: each node took out its label's) names a node not in the
     stack; the recorder's and the viewer's are ignored when that node is not asked for."""
-    unknown = sorted(
-        key
-        for key in left
-        if key not in (ALL_NODES, ATTITUDE_GROUP) and (key != "recorder" or recording) and (key != "viewer" or view)
-    )
+    unknown = sorted(key for key in left if key not in (ALL_NODES, ATTITUDE_GROUP)
+                     and (key != "recorder" or recording) and (key != "viewer" or view))
     if unknown:
-        raise ValueError(
-            f"overrides name unknown nodes {unknown}; known: {[n.label for n in nodes]}, "
-            f"'{ATTITUDE_GROUP}', '{ALL_NODES}'"
-        )
+        raise ValueError(f"overrides name unknown nodes {unknown}; known: {[n.label for n in nodes]}, "
+                         f"'{ATTITUDE_GROUP}', '{ALL_NODES}'")
 
 
 def compose(members: Sequence[NodeSpec], package: str, executable: str) -> NodeSpec:
     """One process (`package`/`executable`) running `members`, which share params files and ROS arguments:
     each member's inline parameters go into a parameter file of the process, in the member's own section."""
-    sections = {
-        f"/{member.label}": {"ros__parameters": dict(member.parameters)} for member in members if member.parameters
-    }
+    sections = {f"/{member.label}": {"ros__parameters": dict(member.parameters)}
+                for member in members if member.parameters}
     import hashlib
 
     import yaml
@@ -510,23 +441,17 @@ def compose(members: Sequence[NodeSpec], package: str, executable: str) -> NodeS
         def ignore_aliases(self, data) -> bool:
             return True
 
-    text = "# written by fpr_bringup.stack.compose: the inline parameters of each node of this process\n" + yaml.dump(
-        sections, Dumper=NoAliases, sort_keys=False, default_flow_style=None
-    )
+    text = ("# written by fpr_bringup.stack.compose: the inline parameters of each node of this process\n"
+            + yaml.dump(sections, Dumper=NoAliases, sort_keys=False, default_flow_style=None))
     # Named after its content: describing another stack never rewrites the file of a process still starting.
     folder = Path(tempfile.gettempdir()) / f"fpr-stack-{os.getpid()}"
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{executable}-{hashlib.sha256(text.encode()).hexdigest()[:12]}.yaml"
     if not path.exists():
         path.write_text(text, encoding="utf-8")
-    return NodeSpec(
-        package=package,
-        executable=executable,
-        name=executable,
-        params_files=(*members[0].params_files, str(path)),
-        ros_arguments=members[0].ros_arguments,
-        members=tuple(member.label for member in members),
-    )
+    return NodeSpec(package=package, executable=executable, name=executable,
+                    params_files=(*members[0].params_files, str(path)), ros_arguments=members[0].ros_arguments,
+                    members=tuple(member.label for member in members))
 
 
 def describe(nodes: Iterable[NodeSpec | ProcessSpec]) -> str:
@@ -577,21 +502,6 @@ def _quoted(text: str) -> str:
     return "'" + text.replace("'", "''") + "'"
 
 
-__all__ = [
-    "NodeSpec",
-    "ProcessSpec",
-    "Px4Setup",
-    "StackOptions",
-    "stack_description",
-    "default_params_file",
-    "describe",
-    "format_parameter",
-    "px4_sitl_setup",
-    "px4_processes",
-    "compose",
-    "ATTITUDE_GROUP",
-    "ALL_NODES",
-    "BACKENDS",
-    "LAYOUTS",
-    "DEFAULT_LAYOUT",
-]
+__all__ = ["NodeSpec", "ProcessSpec", "Px4Setup", "StackOptions", "stack_description", "default_params_file",
+           "describe", "format_parameter", "px4_sitl_setup", "px4_processes", "compose", "ATTITUDE_GROUP", "ALL_NODES",
+           "BACKENDS", "LAYOUTS", "DEFAULT_LAYOUT"]

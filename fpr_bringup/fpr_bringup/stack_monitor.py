@@ -1,5 +1,4 @@
 """fpr-launch's window on a running stack: the simulated time, the mission's state, and PX4's take-off."""
-
 from __future__ import annotations
 
 import threading
@@ -48,30 +47,22 @@ class Monitor:
 
         self._context = rclpy.Context()
         rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node(
-            "fpr_launch_monitor", context=self._context, start_parameter_services=False, enable_rosout=False
-        )
+        self._node = rclpy.create_node("fpr_launch_monitor", context=self._context,
+                                       start_parameter_services=False, enable_rosout=False)
         self._node.create_subscription(ControllerStatus, "/fpr/controller_status", self._on_status, 10)
         self._node.create_subscription(Clock, "/clock", self._on_clock, 10)
         self._vehicle_client = self._node.create_client(VehicleCommand, VEHICLE_COMMAND_SERVICE)
         for index in (1, 2, 3) if self.watch_px4 else ():
-            for topic, table in (
-                (f"/drone{index}/state", self.simulated_eta),
-                (f"/drone{index}/telemetry/state", self.px4_eta),
-            ):
+            for topic, table in ((f"/drone{index}/state", self.simulated_eta),
+                                 (f"/drone{index}/telemetry/state", self.px4_eta)):
                 self._node.create_subscription(  # BEST_EFFORT: matches a publisher of either reliability
-                    DroneState,
-                    topic,
-                    lambda m, i=index, t=table: t.__setitem__(i, np.array(m.eta, dtype=float)),
-                    CONTROL_QOS,
-                )
+                    DroneState, topic, lambda m, i=index, t=table: t.__setitem__(i, np.array(m.eta, dtype=float)),
+                    CONTROL_QOS)
         try:
             from rclpy.experimental import EventsExecutor
-
             self._executor = EventsExecutor(context=self._context)
         except ImportError:  # pragma: no cover - older rclpy
             from rclpy.executors import SingleThreadedExecutor
-
             self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._thread = threading.Thread(target=self._spin, name="fpr-launch-monitor", daemon=True)
@@ -157,13 +148,8 @@ class Monitor:
         self._context = None
 
 
-def take_off_px4(
-    monitor: Monitor,
-    timeout: float,
-    say: Callable[[str], None],
-    retry_s: float = 2.0,
-    stop: threading.Event | None = None,
-) -> str:
+def take_off_px4(monitor: Monitor, timeout: float, say: Callable[[str], None], retry_s: float = 2.0,
+                 stop: threading.Event | None = None) -> str:
     """Wait until PX4's attitude estimates agree with the simulator, then offboard_start, then arm, the three
     PX4s through the bridge, each retried every `retry_s` until accepted.
 
@@ -184,10 +170,8 @@ def take_off_px4(
             say(f"PX4's attitude estimates agree with the simulator within {disagreement:.3f} rad")
             break
         if time.monotonic() + retry_s > deadline or (stop is not None and stop.is_set()):
-            return (
-                f"PX4's attitude estimates did not agree with the simulator within {timeout:g} s (largest "
-                f"difference {'unknown: no telemetry' if disagreement is None else f'{disagreement:.3f} rad'})"
-            )
+            return (f"PX4's attitude estimates did not agree with the simulator within {timeout:g} s (largest "
+                    f"difference {'unknown: no telemetry' if disagreement is None else f'{disagreement:.3f} rad'})")
         if stop is not None:
             stop.wait(retry_s)
         else:

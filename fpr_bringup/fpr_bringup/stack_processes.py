@@ -1,5 +1,4 @@
 """fpr-launch's process supervision: the stack's nodes as child processes, their output, their exits and stop."""
-
 from __future__ import annotations
 
 import collections
@@ -27,10 +26,8 @@ def executable_path(spec: NodeSpec) -> str:
     try:
         prefix = get_package_prefix(spec.package)
     except PackageNotFoundError as error:
-        raise FileNotFoundError(
-            f"package '{spec.package}' of node '{spec.label}' not found in AMENT_PREFIX_PATH "
-            f"(build the workspace and source scripts/env.sh)"
-        ) from error
+        raise FileNotFoundError(f"package '{spec.package}' of node '{spec.label}' not found in AMENT_PREFIX_PATH "
+                                f"(build the workspace and source scripts/env.sh)") from error
     path = Path(prefix) / "lib" / spec.package / spec.executable
     if not (path.is_file() and os.access(path, os.X_OK)):
         raise FileNotFoundError(f"executable of node '{spec.label}' not found: {path}")
@@ -99,19 +96,10 @@ class NodeProcess:
 class Stack:
     """The stack's processes: start(), wait(...), stop(); `failure` names the first node that died."""
 
-    def __init__(
-        self,
-        nodes: Sequence[NodeSpec | ProcessSpec],
-        output: IO[str] | None = None,
-        monitor: bool = True,
-        shutdown_timeout: float = 10.0,
-        env: dict[str, str] | None = None,
-        prefix: bool = True,
-        announce: IO[str] | None = None,
-        stop_last: Iterable[str] = ("recorder",),
-        resolve: Callable[[NodeSpec], str] | None = None,
-        watch_px4: bool = False,
-    ) -> None:
+    def __init__(self, nodes: Sequence[NodeSpec | ProcessSpec], output: IO[str] | None = None, monitor: bool = True,
+                 shutdown_timeout: float = 10.0, env: dict[str, str] | None = None, prefix: bool = True,
+                 announce: IO[str] | None = None, stop_last: Iterable[str] = ("recorder",),
+                 resolve: Callable[[NodeSpec], str] | None = None, watch_px4: bool = False) -> None:
         self.specs = list(nodes)
         self.resolve = resolve or executable_path  # NodeSpec -> path of its executable
         self.stop_last = frozenset(stop_last)
@@ -132,17 +120,15 @@ class Stack:
         self.started_at: float | None = None
         self._stop_requested = threading.Event()
         self._hurry = threading.Event()
-        self.signals_seen: list[int] = []  # by stopping_on_signals()
+        self.signals_seen: list[int] = []   # by stopping_on_signals()
         self._output_lock = threading.Lock()
         self._stopped = False
 
     # ------------------------------------------------------------------ life cycle
     def start(self) -> "Stack":
         # All found, or none started; a ProcessSpec (a PX4 instance) carries its own command.
-        commands = [
-            (spec, list(spec.argv) if isinstance(spec, ProcessSpec) else spec.command(self.resolve(spec)))
-            for spec in self.specs
-        ]
+        commands = [(spec, list(spec.argv) if isinstance(spec, ProcessSpec) else spec.command(self.resolve(spec)))
+                    for spec in self.specs]
         if self.monitor is not None:
             self.monitor.start()
         self.started_at = time.monotonic()
@@ -155,19 +141,12 @@ class Stack:
                     if spec.cwd:
                         Path(spec.cwd).mkdir(parents=True, exist_ok=True)
                         cwd = spec.cwd
-                node.process = subprocess.Popen(
-                    command,
-                    stdin=subprocess.DEVNULL,
-                    stdout=subprocess.PIPE,
-                    stderr=subprocess.STDOUT,
-                    env=env,
-                    cwd=cwd,
-                    process_group=0,
-                    preexec_fn=_set_parent_death_signal,
-                    close_fds=True,
-                )
+                node.process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                                stderr=subprocess.STDOUT, env=env, cwd=cwd, process_group=0,
+                                                preexec_fn=_set_parent_death_signal, close_fds=True)
                 self.nodes.append(node)
-                node.reader = threading.Thread(target=self._pump, args=(node,), name=f"out-{node.label}", daemon=True)
+                node.reader = threading.Thread(target=self._pump, args=(node,), name=f"out-{node.label}",
+                                               daemon=True)
                 node.reader.start()
                 self._say(f"started {node.label} (pid {node.pid})")
         except BaseException:
@@ -204,7 +183,6 @@ class Stack:
     def stopping_on_signals(self):
         """While inside: SIGINT/SIGTERM ask wait() to return 'stop', a second one hurries stop(); the signals
         received are in `signals_seen`. The previous handlers come back on exit."""
-
         def on_signal(signum, _frame) -> None:
             self.signals_seen.append(signum)
             if len(self.signals_seen) == 1:
@@ -231,9 +209,8 @@ class Stack:
                     self.failure = (node.label, code)
         return newly
 
-    def wait(
-        self, timeout: float | None = None, sim_time: float | None = None, until_done: bool = False, poll: float = 0.05
-    ) -> str:
+    def wait(self, timeout: float | None = None, sim_time: float | None = None, until_done: bool = False,
+             poll: float = 0.05) -> str:
         """Block until a node dies ('died'), stop is requested ('stop'), the simulated time reaches `sim_time`
         ('sim_time'), the mission is done ('done', with until_done) or `timeout` wall seconds pass ('timeout')."""
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -247,11 +224,8 @@ class Stack:
             if self.monitor is not None:
                 if until_done and self.monitor.done_event.is_set():
                     return "done"
-                if (
-                    sim_time is not None
-                    and self.monitor.sim_time is not None
-                    and self.monitor.sim_time >= sim_time - 1e-9
-                ):
+                if sim_time is not None and self.monitor.sim_time is not None and \
+                        self.monitor.sim_time >= sim_time - 1e-9:
                     return "sim_time"
             if deadline is not None and time.monotonic() >= deadline:
                 return "timeout"

@@ -20,43 +20,32 @@ Arguments (all optional):
     px4_run_dir:=DIR     px4_sitl with px4_bin: the instances' working folders (default: under /tmp)
     bridge_params:=FILE  px4_sitl, px4: the MAVLink bridge's parameter file (default: config/mavlink_bridge.yaml)
 
-Example: ros2 launch fpr_bringup fpr.launch.py record:=/tmp/run1 \\
-    mission:=$(ros2 pkg prefix fpr_control)/share/fpr_control/config/mission_short.yaml
-With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl \\
-    px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
+Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_control)/share/fpr_control/config/mission_short.yaml record:=/tmp/run1
+With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
 (then switch the PX4s to OFFBOARD and arm them through /fpr/vehicle_command, docs/px4.md step 4).
 """
-
 from fpr_bringup.stack import DEFAULT_LAYOUT, NodeSpec, ProcessSpec, StackOptions
 
 # name -> (default, description); every value arrives as a string
 LAUNCH_ARGUMENTS = {
     "params_file": ("", "ROS 2 parameter file ('' = fpr_control/config/params.yaml)"),
     "mission": ("", "mission YAML ('' = fpr_control/config/mission_paper.yaml)"),
-    "plant_params": (
-        "",
-        "partial parameter file: the true world where it differs from the controllers' model "
-        "(simulator only; '' = none)",
-    ),
+    "plant_params": ("", "partial parameter file: the true world where it differs from the controllers' model "
+                         "(simulator only; '' = none)"),
     "seed": ("0", "measurement-noise seed"),
     "noise": ("true", "measurement noise of section V"),
     "drag": ("true", "drag of eq. (42)"),
     "lockstep": ("true", "lockstep (true) or free-running (false) simulator"),
     "max_steps": ("0", "the simulator stops stepping after N steps (0 = never)"),
-    "duration": (
-        "0",
-        "the simulator holds after this many simulated seconds (0 = never; fewer steps than max_steps win)",
-    ),
+    "duration": ("0", "the simulator holds after this many simulated seconds (0 = never; fewer steps than "
+                      "max_steps win)"),
     "record": ("", "recording folder ('' = no recorder)"),
     "use_sim_time": ("false", "controllers and recorder follow /clock"),
     "log_level": ("", "ROS log level of every node ('' = default)"),
     "view": ("false", "also the viewer node: the robot live in the browser (MeshCat, URL in its log)"),
     "layout": (DEFAULT_LAYOUT, "separate, composed (the four controllers in one process) or single"),
-    "backend": (
-        "simulator",
-        "simulator; px4_sitl: three PX4 SITL autopilots fly the drones; px4: vehicles "
-        "(MAVLink bridge and state estimator, no simulator)",
-    ),
+    "backend": ("simulator", "simulator; px4_sitl: three PX4 SITL autopilots fly the drones; px4: vehicles "
+                             "(MAVLink bridge and state estimator, no simulator)"),
     "px4_sitl_file": ("", "px4_sitl: rotor/sensor/link parameter file ('' = fpr_sim/config/px4_sitl.yaml)"),
     "px4_bin": ("", "px4_sitl: PX4 SITL binary to start three instances of ('' = started by you)"),
     "px4_run_dir": ("", "px4_sitl with px4_bin: folder of the instances' working folders ('' = under /tmp)"),
@@ -76,26 +65,14 @@ def _flag(text: str) -> bool:
 def stack_options(configuration: dict) -> tuple[StackOptions, str]:
     """StackOptions and params file from the launch configurations (strings)."""
     value = {name: str(configuration.get(name, default)) for name, (default, _) in LAUNCH_ARGUMENTS.items()}
-    options = StackOptions(
-        mission=value["mission"],
-        plant_params=value["plant_params"],
-        seed=int(value["seed"]),
-        noise=_flag(value["noise"]),
-        drag=_flag(value["drag"]),
-        lockstep=_flag(value["lockstep"]),
-        max_steps=int(value["max_steps"]),
-        duration=float(value["duration"]),
-        record=value["record"],
-        use_sim_time=_flag(value["use_sim_time"]),
-        log_level=value["log_level"],
-        backend=value["backend"],
-        px4_sitl_file=value["px4_sitl_file"],
-        px4_bin=value["px4_bin"],
-        px4_run_dir=value["px4_run_dir"],
-        bridge_params=value["bridge_params"],
-        layout=value["layout"],
-        view=_flag(value["view"]),
-    )
+    options = StackOptions(mission=value["mission"], plant_params=value["plant_params"], seed=int(value["seed"]),
+                           noise=_flag(value["noise"]), drag=_flag(value["drag"]), lockstep=_flag(value["lockstep"]),
+                           max_steps=int(value["max_steps"]), duration=float(value["duration"]),
+                           record=value["record"],
+                           use_sim_time=_flag(value["use_sim_time"]), log_level=value["log_level"],
+                           backend=value["backend"], px4_sitl_file=value["px4_sitl_file"], px4_bin=value["px4_bin"],
+                           px4_run_dir=value["px4_run_dir"], bridge_params=value["bridge_params"],
+                           layout=value["layout"], view=_flag(value["view"]))
     return options, value["params_file"]
 
 
@@ -104,16 +81,9 @@ def launch_node(spec: NodeSpec):
     from launch_ros.actions import Node
 
     # A process of several nodes (spec.members) keeps its nodes' own names; their parameters are in its files.
-    return Node(
-        package=spec.package,
-        executable=spec.executable,
-        name=None if spec.members else spec.name,
-        namespace=spec.namespace or None,
-        parameters=[*spec.params_files, spec.parameter_dict],
-        ros_arguments=list(spec.ros_arguments),
-        output="screen",
-        emulate_tty=True,
-    )
+    return Node(package=spec.package, executable=spec.executable, name=None if spec.members else spec.name,
+                namespace=spec.namespace or None, parameters=[*spec.params_files, spec.parameter_dict],
+                ros_arguments=list(spec.ros_arguments), output="screen", emulate_tty=True)
 
 
 def launch_process(spec: ProcessSpec):
@@ -124,29 +94,20 @@ def launch_process(spec: ProcessSpec):
 
     if spec.cwd:
         Path(spec.cwd).mkdir(parents=True, exist_ok=True)
-    return ExecuteProcess(
-        cmd=list(spec.argv),
-        name=spec.label,
-        cwd=spec.cwd or None,
-        additional_env=dict(spec.env),
-        output="screen",
-        emulate_tty=True,
-    )
+    return ExecuteProcess(cmd=list(spec.argv), name=spec.label, cwd=spec.cwd or None,
+                          additional_env=dict(spec.env), output="screen", emulate_tty=True)
 
 
 def _nodes(context, *_args, **_kwargs):
     options, params_file = stack_options(context.launch_configurations)
-    return [launch_node(spec) for spec in options.nodes(params_file or None)] + [
-        launch_process(spec) for spec in options.processes()
-    ]
+    return ([launch_node(spec) for spec in options.nodes(params_file or None)]
+            + [launch_process(spec) for spec in options.processes()])
 
 
 def generate_launch_description():
     from launch import LaunchDescription
     from launch.actions import DeclareLaunchArgument, OpaqueFunction
 
-    arguments = [
-        DeclareLaunchArgument(name, default_value=default, description=description)
-        for name, (default, description) in LAUNCH_ARGUMENTS.items()
-    ]
+    arguments = [DeclareLaunchArgument(name, default_value=default, description=description)
+                 for name, (default, description) in LAUNCH_ARGUMENTS.items()]
     return LaunchDescription([*arguments, OpaqueFunction(function=_nodes)])

@@ -1,5 +1,4 @@
 """Frame maths for the bridge tests, built from the axis definitions, independently of fpr_control.interface.frames."""
-
 import math
 import time
 
@@ -21,13 +20,9 @@ def bryant(eta):
 def quat_matrix(q):
     """Rotation matrix of a (w, x, y, z) quaternion, normalised first."""
     w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def wait_until(predicate, timeout_s, interval_s=0.01):

@@ -1,5 +1,4 @@
 """Test doubles and shared values for the bridge's tests: a recording link, a fake clock, the thrust model."""
-
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fpr_bringup.mavlink.thrust_model import ThrustModel

@@ -37,7 +37,6 @@ resumed, exit.
 ``t`` is time.monotonic(), which on Linux is one clock for every process of the machine.
 The process ends by itself after --duration seconds, or on SIGTERM/SIGINT.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -61,20 +60,10 @@ RESULT_ACCEPTED, RESULT_TEMPORARILY_REJECTED, RESULT_DENIED, RESULT_UNSUPPORTED,
 DENIABLE = ("arm", "disarm", "offboard", "hold", "set_mode", "land", "message_interval")
 # Streams of PX4's onboard MAVLink mode that the bridge does not use (mavlink_main.cpp
 # configure_streams_to_default, MAVLINK_MODE_ONBOARD), name -> rate in Hz.
-PX4_EXTRA_STREAMS = {
-    "ATTITUDE": 100.0,
-    "HIGHRES_IMU": 100.0,
-    "ATTITUDE_TARGET": 50.0,
-    "POSITION_TARGET_LOCAL_NED": 50.0,
-    "GLOBAL_POSITION_INT": 50.0,
-    "VFR_HUD": 10.0,
-    "ALTITUDE": 10.0,
-    "SERVO_OUTPUT_RAW": 10.0,
-    "TIMESYNC": 10.0,
-    "EXTENDED_SYS_STATE": 5.0,
-    "SYSTEM_TIME": 1.0,
-    "VIBRATION": 1.0,
-}
+PX4_EXTRA_STREAMS = {"ATTITUDE": 100.0, "HIGHRES_IMU": 100.0, "ATTITUDE_TARGET": 50.0,
+                     "POSITION_TARGET_LOCAL_NED": 50.0, "GLOBAL_POSITION_INT": 50.0, "VFR_HUD": 10.0,
+                     "ALTITUDE": 10.0, "SERVO_OUTPUT_RAW": 10.0, "TIMESYNC": 10.0, "EXTENDED_SYS_STATE": 5.0,
+                     "SYSTEM_TIME": 1.0, "VIBRATION": 1.0}
 
 OFFBOARD_SIGNAL_RECENT_S = 0.5  # a setpoint this recent counts as "the stream is on"
 OFFBOARD_SIGNAL_MIN_S = 1.0  # PX4 enables offboard only after more than 1 s of stream
@@ -90,64 +79,33 @@ def _floats(text: str, count: int, name: str) -> tuple[float, ...]:
 
 def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="px4_responder.py", description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--connect",
-        default="udpout:127.0.0.1:14540",
-        help="pymavlink connection: udpout:HOST:PORT sends to a bridge that listens (default, like "
-        "PX4 SITL's offboard link), udpin:HOST:PORT waits for the bridge",
-    )
+    parser.add_argument("--connect", default="udpout:127.0.0.1:14540",
+                        help="pymavlink connection: udpout:HOST:PORT sends to a bridge that listens (default, like "
+                             "PX4 SITL's offboard link), udpin:HOST:PORT waits for the bridge")
     parser.add_argument("--system-id", type=int, default=1)
     parser.add_argument("--component-id", type=int, default=1)
     parser.add_argument("--record", type=Path, required=True, help="JSON-lines event file")
     parser.add_argument("--duration", type=float, default=60.0, help="exit after this many seconds")
     parser.add_argument("--signing-key", default="", help="64 hex digits: sign everything, require signed input")
-    parser.add_argument(
-        "--deny",
-        action="append",
-        default=[],
-        choices=DENIABLE,
-        help="answer this command with --deny-result (repeatable)",
-    )
-    parser.add_argument(
-        "--deny-result",
-        type=int,
-        default=RESULT_DENIED,
-        help="the MAV_RESULT of a denied command (1 = TEMPORARILY_REJECTED, 2 = DENIED, 4 = FAILED)",
-    )
-    parser.add_argument(
-        "--deny-count", type=int, default=None, help="deny only the first this many --deny commands, then execute them"
-    )
+    parser.add_argument("--deny", action="append", default=[], choices=DENIABLE,
+                        help="answer this command with --deny-result (repeatable)")
+    parser.add_argument("--deny-result", type=int, default=RESULT_DENIED,
+                        help="the MAV_RESULT of a denied command (1 = TEMPORARILY_REJECTED, 2 = DENIED, 4 = FAILED)")
+    parser.add_argument("--deny-count", type=int, default=None,
+                        help="deny only the first this many --deny commands, then execute them")
     parser.add_argument("--deny-reason", default="", help="STATUSTEXT sent with a denial")
-    parser.add_argument(
-        "--deny-reason-delay",
-        type=float,
-        default=0.0,
-        help="send the --deny-reason this long after the COMMAND_ACK (0: just before it)",
-    )
-    parser.add_argument(
-        "--drop-ack", action="append", default=[], choices=DENIABLE, help="never answer this command (repeatable)"
-    )
-    parser.add_argument(
-        "--delay-ack",
-        action="append",
-        default=[],
-        choices=DENIABLE,
-        help="answer this command --ack-delay seconds late (repeatable)",
-    )
+    parser.add_argument("--deny-reason-delay", type=float, default=0.0,
+                        help="send the --deny-reason this long after the COMMAND_ACK (0: just before it)")
+    parser.add_argument("--drop-ack", action="append", default=[], choices=DENIABLE,
+                        help="never answer this command (repeatable)")
+    parser.add_argument("--delay-ack", action="append", default=[], choices=DENIABLE,
+                        help="answer this command --ack-delay seconds late (repeatable)")
     parser.add_argument("--ack-delay", type=float, default=1.0, help="delay of the --delay-ack answers")
-    parser.add_argument(
-        "--land-disarm-after",
-        type=float,
-        default=None,
-        help="disarm this long into AUTO_LAND, then report the mode from before the landing",
-    )
+    parser.add_argument("--land-disarm-after", type=float, default=None,
+                        help="disarm this long into AUTO_LAND, then report the mode from before the landing")
     parser.add_argument("--px4-streams", action="store_true", help="also stream PX4_EXTRA_STREAMS")
-    parser.add_argument(
-        "--drop-offboard-after",
-        type=float,
-        default=None,
-        help="leave OFFBOARD for POSCTL this many seconds after entering it",
-    )
+    parser.add_argument("--drop-offboard-after", type=float, default=None,
+                        help="leave OFFBOARD for POSCTL this many seconds after entering it")
     parser.add_argument("--offboard-loss-s", type=float, default=1.0, help="PX4 COM_OF_LOSS_T")
     parser.add_argument("--silent-file", type=Path, default=None, help="while this file exists, the link is dead")
     parser.add_argument("--heartbeat-rate", type=float, default=1.0)
@@ -157,12 +115,8 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--velocity-ned", type=lambda t: _floats(t, 3, "--velocity-ned"), default=(0.0, 0.0, 0.0))
     parser.add_argument("--quat-ned-frd", type=lambda t: _floats(t, 4, "--quat-ned-frd"), default=(1.0, 0.0, 0.0, 0.0))
     parser.add_argument("--rates-frd", type=lambda t: _floats(t, 3, "--rates-frd"), default=(0.0, 0.0, 0.0))
-    parser.add_argument(
-        "--battery",
-        type=lambda t: _floats(t, 3, "--battery"),
-        default=(15.8, 7.5, 0.8),
-        help="voltage V, current A, remaining fraction",
-    )
+    parser.add_argument("--battery", type=lambda t: _floats(t, 3, "--battery"), default=(15.8, 7.5, 0.8),
+                        help="voltage V, current A, remaining fraction")
     return parser.parse_args(argv)
 
 
@@ -174,11 +128,9 @@ def _rotate(q: tuple[float, ...], vector: tuple[float, ...], inverse: bool = Fal
     vx, vy, vz = vector
     # v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
     cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
-    return (
-        vx + 2 * (w * cx + y * cz - z * cy),
-        vy + 2 * (w * cy + z * cx - x * cz),
-        vz + 2 * (w * cz + x * cy - y * cx),
-    )
+    return (vx + 2 * (w * cx + y * cz - z * cy),
+            vy + 2 * (w * cy + z * cx - x * cz),
+            vz + 2 * (w * cz + x * cy - y * cx))
 
 
 def _zero_message(message_class):
@@ -204,14 +156,8 @@ class FakePx4:
         self.offboard_since: float | None = None
         self.last_setpoint: float | None = None
         self.stream_since: float | None = None
-        self.counters = {
-            "setpoints": 0,
-            "setpoints_ignored": 0,
-            "commands": 0,
-            "signature_rejected": 0,
-            "bad_data": 0,
-            "extra_messages_sent": 0,
-        }
+        self.counters = {"setpoints": 0, "setpoints_ignored": 0, "commands": 0, "signature_rejected": 0, "bad_data": 0,
+                         "extra_messages_sent": 0}
         self.next_heartbeat = self.started
         self.mode_before_land = self.mode
         self.land_since: float | None = None
@@ -219,17 +165,11 @@ class FakePx4:
         self.scheduled: list[tuple[float, object]] = []  # (when, message) to send later
         # message id -> [period s or None (stopped), next due, name, default period]
         telemetry_period = 1.0 / args.telemetry_rate
-        names = {
-            "ATTITUDE_QUATERNION": telemetry_period,
-            "LOCAL_POSITION_NED": telemetry_period,
-            "SYS_STATUS": 1.0,
-            **({"ODOMETRY": telemetry_period} if args.odometry else {}),
-            **({name: 1.0 / rate for name, rate in PX4_EXTRA_STREAMS.items()} if args.px4_streams else {}),
-        }
-        self.streams = {
-            getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): [period, self.started, name, period]
-            for name, period in names.items()
-        }
+        names = {"ATTITUDE_QUATERNION": telemetry_period, "LOCAL_POSITION_NED": telemetry_period, "SYS_STATUS": 1.0,
+                 **({"ODOMETRY": telemetry_period} if args.odometry else {}),
+                 **({name: 1.0 / rate for name, rate in PX4_EXTRA_STREAMS.items()} if args.px4_streams else {})}
+        self.streams = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): [period, self.started, name, period]
+                        for name, period in names.items()}
 
     def record(self, event: str, **fields) -> None:
         self.record_file.write(json.dumps({"t": time.monotonic(), "event": event, **fields}) + "\n")
@@ -255,30 +195,18 @@ class FakePx4:
             key = "signature_rejected" if getattr(message, "reason", "") == "Invalid signature" else "bad_data"
             self.counters[key] += 1
         elif kind == "HEARTBEAT":
-            self.record(
-                "heartbeat_in",
-                src_system=message.get_srcSystem(),
-                src_component=message.get_srcComponent(),
-                type=message.type,
-                autopilot=message.autopilot,
-                signed=bool(message.get_signed()),
-            )
+            self.record("heartbeat_in", src_system=message.get_srcSystem(), src_component=message.get_srcComponent(),
+                        type=message.type, autopilot=message.autopilot, signed=bool(message.get_signed()))
         elif kind == "SET_ATTITUDE_TARGET":
             self.handle_setpoint(message, now)
         elif kind == "COMMAND_LONG":
             self.handle_command(message)
 
     def handle_setpoint(self, message, now: float) -> None:
-        fields = dict(
-            q=list(message.q),
-            thrust=message.thrust,
-            type_mask=message.type_mask,
-            rates=[message.body_roll_rate, message.body_pitch_rate, message.body_yaw_rate],
-            target_system=message.target_system,
-            target_component=message.target_component,
-            src_system=message.get_srcSystem(),
-            time_boot_ms=message.time_boot_ms,
-        )
+        fields = dict(q=list(message.q), thrust=message.thrust, type_mask=message.type_mask,
+                      rates=[message.body_roll_rate, message.body_pitch_rate, message.body_yaw_rate],
+                      target_system=message.target_system, target_component=message.target_component,
+                      src_system=message.get_srcSystem(), time_boot_ms=message.time_boot_ms)
         if message.target_system not in (0, self.args.system_id):
             self.counters["setpoints_ignored"] += 1
             self.record("setpoint_ignored", **fields)
@@ -293,15 +221,8 @@ class FakePx4:
         if message.target_system != self.args.system_id or message.target_component not in (0, self.args.component_id):
             return
         self.counters["commands"] += 1
-        params = [
-            message.param1,
-            message.param2,
-            message.param3,
-            message.param4,
-            message.param5,
-            message.param6,
-            message.param7,
-        ]
+        params = [message.param1, message.param2, message.param3, message.param4,
+                  message.param5, message.param6, message.param7]
         name = self.command_name(message.command, params)
         now = time.monotonic()
         deny = name in self.args.deny or (message.command == 176 and "set_mode" in self.args.deny)
@@ -313,28 +234,18 @@ class FakePx4:
             self.denials += 1
             result = self.args.deny_result
             if self.args.deny_reason:
-                reason = self.conn.mav.statustext_encode(
-                    self.mavlink.MAV_SEVERITY_CRITICAL, (self.args.deny_reason + "\t").encode()
-                )
+                reason = self.conn.mav.statustext_encode(self.mavlink.MAV_SEVERITY_CRITICAL,
+                                                         (self.args.deny_reason + "\t").encode())
                 self.send_at(now + self.args.deny_reason_delay if self.args.deny_reason_delay > 0 else None, reason)
         else:
             result = self.execute(message.command, params)
         if result is not None:
-            ack = self.conn.mav.command_ack_encode(
-                message.command, result, 0, 0, message.get_srcSystem(), message.get_srcComponent()
-            )
+            ack = self.conn.mav.command_ack_encode(message.command, result, 0, 0, message.get_srcSystem(),
+                                                   message.get_srcComponent())
             self.send_at(now + self.args.ack_delay if name in self.args.delay_ack else None, ack)
-        self.record(
-            "command",
-            command=message.command,
-            params=[None if math.isnan(p) else p for p in params],
-            confirmation=message.confirmation,
-            result=result,
-            src_system=message.get_srcSystem(),
-            armed=self.armed,
-            main=self.mode[0],
-            sub=self.mode[1],
-        )
+        self.record("command", command=message.command, params=[None if math.isnan(p) else p for p in params],
+                    confirmation=message.confirmation, result=result, src_system=message.get_srcSystem(),
+                    armed=self.armed, main=self.mode[0], sub=self.mode[1])
 
     def send_at(self, when: float | None, message) -> None:
         """Send `message` now (when None) or at `when` (periodic sends it, in order)."""
@@ -349,9 +260,8 @@ class FakePx4:
         if command == 400:
             return "arm" if params[0] >= 0.5 else "disarm"
         if command == 176:
-            return {MODE_OFFBOARD: "offboard", MODE_AUTO_LOITER: "hold"}.get(
-                (int(params[1]), int(params[2])), "set_mode"
-            )
+            return {MODE_OFFBOARD: "offboard", MODE_AUTO_LOITER: "hold"}.get((int(params[1]), int(params[2])),
+                                                                             "set_mode")
         return {21: "land", 511: "message_interval"}.get(command, "")
 
     def execute(self, command: int, params: list[float]) -> int:
@@ -383,28 +293,20 @@ class FakePx4:
 
     def offboard_signal_ok(self) -> bool:
         now = time.monotonic()
-        return (
-            self.last_setpoint is not None
-            and now - self.last_setpoint <= OFFBOARD_SIGNAL_RECENT_S
-            and now - self.stream_since > OFFBOARD_SIGNAL_MIN_S
-        )
+        return (self.last_setpoint is not None and now - self.last_setpoint <= OFFBOARD_SIGNAL_RECENT_S
+                and now - self.stream_since > OFFBOARD_SIGNAL_MIN_S)
 
     # -- periodic --
     def periodic(self, now: float) -> None:
-        if (
-            self.mode == MODE_AUTO_LAND
-            and self.armed
-            and self.args.land_disarm_after is not None
-            and now - self.land_since >= self.args.land_disarm_after
-        ):
+        if (self.mode == MODE_AUTO_LAND and self.armed and self.args.land_disarm_after is not None
+                and now - self.land_since >= self.args.land_disarm_after):
             self.armed = False
             self.set_mode(self.mode_before_land, "landed and disarmed: back to the mode before the landing")
         if self.mode == MODE_OFFBOARD:
             if self.last_setpoint is None or now - self.last_setpoint > self.args.offboard_loss_s:
                 self.set_mode(MODE_AUTO_LOITER, "offboard signal lost")
-            elif (
-                self.args.drop_offboard_after is not None and now - self.offboard_since >= self.args.drop_offboard_after
-            ):
+            elif (self.args.drop_offboard_after is not None
+                  and now - self.offboard_since >= self.args.drop_offboard_after):
                 self.set_mode(MODE_POSCTL, "fault injection: dropped out of offboard")
         mav, mavlink = self.conn.mav, self.mavlink
         due = [item for item in self.scheduled if item[0] <= now]
@@ -417,11 +319,8 @@ class FakePx4:
             base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | armed_flag
             custom_mode = self.mode[0] << 16 | self.mode[1] << 24
             state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
-            mav.send(
-                mav.heartbeat_encode(
-                    mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base_mode, custom_mode, state
-                )
-            )
+            mav.send(mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                                          base_mode, custom_mode, state))
         for stream in self.streams.values():
             period, due, name, _ = stream
             if period is not None and now >= due:
@@ -440,22 +339,12 @@ class FakePx4:
             return mav.local_position_ned_encode(boot_ms, *position, *velocity)
         if name == "ODOMETRY":
             velocity_body = _rotate(q, velocity, inverse=True)
-            return mav.odometry_encode(
-                boot_ms * 1000,
-                mavlink.MAV_FRAME_LOCAL_NED,
-                mavlink.MAV_FRAME_BODY_FRD,
-                *position,
-                q,
-                *velocity_body,
-                *rates,
-                [math.nan] * 21,
-                [math.nan] * 21,
-            )
+            return mav.odometry_encode(boot_ms * 1000, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+                                       *position, q, *velocity_body, *rates, [math.nan] * 21, [math.nan] * 21)
         if name == "SYS_STATUS":
             volts, amps, remaining = self.args.battery
-            return mav.sys_status_encode(
-                0, 0, 0, 0, int(volts * 1000), int(amps * 100), int(remaining * 100), 0, 0, 0, 0, 0, 0
-            )
+            return mav.sys_status_encode(0, 0, 0, 0, int(volts * 1000), int(amps * 100), int(remaining * 100),
+                                         0, 0, 0, 0, 0, 0)
         self.counters["extra_messages_sent"] += 1
         return _zero_message(getattr(mavlink, f"MAVLink_{name.lower()}_message"))
 
@@ -469,15 +358,12 @@ def run(argv: list[str] | None = None) -> int:
     args = _parse_args(argv)
     os.environ["MAVLINK20"] = "1"  # mavutil picks the MAVLink 2 dialects only with this set
     from pymavlink import mavutil
-
     mavutil.set_dialect("common")
-    connection = mavutil.mavlink_connection(
-        args.connect, source_system=args.system_id, source_component=args.component_id, dialect="common"
-    )
+    connection = mavutil.mavlink_connection(args.connect, source_system=args.system_id,
+                                            source_component=args.component_id, dialect="common")
     if args.signing_key:
-        connection.setup_signing(
-            bytes.fromhex(args.signing_key), sign_outgoing=True, allow_unsigned_callback=lambda _mav, _message_id: False
-        )
+        connection.setup_signing(bytes.fromhex(args.signing_key), sign_outgoing=True,
+                                 allow_unsigned_callback=lambda _mav, _message_id: False)
     px4 = FakePx4(args, connection, mavutil.mavlink)
     stop = []
     for signal_number in (signal.SIGTERM, signal.SIGINT):
@@ -509,35 +395,15 @@ class ResponderProcess:
     """One responder in its own process, for tests and benchmarks. Use as a context manager (or
     call stop()): the process is always ended. Files live next to `record_path`."""
 
-    def __init__(
-        self,
-        bridge_port: int,
-        record_path: Path,
-        *,
-        system_id: int = 1,
-        duration_s: float = 60.0,
-        extra_args: tuple[str, ...] = (),
-        host: str = "127.0.0.1",
-    ) -> None:
+    def __init__(self, bridge_port: int, record_path: Path, *, system_id: int = 1, duration_s: float = 60.0,
+                 extra_args: tuple[str, ...] = (), host: str = "127.0.0.1") -> None:
         self.record_path = Path(record_path)
         self.silent_path = self.record_path.with_suffix(".silent")
         self.log_path = self.record_path.with_suffix(".log")
         self.system_id = system_id
-        self.command = [
-            sys.executable,
-            str(Path(__file__).resolve()),
-            "--connect",
-            f"udpout:{host}:{bridge_port}",
-            "--system-id",
-            str(system_id),
-            "--record",
-            str(self.record_path),
-            "--duration",
-            str(duration_s),
-            "--silent-file",
-            str(self.silent_path),
-            *extra_args,
-        ]
+        self.command = [sys.executable, str(Path(__file__).resolve()), "--connect", f"udpout:{host}:{bridge_port}",
+                        "--system-id", str(system_id), "--record", str(self.record_path),
+                        "--duration", str(duration_s), "--silent-file", str(self.silent_path), *extra_args]
         self.process: subprocess.Popen | None = None
 
     def start(self, ready_timeout_s: float = 10.0) -> ResponderProcess:

@@ -2,7 +2,6 @@
 
 A size is the ast node's end_lineno - lineno + 1, docstring included (a decorator's lines are not counted).
 """
-
 import ast
 from pathlib import Path
 
@@ -35,19 +34,16 @@ def production_modules():
 def test_no_production_function_or_module_is_too_long():
     violations = [line for path, name in production_modules() for line in size_violations(path, name)]
     print('\n'.join(violations))
-    assert not violations, (
-        f'over {MAX_FUNCTION_LINES} lines per function or {MAX_MODULE_LINES} per module:\n' + '\n'.join(violations)
-    )
+    assert not violations, (f'over {MAX_FUNCTION_LINES} lines per function or {MAX_MODULE_LINES} per module:\n'
+                            + '\n'.join(violations))
 
 
 def test_the_scanner_finds_a_long_function_and_a_long_module(tmp_path):
     fitting = tmp_path / 'fitting.py'
-    fitting.write_text('def fits():\n' + '    x = 0\n' * (MAX_FUNCTION_LINES - 1))  # exactly at the limit
+    fitting.write_text('def fits():\n' + '    x = 0\n' * (MAX_FUNCTION_LINES - 1))   # exactly at the limit
     assert size_violations(fitting, 'fitting.py') == []
     long = tmp_path / 'long.py'
     method = '    async def too_long(self):\n' + '        x = 0\n' * MAX_FUNCTION_LINES
     long.write_text('class Holder:\n' + method + '\n' * (MAX_MODULE_LINES - MAX_FUNCTION_LINES))
-    assert size_violations(long, 'long.py') == [
-        f'long.py: module of {MAX_MODULE_LINES + 2} lines',
-        f'long.py:2: too_long of {MAX_FUNCTION_LINES + 1} lines',
-    ]
+    assert size_violations(long, 'long.py') == [f'long.py: module of {MAX_MODULE_LINES + 2} lines',
+                                                f'long.py:2: too_long of {MAX_FUNCTION_LINES + 1} lines']

@@ -1,6 +1,5 @@
 """fpr-demo speaks fpr-launch's vocabulary: --no-noise, --no-drag, --use-sim-time, --log-level, --layout reach the
 stack and summary.json; its progress line says how long the rest takes."""
-
 from __future__ import annotations
 
 from pathlib import Path
@@ -22,14 +21,9 @@ def test_the_four_options_are_defined_as_fpr_launch_defines_them():
     ours, theirs = actions(demo.build_parser()), actions(launch_stack.build_parser())
     for option in SHARED:
         mine, reference = ours[option], theirs[option]
-        assert (type(mine), mine.dest, mine.default, mine.help, mine.nargs, mine.choices) == (
-            type(reference),
-            reference.dest,
-            reference.default,
-            reference.help,
-            reference.nargs,
-            reference.choices,
-        ), option
+        assert (type(mine), mine.dest, mine.default, mine.help, mine.nargs, mine.choices) == \
+            (type(reference), reference.dest, reference.default, reference.help, reference.nargs,
+             reference.choices), option
 
 
 def test_help_documents_them(capsys):
@@ -56,21 +50,13 @@ def options_for(argv: list[str], tmp_path: Path):
 def test_they_reach_the_stack_options_and_its_nodes(tmp_path):
     from fpr_bringup.demo import run_options
 
-    options = options_for(
-        ["--no-noise", "--no-drag", "--use-sim-time", "--log-level", "warn", "--seed", "3", "--layout", "separate"],
-        tmp_path,
-    )
+    options = options_for(["--no-noise", "--no-drag", "--use-sim-time", "--log-level", "warn", "--seed", "3",
+                           "--layout", "separate"], tmp_path)
     assert (options.noise, options.drag, options.use_sim_time, options.log_level) == (False, False, True, "warn")
     assert (options.lockstep, options.monitored, options.seed, options.layout) == (True, True, 3, "separate")
     assert options.record == str(tmp_path / "recording")
-    assert run_options(options) == {
-        "noise": False,
-        "drag": False,
-        "use_sim_time": True,
-        "log_level": "warn",
-        "layout": "separate",
-        "lockstep": True,
-    }
+    assert run_options(options) == {"noise": False, "drag": False, "use_sim_time": True, "log_level": "warn",
+                                    "layout": "separate", "lockstep": True}
     nodes = {node.label: node for node in options.nodes()}
     assert nodes["simulator"].parameter_dict["disturbance.noise_amplitude"] == 0.0
     assert nodes["simulator"].parameter_dict["disturbance.drag"] == [0.0, 0.0, 0.0]
@@ -83,17 +69,11 @@ def test_without_them_the_demo_runs_the_paper_scenario(tmp_path):
     from fpr_bringup.demo import run_options
 
     options = options_for([], tmp_path)
-    assert run_options(options) == {
-        "noise": True,
-        "drag": True,
-        "use_sim_time": False,
-        "log_level": "",
-        "layout": "composed",
-        "lockstep": True,
-    }
+    assert run_options(options) == {"noise": True, "drag": True, "use_sim_time": False, "log_level": "",
+                                    "layout": "composed", "lockstep": True}
     assert not options_for(["--free-running"], tmp_path).lockstep
     nodes = {node.label: node for node in options.nodes()}
-    assert "disturbance.noise_amplitude" not in nodes["simulator"].parameter_dict  # the parameter file's noise
+    assert "disturbance.noise_amplitude" not in nodes["simulator"].parameter_dict   # the parameter file's noise
     assert "use_sim_time" not in nodes["recorder"].parameter_dict
     assert all(node.ros_arguments == () for node in nodes.values())
     assert options_for(["--no-record"], tmp_path).record == ""
@@ -107,16 +87,13 @@ def test_a_log_level_needs_its_value(capsys):
     assert stopped.value.code == 2 and "--log-level" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(
-    "sim, limit, rtf, text",
-    [
-        (10.0, 44.0, 0.5, "about 1 min 08 s left"),  # 34 s of simulation at half real time
-        (40.0, 44.0, 2.0, "about 2 s left"),
-        (44.0, 44.0, 1.0, "about 0 s left"),
-        (None, 44.0, 0.5, "time left unknown"),
-        (1.0, 44.0, 0.0, "time left unknown"),
-    ],
-)
+@pytest.mark.parametrize("sim, limit, rtf, text", [
+    (10.0, 44.0, 0.5, "about 1 min 08 s left"),     # 34 s of simulation at half real time
+    (40.0, 44.0, 2.0, "about 2 s left"),
+    (44.0, 44.0, 1.0, "about 0 s left"),
+    (None, 44.0, 0.5, "time left unknown"),
+    (1.0, 44.0, 0.0, "time left unknown"),
+])
 def test_the_progress_line_gives_the_time_left_at_the_current_real_time_factor(sim, limit, rtf, text):
     from fpr_bringup.demo import time_left
 

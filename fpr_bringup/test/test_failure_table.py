@@ -1,5 +1,4 @@
 """Every fault class of docs/failure_behaviour.md names tests, and every test it names exists."""
-
 import ast
 import re
 from pathlib import Path
@@ -22,9 +21,8 @@ def held_by(text: str) -> list[tuple[str, list[str]]]:
         fault, tests = cells[0], re.findall(r"`([^`]+)`", cells[-1])
         wrong = [name for name in tests if not _TEST.match(name)]
         if wrong or not tests:
-            raise ValueError(
-                f"row '{fault[:60]}' must name its tests as `path/to/test_x.py::test_name`: {wrong or 'none named'}"
-            )
+            raise ValueError(f"row '{fault[:60]}' must name its tests as `path/to/test_x.py::test_name`: "
+                             f"{wrong or 'none named'}")
         rows.append((fault, tests))
     return rows
 
@@ -49,18 +47,14 @@ def test_each_named_test_exists(name):
     path, function = _TEST.match(name).groups()
     assert (ROOT / path).is_file(), f"{PAGE.relative_to(ROOT)} names {name}, but {path} does not exist"
     assert function in defined_functions(ROOT / path), (
-        f"{PAGE.relative_to(ROOT)} names {name}, but {path} defines no {function}"
-    )
+        f"{PAGE.relative_to(ROOT)} names {name}, but {path} defines no {function}")
 
 
-@pytest.mark.parametrize(
-    "held, words",
-    [
-        ("`fpr_control/test/test_lockstep.py`", "must name its tests"),  # a bare file
-        ("`entry::test_every_cli_checks_its_options_before_any_work`", "must name its tests"),  # a shorthand
-        ("the tests above", "none named"),
-    ],
-)
+@pytest.mark.parametrize("held, words", [
+    ("`fpr_control/test/test_lockstep.py`", "must name its tests"),          # a bare file
+    ("`entry::test_every_cli_checks_its_options_before_any_work`", "must name its tests"),  # a shorthand
+    ("the tests above", "none named"),
+])
 def test_a_row_that_does_not_name_its_tests_is_refused(held, words):
     table = f"| fault | what happens | held by |\n|---|---|---|\n| a fault \\| with a bar | refused | {held} |\n"
     with pytest.raises(ValueError, match=words):

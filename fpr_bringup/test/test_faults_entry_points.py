@@ -5,7 +5,6 @@ use, and asserts what a user expects (docs/failure_behaviour.md): a refusal is o
 the problem and exit status 2; a node stays alive and keeps answering valid input; a loop resumes;
 no state beyond the limits is ever published.
 """
-
 import io
 import os
 import re
@@ -24,12 +23,10 @@ from fpr_control.common.config_files import config_path
 
 pytestmark = [pytest.mark.ros, pytest.mark.faults]
 
-CLIS = {
-    "fpr-paper-sim": INSTALL / "fpr_sim/lib/fpr_sim/fpr-paper-sim",
-    "fpr-demo": INSTALL / "fpr_bringup/lib/fpr_bringup/fpr-demo",
-    "fpr-launch": INSTALL / "fpr_bringup/lib/fpr_bringup/fpr-launch",
-    "fpr-singularity-map": INSTALL / "fpr_control/lib/fpr_control/fpr-singularity-map",
-}
+CLIS = {"fpr-paper-sim": INSTALL / "fpr_sim/lib/fpr_sim/fpr-paper-sim",
+        "fpr-demo": INSTALL / "fpr_bringup/lib/fpr_bringup/fpr-demo",
+        "fpr-launch": INSTALL / "fpr_bringup/lib/fpr_bringup/fpr-launch",
+        "fpr-singularity-map": INSTALL / "fpr_control/lib/fpr_control/fpr-singularity-map"}
 HOVER_Q = np.concatenate([[0.0] * 6, [-0.7854] * 3, [0.0, 0.25, 0.0] * 3])
 
 
@@ -37,11 +34,8 @@ def refused_in_one_line(result: subprocess.CompletedProcess, *words: str) -> str
     """The refusal line, after checking exit 2, exactly one such line holding every word, and no traceback."""
     assert result.returncode == 2, (result.returncode, result.stderr[-2000:])
     assert "Traceback" not in result.stderr + result.stdout, result.stderr[-3000:]
-    lines = [
-        line
-        for line in result.stderr.splitlines()
-        if "refusing to start" in line or "error:" in line or line.startswith("fpr-")
-    ]
+    lines = [line for line in result.stderr.splitlines() if "refusing to start" in line or "error:" in line
+             or line.startswith("fpr-")]
     assert len(lines) == 1, result.stderr[-2000:]
     for word in words:
         assert word in lines[0], lines[0]
@@ -50,9 +44,8 @@ def refused_in_one_line(result: subprocess.CompletedProcess, *words: str) -> str
 
 def run_node(node: str, *arguments: str, params: Path | None = None) -> subprocess.CompletedProcess:
     ros_args = ["--ros-args", "--params-file", str(params or config_path("params.yaml")), *arguments]
-    extra = (
-        ["-p", "output:=/tmp/unused-recording"] if node == "recorder" and "output" not in " ".join(arguments) else []
-    )
+    extra = ["-p", "output:=/tmp/unused-recording"] if node == "recorder" and "output" not in " ".join(arguments) \
+        else []
     return subprocess.run([str(NODES[node]), *ros_args, *extra], capture_output=True, text=True, timeout=90)
 
 
@@ -64,22 +57,17 @@ def unreadable_files(tmp_path: Path) -> dict[str, Path]:
     mixed.write_text("/**:\n  ros__parameters:\n    weights: [1, 'two']\n")
     tab = tmp_path / "tab.yaml"
     tab.write_text("/**:\n\tros__parameters: {}\n")
-    return {
-        "syntax error": syntax,
-        "missing file": tmp_path / "nope.yaml",
-        "a folder": tmp_path,
-        "list of mixed types": mixed,
-        "tab indentation": tab,
-    }
+    return {"syntax error": syntax, "missing file": tmp_path / "nope.yaml", "a folder": tmp_path,
+            "list of mixed types": mixed, "tab indentation": tab}
 
 
-@pytest.mark.parametrize("case", ["syntax error", "missing file", "a folder", "list of mixed types", "tab indentation"])
+@pytest.mark.parametrize("case", ["syntax error", "missing file", "a folder", "list of mixed types",
+                                  "tab indentation"])
 @pytest.mark.parametrize("node", sorted(NODES))
 def test_every_node_refuses_a_parameter_file_it_cannot_read_in_one_line(tmp_path, node, case):
     path = unreadable_files(tmp_path)[case]
-    result = subprocess.run(
-        [str(NODES[node]), "--ros-args", "--params-file", str(path)], capture_output=True, text=True, timeout=90
-    )
+    result = subprocess.run([str(NODES[node]), "--ros-args", "--params-file", str(path)], capture_output=True,
+                            text=True, timeout=90)
     refused_in_one_line(result, str(path))
 
 
@@ -94,8 +82,7 @@ def params_with(tmp_path: Path, change) -> Path:
 
 SHARED_TYPOS = {
     "control.feedbak_smoothing_s": lambda d: d["/**"]["ros__parameters"]["control"].__setitem__(
-        "feedbak_smoothing_s", 0.0
-    ),
+        "feedbak_smoothing_s", 0.0),
     "drone.max_thrust_N": lambda d: d["/**"]["ros__parameters"]["drone"].__setitem__("max_thrust_N", 10.0),
 }
 
@@ -107,17 +94,14 @@ def test_every_node_refuses_an_unknown_key_in_the_shared_block(tmp_path, node, t
     refused_in_one_line(result, f"'{typo}'")
 
 
-@pytest.mark.parametrize(
-    "node, arguments, key, closest",
-    [
-        ("simulator", ["-p", "comand_timeout_s:=2.0"], "comand_timeout_s", "command_timeout_s"),
-        ("simulator", ["-p", "sed:=3"], "sed", "seed"),
-        ("passive_controller", ["-p", "mision_file:=none"], "mision_file", "mission_file"),
-        ("attitude_controller", ["-p", "drone_indx:=2"], "drone_indx", "drone_index"),
-        ("state_estimator", ["-p", "platform_topik:=/x"], "platform_topik", "platform_topic"),
-        ("recorder", ["-p", "output:=/tmp/unused", "-p", "match_timeout:=1.0"], "match_timeout", "match_timeout_s"),
-    ],
-)
+@pytest.mark.parametrize("node, arguments, key, closest", [
+    ("simulator", ["-p", "comand_timeout_s:=2.0"], "comand_timeout_s", "command_timeout_s"),
+    ("simulator", ["-p", "sed:=3"], "sed", "seed"),
+    ("passive_controller", ["-p", "mision_file:=none"], "mision_file", "mission_file"),
+    ("attitude_controller", ["-p", "drone_indx:=2"], "drone_indx", "drone_index"),
+    ("state_estimator", ["-p", "platform_topik:=/x"], "platform_topik", "platform_topic"),
+    ("recorder", ["-p", "output:=/tmp/unused", "-p", "match_timeout:=1.0"], "match_timeout", "match_timeout_s"),
+])
 def test_a_misspelt_own_parameter_is_refused_naming_the_closest(node, arguments, key, closest):
     refused_in_one_line(run_node(node, *arguments), f"'{key}'", f"did you mean '{closest}'")
 
@@ -134,29 +118,26 @@ def write_mission(tmp_path: Path, segments) -> Path:
     return path
 
 
-@pytest.mark.parametrize(
-    "cli, arguments, words",
-    [
-        ("fpr-paper-sim", ["--duration", "inf"], "--duration"),
-        ("fpr-paper-sim", ["--duration", "nan"], "--duration"),
-        ("fpr-paper-sim", ["--duration", "1e15"], "longest run"),
-        ("fpr-paper-sim", ["--duration", "-2"], "--duration"),
-        ("fpr-paper-sim", ["--seed", "-1"], "--seed"),
-        ("fpr-paper-sim", ["--seed", "1e3"], "--seed"),
-        ("fpr-paper-sim", ["--out", "{file}/sub"], "--out"),
-        ("fpr-paper-sim", ["--plant-params", "{tmp}/nope.yaml"], "--plant-params"),
-        ("fpr-demo", ["--duration", "inf"], "--duration"),
-        ("fpr-demo", ["--seed", "-5"], "--seed"),
-        ("fpr-demo", ["--out", "{file}/sub"], "--out"),
-        ("fpr-launch", ["--duration", "1e300"], "longest run"),
-        ("fpr-launch", ["--seed", "-1"], "--seed"),
-        ("fpr-launch", ["--max-steps", "-1"], "--max-steps"),
-        ("fpr-launch", ["--shutdown-timeout", "inf"], "--shutdown-timeout"),
-        ("fpr-launch", ["--record", "{file}/bag"], "--record"),
-        ("fpr-singularity-map", ["--threshold", "nan"], "--threshold"),
-        ("fpr-singularity-map", ["--out", "{file}/map.png"], "--out"),
-    ],
-)
+@pytest.mark.parametrize("cli, arguments, words", [
+    ("fpr-paper-sim", ["--duration", "inf"], "--duration"),
+    ("fpr-paper-sim", ["--duration", "nan"], "--duration"),
+    ("fpr-paper-sim", ["--duration", "1e15"], "longest run"),
+    ("fpr-paper-sim", ["--duration", "-2"], "--duration"),
+    ("fpr-paper-sim", ["--seed", "-1"], "--seed"),
+    ("fpr-paper-sim", ["--seed", "1e3"], "--seed"),
+    ("fpr-paper-sim", ["--out", "{file}/sub"], "--out"),
+    ("fpr-paper-sim", ["--plant-params", "{tmp}/nope.yaml"], "--plant-params"),
+    ("fpr-demo", ["--duration", "inf"], "--duration"),
+    ("fpr-demo", ["--seed", "-5"], "--seed"),
+    ("fpr-demo", ["--out", "{file}/sub"], "--out"),
+    ("fpr-launch", ["--duration", "1e300"], "longest run"),
+    ("fpr-launch", ["--seed", "-1"], "--seed"),
+    ("fpr-launch", ["--max-steps", "-1"], "--max-steps"),
+    ("fpr-launch", ["--shutdown-timeout", "inf"], "--shutdown-timeout"),
+    ("fpr-launch", ["--record", "{file}/bag"], "--record"),
+    ("fpr-singularity-map", ["--threshold", "nan"], "--threshold"),
+    ("fpr-singularity-map", ["--out", "{file}/map.png"], "--out"),
+])
 def test_every_cli_checks_its_options_before_any_work(tmp_path, cli, arguments, words):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
@@ -168,29 +149,16 @@ def test_every_cli_checks_its_options_before_any_work(tmp_path, cli, arguments, 
     assert time.monotonic() - started < 60
 
 
-@pytest.mark.parametrize(
-    "segments, words",
-    [
-        ([], "no segments"),
-        ([{"to": {"x": 0.1}, "duration": 1e-6}], "shorter than one control step"),
-        ([{"to": {"x": 0.1}, "duration": 1e9}], "longer than the 600 s"),
-        ([{"to": {"x": 0.1}, "duration": 400.0}, {"to": {"x": 0.0}, "duration": 400.0}], "longer than the 600 s"),
-    ],
-)
+@pytest.mark.parametrize("segments, words", [
+    ([], "no segments"),
+    ([{"to": {"x": 0.1}, "duration": 1e-6}], "shorter than one control step"),
+    ([{"to": {"x": 0.1}, "duration": 1e9}], "longer than the 600 s"),
+    ([{"to": {"x": 0.1}, "duration": 400.0}, {"to": {"x": 0.0}, "duration": 400.0}], "longer than the 600 s"),
+])
 def test_paper_sim_refuses_a_mission_that_cannot_be_flown_in_one_line(tmp_path, segments, words):
-    result = subprocess.run(
-        [
-            str(CLIS["fpr-paper-sim"]),
-            "--mission",
-            str(write_mission(tmp_path, segments)),
-            "--out",
-            str(tmp_path / "out"),
-            "--no-plots",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = subprocess.run([str(CLIS["fpr-paper-sim"]), "--mission", str(write_mission(tmp_path, segments)),
+                             "--out", str(tmp_path / "out"), "--no-plots"], capture_output=True, text=True,
+                            timeout=120)
     refused_in_one_line(result, words)
 
 
@@ -203,14 +171,8 @@ def diagnostics_of(node, name: str) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
 
     latest = {}
-    node.create_subscription(
-        DiagnosticArray,
-        "/diagnostics",
-        lambda message: latest.update(
-            {s.name: dict((v.key, v.value) for v in s.values) for s in message.status if s.name == name}
-        ),
-        10,
-    )
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda message: latest.update(
+        {s.name: dict((v.key, v.value) for v in s.values) for s in message.status if s.name == name}), 10)
     return latest
 
 
@@ -226,7 +188,7 @@ def answers_once_matched(node, send_first, answered: list) -> bool:
 
 def forged_free(answered: list, end: int) -> bool:
     """After the first answer (and its repeats), the answers are exactly steps 1..end-1: none to a forged step."""
-    return answered[answered.count(0) :] == list(range(1, end))
+    return answered[answered.count(0):] == list(range(1, end))
 
 
 def robot_state(step: int, q=HOVER_Q):
@@ -245,9 +207,8 @@ def test_passive_controller_drops_forged_steps_and_follows_a_restarted_simulator
     process = start("passive_controller", "-p", f"mission_file:={config_path('mission_short.yaml')}")
     try:
         answered = []
-        ros_node.create_subscription(
-            AttitudeSetpoint, drone_topic(1, "setpoint"), lambda m: answered.append(m.step), CONTROL_QOS
-        )
+        ros_node.create_subscription(AttitudeSetpoint, drone_topic(1, "setpoint"),
+                                     lambda m: answered.append(m.step), CONTROL_QOS)
         status = diagnostics_of(ros_node, "fpr passive controller")
         publisher = ros_node.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
         assert spin_until(ros_node, lambda: publisher.get_subscription_count() > 0, 30)
@@ -265,15 +226,9 @@ def test_passive_controller_drops_forged_steps_and_follows_a_restarted_simulator
             publisher.publish(robot_state(restarted))
             spin_until(ros_node, lambda: False, 0.1)
         assert spin_until(ros_node, lambda: answered[-3:] == [0, 1, 2], 10), answered
-        assert spin_until(
-            ros_node,
-            lambda: (
-                "fpr passive controller" in status
-                and int(status["fpr passive controller"]["resynchronisations"]) == 1
-                and int(status["fpr passive controller"]["states_out_of_sequence"]) >= 5
-            ),
-            5,
-        ), status
+        assert spin_until(ros_node, lambda: "fpr passive controller" in status and
+                          int(status["fpr passive controller"]["resynchronisations"]) == 1 and
+                          int(status["fpr passive controller"]["states_out_of_sequence"]) >= 5, 5), status
         assert status["fpr passive controller"]["mission_state"] == "holding"
         assert process.poll() is None
     finally:
@@ -289,9 +244,8 @@ def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_sim
     process = start("attitude_controller", "-r", "__ns:=/drone2", "-p", "drone_index:=2")
     try:
         answered = []
-        ros_node.create_subscription(
-            DroneCommand, drone_topic(2, "command"), lambda m: answered.append(m.step), CONTROL_QOS
-        )
+        ros_node.create_subscription(DroneCommand, drone_topic(2, "command"), lambda m: answered.append(m.step),
+                                     CONTROL_QOS)
         status = diagnostics_of(ros_node, "fpr attitude controller 2")
         setpoints = ros_node.create_publisher(AttitudeSetpoint, drone_topic(2, "setpoint"), CONTROL_QOS)
         assert spin_until(ros_node, lambda: setpoints.get_subscription_count() > 0, 30)
@@ -318,15 +272,9 @@ def test_attitude_controller_drops_a_forged_setpoint_and_follows_a_restarted_sim
         assert spin_until(ros_node, lambda: answered[-1] == 0, 10), answered
         send(1)
         assert spin_until(ros_node, lambda: answered[-2:] == [0, 1], 10), answered
-        assert spin_until(
-            ros_node,
-            lambda: (
-                "fpr attitude controller 2" in status
-                and int(status["fpr attitude controller 2"]["resynchronisations"]) == 1
-                and int(status["fpr attitude controller 2"]["setpoints_out_of_sequence"]) >= 3
-            ),
-            5,
-        ), status
+        assert spin_until(ros_node, lambda: "fpr attitude controller 2" in status and
+                          int(status["fpr attitude controller 2"]["resynchronisations"]) == 1 and
+                          int(status["fpr attitude controller 2"]["setpoints_out_of_sequence"]) >= 3, 5), status
         assert process.poll() is None
     finally:
         output = stop(process)
@@ -338,30 +286,19 @@ def test_attitude_controllers_runs_three_namespaced_nodes_each_configured_by_its
 
     from fpr_control.interface.ros_interface import CONTROL_QOS, drone_topic
 
-    params = params_with(
-        tmp_path,
-        lambda d: d.__setitem__("/drone3/attitude_controller", {"ros__parameters": {"control": {"smc_ks": 12.5}}}),
-    )
-    process = subprocess.Popen(
-        [str(NODES["attitude_controllers"]), "--ros-args", "--params-file", str(params)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    params = params_with(tmp_path, lambda d: d.__setitem__(
+        "/drone3/attitude_controller", {"ros__parameters": {"control": {"smc_ks": 12.5}}}))
+    process = subprocess.Popen([str(NODES["attitude_controllers"]), "--ros-args", "--params-file", str(params)],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         steps, indices = {i: [] for i in (1, 2, 3)}, {i: set() for i in (1, 2, 3)}
         for i in (1, 2, 3):
-            ros_node.create_subscription(
-                DroneCommand,
-                drone_topic(i, "command"),
-                lambda m, i=i: (steps[i].append(m.step), indices[i].add(m.drone_index)),
-                CONTROL_QOS,
-            )
+            ros_node.create_subscription(DroneCommand, drone_topic(i, "command"), lambda m, i=i: (
+                steps[i].append(m.step), indices[i].add(m.drone_index)), CONTROL_QOS)
         names = {i: f"fpr attitude controller {i}" for i in (1, 2, 3)}
         status = {i: diagnostics_of(ros_node, names[i]) for i in (1, 2, 3)}
-        setpoints = {
-            i: ros_node.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS) for i in (1, 2, 3)
-        }
+        setpoints = {i: ros_node.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
+                     for i in (1, 2, 3)}
         assert spin_until(ros_node, lambda: all(p.get_subscription_count() > 0 for p in setpoints.values()), 30)
 
         def send(topic_index: int, drone_index: int, step: int) -> None:
@@ -373,11 +310,8 @@ def test_attitude_controllers_runs_three_namespaced_nodes_each_configured_by_its
             assert answers_once_matched(ros_node, lambda i=i: send(i, i, 0), steps[i]), steps
         assert indices == {1: {1}, 2: {2}, 3: {3}}  # each node answers in its own namespace as its own drone
         send(2, 1, 1)  # drone 1's setpoint on drone 2's topic: refused, not answered
-        assert spin_until(
-            ros_node,
-            lambda: all(names[i] in status[i] for i in (1, 2, 3)) and int(status[2][names[2]]["rejected_inputs"]) >= 1,
-            10,
-        ), status
+        assert spin_until(ros_node, lambda: all(names[i] in status[i] for i in (1, 2, 3)) and
+                          int(status[2][names[2]]["rejected_inputs"]) >= 1, 10), status
         assert 1 not in steps[2] and indices[2] == {2}
         gains = {i: status[i][names[i]]["gains"] for i in (1, 2, 3)}
         assert "smc_ks=12.5" in gains[3] and "smc_ks=10 " in gains[1] and "smc_ks=10 " in gains[2], gains
@@ -452,45 +386,26 @@ def test_an_implausible_reset_is_refused_and_a_valid_one_resumes_the_loop(ros_no
         assert client.wait_for_service(timeout_sec=60), log.getvalue()[-2000:]
         assert spin_until(ros_node, lambda: truths and truths[-1].step > 100, 120), log.getvalue()[-2000:]
         hover = np.concatenate([[0.0] * 6, [-0.7854] * 3, [0.0] * 9])
-        for index, value, words in (
-            (27, 1e5, "phi1_dot = 100000"),
-            (21, -1e5, "phi_p_dot"),
-            (18, 1e3, "x_dot"),
-            (2, 5e3, "z = 5000"),
-            (4, np.pi / 2, "theta_p"),
-            (6, -1.7, "q1"),
-            (13, 2.0, "theta2"),
-        ):
+        for index, value, words in ((27, 1e5, "phi1_dot = 100000"), (21, -1e5, "phi_p_dot"), (18, 1e3, "x_dot"), (2, 5e3, "z = 5000"),
+                                    (4, np.pi / 2, "theta_p"), (6, -1.7, "q1"), (13, 2.0, "theta2")):
             state = np.concatenate([hover, np.zeros(18)])
             state[index] = value
-            answer = spin_future(
-                ros_node,
-                client.call_async(ResetSimulation.Request(q=state[:18], q_dot=state[18:], use_initial=False)),
-                30,
-            )
-            assert (
-                not answer.success
-                and answer.message.startswith("reset refused: implausible state")
-                and words in answer.message
-            ), answer.message
+            answer = spin_future(ros_node, client.call_async(ResetSimulation.Request(
+                q=state[:18], q_dot=state[18:], use_initial=False)), 30)
+            assert not answer.success and answer.message.startswith("reset refused: implausible state") \
+                and words in answer.message, answer.message
         target = hover.copy()
         target[:3] = (0.2, -0.1, 0.3)
-        accepted = spin_future(
-            ros_node, client.call_async(ResetSimulation.Request(q=target, q_dot=np.zeros(18), use_initial=False)), 30
-        )
+        accepted = spin_future(ros_node, client.call_async(ResetSimulation.Request(
+            q=target, q_dot=np.zeros(18), use_initial=False)), 30)
         assert accepted.success, accepted.message
         reset_step = int(re.search(r"step (\d+)", accepted.message).group(1))
         assert spin_until(ros_node, lambda: truths[-1].step > reset_step + 200, 120), log.getvalue()[-2000:]
         first_after = next(t for t in truths if t.step >= reset_step)
         np.testing.assert_allclose(first_after.q, target, atol=1e-9)
         assert all(state_violation(t.q, t.q_dot) is None for t in truths)
-        assert spin_until(
-            ros_node,
-            lambda: (
-                "fpr passive controller" in status and int(status["fpr passive controller"]["resynchronisations"]) >= 1
-            ),
-            5,
-        ), status
+        assert spin_until(ros_node, lambda: "fpr passive controller" in status and
+                          int(status["fpr passive controller"]["resynchronisations"]) >= 1, 5), status
         assert not stack.check(), stack.dead
 
 
@@ -507,12 +422,9 @@ def test_the_mission_action_refuses_goals_that_cannot_be_flown_or_start_away_fro
     from fpr_bringup.stack import StackOptions
 
     log = io.StringIO()
-    nodes = [
-        spec
-        if spec.label != "passive_controller"
-        else type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("mission_file", "none"),)})
-        for spec in StackOptions(log_level="warn", layout="separate").nodes()
-    ]  # the passive controller's own
+    nodes = [spec if spec.label != "passive_controller" else
+             type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("mission_file", "none"),)})
+             for spec in StackOptions(log_level="warn", layout="separate").nodes()]  # the passive controller's own
     states = []
     ros_node.create_subscription(RobotState, STATE_TOPIC, lambda m: states.append(m.step), CONTROL_QOS)
     with Stack(nodes, output=log, announce=log, monitor=False) as stack:
@@ -531,23 +443,18 @@ def test_the_mission_action_refuses_goals_that_cannot_be_flown_or_start_away_fro
         far_q1 = list(start)
         far_q1[6] = -0.2854
         for goal, words in (
-            (
-                RunMission.Goal(start=far_x, waypoints=waypoint, durations=[1.5]),
-                "from the measured configuration in x, beyond goal_start_tolerance 0.05",
-            ),
-            (RunMission.Goal(start=far_q1, waypoints=waypoint, durations=[1.5]), "in q1"),
-            (RunMission.Goal(use_current_start=True, waypoints=[], durations=[]), "no segments"),
-            (
-                RunMission.Goal(use_current_start=True, waypoints=waypoint, durations=[1e-6]),
-                "shorter than one control step",
-            ),
-            (RunMission.Goal(use_current_start=True, waypoints=waypoint, durations=[1e7]), "longer than"),
-            (RunMission.Goal(use_current_start=True, waypoints=waypoint * 2, durations=[300.0, 301.0]), "longer than"),
-        ):
+                (RunMission.Goal(start=far_x, waypoints=waypoint, durations=[1.5]), "from the measured configuration "
+                 "in x, beyond goal_start_tolerance 0.05"),
+                (RunMission.Goal(start=far_q1, waypoints=waypoint, durations=[1.5]), "in q1"),
+                (RunMission.Goal(use_current_start=True, waypoints=[], durations=[]), "no segments"),
+                (RunMission.Goal(use_current_start=True, waypoints=waypoint, durations=[1e-6]),
+                 "shorter than one control step"),
+                (RunMission.Goal(use_current_start=True, waypoints=waypoint, durations=[1e7]), "longer than"),
+                (RunMission.Goal(use_current_start=True, waypoints=waypoint * 2, durations=[300.0, 301.0]),
+                 "longer than")):
             result = outcome(goal)
-            assert not result.success and result.message.startswith("mission rejected:") and words in result.message, (
-                result.message
-            )
+            assert not result.success and result.message.startswith("mission rejected:") and words in \
+                result.message, result.message
         result = outcome(RunMission.Goal(use_current_start=True, waypoints=waypoint, durations=[0.5]))
         assert result.success, result.message
         assert not stack.check(), stack.dead

@@ -3,7 +3,6 @@
 Each case drives the executables that `ros2 run` would start and asserts the documented outcome
 (docs/failure_behaviour.md).
 """
-
 import io
 import os
 import signal
@@ -34,10 +33,8 @@ def params_with(tmp_path: Path, change) -> Path:
 
 BAD_FILES = {
     "negative drone mass": (lambda p: p["drone"].__setitem__("mass", -1.5), "drone.mass"),
-    "leg shorter than the platform radius": (
-        lambda p: p["geometry"].__setitem__("leg_length", 0.05),
-        "geometry.leg_length",
-    ),
+    "leg shorter than the platform radius": (lambda p: p["geometry"].__setitem__("leg_length", 0.05),
+                                             "geometry.leg_length"),
     "gain of the wrong sign": (lambda p: p["control"].__setitem__("kp", -4.0), "control.kp"),
     "wrong type": (lambda p: p["control"].__setitem__("smc_lambda", "fifteen"), "control.smc_lambda"),
     "missing key": (lambda p: p["control"].pop("kd"), "control.kd"),
@@ -49,9 +46,8 @@ BAD_FILES = {
 def test_every_node_refuses_a_bad_parameter_file_naming_the_key(tmp_path, node, case):
     change, key = BAD_FILES[case]
     path = params_with(tmp_path, change)
-    result = subprocess.run(
-        [str(EXECUTABLES[node]), "--ros-args", "--params-file", str(path)], capture_output=True, text=True, timeout=60
-    )
+    result = subprocess.run([str(EXECUTABLES[node]), "--ros-args", "--params-file", str(path)],
+                            capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr[-2000:]
     lines = [line for line in result.stderr.splitlines() if "refusing to start" in line]
     assert len(lines) == 1 and key in lines[0], result.stderr[-2000:]
@@ -72,25 +68,13 @@ def test_a_float_parameter_takes_an_integer_and_refuses_a_word_in_one_line():
     finally:
         output = "".join(lines) + stop(process)
     assert "simulator ready" in output and "Traceback" not in output, output
-    result = subprocess.run(
-        [
-            str(EXECUTABLES["simulator"]),
-            "--ros-args",
-            "--params-file",
-            str(config_path("params.yaml")),
-            "-p",
-            "command_timeout_s:=two",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = subprocess.run([str(EXECUTABLES["simulator"]), "--ros-args", "--params-file",
+                             str(config_path("params.yaml")), "-p", "command_timeout_s:=two"],
+                            capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr[-2000:]
-    assert result.stderr.strip().splitlines()[-1] == (
-        "SimulatorNode: refusing to start: parameter "
-        "'command_timeout_s' = 'two' refused: expected a number in "
-        "[0.01, 60.0]"
-    ), result.stderr[-2000:]
+    assert result.stderr.strip().splitlines()[-1] == ("SimulatorNode: refusing to start: parameter "
+                                                      "'command_timeout_s' = 'two' refused: expected a number in "
+                                                      "[0.01, 60.0]"), result.stderr[-2000:]
 
 
 HUNG_TEARDOWN_NODE = """
@@ -116,9 +100,8 @@ def test_a_node_whose_teardown_hangs_exits_soon_after_sigint_showing_where():
 
     from fpr_control.interface.ros_interface import SHUTDOWN_GRACE_S
 
-    process = subprocess.Popen(
-        [sys.executable, "-c", HUNG_TEARDOWN_NODE], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    process = subprocess.Popen([sys.executable, "-c", HUNG_TEARDOWN_NODE], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
     try:
         assert process.stdout.readline().strip() == "ready", process.stderr.read()
         time.sleep(0.5)
@@ -139,12 +122,9 @@ def diagnostics_of(node, name: str):
     from diagnostic_msgs.msg import DiagnosticArray
 
     latest = {}
-    node.create_subscription(
-        DiagnosticArray,
-        "/diagnostics",
-        lambda message: latest.update({s.name: s for s in message.status if s.name == name}),
-        10,
-    )
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda message: latest.update({s.name: s for s in message.status if s.name == name}),
+                             10)
     return latest
 
 
@@ -159,14 +139,8 @@ def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
         ros_node.create_subscription(DroneCommand, drone_topic(1, "command"), commands.append, CONTROL_QOS)
         status = diagnostics_of(ros_node, "fpr attitude controller 1")
         setpoint_publisher = ros_node.create_publisher(AttitudeSetpoint, drone_topic(1, "setpoint"), CONTROL_QOS)
-        assert spin_until(
-            ros_node,
-            lambda: (
-                setpoint_publisher.get_subscription_count() > 0
-                and ros_node.count_publishers(drone_topic(1, "command")) > 0
-            ),
-            20,
-        )
+        assert spin_until(ros_node, lambda: setpoint_publisher.get_subscription_count() > 0
+                          and ros_node.count_publishers(drone_topic(1, "command")) > 0, 20)
         time.sleep(0.5)
         bad_measurement = AttitudeSetpoint(drone_index=1, step=1)
         bad_measurement.thrust_world.z = 20.0
@@ -182,15 +156,9 @@ def test_attitude_controller_rejects_nan_and_keeps_answering(ros_node):
         assert not any(c.step == 1 for c in commands)
         answer = next(c for c in commands if c.step == 2)
         assert np.isfinite(answer.thrust) and abs(answer.thrust - 20.0) < 1e-9  # level drone: u1 = z . t
-        assert spin_until(
-            ros_node,
-            lambda: (
-                "fpr attitude controller 1" in status
-                and int(dict((v.key, v.value) for v in status["fpr attitude controller 1"].values)["rejected_inputs"])
-                >= 2
-            ),
-            5,
-        )
+        assert spin_until(ros_node, lambda: "fpr attitude controller 1" in status and
+                          int(dict((v.key, v.value) for v in status["fpr attitude controller 1"].values)
+                              ["rejected_inputs"]) >= 2, 5)
         assert process.poll() is None
     finally:
         output = stop(process)
@@ -226,14 +194,9 @@ def test_passive_controller_rejects_a_malformed_state_and_keeps_answering(ros_no
         assert not any(s.step in (0, 1) for s in setpoints)
         answer = next(s for s in setpoints if s.step == 2)
         assert np.all(np.isfinite(answer.eta)) and 0.0 < answer.thrust_world.z < 60.0
-        assert spin_until(
-            ros_node,
-            lambda: (
-                "fpr passive controller" in status
-                and int(dict((v.key, v.value) for v in status["fpr passive controller"].values)["rejected_inputs"]) >= 2
-            ),
-            5,
-        )
+        assert spin_until(ros_node, lambda: "fpr passive controller" in status and
+                          int(dict((v.key, v.value) for v in status["fpr passive controller"].values)
+                              ["rejected_inputs"]) >= 2, 5)
         assert process.poll() is None
     finally:
         output = stop(process)
@@ -253,16 +216,15 @@ def test_simulator_never_integrates_a_nan_command(ros_node):
         # Stand in for the controllers so that the simulator starts its lockstep.
         ros_node.create_subscription(RobotState, "/fpr/state", lambda m: None, CONTROL_QOS)
         for index in (1, 2, 3):  # the simulator starts once the critical path is connected
-            ros_node.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), lambda m: None, CONTROL_QOS)
-        publishers = [
-            ros_node.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS) for i in (1, 2, 3)
-        ]
+            ros_node.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), lambda m: None,
+                                         CONTROL_QOS)
+        publishers = [ros_node.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS)
+                      for i in (1, 2, 3)]
         assert spin_until(ros_node, lambda: len(truths) > 0, 30), "the simulator did not start"
         for index, publisher in enumerate(publishers, start=1):
             publisher.publish(DroneCommand(drone_index=index, step=0, thrust=float("nan")))
-        assert spin_until(
-            ros_node, lambda: "fpr simulator" in status and status["fpr simulator"].level == b"\x02", 10
-        ), "the stall was not reported as an error"
+        assert spin_until(ros_node, lambda: "fpr simulator" in status and status["fpr simulator"].level == b"\x02",
+                          10), "the stall was not reported as an error"
         assert all(message.step == 0 for message in truths)  # never advanced on NaN
         first = truths[0]
         assert np.array_equal(truths[-1].q, first.q) and np.array_equal(truths[-1].q_dot, first.q_dot)
@@ -284,11 +246,11 @@ def test_a_lost_and_a_late_command_are_recovered_quietly_by_the_re_send(ros_node
     lost_step, late_step, late_s = 20, 40, 0.4  # command_timeout_s 1 s, resend_after_s 0.1 s (the defaults)
     process = start("simulator", "-p", "lockstep:=true")
     try:
-        publishers = [
-            ros_node.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS) for i in (1, 2, 3)
-        ]
+        publishers = [ros_node.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS)
+                      for i in (1, 2, 3)]
         for index in (1, 2, 3):  # the simulator starts once the critical path is connected
-            ros_node.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), lambda m: None, CONTROL_QOS)
+            ros_node.create_subscription(AttitudeSetpoint, drone_topic(index, "setpoint"), lambda m: None,
+                                         CONTROL_QOS)
         seen, late, answered_at = [], [], {}
         status = diagnostics_of(ros_node, "fpr simulator")
 
@@ -318,14 +280,8 @@ def test_a_lost_and_a_late_command_are_recovered_quietly_by_the_re_send(ros_node
         assert seen.count(lost_step) >= 2 and seen.count(late_step) >= 2  # re-sent, not skipped
         assert 0.08 < answered_at[lost_step + 1] - answered_at[lost_step] < 0.9  # one quiet re-send, no timeout
         assert late_s - 0.05 < answered_at[late_step + 1] - answered_at[late_step] < 0.9
-        assert spin_until(
-            ros_node,
-            lambda: (
-                "fpr simulator" in status
-                and int(dict((v.key, v.value) for v in status["fpr simulator"].values)["states_re_sent"]) >= 2
-            ),
-            10,
-        ), status
+        assert spin_until(ros_node, lambda: "fpr simulator" in status and int(dict(
+            (v.key, v.value) for v in status["fpr simulator"].values)["states_re_sent"]) >= 2, 10), status
         assert status["fpr simulator"].level != b"\x02"  # no error on the simulator's diagnostics
         assert process.poll() is None
     finally:
@@ -354,15 +310,8 @@ def test_dead_controller_is_reported_and_a_restarted_one_resumes(tmp_path, ros_n
         os.kill(controller.pid, signal.SIGKILL)
         controller.wait(timeout=10)
         killed_at = time.monotonic()
-        assert spin_until(
-            ros_node,
-            lambda: (
-                "fpr simulator" in status
-                and status["fpr simulator"].level == b"\x02"
-                and "[2]" in status["fpr simulator"].message
-            ),
-            10,
-        ), "the dead controller was not reported"
+        assert spin_until(ros_node, lambda: "fpr simulator" in status and status["fpr simulator"].level == b"\x02"
+                          and "[2]" in status["fpr simulator"].message, 10), "the dead controller was not reported"
         assert time.monotonic() - killed_at < 4.0  # command_timeout_s (1 s) + one diagnostics period
         stalled_at = max(steps)
         restarted = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

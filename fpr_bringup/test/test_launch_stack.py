@@ -3,7 +3,6 @@
 Every test that starts processes bounds its waits and kills whatever it started (launcher and
 recorded child pids) in a finally block; child pids are checked gone with os.kill(pid, 0).
 """
-
 from __future__ import annotations
 
 import importlib.util
@@ -27,13 +26,8 @@ from fpr_bringup.stack import ATTITUDE_GROUP, NodeSpec, StackOptions, describe, 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = PACKAGE_DIR / "launch" / "fpr.launch.py"
 SHORT_MISSION = PACKAGE_DIR.parent / "fpr_control" / "config" / "mission_short.yaml"
-LABELS = [
-    "simulator",
-    "passive_controller",
-    "drone1/attitude_controller",
-    "drone2/attitude_controller",
-    "drone3/attitude_controller",
-]
+LABELS = ["simulator", "passive_controller", "drone1/attitude_controller", "drone2/attitude_controller",
+          "drone3/attitude_controller"]
 PROCESS_LABELS = ["simulator", "controllers"]  # the default (composed) layout
 START_TIMEOUT = 90.0  # wall seconds for every node to be up and the lockstep loop running (loaded 2-core machine)
 STOP_TIMEOUT = 30.0  # wall seconds for fpr-launch to stop everything
@@ -44,9 +38,7 @@ def test_description_lists_the_stack():
     nodes = stack_description("/tmp/p.yaml", layout="separate")
     assert [n.label for n in nodes] == LABELS
     assert [(n.package, n.executable) for n in nodes] == [
-        ("fpr_sim", "simulator"),
-        ("fpr_control", "passive_controller"),
-    ] + [("fpr_control", "attitude_controller")] * 3
+        ("fpr_sim", "simulator"), ("fpr_control", "passive_controller")] + [("fpr_control", "attitude_controller")] * 3
     assert [n.namespace for n in nodes] == ["", "", "/drone1", "/drone2", "/drone3"]
     for node in nodes:
         assert node.params_files == ("/tmp/p.yaml",)
@@ -61,15 +53,9 @@ def test_description_lists_the_stack():
 
 def test_composed_layout_runs_the_four_controllers_in_one_process_each_in_its_own_section():
     shared = [0.0, 0.0, 0.0]  # one list object for every node: the file must not use a YAML alias (rcl refuses them)
-    nodes = stack_description(
-        "/tmp/p.yaml",
-        {
-            ATTITUDE_GROUP: {"a": 2, "drag": shared},
-            "drone2/attitude_controller": {"b": 4},
-            "passive_controller": {"mission_file": "/m.yaml"},
-        },
-        layout="composed",
-    )
+    nodes = stack_description("/tmp/p.yaml", {ATTITUDE_GROUP: {"a": 2, "drag": shared},
+                                              "drone2/attitude_controller": {"b": 4},
+                                              "passive_controller": {"mission_file": "/m.yaml"}}, layout="composed")
     assert [n.label for n in nodes] == ["simulator", "controllers"]
     composed = nodes[1]
     assert (composed.package, composed.executable) == ("fpr_control", "controllers")
@@ -79,13 +65,8 @@ def test_composed_layout_runs_the_four_controllers_in_one_process_each_in_its_ow
     assert "&" not in text and "*" not in text
     assert yaml.safe_load(text) == {
         "/passive_controller": {"ros__parameters": {"mission_file": "/m.yaml"}},
-        **{
-            f"/drone{i}/attitude_controller": {
-                "ros__parameters": {"drone_index": i, "a": 2, "drag": shared, **({"b": 4} if i == 2 else {})}
-            }
-            for i in (1, 2, 3)
-        },
-    }
+        **{f"/drone{i}/attitude_controller": {"ros__parameters": {
+            "drone_index": i, "a": 2, "drag": shared, **({"b": 4} if i == 2 else {})}} for i in (1, 2, 3)}}
     assert not any(arg.startswith("__node:=") for arg in composed.ros_args())  # the nodes keep their names
 
 
@@ -120,50 +101,21 @@ def test_default_params_file_is_the_shipped_one():
 def test_options_reach_the_right_nodes(tmp_path):
     mission = tmp_path / "m.yaml"
     mission.write_text("mission: {}\n")
-    options = StackOptions(
-        mission=str(mission),
-        seed=7,
-        noise=False,
-        drag=False,
-        lockstep=False,
-        max_steps=200,
-        record=str(tmp_path / "rec"),
-        use_sim_time=True,
-        log_level="warn",
-        monitored=True,
-        layout="separate",
-    )
+    options = StackOptions(mission=str(mission), seed=7, noise=False, drag=False, lockstep=False, max_steps=200,
+                           record=str(tmp_path / "rec"), use_sim_time=True, log_level="warn", monitored=True,
+                           layout="separate")
     nodes = {n.label: n for n in options.nodes("/tmp/p.yaml")}
     assert list(nodes) == LABELS + ["recorder"]
-    off = {
-        "disturbance.noise_amplitude": 0.0,
-        "disturbance.rate_noise_amplitude": 0.0,
-        "disturbance.drag": [0.0, 0.0, 0.0],
-    }  # shared parameters: every node sees them
-    assert nodes["simulator"].parameter_dict == {
-        **off,
-        "lockstep": False,
-        "seed": 7,
-        "max_steps": 200,
-        "min_truth_subscribers": 1,
-        "plant_log_steps": 10,
-        "min_status_subscribers": 1,
-        "mission_file": str(mission),
-    }
+    off = {"disturbance.noise_amplitude": 0.0, "disturbance.rate_noise_amplitude": 0.0,
+           "disturbance.drag": [0.0, 0.0, 0.0]}  # shared parameters: every node sees them
+    assert nodes["simulator"].parameter_dict == {**off, "lockstep": False, "seed": 7, "max_steps": 200,
+                                                 "min_truth_subscribers": 1, "plant_log_steps": 10,
+                                                 "min_status_subscribers": 1, "mission_file": str(mission)}
     # free-running: the controllers keep only the newest state
-    assert nodes["passive_controller"].parameter_dict == {
-        **off,
-        "mission_file": str(mission),
-        "use_sim_time": True,
-        "reference_log_steps": 10,
-        "lockstep": False,
-    }
-    assert nodes["drone3/attitude_controller"].parameter_dict == {
-        **off,
-        "drone_index": 3,
-        "use_sim_time": True,
-        "lockstep": False,
-    }
+    assert nodes["passive_controller"].parameter_dict == {**off, "mission_file": str(mission), "use_sim_time": True,
+                                                          "reference_log_steps": 10, "lockstep": False}
+    assert nodes["drone3/attitude_controller"].parameter_dict == {**off, "drone_index": 3, "use_sim_time": True,
+                                                                  "lockstep": False}
     assert nodes["recorder"].parameter_dict["output"] == str(tmp_path / "rec")
     assert all(n.ros_arguments == ("--log-level", "warn") for n in nodes.values())
     assert "use_sim_time" not in nodes["simulator"].parameter_dict  # the clock source runs on the wall clock
@@ -176,7 +128,6 @@ def test_a_duration_holds_the_simulator_at_its_first_step_at_or_after_it(tmp_pat
     params["/**"]["ros__parameters"]["control"]["rate_hz"] = 300.0
     slow = tmp_path / "slow.yaml"
     slow.write_text(yaml.safe_dump(params))
-
     def limit(params_file=None, **fields):
         nodes = {node.label: node for node in StackOptions(**fields).nodes(params_file)}
         return nodes["simulator"].parameter_dict["max_steps"]
@@ -184,27 +135,19 @@ def test_a_duration_holds_the_simulator_at_its_first_step_at_or_after_it(tmp_pat
     assert limit(duration=0.2) == 200 and limit(duration=0.2054) == 206 and limit(duration=44.0) == 44000
     assert limit(duration=0.2, max_steps=150) == 150 and limit(duration=0.2, max_steps=250) == 200  # fewer wins
     assert limit(max_steps=7) == 7 and limit() == 0
-    assert (
-        StackOptions(duration=0.2, max_steps=150).hold_time() == 0.15 and StackOptions(max_steps=7).hold_time() == 7e-3
-    )
+    assert StackOptions(duration=0.2, max_steps=150).hold_time() == 0.15 and StackOptions(max_steps=7).hold_time() == 7e-3
     assert StackOptions().hold_time() is None and StackOptions(duration=1.0, backend="px4").hold_time() is None
     assert limit(slow, duration=10.0) == 3000 and limit(slow, duration=0.01) == 3  # at the file's rate
     from fpr_bringup.launch_stack import build_parser, options_from_args
-
     assert options_from_args(build_parser().parse_args(["--duration", "1.5"])).step_limit() == 1500
     launched = _launched_nodes(monkeypatch, {"duration": "0.5"})  # the launch file's duration:=
     assert launched[0]["name"] == "simulator" and launched[0]["parameters"][1]["max_steps"] == 500
 
 
 def test_overrides_by_label_group_and_all():
-    nodes = {
-        n.label: n
-        for n in stack_description(
-            "/p.yaml",
-            {"*": {"a": 1}, ATTITUDE_GROUP: {"a": 2, "b": 3}, "drone2/attitude_controller": {"b": 4}},
-            layout="separate",
-        )
-    }
+    nodes = {n.label: n for n in stack_description("/p.yaml", {"*": {"a": 1}, ATTITUDE_GROUP: {"a": 2, "b": 3},
+                                                              "drone2/attitude_controller": {"b": 4}},
+                                                   layout="separate")}
     assert nodes["simulator"].parameter_dict == {"a": 1}
     assert nodes["drone1/attitude_controller"].parameter_dict == {"drone_index": 1, "a": 2, "b": 3}
     assert nodes["drone2/attitude_controller"].parameter_dict == {"drone_index": 2, "a": 2, "b": 4}
@@ -212,20 +155,9 @@ def test_overrides_by_label_group_and_all():
         stack_description("/p.yaml", {"drone4/attitude_controller": {"x": 1}})
 
 
-@pytest.mark.parametrize(
-    "value, text",
-    [
-        (True, "true"),
-        (False, "false"),
-        (3, "3"),
-        (0.5, "0.5"),
-        ("/tmp/m.yaml", "/tmp/m.yaml"),
-        ("", "''"),
-        ("1.5", "'1.5'"),
-        ("true", "'true'"),
-        (["/a", "b"], "['/a', 'b']"),
-    ],
-)
+@pytest.mark.parametrize("value, text", [(True, "true"), (False, "false"), (3, "3"), (0.5, "0.5"),
+                                         ("/tmp/m.yaml", "/tmp/m.yaml"), ("", "''"), ("1.5", "'1.5'"),
+                                         ("true", "'true'"), (["/a", "b"], "['/a', 'b']")])
 def test_parameter_values_keep_their_type_on_the_command_line(value, text):
     assert format_parameter(value) == text
     assert yaml.safe_load(text) == (list(value) if isinstance(value, list) else value)
@@ -285,14 +217,9 @@ def _launched_nodes(monkeypatch, arguments: dict[str, str]) -> list[dict]:
 
 def _as_launch_kwargs(spec: NodeSpec) -> dict:
     # A process of several nodes (composed) keeps its nodes' names: no name for launch_ros to remap.
-    return {
-        "package": spec.package,
-        "executable": spec.executable,
-        "name": None if spec.members else spec.name,
-        "namespace": spec.namespace or None,
-        "parameters": [*spec.params_files, spec.parameter_dict],
-        "ros_arguments": list(spec.ros_arguments),
-    }
+    return {"package": spec.package, "executable": spec.executable, "name": None if spec.members else spec.name,
+            "namespace": spec.namespace or None, "parameters": [*spec.params_files, spec.parameter_dict],
+            "ros_arguments": list(spec.ros_arguments)}
 
 
 def test_launch_file_is_built_from_the_stack_description():
@@ -301,54 +228,26 @@ def test_launch_file_is_built_from_the_stack_description():
     assert "def generate_launch_description" in source
 
 
-NEVER_CREATED = f"/tmp/fpr-never-created-{os.getpid()}"  # --record wants a new folder: one per test run
+NEVER_CREATED = f"/tmp/fpr-never-created-{os.getpid()}"   # --record wants a new folder: one per test run
 
 
-@pytest.mark.parametrize(
-    "cli, arguments",
-    [
-        ([], {}),
-        (
-            [
-                "--mission",
-                str(SHORT_MISSION),
-                "--seed",
-                "3",
-                "--no-noise",
-                "--free-running",
-                "--max-steps",
-                "50",
-                "--record",
-                NEVER_CREATED,
-                "--log-level",
-                "warn",
-                "--layout",
-                "separate",
-            ],
-            {
-                "mission": str(SHORT_MISSION),
-                "seed": "3",
-                "noise": "false",
-                "lockstep": "false",
-                "max_steps": "50",
-                "record": NEVER_CREATED,
-                "log_level": "warn",
-                "layout": "separate",
-            },
-        ),
-        (["--layout", "single"], {"layout": "single"}),
-        (["--view", "--plant-params", str(SHORT_MISSION)], {"view": "true", "plant_params": str(SHORT_MISSION)}),
-        (["--vehicles"], {"backend": "px4"}),
-    ],
-)
+@pytest.mark.parametrize("cli, arguments", [
+    ([], {}),
+    (["--mission", str(SHORT_MISSION), "--seed", "3", "--no-noise", "--free-running", "--max-steps", "50",
+      "--record", NEVER_CREATED, "--log-level", "warn", "--layout", "separate"],
+     {"mission": str(SHORT_MISSION), "seed": "3", "noise": "false", "lockstep": "false", "max_steps": "50",
+      "record": NEVER_CREATED, "log_level": "warn", "layout": "separate"}),
+    (["--layout", "single"], {"layout": "single"}),
+    (["--view", "--plant-params", str(SHORT_MISSION)], {"view": "true", "plant_params": str(SHORT_MISSION)}),
+    (["--vehicles"], {"backend": "px4"}),
+])
 def test_launch_file_and_launch_script_start_the_same_nodes(monkeypatch, cli, arguments):
     from fpr_bringup.launch_stack import build_parser, options_from_args
 
     launched = _launched_nodes(monkeypatch, arguments)
     expected = options_from_args(build_parser().parse_args(cli)).nodes()
-    assert [{k: v for k, v in node.items() if k in _as_launch_kwargs(expected[0])} for node in launched] == [
-        _as_launch_kwargs(spec) for spec in expected
-    ]
+    assert [{k: v for k, v in node.items() if k in _as_launch_kwargs(expected[0])} for node in launched] == \
+        [_as_launch_kwargs(spec) for spec in expected]
     assert all(node["output"] == "screen" for node in launched)
 
 
@@ -412,9 +311,8 @@ def test_stack_prefixes_output_and_stops_in_order(tmp_path):
 def test_stack_escalates_to_sigterm_for_a_node_ignoring_sigint(tmp_path):
     import io
 
-    stack = _make(
-        tmp_path, {"stubborn": "stubborn"}, output=io.StringIO(), announce=io.StringIO(), shutdown_timeout=1.0
-    )
+    stack = _make(tmp_path, {"stubborn": "stubborn"}, output=io.StringIO(), announce=io.StringIO(),
+                  shutdown_timeout=1.0)
     stack.start()
     try:
         time.sleep(1.0)
@@ -448,21 +346,13 @@ class Launcher:
         from ament_index_python.packages import get_package_prefix
 
         executable = Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "fpr-launch"
-        self.process = subprocess.Popen(
-            [str(executable), *args],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            stdin=subprocess.DEVNULL,
-            text=True,
-            start_new_session=True,
-        )
+        self.process = subprocess.Popen([str(executable), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        stdin=subprocess.DEVNULL, text=True, start_new_session=True)
         self.stdout: list[str] = []
         self.stderr: list[str] = []
         self.children: dict[str, int] = {}
-        self._threads = [
-            threading.Thread(target=self._read, args=(self.process.stdout, self.stdout), daemon=True),
-            threading.Thread(target=self._read, args=(self.process.stderr, self.stderr), daemon=True),
-        ]
+        self._threads = [threading.Thread(target=self._read, args=(self.process.stdout, self.stdout), daemon=True),
+                         threading.Thread(target=self._read, args=(self.process.stderr, self.stderr), daemon=True)]
         for thread in self._threads:
             thread.start()
 
@@ -483,17 +373,13 @@ class Launcher:
                 time.sleep(0.5)  # let the readers drain
                 if predicate():
                     return
-                raise AssertionError(
-                    f"fpr-launch exited ({self.process.returncode}) before {what}\n{self.transcript()}"
-                )
+                raise AssertionError(f"fpr-launch exited ({self.process.returncode}) before {what}\n"
+                                     f"{self.transcript()}")
             time.sleep(0.05)
 
     def wait_running(self, timeout: float = START_TIMEOUT) -> None:
-        self.wait_for(
-            lambda: any("starting lockstep" in line for line in list(self.stdout)),
-            timeout,
-            "the lockstep loop to start",
-        )
+        self.wait_for(lambda: any("starting lockstep" in line for line in list(self.stdout)), timeout,
+                      "the lockstep loop to start")
 
     def exit_code(self, timeout: float) -> int:
         try:
@@ -550,19 +436,14 @@ def test_list_prints_the_stack_and_its_commands():
     from ament_index_python.packages import get_package_prefix
 
     executable = Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "fpr-launch"
-    result = subprocess.run(
-        [str(executable), "--list", "--layout", "separate", "--record", "/tmp/fpr-never-created-by-list"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = subprocess.run([str(executable), "--list", "--layout", "separate", "--record",
+                             "/tmp/fpr-never-created-by-list"],
+                            capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     for label in LABELS + ["recorder"]:
         assert f"{label}: " in result.stdout
-    assert (
-        "lib/fpr_control/attitude_controller --ros-args -r __node:=attitude_controller -r __ns:=/drone2"
+    assert "lib/fpr_control/attitude_controller --ros-args -r __node:=attitude_controller -r __ns:=/drone2" \
         in result.stdout
-    )
 
 
 @pytest.mark.ros
@@ -572,18 +453,13 @@ def test_a_plant_override_goes_to_the_simulator_only_and_a_bad_one_is_refused(tm
     executable = Path(get_package_prefix("fpr_bringup")) / "lib" / "fpr_bringup" / "fpr-launch"
     world = tmp_path / "world.yaml"
     world.write_text("drone: {mass: 1.65}\n")
-    result = subprocess.run(
-        [str(executable), "--list", "--plant-params", str(world)], capture_output=True, text=True, timeout=60
-    )
+    result = subprocess.run([str(executable), "--list", "--plant-params", str(world)], capture_output=True, text=True,
+                            timeout=60)
     assert result.returncode == 0, result.stderr
     commands = [line for line in result.stdout.splitlines() if "--ros-args" in line]
     assert [line.split(":")[0] for line in commands if f"plant_params_file:={world}" in line] == ["simulator"]
-    result = subprocess.run(
-        [str(executable), "--list", "--plant-params", str(tmp_path / "missing.yaml")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = subprocess.run([str(executable), "--list", "--plant-params", str(tmp_path / "missing.yaml")],
+                            capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "--plant-params" in result.stderr
 
 
@@ -613,20 +489,16 @@ def test_real_stack_runs_and_ctrl_c_stops_every_node(launcher_factory):
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-@pytest.mark.parametrize(
-    "limits, held", [(("--duration", "0.2"), 0.2), (("--duration", "30", "--max-steps", "150"), 0.15)]
-)  # max_steps first
+@pytest.mark.parametrize("limits, held", [(("--duration", "0.2"), 0.2),
+                                          (("--duration", "30", "--max-steps", "150"), 0.15)])  # max_steps first
 def test_duration_stops_the_stack_on_simulated_time(launcher_factory, limits, held):
     launcher = launcher_factory("--mission", str(SHORT_MISSION), *limits)
     code = launcher.exit_code(START_TIMEOUT + STOP_TIMEOUT)
     assert code == 0, launcher.transcript()
     # Exactly the held time simulated: the simulator holds at its first step at or after it (or at max_steps), and
     # the monitor learns it from a status or from /clock (re-sent while held: even a monitor that matched late).
-    stops = [
-        float(m.group(1))
-        for line in launcher.stderr
-        if (m := re.search(r"simulated time (\d+\.\d+) s; stopping", line))
-    ]
+    stops = [float(m.group(1)) for line in launcher.stderr if (m := re.search(r"simulated time (\d+\.\d+) s; stopping",
+                                                                               line))]
     assert stops == [held], launcher.transcript()
     assert _wait_gone(launcher.children.values()) == []
 

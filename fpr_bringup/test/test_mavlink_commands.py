@@ -1,5 +1,4 @@
 """Command transactions of fpr_bringup.mavlink.commands on a recording link: COMMAND_LONG, ACK, retries, reasons."""
-
 import math
 from collections import deque
 
@@ -27,33 +26,20 @@ class Vehicle:
     def __init__(self):
         self.link, self.notices, self.calls = RecordingLink(), deque(), []
         self.transactions = CommandTransactions(
-            1,
-            self.link,
-            7,
-            1,
-            ack_timeout_s=ACK_TIMEOUT_S,
-            attempts=ATTEMPTS,
-            notices=self.notices,
-            on_finished=lambda pending, result: self.calls.append(("finished", result.outcome)),
-        )
+            1, self.link, 7, 1, ack_timeout_s=ACK_TIMEOUT_S, attempts=ATTEMPTS, notices=self.notices,
+            on_finished=lambda pending, result: self.calls.append(("finished", result.outcome)))
 
     def request(self, command, now=0.0, force=False, refusal=""):
         resolutions = []
         future, sent = self.transactions.request(
-            VehicleCommand(command),
-            force,
-            refusal,
-            now,
-            resolutions,
-            on_result=lambda result: self.calls.append(("on_result", result.outcome)),
-        )
+            VehicleCommand(command), force, refusal, now, resolutions,
+            on_result=lambda result: self.calls.append(("on_result", result.outcome)))
         return future, sent, resolutions
 
     def ack(self, command, result, now):
         resolutions = []
-        self.transactions.on_ack(
-            mavlink2.MAVLink_command_ack_message(command, result, 0, 0, 245, 191), now, resolutions
-        )
+        self.transactions.on_ack(mavlink2.MAVLink_command_ack_message(command, result, 0, 0, 245, 191), now,
+                                 resolutions)
         return resolutions
 
     def expire(self, now):
@@ -62,19 +48,16 @@ class Vehicle:
         return resolutions
 
 
-@pytest.mark.parametrize(
-    ("command", "force", "mav_command", "params"),
-    [
-        ("arm", False, ARM_DISARM, (1, 0, 0, 0, 0, 0, 0)),
-        ("disarm", False, ARM_DISARM, (0, 0, 0, 0, 0, 0, 0)),
-        ("disarm", True, ARM_DISARM, (0, 21196, 0, 0, 0, 0, 0)),
-        ("emergency_stop", True, ARM_DISARM, (0, 21196, 0, 0, 0, 0, 0)),
-        ("offboard_start", False, SET_MODE, (1, 6, 0, 0, 0, 0, 0)),  # custom mode, PX4 main mode OFFBOARD
-        ("offboard_stop", False, SET_MODE, (1, 4, 3, 0, 0, 0, 0)),  # AUTO / LOITER
-        ("land", False, NAV_LAND, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)),
-        ("emergency_stop", False, NAV_LAND, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)),
-    ],
-)
+@pytest.mark.parametrize(("command", "force", "mav_command", "params"), [
+    ("arm", False, ARM_DISARM, (1, 0, 0, 0, 0, 0, 0)),
+    ("disarm", False, ARM_DISARM, (0, 0, 0, 0, 0, 0, 0)),
+    ("disarm", True, ARM_DISARM, (0, 21196, 0, 0, 0, 0, 0)),
+    ("emergency_stop", True, ARM_DISARM, (0, 21196, 0, 0, 0, 0, 0)),
+    ("offboard_start", False, SET_MODE, (1, 6, 0, 0, 0, 0, 0)),  # custom mode, PX4 main mode OFFBOARD
+    ("offboard_stop", False, SET_MODE, (1, 4, 3, 0, 0, 0, 0)),  # AUTO / LOITER
+    ("land", False, NAV_LAND, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)),
+    ("emergency_stop", False, NAV_LAND, (0, 0, 0, math.nan, math.nan, math.nan, math.nan)),
+])
 def test_each_command_is_its_command_long(command, force, mav_command, params):
     assert command_long_of(VehicleCommand(command), force) == (mav_command, pytest.approx(params, nan_ok=True))
 
@@ -83,15 +66,10 @@ def test_an_accepted_command_is_sent_once_and_answered():
     vehicle = Vehicle()
     future, sent, resolutions = vehicle.request("arm")
     assert sent and not resolutions
-    (message,) = vehicle.link.sent
-    assert (message.get_type(), message.target_system, message.command, message.confirmation, message.param1) == (
-        "COMMAND_LONG",
-        7,
-        ARM_DISARM,
-        0,
-        1.0,
-    )
-    ((resolved, result),) = vehicle.ack(ARM_DISARM, ACCEPTED, 0.2)
+    message, = vehicle.link.sent
+    assert (message.get_type(), message.target_system, message.command, message.confirmation, message.param1) == \
+        ("COMMAND_LONG", 7, ARM_DISARM, 0, 1.0)
+    (resolved, result), = vehicle.ack(ARM_DISARM, ACCEPTED, 0.2)
     assert resolved is future and result.outcome is CommandOutcome.ACCEPTED and result.mav_result == ACCEPTED
     assert vehicle.calls == [("finished", CommandOutcome.ACCEPTED), ("on_result", CommandOutcome.ACCEPTED)]
 
@@ -102,7 +80,7 @@ def test_an_unanswered_command_is_sent_again_then_times_out():
     assert vehicle.expire(ACK_TIMEOUT_S - 0.01) == [] and len(vehicle.link.sent) == 1
     assert vehicle.expire(ACK_TIMEOUT_S) == [] and vehicle.expire(2 * ACK_TIMEOUT_S) == []
     assert [message.confirmation for message in vehicle.link.sent] == [0, 1, 2]
-    ((resolved, result),) = vehicle.expire(3 * ACK_TIMEOUT_S)
+    (resolved, result), = vehicle.expire(3 * ACK_TIMEOUT_S)
     assert resolved is future and result.outcome is CommandOutcome.TIMEOUT
     assert result.detail == f"no COMMAND_ACK after {ATTEMPTS} attempt(s) of {ACK_TIMEOUT_S:g} s"
     assert len(vehicle.link.sent) == ATTEMPTS
@@ -151,7 +129,7 @@ def test_a_denial_waits_for_the_reason_and_the_same_command_goes_out_anew():
     assert sent  # not shared with the refused one
     vehicle.notices.append((0.1 + REASON_WAIT_S + 0.01, "STATUSTEXT 'too late'"))
     assert vehicle.expire(0.1 + REASON_WAIT_S - 0.01) == []
-    ((resolved, result),) = vehicle.expire(0.1 + REASON_WAIT_S)
+    (resolved, result), = vehicle.expire(0.1 + REASON_WAIT_S)
     assert resolved is future and result.outcome is CommandOutcome.DENIED and result.mav_result == DENIED
     assert result.detail == "COMMAND_ACK MAV_RESULT_DENIED; vehicle: STATUSTEXT 'Arming denied: not ready'"
 
@@ -160,7 +138,7 @@ def test_a_denial_without_a_notice_says_so():
     vehicle = Vehicle()
     vehicle.request("offboard_start")
     vehicle.ack(SET_MODE, TEMPORARILY_REJECTED, 0.1)
-    ((_, result),) = vehicle.expire(1.0)
+    (_, result), = vehicle.expire(1.0)
     assert result.detail == "COMMAND_ACK MAV_RESULT_TEMPORARILY_REJECTED; the vehicle gave no reason"
 
 
@@ -170,6 +148,6 @@ def test_an_ack_for_nothing_asked_is_ignored_and_close_resolves_what_is_open():
     land, _, _ = vehicle.request("land")
     resolutions = []
     vehicle.transactions.close(resolutions)
-    ((resolved, result),) = resolutions
+    (resolved, result), = resolutions
     assert resolved is land and result.outcome is CommandOutcome.REFUSED and result.detail == "bridge closed"
     assert vehicle.expire(10.0) == []

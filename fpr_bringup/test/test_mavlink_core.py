@@ -1,6 +1,5 @@
 """BridgeCore (fpr_bringup.mavlink.core): start-up, then handshake, commands, streaming and faults against fake PX4
 processes on 127.0.0.1 (the setpoint stream on a fake clock: test_mavlink_setpoints)."""
-
 import math
 import threading
 import time
@@ -23,10 +22,8 @@ FAST_PX4 = ("--heartbeat-rate", "5")
 
 
 def vehicles(count, **overrides):
-    return tuple(
-        VehicleConfig(connection="udpin:127.0.0.1:0", system_id=number, thrust_model=THRUST_MODEL, **overrides)
-        for number in range(1, count + 1)
-    )
+    return tuple(VehicleConfig(connection="udpin:127.0.0.1:0", system_id=number, thrust_model=THRUST_MODEL, **overrides)
+                 for number in range(1, count + 1))
 
 
 def rate_of(records, start, end):
@@ -105,9 +102,8 @@ def frozen_bridge():
 
     def make(**config):
         clock = FakeClock()
-        core = BridgeCore(
-            BridgeConfig(vehicles=vehicles(1), configure_streams=False, link_timeout_s=30.0, **config), clock=clock
-        )
+        core = BridgeCore(BridgeConfig(vehicles=vehicles(1), configure_streams=False, link_timeout_s=30.0,
+                                       **config), clock=clock)
         cores.append(core)
         return core, clock
 
@@ -161,23 +157,9 @@ def test_handshake_and_telemetry_in_enu_flu(make_bridge, make_px4, odometry):
     core = make_bridge(**FAST_LINK)
     q_ned_frd = np.array([0.9, 0.1, -0.2, 0.3])
     q_ned_frd /= np.linalg.norm(q_ned_frd)
-    px4 = make_px4(
-        core,
-        1,
-        args=(
-            "--position-ned",
-            "1,2,-3",
-            "--velocity-ned",
-            "0.5,-0.25,0.1",
-            "--quat-ned-frd",
-            ",".join(map(str, q_ned_frd)),
-            "--rates-frd",
-            "0.1,0.2,0.3",
-            "--battery",
-            "15.2,3.5,0.75",
-            *(("--odometry",) if odometry else ()),
-        ),
-    )
+    px4 = make_px4(core, 1, args=("--position-ned", "1,2,-3", "--velocity-ned", "0.5,-0.25,0.1",
+                                  "--quat-ned-frd", ",".join(map(str, q_ned_frd)), "--rates-frd", "0.1,0.2,0.3",
+                                  "--battery", "15.2,3.5,0.75", *(("--odometry",) if odometry else ())))
     assert wait_until(connected(core), 5.0)
     assert wait_until(lambda: core.telemetry(1).battery_voltage_V is not None, 3.0)
     status = core.link_status(1)
@@ -190,9 +172,8 @@ def test_handshake_and_telemetry_in_enu_flu(make_bridge, make_px4, odometry):
     rotation_enu_flu = NED_FROM_ENU.T @ quat_matrix(q_ned_frd) @ FRD_FROM_FLU
     assert np.allclose(quat_matrix(telemetry.attitude_quat_enu_flu), rotation_enu_flu, atol=1e-6)
     assert np.allclose(bryant(telemetry.attitude_bryant), rotation_enu_flu, atol=1e-6)
-    assert (telemetry.battery_voltage_V, telemetry.battery_current_A, telemetry.battery_remaining) == pytest.approx(
-        (15.2, 3.5, 0.75)
-    )
+    assert (telemetry.battery_voltage_V, telemetry.battery_current_A, telemetry.battery_remaining) == \
+        pytest.approx((15.2, 3.5, 0.75))
     assert wait_until(lambda: px4.records("heartbeat_in"), 3.0)
     beat = px4.records("heartbeat_in")[0]
     assert (beat["src_system"], beat["src_component"], beat["type"], beat["autopilot"]) == (245, 191, 18, 8)
@@ -507,26 +488,17 @@ def feed_frozen(core, clock, seconds):
 
 
 @pytest.mark.faults
-@pytest.mark.parametrize(
-    ("first", "second", "denied"),
-    [
-        (("land", False), ("emergency_stop", False), "land"),  # the same NAV_LAND: sent again, answered anew
-        (("disarm", False), ("disarm", True), "disarm"),  # MAV_CMD 400 again, forced
-        (("offboard_start", False), ("offboard_stop", False), "offboard"),  # MAV_CMD 176 again, Hold
-        (("disarm", False), ("emergency_stop", True), "disarm"),  # a forced e-stop while the disarm's reason is awaited
-    ],
-    ids=[
-        "emergency_stop after land",
-        "forced disarm after disarm",
-        "offboard_stop after offboard_start",
-        "forced emergency_stop after disarm",
-    ],
-)
+@pytest.mark.parametrize(("first", "second", "denied"), [
+    (("land", False), ("emergency_stop", False), "land"),  # the same NAV_LAND: sent again, answered anew
+    (("disarm", False), ("disarm", True), "disarm"),  # MAV_CMD 400 again, forced
+    (("offboard_start", False), ("offboard_stop", False), "offboard"),  # MAV_CMD 176 again, Hold
+    (("disarm", False), ("emergency_stop", True), "disarm"),  # a forced e-stop while the disarm's reason is awaited
+], ids=["emergency_stop after land", "forced disarm after disarm", "offboard_stop after offboard_start",
+        "forced emergency_stop after disarm"])
 def test_a_command_after_a_refusal_is_sent_and_answered_on_its_own(frozen_bridge, make_px4, first, second, denied):
     core, clock = frozen_bridge()
-    px4 = make_px4(
-        core, 1, args=("--deny", denied, "--deny-count", "1", "--deny-reason", REASON, "--deny-reason-delay", "0.05")
-    )
+    px4 = make_px4(core, 1, args=("--deny", denied, "--deny-count", "1", "--deny-reason", REASON,
+                                  "--deny-reason-delay", "0.05"))
     assert tick_until(core, connected(core))
     if first[0] == "offboard_start":
         feed_frozen(core, clock, 1.4)  # stream_before_offboard_s, on the core's clock

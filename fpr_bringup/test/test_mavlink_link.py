@@ -1,6 +1,5 @@
 """MAVLink link of fpr_bringup.mavlink.link on 127.0.0.1: parsing, PX4 mode names, source filtering, signing;
 and the fake PX4's offboard rule that the bridge's tests rely on."""
-
 import socket
 import time
 
@@ -35,26 +34,14 @@ def wait_until(predicate, timeout_s, poll=None, interval_s=0.01):
 
 
 def listening_link(expected_system=1, signing_key=None):
-    return MavlinkLink(
-        "udpin:127.0.0.1:0",
-        expected_system=expected_system,
-        expected_component=1,
-        source_system=BRIDGE_SYSTEM,
-        source_component=BRIDGE_COMPONENT,
-        signing_key=signing_key,
-    )
+    return MavlinkLink("udpin:127.0.0.1:0", expected_system=expected_system, expected_component=1,
+                       source_system=BRIDGE_SYSTEM, source_component=BRIDGE_COMPONENT, signing_key=signing_key)
 
 
 def vehicle_link(port, system_id=1, signing_key=None):
     """A link playing the vehicle: it sends to the listening link and accepts the bridge's ids."""
-    return MavlinkLink(
-        f"udpout:127.0.0.1:{port}",
-        expected_system=BRIDGE_SYSTEM,
-        expected_component=BRIDGE_COMPONENT,
-        source_system=system_id,
-        source_component=1,
-        signing_key=signing_key,
-    )
+    return MavlinkLink(f"udpout:127.0.0.1:{port}", expected_system=BRIDGE_SYSTEM, expected_component=BRIDGE_COMPONENT,
+                       source_system=system_id, source_component=1, signing_key=signing_key)
 
 
 def heartbeat(link):
@@ -83,18 +70,8 @@ def test_parse_connection():
     assert parse_connection("udpin:127.0.0.1:0").port == 0
 
 
-@pytest.mark.parametrize(
-    "text",
-    [
-        "udp:127.0.0.1:14540",
-        "udpin:14540",
-        "udpin::14540",
-        "udpin:host:port",
-        "udpin:127.0.0.1:70000",
-        "udpout:127.0.0.1:0",
-        "tcp:127.0.0.1:5760",
-    ],
-)
+@pytest.mark.parametrize("text", ["udp:127.0.0.1:14540", "udpin:14540", "udpin::14540", "udpin:host:port",
+                                  "udpin:127.0.0.1:70000", "udpout:127.0.0.1:0", "tcp:127.0.0.1:5760"])
 def test_bad_connection_strings_are_rejected_with_the_string(text):
     with pytest.raises(ValueError, match="connection"):
         parse_connection(text)
@@ -111,33 +88,20 @@ def test_signing_key_sources(tmp_path):
     assert load_signing_key(key_file=raw_file) == KEY
 
 
-@pytest.mark.parametrize(
-    ("kwargs", "message"),
-    [
-        ({"key_hex": "00" * 16}, "32 bytes"),
-        ({"key_hex": "zz" * 32}, "not a hex string"),
-        ({"key_hex": "00" * 32, "key_file": "/nonexistent"}, "not both"),
-    ],
-)
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"key_hex": "00" * 16}, "32 bytes"),
+    ({"key_hex": "zz" * 32}, "not a hex string"),
+    ({"key_hex": "00" * 32, "key_file": "/nonexistent"}, "not both"),
+])
 def test_bad_signing_keys_are_clear_errors(kwargs, message):
     with pytest.raises(ValueError, match=message):
         load_signing_key(**kwargs)
 
 
-@pytest.mark.parametrize(
-    ("main", "sub", "name"),
-    [
-        (6, 0, "OFFBOARD"),
-        (4, 3, "AUTO_LOITER"),
-        (4, 6, "AUTO_LAND"),
-        (3, 0, "POSCTL"),
-        (3, 1, "POSCTL_ORBIT"),
-        (7, 0, "STABILIZED"),
-        (10, 0, "TERMINATION"),
-        (4, 11, "AUTO_EXTERNAL1"),
-        (42, 1, "UNKNOWN_MAIN42_SUB1"),
-    ],
-)
+@pytest.mark.parametrize(("main", "sub", "name"), [
+    (6, 0, "OFFBOARD"), (4, 3, "AUTO_LOITER"), (4, 6, "AUTO_LAND"), (3, 0, "POSCTL"), (3, 1, "POSCTL_ORBIT"),
+    (7, 0, "STABILIZED"), (10, 0, "TERMINATION"), (4, 11, "AUTO_EXTERNAL1"), (42, 1, "UNKNOWN_MAIN42_SUB1"),
+])
 def test_px4_custom_mode_names(main, sub, name):
     word = px4_custom_mode(main, sub)
     assert word == (main << 16) | (sub << 24)
@@ -216,20 +180,16 @@ DATAGRAM_CASES = [
 
 
 @pytest.mark.faults
-@pytest.mark.parametrize(
-    ("datagrams", "frames", "garbage_datagrams", "garbage_bytes"),
-    [case[1:] for case in DATAGRAM_CASES],
-    ids=[case[0] for case in DATAGRAM_CASES],
-)
+@pytest.mark.parametrize(("datagrams", "frames", "garbage_datagrams", "garbage_bytes"),
+                         [case[1:] for case in DATAGRAM_CASES], ids=[case[0] for case in DATAGRAM_CASES])
 def test_each_datagram_is_parsed_on_its_own(links, datagrams, frames, garbage_datagrams, garbage_bytes):
     bridge = links(listening_link)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
         for datagram in datagrams:
             raw.sendto(datagram, bridge.local_address)
     received = []
-    assert wait_until(
-        lambda: bridge.counters().datagrams_received == len(datagrams), 2.0, poll=lambda: received.extend(bridge.poll())
-    )
+    assert wait_until(lambda: bridge.counters().datagrams_received == len(datagrams), 2.0,
+                      poll=lambda: received.extend(bridge.poll()))
     assert [message.get_type() for message in received] == ["HEARTBEAT"] * frames
     counters = bridge.counters()
     assert (counters.garbage_datagrams, counters.garbage_bytes) == (garbage_datagrams, garbage_bytes)
@@ -269,9 +229,8 @@ def test_fake_px4_grants_offboard_only_after_a_second_of_setpoints(links, tmp_pa
         def set_offboard():
             bridge.send(bridge.mav.command_long_encode(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))
             acks = []
-            assert wait_until(
-                lambda: acks, 2.0, poll=lambda: acks.extend(m for m in bridge.poll() if m.get_type() == "COMMAND_ACK")
-            )
+            assert wait_until(lambda: acks, 2.0, poll=lambda: acks.extend(
+                m for m in bridge.poll() if m.get_type() == "COMMAND_ACK"))
             return acks[0].result
 
         assert set_offboard() == 1  # MAV_RESULT_TEMPORARILY_REJECTED: no setpoints yet

@@ -1,5 +1,4 @@
 """SET_MESSAGE_INTERVAL requests of fpr_bringup.mavlink.message_streams on a recording link: one at a time, retries."""
-
 from pymavlink.dialects.v20 import common as mavlink2
 
 from fpr_bringup.mavlink.message_streams import STREAM_RETRY_S, StreamRequests
@@ -14,9 +13,8 @@ ACCEPTED, FAILED = 0, 4  # MAV_RESULT
 
 def make(peer_address=("127.0.0.1", 14580)):
     link = RecordingLink(peer_address)
-    return link, StreamRequests(
-        2, link, 3, 1, ack_timeout_s=ACK_TIMEOUT_S, attempts=ATTEMPTS, telemetry_rate_hz=TELEMETRY_RATE_HZ
-    )
+    return link, StreamRequests(2, link, 3, 1, ack_timeout_s=ACK_TIMEOUT_S, attempts=ATTEMPTS,
+                                telemetry_rate_hz=TELEMETRY_RATE_HZ)
 
 
 def asked(link):
@@ -34,11 +32,8 @@ def test_the_used_streams_are_asked_for_one_request_at_a_time():
     for now in (0.2, 0.3):
         streams.on_ack(ACCEPTED, now)
         streams.poll(now)
-    assert asked(link) == [
-        (ATTITUDE_QUATERNION, 1e6 / TELEMETRY_RATE_HZ),
-        (LOCAL_POSITION_NED, 1e6 / TELEMETRY_RATE_HZ),
-        (SYS_STATUS, 1e6),
-    ]
+    assert asked(link) == [(ATTITUDE_QUATERNION, 1e6 / TELEMETRY_RATE_HZ),
+                           (LOCAL_POSITION_NED, 1e6 / TELEMETRY_RATE_HZ), (SYS_STATUS, 1e6)]
     streams.on_ack(ACCEPTED, 0.4)
     assert streams.configured == 3
 

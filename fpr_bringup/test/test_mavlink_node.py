@@ -19,7 +19,6 @@ The tests that start a bridge of their own run it, and their ROS side, in a DDS 
 (PRIVATE_DOMAIN_ID), so that it never serves /fpr/vehicle_command beside the module rig's bridge, whatever order
 the tests run in. Every wait is bounded; every process is ended by the fixtures, also when a test fails.
 """
-
 from __future__ import annotations
 
 import math
@@ -80,23 +79,16 @@ def t_matrix(eta):
     rx = bryant((phi, 0.0, 0.0))
     ry = bryant((0.0, theta, 0.0))
     rotation = bryant(eta)
-    columns = [
-        rotation.T @ np.array([1.0, 0.0, 0.0]),
-        rotation.T @ rx @ np.array([0.0, 1.0, 0.0]),
-        rotation.T @ rx @ ry @ np.array([0.0, 0.0, 1.0]),
-    ]
+    columns = [rotation.T @ np.array([1.0, 0.0, 0.0]), rotation.T @ rx @ np.array([0.0, 1.0, 0.0]),
+               rotation.T @ rx @ ry @ np.array([0.0, 0.0, 1.0])]
     return np.stack(columns, axis=1)
 
 
 def matrix_quat(rotation):
     """(w, x, y, z) of a rotation matrix with no half turn in it (w > 0), enough for the test attitudes."""
     w = 0.5 * math.sqrt(max(1.0 + np.trace(rotation), 0.0))
-    return (
-        w,
-        (rotation[2, 1] - rotation[1, 2]) / (4 * w),
-        (rotation[0, 2] - rotation[2, 0]) / (4 * w),
-        (rotation[1, 0] - rotation[0, 1]) / (4 * w),
-    )
+    return (w, (rotation[2, 1] - rotation[1, 2]) / (4 * w), (rotation[0, 2] - rotation[2, 0]) / (4 * w),
+            (rotation[1, 0] - rotation[0, 1]) / (4 * w))
 
 
 PX4_ATTITUDE_ENU_FLU = {1: bryant((0.2, -0.1, 0.7)), 2: bryant((-0.05, 0.1, -2.0)), 3: bryant((0.0, 0.0, 0.3))}
@@ -188,28 +180,17 @@ class RosSide:
         self.latest: dict[tuple[str, int], object] = {}
         self.counts: dict[tuple[str, int], int] = {}
         self.diagnostics: list = []
-        control_qos = QoSProfile(
-            reliability=ReliabilityPolicy.RELIABLE,
-            history=HistoryPolicy.KEEP_LAST,
-            depth=10,
-            durability=DurabilityPolicy.VOLATILE,
-        )
-        self.command_publishers = {
-            i: self.node.create_publisher(DroneCommand, f"/drone{i}/command", control_qos) for i in range(1, count + 1)
-        }
-        topics = {
-            "link_status": LinkStatus,
-            "telemetry/pose": PoseStamped,
-            "telemetry/twist": TwistStamped,
-            "telemetry/battery": BatteryState,
-            "telemetry/state": DroneState,
-        }
+        control_qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                                 durability=DurabilityPolicy.VOLATILE)
+        self.command_publishers = {i: self.node.create_publisher(DroneCommand, f"/drone{i}/command", control_qos)
+                                   for i in range(1, count + 1)}
+        topics = {"link_status": LinkStatus, "telemetry/pose": PoseStamped, "telemetry/twist": TwistStamped,
+                  "telemetry/battery": BatteryState, "telemetry/state": DroneState}
         for i in range(1, count + 1):
             for name, kind in topics.items():
                 qos = control_qos if name == "telemetry/state" else 10
-                self.node.create_subscription(
-                    kind, f"/drone{i}/{name}", lambda message, key=(name, i): self._store(key, message), qos
-                )
+                self.node.create_subscription(kind, f"/drone{i}/{name}",
+                                              lambda message, key=(name, i): self._store(key, message), qos)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._store_diagnostics, 10)
         self.client = self.node.create_client(VehicleCommand, "/fpr/vehicle_command")
         self.emergency_client = self.node.create_client(VehicleCommand, "/fpr/emergency_stop")
@@ -310,9 +291,8 @@ def make_parameters(ports, **changes) -> dict:
     parameters = shipped_parameters()
     # command_stale_ms 1 s: these tests check content, rates and commands, not the failsafe (test_mavlink_core
     # does), and a loaded test machine may pause the Python command feeder for longer than the 200 ms default.
-    parameters.update(
-        link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.5, status_rate_hz=10.0, command_stale_ms=1000.0
-    )
+    parameters.update(link_timeout_s=1.0, arm_max_heartbeat_age_s=0.6, ack_timeout_s=0.5, status_rate_hz=10.0,
+                      command_stale_ms=1000.0)
     for index, port in enumerate(ports, start=1):
         parameters[f"vehicle{index}"]["connection"] = f"udpin:127.0.0.1:{port}"
     parameters["vehicle_count"] = len(ports)
@@ -324,39 +304,28 @@ def make_parameters(ports, **changes) -> dict:
 
 def responder_args(index):
     # "--key=value": values starting with '-' would otherwise read as options
-    return (
-        "--heartbeat-rate=5",
-        "--telemetry-rate=30",
-        "--position-ned=" + ",".join(map(str, PX4_POSITION_NED[index])),
-        "--velocity-ned=" + ",".join(map(str, PX4_VELOCITY_NED[index])),
-        "--quat-ned-frd=" + ",".join(f"{value:.12f}" for value in px4_quat_ned_frd(index)),
-        "--rates-frd=" + ",".join(map(str, PX4_RATES_FRD[index])),
-        "--battery=" + ",".join(map(str, PX4_BATTERY)),
-    )
+    return ("--heartbeat-rate=5", "--telemetry-rate=30",
+            "--position-ned=" + ",".join(map(str, PX4_POSITION_NED[index])),
+            "--velocity-ned=" + ",".join(map(str, PX4_VELOCITY_NED[index])),
+            "--quat-ned-frd=" + ",".join(f"{value:.12f}" for value in px4_quat_ned_frd(index)),
+            "--rates-frd=" + ",".join(map(str, PX4_RATES_FRD[index])),
+            "--battery=" + ",".join(map(str, PX4_BATTERY)))
 
 
 @pytest.mark.faults
 def test_a_refused_command_is_answered_and_so_are_land_and_emergency_stop(tmp_path):
-    (port,) = free_udp_ports(1)
+    port, = free_udp_ports(1)
     reason = "Disarming denied: vehicle in flight"
     ros = RosSide(count=1, domain_id=PRIVATE_DOMAIN_ID)
-    bridge = BridgeProcess(
-        write_parameters(tmp_path / "deny.yaml", make_parameters([port])),
-        tmp_path / "deny.log",
-        domain_id=PRIVATE_DOMAIN_ID,
-    )
-    responder = ResponderProcess(
-        port,
-        tmp_path / "px4_deny.jsonl",
-        system_id=1,
-        duration_s=120.0,
-        extra_args=(*responder_args(1), "--deny=disarm", "--deny-result=1", f"--deny-reason={reason}"),
-    )
+    bridge = BridgeProcess(write_parameters(tmp_path / "deny.yaml", make_parameters([port])), tmp_path / "deny.log",
+                           domain_id=PRIVATE_DOMAIN_ID)
+    responder = ResponderProcess(port, tmp_path / "px4_deny.jsonl", system_id=1, duration_s=120.0,
+                                 extra_args=(*responder_args(1), "--deny=disarm", "--deny-result=1",
+                                             f"--deny-reason={reason}"))
     try:
         responder.start()
-        assert wait_until(
-            lambda: ros.get("link_status", 1) is not None and ros.get("link_status", 1).connected, START_TIMEOUT_S
-        ), bridge.log()
+        assert wait_until(lambda: ros.get("link_status", 1) is not None and ros.get("link_status", 1).connected,
+                          START_TIMEOUT_S), bridge.log()
         for _ in range(2):  # the same refusal twice: the second used to find a dead executor
             refused = ros.call(1, "disarm", force=False)
             assert not refused.success
@@ -376,24 +345,17 @@ def test_a_refused_command_is_answered_and_so_are_land_and_emergency_stop(tmp_pa
 
 @pytest.mark.faults
 def test_emergency_stop_is_answered_while_every_command_thread_waits(tmp_path):
-    (port,) = free_udp_ports(1)
+    port, = free_udp_ports(1)
     ros = RosSide(count=1, domain_id=PRIVATE_DOMAIN_ID)
     parameters = make_parameters([port], ack_timeout_s=2.0)  # an unanswered arm waits 3 x 2 s
-    bridge = BridgeProcess(
-        write_parameters(tmp_path / "estop.yaml", parameters), tmp_path / "estop.log", domain_id=PRIVATE_DOMAIN_ID
-    )
-    responder = ResponderProcess(
-        port,
-        tmp_path / "px4_estop.jsonl",
-        system_id=1,
-        duration_s=120.0,
-        extra_args=(*responder_args(1), "--drop-ack=arm"),
-    )
+    bridge = BridgeProcess(write_parameters(tmp_path / "estop.yaml", parameters), tmp_path / "estop.log",
+                           domain_id=PRIVATE_DOMAIN_ID)
+    responder = ResponderProcess(port, tmp_path / "px4_estop.jsonl", system_id=1, duration_s=120.0,
+                                 extra_args=(*responder_args(1), "--drop-ack=arm"))
     try:
         responder.start()
-        assert wait_until(
-            lambda: ros.get("link_status", 1) is not None and ros.get("link_status", 1).connected, START_TIMEOUT_S
-        ), bridge.log()
+        assert wait_until(lambda: ros.get("link_status", 1) is not None and ros.get("link_status", 1).connected,
+                          START_TIMEOUT_S), bridge.log()
         other = ros.call(1, "arm", client=ros.emergency_client)
         assert not other.success and "only stops" in other.message, other.message
         ros.feeding.set()
@@ -428,21 +390,11 @@ def rig(tmp_path_factory):
         ros = RosSide()
         bridge = BridgeProcess(params_file, folder / "bridge.log")
         for index, port in enumerate(ports, start=1):
-            responders.append(
-                ResponderProcess(
-                    port,
-                    folder / f"px4_{index}.jsonl",
-                    system_id=index,
-                    duration_s=300.0,
-                    extra_args=responder_args(index),
-                ).start()
-            )
-        assert wait_until(
-            lambda: all(
-                ros.get("link_status", i) is not None and ros.get("link_status", i).connected for i in (1, 2, 3)
-            ),
-            START_TIMEOUT_S,
-        ), f"bridge never reported three connected links:\n{bridge.log()}"
+            responders.append(ResponderProcess(port, folder / f"px4_{index}.jsonl", system_id=index,
+                                               duration_s=300.0, extra_args=responder_args(index)).start())
+        assert wait_until(lambda: all(ros.get("link_status", i) is not None and ros.get("link_status", i).connected
+                                      for i in (1, 2, 3)), START_TIMEOUT_S), \
+            f"bridge never reported three connected links:\n{bridge.log()}"
         yield {"ros": ros, "bridge": bridge, "responders": responders, "parameters": parameters}
     finally:
         if ros is not None:
@@ -456,13 +408,9 @@ def rig(tmp_path_factory):
 def test_telemetry_and_link_status_are_enu(rig):
     ros = rig["ros"]
     for index in (1, 2, 3):
-        assert wait_until(
-            lambda: all(
-                ros.get(name, index) is not None
-                for name in ("telemetry/pose", "telemetry/twist", "telemetry/battery", "telemetry/state")
-            ),
-            10.0,
-        ), f"drone {index}: telemetry missing"
+        assert wait_until(lambda: all(ros.get(name, index) is not None for name in
+                                      ("telemetry/pose", "telemetry/twist", "telemetry/battery", "telemetry/state")),
+                          10.0), f"drone {index}: telemetry missing"
         position_enu = NED_FROM_ENU.T @ np.array(PX4_POSITION_NED[index])
         velocity_enu = NED_FROM_ENU.T @ np.array(PX4_VELOCITY_NED[index])
         rates_flu = FRD_FROM_FLU.T @ np.array(PX4_RATES_FRD[index])
@@ -473,13 +421,13 @@ def test_telemetry_and_link_status_are_enu(rig):
         position = pose.pose.position
         np.testing.assert_allclose([position.x, position.y, position.z], position_enu, atol=1e-5)
         orientation = pose.pose.orientation
-        np.testing.assert_allclose(
-            quat_matrix((orientation.w, orientation.x, orientation.y, orientation.z)), attitude, atol=1e-5
-        )
+        np.testing.assert_allclose(quat_matrix((orientation.w, orientation.x, orientation.y, orientation.z)), attitude,
+                                   atol=1e-5)
 
         twist = ros.get("telemetry/twist", index).twist
         np.testing.assert_allclose([twist.linear.x, twist.linear.y, twist.linear.z], velocity_enu, atol=1e-5)
-        np.testing.assert_allclose([twist.angular.x, twist.angular.y, twist.angular.z], attitude @ rates_flu, atol=1e-5)
+        np.testing.assert_allclose([twist.angular.x, twist.angular.y, twist.angular.z], attitude @ rates_flu,
+                                   atol=1e-5)
 
         state = ros.get("telemetry/state", index)
         assert state.drone_index == index and state.step >= 1
@@ -508,15 +456,15 @@ def test_telemetry_and_link_status_are_enu(rig):
 def test_commands_become_set_attitude_target_at_the_configured_rate(rig):
     ros, responders, parameters = rig["ros"], rig["responders"], rig["parameters"]
     ros.feeding.set()
-    assert wait_until(lambda: all(len(r.records("setpoint")) > 100 for r in responders), 15.0), (
+    assert wait_until(lambda: all(len(r.records("setpoint")) > 100 for r in responders), 15.0), \
         f"setpoints missing:\n{rig['bridge'].log()}"
-    )
     time.sleep(1.0)
     for index, responder in enumerate(responders, start=1):
         records = responder.records("setpoint")
         recent = records[-40:]
         thrust_model = parameters[f"vehicle{index}"]["thrust_model"]
-        expected_thrust = hover_thrust(COMMAND_THRUST_N[index], thrust_model["hover_throttle"], thrust_model["mass_kg"])
+        expected_thrust = hover_thrust(COMMAND_THRUST_N[index], thrust_model["hover_throttle"],
+                                       thrust_model["mass_kg"])
         for record in recent:
             assert record["target_system"] == index and record["src_system"] == parameters["source_system"]
             assert record["type_mask"] == 7  # attitude + thrust, body rates ignored (setpoint_mode attitude)
@@ -539,9 +487,8 @@ def test_nan_and_misaddressed_commands_are_rejected_and_counted(rig):
     seen_before = len(responders[1].records("setpoint"))
     ros.inject_nan.set()
     try:
-        assert wait_until(
-            lambda: int(ros.vehicle_values(2).get("commands_rejected_by_node", "0")) >= rejected_before + 30, 10.0
-        ), "NaN commands not counted on /diagnostics"
+        assert wait_until(lambda: int(ros.vehicle_values(2).get("commands_rejected_by_node", "0"))
+                          >= rejected_before + 30, 10.0), "NaN commands not counted on /diagnostics"
     finally:
         ros.inject_nan.clear()
     assert bridge.process.poll() is None, f"bridge died:\n{bridge.log()}"
@@ -555,10 +502,8 @@ def test_nan_and_misaddressed_commands_are_rejected_and_counted(rig):
     np.testing.assert_allclose(quat_matrix(records[-1]["q"]), expected_setpoint_rotation(2), atol=1e-6)
     assert ros.get("link_status", 2).failsafe_state == "none"  # the valid commands kept it fresh
     # drone 3 never took drone 2's mis-addressed copy as its own: its commands are all its own
-    assert all(
-        np.allclose(quat_matrix(r["q"]), expected_setpoint_rotation(3), atol=1e-6)
-        for r in responders[2].records("setpoint")[-50:]
-    )
+    assert all(np.allclose(quat_matrix(r["q"]), expected_setpoint_rotation(3), atol=1e-6)
+               for r in responders[2].records("setpoint")[-50:])
 
 
 def test_vehicle_command_service_arms_and_starts_offboard(rig):
@@ -577,24 +522,15 @@ def test_vehicle_command_service_arms_and_starts_offboard(rig):
         assert any(c["command"] == 400 and c["params"][0] == 1.0 and c["result"] == 0 for c in commands), commands
     assert wait_until(lambda: all(ros.get("link_status", i).armed for i in (1, 2, 3)), 5.0)
 
-    assert wait_until(
-        lambda: all(
-            r.records("setpoint") and r.records("setpoint")[-1]["t"] - r.records("setpoint")[0]["t"] > 1.5
-            for r in responders
-        ),
-        10.0,
-    )
+    assert wait_until(lambda: all(r.records("setpoint") and
+                                  r.records("setpoint")[-1]["t"] - r.records("setpoint")[0]["t"] > 1.5
+                                  for r in responders), 10.0)
     offboard = ros.call(0, "offboard_start")
     assert offboard.success, offboard.message
     for responder in responders:
         assert any(m["main"] == 6 for m in responder.records("mode")), responder.records("mode")
-    assert wait_until(
-        lambda: all(
-            ros.get("link_status", i).offboard and ros.get("link_status", i).flight_mode == "OFFBOARD"
-            for i in (1, 2, 3)
-        ),
-        5.0,
-    )
+    assert wait_until(lambda: all(ros.get("link_status", i).offboard and ros.get("link_status", i).flight_mode
+                                  == "OFFBOARD" for i in (1, 2, 3)), 5.0)
 
     stopped = ros.call(2, "offboard_stop")
     assert stopped.success and stopped.message.startswith("offboard_stop: drone 2: accepted"), stopped.message
@@ -610,11 +546,8 @@ def test_bad_thrust_scaling_refuses_to_start(tmp_path):
     parameters = make_parameters(ports)
 
     def exit_code_and_log(name):
-        bridge = BridgeProcess(
-            write_parameters(tmp_path / f"{name}.yaml", parameters),
-            tmp_path / f"{name}.log",
-            domain_id=PRIVATE_DOMAIN_ID,
-        )
+        bridge = BridgeProcess(write_parameters(tmp_path / f"{name}.yaml", parameters), tmp_path / f"{name}.log",
+                               domain_id=PRIVATE_DOMAIN_ID)
         try:
             return bridge.process.wait(timeout=START_TIMEOUT_S), bridge.log()
         finally:
@@ -634,14 +567,9 @@ def test_bad_thrust_scaling_refuses_to_start(tmp_path):
 @pytest.mark.faults
 def test_an_unknown_key_in_the_file_or_on_the_command_line_refuses_to_start(tmp_path):
     """Issue 25: a misspelt key used to leave its default in force without a word."""
-
     def exit_code_and_log(name, parameters, *extra):
-        bridge = BridgeProcess(
-            write_parameters(tmp_path / f"{name}.yaml", parameters),
-            tmp_path / f"{name}.log",
-            *extra,
-            domain_id=PRIVATE_DOMAIN_ID,
-        )
+        bridge = BridgeProcess(write_parameters(tmp_path / f"{name}.yaml", parameters), tmp_path / f"{name}.log",
+                               *extra, domain_id=PRIVATE_DOMAIN_ID)
         try:
             return bridge.process.wait(timeout=START_TIMEOUT_S), bridge.log()
         finally:
@@ -670,15 +598,13 @@ def test_help_needs_no_configuration_and_points_to_the_shipped_file(tmp_path):
 
 
 def test_attitude_rates_mode_sends_the_world_yaw_rate_feedforward(tmp_path):
-    (port,) = free_udp_ports(1)
+    port, = free_udp_ports(1)
     parameters = make_parameters([port], setpoint_mode="attitude_rates")
     ros = RosSide(count=1, domain_id=PRIVATE_DOMAIN_ID)
-    bridge = BridgeProcess(
-        write_parameters(tmp_path / "rates.yaml", parameters), tmp_path / "rates.log", domain_id=PRIVATE_DOMAIN_ID
-    )
-    responder = ResponderProcess(
-        port, tmp_path / "px4_rates.jsonl", system_id=1, duration_s=120.0, extra_args=responder_args(1)
-    )
+    bridge = BridgeProcess(write_parameters(tmp_path / "rates.yaml", parameters), tmp_path / "rates.log",
+                           domain_id=PRIVATE_DOMAIN_ID)
+    responder = ResponderProcess(port, tmp_path / "px4_rates.jsonl", system_id=1, duration_s=120.0,
+                                 extra_args=responder_args(1))
     try:
         responder.start()
         ros.feeding.set()
@@ -725,9 +651,8 @@ def test_the_command_executor_survives_a_callback_that_raises():
     node = rclpy.create_node("flaky", context=context)
     client_node = rclpy.create_node("flaky_client", context=context)
     given_up = []
-    executor = SupervisedExecutor(
-        node.get_logger(), num_threads=2, max_failures=5, window_s=10.0, give_up=given_up.append, context=context
-    )
+    executor = SupervisedExecutor(node.get_logger(), num_threads=2, max_failures=5, window_s=10.0,
+                                  give_up=given_up.append, context=context)
     try:
         flaky = _Flaky(failures=2)
         node.create_timer(0.05, flaky)
@@ -758,9 +683,8 @@ def test_the_command_executor_gives_up_loudly_when_it_keeps_failing():
     rclpy.init(context=context)
     node = rclpy.create_node("broken", context=context)
     given_up = []
-    executor = SupervisedExecutor(
-        node.get_logger(), num_threads=2, max_failures=3, window_s=10.0, give_up=given_up.append, context=context
-    )
+    executor = SupervisedExecutor(node.get_logger(), num_threads=2, max_failures=3, window_s=10.0,
+                                  give_up=given_up.append, context=context)
     try:
         node.create_timer(0.02, _Flaky(failures=10**6))
         executor.add_node(node)

@@ -1,5 +1,4 @@
 """The bridge node's logic without ROS: its input checks and counts (node_inputs), what it publishes (node_outputs)."""
-
 import math
 from concurrent.futures import Future
 from dataclasses import replace
@@ -10,49 +9,18 @@ import pytest
 from fpr_bringup.mavlink.commands import CommandOutcome, CommandResult, VehicleCommand
 from fpr_bringup.mavlink.core import ALL_DRONES, CommandTiming, LinkStatus
 from fpr_bringup.mavlink.link import LinkCounters
-from fpr_bringup.mavlink.node_inputs import (
-    REJECT_LOG_INTERVAL_S,
-    InputCounters,
-    answer_vehicle_command,
-    command_inputs,
-    emergency_stop_refusal,
-)
-from fpr_bringup.mavlink.node_outputs import (
-    Level,
-    PublishedSamples,
-    battery_readings,
-    bridge_report,
-    bryant_rates,
-    stamp_ns,
-    vehicle_report,
-    world_angular_velocity,
-)
+from fpr_bringup.mavlink.node_inputs import (REJECT_LOG_INTERVAL_S, InputCounters, answer_vehicle_command,
+                                             command_inputs, emergency_stop_refusal)
+from fpr_bringup.mavlink.node_outputs import (Level, PublishedSamples, battery_readings, bridge_report, bryant_rates,
+                                              stamp_ns, vehicle_report, world_angular_velocity)
 from fpr_bringup.mavlink.telemetry import Telemetry
 from fpr_control.maths.rotations import angular_velocity_matrix
 
-STATUS = LinkStatus(
-    drone_index=1,
-    system_id=1,
-    connected=True,
-    armed=False,
-    offboard=False,
-    flight_mode="HOLD",
-    heartbeat_age_s=0.1,
-    failsafe_state="streaming",
-    setpoint_rate_hz=100.0,
-    streaming_for_s=None,
-    setpoints_sent=0,
-    commands_accepted=0,
-    commands_rejected=0,
-    last_reject_reason="",
-    thrust_clamped=0,
-    offboard_drops=0,
-    last_event="",
-    last_command_stamp_s=None,
-    local_address="127.0.0.1:14540",
-    peer_address=None,
-    link=LinkCounters(),
-)
+STATUS = LinkStatus(drone_index=1, system_id=1, connected=True, armed=False, offboard=False, flight_mode="HOLD",
+                    heartbeat_age_s=0.1, failsafe_state="streaming", setpoint_rate_hz=100.0, streaming_for_s=None,
+                    setpoints_sent=0, commands_accepted=0, commands_rejected=0, last_reject_reason="",
+                    thrust_clamped=0, offboard_drops=0, last_event="", last_command_stamp_s=None,
+                    local_address="127.0.0.1:14540", peer_address=None, link=LinkCounters())
 TIMING = CommandTiming(age_ms=None, arrival_gap_ms=(1.0, 2.0, 3.0), stamp_gap_ms=None)
 
 
@@ -61,12 +29,10 @@ def test_a_command_is_checked_and_its_rates_are_omega_flu_only_in_attitude_rates
     assert thrust == 9.0 and eta.tolist() == [0.1, 0.2, 0.3] and rates is None
     _, _, rates = command_inputs(2, 2, 9.0, [0.1, 0.2, 0.3], [0.5, 0.0, 1.0], rates_mode=True)
     assert rates == pytest.approx(angular_velocity_matrix(np.array([0.1, 0.2, 0.3])) @ [0.5, 0.0, 1.0])
-    for fields, reason in (
-        ((1, 9.0, [0, 0, 0], [0, 0, 0]), "drone_index 1 on /drone2/command"),
-        ((2, math.inf, [0, 0, 0], [0, 0, 0]), "thrust inf is not finite"),
-        ((2, 9.0, [0, 0], [0, 0, 0]), "eta_desired [0.0, 0.0] is not 3 finite values"),
-        ((2, 9.0, [0, 0, 0], [0, math.nan, 0]), "eta_dot_desired"),
-    ):
+    for fields, reason in (((1, 9.0, [0, 0, 0], [0, 0, 0]), "drone_index 1 on /drone2/command"),
+                           ((2, math.inf, [0, 0, 0], [0, 0, 0]), "thrust inf is not finite"),
+                           ((2, 9.0, [0, 0], [0, 0, 0]), "eta_desired [0.0, 0.0] is not 3 finite values"),
+                           ((2, 9.0, [0, 0, 0], [0, math.nan, 0]), "eta_dot_desired")):
         with pytest.raises(ValueError, match=reason.replace("[", r"\[").replace("]", r"\]")):
             command_inputs(2, *fields, rates_mode=True)
 
@@ -113,19 +79,13 @@ def test_a_vehicle_command_is_parsed_sent_and_answered_drone_by_drone():
     assert not success and lines == ["vehicle command arm for all drones (force)"]
     assert message == ("arm: drone 1: accepted; drone 2: denied (not ready); drone 3: no answer within 0.01 s")
     assert answer_vehicle_command(FakeCore([accepted]), 3, 1.0, "arm", 1, False, lines.append) == (
-        True,
-        "arm: drone 1: accepted",
-    )
+        True, "arm: drone 1: accepted")
     assert answer_vehicle_command(core, 3, 1.0, "fly", 1, False, lines.append)[1].startswith("unknown command 'fly'")
     assert answer_vehicle_command(core, 3, 1.0, "arm", 4, False, lines.append) == (
-        False,
-        "drone_index 4: expected 1..3, or 0 for all",
-    )
+        False, "drone_index 4: expected 1..3, or 0 for all")
     refused = FakeCore(RuntimeError("core closed"))
     assert answer_vehicle_command(refused, 3, 1.0, "land", 2, False, lines.append) == (
-        False,
-        "land refused: core closed",
-    )
+        False, "land refused: core closed")
 
 
 def test_a_sample_goes_out_once_and_a_link_status_on_a_change():
@@ -146,13 +106,8 @@ def test_stamps_are_back_dated_by_the_samples_age_and_never_negative():
 
 
 def test_telemetry_becomes_world_rates_euler_rates_and_battery_readings():
-    telemetry = Telemetry(
-        velocity_enu=(1.0, 0.0, 0.0),
-        attitude_bryant=(0.0, 0.0, math.pi / 2),
-        body_rates_flu=(1.0, 0.0, 0.0),
-        battery_voltage_V=15.2,
-        battery_current_A=3.0,
-    )
+    telemetry = Telemetry(velocity_enu=(1.0, 0.0, 0.0), attitude_bryant=(0.0, 0.0, math.pi / 2),
+                          body_rates_flu=(1.0, 0.0, 0.0), battery_voltage_V=15.2, battery_current_A=3.0)
     assert world_angular_velocity(telemetry) == pytest.approx([0.0, 1.0, 0.0])  # yaw 90 deg: body x is world y
     assert np.isnan(world_angular_velocity(Telemetry())).all()
     eta, eta_dot = bryant_rates(telemetry)

@@ -1,6 +1,5 @@
 """The setpoint stream and its failsafe (fpr_bringup.mavlink.setpoints), driven through BridgeCore on a fake clock:
 command checks, setpoint content, the stream's schedule, the failsafe state machine, the emergency stop latch."""
-
 import math
 import threading
 
@@ -22,11 +21,8 @@ def offline_core():
     clock, sent = FakeClock(), []
 
     def make(**config):
-        core = BridgeCore(
-            BridgeConfig(vehicles=(VehicleConfig("udpout:127.0.0.1:9", 1, THRUST_MODEL),), **config),
-            clock=clock,
-            on_setpoint_sent=sent.append,
-        )
+        core = BridgeCore(BridgeConfig(vehicles=(VehicleConfig("udpout:127.0.0.1:9", 1, THRUST_MODEL),), **config),
+                          clock=clock, on_setpoint_sent=sent.append)
         cores.append(core)
         return core, clock, sent
 
@@ -106,21 +102,18 @@ def test_thrust_above_full_throttle_is_clamped_and_reported(offline_core):
 
 
 @pytest.mark.faults
-@pytest.mark.parametrize(
-    ("thrust", "eta", "reason"),
-    [
-        (math.nan, (0.0, 0.0, 0.0), "non-finite"),
-        (30.0, (0.0, math.inf, 0.0), "non-finite"),
-        (30.0, (0.0, 0.0), "3 elements"),
-        (30.0, [[0.0, 0.0, 0.0]], "3 elements"),
-        (-1.0, (0.0, 0.0, 0.0), "negative thrust"),
-        (1e9, (0.0, 0.0, 0.0), "implausible"),
-        (30.0, (1.3, 0.0, 0.0), "tilt"),
-        (30.0, (0.0, 0.0, 1e6), "outside"),
-        (None, (0.0, 0.0, 0.0), "malformed"),
-        (30.0, ("a", "b", "c"), "malformed"),
-    ],
-)
+@pytest.mark.parametrize(("thrust", "eta", "reason"), [
+    (math.nan, (0.0, 0.0, 0.0), "non-finite"),
+    (30.0, (0.0, math.inf, 0.0), "non-finite"),
+    (30.0, (0.0, 0.0), "3 elements"),
+    (30.0, [[0.0, 0.0, 0.0]], "3 elements"),
+    (-1.0, (0.0, 0.0, 0.0), "negative thrust"),
+    (1e9, (0.0, 0.0, 0.0), "implausible"),
+    (30.0, (1.3, 0.0, 0.0), "tilt"),
+    (30.0, (0.0, 0.0, 1e6), "outside"),
+    (None, (0.0, 0.0, 0.0), "malformed"),
+    (30.0, ("a", "b", "c"), "malformed"),
+])
 def test_bad_commands_are_rejected_counted_and_never_sent(offline_core, thrust, eta, reason):
     core, clock, sent = offline_core()
     verdict = core.on_command(1, thrust, eta)
@@ -184,9 +177,8 @@ def test_stream_locks_onto_commands_arriving_at_the_rate(offline_core):
 
 @pytest.mark.faults
 def test_failsafe_state_machine_hovers_then_asks_to_land_and_recovers(offline_core):
-    core, clock, sent = offline_core(
-        command_stale_ms=200.0, failsafe_hover_s=1.0, ack_timeout_s=0.1, command_attempts=1
-    )
+    core, clock, sent = offline_core(command_stale_ms=200.0, failsafe_hover_s=1.0, ack_timeout_s=0.1,
+                                     command_attempts=1)
     eta = (0.2, -0.1, 0.8)
     core.on_command(1, 30.0, eta)
     assert core.link_status(1).failsafe_state == "none"
@@ -234,9 +226,8 @@ def test_emergency_stop_stops_streaming_at_once(offline_core):
 @pytest.mark.faults
 def test_an_emergency_stop_for_all_stops_every_stream_though_one_vehicle_fails(monkeypatch):
     clock, sent = FakeClock(), []
-    config = BridgeConfig(
-        vehicles=tuple(VehicleConfig("udpout:127.0.0.1:9", number, THRUST_MODEL) for number in (1, 2, 3))
-    )
+    config = BridgeConfig(vehicles=tuple(VehicleConfig("udpout:127.0.0.1:9", number, THRUST_MODEL)
+                                         for number in (1, 2, 3)))
     with BridgeCore(config, clock=clock, on_setpoint_sent=sent.append) as core:
         for drone in (1, 2, 3):
             core.on_command(drone, 30.0, (0.0, 0.0, 0.0))

@@ -1,5 +1,4 @@
 """Telemetry of fpr_bringup.mavlink.telemetry: MAVLink's NED/FRD messages into ENU/FLU, against independent frames."""
-
 import math
 
 import numpy as np
@@ -22,9 +21,8 @@ def expected_enu_flu_rotation(q_ned_frd):
 
 
 def odometry(child_frame_id, q=Q_NED_FRD, velocity=(1.0, 2.0, -0.5), frame_id=mavlink2.MAV_FRAME_LOCAL_NED):
-    return mavlink2.MAVLink_odometry_message(
-        0, frame_id, child_frame_id, 1.0, -2.0, -3.0, q, *velocity, *RATES_FRD, NO_COVARIANCE, NO_COVARIANCE
-    )
+    return mavlink2.MAVLink_odometry_message(0, frame_id, child_frame_id, 1.0, -2.0, -3.0, q, *velocity,
+                                             *RATES_FRD, NO_COVARIANCE, NO_COVARIANCE)
 
 
 def test_attitude_quaternion_becomes_the_enu_flu_attitude_and_body_rates():
@@ -49,10 +47,8 @@ def test_local_position_becomes_enu_and_a_nan_velocity_is_unknown():
     np.testing.assert_allclose(telemetry.velocity_enu, NED_FROM_ENU.T @ [0.5, 0.25, -1.0])
     unknown = mavlink2.MAVLink_local_position_ned_message(0, 1.0, -2.0, -3.0, math.nan, 0.0, 0.0)
     assert with_message(Telemetry(), unknown, NOW).velocity_enu is None
-    assert (
-        with_message(telemetry, mavlink2.MAVLink_local_position_ned_message(0, math.nan, 0, 0, 0, 0, 0), NOW + 1.0)
-        is telemetry
-    )
+    assert with_message(telemetry, mavlink2.MAVLink_local_position_ned_message(0, math.nan, 0, 0, 0, 0, 0),
+                        NOW + 1.0) is telemetry
 
 
 def test_odometry_with_a_body_frd_velocity_is_rotated_into_the_world():
@@ -64,10 +60,8 @@ def test_odometry_with_a_body_frd_velocity_is_rotated_into_the_world():
 
 
 def test_odometry_in_a_frame_without_heading_or_with_an_unknown_velocity_frame():
-    assert (
-        with_message(Telemetry(), odometry(mavlink2.MAV_FRAME_LOCAL_NED, frame_id=mavlink2.MAV_FRAME_LOCAL_FRD), NOW)
-        == Telemetry()
-    )
+    assert with_message(Telemetry(), odometry(mavlink2.MAV_FRAME_LOCAL_NED, frame_id=mavlink2.MAV_FRAME_LOCAL_FRD),
+                        NOW) == Telemetry()
     in_world = with_message(Telemetry(), odometry(mavlink2.MAV_FRAME_LOCAL_NED), NOW)
     np.testing.assert_allclose(in_world.velocity_enu, NED_FROM_ENU.T @ [1.0, 2.0, -0.5])
     other = with_message(Telemetry(), odometry(mavlink2.MAV_FRAME_LOCAL_FRD), NOW)
@@ -76,14 +70,12 @@ def test_odometry_in_a_frame_without_heading_or_with_an_unknown_velocity_frame()
 
 def test_sys_status_in_si_units_with_unknown_fields_as_none():
     def sys_status(voltage_mV, current_cA, remaining_percent):
-        return mavlink2.MAVLink_sys_status_message(
-            0, 0, 0, 0, voltage_mV, current_cA, remaining_percent, 0, 0, 0, 0, 0, 0
-        )
+        return mavlink2.MAVLink_sys_status_message(0, 0, 0, 0, voltage_mV, current_cA, remaining_percent,
+                                                   0, 0, 0, 0, 0, 0)
 
     telemetry = with_message(Telemetry(), sys_status(12345, 250, 80), NOW)
-    assert (telemetry.battery_voltage_V, telemetry.battery_current_A, telemetry.battery_remaining) == pytest.approx(
-        (12.345, 2.5, 0.8)
-    )
+    assert (telemetry.battery_voltage_V, telemetry.battery_current_A, telemetry.battery_remaining) == \
+        pytest.approx((12.345, 2.5, 0.8))
     unknown = with_message(Telemetry(), sys_status(0xFFFF, -1, -1), NOW)
     assert (unknown.battery_voltage_V, unknown.battery_current_A, unknown.battery_remaining) == (None, None, None)
     assert unknown.battery_received_s == NOW

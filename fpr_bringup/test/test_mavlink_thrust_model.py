@@ -1,5 +1,4 @@
 """Thrust scaling of fpr_bringup.mavlink.thrust_model: both models, the clamp report, and start-up errors."""
-
 import math
 
 import pytest
@@ -29,41 +28,32 @@ def test_out_of_range_outputs_are_clamped_and_reported(force, value, unclamped):
     assert result.clamped
 
 
-@pytest.mark.parametrize(
-    ("params", "key"),
-    [
-        ({"model": "max_thrust"}, "max_thrust_N"),
-        ({"model": "max_thrust", "max_thrust_N": None}, "max_thrust_N"),
-        ({"model": "hover", "mass_kg": 1.5}, "hover_throttle"),
-        ({"model": "hover", "hover_throttle": 0.5}, "mass_kg"),
-    ],
-)
+@pytest.mark.parametrize(("params", "key"), [
+    ({"model": "max_thrust"}, "max_thrust_N"),
+    ({"model": "max_thrust", "max_thrust_N": None}, "max_thrust_N"),
+    ({"model": "hover", "mass_kg": 1.5}, "hover_throttle"),
+    ({"model": "hover", "hover_throttle": 0.5}, "mass_kg"),
+])
 def test_a_missing_scaling_is_a_start_up_error_naming_the_key(params, key):
     with pytest.raises(ValueError, match=rf"'thrust_model\.{key}' is missing; expected a number in \["):
         ThrustModel.from_params(params)
 
 
-@pytest.mark.parametrize(
-    ("params", "key"),
-    [
-        ({"model": "max_thrust", "max_thrust_N": 0.0}, "max_thrust_N"),
-        ({"model": "max_thrust", "max_thrust_N": -30.0}, "max_thrust_N"),
-        ({"model": "max_thrust", "max_thrust_N": 1e6}, "max_thrust_N"),
-        ({"model": "max_thrust", "max_thrust_N": math.nan}, "max_thrust_N"),
-        ({"model": "max_thrust", "max_thrust_N": math.inf}, "max_thrust_N"),
-        ({"model": "max_thrust", "max_thrust_N": "60"}, "max_thrust_N"),
-        ({"model": "max_thrust", "max_thrust_N": True}, "max_thrust_N"),
-        ({"model": "hover", "hover_throttle": 1.0, "mass_kg": 1.5}, "hover_throttle"),
-        ({"model": "hover", "hover_throttle": 0.0, "mass_kg": 1.5}, "hover_throttle"),
-        ({"model": "hover", "hover_throttle": 0.5, "mass_kg": 0.0}, "mass_kg"),
-    ],
-)
+@pytest.mark.parametrize(("params", "key"), [
+    ({"model": "max_thrust", "max_thrust_N": 0.0}, "max_thrust_N"),
+    ({"model": "max_thrust", "max_thrust_N": -30.0}, "max_thrust_N"),
+    ({"model": "max_thrust", "max_thrust_N": 1e6}, "max_thrust_N"),
+    ({"model": "max_thrust", "max_thrust_N": math.nan}, "max_thrust_N"),
+    ({"model": "max_thrust", "max_thrust_N": math.inf}, "max_thrust_N"),
+    ({"model": "max_thrust", "max_thrust_N": "60"}, "max_thrust_N"),
+    ({"model": "max_thrust", "max_thrust_N": True}, "max_thrust_N"),
+    ({"model": "hover", "hover_throttle": 1.0, "mass_kg": 1.5}, "hover_throttle"),
+    ({"model": "hover", "hover_throttle": 0.0, "mass_kg": 1.5}, "hover_throttle"),
+    ({"model": "hover", "hover_throttle": 0.5, "mass_kg": 0.0}, "mass_kg"),
+])
 def test_an_implausible_scaling_is_a_start_up_error_with_the_accepted_range(params, key):
-    with pytest.raises(
-        ValueError,
-        match=rf"'thrust_model\.{key}' = .* (is out of range|has the wrong type); "
-        rf"expected a number in \[",
-    ):
+    with pytest.raises(ValueError, match=rf"'thrust_model\.{key}' = .* (is out of range|has the wrong type); "
+                                         rf"expected a number in \["):
         ThrustModel.from_params(params)
 
 

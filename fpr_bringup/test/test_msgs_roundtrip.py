@@ -10,7 +10,6 @@ construction and (de)serialisation through their type support.
 Discovery is localhost-only (root conftest.py sets ROS_AUTOMATIC_DISCOVERY_RANGE and a
 private ROS_DOMAIN_ID); every wait is bounded so the test never hangs.
 """
-
 from __future__ import annotations
 
 import importlib
@@ -37,20 +36,13 @@ except ImportError:  # pragma: no cover - conftest skips `ros` tests then
 pytestmark = pytest.mark.ros
 
 EXPECTED = {
-    "msg": {
-        "RobotState",
-        "DroneState",
-        "AttitudeSetpoint",
-        "DroneCommand",
-        "PassiveReference",
-        "ControllerStatus",
-        "LinkStatus",
-    },
+    "msg": {"RobotState", "DroneState", "AttitudeSetpoint", "DroneCommand",
+            "PassiveReference", "ControllerStatus", "LinkStatus"},
     "srv": {"ResetSimulation", "VehicleCommand"},
     "action": {"RunMission"},
 }
-RECEIVE_TIMEOUT_S = 30.0  # all messages must arrive within this
-PUBLISHER_LIFETIME_S = 60.0  # the publisher process exits by itself after this
+RECEIVE_TIMEOUT_S = 30.0       # all messages must arrive within this
+PUBLISHER_LIFETIME_S = 60.0    # the publisher process exits by itself after this
 PUBLISH_PERIOD_S = 0.2
 
 
@@ -58,7 +50,6 @@ PUBLISH_PERIOD_S = 0.2
 def interface_names(kind: str) -> list[str]:
     """Names of fpr_msgs' interfaces of a kind ('msg', 'srv', 'action'), from the ament index."""
     from ament_index_python.packages import get_resource  # noqa: PLC0415
-
     content, _ = get_resource("rosidl_interfaces", "fpr_msgs")
     names = set()
     for line in content.splitlines():
@@ -74,16 +65,9 @@ def interface_class(kind: str, name: str):
 
 # ------------------------------------------------------------------ filling by introspection
 _INT_RANGES = {
-    "octet": (0, 255),
-    "char": (0, 255),
-    "uint8": (0, 255),
-    "int8": (-128, 127),
-    "uint16": (0, 65535),
-    "int16": (-32768, 32767),
-    "uint32": (0, 2**32 - 1),
-    "int32": (-(2**31), 2**31 - 1),
-    "uint64": (0, 2**64 - 1),
-    "int64": (-(2**63), 2**63 - 1),
+    "octet": (0, 255), "char": (0, 255), "uint8": (0, 255), "int8": (-128, 127),
+    "uint16": (0, 65535), "int16": (-32768, 32767), "uint32": (0, 2**32 - 1),
+    "int32": (-2**31, 2**31 - 1), "uint64": (0, 2**64 - 1), "int64": (-2**63, 2**63 - 1),
 }
 
 
@@ -157,20 +141,20 @@ def differences(a, b, path: str = "") -> list[str]:
 def default_fields(msg) -> list[str]:
     """Top-level fields of `msg` still equal to the default-constructed value."""
     ref = type(msg)()
-    return [n for n in msg.get_fields_and_field_types() if not differences(getattr(msg, n), getattr(ref, n))]
+    return [n for n in msg.get_fields_and_field_types()
+            if not differences(getattr(msg, n), getattr(ref, n))]
 
 
 def filled_messages() -> dict[str, object]:
-    return {name: fill(interface_class("msg", name)(), seed=2 + 7 * k) for k, name in enumerate(interface_names("msg"))}
+    return {name: fill(interface_class("msg", name)(), seed=2 + 7 * k)
+            for k, name in enumerate(interface_names("msg"))}
+
 
 
 def _qos():
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 # ------------------------------------------------------------------ publisher process
@@ -207,7 +191,6 @@ def test_fill_sets_every_field():
 
 def test_robot_state_layout():
     from fpr_msgs.msg import RobotState  # noqa: PLC0415
-
     m = RobotState()
     assert len(m.q) == 18 and len(m.q_dot) == 18
     m.q = np.arange(18, dtype=float)
@@ -221,9 +204,8 @@ def test_messages_roundtrip_between_processes(tmp_path):
     log_path = tmp_path / "publisher.log"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     with open(log_path, "w") as log:
-        proc = subprocess.Popen(
-            [sys.executable, __file__, "--publish", prefix], stdout=log, stderr=subprocess.STDOUT, env=env
-        )
+        proc = subprocess.Popen([sys.executable, __file__, "--publish", prefix],
+                                stdout=log, stderr=subprocess.STDOUT, env=env)
     received: dict[str, object] = {}
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -232,7 +214,8 @@ def test_messages_roundtrip_between_processes(tmp_path):
     executor.add_node(node)
     try:
         for name, msg in expected.items():
-            node.create_subscription(type(msg), f"{prefix}/{name}", lambda m, n=name: received.setdefault(n, m), _qos())
+            node.create_subscription(type(msg), f"{prefix}/{name}",
+                                     lambda m, n=name: received.setdefault(n, m), _qos())
         deadline = time.monotonic() + RECEIVE_TIMEOUT_S
         while len(received) < len(expected) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
@@ -250,18 +233,15 @@ def test_messages_roundtrip_between_processes(tmp_path):
             proc.wait(timeout=10)
     pub_log = log_path.read_text()
     missing = sorted(set(expected) - set(received))
-    assert not missing, (
-        f"not received within {RECEIVE_TIMEOUT_S} s: {missing}; "
-        f"publisher exit code {proc.returncode}; publisher output:\n{pub_log}"
-    )
+    assert not missing, (f"not received within {RECEIVE_TIMEOUT_S} s: {missing}; "
+                         f"publisher exit code {proc.returncode}; publisher output:\n{pub_log}")
     for name, msg in expected.items():
         diff = differences(msg, received[name])
         assert not diff, f"{name} changed in transit: {diff}"
 
 
-@pytest.mark.parametrize(
-    "kind,name", [("srv", n) for n in sorted(EXPECTED["srv"])] + [("action", n) for n in sorted(EXPECTED["action"])]
-)
+@pytest.mark.parametrize("kind,name", [("srv", n) for n in sorted(EXPECTED["srv"])]
+                         + [("action", n) for n in sorted(EXPECTED["action"])])
 def test_service_and_action_types(kind, name):
     cls = interface_class(kind, name)
     parts = ["Request", "Response"] if kind == "srv" else ["Goal", "Result", "Feedback"]
@@ -274,13 +254,8 @@ def test_service_and_action_types(kind, name):
         assert not differences(filled, back), differences(filled, back)
         assert not differences(default, deserialize_message(serialize_message(default), sub))
     if kind == "action":  # the generated goal/result services and feedback message
-        for impl in (
-            "SendGoalService",
-            "GetResultService",
-            "FeedbackMessage",
-            "CancelGoalService",
-            "GoalStatusMessage",
-        ):
+        for impl in ("SendGoalService", "GetResultService", "FeedbackMessage", "CancelGoalService",
+                     "GoalStatusMessage"):
             assert getattr(cls.Impl, impl) is not None
         fb = cls.Impl.FeedbackMessage()
         fb.feedback = fill(cls.Feedback(), seed=3)
@@ -291,7 +266,6 @@ def test_service_and_action_types(kind, name):
 def test_specific_service_fields():
     from fpr_msgs.action import RunMission  # noqa: PLC0415
     from fpr_msgs.srv import ResetSimulation, VehicleCommand  # noqa: PLC0415
-
     req = ResetSimulation.Request(use_initial=True)
     assert len(req.q) == 18 and len(req.q_dot) == 18 and req.use_initial
     vc = VehicleCommand.Request(drone_index=0, command="arm", force=False)

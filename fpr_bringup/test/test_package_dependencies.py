@@ -1,5 +1,4 @@
 """Every import of each ament_python package is declared in its package.xml (rosdep keys), and nothing unused is."""
-
 import ast
 import re
 import sys
@@ -13,42 +12,14 @@ PYTHON_PACKAGES = ('fpr_control', 'fpr_sim', 'fpr_bringup')
 
 # import name -> the rosdep key that provides it (ros/rosdistro: rosdep/python.yaml, jazzy/distribution.yaml)
 ROSDEP_KEY = {
-    'numpy': 'python3-numpy',
-    'scipy': 'python3-scipy',
-    'yaml': 'python3-yaml',
-    'matplotlib': 'python3-matplotlib',
-    'numba': 'python3-numba',
-    'llvmlite': 'python3-numba',  # numba's own code generator, installed with it
-    'pinocchio': 'pinocchio',
-    'pymavlink': 'python3-pymavlink-pip',
-    'rosbags': 'python3-rosbags-pip',
-    'mcap': 'mcap-ros2-support',
-    'mcap_ros2': 'mcap-ros2-support',
-    'pytest': 'python3-pytest',
-    **{
-        name: name
-        for name in (  # ROS packages: the key is the package's name
-            'rclpy',
-            'launch',
-            'launch_ros',
-            'ament_index_python',
-            'rosidl_parser',
-            'builtin_interfaces',
-            'rcl_interfaces',
-            'std_msgs',
-            'geometry_msgs',
-            'sensor_msgs',
-            'nav_msgs',
-            'visualization_msgs',
-            'diagnostic_msgs',
-            'rosgraph_msgs',
-            'tf2_msgs',
-            'fpr_msgs',
-            'fpr_control',
-            'fpr_sim',
-            'fpr_bringup',
-        )
-    },
+    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
+    'numba': 'python3-numba', 'llvmlite': 'python3-numba',   # numba's own code generator, installed with it
+    'pinocchio': 'pinocchio', 'pymavlink': 'python3-pymavlink-pip', 'rosbags': 'python3-rosbags-pip',
+    'mcap': 'mcap-ros2-support', 'mcap_ros2': 'mcap-ros2-support', 'pytest': 'python3-pytest',
+    **{name: name for name in (   # ROS packages: the key is the package's name
+        'rclpy', 'launch', 'launch_ros', 'ament_index_python', 'rosidl_parser', 'builtin_interfaces',
+        'rcl_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs', 'visualization_msgs',
+        'diagnostic_msgs', 'rosgraph_msgs', 'tf2_msgs', 'fpr_msgs', 'fpr_control', 'fpr_sim', 'fpr_bringup')},
 }
 # imports rosdep has no key for: optional features (imported where used), pinned in requirements.txt instead
 PIP_ONLY = {'ray': 'ray', 'pyarrow': 'pyarrow', 'meshcat': 'meshcat', 'playwright': 'playwright'}
@@ -56,7 +27,7 @@ PIP_ONLY = {'ray': 'ray', 'pyarrow': 'pyarrow', 'meshcat': 'meshcat', 'playwrigh
 NOT_IMPORTED = {
     # build the C++ bridge; tf2_msgs: scene_messages imports it through importlib where installed
     'fpr_control': {'pybind11-dev', 'python3-dev', 'eigen', 'cmake', 'pkg-config', 'tf2_msgs'},
-    'fpr_sim': {'pybind11-dev', 'python3-dev', 'eigen', 'cmake', 'pkg-config'},  # build the plant's step
+    'fpr_sim': {'pybind11-dev', 'python3-dev', 'eigen', 'cmake', 'pkg-config'},   # build the plant's step
 }
 
 
@@ -76,13 +47,9 @@ def third_party_imports(path: Path) -> set:
             names |= {alias.name.split('.')[0] for alias in node.names}
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
             names.add(node.module.split('.')[0])
-    return {
-        name
-        for name in names
-        if name not in sys.stdlib_module_names
-        and not (path.parent / f'{name}.py').exists()
-        and not (ROOT / 'fpr_bringup' / 'test' / f'{name}.py').exists()
-    }
+    return {name for name in names
+            if name not in sys.stdlib_module_names and not (path.parent / f'{name}.py').exists()
+            and not (ROOT / 'fpr_bringup' / 'test' / f'{name}.py').exists()}
 
 
 def declared(package: str) -> tuple[set, set]:
@@ -94,9 +61,7 @@ def declared(package: str) -> tuple[set, set]:
 
 def requirement_names() -> set:
     lines = (ROOT / 'requirements.txt').read_text().splitlines()
-    return {
-        re.split(r'[=<>!\[ ]', line.strip())[0].lower() for line in lines if line.strip() and not line.startswith('#')
-    }
+    return {re.split(r'[=<>!\[ ]', line.strip())[0].lower() for line in lines if line.strip() and not line.startswith('#')}
 
 
 @pytest.mark.parametrize('package', PYTHON_PACKAGES)
@@ -112,7 +77,7 @@ def test_every_import_is_declared_by_its_rosdep_key(package):
             elif name not in ROSDEP_KEY:
                 unknown.append(where)
             elif name in PYTHON_PACKAGES and name != package and package in declared(name)[0]:
-                if not is_test:  # a test may use a package above it, which colcon cannot list (a cycle)
+                if not is_test:   # a test may use a package above it, which colcon cannot list (a cycle)
                     missing.append(f'{where}: a cycle, {name} depends on {package} (layering goes one way)')
             elif ROSDEP_KEY[name] != package and ROSDEP_KEY[name] not in run_keys | (test_keys if is_test else set()):
                 missing.append(f'{where}: <{"test_depend" if is_test else "exec_depend"}>{ROSDEP_KEY[name]}')
@@ -133,10 +98,8 @@ def test_every_declared_dependency_is_used(package):
 def test_the_import_scan_sees_lazy_imports_and_skips_the_standard_library_and_test_helpers(tmp_path):
     (tmp_path / 'helper.py').write_text('')
     module = tmp_path / 'module.py'
-    module.write_text(
-        'import os, numpy.linalg\nfrom . import sibling\nimport helper\n'
-        'def f():\n    from pymavlink.dialects import v20\n'
-    )
+    module.write_text('import os, numpy.linalg\nfrom . import sibling\nimport helper\n'
+                      'def f():\n    from pymavlink.dialects import v20\n')
     assert third_party_imports(module) == {'numpy', 'pymavlink'}
 
 
@@ -151,11 +114,8 @@ def package_imports(path: Path, package: str) -> set:
     """The subpackages of `package` that `path` imports from (every import, lazy ones too)."""
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        names = (
-            [alias.name for alias in node.names]
-            if isinstance(node, ast.Import)
-            else ([node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else [])
-        )
+        names = [alias.name for alias in node.names] if isinstance(node, ast.Import) else (
+            [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else [])
         found |= {name.split('.')[1] for name in names if name.startswith(package + '.')}
     return found
 
@@ -165,7 +125,7 @@ def layering_violations(package: str) -> list:
     violations = []
     for path in sorted((ROOT / package / package).rglob('*.py')):
         sub = path.relative_to(ROOT / package / package).parts[0]
-        if sub not in order:  # the package's own __init__.py
+        if sub not in order:   # the package's own __init__.py
             assert sub == '__init__.py', f'{path}: a module outside the subpackages {order}'
             continue
         above = {name for name in package_imports(path, package) if order.index(name) > order.index(sub)}
@@ -175,9 +135,8 @@ def layering_violations(package: str) -> list:
 
 @pytest.mark.parametrize('package', sorted(SUBPACKAGE_ORDER))
 def test_every_import_inside_a_package_points_down_its_subpackages(package):
-    assert set(
-        path.name for path in (ROOT / package / package).iterdir() if path.is_dir() and path.name != '__pycache__'
-    ) == set(SUBPACKAGE_ORDER[package])
+    assert set(path.name for path in (ROOT / package / package).iterdir() if path.is_dir()
+               and path.name != '__pycache__') == set(SUBPACKAGE_ORDER[package])
     assert not layering_violations(package)
 
 

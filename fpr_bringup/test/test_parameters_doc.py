@@ -2,7 +2,6 @@
 
 The page documents the three parameter files (shared, MAVLink bridge, PX4 SITL), whose schemas live in
 three packages: the test lives here, in the package above them all."""
-
 import importlib.util
 import re
 from pathlib import Path
@@ -44,8 +43,8 @@ def _rows(text: str, section: str) -> dict[str, list[str]]:
 def test_the_committed_page_is_the_generators_output(generator):
     assert PAGE.is_file(), f"docs/parameters.md is missing; generate it: {generator.REGENERATE}"
     assert PAGE.read_text() == generator.render(), (
-        f"docs/parameters.md differs from the parameter schemas; regenerate it: {generator.REGENERATE}"
-    )
+        "docs/parameters.md differs from the parameter schemas; regenerate it: "
+        f"{generator.REGENERATE}")
 
 
 def test_every_key_has_one_row_with_its_default_and_flags(generator):
@@ -67,18 +66,12 @@ def test_every_key_has_one_row_with_its_default_and_flags(generator):
         assert description == PARAMETER_SCHEMA[name].description
 
 
-@pytest.mark.parametrize(
-    "name, unit",
-    [
-        ("platform.inertia", "kg m^2"),
-        ("control.kp", "1/s^2"),
-        ("control.observer_limit", "m/s^2 or rad/s^2"),
-        ("control.rate_hz", "Hz"),
-        ("control.singularity_threshold", ""),
-        # the unit, not a later remark in parentheses ("(the paper's controller)")
-        ("control.observer_gain", "1/s"),
-    ],
-)
+@pytest.mark.parametrize("name, unit", [
+    ("platform.inertia", "kg m^2"), ("control.kp", "1/s^2"), ("control.observer_limit", "m/s^2 or rad/s^2"),
+    ("control.rate_hz", "Hz"), ("control.singularity_threshold", ""),
+    # the unit, not a later remark in parentheses ("(the paper's controller)")
+    ("control.observer_gain", "1/s"),
+])
 def test_the_unit_column(generator, name, unit):
     # A `unit` field in the schema, should it come, wins over the description's parentheses.
     expected = getattr(PARAMETER_SCHEMA[name], "unit", None) or unit

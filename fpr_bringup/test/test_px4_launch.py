@@ -1,6 +1,4 @@
-"""The PX4-in-the-loop stack without ROS: its description, the PX4 instances' commands, fpr-launch --px4, the launch
-file's backend:=px4_sitl, and the take-off against a bridge that refuses."""
-
+"""The PX4-in-the-loop stack without ROS: its description, the PX4 instances' commands, fpr-launch --px4, the launch file's backend:=px4_sitl, and the take-off against a bridge that refuses."""
 from __future__ import annotations
 
 import io
@@ -32,10 +30,8 @@ def px4_build(tmp_path):
     (tmp_path / "build" / "etc" / "init.d-posix" / "rcS").write_text("#!/bin/sh\n")
     (tmp_path / "build" / "bin").mkdir()
     binary = tmp_path / "build" / "bin" / "px4"
-    binary.write_text(
-        "#!/bin/sh\necho \"args $*\"\necho \"cwd $(pwd)\"\nenv | grep '^PX4_' | sort\n"
-        "trap 'exit 0' INT\nwhile true; do sleep 0.05; done\n"
-    )
+    binary.write_text("#!/bin/sh\necho \"args $*\"\necho \"cwd $(pwd)\"\nenv | grep '^PX4_' | sort\n"
+                      "trap 'exit 0' INT\nwhile true; do sleep 0.05; done\n")
     binary.chmod(0o755)
     return binary
 
@@ -48,18 +44,11 @@ def sitl_file(tmp_path, base_port: int):
 
 # ---------------------------------------------------------------------- description
 def test_px4_backend_swaps_the_simulator_and_adds_the_bridge_configured_for_the_instances(tmp_path):
-    options = StackOptions(
-        backend="px4_sitl", px4_sitl_file=str(sitl_file(tmp_path, 4563)), noise=False, layout="separate"
-    )
+    options = StackOptions(backend="px4_sitl", px4_sitl_file=str(sitl_file(tmp_path, 4563)), noise=False,
+                           layout="separate")
     nodes = {node.label: node for node in options.nodes("/tmp/p.yaml")}
-    assert list(nodes) == [
-        "simulator",
-        "passive_controller",
-        "drone1/attitude_controller",
-        "drone2/attitude_controller",
-        "drone3/attitude_controller",
-        "mavlink_bridge",
-    ]
+    assert list(nodes) == ["simulator", "passive_controller", "drone1/attitude_controller",
+                           "drone2/attitude_controller", "drone3/attitude_controller", "mavlink_bridge"]
     assert (nodes["simulator"].package, nodes["simulator"].executable) == ("fpr_sim", "px4_simulator")
     assert nodes["simulator"].parameter_dict["px4_sitl_file"] == str(tmp_path / "px4_sitl_4563.yaml")
     bridge = nodes["mavlink_bridge"]
@@ -88,9 +77,7 @@ def test_the_simulator_backend_is_unchanged_and_a_bad_backend_or_port_is_refused
         px4_sitl_setup(sitl_file(tmp_path, 4559))
 
 
-def test_px4_instances_start_from_the_users_binary_with_the_external_simulator_airframe_and_the_rotor_geometry(
-    tmp_path,
-):
+def test_px4_instances_start_from_the_users_binary_with_the_external_simulator_airframe_and_the_rotor_geometry(tmp_path):
     binary = px4_build(tmp_path)
     specs = px4_processes(binary, tmp_path / "run", px4_sitl_setup(sitl_file(tmp_path, 4561)))
     assert [spec.label for spec in specs] == ["px4_1", "px4_2", "px4_3"]
@@ -123,44 +110,24 @@ def test_a_px4_binary_that_is_missing_or_not_a_sitl_build_is_refused_naming_the_
 
 
 # ---------------------------------------------------------------------- fpr-launch and the launch file
-@pytest.mark.parametrize(
-    "argv, message",
-    [
-        (["--px4-bin", "/bin/sh"], "--px4-bin needs --px4"),
-        (["--px4-arm"], "--px4-arm needs --px4"),
-        (["--px4", "--px4-run-dir", "/tmp/x"], "--px4-run-dir needs --px4-bin"),
-    ],
-)
+@pytest.mark.parametrize("argv, message", [
+    (["--px4-bin", "/bin/sh"], "--px4-bin needs --px4"),
+    (["--px4-arm"], "--px4-arm needs --px4"),
+    (["--px4", "--px4-run-dir", "/tmp/x"], "--px4-run-dir needs --px4-bin"),
+])
 def test_fpr_launch_refuses_px4_options_without_what_they_need(argv, message):
-    result = subprocess.run(
-        [sys.executable, "-m", "fpr_bringup.launch_stack", *argv, "--list"], capture_output=True, text=True, timeout=60
-    )
+    result = subprocess.run([sys.executable, "-m", "fpr_bringup.launch_stack", *argv, "--list"],
+                            capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and message in result.stderr, (result.returncode, result.stderr)
 
 
 def test_fpr_launch_px4_lists_the_nodes_and_the_three_instances(tmp_path):
     binary = px4_build(tmp_path)
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "fpr_bringup.launch_stack",
-            "--px4",
-            "--px4-bin",
-            str(binary),
-            "--px4-run-dir",
-            str(tmp_path / "run"),
-            "--list",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = subprocess.run([sys.executable, "-m", "fpr_bringup.launch_stack", "--px4", "--px4-bin", str(binary),
+                             "--px4-run-dir", str(tmp_path / "run"), "--list"], capture_output=True, text=True,
+                            timeout=60)
     assert result.returncode == 0, result.stderr
-    assert (
-        "simulator: fpr_sim/px4_simulator" in result.stdout
-        and "mavlink_bridge: fpr_bringup/mavlink_bridge" in result.stdout
-    )
+    assert "simulator: fpr_sim/px4_simulator" in result.stdout and "mavlink_bridge: fpr_bringup/mavlink_bridge" in result.stdout
     for instance in (0, 1, 2):
         assert f"px4_{instance}: {binary} -d -i {instance} -w {tmp_path / 'run'}/px4-{instance}" in result.stdout
     assert not (tmp_path / "run").exists()  # --list starts nothing and makes no folder
@@ -177,21 +144,18 @@ def test_launch_file_backend_px4_sitl_starts_what_fpr_launch_px4_starts(monkeypa
     fakes["launch.actions"].ExecuteProcess = ExecuteProcess
     monkeypatch.setattr("test_launch_stack._fake_launch_modules", lambda: fakes)
     run = tmp_path / "run"
-    launched = _launched_nodes(
-        monkeypatch, {"backend": "px4_sitl", "px4_bin": str(binary), "px4_run_dir": str(run), "noise": "false"}
-    )
-    options = options_from_args(
-        build_parser().parse_args(["--px4", "--px4-bin", str(binary), "--px4-run-dir", str(run), "--no-noise"])
-    )
+    launched = _launched_nodes(monkeypatch, {"backend": "px4_sitl", "px4_bin": str(binary), "px4_run_dir": str(run),
+                                             "noise": "false"})
+    options = options_from_args(build_parser().parse_args(["--px4", "--px4-bin", str(binary), "--px4-run-dir",
+                                                          str(run), "--no-noise"]))
     nodes = [item for item in launched if "package" in item]
     processes = [item for item in launched if "cmd" in item]
     expected = options.nodes()
-    assert [(n["package"], n["executable"], n["name"], n["parameters"]) for n in nodes] == [
-        (s.package, s.executable, None if s.members else s.name, [*s.params_files, s.parameter_dict]) for s in expected
-    ]
-    assert [(p["cmd"], p["cwd"], p["additional_env"], p["name"]) for p in processes] == [
-        (list(s.argv), s.cwd, dict(s.env), s.label) for s in options.processes()
-    ]
+    assert [(n["package"], n["executable"], n["name"], n["parameters"]) for n in nodes] == \
+        [(s.package, s.executable, None if s.members else s.name, [*s.params_files, s.parameter_dict])
+         for s in expected]
+    assert [(p["cmd"], p["cwd"], p["additional_env"], p["name"]) for p in processes] == \
+        [(list(s.argv), s.cwd, dict(s.env), s.label) for s in options.processes()]
 
 
 def test_stack_runs_a_px4_instance_in_its_folder_with_its_environment_and_stops_it(tmp_path):
@@ -229,13 +193,9 @@ class FakeMonitor:
 
 
 def test_take_off_waits_for_the_estimates_then_offboard_then_arm_retrying_refusals():
-    monitor = FakeMonitor(
-        [None, 1.57, 0.02, 1.0, 0.03, 0.02],
-        {
-            "offboard_start": [(False, "offboard_start: drone 2: refused (setpoints streamed 0.4 s)"), (True, "ok")],
-            "arm": [(False, "arm: drone 1: denied"), (False, "arm: drone 1: denied"), (True, "armed")],
-        },
-    )
+    monitor = FakeMonitor([None, 1.57, 0.02, 1.0, 0.03, 0.02], {
+        "offboard_start": [(False, "offboard_start: drone 2: refused (setpoints streamed 0.4 s)"), (True, "ok")],
+        "arm": [(False, "arm: drone 1: denied"), (False, "arm: drone 1: denied"), (True, "armed")]})
     said: list[str] = []
     assert take_off_px4(monitor, timeout=30.0, say=said.append, retry_s=0.01) == ""
     assert monitor.calls == ["offboard_start", "offboard_start", "arm", "arm", "arm"]
@@ -279,44 +239,32 @@ def test_real_time_factors_start_after_the_held_first_step(monkeypatch):
     received_ns = [k * 25_000_000 for k in range(5)] + [100_000_000 + k * 1_000_000 for k in range(1, 5)]
     messages = {"/fpr/state_truth": [(0, types.SimpleNamespace(step=step)) for step in steps]}
     assert recorded_real_time_factor(messages, received_ns, 1e-3) == pytest.approx(1.0)
-    assert np.isnan(
-        recorded_real_time_factor({"/fpr/state_truth": messages["/fpr/state_truth"][:5]}, received_ns[:5], 1e-3)
-    )  # never left the first step
+    assert np.isnan(recorded_real_time_factor({"/fpr/state_truth": messages["/fpr/state_truth"][:5]},
+                                              received_ns[:5], 1e-3))  # never left the first step
 
     monitor = Monitor()
     clock = iter([0.0, 5.0, 10.0, 10.5, 11.0])
     monkeypatch.setattr("fpr_bringup.stack_monitor.time", types.SimpleNamespace(monotonic=lambda: next(clock)))
     for step in (0, 0, 0, 10, 20):  # a status every 10 steps of 1 ms; the first three while held
-        monitor._on_status(
-            types.SimpleNamespace(
-                header=types.SimpleNamespace(stamp=types.SimpleNamespace(sec=0, nanosec=step * 1_000_000)),
-                step=step,
-                mission_state="running",
-                mission_time=step * 1e-3,
-            )
-        )
+        monitor._on_status(types.SimpleNamespace(
+            header=types.SimpleNamespace(stamp=types.SimpleNamespace(sec=0, nanosec=step * 1_000_000)),
+            step=step, mission_state="running", mission_time=step * 1e-3))
     assert monitor.real_time_factor() == pytest.approx(0.02 / 1.0)
 
 
 def test_the_vehicles_backend_has_no_simulator_and_never_starts_a_mission_by_itself(tmp_path):
     nodes = {node.label: node for node in StackOptions(backend="px4", layout="separate").nodes("/tmp/p.yaml")}
-    assert list(nodes) == [
-        "state_estimator",
-        "passive_controller",
-        "drone1/attitude_controller",
-        "drone2/attitude_controller",
-        "drone3/attitude_controller",
-        "mavlink_bridge",
-    ]
-    assert (nodes["state_estimator"].package, nodes["state_estimator"].executable) == ("fpr_control", "state_estimator")
-    assert nodes["passive_controller"].parameter_dict["mission_file"] == "none"  # waits for a RunMission goal
+    assert list(nodes) == ["state_estimator", "passive_controller", "drone1/attitude_controller",
+                           "drone2/attitude_controller", "drone3/attitude_controller", "mavlink_bridge"]
+    assert (nodes["state_estimator"].package, nodes["state_estimator"].executable) == ("fpr_control",
+                                                                                      "state_estimator")
+    assert nodes["passive_controller"].parameter_dict["mission_file"] == "none"   # waits for a RunMission goal
     assert [p.rsplit("/", 1)[-1] for p in nodes["mavlink_bridge"].params_files] == ["mavlink_bridge.yaml"]
-    assert nodes["mavlink_bridge"].parameter_dict == {}  # the vehicles are the file's, not PX4 SITL's
+    assert nodes["mavlink_bridge"].parameter_dict == {}   # the vehicles are the file's, not PX4 SITL's
     mission = tmp_path / "m.yaml"
     mission.write_text("mission: {}\n")
-    given = {
-        n.label: n for n in StackOptions(backend="px4", mission=str(mission), layout="separate").nodes("/tmp/p.yaml")
-    }
+    given = {n.label: n for n in StackOptions(backend="px4", mission=str(mission),
+                                              layout="separate").nodes("/tmp/p.yaml")}
     assert given["passive_controller"].parameter_dict["mission_file"] == str(mission)
     composed = StackOptions(backend="px4").nodes("/tmp/p.yaml")  # the default layout: the controllers in one process
     assert [n.label for n in composed] == ["state_estimator", "controllers", "mavlink_bridge"]

@@ -1,5 +1,4 @@
 """The recorder: schema text, the rosbag2 MCAP layout, and a live record / read-back of fpr messages."""
-
 from __future__ import annotations
 
 import os
@@ -14,15 +13,10 @@ import yaml
 pytestmark = pytest.mark.ros
 
 N_MESSAGES = 300
-TOPICS = {
-    "/fpr/state_truth": "fpr_msgs/msg/RobotState",
-    "/fpr/reference": "fpr_msgs/msg/PassiveReference",
-    "/fpr/controller_status": "fpr_msgs/msg/ControllerStatus",
-    "/drone2/command": "fpr_msgs/msg/DroneCommand",
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/fpr/markers": "visualization_msgs/msg/MarkerArray",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-}
+TOPICS = {"/fpr/state_truth": "fpr_msgs/msg/RobotState", "/fpr/reference": "fpr_msgs/msg/PassiveReference",
+          "/fpr/controller_status": "fpr_msgs/msg/ControllerStatus", "/drone2/command": "fpr_msgs/msg/DroneCommand",
+          "/clock": "rosgraph_msgs/msg/Clock", "/fpr/markers": "visualization_msgs/msg/MarkerArray",
+          "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 # logged at the latest simulation time the recorder saw: no stamp, or (diagnostics) a stamp on the wall clock
 UNSTAMPED = ("/fpr/markers", "/diagnostics")
 WALL_EPOCH_S = 1_797_000_000  # a wall-clock time (2026), as the simulator stamps its /diagnostics
@@ -45,42 +39,24 @@ def make_messages(k: int) -> dict:
     stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
     state = RobotState(step=k, q=[k + 0.01 * i for i in range(18)], q_dot=[-k - 0.5 * i for i in range(18)])
     state.header.stamp, state.header.frame_id = stamp, "world"
-    reference = PassiveReference(
-        step=k, q_p=[0.1 * i + k for i in range(9)], q_p_dot=[1e-3 * k] * 9, q_p_ddot=[-1e-6 * k * i for i in range(9)]
-    )
+    reference = PassiveReference(step=k, q_p=[0.1 * i + k for i in range(9)], q_p_dot=[1e-3 * k] * 9,
+                                 q_p_ddot=[-1e-6 * k * i for i in range(9)])
     reference.header.stamp = stamp
-    status = ControllerStatus(
-        step=k,
-        mission_state=("running", "done")[k % 2],
-        mission_time=k * 1e-3,
-        singularity_margin=0.5 + k,
-        thrust_saturated=[k % 2 == 0, True, False],
-        tracking_error=[1e-4 * i * k for i in range(9)],
-    )
+    status = ControllerStatus(step=k, mission_state=("running", "done")[k % 2], mission_time=k * 1e-3,
+                              singularity_margin=0.5 + k, thrust_saturated=[k % 2 == 0, True, False],
+                              tracking_error=[1e-4 * i * k for i in range(9)])
     status.header.stamp = stamp
-    command = DroneCommand(
-        step=k,
-        drone_index=2,
-        thrust=10.0 + k * 1e-3,
-        eta_desired=[0.1, -0.2, 1e-3 * k],
-        eta_dot_desired=[k, 0.0, -k],
-        saturated=bool(k % 3 == 0),
-    )
+    command = DroneCommand(step=k, drone_index=2, thrust=10.0 + k * 1e-3, eta_desired=[0.1, -0.2, 1e-3 * k],
+                           eta_dot_desired=[k, 0.0, -k], saturated=bool(k % 3 == 0))
     command.header.stamp, command.header.frame_id = stamp, "drone2"
     command.torque.x, command.torque.y, command.torque.z = 1e-3 * k, -2e-3 * k, 0.25
     marker = Marker(ns="platform", id=k, type=Marker.SPHERE)
     marker.header.frame_id, marker.pose.position.z = "world", 0.5 + 1e-3 * k
     diagnostics = DiagnosticArray()
     diagnostics.header.stamp = Time(sec=WALL_EPOCH_S + k, nanosec=0)
-    return {
-        "/fpr/state_truth": state,
-        "/fpr/reference": reference,
-        "/fpr/controller_status": status,
-        "/drone2/command": command,
-        "/clock": Clock(clock=stamp),
-        "/fpr/markers": MarkerArray(markers=[marker]),
-        "/diagnostics": diagnostics,
-    }
+    return {"/fpr/state_truth": state, "/fpr/reference": reference, "/fpr/controller_status": status,
+            "/drone2/command": command, "/clock": Clock(clock=stamp), "/fpr/markers": MarkerArray(markers=[marker]),
+            "/diagnostics": diagnostics}
 
 
 def assert_same(original, decoded, path: str = "") -> None:
@@ -115,25 +91,16 @@ def test_schema_text_holds_every_dependency_in_ros2msg_layout():
         assert type_name in generate_dynamic(type_name, definition), type_name
 
 
-@pytest.mark.parametrize(
-    "type_name",
-    [
-        "fpr_msgs/msg/RobotState",
-        "fpr_msgs/msg/DroneCommand",
-        "fpr_msgs/msg/ControllerStatus",
-        "visualization_msgs/msg/MarkerArray",
-    ],
-)
+@pytest.mark.parametrize("type_name", ["fpr_msgs/msg/RobotState", "fpr_msgs/msg/DroneCommand",
+                                       "fpr_msgs/msg/ControllerStatus", "visualization_msgs/msg/MarkerArray"])
 def test_type_hash_is_the_one_rosidl_computed(type_name):
     """rosbags' RIHS01 of a type registered from its .msg text = the hash rosidl wrote beside it at build time."""
     import json
 
     from fpr_bringup.recorder_node import MessageTypes, msg_file
 
-    hashes = {
-        entry["type_name"]: entry["hash_string"]
-        for entry in json.loads(msg_file(type_name).with_suffix(".json").read_text())["type_hashes"]
-    }
+    hashes = {entry["type_name"]: entry["hash_string"]
+              for entry in json.loads(msg_file(type_name).with_suffix(".json").read_text())["type_hashes"]}
     types = MessageTypes()
     assert types.store.hash_rihs01(types.ensure(type_name)) == hashes[type_name]
 
@@ -156,14 +123,9 @@ def test_stamp_reader_reads_a_header_or_a_time_first_and_nothing_else():
     assert serialize_message(MarkerArray())  # (the type exists: None above is not a failed look-up)
 
 
-@pytest.mark.parametrize(
-    "bad, named",
-    [
-        ("fpr_msgs/msg/NoSuchType", "NoSuchType.msg missing"),
-        ("no_such_package/msg/X", "message package 'no_such_package' not found"),
-        ("RobotState", "not a message type name"),
-    ],
-)
+@pytest.mark.parametrize("bad, named", [("fpr_msgs/msg/NoSuchType", "NoSuchType.msg missing"),
+                                        ("no_such_package/msg/X", "message package 'no_such_package' not found"),
+                                        ("RobotState", "not a message type name")])
 def test_an_unknown_type_is_refused_by_name(bad, named):
     from fpr_bringup.recorder_node import MessageTypes, RecorderError
 
@@ -174,7 +136,7 @@ def test_an_unknown_type_is_refused_by_name(bad, named):
 def test_a_type_with_a_missing_dependency_registers_nothing(tmp_path, monkeypatch):
     import fpr_bringup.recorder_node as recorder
 
-    texts = {"demo_msgs/msg/Outer": "demo_msgs/Inner inner\nfloat64 x\n"}  # Inner's .msg is missing
+    texts = {"demo_msgs/msg/Outer": "demo_msgs/Inner inner\nfloat64 x\n"}   # Inner's .msg is missing
 
     def msg_file(type_name):
         if type_name not in texts:
@@ -188,7 +150,7 @@ def test_a_type_with_a_missing_dependency_registers_nothing(tmp_path, monkeypatc
     with pytest.raises(recorder.RecorderError, match="demo_msgs/msg/Inner"):
         types.ensure("demo_msgs/msg/Outer")
     assert "demo_msgs/msg/Outer" not in types.store.fielddefs
-    texts["demo_msgs/msg/Inner"] = "uint8 level\n"  # once it is installed, both are
+    texts["demo_msgs/msg/Inner"] = "uint8 level\n"   # once it is installed, both are
     assert types.ensure("demo_msgs/Outer") == "demo_msgs/msg/Outer"
     assert "uint8 level" in types.store.generate_msgdef("demo_msgs/msg/Outer", ros_version=2)[0]
 
@@ -217,15 +179,11 @@ def test_bag_writer_round_trip_and_metadata(tmp_path):
         for k, (original, (log_time, decoded)) in enumerate(zip(originals, received[topic])):
             assert_same(original, decoded)
             assert log_time == 1_000 + k
-    from rosbags.highlevel import AnyReader  # a rosbag2 reader, decoding with the bag's own definitions
+    from rosbags.highlevel import AnyReader   # a rosbag2 reader, decoding with the bag's own definitions
 
     with AnyReader([tmp_path / "bag"]) as reader:
-        states = [
-            reader.deserialize(data, connection.msgtype)
-            for connection, _t, data in reader.messages(
-                [c for c in reader.connections if c.topic == "/fpr/state_truth"]
-            )
-        ]
+        states = [reader.deserialize(data, connection.msgtype) for connection, _t, data
+                  in reader.messages([c for c in reader.connections if c.topic == "/fpr/state_truth"])]
     assert [int(state.step) for state in states] == list(range(20))
     assert list(states[3].q) == [m for t, m in sent if t == "/fpr/state_truth"][3].q.tolist()
     metadata = read_metadata(tmp_path / "bag")
@@ -236,7 +194,7 @@ def test_bag_writer_round_trip_and_metadata(tmp_path):
     listed = {t["topic_metadata"]["name"]: t for t in metadata["topics_with_message_count"]}
     assert listed["/never"]["message_count"] == 0 and listed["/never"]["topic_metadata"]["offered_qos_profiles"] == ""
     qos = yaml.safe_load(listed["/fpr/reference"]["topic_metadata"]["offered_qos_profiles"])
-    assert (qos[0]["depth"], qos[0]["reliability"]) == (7, 2)  # as offered: BEST_EFFORT is rmw's 2
+    assert (qos[0]["depth"], qos[0]["reliability"]) == (7, 2)   # as offered: BEST_EFFORT is rmw's 2
     with pytest.raises(RecorderError, match="not empty"):
         BagWriter(tmp_path / "bag")
     with pytest.raises(RecorderError, match="compression 'lz4' unknown"):
@@ -249,34 +207,18 @@ def test_bag_writer_round_trip_and_metadata(tmp_path):
 def test_the_default_topics_are_every_fpr_topic_with_the_markers():
     from fpr_control.interface import ros_interface as ri
 
-    from fpr_bringup.recorder_node import (
-        DEFAULT_TOPICS,
-        SIMULATION_STAMPED,
-        WALL_CLOCK_TOPIC,
-        RecorderError,
-        parse_topics,
-    )
+    from fpr_bringup.recorder_node import (DEFAULT_TOPICS, SIMULATION_STAMPED, WALL_CLOCK_TOPIC, RecorderError,
+                                           parse_topics)
 
-    fpr_topics = {
-        ri.STATE_TOPIC,
-        ri.TRUTH_TOPIC,
-        ri.REFERENCE_TOPIC,
-        ri.STATUS_TOPIC,
-        ri.PLATFORM_POSE_TOPIC,
-        ri.PLANT_LOG_TOPIC,
-        ri.REFERENCE_LOG_TOPIC,
-        ri.MARKERS_TOPIC,
-        ri.DIAGNOSTICS_TOPIC,
-        "/clock",
-        *(ri.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose")),
-    }
+    fpr_topics = {ri.STATE_TOPIC, ri.TRUTH_TOPIC, ri.REFERENCE_TOPIC, ri.STATUS_TOPIC, ri.PLATFORM_POSE_TOPIC,
+                  ri.PLANT_LOG_TOPIC, ri.REFERENCE_LOG_TOPIC,
+                  ri.MARKERS_TOPIC, ri.DIAGNOSTICS_TOPIC, "/clock",
+                  *(ri.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose"))}
     assert set(DEFAULT_TOPICS) == fpr_topics
     assert DEFAULT_TOPICS["/fpr/markers"] == "visualization_msgs/msg/MarkerArray"
-    assert SIMULATION_STAMPED == fpr_topics - {"/diagnostics"}  # stamped on each node's clock: the wall's, often
+    assert SIMULATION_STAMPED == fpr_topics - {"/diagnostics"}   # stamped on each node's clock: the wall's, often
     assert parse_topics(["fpr/markers", "/x:std_msgs/msg/String"]) == {
-        "/fpr/markers": "visualization_msgs/msg/MarkerArray",
-        "/x": "std_msgs/msg/String",
-    }
+        "/fpr/markers": "visualization_msgs/msg/MarkerArray", "/x": "std_msgs/msg/String"}
     with pytest.raises(RecorderError, match="the recorder's own channel"):
         parse_topics([WALL_CLOCK_TOPIC])
 
@@ -284,13 +226,9 @@ def test_the_default_topics_are_every_fpr_topic_with_the_markers():
 # ---------------------------------------------------------------------- a live recorder node
 def start_recorder(folder: Path, topics, *extra: str) -> subprocess.Popen:
     entries = "[" + ", ".join(f"'{topic}'" for topic in topics) + "]"
-    return subprocess.Popen(
-        [recorder_executable(), "--ros-args", "-p", f"output:={folder}", "-p", f"topics:={entries}", *extra],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    return subprocess.Popen([recorder_executable(), "--ros-args", "-p", f"output:={folder}", "-p",
+                             f"topics:={entries}", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
 
 
 def stop(process: subprocess.Popen, signum=signal.SIGINT, timeout: float = 20.0) -> tuple[int, str]:
@@ -320,13 +258,10 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
         samples = make_messages(0)
         # the stack's QoS: telemetry RELIABLE, the critical path BEST_EFFORT, the rest the default
         qos = {"/fpr/state_truth": TELEMETRY_QOS, "/fpr/reference": TELEMETRY_QOS, "/drone2/command": CONTROL_QOS}
-        publishers = {topic: node.create_publisher(type(samples[topic]), topic, qos.get(topic, 10)) for topic in TOPICS}
-        wait_for(
-            lambda: all(p.get_subscription_count() > 0 for p in publishers.values()),
-            recorder,
-            "the recorder's subscriptions",
-            timeout=60,
-        )
+        publishers = {topic: node.create_publisher(type(samples[topic]), topic, qos.get(topic, 10))
+                      for topic in TOPICS}
+        wait_for(lambda: all(p.get_subscription_count() > 0 for p in publishers.values()), recorder,
+                 "the recorder's subscriptions", timeout=60)
         time.sleep(0.5)  # matching both ways
         wall_start = time.time_ns()
         sent = {topic: [] for topic in TOPICS}
@@ -334,7 +269,7 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
             for topic, message in make_messages(k).items():
                 publishers[topic].publish(message)
                 sent[topic].append(message)
-            time.sleep(0.001)  # about the stack's pace: bursts of 2,000 a second outrun KEEP_LAST(10) on a busy host
+            time.sleep(0.001)   # about the stack's pace: bursts of 2,000 a second outrun KEEP_LAST(10) on a busy host
         time.sleep(1.5)
         wall_end = time.time_ns()
     finally:
@@ -354,9 +289,9 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
         assert entry["topic_metadata"]["serialization_format"] == "cdr"
         assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
         name = entry["topic_metadata"]["name"]
-        if name != WALL_CLOCK_TOPIC:  # written by the recorder: no publisher
+        if name != WALL_CLOCK_TOPIC:   # written by the recorder: no publisher
             offered = yaml.safe_load(entry["topic_metadata"]["offered_qos_profiles"])[0]["reliability"]
-            assert offered == (2 if name == "/drone2/command" else 1), name  # what each publisher offered
+            assert offered == (2 if name == "/drone2/command" else 1), name   # what each publisher offered
     assert metadata["message_count"] == N_MESSAGES * len(recorded)
     assert metadata["files"][0]["message_count"] == metadata["message_count"]
 
@@ -366,13 +301,13 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
         for k, (original, (log_time, decoded)) in enumerate(zip(sent[topic], received[topic])):
             assert_same(original, decoded, f"{topic}: ")
             if topic not in UNSTAMPED:
-                assert log_time == k * 1_000_000  # the k-th message has stamp k ms: simulation time
-    for topic in UNSTAMPED:  # the latest stamp seen: a simulation time, never the wall clock
+                assert log_time == k * 1_000_000   # the k-th message has stamp k ms: simulation time
+    for topic in UNSTAMPED:   # the latest stamp seen: a simulation time, never the wall clock
         log_times = [log_time for log_time, _message in received[topic]]
         assert set(log_times) <= {k * 1_000_000 for k in range(N_MESSAGES)}, topic
         assert log_times[-1] >= (N_MESSAGES - 2) * 1_000_000, topic
     arrivals = reception_times(folder)
-    assert len(arrivals) == N_MESSAGES and arrivals == sorted(arrivals)  # one per state, arriving in step order
+    assert len(arrivals) == N_MESSAGES and arrivals == sorted(arrivals)   # one per state, arriving in step order
     assert wall_start <= arrivals[0] and arrivals[-1] <= wall_end
     assert [t for t, _m in received[WALL_CLOCK_TOPIC]] == [t for t, _m in received["/fpr/state_truth"]]
     assert metadata["starting_time"]["nanoseconds_since_epoch"] == 0
@@ -409,14 +344,8 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
     from fpr_bringup.recorder_node import GATE_SETTLE_S, WALL_CLOCK_TOPIC, read_metadata
 
     node = rclpy.create_node("recorder_gate_test", context=ros_context)
-    patient = start_recorder(
-        tmp_path / "patient",
-        ("/fpr/state_truth", "/fpr/reference"),
-        "-p",
-        "match_timeout_s:=60",
-        "-p",
-        "use_sim_time:=true",
-    )
+    patient = start_recorder(tmp_path / "patient", ("/fpr/state_truth", "/fpr/reference"),
+                             "-p", "match_timeout_s:=60", "-p", "use_sim_time:=true")
     try:
         truth = node.create_publisher(RobotState, "/fpr/state_truth", TELEMETRY_QOS)
         wait_for(lambda: node.count_subscribers("/fpr/reference") > 0, patient, "the recorder's reference reader")
@@ -429,11 +358,8 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
     finally:
         code, output = stop(patient)
     assert code == 0 and "no publisher matched" not in output, output
-    assert {t["topic_metadata"]["name"] for t in read_metadata(tmp_path / "patient")["topics_with_message_count"]} == {
-        "/fpr/state_truth",
-        "/fpr/reference",
-        WALL_CLOCK_TOPIC,
-    }
+    assert {t["topic_metadata"]["name"] for t in read_metadata(tmp_path / "patient")["topics_with_message_count"]} \
+        == {"/fpr/state_truth", "/fpr/reference", WALL_CLOCK_TOPIC}
 
     wait_for(lambda: truth.get_subscription_count() == 0, None, "the patient recorder's truth reader to go")
     hasty = start_recorder(tmp_path / "hasty", ("/fpr/state_truth", "/drone1/command"), "-p", "match_timeout_s:=0.5")
@@ -447,20 +373,14 @@ def test_recorder_takes_the_ground_truth_last_once_the_control_topics_have_publi
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize(
-    "setting, named", [("queue_depth:=deep", "queue_depth"), ("match_timeout_s:=-1.0", "match_timeout_s")]
-)
+@pytest.mark.parametrize("setting, named", [("queue_depth:=deep", "queue_depth"),
+                                            ("match_timeout_s:=-1.0", "match_timeout_s")])
 def test_recorder_refuses_a_bad_parameter_in_one_line(tmp_path, setting, named):
-    process = subprocess.run(
-        [recorder_executable(), "--ros-args", "-p", f"output:={tmp_path / 'bag'}", "-p", setting],
-        capture_output=True,
-        text=True,
-        timeout=50,
-    )
+    process = subprocess.run([recorder_executable(), "--ros-args", "-p", f"output:={tmp_path / 'bag'}",
+                              "-p", setting], capture_output=True, text=True, timeout=50)
     assert process.returncode == 2, process.stderr
-    assert process.stderr.strip().splitlines()[-1].startswith(f"recorder: refusing to start: parameter '{named}'"), (
-        process.stderr
-    )
+    assert process.stderr.strip().splitlines()[-1].startswith("recorder: refusing to start: parameter "
+                                                              f"'{named}'"), process.stderr
     assert "Traceback" not in process.stderr and not (tmp_path / "bag").exists()
 
 
@@ -469,9 +389,8 @@ def test_recorder_refuses_a_folder_holding_files(tmp_path):
     folder = tmp_path / "busy"
     folder.mkdir()
     (folder / "notes.txt").write_text("keep me")
-    process = subprocess.run(
-        [recorder_executable(), "--ros-args", "-p", f"output:={folder}"], capture_output=True, text=True, timeout=50
-    )
+    process = subprocess.run([recorder_executable(), "--ros-args", "-p", f"output:={folder}"],
+                             capture_output=True, text=True, timeout=50)
     assert process.returncode == 2
     assert process.stderr.strip().splitlines()[-1].startswith("recorder: refusing to start:")
     assert (folder / "notes.txt").read_text() == "keep me"
@@ -482,11 +401,11 @@ def test_unstamped_messages_are_logged_at_the_latest_simulation_time():
     from fpr_bringup.recorder_node import SimulationClock
 
     clock = SimulationClock()
-    assert clock.log_time(None) == 0  # before any stamp
-    assert clock.log_time(5_000_000) == 5_000_000  # a stamped message: its stamp
+    assert clock.log_time(None) == 0                     # before any stamp
+    assert clock.log_time(5_000_000) == 5_000_000        # a stamped message: its stamp
     assert clock.log_time(None) == 5_000_000
-    assert clock.log_time(3_000_000) == 3_000_000  # a late, older stamp keeps its own time...
-    assert clock.log_time(None) == 5_000_000  # ...and does not move the clock back
+    assert clock.log_time(3_000_000) == 3_000_000        # a late, older stamp keeps its own time...
+    assert clock.log_time(None) == 5_000_000             # ...and does not move the clock back
 
 
 def test_demo_joins_the_plant_log_and_the_reference_log_by_step():
@@ -498,29 +417,20 @@ def test_demo_joins_the_plant_log_and_the_reference_log_by_step():
 
     def plant_block(first, count):
         steps = range(first, first + count)
-        return S(
-            first_step=first,
-            count=count,
-            q=[k + 0.1 * i for k in steps for i in range(18)],
-            q_dot=[0.0] * (18 * count),
-            thrust=[10.0 * d + k for k in steps for d in (1, 2, 3)],
-            torque=[v for k in steps for d in (1, 2, 3) for v in (k, d, -1.0)],
-            eta_desired=[v for k in steps for d in (1, 2, 3) for v in (d, k, -k)],
-        )
+        return S(first_step=first, count=count, q=[k + 0.1 * i for k in steps for i in range(18)],
+                 q_dot=[0.0] * (18 * count), thrust=[10.0 * d + k for k in steps for d in (1, 2, 3)],
+                 torque=[v for k in steps for d in (1, 2, 3) for v in (k, d, -1.0)],
+                 eta_desired=[v for k in steps for d in (1, 2, 3) for v in (d, k, -k)])
 
     def reference_block(first, count):
-        return S(
-            first_step=first,
-            count=count,
-            q_p=[-k for k in range(first, first + count) for _ in range(9)],
-            q_p_dot=[0.0] * (9 * count),
-            q_p_ddot=[0.0] * (9 * count),
-        )
+        return S(first_step=first, count=count, q_p=[-k for k in range(first, first + count) for _ in range(9)],
+                 q_p_dot=[0.0] * (9 * count), q_p_ddot=[0.0] * (9 * count))
 
     resent = plant_block(2, 2)
     resent.q = [99.0] * 36  # steps 2 and 3 again: the first rows received must win
     messages = {  # the plant log lacks step 5 (a block lost); the reference log came out of order
-        "/fpr/plant_log": [(0, plant_block(0, 4)), (0, resent), (0, plant_block(4, 1)), (0, plant_block(6, 3))],
+        "/fpr/plant_log": [(0, plant_block(0, 4)), (0, resent), (0, plant_block(4, 1)),
+                           (0, plant_block(6, 3))],
         "/fpr/reference_log": [(0, reference_block(4, 4)), (0, reference_block(0, 4))],
         # the truth at its telemetry rate, received 2 ms of wall clock apart for 1 ms steps
         "/fpr/state_truth": [(0, S(step=k)) for k in (0, 0, 1, 2, 3, 4, 5, 6)],

@@ -3,7 +3,6 @@
 Any difference is a plumbing bug: a dropped, stale or reordered message, or a node acting on
 something else than the state of its step.
 """
-
 import io
 import time
 
@@ -22,9 +21,8 @@ STEPS = 1200
 SEED = 5
 
 
-def run_ros_stack(
-    steps: int, seed: int, mission_file: str, plant_params: str = ""
-) -> tuple[np.ndarray, np.ndarray, str]:
+def run_ros_stack(steps: int, seed: int, mission_file: str,
+                  plant_params: str = "") -> tuple[np.ndarray, np.ndarray, str]:
     import rclpy
     from fpr_msgs.msg import RobotState
     from rclpy.node import Node
@@ -46,17 +44,13 @@ def run_ros_stack(
     node.create_subscription(RobotState, TRUTH_TOPIC, on_truth, TELEMETRY_QOS)  # reliable: the last step is one message
     log = io.StringIO()
     try:
-        nodes = StackOptions(
-            mission=mission_file, seed=seed, max_steps=steps, log_level="info", plant_params=plant_params
-        ).nodes()
+        nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="info",
+                             plant_params=plant_params).nodes()
         # The simulator starts once this probe reads the truth: at real time the 1200 steps can be over before a
         # late-matching probe sees any of them.
-        nodes = [
-            spec
-            if spec.label != "simulator"
-            else type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("min_truth_subscribers", 1),)})
-            for spec in nodes
-        ]
+        nodes = [spec if spec.label != "simulator" else
+                 type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("min_truth_subscribers", 1),)})
+                 for spec in nodes]
         with Stack(nodes, output=log, announce=log, monitor=False) as stack:
             deadline = time.monotonic() + 240.0
             while "state" not in final and time.monotonic() < deadline:
@@ -72,7 +66,8 @@ def run_ros_stack(
 def test_lockstep_stack_matches_the_in_process_loop_to_1e9():
     mission_file = str(config_path("mission_short.yaml"))
     ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file)
-    loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file), seed=SEED)
+    loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
+                      seed=SEED)
     for _ in range(STEPS):
         loop.step()
     q, q_dot = loop.coordinates()
@@ -87,35 +82,22 @@ def test_with_a_plant_that_differs_from_the_model_the_stack_still_matches_the_in
     override.write_text("platform:\n  mass: 1.2\ndrone:\n  joint_offset: [0.01, 0.0, 0.005]\n")
     mission_file = str(config_path("mission_short.yaml"))
     ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override))
-    loop = ClosedLoop(
-        RobotParameters.from_yaml(config_path("params.yaml")),
-        Mission.from_yaml(mission_file),
-        seed=SEED,
-        plant_overrides={"platform.mass": 1.2, "drone.joint_offset": [0.01, 0.0, 0.005]},
-    )
+    loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
+                      seed=SEED, plant_overrides={"platform.mass": 1.2, "drone.joint_offset": [0.01, 0.0, 0.005]})
     for _ in range(STEPS):
         loop.step()
     q, q_dot = loop.coordinates()
     assert np.abs(ros_q - q).max() < 1e-9 and np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q - q)
-    assert np.abs(loop.passive.setpoints.disturbance).max() > 0.1  # the observers did learn a different world
+    assert np.abs(loop.passive.setpoints.disturbance).max() > 0.1   # the observers did learn a different world
 
 
 def test_with_the_true_world_of_a_real_robot_the_stack_still_matches_the_in_process_loop(tmp_path):
     """Rotor lag and gains, sensing at its own rates with latency, drops and outliers, and turbulent wind: the
     simulator node applies them as the in-process loop does, step for step."""
-    world = {
-        "actuator.time_constant": [0.03, 0.025, 0.035],
-        "actuator.thrust_gain": [1.02, 0.98, 1.0],
-        "sensing.latency_s": 0.005,
-        "sensing.rate_hz": 120.0,
-        "sensing.drone_latency_s": 0.002,
-        "sensing.drone_rate_hz": 250.0,
-        "sensing.drop_probability": 0.02,
-        "sensing.outlier_probability": 0.01,
-        "sensing.outlier_size": 0.002,
-        "wind.velocity": [1.0, 0.5, 0.0],
-        "wind.turbulence_intensity": [0.2, 0.2, 0.1],
-    }
+    world = {"actuator.time_constant": [0.03, 0.025, 0.035], "actuator.thrust_gain": [1.02, 0.98, 1.0],
+             "sensing.latency_s": 0.005, "sensing.rate_hz": 120.0, "sensing.drone_latency_s": 0.002,
+             "sensing.drone_rate_hz": 250.0, "sensing.drop_probability": 0.02, "sensing.outlier_probability": 0.01,
+             "sensing.outlier_size": 0.002, "wind.velocity": [1.0, 0.5, 0.0], "wind.turbulence_intensity": [0.2, 0.2, 0.1]}
     override = tmp_path / "world.yaml"
     nested: dict = {}
     for key, value in world.items():
@@ -124,12 +106,8 @@ def test_with_the_true_world_of_a_real_robot_the_stack_still_matches_the_in_proc
     override.write_text(yaml.safe_dump(nested))
     mission_file = str(config_path("mission_short.yaml"))
     ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override))
-    loop = ClosedLoop(
-        RobotParameters.from_yaml(config_path("params.yaml")),
-        Mission.from_yaml(mission_file),
-        seed=SEED,
-        plant_overrides=world,
-    )
+    loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
+                      seed=SEED, plant_overrides=world)
     for _ in range(STEPS):
         loop.step()
     q, q_dot = loop.coordinates()

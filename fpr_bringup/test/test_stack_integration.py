@@ -1,6 +1,5 @@
 """The real multi-process stack in lockstep on the short mission, through `fpr-demo`: the tracking errors from
 ground truth meet the controller issue's bounds (half the paper's), and the report is complete."""
-
 import json
 import subprocess
 import sys
@@ -14,22 +13,9 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def test_lockstep_stack_tracks_the_short_mission_within_half_the_papers_bounds(tmp_path):
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "fpr_bringup.demo",
-            "--mission",
-            str(config_path("mission_short.yaml")),
-            "--out",
-            str(tmp_path),
-            "--no-plots",
-            "--lean-recording",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    result = subprocess.run([sys.executable, "-m", "fpr_bringup.demo", "--mission", str(config_path("mission_short.yaml")),
+                             "--out", str(tmp_path), "--no-plots", "--lean-recording"],
+                            capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, (result.stdout[-3000:], result.stderr[-3000:])
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert abs(summary["duration_s"] - 6.0) < 0.01  # the whole mission, every step recorded
@@ -43,12 +29,8 @@ def test_lockstep_stack_tracks_the_short_mission_within_half_the_papers_bounds(t
     # max absolute error of the 18 coordinates over the whole mission within a relative 1e-9.
     from fpr_sim.loop.paper_sim import main as paper_sim
 
-    assert (
-        paper_sim(
-            ["--mission", str(config_path("mission_short.yaml")), "--out", str(tmp_path / "in_process"), "--no-plots"]
-        )
-        == 0
-    )
+    assert paper_sim(["--mission", str(config_path("mission_short.yaml")), "--out", str(tmp_path / "in_process"),
+                      "--no-plots"]) == 0
     in_process = json.loads((tmp_path / "in_process" / "summary.json").read_text())
     for key in ("mean_abs_error", "max_abs_error"):
         for name, value in in_process[key].items():

@@ -1,5 +1,4 @@
 """The shipped RViz config and Foxglove layout parse, show what they should, and name only the suite's topics."""
-
 from __future__ import annotations
 
 import json
@@ -19,9 +18,7 @@ def suite_topics() -> set[str]:
     from fpr_control.interface import ros_interface, scene_messages
 
     topics = {value for name, value in vars(ros_interface).items() if name.endswith("_TOPIC")}
-    topics |= {
-        ros_interface.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose")
-    }
+    topics |= {ros_interface.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose")}
     return topics | {scene_messages.TF_TOPIC, scene_messages.DESIRED_PATH_TOPIC, scene_messages.ACTUAL_PATH_TOPIC}
 
 
@@ -34,15 +31,8 @@ def rviz_displays() -> list[dict]:
 
 def test_suite_topics_hold_what_the_views_need():
     """(The check below would pass on an empty set: the set itself holds the topics it must.)"""
-    assert {
-        "/fpr/markers",
-        "/fpr/platform_pose",
-        "/fpr/controller_status",
-        "/drone3/pose",
-        "/tf",
-        "/fpr/path/desired",
-        "/fpr/path/actual",
-    } <= suite_topics()
+    assert {"/fpr/markers", "/fpr/platform_pose", "/fpr/controller_status", "/drone3/pose", "/tf",
+            "/fpr/path/desired", "/fpr/path/actual"} <= suite_topics()
 
 
 def test_rviz_config_shows_the_robot_tf_paths_and_poses():
@@ -71,18 +61,11 @@ def test_foxglove_layout_shows_the_scene_and_plots_the_platform_errors():
     def placed(node) -> set[str]:
         return {node} if isinstance(node, str) else placed(node["first"]) | placed(node["second"])
 
-    assert placed(layout["layout"]) == set(panels)  # every configured panel is on screen, and only those
+    assert placed(layout["layout"]) == set(panels)   # every configured panel is on screen, and only those
     scene = panels["3D!fpr"]
     assert scene["followTf"] == "world"
-    assert set(scene["topics"]) == {
-        "/fpr/markers",
-        "/fpr/path/desired",
-        "/fpr/path/actual",
-        "/fpr/platform_pose",
-        "/drone1/pose",
-        "/drone2/pose",
-        "/drone3/pose",
-    }
+    assert set(scene["topics"]) == {"/fpr/markers", "/fpr/path/desired", "/fpr/path/actual", "/fpr/platform_pose",
+                                    "/drone1/pose", "/drone2/pose", "/drone3/pose"}
     assert {"frame:platform", "frame:drone1", "frame:drone2", "frame:drone3"} <= set(scene["transforms"])
     fields = ControllerStatus.get_fields_and_field_types()
     plotted = []
@@ -94,8 +77,8 @@ def test_foxglove_layout_shows_the_scene_and_plots_the_platform_errors():
             assert match, series["value"]
             topic, field, index = match.group(1), match.group(2), int(match.group(3))
             assert topic == "/fpr/controller_status" and topic in suite_topics()
-            length = re.fullmatch(r"\w+\[(\d+)\]", fields[field])  # e.g. double[9]
+            length = re.fullmatch(r"\w+\[(\d+)\]", fields[field])   # e.g. double[9]
             assert length and index < int(length.group(1)), series["value"]
             plotted.append(index)
-    assert sorted(plotted) == [0, 1, 2, 3, 4, 5]  # x, y, z, then phi_p, theta_p, psi_p of the platform
+    assert sorted(plotted) == [0, 1, 2, 3, 4, 5]   # x, y, z, then phi_p, theta_p, psi_p of the platform
     assert set(scene["topics"]) <= suite_topics()

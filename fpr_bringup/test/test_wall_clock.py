@@ -5,7 +5,6 @@ next integration step would leave |q_i| <= pi/2, so the simulator ends the run, 
 that waits on it learns why: fpr-launch exits 1 naming it, a mission goal in progress is aborted
 with it, /fpr/run_failure carries it.
 """
-
 import io
 import subprocess
 import time
@@ -41,7 +40,8 @@ def drive_into_a_joint_stop(ros_node, failures: list) -> float:
     client = ros_node.create_client(ResetSimulation, RESET_SERVICE)
     assert client.wait_for_service(timeout_sec=60)
     q, q_dot = at_a_joint_stop()
-    answer = spin_future(ros_node, client.call_async(ResetSimulation.Request(q=q, q_dot=q_dot, use_initial=False)), 30)
+    answer = spin_future(ros_node, client.call_async(ResetSimulation.Request(q=q, q_dot=q_dot, use_initial=False)),
+                         30)
     assert answer.success, answer.message
     return time.monotonic()
 
@@ -54,21 +54,9 @@ def test_a_free_running_stack_whose_plant_hits_a_joint_stop_ends_with_the_reason
 
     states, failures = [], []
     ros_node.create_subscription(RobotState, STATE_TOPIC, lambda m: states.append(m.step), CONTROL_QOS)
-    launcher = subprocess.Popen(
-        [
-            str(FPR_LAUNCH),
-            "--free-running",
-            "--duration",
-            "60",
-            "--log-level",
-            "warn",
-            "--mission",
-            str(config_path("mission_short.yaml")),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    launcher = subprocess.Popen([str(FPR_LAUNCH), "--free-running", "--duration", "60", "--log-level", "warn",
+                                 "--mission", str(config_path("mission_short.yaml"))],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         assert spin_until(ros_node, lambda: len(states) > 200, 120), "no state came"
         reset_at = drive_into_a_joint_stop(ros_node, failures)
@@ -85,7 +73,7 @@ def test_a_free_running_stack_whose_plant_hits_a_joint_stop_ends_with_the_reason
     assert told_after < 1.0, told_after
     assert launcher.returncode == 1, output[-3000:]
     assert "node 'simulator' died with exit code 3" in output and "q1" in output.splitlines()[-1], output[-3000:]
-    assert ended_after < 30.0, ended_after  # the stack's teardown included; the launcher never waits for S = 60
+    assert ended_after < 30.0, ended_after   # the stack's teardown included; the launcher never waits for S = 60
 
 
 @pytest.mark.timeout(300)
@@ -100,12 +88,9 @@ def test_in_lockstep_a_plant_that_refuses_to_step_ends_the_run_and_the_mission_a
     from fpr_bringup.stack import StackOptions
 
     log = io.StringIO()
-    nodes = [
-        spec
-        if spec.label != "passive_controller"
-        else type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("mission_file", "none"),)})
-        for spec in StackOptions(log_level="warn", layout="separate").nodes()
-    ]
+    nodes = [spec if spec.label != "passive_controller" else
+             type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("mission_file", "none"),)})
+             for spec in StackOptions(log_level="warn", layout="separate").nodes()]
     states, failures = [], []
     ros_node.create_subscription(RobotState, STATE_TOPIC, lambda m: states.append(m.step), CONTROL_QOS)
     with Stack(nodes, output=log, announce=log, monitor=False) as stack:
@@ -119,4 +104,5 @@ def test_in_lockstep_a_plant_that_refuses_to_step_ends_the_run_and_the_mission_a
         goal = RunMission.Goal(use_current_start=True, waypoints=[0.0] * 6 + [-0.7854] * 3, durations=[5.0])
         handle = spin_future(ros_node, client.send_goal_async(goal), 30)
         result = spin_future(ros_node, handle.get_result_async(), 30).result
-        assert not result.success and "the run has ended" in result.message and "q1" in result.message, result.message
+        assert not result.success and "the run has ended" in result.message and "q1" in result.message, \
+            result.message

@@ -4,14 +4,13 @@ fpr_control's setup.py imports it from its src/ folder; fpr_control installs it,
 pinocchio_module.cmake, to share/fpr_control/cmake, where fpr_sim's setup.py finds it. Standard library
 only: the caller hands in setuptools' build_ext, and pybind11 is asked for its CMake folder as cmeel is.
 """
-
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-CMAKE_DIR = Path(__file__).resolve().parent  # this file and pinocchio_module.cmake
+CMAKE_DIR = Path(__file__).resolve().parent   # this file and pinocchio_module.cmake
 
 
 def wheel_prefixes() -> list:
@@ -33,10 +32,8 @@ def cmake_build_ext(build_ext: type, source_dir: Path, sources: list) -> type:
         def build_extension(self, ext):
             target = Path(self.get_ext_fullpath(ext.name)).resolve()
             module = ext.name.rsplit('.', 1)[-1]
-            inputs = [source_dir / s for s in sources] + [
-                source_dir / 'CMakeLists.txt',
-                CMAKE_DIR / 'pinocchio_module.cmake',
-            ]
+            inputs = [source_dir / s for s in sources] + [source_dir / 'CMakeLists.txt',
+                                                          CMAKE_DIR / 'pinocchio_module.cmake']
             if not self.force and target.exists() and all(s.stat().st_mtime < target.stat().st_mtime for s in inputs):
                 return
             build_dir = Path(self.build_temp).resolve() / module
@@ -44,28 +41,16 @@ def cmake_build_ext(build_ext: type, source_dir: Path, sources: list) -> type:
             output_dir = build_dir / 'module'
             shutil.rmtree(output_dir, ignore_errors=True)
             # --no-warn-unused-cli: fpr_control's CMakeLists.txt includes the recipe beside it, not FPR_CMAKE_DIR's
-            subprocess.run(
-                [
-                    'cmake',
-                    '--no-warn-unused-cli',
-                    '-S',
-                    str(source_dir),
-                    '-B',
-                    str(build_dir),
-                    '-DCMAKE_BUILD_TYPE=Release',
-                    f'-DPython_EXECUTABLE={sys.executable}',
-                    f'-DFPR_BRIDGE_OUTPUT_DIR={output_dir}',
-                    f'-DFPR_CMAKE_DIR={CMAKE_DIR}',
-                    '-DFPR_WHEEL_PREFIXES=' + ';'.join(wheel_prefixes()),
-                ],
-                check=True,
-            )
+            subprocess.run(['cmake', '--no-warn-unused-cli', '-S', str(source_dir), '-B', str(build_dir),
+                            '-DCMAKE_BUILD_TYPE=Release', f'-DPython_EXECUTABLE={sys.executable}',
+                            f'-DFPR_BRIDGE_OUTPUT_DIR={output_dir}', f'-DFPR_CMAKE_DIR={CMAKE_DIR}',
+                            '-DFPR_WHEEL_PREFIXES=' + ';'.join(wheel_prefixes())],
+                           check=True)
             subprocess.run(['cmake', '--build', str(build_dir), '--parallel', str(os.cpu_count() or 1)], check=True)
             built = sorted(output_dir.glob(module + '*'))
             if len(built) != 1:
-                raise RuntimeError(
-                    f'the build of {module} left {[b.name for b in built]} in {output_dir}, not one module'
-                )
+                raise RuntimeError(f'the build of {module} left {[b.name for b in built]} in {output_dir}, '
+                                   'not one module')
             target.parent.mkdir(parents=True, exist_ok=True)
             target.unlink(missing_ok=True)
             shutil.copy(built[0], target)

@@ -1,6 +1,4 @@
-"""The sliding-mode attitude controller (fpr_control.controllers.attitude_controller): eqs. (30), (34)-(37) with the
-sat() of (41)."""
-
+"""The sliding-mode attitude controller (fpr_control.controllers.attitude_controller): eqs. (30), (34)-(37) with the sat() of (41)."""
 import numpy as np
 from conftest import angle_accelerations
 
@@ -15,27 +13,16 @@ def sliding_mode(error, error_rate, eta_ddot_desired, smc_lambda, smc_ks, smc_ep
 
 def sliding_mode_kernel(error, error_rate, eta_ddot_desired, smc_lambda, smc_ks, smc_eps):
     out = np.empty(3)
-    sliding_mode_acceleration_into(
-        np.asarray(error, dtype=float),
-        np.asarray(error_rate, dtype=float),
-        np.asarray(eta_ddot_desired, dtype=float),
-        smc_lambda,
-        smc_ks,
-        smc_eps,
-        out,
-    )
+    sliding_mode_acceleration_into(np.asarray(error, dtype=float), np.asarray(error_rate, dtype=float),
+                                   np.asarray(eta_ddot_desired, dtype=float), smc_lambda, smc_ks, smc_eps, out)
     return out
 
 
 def test_sliding_mode_on_the_surface_feeds_forward_and_saturates_outside(rng):
     for _ in range(20):
         error, error_rate, desired = rng.normal(scale=0.2, size=(3, 3))
-        np.testing.assert_allclose(
-            sliding_mode_kernel(error, error_rate, desired, 15, 10, 1),
-            sliding_mode(error, error_rate, desired, 15, 10, 1),
-            rtol=1e-13,
-            atol=1e-13,
-        )
+        np.testing.assert_allclose(sliding_mode_kernel(error, error_rate, desired, 15, 10, 1),
+                                   sliding_mode(error, error_rate, desired, 15, 10, 1), rtol=1e-13, atol=1e-13)
     zero = np.zeros(3)
     desired = np.array([0.1, -0.2, 0.3])
     np.testing.assert_allclose(sliding_mode_kernel(zero, zero, desired, 15, 10, 1), desired)
@@ -52,9 +39,8 @@ def test_attitude_torque_produces_the_sliding_mode_acceleration(params, rng):
     setpoint = [rng.uniform(-0.3, 0.3, (3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))]
     thrust, torque = controller.update(eta, eta_dot, np.array([[0, 0, 20.0]] * 3), *setpoint)
     expected = sliding_mode(eta - setpoint[0], eta_dot - setpoint[1], setpoint[2], 15, 10, 1)
-    np.testing.assert_allclose(
-        angle_accelerations(eta, eta_dot, torque, params.drone_inertia_matrix), expected, atol=1e-10
-    )
+    np.testing.assert_allclose(angle_accelerations(eta, eta_dot, torque, params.drone_inertia_matrix), expected,
+                               atol=1e-10)
     np.testing.assert_allclose(thrust, 20.0 * np.cos(eta[:, 0]) * np.cos(eta[:, 1]))
 
 

@@ -1,5 +1,4 @@
 """The C++ bridge builds against a Pinocchio outside the pip wheel's cmeel layout (CMake package or pkg-config)."""
-
 import ctypes
 import importlib.util
 import os
@@ -13,21 +12,12 @@ import pinocchio as pin
 import pytest
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
-WHEEL_PREFIX = (
-    Path(pin.__file__).resolve().parents[4]
-)  # <site-packages>/cmeel.prefix/lib/python3.X/site-packages/pinocchio
-DEFINES = [
-    'PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION',
-    'BOOST_MPL_LIMIT_LIST_SIZE=30',
-    'BOOST_MPL_LIMIT_VECTOR_SIZE=30',
-    'BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS',
-    'BOOST_FUSION_INVOKE_MAX_ARITY=12',
-]
+WHEEL_PREFIX = Path(pin.__file__).resolve().parents[4]   # <site-packages>/cmeel.prefix/lib/python3.X/site-packages/pinocchio
+DEFINES = ['PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION', 'BOOST_MPL_LIMIT_LIST_SIZE=30', 'BOOST_MPL_LIMIT_VECTOR_SIZE=30',
+           'BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS', 'BOOST_FUSION_INVOKE_MAX_ARITY=12']
 
-pytestmark = pytest.mark.skipif(
-    shutil.which('cmake') is None or not (WHEEL_PREFIX / 'include' / 'pinocchio').is_dir(),
-    reason='needs cmake and the pin wheel (the headers and libraries re-homed here)',
-)
+pytestmark = pytest.mark.skipif(shutil.which('cmake') is None or not (WHEEL_PREFIX / 'include' / 'pinocchio').is_dir(),
+                                reason='needs cmake and the pin wheel (the headers and libraries re-homed here)')
 
 
 def plain_prefix(root: Path) -> Path:
@@ -71,22 +61,9 @@ Libs: -L${{prefix}}/lib -Wl,-rpath,${{prefix}}/lib -lpinocchio_default -lboost_s
 
 def build_bridge(tmp_path: Path, env: dict) -> tuple[Path, str]:
     """setup.py build_ext into tmp_path: the module built and the build's output."""
-    done = subprocess.run(
-        [
-            sys.executable,
-            'setup.py',
-            'build_ext',
-            '--build-temp',
-            str(tmp_path / 'build'),
-            '--build-lib',
-            str(tmp_path / 'lib_out'),
-        ],
-        cwd=PACKAGE_DIR,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=3000,
-    )
+    done = subprocess.run([sys.executable, 'setup.py', 'build_ext', '--build-temp', str(tmp_path / 'build'),
+                           '--build-lib', str(tmp_path / 'lib_out')],
+                          cwd=PACKAGE_DIR, env=env, capture_output=True, text=True, timeout=3000)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     (module,) = (tmp_path / 'lib_out' / 'fpr_control' / 'maths').glob('_pinocchio_bridge*.so')
     return module, done.stdout + done.stderr
@@ -133,29 +110,12 @@ def test_the_bridge_builds_and_runs_against_a_pinocchio_found_outside_the_wheel(
 
 def test_a_build_without_any_pinocchio_names_every_place_it_looked(tmp_path):
     env = {key: value for key, value in os.environ.items() if key not in ('CMAKE_PREFIX_PATH', 'PKG_CONFIG_PATH')}
-    done = subprocess.run(
-        [
-            'cmake',
-            '-S',
-            str(PACKAGE_DIR / 'src'),
-            '-B',
-            str(tmp_path),
-            f'-DPython_EXECUTABLE={sys.executable}',
-            f'-DFPR_BRIDGE_OUTPUT_DIR={tmp_path}',
-            f'-DFPR_WHEEL_PREFIXES={tmp_path / "no-wheel"}',
-        ],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    done = subprocess.run(['cmake', '-S', str(PACKAGE_DIR / 'src'), '-B', str(tmp_path),
+                           f'-DPython_EXECUTABLE={sys.executable}', f'-DFPR_BRIDGE_OUTPUT_DIR={tmp_path}',
+                           f'-DFPR_WHEEL_PREFIXES={tmp_path / "no-wheel"}'],
+                          env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode != 0
     message = ' '.join(done.stderr.split())
     assert 'fpr_control needs Pinocchio' in message
-    for place in (
-        'CMAKE_PREFIX_PATH',
-        'PKG_CONFIG_PATH',
-        f'FPR_WHEEL_PREFIXES=\'{tmp_path / "no-wheel"}\'',
-        'rosdep install',
-    ):
+    for place in ('CMAKE_PREFIX_PATH', 'PKG_CONFIG_PATH', f'FPR_WHEEL_PREFIXES=\'{tmp_path / "no-wheel"}\'', 'rosdep install'):
         assert place in message

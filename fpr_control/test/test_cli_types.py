@@ -1,5 +1,4 @@
 """The shared argparse types (fpr_control.common.cli_types): each refuses a bad value with the reason, in one line."""
-
 import argparse
 import os
 
@@ -8,22 +7,14 @@ import pytest
 from fpr_control.common import cli_types
 
 
-@pytest.mark.parametrize(
-    "kind, text, words",
-    [
-        (cli_types.positive_float, "inf", "finite"),
-        (cli_types.positive_float, "nan", "finite"),
-        (cli_types.positive_float, "-1", "> 0"),
-        (cli_types.positive_float, "0", "> 0"),
-        (cli_types.positive_float, "ten", "not a number"),
-        (cli_types.duration_s, "1e15", "longest run"),
-        (cli_types.duration_s, "-inf", "finite"),
-        (cli_types.seed, "-1", "[0, 4294967295]"),
-        (cli_types.seed, str(2**32), "[0, 4294967295]"),
-        (cli_types.seed, "1.5", "not an integer"),
-        (cli_types.non_negative_int, "-3", ">= 0"),
-    ],
-)
+@pytest.mark.parametrize("kind, text, words", [
+    (cli_types.positive_float, "inf", "finite"), (cli_types.positive_float, "nan", "finite"),
+    (cli_types.positive_float, "-1", "> 0"), (cli_types.positive_float, "0", "> 0"),
+    (cli_types.positive_float, "ten", "not a number"),
+    (cli_types.duration_s, "1e15", "longest run"), (cli_types.duration_s, "-inf", "finite"),
+    (cli_types.seed, "-1", "[0, 4294967295]"), (cli_types.seed, str(2**32), "[0, 4294967295]"),
+    (cli_types.seed, "1.5", "not an integer"), (cli_types.non_negative_int, "-3", ">= 0"),
+])
 def test_bad_numbers_are_refused(kind, text, words):
     with pytest.raises(argparse.ArgumentTypeError, match=words.replace("[", r"\[").replace("+", r"\+")):
         kind(text)

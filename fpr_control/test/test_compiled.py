@@ -1,5 +1,4 @@
-"""The compiled-kernel helpers: stale cache folders of older sources pruned, recent ones kept; records made plain."""
-
+"""The compiled-kernel helpers: stale cache folders of older sources are pruned, recent ones kept; records made plain."""
 from __future__ import annotations
 
 import os
@@ -27,15 +26,8 @@ def make_cache(root, name: str, age_s: float, used_s: float | None = None) -> No
 
 def test_prune_keeps_the_current_the_most_recent_and_the_recently_used(tmp_path):
     days = 86400.0
-    ages = {
-        "numba-current": 30 * days,
-        "numba-a": 1 * days,
-        "numba-b": 2 * days,
-        "numba-c": 3 * days,
-        "numba-d": 4 * days,
-        "numba-e": 5 * days,
-        "numba-busy": 600.0,
-    }
+    ages = {"numba-current": 30 * days, "numba-a": 1 * days, "numba-b": 2 * days, "numba-c": 3 * days,
+            "numba-d": 4 * days, "numba-e": 5 * days, "numba-busy": 600.0}
     for name, age in ages.items():
         make_cache(tmp_path, name, age)
     make_cache(tmp_path, "numba-loaded", 9 * days, used_s=1200.0)  # compiled long ago, loaded 20 min ago

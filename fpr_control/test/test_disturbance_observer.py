@@ -1,5 +1,4 @@
 """The disturbance observers of the passive and attitude loops: closed-form convergence, bounds, retuning."""
-
 import math
 
 import numpy as np
@@ -10,7 +9,7 @@ from fpr_control.controllers.attitude_controller import AttitudeController, atti
 from fpr_control.controllers.passive_controller import PassiveController, disturbance_observer_into
 from fpr_control.maths.trajectory import Mission
 
-HOLD = Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))  # hold the start
+HOLD = Mission(np.array([0.0] * 6 + [-0.7854] * 3), np.zeros((0, 9)), np.zeros(0))   # hold the start
 
 
 def _observe(kernel, rows, size, gain, limit, intervals, true_disturbance, predicted):
@@ -23,9 +22,9 @@ def _observe(kernel, rows, size, gain, limit, intervals, true_disturbance, predi
         velocity = velocity + dt * (predicted + true_disturbance) if k else velocity
         kernel(velocity, state, gain, limit, dt, k > 0)
         estimates.append(state[1].copy())
-        state[2] = predicted  # what the model expects over the next interval
+        state[2] = predicted          # what the model expects over the next interval
         if rows == 4:
-            state[3] = 0.0  # a constant prediction: no slope
+            state[3] = 0.0            # a constant prediction: no slope
     return np.array(estimates)
 
 
@@ -51,9 +50,9 @@ def test_a_repeated_measurement_changes_no_estimate_and_the_next_interval_starts
     kernel(np.zeros(size), state, gain, 50.0, 1e-3, False)
     kernel(1e-3 * true, state, gain, 50.0, 1e-3, True)
     learnt = state[1].copy()
-    kernel(1e-3 * true + 0.4, state, gain, 50.0, 0.0, True)  # same time, another (noisy) sample: held
+    kernel(1e-3 * true + 0.4, state, gain, 50.0, 0.0, True)   # same time, another (noisy) sample: held
     np.testing.assert_array_equal(state[1], learnt)
-    kernel(1e-3 * true + 0.4 + 1e-3 * true, state, gain, 50.0, 1e-3, True)  # from the re-based sample on
+    kernel(1e-3 * true + 0.4 + 1e-3 * true, state, gain, 50.0, 1e-3, True)   # from the re-based sample on
     np.testing.assert_allclose(state[1], learnt + (1.0 - math.exp(-gain * 1e-3)) * (true - learnt), atol=1e-12)
 
 
@@ -86,12 +85,12 @@ def test_the_passive_prediction_is_exact_for_a_linearly_changing_acceleration_at
     intervals = np.random.default_rng(5).uniform(5e-4, 2e-2, 100)
     state, time, velocity = np.zeros((4, 9)), 0.0, np.zeros(9)
     for k, dt in enumerate(intervals):
-        if k:  # the rates integrate a exactly: v(t) = a0 t + j t^2 / 2
+        if k:   # the rates integrate a exactly: v(t) = a0 t + j t^2 / 2
             time += dt
-            velocity = a0 * time + 0.5 * jerk * time**2
+            velocity = a0 * time + 0.5 * jerk * time ** 2
         disturbance_observer_into(velocity, state, 30.0, 50.0, dt, k > 0)
         previous, state[2] = state[2].copy(), a0 + jerk * time
-        state[3] = (state[2] - previous) / dt if k else jerk  # a history before t = 0 with the same jerk
+        state[3] = (state[2] - previous) / dt if k else jerk   # a history before t = 0 with the same jerk
         if k:
             np.testing.assert_allclose(state[1], 0.0, atol=1e-9)
 
@@ -122,9 +121,8 @@ def test_the_attitude_observer_cancels_a_constant_disturbance_torque(params):
 
 def test_the_controllers_read_no_plant_only_parameter(params, rng):
     """Parameters that describe only the world (drag, noise, joint offset) change nothing the controllers compute."""
-    world = params.replace(
-        drag=(5.0, 3.0, 2.0), noise_amplitude=0.3, rate_noise_amplitude=0.2, joint_offset=(0.02, -0.01, 0.03)
-    )
+    world = params.replace(drag=(5.0, 3.0, 2.0), noise_amplitude=0.3, rate_noise_amplitude=0.2,
+                           joint_offset=(0.02, -0.01, 0.03))
     outputs = []
     for p in (params, world):
         passive, attitude = PassiveController(p, HOLD), AttitudeController(p)
@@ -143,7 +141,6 @@ def test_the_controllers_read_no_plant_only_parameter(params, rng):
 def test_retuning_changes_the_gains_from_the_next_step_and_refuses_the_model(params):
     """A retuned controller computes what a fresh one with the new gains computes on the same state."""
     import pytest as _pytest
-
     new = params.replace(kp=6.0, kd=5.0, smc_lambda=12.0, smc_ks=14.0)
     state = np.concatenate([HOLD.start, np.zeros(9)]) + 0.01
     passive, attitude = PassiveController(params, HOLD), AttitudeController(params)
@@ -152,13 +149,11 @@ def test_retuning_changes_the_gains_from_the_next_step_and_refuses_the_model(par
     fresh_passive, fresh_attitude = PassiveController(new, HOLD), AttitudeController(new)
     setpoints = passive.update(0.0, state, np.zeros(18)).buffer.copy()
     np.testing.assert_array_equal(setpoints, fresh_passive.update(0.0, state, np.zeros(18)).buffer)
-    for mine, theirs in zip(
-        attitude.update_stacked(state[9:].reshape(3, 3), np.zeros((3, 3)), setpoints),
-        fresh_attitude.update_stacked(state[9:].reshape(3, 3), np.zeros((3, 3)), setpoints),
-    ):
+    for mine, theirs in zip(attitude.update_stacked(state[9:].reshape(3, 3), np.zeros((3, 3)), setpoints),
+                            fresh_attitude.update_stacked(state[9:].reshape(3, 3), np.zeros((3, 3)), setpoints)):
         np.testing.assert_array_equal(mine, theirs)
     with _pytest.raises(ValueError, match="drone.mass cannot change"):
         passive.retune(new.replace(drone_mass=2.0))
     with _pytest.raises(ValueError, match="drone.inertia cannot change while the attitude controller"):
         attitude.retune(new.replace(drone_inertia=(0.02, 0.02, 0.04)))
-    assert passive.params == new and attitude.params == new  # a refused change changed nothing
+    assert passive.params == new and attitude.params == new   # a refused change changed nothing

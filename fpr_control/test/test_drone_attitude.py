@@ -1,5 +1,4 @@
 """Eq. (21) against Euler's equations with omega = T eta_dot differentiated numerically, and against their inverse."""
-
 import numpy as np
 from conftest import angle_accelerations
 
@@ -9,9 +8,8 @@ from fpr_control.maths.rotations import angular_velocity_matrix
 
 def attitude_torque(eta, eta_dot, eta_ddot, inertia):
     out = np.empty(3)
-    attitude_torque_into(
-        np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float), np.asarray(eta_ddot, dtype=float), inertia, out
-    )
+    attitude_torque_into(np.asarray(eta, dtype=float), np.asarray(eta_dot, dtype=float),
+                         np.asarray(eta_ddot, dtype=float), inertia, out)
     return out
 
 
@@ -20,7 +18,7 @@ def test_torque_matches_euler_equations_along_a_path(params, rng):
     coefficients = rng.normal(scale=0.5, size=(3, 3))  # eta(t) = a + b t + c t^2 per angle
 
     def eta(t):
-        return coefficients[:, 0] + coefficients[:, 1] * t + coefficients[:, 2] * t**2
+        return coefficients[:, 0] + coefficients[:, 1] * t + coefficients[:, 2] * t ** 2
 
     def omega(t, h=1e-6):
         return angular_velocity_matrix(eta(t)) @ ((eta(t + h) - eta(t - h)) / (2 * h))
@@ -30,9 +28,8 @@ def test_torque_matches_euler_equations_along_a_path(params, rng):
         w = omega(t)
         w_dot = (omega(t + h) - omega(t - h)) / (2 * h)
         expected = inertia @ w_dot + np.cross(w, inertia @ w)
-        torque = attitude_torque(
-            eta(t), coefficients[:, 1] + 2 * coefficients[:, 2] * t, 2 * coefficients[:, 2], inertia
-        )
+        torque = attitude_torque(eta(t), coefficients[:, 1] + 2 * coefficients[:, 2] * t, 2 * coefficients[:, 2],
+                                 inertia)
         np.testing.assert_allclose(torque, expected, atol=1e-6)
 
 

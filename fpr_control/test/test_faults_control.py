@@ -1,5 +1,4 @@
 """Fault behaviour of the pure control modules: near-singular states, saturation, bad missions (issue: faults)."""
-
 import numpy as np
 import pytest
 
@@ -47,7 +46,7 @@ def test_non_finite_measurements_give_non_finite_setpoints_not_an_internal_error
     # The node refuses such a state before; the controller object itself answers NaN, as numpy did.
     controller = PassiveController(params, hover_mission)
     state = np.concatenate([hover_mission.start, np.zeros(9)])
-    state[6] = np.nan  # a leg angle: det A is undefined too
+    state[6] = np.nan   # a leg angle: det A is undefined too
     out = controller.update(0.0, state, np.zeros(18))
     assert np.isnan(out.thrust_world).any() and np.isnan(out.singularity_margin)
     with pytest.raises(ValueError, match="mission time"):

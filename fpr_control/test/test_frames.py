@@ -1,5 +1,4 @@
 """ENU/FLU <-> NED/FRD conversions of fpr_control.interface.frames against known vectors, quaternions and matrices."""
-
 import math
 
 import numpy as np
@@ -51,15 +50,12 @@ def test_constant_quaternions_are_the_documented_half_turns():
     assert np.allclose(frames.quat_to_rotation(frames.Q_FLU_FRD), FRD_FROM_FLU)
 
 
-@pytest.mark.parametrize(
-    ("psi_enu", "q_ned_frd"),
-    [
-        (0.0, (SQRT_HALF, 0.0, 0.0, SQRT_HALF)),  # facing east: NED yaw +90 deg
-        (math.pi / 2, (1.0, 0.0, 0.0, 0.0)),  # facing north: NED yaw 0
-        (math.pi, (SQRT_HALF, 0.0, 0.0, -SQRT_HALF)),  # facing west: NED yaw -90 deg
-        (-math.pi / 2, (0.0, 0.0, 0.0, 1.0)),  # facing south: NED yaw 180 deg
-    ],
-)
+@pytest.mark.parametrize(("psi_enu", "q_ned_frd"), [
+    (0.0, (SQRT_HALF, 0.0, 0.0, SQRT_HALF)),  # facing east: NED yaw +90 deg
+    (math.pi / 2, (1.0, 0.0, 0.0, 0.0)),  # facing north: NED yaw 0
+    (math.pi, (SQRT_HALF, 0.0, 0.0, -SQRT_HALF)),  # facing west: NED yaw -90 deg
+    (-math.pi / 2, (0.0, 0.0, 0.0, 1.0)),  # facing south: NED yaw 180 deg
+])
 def test_level_headings_map_to_known_ned_quaternions(psi_enu, q_ned_frd):
     assert same_rotation(frames.bryant_to_quat_ned_frd([0.0, 0.0, psi_enu]), q_ned_frd)
 
@@ -116,16 +112,8 @@ def test_quaternions_are_canonical_and_unit(rng):
         assert np.linalg.norm(q) == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize(
-    "axis",
-    [
-        np.array([1.0, 0, 0]),
-        np.array([0, 1.0, 0]),
-        np.array([0, 0, 1.0]),
-        np.array([1.0, 1.0, 0]) / math.sqrt(2),
-        np.array([1.0, -2.0, 0.5]) / math.sqrt(5.25),
-    ],
-)
+@pytest.mark.parametrize("axis", [np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]),
+                                  np.array([1.0, 1.0, 0]) / math.sqrt(2), np.array([1.0, -2.0, 0.5]) / math.sqrt(5.25)])
 def test_rotation_to_quat_is_exact_near_half_turns(axis):
     for angle in (math.pi, math.pi - 1e-7, 1e-9):
         q = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
@@ -135,9 +123,8 @@ def test_rotation_to_quat_is_exact_near_half_turns(axis):
 def test_quat_multiply_composes_rotations(rng):
     a = frames.bryant_to_quat_enu_flu(random_eta(rng))
     b = frames.bryant_to_quat_enu_flu(random_eta(rng))
-    assert np.allclose(
-        frames.quat_to_rotation(frames.quat_multiply(a, b)), frames.quat_to_rotation(a) @ frames.quat_to_rotation(b)
-    )
+    assert np.allclose(frames.quat_to_rotation(frames.quat_multiply(a, b)),
+                       frames.quat_to_rotation(a) @ frames.quat_to_rotation(b))
 
 
 def test_heading_of_level_and_tilted_attitudes():
@@ -148,18 +135,15 @@ def test_heading_of_level_and_tilted_attitudes():
     assert frames.heading_enu(bryant(eta)) == pytest.approx(math.atan2(nose[1], nose[0]))
 
 
-@pytest.mark.parametrize(
-    "call",
-    [
-        lambda: frames.enu_to_ned([1.0, 2.0]),
-        lambda: frames.flu_to_frd(np.zeros((3, 1))),
-        lambda: frames.bryant_to_quat_ned_frd([0.0, 0.0]),
-        lambda: frames.quat_enu_flu_to_ned_frd([1.0, 0.0, 0.0]),
-        lambda: frames.quat_ned_frd_to_enu_flu([0.0, 0.0, 0.0, 0.0]),
-        lambda: frames.quat_to_rotation([math.nan, 0.0, 0.0, 0.0]),
-        lambda: frames.rotation_to_quat(np.eye(2)),
-    ],
-)
+@pytest.mark.parametrize("call", [
+    lambda: frames.enu_to_ned([1.0, 2.0]),
+    lambda: frames.flu_to_frd(np.zeros((3, 1))),
+    lambda: frames.bryant_to_quat_ned_frd([0.0, 0.0]),
+    lambda: frames.quat_enu_flu_to_ned_frd([1.0, 0.0, 0.0]),
+    lambda: frames.quat_ned_frd_to_enu_flu([0.0, 0.0, 0.0, 0.0]),
+    lambda: frames.quat_to_rotation([math.nan, 0.0, 0.0, 0.0]),
+    lambda: frames.rotation_to_quat(np.eye(2)),
+])
 def test_malformed_input_is_a_clear_error(call):
     with pytest.raises(ValueError):
         call()

@@ -1,5 +1,4 @@
 """Leg tips, the Jacobian of eq. (10) against finite differences, and det A of eqs. (8)-(9)."""
-
 import numpy as np
 
 from conftest import random_passive_state
@@ -28,13 +27,8 @@ def test_jacobian_matches_finite_differences_of_tips(params, rng):
     h = 1e-6
     for _ in range(10):
         q, _ = random_passive_state(rng)
-        numeric = np.stack(
-            [
-                (leg_tip_positions(q + h * e, params) - leg_tip_positions(q - h * e, params)).ravel() / (2 * h)
-                for e in np.eye(9)
-            ],
-            axis=1,
-        )
+        numeric = np.stack([(leg_tip_positions(q + h * e, params) - leg_tip_positions(q - h * e, params)).ravel()
+                            / (2 * h) for e in np.eye(9)], axis=1)
         np.testing.assert_allclose(model.jacobian(q), numeric, atol=1e-8)
 
 

@@ -1,15 +1,7 @@
 """The lockstep bookkeeping (fpr_control.interface.lockstep) against honest, restarted, reset and lying peers."""
-
 import pytest
 
-from fpr_control.interface.lockstep import (
-    MAX_STEP_JUMP,
-    RESET_STEP_GAP,
-    HeldCommands,
-    StepAnswers,
-    StepSequence,
-    Verdict,
-)
+from fpr_control.interface.lockstep import MAX_STEP_JUMP, RESET_STEP_GAP, HeldCommands, StepAnswers, StepSequence, Verdict
 
 
 def run(sequence: StepSequence, steps) -> list[Verdict]:
@@ -79,10 +71,10 @@ def test_a_new_sequence_announced_twice_is_followed_at_once_and_one_lie_moves_no
     """What an attitude controller sees: setpoints 700.., a restarted simulator's step 0 sent twice, one forged step."""
     sequence = StepSequence()
     run(sequence, range(700, 710))
-    assert sequence.classify(0) is Verdict.OLD  # the first of the announcement: a candidate only
-    assert sequence.classify(0) is Verdict.RESYNC  # the second: followed
+    assert sequence.classify(0) is Verdict.OLD          # the first of the announcement: a candidate only
+    assert sequence.classify(0) is Verdict.RESYNC       # the second: followed
     assert sequence.classify(1) is Verdict.NEW
-    assert sequence.classify(10**12) is Verdict.JUMP  # a lie
+    assert sequence.classify(10**12) is Verdict.JUMP    # a lie
     assert sequence.classify(2) is Verdict.NEW and sequence.resyncs == 1
 
 
@@ -104,10 +96,10 @@ def test_a_free_running_plant_holds_each_drones_newest_command_and_never_applies
     assert held.offer(0, 10) and held.offer(1, 10) and held.offer(2, 9)
     held.step_integrated(10)
     assert held.held == [0, 0, 0] and held.age == [0, 0, 1]
-    assert not held.offer(0, 10) and not held.offer(2, 8)  # a re-send, a reordered older one
+    assert not held.offer(0, 10) and not held.offer(2, 8)   # a re-send, a reordered older one
     assert held.offer(1, 11)
     held.step_integrated(11)
     held.step_integrated(12)
     assert held.held == [2, 1, 2] and held.age == [2, 1, 3]
-    held.restart(2012)  # a reset: nothing answering a state before it is taken
+    held.restart(2012)   # a reset: nothing answering a state before it is taken
     assert not held.offer(0, 11) and held.offer(0, 2012)

@@ -1,5 +1,4 @@
 """MissionSupervisor: states, mission time in steps, Table II statistics, against hand-computed sequences."""
-
 import numpy as np
 import pytest
 

@@ -1,20 +1,12 @@
 """RobotParameters: the paper's defaults, the shipped YAML, and refusal of bad values with a message naming the key."""
-
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from fpr_control.common.parameters import (
-    PARAMETER_SCHEMA,
-    PLANT_OVERRIDE_KEYS,
-    TUNABLE_KEYS,
-    ParameterError,
-    RobotParameters,
-    check_plant_overrides,
-    plant_parameters,
-)
+from fpr_control.common.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, TUNABLE_KEYS, ParameterError,
+                                           RobotParameters, check_plant_overrides, plant_parameters)
 
 PARAMS_YAML = Path(__file__).resolve().parents[2] / "fpr_control" / "config" / "params.yaml"
 
@@ -38,11 +30,8 @@ def test_shipped_yaml_holds_every_key_and_the_defaults():
 
 def test_the_paper_controller_file_turns_the_three_additions_off_and_nothing_else():
     paper = RobotParameters.from_yaml(PARAMS_YAML, PARAMS_YAML.with_name("paper_controller.yaml"))
-    assert RobotParameters().differences(paper) == [
-        "control.feedback_smoothing_s",
-        "control.observer_gain",
-        "control.attitude_observer_gain",
-    ]
+    assert RobotParameters().differences(paper) == ["control.feedback_smoothing_s", "control.observer_gain",
+                                                    "control.attitude_observer_gain"]
     assert (paper.feedback_smoothing, paper.observer_gain, paper.attitude_observer_gain) == (0.0, 0.0, 0.0)
     assert paper.drag_model == (0.0, 0.0, 0.0)
 
@@ -53,17 +42,12 @@ def test_overlays_replace_their_keys_in_turn_and_an_unknown_key_is_refused(tmp_p
     second.write_text("/**:\n  ros__parameters:\n    control: {kp: 7.0}\n")
     typo.write_text("/**:\n  ros__parameters:\n    control: {kpp: 7.0}\n")
     layered = RobotParameters.from_yaml(PARAMS_YAML, first, second)
-    assert (layered.kp, layered.kd) == (7.0, 5.0) and RobotParameters().differences(layered) == [
-        "control.kp",
-        "control.kd",
-    ]
-    with pytest.raises(
-        ParameterError,
-        match=r"unknown parameter in the parameter file .*typo.yaml: 'control.kpp' "
-        r"\(did you mean 'control.kp'\?\)",
-    ):
+    assert (layered.kp, layered.kd) == (7.0, 5.0) and RobotParameters().differences(layered) == ["control.kp",
+                                                                                             "control.kd"]
+    with pytest.raises(ParameterError, match=r"unknown parameter in the parameter file .*typo.yaml: 'control.kpp' "
+                                             r"\(did you mean 'control.kp'\?\)"):
         RobotParameters.from_yaml(PARAMS_YAML, typo)
-    with pytest.raises(ParameterError, match="is missing"):  # an overlay alone is not a parameter file
+    with pytest.raises(ParameterError, match="is missing"):   # an overlay alone is not a parameter file
         RobotParameters.from_yaml(second)
 
 
@@ -80,21 +64,18 @@ def _write(tmp_path, flat):
     return path
 
 
-@pytest.mark.parametrize(
-    "key, value, words",
-    [
-        ("drone.mass", -1.5, "out of range"),
-        ("geometry.leg_length", 0.05, "must exceed geometry.platform_radius"),
-        ("control.kp", -4.0, "out of range"),
-        ("platform.inertia", [0.03, 0.03], "wrong type"),
-        ("control.smc_lambda", "fifteen", "wrong type"),
-        ("leg.mass", True, "wrong type"),
-        ("disturbance.drag", [1.0, float("nan"), 1.0], "out of range"),
-        ("actuator.thrust_gain", [1.0, 0.0, 1.0], "out of range"),
-        ("sensing.drop_probability", 1.5, "out of range"),
-        ("wind.turbulence_length", [10.0, 10.0], "wrong type"),
-    ],
-)
+@pytest.mark.parametrize("key, value, words", [
+    ("drone.mass", -1.5, "out of range"),
+    ("geometry.leg_length", 0.05, "must exceed geometry.platform_radius"),
+    ("control.kp", -4.0, "out of range"),
+    ("platform.inertia", [0.03, 0.03], "wrong type"),
+    ("control.smc_lambda", "fifteen", "wrong type"),
+    ("leg.mass", True, "wrong type"),
+    ("disturbance.drag", [1.0, float("nan"), 1.0], "out of range"),
+    ("actuator.thrust_gain", [1.0, 0.0, 1.0], "out of range"),
+    ("sensing.drop_probability", 1.5, "out of range"),
+    ("wind.turbulence_length", [10.0, 10.0], "wrong type"),
+])
 def test_bad_values_are_refused_naming_the_key(tmp_path, key, value, words):
     flat = RobotParameters().to_flat()
     flat[key] = value
@@ -118,15 +99,12 @@ def test_file_without_shared_block_is_refused(tmp_path):
         RobotParameters.from_yaml(path)
 
 
-@pytest.mark.parametrize(
-    "typo, closest",
-    [
-        ("control.feedbak_smoothing_s", "control.feedback_smoothing_s"),
-        ("drone.mas", "drone.mass"),
-        ("disturbance.noise_amplitud", "disturbance.noise_amplitude"),
-        ("failsafe.hover_s", None),
-    ],
-)
+@pytest.mark.parametrize("typo, closest", [
+    ("control.feedbak_smoothing_s", "control.feedback_smoothing_s"),
+    ("drone.mas", "drone.mass"),
+    ("disturbance.noise_amplitud", "disturbance.noise_amplitude"),
+    ("failsafe.hover_s", None),
+])
 def test_an_unknown_key_in_the_shared_block_is_refused_naming_the_closest(tmp_path, typo, closest):
     flat = RobotParameters().to_flat()
     flat[typo] = 0.1
@@ -142,7 +120,7 @@ def test_the_kernel_record_holds_every_number_under_its_attribute_name():
     record = params.record()
     assert record.shape == (1,)
     assert set(record.dtype.names) == {spec.attribute for spec in PARAMETER_SCHEMA.values() if spec.kind == "number"}
-    assert PARAMETER_SCHEMA["tool.geometry"].kind == "choice"  # a word: no kernel reads it
+    assert PARAMETER_SCHEMA["tool.geometry"].kind == "choice"   # a word: no kernel reads it
     assert record[0]["kp"] == 3.5 and record[0]["control_rate_hz"] == 500.0
     np.testing.assert_array_equal(record[0]["drag_model"], [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(record[0]["platform_inertia"], RobotParameters().platform_inertia)
@@ -160,11 +138,8 @@ def test_the_estimators_joint_offset_is_a_belief_of_its_own_apart_from_the_world
 
 
 def test_an_unknown_key_of_a_plant_override_is_refused_naming_the_closest():
-    with pytest.raises(
-        ParameterError,
-        match=r"unknown parameter in the shared parameters of world.yaml: "
-        r"'drone.joint_ofset' \(did you mean 'drone.joint_offset'\?\)",
-    ):
+    with pytest.raises(ParameterError, match=r"unknown parameter in the shared parameters of world.yaml: "
+                                             r"'drone.joint_ofset' \(did you mean 'drone.joint_offset'\?\)"):
         check_plant_overrides({"drone.joint_ofset": [0.0, 0.0, 0.01]}, "world.yaml")
 
 
@@ -175,14 +150,9 @@ def test_the_true_world_of_a_real_robot_is_the_plants_only_and_off_by_default():
     defaults = RobotParameters()
     assert defaults.actuator_time_constant == (0.0,) * 3 and defaults.actuator_thrust_gain == (1.0,) * 3
     assert defaults.actuator_torque_gain == (1.0,) * 3 and defaults.actuator_max_thrust == (0.0,) * 3
-    assert (
-        defaults.sensing_latency,
-        defaults.sensing_rate,
-        defaults.sensing_drone_latency,
-        defaults.sensing_drone_rate,
-        defaults.sensing_drop_probability,
-        defaults.sensing_outlier_probability,
-    ) == (0.0,) * 6
+    assert (defaults.sensing_latency, defaults.sensing_rate, defaults.sensing_drone_latency,
+            defaults.sensing_drone_rate, defaults.sensing_drop_probability,
+            defaults.sensing_outlier_probability) == (0.0,) * 6
     assert defaults.wind_velocity == (0.0,) * 3 and defaults.turbulence_intensity == (0.0,) * 3
     with pytest.raises(ParameterError, match=r"'sensing.latency' \(did you mean 'sensing.latency_s'\?\)"):
         check_plant_overrides({"sensing.latency": 0.01}, "world.yaml")

@@ -1,6 +1,4 @@
-"""The reduced model of eq. (22): M symmetric positive definite and equal to an independent kinetic energy, c at rest =
-grad V."""
-
+"""The reduced model of eq. (22): M symmetric positive definite and equal to an independent kinetic energy, c at rest = grad V."""
 import numpy as np
 import pytest
 
@@ -21,11 +19,8 @@ def _body_positions(q, params):
 
 def _potential_energy(q, params):
     platform, leg_centres, tips = _body_positions(q, params)
-    heights = (
-        params.platform_mass * platform[2]
-        + params.leg_mass * leg_centres[:, 2].sum()
+    heights = params.platform_mass * platform[2] + params.leg_mass * leg_centres[:, 2].sum() \
         + params.drone_mass * tips[:, 2].sum()
-    )
     return params.gravity * heights
 
 
@@ -36,14 +31,13 @@ def _kinetic_energy(q, q_dot, params, h=1e-6):
     omega_platform = angular_velocity_matrix(q[3:6]) @ q_dot[3:6]  # in F_p
     energy = 0.5 * params.platform_mass * platform_v @ platform_v
     energy += 0.5 * omega_platform @ params.platform_inertia_matrix @ omega_platform
-    energy += 0.5 * params.leg_mass * np.sum(leg_v**2) + 0.5 * params.drone_mass * np.sum(tip_v**2)
+    energy += 0.5 * params.leg_mass * np.sum(leg_v ** 2) + 0.5 * params.drone_mass * np.sum(tip_v ** 2)
     _, axes = leg_directions(params)
     for i, gamma in enumerate(params.attachment_angles):
         c, s = np.cos(gamma), np.sin(gamma)
         cq, sq = np.cos(q[6 + i]), np.sin(q[6 + i])
-        leg_in_platform = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.array(
-            [[cq, 0, sq], [0, 1, 0], [-sq, 0, cq]]
-        )
+        leg_in_platform = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.array([[cq, 0, sq], [0, 1, 0],
+                                                                                  [-sq, 0, cq]])
         omega_leg = leg_in_platform.T @ (omega_platform + q_dot[6 + i] * axes[i])
         energy += 0.5 * omega_leg @ params.leg_inertia_matrix @ omega_leg
     return energy
@@ -71,9 +65,8 @@ def test_bias_at_rest_is_gradient_of_potential_energy(params, rng):
     h = 1e-6
     for _ in range(10):
         q, _ = random_passive_state(rng)
-        gradient = np.array(
-            [(_potential_energy(q + h * e, params) - _potential_energy(q - h * e, params)) / (2 * h) for e in np.eye(9)]
-        )
+        gradient = np.array([(_potential_energy(q + h * e, params) - _potential_energy(q - h * e, params)) / (2 * h)
+                             for e in np.eye(9)])
         np.testing.assert_allclose(model.dynamics(q, np.zeros(9)).bias, gradient, atol=1e-6)
 
 
@@ -108,12 +101,13 @@ def test_static_hover_thrusts_hold_the_reduced_model(params):
     terms = model.dynamics(q, np.zeros(9))
     thrusts = np.linalg.solve(terms.jacobian.T, terms.bias)
     # Symmetric pose: every drone carries a third of the weight vertically.
-    np.testing.assert_allclose(thrusts.reshape(3, 3).sum(axis=0), [0, 0, params.total_mass * params.gravity], atol=1e-9)
+    np.testing.assert_allclose(thrusts.reshape(3, 3).sum(axis=0), [0, 0, params.total_mass * params.gravity],
+                               atol=1e-9)
     np.testing.assert_allclose(model.forward_dynamics(q, np.zeros(9), thrusts), 0, atol=1e-12)
 
 
 def test_a_tool_is_part_of_the_platform_and_a_massless_one_changes_nothing(params):
-    """tool.* of mass m at c in F_p: the weight and moment about O_p it adds; mass 0: the same model, bit for bit."""
+    """tool.* of mass m at c in F_p: the weight and the moment about O_p it adds; mass 0: the same model, bit for bit."""
     q = np.zeros(9)
     q[6:] = -np.pi / 4
     bare = ReducedModel(params).dynamics(q, np.zeros(9)).bias.copy()

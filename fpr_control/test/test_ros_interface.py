@@ -1,5 +1,4 @@
 """The message checks of fpr_control.interface.ros_interface: what each refuses, and the field it names."""
-
 import numpy as np
 import pytest
 
@@ -12,12 +11,8 @@ def test_finite_vector_keeps_a_plausible_field_and_refuses_each_kind_of_bad_one(
     from fpr_control.interface.ros_interface import INPUT_LIMIT, finite_vector
 
     assert np.array_equal(finite_vector([1.0, -INPUT_LIMIT, INPUT_LIMIT], 3, "eta"), [1.0, -INPUT_LIMIT, INPUT_LIMIT])
-    for values, words in (
-        ([1.0, 2.0], "eta has 2 values, expected 3"),
-        ([0.0, np.nan, 0.0], "NaN or infinite"),
-        ([np.inf, 0.0, 0.0], "NaN or infinite"),
-        ([0.0, 0.0, -2 * INPUT_LIMIT], "beyond"),
-    ):
+    for values, words in (([1.0, 2.0], "eta has 2 values, expected 3"), ([0.0, np.nan, 0.0], "NaN or infinite"),
+                          ([np.inf, 0.0, 0.0], "NaN or infinite"), ([0.0, 0.0, -2 * INPUT_LIMIT], "beyond")):
         with pytest.raises(ValueError, match=words):
             finite_vector(values, 3, "eta")
 

@@ -1,23 +1,15 @@
 """Bryant-angle conventions: R = Rx Ry Rz, its inverse, and T(eta) of eq. (20) against finite differences of R."""
-
 import numpy as np
 
-from fpr_control.maths.rotations import (
-    angle_rates,
-    angular_velocity_matrix,
-    angular_velocity_matrix_rate,
-    bryant_angles,
-    bryant_rotation,
-)
+from fpr_control.maths.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
+                                   bryant_rotation)
 
 
 def elemental(axis, angle):
     c, s = np.cos(angle), np.sin(angle)
-    return {
-        "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
-        "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
-        "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
-    }[axis]
+    return {"x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+            "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+            "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])}[axis]
 
 
 def test_rotation_is_the_product_rx_ry_rz(rng):
@@ -34,9 +26,8 @@ def test_angles_invert_rotation_and_broadcast(rng):
 def test_thrust_direction_matches_eq_27(rng):
     for phi, theta, psi in rng.uniform(-1, 1, (10, 3)):
         z_axis = bryant_rotation(np.array([phi, theta, psi]))[:, 2]
-        np.testing.assert_allclose(
-            z_axis, [np.sin(theta), -np.sin(phi) * np.cos(theta), np.cos(phi) * np.cos(theta)], atol=1e-15
-        )
+        np.testing.assert_allclose(z_axis, [np.sin(theta), -np.sin(phi) * np.cos(theta),
+                                            np.cos(phi) * np.cos(theta)], atol=1e-15)
 
 
 def test_t_of_eta_gives_body_angular_velocity(rng):
@@ -60,9 +51,5 @@ def test_t_rate_is_the_time_derivative_of_t(rng):
 
 def test_angle_rates_invert_t_of_eta(rng):
     eta, omega = rng.uniform(-1.4, 1.4, (50, 3)), rng.normal(size=(50, 3))
-    np.testing.assert_allclose(
-        angle_rates(eta, omega),
-        np.linalg.solve(angular_velocity_matrix(eta), omega[..., None])[..., 0],
-        rtol=1e-12,
-        atol=1e-12,
-    )
+    np.testing.assert_allclose(angle_rates(eta, omega), np.linalg.solve(angular_velocity_matrix(eta), omega[..., None])[..., 0],
+                               rtol=1e-12, atol=1e-12)

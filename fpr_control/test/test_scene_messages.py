@@ -1,5 +1,4 @@
 """TF and platform paths for RViz/Foxglove (scene_messages) against hand-built rotations and quaternions."""
-
 from __future__ import annotations
 
 import math
@@ -55,10 +54,10 @@ def test_quaternion_is_the_one_of_rx_ry_rz(eta):
     rotation = rx(eta[0]) @ ry(eta[1]) @ rz(eta[2])
     q = quaternion_xyzw(rotation)
     expected = expected_xyzw(eta)
-    if abs(expected[3]) < 1e-12:  # a half turn: q and -q are the same rotation, w = 0 leaves the sign open
+    if abs(expected[3]) < 1e-12:   # a half turn: q and -q are the same rotation, w = 0 leaves the sign open
         expected = expected * np.sign(expected @ q)
     assert q == pytest.approx(expected, abs=1e-12)
-    v = np.array([0.3, -1.7, 2.2])  # the quaternion turns a local vector as R does
+    v = np.array([0.3, -1.7, 2.2])   # the quaternion turns a local vector as R does
     u, w = q[:3], q[3]
     assert v + 2 * w * np.cross(u, v) + 2 * np.cross(u, np.cross(u, v)) == pytest.approx(rotation @ v, abs=1e-12)
 
@@ -70,7 +69,7 @@ def test_platform_pose_from_coordinates():
     position, rotation = platform_pose(q)
     assert position.tolist() == [0.5, -0.25, 1.5]
     assert rotation == pytest.approx(rx(0.3) @ ry(-0.2) @ rz(1.1), abs=1e-12)
-    assert platform_pose(q[:9])[1] == pytest.approx(rotation)  # q_p of a reference: the same pose
+    assert platform_pose(q[:9])[1] == pytest.approx(rotation)   # q_p of a reference: the same pose
     with pytest.raises(ValueError, match="at least 6 values"):
         platform_pose(q[:5])
     with pytest.raises(ValueError, match="non-finite"):
@@ -89,7 +88,6 @@ def scene():
 @pytest.fixture
 def stand_in_tf2(monkeypatch):
     """A tf2_msgs package as the tests' stand-in (this workspace's wheels have none)."""
-
     class TFMessage:
         def __init__(self, transforms=()):
             self.transforms = list(transforms)
@@ -111,15 +109,10 @@ def test_transforms_world_to_platform_and_each_drone(stand_in_tf2):
     message = transforms.build(stamp(12, 5_000_000), position, rotation, drones, rotations)
     assert isinstance(message, stand_in_tf2)
     assert [(t.header.frame_id, t.child_frame_id) for t in message.transforms] == [
-        ("world", "platform"),
-        ("world", "drone1"),
-        ("world", "drone2"),
-        ("world", "drone3"),
-    ]
+        ("world", "platform"), ("world", "drone1"), ("world", "drone2"), ("world", "drone3")]
     assert all((t.header.stamp.sec, t.header.stamp.nanosec) == (12, 5_000_000) for t in message.transforms)
     expected = [(position, expected_xyzw((0.1, 0.2, 0.3)))] + [
-        (drones[i], expected_xyzw(drone_etas[i])) for i in range(3)
-    ]
+        (drones[i], expected_xyzw(drone_etas[i])) for i in range(3)]
     for transform, (translation, quaternion) in zip(message.transforms, expected):
         t, r = transform.transform.translation, transform.transform.rotation
         assert [t.x, t.y, t.z] == pytest.approx(translation.tolist())
@@ -129,13 +122,13 @@ def test_transforms_world_to_platform_and_each_drone(stand_in_tf2):
 def test_without_tf2_msgs_there_is_no_transform_message(monkeypatch):
     from fpr_control.interface.scene_messages import SceneTransforms
 
-    monkeypatch.setitem(sys.modules, "tf2_msgs", None)  # import fails, as where tf2_msgs is not installed
+    monkeypatch.setitem(sys.modules, "tf2_msgs", None)   # import fails, as where tf2_msgs is not installed
     monkeypatch.setitem(sys.modules, "tf2_msgs.msg", None)
     (position, rotation), drones, rotations, _ = scene()
     transforms = SceneTransforms()
     assert not transforms.available
     assert transforms.build(stamp(1), position, rotation, drones, rotations) is None
-    with pytest.raises(ValueError, match="drone_positions must have shape"):  # bad input is refused all the same
+    with pytest.raises(ValueError, match="drone_positions must have shape"):   # bad input is refused all the same
         transforms.build(stamp(1), position, rotation, drones[:2], rotations)
 
 
@@ -158,7 +151,7 @@ def test_path_keeps_the_last_poses_in_order():
         message = path.append(stamp(k), [k, 0.0, 1.0], rz(0.1 * k))
     assert isinstance(message, Path)
     assert message.header.frame_id == "world" and message.header.stamp.sec == 4
-    assert [p.pose.position.x for p in message.poses] == [2.0, 3.0, 4.0]  # the two oldest dropped
+    assert [p.pose.position.x for p in message.poses] == [2.0, 3.0, 4.0]   # the two oldest dropped
     assert [p.header.stamp.sec for p in message.poses] == [2, 3, 4]
     assert all(p.header.frame_id == "world" for p in message.poses)
     last = message.poses[-1].pose.orientation
@@ -188,4 +181,4 @@ def test_bad_poses_are_refused_by_name():
         path.append(stamp(0), [0.0, 0.0, 0.0], np.eye(4))
     with pytest.raises(TypeError, match="builtin_interfaces/Time"):
         path.append(1.5, [0.0, 0.0, 0.0], np.eye(3))
-    assert path.message().poses == []  # nothing half-added
+    assert path.message().poses == []   # nothing half-added

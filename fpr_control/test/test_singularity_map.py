@@ -1,6 +1,4 @@
-"""The singularity map of Fig. 4 (fpr_control.maths.singularity_map): its grid's orientation, the singular cells, the
-CLI."""
-
+"""The singularity map of Fig. 4 (fpr_control.maths.singularity_map): its grid's orientation, the singular cells, the CLI."""
 import numpy as np
 
 from fpr_control.maths.kinematics import singularity_measure
@@ -8,7 +6,8 @@ from fpr_control.maths.singularity_map import check_nominal_workspace, main, sig
 
 
 def test_singular_cells_are_small_determinants_and_sign_changes_to_a_neighbour():
-    signed = np.array([[1.0, 2.0, 0.1], [-1.0, 3.0, 4.0]])
+    signed = np.array([[1.0, 2.0, 0.1],
+                       [-1.0, 3.0, 4.0]])
     mask = singular_cells(signed, threshold=0.5)
     # (0, 0) and (1, 0): det A changes sign between them; (0, 2): |det A| below the threshold
     np.testing.assert_array_equal(mask, [[True, False, True], [True, False, False]])
@@ -25,7 +24,7 @@ def test_the_grid_is_indexed_q3_then_q2_over_the_joint_range(params):
 
 def test_the_nominal_workspace_of_the_paper_is_singularity_free(params):
     workspace = check_nominal_workspace(params, points_per_axis=12)
-    assert workspace["singularity_free"] and workspace["points"] == 12**3
+    assert workspace["singularity_free"] and workspace["points"] == 12 ** 3
     assert workspace["min_abs_det"] > 0.0
     q = np.asarray(workspace["argmin"])
     assert np.all((q > -np.pi / 2) & (q < 0.0))

@@ -10,7 +10,6 @@ ground truth, an independent Pinocchio model) goes in, the plant's own coordinat
 - the node (marker `ros`) turns PoseStamped + DroneState into RobotState on a topic of its own and stops
   publishing, with a diagnostic, when the measurements are inconsistent.
 """
-
 from __future__ import annotations
 
 import math
@@ -25,15 +24,8 @@ import pytest
 
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.rotations import angular_velocity_matrix, bryant_rotation
-from fpr_control.controllers.state_estimator import (
-    DroneMeasurement,
-    EstimatorInputError,
-    PlatformMeasurement,
-    PoseDifferentiator,
-    StateEstimator,
-    rotation_from_quaternion,
-    rotation_log,
-)
+from fpr_control.controllers.state_estimator import (DroneMeasurement, EstimatorInputError, PlatformMeasurement,
+                                         PoseDifferentiator, StateEstimator, rotation_from_quaternion, rotation_log)
 from fpr_sim.plant.plant import Plant
 
 ANGLES = [3, 4, 5] + list(range(6, 18))  # coordinates that are angles (legs too; their branch is unique)
@@ -47,13 +39,14 @@ def random_configuration(rng):
     q[5] = rng.uniform(-math.pi, math.pi)
     q[6:9] = rng.uniform(-1.45, -0.1, 3)
     for i in range(3):
-        q[9 + 3 * i : 11 + 3 * i] = rng.uniform(-0.5, 0.5, 2)
+        q[9 + 3 * i:11 + 3 * i] = rng.uniform(-0.5, 0.5, 2)
         q[11 + 3 * i] = rng.uniform(-math.pi, math.pi)
     return q
 
 
 def random_rates(rng):
-    return np.concatenate([rng.normal(size=3) * 0.5, rng.normal(size=3) * 0.5, rng.normal(size=3), rng.normal(size=9)])
+    return np.concatenate([rng.normal(size=3) * 0.5, rng.normal(size=3) * 0.5, rng.normal(size=3),
+                           rng.normal(size=9)])
 
 
 def wrapped(difference):
@@ -63,18 +56,10 @@ def wrapped(difference):
 
 
 def measurements(truth):
-    platform = PlatformMeasurement(
-        truth.platform_position, truth.platform_rotation, truth.platform_velocity, truth.platform_angular_velocity
-    )
-    drones = [
-        DroneMeasurement(
-            truth.drone_positions[i],
-            truth.drone_rotations[i],
-            truth.drone_velocities[i],
-            truth.drone_angular_velocities[i],
-        )
-        for i in range(3)
-    ]
+    platform = PlatformMeasurement(truth.platform_position, truth.platform_rotation, truth.platform_velocity,
+                                   truth.platform_angular_velocity)
+    drones = [DroneMeasurement(truth.drone_positions[i], truth.drone_rotations[i], truth.drone_velocities[i],
+                               truth.drone_angular_velocities[i]) for i in range(3)]
     return platform, drones
 
 
@@ -112,15 +97,14 @@ def test_leg_rates_use_the_jacobian_least_squares(robot, rng):
     for i in range(3):
         gamma = params.attachment_angles[i]
         u = np.array([math.cos(gamma), math.sin(gamma), 0.0])
-        column = truth.platform_rotation @ (
-            params.leg_length * (-math.sin(q[6 + i]) * u - math.cos(q[6 + i]) * np.array([0, 0, 1.0]))
-        )
+        column = truth.platform_rotation @ (params.leg_length * (-math.sin(q[6 + i]) * u
+                                                                 - math.cos(q[6 + i]) * np.array([0, 0, 1.0])))
         omega_world = truth.platform_rotation @ truth.platform_angular_velocity
         tip_velocity = truth.drone_velocities[i] - truth.drone_rotations[i] @ np.cross(
-            truth.drone_angular_velocities[i], params.joint_offset_model
-        )
+            truth.drone_angular_velocities[i], params.joint_offset_model)
         rigid = truth.platform_velocity + np.cross(omega_world, truth.joint_positions[i] - truth.platform_position)
-        assert estimate.q_dot[6 + i] == pytest.approx(column @ (tip_velocity - rigid) / params.leg_length**2, abs=1e-9)
+        assert estimate.q_dot[6 + i] == pytest.approx(column @ (tip_velocity - rigid) / params.leg_length ** 2,
+                                                      abs=1e-9)
 
 
 def test_the_joint_offset_comes_from_the_estimators_belief_never_from_the_world(rng):
@@ -165,17 +149,13 @@ def test_rates_from_successive_poses(rng):
         t = k * dt
         truth = plant.ground_truth(plant.to_internal(q0 + qdot * t, qdot))
         rates = platform_rates.update(t, truth.platform_position, truth.platform_rotation)
-        platform = PlatformMeasurement(
-            truth.platform_position, truth.platform_rotation, *(rates if rates is not None else (None, None))
-        )
+        platform = PlatformMeasurement(truth.platform_position, truth.platform_rotation,
+                                       *(rates if rates is not None else (None, None)))
         drones = []
         for i in range(3):
             rates = drone_rates[i].update(t, truth.drone_positions[i], truth.drone_rotations[i])
-            drones.append(
-                DroneMeasurement(
-                    truth.drone_positions[i], truth.drone_rotations[i], *(rates if rates is not None else (None, None))
-                )
-            )
+            drones.append(DroneMeasurement(truth.drone_positions[i], truth.drone_rotations[i],
+                                           *(rates if rates is not None else (None, None))))
         estimate = estimator.estimate(platform, drones)
         assert estimate.rates_known == (k > 0)
     # backward differences of a motion with constant coordinate rates: error ~ dt |qdot|^2 / 2
@@ -211,11 +191,8 @@ def test_rotation_log_and_quaternions():
     eta = np.array([0.3, -0.4, 2.9])
     rotation = bryant_rotation(eta)
     w = 0.5 * math.sqrt(1 + np.trace(rotation))
-    x, y, z = (
-        (rotation[2, 1] - rotation[1, 2]) / (4 * w),
-        (rotation[0, 2] - rotation[2, 0]) / (4 * w),
-        (rotation[1, 0] - rotation[0, 1]) / (4 * w),
-    )
+    x, y, z = (rotation[2, 1] - rotation[1, 2]) / (4 * w), (rotation[0, 2] - rotation[2, 0]) / (4 * w), \
+        (rotation[1, 0] - rotation[0, 1]) / (4 * w)
     np.testing.assert_allclose(rotation_from_quaternion(1.1 * x, 1.1 * y, 1.1 * z, 1.1 * w), rotation, atol=1e-12)
     with pytest.raises(EstimatorInputError, match="unit quaternion"):
         rotation_from_quaternion(0.0, 0.0, 0.0, 0.0)
@@ -247,41 +224,34 @@ def test_leg_length_and_plane_inconsistencies_are_detected_and_reported(rng):
     truth = plant.ground_truth(plant.to_internal(q, qdot))
     platform, drones = measurements(truth)
     attachment = truth.platform_position + truth.platform_rotation @ (
-        params.platform_radius
-        * np.array([math.cos(params.attachment_angles[1]), math.sin(params.attachment_angles[1]), 0.0])
-    )
+        params.platform_radius * np.array([math.cos(params.attachment_angles[1]),
+                                           math.sin(params.attachment_angles[1]), 0.0]))
     along = (truth.joint_positions[1] - attachment) / params.leg_length  # unit vector along leg 2
     longer = list(drones)
-    longer[1] = DroneMeasurement(
-        drones[1].position + 0.1 * along, drones[1].rotation, drones[1].velocity, drones[1].body_rates
-    )
+    longer[1] = DroneMeasurement(drones[1].position + 0.1 * along, drones[1].rotation, drones[1].velocity,
+                                 drones[1].body_rates)
     estimate = estimator.estimate(platform, longer)
     assert not estimate.consistent
     assert estimate.leg_length_residual[1] == pytest.approx(0.1, abs=1e-9)
     assert abs(estimate.leg_length_residual[0]) < 1e-12 and abs(estimate.leg_length_residual[2]) < 1e-12
-    assert any(problem.startswith("leg 2: drone +100.0 mm from the leg length") for problem in estimate.problems), (
+    assert any(problem.startswith("leg 2: drone +100.0 mm from the leg length") for problem in estimate.problems), \
         estimate.problems
-    )
 
-    r_world = truth.platform_rotation @ np.array(
-        [-math.sin(params.attachment_angles[2]), math.cos(params.attachment_angles[2]), 0.0]
-    )
+    r_world = truth.platform_rotation @ np.array([-math.sin(params.attachment_angles[2]),
+                                                  math.cos(params.attachment_angles[2]), 0.0])
     sideways = list(drones)
-    sideways[2] = DroneMeasurement(
-        drones[2].position + 0.05 * r_world, drones[2].rotation, drones[2].velocity, drones[2].body_rates
-    )
+    sideways[2] = DroneMeasurement(drones[2].position + 0.05 * r_world, drones[2].rotation, drones[2].velocity,
+                                   drones[2].body_rates)
     estimate = estimator.estimate(platform, sideways)
     assert not estimate.consistent
     assert estimate.leg_plane_residual[2] == pytest.approx(0.05, abs=1e-9)
     assert any("leg 3" in problem and "out of the leg's plane" in problem for problem in estimate.problems)
 
-    r_world = truth.platform_rotation @ np.array(
-        [-math.sin(params.attachment_angles[0]), math.cos(params.attachment_angles[0]), 0.0]
-    )
+    r_world = truth.platform_rotation @ np.array([-math.sin(params.attachment_angles[0]),
+                                                  math.cos(params.attachment_angles[0]), 0.0])
     drifting = list(drones)
-    drifting[0] = DroneMeasurement(
-        drones[0].position, drones[0].rotation, drones[0].velocity + 1.0 * r_world, drones[0].body_rates
-    )
+    drifting[0] = DroneMeasurement(drones[0].position, drones[0].rotation, drones[0].velocity + 1.0 * r_world,
+                                   drones[0].body_rates)
     estimate = estimator.estimate(platform, drifting)
     assert not estimate.consistent and estimate.velocity_residual[0] == pytest.approx(1.0, abs=1e-9)
     assert any("leg 1: tip velocity" in problem for problem in estimate.problems)
@@ -295,18 +265,16 @@ def test_malformed_measurements_are_refused(rng):
     truth = plant.ground_truth(plant.to_internal(random_configuration(rng), random_rates(rng)))
     platform, drones = measurements(truth)
     bad = list(drones)
-    bad[0] = DroneMeasurement(np.array([math.nan, 0, 0]), drones[0].rotation, drones[0].velocity, drones[0].body_rates)
+    bad[0] = DroneMeasurement(np.array([math.nan, 0, 0]), drones[0].rotation, drones[0].velocity,
+                              drones[0].body_rates)
     with pytest.raises(EstimatorInputError, match="drone 1 position"):
         estimator.estimate(platform, bad)
     with pytest.raises(EstimatorInputError, match="platform rotation is not a rotation"):
-        estimator.estimate(
-            PlatformMeasurement(platform.position, 2 * platform.rotation, platform.velocity, platform.angular_velocity),
-            drones,
-        )
+        estimator.estimate(PlatformMeasurement(platform.position, 2 * platform.rotation, platform.velocity,
+                                               platform.angular_velocity), drones)
     locked = list(drones)
-    locked[2] = DroneMeasurement(
-        drones[2].position, bryant_rotation(np.array([0.1, math.pi / 2, 0.2])), drones[2].velocity, drones[2].body_rates
-    )
+    locked[2] = DroneMeasurement(drones[2].position, bryant_rotation(np.array([0.1, math.pi / 2, 0.2])),
+                                 drones[2].velocity, drones[2].body_rates)
     with pytest.raises(EstimatorInputError, match="gimbal lock"):
         estimator.estimate(platform, locked)
     with pytest.raises(EstimatorInputError, match="need 3 drone measurements"):
@@ -338,14 +306,9 @@ def _wait_until(predicate, timeout_s):
 def _quaternion_xyzw(rotation):
     w = 0.5 * math.sqrt(max(1.0 + np.trace(rotation), 1e-12))
     if w > 0.1:
-        return (
-            (rotation[2, 1] - rotation[1, 2]) / (4 * w),
-            (rotation[0, 2] - rotation[2, 0]) / (4 * w),
-            (rotation[1, 0] - rotation[0, 1]) / (4 * w),
-            w,
-        )
+        return ((rotation[2, 1] - rotation[1, 2]) / (4 * w), (rotation[0, 2] - rotation[2, 0]) / (4 * w),
+                (rotation[1, 0] - rotation[0, 1]) / (4 * w), w)
     import pinocchio as pin  # near a half turn: a robust conversion
-
     return tuple(pin.Quaternion(rotation).coeffs())
 
 
@@ -380,23 +343,10 @@ def test_node_publishes_the_estimate_and_stops_on_inconsistent_data(tmp_path, rn
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     with open(log_path, "wb") as log:
-        process = subprocess.Popen(
-            [
-                str(executable),
-                "--ros-args",
-                "--params-file",
-                str(params_file),
-                "-p",
-                f"output_topic:={output}",
-                "-p",
-                "platform_topic:=/test/platform_pose",
-                # below the step: only same-step pairs of drone and platform samples
-                "-p",
-                "max_drone_age_s:=0.004",
-            ],
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
+        process = subprocess.Popen([str(executable), "--ros-args", "--params-file", str(params_file),
+                                    "-p", f"output_topic:={output}", "-p", "platform_topic:=/test/platform_pose",
+                                    # below the step: only same-step pairs of drone and platform samples
+                                    "-p", "max_drone_age_s:=0.004"], stdout=log, stderr=subprocess.STDOUT)
     dt = 0.01
     shift = np.zeros(3)
 
@@ -405,7 +355,7 @@ def test_node_publishes_the_estimate_and_stops_on_inconsistent_data(tmp_path, rn
         truth = plant.ground_truth(plant.to_internal(q0 + qdot * t, qdot))
         stamp = rclpy.time.Time(seconds=1000.0 + t).to_msg()
         for i, publisher in enumerate(drone_publishers):
-            eta = truth.q[9 + 3 * i : 12 + 3 * i]
+            eta = truth.q[9 + 3 * i:12 + 3 * i]
             message = DroneState(drone_index=i + 1, step=k)
             message.header.stamp = stamp
             position = truth.drone_positions[i] + (shift if i == 1 else 0.0)
@@ -417,20 +367,14 @@ def test_node_publishes_the_estimate_and_stops_on_inconsistent_data(tmp_path, rn
         pose = PoseStamped()
         pose.header.stamp, pose.header.frame_id = stamp, "world"
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = truth.platform_position.tolist()
-        (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w) = (
-            _quaternion_xyzw(truth.platform_rotation)
-        )
+        (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+         pose.pose.orientation.w) = _quaternion_xyzw(truth.platform_rotation)
         pose_publisher.publish(pose)
         return truth
 
     try:
-        assert _wait_until(
-            lambda: (
-                node.count_subscribers("/test/platform_pose") > 0
-                and node.count_subscribers("/drone3/telemetry/state") > 0
-            ),
-            30.0,
-        ), log_path.read_text()
+        assert _wait_until(lambda: node.count_subscribers("/test/platform_pose") > 0
+                           and node.count_subscribers("/drone3/telemetry/state") > 0, 30.0), log_path.read_text()
         truths, k = {}, 0
         deadline = time.monotonic() + 20.0
         while len(received) < 5 and time.monotonic() < deadline:
@@ -457,12 +401,8 @@ def test_node_publishes_the_estimate_and_stops_on_inconsistent_data(tmp_path, rn
         assert len(received) <= count + 1  # at most one sample already in flight
 
         def reported():
-            return any(
-                status.name == "fpr state estimator" and "inconsistent measurements: leg 2" in status.message
-                for array in diagnostics
-                for status in array.status
-            )
-
+            return any(status.name == "fpr state estimator" and "inconsistent measurements: leg 2" in status.message
+                       for array in diagnostics for status in array.status)
         assert _wait_until(reported, 5.0), [s.message for a in diagnostics for s in a.status]
         assert process.poll() is None, log_path.read_text()
     finally:

@@ -1,5 +1,4 @@
 """StepBlock collects consecutive steps' rows and hands them out flat; unpack_blocks reads them back by step."""
-
 from types import SimpleNamespace
 
 import numpy as np

@@ -1,15 +1,8 @@
-"""From a desired world thrust to a drone attitude and thrust input (fpr_control.controllers.thrust_mapping): eqs.
-(27)-(32), saturation."""
-
+"""From a desired world thrust to a drone attitude and thrust input (fpr_control.controllers.thrust_mapping): eqs. (27)-(32), saturation."""
 import numpy as np
 
 from fpr_control.maths.rotations import bryant_rotation
-from fpr_control.controllers.thrust_mapping import (
-    attitude_for_thrusts,
-    roll_pitch_of,
-    thrust_direction_into,
-    thrust_input_of,
-)
+from fpr_control.controllers.thrust_mapping import attitude_for_thrusts, roll_pitch_of, thrust_direction_into, thrust_input_of
 
 
 def test_desired_attitude_and_thrust_input_realise_the_thrust_vector(rng):
@@ -39,5 +32,5 @@ def test_saturation_raises_low_vertical_thrust_and_caps_the_norm():
     np.testing.assert_allclose(saturated[1], [0.0, 0.0, 60.0])
     np.testing.assert_allclose(saturated[2], thrusts[2])
     assert flags.tolist() == [True, True, False]
-    for thrust, eta in zip(saturated, angles):  # the angles are those of the saturated thrust, with the yaw given
+    for thrust, eta in zip(saturated, angles):   # the angles are those of the saturated thrust, with the yaw given
         np.testing.assert_allclose(eta, [*roll_pitch_of(thrust), 0.25])

@@ -1,20 +1,11 @@
 """Rest-to-rest 9th-degree segments, mission files and the mission check."""
-
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fpr_control.maths.trajectory import (
-    CHECK_CHUNK_SAMPLES,
-    MAX_MISSION_DURATION_S,
-    MAX_SEGMENTS,
-    Mission,
-    MissionError,
-    blend,
-    check_mission,
-    concatenate_segments,
-)
+from fpr_control.maths.trajectory import (CHECK_CHUNK_SAMPLES, MAX_MISSION_DURATION_S, MAX_SEGMENTS, Mission, MissionError,
+                                   blend, check_mission, concatenate_segments)
 
 CONFIG = Path(__file__).resolve().parents[2] / "fpr_control" / "config"
 
@@ -46,28 +37,20 @@ def test_mission_is_continuous_and_its_derivatives_consistent():
 
 
 def test_mapping_waypoints_change_only_named_coordinates():
-    mission = Mission.from_dict(
-        {
-            "start": [0.0] * 6 + [-0.5] * 3,
-            "segments": [{"to": {"x": 1.0}, "duration": 2}, {"to": {"q2": -0.7}, "duration": 1}],
-        }
-    )
-    np.testing.assert_allclose(
-        mission.waypoints, [[1, 0, 0, 0, 0, 0, -0.5, -0.5, -0.5], [1, 0, 0, 0, 0, 0, -0.5, -0.7, -0.5]]
-    )
+    mission = Mission.from_dict({"start": [0.0] * 6 + [-0.5] * 3,
+                                 "segments": [{"to": {"x": 1.0}, "duration": 2}, {"to": {"q2": -0.7}, "duration": 1}]})
+    np.testing.assert_allclose(mission.waypoints, [[1, 0, 0, 0, 0, 0, -0.5, -0.5, -0.5],
+                                                   [1, 0, 0, 0, 0, 0, -0.5, -0.7, -0.5]])
     np.testing.assert_allclose(mission.evaluate(1.0, order=0)[0][0], 0.5)  # s(1/2) = 1/2 by symmetry
 
 
-@pytest.mark.parametrize(
-    "document, words",
-    [
-        ({"segments": []}, "malformed"),
-        ({"start": [0.0] * 8}, "9 coordinates"),
-        ({"start": [0.0] * 9, "segments": [{"to": {"w": 1}, "duration": 1}]}, "unknown coordinate 'w'"),
-        ({"start": [0.0] * 9, "segments": [{"to": {"x": 1}, "duration": -1}]}, "segment 1: duration"),
-        ({"start": [float("nan")] * 9}, "NaN"),
-    ],
-)
+@pytest.mark.parametrize("document, words", [
+    ({"segments": []}, "malformed"),
+    ({"start": [0.0] * 8}, "9 coordinates"),
+    ({"start": [0.0] * 9, "segments": [{"to": {"w": 1}, "duration": 1}]}, "unknown coordinate 'w'"),
+    ({"start": [0.0] * 9, "segments": [{"to": {"x": 1}, "duration": -1}]}, "segment 1: duration"),
+    ({"start": [float("nan")] * 9}, "NaN"),
+])
 def test_malformed_missions_are_refused(document, words):
     with pytest.raises(MissionError, match=words):
         Mission.from_dict(document)
@@ -91,34 +74,24 @@ def test_mission_beyond_the_joint_limit_is_refused(params):
         check_mission(mission, params)
 
 
-@pytest.mark.parametrize(
-    "build, words",
-    [
-        (lambda: Mission.from_dict({"start": [0.0] * 6 + [-0.8] * 3, "segments": []}), "no segments"),
-        (lambda: concatenate_segments([0.0] * 6 + [-0.8] * 3, [], []), "no segments"),
-        (
-            lambda: concatenate_segments(
-                [0.0] * 6 + [-0.8] * 3, [0.0] * 9 * (MAX_SEGMENTS + 1), [0.01] * (MAX_SEGMENTS + 1)
-            ),
-            "more than the 10000",
-        ),
-    ],
-)
+@pytest.mark.parametrize("build, words", [
+    (lambda: Mission.from_dict({"start": [0.0] * 6 + [-0.8] * 3, "segments": []}), "no segments"),
+    (lambda: concatenate_segments([0.0] * 6 + [-0.8] * 3, [], []), "no segments"),
+    (lambda: concatenate_segments([0.0] * 6 + [-0.8] * 3, [0.0] * 9 * (MAX_SEGMENTS + 1),
+                                  [0.01] * (MAX_SEGMENTS + 1)), "more than the 10000"),
+])
 def test_a_mission_without_segments_or_with_too_many_is_refused(build, words):
     with pytest.raises(MissionError, match=words):
         build()
 
 
-@pytest.mark.parametrize(
-    "durations, words",
-    [
-        ([1e-6], "segment 1: duration 1e-06 s is shorter than one control step"),
-        ([1.0, 5e-4], "segment 2: duration 0.0005 s is shorter than one control step"),
-        ([MAX_MISSION_DURATION_S + 1.0], "longer than the 600 s"),
-        ([1e12], "longer than the 600 s"),
-        ([MAX_MISSION_DURATION_S / 2] * 3, "longer than the 600 s"),
-    ],
-)
+@pytest.mark.parametrize("durations, words", [
+    ([1e-6], "segment 1: duration 1e-06 s is shorter than one control step"),
+    ([1.0, 5e-4], "segment 2: duration 0.0005 s is shorter than one control step"),
+    ([MAX_MISSION_DURATION_S + 1.0], "longer than the 600 s"),
+    ([1e12], "longer than the 600 s"),
+    ([MAX_MISSION_DURATION_S / 2] * 3, "longer than the 600 s"),
+])
 def test_a_mission_too_short_or_too_long_to_fly_is_refused_before_any_sampling(params, durations, words):
     start = [0.0] * 6 + [-0.8] * 3
     mission = concatenate_segments(start, start * len(durations), durations)

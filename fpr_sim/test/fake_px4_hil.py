@@ -1,5 +1,4 @@
-"""A fake PX4 SITL instance on the simulator MAVLink API, for tests: connects over TCP, answers HIL_SENSOR with
-HIL_ACTUATOR_CONTROLS.
+"""A fake PX4 SITL instance on the simulator MAVLink API, for tests: connects over TCP, answers HIL_SENSOR with HIL_ACTUATOR_CONTROLS.
 
 It behaves as PX4's simulator_mavlink does (fpr_sim.px4.hil_link's docstring): heartbeat first, each
 answer stamped with the time_usec of the HIL_SENSOR it answers. Its controller is a small quad
@@ -13,7 +12,6 @@ while booting), `drop_after` (answers N sensors, then never),
 the sensors first, "nan": non-finite controls first, "stale": the previous step's stamp first;
 each followed by the true answer), `garbage` (junk bytes before each answer).
 """
-
 from __future__ import annotations
 
 import socket
@@ -27,27 +25,14 @@ from fpr_sim.px4.hil_config import RotorParameters
 
 from px4_control_allocation import Px4QuadXAllocation
 
-ROTOR = RotorParameters(
-    arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05, motor_time_constant=0.02
-)
+ROTOR = RotorParameters(arm_length=0.25, max_rotor_thrust=15.0, thrust_curve=0.0, drag_torque_coefficient=0.05,
+                        motor_time_constant=0.02)
 
 
 class FakePx4Hil(threading.Thread):
-    def __init__(
-        self,
-        port: int,
-        *,
-        hover_output: float = 0.4,
-        armed: bool = True,
-        delay_s: float = 0.0,
-        boot_silence: int = 0,
-        drop_after: int | None = None,
-        disconnect_after: int | None = None,
-        lie: str = "",
-        garbage: bool = False,
-        attitude_gain: float = 6.0,
-        rate_gain: float = 0.15,
-    ) -> None:
+    def __init__(self, port: int, *, hover_output: float = 0.4, armed: bool = True, delay_s: float = 0.0,
+                 boot_silence: int = 0, drop_after: int | None = None, disconnect_after: int | None = None,
+                 lie: str = "", garbage: bool = False, attitude_gain: float = 6.0, rate_gain: float = 0.15) -> None:
         super().__init__(daemon=True)
         self.port = port
         self.hover_output = hover_output
@@ -92,11 +77,8 @@ class FakePx4Hil(threading.Thread):
         try:
             with socket.create_connection(("127.0.0.1", self.port), timeout=5.0) as sock:
                 sock.settimeout(0.05)
-                sock.sendall(
-                    mavlink.MAVLink_heartbeat_message(
-                        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, mavlink.MAV_STATE_STANDBY, 3
-                    ).pack(self._mav)
-                )
+                sock.sendall(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                                                               0, 0, mavlink.MAV_STATE_STANDBY, 3).pack(self._mav))
                 previous_stamp = 0
                 while not self._halt.is_set():
                     try:
@@ -113,9 +95,8 @@ class FakePx4Hil(threading.Thread):
                         if self.disconnect_after is not None and self.sensors > self.disconnect_after:
                             return
                         controls = self.controls(message)
-                        if self.sensors <= self.boot_silence or (
-                            self.drop_after is not None and self.sensors > self.drop_after
-                        ):
+                        if self.sensors <= self.boot_silence or (self.drop_after is not None
+                                                                 and self.sensors > self.drop_after):
                             continue
                         if self.delay_s:
                             time.sleep(self.delay_s)

@@ -14,7 +14,6 @@ own mixer, a sign error there would cancel out. What PX4 does (PX4-Autopilot, sr
 Here ct is the rotor's maximum thrust, so a setpoint is the rotor's share of its maximum thrust and
 torque and thrust are physical (N m, N), where PX4 normalises them: the same allocation, scaled.
 """
-
 from __future__ import annotations
 
 import math
@@ -33,13 +32,8 @@ def ca_rotor_parameters(rotor: RotorParameters) -> dict[str, float]:
     offset = rotor.arm_length / math.sqrt(2.0)
     values: dict[str, float] = {"CA_ROTOR_COUNT": 4}
     for i, (front, right, km_sign) in enumerate(PX4_QUAD_X):
-        values.update(
-            {
-                f"CA_ROTOR{i}_PX": front * offset,
-                f"CA_ROTOR{i}_PY": right * offset,
-                f"CA_ROTOR{i}_KM": km_sign * rotor.drag_torque_coefficient,
-            }
-        )
+        values.update({f"CA_ROTOR{i}_PX": front * offset, f"CA_ROTOR{i}_PY": right * offset,
+                       f"CA_ROTOR{i}_KM": km_sign * rotor.drag_torque_coefficient})
     return values
 
 

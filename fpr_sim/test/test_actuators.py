@@ -1,5 +1,4 @@
 """The rotors (fpr_sim.plant.actuators) against the closed forms of a first-order lag, a gain and a limit."""
-
 import math
 
 import numpy as np
@@ -27,7 +26,7 @@ def test_defaults_deliver_the_command_exactly():
 def test_lag_step_response_is_the_exponential_at_every_step():
     taus = (0.04, 0.01, 0.1)
     rotors = Actuators(RobotParameters(actuator_time_constant=taus))
-    rotors.apply(0, commands(10.0, 0.1))  # at rest at the first command
+    rotors.apply(0, commands(10.0, 0.1))   # at rest at the first command
     for k in range(1, 300):
         thrust, torque = rotors.apply(k, commands(20.0, -0.2))
         # After a step of the command at step 1, the output at the end of step k is the exponential at k steps.
@@ -37,15 +36,10 @@ def test_lag_step_response_is_the_exponential_at_every_step():
 
 
 def test_gains_scale_exactly_and_the_limit_clips():
-    rotors = Actuators(
-        RobotParameters(
-            actuator_thrust_gain=(0.9, 1.0, 1.25),
-            actuator_torque_gain=(1.1, 0.5, 1.0),
-            actuator_max_thrust=(30.0, 0.0, 20.0),
-        )
-    )
+    rotors = Actuators(RobotParameters(actuator_thrust_gain=(0.9, 1.0, 1.25), actuator_torque_gain=(1.1, 0.5, 1.0),
+                                       actuator_max_thrust=(30.0, 0.0, 20.0)))
     thrust, torque = rotors.apply(0, (np.array([20.0, 40.0, 20.0]), np.ones((3, 3))))
-    np.testing.assert_array_equal(thrust, [0.9 * 20.0, 40.0, 20.0])  # 1.25 * 20 = 25 clipped to 20
+    np.testing.assert_array_equal(thrust, [0.9 * 20.0, 40.0, 20.0])   # 1.25 * 20 = 25 clipped to 20
     np.testing.assert_array_equal(torque, np.array([1.1, 0.5, 1.0])[:, None] * np.ones(3))
     thrust, _ = rotors.apply(1, (np.array([40.0, 80.0, 10.0]), np.ones((3, 3))))
     np.testing.assert_array_equal(thrust, [30.0, 80.0, 12.5])

@@ -1,5 +1,4 @@
 """The tool-scene contact inside the plant's step (src/contact.hpp), against closed forms and conservation laws."""
-
 import math
 
 import numpy as np
@@ -14,30 +13,23 @@ from fpr_sim.plant.plant import NQ, STATE_SIZE, Plant
 from fpr_sim.plant.scene import EMPTY_SCENE, Scene
 
 STIFFNESS, DAMPING, FRICTION, EPS = 2e4, 2e3, 0.3, 1e-3
-SPHERE_BELOW = 0.1  # the sphere tool's centre, below O_p (m)
+SPHERE_BELOW = 0.1   # the sphere tool's centre, below O_p (m)
 RADIUS = 0.01
 
 
 def law(exponent=1.0, damping=DAMPING):
-    return {
-        "stiffness": STIFFNESS,
-        "damping": damping,
-        "exponent": exponent,
-        "friction": FRICTION,
-        "friction_velocity": EPS,
-    }
+    return {"stiffness": STIFFNESS, "damping": damping, "exponent": exponent, "friction": FRICTION,
+            "friction_velocity": EPS}
 
 
 def floor(height, exponent=1.0, damping=DAMPING) -> Scene:
-    return Scene.from_dict(
-        {"contact": law(exponent, damping), "planes": [{"point": [0.0, 0.0, height], "normal": [0.0, 0.0, 1.0]}]}
-    )
+    return Scene.from_dict({"contact": law(exponent, damping),
+                            "planes": [{"point": [0.0, 0.0, height], "normal": [0.0, 0.0, 1.0]}]})
 
 
 def sphere_tool(params=None, **changes) -> RobotParameters:
-    return (params or RobotParameters()).replace(
-        tool_geometry="sphere", tool_tip_position=(0.0, 0.0, -SPHERE_BELOW), tool_radius=RADIUS, **changes
-    )
+    return (params or RobotParameters()).replace(tool_geometry="sphere", tool_tip_position=(0.0, 0.0, -SPHERE_BELOW),
+                                                 tool_radius=RADIUS, **changes)
 
 
 def robot_at_rest(plant, z=0.0):
@@ -60,9 +52,8 @@ def sphere_centre(plant, state):
 
 
 # ---------------------------------------------------------------------- nothing to touch changes nothing
-@pytest.mark.parametrize(
-    "params, scene", [(RobotParameters(), EMPTY_SCENE), (sphere_tool(), EMPTY_SCENE), (RobotParameters(), floor(0.0))]
-)
+@pytest.mark.parametrize("params, scene", [(RobotParameters(), EMPTY_SCENE), (sphere_tool(), EMPTY_SCENE),
+                                           (RobotParameters(), floor(0.0))])
 def test_no_tool_or_an_empty_scene_leaves_the_step_bit_identical(params, scene):
     reference, plant = Plant(RobotParameters()), Plant(params, scene)
     x, y = robot_at_rest(reference), robot_at_rest(plant)
@@ -83,7 +74,7 @@ def test_a_tool_with_mass_is_part_of_the_platform_and_a_massless_one_is_not():
 def body_state(position, velocity) -> np.ndarray:
     """An internal state whose platform is at `position` with `velocity`, level and not turning."""
     state = np.zeros(STATE_SIZE)
-    state[:3], state[NQ : NQ + 3] = position, velocity
+    state[:3], state[NQ:NQ + 3] = position, velocity
     return state
 
 
@@ -92,9 +83,9 @@ def test_the_normal_force_is_hunt_crossley_and_never_pulls(exponent):
     plant = Plant(sphere_tool(), floor(0.0, exponent))
     depth = 0.003
     centre_height = RADIUS - depth
-    for rate in (0.0, 0.05, -0.05, -10.0):  # d_dot = -v_z: approaching, leaving, leaving fast
+    for rate in (0.0, 0.05, -0.05, -10.0):   # d_dot = -v_z: approaching, leaving, leaving fast
         wrench = plant.contact_wrench_at(body_state([0.0, 0.0, centre_height + SPHERE_BELOW], [0.0, 0.0, -rate]))
-        expected = max(0.0, STIFFNESS * depth**exponent + DAMPING * depth**exponent * rate)
+        expected = max(0.0, STIFFNESS * depth ** exponent + DAMPING * depth ** exponent * rate)
         np.testing.assert_allclose(wrench[:3], [0.0, 0.0, expected], rtol=1e-12, atol=1e-12)
         # Applied at the sphere's lowest point, straight below the tool frame's origin: no moment about it.
         np.testing.assert_allclose(wrench[3:], 0.0, atol=1e-12)
@@ -106,7 +97,7 @@ def test_friction_is_regularised_coulomb_against_the_slip():
     depth, slip = 0.002, np.array([0.003, -0.004, 0.0])
     wrench = plant.contact_wrench_at(body_state([0.0, 0.0, RADIUS - depth + SPHERE_BELOW], slip))
     normal = STIFFNESS * depth
-    expected = -FRICTION * normal * slip / math.sqrt(slip.dot(slip) + EPS**2)
+    expected = -FRICTION * normal * slip / math.sqrt(slip.dot(slip) + EPS ** 2)
     np.testing.assert_allclose(wrench[:3], [expected[0], expected[1], normal], rtol=1e-12)
     # At the contact point, RADIUS below the tool's origin: moment (0, 0, -RADIUS) x F about it.
     np.testing.assert_allclose(wrench[3:], np.cross([0.0, 0.0, -RADIUS], wrench[:3]), atol=1e-12)
@@ -116,7 +107,7 @@ def slide(push, steps=3000, dt=1e-3, mass=1.0, gravity=9.81):
     """A free body of `mass` under gravity and a horizontal `push` on the floor, driven by the plant's contact law
     (RK4 on position and velocity): returns the last velocity and the contact force."""
     plant = Plant(sphere_tool(), floor(0.0))
-    rest = RADIUS - mass * gravity / STIFFNESS + SPHERE_BELOW  # the static penetration under the weight
+    rest = RADIUS - mass * gravity / STIFFNESS + SPHERE_BELOW   # the static penetration under the weight
 
     def acceleration(p, v):
         return (plant.contact_wrench_at(body_state(p, v))[:3] + [push, 0.0, -mass * gravity]) / mass
@@ -125,9 +116,9 @@ def slide(push, steps=3000, dt=1e-3, mass=1.0, gravity=9.81):
     for _ in range(steps):
         a1 = acceleration(p, v)
         a2 = acceleration(p + dt / 2 * v, v + dt / 2 * a1)
-        a3 = acceleration(p + dt / 2 * v + dt**2 / 4 * a1, v + dt / 2 * a2)
-        a4 = acceleration(p + dt * v + dt**2 / 2 * a2, v + dt * a3)
-        p, v = p + dt * v + dt**2 / 6 * (a1 + a2 + a3), v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        a3 = acceleration(p + dt / 2 * v + dt ** 2 / 4 * a1, v + dt / 2 * a2)
+        a4 = acceleration(p + dt * v + dt ** 2 / 2 * a2, v + dt * a3)
+        p, v = p + dt * v + dt ** 2 / 6 * (a1 + a2 + a3), v + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
     return v, plant.contact_wrench_at(body_state(p, v))[:3]
 
 
@@ -139,7 +130,7 @@ def test_a_push_below_mu_n_sticks_and_one_above_slides_at_mu_n():
     assert velocity[0] == pytest.approx(EPS * 0.5 / math.sqrt(1 - 0.25), rel=1e-3)
     assert force[0] == pytest.approx(-0.5 * grip, rel=1e-6) and force[2] == pytest.approx(weight, rel=1e-6)
     velocity, force = slide(2.0 * grip)
-    assert velocity[0] == pytest.approx(3.0 * (2.0 * grip - grip), rel=1e-3)  # a = (F - mu N) / m for 3 s
+    assert velocity[0] == pytest.approx(3.0 * (2.0 * grip - grip), rel=1e-3)   # a = (F - mu N) / m for 3 s
     assert force[0] == pytest.approx(-grip, rel=1e-4)
 
 
@@ -155,7 +146,7 @@ def bounce():
     totals, touching = [], []
     for state in free_fall(plant, state, 1500):
         depth = max(0.0, RADIUS - (sphere_centre(plant, state)[2] - floor_height))
-        totals.append(plant.energy(state) + STIFFNESS * depth**2 / 2)
+        totals.append(plant.energy(state) + STIFFNESS * depth ** 2 / 2)
         touching.append(depth > 0.0)
     return np.array(totals), np.array(touching), start
 
@@ -199,8 +190,8 @@ def test_a_sphere_resting_on_a_floor_settles_where_the_closed_form_says():
     """At rest the contact force is k d^1.5 for the penetration the pose gives, and it is what the thrusts and the
     weight leave over."""
     qdot, depth, force, left_over = held_on_floor()
-    assert np.abs(qdot).max() < 1e-3  # the observers' last slow mode is still dying out
-    assert force[2] == pytest.approx(STIFFNESS * depth**1.5, rel=1e-3)
+    assert np.abs(qdot).max() < 1e-3   # the observers' last slow mode is still dying out
+    assert force[2] == pytest.approx(STIFFNESS * depth ** 1.5, rel=1e-3)
     np.testing.assert_allclose(force, left_over, atol=2e-3)
 
 
@@ -219,40 +210,24 @@ def test_a_plant_override_moves_the_scene_of_the_plant_and_nothing_the_controlle
 
 
 PEG_RADIUS, PEG_LENGTH, HOLE_RADIUS, HOLE_DEPTH, CHAMFER = 0.01, 0.1, 0.012, 0.05, 0.002
-PEG_BELOW = 0.15  # the peg's end face, below O_p
+PEG_BELOW = 0.15   # the peg's end face, below O_p
 
 
 def peg_in_hole(face_above_entry, lateral_velocity, tilt):
     """The robot, no thrust, with a peg pointing down, its end face `face_above_entry` above the entry of a
     chamfered hole (negative: inside it) and 1 mm off its axis; the platform pitched by `tilt`."""
-    params = RobotParameters().replace(
-        tool_geometry="peg",
-        tool_tip_position=(0.0, 0.0, -PEG_BELOW),
-        tool_tip_orientation=(math.pi, 0.0, 0.0),
-        tool_radius=PEG_RADIUS,
-        tool_length=PEG_LENGTH,
-    )
+    params = RobotParameters().replace(tool_geometry="peg", tool_tip_position=(0.0, 0.0, -PEG_BELOW),
+                                       tool_tip_orientation=(math.pi, 0.0, 0.0), tool_radius=PEG_RADIUS,
+                                       tool_length=PEG_LENGTH)
     q = np.zeros(18)
     q[4], q[6:9] = tilt, -math.pi / 4
     qdot = np.zeros(18)
     qdot[0] = lateral_velocity
     face = bryant_rotation(q[3:6]) @ [0.0, 0.0, -PEG_BELOW]
     entry = face + [0.001, 0.0, -face_above_entry]
-    scene = Scene.from_dict(
-        {
-            "contact": law(),
-            "holes": [
-                {
-                    "entry": entry.tolist(),
-                    "axis": [0.0, 0.0, 1.0],
-                    "radius": HOLE_RADIUS,
-                    "depth": HOLE_DEPTH,
-                    "chamfer": CHAMFER,
-                    "block_size": [0.2, 0.1],
-                }
-            ],
-        }
-    )
+    scene = Scene.from_dict({"contact": law(), "holes": [
+        {"entry": entry.tolist(), "axis": [0.0, 0.0, 1.0], "radius": HOLE_RADIUS, "depth": HOLE_DEPTH,
+         "chamfer": CHAMFER, "block_size": [0.2, 0.1]}]})
     plant = Plant(params, scene)
     return plant, plant.to_internal(q, qdot), entry
 
@@ -266,9 +241,9 @@ def peg_depths(face_above_entry, lateral_velocity, tilt):
     into_wall, into_bottom, largest = -1.0, -1.0, 0.0
     for state in free_fall(plant, state, 800):
         truth = plant.ground_truth(state)
-        axis = truth.platform_rotation @ [0.0, 0.0, -1.0]  # z_t: down along the peg
+        axis = truth.platform_rotation @ [0.0, 0.0, -1.0]   # z_t: down along the peg
         face = truth.platform_position + PEG_BELOW * axis
-        for centre in (face, face - PEG_LENGTH * axis):  # its end faces' centres; no rim reaches farther than r
+        for centre in (face, face - PEG_LENGTH * axis):   # its end faces' centres; no rim reaches farther than r
             # Below the chamfer and what the entry face may be pressed in by, the wall alone bears.
             if CHAMFER + 0.005 < entry[2] - centre[2] < HOLE_DEPTH:
                 into_wall = max(into_wall, np.linalg.norm((centre - entry)[:2]) + PEG_RADIUS - HOLE_RADIUS)
@@ -281,7 +256,7 @@ def peg_depths(face_above_entry, lateral_velocity, tilt):
 def test_a_peg_in_a_hole_with_clearance_never_crosses_its_walls_or_bottom(face_above_entry, lateral_velocity, tilt):
     """Dropped into the hole, or thrown sideways against its wall from inside it, at the plant's 1 kHz."""
     into_wall, into_bottom, largest = peg_depths(face_above_entry, lateral_velocity, tilt)
-    assert largest > 10.0  # it did touch
+    assert largest > 10.0   # it did touch
     # 7 kg at up to 1.1 m/s on a face of 12 rim points of 20 kN/m each: some 6 mm into the bottom, never through.
     assert into_bottom < 0.01
     # The wall may take in at most what the whole robot's sideways kinetic energy compresses it by,

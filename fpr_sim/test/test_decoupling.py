@@ -1,6 +1,4 @@
-"""Section III-C held between the two models: the plant's passive accelerations equal M^-1 (J^T t - c) of the reduced
-model."""
-
+"""Section III-C held between the two models: the plant's passive accelerations equal M^-1 (J^T t - c) of the reduced model."""
 import numpy as np
 import pytest
 
@@ -17,9 +15,8 @@ def models():
 
 
 def random_state(rng):
-    q = np.concatenate(
-        [rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3), rng.uniform(-1.4, -0.2, 3), rng.uniform(-0.6, 0.6, 9)]
-    )
+    q = np.concatenate([rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3), rng.uniform(-1.4, -0.2, 3),
+                        rng.uniform(-0.6, 0.6, 9)])
     return q, rng.normal(scale=0.7, size=18)
 
 

@@ -7,7 +7,6 @@ both arrive out of order. The controllers take only the newest state (a free-run
 LATEST_CONTROL_QOS), in sequence (`StepSequence`), and integrate over the stamps' intervals
 (`MeasurementClock`). Deterministic: the delays are drawn from a seeded generator.
 """
-
 import heapq
 
 import numpy as np
@@ -39,7 +38,7 @@ def fly_with_delays(params, mission, max_delay_s, seed=0, interval_aware=True):
     delays = np.random.default_rng(seed + 1)
     state = plant.to_internal(*initial_coordinates(params, mission))
     thrust, torque = np.zeros(3), np.zeros((3, 3))
-    events, order = [], 0  # (arrival time, order, kind, payload)
+    events, order = [], 0   # (arrival time, order, kind, payload)
     steps = int(round(mission.duration / params.dt))
     errors, answered = np.zeros((steps, 18)), 0
     for k in range(steps):
@@ -53,25 +52,17 @@ def fly_with_delays(params, mission, max_delay_s, seed=0, interval_aware=True):
                 continue
             step, true_q, measured_q, measured_rate = payload
             if sequence.classify(step) is not Verdict.NEW:
-                continue  # older than a state already answered
+                continue   # older than a state already answered
             answered += 1
             dt = clock.elapsed(round(step * NANOSECONDS / params.control_rate_hz)) if interval_aware else params.dt
             setpoints = passive.update(step * params.dt, measured_q, measured_rate, dt)
-            u1, tau = attitude.update_stacked(
-                measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.buffer, dt
-            )
-            arrival = now + 0.0  # computed on arrival; each drone's command then travels on its own
+            u1, tau = attitude.update_stacked(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3),
+                                              setpoints.buffer, dt)
+            arrival = now + 0.0   # computed on arrival; each drone's command then travels on its own
             for drone in range(3):
                 order += 1
-                heapq.heappush(
-                    events,
-                    (
-                        arrival + delays.uniform(0.0, max_delay_s),
-                        order,
-                        COMMAND,
-                        (drone, step, float(u1[drone]), tau[drone].copy()),
-                    ),
-                )
+                heapq.heappush(events, (arrival + delays.uniform(0.0, max_delay_s), order, COMMAND,
+                                        (drone, step, float(u1[drone]), tau[drone].copy())))
             errors[answered - 1, :9] = true_q[:9] - setpoints.reference[0]
             errors[answered - 1, 9:] = true_q[9:] - setpoints.eta.ravel()
         q, q_dot = plant.to_paper(state)
@@ -97,7 +88,8 @@ def test_messages_delayed_by_up_to_2_ms_keep_the_short_mission_within_the_papers
     assert means[9:].max() < report.ATTITUDE_BOUND, means[9:]
 
 
-def test_with_delays_up_to_5_ms_integrating_over_the_stamps_intervals_keeps_the_passive_errors_in_bounds(short_mission):
+def test_with_delays_up_to_5_ms_integrating_over_the_stamps_intervals_keeps_the_passive_errors_in_bounds(
+        short_mission):
     """Delays of 0-5 ms (two states in five skipped): the passive errors stay within the bound (measured 0.42 of
     it) where integrating over the nominal period instead gives 1.5 times it; the drone angles reach 1.1-1.2
     times theirs (5 ms of latency each way in an attitude loop tuned for 1 ms)."""

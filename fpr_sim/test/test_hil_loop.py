@@ -1,6 +1,5 @@
 """The plant in lockstep with three fake PX4s: held until armed, sensors at their rates and stamps, PX4's outputs fly
 it, a sign error of the plant's mixer shows, HIL_STATE_QUATERNION is the noise-free truth."""
-
 import numpy as np
 import pytest
 
@@ -62,9 +61,7 @@ def test_the_plant_is_held_while_px4_is_disarmed_and_the_clock_runs(loop):
     assert px4.time_us == START_TIME_US + 400 * 1000
     sensors = [m for m in peers[0].received if m.get_type() == "HIL_SENSOR"]
     assert [m.time_usec for m in sensors] == [START_TIME_US + 4000 * k for k in range(1, 101)]
-    counts = {
-        kind: sum(m.get_type() == kind for m in peers[0].received) for kind in ("HIL_GPS", "HIL_STATE_QUATERNION")
-    }
+    counts = {kind: sum(m.get_type() == kind for m in peers[0].received) for kind in ("HIL_GPS", "HIL_STATE_QUATERNION")}
     assert counts == {"HIL_GPS": 4, "HIL_STATE_QUATERNION": 20}  # 0.4 s at 10 Hz and 50 Hz
     assert sum(m.fields_updated & 0b111000000 == 0b111000000 for m in sensors) == 20  # mag at 50 Hz
     assert sum(m.fields_updated & 0b1101000000000 == 0b1101000000000 for m in sensors) == 8  # baro at 20 Hz
@@ -80,7 +77,7 @@ def test_armed_px4_outputs_become_rotor_thrust_and_the_plant_moves(loop):
     # then on it moves at every step.
     first_answer = round(PARAMS.control_rate_hz / CONFIG.sensors.imu_rate_hz)
     assert first_answer == 4 and not any(moved[:first_answer])
-    assert all(moved[moved.index(True) :]) and not px4.holding
+    assert all(moved[moved.index(True):]) and not px4.holding
     assert all(moved[8:]) and not np.array_equal(out, state)
     u1, _ = px4.wrench()
     # 0.2 s = 10 motor time constants after the first answer at 4 ms: thrust ~ 4 x 15 N x 0.4
@@ -130,11 +127,8 @@ def test_a_sign_error_in_the_plants_mixer_fails_the_hil_test(loop, monkeypatch, 
         assert_the_fake_px4s_damp_the_spin(px4, spinning(px4, state))
 
 
-@pytest.mark.parametrize(
-    "misbehaviour",
-    [{}, {"lie": "ahead", "garbage": True}, {"lie": "stale", "delay_s": 0.003}],
-    ids=["honest", "lying-garbled", "stale-slow"],
-)
+@pytest.mark.parametrize("misbehaviour", [{}, {"lie": "ahead", "garbage": True}, {"lie": "stale", "delay_s": 0.003}],
+                         ids=["honest", "lying-garbled", "stale-slow"])
 def test_hil_state_quaternion_is_the_noise_free_truth_and_hil_sensor_and_hil_gps_keep_their_noise(loop, misbehaviour):
     sensors = CONFIG.sensors
     assert min(sensors.accel_noise, sensors.gyro_noise, sensors.gps_position_noise, sensors.gps_velocity_noise) > 0
@@ -160,13 +154,9 @@ def test_hil_state_quaternion_is_the_noise_free_truth_and_hil_sensor_and_hil_gps
             truth, before = truths[message.time_usec], truths[message.time_usec - round(interval_s * 1e6)]
             rotation, omega = truth.drone_rotations[i], truth.drone_angular_velocities[i]
             w, x, y, z = message.attitude_quaternion
-            attitude_ned_frd = np.array(
-                [
-                    [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-                ]
-            )
+            attitude_ned_frd = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
             np.testing.assert_allclose(attitude_ned_frd, NED_FROM_ENU @ rotation @ FRD_FROM_FLU, atol=1e-6)
             rates = [message.rollspeed, message.pitchspeed, message.yawspeed]
             np.testing.assert_allclose(rates, FRD_FROM_FLU @ omega, rtol=1e-6, atol=1e-7)  # float32
@@ -176,13 +166,11 @@ def test_hil_state_quaternion_is_the_noise_free_truth_and_hil_sensor_and_hil_gps
             velocity_ned = NED_FROM_ENU @ truth.drone_velocities[i]
             acceleration = (truth.drone_velocities[i] - before.drone_velocities[i]) / interval_s
             specific_force_frd = FRD_FROM_FLU @ rotation.T @ (acceleration - gravity_enu)
-            for value, exact in [
-                (message.lat, latitude * 1e7),
-                (message.lon, longitude * 1e7),
-                (message.alt, altitude * 1e3),
-                *zip((message.vx, message.vy, message.vz), velocity_ned * 100.0),
-                *zip((message.xacc, message.yacc, message.zacc), specific_force_frd / 9.80665 * 1000.0),
-            ]:
+            for value, exact in [(message.lat, latitude * 1e7), (message.lon, longitude * 1e7),
+                                 (message.alt, altitude * 1e3), *zip((message.vx, message.vy, message.vz),
+                                                                     velocity_ned * 100.0),
+                                 *zip((message.xacc, message.yacc, message.zacc),
+                                      specific_force_frd / 9.80665 * 1000.0)]:
                 assert abs(value - exact) <= 0.5 + 1e-6, (value, exact)
             sensor = received["HIL_SENSOR", message.time_usec]
             gyro_noise += (np.array([sensor.xgyro, sensor.ygyro, sensor.zgyro]) - rates).tolist()

@@ -1,5 +1,4 @@
 """Tests of the measurement-noise model: seeded, bounded, zero-mean, uniform, non-destructive."""
-
 from __future__ import annotations
 
 import math
@@ -68,7 +67,7 @@ def test_inputs_are_not_modified_and_outputs_are_fresh():
     np.testing.assert_array_equal(qdot, qdot_before)
     assert not np.shares_memory(noisy_q, q) and not np.shares_memory(noisy_qdot, qdot)
     assert np.all(noisy_q != q) and np.all(np.abs(noisy_q - q) <= 1e-2)
-    noisy_q[:] = 0.0  # a consumer modifying its copy cannot reach the truth
+    noisy_q[:] = 0.0                       # a consumer modifying its copy cannot reach the truth
     np.testing.assert_array_equal(q, q_before)
 
 
@@ -93,9 +92,8 @@ def test_per_coordinate_amplitudes():
     assert np.abs(nq[:, :3]).max() > 0.09
 
 
-@pytest.mark.parametrize(
-    "kwargs", [dict(amplitude=-1e-3), dict(rate_amplitude=float("nan")), dict(amplitude=np.ones(5))]
-)
+@pytest.mark.parametrize("kwargs", [dict(amplitude=-1e-3), dict(rate_amplitude=float("nan")),
+                                    dict(amplitude=np.ones(5))])
 def test_bad_amplitudes_are_refused(kwargs):
     with pytest.raises(ValueError):
         MeasurementNoise(**kwargs)

@@ -7,7 +7,6 @@ from `fpr_control.maths.rotations` (the shared Bryant conventions, tested on the
 goes through the plant's Pinocchio model except where the quantity is the model's own
 (its energy).
 """
-
 from __future__ import annotations
 
 import math
@@ -17,12 +16,8 @@ import pinocchio as pin
 import pytest
 
 from fpr_control.common.parameters import RobotParameters
-from fpr_control.maths.rotations import (
-    angular_velocity_matrix,
-    angular_velocity_matrix_rate,
-    bryant_angles,
-    bryant_rotation,
-)
+from fpr_control.maths.rotations import (angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
+                                   bryant_rotation)
 from fpr_sim.plant import joint_charts, plant_kernels
 from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError
 
@@ -39,15 +34,14 @@ def random_configuration(rng, platform_tilt=0.4, drone_tilt=0.4):
     q[5] = rng.uniform(-math.pi, math.pi)
     q[6:9] = rng.uniform(-1.45, -0.1, 3)
     for i in range(3):
-        q[9 + 3 * i : 11 + 3 * i] = rng.uniform(-drone_tilt, drone_tilt, 2)
+        q[9 + 3 * i:11 + 3 * i] = rng.uniform(-drone_tilt, drone_tilt, 2)
         q[11 + 3 * i] = rng.uniform(-math.pi, math.pi)
     return q
 
 
 def random_rates(rng, scale=1.0):
-    return scale * np.concatenate(
-        [rng.normal(size=3) * 0.5, rng.normal(size=3) * 0.5, rng.normal(size=3), rng.normal(size=9)]
-    )
+    return scale * np.concatenate([rng.normal(size=3) * 0.5, rng.normal(size=3) * 0.5,
+                                   rng.normal(size=3), rng.normal(size=9)])
 
 
 def random_inputs(rng):
@@ -62,7 +56,7 @@ def reference_accelerations(plant, state, u1, tau, drag):
     """The plant's 18 internal accelerations by Pinocchio's Python ABA, the drone wrenches built here from their
     definitions: thrust u1 along z_D and the drag -A v_com (eq. 42) at the centre of mass c, torques tau in D."""
     model, data = plant.model, plant.data
-    plant.to_paper(state)  # loads the state's charts into the model
+    plant.to_paper(state)   # loads the state's charts into the model
     q, v = state[:18], state[18:36]
     pin.forwardKinematics(model, data, q, v)
     c = np.asarray(plant.params.joint_offset, dtype=float)
@@ -96,16 +90,10 @@ def bodies(params, q):
         x_leg = math.cos(q[6 + i]) * u - math.sin(q[6 + i]) * E_Z
         leg_rotation = rp @ np.column_stack([x_leg, r, np.cross(x_leg, r)])
         attachment = params.platform_radius * u
-        out.append(
-            (
-                params.leg_mass,
-                p + rp @ (attachment + 0.5 * params.leg_length * x_leg),
-                leg_rotation,
-                params.leg_inertia_matrix,
-            )
-        )
+        out.append((params.leg_mass, p + rp @ (attachment + 0.5 * params.leg_length * x_leg), leg_rotation,
+                    params.leg_inertia_matrix))
     for i in range(3):
-        rd = bryant_rotation(q[9 + 3 * i : 12 + 3 * i])
+        rd = bryant_rotation(q[9 + 3 * i:12 + 3 * i])
         out.append((params.drone_mass, leg_tip(params, q, i) + rd @ offset, rd, params.drone_inertia_matrix))
     return out
 
@@ -129,18 +117,8 @@ def body_kinematics(params, q, qdot, qddot, h=1e-4):
     for (m, xm, rm, inertia), (_, x0, r0, _), (_, xp, rpl, _) in zip(*samples):
         r_dot = (rpl - rm) / (2 * h)
         r_ddot = (rpl - 2 * r0 + rm) / (h * h)
-        out.append(
-            dict(
-                m=m,
-                x=x0,
-                v=(xp - xm) / (2 * h),
-                a=(xp - 2 * x0 + xm) / (h * h),
-                R=r0,
-                I=inertia,
-                w=vee(r0.T @ r_dot),
-                w_dot=vee(r0.T @ r_ddot),
-            )
-        )
+        out.append(dict(m=m, x=x0, v=(xp - xm) / (2 * h), a=(xp - 2 * x0 + xm) / (h * h), R=r0, I=inertia,
+                        w=vee(r0.T @ r_dot), w_dot=vee(r0.T @ r_ddot)))
     return out
 
 
@@ -180,7 +158,7 @@ def test_free_fall_from_any_attitude(offset):
     rng = np.random.default_rng(1)
     configurations = [random_configuration(rng) for _ in range(6)]
     extreme = random_configuration(rng, platform_tilt=1.4, drone_tilt=1.3)
-    extreme[4] = 1.35  # platform tilted past 60 deg: its internal chart 1
+    extreme[4] = 1.35           # platform tilted past 60 deg: its internal chart 1
     configurations.append(extreme)
     expected = np.zeros(18)
     expected[2] = -G
@@ -210,7 +188,7 @@ def test_energy_of_unforced_undamped_plant_is_conserved_for_10_s(offset):
     zero_u, zero_tau = np.zeros(3), np.zeros((3, 3))
     worst = 0.0
     charts_seen = {tuple(state[36:])}
-    for k in range(10_000):  # 10 s at params.dt = 1 ms
+    for k in range(10_000):                         # 10 s at params.dt = 1 ms
         plant.step(state, zero_u, zero_tau, drag=False, out=state)
         if k % 10 == 9:
             worst = max(worst, abs(plant.energy(state) - e0))
@@ -229,7 +207,7 @@ def test_a_tumbling_drone_crosses_its_chart_singularity_without_harm():
     q = np.zeros(18)
     q[6:9] = -math.pi / 4
     qdot = np.zeros(18)
-    qdot[9] = 6.0  # phi_1 rate: omega = T eta_dot = (6, 0, 0) at eta = 0
+    qdot[9] = 6.0                      # phi_1 rate: omega = T eta_dot = (6, 0, 0) at eta = 0
     state = free.to_internal(q, qdot)
     e0 = free.energy(state)
     switches = 0
@@ -240,8 +218,8 @@ def test_a_tumbling_drone_crosses_its_chart_singularity_without_harm():
         state = new
         if k % 5 == 0:
             z_drone = free.ground_truth(state).drone_rotations[0][:, 2]
-            closest = max(closest, abs(z_drone @ np.array([0.0, 1.0, 0.0])))  # r_1 = y
-    assert closest > 0.999  # it went through chart 0's singular direction
+            closest = max(closest, abs(z_drone @ np.array([0.0, 1.0, 0.0])))   # r_1 = y
+    assert closest > 0.999          # it went through chart 0's singular direction
     assert switches >= 1
     assert abs(free.energy(state) - e0) / e0 < 1e-8
     # With zero offset the drone keeps spinning freely: omega_1 stays (6, 0, 0) in its frame.
@@ -276,7 +254,7 @@ def hover_state(params, leg_angle=-math.pi / 4, platform_yaw=0.5, drone_yaws=(0.
         q[9 + 3 * i] = -math.atan2(t[1], t[2])
         q[10 + 3 * i] = math.asin(t[0] / u1[i])
         q[11 + 3 * i] = drone_yaws[i]
-        np.testing.assert_allclose(bryant_rotation(q[9 + 3 * i : 12 + 3 * i]) @ E_Z, t / u1[i], atol=1e-15)
+        np.testing.assert_allclose(bryant_rotation(q[9 + 3 * i:12 + 3 * i]) @ E_Z, t / u1[i], atol=1e-15)
     return q, u1
 
 
@@ -286,9 +264,10 @@ def test_static_hover_thrusts_hold_the_robot_still(plant, params):
     assert 0.2 < abs(q[9]) + abs(q[10]) < 0.4
     tau = np.zeros((3, 3))
     np.testing.assert_allclose(plant.forward_dynamics(q, np.zeros(18), u1, tau), np.zeros(18), atol=1e-9)
-    np.testing.assert_allclose(plant.forward_dynamics(q, np.zeros(18), u1, tau, drag=True), np.zeros(18), atol=1e-9)
+    np.testing.assert_allclose(plant.forward_dynamics(q, np.zeros(18), u1, tau, drag=True), np.zeros(18),
+                               atol=1e-9)
     state = plant.to_internal(q)
-    for _ in range(1000):  # 1 s
+    for _ in range(1000):                               # 1 s
         plant.step(state, u1, tau, out=state)
     q_end, qdot_end = plant.to_paper(state)
     np.testing.assert_allclose(q_end, q, atol=1e-9)
@@ -303,7 +282,7 @@ def test_hover_charts_are_well_conditioned(plant, params):
     np.testing.assert_array_equal(state[36:], np.zeros(4))
     margins = plant.chart_margins(state)
     assert margins[0] == pytest.approx(1.0)
-    np.testing.assert_allclose(margins[1:], 1.0, atol=1e-12)  # drone z perpendicular to r_i
+    np.testing.assert_allclose(margins[1:], 1.0, atol=1e-12)   # drone z perpendicular to r_i
 
 
 # --------------------------------------------------------------- drone attitude, eq. 21
@@ -355,13 +334,9 @@ def test_joint_offset_couples_the_attitude_dynamics(offset_plant):
     qdot = random_rates(rng)
     u1, tau = random_inputs(rng)
     qddot = offset_plant.forward_dynamics(q, qdot, u1, tau)
-    residual = max(
-        np.abs(
-            qddot[9 + 3 * i : 12 + 3 * i]
-            - eq21_eta_ddot(offset_plant.params, q[9 + 3 * i : 12 + 3 * i], qdot[9 + 3 * i : 12 + 3 * i], tau[i])
-        ).max()
-        for i in range(3)
-    )
+    residual = max(np.abs(qddot[9 + 3 * i:12 + 3 * i]
+                          - eq21_eta_ddot(offset_plant.params, q[9 + 3 * i:12 + 3 * i], qdot[9 + 3 * i:12 + 3 * i],
+                                          tau[i])).max() for i in range(3))
     assert residual > 1e-2
 
 
@@ -371,15 +346,13 @@ def newton_euler_residuals(params, q, qdot, qddot, u1, tau, drag):
     kin = body_kinematics(params, q, qdot, qddot)
     gravity = params.gravity_vector
     momentum_rate = sum(b["m"] * b["a"] for b in kin)
-    angular_rate = sum(
-        b["m"] * np.cross(b["x"], b["a"]) + b["R"] @ (b["I"] @ b["w_dot"] + np.cross(b["w"], b["I"] @ b["w"]))
-        for b in kin
-    )
+    angular_rate = sum(b["m"] * np.cross(b["x"], b["a"])
+                       + b["R"] @ (b["I"] @ b["w_dot"] + np.cross(b["w"], b["I"] @ b["w"])) for b in kin)
     force = sum(b["m"] * gravity for b in kin)
     moment = sum(np.cross(b["x"], b["m"] * gravity) for b in kin)
     drags = drone_drag_forces(params, kin) if drag else [np.zeros(3)] * 3
     for i, drone in enumerate(kin[4:]):
-        f = drone["R"] @ np.array([0.0, 0.0, u1[i]]) + drags[i]  # thrust along z_i through the com
+        f = drone["R"] @ np.array([0.0, 0.0, u1[i]]) + drags[i]     # thrust along z_i through the com
         force = force + f
         moment = moment + np.cross(drone["x"], f) + drone["R"] @ tau[i]
     return momentum_rate - force, angular_rate - moment
@@ -393,7 +366,7 @@ def test_whole_robot_obeys_newton_euler(plant, offset_plant, which, drag):
     for k in range(5):
         q = random_configuration(rng)
         if k == 4:
-            q[4] = 1.2  # platform tilted past 60 deg: its internal chart 1
+            q[4] = 1.2                  # platform tilted past 60 deg: its internal chart 1
             assert p.to_internal(q)[36] == 1.0
         qdot = random_rates(rng)
         u1, tau = random_inputs(rng)
@@ -445,7 +418,7 @@ def test_round_trip_and_ground_truth_closed_forms(plant, offset_plant, which):
     rng = np.random.default_rng(21)
     cases = [(random_configuration(rng), random_rates(rng)) for _ in range(8)]
     q_tilted = random_configuration(rng)
-    q_tilted[4] = -1.3  # platform chart 1
+    q_tilted[4] = -1.3          # platform chart 1
     cases.append((q_tilted, random_rates(rng)))
     for q, qdot in cases:
         state = p.to_internal(q, qdot)
@@ -460,36 +433,30 @@ def test_round_trip_and_ground_truth_closed_forms(plant, offset_plant, which):
         np.testing.assert_allclose(truth.platform_position, q[:3], atol=1e-15)
         np.testing.assert_allclose(truth.platform_rotation, bryant_rotation(q[3:6]), atol=1e-14)
         np.testing.assert_allclose(truth.platform_velocity, qdot[:3], atol=1e-15)
-        np.testing.assert_allclose(
-            truth.platform_angular_velocity, angular_velocity_matrix(q[3:6]) @ qdot[3:6], atol=1e-12
-        )
+        np.testing.assert_allclose(truth.platform_angular_velocity,
+                                   angular_velocity_matrix(q[3:6]) @ qdot[3:6], atol=1e-12)
         for i in range(3):
             k = slice(9 + 3 * i, 12 + 3 * i)
             rd = bryant_rotation(q[k])
             np.testing.assert_allclose(truth.joint_positions[i], leg_tip(params, q, i), atol=1e-14)
-            np.testing.assert_allclose(
-                truth.drone_positions[i], leg_tip(params, q, i) + rd @ np.asarray(params.joint_offset), atol=1e-14
-            )
+            np.testing.assert_allclose(truth.drone_positions[i],
+                                       leg_tip(params, q, i) + rd @ np.asarray(params.joint_offset), atol=1e-14)
             np.testing.assert_allclose(truth.drone_rotations[i], rd, atol=1e-14)
             np.testing.assert_allclose(truth.drone_velocities[i], kin[4 + i]["v"], atol=1e-7)
-            np.testing.assert_allclose(
-                truth.drone_angular_velocities[i], angular_velocity_matrix(q[k]) @ qdot[k], atol=1e-12
-            )
+            np.testing.assert_allclose(truth.drone_angular_velocities[i],
+                                       angular_velocity_matrix(q[k]) @ qdot[k], atol=1e-12)
             np.testing.assert_allclose(bryant_angles(truth.drone_rotations[i]), q[k], atol=1e-12)
             quaternion = truth.drone_quaternions()[i]
             np.testing.assert_allclose(_quaternion_matrix(quaternion), rd, atol=1e-14)
-        np.testing.assert_allclose(_quaternion_matrix(truth.platform_quaternion()), truth.platform_rotation, atol=1e-14)
+        np.testing.assert_allclose(_quaternion_matrix(truth.platform_quaternion()), truth.platform_rotation,
+                                   atol=1e-14)
 
 
 def _quaternion_matrix(xyzw):
     x, y, z, w = xyzw
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def test_paper_rates_and_accelerations_match_finite_differences_of_the_internal_motion(offset_plant):
@@ -513,9 +480,8 @@ def test_paper_rates_and_accelerations_match_finite_differences_of_the_internal_
         h = 1e-4
         (qm, _), (q0, qd0), (qp, _) = paper(-h), paper(0.0), paper(h)
         np.testing.assert_allclose((qp - qm) / (2 * h), qd0, atol=1e-7)
-        np.testing.assert_allclose(
-            (qp - 2 * q0 + qm) / (h * h), p.forward_dynamics(q, qdot, u1, tau, drag=True), atol=2e-5
-        )
+        np.testing.assert_allclose((qp - 2 * q0 + qm) / (h * h), p.forward_dynamics(q, qdot, u1, tau, drag=True),
+                                   atol=2e-5)
 
 
 def test_to_paper_unwraps_drone_angles_near_a_reference(plant):
@@ -535,39 +501,31 @@ def test_to_paper_drone_kernel_equals_the_shared_bryant_conventions():
     # fpr_control.maths.rotations' bryant_angles and T(eta)^-1 (here by a linear solve), with unwrapping.
     rng = np.random.default_rng(24)
     for _ in range(200):
-        eta = np.column_stack(
-            [rng.uniform(-math.pi, math.pi, 3), rng.uniform(-1.5, 1.5, 3), rng.uniform(-math.pi, math.pi, 3)]
-        )
-        rotation = bryant_rotation(eta)  # R_D (3, 3, 3)
-        omega = rng.normal(size=(3, 3)) * 3.0  # omega_D (3, 3)
+        eta = np.column_stack([rng.uniform(-math.pi, math.pi, 3), rng.uniform(-1.5, 1.5, 3),
+                               rng.uniform(-math.pi, math.pi, 3)])
+        rotation = bryant_rotation(eta)                                  # R_D (3, 3, 3)
+        omega = rng.normal(size=(3, 3)) * 3.0                            # omega_D (3, 3)
         joint_rotation = np.ascontiguousarray(rotation[:, :, [2, 0, 1]])  # R_J = R_D G^T
-        joint_velocity = np.hstack([rng.normal(size=(3, 3)), omega[:, [2, 0, 1]]])  # (v, omega_J = G omega_D)
+        joint_velocity = np.hstack([rng.normal(size=(3, 3)), omega[:, [2, 0, 1]]])   # (v, omega_J = G omega_D)
         expected = bryant_angles(rotation)
 
         def convert(near):
             q, qdot = np.empty(18), np.empty(18)
-            plant_kernels._paper_coordinates(
-                np.zeros(40),
-                joint_rotation,
-                joint_velocity,
-                np.zeros(18) if near is None else np.r_[np.zeros(9), near.ravel()],
-                near is not None,
-                q,
-                qdot,
-            )
+            plant_kernels._paper_coordinates(np.zeros(40), joint_rotation, joint_velocity,
+                                             np.zeros(18) if near is None else np.r_[np.zeros(9), near.ravel()],
+                                             near is not None, q, qdot)
             return q[9:].reshape(3, 3), qdot[9:].reshape(3, 3)
 
         angles, rates = convert(None)
         np.testing.assert_allclose(angles, expected, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(
-            rates, np.linalg.solve(angular_velocity_matrix(expected), omega[..., None])[..., 0], rtol=1e-12, atol=1e-12
-        )
+        np.testing.assert_allclose(rates, np.linalg.solve(angular_velocity_matrix(expected), omega[..., None])[..., 0],
+                                   rtol=1e-12, atol=1e-12)
         near = eta + 2 * math.pi * rng.integers(-3, 4, (3, 3)) + rng.uniform(-3.0, 3.0, (3, 3))
         unwrapped, unwrapped_rates = convert(near)
         np.testing.assert_allclose(bryant_rotation(unwrapped), rotation, atol=1e-14)
         np.testing.assert_array_equal(unwrapped[:, 1], angles[:, 1])
         assert np.abs(unwrapped[:, ::2] - near[:, ::2]).max() <= math.pi + 1e-12
-        np.testing.assert_allclose(unwrapped_rates, rates, rtol=1e-12, atol=1e-12)  # psi + 2 pi k
+        np.testing.assert_allclose(unwrapped_rates, rates, rtol=1e-12, atol=1e-12)   # psi + 2 pi k
 
 
 @pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag"])
@@ -680,16 +638,13 @@ def test_simulate_is_repeated_steps(plant):
 
 
 # ------------------------------------------------------------------------- bad input
-@pytest.mark.parametrize(
-    "u1, tau",
-    [
-        (np.array([1.0, np.nan, 1.0]), np.zeros((3, 3))),
-        (np.ones(3), np.array([[0.0, 0.0, np.inf], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])),
-        (np.array([1.0, -0.1, 1.0]), np.zeros((3, 3))),
-        (np.ones(4), np.zeros((3, 3))),
-        (np.ones(3), np.zeros(9)),
-    ],
-)
+@pytest.mark.parametrize("u1, tau", [
+    (np.array([1.0, np.nan, 1.0]), np.zeros((3, 3))),
+    (np.ones(3), np.array([[0.0, 0.0, np.inf], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])),
+    (np.array([1.0, -0.1, 1.0]), np.zeros((3, 3))),
+    (np.ones(4), np.zeros((3, 3))),
+    (np.ones(3), np.zeros(9)),
+])
 def test_bad_inputs_are_refused_and_leave_the_state_alone(plant, u1, tau):
     state = plant.to_internal(hover_state(plant.params)[0])
     before = state.copy()

@@ -1,6 +1,5 @@
 """process_watch's wait (the one test_px4_stack.py waits with): a child that dies ends it at once, named, its last lines
 shown; a condition that holds returns; a live child that never helps times out naming what was awaited."""
-
 import subprocess
 import sys
 import time
@@ -53,12 +52,8 @@ def test_a_stack_node_that_dies_at_once_is_named_with_its_last_lines(tmp_path):
 
     output = tmp_path / "stack.log"
     with open(output, "w") as sink:
-        stack = Stack(
-            [ProcessSpec("px4_simulator", (sys.executable, "-c", DIES_AT_ONCE))],
-            output=sink,
-            announce=sink,
-            monitor=False,
-        ).start()
+        stack = Stack([ProcessSpec("px4_simulator", (sys.executable, "-c", DIES_AT_ONCE))], output=sink, announce=sink,
+                      monitor=False).start()
         try:
             began = time.monotonic()
             with pytest.raises(ProcessExited, match="(?s)px4_simulator exited with code 3.*fatal: no PX4"):

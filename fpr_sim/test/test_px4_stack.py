@@ -1,6 +1,4 @@
-"""The whole `fpr-launch --px4` stack, and `fpr-demo --px4`, as processes against three fake PX4s (HIL peers and MAVLink
-autopilots): PX4's motor outputs fly the plant, the bridge streams the controllers' setpoints to the right vehicles, a
-dead PX4 is named, the demo arms the PX4s and writes its report.
+"""The whole `fpr-launch --px4` stack, and `fpr-demo --px4`, as processes against three fake PX4s (HIL peers and MAVLink autopilots): PX4's motor outputs fly the plant, the bridge streams the controllers' setpoints to the right vehicles, a dead PX4 is named, the demo arms the PX4s and writes its report.
 
 Each fake PX4 is two peers, as a PX4 SITL instance is: a simulator-API peer (fake_px4_hil: TCP to
 px4_simulator, answers HIL_SENSOR with the motor outputs of a levelling loop around a fixed thrust)
@@ -10,7 +8,6 @@ copy), so the ports are 4560 + K + i and 14540 + K + i and the system ids K + i 
 PX4 instances K..K + 2, away from a PX4 SITL that may run on this machine. Every wait watches the
 processes (process_watch): a node or fake autopilot that dies ends it at once, naming it and its last lines.
 """
-
 import math
 import random
 import threading
@@ -73,18 +70,13 @@ class Listener:
         deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.truth: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # step -> (q, q_dot)
         self.thrusts: dict[int, list[float]] = {1: [], 2: [], 3: []}
-        self.node.create_subscription(
-            RobotState,
-            "/fpr/state_truth",
-            lambda m: self.truth.setdefault(int(m.step), (np.array(m.q), np.array(m.q_dot))),
-            deep,
-        )
+        self.node.create_subscription(RobotState, "/fpr/state_truth",
+                                      lambda m: self.truth.setdefault(int(m.step), (np.array(m.q), np.array(m.q_dot))),
+                                      deep)
         self.command_subscriptions = [
-            self.node.create_subscription(
-                DroneCommand, f"/drone{index}/command", lambda m, i=index: self.thrusts[i].append(float(m.thrust)), deep
-            )
-            for index in (1, 2, 3)
-        ]
+            self.node.create_subscription(DroneCommand, f"/drone{index}/command",
+                                          lambda m, i=index: self.thrusts[i].append(float(m.thrust)), deep)
+            for index in (1, 2, 3)]
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -113,14 +105,12 @@ def vertical_lift(tilts_cos: np.ndarray, vertical_speed: float, duration: float)
     speed: z gained over `duration` seconds."""
     mass = PARAMS.platform_mass + 3 * (PARAMS.leg_mass + PARAMS.drone_mass)
     acceleration = 4 * ROTOR.max_rotor_thrust * HOVER_OUTPUT * float(np.sum(tilts_cos)) / mass - PARAMS.gravity
-    return vertical_speed * duration + 0.5 * acceleration * duration**2
+    return vertical_speed * duration + 0.5 * acceleration * duration ** 2
 
 
 def watch_responders(responders) -> list[Watched]:
-    return [
-        watch_popen(f"fake autopilot {i} (px4_responder)", responder.process, responder.log_path)
-        for i, responder in enumerate(responders)
-    ]
+    return [watch_popen(f"fake autopilot {i} (px4_responder)", responder.process, responder.log_path)
+            for i, responder in enumerate(responders)]
 
 
 def body_z_vertical(eta: np.ndarray) -> float:
@@ -139,28 +129,15 @@ def px4_stack(tmp_path):
     assert "base_port: 4560" in text
     sitl = tmp_path / "px4_sitl.yaml"
     sitl.write_text(text.replace("base_port: 4560", f"base_port: {4560 + first}"))
-    responders = [
-        ResponderProcess(
-            14540 + first + i, tmp_path / f"autopilot{i}.jsonl", system_id=first + i + 1, duration_s=TIMEOUT_S
-        ).start()
-        for i in range(3)
-    ]
-    options = StackOptions(
-        backend="px4_sitl",
-        px4_sitl_file=str(sitl),
-        mission=str(config_path("mission_short.yaml")),
-        noise=False,
-        drag=False,
-        monitored=True,
-    )
+    responders = [ResponderProcess(14540 + first + i, tmp_path / f"autopilot{i}.jsonl", system_id=first + i + 1,
+                                   duration_s=TIMEOUT_S).start() for i in range(3)]
+    options = StackOptions(backend="px4_sitl", px4_sitl_file=str(sitl), mission=str(config_path("mission_short.yaml")),
+                           noise=False, drag=False, monitored=True)
     output = Lines()
     # The simulator starts once the listener reads the ground truth: it publishes the held step 0 only then.
-    nodes = [
-        spec
-        if spec.label != "simulator"
-        else type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("min_truth_subscribers", 1),)})
-        for spec in options.nodes()
-    ]
+    nodes = [spec if spec.label != "simulator" else
+             type(spec)(**{**spec.__dict__, "parameters": spec.parameters + (("min_truth_subscribers", 1),)})
+             for spec in options.nodes()]
     stack = Stack(nodes, output=output, announce=output)
     peers: list[FakePx4Hil] = []
     listener = None
@@ -189,18 +166,14 @@ def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_name
     for peer in peers:
         peer.start()
     flown_s = FLOWN_STEPS * PARAMS.dt
-    wait_until(
-        lambda: (stack.monitor.sim_time or 0.0) >= flown_s - 1e-9,
-        TIMEOUT_S,
-        watched,
-        f"{flown_s:g} s of simulated flight",
-    )
+    wait_until(lambda: (stack.monitor.sim_time or 0.0) >= flown_s - 1e-9, TIMEOUT_S, watched,
+               f"{flown_s:g} s of simulated flight")
     assert all(peer.error is None for peer in peers), [peer.error for peer in peers]
 
     # The plant flew on PX4's outputs: the closed-form climb of three 30 N thrusts, level and centred.
     assert {0, SETTLED_STEP, FLOWN_STEPS} <= set(listener.truth), sorted(listener.truth)[:5]
     (start, _), (settled, settled_rate), (end, _) = (listener.truth[k] for k in (0, SETTLED_STEP, FLOWN_STEPS))
-    tilts = np.array([body_z_vertical(settled[9 + 3 * i : 12 + 3 * i]) for i in range(3)])
+    tilts = np.array([body_z_vertical(settled[9 + 3 * i:12 + 3 * i]) for i in range(3)])
     climb = vertical_lift(tilts, settled_rate[2], (FLOWN_STEPS - SETTLED_STEP) * PARAMS.dt)
     assert climb > 0.05
     assert end[2] - settled[2] == pytest.approx(climb, rel=0.02), (end[2] - settled[2], climb)  # measured: 0.5 %
@@ -217,13 +190,8 @@ def test_px4_stack_flies_on_the_fake_px4s_outputs_streams_the_setpoints_and_name
         commanded = np.array(listener.thrusts[index]) / 60.0
         assert commanded.size > FLOWN_STEPS // 2
         thrusts = np.array([s["thrust"] for s in setpoints])
-        assert np.all((thrusts >= commanded.min() - 1e-3) & (thrusts <= commanded.max() + 1e-3)), (
-            index,
-            thrusts.min(),
-            thrusts.max(),
-            commanded.min(),
-            commanded.max(),
-        )
+        assert np.all((thrusts >= commanded.min() - 1e-3) & (thrusts <= commanded.max() + 1e-3)), \
+            (index, thrusts.min(), thrusts.max(), commanded.min(), commanded.max())
 
     # A PX4 that dies is named: px4_simulator stops with the instance's name, fpr-launch reports the node.
     peers[1].stop()
@@ -261,46 +229,20 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
 
     first = random.randint(100, 240)
     sitl = tmp_path / "px4_sitl.yaml"
-    sitl.write_text(
-        config_path("px4_sitl.yaml", "fpr_sim").read_text().replace("base_port: 4560", f"base_port: {4560 + first}")
-    )
+    sitl.write_text(config_path("px4_sitl.yaml", "fpr_sim").read_text().replace("base_port: 4560", f"base_port: {4560 + first}"))
     mission = config_path("mission_short.yaml")
     q0, _ = initial_coordinates(PARAMS, Mission.from_yaml(mission))
     # Each autopilot reports the attitude its drone starts with: the demo arms once the estimates agree.
-    responders = [
-        ResponderProcess(
-            14540 + first + i,
-            tmp_path / f"autopilot{i}.jsonl",
-            system_id=first + i + 1,
-            duration_s=TIMEOUT_S,
-            extra_args=(
-                "--quat-ned-frd",
-                ",".join(f"{v:.9f}" for v in bryant_to_quat_ned_frd(q0[9 + 3 * i : 12 + 3 * i])),
-            ),
-        ).start()
-        for i in range(3)
-    ]
+    responders = [ResponderProcess(
+        14540 + first + i, tmp_path / f"autopilot{i}.jsonl", system_id=first + i + 1, duration_s=TIMEOUT_S,
+        extra_args=("--quat-ned-frd", ",".join(f"{v:.9f}" for v in bryant_to_quat_ned_frd(q0[9 + 3 * i:12 + 3 * i]))))
+        .start() for i in range(3)]
     out = tmp_path / "out"
     demo_log = tmp_path / "demo.log"
     with open(demo_log, "wb") as log:  # a file, not a pipe: nobody reads the demo's output while the test waits
-        demo = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "fpr_bringup.demo",
-                "--px4",
-                "--px4-sitl-file",
-                str(sitl),
-                "--mission",
-                str(mission),
-                "--duration",
-                "0.3",
-                "--out",
-                str(out),
-            ],
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
+        demo = subprocess.Popen([sys.executable, "-m", "fpr_bringup.demo", "--px4", "--px4-sitl-file", str(sitl),
+                                 "--mission", str(mission), "--duration", "0.3", "--out", str(out)],
+                                stdout=log, stderr=subprocess.STDOUT)
     watched = [watch_popen("fpr-demo --px4", demo, demo_log), *watch_responders(responders)]
     peers = []
     done = threading.Event()
@@ -308,9 +250,8 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
     def arm_as_the_autopilots_are_armed() -> None:  # one PX4: its HIL outputs arm with its MAVLink side
         while not done.wait(0.05):
             for peer, responder in zip(peers, responders):
-                peer.armed = peer.armed or any(
-                    c["command"] == 400 and c["result"] == 0 for c in responder.records("command")
-                )
+                peer.armed = peer.armed or any(c["command"] == 400 and c["result"] == 0
+                                               for c in responder.records("command"))
 
     arming = threading.Thread(target=arm_as_the_autopilots_are_armed, daemon=True)
     try:

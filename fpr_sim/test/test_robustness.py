@@ -1,5 +1,4 @@
 """fpr-robustness on Ray: sweep rows, plant cases from its --params file, saturation from the controller's flags."""
-
 import json
 
 import pytest
@@ -38,24 +37,8 @@ def parameter_file(folder, name, **changes):
 
 
 def run(out, *arguments):
-    assert (
-        main(
-            [
-                "--configurations",
-                "default",
-                "--mission",
-                str(config_path("mission_short.yaml")),
-                "--seeds",
-                "0",
-                "--workers",
-                "1",
-                "--out",
-                str(out),
-                *arguments,
-            ]
-        )
-        == 0
-    )
+    assert main(["--configurations", "default", "--mission", str(config_path("mission_short.yaml")), "--seeds", "0",
+                 "--workers", "1", "--out", str(out), *arguments]) == 0
     runs = {(row["plant_label"], row["seed"]): row for row in sweep_table.read_table(out / "runs.parquet")}
     table = {row["plant_case"]: row for row in sweep_table.read_table(out / "table.parquet")}
     return runs, table, json.loads((out / "summary.json").read_text())
@@ -63,26 +46,15 @@ def run(out, *arguments):
 
 def test_the_plant_cases_are_changes_of_the_params_file_it_runs(embedded_ray, tmp_path):
     heavy = parameter_file(tmp_path, "heavy.yaml", **{"drone.mass": 1.8, "platform.mass": 1.2})
-    runs, table, summary = run(
-        tmp_path / "out",
-        "--params",
-        str(heavy),
-        "--duration",
-        "0.2",
-        "--plant-cases",
-        "nominal",
-        "drone mass +10 %",
-        "mass errors together",
-    )
-    for name, expected in (
-        ("drone mass +10 %", {"drone.mass": 1.98}),
-        ("mass errors together", {"drone.mass": 1.98, "platform.mass": 1.08}),
-    ):
+    runs, table, summary = run(tmp_path / "out", "--params", str(heavy), "--duration", "0.2",
+                               "--plant-cases", "nominal", "drone mass +10 %", "mass errors together")
+    for name, expected in (("drone mass +10 %", {"drone.mass": 1.98}),
+                           ("mass errors together", {"drone.mass": 1.98, "platform.mass": 1.08})):
         row = runs[(name, 0)]
         assert row["status"] == "finished" and table[name]["runs"] == 1
         for key, value in expected.items():
             assert summary["plant_cases"][name][key] == pytest.approx(value)
-            assert row[f"plant.{key}"] == pytest.approx(value)  # what the run's plant took
+            assert row[f"plant.{key}"] == pytest.approx(value)   # what the run's plant took
     assert plant_cases(RobotParameters.from_yaml(heavy))["drone mass +10 %"]["drone.mass"] == pytest.approx(1.98)
     assert summary["params_file"] == str(heavy)
 
@@ -93,17 +65,11 @@ def test_a_case_built_to_saturate_shows_its_share_of_saturated_steps(embedded_ra
     runs, table, _ = run(tmp_path / "weak", "--params", str(weak), "--duration", "1.0", "--plant-cases", "nominal")
     row = runs[("nominal", 0)]
     assert row["status"] == "finished" and 0.0 < row["saturated_share"] < 1.0 and row["saturated"]
-    assert row["objective"] == float("inf")  # the sweep's objective refuses a saturated run
+    assert row["objective"] == float("inf")   # the sweep's objective refuses a saturated run
     assert table["nominal"]["saturated_share"] == row["saturated_share"]
     assert f"| {row['saturated_share']:.1%} |" in (tmp_path / "weak" / "table.md").read_text()
 
-    (nominal,) = expand(
-        {"default": {}},
-        {"nominal": {}},
-        [str(config_path("mission_short.yaml"))],
-        [0],
-        str(config_path("params.yaml")),
-        duration=1.0,
-    )
+    nominal, = expand({"default": {}}, {"nominal": {}}, [str(config_path("mission_short.yaml"))], [0],
+                      str(config_path("params.yaml")), duration=1.0)
     shipped = sweep.run_case(nominal)
     assert shipped["status"] == "finished" and shipped["saturated_share"] == 0.0 and not shipped["saturated"]

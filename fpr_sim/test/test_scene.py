@@ -1,5 +1,4 @@
 """The scene file format (fpr_sim.plant.scene): the shipped scenes load, every key is checked, an offset moves it."""
-
 import numpy as np
 import pytest
 
@@ -7,14 +6,8 @@ from fpr_control.common.parameter_spec import ParameterError
 from fpr_sim.plant.scene import EMPTY_SCENE, HOLE_SIZE, PLANE_SIZE, Scene, load_scene
 
 LAW = {"stiffness": 2e4, "damping": 1e3, "exponent": 1.0, "friction": 0.3, "friction_velocity": 1e-3}
-HOLE = {
-    "entry": [0.0, 0.0, 0.0],
-    "axis": [0.0, 0.0, 0.5],
-    "radius": 0.012,
-    "depth": 0.05,
-    "chamfer": 0.002,
-    "block_size": [0.2, 0.1],
-}
+HOLE = {"entry": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 0.5], "radius": 0.012, "depth": 0.05, "chamfer": 0.002,
+        "block_size": [0.2, 0.1]}
 
 
 @pytest.mark.parametrize("name", ["empty", "wall", "hole", "wall.yaml"])
@@ -32,17 +25,14 @@ def test_directions_are_normalised_and_the_block_edges_are_orthonormal():
     assert abs(hole.across().dot(hole.axis)) < 1e-15 and abs(np.linalg.norm(hole.across()) - 1.0) < 1e-15
 
 
-@pytest.mark.parametrize(
-    "where, entry, message",
-    [
-        ("contact", {**LAW, "stifness": 1.0}, "did you mean 'stiffness'?"),
-        ("planes", {"point": [0, 0, 0], "normall": [0, 0, 1]}, "did you mean 'normal'?"),
-        ("holes", {**HOLE, "chamfre": 0.0}, "did you mean 'chamfer'?"),
-        ("contact", {**LAW, "friction": -0.1}, "out of range"),
-        ("holes", {**HOLE, "depth": 0.2}, "must fit inside its block"),
-        ("planes", {"point": [0, 0, 0], "normal": [0, 0, 0]}, "has no direction"),
-    ],
-)
+@pytest.mark.parametrize("where, entry, message", [
+    ("contact", {**LAW, "stifness": 1.0}, "did you mean 'stiffness'?"),
+    ("planes", {"point": [0, 0, 0], "normall": [0, 0, 1]}, "did you mean 'normal'?"),
+    ("holes", {**HOLE, "chamfre": 0.0}, "did you mean 'chamfer'?"),
+    ("contact", {**LAW, "friction": -0.1}, "out of range"),
+    ("holes", {**HOLE, "depth": 0.2}, "must fit inside its block"),
+    ("planes", {"point": [0, 0, 0], "normal": [0, 0, 0]}, "has no direction"),
+])
 def test_a_wrong_key_or_value_is_refused_naming_it(where, entry, message):
     document = {"contact": LAW, where: entry if where == "contact" else [entry]}
     with pytest.raises(ParameterError, match=message):

@@ -1,5 +1,4 @@
 """The sensing (fpr_sim.plant.sensing): delay lines, zero-order holds at a frame rate, drops and outliers, seeded."""
-
 import numpy as np
 import pytest
 
@@ -49,18 +48,13 @@ def test_zero_order_hold_repeats_between_frames_and_updates_at_the_frame_rate():
     held = [step_of(q[0], 0) for _, (q, _) in run(sensing)]
     frames = sorted(set(held))
     # A frame at the first step at or after each instant n / rate, held until the next one.
-    expected = sorted(
-        {
-            int(np.ceil(n * 1000.0 / rate - 1e-9))
-            for n in range(int(STEPS * rate / 1000.0) + 1)
-            if n * 1000.0 / rate < STEPS
-        }
-    )
+    expected = sorted({int(np.ceil(n * 1000.0 / rate - 1e-9)) for n in range(int(STEPS * rate / 1000.0) + 1)
+                       if n * 1000.0 / rate < STEPS})
     assert frames == expected
     for k, source in enumerate(held):
         assert source == max(f for f in expected if f <= k)
     assert sensing.counts()["platform and legs"]["frames"] == len(expected)
-    assert sensing.counts()["drones"]["frames"] == STEPS  # at the control rate: a frame at every step
+    assert sensing.counts()["drones"]["frames"] == STEPS   # at the control rate: a frame at every step
 
 
 def test_hold_then_delay():
@@ -82,7 +76,7 @@ def test_drops_hold_the_last_frame_and_are_counted():
     for name, first in (("platform and legs", 0), ("drones", 9)):
         sources = [step_of(latest[0][first], first) for _, latest in outputs]
         dropped = sum(1 for k in range(1, STEPS) if sources[k] != k)
-        for k in range(1, STEPS):  # a dropped step holds the frame before it
+        for k in range(1, STEPS):   # a dropped step holds the frame before it
             assert sources[k] in (k, sources[k - 1])
         assert counts[name]["dropped"] == dropped
         assert counts[name]["frames"] + dropped == STEPS
@@ -94,14 +88,8 @@ def test_outliers_have_their_size_and_probability():
     size = 0.05
     sensing = Sensing(RobotParameters(sensing_outlier_probability=0.1, sensing_outlier_size=size), seed=2)
     offsets = np.array([latest[0] - truth(k)[0] for k, (_, latest) in enumerate(run(sensing))])
-    rates = np.array(
-        [
-            latest[1] - truth(k)[1]
-            for k, (_, latest) in enumerate(
-                run(Sensing(RobotParameters(sensing_outlier_probability=0.1, sensing_outlier_size=size), seed=2))
-            )
-        ]
-    )
+    rates = np.array([latest[1] - truth(k)[1] for k, (_, latest) in enumerate(run(Sensing(
+        RobotParameters(sensing_outlier_probability=0.1, sensing_outlier_size=size), seed=2)))])
     spiked = np.abs(offsets[:, 0]) > size / 2
     np.testing.assert_allclose(np.abs(offsets[spiked, :9]), size, rtol=1e-9)
     assert np.all(np.abs(offsets[~spiked, :9]) < 1e-12)

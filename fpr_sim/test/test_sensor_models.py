@@ -1,6 +1,4 @@
-"""Sensor models against closed forms: +g at rest in FRD, known rotations, the magnetic field, ISA, GPS round trip,
-seeds."""
-
+"""Sensor models against closed forms: +g at rest in FRD, known rotations, the magnetic field, ISA, GPS round trip, seeds."""
 import math
 
 import numpy as np
@@ -17,17 +15,9 @@ from fpr_sim.px4.sensor_models import DroneSensors, GeodeticProjection, earth_fi
 
 G = 9.81
 CONFIG = HilConfig.from_yaml(config_path("px4_sitl.yaml", "fpr_sim"))
-QUIET = CONFIG.sensors.__class__(
-    **{
-        **CONFIG.sensors.__dict__,
-        "accel_noise": 0.0,
-        "gyro_noise": 0.0,
-        "mag_noise": 0.0,
-        "baro_noise": 0.0,
-        "gps_position_noise": 0.0,
-        "gps_velocity_noise": 0.0,
-    }
-)
+QUIET = CONFIG.sensors.__class__(**{**CONFIG.sensors.__dict__, "accel_noise": 0.0, "gyro_noise": 0.0,
+                                    "mag_noise": 0.0, "baro_noise": 0.0, "gps_position_noise": 0.0,
+                                    "gps_velocity_noise": 0.0})
 
 
 def sensors(config=QUIET, index=0):
@@ -45,9 +35,8 @@ def test_accelerometer_reads_one_g_upwards_in_frd_at_rest_level():
 def test_accelerometer_of_the_plant_at_rest_from_its_ground_truth():
     params = RobotParameters.from_yaml(config_path("params.yaml"))
     plant = Plant(params)
-    truth = plant.ground_truth(
-        plant.to_internal(*initial_coordinates(params, Mission.from_yaml(config_path("mission_short.yaml"))))
-    )
+    truth = plant.ground_truth(plant.to_internal(*initial_coordinates(params, Mission.from_yaml(
+        config_path("mission_short.yaml")))))
     for drone, rotation in enumerate(truth.drone_rotations):
         s = sensors(index=drone)
         s.imu(rotation, truth.drone_velocities[drone], truth.drone_angular_velocities[drone], 0.004)
@@ -69,7 +58,8 @@ def test_accelerometer_adds_the_difference_of_velocities_and_turns_with_the_body
 def test_free_fall_reads_zero():
     s = sensors()
     s.imu(np.eye(3), [0.0, 0.0, 0.0], np.zeros(3), 0.004)
-    np.testing.assert_allclose(s.imu(np.eye(3), [0.0, 0.0, -G * 0.004], np.zeros(3), 0.004).accel_frd, 0.0, atol=1e-12)
+    np.testing.assert_allclose(s.imu(np.eye(3), [0.0, 0.0, -G * 0.004], np.zeros(3), 0.004).accel_frd, 0.0,
+                               atol=1e-12)
 
 
 def test_magnetometer_level_north_reads_the_ned_field():
@@ -77,11 +67,9 @@ def test_magnetometer_level_north_reads_the_ned_field():
     np.testing.assert_allclose(field, [0.25, 0.0, 0.5 * math.sqrt(3.0) / 2.0], atol=1e-12)
     s = sensors()
     heading_north = bryant_rotation(np.array([0.0, 0.0, math.pi / 2]))  # FRD = NED when facing north
-    np.testing.assert_allclose(
-        s.magnetometer(heading_north),
-        earth_field_ned(CONFIG.sensors.mag_strength, CONFIG.sensors.mag_inclination, CONFIG.sensors.mag_declination),
-        atol=1e-12,
-    )
+    np.testing.assert_allclose(s.magnetometer(heading_north),
+                               earth_field_ned(CONFIG.sensors.mag_strength, CONFIG.sensors.mag_inclination,
+                                               CONFIG.sensors.mag_declination), atol=1e-12)
 
 
 def test_barometer_isa_sea_level_and_lapse():

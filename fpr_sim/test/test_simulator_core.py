@@ -1,5 +1,4 @@
 """SimulatorCore without ROS: a step is taken on its three answers only, held at max_steps, ended beyond the limits."""
-
 import numpy as np
 import pytest
 
@@ -7,17 +6,8 @@ from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.interface.lockstep import RESET_STEP_GAP
 from fpr_control.maths.trajectory import Mission
-from fpr_sim.loop.simulator_core import (
-    FIRST_COMMAND_RESEND_S,
-    HELD_CLOCK_PERIOD_S,
-    SETTLE_S,
-    LockstepTiming,
-    OutputSchedule,
-    ResendTimer,
-    SimulatorCore,
-    StartGate,
-    StepOutcome,
-)
+from fpr_sim.loop.simulator_core import (FIRST_COMMAND_RESEND_S, HELD_CLOCK_PERIOD_S, SETTLE_S, LockstepTiming,
+                                         OutputSchedule, ResendTimer, SimulatorCore, StartGate, StepOutcome)
 from fpr_sim.plant.plant import PlantError
 
 PARAMS = RobotParameters.from_yaml(config_path("params.yaml"))

@@ -1,6 +1,4 @@
-"""The simulator holds at `max_steps` (free-running too), re-sends /clock at the held time, and stamps steps without
-drift."""
-
+"""The simulator holds at `max_steps` (free-running too), re-sends /clock at the held time, and stamps steps without drift."""
 import time
 
 import pytest
@@ -31,53 +29,28 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
     from fpr_control.common.config_files import config_path
     from fpr_msgs.msg import AttitudeSetpoint
 
-    from fpr_control.interface.ros_interface import (
-        CONTROL_QOS,
-        PLANT_LOG_TOPIC,
-        STATE_TOPIC,
-        TELEMETRY_QOS,
-        TRUTH_TOPIC,
-        drone_topic,
-    )
+    from fpr_control.interface.ros_interface import (CONTROL_QOS, PLANT_LOG_TOPIC, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC,
+                                           drone_topic)
     from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, unpack_blocks
     from fpr_sim.loop.simulator_core import HELD_CLOCK_PERIOD_S
     from fpr_sim.nodes.simulator_node import SimulatorNode
 
     steps = 45
     context = rclpy.Context()
-    rclpy.init(
-        context=context,
-        args=[
-            "--ros-args",
-            "--params-file",
-            str(config_path("params.yaml")),
-            "-p",
-            "peer_check_s:=0.0",
-            "-p",
-            "lockstep:=false",
-            "-p",
-            f"max_steps:={steps}",
-            "-p",
-            "truth_every_steps:=1",
-            "-p",
-            "plant_log_steps:=10",
-        ],
-    )
+    rclpy.init(context=context, args=["--ros-args", "--params-file", str(config_path("params.yaml")),
+                                      "-p", "peer_check_s:=0.0", "-p", "lockstep:=false",
+                                      "-p", f"max_steps:={steps}", "-p", "truth_every_steps:=1",
+                                      "-p", "plant_log_steps:=10"])
     simulator = SimulatorNode(context=context)
     listener = rclpy.create_node("hold_listener", context=context)
     clocks: list[tuple[float, int]] = []  # (wall time, stamp ns)
     truths: list[int] = []
     truth_q: dict[int, np.ndarray] = {}
     logs: list = []
-    listener.create_subscription(
-        Clock, "/clock", lambda m: clocks.append((time.monotonic(), m.clock.sec * 1_000_000_000 + m.clock.nanosec)), 100
-    )
-    listener.create_subscription(
-        RobotState,
-        TRUTH_TOPIC,
-        lambda m: (truths.append(m.step), truth_q.setdefault(m.step, np.array(m.q))),
-        TELEMETRY_QOS,
-    )
+    listener.create_subscription(Clock, "/clock", lambda m: clocks.append(
+        (time.monotonic(), m.clock.sec * 1_000_000_000 + m.clock.nanosec)), 100)
+    listener.create_subscription(RobotState, TRUTH_TOPIC, lambda m: (truths.append(m.step), truth_q.setdefault(
+        m.step, np.array(m.q))), TELEMETRY_QOS)
     listener.create_subscription(PlantLog, PLANT_LOG_TOPIC, logs.append, TELEMETRY_QOS)
     commands = [listener.create_publisher(DroneCommand, drone_topic(i, "command"), CONTROL_QOS) for i in (1, 2, 3)]
     # Stand-ins for the controllers' inputs: free-running, the simulator too starts stepping only once they listen.
@@ -91,18 +64,15 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
         deadline = time.monotonic() + 20.0
         match_deadline = time.monotonic() + 10.0  # the simulator steps only once spun: let everything match first
         while time.monotonic() < match_deadline and not (
-            all(publisher.get_subscription_count() for publisher in commands)
-            and simulator.truth_publisher.get_subscription_count()
-            and simulator.plant_log_publisher.get_subscription_count()
-        ):
+                all(publisher.get_subscription_count() for publisher in commands)
+                and simulator.truth_publisher.get_subscription_count()
+                and simulator.plant_log_publisher.get_subscription_count()):
             time.sleep(0.01)
         for index, publisher in enumerate(commands, start=1):  # free-running: held until the next command
             command = DroneCommand(drone_index=index, thrust=7.0 + index, eta_desired=[0.1 * index, 0.0, -0.1])
             command.torque.x = 0.01 * index
             publisher.publish(command)
-        while time.monotonic() < deadline and not (
-            simulator.held and len(clocks) >= 4 and clocks[-1][1] == clocks[-4][1]
-        ):
+        while time.monotonic() < deadline and not (simulator.held and len(clocks) >= 4 and clocks[-1][1] == clocks[-4][1]):
             executor.spin_once(timeout_sec=0.01)
         assert simulator.held, f"not held after 20 s: {simulator.steps_taken} steps taken"
         held_since = time.monotonic()

@@ -1,5 +1,4 @@
 """The simulator node's RViz markers (SimulatorNode.scene_markers) hold the ground truth's geometry, step after step."""
-
 import numpy as np
 import pytest
 
@@ -15,10 +14,8 @@ def simulator():
     from fpr_sim.nodes.simulator_node import SimulatorNode
 
     context = rclpy.Context()
-    rclpy.init(
-        context=context,
-        args=["--ros-args", "--params-file", str(config_path("params.yaml")), "-p", "peer_check_s:=0.0"],
-    )
+    rclpy.init(context=context, args=["--ros-args", "--params-file", str(config_path("params.yaml")),
+                                      "-p", "peer_check_s:=0.0"])
     node = SimulatorNode(context=context)
     yield node
     node.destroy_node()
@@ -46,8 +43,7 @@ def test_the_markers_outline_the_platform_reach_the_leg_tips_and_follow_the_robo
         assert np.allclose(ends[:, 0], outline[:3])
         assert np.allclose(ends[:, 1], truth.joint_positions)
         assert np.allclose(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1), params.leg_length)
-        assert np.allclose(
-            [(d.pose.position.x, d.pose.position.y, d.pose.position.z) for d in drones], truth.drone_positions
-        )
+        assert np.allclose([(d.pose.position.x, d.pose.position.y, d.pose.position.z) for d in drones],
+                           truth.drone_positions)
         assert all(m.header.frame_id == "world" and m.header.stamp.sec == sec for m in markers.markers)
     assert np.allclose(outline[:3].mean(axis=0) - first.platform_position, (0.3, -0.2, 0.5))

@@ -1,5 +1,4 @@
 """FreeRunningClock: achieved rate and missed deadlines from tick times with known gaps."""
-
 import math
 
 import pytest

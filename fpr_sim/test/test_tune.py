@@ -1,5 +1,4 @@
 """fpr-tune: the search space and the trial's cases without Ray, then a real two-trial search on an embedded Ray."""
-
 import json
 import math
 
@@ -24,17 +23,14 @@ TUNE = """tune:
 """
 
 
-@pytest.mark.parametrize(
-    "space, words",
-    [
-        ("{control.kp: {normal: [1, 2]}}", "expected one of uniform, loguniform, choice"),
-        ("{control.kp: {loguniform: [0, 2]}}", "low > 0"),
-        ("{control.kp: {uniform: [3, 2]}}", "low < high"),
-        ("{disturbance.noise_amplitude: {uniform: [0, 1]}}", "not a scalar controller parameter"),
-        ("{control.drag_model: {uniform: [0, 1]}}", "not a scalar controller parameter"),
-        ("{control.kp: {uniform: [1, 1.0e+6]}}", "1000000.0 is outside the accepted range"),
-    ],
-)
+@pytest.mark.parametrize("space, words", [
+    ("{control.kp: {normal: [1, 2]}}", "expected one of uniform, loguniform, choice"),
+    ("{control.kp: {loguniform: [0, 2]}}", "low > 0"),
+    ("{control.kp: {uniform: [3, 2]}}", "low < high"),
+    ("{disturbance.noise_amplitude: {uniform: [0, 1]}}", "not a scalar controller parameter"),
+    ("{control.drag_model: {uniform: [0, 1]}}", "not a scalar controller parameter"),
+    ("{control.kp: {uniform: [1, 1.0e+6]}}", "1000000.0 is outside the accepted range"),
+])
 def test_a_bad_search_space_gets_one_line_and_exit_2(tmp_path, capsys, space, words):
     path = tmp_path / "bad.yaml"
     path.write_text(f"tune:\n  missions: [mission_short.yaml]\n  space: {space}\n")
@@ -78,11 +74,9 @@ def test_a_small_search_writes_the_best_parameters_it_measured(tmp_path):
     assert tuned == base.replace(kp=best["control.kp"], smc_eps=best["control.smc_eps"])
     # the reported objective is the worst case of the trial's cases, run again here in process
     base_cases, *_ = tune.load_tune(path)
-    rows = [
-        sweep.run_case(c)
-        for c in tune.trial_cases(base_cases, {"control.kp": tuned.kp, "control.smc_eps": tuned.smc_eps}, "again")
-    ]
+    rows = [sweep.run_case(c) for c in tune.trial_cases(base_cases, {"control.kp": tuned.kp,
+                                                                       "control.smc_eps": tuned.smc_eps}, "again")]
     assert sweep.worst_case(rows) == best["objective"] and math.isfinite(best["objective"])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["best"]["objective"] == best["objective"] and summary["trials"] == 3
-    assert_workers_were_warm(trials, summary["driver_code_version"])  # last: it may xfail in a tree being edited
+    assert_workers_were_warm(trials, summary["driver_code_version"])   # last: it may xfail in a tree being edited

@@ -1,5 +1,4 @@
 """The MeshCat view: body placements from the plant against the paper's geometry, and the page in a real browser."""
-
 import os
 
 import numpy as np
@@ -46,9 +45,7 @@ def paper_leg_tips(params, q):
     tips = []
     for gamma, angle in zip(params.attachment_angles, q[6:9]):
         u = np.array([np.cos(gamma), np.sin(gamma), 0.0])
-        local = params.platform_radius * u + params.leg_length * (
-            np.cos(angle) * u - np.sin(angle) * np.array([0, 0, 1.0])
-        )
+        local = params.platform_radius * u + params.leg_length * (np.cos(angle) * u - np.sin(angle) * np.array([0, 0, 1.0]))
         tips.append(q[:3] + rotation @ local)
     return np.array(tips)
 
@@ -58,7 +55,7 @@ def test_a_segment_places_the_unit_cylinder_from_start_to_end():
     transform = segment_transform(start, end)
     ends = transform @ np.array([[0, -0.5, 0, 1], [0, 0.5, 0, 1]]).T
     np.testing.assert_allclose(ends[:3].T, [start, end], atol=1e-12)
-    np.testing.assert_allclose(np.linalg.norm(transform[:3, 0]), 1.0)  # the radius is not scaled
+    np.testing.assert_allclose(np.linalg.norm(transform[:3, 0]), 1.0)   # the radius is not scaled
 
 
 def test_decimation_keeps_the_ends_and_at_most_the_count():
@@ -79,15 +76,14 @@ def test_the_view_places_legs_drones_and_thrusts_where_the_paper_geometry_puts_t
     rotations = bryant_rotation(q[9:].reshape(3, 3))
     for i in range(3):
         drone = visualizer.store[f'fpr/drone{i + 1}']['transform']
-        np.testing.assert_allclose(drone[:3, 3], tips[i], atol=1e-9)  # joint offset 0: the tip
+        np.testing.assert_allclose(drone[:3, 3], tips[i], atol=1e-9)          # joint offset 0: the tip
         np.testing.assert_allclose(drone[:3, :3], rotations[i], atol=1e-9)
         leg = visualizer.store[f'fpr/leg{i + 1}']['transform']
         np.testing.assert_allclose(leg @ [0, 0.5, 0, 1], [*tips[i], 1], atol=1e-9)
         np.testing.assert_allclose(np.linalg.norm(leg[:3, 1]), params.leg_length, rtol=1e-9)
         arrow = visualizer.store[f'fpr/thrust{i + 1}']['transform']
-        np.testing.assert_allclose(
-            (arrow @ [0, 0.5, 0, 1])[:3] - (arrow @ [0, -0.5, 0, 1])[:3], 0.02 * thrust[i], atol=1e-9
-        )
+        np.testing.assert_allclose((arrow @ [0, 0.5, 0, 1])[:3] - (arrow @ [0, -0.5, 0, 1])[:3],
+                                   0.02 * thrust[i], atol=1e-9)
 
 
 def browser_or_skip():
@@ -111,29 +107,22 @@ def test_the_page_shows_the_robots_bodies_and_they_move_with_the_state():
     position_of = "(name) => Array.from(viewer.scene_tree.find(['meshcat', 'fpr', name]).object.matrix.elements)"
     try:
         with playwright_api.sync_playwright() as playwright:
-            browser = playwright.chromium.launch(
-                executable_path=executable, args=['--no-sandbox', '--use-gl=swiftshader']
-            )
+            browser = playwright.chromium.launch(executable_path=executable, args=['--no-sandbox', '--use-gl=swiftshader'])
             try:
                 page = browser.new_page()
                 page.goto(view.url)
-                page.wait_for_function(
-                    "() => typeof viewer !== 'undefined' && viewer.scene.getObjectByName('drone3') !== undefined",
-                    timeout=60000,
-                )
+                page.wait_for_function("() => typeof viewer !== 'undefined' && "
+                                       "viewer.scene.getObjectByName('drone3') !== undefined", timeout=60000)
                 for name in names + ['desired', 'actual']:
                     assert page.evaluate(f"() => viewer.scene.getObjectByName('{name}') !== undefined"), name
-                before = np.array(page.evaluate(position_of, 'drone1')).reshape(4, 4).T  # three.js: column-major
+                before = np.array(page.evaluate(position_of, 'drone1')).reshape(4, 4).T   # three.js: column-major
                 np.testing.assert_allclose(before[:3, 3], paper_leg_tips(params, q)[0], atol=1e-5)
 
                 moved = q.copy()
                 moved[:3] += [0.5, 0.25, -0.3]
                 view.show(moved)
-                page.wait_for_function(
-                    f"(name) => Math.abs(({position_of})(name)[12] - {before[0, 3] + 0.5}) < 1e-4",
-                    arg='drone1',
-                    timeout=30000,
-                )
+                page.wait_for_function(f"(name) => Math.abs(({position_of})(name)[12] - {before[0, 3] + 0.5}) < 1e-4",
+                                       arg='drone1', timeout=30000)
                 after = np.array(page.evaluate(position_of, 'drone1')).reshape(4, 4).T
                 np.testing.assert_allclose(after[:3, 3], paper_leg_tips(params, moved)[0], atol=1e-5)
             finally:

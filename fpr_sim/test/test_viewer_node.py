@@ -1,5 +1,4 @@
 """The viewer node draws the ground truth it reads, at its display rate, with the paths; bad input changes nothing."""
-
 import time
 
 import numpy as np
@@ -26,9 +25,8 @@ def test_the_viewer_node_draws_the_latest_ground_truth_and_the_flown_path(ros_co
     params = RobotParameters.from_yaml(config_path("params.yaml"))
     overrides = [Parameter(name, value=value) for name, value in params.to_flat().items()]
     visualizer = RecordingVisualizer()
-    viewer = ViewerNode(
-        visualizer, context=ros_context, parameter_overrides=[*overrides, Parameter("rate_hz", value=50.0)]
-    )
+    viewer = ViewerNode(visualizer, context=ros_context, parameter_overrides=[*overrides,
+                                                                            Parameter("rate_hz", value=50.0)])
     source = rclpy.create_node("viewer_test_source", context=ros_context)
     executor = rclpy.executors.SingleThreadedExecutor(context=ros_context)
     executor.add_node(viewer)
@@ -54,12 +52,12 @@ def test_the_viewer_node_draws_the_latest_ground_truth_and_the_flown_path(ros_co
         deadline = time.monotonic() + 10
         while (viewer.drawn_step < 2 or "fpr/path/desired" not in visualizer.store) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.02)
-        assert viewer.drawn_step == 2  # the newest valid state; the NaN one was refused
+        assert viewer.drawn_step == 2   # the newest valid state; the NaN one was refused
         drawn = np.concatenate([[*q[:2], 1.1], q[3:]])
         tips = paper_leg_tips(params, drawn)
         for i in range(3):
             np.testing.assert_allclose(visualizer.store[f"fpr/drone{i + 1}"]["transform"][:3, 3], tips[i], atol=1e-9)
-            assert f"fpr/thrust{i + 1}" not in visualizer.store  # no thrusts: they are on the critical path
+            assert f"fpr/thrust{i + 1}" not in visualizer.store   # no thrusts: they are on the critical path
         actual = visualizer.store["fpr/path/actual"]["object"]
         np.testing.assert_allclose(np.asarray(actual.geometry.position).T[:, 2], [1.0, 1.05, 1.1])
         desired_points = np.asarray(visualizer.store["fpr/path/desired"]["object"].geometry.position).T

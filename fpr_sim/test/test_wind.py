@@ -1,6 +1,5 @@
 """The wind (fpr_sim.plant.wind): the Dryden turbulence's statistics against the model's closed forms, the seed, and
 the steady wind's force through the plant's drag against its closed form."""
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -9,19 +8,15 @@ from fpr_control.common.parameters import ParameterError, RobotParameters
 from fpr_sim.plant.plant import Plant
 from fpr_sim.plant.wind import Wind
 
-RATE_HZ, STEPS = 100.0, 400_000  # 4000 s: about 10^4 correlation times of each component
-MEAN = (6.0, 8.0, 0.0)  # V = 10 m/s, u along (0.6, 0.8, 0)
-SIGMA, LENGTH = (1.0, 0.5, 0.3), (2.0, 3.0, 1.0)  # T = L / V = 0.2, 0.3, 0.1 s
-AXES = np.array([[0.6, 0.8, 0.0], [-0.8, 0.6, 0.0], [0.0, 0.0, 1.0]])  # rows u, v, w
+RATE_HZ, STEPS = 100.0, 400_000          # 4000 s: about 10^4 correlation times of each component
+MEAN = (6.0, 8.0, 0.0)                   # V = 10 m/s, u along (0.6, 0.8, 0)
+SIGMA, LENGTH = (1.0, 0.5, 0.3), (2.0, 3.0, 1.0)   # T = L / V = 0.2, 0.3, 0.1 s
+AXES = np.array([[0.6, 0.8, 0.0], [-0.8, 0.6, 0.0], [0.0, 0.0, 1.0]])   # rows u, v, w
 
 
 def turbulent(seed=0):
-    return Wind(
-        RobotParameters(
-            control_rate_hz=RATE_HZ, wind_velocity=MEAN, turbulence_intensity=SIGMA, turbulence_length=LENGTH
-        ),
-        seed,
-    )
+    return Wind(RobotParameters(control_rate_hz=RATE_HZ, wind_velocity=MEAN, turbulence_intensity=SIGMA,
+                                turbulence_length=LENGTH), seed)
 
 
 def draw(wind, steps=STEPS):
@@ -41,10 +36,8 @@ def components():
 
 def autocorrelation(signal, lags):
     signal = signal - signal.mean()
-    return (
-        np.array([np.dot(signal[: len(signal) - lag], signal[lag:]) / (len(signal) - lag) for lag in lags])
+    return np.array([np.dot(signal[:len(signal) - lag], signal[lag:]) / (len(signal) - lag) for lag in lags]) \
         / signal.var()
-    )
 
 
 def test_variances_are_the_intensities(components):
@@ -61,7 +54,8 @@ def test_correlations_are_the_dryden_forms(components):
         expected = np.exp(-tau / scale) if order == 1 else (1.0 - tau / (2.0 * scale)) * np.exp(-tau / scale)
         np.testing.assert_allclose(autocorrelation(components[:, axis], lags), expected, atol=0.03)
         # The integral time scale: T for u, T / 2 for v and w.
-        integral = autocorrelation(components[:, axis], np.arange(0, int(round(30 * scale / dt)))).sum() * dt - dt / 2.0
+        integral = autocorrelation(components[:, axis], np.arange(0, int(round(30 * scale / dt)))).sum() * dt \
+            - dt / 2.0
         assert integral == pytest.approx(scale if order == 1 else scale / 2.0, rel=0.1)
 
 
@@ -100,7 +94,5 @@ def test_steady_wind_adds_the_closed_form_drag_force():
     still = plant.step(state, thrust, torque, dt=h)
     windy = plant.step(state, thrust, torque, dt=h, wind=wind)
     np.testing.assert_allclose((momentum(windy) - momentum(still)) / h, expected, rtol=1e-4)
-    np.testing.assert_array_equal(
-        plant.step(state, thrust, torque, dt=h, drag=False, wind=wind),
-        plant.step(state, thrust, torque, dt=h, drag=False),
-    )
+    np.testing.assert_array_equal(plant.step(state, thrust, torque, dt=h, drag=False, wind=wind),
+                                  plant.step(state, thrust, torque, dt=h, drag=False))

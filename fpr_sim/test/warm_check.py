@@ -1,5 +1,4 @@
-"""Shared by the batch-run tests: no worker compiled a kernel, the driver's warm-up filled the cache they load."""
-
+"""Shared by the batch-run tests: no worker compiled a kernel, the driver's warm-up having filled the cache they load."""
 import pytest
 
 

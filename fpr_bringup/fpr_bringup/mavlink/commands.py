@@ -20,7 +20,6 @@ waits for its reason apart: a new request of the same MAV_CMD (an emergency_stop
 land, a forced disarm after a refused disarm) is sent anew and gets its own answer; only a command
 still awaiting its ACK is shared.
 """
-
 from __future__ import annotations
 
 import enum
@@ -94,15 +93,8 @@ def command_long_of(command: VehicleCommand, force: bool) -> tuple[int, tuple[fl
     if command is VehicleCommand.OFFBOARD_START:
         return mavlink2.MAV_CMD_DO_SET_MODE, (custom, float(PX4_MAIN_MODE_OFFBOARD), 0.0, 0.0, 0.0, 0.0, 0.0)
     if command is VehicleCommand.OFFBOARD_STOP:
-        return mavlink2.MAV_CMD_DO_SET_MODE, (
-            custom,
-            float(PX4_MAIN_MODE_AUTO),
-            float(PX4_SUB_MODE_AUTO_LOITER),
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        )
+        return mavlink2.MAV_CMD_DO_SET_MODE, (custom, float(PX4_MAIN_MODE_AUTO), float(PX4_SUB_MODE_AUTO_LOITER),
+                                              0.0, 0.0, 0.0, 0.0)
     # LAND, and EMERGENCY_STOP without force. NaN yaw/lat/lon/alt: land here, keep the heading.
     return mavlink2.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, nan, nan, nan, nan)
 
@@ -136,18 +128,8 @@ class CommandTransactions:
     Not thread-safe: the core calls it under the vehicle's lock. `on_finished(pending, result)` lets the
     core update the vehicle's state before the command's own `on_result` and its Future."""
 
-    def __init__(
-        self,
-        index: int,
-        link: MavlinkLink,
-        system_id: int,
-        component_id: int,
-        *,
-        ack_timeout_s: float,
-        attempts: int,
-        notices,
-        on_finished: Callable[[PendingCommand, CommandResult], None],
-    ) -> None:
+    def __init__(self, index: int, link: MavlinkLink, system_id: int, component_id: int, *, ack_timeout_s: float,
+                 attempts: int, notices, on_finished: Callable[[PendingCommand, CommandResult], None]) -> None:
         self._index = index
         self._link = link
         self._target = (system_id, component_id)
@@ -158,15 +140,8 @@ class CommandTransactions:
         self._pending: dict[int, PendingCommand] = {}  # MAV_CMD -> awaiting its COMMAND_ACK
         self._refused: list[PendingCommand] = []  # refused, waiting REASON_WAIT_S for a reason
 
-    def request(
-        self,
-        command: VehicleCommand,
-        force: bool,
-        refusal: str,
-        now: float,
-        resolutions: Resolutions,
-        on_result: Callable[[CommandResult], None] | None = None,
-    ) -> tuple[Future, bool]:
+    def request(self, command: VehicleCommand, force: bool, refusal: str, now: float, resolutions: Resolutions,
+                on_result: Callable[[CommandResult], None] | None = None) -> tuple[Future, bool]:
         """Send `command` unless `refusal` (the core's pre-check) says why not; returns its Future and whether
         a new COMMAND_LONG went out. The same command still awaiting its ACK shares that one's answer; an
         emergency_stop supersedes another command of its MAV_CMD, anything else is refused behind it."""
@@ -181,9 +156,8 @@ class CommandTransactions:
                 return pending.future, False
             if command is VehicleCommand.EMERGENCY_STOP:
                 del self._pending[mav_command]
-                superseded = CommandResult(
-                    self._index, pending.command, CommandOutcome.REFUSED, detail="superseded by emergency_stop"
-                )
+                superseded = CommandResult(self._index, pending.command, CommandOutcome.REFUSED,
+                                           detail="superseded by emergency_stop")
                 resolutions.append((pending.future, superseded))
             else:
                 refusal = f"another MAV_CMD {mav_command} ({pending.command.value}) is awaiting its COMMAND_ACK"
@@ -192,16 +166,9 @@ class CommandTransactions:
             resolutions.append((future, CommandResult(self._index, command, CommandOutcome.REFUSED, detail=refusal)))
             return future, False
         self._pending[mav_command] = PendingCommand(
-            command=command,
-            mav_command=mav_command,
-            params=params,
-            future=future,
-            deadline=now + self._ack_timeout_s,
-            attempts_left=self._attempts - 1,
-            on_result=on_result,
-            sent_at=now,
-            releases_latch=command is VehicleCommand.ARM,
-        )
+            command=command, mav_command=mav_command, params=params, future=future,
+            deadline=now + self._ack_timeout_s, attempts_left=self._attempts - 1,
+            on_result=on_result, sent_at=now, releases_latch=command is VehicleCommand.ARM)
         self._send(self._pending[mav_command])
         LOGGER.info("drone %d: %s sent (MAV_CMD %d, params %s)", self._index, command.value, mav_command, params)
         return future, True
@@ -216,11 +183,8 @@ class CommandTransactions:
             pending.releases_latch = False
 
     def _send(self, pending: PendingCommand) -> None:
-        self._link.send(
-            self._link.mav.command_long_encode(
-                *self._target, pending.mav_command, pending.confirmation, *pending.params
-            )
-        )
+        self._link.send(self._link.mav.command_long_encode(*self._target, pending.mav_command, pending.confirmation,
+                                                           *pending.params))
 
     def on_ack(self, message, now: float, resolutions: Resolutions) -> None:
         """A COMMAND_ACK addressed to the bridge, of a MAV_CMD other than SET_MESSAGE_INTERVAL."""
@@ -234,15 +198,13 @@ class CommandTransactions:
         detail = f"COMMAND_ACK {mav_result_name(message.result)}"
         if message.result != mavlink2.MAV_RESULT_ACCEPTED:
             # Hold the answer briefly: PX4's reason (STATUSTEXT / EVENT) may follow the ACK.
-            pending.refusal = CommandResult(
-                self._index, pending.command, CommandOutcome.DENIED, int(message.result), detail=detail
-            )
+            pending.refusal = CommandResult(self._index, pending.command, CommandOutcome.DENIED,
+                                            int(message.result), detail=detail)
             pending.deadline = now + REASON_WAIT_S
             self._refused.append(pending)
             return
-        result = CommandResult(
-            self._index, pending.command, CommandOutcome.ACCEPTED, int(message.result), detail=detail
-        )
+        result = CommandResult(self._index, pending.command, CommandOutcome.ACCEPTED, int(message.result),
+                               detail=detail)
         self._finish(pending, result, resolutions)
 
     def _with_reasons(self, pending: PendingCommand) -> CommandResult:
@@ -284,12 +246,8 @@ class CommandTransactions:
     def close(self, resolutions: Resolutions) -> None:
         """Resolve every open command: awaiting an ACK as refused ('bridge closed'), refused with its reasons."""
         for pending in self._pending.values():
-            resolutions.append(
-                (
-                    pending.future,
-                    CommandResult(self._index, pending.command, CommandOutcome.REFUSED, detail="bridge closed"),
-                )
-            )
+            resolutions.append((pending.future, CommandResult(self._index, pending.command, CommandOutcome.REFUSED,
+                                                              detail="bridge closed")))
         for pending in self._refused:
             resolutions.append((pending.future, self._with_reasons(pending)))
         self._pending.clear()

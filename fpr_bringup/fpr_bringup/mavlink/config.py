@@ -5,7 +5,6 @@ flat (`vehicle2.thrust_model.mass_kg`, as ROS declares them; `fpr_control.common
 the YAML tree into that form); constructing a BridgeConfig directly validates it the same way. Every
 refusal is a `fpr_control.common.parameter_spec.ParameterError` naming that key and what it accepts.
 """
-
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -90,10 +89,8 @@ class BridgeConfig:
             if spec.attribute != "vehicles":
                 object.__setattr__(self, key, spec.check(key, getattr(self, key)))
         if self.arm_max_heartbeat_age_s > self.link_timeout_s:
-            raise ParameterError(
-                f"parameter 'arm_max_heartbeat_age_s' = {self.arm_max_heartbeat_age_s} must "
-                f"not exceed parameter 'link_timeout_s' = {self.link_timeout_s}"
-            )
+            raise ParameterError(f"parameter 'arm_max_heartbeat_age_s' = {self.arm_max_heartbeat_age_s} must "
+                                 f"not exceed parameter 'link_timeout_s' = {self.link_timeout_s}")
         vehicles = tuple(self.vehicles)
         if not vehicles:
             raise ParameterError("parameter 'vehicle_count': no vehicles configured; expected at least one")
@@ -101,33 +98,25 @@ class BridgeConfig:
         for number, vehicle in enumerate(vehicles, start=1):
             prefix = f"vehicle{number}."
             if not isinstance(vehicle.thrust_model, ThrustModel):
-                raise ParameterError(
-                    f"parameter '{prefix}thrust_model' is missing: every vehicle needs a thrust scaling"
-                )
-            changes = {
-                key: VEHICLE_SCHEMA[key].check(prefix + key, getattr(vehicle, key))
-                for key in ("connection", "system_id", "component_id")
-            }
+                raise ParameterError(f"parameter '{prefix}thrust_model' is missing: every vehicle needs a "
+                                     f"thrust scaling")
+            changes = {key: VEHICLE_SCHEMA[key].check(prefix + key, getattr(vehicle, key))
+                       for key in ("connection", "system_id", "component_id")}
             if vehicle.failsafe_hover_force_N is not None:
-                spec = replace(
-                    VEHICLE_SCHEMA["failsafe_hover_force_N"], high=vehicle.thrust_model.full_throttle_force_N
-                )
-                changes["failsafe_hover_force_N"] = spec.check(
-                    prefix + "failsafe_hover_force_N", vehicle.failsafe_hover_force_N
-                )
+                spec = replace(VEHICLE_SCHEMA["failsafe_hover_force_N"],
+                               high=vehicle.thrust_model.full_throttle_force_N)
+                changes["failsafe_hover_force_N"] = spec.check(prefix + "failsafe_hover_force_N",
+                                                               vehicle.failsafe_hover_force_N)
             checked_vehicles.append(replace(vehicle, **changes))
         object.__setattr__(self, "vehicles", tuple(checked_vehicles))
         system_ids = [vehicle.system_id for vehicle in self.vehicles]
         for number, system_id in enumerate(system_ids, start=1):
-            if system_id in system_ids[: number - 1]:
-                raise ParameterError(
-                    f"parameter 'vehicle{number}.system_id' = {system_id} is used by more than one vehicle"
-                )
+            if system_id in system_ids[:number - 1]:
+                raise ParameterError(f"parameter 'vehicle{number}.system_id' = {system_id} is used by more "
+                                     f"than one vehicle")
         if self.source_system in system_ids:
-            raise ParameterError(
-                f"parameter 'source_system' = {self.source_system} equals a vehicle's "
-                f"system_id: the bridge needs an id of its own"
-            )
+            raise ParameterError(f"parameter 'source_system' = {self.source_system} equals a vehicle's "
+                                 f"system_id: the bridge needs an id of its own")
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> BridgeConfig:
@@ -135,39 +124,29 @@ class BridgeConfig:
         takes its default (vehicle_default for `vehicleN.*`). Unknown keys are refused (with the closest
         known name), so a typo cannot silently fall back to a default; vehicleN.thrust_model is required."""
         values = {key: value for key, value in values.items() if value is not None}
-        count = BRIDGE_SCHEMA["vehicle_count"].check(
-            "vehicle_count", values.get("vehicle_count", _default("vehicle_count"))
-        )
-        known = [
-            *BRIDGE_SCHEMA,
-            *(f"vehicle{number}.{key}" for number in range(1, count + 1) for key in VEHICLE_SCHEMA),
-        ]
+        count = BRIDGE_SCHEMA["vehicle_count"].check("vehicle_count",
+                                                     values.get("vehicle_count", _default("vehicle_count")))
+        known = [*BRIDGE_SCHEMA,
+                 *(f"vehicle{number}.{key}" for number in range(1, count + 1) for key in VEHICLE_SCHEMA)]
         refuse_unknown_keys(values, known, f"mavlink bridge parameters (vehicle_count {count})")
         signing_key_file = BRIDGE_SCHEMA["signing_key_file"].check(
-            "signing_key_file", values.get("signing_key_file", _default("signing_key_file"))
-        )
+            "signing_key_file", values.get("signing_key_file", _default("signing_key_file")))
         vehicles = tuple(_vehicle_from_parameters(values, number, signing_key_file) for number in range(1, count + 1))
-        settings = {
-            key: values.get(key, spec.default) for key, spec in BRIDGE_SCHEMA.items() if spec.attribute != "vehicles"
-        }
+        settings = {key: values.get(key, spec.default) for key, spec in BRIDGE_SCHEMA.items()
+                    if spec.attribute != "vehicles"}
         return cls(vehicles=vehicles, **settings)
 
 
 def _vehicle_from_parameters(values: Mapping[str, Any], number: int, global_key_file: str) -> VehicleConfig:
     prefix = f"vehicle{number}."
-    thrust = {
-        key.removeprefix("thrust_model."): values[prefix + key]
-        for key in VEHICLE_SCHEMA
-        if key.startswith("thrust_model.") and prefix + key in values
-    }
+    thrust = {key.removeprefix("thrust_model."): values[prefix + key] for key in VEHICLE_SCHEMA
+              if key.startswith("thrust_model.") and prefix + key in values}
     if not thrust:
         raise ParameterError(
             f"parameter '{prefix}thrust_model' is missing: every vehicle needs a thrust scaling ({prefix}thrust_model."
-            f"model 'max_thrust' with max_thrust_N, or 'hover' with hover_throttle and mass_kg)"
-        )
-    own_key_file = VEHICLE_SCHEMA["signing_key_file"].check(
-        prefix + "signing_key_file", values.get(prefix + "signing_key_file", "")
-    )
+            f"model 'max_thrust' with max_thrust_N, or 'hover' with hover_throttle and mass_kg)")
+    own_key_file = VEHICLE_SCHEMA["signing_key_file"].check(prefix + "signing_key_file",
+                                                            values.get(prefix + "signing_key_file", ""))
     key_name = prefix + "signing_key_file" if own_key_file else "signing_key_file"
     key_file = own_key_file or global_key_file
     try:
@@ -188,7 +167,6 @@ def shipped_parameter_file() -> Path:
     """config/mavlink_bridge.yaml of the installed package (its share directory), else of the source tree."""
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
         try:
             return Path(get_package_share_directory("fpr_bringup")) / PARAMETER_FILE
         except PackageNotFoundError:
@@ -201,10 +179,8 @@ def shipped_parameter_file() -> Path:
 def parameters_help() -> str:
     """Every parameter with its default and accepted values, for `fpr-mavlink-bridge --help`."""
     lines = []
-    for heading, schema, prefix in (
-        ("parameters", BRIDGE_SCHEMA, ""),
-        ("per vehicle N = 1..vehicle_count", VEHICLE_SCHEMA, "vehicleN."),
-    ):
+    for heading, schema, prefix in (("parameters", BRIDGE_SCHEMA, ""),
+                                    ("per vehicle N = 1..vehicle_count", VEHICLE_SCHEMA, "vehicleN.")):
         lines.append(f"{heading}:")
         for key, spec in schema.items():
             default = "" if spec.default is None else f" [default {spec.default!r}]"

@@ -31,7 +31,6 @@ setpoint, the gaps between arrivals, and the gaps between the commands' own stam
 publisher's side): arrival gaps much larger than stamp gaps mean the commands queued on the way
 in, not that the controllers were late.
 """
-
 from __future__ import annotations
 
 import logging
@@ -141,13 +140,8 @@ class _Vehicle:
 class BridgeCore:
     """The bridge for N vehicles; drone indices are 1..N (the suite's drone numbering)."""
 
-    def __init__(
-        self,
-        config: BridgeConfig,
-        *,
-        clock: Callable[[], float] = time.monotonic,
-        on_setpoint_sent: Callable[[SetpointRecord], None] | None = None,
-    ) -> None:
+    def __init__(self, config: BridgeConfig, *, clock: Callable[[], float] = time.monotonic,
+                 on_setpoint_sent: Callable[[SetpointRecord], None] | None = None) -> None:
         """Open one socket per vehicle (OSError names the connection that failed). `on_setpoint_sent`
         is called, with the vehicle's lock held, for every setpoint that left a socket."""
         self.config = config
@@ -156,21 +150,12 @@ class BridgeCore:
         self._vehicles: list[_Vehicle] = []
         try:
             for number, vehicle_config in enumerate(config.vehicles, start=1):
-                link = MavlinkLink(
-                    vehicle_config.connection,
-                    expected_system=vehicle_config.system_id,
-                    expected_component=vehicle_config.component_id,
-                    source_system=config.source_system,
-                    source_component=config.source_component,
-                    signing_key=vehicle_config.signing_key,
-                    signing_link_id=number,
-                    clock=clock,
-                )
-                self._vehicles.append(
-                    self._assemble(
-                        _Vehicle(index=number, config=vehicle_config, link=link), started_at, on_setpoint_sent
-                    )
-                )
+                link = MavlinkLink(vehicle_config.connection, expected_system=vehicle_config.system_id,
+                                   expected_component=vehicle_config.component_id,
+                                   source_system=config.source_system, source_component=config.source_component,
+                                   signing_key=vehicle_config.signing_key, signing_link_id=number, clock=clock)
+                self._vehicles.append(self._assemble(_Vehicle(index=number, config=vehicle_config, link=link),
+                                                     started_at, on_setpoint_sent))
         except Exception:
             for vehicle in self._vehicles:
                 vehicle.link.close()
@@ -179,9 +164,8 @@ class BridgeCore:
         self._thread: threading.Thread | None = None
         self._closed = False
 
-    def _assemble(
-        self, vehicle: _Vehicle, started_at: float, on_setpoint_sent: Callable[[SetpointRecord], None] | None
-    ) -> _Vehicle:
+    def _assemble(self, vehicle: _Vehicle, started_at: float,
+                  on_setpoint_sent: Callable[[SetpointRecord], None] | None) -> _Vehicle:
         config, ids = self.config, (vehicle.config.system_id, vehicle.config.component_id)
 
         def request_action(command: VehicleCommand, now: float, resolutions: Resolutions, on_result) -> bool:
@@ -189,33 +173,15 @@ class BridgeCore:
             return vehicle.commands.awaits(on_result)
 
         vehicle.stream = SetpointStream(
-            vehicle.index,
-            config,
-            vehicle.config,
-            vehicle.link,
-            clock=self._clock,
-            started_at=started_at,
-            event=lambda text, level: self._event(vehicle, text, level),
-            request_action=request_action,
-            on_setpoint_sent=on_setpoint_sent,
-        )
+            vehicle.index, config, vehicle.config, vehicle.link, clock=self._clock, started_at=started_at,
+            event=lambda text, level: self._event(vehicle, text, level), request_action=request_action,
+            on_setpoint_sent=on_setpoint_sent)
         vehicle.commands = CommandTransactions(
-            vehicle.index,
-            vehicle.link,
-            *ids,
-            ack_timeout_s=config.ack_timeout_s,
-            attempts=config.command_attempts,
-            notices=vehicle.notices,
-            on_finished=lambda pending, result: self._on_finished(vehicle, pending, result),
-        )
-        vehicle.streams = StreamRequests(
-            vehicle.index,
-            vehicle.link,
-            *ids,
-            ack_timeout_s=config.ack_timeout_s,
-            attempts=config.command_attempts,
-            telemetry_rate_hz=config.telemetry_stream_rate_hz,
-        )
+            vehicle.index, vehicle.link, *ids, ack_timeout_s=config.ack_timeout_s, attempts=config.command_attempts,
+            notices=vehicle.notices, on_finished=lambda pending, result: self._on_finished(vehicle, pending, result))
+        vehicle.streams = StreamRequests(vehicle.index, vehicle.link, *ids, ack_timeout_s=config.ack_timeout_s,
+                                         attempts=config.command_attempts,
+                                         telemetry_rate_hz=config.telemetry_stream_rate_hz)
         return vehicle
 
     # -- lifecycle --
@@ -263,15 +229,9 @@ class BridgeCore:
         self.close()
 
     # -- commands from the ROS side --
-    def on_command(
-        self,
-        drone_index: int,
-        thrust_N: float,
-        eta_desired: Sequence[float],
-        body_rates_flu: Sequence[float] | None = None,
-        stamp_s: float | None = None,
-        received_at_s: float | None = None,
-    ) -> CommandVerdict:
+    def on_command(self, drone_index: int, thrust_N: float, eta_desired: Sequence[float],
+                   body_rates_flu: Sequence[float] | None = None, stamp_s: float | None = None,
+                   received_at_s: float | None = None) -> CommandVerdict:
         """Take the attitude controller's command for one drone: collective thrust u1 [N], desired
         absolute Bryant angles (ENU/FLU) [rad], and in "attitude_rates" mode the desired body rates
         omega = T(eta) eta_dot in FLU [rad/s] (fpr_control.maths.rotations.angular_velocity_matrix).
@@ -281,9 +241,8 @@ class BridgeCore:
         received_at = self._clock() if received_at_s is None else float(received_at_s)
         vehicle = self._vehicle(drone_index)
         try:
-            accepted, verdict = prepare_command(
-                self.config, vehicle.config, thrust_N, eta_desired, body_rates_flu, stamp_s, received_at
-            )
+            accepted, verdict = prepare_command(self.config, vehicle.config, thrust_N, eta_desired, body_rates_flu,
+                                                stamp_s, received_at)
         except (TypeError, ValueError) as error:  # not numbers at all
             accepted, verdict = None, CommandVerdict(False, f"malformed command: {error}")
         resolutions: Resolutions = []
@@ -307,9 +266,8 @@ class BridgeCore:
         vehicle.last_reject_reason = reason
         if now - vehicle.last_reject_logged_at >= _REJECT_LOG_INTERVAL_S:
             vehicle.last_reject_logged_at = now
-            LOGGER.warning(
-                "drone %d: command rejected (%d so far): %s", vehicle.index, vehicle.commands_rejected, reason
-            )
+            LOGGER.warning("drone %d: command rejected (%d so far): %s",
+                           vehicle.index, vehicle.commands_rejected, reason)
 
     # -- vehicle commands --
     def request(self, drone_index: int, command: VehicleCommand | str, force: bool = False) -> Future | list[Future]:
@@ -335,28 +293,16 @@ class BridgeCore:
                     future = self._request_locked(vehicle, command, force, self._clock(), resolutions)
             except Exception as error:  # one vehicle's failure must not cost the others their command
                 LOGGER.exception("drone %d: %s failed in the bridge", vehicle.index, command.value)
-                resolutions.append(
-                    (
-                        future,
-                        CommandResult(vehicle.index, command, CommandOutcome.REFUSED, detail=f"bridge error {error!r}"),
-                    )
-                )
+                resolutions.append((future, CommandResult(vehicle.index, command, CommandOutcome.REFUSED,
+                                                          detail=f"bridge error {error!r}")))
             futures.append(future)
         self._resolve(resolutions)
         return futures if drone_index == ALL_DRONES else futures[0]
 
-    def _request_locked(
-        self,
-        vehicle: _Vehicle,
-        command: VehicleCommand,
-        force: bool,
-        now: float,
-        resolutions: Resolutions,
-        on_result: Callable[[CommandResult], None] | None = None,
-    ) -> Future:
-        future, sent = vehicle.commands.request(
-            command, force, self._precheck(vehicle, command, now), now, resolutions, on_result
-        )
+    def _request_locked(self, vehicle: _Vehicle, command: VehicleCommand, force: bool, now: float,
+                        resolutions: Resolutions, on_result: Callable[[CommandResult], None] | None = None) -> Future:
+        future, sent = vehicle.commands.request(command, force, self._precheck(vehicle, command, now), now,
+                                                resolutions, on_result)
         if sent and command not in (VehicleCommand.OFFBOARD_START, VehicleCommand.ARM):
             vehicle.expect_offboard = False  # we asked for a mode change: leaving offboard is no drop
         return future
@@ -378,10 +324,8 @@ class BridgeCore:
             since = vehicle.stream.streaming_since
             streamed = 0.0 if since is None else now - since
             if streamed <= self.config.stream_before_offboard_s:
-                return (
-                    f"setpoints have streamed for {streamed:.2f} s; PX4 needs more than 1 s, the bridge "
-                    f"waits for stream_before_offboard_s = {self.config.stream_before_offboard_s:g} s"
-                )
+                return (f"setpoints have streamed for {streamed:.2f} s; PX4 needs more than 1 s, the bridge "
+                        f"waits for stream_before_offboard_s = {self.config.stream_before_offboard_s:g} s")
         return ""
 
     def _on_finished(self, vehicle: _Vehicle, pending: PendingCommand, result: CommandResult) -> None:
@@ -445,12 +389,8 @@ class BridgeCore:
             text = message.text.rstrip("\x00").rstrip()  # PX4 ends an event's STATUSTEXT twin with a tab
             notice = f"STATUSTEXT {text!r}"
             vehicle.notices.append((now, notice))
-            LOGGER.log(
-                _STATUSTEXT_LEVELS.get(message.severity, logging.INFO),
-                "drone %d: vehicle says %s",
-                vehicle.index,
-                notice,
-            )
+            LOGGER.log(_STATUSTEXT_LEVELS.get(message.severity, logging.INFO), "drone %d: vehicle says %s",
+                       vehicle.index, notice)
 
     def _handle_heartbeat(self, vehicle: _Vehicle, message, now: float) -> None:
         vehicle.last_heartbeat_at = now
@@ -513,32 +453,22 @@ class BridgeCore:
             host, port = vehicle.link.local_address
             peer = vehicle.link.peer_address
             return LinkStatus(
-                drone_index=vehicle.index,
-                system_id=vehicle.config.system_id,
-                connected=vehicle.connected,
-                armed=vehicle.armed,
-                offboard=vehicle.offboard,
-                flight_mode=vehicle.flight_mode,
+                drone_index=vehicle.index, system_id=vehicle.config.system_id, connected=vehicle.connected,
+                armed=vehicle.armed, offboard=vehicle.offboard, flight_mode=vehicle.flight_mode,
                 heartbeat_age_s=None if vehicle.last_heartbeat_at is None else now - vehicle.last_heartbeat_at,
-                failsafe_state=stream.failsafe.value,
-                setpoint_rate_hz=rate,
+                failsafe_state=stream.failsafe.value, setpoint_rate_hz=rate,
                 streaming_for_s=None if stream.streaming_since is None else now - stream.streaming_since,
-                setpoints_sent=stream.setpoints_sent,
-                commands_accepted=vehicle.commands_accepted,
-                commands_rejected=vehicle.commands_rejected,
-                last_reject_reason=vehicle.last_reject_reason,
-                thrust_clamped=vehicle.thrust_clamped,
-                offboard_drops=vehicle.offboard_drops,
+                setpoints_sent=stream.setpoints_sent, commands_accepted=vehicle.commands_accepted,
+                commands_rejected=vehicle.commands_rejected, last_reject_reason=vehicle.last_reject_reason,
+                thrust_clamped=vehicle.thrust_clamped, offboard_drops=vehicle.offboard_drops,
                 last_event=vehicle.last_event,
                 last_command_stamp_s=None if stream.last_command is None else stream.last_command.stamp_s,
-                local_address=f"{host}:{port}",
-                peer_address=None if peer is None else f"{peer[0]}:{peer[1]}",
+                local_address=f"{host}:{port}", peer_address=None if peer is None else f"{peer[0]}:{peer[1]}",
                 link=vehicle.link.counters(),
                 last_vehicle_notice=vehicle.notices[-1][1] if vehicle.notices else "",
                 streams_configured=vehicle.streams.configured,
                 stream_requests_refused=vehicle.streams.refused_count,
-                unused_messages=vehicle.unused_messages,
-            )
+                unused_messages=vehicle.unused_messages)
 
     def command_timing(self, drone_index: int) -> CommandTiming:
         """The command age and gap distributions of one drone. The samples are copied under the vehicle's

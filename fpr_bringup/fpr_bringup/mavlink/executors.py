@@ -1,5 +1,4 @@
 """The executors of the bridge's vehicle-command services: supervised thread pools beside the node's own executor."""
-
 from __future__ import annotations
 
 import os
@@ -28,15 +27,8 @@ class SupervisedExecutor(MultiThreadedExecutor):
     (`failures`, on /diagnostics) and spinning resumes; more than `max_failures` within `window_s`
     means the executor itself is broken, and `give_up` (default: exit_loudly) takes the node down."""
 
-    def __init__(
-        self,
-        logger,
-        num_threads: int = 3,
-        max_failures: int = 5,
-        window_s: float = 10.0,
-        give_up: Callable[[str], None] = exit_loudly,
-        context=None,
-    ) -> None:
+    def __init__(self, logger, num_threads: int = 3, max_failures: int = 5, window_s: float = 10.0,
+                 give_up: Callable[[str], None] = exit_loudly, context=None) -> None:
         super().__init__(num_threads=num_threads, context=context)
         self._logger = logger
         self._recent_failures: deque = deque(maxlen=max_failures + 1)
@@ -64,16 +56,13 @@ class SupervisedExecutor(MultiThreadedExecutor):
         self.failures += 1
         self.last_failure = repr(error)
         self._recent_failures.append(now)
-        self._logger.error(
-            f"vehicle-command executor: a callback raised {error!r} (failure {self.failures}); "
-            f"spinning on\n{''.join(traceback.format_exception(error))}"
-        )
+        self._logger.error(f"vehicle-command executor: a callback raised {error!r} (failure {self.failures}); "
+                           f"spinning on\n{''.join(traceback.format_exception(error))}")
         window = self._recent_failures
         if len(window) == window.maxlen and now - window[0] <= self._window_s:
             self._stopping = True
-            self._give_up(
-                f"vehicle-command executor failed {len(window)} times within {self._window_s:g} s (last: {error!r})"
-            )
+            self._give_up(f"vehicle-command executor failed {len(window)} times within {self._window_s:g} s "
+                          f"(last: {error!r})")
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
         self._stopping = True
@@ -90,3 +79,5 @@ def vehicle_command_executors(node) -> list:
         executors.append(executor)
     node.command_executors = executors
     return executors
+
+

@@ -38,7 +38,6 @@ are no frame start at all (no magic byte) are pymavlink's "Bad prefix" BAD_DATA,
 `bad_data`; a frame with a wrong signature is a whole frame, dropped and counted in
 `rejected_signature`.
 """
-
 from __future__ import annotations
 
 import errno
@@ -57,29 +56,12 @@ PX4_MAIN_MODE_OFFBOARD = 6
 PX4_SUB_MODE_AUTO_LOITER = 3
 
 _PX4_MAIN_MODE_NAMES = {
-    1: "MANUAL",
-    2: "ALTCTL",
-    3: "POSCTL",
-    4: "AUTO",
-    5: "ACRO",
-    6: "OFFBOARD",
-    7: "STABILIZED",
-    8: "RATTITUDE_LEGACY",
-    9: "SIMPLE",
-    10: "TERMINATION",
-    11: "ALTITUDE_CRUISE",
+    1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED",
+    8: "RATTITUDE_LEGACY", 9: "SIMPLE", 10: "TERMINATION", 11: "ALTITUDE_CRUISE",
 }
 _PX4_AUTO_SUB_MODE_NAMES = {
-    1: "READY",
-    2: "TAKEOFF",
-    3: "LOITER",
-    4: "MISSION",
-    5: "RTL",
-    6: "LAND",
-    7: "RTGS",
-    8: "FOLLOW_TARGET",
-    9: "PRECLAND",
-    10: "VTOL_TAKEOFF",
+    1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND", 7: "RTGS",
+    8: "FOLLOW_TARGET", 9: "PRECLAND", 10: "VTOL_TAKEOFF",
     **{10 + n: f"EXTERNAL{n}" for n in range(1, 9)},
 }
 _PX4_POSCTL_SUB_MODE_NAMES = {1: "ORBIT", 2: "SLOW"}
@@ -116,6 +98,7 @@ def mav_result_name(result: int) -> str:
     return entry.name if entry is not None else f"MAV_RESULT_{int(result)}"
 
 
+
 @dataclass(frozen=True)
 class VehicleHeartbeat:
     """What a vehicle's HEARTBEAT says: armed, PX4 flight mode name ('UNKNOWN' if not PX4), offboard."""
@@ -127,16 +110,12 @@ class VehicleHeartbeat:
 
 def read_heartbeat(message: mavlink2.MAVLink_heartbeat_message) -> VehicleHeartbeat:
     """Arming and PX4 mode of a HEARTBEAT; custom_mode counts only from a PX4 with CUSTOM_MODE_ENABLED."""
-    is_px4_mode = bool(
-        message.autopilot == mavlink2.MAV_AUTOPILOT_PX4
-        and message.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    )
+    is_px4_mode = bool(message.autopilot == mavlink2.MAV_AUTOPILOT_PX4
+                       and message.base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
     return VehicleHeartbeat(
         armed=bool(message.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED),
         flight_mode=px4_flight_mode_name(message.custom_mode) if is_px4_mode else "UNKNOWN",
-        offboard=is_px4_mode and px4_mode_parts(message.custom_mode)[0] == PX4_MAIN_MODE_OFFBOARD,
-    )
-
+        offboard=is_px4_mode and px4_mode_parts(message.custom_mode)[0] == PX4_MAIN_MODE_OFFBOARD)
 
 # --- connection strings and keys ----------------------------------------------------------------
 @dataclass(frozen=True)
@@ -182,10 +161,8 @@ def load_signing_key(key_hex: str | None = None, key_file: str | Path | None = N
         try:
             key_hex = raw.decode("ascii").strip()
         except UnicodeDecodeError:
-            raise ValueError(
-                f"signing_key_file {str(key_file)!r}: expected {SIGNING_KEY_BYTES} raw bytes "
-                f"or {2 * SIGNING_KEY_BYTES} hex digits, got {len(raw)} bytes"
-            ) from None
+            raise ValueError(f"signing_key_file {str(key_file)!r}: expected {SIGNING_KEY_BYTES} raw bytes "
+                             f"or {2 * SIGNING_KEY_BYTES} hex digits, got {len(raw)} bytes") from None
         source = f"signing_key_file {str(key_file)!r}"
     else:
         source = "signing_key_hex"
@@ -197,10 +174,8 @@ def load_signing_key(key_hex: str | None = None, key_file: str | Path | None = N
     except ValueError:
         raise ValueError(f"{source}: not a hex string") from None
     if len(key) != SIGNING_KEY_BYTES:
-        raise ValueError(
-            f"{source}: a MAVLink 2 signing key is {SIGNING_KEY_BYTES} bytes "
-            f"({2 * SIGNING_KEY_BYTES} hex digits), got {len(key)} bytes"
-        )
+        raise ValueError(f"{source}: a MAVLink 2 signing key is {SIGNING_KEY_BYTES} bytes "
+                         f"({2 * SIGNING_KEY_BYTES} hex digits), got {len(key)} bytes")
     return key
 
 
@@ -243,18 +218,10 @@ class MavlinkLink:
 
     MAX_DATAGRAMS_PER_POLL = 256  # bounds one poll so a flooding peer cannot starve the others
 
-    def __init__(
-        self,
-        connection: str,
-        *,
-        expected_system: int,
-        expected_component: int,
-        source_system: int,
-        source_component: int,
-        signing_key: bytes | None = None,
-        signing_link_id: int = 0,
-        clock: Callable[[], float] = time.monotonic,
-    ) -> None:
+    def __init__(self, connection: str, *, expected_system: int, expected_component: int,
+                 source_system: int, source_component: int,
+                 signing_key: bytes | None = None, signing_link_id: int = 0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.endpoint = parse_connection(connection)
         self._clock = clock
         self.expected_system = int(expected_system)
@@ -328,10 +295,8 @@ class MavlinkLink:
                 if kind.startswith("UNKNOWN"):
                     self._counters.unknown_messages += 1
                     continue
-                if (
-                    message.get_srcSystem() != self.expected_system
-                    or message.get_srcComponent() != self.expected_component
-                ):
+                if (message.get_srcSystem() != self.expected_system
+                        or message.get_srcComponent() != self.expected_component):
                     self._counters.rejected_wrong_source += 1
                     continue
                 from_expected_source = True
@@ -394,11 +359,8 @@ class MavlinkLink:
 
     def send_heartbeat(self) -> float | None:
         """The bridge's own HEARTBEAT (an onboard controller, no autopilot); returns as `send`."""
-        return self.send(
-            self.mav.heartbeat_encode(
-                mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE
-            )
-        )
+        return self.send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
+                                                   0, 0, mavlink2.MAV_STATE_ACTIVE))
 
     def _send_datagram(self, packet: bytes) -> None:
         try:

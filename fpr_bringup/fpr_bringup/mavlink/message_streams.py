@@ -13,7 +13,6 @@ for another ack_timeout_s, and an ACK arriving while nothing is in flight or aft
 deadline is ignored, so a late answer is never credited to the next request. A refused request
 is not repeated.
 """
-
 from __future__ import annotations
 
 import logging
@@ -30,15 +29,8 @@ LOGGER = logging.getLogger("fpr_bringup.mavlink_bridge")
 STREAM_RETRY_S = 5.0
 # Messages the bridge reads (never stopped) and the streams it asks for (name -> rate, None =
 # telemetry_stream_rate_hz); HEARTBEAT cannot be configured in PX4.
-USED_MESSAGES = {
-    "HEARTBEAT",
-    "COMMAND_ACK",
-    "STATUSTEXT",
-    "ATTITUDE_QUATERNION",
-    "LOCAL_POSITION_NED",
-    "ODOMETRY",
-    "SYS_STATUS",
-}
+USED_MESSAGES = {"HEARTBEAT", "COMMAND_ACK", "STATUSTEXT", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED",
+                 "ODOMETRY", "SYS_STATUS"}
 WANTED_STREAMS = {"ATTITUDE_QUATERNION": None, "LOCAL_POSITION_NED": None, "SYS_STATUS": 1.0}
 
 
@@ -54,17 +46,8 @@ class StreamRequests:
     """The SET_MESSAGE_INTERVAL requests of one vehicle, one in flight at a time (module docstring).
     Not thread-safe: the core calls it under the vehicle's lock."""
 
-    def __init__(
-        self,
-        index: int,
-        link: MavlinkLink,
-        system_id: int,
-        component_id: int,
-        *,
-        ack_timeout_s: float,
-        attempts: int,
-        telemetry_rate_hz: float,
-    ) -> None:
+    def __init__(self, index: int, link: MavlinkLink, system_id: int, component_id: int, *,
+                 ack_timeout_s: float, attempts: int, telemetry_rate_hz: float) -> None:
         self._index = index
         self._link = link
         self._target = (system_id, component_id)
@@ -103,12 +86,9 @@ class StreamRequests:
             self._in_flight = None
             self._quiet_until = now + self._ack_timeout_s  # a late ACK may still come: let it pass
             retry = request.attempts_left > 0
-            LOGGER.info(
-                "drone %d: no COMMAND_ACK for SET_MESSAGE_INTERVAL of message %d%s",
-                self._index,
-                request.message_id,
-                "; asking again" if retry else f" after {self._attempts} attempt(s); not asked again",
-            )
+            LOGGER.info("drone %d: no COMMAND_ACK for SET_MESSAGE_INTERVAL of message %d%s", self._index,
+                        request.message_id, "; asking again" if retry else f" after {self._attempts} "
+                        f"attempt(s); not asked again")
             if retry:
                 self._queue.append(request)
         if not self._queue or now < self._quiet_until or self._link.peer_address is None:
@@ -117,20 +97,9 @@ class StreamRequests:
         request.attempts_left -= 1
         request.deadline = now + self._ack_timeout_s
         self._in_flight = request
-        self._link.send(
-            self._link.mav.command_long_encode(
-                *self._target,
-                mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
-                0,
-                float(request.message_id),
-                request.interval_us,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            )
-        )
+        self._link.send(self._link.mav.command_long_encode(
+            *self._target, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+            float(request.message_id), request.interval_us, 0.0, 0.0, 0.0, 0.0, 0.0))
 
     def on_ack(self, result: int, now: float) -> None:
         """A COMMAND_ACK of MAV_CMD_SET_MESSAGE_INTERVAL: credited to the request in flight, if any and in time."""
@@ -143,10 +112,5 @@ class StreamRequests:
             return
         self._refused.add(request.message_id)
         self.refused_count += 1
-        LOGGER.info(
-            "drone %d: SET_MESSAGE_INTERVAL of message %d to %g us refused (%s); not asked again",
-            self._index,
-            request.message_id,
-            request.interval_us,
-            mav_result_name(result),
-        )
+        LOGGER.info("drone %d: SET_MESSAGE_INTERVAL of message %d to %g us refused (%s); not asked again",
+                    self._index, request.message_id, request.interval_us, mav_result_name(result))

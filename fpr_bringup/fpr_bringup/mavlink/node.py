@@ -62,7 +62,6 @@ bridge does not declare (named with the closest declared one): a typo never leav
 Signing keys are read from files only: a ROS parameter is readable by every node of the graph through the
 parameter services, so a key given as a parameter would be no secret.
 """
-
 from __future__ import annotations
 
 import logging
@@ -82,37 +81,17 @@ from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
 from fpr_control.common.parameter_spec import ParameterError
-from fpr_control.interface.ros_interface import (
-    CONTROL_QOS,
-    DIAGNOSTICS_TOPIC,
-    TELEMETRY_QOS,
-    drone_topic,
-    refuse_unknown_parameters,
-    run_node,
-)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic,
+                                                 refuse_unknown_parameters, run_node)
 
 from .commands import VehicleCommand
 from .config import BridgeConfig, parameters_help, shipped_parameter_file
 from .core import BridgeCore
 from .executors import SupervisedExecutor, vehicle_command_executors
-from .node_inputs import (
-    COMMAND_WAIT_MARGIN_S,
-    InputCounters,
-    answer_vehicle_command,
-    command_inputs,
-    emergency_stop_refusal,
-)
-from .node_outputs import (
-    Level,
-    PublishedSamples,
-    Report,
-    battery_readings,
-    bridge_report,
-    bryant_rates,
-    stamp_ns,
-    vehicle_report,
-    world_angular_velocity,
-)
+from .node_inputs import (COMMAND_WAIT_MARGIN_S, InputCounters, answer_vehicle_command, command_inputs,
+                          emergency_stop_refusal)
+from .node_outputs import (Level, PublishedSamples, Report, battery_readings, bridge_report, bryant_rates, stamp_ns,
+                           vehicle_report, world_angular_velocity)
 from .node_parameters import declare_bridge_parameters
 
 NODE_NAME = "mavlink_bridge"
@@ -131,13 +110,9 @@ def _stamp_seconds(stamp: Time) -> float:
 
 
 def _diagnostic_status(report: Report) -> DiagnosticStatus:
-    return DiagnosticStatus(
-        level=_LEVELS[report.level],
-        name=report.name,
-        message=report.message,
-        hardware_id=report.hardware_id,
-        values=[KeyValue(key=key, value=str(value)) for key, value in report.values.items()],
-    )
+    return DiagnosticStatus(level=_LEVELS[report.level], name=report.name, message=report.message,
+                            hardware_id=report.hardware_id,
+                            values=[KeyValue(key=key, value=str(value)) for key, value in report.values.items()])
 
 
 class _RosLogHandler(logging.Handler):
@@ -180,26 +155,20 @@ class MavlinkBridgeNode(Node):
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._create_service_nodes()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(
-            1.0 / self.config.telemetry_rate_hz, self.publish_telemetry, callback_group=self._io_group, clock=steady
-        )
-        self.create_timer(
-            1.0 / self.config.status_rate_hz, self.publish_link_status, callback_group=self._io_group, clock=steady
-        )
-        self.create_timer(
-            self.config.diagnostics_period_s, self.publish_diagnostics, callback_group=self._io_group, clock=steady
-        )
+        self.create_timer(1.0 / self.config.telemetry_rate_hz, self.publish_telemetry, callback_group=self._io_group,
+                          clock=steady)
+        self.create_timer(1.0 / self.config.status_rate_hz, self.publish_link_status, callback_group=self._io_group,
+                          clock=steady)
+        self.create_timer(self.config.diagnostics_period_s, self.publish_diagnostics, callback_group=self._io_group,
+                          clock=steady)
         self.core.start()
         described = "; ".join(
             f"drone {index}: {vehicle.connection} system {vehicle.system_id}, thrust model "
             f"{vehicle.thrust_model.model} (full throttle {vehicle.thrust_model.full_throttle_force_N:.3g} N)"
             f"{', signed' if vehicle.signing_key else ''}"
-            for index, vehicle in enumerate(self.config.vehicles, start=1)
-        )
-        self.get_logger().info(
-            f"mavlink bridge up, {self.count} vehicle(s), {self.config.setpoint_mode} setpoints at "
-            f"{self.config.setpoint_rate_hz:g} Hz: {described}"
-        )
+            for index, vehicle in enumerate(self.config.vehicles, start=1))
+        self.get_logger().info(f"mavlink bridge up, {self.count} vehicle(s), {self.config.setpoint_mode} setpoints at "
+                               f"{self.config.setpoint_rate_hz:g} Hz: {described}")
 
     def _open_core(self) -> BridgeCore:
         """The core on the configured links, its Python log records sent to the ROS log."""
@@ -220,46 +189,29 @@ class MavlinkBridgeNode(Node):
         self.state_publishers, self.link_publishers = {}, {}
         for index in range(1, self.count + 1):
             self.pose_publishers[index] = self.create_publisher(PoseStamped, drone_topic(index, "telemetry/pose"), 10)
-            self.twist_publishers[index] = self.create_publisher(
-                TwistStamped, drone_topic(index, "telemetry/twist"), 10
-            )
-            self.battery_publishers[index] = self.create_publisher(
-                BatteryState, drone_topic(index, "telemetry/battery"), 10
-            )
-            self.state_publishers[index] = self.create_publisher(
-                DroneState, drone_topic(index, "telemetry/state"), TELEMETRY_QOS
-            )
+            self.twist_publishers[index] = self.create_publisher(TwistStamped, drone_topic(index, "telemetry/twist"),
+                                                                 10)
+            self.battery_publishers[index] = self.create_publisher(BatteryState,
+                                                                   drone_topic(index, "telemetry/battery"), 10)
+            self.state_publishers[index] = self.create_publisher(DroneState, drone_topic(index, "telemetry/state"),
+                                                                 TELEMETRY_QOS)
             self.link_publishers[index] = self.create_publisher(LinkStatus, drone_topic(index, "link_status"), 10)
-            self.create_subscription(
-                DroneCommand,
-                drone_topic(index, "command"),
-                lambda message, index=index: self.on_command(index, message),
-                CONTROL_QOS,
-                callback_group=self._io_group,
-            )
+            self.create_subscription(DroneCommand, drone_topic(index, "command"),
+                                     lambda message, index=index: self.on_command(index, message), CONTROL_QOS,
+                                     callback_group=self._io_group)
 
     def _create_service_nodes(self) -> None:
         """The services live on helper nodes of their own, spun by their own executors (module docstring)."""
-        self.service_node = Node(
-            f"{self.get_name()}_commands",
-            namespace=self.get_namespace(),
-            context=self.context,
-            use_global_arguments=False,
-            start_parameter_services=False,
-        )
-        self.service_node.create_service(
-            VehicleCommandSrv, VEHICLE_COMMAND_SERVICE, self.on_vehicle_command, callback_group=ReentrantCallbackGroup()
-        )  # may block, may overlap
-        self.emergency_node = Node(
-            f"{self.get_name()}_emergency",
-            namespace=self.get_namespace(),
-            context=self.context,
-            use_global_arguments=False,
-            start_parameter_services=False,
-        )
-        self.emergency_node.create_service(
-            VehicleCommandSrv, EMERGENCY_STOP_SERVICE, self.on_emergency_stop, callback_group=ReentrantCallbackGroup()
-        )
+        self.service_node = Node(f"{self.get_name()}_commands", namespace=self.get_namespace(),
+                                 context=self.context, use_global_arguments=False,
+                                 start_parameter_services=False)
+        self.service_node.create_service(VehicleCommandSrv, VEHICLE_COMMAND_SERVICE, self.on_vehicle_command,
+                                         callback_group=ReentrantCallbackGroup())  # may block, may overlap
+        self.emergency_node = Node(f"{self.get_name()}_emergency", namespace=self.get_namespace(),
+                                   context=self.context, use_global_arguments=False,
+                                   start_parameter_services=False)
+        self.emergency_node.create_service(VehicleCommandSrv, EMERGENCY_STOP_SERVICE, self.on_emergency_stop,
+                                           callback_group=ReentrantCallbackGroup())
 
     # ------------------------------------------------------------------ commands in
     def on_command(self, index: int, message: DroneCommand) -> None:
@@ -269,14 +221,8 @@ class MavlinkBridgeNode(Node):
         received_at = time.monotonic()  # the core's clock
         self.inputs.received[index] += 1
         try:
-            thrust, eta, rates = command_inputs(
-                index,
-                message.drone_index,
-                message.thrust,
-                message.eta_desired,
-                message.eta_dot_desired,
-                self.rates_mode,
-            )
+            thrust, eta, rates = command_inputs(index, message.drone_index, message.thrust, message.eta_desired,
+                                                message.eta_dot_desired, self.rates_mode)
         except (TypeError, ValueError) as error:
             total = self.inputs.reject(index, str(error), time.monotonic())
             if total is not None:
@@ -296,15 +242,11 @@ class MavlinkBridgeNode(Node):
             return self._vehicle_command(request, response)
         except Exception as error:  # the answer must go out whatever the bug
             self.inputs.count_service_error()
-            self.get_logger().error(
-                f"vehicle command {request.command!r} for drone {request.drone_index}: "
-                f"bridge error {error!r}\n{traceback.format_exc()}"
-            )
+            self.get_logger().error(f"vehicle command {request.command!r} for drone {request.drone_index}: "
+                                    f"bridge error {error!r}\n{traceback.format_exc()}")
             response.success = False
-            response.message = (
-                f"{request.command}: bridge error {error!r}; the command may or may not have "
-                f"reached the vehicle, check /droneN/link_status"
-            )
+            response.message = (f"{request.command}: bridge error {error!r}; the command may or may not have "
+                                f"reached the vehicle, check /droneN/link_status")
             return response
 
     def on_emergency_stop(self, request: VehicleCommandSrv.Request, response: VehicleCommandSrv.Response):
@@ -320,14 +262,8 @@ class MavlinkBridgeNode(Node):
         """Send the command, then wait (in this reentrant callback's own thread) for every answer."""
         wait_s = self.config.ack_timeout_s * self.config.command_attempts + COMMAND_WAIT_MARGIN_S
         response.success, response.message = answer_vehicle_command(
-            self.core,
-            self.count,
-            wait_s,
-            request.command,
-            int(request.drone_index),
-            bool(request.force),
-            self._announce_vehicle_command,
-        )
+            self.core, self.count, wait_s, request.command, int(request.drone_index), bool(request.force),
+            self._announce_vehicle_command)
         # One call site per severity: rclpy binds a logging call site to the severity of its first call
         # and raises ValueError('Logger severity cannot be changed between calls.') on another.
         if response.success:
@@ -356,9 +292,8 @@ class MavlinkBridgeNode(Node):
                 self._publish_twist(index, telemetry, stamp)
                 self._publish_state(index, telemetry, stamp)
             if published.is_new(index, "battery", telemetry.battery_received_s):
-                self._publish_battery(
-                    index, telemetry, _stamp(stamp_ns(telemetry.battery_received_s, now_ns, monotonic_now))
-                )
+                self._publish_battery(index, telemetry,
+                                      _stamp(stamp_ns(telemetry.battery_received_s, now_ns, monotonic_now)))
             status = self.core.link_status(index)
             if published.status_changed(index, status):
                 self.link_publishers[index].publish(self._link_status_message(index, status))
@@ -379,9 +314,8 @@ class MavlinkBridgeNode(Node):
         message.header.stamp, message.header.frame_id = stamp, self.frame_id
         velocity = telemetry.velocity_enu if telemetry.velocity_enu is not None else (math.nan,) * 3
         message.twist.linear.x, message.twist.linear.y, message.twist.linear.z = velocity
-        message.twist.angular.x, message.twist.angular.y, message.twist.angular.z = world_angular_velocity(
-            telemetry
-        ).tolist()
+        message.twist.angular.x, message.twist.angular.y, message.twist.angular.z = \
+            world_angular_velocity(telemetry).tolist()
         self.twist_publishers[index].publish(message)
 
     def _publish_state(self, index: int, telemetry, stamp: Time) -> None:
@@ -437,29 +371,15 @@ class MavlinkBridgeNode(Node):
         vehicles = []
         for index in range(1, self.count + 1):
             rejected_here, last_here = self.inputs.rejections(index)
-            vehicles.append(
-                vehicle_report(
-                    index,
-                    self.core.link_status(index),
-                    self.core.command_timing(index),
-                    self.inputs.received[index],
-                    rejected_here,
-                    last_here,
-                    bool(self.config.vehicles[index - 1].signing_key),
-                )
-            )
+            vehicles.append(vehicle_report(index, self.core.link_status(index), self.core.command_timing(index),
+                                           self.inputs.received[index], rejected_here, last_here,
+                                           bool(self.config.vehicles[index - 1].signing_key)))
         rejected, calls, errors = self.inputs.totals()
         executors = self.command_executors
         node_report = bridge_report(
-            vehicles,
-            self.config,
-            self.get_fully_qualified_name(),
-            rejected,
-            calls,
-            errors,
+            vehicles, self.config, self.get_fully_qualified_name(), rejected, calls, errors,
             sum(executor.failures for executor in executors),
-            next((executor.last_failure for executor in executors if executor.last_failure), ""),
-        )
+            next((executor.last_failure for executor in executors if executor.last_failure), ""))
         array = DiagnosticArray(status=[_diagnostic_status(report) for report in (node_report, *vehicles)])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -482,13 +402,11 @@ class MavlinkBridgeNode(Node):
 def usage() -> str:
     """What `--help` prints: how to start the bridge with the shipped parameter file, and every parameter."""
     shipped = shipped_parameter_file()
-    return (
-        f"usage: fpr-mavlink-bridge [--help] --ros-args --params-file FILE [-p NAME:=VALUE ...]\n\n"
-        f"The MAVLink bridge node ({NODE_NAME}): flies the suite's controllers on PX4 vehicles.\n"
-        f"Shipped parameter file (PX4 SITL, three vehicles; copy and edit it for real vehicles):\n"
-        f"  {shipped}\n"
-        f"  fpr-mavlink-bridge --ros-args --params-file {shipped}\n\n{parameters_help()}"
-    )
+    return (f"usage: fpr-mavlink-bridge [--help] --ros-args --params-file FILE [-p NAME:=VALUE ...]\n\n"
+            f"The MAVLink bridge node ({NODE_NAME}): flies the suite's controllers on PX4 vehicles.\n"
+            f"Shipped parameter file (PX4 SITL, three vehicles; copy and edit it for real vehicles):\n"
+            f"  {shipped}\n"
+            f"  fpr-mavlink-bridge --ros-args --params-file {shipped}\n\n{parameters_help()}")
 
 
 def main(args=None) -> int:
@@ -496,7 +414,7 @@ def main(args=None) -> int:
     exits 2 with one line on stderr, before anything is published or sent. `-h`/`--help` before any
     `--ros-args` prints `usage()` without starting ROS."""
     argv = sys.argv[1:] if args is None else list(args)
-    own = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
     if "-h" in own or "--help" in own:
         print(usage())
         return 0

@@ -1,5 +1,4 @@
 """What reaches the bridge node from ROS, checked and counted without ROS: DroneCommands and vehicle-command calls."""
-
 from __future__ import annotations
 
 import concurrent.futures
@@ -18,9 +17,8 @@ REJECT_LOG_INTERVAL_S = 1.0  # commands may come at 1 kHz: log the node's reject
 COMMAND_WAIT_MARGIN_S = 2.0  # a vehicle-command call waits this much beyond the core's retries
 
 
-def command_inputs(
-    index: int, drone_index: int, thrust, eta_desired, eta_dot_desired, rates_mode: bool
-) -> tuple[float, np.ndarray, np.ndarray | None]:
+def command_inputs(index: int, drone_index: int, thrust, eta_desired, eta_dot_desired,
+                   rates_mode: bool) -> tuple[float, np.ndarray, np.ndarray | None]:
     """(thrust, eta_desired, omega_FLU or None) of drone `index`'s DroneCommand fields; ValueError (or TypeError)
     naming what is wrong. omega_FLU = T(eta) eta_dot (eq. 20) only in setpoint_mode 'attitude_rates'."""
     if drone_index != index:
@@ -87,21 +85,12 @@ def emergency_stop_refusal(command: str, service: str, general_service: str) -> 
     """Why the emergency-stop service refuses `command` ('' or 'emergency_stop' are accepted: '')."""
     if command.strip().lower() in ("", VehicleCommand.EMERGENCY_STOP.value):
         return ""
-    return (
-        f"{service} only stops: command {command!r} refused "
-        f"(give '' or 'emergency_stop'; other commands: {general_service})"
-    )
+    return (f"{service} only stops: command {command!r} refused "
+            f"(give '' or 'emergency_stop'; other commands: {general_service})")
 
 
-def answer_vehicle_command(
-    core: BridgeCore,
-    count: int,
-    wait_s: float,
-    text: str,
-    drone_index: int,
-    force: bool,
-    announce: Callable[[str], None],
-) -> tuple[bool, str]:
+def answer_vehicle_command(core: BridgeCore, count: int, wait_s: float, text: str, drone_index: int, force: bool,
+                           announce: Callable[[str], None]) -> tuple[bool, str]:
     """(success, message) of a vehicle-command call: the command sent to the drone (or, ALL_DRONES, every one of
     the `count`), then every answer awaited up to `wait_s` in the calling thread. `announce` gets the line
     saying what is sent."""

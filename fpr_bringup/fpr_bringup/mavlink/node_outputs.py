@@ -1,5 +1,4 @@
 """What the bridge node publishes, and when, decided without ROS: fresh telemetry, link-status changes, diagnostics."""
-
 from __future__ import annotations
 
 import enum
@@ -106,70 +105,45 @@ def distribution_text(distribution: tuple[float, float, float] | None) -> str:
 
 def _vehicle_level(status: LinkStatus, rejected: int, last_rejection: str) -> tuple[Level, str]:
     if not status.connected:
-        return Level.ERROR, (
-            "no heartbeat yet"
-            if status.heartbeat_age_s is None
-            else f"link lost: last heartbeat {status.heartbeat_age_s:.1f} s ago"
-        )
+        return Level.ERROR, ("no heartbeat yet" if status.heartbeat_age_s is None else
+                             f"link lost: last heartbeat {status.heartbeat_age_s:.1f} s ago")
     if status.failsafe_state in ENGAGED_FAILSAFES:
         return Level.ERROR, f"failsafe {status.failsafe_state}: {status.last_event}"
     if rejected or status.offboard_drops or status.thrust_clamped:
-        return Level.WARN, (
-            f"{rejected} commands rejected (last: {last_rejection or status.last_reject_reason}), "
-            f"{status.thrust_clamped} thrusts clamped, {status.offboard_drops} offboard drops"
-        )
+        return Level.WARN, (f"{rejected} commands rejected (last: {last_rejection or status.last_reject_reason}), "
+                            f"{status.thrust_clamped} thrusts clamped, {status.offboard_drops} offboard drops")
     return Level.OK, f"connected, {status.flight_mode}, failsafe {status.failsafe_state}"
 
 
-def vehicle_report(
-    index: int,
-    status: LinkStatus,
-    timing: CommandTiming,
-    received: int,
-    rejected_here: int,
-    last_here: str,
-    signing: bool,
-) -> Report:
+def vehicle_report(index: int, status: LinkStatus, timing: CommandTiming, received: int, rejected_here: int,
+                   last_here: str, signing: bool) -> Report:
     """Drone `index`'s status on /diagnostics: link, mode, failsafe, rate and every counter, the node's
     (commands received, rejected before the core) beside the core's."""
     rejected = rejected_here + status.commands_rejected
     level, message = _vehicle_level(status, rejected, last_here)
     link = status.link
     values = {
-        "system_id": status.system_id,
-        "connected": status.connected,
-        "armed": status.armed,
-        "offboard": status.offboard,
-        "flight_mode": status.flight_mode,
+        "system_id": status.system_id, "connected": status.connected, "armed": status.armed,
+        "offboard": status.offboard, "flight_mode": status.flight_mode,
         "failsafe_state": status.failsafe_state,
         "heartbeat_age_s": "never" if status.heartbeat_age_s is None else f"{status.heartbeat_age_s:.3f}",
         "setpoint_rate_hz": f"{status.setpoint_rate_hz:.1f}",
         "streaming_for_s": "no" if status.streaming_for_s is None else f"{status.streaming_for_s:.2f}",
-        "setpoints_sent": status.setpoints_sent,
-        "commands_received": received,
+        "setpoints_sent": status.setpoints_sent, "commands_received": received,
         "commands_accepted": status.commands_accepted,
-        "commands_rejected": rejected,
-        "commands_rejected_by_node": rejected_here,
+        "commands_rejected": rejected, "commands_rejected_by_node": rejected_here,
         "commands_rejected_by_core": status.commands_rejected,
         "last_reject_reason": last_here or status.last_reject_reason,
-        "thrust_clamped": status.thrust_clamped,
-        "offboard_drops": status.offboard_drops,
+        "thrust_clamped": status.thrust_clamped, "offboard_drops": status.offboard_drops,
         "last_event": status.last_event,
-        "local_address": status.local_address,
-        "peer_address": status.peer_address or "none",
-        "datagrams_received": link.datagrams_received,
-        "messages_accepted": link.messages_accepted,
-        "rejected_wrong_source": link.rejected_wrong_source,
-        "rejected_signature": link.rejected_signature,
-        "bad_data": link.bad_data,
-        "garbage_datagrams": link.garbage_datagrams,
-        "garbage_bytes": link.garbage_bytes,
-        "messages_sent": link.messages_sent,
-        "send_skipped_no_peer": link.send_skipped_no_peer,
-        "send_errors": link.send_errors,
+        "local_address": status.local_address, "peer_address": status.peer_address or "none",
+        "datagrams_received": link.datagrams_received, "messages_accepted": link.messages_accepted,
+        "rejected_wrong_source": link.rejected_wrong_source, "rejected_signature": link.rejected_signature,
+        "bad_data": link.bad_data, "garbage_datagrams": link.garbage_datagrams,
+        "garbage_bytes": link.garbage_bytes, "messages_sent": link.messages_sent,
+        "send_skipped_no_peer": link.send_skipped_no_peer, "send_errors": link.send_errors,
         "signing": signing,
-        "unknown_messages": link.unknown_messages,
-        "unused_messages": status.unused_messages,
+        "unknown_messages": link.unknown_messages, "unused_messages": status.unused_messages,
         "streams_configured": status.streams_configured,
         "stream_requests_refused": status.stream_requests_refused,
         "command_age_ms_p50_p95_max": distribution_text(timing.age_ms),
@@ -180,35 +154,18 @@ def vehicle_report(
     return Report(level, f"fpr mavlink bridge drone {index}", message, f"mavlink system {status.system_id}", values)
 
 
-def bridge_report(
-    vehicles: list[Report],
-    config: BridgeConfig,
-    hardware_id: str,
-    rejected: int,
-    calls: int,
-    errors: int,
-    executor_failures: int,
-    last_executor_failure: str,
-) -> Report:
+def bridge_report(vehicles: list[Report], config: BridgeConfig, hardware_id: str, rejected: int, calls: int,
+                  errors: int, executor_failures: int, last_executor_failure: str) -> Report:
     """The node's own status on /diagnostics: the worst of the vehicles', at least WARN once a vehicle-command
     call or its executor failed."""
     worst = max(report.level for report in vehicles)
     if errors or executor_failures:
         worst = max(worst, Level.WARN)
-    values = {
-        "vehicles": len(vehicles),
-        "setpoint_mode": config.setpoint_mode,
-        "setpoint_rate_hz_configured": f"{config.setpoint_rate_hz:g}",
-        "rejected_inputs": rejected,
-        "vehicle_command_calls": calls,
-        "vehicle_command_errors": errors,
-        "vehicle_command_executor_failures": executor_failures,
-        "vehicle_command_executor_last_failure": last_executor_failure,
-    }
-    return Report(
-        Level(worst),
-        "fpr mavlink bridge",
-        "; ".join(f"drone {i}: {report.message}" for i, report in enumerate(vehicles, start=1)),
-        hardware_id,
-        values,
-    )
+    values = {"vehicles": len(vehicles), "setpoint_mode": config.setpoint_mode,
+              "setpoint_rate_hz_configured": f"{config.setpoint_rate_hz:g}", "rejected_inputs": rejected,
+              "vehicle_command_calls": calls, "vehicle_command_errors": errors,
+              "vehicle_command_executor_failures": executor_failures,
+              "vehicle_command_executor_last_failure": last_executor_failure}
+    return Report(Level(worst), "fpr mavlink bridge",
+                  "; ".join(f"drone {i}: {report.message}" for i, report in enumerate(vehicles, start=1)),
+                  hardware_id, values)

@@ -1,5 +1,4 @@
 """The bridge's parameter schema declared as read-only ROS parameters, each refused in the schema's own words."""
-
 from __future__ import annotations
 
 import math
@@ -20,18 +19,13 @@ def declare_spec(node: Node, name: str, spec: ParameterSpec, default):
     that a wrong type reaches the schema's own check (`ParameterSpec.check`), which names what it accepts;
     rclpy's range check failing is refused the same way."""
     accepted = spec.accepted()
-    descriptor = ParameterDescriptor(
-        description=f"{spec.description}; {accepted}",
-        dynamic_typing=True,
-        read_only=True,
-        additional_constraints=accepted,
-    )
+    descriptor = ParameterDescriptor(description=f"{spec.description}; {accepted}", dynamic_typing=True,
+                                     read_only=True, additional_constraints=accepted)
     if spec.kind == "integer":
         descriptor.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
     elif spec.kind == "number" and math.isfinite(spec.low) and math.isfinite(spec.high):
-        descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
-        ]
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                              to_value=float(spec.high), step=0.0)]
     try:
         parameter = node.declare_parameter(name, default, descriptor)
     except ParameterException:

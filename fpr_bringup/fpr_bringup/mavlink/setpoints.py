@@ -54,7 +54,6 @@ rate on average (see `SetpointStream.setpoint_due`): a new command goes out as s
 the latest one is repeated when none came for a period, and the schedule locks onto commands
 that arrive at the rate, so they leave on arrival.
 """
-
 from __future__ import annotations
 
 import enum
@@ -89,20 +88,12 @@ class FailsafeState(enum.StrEnum):
     EMERGENCY_STOP = "emergency_stop"
 
 
-STREAMING_STATES = {
-    FailsafeState.NONE,
-    FailsafeState.STALE_HOVER,
-    FailsafeState.LAND_REQUESTED,
-    FailsafeState.HOLD_REQUESTED,
-}
+STREAMING_STATES = {FailsafeState.NONE, FailsafeState.STALE_HOVER, FailsafeState.LAND_REQUESTED,
+                    FailsafeState.HOLD_REQUESTED}
 HOVER_STATES = {FailsafeState.STALE_HOVER, FailsafeState.LAND_REQUESTED, FailsafeState.HOLD_REQUESTED}
 # The failsafe states that follow the vehicle, and the PX4 mode each one waits for (None: not engaged yet).
-_ENGAGED_MODES = {
-    FailsafeState.LAND_REQUESTED: None,
-    FailsafeState.HOLD_REQUESTED: None,
-    FailsafeState.LANDING: "AUTO_LAND",
-    FailsafeState.HOLDING: "AUTO_LOITER",
-}
+_ENGAGED_MODES = {FailsafeState.LAND_REQUESTED: None, FailsafeState.HOLD_REQUESTED: None,
+                  FailsafeState.LANDING: "AUTO_LAND", FailsafeState.HOLDING: "AUTO_LOITER"}
 
 
 @dataclass(frozen=True)
@@ -149,15 +140,9 @@ class AcceptedCommand:
     vertical_thrust_N: float
 
 
-def prepare_command(
-    config: BridgeConfig,
-    vehicle: VehicleConfig,
-    thrust_N,
-    eta_desired,
-    body_rates_flu: Sequence[float] | None,
-    stamp_s,
-    received_at: float,
-) -> tuple[AcceptedCommand | None, CommandVerdict]:
+def prepare_command(config: BridgeConfig, vehicle: VehicleConfig, thrust_N, eta_desired,
+                    body_rates_flu: Sequence[float] | None, stamp_s, received_at: float
+                    ) -> tuple[AcceptedCommand | None, CommandVerdict]:
     """The setpoint of one attitude-controller command, or None and the reason it is rejected (non-finite,
     negative or implausible thrust, angles outside [-2 pi, 2 pi], too much tilt, bad or too large rates).
     TypeError or ValueError when the inputs are not numbers at all."""
@@ -171,11 +156,8 @@ def prepare_command(
         return None, CommandVerdict(False, f"negative thrust {thrust:g} N")
     normalised = vehicle.thrust_model.normalise(thrust)
     if normalised.unclamped > config.implausible_thrust_normalised:
-        return None, CommandVerdict(
-            False,
-            f"thrust {thrust:g} N is {normalised.unclamped:.2f} of full throttle "
-            f"(limit {config.implausible_thrust_normalised:g}): implausible",
-        )
+        return None, CommandVerdict(False, f"thrust {thrust:g} N is {normalised.unclamped:.2f} of full throttle "
+                                           f"(limit {config.implausible_thrust_normalised:g}): implausible")
     if np.any(np.abs(eta) > MAX_ANGLE_RAD):
         return None, CommandVerdict(False, f"eta_desired {eta.tolist()} outside [-2 pi, 2 pi] rad")
     rotation = bryant_rotation(eta)
@@ -192,11 +174,8 @@ def prepare_command(
         if rates.shape != (3,) or not np.all(np.isfinite(rates)):
             return None, CommandVerdict(False, "body_rates_flu must be 3 finite values")
         if np.linalg.norm(rates) > config.max_body_rate_rad_s:
-            return None, CommandVerdict(
-                False,
-                f"body rate {np.linalg.norm(rates):.2f} rad/s exceeds "
-                f"max_body_rate_rad_s {config.max_body_rate_rad_s:g}",
-            )
+            return None, CommandVerdict(False, f"body rate {np.linalg.norm(rates):.2f} rad/s exceeds "
+                                               f"max_body_rate_rad_s {config.max_body_rate_rad_s:g}")
         # PX4 takes only a world-z yaw rate beside an attitude (module docstring): the down component of
         # the desired angular velocity in the world, R omega.
         yaw_rate_down = float(frames.enu_to_ned(rotation @ rates)[2])
@@ -205,13 +184,8 @@ def prepare_command(
     stamp = float(stamp_s) if stamp_s is not None and math.isfinite(float(stamp_s)) else None
     q_ned_frd = frames.quat_enu_flu_to_ned_frd(frames.rotation_to_quat(rotation))
     setpoint = Setpoint(as_tuple(q_ned_frd), normalised.value, rate_fields, type_mask)
-    accepted = AcceptedCommand(
-        received_at=received_at,
-        stamp_s=stamp,
-        setpoint=setpoint,
-        heading_enu=frames.heading_enu(rotation),
-        vertical_thrust_N=thrust * max(up_z, 0.0),
-    )
+    accepted = AcceptedCommand(received_at=received_at, stamp_s=stamp, setpoint=setpoint,
+                               heading_enu=frames.heading_enu(rotation), vertical_thrust_N=thrust * max(up_z, 0.0))
     return accepted, CommandVerdict(True, thrust_normalised=normalised.value, thrust_clamped=normalised.clamped)
 
 
@@ -224,19 +198,10 @@ class SetpointStream:
     thread-safe: the core calls it under the vehicle's lock. `event(text, level)` reports a transition
     (the vehicle's last_event and the log); `request_action` asks the vehicle to land or hold."""
 
-    def __init__(
-        self,
-        index: int,
-        config: BridgeConfig,
-        vehicle: VehicleConfig,
-        link: MavlinkLink,
-        *,
-        clock: Callable[[], float],
-        started_at: float,
-        event: Callable[[str, int], None],
-        request_action: RequestAction,
-        on_setpoint_sent: Callable[[SetpointRecord], None] | None = None,
-    ) -> None:
+    def __init__(self, index: int, config: BridgeConfig, vehicle: VehicleConfig, link: MavlinkLink, *,
+                 clock: Callable[[], float], started_at: float, event: Callable[[str, int], None],
+                 request_action: RequestAction,
+                 on_setpoint_sent: Callable[[SetpointRecord], None] | None = None) -> None:
         self._index = index
         self._config = config
         self._vehicle = vehicle
@@ -305,11 +270,8 @@ class SetpointStream:
             self.set_failsafe(FailsafeState.STALE_HOVER, now, reason)
         elif state is FailsafeState.STALE_HOVER and now - self._hover_started_at >= self._config.failsafe_hover_s:
             land = self._config.failsafe_action == "land"
-            self.set_failsafe(
-                FailsafeState.LAND_REQUESTED if land else FailsafeState.HOLD_REQUESTED,
-                now,
-                f"hovered {self._config.failsafe_hover_s:g} s without fresh commands",
-            )
+            self.set_failsafe(FailsafeState.LAND_REQUESTED if land else FailsafeState.HOLD_REQUESTED, now,
+                              f"hovered {self._config.failsafe_hover_s:g} s without fresh commands")
         requested = self.failsafe in (FailsafeState.LAND_REQUESTED, FailsafeState.HOLD_REQUESTED)
         if requested and not self._failsafe_request_pending:
             self._request_failsafe_action(now, resolutions)
@@ -326,11 +288,8 @@ class SetpointStream:
             if result.accepted:
                 self.set_failsafe(engaged, self._clock(), f"vehicle accepted {command.value}")
             else:
-                self._event(
-                    f"failsafe {command.value} not accepted ({result.outcome.value}: "
-                    f"{result.detail}); hovering and asking again",
-                    logging.ERROR,
-                )
+                self._event(f"failsafe {command.value} not accepted ({result.outcome.value}: "
+                            f"{result.detail}); hovering and asking again", logging.ERROR)
 
         # Refused before sending (no link yet, another mode change in flight): ask again next tick.
         self._failsafe_request_pending = self._request_action(command, now, resolutions, on_result)
@@ -393,14 +352,8 @@ class SetpointStream:
         hovering = self.failsafe in HOVER_STATES
         setpoint = self._hover_setpoint() if hovering else self.last_command.setpoint
         message = self._link.mav.set_attitude_target_encode(
-            int(1000 * (now - self._started_at)) & 0xFFFFFFFF,
-            self._vehicle.system_id,
-            self._vehicle.component_id,
-            setpoint.type_mask,
-            setpoint.q_ned_frd,
-            *setpoint.rate_fields,
-            setpoint.thrust,
-        )
+            int(1000 * (now - self._started_at)) & 0xFFFFFFFF, self._vehicle.system_id, self._vehicle.component_id,
+            setpoint.type_mask, setpoint.q_ned_frd, *setpoint.rate_fields, setpoint.thrust)
         sent_at = self._link.send(message)
         if sent_at is None:
             return
@@ -430,19 +383,10 @@ class SetpointStream:
         if fresh:
             self.ages.append((sent_at, sent_at - self.last_command.received_at))
         if self._on_setpoint_sent is not None:
-            self._on_setpoint_sent(
-                SetpointRecord(
-                    self._index,
-                    sent_at,
-                    setpoint.q_ned_frd,
-                    setpoint.thrust,
-                    setpoint.rate_fields,
-                    setpoint.type_mask,
-                    self.failsafe.value,
-                    None if hovering else self.last_command.received_at,
-                    fresh,
-                )
-            )
+            self._on_setpoint_sent(SetpointRecord(
+                self._index, sent_at, setpoint.q_ned_frd, setpoint.thrust, setpoint.rate_fields,
+                setpoint.type_mask, self.failsafe.value,
+                None if hovering else self.last_command.received_at, fresh))
 
     def _hover_setpoint(self) -> Setpoint:
         last = self.last_command

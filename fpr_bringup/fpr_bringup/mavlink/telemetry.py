@@ -4,7 +4,6 @@ Each `with_*` function returns the `Telemetry` updated by one message, or the sa
 message holds nothing usable (a non-unit quaternion, a non-finite position). All conversions go
 through `fpr_control.interface.frames`, the one ENU/FLU <-> NED/FRD module.
 """
-
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -45,13 +44,9 @@ def with_attitude(telemetry: Telemetry, q_ned_frd, rates_frd, now: float) -> Tel
     if not np.all(np.isfinite(values)) or abs(np.linalg.norm(values[:4]) - 1.0) > 0.1:
         return telemetry  # an attitude that is not a unit quaternion is no attitude
     q_enu_flu = frames.quat_ned_frd_to_enu_flu(values[:4])
-    return replace(
-        telemetry,
-        attitude_quat_enu_flu=as_tuple(q_enu_flu),
-        attitude_bryant=as_tuple(frames.quat_enu_flu_to_bryant(q_enu_flu)),
-        body_rates_flu=as_tuple(frames.frd_to_flu(values[4:])),
-        attitude_received_s=now,
-    )
+    return replace(telemetry, attitude_quat_enu_flu=as_tuple(q_enu_flu),
+                   attitude_bryant=as_tuple(frames.quat_enu_flu_to_bryant(q_enu_flu)),
+                   body_rates_flu=as_tuple(frames.frd_to_flu(values[4:])), attitude_received_s=now)
 
 
 def with_position(telemetry: Telemetry, position_ned, velocity_ned, now: float) -> Telemetry:
@@ -62,12 +57,8 @@ def with_position(telemetry: Telemetry, position_ned, velocity_ned, now: float) 
     velocity = None if velocity_ned is None else np.array(velocity_ned, dtype=float)
     known = velocity is not None and np.all(np.isfinite(velocity))
     velocity_enu = as_tuple(frames.ned_to_enu(velocity)) if known else None
-    return replace(
-        telemetry,
-        position_enu=as_tuple(frames.ned_to_enu(position)),
-        velocity_enu=velocity_enu,
-        position_received_s=now,
-    )
+    return replace(telemetry, position_enu=as_tuple(frames.ned_to_enu(position)), velocity_enu=velocity_enu,
+                   position_received_s=now)
 
 
 def with_odometry(telemetry: Telemetry, message, now: float) -> Telemetry:
@@ -91,13 +82,8 @@ def with_sys_status(telemetry: Telemetry, message, now: float) -> Telemetry:
     voltage = None if message.voltage_battery == 0xFFFF else message.voltage_battery / 1000.0
     current = None if message.current_battery == -1 else message.current_battery / 100.0
     remaining = None if message.battery_remaining == -1 else message.battery_remaining / 100.0
-    return replace(
-        telemetry,
-        battery_voltage_V=voltage,
-        battery_current_A=current,
-        battery_remaining=remaining,
-        battery_received_s=now,
-    )
+    return replace(telemetry, battery_voltage_V=voltage, battery_current_A=current, battery_remaining=remaining,
+                   battery_received_s=now)
 
 
 def with_message(telemetry: Telemetry, message, now: float) -> Telemetry:
@@ -105,12 +91,8 @@ def with_message(telemetry: Telemetry, message, now: float) -> Telemetry:
     SYS_STATUS); other messages leave it as it is."""
     kind = message.get_type()
     if kind == "ATTITUDE_QUATERNION":
-        return with_attitude(
-            telemetry,
-            (message.q1, message.q2, message.q3, message.q4),
-            (message.rollspeed, message.pitchspeed, message.yawspeed),
-            now,
-        )
+        return with_attitude(telemetry, (message.q1, message.q2, message.q3, message.q4),
+                             (message.rollspeed, message.pitchspeed, message.yawspeed), now)
     if kind == "LOCAL_POSITION_NED":
         return with_position(telemetry, (message.x, message.y, message.z), (message.vx, message.vy, message.vz), now)
     if kind == "ODOMETRY":

@@ -18,7 +18,6 @@ missing or implausible scaling is a start-up ParameterError (a ValueError) namin
 parameter and the accepted range (parameters.THRUST_MODEL_SCHEMA), never a silent default.
 Outputs are clamped to [0, 1] and every clamp is reported.
 """
-
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -54,15 +53,12 @@ class ThrustModel:
         {'model': 'hover', 'hover_throttle': ..., 'mass_kg': ...} (parameters.THRUST_MODEL_SCHEMA);
         `prefix` names the keys in errors (e.g. 'vehicle2.thrust_model.')."""
         if not isinstance(params, Mapping):
-            raise ParameterError(
-                f"parameter '{prefix.rstrip('.')}' = {params!r}: expected a mapping with a "
-                f"'model' key (one of {', '.join(MODELS)})"
-            )
+            raise ParameterError(f"parameter '{prefix.rstrip('.')}' = {params!r}: expected a mapping with a "
+                                 f"'model' key (one of {', '.join(MODELS)})")
         refuse_unknown_keys(params, THRUST_MODEL_SCHEMA, f"thrust model '{prefix.rstrip('.')}'")
         model = THRUST_MODEL_SCHEMA["model"].check(prefix + "model", params.get("model"))
-        values = {
-            key: THRUST_MODEL_SCHEMA[key].check(prefix + key, params.get(key)) for key in THRUST_MODEL_KEYS[model]
-        }
+        values = {key: THRUST_MODEL_SCHEMA[key].check(prefix + key, params.get(key))
+                  for key in THRUST_MODEL_KEYS[model]}
         if model == "max_thrust":
             return cls(model=model, full_throttle_force_N=values["max_thrust_N"])
         # hover_throttle * u1 / (m g) reaches 1 at u1 = m g / hover_throttle.

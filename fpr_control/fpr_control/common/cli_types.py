@@ -4,7 +4,6 @@ Used as `type=` of an option, each raises argparse.ArgumentTypeError, so argpars
 `<prog>: error: argument --X: <why>` and exits 2. ROS-free on purpose (fpr-paper-sim runs
 without ROS).
 """
-
 from __future__ import annotations
 
 import argparse

@@ -1,17 +1,14 @@
-"""How the per-step maths is compiled: the one numba decorator of every kernel, and the row adapter of their public
-forms.
+"""How the per-step maths is compiled: the one numba decorator of every kernel, and the row adapter of their public forms.
 
 The control laws and conversions work on 3-vectors and 3x3 matrices, where a numpy call costs
 1-3 us whatever its size; compiled, a whole control step costs about as much as one such call.
 Kernels are cached on disk (numba's `cache=True`), so only the first process after a change
 compiles them (`make setup` does it once). Numba checks only a kernel's own file for changes,
 not the files of the kernels it calls, so the cache lives in a folder named after a digest of
-every fpr module (and of the compiled extensions and library versions): any edit starts a fresh cache. The folder is
-under $NUMBA_CACHE_DIR if set,
+every fpr module (and of the compiled extensions and library versions): any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
 else $XDG_CACHE_HOME/fpr (default ~/.cache/fpr); `make setup` prunes the folders of older sources
 (`prune_stale_caches`), which would otherwise pile up, a few MB per edit.
 """
-
 from __future__ import annotations
 
 import hashlib
@@ -35,17 +32,16 @@ def _sources_digest() -> str:
     for package in ("fpr_control", "fpr_sim"):
         spec = importlib.util.find_spec(package)
         for location in (spec.submodule_search_locations or []) if spec else []:
-            for source in sorted(Path(location).rglob("*.py")):  # every subpackage
+            for source in sorted(Path(location).rglob("*.py")):   # every subpackage
                 digest.update(str(source.relative_to(location)).encode() + source.read_bytes())
-            for binary in sorted(Path(location).rglob("_*.so")):  # the compiled extensions kernels link to
+            for binary in sorted(Path(location).rglob("_*.so")):   # the compiled extensions kernels link to
                 status = binary.stat()
                 digest.update(f"{binary.relative_to(location)} {status.st_size} {status.st_mtime_ns}".encode())
     return digest.hexdigest()[:16]
 
 
 _CACHE_ROOT = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-    os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "fpr"
-)
+    os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "fpr")
 numba.config.CACHE_DIR = os.path.join(_CACHE_ROOT, f"numba-{_sources_digest()}")
 LAST_USE_STAMP = ".last_use"  # touched by every process that imports this module: loading a cache writes nothing
 
@@ -61,9 +57,8 @@ def _stamp_use(folder: str) -> None:
 _stamp_use(numba.config.CACHE_DIR)
 
 
-def prune_stale_caches(
-    keep: int = 4, min_idle_s: float = 3600.0, root: str = _CACHE_ROOT, current: str | None = None
-) -> list[Path]:
+def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _CACHE_ROOT,
+                       current: str | None = None) -> list[Path]:
     """Remove the cache folders of other sources, but the `keep` most recently used ones and any used within
     `min_idle_s` (another checkout may be running from it); the current folder always stays. Returns the removed.
 
@@ -82,11 +77,7 @@ def prune_stale_caches(
         except OSError:
             return now
 
-    uses = {
-        folder: last_use(folder)
-        for folder in Path(root).glob("numba-*")
-        if folder.is_dir() and folder != current_folder
-    }
+    uses = {folder: last_use(folder) for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current_folder}
     by_recency = sorted(uses, key=lambda folder: uses[folder], reverse=True)
     removed = [folder for folder in by_recency[keep:] if now - uses[folder] > min_idle_s]
     for folder in removed:
@@ -107,17 +98,13 @@ def link_extension(extension, expected: set, source: str) -> None:
     (the models it is handed are serialised by the latter) or lacks one of `expected` (a kernel calling a missing
     one would abort the process in LLVM). source: its C++ file, for the messages."""
     if extension.pinocchio_version != pin.__version__:
-        raise ImportError(
-            f"{extension.__name__} was built against Pinocchio {extension.pinocchio_version}, but Python "
-            f"imports pinocchio {pin.__version__} (from {pin.__file__}); rebuild it with the same "
-            "Pinocchio (make build)"
-        )
+        raise ImportError(f"{extension.__name__} was built against Pinocchio {extension.pinocchio_version}, but Python "
+                          f"imports pinocchio {pin.__version__} (from {pin.__file__}); rebuild it with the same "
+                          "Pinocchio (make build)")
     symbols = extension.symbols()
     if not expected <= set(symbols):
-        raise ImportError(
-            f"{extension.__name__} lacks {sorted(expected - set(symbols))}: it is older than {source}; "
-            "rebuild it (make build)"
-        )
+        raise ImportError(f"{extension.__name__} lacks {sorted(expected - set(symbols))}: it is older than {source}; "
+                          "rebuild it (make build)")
     for name, address in symbols.items():
         llvm.add_symbol(name, address)
 

@@ -5,7 +5,6 @@ parameters and missions, fpr_sim the PX4-in-the-loop file and the sample sweeps,
 MAVLink bridge's file and the viewers' layouts. A caller names the packages it may read from, its
 own and those below it, so that no package looks up into one that depends on it.
 """
-
 from __future__ import annotations
 
 from pathlib import Path

@@ -8,7 +8,6 @@ key of a schema after refusing the keys the schema does not know, each named wit
 one, so that a typo never leaves a default in force without a word. ROS-free: the nodes, the in-process
 tools and docs/parameters.md (scripts/gen_parameters_doc.py) read the same specs.
 """
-
 from __future__ import annotations
 
 import difflib
@@ -85,8 +84,7 @@ class ParameterSpec:
             raise self._refusal(name, value, "has the wrong type")
         numbers = tuple(value) if self.length else (value,)
         if not all(_is_number(number) for number in numbers) or (
-            self.kind == "integer" and not float(value).is_integer()
-        ):
+                self.kind == "integer" and not float(value).is_integer()):
             raise self._refusal(name, value, "has the wrong type")
         if not all(self._within_range(float(number)) for number in numbers):
             raise self._refusal(name, value, "is out of range")
@@ -103,9 +101,8 @@ class ParameterSpec:
         return math.isfinite(number) and above_low and number <= self.high
 
 
-def number_spec(
-    attribute: str, description: str, low: float, high: float, default: float | None = None, low_inclusive: bool = True
-) -> ParameterSpec:
+def number_spec(attribute: str, description: str, low: float, high: float, default: float | None = None,
+                low_inclusive: bool = True) -> ParameterSpec:
     """A scalar number in [low, high] (or (low, high])."""
     return ParameterSpec(attribute, description, low=low, high=high, low_inclusive=low_inclusive, default=default)
 
@@ -127,10 +124,8 @@ def refuse_unknown_keys(names: Iterable[str], known: Iterable[str], where: str) 
     known = list(known)
     unknown = sorted(set(names) - set(known))
     if unknown:
-        raise ParameterError(
-            f"unknown parameter{'s' if len(unknown) > 1 else ''} in the {where}: "
-            + ", ".join(f"'{name}'{closest_hint(name, known)}" for name in unknown)
-        )
+        raise ParameterError(f"unknown parameter{'s' if len(unknown) > 1 else ''} in the {where}: "
+                             + ", ".join(f"'{name}'{closest_hint(name, known)}" for name in unknown))
 
 
 def closest_hint(name: str, known: Iterable[str]) -> str:

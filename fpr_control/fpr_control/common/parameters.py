@@ -7,7 +7,6 @@ values ship in `fpr_control/config/params.yaml`, a ROS 2 parameter file whose
 nodes and the in-process tools read that block through `RobotParameters.from_yaml`
 or, inside a node, from their declared ROS parameters via `from_flat`.
 """
-
 from __future__ import annotations
 
 import dataclasses
@@ -19,387 +18,183 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from fpr_control.common.parameter_spec import (
-    ParameterError,
-    ParameterSpec,
-    check_parameters,
-    flatten,
-    refuse_unknown_keys,
-)
+from fpr_control.common.parameter_spec import (ParameterError, ParameterSpec, check_parameters, flatten,
+                                               refuse_unknown_keys)
 
 # Dotted ROS parameter name -> spec. The order is the order of the YAML file.
 PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
     "geometry.platform_radius": ParameterSpec(
-        "platform_radius",
-        "distance l_r from the platform centroid O_p to each revolute joint R_i (m)",
-        low=0.0,
-        low_inclusive=False,
-        high=10.0,
-    ),
+        "platform_radius", "distance l_r from the platform centroid O_p to each revolute joint R_i (m)",
+        low=0.0, low_inclusive=False, high=10.0),
     "geometry.leg_length": ParameterSpec(
-        "leg_length",
-        "leg length l_leg from R_i to the drone centre O_i (m); must exceed platform_radius",
-        low=0.0,
-        low_inclusive=False,
-        high=10.0,
-    ),
+        "leg_length", "leg length l_leg from R_i to the drone centre O_i (m); must exceed platform_radius",
+        low=0.0, low_inclusive=False, high=10.0),
     "platform.mass": ParameterSpec("platform_mass", "platform mass (kg)", low=0.0, low_inclusive=False, high=1e3),
     "platform.inertia": ParameterSpec(
-        "platform_inertia",
-        "platform principal inertia diag(Ixx, Iyy, Izz) in F_p at the centroid (kg m^2)",
-        length=3,
-        low=0.0,
-        low_inclusive=False,
-        high=1e3,
-    ),
-    "leg.mass": ParameterSpec(
-        "leg_mass", "mass of one leg (kg), centre of mass at mid-leg", low=0.0, low_inclusive=False, high=1e3
-    ),
+        "platform_inertia", "platform principal inertia diag(Ixx, Iyy, Izz) in F_p at the centroid (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
+    "leg.mass": ParameterSpec("leg_mass", "mass of one leg (kg), centre of mass at mid-leg",
+                              low=0.0, low_inclusive=False, high=1e3),
     "leg.inertia": ParameterSpec(
-        "leg_inertia",
-        "leg inertia diag in the leg frame (x along the leg) at its centre of mass (kg m^2)",
-        length=3,
-        low=0.0,
-        low_inclusive=False,
-        high=1e3,
-    ),
+        "leg_inertia", "leg inertia diag in the leg frame (x along the leg) at its centre of mass (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
     "drone.mass": ParameterSpec("drone_mass", "mass of one quadrotor (kg)", low=0.0, low_inclusive=False, high=1e3),
     "drone.inertia": ParameterSpec(
-        "drone_inertia",
-        "quadrotor inertia diag in its own frame at its centre of mass (kg m^2)",
-        length=3,
-        low=0.0,
-        low_inclusive=False,
-        high=1e3,
-    ),
+        "drone_inertia", "quadrotor inertia diag in its own frame at its centre of mass (kg m^2)",
+        length=3, low=0.0, low_inclusive=False, high=1e3),
     "drone.joint_offset": ParameterSpec(
-        "joint_offset",
-        "plant only: drone centre of mass minus spherical-joint centre, in the drone frame (m); "
+        "joint_offset", "plant only: drone centre of mass minus spherical-joint centre, in the drone frame (m); "
         "the paper's decoupling needs zero; the controllers' belief is control.joint_offset_model",
-        length=3,
-        low=-1.0,
-        high=1.0,
-    ),
+        length=3, low=-1.0, high=1.0),
     "drone.max_thrust": ParameterSpec(
-        "max_thrust",
-        "largest thrust u1 one quadrotor can produce (N); demands above are saturated",
-        low=0.0,
-        low_inclusive=False,
-        high=1e4,
-    ),
+        "max_thrust", "largest thrust u1 one quadrotor can produce (N); demands above are saturated",
+        low=0.0, low_inclusive=False, high=1e4),
     "drone.min_thrust_z": ParameterSpec(
-        "min_thrust_z",
-        "smallest upward component t_z of a desired thrust vector (N); "
+        "min_thrust_z", "smallest upward component t_z of a desired thrust vector (N); "
         "demands with t_z below it are saturated up to it (eq. 28 assumes t_z > 0)",
-        low=0.0,
-        low_inclusive=False,
-        high=1e4,
-    ),
-    "environment.gravity": ParameterSpec(
-        "gravity", "gravity magnitude, acting along -z of the world (m/s^2)", low=0.0, high=100.0
-    ),
-    "control.kp": ParameterSpec(
-        "kp",
-        "proportional gain Kp of the passive-architecture PD, eq. (33) (1/s^2)",
-        low=0.0,
-        low_inclusive=False,
-        high=1e4,
-        tunable=True,
-    ),
-    "control.kd": ParameterSpec(
-        "kd",
-        "derivative gain Kd of the passive-architecture PD, eq. (33) (1/s)",
-        low=0.0,
-        low_inclusive=False,
-        high=1e4,
-        tunable=True,
-    ),
-    "control.smc_lambda": ParameterSpec(
-        "smc_lambda",
-        "sliding-surface slope lambda, eq. (36) (1/s)",
-        low=0.0,
-        low_inclusive=False,
-        high=1e4,
-        tunable=True,
-    ),
-    "control.smc_ks": ParameterSpec(
-        "smc_ks", "sliding-mode gain Ks, eq. (37) (rad/s^2)", low=0.0, low_inclusive=False, high=1e5, tunable=True
-    ),
-    "control.smc_eps": ParameterSpec(
-        "smc_eps",
-        "boundary-layer width epsilon of sat(), eq. (41) (rad/s)",
-        low=0.0,
-        low_inclusive=False,
-        high=1e3,
-        tunable=True,
-    ),
-    "control.rate_hz": ParameterSpec("control_rate_hz", "control and integration rate (Hz)", low=1.0, high=1e5),
-    "control.yaw_reference": ParameterSpec(
-        "yaw_reference", "desired absolute yaw psi_i^d of every drone (rad)", low=-math.pi, high=math.pi
-    ),
+        low=0.0, low_inclusive=False, high=1e4),
+    "environment.gravity": ParameterSpec("gravity", "gravity magnitude, acting along -z of the world (m/s^2)",
+                                         low=0.0, high=100.0),
+    "control.kp": ParameterSpec("kp", "proportional gain Kp of the passive-architecture PD, eq. (33) (1/s^2)",
+                                low=0.0, low_inclusive=False, high=1e4, tunable=True),
+    "control.kd": ParameterSpec("kd", "derivative gain Kd of the passive-architecture PD, eq. (33) (1/s)",
+                                low=0.0, low_inclusive=False, high=1e4, tunable=True),
+    "control.smc_lambda": ParameterSpec("smc_lambda", "sliding-surface slope lambda, eq. (36) (1/s)",
+                                        low=0.0, low_inclusive=False, high=1e4, tunable=True),
+    "control.smc_ks": ParameterSpec("smc_ks", "sliding-mode gain Ks, eq. (37) (rad/s^2)",
+                                    low=0.0, low_inclusive=False, high=1e5, tunable=True),
+    "control.smc_eps": ParameterSpec("smc_eps", "boundary-layer width epsilon of sat(), eq. (41) (rad/s)",
+                                     low=0.0, low_inclusive=False, high=1e3, tunable=True),
+    "control.rate_hz": ParameterSpec("control_rate_hz", "control and integration rate (Hz)",
+                                     low=1.0, high=1e5),
+    "control.yaw_reference": ParameterSpec("yaw_reference", "desired absolute yaw psi_i^d of every drone (rad)",
+                                           low=-math.pi, high=math.pi),
     "control.singularity_threshold": ParameterSpec(
-        "singularity_threshold",
-        "smallest accepted |det A| (eqs. 8-9) along a mission and in flight",
-        low=0.0,
-        low_inclusive=False,
-        high=1.0,
-    ),
-    "control.joint_limit": ParameterSpec(
-        "joint_limit", "largest accepted |q_i| of a leg angle (rad)", low=0.0, low_inclusive=False, high=math.pi / 2
-    ),
+        "singularity_threshold", "smallest accepted |det A| (eqs. 8-9) along a mission and in flight",
+        low=0.0, low_inclusive=False, high=1.0),
+    "control.joint_limit": ParameterSpec("joint_limit", "largest accepted |q_i| of a leg angle (rad)",
+                                         low=0.0, low_inclusive=False, high=math.pi / 2),
     "control.drag_model": ParameterSpec(
-        "drag_model",
-        "what the controller believes of the drag of eq. (42): diagonal of A (kg/s) whose drag it "
+        "drag_model", "what the controller believes of the drag of eq. (42): diagonal of A (kg/s) whose drag it "
         "adds to the desired thrusts; 0 (the paper's controller, which does not know the drag) by default, never "
-        "read from disturbance.drag (the world's)",
-        length=3,
-        low=0.0,
-        high=1e3,
-    ),
+        "read from disturbance.drag (the world's)", length=3, low=0.0, high=1e3),
     "control.joint_offset_model": ParameterSpec(
-        "joint_offset_model",
-        "what the state estimator believes of the joint offset: drone centre of mass minus "
+        "joint_offset_model", "what the state estimator believes of the joint offset: drone centre of mass minus "
         "spherical-joint centre, in the drone frame (m), taken off each measured drone position to find its "
         "joint; 0 (the paper's robot) by default, never read from drone.joint_offset (the world's)",
-        length=3,
-        low=-1.0,
-        high=1.0,
-    ),
+        length=3, low=-1.0, high=1.0),
     "control.feedback_smoothing_s": ParameterSpec(
-        "feedback_smoothing",
-        "delay of the critically damped second-order low-pass (both poles at -2/T) on "
+        "feedback_smoothing", "delay of the critically damped second-order low-pass (both poles at -2/T) on "
         "the feedback part of the desired thrusts, t_i^d minus their value along the reference (s); keeps "
-        "measurement noise out of the attitude setpoints and gives their rate; 0 disables it",
-        low=0.0,
-        high=10.0,
-        tunable=True,
-    ),
+        "measurement noise out of the attitude setpoints and gives their rate; 0 disables it", low=0.0, high=10.0,
+        tunable=True),
     "control.observer_gain": ParameterSpec(
-        "observer_gain",
-        "bandwidth of the passive architecture's disturbance observer (1/s): the estimate of "
+        "observer_gain", "bandwidth of the passive architecture's disturbance observer (1/s): the estimate of "
         "the generalised force the model of eq. (22) misses follows it with time constant 1/gain; 0 turns the "
-        "observer off (the paper's controller)",
-        low=0.0,
-        high=1e3,
-        tunable=True,
-    ),
+        "observer off (the paper's controller)", low=0.0, high=1e3, tunable=True),
     "control.observer_limit": ParameterSpec(
-        "observer_limit",
-        "bound on each component of that estimate, as an acceleration of the passive "
-        "coordinates (m/s^2 or rad/s^2); an estimate beyond it is clamped and reported",
-        low=0.0,
-        low_inclusive=False,
-        high=1e3,
-        tunable=True,
-    ),
+        "observer_limit", "bound on each component of that estimate, as an acceleration of the passive "
+        "coordinates (m/s^2 or rad/s^2); an estimate beyond it is clamped and reported", low=0.0,
+        low_inclusive=False, high=1e3, tunable=True),
     "control.attitude_observer_gain": ParameterSpec(
-        "attitude_observer_gain",
-        "bandwidth of each drone's attitude disturbance observer on eq. (21) (1/s), "
+        "attitude_observer_gain", "bandwidth of each drone's attitude disturbance observer on eq. (21) (1/s), "
         "which estimates the angular acceleration the model misses (e.g. the torque of an offset joint); 0 "
-        "turns it off (the paper's controller)",
-        low=0.0,
-        high=1e4,
-        tunable=True,
-    ),
+        "turns it off (the paper's controller)", low=0.0, high=1e4, tunable=True),
     "control.attitude_observer_limit": ParameterSpec(
-        "attitude_observer_limit",
-        "bound on each component of a drone's attitude disturbance estimate "
-        "(rad/s^2); an estimate beyond it is clamped and reported",
-        low=0.0,
-        low_inclusive=False,
-        high=1e5,
-        tunable=True,
-    ),
+        "attitude_observer_limit", "bound on each component of a drone's attitude disturbance estimate "
+        "(rad/s^2); an estimate beyond it is clamped and reported", low=0.0, low_inclusive=False, high=1e5,
+        tunable=True),
     # The controllers' beliefs of the true world (fpr_control.controllers.delay_compensation); 0: the paper's.
     "control.believed_latency_s": ParameterSpec(
-        "believed_latency",
-        "the age the controllers believe the platform and legs measurement has (s), rounded "
+        "believed_latency", "the age the controllers believe the platform and legs measurement has (s), rounded "
         "to whole control periods; the passive controller predicts its state over it from the accelerations its "
-        "own commands gave since; 0: used as measured",
-        low=0.0,
-        high=0.5,
-    ),
+        "own commands gave since; 0: used as measured", low=0.0, high=0.5),
     "control.believed_drone_latency_s": ParameterSpec(
-        "believed_drone_latency",
-        "the age the controllers believe the drones' attitudes and rates have (s), "
+        "believed_drone_latency", "the age the controllers believe the drones' attitudes and rates have (s), "
         "rounded to whole control periods; the attitude controllers predict them over it from their own "
-        "commands; 0: used as measured",
-        low=0.0,
-        high=0.5,
-    ),
+        "commands; 0: used as measured", low=0.0, high=0.5),
     "control.believed_rotor_time_constant_s": ParameterSpec(
-        "believed_rotor_time_constant",
-        "the time constant the controllers believe the rotors' first-order lag of "
+        "believed_rotor_time_constant", "the time constant the controllers believe the rotors' first-order lag of "
         "thrust and torques has (s): the predictions and the observers take the lagged command as the one "
-        "delivered; never read from actuator.time_constant (the world's); 0: none",
-        low=0.0,
-        high=1.0,
-    ),
+        "delivered; never read from actuator.time_constant (the world's); 0: none", low=0.0, high=1.0),
     "disturbance.drag": ParameterSpec(
-        "drag",
-        "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
-        length=3,
-        low=0.0,
-        high=1e3,
-    ),
+        "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
+        length=3, low=0.0, high=1e3),
     "disturbance.noise_amplitude": ParameterSpec(
-        "noise_amplitude",
-        "half-width of the uniform white noise on each measured coordinate (m or rad)",
-        low=0.0,
-        high=10.0,
-    ),
+        "noise_amplitude", "half-width of the uniform white noise on each measured coordinate (m or rad)",
+        low=0.0, high=10.0),
     "disturbance.rate_noise_amplitude": ParameterSpec(
-        "rate_noise_amplitude",
-        "half-width of the uniform white noise on each measured rate (m/s or rad/s)",
-        low=0.0,
-        high=100.0,
-    ),
+        "rate_noise_amplitude", "half-width of the uniform white noise on each measured rate (m/s or rad/s)",
+        low=0.0, high=100.0),
     # The tool on the platform (issue 23): a known part of the robot, so its mass and inertia belong to the
     # platform's body in the plant and in the controllers' model alike (`platform_body_inertia`).
     "tool.geometry": ParameterSpec(
-        "tool_geometry",
-        "what of the tool touches the scene: none (no contact), sphere (a ball centred on the tool "
+        "tool_geometry", "what of the tool touches the scene: none (no contact), sphere (a ball centred on the tool "
         "frame's origin) or peg (a cylinder whose end face is centred on that origin, extending along -z_t)",
-        kind="choice",
-        choices=("none", "sphere", "peg"),
-    ),
+        kind="choice", choices=("none", "sphere", "peg")),
     "tool.tip_position": ParameterSpec(
-        "tool_tip_position",
-        "origin O_t of the tool frame in F_p: the sphere's centre or the centre of the peg's end face (m)",
-        length=3,
-        low=-10.0,
-        high=10.0,
-    ),
+        "tool_tip_position", "origin O_t of the tool frame in F_p: the sphere's centre or the centre of the peg's "
+        "end face (m)", length=3, low=-10.0, high=10.0),
     "tool.tip_orientation": ParameterSpec(
-        "tool_tip_orientation",
-        "Bryant angles (phi, theta, psi) of the tool frame in F_p; its z axis z_t points "
-        "out of the tip, along a peg's axis (rad)",
-        length=3,
-        low=-math.pi,
-        high=math.pi,
-    ),
+        "tool_tip_orientation", "Bryant angles (phi, theta, psi) of the tool frame in F_p; its z axis z_t points "
+        "out of the tip, along a peg's axis (rad)", length=3, low=-math.pi, high=math.pi),
     "tool.radius": ParameterSpec("tool_radius", "radius of the sphere or of the peg (m)", low=0.0, high=1.0),
-    "tool.length": ParameterSpec(
-        "tool_length", "length of the peg along -z_t from its end face (m); a sphere has none", low=0.0, high=10.0
-    ),
-    "tool.mass": ParameterSpec(
-        "tool_mass", "tool mass (kg), added to the platform's; 0: nothing added", low=0.0, high=1e3
-    ),
-    "tool.center_of_mass": ParameterSpec(
-        "tool_center_of_mass", "tool centre of mass in F_p (m)", length=3, low=-10.0, high=10.0
-    ),
-    "tool.inertia": ParameterSpec(
-        "tool_inertia",
-        "tool inertia diag(Ixx, Iyy, Izz) in F_p at its centre of mass (kg m^2)",
-        length=3,
-        low=0.0,
-        high=1e3,
-    ),
+    "tool.length": ParameterSpec("tool_length", "length of the peg along -z_t from its end face (m); a sphere has "
+                                 "none", low=0.0, high=10.0),
+    "tool.mass": ParameterSpec("tool_mass", "tool mass (kg), added to the platform's; 0: nothing added",
+                               low=0.0, high=1e3),
+    "tool.center_of_mass": ParameterSpec("tool_center_of_mass", "tool centre of mass in F_p (m)", length=3,
+                                         low=-10.0, high=10.0),
+    "tool.inertia": ParameterSpec("tool_inertia", "tool inertia diag(Ixx, Iyy, Izz) in F_p at its centre of mass "
+                                  "(kg m^2)", length=3, low=0.0, high=1e3),
     "scene.offset": ParameterSpec(
-        "scene_offset",
-        "translation of every element of the scene the tool touches, in the world (m); a plant "
+        "scene_offset", "translation of every element of the scene the tool touches, in the world (m); a plant "
         "override moves the true world's scene with it, the controllers keep the shared file's",
-        length=3,
-        low=-100.0,
-        high=100.0,
-    ),
+        length=3, low=-100.0, high=100.0),
     # The true world of a real robot (fpr_sim.plant.actuators, .sensing, .wind): the plant's only, all off by default.
     "actuator.time_constant": ParameterSpec(
-        "actuator_time_constant",
-        "per drone, time constant of the first-order lag of the thrust and torques the "
-        "rotors deliver behind the command (s); 0: none",
-        length=3,
-        low=0.0,
-        high=1.0,
-    ),
+        "actuator_time_constant", "per drone, time constant of the first-order lag of the thrust and torques the "
+        "rotors deliver behind the command (s); 0: none", length=3, low=0.0, high=1.0),
     "actuator.thrust_gain": ParameterSpec(
-        "actuator_thrust_gain",
-        "per drone, delivered thrust per commanded thrust (a thrust coefficient error)",
-        length=3,
-        low=0.0,
-        low_inclusive=False,
-        high=10.0,
-    ),
+        "actuator_thrust_gain", "per drone, delivered thrust per commanded thrust (a thrust coefficient error)",
+        length=3, low=0.0, low_inclusive=False, high=10.0),
     "actuator.torque_gain": ParameterSpec(
-        "actuator_torque_gain",
-        "per drone, delivered torque per commanded torque (a torque coefficient error)",
-        length=3,
-        low=0.0,
-        low_inclusive=False,
-        high=10.0,
-    ),
+        "actuator_torque_gain", "per drone, delivered torque per commanded torque (a torque coefficient error)",
+        length=3, low=0.0, low_inclusive=False, high=10.0),
     "actuator.max_thrust": ParameterSpec(
-        "actuator_max_thrust",
-        "per drone, the largest thrust the rotors truly deliver (N), whatever the "
-        "controller's drone.max_thrust; 0: no limit of their own",
-        length=3,
-        low=0.0,
-        high=1e4,
-    ),
+        "actuator_max_thrust", "per drone, the largest thrust the rotors truly deliver (N), whatever the "
+        "controller's drone.max_thrust; 0: no limit of their own", length=3, low=0.0, high=1e4),
     "sensing.latency_s": ParameterSpec(
-        "sensing_latency",
-        "age of the platform and legs measurement when the controllers get it (s), rounded to whole control steps",
-        low=0.0,
-        high=1.0,
-    ),
+        "sensing_latency", "age of the platform and legs measurement when the controllers get it (s), rounded to "
+        "whole control steps", low=0.0, high=1.0),
     "sensing.rate_hz": ParameterSpec(
-        "sensing_rate",
-        "rate of the platform and legs measurement (Hz, e.g. motion capture), held between frames; "
-        "0: every control step",
-        low=0.0,
-        high=1e5,
-    ),
+        "sensing_rate", "rate of the platform and legs measurement (Hz, e.g. motion capture), held between frames; "
+        "0: every control step", low=0.0, high=1e5),
     "sensing.drone_latency_s": ParameterSpec(
-        "sensing_drone_latency",
-        "age of the drones' attitudes and rates when the controllers get them (s), rounded to whole control steps",
-        low=0.0,
-        high=1.0,
-    ),
+        "sensing_drone_latency", "age of the drones' attitudes and rates when the controllers get them (s), "
+        "rounded to whole control steps", low=0.0, high=1.0),
     "sensing.drone_rate_hz": ParameterSpec(
-        "sensing_drone_rate",
-        "rate of the drones' attitude and rate measurement (Hz), held between frames; 0: every control step",
-        low=0.0,
-        high=1e5,
-    ),
+        "sensing_drone_rate", "rate of the drones' attitude and rate measurement (Hz), held between frames; 0: "
+        "every control step", low=0.0, high=1e5),
     "sensing.drop_probability": ParameterSpec(
-        "sensing_drop_probability",
-        "probability that a frame of either measurement is lost (the last one is held)",
-        low=0.0,
-        high=1.0,
-    ),
+        "sensing_drop_probability", "probability that a frame of either measurement is lost (the last one is held)",
+        low=0.0, high=1.0),
     "sensing.outlier_probability": ParameterSpec(
-        "sensing_outlier_probability", "probability that a frame of either measurement is an outlier", low=0.0, high=1.0
-    ),
+        "sensing_outlier_probability", "probability that a frame of either measurement is an outlier",
+        low=0.0, high=1.0),
     "sensing.outlier_size": ParameterSpec(
-        "sensing_outlier_size",
-        "offset of each coordinate of an outlier frame, of random sign (m or rad)",
-        low=0.0,
-        high=10.0,
-    ),
+        "sensing_outlier_size", "offset of each coordinate of an outlier frame, of random sign (m or rad)",
+        low=0.0, high=10.0),
     "wind.velocity": ParameterSpec(
-        "wind_velocity",
-        "steady wind in the world frame (m/s); it acts through the drag of eq. (42), disturbance.drag",
-        length=3,
-        low=-50.0,
-        high=50.0,
-    ),
+        "wind_velocity", "steady wind in the world frame (m/s); it acts through the drag of eq. (42), "
+        "disturbance.drag", length=3, low=-50.0, high=50.0),
     "wind.turbulence_intensity": ParameterSpec(
-        "turbulence_intensity",
-        "standard deviations sigma_u, sigma_v, sigma_w of the Dryden turbulence (m/s) "
+        "turbulence_intensity", "standard deviations sigma_u, sigma_v, sigma_w of the Dryden turbulence (m/s) "
         "along the steady wind, across it and up; 0: none; needs a steady wind, which carries it past the robot",
-        length=3,
-        low=0.0,
-        high=20.0,
-    ),
+        length=3, low=0.0, high=20.0),
     "wind.turbulence_length": ParameterSpec(
-        "turbulence_length",
-        "Dryden scale lengths L_u, L_v, L_w (m), MIL-F-8785C's (MIL-HDBK-1797 writes 2 L_v, "
-        "2 L_w); default: its low-altitude values at 10 ft",
-        length=3,
-        low=0.0,
-        low_inclusive=False,
-        high=1e4,
-    ),
+        "turbulence_length", "Dryden scale lengths L_u, L_v, L_w (m), MIL-F-8785C's (MIL-HDBK-1797 writes 2 L_v, "
+        "2 L_w); default: its low-altitude values at 10 ft", length=3, low=0.0, low_inclusive=False, high=1e4),
 }
 
 
@@ -411,12 +206,10 @@ TUNABLE_KEYS: tuple[str, ...] = tuple(name for name, spec in PARAMETER_SCHEMA.it
 # rates, limits and the controller's beliefs (control.*, drone.max_thrust, drone.min_thrust_z) are the
 # controller's own and stay those of the shared file.
 PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
-    name
-    for name in PARAMETER_SCHEMA
-    if name.split(".")[0]
-    in ("geometry", "platform", "leg", "environment", "disturbance", "tool", "scene", "actuator", "sensing", "wind")
-    or name in ("drone.mass", "drone.inertia", "drone.joint_offset")
-)
+    name for name in PARAMETER_SCHEMA
+    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance", "tool", "scene",
+                                "actuator", "sensing", "wind")
+    or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
 
 
 # The parameters as compiled kernels read them (`RobotParameters.record`): one record whose fields are the
@@ -424,12 +217,8 @@ PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
 # the YAML file into the kernel (`parameters[0].kp`) and a new one needs no layout of its own.
 # Words (tool.geometry) stay out of it: no kernel reads them.
 _KERNEL_SPECS = tuple(spec for spec in PARAMETER_SCHEMA.values() if spec.kind == "number")
-KERNEL_RECORD = np.dtype(
-    [
-        (spec.attribute, np.float64, (spec.length,)) if spec.length else (spec.attribute, np.float64)
-        for spec in _KERNEL_SPECS
-    ]
-)
+KERNEL_RECORD = np.dtype([(spec.attribute, np.float64, (spec.length,)) if spec.length else (spec.attribute, np.float64)
+                          for spec in _KERNEL_SPECS])
 
 
 def _diag(values: tuple[float, float, float]) -> np.ndarray:
@@ -504,8 +293,7 @@ class RobotParameters:
         if self.leg_length <= self.platform_radius:
             raise ParameterError(
                 f"geometry.leg_length = {self.leg_length} must exceed geometry.platform_radius = "
-                f"{self.platform_radius} (a leg shorter than the platform radius folds into the platform)"
-            )
+                f"{self.platform_radius} (a leg shorter than the platform radius folds into the platform)")
 
     # --- derived quantities, named after the paper -------------------------------------------
     @property
@@ -565,16 +353,15 @@ class RobotParameters:
         changed = self.differences(other)
         fixed = [name for name in changed if not PARAMETER_SCHEMA[name].tunable]
         if fixed:
-            raise ValueError(f"{', '.join(fixed)} cannot change while {who} runs; tunable: {', '.join(TUNABLE_KEYS)}")
+            raise ValueError(f"{', '.join(fixed)} cannot change while {who} runs; "
+                             f"tunable: {', '.join(TUNABLE_KEYS)}")
         return changed
 
     # --- loading -----------------------------------------------------------------------------
     def to_flat(self) -> dict[str, Any]:
         """Dotted ROS parameter names -> values (lists for vectors), as the YAML holds them."""
-        return {
-            name: (list(getattr(self, spec.attribute)) if spec.length else getattr(self, spec.attribute))
-            for name, spec in PARAMETER_SCHEMA.items()
-        }
+        return {name: (list(getattr(self, spec.attribute)) if spec.length else getattr(self, spec.attribute))
+                for name, spec in PARAMETER_SCHEMA.items()}
 
     @classmethod
     def from_flat(cls, values: Mapping[str, Any]) -> "RobotParameters":
@@ -603,9 +390,8 @@ def load_plant_overrides(path: str | Path) -> dict[str, Any]:
     if isinstance(document, Mapping) and isinstance(document.get("/**"), Mapping):
         document = document["/**"].get("ros__parameters")
     if not isinstance(document, Mapping) or not document:
-        raise ParameterError(
-            f"{path}: a plant override file holds a mapping of parameters, e.g. 'drone: {{mass: 1.65}}'"
-        )
+        raise ParameterError(f"{path}: a plant override file holds a mapping of parameters, "
+                             "e.g. 'drone: {mass: 1.65}'")
     overrides = flatten(document)
     check_plant_overrides(overrides, str(path))
     return overrides
@@ -618,9 +404,8 @@ def check_plant_overrides(overrides: Mapping[str, Any], source: str = "plant ove
     refused = sorted(set(overrides) - set(PLANT_OVERRIDE_KEYS))
     if refused:
         named = ", ".join(f"{name} (controller parameters (the plant keeps the shared ones))" for name in refused)
-        raise ParameterError(
-            f"{source}: {named} cannot be overridden for the plant; accepted keys: {', '.join(PLANT_OVERRIDE_KEYS)}"
-        )
+        raise ParameterError(f"{source}: {named} cannot be overridden for the plant; accepted keys: "
+                             f"{', '.join(PLANT_OVERRIDE_KEYS)}")
 
 
 def plant_parameters(shared: RobotParameters, overrides: Mapping[str, Any] | None) -> RobotParameters:

@@ -23,7 +23,6 @@ With a believed drone latency or rotor lag (`delay_compensation`), the law runs 
 predicted over the delay from the angle accelerations commanded since, through the believed lag,
 and the observer compares the measured rates with the one that moved them.
 """
-
 from __future__ import annotations
 
 import math
@@ -32,12 +31,8 @@ from collections import namedtuple
 import numpy as np
 
 from fpr_control.common.compiled import kernel, plain
-from fpr_control.controllers.delay_compensation import (
-    delivered_history,
-    lag_decay,
-    predict_over_delay_into,
-    remember_delivered_into,
-)
+from fpr_control.controllers.delay_compensation import (delivered_history, lag_decay, predict_over_delay_into,
+                                                         remember_delivered_into)
 from fpr_control.controllers.disturbance_observer import observe_disturbance_into
 from fpr_control.maths.drone_attitude import attitude_torque_into
 from fpr_control.common.parameters import RobotParameters
@@ -84,27 +79,12 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, dt, started, thru
     observers); started: whether its observers hold a previous step. Returns False, writing nothing,
     if the shapes disagree.
     """
-    inertia, observer, delivered, p = (
-        controller.inertia,
-        controller.observer,
-        controller.delivered,
-        controller.parameters[0],
-    )
+    inertia, observer, delivered, p = controller.inertia, controller.observer, controller.delivered, \
+        controller.parameters[0]
     n = eta.shape[0]
-    if (
-        eta.shape[1] != 3
-        or eta_dot.shape[0] != n
-        or eta_dot.shape[1] != 3
-        or setpoints.shape[0] != 4
-        or setpoints.shape[1] != n
-        or setpoints.shape[2] != 3
-        or thrust.shape[0] != n
-        or torque.shape[0] != n
-        or torque.shape[1] != 3
-        or observer.shape[0] != n
-        or observer.shape[1] != 3
-        or observer.shape[2] != 3
-    ):
+    if (eta.shape[1] != 3 or eta_dot.shape[0] != n or eta_dot.shape[1] != 3 or setpoints.shape[0] != 4
+            or setpoints.shape[1] != n or setpoints.shape[2] != 3 or thrust.shape[0] != n or torque.shape[0] != n
+            or torque.shape[1] != 3 or observer.shape[0] != n or observer.shape[1] != 3 or observer.shape[2] != 3):
         return False
     smc_lambda, smc_ks, smc_eps, max_thrust = p.smc_lambda, p.smc_ks, p.smc_eps, p.max_thrust
     error, error_rate, nu2 = np.empty(3), np.empty(3), np.empty(3)
@@ -114,11 +94,10 @@ def attitude_control_into(eta, eta_dot, setpoints, controller, dt, started, thru
     decay = lag_decay(p.believed_rotor_time_constant, period)
     angles, rates = np.empty(3), np.empty(3)
     for i in range(n):
-        if compensating:  # the observer learns from the acceleration that moved the measured rates
+        if compensating:   # the observer learns from the acceleration that moved the measured rates
             observer[i, 2] = delivered[i, delay]
-        attitude_observer_into(
-            eta_dot[i], observer[i], p.attitude_observer_gain, p.attitude_observer_limit, dt, started
-        )
+        attitude_observer_into(eta_dot[i], observer[i], p.attitude_observer_gain, p.attitude_observer_limit, dt,
+                               started)
         predict_over_delay_into(delivered[i], observer[i, 1], period, eta[i], eta_dot[i], angles, rates)
         for k in range(3):
             error[k] = wrapped_angle(angles[k] - setpoints[1, i, k])
@@ -179,7 +158,7 @@ class AttitudeController:
         ValueError, changing nothing, if any other key differs. The observer's state is kept."""
         changed = self.params.tunable_differences(params, "the attitude controller")
         self.params = params
-        self.parameters[:] = params.record()  # in place: a compiled loop holding the record sees it
+        self.parameters[:] = params.record()   # in place: a compiled loop holding the record sees it
         return changed
 
     def reset(self) -> None:
@@ -188,16 +167,9 @@ class AttitudeController:
         self.delivered[:] = 0.0
         self.started = False
 
-    def update(
-        self,
-        eta: np.ndarray,
-        eta_dot: np.ndarray,
-        thrust_world: np.ndarray,
-        eta_desired: np.ndarray,
-        eta_dot_desired: np.ndarray,
-        eta_ddot_desired: np.ndarray,
-        dt: float | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def update(self, eta: np.ndarray, eta_dot: np.ndarray, thrust_world: np.ndarray, eta_desired: np.ndarray,
+               eta_dot_desired: np.ndarray, eta_ddot_desired: np.ndarray,
+               dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(u1, tau) from the measured attitude and the setpoint: u1 shape (drones,) and tau (drones, 3).
 
         All arrays have shape (3,) for one drone or (n, 3) for n drones; dt as in `update_stacked`.
@@ -205,17 +177,14 @@ class AttitudeController:
         shapes = [np.shape(a) for a in (eta, eta_dot, thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired)]
         if len(set(shapes)) != 1 or shapes[0][-1:] != (3,) or len(shapes[0]) > 2:
             raise ValueError(f"attitude controller inputs must all have shape (3,) or all (n, 3), got {shapes}")
-        setpoints = np.asarray([thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired], dtype=float).reshape(
-            4, -1, 3
-        )
-        thrust, torque = self.update_stacked(
-            np.asarray(eta, dtype=float).reshape(-1, 3), np.asarray(eta_dot, dtype=float).reshape(-1, 3), setpoints, dt
-        )
+        setpoints = np.asarray([thrust_world, eta_desired, eta_dot_desired, eta_ddot_desired],
+                               dtype=float).reshape(4, -1, 3)
+        thrust, torque = self.update_stacked(np.asarray(eta, dtype=float).reshape(-1, 3),
+                                             np.asarray(eta_dot, dtype=float).reshape(-1, 3), setpoints, dt)
         return (thrust[0], torque[0]) if len(shapes[0]) == 1 else (thrust, torque)
 
-    def update_stacked(
-        self, eta: np.ndarray, eta_dot: np.ndarray, setpoints: np.ndarray, dt: float | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def update_stacked(self, eta: np.ndarray, eta_dot: np.ndarray, setpoints: np.ndarray,
+                       dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """`update` for n drones from float arrays: eta, eta_dot (n, 3) and setpoints (4, n, 3), the stack of
         t^d, eta^d, eta_dot^d, eta_ddot^d (the passive controller's `AttitudeSetpoints.buffer`).
 
@@ -227,10 +196,8 @@ class AttitudeController:
             raise ValueError(f"the interval since the last measurement must be finite, got {dt!r}")
         thrust, torque = np.empty(count), np.empty((count, 3))
         if not _attitude_update(eta, eta_dot, setpoints, self._plain_record, dt, self.started, thrust, torque):
-            raise ValueError(
-                f"expected eta, eta_dot of shape ({len(self.observer)}, 3) and setpoints "
-                f"(4, {len(self.observer)}, 3), got {np.shape(eta)}, {np.shape(eta_dot)} and "
-                f"{np.shape(setpoints)}"
-            )
+            raise ValueError(f"expected eta, eta_dot of shape ({len(self.observer)}, 3) and setpoints "
+                             f"(4, {len(self.observer)}, 3), got {np.shape(eta)}, {np.shape(eta_dot)} and "
+                             f"{np.shape(setpoints)}")
         self.started = True
         return thrust, torque

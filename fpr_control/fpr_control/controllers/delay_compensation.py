@@ -14,7 +14,6 @@ such piecewise-constant accelerations; the disturbance observer compares the mea
 the acceleration of k + 1 steps ago, the command that moved them, so neither the delay nor the
 lag looks like a disturbance to it.
 """
-
 from __future__ import annotations
 
 import math

@@ -16,7 +16,6 @@ stamp, or a gap too long to learn from: the caller's `MeasurementClock` decides)
 estimate and restarts the history at this measurement. Each component is clamped to +-limit, so
 a long saturation leaves no windup; gain 0 keeps d_hat at 0 (the paper's controllers).
 """
-
 from __future__ import annotations
 
 import math

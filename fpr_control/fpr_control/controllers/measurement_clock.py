@@ -17,7 +17,6 @@ estimate held, the history restarted at this measurement):
 - an interval longer than `max_gap_s` (a stall, or a stamp far in the future): too long to learn
   a disturbance from; the estimates hold and start again from this measurement.
 """
-
 from __future__ import annotations
 
 import enum
@@ -27,10 +26,10 @@ BACKWARD_CONFIRMATIONS = 2  # older stamps in a row that move the clock back to 
 
 
 class Interval(enum.Enum):
-    FIRST = "first"  # no measurement before: the filters start here
-    NEXT = "next"  # a usable interval
-    REPEATED = "repeated"  # the stamp does not advance (repeated, or older than the last one used)
-    GAP = "gap"  # longer than max_gap_s
+    FIRST = "first"          # no measurement before: the filters start here
+    NEXT = "next"            # a usable interval
+    REPEATED = "repeated"    # the stamp does not advance (repeated, or older than the last one used)
+    GAP = "gap"              # longer than max_gap_s
 
 
 class MeasurementClock:
@@ -44,8 +43,8 @@ class MeasurementClock:
         self.max_gap = max(float(max_gap_s), 1.5 * self.period)
         self._period_ns = round(period_s * NANOSECONDS)
         self.last_ns: int | None = None
-        self.repeated = 0  # measurements whose stamp did not advance
-        self.gaps = 0  # intervals beyond max_gap_s
+        self.repeated = 0   # measurements whose stamp did not advance
+        self.gaps = 0       # intervals beyond max_gap_s
         self.last_interval = Interval.FIRST
         self._older_in_a_row = 0
 

@@ -7,7 +7,6 @@ cancelled, aborted, or a new sequence of states). Mission time is counted in sta
 (step - start step) * dt, never from a wall clock, so a lockstep run is exactly repeatable. The
 statistics are those of Table II: mean and largest |q_p - q_p^d| per coordinate while running.
 """
-
 from __future__ import annotations
 
 import numpy as np

@@ -38,7 +38,6 @@ the paper's bound (7-41 without), so an integral action, which would add a third
 windup to tune, was not added. Gain 10: 20 gave half the passive error but 1.4 times the
 drone-angle noise (the estimate's noise, gain x rate noise, enters t^d).
 """
-
 from __future__ import annotations
 
 import math
@@ -47,24 +46,15 @@ from collections import namedtuple
 import numpy as np
 
 from fpr_control.common.compiled import kernel, matvec_into, plain
-from fpr_control.controllers.delay_compensation import (
-    delivered_history,
-    lag_decay,
-    predict_over_delay_into,
-    remember_delivered_into,
-)
+from fpr_control.controllers.delay_compensation import (delivered_history, lag_decay, predict_over_delay_into,
+                                                         remember_delivered_into)
 from fpr_control.controllers.disturbance_observer import observe_disturbance_into
 from fpr_control.maths.kinematics import leg_directions, singularity_measure_of
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
 from fpr_control.maths.reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from fpr_control.maths.rotations import rotation_into
-from fpr_control.controllers.thrust_mapping import (
-    attitude_for_thrust_into,
-    attitude_for_thrusts,
-    thrust_direction_into,
-    thrust_input_of,
-)
+from fpr_control.controllers.thrust_mapping import attitude_for_thrust_into, attitude_for_thrusts, thrust_direction_into, thrust_input_of
 from fpr_control.maths.trajectory import Mission, MissionTables, reference_into
 
 
@@ -76,7 +66,7 @@ def solve_thrusts(jacobian, generalized):
     least-squares thrust, and the thrust saturation downstream bounds the rest.
     """
     if not (np.all(np.isfinite(jacobian)) and np.all(np.isfinite(generalized))):
-        return np.full(generalized.shape[0], np.nan)  # as numpy's solve would give; the plant refuses it
+        return np.full(generalized.shape[0], np.nan)   # as numpy's solve would give; the plant refuses it
     transposed = np.ascontiguousarray(jacobian.T)
     solved = True
     try:
@@ -89,13 +79,8 @@ def solve_thrusts(jacobian, generalized):
     return thrusts
 
 
-def thrust_for_acceleration(
-    model: ReducedModel,
-    jacobian: np.ndarray,
-    passive_coordinates: np.ndarray,
-    passive_rates: np.ndarray,
-    acceleration: np.ndarray,
-) -> np.ndarray:
+def thrust_for_acceleration(model: ReducedModel, jacobian: np.ndarray, passive_coordinates: np.ndarray,
+                            passive_rates: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
     """Eq. (26) at (q_p, q_p_dot) for q_p_ddot = nu_1: stacked world thrusts (9,). `jacobian` is filled in place."""
     generalized = model.generalized_forces(passive_coordinates, passive_rates, acceleration)
     model.jacobian(passive_coordinates, out=jacobian)
@@ -216,7 +201,8 @@ FEEDFORWARD_PERIOD_S = 0.005
 def hover_setpoint(params: RobotParameters, model: ReducedModel, passive_coordinates: np.ndarray) -> np.ndarray:
     """Drone angles (3, 3) whose thrusts hold q_p at rest: eq. (26) with nu_1 = 0, then eqs. (28)-(29)."""
     thrusts = thrust_for_acceleration(model, np.empty((9, 9)), passive_coordinates, np.zeros(9), np.zeros(9))
-    return attitude_for_thrusts(thrusts.reshape(3, 3), params.min_thrust_z, params.max_thrust, params.yaw_reference)[2]
+    return attitude_for_thrusts(thrusts.reshape(3, 3), params.min_thrust_z, params.max_thrust,
+                                params.yaw_reference)[2]
 
 
 class AttitudeFeedforward:
@@ -236,16 +222,8 @@ class AttitudeFeedforward:
         reference = np.ascontiguousarray(mission.evaluate(times, order=2))
         angles = np.empty((len(times), 3, 3))
         thrust_table = np.empty((len(times), 3, 3))
-        _feedforward_rows(
-            model.address,
-            reference,
-            np.asarray(params.drag_model, dtype=float),
-            params.min_thrust_z,
-            params.max_thrust,
-            params.yaw_reference,
-            thrust_table,
-            angles,
-        )
+        _feedforward_rows(model.address, reference, np.asarray(params.drag_model, dtype=float), params.min_thrust_z,
+                          params.max_thrust, params.yaw_reference, thrust_table, angles)
         rates = np.gradient(angles, period, axis=0)
         self.tables = np.stack([thrust_table, rates, np.gradient(rates, period, axis=0)])
 
@@ -303,18 +281,13 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     `PassiveKernel`; started: whether the filters hold a previous step; out: the `SetpointArrays`
     written. Returns |det A| at the measured leg angles.
     """
-    address, tables, smoothed, observer, delivered = (
-        controller.address,
-        controller.tables,
-        controller.smoothed,
-        controller.observer,
-        controller.delivered,
-    )
+    address, tables, smoothed, observer, delivered = controller.address, controller.tables, controller.smoothed, \
+        controller.observer, controller.delivered
     p = controller.parameters[0]
     reference, tracking_error, setpoints, saturated = out
     delay, period = delivered.shape[0] - 2, 1.0 / p.control_rate_hz
     compensating = delay > 0 or p.believed_rotor_time_constant > 0.0 or p.believed_drone_latency > 0.0
-    if compensating:  # the observer learns from the acceleration that moved the measured rates (AB2 as below)
+    if compensating:   # the observer learns from the acceleration that moved the measured rates (AB2 as below)
         for j in range(9):
             observer[2, j] = delivered[delay, j]
             observer[3, j] = (delivered[delay, j] - delivered[delay + 1, j]) / period if started else 0.0
@@ -342,32 +315,20 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     feedback_low_pass_into(demanded - feedforward, smoothed, pole, dt, started)
     demanded = feedforward + smoothed[0]
     for i in range(3):
-        saturated[i] = attitude_for_thrust_into(
-            demanded[i], p.min_thrust_z, p.max_thrust, p.yaw_reference, setpoints[0, i], setpoints[1, i]
-        )
-        attitude_rate_of_feedback_into(
-            demanded[i], smoothed[1, i], p.min_thrust_z, p.max_thrust, p.yaw_reference, setpoints[2, i]
-        )
+        saturated[i] = attitude_for_thrust_into(demanded[i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
+                                                setpoints[0, i], setpoints[1, i])
+        attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
+                                       setpoints[2, i])
     if compensating:
         commanded = np.empty(9)
-        applied_acceleration_into(
-            address, q, q_dot, drone_angles.reshape(3, 3), jacobian, setpoints[0], compensation, p.max_thrust, commanded
-        )
+        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(3, 3), jacobian, setpoints[0],
+                                  compensation, p.max_thrust, commanded)
         remember_delivered_into(delivered, commanded, lag_decay(p.believed_rotor_time_constant, period), started)
     elif p.observer_gain > 0.0:
-        observer[3] = observer[2]  # the last prediction, until the slope replaces it
-        applied_acceleration_into(
-            address,
-            q,
-            q_dot,
-            drone_angles.reshape(3, 3),
-            jacobian,
-            setpoints[0],
-            compensation,
-            p.max_thrust,
-            observer[2],
-        )
-        for j in range(9):  # no interval before this one: AB2 starts as Euler
+        observer[3] = observer[2]   # the last prediction, until the slope replaces it
+        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(3, 3), jacobian, setpoints[0],
+                                  compensation, p.max_thrust, observer[2])
+        for j in range(9):   # no interval before this one: AB2 starts as Euler
             observer[3, j] = (observer[2, j] - observer[3, j]) / dt if started and dt > 0.0 else 0.0
     return singularity_measure_of(coordinates[6:9], controller.radial, p.platform_radius, p.leg_length)
 
@@ -384,15 +345,15 @@ class AttitudeSetpoints:
     """What the passive controller sends to the three attitude controllers (row i = drone i); rewritten each step."""
 
     def __init__(self) -> None:
-        self.buffer = np.zeros((4, 3, 3))  # t^d, eta^d, eta_dot^d, eta_ddot^d: one array for the step kernel
+        self.buffer = np.zeros((4, 3, 3))   # t^d, eta^d, eta_dot^d, eta_ddot^d: one array for the step kernel
         self.thrust_world, self.eta, self.eta_dot, self.eta_ddot = self.buffer
         self.saturated = np.zeros(3, dtype=bool)
         self.singularity_margin = 0.0
         self.tracking_error = np.zeros(9)
-        self.reference = np.zeros((3, 9))  # q_p^d and its two derivatives
-        self.disturbance = np.zeros(9)  # the observer's estimate d (m/s^2, rad/s^2), as of this step
-        self.disturbance_clamped = False  # some component of d at its bound
-        self.arrays = SetpointArrays(self.reference, self.tracking_error, self.buffer, self.saturated)  # the kernel's
+        self.reference = np.zeros((3, 9))   # q_p^d and its two derivatives
+        self.disturbance = np.zeros(9)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
+        self.disturbance_clamped = False    # some component of d at its bound
+        self.arrays = SetpointArrays(self.reference, self.tracking_error, self.buffer, self.saturated)   # the kernel's
         self.plain_arrays = plain(self.arrays)
 
 
@@ -405,7 +366,7 @@ class PassiveController:
         self._smoothed_feedback = np.zeros((2, 3, 3))
         self._observer = np.zeros((4, 9))
         self._delivered = delivered_history(params.believed_latency, params.dt, 9)
-        self._started = False  # the smoothing and the observer take their first values at the next step
+        self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         self._parameters = params.record()
         self.setpoints = AttitudeSetpoints()
@@ -414,18 +375,9 @@ class PassiveController:
     def load_mission(self, mission: Mission) -> None:
         self.mission = mission
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
-        # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each
-        # step)
-        self._record = PassiveKernel(
-            self.model.address,
-            mission.tables,
-            self._parameters,
-            self._radial,
-            self.feedforward.tables,
-            self._smoothed_feedback,
-            self._observer,
-            self._delivered,
-        )
+        # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each step)
+        self._record = PassiveKernel(self.model.address, mission.tables, self._parameters, self._radial,
+                                     self.feedforward.tables, self._smoothed_feedback, self._observer, self._delivered)
         self._plain_record = plain(self._record)
 
     def retune(self, params: RobotParameters) -> list[str]:
@@ -435,7 +387,7 @@ class PassiveController:
         The filters' and the observer's states are kept (a gain change is not a restart)."""
         changed = self.params.tunable_differences(params, "the passive controller")
         self.params = params
-        self._parameters[:] = params.record()  # in place: a compiled loop holding the record sees it
+        self._parameters[:] = params.record()   # in place: a compiled loop holding the record sees it
         return changed
 
     def reset(self) -> None:
@@ -447,9 +399,8 @@ class PassiveController:
         self._delivered[:] = 0.0
         self.setpoints = AttitudeSetpoints()
 
-    def update(
-        self, t: float, coordinates: np.ndarray, rates: np.ndarray, dt: float | None = None
-    ) -> AttitudeSetpoints:
+    def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray,
+               dt: float | None = None) -> AttitudeSetpoints:
         """One control step from the measured state (18 coordinates and rates) at mission time t.
 
         dt: the time since the last measurement (`MeasurementClock.elapsed`; default the control
@@ -458,15 +409,9 @@ class PassiveController:
         dt = self.params.dt if dt is None else dt
         if not (math.isfinite(t) and math.isfinite(dt)):
             raise ValueError(f"mission time and interval must be finite, got {t!r} and {dt!r}")
-        out.singularity_margin = _passive_update(
-            float(t),
-            float(dt),
-            contiguous(coordinates, 18, "coordinates"),
-            contiguous(rates, 18, "rates"),
-            self._plain_record,
-            self._started,
-            out.plain_arrays,
-        )
+        out.singularity_margin = _passive_update(float(t), float(dt), contiguous(coordinates, 18, "coordinates"),
+                                                 contiguous(rates, 18, "rates"), self._plain_record, self._started,
+                                                 out.plain_arrays)
         self.step_taken(out.singularity_margin)
         return out
 

@@ -35,7 +35,6 @@ T(eta) is singular at theta = +-pi/2 (gimbal lock of the Bryant angles): such a 
 Angles are unwrapped against the previous estimate (phi and psi by whole turns), so a yaw that crosses
 +-pi stays continuous, as the simulator's coordinates do.
 """
-
 from __future__ import annotations
 
 import math
@@ -78,7 +77,8 @@ def _rotation(values, what: str) -> np.ndarray:
     matrix = np.asarray(values, dtype=float)
     if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
         raise EstimatorInputError(f"{what} must be a finite 3x3 rotation matrix")
-    if np.max(np.abs(matrix.T @ matrix - np.eye(3))) > _ORTHONORMAL_TOLERANCE or np.linalg.det(matrix) < 0.0:
+    if (np.max(np.abs(matrix.T @ matrix - np.eye(3))) > _ORTHONORMAL_TOLERANCE
+            or np.linalg.det(matrix) < 0.0):
         raise EstimatorInputError(f"{what} is not a rotation (R^T R != I or det R < 0)")
     return matrix
 
@@ -168,9 +168,8 @@ class StateEstimate:
 class StateEstimator:
     """q and q_dot from platform and drone measurements. Not thread-safe (one Pinocchio Data, unwrapping state)."""
 
-    def __init__(
-        self, params: RobotParameters, *, leg_length_tolerance_m: float = 0.05, velocity_tolerance_m_s: float = 0.5
-    ) -> None:
+    def __init__(self, params: RobotParameters, *, leg_length_tolerance_m: float = 0.05,
+                 velocity_tolerance_m_s: float = 0.5) -> None:
         if not leg_length_tolerance_m > 0.0 or not velocity_tolerance_m_s > 0.0:
             raise ValueError("tolerances must be positive")
         self.params = params
@@ -206,27 +205,20 @@ class StateEstimator:
         q_dot[6:9] = np.linalg.lstsq(legs, rhs, rcond=None)[0]
         return np.linalg.norm((rhs - legs @ q_dot[6:9]).reshape(3, 3), axis=1)
 
-    def _problems(
-        self, length_residual: np.ndarray, plane_residual: np.ndarray, velocity_residual: np.ndarray
-    ) -> list[str]:
+    def _problems(self, length_residual: np.ndarray, plane_residual: np.ndarray,
+                  velocity_residual: np.ndarray) -> list[str]:
         """One line per residual beyond its tolerance, leg by leg."""
         problems = []
         for i in range(3):
             if abs(length_residual[i]) > self.leg_length_tolerance_m:
-                problems.append(
-                    f"leg {i + 1}: drone {1000 * length_residual[i]:+.1f} mm from the leg length "
-                    f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)"
-                )
+                problems.append(f"leg {i + 1}: drone {1000 * length_residual[i]:+.1f} mm from the leg length "
+                                f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)")
             if abs(plane_residual[i]) > self.leg_length_tolerance_m:
-                problems.append(
-                    f"leg {i + 1}: drone {1000 * plane_residual[i]:+.1f} mm out of the leg's plane "
-                    f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)"
-                )
+                problems.append(f"leg {i + 1}: drone {1000 * plane_residual[i]:+.1f} mm out of the leg's plane "
+                                f"(tolerance {1000 * self.leg_length_tolerance_m:.1f} mm)")
             if velocity_residual[i] > self.velocity_tolerance_m_s:
-                problems.append(
-                    f"leg {i + 1}: tip velocity {velocity_residual[i]:.3f} m/s that the leg cannot "
-                    f"produce (tolerance {self.velocity_tolerance_m_s:g} m/s)"
-                )
+                problems.append(f"leg {i + 1}: tip velocity {velocity_residual[i]:.3f} m/s that the leg cannot "
+                                f"produce (tolerance {self.velocity_tolerance_m_s:g} m/s)")
         return problems
 
     def estimate(self, platform: PlatformMeasurement, drones: Sequence[DroneMeasurement]) -> StateEstimate:
@@ -237,9 +229,8 @@ class StateEstimator:
         rotation_p = _rotation(platform.rotation, "platform rotation")
         platform_rates_known = platform.velocity is not None and platform.angular_velocity is not None
         velocity_p = _vector(platform.velocity, "platform velocity") if platform_rates_known else np.zeros(3)
-        omega_p = (
-            _vector(platform.angular_velocity, "platform angular velocity") if platform_rates_known else np.zeros(3)
-        )
+        omega_p = _vector(platform.angular_velocity, "platform angular velocity") if platform_rates_known \
+            else np.zeros(3)
         eta_p = bryant_angles(rotation_p)
         eta_p_dot = bryant_rates(eta_p, omega_p, "platform")
 
@@ -261,15 +252,15 @@ class StateEstimator:
             length_residual[i] = float(np.linalg.norm(d)) - self.params.leg_length
             plane_residual[i] = float(d @ r)
             eta = bryant_angles(rotation)
-            q[9 + 3 * i : 12 + 3 * i] = eta
+            q[9 + 3 * i:12 + 3 * i] = eta
             if drone.velocity is None or drone.body_rates is None:
                 drone_rates_known = False
                 continue
             velocity = _vector(drone.velocity, f"{what} velocity")
             omega = _vector(drone.body_rates, f"{what} body rates")
             # velocity of the joint centre: v_com - R (omega x offset)
-            tip_velocities[3 * i : 3 * i + 3] = velocity - rotation @ np.cross(omega, self._joint_offset)
-            q_dot[9 + 3 * i : 12 + 3 * i] = bryant_rates(eta, omega, what)
+            tip_velocities[3 * i:3 * i + 3] = velocity - rotation @ np.cross(omega, self._joint_offset)
+            q_dot[9 + 3 * i:12 + 3 * i] = bryant_rates(eta, omega, what)
 
         self._unwrap(q)
         rates_known = platform_rates_known and drone_rates_known
@@ -280,13 +271,6 @@ class StateEstimator:
             q_dot[:] = 0.0  # a rate built from some measured and some missing parts would mislead
         problems = self._problems(length_residual, plane_residual, velocity_residual)
         self._previous_q = q.copy()
-        return StateEstimate(
-            q=q,
-            q_dot=q_dot,
-            rates_known=rates_known,
-            leg_length_residual=length_residual,
-            leg_plane_residual=plane_residual,
-            velocity_residual=velocity_residual,
-            consistent=not problems,
-            problems=tuple(problems),
-        )
+        return StateEstimate(q=q, q_dot=q_dot, rates_known=rates_known, leg_length_residual=length_residual,
+                             leg_plane_residual=plane_residual, velocity_residual=velocity_residual,
+                             consistent=not problems, problems=tuple(problems))

@@ -7,7 +7,6 @@ direction kept. Both are reported per drone.
 
 The kernels (`*_into`, `*_of`) serve one drone; `attitude_for_thrusts` takes arrays (..., 3).
 """
-
 from __future__ import annotations
 
 import math
@@ -35,7 +34,8 @@ def saturate_thrust_into(thrust_world, min_thrust_z, max_thrust, out) -> bool:
 def roll_pitch_of(thrust_world):
     """(phi^d, theta^d) = (-atan2(t_y, t_z), asin(t_x / |t|)), eqs. (28)-(29)."""
     norm = math.sqrt(thrust_world[0] ** 2 + thrust_world[1] ** 2 + thrust_world[2] ** 2)
-    return (-math.atan2(thrust_world[1], thrust_world[2]), math.asin(min(max(thrust_world[0] / norm, -1.0), 1.0)))
+    return (-math.atan2(thrust_world[1], thrust_world[2]),
+            math.asin(min(max(thrust_world[0] / norm, -1.0), 1.0)))
 
 
 @kernel
@@ -70,9 +70,8 @@ def _attitudes(thrust_world, min_thrust_z, max_thrust, yaw, saturated, flags, an
         flags[i] = attitude_for_thrust_into(thrust_world[i], min_thrust_z, max_thrust, yaw, saturated[i], angles[i])
 
 
-def attitude_for_thrusts(
-    thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float, yaw: float, angles: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def attitude_for_thrusts(thrust_world: np.ndarray, min_thrust_z: float, max_thrust: float, yaw: float,
+                         angles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(saturated thrusts, saturation flags, desired angles (..., 3)): saturation, then eqs. (28)-(29), yaw given.
 
     `angles`, if given, receives the angles in place (and is returned)."""

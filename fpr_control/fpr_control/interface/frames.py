@@ -19,7 +19,6 @@ x and y, flips z) and Q_FLU_FRD = (0, 1, 0, 0) (a half turn about x). World vect
 ENU (x, y, z) -> NED (y, x, -z); body vectors FLU (x, y, z) -> FRD (x, -y, -z). Both vector maps
 are their own inverse.
 """
-
 from __future__ import annotations
 
 import numpy as np
@@ -98,7 +97,8 @@ def quat_enu_flu_to_ned_frd(q_enu_flu: np.ndarray) -> np.ndarray:
 def quat_ned_frd_to_enu_flu(q_ned_frd: np.ndarray) -> np.ndarray:
     """Inverse of `quat_enu_flu_to_ned_frd` (canonical)."""
     unit = _quaternion(q_ned_frd, "q_ned_frd")
-    return canonical_quat(quat_multiply(quat_multiply(quat_conjugate(Q_NED_ENU), unit), quat_conjugate(Q_FLU_FRD)))
+    return canonical_quat(quat_multiply(quat_multiply(quat_conjugate(Q_NED_ENU), unit),
+                                        quat_conjugate(Q_FLU_FRD)))
 
 
 def enu_to_ned(vector_enu: np.ndarray) -> np.ndarray:

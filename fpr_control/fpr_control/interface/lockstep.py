@@ -12,7 +12,6 @@ sending its first state twice, and the passive controller the setpoints answerin
 follow it at once; one lying message
 cannot move a reader, since the next message in sequence cancels its candidate.
 """
-
 from __future__ import annotations
 
 import enum

@@ -8,7 +8,6 @@ two cores. Telemetry (ground truth, reference, drone states: 100 Hz or less by d
 KEEP_LAST(10): a recorder or a plot loses nothing. Every reader drops anything older than what it
 already used (each message carries its step). Diagnostics and status use the default QoS at low rate.
 """
-
 from __future__ import annotations
 
 import faulthandler
@@ -33,37 +32,21 @@ from fpr_control.common.parameter_spec import refuse_unknown_keys
 from fpr_control.common.parameters import PARAMETER_SCHEMA, TUNABLE_KEYS, ParameterError, RobotParameters
 from fpr_control.interface.state_limits import within_magnitude
 
-CONTROL_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    durability=DurabilityPolicy.VOLATILE,
-)
+CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10,
+                         durability=DurabilityPolicy.VOLATILE)
 # Free-running (a wall-clock simulator, vehicles): a controller that fell behind acts on the newest state, not on
 # a queue of old ones whose answers would reach the drones late (CONTROL_QOS otherwise: lockstep sends one at a time).
-LATEST_CONTROL_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    durability=DurabilityPolicy.VOLATILE,
-)
+LATEST_CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1,
+                                durability=DurabilityPolicy.VOLATILE)
 DEFAULT_MEASUREMENT_GAP_S = 0.05
-TELEMETRY_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    durability=DurabilityPolicy.VOLATILE,
-)
+TELEMETRY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                           durability=DurabilityPolicy.VOLATILE)
 
 # The end of a failed run (diagnostic_msgs/DiagnosticStatus, ERROR, the reason): latched, so a node that matches
 # while the failing node lingers (RUN_FAILURE_LINGER_S) still learns why.
 RUN_FAILURE_TOPIC = "/fpr/run_failure"
-RUN_FAILURE_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+RUN_FAILURE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # Topic names (absolute ones are global; per-drone ones are relative to the /droneN namespace).
 STATE_TOPIC = "/fpr/state"  # fpr_msgs/RobotState, measured (noisy)
@@ -92,16 +75,12 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
     """
     values = {}
     for name, spec in PARAMETER_SCHEMA.items():
-        descriptor = ParameterDescriptor(
-            description=f"{spec.description}; {spec.accepted()}"
-            + ("; tunable while the node runs" if spec.tunable else ""),
-            dynamic_typing=True,
-            read_only=not spec.tunable,
-        )
+        descriptor = ParameterDescriptor(description=f"{spec.description}; {spec.accepted()}"
+                                         + ("; tunable while the node runs" if spec.tunable else ""),
+                                         dynamic_typing=True, read_only=not spec.tunable)
         if spec.length == 0 and math.isfinite(spec.low) and math.isfinite(spec.high):
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
-            ]
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                                  to_value=float(spec.high), step=0.0)]
         # No default: a key missing from the parameter file must refuse the start, not fall back.
         # dynamic_typing lets a wrong type reach our own check, which names the accepted range.
         try:
@@ -114,10 +93,8 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
         return RobotParameters.from_flat(values)
     except ParameterError as error:
         if not values:
-            raise ParameterError(
-                f"{error} -- no shared parameters at all: start the node with --ros-args "
-                "--params-file <install>/share/fpr_control/config/params.yaml"
-            ) from error
+            raise ParameterError(f"{error} -- no shared parameters at all: start the node with --ros-args "
+                                 "--params-file <install>/share/fpr_control/config/params.yaml") from error
         raise
 
 
@@ -143,9 +120,8 @@ def accept_live_tuning(node: Node, current, retune) -> None:
             node.get_logger().warning(f"parameter change refused: {error}")
             return SetParametersResult(successful=False, reason=str(error))
         before, after = old.to_flat(), new.to_flat()
-        node.get_logger().info(
-            "retuned " + ", ".join(f"{name} {before[name]:g} -> {after[name]:g}" for name in changed)
-        )
+        node.get_logger().info("retuned " + ", ".join(f"{name} {before[name]:g} -> {after[name]:g}"
+                                                      for name in changed))
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
@@ -156,7 +132,8 @@ def values_text(params: RobotParameters, attributes) -> str:
     return " ".join(f"{name}={getattr(params, name):g}" for name in attributes)
 
 
-def declare(node: Node, name: str, default, description: str, low: float | None = None, high: float | None = None):
+def declare(node: Node, name: str, default, description: str, low: float | None = None,
+            high: float | None = None):
     """Declare one node-specific parameter with a description (and a range for numbers); returns its value.
 
     A float parameter also takes an integer (`-p command_timeout_s:=2`), as a float. A value of
@@ -166,13 +143,8 @@ def declare(node: Node, name: str, default, description: str, low: float | None 
     descriptor = ParameterDescriptor(description=description, dynamic_typing=is_float)
     if low is not None and high is not None:
         descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
-    kind = (
-        "a number"
-        if is_float
-        else "an integer"
-        if isinstance(default, int) and not isinstance(default, bool)
-        else f"a {type(default).__name__}"
-    )
+    kind = ("a number" if is_float else "an integer" if isinstance(default, int) and not isinstance(default, bool)
+            else f"a {type(default).__name__}")
     expected = f"{kind} in [{low}, {high}]" if low is not None and high is not None else kind
     try:
         value = node.declare_parameter(name, default, descriptor).value
@@ -194,28 +166,17 @@ def control_qos(latest_only: bool) -> QoSProfile:
 
 def declare_latest_only(node: Node) -> bool:
     """A controller's `lockstep` parameter: False keeps only the newest input (`control_qos`)."""
-    return not declare(
-        node,
-        "lockstep",
-        True,
-        "true: the state source waits for each step's answer, every "
-        "input is taken in turn; false (a free-running simulator, vehicles): only the newest input is "
-        "kept, so a controller that fell behind skips the backlog instead of answering old states",
-    )
+    return not declare(node, "lockstep", True, "true: the state source waits for each step's answer, every "
+                       "input is taken in turn; false (a free-running simulator, vehicles): only the newest input is "
+                       "kept, so a controller that fell behind skips the backlog instead of answering old states")
 
 
 def declare_measurement_gap(node: Node) -> float:
     """A controller's `max_measurement_gap_s` (fpr_control.controllers.measurement_clock)."""
-    return declare(
-        node,
-        "max_measurement_gap_s",
-        DEFAULT_MEASUREMENT_GAP_S,
-        "longest interval between two "
-        "measurements (by their stamps) the observers and filters integrate over; after a longer one (a "
-        "stall) they hold and start again from the next measurement (counted on /diagnostics)",
-        0.001,
-        10.0,
-    )
+    return declare(node, "max_measurement_gap_s", DEFAULT_MEASUREMENT_GAP_S, "longest interval between two "
+                   "measurements (by their stamps) the observers and filters integrate over; after a longer one (a "
+                   "stall) they hold and start again from the next measurement (counted on /diagnostics)",
+                   0.001, 10.0)
 
 
 def refuse_unknown_parameters(node: Node) -> None:
@@ -336,26 +297,15 @@ class Diagnostics:
         now = time.monotonic()
         rate = self._loop_count / max(now - self._loop_started, 1e-9)
         self._loop_count, self._loop_started = 0, now
-        level = (
-            DiagnosticStatus.ERROR
-            if self.problems
-            else (DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK)
-        )
-        message = "; ".join(self.problems.values()) or (
-            f"{self.rejected} inputs rejected, last: {self.last_rejection}" if self.rejected else "ok"
-        )
-        values = [
-            KeyValue(key="loop_rate_hz", value=f"{rate:.1f}"),
-            KeyValue(key="rejected_inputs", value=str(self.rejected)),
-        ]
+        level = DiagnosticStatus.ERROR if self.problems else (DiagnosticStatus.WARN if self.rejected else
+                                                              DiagnosticStatus.OK)
+        message = "; ".join(self.problems.values()) or (f"{self.rejected} inputs rejected, last: "
+                                                        f"{self.last_rejection}" if self.rejected else "ok")
+        values = [KeyValue(key="loop_rate_hz", value=f"{rate:.1f}"),
+                  KeyValue(key="rejected_inputs", value=str(self.rejected))]
         values += [KeyValue(key=key, value=str(value)) for key, value in self.extra()]
-        status = DiagnosticStatus(
-            level=level,
-            name=self.name,
-            message=message,
-            hardware_id=self.node.get_fully_qualified_name(),
-            values=values,
-        )
+        status = DiagnosticStatus(level=level, name=self.name, message=message,
+                                  hardware_id=self.node.get_fully_qualified_name(), values=values)
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.node.get_clock().now().to_msg()
         self.publisher.publish(array)
@@ -366,7 +316,6 @@ def make_executor():
     experimental in Jazzy) where present, else the SingleThreadedExecutor."""
     try:
         from rclpy.experimental import EventsExecutor
-
         return EventsExecutor()
     except ImportError:
         return SingleThreadedExecutor()
@@ -378,7 +327,8 @@ RUN_FAILURE_LINGER_S = 0.3  # a failed node spins this long before it exits, so 
 RUN_CHECK_PERIOD_S = 0.05  # how often the spin loop looks at rclpy.ok() and the nodes' refusals
 
 
-def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None, background=None) -> int:
+def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None,
+             background=None) -> int:
     """Build and spin one node; a configuration error (`refusals`) exits 2 with one clear line, before any output.
 
     A node that finds a reason to refuse only once it runs, but before it publishes (e.g. another
@@ -398,9 +348,8 @@ def run_node(node_class, refusals: tuple[type[Exception], ...] = (ParameterError
     return run_nodes(lambda: [node_class()], node_class.__name__, refusals, args, background)
 
 
-def run_nodes(
-    build, program: str, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None, background=None
-) -> int:
+def run_nodes(build, program: str, refusals: tuple[type[Exception], ...] = (ParameterError,), args=None,
+              background=None) -> int:
     """run_node for several nodes of one process (a composed executable) on one executor.
 
     build() returns the nodes, in start order; a refusal by any of them stops all of them (exit 2),

@@ -1,5 +1,4 @@
-"""ROS messages for RViz and Foxglove built from the robot's poses: TF (world -> platform, world -> droneN) and platform
-paths.
+"""ROS messages for RViz and Foxglove built from the robot's poses: TF (world -> platform, world -> droneN) and platform paths.
 
 No node here: a node makes one `SceneTransforms` and two `PathAccumulator`s, and at each display
 step hands them the poses it already has (positions in the world, rotation matrices R with
@@ -10,7 +9,6 @@ x, y, z, phi_p, theta_p, psi_p of a state or reference into one). Quaternions ar
 TF needs tf2_msgs, which a full ROS 2 install has and the PyPI wheels of this workspace do not:
 `SceneTransforms.available` says which, and without it `build` returns None (nothing to publish).
 """
-
 from __future__ import annotations
 
 import importlib
@@ -70,9 +68,8 @@ def pose_stamped(stamp: Time, position, rotation, frame_id: str = WORLD_FRAME) -
     pose = PoseStamped()
     pose.header.stamp, pose.header.frame_id = _check_stamp(stamp), frame_id
     pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = _vector(position, (3,), "position").tolist()
-    (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w) = (
-        quaternion_xyzw(rotation).tolist()
-    )
+    (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+     pose.pose.orientation.w) = quaternion_xyzw(rotation).tolist()
     return pose
 
 
@@ -99,7 +96,8 @@ class SceneTransforms:
         one row / matrix per drone, in drone order."""
         positions = _vector(drone_positions, (3, 3), "drone_positions")
         rotations = _vector(drone_rotations, (3, 3, 3), "drone_rotations")
-        bodies = [(PLATFORM_FRAME, platform_position, platform_rotation), *zip(DRONE_FRAMES, positions, rotations)]
+        bodies = [(PLATFORM_FRAME, platform_position, platform_rotation),
+                  *zip(DRONE_FRAMES, positions, rotations)]
         transforms = []
         for child, position, rotation in bodies:
             pose = pose_stamped(stamp, position, rotation)

@@ -7,7 +7,6 @@ below MAX_SPEED_M_S, angular and leg rates below MAX_ANGULAR_RATE_RAD_S, every a
 (-pi/2, pi/2) (where T(eta) of eq. 20 is invertible), and the legs within |q_i| <= pi/2 (the
 auto-collision limit of section II-B.2).
 """
-
 from __future__ import annotations
 
 import math
@@ -21,18 +20,15 @@ MAX_POSITION_M = 1000.0
 MAX_SPEED_M_S = 50.0
 MAX_ANGULAR_RATE_RAD_S = 100.0
 
-COORDINATE_NAMES = PASSIVE_COORDINATE_NAMES + tuple(
-    f"{angle}{i}" for i in (1, 2, 3) for angle in ("phi", "theta", "psi")
-)
+COORDINATE_NAMES = PASSIVE_COORDINATE_NAMES + tuple(f"{angle}{i}" for i in (1, 2, 3)
+                                                    for angle in ("phi", "theta", "psi"))
 # (which vector, indices, bound, bound excluded, unit)
-_LIMITS = (
-    ("q", np.arange(0, 3), MAX_POSITION_M, False, "m"),
-    ("q", np.arange(3, 18), math.pi, False, "rad"),
-    ("q", np.array([4, 10, 13, 16]), math.pi / 2, True, "rad"),  # theta of the platform and drones 1..3
-    ("q", np.arange(6, 9), math.pi / 2 + 1e-9, False, "rad"),
-    ("q_dot", np.arange(0, 3), MAX_SPEED_M_S, False, "m/s"),
-    ("q_dot", np.arange(3, 18), MAX_ANGULAR_RATE_RAD_S, False, "rad/s"),
-)
+_LIMITS = (("q", np.arange(0, 3), MAX_POSITION_M, False, "m"),
+           ("q", np.arange(3, 18), math.pi, False, "rad"),
+           ("q", np.array([4, 10, 13, 16]), math.pi / 2, True, "rad"),  # theta of the platform and drones 1..3
+           ("q", np.arange(6, 9), math.pi / 2 + 1e-9, False, "rad"),
+           ("q_dot", np.arange(0, 3), MAX_SPEED_M_S, False, "m/s"),
+           ("q_dot", np.arange(3, 18), MAX_ANGULAR_RATE_RAD_S, False, "rad/s"))
 
 
 def _coordinate_bounds() -> tuple[np.ndarray, np.ndarray]:
@@ -54,9 +50,8 @@ def within_limits(q, q_dot, inclusive, strict) -> bool:
     the simulator's per-step check, one pass without allocations."""
     for i in range(q.shape[0]):
         position, rate = abs(q[i]), abs(q_dot[i])
-        if not (
-            position <= inclusive[0, i] and position < strict[0, i] and rate <= inclusive[1, i] and rate < strict[1, i]
-        ):
+        if not (position <= inclusive[0, i] and position < strict[0, i]
+                and rate <= inclusive[1, i] and rate < strict[1, i]):
             return False
     return True
 
@@ -74,8 +69,7 @@ def state_violation(q: np.ndarray, q_dot: np.ndarray) -> str | None:
     """None if (q, q_dot), 18 values each, is plausible, else which value breaks which limit (NaN breaks all)."""
     vectors = {"q": np.asarray(q, dtype=float), "q_dot": np.asarray(q_dot, dtype=float)}
     if vectors["q"].shape == vectors["q_dot"].shape == (18,) and within_limits(
-        vectors["q"], vectors["q_dot"], _INCLUSIVE_BOUNDS, _STRICT_BOUNDS
-    ):
+            vectors["q"], vectors["q_dot"], _INCLUSIVE_BOUNDS, _STRICT_BOUNDS):
         return None
     for vector, indices, bound, excluded, unit in _LIMITS:  # which limit, worked out only for a refused state
         magnitude = np.abs(vectors[vector][indices])

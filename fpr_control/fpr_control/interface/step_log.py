@@ -1,5 +1,4 @@
-"""Blocks of per-step rows (the plant log, the reference log): filled a step at a time, sent as one message, read back
-by step.
+"""Blocks of per-step rows (the plant log, the reference log): filled a step at a time, sent as one message, read back by step.
 
 A recorder that evaluates a run needs every step, but a message per step and topic costs the
 1 kHz loop (each is one more delivery and wake-up in the recorder). So the nodes collect the rows
@@ -7,7 +6,6 @@ of consecutive steps in a StepBlock and send them as one message (fpr_msgs/Plant
 fpr_msgs/ReferenceLog: `first_step`, `count` and one flat row-major array per column);
 `unpack_blocks` turns received messages back into per-step rows.
 """
-
 from __future__ import annotations
 
 import array
@@ -40,10 +38,8 @@ class StepBlock:
         """One step's rows, in column order; ValueError if the step does not continue the block or it is full
         (the caller sends the block first)."""
         if self.full or not self.continues(step):
-            raise ValueError(
-                f"step {step} does not continue a block of {self.count} rows from step "
-                f"{self.first_step} (capacity {self.capacity})"
-            )
+            raise ValueError(f"step {step} does not continue a block of {self.count} rows from step "
+                             f"{self.first_step} (capacity {self.capacity})")
         if self.count == 0:
             self.first_step = int(step)
         for column, row in zip(self._columns, rows, strict=True):
@@ -69,18 +65,14 @@ def unpack_blocks(messages: Iterable, widths: Mapping[str, int]) -> tuple[np.nda
         for name, width in widths.items():
             values = np.asarray(getattr(message, name), dtype=float)
             if values.size != count * width:
-                raise ValueError(
-                    f"a block from step {first} says {count} rows but its '{name}' holds "
-                    f"{values.size} values (expected {count * width})"
-                )
+                raise ValueError(f"a block from step {first} says {count} rows but its '{name}' holds "
+                                 f"{values.size} values (expected {count * width})")
             columns.append(values.reshape(count, width))
         for row in range(count):
             rows.setdefault(first + row, tuple(column[row] for column in columns))
     steps = np.array(sorted(rows), dtype=np.int64)
-    return steps, {
-        name: (np.array([rows[int(s)][index] for s in steps]) if steps.size else np.empty((0, width)))
-        for index, (name, width) in enumerate(widths.items())
-    }
+    return steps, {name: (np.array([rows[int(s)][index] for s in steps]) if steps.size else np.empty((0, width)))
+                   for index, (name, width) in enumerate(widths.items())}
 
 
 # The columns of fpr_msgs/PlantLog and fpr_msgs/ReferenceLog, with their widths per row.

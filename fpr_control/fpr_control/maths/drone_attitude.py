@@ -3,7 +3,6 @@
 tau = I (T eta_ddot + T_dot eta_dot) + (T eta_dot) x I (T eta_dot), with omega = T eta_dot (eq. 19-20).
 The kernel serves one drone (the attitude controller's eq. 34).
 """
-
 from __future__ import annotations
 
 import numpy as np

@@ -1,11 +1,9 @@
-"""Closed-form kinematics of the passive architecture: leg-tip positions O_i and the singularity measure det A (eqs.
-8-9).
+"""Closed-form kinematics of the passive architecture: leg-tip positions O_i and the singularity measure det A (eqs. 8-9).
 
 Conventions (docs/conventions.md): R_i = l_r [cos g_i, sin g_i, 0] in F_p, u_i = [cos g_i, sin g_i, 0],
 r_i = [-sin g_i, cos g_i, 0], O_i = R_i + l_leg (cos q_i u_i - sin q_i z_p) in F_p.
 All functions broadcast over leading axes, so a whole grid of configurations is one call.
 """
-
 from __future__ import annotations
 
 import functools
@@ -57,7 +55,7 @@ def singularity_measure_of(leg_angles, radial, platform_radius, leg_length) -> f
     matrix = np.empty((4, 4))
     singularity_matrix_into(leg_angles, radial, platform_radius, leg_length, matrix)
     if not np.all(np.isfinite(matrix)):
-        return np.nan  # numpy's det gives NaN here; numba's would raise
+        return np.nan   # numpy's det gives NaN here; numba's would raise
     return abs(np.linalg.det(matrix))
 
 
@@ -76,9 +74,8 @@ def _singularity_matrices(leg_angles, radial, platform_radius, leg_length, out):
 
 def leg_tips_in_platform(leg_angles: np.ndarray, params: RobotParameters) -> np.ndarray:
     """O_i in F_p for leg angles of shape (..., 3); returns (..., 3 legs, 3)."""
-    return map_rows(
-        _tips, (3, 3), leg_angles, constants=(leg_directions(params)[0], params.platform_radius, params.leg_length)
-    )
+    return map_rows(_tips, (3, 3), leg_angles,
+                    constants=(leg_directions(params)[0], params.platform_radius, params.leg_length))
 
 
 def leg_tip_positions(passive_coordinates: np.ndarray, params: RobotParameters) -> np.ndarray:
@@ -98,12 +95,8 @@ def singularity_matrix(leg_angles: np.ndarray, params: RobotParameters) -> np.nd
     robot multiplies A by the inverse of a unit-determinant homogeneous matrix, so det A does not
     depend on the platform pose, which is why only the leg angles enter.
     """
-    return map_rows(
-        _singularity_matrices,
-        (4, 4),
-        leg_angles,
-        constants=(leg_directions(params)[0], params.platform_radius, params.leg_length),
-    )
+    return map_rows(_singularity_matrices, (4, 4), leg_angles,
+                    constants=(leg_directions(params)[0], params.platform_radius, params.leg_length))
 
 
 def singularity_measure(leg_angles: np.ndarray, params: RobotParameters) -> np.ndarray:

@@ -6,7 +6,6 @@ Data. Compiled kernels call the bridge's C functions through numba's `ExternalFu
 cached on disk link to them in every process. They read and write C-contiguous float64 arrays of
 the model's sizes: callers check shapes first (`contiguous`), since C does not.
 """
-
 from __future__ import annotations
 
 import numpy as np

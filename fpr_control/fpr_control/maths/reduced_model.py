@@ -6,7 +6,6 @@ at the tips. The platform is a chain of three prismatic and three revolute joint
 Rx, Ry, Rz with massless links in between), so Pinocchio's configuration and velocity are exactly
 the paper's q_p = [x, y, z, phi_p, theta_p, psi_p, q1, q2, q3] and its time derivative.
 """
-
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -18,14 +17,8 @@ from fpr_control.common.compiled import kernel
 from fpr_control.maths.pinocchio_bridge import aba_c, contiguous, model_handle, rnea_c, tip_jacobian_c
 from fpr_control.common.parameters import RobotParameters
 
-_PLATFORM_CHAIN = (
-    pin.JointModelPX,
-    pin.JointModelPY,
-    pin.JointModelPZ,
-    pin.JointModelRX,
-    pin.JointModelRY,
-    pin.JointModelRZ,
-)
+_PLATFORM_CHAIN = (pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ,
+                   pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
 PASSIVE_COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3")
 
 
@@ -89,7 +82,7 @@ class ReducedModel:
         self.data = self.model.createData()
         self.tip_frames = [self.model.getFrameId(f"leg{i}_tip") for i in (1, 2, 3)]
         self._dynamics = ReducedDynamics(np.zeros((9, 9)), np.zeros(9), np.zeros((9, 9)))
-        self.bridge = model_handle(self.model, tip_frames=self.tip_frames)  # for the compiled kernels
+        self.bridge = model_handle(self.model, tip_frames=self.tip_frames)   # for the compiled kernels
         self.address = self.bridge.address
 
     @staticmethod
@@ -133,18 +126,13 @@ class ReducedModel:
         jacobian_into(self.address, contiguous(passive_coordinates, 9, "q_p"), out)
         return out
 
-    def generalized_forces(
-        self, passive_coordinates: np.ndarray, passive_rates: np.ndarray, passive_accelerations: np.ndarray
-    ) -> np.ndarray:
+    def generalized_forces(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,
+                           passive_accelerations: np.ndarray) -> np.ndarray:
         """M q_p_ddot + c, the left side of eq. (22), by Pinocchio's inverse dynamics (RNEA), without forming M."""
         out = np.empty(9)
-        generalized_forces_into(
-            self.address,
-            contiguous(passive_coordinates, 9, "q_p"),
-            contiguous(passive_rates, 9, "q_p_dot"),
-            contiguous(passive_accelerations, 9, "q_p_ddot"),
-            out,
-        )
+        generalized_forces_into(self.address, contiguous(passive_coordinates, 9, "q_p"),
+                                contiguous(passive_rates, 9, "q_p_dot"), contiguous(passive_accelerations, 9, "q_p_ddot"),
+                                out)
         return out
 
     def potential_energy(self, passive_coordinates: np.ndarray) -> float:
@@ -155,9 +143,8 @@ class ReducedModel:
         pin.framesForwardKinematics(self.model, self.data, passive_coordinates)
         return np.array([self.data.oMf[frame].translation for frame in self.tip_frames])
 
-    def forward_dynamics(
-        self, passive_coordinates: np.ndarray, passive_rates: np.ndarray, thrusts: np.ndarray
-    ) -> np.ndarray:
+    def forward_dynamics(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,
+                         thrusts: np.ndarray) -> np.ndarray:
         """q_p_ddot = M^-1 (J^T t - c) for stacked world thrusts t (9,), eq. (22) solved for the accelerations."""
         terms = self.dynamics(passive_coordinates, passive_rates)
         return np.linalg.solve(terms.mass_matrix, terms.jacobian.T @ np.asarray(thrusts).ravel() - terms.bias)

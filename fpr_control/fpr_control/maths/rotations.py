@@ -4,7 +4,6 @@ Each convention is one compiled kernel on one body (`*_into`, writing into `out`
 other kernels call directly; the public functions take angles as arrays whose last axis is
 (phi, theta, psi), so one call serves one drone (shape (3,)), all three (shape (3, 3)) or a grid.
 """
-
 from __future__ import annotations
 
 import math

@@ -3,7 +3,6 @@
 Cells where |det A| falls below the threshold, or where the signed det A changes sign between
 neighbouring cells (a zero crossing the grid would otherwise step over), are drawn as singular.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -45,17 +44,13 @@ def check_nominal_workspace(params: RobotParameters, points_per_axis: int = 60) 
     signed = np.linalg.det(singularity_matrix(grid, params))
     magnitude = np.abs(signed)
     worst = np.unravel_index(np.argmin(magnitude), magnitude.shape)
-    return {
-        "singularity_free": bool(np.all(signed > 0) or np.all(signed < 0)),
-        "min_abs_det": float(magnitude[worst]),
-        "argmin": grid[worst].tolist(),
-        "points": int(magnitude.size),
-    }
+    return {"singularity_free": bool(np.all(signed > 0) or np.all(signed < 0)),
+            "min_abs_det": float(magnitude[worst]), "argmin": grid[worst].tolist(),
+            "points": int(magnitude.size)}
 
 
 def plot(results: list[tuple[float, np.ndarray, np.ndarray]], threshold: float, output: Path) -> None:
     import matplotlib
-
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
@@ -64,17 +59,8 @@ def plot(results: list[tuple[float, np.ndarray, np.ndarray]], threshold: float, 
     for ax, (q1, axis, mask) in zip(axes.ravel(), results):
         extent = (axis[0], axis[-1], axis[0], axis[-1])
         ax.imshow(mask, origin="lower", extent=extent, cmap="Greys", interpolation="nearest")
-        ax.add_patch(
-            Rectangle(
-                (-np.pi / 2, -np.pi / 2),
-                np.pi / 2,
-                np.pi / 2,
-                fill=False,
-                edgecolor="red",
-                linewidth=2,
-                label="singularity-free workspace",
-            )
-        )
+        ax.add_patch(Rectangle((-np.pi / 2, -np.pi / 2), np.pi / 2, np.pi / 2, fill=False, edgecolor="red",
+                               linewidth=2, label="singularity-free workspace"))
         ax.set_title(f"q1 = {q1 / np.pi:+.3f} pi rad")
         ax.set_xlabel("q2 (rad)")
         ax.set_ylabel("q3 (rad)")
@@ -90,23 +76,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fpr-singularity-map", description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=200, help="grid points per axis and panel (default 200)")
     # --out as on every fpr CLI; --output, its former name, still works.
-    parser.add_argument(
-        "--out",
-        "--output",
-        dest="out",
-        type=cli_types.writable_file,
-        default=Path("results/singularity_map.png"),
-        help="PNG path",
-    )
-    parser.add_argument(
-        "--threshold",
-        type=cli_types.positive_float,
-        default=FIGURE_THRESHOLD,
-        help=f"|det A| below which a cell is singular (default {FIGURE_THRESHOLD:g}, as Fig. 4)",
-    )
-    parser.add_argument(
-        "--params", type=cli_types.existing_file, default=None, help="ROS 2 parameter file (default: paper values)"
-    )
+    parser.add_argument("--out", "--output", dest="out", type=cli_types.writable_file,
+                        default=Path("results/singularity_map.png"), help="PNG path")
+    parser.add_argument("--threshold", type=cli_types.positive_float, default=FIGURE_THRESHOLD,
+                        help=f"|det A| below which a cell is singular (default {FIGURE_THRESHOLD:g}, as Fig. 4)")
+    parser.add_argument("--params", type=cli_types.existing_file, default=None,
+                        help="ROS 2 parameter file (default: paper values)")
     args = parser.parse_args(argv)
     if args.resolution < 2 or args.resolution > 4000:
         parser.error("--resolution must be in [2, 4000]")
@@ -128,10 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     for q1, _, mask in results:
         print(f"  q1 = {q1:+.4f} rad: {mask.mean() * 100:5.2f} % of cells singular")
     verdict = "is singularity-free" if workspace["singularity_free"] else "CONTAINS a singularity"
-    print(
-        f"open box (-pi/2, 0)^3 {verdict}: det A keeps one sign on {workspace['points']} points, "
-        f"min |det A| = {workspace['min_abs_det']:.3e} at q = {np.round(workspace['argmin'], 3).tolist()}"
-    )
+    print(f"open box (-pi/2, 0)^3 {verdict}: det A keeps one sign on {workspace['points']} points, "
+          f"min |det A| = {workspace['min_abs_det']:.3e} at q = {np.round(workspace['argmin'], 3).tolist()}")
     return 0 if workspace["singularity_free"] else 1
 
 

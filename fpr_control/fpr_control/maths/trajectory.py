@@ -10,7 +10,6 @@ bound keeps what a mission costs finite: its check samples it in chunks of CHECK
 and the passive controller's feedforward table grows with the duration (about 0.15 MB and 40 ms
 of CPU per mission second here, so 10 minutes cost about 90 MB and 25 s to tabulate).
 """
-
 from __future__ import annotations
 
 from collections import namedtuple
@@ -122,9 +121,8 @@ class Mission:
 
     def __post_init__(self) -> None:
         start = np.asarray(self.start, dtype=float)
-        waypoints = (
-            np.asarray(self.waypoints, dtype=float).reshape(-1, 9) if np.size(self.waypoints) else np.zeros((0, 9))
-        )
+        waypoints = np.asarray(self.waypoints, dtype=float).reshape(-1, 9) if np.size(self.waypoints) else \
+            np.zeros((0, 9))
         durations = np.asarray(self.durations, dtype=float).ravel()
         if start.shape != (9,):
             raise MissionError(f"mission start must have 9 coordinates, got shape {start.shape}")
@@ -141,7 +139,7 @@ class Mission:
         object.__setattr__(self, "_ends", np.concatenate([[0.0], np.cumsum(durations)]))
         origins = np.vstack([start, waypoints[:-1]]) if len(waypoints) else start[None, :]
         object.__setattr__(self, "_origins", origins)
-        object.__setattr__(self, "_deltas", np.ascontiguousarray(waypoints - origins[: len(waypoints)]).reshape(-1, 9))
+        object.__setattr__(self, "_deltas", np.ascontiguousarray(waypoints - origins[:len(waypoints)]).reshape(-1, 9))
         object.__setattr__(self, "tables", MissionTables(start, self._ends, durations, origins, self._deltas))
 
     @property
@@ -165,13 +163,8 @@ class Mission:
 
     def reference_into(self, t: float, out: np.ndarray) -> np.ndarray:
         """`evaluate` at one time into out (order + 1, 9), the order given by out's shape: the per-step path."""
-        if not (
-            isinstance(out, np.ndarray)
-            and out.dtype == np.float64
-            and out.ndim == 2
-            and out.shape[0] >= 1
-            and out.shape[1] == 9
-        ):
+        if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.ndim == 2 and out.shape[0] >= 1
+                and out.shape[1] == 9):
             raise ValueError(f"out must be a float array of shape (order + 1, 9), got {getattr(out, 'shape', out)!r}")
         reference_into(t, self.tables, out.shape[0] - 1, out)
         return out
@@ -211,9 +204,8 @@ def _coordinates(value: Any, previous: np.ndarray, where: str) -> np.ndarray:
         out = previous.copy()
         for name, number in value.items():
             if name not in PASSIVE_COORDINATE_NAMES:
-                raise MissionError(
-                    f"{where}: unknown coordinate '{name}' (expected one of {', '.join(PASSIVE_COORDINATE_NAMES)})"
-                )
+                raise MissionError(f"{where}: unknown coordinate '{name}' (expected one of "
+                                   f"{', '.join(PASSIVE_COORDINATE_NAMES)})")
             out[PASSIVE_COORDINATE_NAMES.index(name)] = float(number)
         return out
     out = np.asarray(value, dtype=float)
@@ -240,19 +232,16 @@ def check_mission(mission: Mission, params: RobotParameters, sample_rate_hz: flo
     if len(mission.durations):  # a hold (no segment) passes
         _check_segment_count(len(mission.durations))
     if mission.duration > MAX_MISSION_DURATION_S:
-        raise MissionError(
-            f"mission lasts {mission.duration:g} s, longer than the {MAX_MISSION_DURATION_S:g} s accepted"
-        )
+        raise MissionError(f"mission lasts {mission.duration:g} s, longer than the {MAX_MISSION_DURATION_S:g} s "
+                           "accepted")
     short = np.nonzero(mission.durations < params.dt * (1.0 - 1e-9))[0]
     if len(short):
-        raise MissionError(
-            f"segment {short[0] + 1}: duration {mission.durations[short[0]]:g} s is shorter than one "
-            f"control step ({params.dt:g} s)"
-        )
+        raise MissionError(f"segment {short[0] + 1}: duration {mission.durations[short[0]]:g} s is shorter than one "
+                           f"control step ({params.dt:g} s)")
     count = max(int(np.ceil(mission.duration * sample_rate_hz)), 1) + 1
     times = np.union1d(np.linspace(0.0, mission.duration, count), mission._ends)
     for first in range(0, len(times), CHECK_CHUNK_SAMPLES):
-        _check_samples(mission, params, times[first : first + CHECK_CHUNK_SAMPLES])
+        _check_samples(mission, params, times[first:first + CHECK_CHUNK_SAMPLES])
 
 
 def _check_samples(mission: Mission, params: RobotParameters, times: np.ndarray) -> None:
@@ -262,19 +251,15 @@ def _check_samples(mission: Mission, params: RobotParameters, times: np.ndarray)
     over = np.abs(legs) > params.joint_limit + 1e-12
     if np.any(over):
         k, leg = np.argwhere(over)[0]
-        raise MissionError(
-            f"segment {segments[k]} at t = {times[k]:.3f} s: |q{leg + 1}| = {abs(legs[k, leg]):.4f} "
-            f"rad exceeds the joint limit {params.joint_limit:.4f} rad"
-        )
+        raise MissionError(f"segment {segments[k]} at t = {times[k]:.3f} s: |q{leg + 1}| = {abs(legs[k, leg]):.4f} "
+                           f"rad exceeds the joint limit {params.joint_limit:.4f} rad")
     margin = singularity_measure(legs, params)
     low = np.nonzero(margin < params.singularity_threshold)[0]
     if len(low):
         k = low[0]
-        raise MissionError(
-            f"segment {segments[k]} at t = {times[k]:.3f} s: |det A| = {margin[k]:.3e} is below the "
-            f"singularity threshold {params.singularity_threshold:.3e} (q1, q2, q3 = "
-            f"{np.round(legs[k], 4).tolist()} rad)"
-        )
+        raise MissionError(f"segment {segments[k]} at t = {times[k]:.3f} s: |det A| = {margin[k]:.3e} is below the "
+                           f"singularity threshold {params.singularity_threshold:.3e} (q1, q2, q3 = "
+                           f"{np.round(legs[k], 4).tolist()} rad)")
 
 
 def concatenate_segments(start: Sequence[float], waypoints: Sequence[float], durations: Sequence[float]) -> Mission:

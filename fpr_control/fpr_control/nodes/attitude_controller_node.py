@@ -10,7 +10,6 @@ step is dropped and counted; a repeated step is answered with the same command a
 after a loss); a confirmed new sequence (a restarted or reset simulator) clears the controller's
 observer.
 """
-
 from __future__ import annotations
 
 import sys
@@ -23,21 +22,9 @@ from fpr_control.controllers.attitude_controller import AttitudeController
 from fpr_control.interface.lockstep import StepSequence, Verdict
 from fpr_control.controllers.measurement_clock import MeasurementClock, stamp_nanoseconds
 from fpr_control.common.parameters import ParameterError
-from fpr_control.interface.ros_interface import (
-    CONTROL_QOS,
-    Diagnostics,
-    accept_live_tuning,
-    control_qos,
-    declare,
-    declare_latest_only,
-    declare_measurement_gap,
-    declare_robot_parameters,
-    drone_topic,
-    finite_rows,
-    refuse_unknown_parameters,
-    run_node,
-    values_text,
-)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, Diagnostics, accept_live_tuning, control_qos, declare,
+                            declare_latest_only, declare_measurement_gap, declare_robot_parameters, drone_topic,
+                            finite_rows, refuse_unknown_parameters, run_node, values_text)
 
 
 # The tunable gains this node uses, shown on /diagnostics.
@@ -59,23 +46,19 @@ class AttitudeControllerNode(Node):
         self.setpoints = StepSequence()
         self.answered: int | None = None
         self.publisher = self.create_publisher(DroneCommand, drone_topic(self.index, "command"), CONTROL_QOS)
-        self.create_subscription(
-            AttitudeSetpoint, drone_topic(self.index, "setpoint"), self.on_setpoint, control_qos(latest_only)
-        )
-        self.diagnostics = Diagnostics(
-            self,
-            f"fpr attitude controller {self.index}",
-            extra=lambda: (
-                ("last_step", -1 if self.answered is None else self.answered),
-                ("setpoints_out_of_sequence", self.setpoints.dropped),
-                ("resynchronisations", self.setpoints.resyncs),
-                ("stamps_not_advancing", self.clock.repeated),
-                ("measurement_gaps", self.clock.gaps),
-                ("disturbance_estimate", [round(v, 3) for v in self.controller.disturbance[0].tolist()]),
-                ("disturbance_clamped", bool(self.controller.disturbance_clamped[0])),
-                ("gains", values_text(self.params, GAINS)),
-            ),
-        )
+        self.create_subscription(AttitudeSetpoint, drone_topic(self.index, "setpoint"), self.on_setpoint,
+                                 control_qos(latest_only))
+        self.diagnostics = Diagnostics(self, f"fpr attitude controller {self.index}",
+                                       extra=lambda: (
+                                           ("last_step", -1 if self.answered is None else self.answered),
+                                           ("setpoints_out_of_sequence", self.setpoints.dropped),
+                                           ("resynchronisations", self.setpoints.resyncs),
+                                           ("stamps_not_advancing", self.clock.repeated),
+                                           ("measurement_gaps", self.clock.gaps),
+                                           ("disturbance_estimate",
+                                            [round(v, 3) for v in self.controller.disturbance[0].tolist()]),
+                                           ("disturbance_clamped", bool(self.controller.disturbance_clamped[0])),
+                                           ("gains", values_text(self.params, GAINS))))
         self.command = DroneCommand(drone_index=self.index)
         # A setpoint's fields as rows (SETPOINT_FIELDS), filled in place: one finite check per message, and
         # rows 0-3 are the (4, 1, 3) stack of t^d, eta^d, eta_dot^d, eta_ddot^d update_stacked takes.
@@ -106,20 +89,13 @@ class AttitudeControllerNode(Node):
         if verdict is Verdict.RESYNC:
             self.controller.reset()
             self.clock.reset()
-            self.get_logger().warning(
-                f"the state source restarted or was reset (now step {message.step}); controller reset"
-            )
+            self.get_logger().warning(f"the state source restarted or was reset (now step {message.step}); "
+                                      "controller reset")
         dt = self.clock.elapsed(stamp_nanoseconds(message.header.stamp))
         thrust, torque = self.controller.update_stacked(inputs[4:5], inputs[5:6], self._setpoint_stack, dt)
-        self.diagnostics.problem(
-            "disturbance",
-            (
-                f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
-                f"{self.params.attitude_observer_limit:g} rad/s^2"
-            )
-            if self.controller.drone_disturbance_clamped()
-            else None,
-        )
+        self.diagnostics.problem("disturbance", (
+            f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
+            f"{self.params.attitude_observer_limit:g} rad/s^2") if self.controller.drone_disturbance_clamped() else None)
         command = self.command
         command.header.stamp = message.header.stamp
         command.step = message.step
@@ -137,7 +113,6 @@ class AttitudeControllerNode(Node):
         changed = self.controller.retune(params)
         self.params = params
         return changed
-
 
 def main(args=None) -> int:
     return run_node(AttitudeControllerNode, (ParameterError,), args)

@@ -10,7 +10,6 @@ own section (`/passive_controller:`, `/droneN/attitude_controller:`) or all of t
 stack's `composed` layout: of the layouts that keep the simulator in a process of its own it is the
 fastest, because the setpoint hop stays inside it (docs/architecture.md, "Performance").
 """
-
 from __future__ import annotations
 
 import sys
@@ -28,10 +27,9 @@ CONTROLLER_REFUSALS = (ParameterError, MissionError, FileNotFoundError)  # the p
 
 def attitude_controller_nodes() -> list[AttitudeControllerNode]:
     """The three attitude controllers, /droneN/attitude_controller with drone_index N."""
-    return [
-        AttitudeControllerNode(namespace=f"/drone{index}", parameter_overrides=[Parameter("drone_index", value=index)])
-        for index in (1, 2, 3)
-    ]
+    return [AttitudeControllerNode(namespace=f"/drone{index}",
+                                   parameter_overrides=[Parameter("drone_index", value=index)])
+            for index in (1, 2, 3)]
 
 
 def controller_nodes() -> list:

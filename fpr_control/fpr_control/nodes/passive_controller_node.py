@@ -17,7 +17,6 @@ Besides the setpoints (every step), /fpr/reference and the status go out at lowe
 that evaluates tracking errors asks for /fpr/reference_log (`reference_log_steps`): every step's
 reference, a block of steps per message.
 """
-
 from __future__ import annotations
 
 import sys
@@ -38,29 +37,11 @@ from fpr_control.controllers.mission_supervisor import MissionSupervisor
 from fpr_control.common.parameters import ParameterError
 from fpr_control.controllers.passive_controller import PassiveController
 from fpr_control.maths.reduced_model import PASSIVE_COORDINATE_NAMES
-from fpr_control.interface.ros_interface import (
-    CONTROL_QOS,
-    MISSION_ACTION,
-    REFERENCE_LOG_TOPIC,
-    REFERENCE_TOPIC,
-    RUN_FAILURE_QOS,
-    RUN_FAILURE_TOPIC,
-    STATE_TOPIC,
-    STATUS_TOPIC,
-    TELEMETRY_QOS,
-    Diagnostics,
-    accept_live_tuning,
-    control_qos,
-    declare,
-    declare_latest_only,
-    declare_measurement_gap,
-    declare_robot_parameters,
-    drone_topic,
-    finite_vector,
-    refuse_unknown_parameters,
-    run_node,
-    values_text,
-)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, RUN_FAILURE_QOS,
+                            RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS, Diagnostics,
+                            accept_live_tuning, control_qos, declare, declare_latest_only, declare_measurement_gap,
+                            declare_robot_parameters, drone_topic, finite_vector,
+                            refuse_unknown_parameters, run_node, values_text)
 from fpr_control.interface.scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
 from fpr_control.interface.step_log import REFERENCE_LOG_COLUMNS, StepBlock
 from fpr_control.maths.trajectory import Mission, MissionError, check_mission, concatenate_segments
@@ -72,7 +53,6 @@ NEUTRAL_CONFIGURATION = np.array([0.0] * 6 + [-np.pi / 4] * 3)  # platform level
 
 # The tunable gains this node uses, shown on /diagnostics.
 GAINS = ("kp", "kd", "feedback_smoothing", "observer_gain", "observer_limit")
-
 
 class PassiveControllerNode(Node):
     def __init__(self, **node_options) -> None:
@@ -98,55 +78,24 @@ class PassiveControllerNode(Node):
     def declare_own_parameters(self) -> tuple[str, int]:
         """Declare the node's own parameters: rates and tolerances become attributes; the values only the
         constructor uses are returned (mission_file, reference_log_steps)."""
-        mission_file = declare(
-            self,
-            "mission_file",
-            "",
-            "mission YAML flown from the first state "
-            "(empty: fpr_control/config/mission_paper.yaml; 'none': wait for an action goal)",
-        )
-        self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps", 1, 100000)
-        self.reference_every = declare(
-            self,
-            "reference_every_steps",
-            10,
-            f"publish {REFERENCE_TOPIC} every N steps "
-            "(a recorder that evaluates tracking errors reads every step from the "
-            "reference log)",
-            1,
-            100000,
-        )
-        reference_log_steps = declare(
-            self,
-            "reference_log_steps",
-            0,
-            f"publish {REFERENCE_LOG_TOPIC} (every step's "
-            "reference) once per N steps (0: not at all; a recorder that evaluates "
-            "tracking errors asks for it)",
-            0,
-            100000,
-        )
-        self.path_every = declare(
-            self,
-            "path_every_steps",
-            200,
-            f"add the reference's platform pose to {DESIRED_PATH_TOPIC} and publish it every N steps",
-            1,
-            100000,
-        )
-        self.desired_path = PathAccumulator(
-            declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
-        )
+        mission_file = declare(self, "mission_file", "", "mission YAML flown from the first state "
+                               "(empty: fpr_control/config/mission_paper.yaml; 'none': wait for an action goal)")
+        self.status_every = declare(self, "status_every_steps", 10, "publish ControllerStatus every N steps",
+                                    1, 100000)
+        self.reference_every = declare(self, "reference_every_steps", 10, f"publish {REFERENCE_TOPIC} every N steps "
+                                       "(a recorder that evaluates tracking errors reads every step from the "
+                                       "reference log)", 1, 100000)
+        reference_log_steps = declare(self, "reference_log_steps", 0, f"publish {REFERENCE_LOG_TOPIC} (every step's "
+                                      "reference) once per N steps (0: not at all; a recorder that evaluates "
+                                      "tracking errors asks for it)", 0, 100000)
+        self.path_every = declare(self, "path_every_steps", 200, f"add the reference's platform pose to "
+                                  f"{DESIRED_PATH_TOPIC} and publish it every N steps", 1, 100000)
+        self.desired_path = PathAccumulator(declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path",
+                                                    1, 100000))
         self.feedback_every = declare(self, "feedback_every_steps", 100, "action feedback every N steps", 1, 100000)
-        self.start_tolerance = declare(
-            self,
-            "goal_start_tolerance",
-            0.05,
-            "largest accepted distance (m or rad, "
-            "per coordinate) between a goal's start and the measured configuration",
-            0.0,
-            10.0,
-        )
+        self.start_tolerance = declare(self, "goal_start_tolerance", 0.05, "largest accepted distance (m or rad, "
+                                       "per coordinate) between a goal's start and the measured configuration",
+                                       0.0, 10.0)
         self.clock = MeasurementClock(self.params.dt, declare_measurement_gap(self))
         self.latest_only = declare_latest_only(self)
         return mission_file, reference_log_steps
@@ -166,44 +115,30 @@ class PassiveControllerNode(Node):
 
     def create_topics(self, reference_log_steps: int) -> None:
         """Publishers, subscriptions, the RunMission action server and the diagnostics."""
-        self.setpoint_publishers = [
-            self.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS) for i in (1, 2, 3)
-        ]
+        self.setpoint_publishers = [self.create_publisher(AttitudeSetpoint, drone_topic(i, "setpoint"), CONTROL_QOS)
+                                    for i in (1, 2, 3)]
         self.reference_publisher = self.create_publisher(PassiveReference, REFERENCE_TOPIC, TELEMETRY_QOS)
         self.reference_log = StepBlock(reference_log_steps, REFERENCE_LOG_COLUMNS) if reference_log_steps else None
-        self.reference_log_publisher = (
-            self.create_publisher(ReferenceLog, REFERENCE_LOG_TOPIC, TELEMETRY_QOS) if reference_log_steps else None
-        )
+        self.reference_log_publisher = (self.create_publisher(ReferenceLog, REFERENCE_LOG_TOPIC, TELEMETRY_QOS)
+                                        if reference_log_steps else None)
         self._reference_log_message = ReferenceLog()
         self._reference_log_message.header.frame_id = "world"
         self.status_publisher = self.create_publisher(ControllerStatus, STATUS_TOPIC, 10)
         self.path_publisher = self.create_publisher(Path, DESIRED_PATH_TOPIC, 10)
         self.create_subscription(RobotState, STATE_TOPIC, self.on_state, control_qos(self.latest_only))
         self.create_subscription(DiagnosticStatus, RUN_FAILURE_TOPIC, self.on_run_failure, RUN_FAILURE_QOS)
-        self.action_server = ActionServer(
-            self,
-            RunMission,
-            MISSION_ACTION,
-            execute_callback=self.execute_goal,
-            goal_callback=lambda goal: GoalResponse.ACCEPT,
-            cancel_callback=lambda goal: CancelResponse.ACCEPT,
-        )
-        self.diagnostics = Diagnostics(
-            self,
-            "fpr passive controller",
-            extra=lambda: (
-                ("mission_state", self.mission.state),
-                ("singularity_margin", f"{self.controller.setpoints.singularity_margin:.3e}"),
-                ("thrust_saturated", self.controller.setpoints.saturated.tolist()),
-                ("states_out_of_sequence", self.states.dropped),
-                ("resynchronisations", self.states.resyncs),
-                ("stamps_not_advancing", self.clock.repeated),
-                ("measurement_gaps", self.clock.gaps),
-                ("disturbance_estimate", [round(v, 4) for v in self.controller.setpoints.disturbance.tolist()]),
-                ("disturbance_clamped", self.controller.setpoints.disturbance_clamped),
-                ("gains", values_text(self.params, GAINS)),
-            ),
-        )
+        self.action_server = ActionServer(self, RunMission, MISSION_ACTION, execute_callback=self.execute_goal,
+                                          goal_callback=lambda goal: GoalResponse.ACCEPT,
+                                          cancel_callback=lambda goal: CancelResponse.ACCEPT)
+        self.diagnostics = Diagnostics(self, "fpr passive controller", extra=lambda: (
+            ("mission_state", self.mission.state), ("singularity_margin",
+                                                    f"{self.controller.setpoints.singularity_margin:.3e}"),
+            ("thrust_saturated", self.controller.setpoints.saturated.tolist()),
+            ("states_out_of_sequence", self.states.dropped), ("resynchronisations", self.states.resyncs),
+            ("stamps_not_advancing", self.clock.repeated), ("measurement_gaps", self.clock.gaps),
+            ("disturbance_estimate", [round(v, 4) for v in self.controller.setpoints.disturbance.tolist()]),
+            ("disturbance_clamped", self.controller.setpoints.disturbance_clamped),
+            ("gains", values_text(self.params, GAINS))))
 
     def on_state(self, message: RobotState) -> None:
         try:
@@ -236,11 +171,13 @@ class PassiveControllerNode(Node):
         for index, (publisher, setpoint) in enumerate(zip(self.setpoint_publishers, self._setpoints)):
             setpoint.header.stamp = message.header.stamp
             setpoint.step = message.step
-            setpoint.thrust_world.x, setpoint.thrust_world.y, setpoint.thrust_world.z = out.thrust_world[index].tolist()
-            setpoint.eta, setpoint.eta_dot, setpoint.eta_ddot = out.eta[index], out.eta_dot[index], out.eta_ddot[index]
+            setpoint.thrust_world.x, setpoint.thrust_world.y, setpoint.thrust_world.z = \
+                out.thrust_world[index].tolist()
+            setpoint.eta, setpoint.eta_dot, setpoint.eta_ddot = out.eta[index], out.eta_dot[index], \
+                out.eta_ddot[index]
             # The drone's own measured angles: the attitude controller needs no second message.
-            setpoint.measured_eta = q[9 + 3 * index : 12 + 3 * index]
-            setpoint.measured_eta_dot = q_dot[9 + 3 * index : 12 + 3 * index]
+            setpoint.measured_eta = q[9 + 3 * index:12 + 3 * index]
+            setpoint.measured_eta_dot = q_dot[9 + 3 * index:12 + 3 * index]
             setpoint.saturated = bool(out.saturated[index])
             setpoint.singularity_margin = out.singularity_margin
             publisher.publish(setpoint)
@@ -286,10 +223,8 @@ class PassiveControllerNode(Node):
 
     def resynchronise(self, step: int, q: np.ndarray) -> None:
         """A new sequence of states (the simulator restarted or was reset): start over from this state."""
-        reason = (
-            f"the state source restarted or was reset (step {self.mission.last_step} -> {step}); controller "
-            "reset, holding the measured configuration"
-        )
+        reason = (f"the state source restarted or was reset (step {self.mission.last_step} -> {step}); controller "
+                  "reset, holding the measured configuration")
         self.get_logger().warning(reason)
         self.controller.reset()
         self.clock.reset()
@@ -304,32 +239,24 @@ class PassiveControllerNode(Node):
         out = self.controller.setpoints
         margin_problem = None
         if out.singularity_margin < self.params.singularity_threshold:
-            margin_problem = (
-                f"|det A| = {out.singularity_margin:.2e} below {self.params.singularity_threshold:g}: "
-                "near a singularity, thrust demands saturated"
-            )
+            margin_problem = (f"|det A| = {out.singularity_margin:.2e} below {self.params.singularity_threshold:g}: "
+                              "near a singularity, thrust demands saturated")
         self.diagnostics.problem("singularity", margin_problem)
-        self.diagnostics.problem(
-            "disturbance",
-            (
-                f"disturbance estimate at its bound control.observer_limit = {self.params.observer_limit:g}: the robot "
-                "is far from the controller's model (parameters, a joint offset, a collision?)"
-            )
-            if out.disturbance_clamped
-            else None,
-        )
+        self.diagnostics.problem("disturbance", (
+            f"disturbance estimate at its bound control.observer_limit = {self.params.observer_limit:g}: the robot "
+            "is far from the controller's model (parameters, a joint offset, a collision?)")
+            if out.disturbance_clamped else None)
         mission = self.mission
         if mission.on_answer(out.tracking_error):
             self.get_logger().info(f"mission done at step {message.step}")
             if self.goal_done is not None and not self.goal_done.done():
                 self.goal_done.set_result(MISSION_COMPLETED)
         elif mission.state == "running" and self.goal_handle is not None and message.step % self.feedback_every == 0:
-            feedback = RunMission.Feedback(
-                progress=mission.mission_time / mission.duration,
-                mission_time=mission.mission_time,
-                segment=int(self.controller.mission.segment_index(mission.mission_time)) + 1,
-                tracking_error=out.tracking_error,
-            )
+            feedback = RunMission.Feedback(progress=mission.mission_time / mission.duration,
+                                           mission_time=mission.mission_time,
+                                           segment=int(self.controller.mission.segment_index(
+                                               mission.mission_time)) + 1,
+                                           tracking_error=out.tracking_error)
             self.goal_handle.publish_feedback(feedback)
         if message.step % self.status_every == 0:
             status = self._status
@@ -384,18 +311,15 @@ class PassiveControllerNode(Node):
     def check_start(self, start: np.ndarray) -> None:
         """MissionError unless a state has come and `start` is within goal_start_tolerance of it."""
         if not self.mission.has_state:
-            raise MissionError(
-                "no measured state yet, so the goal's start cannot be checked; send it once /fpr/state flows"
-            )
+            raise MissionError("no measured state yet, so the goal's start cannot be checked; send it once "
+                               "/fpr/state flows")
         deviation = np.abs(start - self.last_passive)
         worst = int(np.argmax(deviation))
         if deviation[worst] > self.start_tolerance:
-            raise MissionError(
-                f"the goal's start is {deviation[worst]:.3f} (m or rad) from the measured "
-                f"configuration in {PASSIVE_COORDINATE_NAMES[worst]}, beyond goal_start_tolerance "
-                f"{self.start_tolerance:g}; start it at the measured configuration "
-                "(use_current_start) or move there first"
-            )
+            raise MissionError(f"the goal's start is {deviation[worst]:.3f} (m or rad) from the measured "
+                               f"configuration in {PASSIVE_COORDINATE_NAMES[worst]}, beyond goal_start_tolerance "
+                               f"{self.start_tolerance:g}; start it at the measured configuration "
+                               "(use_current_start) or move there first")
 
     def hold_position(self) -> None:
         """Replace the mission by holding the last measured configuration."""
@@ -409,12 +333,12 @@ class PassiveControllerNode(Node):
         await future
         self.destroy_timer(timer)
 
+
     def retune(self, params) -> list[str]:
         """New gains from `ros2 param set` (ros_interface.accept_live_tuning), used from the next step on."""
         changed = self.controller.retune(params)
         self.params = params
         return changed
-
 
 def main(args=None) -> int:
     return run_node(PassiveControllerNode, (ParameterError, MissionError, FileNotFoundError), args)

@@ -25,7 +25,6 @@ out-of-plane residual above `leg_length_tolerance_m`, or a tip velocity the leg 
 `velocity_tolerance_m_s`). The controllers then see no fresh state and stop commanding rather than act on
 a wrong one. The residuals of every estimate are on /diagnostics as the consistency check.
 """
-
 from __future__ import annotations
 
 import math
@@ -39,33 +38,14 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fpr_control.common.parameters import ParameterError, RobotParameters
-from fpr_control.interface.ros_interface import (
-    CONTROL_QOS,
-    PLATFORM_POSE_TOPIC,
-    STATE_TOPIC,
-    Diagnostics,
-    declare,
-    declare_robot_parameters,
-    drone_topic,
-    refuse_unknown_parameters,
-    run_node,
-)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, PLATFORM_POSE_TOPIC, STATE_TOPIC, Diagnostics, declare,
+                            declare_robot_parameters, drone_topic, refuse_unknown_parameters, run_node)
 from fpr_control.maths.rotations import angular_velocity_matrix, bryant_rotation
-from fpr_control.controllers.state_estimator import (
-    DroneMeasurement,
-    EstimatorInputError,
-    PlatformMeasurement,
-    PoseDifferentiator,
-    StateEstimator,
-    rotation_from_quaternion,
-)
+from fpr_control.controllers.state_estimator import (DroneMeasurement, EstimatorInputError, PlatformMeasurement, PoseDifferentiator,
+                              StateEstimator, rotation_from_quaternion)
 
-SENSOR_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=5,
-    durability=DurabilityPolicy.VOLATILE,
-)
+SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=5,
+                        durability=DurabilityPolicy.VOLATILE)
 PLATFORM_SOURCES = ("pose", "odometry")
 DRONE_SOURCES = ("state", "pose")
 _DEFAULT_DRONE_TOPICS = {"state": "telemetry/state", "pose": "telemetry/pose"}
@@ -86,71 +66,34 @@ class StateEstimatorNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("state_estimator", **node_options)
         self.params: RobotParameters = declare_robot_parameters(self)
-        self.platform_source = _choice(
-            self,
-            "platform_source",
-            "pose",
-            PLATFORM_SOURCES,
-            "platform measurement: PoseStamped (motion capture) or nav_msgs/Odometry",
-        )
+        self.platform_source = _choice(self, "platform_source", "pose", PLATFORM_SOURCES,
+                                       "platform measurement: PoseStamped (motion capture) or nav_msgs/Odometry")
         platform_topic = declare(self, "platform_topic", PLATFORM_POSE_TOPIC, "topic of the platform measurement")
-        self.drone_source = _choice(
-            self, "drone_source", "state", DRONE_SOURCES, "drone measurements: fpr_msgs/DroneState or PoseStamped"
-        )
-        drone_topic_name = declare(
-            self,
-            "drone_topic",
-            "",
-            "per-drone topic under /droneN/ ('' = telemetry/state for drone_source 'state', telemetry/pose for 'pose')",
-        )
+        self.drone_source = _choice(self, "drone_source", "state", DRONE_SOURCES,
+                                    "drone measurements: fpr_msgs/DroneState or PoseStamped")
+        drone_topic_name = declare(self, "drone_topic", "", "per-drone topic under /droneN/ ('' = "
+                                   "telemetry/state for drone_source 'state', telemetry/pose for 'pose')")
         drone_topic_name = drone_topic_name or _DEFAULT_DRONE_TOPICS[self.drone_source]
         output_topic = declare(self, "output_topic", STATE_TOPIC, "where the estimated RobotState goes")
         self.frame_id = declare(self, "frame_id", "world", "frame_id of the published state")
-        tolerance = declare(
-            self,
-            "leg_length_tolerance_m",
-            0.05,
-            "largest accepted leg-length and out-of-plane residual of a drone position (m)",
-            1e-6,
-            1.0,
-        )
-        velocity_tolerance = declare(
-            self,
-            "velocity_tolerance_m_s",
-            0.5,
-            "largest accepted tip velocity that the leg cannot produce (m/s)",
-            1e-6,
-            100.0,
-        )
-        self.max_age_s = declare(
-            self,
-            "max_drone_age_s",
-            0.1,
-            "largest accepted time between a drone sample and the platform sample it is combined with (s)",
-            1e-4,
-            10.0,
-        )
-        max_gap_s = declare(
-            self, "max_rate_gap_s", 0.5, "finite differences over a longer gap are not used (s)", 1e-3, 10.0
-        )
-        self.publish_inconsistent = declare(
-            self,
-            "publish_inconsistent",
-            False,
-            "publish estimates that fail the consistency check too (they are always reported)",
-        )
-        for name, value in (
-            ("platform_topic", platform_topic),
-            ("output_topic", output_topic),
-            ("frame_id", self.frame_id),
-        ):
+        tolerance = declare(self, "leg_length_tolerance_m", 0.05, "largest accepted leg-length and out-of-plane "
+                            "residual of a drone position (m)", 1e-6, 1.0)
+        velocity_tolerance = declare(self, "velocity_tolerance_m_s", 0.5, "largest accepted tip velocity that "
+                                     "the leg cannot produce (m/s)", 1e-6, 100.0)
+        self.max_age_s = declare(self, "max_drone_age_s", 0.1, "largest accepted time between a drone sample "
+                                 "and the platform sample it is combined with (s)", 1e-4, 10.0)
+        max_gap_s = declare(self, "max_rate_gap_s", 0.5, "finite differences over a longer gap are not used (s)",
+                            1e-3, 10.0)
+        self.publish_inconsistent = declare(self, "publish_inconsistent", False, "publish estimates that fail "
+                                            "the consistency check too (they are always reported)")
+        for name, value in (("platform_topic", platform_topic), ("output_topic", output_topic),
+                            ("frame_id", self.frame_id)):
             if not isinstance(value, str) or not value:
                 raise ParameterError(f"parameter '{name}' = {value!r}: expected a non-empty string")
         refuse_unknown_parameters(self)
 
-        self.estimator = StateEstimator(
-            self.params, leg_length_tolerance_m=tolerance, velocity_tolerance_m_s=velocity_tolerance
-        )
+        self.estimator = StateEstimator(self.params, leg_length_tolerance_m=tolerance,
+                                        velocity_tolerance_m_s=velocity_tolerance)
         self.platform_rates = PoseDifferentiator(max_gap_s)
         self.drone_rates = [PoseDifferentiator(max_gap_s) for _ in range(3)]
         self.drones: list[tuple[float, DroneMeasurement] | None] = [None, None, None]
@@ -172,10 +115,8 @@ class StateEstimatorNode(Node):
         self.diagnostics = Diagnostics(self, "fpr state estimator", extra=self._diagnostic_values)
         self._message = RobotState()
         self._message.header.frame_id = self.frame_id
-        self.get_logger().info(
-            f"state estimator: platform {self.platform_source} on {platform_topic}, drones "
-            f"{self.drone_source} on /droneN/{drone_topic_name}, publishing {output_topic}"
-        )
+        self.get_logger().info(f"state estimator: platform {self.platform_source} on {platform_topic}, drones "
+                               f"{self.drone_source} on /droneN/{drone_topic_name}, publishing {output_topic}")
 
     # ------------------------------------------------------------------ drones
     def on_drone_state(self, index: int, message: DroneState) -> None:
@@ -184,26 +125,12 @@ class StateEstimatorNode(Node):
                 raise EstimatorInputError(f"drone_index {message.drone_index} on drone {index}'s topic")
             eta = np.asarray(message.eta, dtype=float)
             eta_dot = np.asarray(message.eta_dot, dtype=float)
-            values = np.array(
-                [
-                    message.position.x,
-                    message.position.y,
-                    message.position.z,
-                    message.velocity.x,
-                    message.velocity.y,
-                    message.velocity.z,
-                    *eta,
-                    *eta_dot,
-                ]
-            )
+            values = np.array([message.position.x, message.position.y, message.position.z, message.velocity.x,
+                               message.velocity.y, message.velocity.z, *eta, *eta_dot])
             if values.shape != (12,) or not np.all(np.isfinite(values)):
                 raise EstimatorInputError("non-finite or missing values")
-            measurement = DroneMeasurement(
-                position=values[0:3],
-                rotation=bryant_rotation(eta),
-                velocity=values[3:6],
-                body_rates=angular_velocity_matrix(eta) @ eta_dot,
-            )
+            measurement = DroneMeasurement(position=values[0:3], rotation=bryant_rotation(eta), velocity=values[3:6],
+                                           body_rates=angular_velocity_matrix(eta) @ eta_dot)
         except (EstimatorInputError, ValueError) as error:
             self.diagnostics.reject(f"drone {index} state", error)
             return
@@ -218,10 +145,8 @@ class StateEstimatorNode(Node):
         stamp = _seconds(message.header.stamp)
         rates = self.drone_rates[index - 1].update(stamp, position, rotation)
         velocity, omega = rates if rates is not None else (None, None)
-        self.drones[index - 1] = (
-            stamp,
-            DroneMeasurement(position=position, rotation=rotation, velocity=velocity, body_rates=omega),
-        )
+        self.drones[index - 1] = (stamp, DroneMeasurement(position=position, rotation=rotation, velocity=velocity,
+                                                          body_rates=omega))
 
     # ------------------------------------------------------------------ platform
     @staticmethod
@@ -255,9 +180,8 @@ class StateEstimatorNode(Node):
             self.diagnostics.reject("platform odometry", error)
             return
         # nav_msgs/Odometry: the twist is in child_frame_id, the platform frame F_p.
-        self.publish_estimate(
-            message.header.stamp, PlatformMeasurement(position, rotation, rotation @ velocity_body, omega)
-        )
+        self.publish_estimate(message.header.stamp,
+                              PlatformMeasurement(position, rotation, rotation @ velocity_body, omega))
 
     # ------------------------------------------------------------------ output
     def _skip(self, reason: str) -> None:
@@ -273,11 +197,8 @@ class StateEstimatorNode(Node):
                 return
             if abs(stamp - entry[0]) > self.max_age_s:
                 self._skip(f"drone {index} sample too old")
-                self.diagnostics.problem(
-                    "drones",
-                    f"drone {index} sample {stamp - entry[0]:+.3f} s from the "
-                    f"platform's (max_drone_age_s {self.max_age_s:g})",
-                )
+                self.diagnostics.problem("drones", f"drone {index} sample {stamp - entry[0]:+.3f} s from the "
+                                                   f"platform's (max_drone_age_s {self.max_age_s:g})")
                 return
             drones.append(entry[1])
         self.diagnostics.problem("drones", None)
@@ -316,14 +237,9 @@ class StateEstimatorNode(Node):
                 values.append((f"leg{i + 1}_plane_residual_m", f"{estimate.leg_plane_residual[i]:+.5f}"))
                 values.append((f"leg{i + 1}_velocity_residual_m_s", f"{estimate.velocity_residual[i]:.5f}"))
             values.append(("consistent", estimate.consistent))
-            values.append(
-                (
-                    "worst_geometry_residual_m",
-                    f"{estimate.worst_geometry_residual:.5f}"
-                    if math.isfinite(estimate.worst_geometry_residual)
-                    else "nan",
-                )
-            )
+            values.append(("worst_geometry_residual_m",
+                           f"{estimate.worst_geometry_residual:.5f}" if math.isfinite(
+                               estimate.worst_geometry_residual) else "nan"))
         return values
 
 

@@ -19,7 +19,6 @@ SeedSequence(S, spawn_key=(i,)) (what SeedSequence(S).spawn(n)[i] is for every n
 measurement-noise seed depend on (S, i) only: a subset of a study, a longer one or a resumed one draws the
 same plants. Keys are drawn in the schema's order whatever the file's.
 """
-
 from __future__ import annotations
 
 import math
@@ -46,11 +45,8 @@ def parse_tolerance(section: Mapping[str, Any], where: str) -> dict[str, dict[st
         check_plant_overrides(dict.fromkeys(section), f"{where}: tolerance")
     except ParameterError as error:
         raise ToleranceError(str(error)) from None
-    return {
-        key: _distribution(section[key], PARAMETER_SCHEMA[key].length, f"{where}: {key}")
-        for key in PLANT_OVERRIDE_KEYS
-        if key in section
-    }
+    return {key: _distribution(section[key], PARAMETER_SCHEMA[key].length, f"{where}: {key}")
+            for key in PLANT_OVERRIDE_KEYS if key in section}
 
 
 def _distribution(value: Any, length: int | None, where: str) -> dict[str, Any]:
@@ -59,9 +55,8 @@ def _distribution(value: Any, length: int | None, where: str) -> dict[str, Any]:
     kinds = [name for name in value if name in DISTRIBUTIONS]
     extra = sorted(set(value) - set(DISTRIBUTIONS) - ({"axes"} if kinds == ["norm"] else set()))
     if len(kinds) != 1 or extra:
-        raise ToleranceError(
-            f"{where}: expected one of {', '.join(DISTRIBUTIONS)} (and `axes` with norm), got {dict(value)!r}"
-        )
+        raise ToleranceError(f"{where}: expected one of {', '.join(DISTRIBUTIONS)} (and `axes` with norm), "
+                             f"got {dict(value)!r}")
     kind = kinds[0]
     argument = value[kind]
     if kind == "choice":
@@ -70,9 +65,8 @@ def _distribution(value: Any, length: int | None, where: str) -> dict[str, Any]:
         argument = [_checked_value(v, length, where) for v in argument]
     elif kind in ("relative", "plus_minus"):
         if not (_is_number(argument) and 0.0 <= argument and (kind == "plus_minus" or argument < 1.0)):
-            raise ToleranceError(
-                f"{where}: {kind} takes a number >= 0{' and < 1' * (kind == 'relative')}, got {argument!r}"
-            )
+            raise ToleranceError(f"{where}: {kind} takes a number >= 0{' and < 1' * (kind == 'relative')}, "
+                                 f"got {argument!r}")
         argument = float(argument)
     elif kind == "uniform":
         argument = _uniform_ranges(argument, length, where)
@@ -90,9 +84,8 @@ def _uniform_ranges(argument: Any, length: int | None, where: str) -> list[list[
     else:
         ranges = [argument] * (length or 1)
     for bounds in ranges:
-        if not (
-            isinstance(bounds, list) and len(bounds) == 2 and all(map(_is_number, bounds)) and bounds[0] <= bounds[1]
-        ):
+        if not (isinstance(bounds, list) and len(bounds) == 2 and all(map(_is_number, bounds))
+                and bounds[0] <= bounds[1]):
             raise ToleranceError(f"{where}: uniform takes [low, high] with low <= high, got {bounds!r}")
     return [[float(low), float(high)] for low, high in ranges]
 
@@ -102,16 +95,11 @@ def _norm(value: Mapping[str, Any], length: int | None, where: str) -> dict[str,
         raise ToleranceError(f"{where}: norm is for vectors; a scalar takes plus_minus or uniform")
     bounds = value["norm"] if isinstance(value["norm"], list) else [value["norm"], value["norm"]]
     if not (len(bounds) == 2 and all(map(_is_number, bounds)) and 0.0 <= bounds[0] <= bounds[1]):
-        raise ToleranceError(
-            f"{where}: norm takes a number >= 0 or [low, high], 0 <= low <= high, got {value['norm']!r}"
-        )
+        raise ToleranceError(f"{where}: norm takes a number >= 0 or [low, high], 0 <= low <= high, "
+                             f"got {value['norm']!r}")
     axes = value.get("axes", list(range(length)))
-    if not (
-        isinstance(axes, list)
-        and axes
-        and len(set(axes)) == len(axes)
-        and all(isinstance(a, int) and not isinstance(a, bool) and 0 <= a < length for a in axes)
-    ):
+    if not (isinstance(axes, list) and axes and len(set(axes)) == len(axes)
+            and all(isinstance(a, int) and not isinstance(a, bool) and 0 <= a < length for a in axes)):
         raise ToleranceError(f"{where}: axes takes distinct component indices in [0, {length}), got {axes!r}")
     return {"kind": "norm", "argument": [float(b) for b in bounds], "axes": sorted(axes)}
 
@@ -138,9 +126,8 @@ def run_streams(seed: int, index: int) -> tuple[np.random.Generator, int]:
     return np.random.default_rng(plant), int(noise.generate_state(1)[0])
 
 
-def draw_plant(
-    tolerance: Mapping[str, Mapping[str, Any]], base: Mapping[str, Any], seed: int, index: int
-) -> tuple[dict[str, Any], int]:
+def draw_plant(tolerance: Mapping[str, Mapping[str, Any]], base: Mapping[str, Any], seed: int,
+               index: int) -> tuple[dict[str, Any], int]:
     """Run `index`'s plant override (plain floats and lists, as a plant override file holds them) and its
     measurement-noise seed; `base` is the flat parameter set the controllers run (the centre of relative,
     plus_minus and norm)."""
@@ -192,25 +179,16 @@ def statistics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     ratios = np.array([worst_ratios(row) for row in rows], dtype=float).reshape(-1, 2)
     columns = {"passive": ratios[:, 0], "drone_angles": ratios[:, 1], "worst": ratios.max(axis=1)}
     successes = sum(map(succeeded, rows))
-    return {
-        "runs": len(rows),
-        "successes": successes,
-        "success_rate": successes / len(rows) if rows else math.nan,
-        "not_finished": sum(row["status"] != "finished" for row in rows),
-        "saturated": sum(bool(row.get("saturated")) for row in rows),
-        "percentiles": {
-            name: {f"P{p}": float(np.percentile(values, p, method="inverted_cdf")) for p in PERCENTILES}
-            for name, values in columns.items()
-        }
-        if rows
-        else {},
-    }
+    return {"runs": len(rows), "successes": successes, "success_rate": successes / len(rows) if rows else math.nan,
+            "not_finished": sum(row["status"] != "finished" for row in rows),
+            "saturated": sum(bool(row.get("saturated")) for row in rows),
+            "percentiles": {name: {f"P{p}": float(np.percentile(values, p, method="inverted_cdf"))
+                                   for p in PERCENTILES} for name, values in columns.items()} if rows else {}}
 
 
 def worst_rows(rows: Sequence[Mapping[str, Any]], count: int) -> list[Mapping[str, Any]]:
     """The `count` worst runs: those that did not finish first (the earliest divergence first), then by the larger
     of the two worst ratios; ties by run order."""
-
     def badness(row: Mapping[str, Any]) -> tuple[float, float]:
         if row["status"] != "finished":
             return math.inf, -_failure_time(row["reason"])

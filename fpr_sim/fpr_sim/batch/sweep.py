@@ -1,5 +1,4 @@
-"""Batch runs without Ray: a sweep file expanded into cases, each case's hash, the objective, and `run_case` (one run ->
-one row).
+"""Batch runs without Ray: a sweep file expanded into cases, each case's hash, the objective, and `run_case` (one run -> one row).
 
 A sweep file is YAML with a top-level `sweep:` mapping:
 
@@ -25,7 +24,6 @@ The cases are missions x controller x plant x seeds. A case is a plain dict hold
 in the results. Keys are checked when the file is read; values only when a case runs, so a bad value is that
 case's row (`refused`), not the end of the sweep.
 """
-
 from __future__ import annotations
 
 import hashlib
@@ -44,19 +42,14 @@ import numpy as np
 import yaml
 
 from fpr_control.common.config_files import config_path
-from fpr_control.common.parameters import (
-    PARAMETER_SCHEMA,
-    PLANT_OVERRIDE_KEYS,
-    ParameterError,
-    RobotParameters,
-    load_parameter_overlay,
-)
+from fpr_control.common.parameters import (PARAMETER_SCHEMA, PLANT_OVERRIDE_KEYS, ParameterError, RobotParameters,
+                                    load_parameter_overlay)
 from fpr_control.maths.trajectory import Mission, MissionError
 
 from fpr_sim.loop import report
 
 STATUSES = ("finished", "diverged", "refused", "crashed")
-LOST_TRACK = 1.0  # m or rad: a passive coordinate this far from its reference has lost the mission
+LOST_TRACK = 1.0   # m or rad: a passive coordinate this far from its reference has lost the mission
 COMMON_KEYS = ("params", "missions", "seeds", "duration", "noise", "drag", "plant")
 _BLOCK_KEYS = ("product", "zip", "set", "label")
 _NOT_HASHED = ("hash", "index")
@@ -73,10 +66,8 @@ def objective(mean_abs_error: Mapping[str, float], saturated: bool) -> float:
     which the passive controller saturated a thrust demand scores inf, as does a non-finite error."""
     if saturated:
         return math.inf
-    ratios = [
-        mean_abs_error[name] / (report.PASSIVE_BOUND if index < 9 else report.ATTITUDE_BOUND)
-        for index, name in enumerate(report.COORDINATE_NAMES)
-    ]
+    ratios = [mean_abs_error[name] / (report.PASSIVE_BOUND if index < 9 else report.ATTITUDE_BOUND)
+              for index, name in enumerate(report.COORDINATE_NAMES)]
     worst = max(ratios)
     return worst if math.isfinite(worst) else math.inf
 
@@ -109,19 +100,16 @@ def load_sweep(path: str | Path) -> list[dict]:
     return expand(spec, base_dir, controller, str(path))
 
 
-def expand(
-    spec: Mapping[str, Any], base_dir: Path, controllers: list[tuple[str | None, dict]], source: str
-) -> list[dict]:
+def expand(spec: Mapping[str, Any], base_dir: Path, controllers: list[tuple[str | None, dict]],
+           source: str) -> list[dict]:
     """Cases of missions x controllers x plant grid x seeds from the common keys of a sweep or tune section."""
     params_file = _resolve(spec.get("params", "params.yaml"), base_dir, f"{source}: params")
     try:
         base = RobotParameters.from_yaml(params_file).to_flat()
     except ParameterError as error:
         raise SweepError(f"{source}: base parameter file: {error}") from error
-    missions = [
-        (str(name), _mission_spec(_resolve(name, base_dir, f"{source}: missions")))
-        for name in _list(spec.get("missions", ["mission_paper.yaml"]), f"{source}: missions")
-    ]
+    missions = [(str(name), _mission_spec(_resolve(name, base_dir, f"{source}: missions")))
+                for name in _list(spec.get("missions", ["mission_paper.yaml"]), f"{source}: missions")]
     seeds = _seeds(spec.get("seeds", [0]), f"{source}: seeds")
     duration = spec.get("duration")
     if duration is not None and not (is_number(duration) and math.isfinite(duration) and duration > 0):
@@ -135,27 +123,14 @@ def expand(
     cases: list[dict[str, Any]] = []
     seen: dict[str, int] = {}
     for (mission, mission_spec), (c_label, c_values), (p_label, p_values), seed in itertools.product(
-        missions, controllers, plants, seeds
-    ):
-        case = {
-            "index": len(cases),
-            "mission": mission,
-            "mission_spec": mission_spec,
-            "params": base,
-            "controller": c_values,
-            "controller_label": c_label,
-            "plant": p_values,
-            "plant_label": p_label,
-            "seed": seed,
-            "duration": None if duration is None else float(duration),
-            **flags,
-        }
+            missions, controllers, plants, seeds):
+        case = {"index": len(cases), "mission": mission, "mission_spec": mission_spec, "params": base,
+                "controller": c_values, "controller_label": c_label, "plant": p_values, "plant_label": p_label,
+                "seed": seed, "duration": None if duration is None else float(duration), **flags}
         case["hash"] = case_hash(case)
         if case["hash"] in seen:
-            raise SweepError(
-                f"{source}: cases {seen[case['hash']]} and {case['index']} are the same case "
-                f"(a value repeated in a grid?)"
-            )
+            raise SweepError(f"{source}: cases {seen[case['hash']]} and {case['index']} are the same case "
+                             f"(a value repeated in a grid?)")
         seen[case["hash"]] = case["index"]
         cases.append(case)
     return cases
@@ -184,23 +159,18 @@ def grid(value: Any, allowed: Iterable[str], where: str, base_dir: Path) -> list
                 raise SweepError(f"{here}: {part} must map parameter names to values, got {mapping!r}")
             unknown = sorted(set(mapping) - allowed)
             if unknown:
-                raise SweepError(
-                    f"{here}: {', '.join(map(str, unknown))} cannot be swept here; accepted: "
-                    f"{', '.join(sorted(allowed))}"
-                )
-        repeated = sorted(
-            set(parts["product"]) & set(parts["zip"]) | (set(parts["product"]) | set(parts["zip"])) & set(parts["set"])
-        )
+                raise SweepError(f"{here}: {', '.join(map(str, unknown))} cannot be swept here; accepted: "
+                                 f"{', '.join(sorted(allowed))}")
+        repeated = sorted(set(parts["product"]) & set(parts["zip"]) | (set(parts["product"]) | set(parts["zip"]))
+                          & set(parts["set"]))
         if repeated:
             raise SweepError(f"{here}: {', '.join(repeated)} given twice (product, zip, set)")
-        product_axes = [
-            [(key, v) for v in _values(values, f"{here}: product {key}")] for key, values in parts["product"].items()
-        ]
+        product_axes = [[(key, v) for v in _values(values, f"{here}: product {key}")]
+                        for key, values in parts["product"].items()]
         zipped = {key: _values(values, f"{here}: zip {key}") for key, values in parts["zip"].items()}
         if len({len(values) for values in zipped.values()}) > 1:
-            raise SweepError(
-                f"{here}: zip lists differ in length: {', '.join(f'{k} {len(v)}' for k, v in zipped.items())}"
-            )
+            raise SweepError(f"{here}: zip lists differ in length: "
+                             f"{', '.join(f'{k} {len(v)}' for k, v in zipped.items())}")
         zip_rows = [dict(zip(zipped, row)) for row in zip(*zipped.values())] if zipped else [{}]
         label = block.get("label")
         if label is not None and not isinstance(label, str):
@@ -214,9 +184,8 @@ def grid(value: Any, allowed: Iterable[str], where: str, base_dir: Path) -> list
 
 def case_hash(case: Mapping[str, Any]) -> str:
     """16 hex digits of the SHA-256 of the case's canonical JSON (its position in a sweep left out)."""
-    canonical = json.dumps(
-        {k: v for k, v in case.items() if k not in _NOT_HASHED}, sort_keys=True, separators=(",", ":"), allow_nan=True
-    )
+    canonical = json.dumps({k: v for k, v in case.items() if k not in _NOT_HASHED}, sort_keys=True,
+                           separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 
@@ -286,14 +255,9 @@ def _seeds(value: Any, where: str) -> list[int]:
 
 def _values(value: Any, where: str) -> list:
     if isinstance(value, Mapping) and len(value) == 1 and next(iter(value)) in ("linspace", "geomspace"):
-        ((kind, arguments),) = value.items()
-        if not (
-            isinstance(arguments, list)
-            and len(arguments) == 3
-            and all(map(is_number, arguments[:2]))
-            and is_int(arguments[2])
-            and arguments[2] >= 1
-        ):
+        (kind, arguments), = value.items()
+        if not (isinstance(arguments, list) and len(arguments) == 3 and all(map(is_number, arguments[:2]))
+                and is_int(arguments[2]) and arguments[2] >= 1):
             raise SweepError(f"{where}: {kind} takes [first, last, count], got {arguments!r}")
         try:
             return getattr(np, kind)(arguments[0], arguments[1], int(arguments[2])).tolist()
@@ -326,12 +290,8 @@ def run_case(case: Mapping[str, Any]) -> dict:
     start = time.perf_counter()
     compiled_before = compiled_kernel_count()
     outcome, setup_s = _outcome(case, start)
-    outcome.update(
-        setup_s=setup_s,
-        wall_s=time.perf_counter() - start,
-        kernels_compiled=compiled_kernel_count() - compiled_before,
-        **worker_info(),
-    )
+    outcome.update(setup_s=setup_s, wall_s=time.perf_counter() - start,
+                   kernels_compiled=compiled_kernel_count() - compiled_before, **worker_info())
     return outcome
 
 
@@ -342,14 +302,8 @@ def _outcome(case: Mapping[str, Any], start: float) -> tuple[dict, float]:
 
     try:
         params = RobotParameters.from_flat({**case["params"], **case["controller"]})
-        loop = ClosedLoop(
-            params,
-            Mission.from_dict(case["mission_spec"]),
-            seed=case["seed"],
-            noise=case["noise"],
-            drag=case["drag"],
-            plant_overrides=case["plant"] or None,
-        )
+        loop = ClosedLoop(params, Mission.from_dict(case["mission_spec"]), seed=case["seed"], noise=case["noise"],
+                          drag=case["drag"], plant_overrides=case["plant"] or None)
     except (ParameterError, MissionError) as error:
         return failure(case, "refused", str(error)), math.nan
     except Exception as error:  # noqa: BLE001 - whatever goes wrong in one case is that case's row
@@ -367,17 +321,9 @@ def _outcome(case: Mapping[str, Any], start: float) -> tuple[dict, float]:
 def case_columns(case: Mapping[str, Any]) -> dict:
     """The columns that name a case: hash, position, mission, seed, flags, labels and each swept value (a vector
     value as one column per component, `key[i]`)."""
-    row = {
-        "case_hash": case["hash"],
-        "case_index": case["index"],
-        "mission": case["mission"],
-        "seed": case["seed"],
-        "duration": case["duration"],
-        "noise": case["noise"],
-        "drag": case["drag"],
-        "controller_label": case["controller_label"],
-        "plant_label": case["plant_label"],
-    }
+    row = {"case_hash": case["hash"], "case_index": case["index"], "mission": case["mission"], "seed": case["seed"],
+           "duration": case["duration"], "noise": case["noise"], "drag": case["drag"],
+           "controller_label": case["controller_label"], "plant_label": case["plant_label"]}
     for kind in ("controller", "plant"):
         for key, value in case[kind].items():
             if isinstance(value, list):
@@ -401,22 +347,14 @@ def result_row(case: Mapping[str, Any], record, real_time_factor: float, params:
     reason = divergence(record, params)
     means, peaks = summary["mean_abs_error"], summary["max_abs_error"]
     names = report.COORDINATE_NAMES
-    return {
-        **case_columns(case),
-        "status": "diverged" if reason else "finished",
-        "reason": reason or "",
-        "objective": math.inf if reason else objective(means, saturated_share > 0.0),
-        "worst_passive_mean": max(means[n] for n in names[:9]),
-        "worst_attitude_mean": max(means[n] for n in names[9:]),
-        "peak_thrust": peak_thrust,
-        "saturated": saturated_share > 0.0,
-        "saturated_share": saturated_share,
-        "torque_rms": float(np.sqrt(np.mean(record.torque**2))) if len(record.time) else 0.0,
-        **{f"mean.{n}": means[n] for n in names},
-        **{f"max.{n}": peaks[n] for n in names},
-        "simulated_s": summary["duration_s"],
-        "rtf": summary["real_time_factor"],
-    }
+    return {**case_columns(case), "status": "diverged" if reason else "finished", "reason": reason or "",
+            "objective": math.inf if reason else objective(means, saturated_share > 0.0),
+            "worst_passive_mean": max(means[n] for n in names[:9]),
+            "worst_attitude_mean": max(means[n] for n in names[9:]),
+            "peak_thrust": peak_thrust, "saturated": saturated_share > 0.0, "saturated_share": saturated_share,
+            "torque_rms": float(np.sqrt(np.mean(record.torque ** 2))) if len(record.time) else 0.0,
+            **{f"mean.{n}": means[n] for n in names}, **{f"max.{n}": peaks[n] for n in names},
+            "simulated_s": summary["duration_s"], "rtf": summary["real_time_factor"]}
 
 
 def divergence(record, params: RobotParameters) -> str | None:
@@ -424,7 +362,7 @@ def divergence(record, params: RobotParameters) -> str | None:
     coordinate, a leg beyond the joint limit or a passive coordinate more than LOST_TRACK off its reference."""
     coordinates = record.coordinates
     legs = np.abs(coordinates[:, 6:9])
-    with np.errstate(invalid="ignore"):  # a NaN compares False here: `non_finite` names those steps
+    with np.errstate(invalid="ignore"):   # a NaN compares False here: `non_finite` names those steps
         off_track = np.abs(record.errors()[:, :9])
         non_finite = ~np.all(np.isfinite(coordinates), axis=1)
         beyond = np.any(legs > params.joint_limit, axis=1)
@@ -436,15 +374,11 @@ def divergence(record, params: RobotParameters) -> str | None:
     if non_finite[step]:
         what = "non-finite state"
     elif beyond[step]:
-        what = (
-            f"leg {np.argmax(legs[step]) + 1} at |q| = {legs[step].max():.4f} rad beyond the joint limit "
-            f"{params.joint_limit:.4f}"
-        )
+        what = (f"leg {np.argmax(legs[step]) + 1} at |q| = {legs[step].max():.4f} rad beyond the joint limit "
+                f"{params.joint_limit:.4f}")
     else:
-        what = (
-            f"{report.COORDINATE_NAMES[np.argmax(off_track[step])]} {off_track[step].max():.3f} m or rad off its "
-            f"reference (the mission is lost beyond {LOST_TRACK:g})"
-        )
+        what = (f"{report.COORDINATE_NAMES[np.argmax(off_track[step])]} {off_track[step].max():.3f} m or rad off its "
+                f"reference (the mission is lost beyond {LOST_TRACK:g})")
     return f"at t = {record.time[step]:.3f} s: {what}"
 
 
@@ -461,19 +395,15 @@ def compiled_kernel_count(packages: tuple[str, ...] = ("fpr_control", "fpr_sim")
 
 
 def code_version() -> str:
-    """The digest of the fpr sources this process runs, as the kernel cache folder is named
-    (fpr_control.common.compiled)."""
+    """The digest of the fpr sources this process runs, as the kernel cache folder is named (fpr_control.common.compiled)."""
     import numba
 
-    from fpr_control.common import compiled  # noqa: F401 - sets numba.config.CACHE_DIR to the digest's folder
+    from fpr_control.common import compiled# noqa: F401 - sets numba.config.CACHE_DIR to the digest's folder
 
     return os.path.basename(numba.config.CACHE_DIR).removeprefix("numba-")
 
 
 def worker_info() -> dict:
     """Which process ran a case and how much memory it has held at most (MB)."""
-    return {
-        "code_version": code_version(),
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
-        "worker_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-    }
+    return {"code_version": code_version(), "worker": f"{socket.gethostname()}:{os.getpid()}",
+            "worker_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}

@@ -1,5 +1,4 @@
-"""`fpr-sweep`: the cases of a sweep file as Ray tasks, embedded on this machine or on a Ray cluster, into one results
-folder.
+"""`fpr-sweep`: the cases of a sweep file as Ray tasks, embedded on this machine or on a Ray cluster, into one results folder.
 
 The Ray layer is thin: `connect` starts an embedded Ray (or joins a cluster), `run_cases` keeps at most
 `slots` cases in flight as tasks of `sweep.run_case` (or another runner) and hands each row over as it
@@ -10,7 +9,6 @@ Embedded Ray binds to 127.0.0.1 only (RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0, Ray's
 without dashboard or usage statistics. On a cluster (`--address`), every node must have this
 workspace set up at the same path (`make setup` also fills each node's kernel cache).
 """
-
 from __future__ import annotations
 
 import argparse
@@ -40,9 +38,8 @@ def connect(address: str | None, workers: int | None) -> tuple[bool, int]:
     if ray.is_initialized():
         started = False
     else:
-        options: dict[str, Any] = (
-            {"address": address} if address else {"address": "local", "num_cpus": workers or os.cpu_count() or 1}
-        )
+        options: dict[str, Any] = {"address": address} if address else {
+            "address": "local", "num_cpus": workers or os.cpu_count() or 1}
         ray.init(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING, **options)
         started = True
     cpus = int(ray.cluster_resources().get("CPU", 1))
@@ -56,12 +53,8 @@ def _execute(runner: Callable[[Mapping[str, Any]], dict], case: Mapping[str, Any
     return {**runner(case), "ray_node": ray.get_runtime_context().get_node_id()}
 
 
-def run_cases(
-    cases: Iterable[Mapping[str, Any]],
-    on_row: Callable[[dict], None],
-    slots: int,
-    runner: Callable[[Mapping[str, Any]], dict] = sweep.run_case,
-) -> None:
+def run_cases(cases: Iterable[Mapping[str, Any]], on_row: Callable[[dict], None], slots: int,
+              runner: Callable[[Mapping[str, Any]], dict] = sweep.run_case) -> None:
     """Run each case as a Ray task of `runner` (one CPU, not retried), at most `slots` at a time, calling `on_row`
     with each row as it finishes. A task that raises or whose worker dies gives a `crashed` row. On an
     exception (e.g. KeyboardInterrupt) the tasks still running are cancelled."""
@@ -108,7 +101,6 @@ def run_all(cases: Sequence[Mapping[str, Any]], address: str | None, workers: in
         progress.close()
         if started:
             import ray
-
             ray.shutdown()
     return sorted(rows, key=lambda row: row["case_index"]), time.monotonic() - progress.start
 
@@ -124,7 +116,7 @@ class Progress:
     def __init__(self, total: int) -> None:
         self.total, self.done, self.failed = total, 0, 0
         self.start = time.monotonic()
-        self.tty = sys.stderr.isatty()  # the stream itself is not kept: Ray Tune pickles its callbacks
+        self.tty = sys.stderr.isatty()   # the stream itself is not kept: Ray Tune pickles its callbacks
         self._last_tenth = -1
 
     def update(self, row: Mapping[str, Any]) -> None:
@@ -141,10 +133,8 @@ class Progress:
         left = elapsed / self.done * (self.total - self.done) if self.done else math.nan
         width = 24
         filled = width * self.done // max(self.total, 1)
-        return (
-            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} cases, {self.failed} failed, "
-            f"{_clock(elapsed)} elapsed, {_clock(left)} left"
-        )
+        return (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} cases, {self.failed} failed, "
+                f"{_clock(elapsed)} elapsed, {_clock(left)} left")
 
     def close(self) -> None:
         if self.tty and self.done:
@@ -175,13 +165,8 @@ def warm_kernels() -> int:
 def git_version() -> str | None:
     """`git describe --always --dirty` of the tree this module lies in, if it is a git work tree."""
     try:
-        result = subprocess.run(
-            ["git", "describe", "--always", "--dirty"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
+        result = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=Path(__file__).resolve().parent,
+                                capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
     if result.returncode != 0:
@@ -199,32 +184,21 @@ def positive_int(text: str) -> int:
 
 def add_ray_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     """--address and --workers, as fpr-sweep and fpr-tune take them (`what`: what a worker runs, plural)."""
-    parser.add_argument(
-        "--address",
-        default=None,
-        help="join a Ray cluster: 'auto' or HOST:PORT (default: an embedded Ray on this machine)",
-    )
-    parser.add_argument(
-        "--workers",
-        type=positive_int,
-        default=None,
-        help=f"{what} in flight at most (default: every CPU of the machine or cluster)",
-    )
+    parser.add_argument("--address", default=None,
+                        help="join a Ray cluster: 'auto' or HOST:PORT (default: an embedded Ray on this machine)")
+    parser.add_argument("--workers", type=positive_int, default=None,
+                        help=f"{what} in flight at most (default: every CPU of the machine or cluster)")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-sweep", description=__doc__.splitlines()[0])
     parser.add_argument("sweep_file", type=existing_file, help="sweep YAML (see fpr_sim/config/sweep_example.yaml)")
-    parser.add_argument(
-        "--out", type=Path, default=None, help="results folder (default: results/<name of the sweep file>)"
-    )
+    parser.add_argument("--out", type=Path, default=None,
+                        help="results folder (default: results/<name of the sweep file>)")
     parser.add_argument("--dry-run", action="store_true", help="print the cases and their count, run nothing")
     add_ray_arguments(parser, "cases")
-    parser.add_argument(
-        "--retry-crashed",
-        action="store_true",
-        help="run again the cases of the folder whose worker crashed (default: skip every case there)",
-    )
+    parser.add_argument("--retry-crashed", action="store_true",
+                        help="run again the cases of the folder whose worker crashed (default: skip every case there)")
     parser.add_argument("--no-plots", action="store_true", help="tables and summary.json only")
     return parser
 
@@ -252,17 +226,12 @@ def main(argv: list[str] | None = None) -> int:
     store = sweep_table.ResultStore(out)
     done = store.done(redo=("crashed",) if args.retry_crashed else ())
     todo = [case for case in cases if case["hash"] not in done]
-    print(
-        f"fpr-sweep: {len(cases)} cases, {len(cases) - len(todo)} already in {out}, {len(todo)} to run"
-        + (f" ({store.torn} torn journal line(s) dropped)" if store.torn else ""),
-        file=sys.stderr,
-    )
+    print(f"fpr-sweep: {len(cases)} cases, {len(cases) - len(todo)} already in {out}, {len(todo)} to run"
+          + (f" ({store.torn} torn journal line(s) dropped)" if store.torn else ""), file=sys.stderr)
     compiled = warm_kernels()
     if compiled:
-        print(
-            f"fpr-sweep: compiled {compiled} kernels into the cache first (sources changed since the last build)",
-            file=sys.stderr,
-        )
+        print(f"fpr-sweep: compiled {compiled} kernels into the cache first (sources changed since the last build)",
+              file=sys.stderr)
     start, started, interrupted = time.monotonic(), False, False
     progress = Progress(len(todo))
 
@@ -274,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if todo:
             started, slots = connect(args.address, args.workers)
-            progress.start = time.monotonic()  # time left from the cases' pace, not Ray's start-up
+            progress.start = time.monotonic()   # time left from the cases' pace, not Ray's start-up
             run_cases(todo, on_row, slots)
     except KeyboardInterrupt:
         interrupted = True
@@ -282,7 +251,6 @@ def main(argv: list[str] | None = None) -> int:
         progress.close()
         if started:
             import ray
-
             ray.shutdown()
         if interrupted:
             store.reload()
@@ -290,17 +258,10 @@ def main(argv: list[str] | None = None) -> int:
         paths = store.write_tables() if rows else []
         wall = time.monotonic() - start
         summary = sweep_table.summarise(
-            rows,
-            sweep_file=str(args.sweep_file.resolve()),
-            cases_in_sweep=len(cases),
-            run_now=progress.done,
-            interrupted=interrupted,
-            wall_s=wall,
-            driver_code_version=sweep.code_version(),
-            git=git_version(),
+            rows, sweep_file=str(args.sweep_file.resolve()), cases_in_sweep=len(cases), run_now=progress.done,
+            interrupted=interrupted, wall_s=wall, driver_code_version=sweep.code_version(), git=git_version(),
             address=args.address or "embedded",
-            cases_per_hour=3600.0 * progress.done / wall if progress.done and wall > 0 else None,
-        )
+            cases_per_hour=3600.0 * progress.done / wall if progress.done and wall > 0 else None)
         paths.append(sweep_table.write_summary(summary, out))
         if not args.no_plots:
             paths += sweep_table.plot(rows, out)
@@ -312,16 +273,10 @@ def print_outcome(summary: dict, rows: int, out: Path, paths: list[Path], interr
     """The last lines on stderr: the rows and their statuses, what was written, and kernels the workers compiled."""
     statuses = ", ".join(f"{n} {s}" for s, n in summary["statuses"].items() if n)
     if summary["kernels_compiled_in_workers"]:
-        print(
-            f"fpr-sweep: warning: workers compiled {summary['kernels_compiled_in_workers']} kernels (a cold cache "
-            "on a node, or sources changed during the sweep): run `make setup` on every node",
-            file=sys.stderr,
-        )
-    print(
-        f"fpr-sweep: {'interrupted: ' if interrupted else ''}{rows} rows in {out} ({statuses or 'none'}); "
-        f"wrote {', '.join(p.name for p in paths)}",
-        file=sys.stderr,
-    )
+        print(f"fpr-sweep: warning: workers compiled {summary['kernels_compiled_in_workers']} kernels (a cold cache "
+              "on a node, or sources changed during the sweep): run `make setup` on every node", file=sys.stderr)
+    print(f"fpr-sweep: {'interrupted: ' if interrupted else ''}{rows} rows in {out} ({statuses or 'none'}); "
+          f"wrote {', '.join(p.name for p in paths)}", file=sys.stderr)
 
 
 if __name__ == "__main__":

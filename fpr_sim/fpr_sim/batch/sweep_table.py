@@ -1,5 +1,4 @@
-"""Results of a batch run in one folder: a journal written as each case finishes, the Parquet and CSV tables,
-summary.json, plots.
+"""Results of a batch run in one folder: a journal written as each case finishes, the Parquet and CSV tables, summary.json, plots.
 
 `rows.jsonl` is the journal: one JSON line per finished case, flushed and synced as the case
 finishes, so Ctrl-C, a crashed worker or a killed driver keep every row that was done; a line
@@ -8,7 +7,6 @@ torn by a crash is dropped when the folder is opened again. `results.parquet` an
 from the journal every few seconds and at the end. Re-running a sweep on the folder skips the
 hashes already there. No Ray here: the tables and plots are plain pyarrow and matplotlib.
 """
-
 from __future__ import annotations
 
 import json
@@ -24,7 +22,7 @@ from fpr_sim.loop import report
 from fpr_sim.batch.sweep import STATUSES, worst_case
 
 JOURNAL = "rows.jsonl"
-TABLE = "results"  # results.parquet, results.csv
+TABLE = "results"        # results.parquet, results.csv
 SUMMARY = "summary.json"
 
 
@@ -50,13 +48,13 @@ class ResultStore:
 
     def _read(self) -> None:
         data = self.journal.read_bytes()
-        complete = data[: data.rfind(b"\n") + 1]
+        complete = data[:data.rfind(b"\n") + 1]
         for line in complete.splitlines():
             try:
                 self.rows.append(json.loads(line))
             except json.JSONDecodeError:
                 self.torn += 1
-        if len(complete) < len(data):  # a line cut by a crash: keep the journal appendable
+        if len(complete) < len(data):   # a line cut by a crash: keep the journal appendable
             self.torn += 1
             with open(self.journal, "r+b") as handle:
                 handle.truncate(len(complete))
@@ -76,7 +74,7 @@ class ResultStore:
     def latest(self) -> list[dict]:
         """One row per case hash, the latest, in the order of case_index (then of the journal)."""
         by_hash = {row["case_hash"]: row for row in self.rows}
-        return sorted(by_hash.values(), key=lambda row: row.get("case_index", math.inf))
+        return sorted(by_hash.values(), key=lambda row: (row.get("case_index", math.inf)))
 
     def write_tables(self, every_s: float = 0.0) -> list[Path]:
         """results.parquet and results.csv from the journal; with every_s, only if that long since the last."""
@@ -120,14 +118,9 @@ def read_table(path: str | Path) -> list[dict]:
 
 def configuration_key(row: Mapping[str, Any]) -> str:
     """What one configuration shares over its missions and seeds: labels and swept values (controller, plant)."""
-    return json.dumps(
-        {
-            k: v
-            for k, v in row.items()
-            if k.startswith(("controller.", "plant.")) or k in ("controller_label", "plant_label")
-        },
-        sort_keys=True,
-    )
+    return json.dumps({k: v for k, v in row.items()
+                       if k.startswith(("controller.", "plant.")) or k in ("controller_label", "plant_label")},
+                      sort_keys=True)
 
 
 def summarise(rows: Sequence[Mapping[str, Any]], **extra: Any) -> dict:
@@ -137,38 +130,25 @@ def summarise(rows: Sequence[Mapping[str, Any]], **extra: Any) -> dict:
     by_configuration: dict[str, list] = {}
     for row in rows:
         by_configuration.setdefault(configuration_key(row), []).append(row)
-    configurations = sorted(
-        (
-            {
-                "configuration": json.loads(key),
-                "cases": len(members),
-                "worst_case_objective": worst_case(members),
-                "failed": sum(m.get("status") != "finished" for m in members),
-            }
-            for key, members in by_configuration.items()
-        ),
-        key=lambda c: c["worst_case_objective"],
-    )
+    configurations = sorted(({"configuration": json.loads(key), "cases": len(members),
+                              "worst_case_objective": worst_case(members),
+                              "failed": sum(m.get("status") != "finished" for m in members)}
+                             for key, members in by_configuration.items()),
+                            key=lambda c: c["worst_case_objective"])
     finished = [row for row in rows if row.get("status") == "finished"]
     best = min(finished, key=lambda row: row["objective"], default=None)
-    return {
-        "cases": len(rows),
-        "statuses": {status: statuses.get(status, 0) for status in STATUSES},
-        "within_paper_bounds": sum(row.get("objective", math.inf) < 1.0 for row in rows),
-        "objective": "worst mean |error| / the paper's bound over the 18 coordinates (passive "
-        f"{report.PASSIVE_BOUND:g}, drone angles {report.ATTITUDE_BOUND:g}); inf: saturated or "
-        "not finished",
-        "best_case": None if best is None else {"case_hash": best["case_hash"], "objective": best["objective"]},
-        "configurations": configurations,
-        "failures": [
-            {"case_hash": row["case_hash"], "status": row.get("status"), "reason": row.get("reason")}
-            for row in rows
-            if row.get("status") != "finished"
-        ],
-        "code_versions": sorted({row["code_version"] for row in rows if row.get("code_version")}),
-        "kernels_compiled_in_workers": sum(row.get("kernels_compiled") or 0 for row in rows),
-        **extra,
-    }
+    return {"cases": len(rows), "statuses": {status: statuses.get(status, 0) for status in STATUSES},
+            "within_paper_bounds": sum(row.get("objective", math.inf) < 1.0 for row in rows),
+            "objective": "worst mean |error| / the paper's bound over the 18 coordinates (passive "
+                         f"{report.PASSIVE_BOUND:g}, drone angles {report.ATTITUDE_BOUND:g}); inf: saturated or "
+                         "not finished",
+            "best_case": None if best is None else {"case_hash": best["case_hash"], "objective": best["objective"]},
+            "configurations": configurations,
+            "failures": [{"case_hash": row["case_hash"], "status": row.get("status"), "reason": row.get("reason")}
+                         for row in rows if row.get("status") != "finished"],
+            "code_versions": sorted({row["code_version"] for row in rows if row.get("code_version")}),
+            "kernels_compiled_in_workers": sum(row.get("kernels_compiled") or 0 for row in rows),
+            **extra}
 
 
 def write_summary(summary: Mapping[str, Any], folder: Path) -> Path:
@@ -183,13 +163,8 @@ def swept_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Columns naming a case that take more than one value over the rows (the swept parameters)."""
     columns: dict[str, None] = {}
     for row in rows:
-        columns.update(
-            dict.fromkeys(
-                k
-                for k in row
-                if k.startswith(("controller.", "plant.")) or k in ("mission", "controller_label", "plant_label")
-            )
-        )
+        columns.update(dict.fromkeys(k for k in row if k.startswith(("controller.", "plant."))
+                                     or k in ("mission", "controller_label", "plant_label")))
     return [c for c in columns if len({json.dumps(row.get(c)) for row in rows}) > 1]
 
 
@@ -197,7 +172,6 @@ def plot(rows: Sequence[Mapping[str, Any]], folder: Path) -> list[Path]:
     """One PNG per swept parameter (by seed if none): the worst passive and drone-angle mean |error| of each case
     against it, log scale, the paper's bounds drawn, cases that did not finish marked above the rest."""
     import matplotlib
-
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -210,14 +184,10 @@ def plot(rows: Sequence[Mapping[str, Any]], folder: Path) -> list[Path]:
         categories = sorted({json.dumps(v) for v in values})
         x = values if numeric else [categories.index(json.dumps(v)) for v in values]
         figure, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-        for ax, (key, bound, title) in zip(
-            axes,
-            (
-                ("worst_passive_mean", report.PASSIVE_BOUND, "passive coordinates"),
-                ("worst_attitude_mean", report.ATTITUDE_BOUND, "drone angles"),
-            ),
-        ):
-            ok = [(xi, row[key]) for xi, row in zip(x, rows) if row.get("status") == "finished" and row.get(key, 0) > 0]
+        for ax, (key, bound, title) in zip(axes, (("worst_passive_mean", report.PASSIVE_BOUND, "passive coordinates"),
+                                                  ("worst_attitude_mean", report.ATTITUDE_BOUND, "drone angles"))):
+            ok = [(xi, row[key]) for xi, row in zip(x, rows)
+                  if row.get("status") == "finished" and row.get(key, 0) > 0]
             failed = [xi for xi, row in zip(x, rows) if row.get("status") != "finished"]
             if ok:
                 ax.scatter(*zip(*ok), s=18, label="finished")

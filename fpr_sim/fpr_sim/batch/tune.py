@@ -1,5 +1,4 @@
-"""`fpr-tune`: controller gains by Ray Tune, the smallest worst-case objective over missions, seeds and true worlds, in
-a trial budget.
+"""`fpr-tune`: controller gains by Ray Tune, the smallest worst-case objective over missions, seeds and true worlds, in a trial budget.
 
 A tune file is YAML with a top-level `tune:` mapping: the keys a sweep file shares (params,
 missions, seeds, duration, noise, drag, plant; `sweep` says what they mean) and
@@ -16,7 +15,6 @@ A trial runs every case (missions x plant grid x seeds) with its gains, one afte
 folder gets `best_params.yaml` (a complete parameter file, valid for `--params`), `trials.parquet`
 and `trials.csv` (a row per trial), `summary.json` and `tuning.png`.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -35,8 +33,8 @@ from fpr_control.common.parameters import PARAMETER_SCHEMA
 from fpr_sim.batch import sweep, sweep_table
 from fpr_sim.batch.sweep_runner import Progress, add_ray_arguments, connect, positive_int, warm_kernels
 
-os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")  # the trials table is ours
-os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # with verbose=0: no tables on stdout
+os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")   # the trials table is ours
+os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")                   # with verbose=0: no tables on stdout
 DISTRIBUTIONS = ("uniform", "loguniform", "choice")
 _TUNE_KEYS = sweep.COMMON_KEYS + ("space", "trials", "search_seed")
 
@@ -50,9 +48,7 @@ def load_tune(path: str | Path) -> tuple[list[dict], dict[str, tuple[str, list]]
     trials, search_seed = spec.get("trials", 20), spec.get("search_seed", 0)
     for name, value in (("trials", trials), ("search_seed", search_seed)):
         if not (sweep.is_int(value) and value >= (1 if name == "trials" else 0)):
-            raise sweep.SweepError(
-                f"{path}: {name} = {value!r} must be a {'positive' if name == 'trials' else 'non-negative'} integer"
-            )
+            raise sweep.SweepError(f"{path}: {name} = {value!r} must be a {'positive' if name == 'trials' else 'non-negative'} integer")
     return sweep.expand(spec, base_dir, [(None, {})], str(path)), space, trials, search_seed
 
 
@@ -65,32 +61,17 @@ def search_space(value: Any, where: str) -> dict[str, tuple[str, list]]:
         spec = PARAMETER_SCHEMA.get(key)
         if spec is None or not key.startswith("control.") or spec.length:
             raise sweep.SweepError(f"{where}: {key} is not a scalar controller parameter (control.*)")
-        if not (
-            isinstance(distribution, Mapping) and len(distribution) == 1 and next(iter(distribution)) in DISTRIBUTIONS
-        ):
-            raise sweep.SweepError(
-                f"{where}: {key}: expected one of {', '.join(DISTRIBUTIONS)}, e.g. "
-                f"{{loguniform: [1, 20]}}, got {distribution!r}"
-            )
-        ((kind, arguments),) = distribution.items()
+        if not (isinstance(distribution, Mapping) and len(distribution) == 1
+                and next(iter(distribution)) in DISTRIBUTIONS):
+            raise sweep.SweepError(f"{where}: {key}: expected one of {', '.join(DISTRIBUTIONS)}, e.g. "
+                                   f"{{loguniform: [1, 20]}}, got {distribution!r}")
+        (kind, arguments), = distribution.items()
         values = arguments if isinstance(arguments, list) else []
-        if (
-            not values
-            or not all(sweep.is_number(v) for v in values)
-            or (
-                kind != "choice"
-                and (len(values) != 2 or not values[0] < values[1] or (kind == "loguniform" and values[0] <= 0))
-            )
-        ):
-            raise sweep.SweepError(
-                f"{where}: {key}: {kind} takes "
-                + (
-                    "[values]"
-                    if kind == "choice"
-                    else "[low, high] with low < high" + (", low > 0" if kind == "loguniform" else "")
-                )
-                + f", got {arguments!r}"
-            )
+        if not values or not all(sweep.is_number(v) for v in values) or (kind != "choice" and (
+                len(values) != 2 or not values[0] < values[1] or (kind == "loguniform" and values[0] <= 0))):
+            raise sweep.SweepError(f"{where}: {key}: {kind} takes " + (
+                "[values]" if kind == "choice" else "[low, high] with low < high" +
+                (", low > 0" if kind == "loguniform" else "")) + f", got {arguments!r}")
         outside = [v for v in values if not (spec.low <= v <= spec.high) or (v == spec.low and not spec.low_inclusive)]
         if outside:
             raise sweep.SweepError(f"{where}: {key}: {outside[0]} is outside the accepted range; {spec.accepted()}")
@@ -102,7 +83,8 @@ def trial_cases(base_cases: list[dict], config: Mapping[str, float], label: str)
     """The cases of one trial: the base cases with the trial's gains as their controller values."""
     cases = []
     for base in base_cases:
-        case = {**base, "controller": {key: float(value) for key, value in config.items()}, "controller_label": label}
+        case = {**base, "controller": {key: float(value) for key, value in config.items()},
+                "controller_label": label}
         case["hash"] = sweep.case_hash(case)
         cases.append(case)
     return cases
@@ -112,19 +94,15 @@ def trial_metrics(rows: Sequence[Mapping[str, Any]]) -> dict:
     """What a trial reports: the objective (its worst case) and what explains it."""
     finished = [row for row in rows if row.get("status") == "finished"]
     failures = [row for row in rows if row.get("status") != "finished"]
-    return {
-        "objective": sweep.worst_case(rows),
-        "worst_passive_mean": max((row["worst_passive_mean"] for row in finished), default=math.nan),
-        "worst_attitude_mean": max((row["worst_attitude_mean"] for row in finished), default=math.nan),
-        "peak_thrust": max((row["peak_thrust"] for row in finished), default=math.nan),
-        "saturated": any(row.get("saturated") for row in finished),
-        "cases": len(rows),
-        "failed": len(failures),
-        "failure": failures[0]["reason"] if failures else "",
-        "kernels_compiled": sum(row.get("kernels_compiled") or 0 for row in rows),
-        "code_version": ",".join(sorted({row["code_version"] for row in rows if row.get("code_version")})),
-        "case_wall_s": sum(row.get("wall_s") or 0.0 for row in rows),
-    }
+    return {"objective": sweep.worst_case(rows),
+            "worst_passive_mean": max((row["worst_passive_mean"] for row in finished), default=math.nan),
+            "worst_attitude_mean": max((row["worst_attitude_mean"] for row in finished), default=math.nan),
+            "peak_thrust": max((row["peak_thrust"] for row in finished), default=math.nan),
+            "saturated": any(row.get("saturated") for row in finished), "cases": len(rows),
+            "failed": len(failures), "failure": failures[0]["reason"] if failures else "",
+            "kernels_compiled": sum(row.get("kernels_compiled") or 0 for row in rows),
+            "code_version": ",".join(sorted({row["code_version"] for row in rows if row.get("code_version")})),
+            "case_wall_s": sum(row.get("wall_s") or 0.0 for row in rows)}
 
 
 def _trial(config: dict, base_cases: list[dict]) -> None:
@@ -148,25 +126,21 @@ def write_parameter_file(flat: Mapping[str, Any], path: Path, comment: str) -> P
     return path
 
 
-def tune(
-    base_cases: list[dict], space: Mapping[str, tuple[str, list]], trials: int, search_seed: int, out: Path, slots: int
-) -> list[dict]:
+def tune(base_cases: list[dict], space: Mapping[str, tuple[str, list]], trials: int, search_seed: int,
+         out: Path, slots: int) -> list[dict]:
     """Run the search on the connected Ray; returns a row per trial (config, metrics), the base gains first."""
     from ray import tune as ray_tune
     from ray.tune.search.basic_variant import BasicVariantGenerator
 
-    distributions = {
-        key: getattr(ray_tune, kind)(*arguments) if kind != "choice" else ray_tune.choice(arguments)
-        for key, (kind, arguments) in space.items()
-    }
+    distributions = {key: getattr(ray_tune, kind)(*arguments) if kind != "choice" else ray_tune.choice(arguments)
+                     for key, (kind, arguments) in space.items()}
     base = {key: base_cases[0]["params"][key] for key in space}
     progress = Progress(trials)
 
     class _Progress(ray_tune.Callback):
         def on_trial_complete(self, iteration, trials, trial, **info):
-            progress.update(
-                {"status": "finished" if math.isfinite(trial.last_result.get("objective", math.inf)) else "failed"}
-            )
+            progress.update({"status": "finished" if math.isfinite(trial.last_result.get("objective", math.inf))
+                             else "failed"})
 
         def on_trial_error(self, iteration, trials, trial, **info):
             progress.update({"status": "crashed"})
@@ -175,46 +149,33 @@ def tune(
         ray_tune.with_resources(ray_tune.with_parameters(_trial, base_cases=base_cases), {"cpu": 1}),
         param_space=distributions,
         tune_config=ray_tune.TuneConfig(
-            metric="objective",
-            mode="min",
-            num_samples=trials,
-            search_alg=BasicVariantGenerator(points_to_evaluate=[base], random_state=search_seed, max_concurrent=slots),
-        ),
-        run_config=ray_tune.RunConfig(
-            storage_path=str((out / "ray_tune").resolve()), name="fpr-tune", verbose=0, callbacks=[_Progress()]
-        ),
-    )
+            metric="objective", mode="min", num_samples=trials,
+            search_alg=BasicVariantGenerator(points_to_evaluate=[base], random_state=search_seed,
+                                             max_concurrent=slots)),
+        run_config=ray_tune.RunConfig(storage_path=str((out / "ray_tune").resolve()), name="fpr-tune", verbose=0,
+                                      callbacks=[_Progress()]))
     results = tuner.fit()
     progress.close()
     rows: list[dict[str, Any]] = []
-    for result in sorted(list(results), key=lambda result: result.path):  # trial order: the base gains first
+    for result in sorted(list(results), key=lambda result: result.path):   # trial order: the base gains first
         metrics, error = result.metrics or {}, result.error
-        rows.append(
-            {
-                "trial": len(rows),
-                **{key: result.config.get(key) for key in space},
-                **{k: metrics.get(k) for k in trial_metrics([])},
-                **(
-                    {"objective": math.inf, "failed": len(base_cases), "failure": f"trial crashed: {error}"[:500]}
-                    if error
-                    else {}
-                ),
-            }
-        )
+        rows.append({"trial": len(rows), **{key: result.config.get(key) for key in space},
+                     **{k: metrics.get(k) for k in trial_metrics([])},
+                     **({"objective": math.inf, "failed": len(base_cases), "failure": f"trial crashed: {error}"[:500]}
+                        if error else {})})
     return rows
 
 
 def plot(rows: Sequence[Mapping[str, Any]], keys: list[str], folder: Path) -> Path:
     """tuning.png: the objective of each trial and the best so far, then the objective against each gain (log)."""
     import matplotlib
-
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(1, 1 + len(keys), figsize=(4 * (1 + len(keys)), 4), squeeze=False)
     axes = axes[0]
     scores = [row["objective"] if math.isfinite(row["objective"]) else math.nan for row in rows]
-    best = [min((s for s in scores[: n + 1] if math.isfinite(s)), default=math.nan) for n in range(len(scores))]
+    best = [min((s for s in scores[:n + 1] if math.isfinite(s)), default=math.nan) for n in range(len(scores))]
     axes[0].plot(range(len(rows)), scores, "o", label="trial")
     axes[0].step(range(len(rows)), best, where="post", label="best so far")
     axes[0].set_xlabel("trial (0: the base parameters)")
@@ -264,7 +225,6 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if started:
             import ray
-
             ray.shutdown()
     paths = sweep_table.write_table(rows, out / "trials")
     best = min(rows, key=lambda row: row["objective"])
@@ -272,33 +232,21 @@ def main(argv: list[str] | None = None) -> int:
     if feasible:
         flat = {**base_cases[0]["params"], **{key: best[key] for key in space}}
         best_path = write_parameter_file(
-            flat,
-            out / "best_params.yaml",
-            f"fpr-tune {args.tune_file}: best of {len(rows)} trials, objective "
-            f"{best['objective']:.4g} (base parameters: {rows[0]['objective']:.4g})",
-        )
+            flat, out / "best_params.yaml", f"fpr-tune {args.tune_file}: best of {len(rows)} trials, objective "
+            f"{best['objective']:.4g} (base parameters: {rows[0]['objective']:.4g})")
         paths.append(best_path)
-    summary = {
-        "tune_file": str(args.tune_file.resolve()),
-        "space": {k: list(v) for k, v in space.items()},
-        "trials": len(rows),
-        "cases_per_trial": len(base_cases),
-        "search_seed": search_seed,
-        "best": {key: best[key] for key in list(space) + ["objective", "trial"]} if feasible else None,
-        "base_objective": rows[0]["objective"],
-        "wall_s": time.monotonic() - start,
-        "driver_code_version": sweep.code_version(),
-        "objective": "worst over the trial's cases of sweep.objective (worst mean |error| / the paper's bound; "
-        "inf: saturated or not finished)",
-    }
+    summary = {"tune_file": str(args.tune_file.resolve()), "space": {k: list(v) for k, v in space.items()},
+               "trials": len(rows), "cases_per_trial": len(base_cases), "search_seed": search_seed,
+               "best": {key: best[key] for key in list(space) + ["objective", "trial"]} if feasible else None,
+               "base_objective": rows[0]["objective"], "wall_s": time.monotonic() - start,
+               "driver_code_version": sweep.code_version(),
+               "objective": "worst over the trial's cases of sweep.objective (worst mean |error| / the paper's bound; "
+                            "inf: saturated or not finished)"}
     paths.append(sweep_table.write_summary(summary, out))
     if not args.no_plots:
         paths.append(plot(rows, list(space), out))
-    print(
-        f"fpr-tune: best objective {best['objective']:.4g} (trial {best['trial']}; base {rows[0]['objective']:.4g}); "
-        f"wrote {', '.join(p.name for p in paths)} in {out}",
-        file=sys.stderr,
-    )
+    print(f"fpr-tune: best objective {best['objective']:.4g} (trial {best['trial']}; base {rows[0]['objective']:.4g}); "
+          f"wrote {', '.join(p.name for p in paths)} in {out}", file=sys.stderr)
     if not feasible:
         print("fpr-tune: no trial finished without saturation or failure; no best_params.yaml", file=sys.stderr)
         return 1

@@ -13,7 +13,6 @@ through `Sensing.measure` to the controllers, their commands through `Actuators.
 which steps with `Wind.velocity(k)`. Each is built from the plant's parameters, never shown to a
 controller, and skipped by the compiled loop while it is off (its defaults change nothing).
 """
-
 from __future__ import annotations
 
 import math
@@ -33,14 +32,8 @@ from fpr_control.maths.trajectory import Mission, check_mission
 from fpr_sim.plant.actuators import Actuators, actuate_into
 from fpr_sim.plant.noise import MeasurementNoise
 from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError
-from fpr_sim.plant.plant_kernels import (
-    add_wind_wrenches,
-    contact_wrench_into,
-    in_loaded_charts,
-    input_wrenches_into,
-    rk4_into,
-    to_paper_into,
-)
+from fpr_sim.plant.plant_kernels import (add_wind_wrenches, contact_wrench_into, in_loaded_charts,
+                                         input_wrenches_into, rk4_into, to_paper_into)
 from fpr_sim.plant.scene import Scene
 from fpr_sim.plant.sensing import Sensing, sense_into
 from fpr_sim.plant.wind import Wind
@@ -63,16 +56,8 @@ class ClosedLoop:
     default), the plant's alone, moved by the plant's `scene.offset`.
     """
 
-    def __init__(
-        self,
-        params: RobotParameters,
-        mission: Mission,
-        seed: int = 0,
-        noise: bool = True,
-        drag: bool = True,
-        plant_overrides: dict | None = None,
-        scene: Scene | None = None,
-    ) -> None:
+    def __init__(self, params: RobotParameters, mission: Mission, seed: int = 0, noise: bool = True,
+                 drag: bool = True, plant_overrides: dict | None = None, scene: Scene | None = None) -> None:
         check_mission(mission, params)
         plant_params = plant_parameters(params, plant_overrides)
         self.params, self.plant_params, self.mission, self.seed, self.drag = params, plant_params, mission, seed, drag
@@ -83,10 +68,10 @@ class ClosedLoop:
         self.wind = Wind(plant_params, seed)
         self.passive = PassiveController(params, mission)
         self.attitude = AttitudeController(params)
-        q0, qdot0 = initial_coordinates(plant_params, mission)  # at rest in the world, as the simulator node starts
+        q0, qdot0 = initial_coordinates(plant_params, mission)   # at rest in the world, as the simulator node starts
         self.state = self.plant.to_internal(q0, qdot0)
         self.step_index = 0
-        self._scratch = RunRecord.allocate(1)  # the row of a step() without a record
+        self._scratch = RunRecord.allocate(1)   # the row of a step() without a record
 
     @property
     def time(self) -> float:
@@ -102,9 +87,8 @@ class ClosedLoop:
             record, row = self._scratch, 0
         self._run_compiled(record, self.step_index if row is None else row, 1)
 
-    def run(
-        self, duration: float | None = None, progress: Callable[[float], None] | None = None
-    ) -> tuple[RunRecord, float]:
+    def run(self, duration: float | None = None,
+            progress: Callable[[float], None] | None = None) -> tuple[RunRecord, float]:
         """Run `duration` seconds (default: the mission plus its last hold); returns the record and the RTF."""
         duration = self.mission.duration if duration is None else duration
         steps = int(round(duration / self.params.dt))
@@ -132,38 +116,19 @@ class ClosedLoop:
         done = 0
         while done < count:
             if not (self.state.flags.c_contiguous and self.state.shape == (STATE_SIZE,) and self.state.dtype == float):
-                self.state = np.ascontiguousarray(self.state, dtype=float).reshape(STATE_SIZE)  # the C++ step's layout
+                self.state = np.ascontiguousarray(self.state, dtype=float).reshape(STATE_SIZE)   # the C++ step's layout
             todo = count - done
             noise_rows = noise.next_rows(todo) if noise else _NO_NOISE
             sensing_rows = sensing.draws.rows(self.step_index, todo) if sensing.active else _NO_SENSING_DRAWS
             wind_rows = wind.draws.rows(self.step_index, todo) if windy else _NO_WIND
             drawn = ((noise_rows, noise is not None), (sensing_rows, sensing.active), (wind_rows, windy))
-            todo = min([todo] + [len(rows) for rows, used in drawn if used])  # the steps every source has rows for
+            todo = min([todo] + [len(rows) for rows, used in drawn if used])   # the steps every source has rows for
             ran, status, margin = _run_steps(
-                self.step_index,
-                row + done,
-                todo,
-                self.params.dt,
-                self.state,
-                noise_rows,
-                noise is not None,
-                sensing.kernel_record(),
-                sensing.active,
-                sensing_rows,
-                plant.kernel_record(),
-                bool(self.drag),
-                actuators.kernel_record(),
-                actuators.active,
-                wind_rows,
-                windy,
-                passive.kernel_record(),
-                passive.started,
-                passive.setpoints.arrays,
-                attitude.kernel_record(),
-                attitude.started,
-                log,
-            )
-            attempted = ran if status == _CHART_CHANGE else ran + (status != _RAN)  # steps whose controllers ran
+                self.step_index, row + done, todo, self.params.dt, self.state, noise_rows, noise is not None,
+                sensing.kernel_record(), sensing.active, sensing_rows, plant.kernel_record(), bool(self.drag),
+                actuators.kernel_record(), actuators.active, wind_rows, windy, passive.kernel_record(),
+                passive.started, passive.setpoints.arrays, attitude.kernel_record(), attitude.started, log)
+            attempted = ran if status == _CHART_CHANGE else ran + (status != _RAN)   # steps whose controllers ran
             if noise and attempted < len(noise_rows):
                 noise.unread(len(noise_rows) - attempted)
             self.step_index += ran
@@ -171,7 +136,7 @@ class ClosedLoop:
             if attempted:
                 passive.step_taken(margin)
                 attitude.started = True
-            if status == _CHART_CHANGE:  # a body near its chart singularity: the plant re-charts, the loop goes on
+            if status == _CHART_CHANGE:   # a body near its chart singularity: the plant re-charts, the loop goes on
                 self.state = plant.rechart(self.state)
             elif status == _BAD_INPUT:
                 raise ValueError("the controllers produced a non-finite or negative thrust or torque")
@@ -186,29 +151,15 @@ def _check_rows(record: RunRecord, row: int, count: int) -> None:
     shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3), (steps, 6)]
     arrays = _record_arrays(record)
     dtypes = [np.float64] * 6 + [np.bool_, np.float64]
-    if not (
-        0 <= row
-        and row + count <= steps
-        and all(a.shape == s for a, s in zip(arrays[1:], shapes))
-        and all(a.dtype == d for a, d in zip(arrays, dtypes))
-    ):
-        raise ValueError(
-            f"record rows {row}..{row + count - 1} do not exist in a record of {steps} steps "
-            f"(arrays {[a.shape for a in arrays]})"
-        )
+    if not (0 <= row and row + count <= steps and all(a.shape == s for a, s in zip(arrays[1:], shapes))
+            and all(a.dtype == d for a, d in zip(arrays, dtypes))):
+        raise ValueError(f"record rows {row}..{row + count - 1} do not exist in a record of {steps} steps "
+                         f"(arrays {[a.shape for a in arrays]})")
 
 
 def _record_arrays(record: RunRecord) -> tuple[np.ndarray, ...]:
-    return (
-        record.time,
-        record.coordinates,
-        record.reference,
-        record.attitude_setpoint,
-        record.thrust,
-        record.torque,
-        record.saturated,
-        record.contact_wrench,
-    )
+    return (record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust, record.torque,
+            record.saturated, record.contact_wrench)
 
 
 # A RunRecord's arrays as `_run_steps` writes them, one row per step.
@@ -232,30 +183,9 @@ _RAN, _CHART_CHANGE, _BAD_INPUT, _BAD_STEP = range(4)
 
 
 @kernel
-def _run_steps(
-    first_step,
-    first_row,
-    count,
-    dt,
-    state,
-    noise_rows,
-    noisy,
-    sensing,
-    sensing_on,
-    sensing_rows,
-    plant,
-    drag,
-    rotors,
-    rotors_on,
-    wind_rows,
-    windy,
-    passive,
-    passive_started,
-    setpoints,
-    attitude,
-    attitude_started,
-    log,
-):
+def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, sensing, sensing_on, sensing_rows, plant,
+               drag, rotors, rotors_on, wind_rows, windy, passive, passive_started, setpoints, attitude,
+               attitude_started, log):
     """`count` control periods in one compiled call: what the nodes do, the same kernels in the same order.
 
     sensing, plant, rotors, passive, attitude: the objects' `kernel_record()`s (sensing and rotors used only when
@@ -281,16 +211,8 @@ def _run_steps(
         if sensing_on:
             sense_into(sensing, k, sensing_rows[n], measured_q, measured_rate)
         margin = passive_step(k * dt, dt, measured_q, measured_rate, passive, passive_started or n > 0, setpoints)
-        attitude_control_into(
-            measured_q[9:].reshape(3, 3),
-            measured_rate[9:].reshape(3, 3),
-            setpoints.setpoints,
-            attitude,
-            dt,
-            attitude_started or n > 0,
-            thrust,
-            torque,
-        )
+        attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.setpoints,
+                              attitude, dt, attitude_started or n > 0, thrust, torque)
         _record_step(first_row + n, k, dt, q, setpoints, thrust, torque, log)
         if rotors_on:
             actuate_into(rotors, thrust, torque, applied_thrust, applied_torque)
@@ -299,7 +221,7 @@ def _run_steps(
             problem = input_wrenches_into(thrust, torque, plant.input_map, plant.wrenches)
         if problem != 0:
             return n, _BAD_INPUT, margin
-        if windy:  # the frames of this step's state, from to_paper_into
+        if windy:   # the frames of this step's state, from to_paper_into
             add_wind_wrenches(plant.rotations, wind_rows[n], plant.wind_map, plant.wrenches)
         if not math.isfinite(rk4_into(plant.address, state, plant.wrenches, plant.drag_map_t, drag, dt, new)):
             return n, _BAD_STEP, margin

@@ -1,5 +1,4 @@
 """`fpr-paper-sim`: the paper's section V scenario in one process, with summary.json, Figs. 6-8 and Table II."""
-
 from __future__ import annotations
 
 import argparse
@@ -20,53 +19,29 @@ from fpr_sim.plant.scene import load_scene
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fpr-paper-sim", description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--duration", type=cli_types.duration_s, default=None, help="simulated seconds (default: the whole mission)"
-    )
+    parser.add_argument("--duration", type=cli_types.duration_s, default=None,
+                        help="simulated seconds (default: the whole mission)")
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
     parser.add_argument("--no-drag", action="store_true", help="no aerodynamic drag on the drones")
-    parser.add_argument(
-        "--mission",
-        type=cli_types.existing_file,
-        default=None,
-        help="mission YAML (default: fpr_control/config/mission_paper.yaml)",
-    )
-    parser.add_argument(
-        "--params",
-        type=cli_types.existing_file,
-        action="append",
-        default=None,
-        metavar="FILE",
-        help="ROS 2 parameter file (default: fpr_control/config/params.yaml); repeated, each later "
-        "file replaces the keys it holds, e.g. --params params.yaml --params "
-        "paper_controller.yaml for the paper's controller",
-    )
-    parser.add_argument(
-        "--plant-params",
-        type=cli_types.existing_file,
-        default=None,
-        metavar="FILE",
-        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
-        "drag, noise) where it differs from the controllers' model",
-    )
-    parser.add_argument(
-        "--scene",
-        default=None,
-        metavar="FILE",
-        help="what the tool (tool.* of the parameters) touches: a scene YAML file or the name of a "
-        "shipped one (empty, wall, hole; fpr_sim/config/scenes/); default: nothing",
-    )
-    parser.add_argument(
-        "--out", type=cli_types.writable_folder, default=Path("results/paper_sim"), help="output folder"
-    )
+    parser.add_argument("--mission", type=cli_types.existing_file, default=None,
+                        help="mission YAML (default: fpr_control/config/mission_paper.yaml)")
+    parser.add_argument("--params", type=cli_types.existing_file, action="append", default=None, metavar="FILE",
+                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml); repeated, each later "
+                             "file replaces the keys it holds, e.g. --params params.yaml --params "
+                             "paper_controller.yaml for the paper's controller")
+    parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
+                        help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
+                             "drag, noise) where it differs from the controllers' model")
+    parser.add_argument("--scene", default=None, metavar="FILE",
+                        help="what the tool (tool.* of the parameters) touches: a scene YAML file or the name of a "
+                             "shipped one (empty, wall, hole; fpr_sim/config/scenes/); default: nothing")
+    parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results/paper_sim"),
+                        help="output folder")
     parser.add_argument("--no-plots", action="store_true", help="write summary.json only")
-    parser.add_argument(
-        "--view",
-        action="store_true",
-        help="show the run live in a 3-D view in the browser (MeshCat on 127.0.0.1, its URL is "
-        "printed), then replay it there at real time",
-    )
+    parser.add_argument("--view", action="store_true",
+                        help="show the run live in a 3-D view in the browser (MeshCat on 127.0.0.1, its URL is "
+                             "printed), then replay it there at real time")
     return parser
 
 
@@ -78,15 +53,8 @@ def main(argv: list[str] | None = None) -> int:
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         scene = load_scene(args.scene) if args.scene else None
-        loop = ClosedLoop(
-            params,
-            mission,
-            seed=args.seed,
-            noise=not args.no_noise,
-            drag=not args.no_drag,
-            plant_overrides=overrides,
-            scene=scene,
-        )
+        loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag,
+                          plant_overrides=overrides, scene=scene)
         args.out.mkdir(parents=True, exist_ok=True)
     except (ParameterError, MissionError, OSError) as error:
         print(f"fpr-paper-sim: {error}", file=sys.stderr)
@@ -95,7 +63,6 @@ def main(argv: list[str] | None = None) -> int:
     view = None
     if args.view:
         from fpr_sim.view.viewer import LiveRunView  # noqa: PLC0415 (meshcat only with --view)
-
         view = LiveRunView(loop)
         print(f"viewer: {view.url}")
 
@@ -108,11 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     print()
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     if scene is not None:
-        summary["scene"] = {
-            "source": loop.plant.scene.source,
-            "max_contact_force": float(np.linalg.norm(record.contact_wrench[:, :3], axis=1).max()),
-            "contact_steps": int(np.count_nonzero(record.contact_wrench[:, :3].any(axis=1))),
-        }
+        summary["scene"] = {"source": loop.plant.scene.source,
+                            "max_contact_force": float(np.linalg.norm(record.contact_wrench[:, :3], axis=1).max()),
+                            "contact_steps": int(np.count_nonzero(record.contact_wrench[:, :3].any(axis=1)))}
     path = report.write_summary(summary, args.out)
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))

@@ -4,7 +4,6 @@ Shared by the in-process runner (`fpr-paper-sim`) and the ROS demo, so both repo
 Errors are taken from ground truth: passive coordinates against the mission reference q_p^d(t),
 drone angles against the attitude setpoint eta_i^d the controllers asked for at that step.
 """
-
 from __future__ import annotations
 
 import json
@@ -14,48 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-COORDINATE_NAMES = (
-    "x",
-    "y",
-    "z",
-    "phi_p",
-    "theta_p",
-    "psi_p",
-    "q1",
-    "q2",
-    "q3",
-    "phi1",
-    "theta1",
-    "psi1",
-    "phi2",
-    "theta2",
-    "psi2",
-    "phi3",
-    "theta3",
-    "psi3",
-)
+COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3",
+                    "phi1", "theta1", "psi1", "phi2", "theta2", "psi2", "phi3", "theta3", "psi3")
 
 # Table II: mean of the absolute value of the filtered error (m or rad).
-PAPER_TABLE_II = {
-    "x": 3.8e-3,
-    "y": 7.2e-4,
-    "z": 2.7e-3,
-    "phi_p": 5.0e-3,
-    "theta_p": 4.4e-3,
-    "psi_p": 1.7e-3,
-    "q1": 7.3e-3,
-    "q2": 5.6e-3,
-    "q3": 6.5e-3,
-    "phi1": 1.4e-3,
-    "theta1": 1.3e-3,
-    "psi1": 4.7e-4,
-    "phi2": 7.8e-4,
-    "theta2": 7.3e-4,
-    "psi2": 4.5e-4,
-    "phi3": 4.2e-4,
-    "theta3": 5.2e-4,
-    "psi3": 4.5e-4,
-}
+PAPER_TABLE_II = {"x": 3.8e-3, "y": 7.2e-4, "z": 2.7e-3, "phi_p": 5.0e-3, "theta_p": 4.4e-3, "psi_p": 1.7e-3,
+                  "q1": 7.3e-3, "q2": 5.6e-3, "q3": 6.5e-3,
+                  "phi1": 1.4e-3, "theta1": 1.3e-3, "psi1": 4.7e-4, "phi2": 7.8e-4, "theta2": 7.3e-4,
+                  "psi2": 4.5e-4, "phi3": 4.2e-4, "theta3": 5.2e-4, "psi3": 4.5e-4}
 # The paper's conclusion, our acceptance bounds: passive < 7.5e-3, drone angles < 1.5e-3.
 PASSIVE_BOUND, ATTITUDE_BOUND = 7.5e-3, 1.5e-3
 
@@ -79,16 +44,9 @@ class RunRecord:
 
     @classmethod
     def allocate(cls, steps: int) -> "RunRecord":
-        return cls(
-            np.zeros(steps),
-            np.zeros((steps, 18)),
-            np.zeros((steps, 9)),
-            np.zeros((steps, 9)),
-            np.zeros((steps, 3)),
-            np.zeros((steps, 3, 3)),
-            np.zeros((steps, 3), dtype=bool),
-            np.zeros((steps, 6)),
-        )
+        return cls(np.zeros(steps), np.zeros((steps, 18)), np.zeros((steps, 9)), np.zeros((steps, 9)),
+                   np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 3), dtype=bool),
+                   np.zeros((steps, 6)))
 
     def errors(self) -> np.ndarray:
         """(N, 18) signed errors: passive coordinates minus reference, drone angles minus setpoint (wrapped)."""
@@ -102,18 +60,13 @@ def summarise(record: RunRecord, seed: int, real_time_factor: float, params=None
     """Mean and max |error| per coordinate; with `params` (the controllers' RobotParameters) also both parameter
     sets: `controller_parameters` and `plant_parameters` (the same, with `plant_overrides` replaced)."""
     errors = np.abs(record.errors())
-    summary = {
-        "mean_abs_error": dict(zip(COORDINATE_NAMES, errors.mean(axis=0).tolist())),
-        "max_abs_error": dict(zip(COORDINATE_NAMES, errors.max(axis=0).tolist())),
-        "duration_s": float(
-            record.time[-1] - record.time[0] + (record.time[1] - record.time[0]) if len(record.time) > 1 else 0.0
-        ),
-        "seed": int(seed),
-        "real_time_factor": float(real_time_factor),
-    }
+    summary = {"mean_abs_error": dict(zip(COORDINATE_NAMES, errors.mean(axis=0).tolist())),
+            "max_abs_error": dict(zip(COORDINATE_NAMES, errors.max(axis=0).tolist())),
+            "duration_s": float(record.time[-1] - record.time[0] + (record.time[1] - record.time[0])
+                                if len(record.time) > 1 else 0.0),
+            "seed": int(seed), "real_time_factor": float(real_time_factor)}
     if params is not None:
         from fpr_control.common.parameters import plant_parameters
-
         summary["controller_parameters"] = params.to_flat()
         summary["plant_overrides"] = dict(plant_overrides or {})
         summary["plant_parameters"] = plant_parameters(params, plant_overrides).to_flat()
@@ -122,9 +75,8 @@ def summarise(record: RunRecord, seed: int, real_time_factor: float, params=None
 
 def within_paper_bounds(summary: dict) -> bool:
     means = summary["mean_abs_error"]
-    return all(
-        means[name] < (PASSIVE_BOUND if index < 9 else ATTITUDE_BOUND) for index, name in enumerate(COORDINATE_NAMES)
-    )
+    return all(means[name] < (PASSIVE_BOUND if index < 9 else ATTITUDE_BOUND)
+               for index, name in enumerate(COORDINATE_NAMES))
 
 
 def table(summary: dict) -> str:
@@ -134,10 +86,8 @@ def table(summary: dict) -> str:
         mean, peak, paper = summary["mean_abs_error"][name], summary["max_abs_error"][name], PAPER_TABLE_II[name]
         lines.append(f"{name:<10} {mean:10.2e} {peak:10.2e} {paper:10.1e} {mean / paper:7.2f}")
     verdict = "within" if within_paper_bounds(summary) else "OUTSIDE"
-    lines.append(
-        f"mean errors {verdict} the paper's bounds (passive < {PASSIVE_BOUND:g}, drones < {ATTITUDE_BOUND:g}); "
-        f"real-time factor {summary['real_time_factor']:.2f}"
-    )
+    lines.append(f"mean errors {verdict} the paper's bounds (passive < {PASSIVE_BOUND:g}, drones < {ATTITUDE_BOUND:g}); "
+                 f"real-time factor {summary['real_time_factor']:.2f}")
     return "\n".join(lines)
 
 
@@ -148,20 +98,10 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
     return path
 
 
-SYMBOLS = (
-    "$x$",
-    "$y$",
-    "$z$",
-    r"$\phi_p$",
-    r"$\theta_p$",
-    r"$\psi_p$",
-    "$q_1$",
-    "$q_2$",
-    "$q_3$",
-    *(rf"$\{angle}_{i}$" for i in (1, 2, 3) for angle in ("phi", "theta", "psi")),
-)
+SYMBOLS = ("$x$", "$y$", "$z$", r"$\phi_p$", r"$\theta_p$", r"$\psi_p$", "$q_1$", "$q_2$", "$q_3$",
+           *(rf"$\{angle}_{i}$" for i in (1, 2, 3) for angle in ("phi", "theta", "psi")))
 UNITS = ("m",) * 3 + ("rad",) * 15
-TORQUE_FILTER_S = 0.05  # Fig. 8: width of the moving average drawn over the raw torques
+TORQUE_FILTER_S = 0.05   # Fig. 8: width of the moving average drawn over the raw torques
 
 
 def moving_average(signal: np.ndarray, width: int) -> np.ndarray:
@@ -186,9 +126,8 @@ def envelope(t: np.ndarray, y: np.ndarray, vertices: int = PLOT_VERTICES) -> tup
     padded = np.concatenate((y, np.full(-n % run, y[-1])))  # the last run padded with the last sample
     runs = padded.reshape(-1, run)
     starts = np.arange(runs.shape[0]) * run
-    chosen = np.concatenate(
-        ([0, n - 1], np.minimum(starts + runs.argmin(axis=1), n - 1), np.minimum(starts + runs.argmax(axis=1), n - 1))
-    )
+    chosen = np.concatenate(([0, n - 1], np.minimum(starts + runs.argmin(axis=1), n - 1),
+                             np.minimum(starts + runs.argmax(axis=1), n - 1)))
     keep = np.unique(chosen)
     return t[keep], y[keep]
 
@@ -202,9 +141,8 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     figures = (_passive_coordinates_figure, _drone_attitude_figure, _drone_inputs_figure, _tracking_errors_figure)
-    with ProcessPoolExecutor(
-        max_workers=min(2, os.cpu_count() or 1), mp_context=multiprocessing.get_context("fork")
-    ) as pool:
+    with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1),
+                             mp_context=multiprocessing.get_context("fork")) as pool:
         # the costliest (18 axes) first, so that the two workers finish together
         drawn = {figure: pool.submit(figure, record, out_dir) for figure in reversed(figures)}
         return [path for figure in figures for path in drawn[figure].result()]
@@ -212,10 +150,8 @@ def plot(record: RunRecord, out_dir: Path) -> list[Path]:
 
 def _pyplot():
     import matplotlib
-
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     return plt
 
 
@@ -255,12 +191,8 @@ def _drone_inputs_figure(record: RunRecord, out_dir: Path) -> list[Path]:
     for index, ax in enumerate(axes[1:], start=2):
         raw = record.torque[:, 1, index - 2]
         ax.plot(*envelope(t, raw), linewidth=0.4, color="0.75", label="commanded")
-        ax.plot(
-            *envelope(t, moving_average(raw, width)),
-            linewidth=1.2,
-            color="C0",
-            label=f"{TORQUE_FILTER_S * 1e3:g} ms moving average",
-        )
+        ax.plot(*envelope(t, moving_average(raw, width)), linewidth=1.2, color="C0",
+                label=f"{TORQUE_FILTER_S * 1e3:g} ms moving average")
         ax.set_ylabel(f"$u_{index}$ (N m)")
     axes[1].legend(loc="upper right")
     axes[-1].set_xlabel("time (s)")
@@ -275,9 +207,8 @@ def _tracking_errors_figure(record: RunRecord, out_dir: Path) -> list[Path]:
     for index, ax in enumerate(axes.ravel()):
         ax.plot(*envelope(t, errors[:, index]), linewidth=0.6)
         ax.axhline(0.0, color="k", linewidth=0.5)
-        ax.set_title(
-            f"{SYMBOLS[index]} error ({UNITS[index]}), mean |e| {np.abs(errors[:, index]).mean():.2e}", fontsize=9
-        )
+        ax.set_title(f"{SYMBOLS[index]} error ({UNITS[index]}), mean |e| {np.abs(errors[:, index]).mean():.2e}",
+                     fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     figure.suptitle("Tracking errors (Table II: their mean |e|), ground truth minus desired")

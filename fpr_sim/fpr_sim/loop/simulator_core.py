@@ -19,7 +19,6 @@ drone's newest command, a max_steps run holds at its last step, a step beyond th
 steps ahead) is decided here; times are passed in (monotonic seconds), so all of it runs in a test
 without ROS and without waiting.
 """
-
 from __future__ import annotations
 
 import enum
@@ -67,13 +66,8 @@ class OutputSchedule:
 
     def due(self, step: int, forced: bool) -> tuple[bool, bool, bool, bool, bool]:
         """(truth, telemetry, poses, path, markers) of `step`; `forced`: truth and telemetry whatever the step."""
-        return (
-            forced or step % self.truth_every == 0,
-            forced or step % self.telemetry_every == 0,
-            step % self.pose_every == 0,
-            step % self.path_every == 0,
-            step % self.marker_every == 0,
-        )
+        return (forced or step % self.truth_every == 0, forced or step % self.telemetry_every == 0,
+                step % self.pose_every == 0, step % self.path_every == 0, step % self.marker_every == 0)
 
 
 @dataclass(frozen=True)
@@ -123,10 +117,8 @@ class ResendTimer:
         if late <= timeout or self.reported_step == step:
             return ""
         self.reported_step = step
-        return (
-            f"step {step}: no command from drone(s) {missing} for {late:.2f} s; its state is re-sent every "
-            f"{timing.resend_after_s:g} s"
-        )
+        return (f"step {step}: no command from drone(s) {missing} for {late:.2f} s; its state is re-sent every "
+                f"{timing.resend_after_s:g} s")
 
 
 class StartGate:
@@ -150,21 +142,11 @@ class StartGate:
 class SimulatorCore:
     """The plant, its step counter and the commands of each step; integrates only on a complete set of commands."""
 
-    def __init__(
-        self,
-        params: RobotParameters,
-        mission: Mission,
-        *,
-        seed: int = 0,
-        lockstep: bool = True,
-        max_steps: int = 0,
-        plant_log_steps: int = 0,
-        send_plant_log: Callable[[int, int, dict], None] | None = None,
-        timing: LockstepTiming = LockstepTiming(),
-        schedule: OutputSchedule = OutputSchedule(),
-        integrate: Callable[[], bool] | None = None,
-        now: float = 0.0,
-    ) -> None:
+    def __init__(self, params: RobotParameters, mission: Mission, *, seed: int = 0, lockstep: bool = True,
+                 max_steps: int = 0, plant_log_steps: int = 0,
+                 send_plant_log: Callable[[int, int, dict], None] | None = None,
+                 timing: LockstepTiming = LockstepTiming(), schedule: OutputSchedule = OutputSchedule(),
+                 integrate: Callable[[], bool] | None = None, now: float = 0.0) -> None:
         self.params = params
         self.lockstep = lockstep
         self.max_steps = max_steps
@@ -343,22 +325,15 @@ class SimulatorCore:
 
     def diagnostic_values(self) -> tuple[tuple[str, object], ...]:
         """The simulator's values on /diagnostics: where it is, what it waits for, and, free-running, its pace."""
-        values: tuple[tuple[str, object], ...] = (
-            ("step", self.step),
-            ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
-            ("mode", "lockstep" if self.lockstep else "free-running"),
-            ("waiting_for", self.answers.missing),
-            ("commands_ahead_of_step", self.answers.ahead),
-            ("states_re_sent", self.timer.resends),
-        )
+        values: tuple[tuple[str, object], ...] = (("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
+                  ("mode", "lockstep" if self.lockstep else "free-running"),
+                  ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
+                  ("states_re_sent", self.timer.resends))
         if self.sensing.active:
             values = (*values, *((f"sensing_{name}", counts) for name, counts in self.sensing.counts().items()))
         if self.lockstep:
             return values
-        return (
-            *values,
-            ("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
-            ("missed_deadlines", self.free_running.missed),
-            ("steps_on_a_held_command", list(self.held_commands.held)),
-            ("command_age_steps", list(self.held_commands.age)),
-        )
+        return (*values, ("achieved_rate_hz", f"{self.free_running.rate_hz():.1f}"),
+                ("missed_deadlines", self.free_running.missed),
+                ("steps_on_a_held_command", list(self.held_commands.held)),
+                ("command_age_steps", list(self.held_commands.age)))

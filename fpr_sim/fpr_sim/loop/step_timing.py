@@ -1,5 +1,4 @@
 """Free-running step timing: the step rate a wall-clock timer achieves and the deadlines it misses."""
-
 from __future__ import annotations
 
 import math

@@ -12,10 +12,8 @@ While the three PX4s are not all armed the plant is held (hil_loop's docstring) 
 the same step is published again at each exchange, so the controllers keep answering it and the
 bridge keeps a fresh setpoint stream (PX4 needs one before OFFBOARD). Parameters: the simulator's,
 plus `px4_sitl_file` (default: the shipped fpr_sim/config/px4_sitl.yaml). A PX4 that does not
-connect, dies or stays silent stops the node with a line naming it (exit 2) rather than hanging; late answers and the
-share of late exchanges are on /diagnostics.
+connect, dies or stays silent stops the node with a line naming it (exit 2) rather than hanging; late answers and the share of late exchanges are on /diagnostics.
 """
-
 from __future__ import annotations
 
 import sys
@@ -34,9 +32,8 @@ from fpr_sim.nodes.simulator_node import SimulatorNode
 
 class Px4SimulatorNode(SimulatorNode):
     def declare_plant_parameters(self) -> None:
-        self.px4_file = declare(
-            self, "px4_sitl_file", "", "PX4 SITL rotor/sensor/link parameter file (empty: fpr_sim/config/px4_sitl.yaml)"
-        )
+        self.px4_file = declare(self, "px4_sitl_file", "", "PX4 SITL rotor/sensor/link parameter file "
+                                "(empty: fpr_sim/config/px4_sitl.yaml)")
 
     def __init__(self, **node_options) -> None:
         super().__init__(**node_options)
@@ -60,22 +57,14 @@ class Px4SimulatorNode(SimulatorNode):
         """The PX4 links' counters on /diagnostics (fpr-demo --px4 reports the late share from them)."""
         lockstep = self.px4.lockstep
         values: list[tuple[str, object]] = [
-            ("px4_holding", self.px4.holding),
-            ("px4_time_s", f"{self.px4.time_us * 1e-6:.3f}"),
-            ("px4_exchanges", lockstep.exchanges),
-            ("px4_late_exchanges", lockstep.late_exchanges),
-            ("px4_late_share", f"{lockstep.late_share:.6f}"),
-            ("px4_bad_outputs", self.px4.bad_outputs),
-        ]
+            ("px4_holding", self.px4.holding), ("px4_time_s", f"{self.px4.time_us * 1e-6:.3f}"),
+            ("px4_exchanges", lockstep.exchanges), ("px4_late_exchanges", lockstep.late_exchanges),
+            ("px4_late_share", f"{lockstep.late_share:.6f}"), ("px4_bad_outputs", self.px4.bad_outputs)]
         for i, link in enumerate(lockstep.links):
             stats = link.stats
-            values += [
-                (f"px4_{i}_answers", stats.answers),
-                (f"px4_{i}_late_answers", stats.late_answers),
-                (f"px4_{i}_stale_answers", stats.stale_answers),
-                (f"px4_{i}_lies", stats.lies),
-                (f"px4_{i}_worst_wait_ms", f"{stats.worst_wait_s * 1e3:.1f}"),
-            ]
+            values += [(f"px4_{i}_answers", stats.answers), (f"px4_{i}_late_answers", stats.late_answers),
+                       (f"px4_{i}_stale_answers", stats.stale_answers), (f"px4_{i}_lies", stats.lies),
+                       (f"px4_{i}_worst_wait_ms", f"{stats.worst_wait_s * 1e3:.1f}")]
         return values
 
     def integrate(self) -> bool:
@@ -97,9 +86,7 @@ class Px4SimulatorNode(SimulatorNode):
             f"px4: t = {self.px4.time_us * 1e-6:.2f} s, exchanges {lockstep.exchanges}, late share "
             f"{lockstep.late_share:.3f}, worst waits "
             + ", ".join(f"{link.stats.worst_wait_s * 1e3:.1f} ms" for link in lockstep.links)
-            + (", holding" if self.px4.holding else ""),
-            throttle_duration_sec=5.0,
-        )
+            + (", holding" if self.px4.holding else ""), throttle_duration_sec=5.0)
 
 
 def main(args=None) -> int:

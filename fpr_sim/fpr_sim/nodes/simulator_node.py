@@ -34,7 +34,6 @@ them is ever published. A reset moves the step counter `fpr_control.interface.lo
 steps ahead and, as the start does, sends its first state twice: the controllers see a new
 sequence, clear what they hold, and answers computed before the reset can never be integrated.
 """
-
 from __future__ import annotations
 
 import sys
@@ -53,34 +52,13 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import ParameterError, load_plant_overrides, plant_parameters
-from fpr_control.interface.ros_interface import (
-    CONTROL_QOS,
-    MARKERS_TOPIC,
-    PLANT_LOG_TOPIC,
-    PLATFORM_POSE_TOPIC,
-    RESET_SERVICE,
-    RUN_FAILURE_QOS,
-    RUN_FAILURE_TOPIC,
-    STATE_TOPIC,
-    STATUS_TOPIC,
-    TELEMETRY_QOS,
-    TRUTH_TOPIC,
-    Diagnostics,
-    declare,
-    declare_robot_parameters,
-    drone_topic,
-    finite_vector,
-    finite_xyz,
-    refuse_unknown_parameters,
-    run_node,
-)
-from fpr_control.interface.scene_messages import (
-    ACTUAL_PATH_TOPIC,
-    DEFAULT_PATH_LENGTH,
-    TF_TOPIC,
-    PathAccumulator,
-    SceneTransforms,
-)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC,
+                                                 RESET_SERVICE, RUN_FAILURE_QOS, RUN_FAILURE_TOPIC, STATE_TOPIC,
+                                                 STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
+                                                 declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
+                                                 refuse_unknown_parameters, run_node)
+from fpr_control.interface.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
+                                                  SceneTransforms)
 from fpr_control.maths.kinematics import leg_directions
 from fpr_control.maths.trajectory import Mission, MissionError
 
@@ -105,14 +83,8 @@ class SimulatorNode(Node):
         # From here on self.params is the true world's; the controllers keep the shared parameters.
         self.params = plant_parameters(self.params, load_plant_overrides(plant_file) if plant_file else None)
         mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
-        self.core = SimulatorCore(
-            self.params,
-            mission,
-            send_plant_log=self.publish_plant_log,
-            integrate=self.integrate,
-            now=time.monotonic(),
-            **core_options,
-        )
+        self.core = SimulatorCore(self.params, mission, send_plant_log=self.publish_plant_log,
+                                  integrate=self.integrate, now=time.monotonic(), **core_options)
         self.plant = self.core.plant
         self.refusal = ""  # set while starting: run_node stops the node, exit 2
         radial, _ = leg_directions(self.params)
@@ -124,11 +96,9 @@ class SimulatorNode(Node):
             self.create_timer(0.05, self.watchdog)
         else:
             self.create_timer(self.params.dt, self.free_running_step)
-        self.get_logger().info(
-            f"simulator ready: {'lockstep' if lockstep else 'free-running'} at "
-            f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
-            f"drag {list(self.params.drag)} kg/s"
-        )
+        self.get_logger().info(f"simulator ready: {'lockstep' if lockstep else 'free-running'} at "
+                               f"{self.params.control_rate_hz:g} Hz, noise amplitude {self.params.noise_amplitude:g}, "
+                               f"drag {list(self.params.drag)} kg/s")
 
     # The core's state as the node's, read by tests and by run_node (failure).
     @property
@@ -155,32 +125,24 @@ class SimulatorNode(Node):
         """Publishers, the command subscriptions, the reset service and the diagnostics."""
         self.state_publisher = self.create_publisher(RobotState, STATE_TOPIC, CONTROL_QOS)
         self.truth_publisher = self.create_publisher(RobotState, TRUTH_TOPIC, TELEMETRY_QOS)
-        self.plant_log_publisher = (
-            self.create_publisher(PlantLog, PLANT_LOG_TOPIC, TELEMETRY_QOS) if self.core.plant_log is not None else None
-        )
-        self.drone_publishers = [
-            self.create_publisher(DroneState, drone_topic(i, "state"), TELEMETRY_QOS) for i in (1, 2, 3)
-        ]
+        self.plant_log_publisher = (self.create_publisher(PlantLog, PLANT_LOG_TOPIC, TELEMETRY_QOS)
+                                    if self.core.plant_log is not None else None)
+        self.drone_publishers = [self.create_publisher(DroneState, drone_topic(i, "state"), TELEMETRY_QOS)
+                                 for i in (1, 2, 3)]
         self.pose_publishers = [self.create_publisher(PoseStamped, PLATFORM_POSE_TOPIC, 10)] + [
-            self.create_publisher(PoseStamped, drone_topic(i, "pose"), 10) for i in (1, 2, 3)
-        ]
+            self.create_publisher(PoseStamped, drone_topic(i, "pose"), 10) for i in (1, 2, 3)]
         self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, 10)
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10)
         self.failure_publisher = self.create_publisher(DiagnosticStatus, RUN_FAILURE_TOPIC, RUN_FAILURE_QOS)
         # RViz / Foxglove: TF where tf2_msgs is installed (a full ROS install), the path the platform flew.
         self.transforms = SceneTransforms()
-        self.tf_publisher = (
-            self.create_publisher(self.transforms.message_type, TF_TOPIC, 100) if self.transforms.available else None
-        )
+        self.tf_publisher = (self.create_publisher(self.transforms.message_type, TF_TOPIC, 100)
+                             if self.transforms.available else None)
         self.actual_path = PathAccumulator(path_length)
         self.path_publisher = self.create_publisher(Path, ACTUAL_PATH_TOPIC, 10)
         for index in (1, 2, 3):
-            self.create_subscription(
-                DroneCommand,
-                drone_topic(index, "command"),
-                lambda message, i=index: self.on_command(i, message),
-                CONTROL_QOS,
-            )
+            self.create_subscription(DroneCommand, drone_topic(index, "command"),
+                                     lambda message, i=index: self.on_command(i, message), CONTROL_QOS)
         self.create_service(ResetSimulation, RESET_SERVICE, self.on_reset)
         self.diagnostics = Diagnostics(self, "fpr simulator", extra=self.core.diagnostic_values)
 
@@ -202,151 +164,60 @@ class SimulatorNode(Node):
     def declare_own_parameters(self) -> tuple:
         """Declare the simulator's own parameters; returns the core's keyword arguments and the values only the
         constructor uses (mission_file, path_length, plant_params_file, peer_check_s)."""
-        lockstep = declare(
-            self,
-            "lockstep",
-            True,
-            "true: wait for the three commands of each step before integrating; false: free-running on a wall timer",
-        )
+        lockstep = declare(self, "lockstep", True, "true: wait for the three commands of each step "
+                           "before integrating; false: free-running on a wall timer")
         seed = declare(self, "seed", 0, "measurement-noise seed", 0, 2**32 - 1)
-        mission_file = declare(
-            self,
-            "mission_file",
-            "",
-            "mission YAML whose start is the initial configuration (empty: fpr_control/config/mission_paper.yaml)",
-        )
+        mission_file = declare(self, "mission_file", "", "mission YAML whose start is the initial configuration "
+                               "(empty: fpr_control/config/mission_paper.yaml)")
         timing = self.declare_lockstep_timing()
         schedule, plant_log_steps = self.declare_output_rates()
         path_length = declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path", 1, 100000)
-        max_steps = declare(
-            self,
-            "max_steps",
-            0,
-            "stop stepping after N steps and hold there, /clock re-sent at the held time (0: never)",
-            0,
-            10**12,
-        )
-        self.min_truth_subscribers = declare(
-            self,
-            "min_truth_subscribers",
-            0,
-            "lockstep starts only once this "
-            "many subscribers listen to the ground truth (a recorder), so that "
-            "a recording holds step 0",
-            0,
-            100,
-        )
-        self.min_status_subscribers = declare(
-            self,
-            "min_status_subscribers",
-            0,
-            "lockstep starts only once this "
-            f"many nodes listen to {STATUS_TOPIC} (fpr-launch's monitor, so that "
-            "a stop after a simulated duration comes on time)",
-            0,
-            100,
-        )
+        max_steps = declare(self, "max_steps", 0, "stop stepping after N steps and hold there, /clock "
+                            "re-sent at the held time (0: never)", 0, 10**12)
+        self.min_truth_subscribers = declare(self, "min_truth_subscribers", 0, "lockstep starts only once this "
+                                             "many subscribers listen to the ground truth (a recorder), so that "
+                                             "a recording holds step 0", 0, 100)
+        self.min_status_subscribers = declare(self, "min_status_subscribers", 0, "lockstep starts only once this "
+                                              f"many nodes listen to {STATUS_TOPIC} (fpr-launch's monitor, so that "
+                                              "a stop after a simulated duration comes on time)", 0, 100)
 
-        plant_file = declare(
-            self,
-            "plant_params_file",
-            "",
-            "partial parameter file whose keys (masses, inertias, "
-            "geometry, joint offset, drag, noise) replace the shared ones for the plant only "
-            "(empty: the plant is the controllers' model)",
-        )
-        peer_check = declare(
-            self,
-            "peer_check_s",
-            1.0,
-            "seconds to look for another node publishing the suite's state before starting (0: do not look)",
-            0.0,
-            30.0,
-        )
-        core_options = dict(
-            seed=seed,
-            lockstep=lockstep,
-            max_steps=max_steps,
-            plant_log_steps=plant_log_steps,
-            timing=timing,
-            schedule=schedule,
-        )
+        plant_file = declare(self, "plant_params_file", "", "partial parameter file whose keys (masses, inertias, "
+                             "geometry, joint offset, drag, noise) replace the shared ones for the plant only "
+                             "(empty: the plant is the controllers' model)")
+        peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
+                             "state before starting (0: do not look)", 0.0, 30.0)
+        core_options = dict(seed=seed, lockstep=lockstep, max_steps=max_steps, plant_log_steps=plant_log_steps,
+                            timing=timing, schedule=schedule)
         return core_options, mission_file, path_length, plant_file, peer_check
 
     def declare_lockstep_timing(self) -> LockstepTiming:
-        command_timeout = declare(
-            self,
-            "command_timeout_s",
-            1.0,
-            "lockstep: seconds without the commands of a step before it is reported (ERROR on diagnostics)",
-            0.01,
-            60.0,
-        )
-        startup_grace = declare(
-            self,
-            "startup_grace_s",
-            5.0,
-            "lockstep: seconds the first step may wait for "
-            "its commands before it is reported (the controllers' links to each other "
-            "may still be matching when the simulator sees them all)",
-            0.0,
-            600.0,
-        )
-        resend_after = declare(
-            self,
-            "resend_after_s",
-            0.1,
-            "lockstep: seconds without the commands of a "
-            "step before its state is re-sent (quietly: a lost message, or a reader that "
-            "matched late)",
-            0.01,
-            60.0,
-        )
-        return LockstepTiming(
-            resend_after_s=resend_after, command_timeout_s=command_timeout, startup_grace_s=startup_grace
-        )
+        command_timeout = declare(self, "command_timeout_s", 1.0, "lockstep: seconds without the commands "
+                                  "of a step before it is reported (ERROR on diagnostics)", 0.01, 60.0)
+        startup_grace = declare(self, "startup_grace_s", 5.0, "lockstep: seconds the first step may wait for "
+                                "its commands before it is reported (the controllers' links to each other "
+                                "may still be matching when the simulator sees them all)", 0.0, 600.0)
+        resend_after = declare(self, "resend_after_s", 0.1, "lockstep: seconds without the commands of a "
+                               "step before its state is re-sent (quietly: a lost message, or a reader that "
+                               "matched late)", 0.01, 60.0)
+        return LockstepTiming(resend_after_s=resend_after, command_timeout_s=command_timeout,
+                              startup_grace_s=startup_grace)
 
     def declare_output_rates(self) -> tuple[OutputSchedule, int]:
         """Every how many steps each output goes out, and the plant log's block length (0: no plant log)."""
-        truth_every = declare(
-            self,
-            "truth_every_steps",
-            10,
-            f"publish the ground truth {TRUTH_TOPIC} every N "
-            "steps (a recorder that evaluates a run reads every step from the plant log)",
-            1,
-            100000,
-        )
-        telemetry_every = declare(
-            self, "telemetry_every_steps", 10, "publish /clock and the drone states every N steps", 1, 100000
-        )
-        plant_log_steps = declare(
-            self,
-            "plant_log_steps",
-            0,
-            f"publish {PLANT_LOG_TOPIC} (every step's truth "
-            "and inputs) once per N steps (0: not at all; a recorder that evaluates a "
-            "run asks for it)",
-            0,
-            100000,
-        )
+        truth_every = declare(self, "truth_every_steps", 10, f"publish the ground truth {TRUTH_TOPIC} every N "
+                              "steps (a recorder that evaluates a run reads every step from the plant log)",
+                              1, 100000)
+        telemetry_every = declare(self, "telemetry_every_steps", 10, "publish /clock and the drone states every "
+                                  "N steps", 1, 100000)
+        plant_log_steps = declare(self, "plant_log_steps", 0, f"publish {PLANT_LOG_TOPIC} (every step's truth "
+                                  "and inputs) once per N steps (0: not at all; a recorder that evaluates a "
+                                  "run asks for it)", 0, 100000)
         pose_every = declare(self, "pose_every_steps", 10, "publish poses every N steps", 1, 100000)
         marker_every = declare(self, "marker_every_steps", 50, "publish RViz markers every N steps", 1, 100000)
-        path_every = declare(
-            self,
-            "path_every_steps",
-            200,
-            f"add the platform's pose to {ACTUAL_PATH_TOPIC} and publish it every N steps",
-            1,
-            100000,
-        )
-        schedule = OutputSchedule(
-            truth_every=truth_every,
-            telemetry_every=telemetry_every,
-            pose_every=pose_every,
-            path_every=path_every,
-            marker_every=marker_every,
-        )
+        path_every = declare(self, "path_every_steps", 200, f"add the platform's pose to {ACTUAL_PATH_TOPIC} "
+                             "and publish it every N steps", 1, 100000)
+        schedule = OutputSchedule(truth_every=truth_every, telemetry_every=telemetry_every, pose_every=pose_every,
+                                  path_every=path_every, marker_every=marker_every)
         return schedule, plant_log_steps
 
     def refuse_a_second_simulator(self, seconds: float) -> None:
@@ -365,21 +236,16 @@ class SimulatorNode(Node):
         simulator has the same name, so this node's own publisher, once it exists, is taken out by count)."""
         others = set()
         for topic in (STATE_TOPIC, TRUTH_TOPIC):
-            names = sorted(
-                f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                if "_UNKNOWN_" not in info.node_name
-                else "a node not yet named by discovery"
-                for info in self.get_publishers_info_by_topic(topic)
-            )
+            names = sorted(f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                           if "_UNKNOWN_" not in info.node_name else "a node not yet named by discovery"
+                           for info in self.get_publishers_info_by_topic(topic))
             if own_publishers and self.get_fully_qualified_name() in names:
                 names.remove(self.get_fully_qualified_name())
             others.update(names)
         if not others:
             return ""
-        return (
-            f"{', '.join(sorted(others))} already publish(es) {STATE_TOPIC} or {TRUTH_TOPIC} on this ROS "
-            "domain: one simulator per domain (stop it, or use another ROS_DOMAIN_ID)"
-        )
+        return (f"{', '.join(sorted(others))} already publish(es) {STATE_TOPIC} or {TRUTH_TOPIC} on this ROS "
+                "domain: one simulator per domain (stop it, or use another ROS_DOMAIN_ID)")
 
     # ------------------------------------------------------------------ stepping
     def announce_state(self) -> None:
@@ -415,19 +281,12 @@ class SimulatorNode(Node):
         if poses:
             self.publish_poses(truth, header_stamp)
             if self.tf_publisher is not None:
-                self.tf_publisher.publish(
-                    self.transforms.build(
-                        header_stamp,
-                        truth.platform_position,
-                        truth.platform_rotation,
-                        truth.drone_positions,
-                        truth.drone_rotations,
-                    )
-                )
+                self.tf_publisher.publish(self.transforms.build(header_stamp, truth.platform_position,
+                                                                truth.platform_rotation, truth.drone_positions,
+                                                                truth.drone_rotations))
         if path:
-            self.path_publisher.publish(
-                self.actual_path.append(header_stamp, truth.platform_position, truth.platform_rotation)
-            )
+            self.path_publisher.publish(self.actual_path.append(header_stamp, truth.platform_position,
+                                                                truth.platform_rotation))
         if markers:
             self.publish_markers(truth, header_stamp)
 
@@ -439,8 +298,8 @@ class SimulatorNode(Node):
         for index, (publisher, message) in enumerate(zip(self.drone_publishers, self._drone_messages)):
             message.header.stamp = header_stamp
             message.step = step
-            message.eta = measured_q[9 + 3 * index : 12 + 3 * index]
-            message.eta_dot = measured_rate[9 + 3 * index : 12 + 3 * index]
+            message.eta = measured_q[9 + 3 * index:12 + 3 * index]
+            message.eta_dot = measured_rate[9 + 3 * index:12 + 3 * index]
             message.position.x, message.position.y, message.position.z = positions[index].tolist()
             message.velocity.x, message.velocity.y, message.velocity.z = velocities[index].tolist()
             publisher.publish(message)
@@ -481,12 +340,8 @@ class SimulatorNode(Node):
         self.get_logger().error(failure)
         self.diagnostics.problem("plant", failure)
         self.diagnostics.publish()
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.ERROR,
-            name="fpr simulator",
-            message=failure,
-            values=[KeyValue(key="step", value=str(self.core.step))],
-        )
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="fpr simulator", message=failure,
+                                  values=[KeyValue(key="step", value=str(self.core.step))])
         self.failure_publisher.publish(status)
 
     def publish_plant_log(self, first: int, count: int, columns: dict) -> None:
@@ -545,13 +400,11 @@ class SimulatorNode(Node):
         if self.refusal:
             return False
         # The critical path: state -> passive controller -> setpoints -> attitude controllers -> commands.
-        connected = (
-            self.state_publisher.get_subscription_count() > 0
-            and all(self.count_subscribers(drone_topic(i, "setpoint")) > 0 for i in (1, 2, 3))
-            and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
-            and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
-            and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3))
-        )
+        connected = (self.state_publisher.get_subscription_count() > 0
+                     and all(self.count_subscribers(drone_topic(i, "setpoint")) > 0 for i in (1, 2, 3))
+                     and self.truth_publisher.get_subscription_count() >= self.min_truth_subscribers
+                     and self.count_subscribers(STATUS_TOPIC) >= self.min_status_subscribers
+                     and all(self.count_publishers(drone_topic(i, "command")) > 0 for i in (1, 2, 3)))
         gate = self.core.start_gate
         was_started = gate.started
         if gate.update(connected, time.monotonic()) and not was_started:
@@ -610,14 +463,12 @@ class SimulatorNode(Node):
     def publish_poses(self, truth, header_stamp: Time) -> None:
         positions = [truth.platform_position, *truth.drone_positions]
         quaternions = [truth.platform_quaternion(), *truth.drone_quaternions()]
-        for publisher, pose, position, quaternion in zip(
-            self.pose_publishers, self._pose_messages, positions, quaternions
-        ):
+        for publisher, pose, position, quaternion in zip(self.pose_publishers, self._pose_messages, positions,
+                                                         quaternions):
             pose.header.stamp = header_stamp
             pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position.tolist()
-            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w) = (
-                quaternion.tolist()
-            )
+            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+             pose.pose.orientation.w) = quaternion.tolist()
             publisher.publish(pose)
 
     def publish_markers(self, truth, header_stamp: Time) -> None:
@@ -654,9 +505,8 @@ class SimulatorNode(Node):
             point.x, point.y, point.z = position.tolist()
         for drone, position, quaternion in zip(drones, truth.drone_positions, truth.drone_quaternions()):
             drone.pose.position.x, drone.pose.position.y, drone.pose.position.z = position.tolist()
-            (drone.pose.orientation.x, drone.pose.orientation.y, drone.pose.orientation.z, drone.pose.orientation.w) = (
-                quaternion.tolist()
-            )
+            (drone.pose.orientation.x, drone.pose.orientation.y, drone.pose.orientation.z,
+             drone.pose.orientation.w) = quaternion.tolist()
         for marker in self._markers.markers:
             marker.header.stamp = header_stamp
         return self._markers

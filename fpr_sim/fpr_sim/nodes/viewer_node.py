@@ -7,7 +7,6 @@ ground truth /fpr/state_truth (100 Hz by default) and the reference's platform p
 The bodies are placed by the plant's Pinocchio model: the shared parameters with the keys of
 `plant_params_file`, as the simulator's. Thrust vectors are not drawn (they are on the critical path).
 """
-
 from __future__ import annotations
 
 import sys
@@ -18,15 +17,8 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 
 from fpr_control.common.parameters import ParameterError, load_plant_overrides, plant_parameters
-from fpr_control.interface.ros_interface import (
-    TELEMETRY_QOS,
-    TRUTH_TOPIC,
-    declare,
-    declare_robot_parameters,
-    finite_vector,
-    refuse_unknown_parameters,
-    run_node,
-)
+from fpr_control.interface.ros_interface import (TELEMETRY_QOS, TRUTH_TOPIC, declare, declare_robot_parameters, finite_vector,
+                                       refuse_unknown_parameters, run_node)
 from fpr_control.interface.scene_messages import DESIRED_PATH_TOPIC
 
 from fpr_sim.view.viewer import PATH_POINTS, RobotView
@@ -37,12 +29,8 @@ class ViewerNode(Node):
         super().__init__("viewer", **node_options)
         params = declare_robot_parameters(self)
         rate_hz = declare(self, "rate_hz", 25.0, "frames drawn per second", 0.1, 100.0)
-        plant_file = declare(
-            self,
-            "plant_params_file",
-            "",
-            "the simulator's plant override, for the drawn geometry (empty: the shared parameters)",
-        )
+        plant_file = declare(self, "plant_params_file", "", "the simulator's plant override, for the drawn "
+                             "geometry (empty: the shared parameters)")
         refuse_unknown_parameters(self)
         params = plant_parameters(params, load_plant_overrides(plant_file) if plant_file else None)
         self.view = RobotView(params, visualizer, thrusts=False)
@@ -61,12 +49,12 @@ class ViewerNode(Node):
         except ValueError as error:
             self.get_logger().warning(f"rejected ground truth: {error}", throttle_duration_sec=1.0)
             return
-        if message.step < self.latest_step:  # a restarted simulator: a new path
+        if message.step < self.latest_step:   # a restarted simulator: a new path
             self.actual.clear()
         self.latest, self.latest_step = q, message.step
         self.actual.append(q[:3].copy())
         if len(self.actual) > 4 * PATH_POINTS:
-            del self.actual[::2]  # thin the old points evenly: the drawn path stays bounded
+            del self.actual[::2]   # thin the old points evenly: the drawn path stays bounded
 
     def on_desired_path(self, message: Path) -> None:
         points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])

@@ -12,7 +12,6 @@ no lag at all, and the defaults deliver the command exactly). The thrust limit c
 state, as saturated rotors cannot spin beyond it. The lag starts at rest at its first command, that
 of a robot which was already hovering.
 """
-
 from __future__ import annotations
 
 import math
@@ -40,21 +39,10 @@ class Actuators:
         self.torque_gain = np.array(params.actuator_torque_gain)
         self.max_thrust = np.array([limit if limit > 0.0 else math.inf for limit in params.actuator_max_thrust])
         # Off (the default): the command goes to the plant as it is, and the loops skip the kernel.
-        self.active = bool(
-            np.any(self.decay)
-            or np.any(self.thrust_gain != 1.0)
-            or np.any(self.torque_gain != 1.0)
-            or np.any(np.isfinite(self.max_thrust))
-        )
-        self._record = ActuatorKernel(
-            self.decay,
-            self.thrust_gain,
-            self.torque_gain,
-            self.max_thrust,
-            np.zeros(3),
-            np.zeros((3, 3)),
-            np.zeros(1, dtype=np.bool_),
-        )
+        self.active = bool(np.any(self.decay) or np.any(self.thrust_gain != 1.0) or np.any(self.torque_gain != 1.0)
+                           or np.any(np.isfinite(self.max_thrust)))
+        self._record = ActuatorKernel(self.decay, self.thrust_gain, self.torque_gain, self.max_thrust, np.zeros(3),
+                                      np.zeros((3, 3)), np.zeros(1, dtype=np.bool_))
         self._last_step: int | None = None
 
     def apply(self, step: int, commands: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -5,7 +5,6 @@ What `plant.Plant` and its compiled kernels (`plant_kernels`) share of the layou
 joints in each of their two charts, the exact change of chart of a body between two steps, and a
 drone's joint coordinates from its frame (`Plant.to_internal`).
 """
-
 from __future__ import annotations
 
 import math
@@ -24,15 +23,13 @@ P_CHARTS = (P_PLATFORM, np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 
 # R_D = R_J G = R_J[:, [1, 2, 0]] and omega_D = G^T omega_J = omega_J[[1, 2, 0]].
 G_DRONE_BODY = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 BODY_FROM_JOINT = np.array([1, 2, 0])
-DRONE_OMEGA = 3 + BODY_FROM_JOINT  # omega_D within a drone joint's spatial velocity (v, omega_J)
+DRONE_OMEGA = 3 + BODY_FROM_JOINT    # omega_D within a drone joint's spatial velocity (v, omega_J)
 # Drone charts: the joint's parent frame in the leg frame (x_leg along the leg, y_leg = r_i).
 # A ZYX joint is singular when x_J (= z_D) is along the parent's z axis: z_P = y_leg = r_i for
 # chart 0, z_P = x_leg for chart 1; the two singular directions are perpendicular.
-F_CHARTS = (
-    np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),  # (z_leg, x_leg, y_leg)
-    np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
-)  # (y_leg, z_leg, x_leg)
-SWITCH_BELOW = 0.5  # |cos b| under which a body changes chart (the other one has >= sqrt(3)/2)
+F_CHARTS = (np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),   # (z_leg, x_leg, y_leg)
+             np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))   # (y_leg, z_leg, x_leg)
+SWITCH_BELOW = 0.5   # |cos b| under which a body changes chart (the other one has >= sqrt(3)/2)
 # Chart slots: 0 = platform, 1..3 = drones; first joint angle index and parent rotations.
 SLOT_ANGLE = (3, 9, 12, 15)
 SLOT_PARENTS = (P_CHARTS, F_CHARTS, F_CHARTS, F_CHARTS)
@@ -42,13 +39,9 @@ TWO_PI = 2.0 * math.pi
 def zyx_matrix(a: float, b: float, c: float) -> np.ndarray:
     """Rz(a) Ry(b) Rx(c), the rotation of Pinocchio's JointModelSphericalZYX at (a, b, c)."""
     sa, ca, sb, cb, sc, cc = math.sin(a), math.cos(a), math.sin(b), math.cos(b), math.sin(c), math.cos(c)
-    return np.array(
-        [
-            [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
-            [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
-            [-sb, cb * sc, cb * cc],
-        ]
-    )
+    return np.array([[ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+                     [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+                     [-sb, cb * sc, cb * cc]])
 
 
 def zyx_subspace(b: float, c: float) -> np.ndarray:
@@ -67,14 +60,14 @@ def switch_chart(state: np.ndarray, slot: int) -> None:
     new = 1 - old
     k = SLOT_ANGLE[slot]
     parents = SLOT_PARENTS[slot]
-    a, b, c = state[k : k + 3].tolist()
+    a, b, c = state[k:k + 3].tolist()
     rel = parents[new].T @ parents[old] @ zyx_matrix(a, b, c)
     a2 = math.atan2(rel[1, 0], rel[0, 0])
     b2 = math.atan2(-rel[2, 0], math.hypot(rel[0, 0], rel[1, 0]))
     c2 = math.atan2(rel[2, 1], rel[2, 2])
-    omega_rel = zyx_subspace(b, c) @ state[NQ + k : NQ + k + 3]
-    state[NQ + k : NQ + k + 3] = np.linalg.solve(zyx_subspace(b2, c2), omega_rel)
-    state[k : k + 3] = (a2, b2, c2)
+    omega_rel = zyx_subspace(b, c) @ state[NQ + k:NQ + k + 3]
+    state[NQ + k:NQ + k + 3] = np.linalg.solve(zyx_subspace(b2, c2), omega_rel)
+    state[k:k + 3] = (a2, b2, c2)
     state[2 * NQ + slot] = float(new)
 
 
@@ -96,9 +89,9 @@ def drone_joint_coordinates(parent, parent_omega, drone_axes, drone_omega):
     # Chart 0's b: sin(-b) = z_P . x_J with z_P the third column of R_P.
     if math.sqrt(max(0.0, 1.0 - (p02 * z_d[0] + p12 * z_d[1] + p22 * z_d[2]) ** 2)) < SWITCH_BELOW:
         chart = 1.0
-        f = F_CHARTS[0].T @ F_CHARTS[1]  # R_P(chart 1) = R_P(chart 0) F0^T F1
+        f = F_CHARTS[0].T @ F_CHARTS[1]            # R_P(chart 1) = R_P(chart 0) F0^T F1
         r = np.array(parent) @ f
-        (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = r.tolist()  # (R_P omega_P is chart-free)
+        (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = r.tolist()   # (R_P omega_P is chart-free)
     # R_rel = R_P^T R_J = Rz(a) Ry(b) Rx(c); entry (k, l) = (column k of R_P) . (column l of R_J).
     r00 = p00 * z_d[0] + p10 * z_d[1] + p20 * z_d[2]
     r10 = p01 * z_d[0] + p11 * z_d[1] + p21 * z_d[2]

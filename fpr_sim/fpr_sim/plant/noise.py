@@ -10,7 +10,6 @@ every sample independent of every other (across the 18 coordinates, the 18 rates
 zero mean, standard deviation a / sqrt(3), never beyond the amplitude. The draws come from a
 numpy `Generator` (PCG64) seeded at construction, so a run is reproducible from its seed.
 """
-
 from __future__ import annotations
 
 import math
@@ -40,26 +39,18 @@ class MeasurementNoise:
 
     params: the amplitudes' source (params.noise_amplitude, params.rate_noise_amplitude;
     default RobotParameters()); seed: an int, None (fresh entropy, not reproducible) or a
-    numpy Generator (which is read ahead, a block of draws at a time); amplitude, rate_amplitude: override the
-    parameters' half-widths with a
+    numpy Generator (which is read ahead, a block of draws at a time); amplitude, rate_amplitude: override the parameters' half-widths with a
     number or with 18 numbers, one per coordinate.
     """
 
-    def __init__(
-        self,
-        params: RobotParameters | None = None,
-        seed: int | np.random.Generator | None = None,
-        *,
-        amplitude=None,
-        rate_amplitude=None,
-    ) -> None:
+    def __init__(self, params: RobotParameters | None = None, seed: int | np.random.Generator | None = None, *,
+                 amplitude=None, rate_amplitude=None) -> None:
         if params is not None and not isinstance(params, RobotParameters):
             raise TypeError(f"params must be a RobotParameters, got {type(params).__name__}")
         params = params if params is not None else RobotParameters()
         self.amplitude = _amplitudes(params.noise_amplitude if amplitude is None else amplitude, "amplitude")
-        self.rate_amplitude = _amplitudes(
-            params.rate_noise_amplitude if rate_amplitude is None else rate_amplitude, "rate_amplitude"
-        )
+        self.rate_amplitude = _amplitudes(params.rate_noise_amplitude if rate_amplitude is None else rate_amplitude,
+                                          "rate_amplitude")
         bounds = np.concatenate([self.amplitude, self.rate_amplitude])
         self._width = 2.0 * bounds
         self._low = -bounds
@@ -85,7 +76,7 @@ class MeasurementNoise:
         return draw[:NQ], draw[NQ:]
 
     def _refill(self) -> None:
-        self._block = self._rng.random((BLOCK_STEPS, 2 * NQ)) * self._width + self._low  # U[-a, a) per entry
+        self._block = self._rng.random((BLOCK_STEPS, 2 * NQ)) * self._width + self._low   # U[-a, a) per entry
         self._next = 0
 
     def next_rows(self, count: int) -> np.ndarray:
@@ -94,7 +85,7 @@ class MeasurementNoise:
         The same sequence as `sample`, a block at a time, for a compiled loop."""
         if self._next == len(self._block):
             self._refill()
-        rows = self._block[self._next : self._next + max(int(count), 1)]
+        rows = self._block[self._next:self._next + max(int(count), 1)]
         self._next += len(rows)
         return rows
 

@@ -63,7 +63,6 @@ frame of the step's start), built by `plant_kernels.add_wind_wrenches`.
 
 Not thread-safe: one Pinocchio `Data` serves every call of a `Plant`.
 """
-
 from __future__ import annotations
 
 import math
@@ -75,63 +74,21 @@ import pinocchio as pin
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
 from fpr_control.maths.reduced_model import platform_body_inertia
-from fpr_control.maths.rotations import (
-    angle_rates,
-    angular_velocity_matrix,
-    angular_velocity_matrix_rate,
-    bryant_angles,
-    bryant_rotation,
-)
+from fpr_control.maths.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate,
+                                         bryant_angles, bryant_rotation)
 
-from fpr_sim.plant.joint_charts import (
-    BODY_FROM_JOINT,
-    CHART,
-    DRONE_OMEGA,
-    F_CHARTS,
-    G_DRONE_BODY,
-    NQ,
-    P_CHARTS,
-    P_PLATFORM,
-    STATE_SIZE,
-    SWITCH_BELOW,
-    TWO_PI,
-    drone_joint_coordinates,
-    switch_chart,
-)
-from fpr_sim.plant.plant_kernels import (
-    PlantKernel,
-    accelerations_into,
-    add_wind_wrenches,
-    frames_into,
-    input_wrenches_into,
-    rk4_into,
-    to_paper_into,
-)
+from fpr_sim.plant.joint_charts import (BODY_FROM_JOINT, CHART, DRONE_OMEGA, F_CHARTS, G_DRONE_BODY, NQ, P_CHARTS,
+                                        P_PLATFORM, STATE_SIZE, SWITCH_BELOW, TWO_PI, drone_joint_coordinates,
+                                        switch_chart)
+from fpr_sim.plant.plant_kernels import (PlantKernel, accelerations_into, add_wind_wrenches, frames_into,
+                                         input_wrenches_into, rk4_into, to_paper_into)
 from fpr_sim.plant.plant_step import plant_handle
 from fpr_sim.plant.scene import EMPTY_SCENE, Scene
 
 __all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
 
-COORDINATE_NAMES = (
-    "x",
-    "y",
-    "z",
-    "phi_p",
-    "theta_p",
-    "psi_p",
-    "q1",
-    "q2",
-    "q3",
-    "phi1",
-    "theta1",
-    "psi1",
-    "phi2",
-    "theta2",
-    "psi2",
-    "phi3",
-    "theta3",
-    "psi3",
-)
+COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3",
+                    "phi1", "theta1", "psi1", "phi2", "theta2", "psi2", "phi3", "theta3", "psi3")
 
 
 class PlantError(RuntimeError):
@@ -146,17 +103,17 @@ class GroundTruth:
     (= the spherical-joint centres O_i when joint_offset is zero).
     """
 
-    q: np.ndarray  # (18,) paper coordinates
-    qdot: np.ndarray  # (18,) their rates
-    platform_position: np.ndarray  # (3,) O_p
-    platform_rotation: np.ndarray  # (3, 3) R_p (F_p -> world)
-    platform_velocity: np.ndarray  # (3,) dO_p/dt
+    q: np.ndarray                          # (18,) paper coordinates
+    qdot: np.ndarray                       # (18,) their rates
+    platform_position: np.ndarray          # (3,) O_p
+    platform_rotation: np.ndarray          # (3, 3) R_p (F_p -> world)
+    platform_velocity: np.ndarray          # (3,) dO_p/dt
     platform_angular_velocity: np.ndarray  # (3,) in F_p
-    joint_positions: np.ndarray  # (3, 3) spherical-joint centres O_i (leg tips)
-    drone_positions: np.ndarray  # (3, 3) drone centres of mass, O_i + R_i joint_offset
-    drone_velocities: np.ndarray  # (3, 3) velocities of the drone centres of mass
-    drone_rotations: np.ndarray  # (3, 3, 3) R_i (drone frame -> world)
-    drone_angular_velocities: np.ndarray  # (3, 3) omega_i in the drone frames
+    joint_positions: np.ndarray            # (3, 3) spherical-joint centres O_i (leg tips)
+    drone_positions: np.ndarray            # (3, 3) drone centres of mass, O_i + R_i joint_offset
+    drone_velocities: np.ndarray           # (3, 3) velocities of the drone centres of mass
+    drone_rotations: np.ndarray            # (3, 3, 3) R_i (drone frame -> world)
+    drone_angular_velocities: np.ndarray   # (3, 3) omega_i in the drone frames
 
     def platform_quaternion(self) -> np.ndarray:
         """(x, y, z, w) of R_p, the order of geometry_msgs/Quaternion."""
@@ -199,7 +156,7 @@ class Plant:
         self.dt = p.dt
         self.joint_offset = np.asarray(p.joint_offset, dtype=float)
         self.drag_matrix = p.drag_matrix
-        self.scene = (scene or EMPTY_SCENE).moved(p.scene_offset)  # the true world's
+        self.scene = (scene or EMPTY_SCENE).moved(p.scene_offset)   # the true world's
         self.model = self._build_model(p)
         self.data = self.model.createData()
         # The RK4 step, the accelerations and to_paper's kinematics run in C++ (fpr_sim.plant.plant_step) on a copy
@@ -213,15 +170,10 @@ class Plant:
     @staticmethod
     def _tool_array(p: RobotParameters) -> list[float]:
         """The tool as contact.hpp reads it: geometry, its frame in the platform joint's (origin, rotation), sizes."""
-        rotation = P_PLATFORM.T @ bryant_rotation(np.asarray(p.tool_tip_orientation))  # F_p in the joint frame
+        rotation = P_PLATFORM.T @ bryant_rotation(np.asarray(p.tool_tip_orientation))   # F_p in the joint frame
         origin = P_PLATFORM.T @ np.asarray(p.tool_tip_position)
-        return [
-            float(("none", "sphere", "peg").index(p.tool_geometry)),
-            *origin,
-            *rotation.ravel(),
-            p.tool_radius,
-            p.tool_length,
-        ]
+        return [float(("none", "sphere", "peg").index(p.tool_geometry)), *origin, *rotation.ravel(), p.tool_radius,
+                p.tool_length]
 
     def contact_wrench(self) -> np.ndarray:
         """The tool-scene contact wrench of the last step (6,): force, then torque about the tool frame's origin,
@@ -231,7 +183,7 @@ class Plant:
     def contact_wrench_at(self, state: np.ndarray) -> np.ndarray:
         """The contact wrench (6,) the step applies at an internal state (as `contact_wrench`, at one instant)."""
         state = self._prepare(state)
-        return np.array(self._bridge.contact_wrench_at(state[:NQ], state[NQ : 2 * NQ]))
+        return np.array(self._bridge.contact_wrench_at(state[:NQ], state[NQ:2 * NQ]))
 
     # ------------------------------------------------------------------ model
     def _build_model(self, p: RobotParameters) -> pin.Model:
@@ -240,20 +192,20 @@ class Plant:
         identity = pin.SE3.Identity()
         translation = model.addJoint(0, pin.JointModelTranslation(), identity, "platform_translation")
         model.appendBodyToJoint(translation, pin.Inertia.Zero(), identity)
-        platform = model.addJoint(translation, pin.JointModelSphericalZYX(), _se3(P_PLATFORM, np.zeros(3)), "platform")
-        joint_from_platform = _se3(P_PLATFORM.T, np.zeros(3))  # F_p expressed in the joint frame
+        platform = model.addJoint(translation, pin.JointModelSphericalZYX(),
+                                  _se3(P_PLATFORM, np.zeros(3)), "platform")
+        joint_from_platform = _se3(P_PLATFORM.T, np.zeros(3))   # F_p expressed in the joint frame
         model.appendBodyToJoint(platform, joint_from_platform.act(platform_body_inertia(p)), identity)
         legs = []
         for i, gamma in enumerate(p.attachment_angles):
             # Leg frame at R_i: Rz(gamma_i) (x = u_i, y = r_i, z = z_p) turned by q_i about y = r_i,
             # so x_leg = cos(q_i) u_i - sin(q_i) z_p and the tip is at l_leg x_leg.
             attachment = p.platform_radius * np.array([math.cos(gamma), math.sin(gamma), 0.0])
-            leg = model.addJoint(
-                platform, pin.JointModelRY(), joint_from_platform * _se3(_rz(gamma), attachment), f"leg{i + 1}"
-            )
+            leg = model.addJoint(platform, pin.JointModelRY(),
+                                 joint_from_platform * _se3(_rz(gamma), attachment), f"leg{i + 1}")
             model.appendBodyToJoint(
-                leg, pin.Inertia(p.leg_mass, np.array([0.5 * p.leg_length, 0.0, 0.0]), p.leg_inertia_matrix), identity
-            )
+                leg, pin.Inertia(p.leg_mass, np.array([0.5 * p.leg_length, 0.0, 0.0]), p.leg_inertia_matrix),
+                identity)
             legs.append(leg)
         drone_placements = tuple(_se3(f, [p.leg_length, 0.0, 0.0]) for f in F_CHARTS)
         joint_from_drone = _se3(G_DRONE_BODY, np.zeros(3))
@@ -261,10 +213,8 @@ class Plant:
         for i, leg in enumerate(legs):  # after the legs, so that the drone joints are consecutive
             drone = model.addJoint(leg, pin.JointModelSphericalZYX(), drone_placements[0], f"drone{i + 1}")
             model.appendBodyToJoint(
-                drone,
-                joint_from_drone.act(pin.Inertia(p.drone_mass, self.joint_offset, p.drone_inertia_matrix)),
-                identity,
-            )
+                drone, joint_from_drone.act(pin.Inertia(p.drone_mass, self.joint_offset, p.drone_inertia_matrix)),
+                identity)
             drones.append(drone)
         model.gravity = pin.Motion(p.gravity_vector, np.zeros(3))
         assert model.nq == NQ and model.nv == NQ
@@ -274,14 +224,14 @@ class Plant:
         self._slot_joints = (platform, *drones)
         self._slot_placements = (tuple(_se3(m, np.zeros(3)) for m in P_CHARTS),) + (drone_placements,) * 3
         self._loaded_charts = [0.0, 0.0, 0.0, 0.0]
-        self._loaded_chart_array = np.zeros(4)  # the same, for `kernel_record`
+        self._loaded_chart_array = np.zeros(4)   # the same, for `kernel_record`
         return model
 
     def _setup_buffers(self) -> None:
         model, data = self.model, self.data
         drones = self._drone_joints
         self._no_near = np.zeros(NQ)
-        self._frame_rotations, self._frame_velocities = np.zeros((4, 3, 3)), np.zeros((4, 6))  # to_paper's scratch
+        self._frame_rotations, self._frame_velocities = np.zeros((4, 3, 3)), np.zeros((4, 6))   # to_paper's scratch
         pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(NQ), np.zeros(NQ))
 
         # Numpy views into Pinocchio storage, which is never reallocated (Data keeps its sizes);
@@ -301,42 +251,33 @@ class Plant:
         input_map = np.zeros((4, 6))
         input_map[0, :3] = g @ thrust
         input_map[0, 3:] = g @ np.cross(c, thrust)
-        input_map[1:, 3:] = g.T  # row k = G e_k
+        input_map[1:, 3:] = g.T            # row k = G e_k
         self._input_map = input_map
         self._wrench_const = np.zeros((3, 6))
         # Drag, eq. (42): wrench_J = W v_J with v_J the joint's local spatial velocity.
         rot6 = np.zeros((6, 6))
         rot6[:3, :3] = rot6[3:, 3:] = g
-        com_velocity = np.hstack([np.eye(3), -_skew(c)])  # v_com = v + omega x c (drone frame)
-        apply_at_com = np.vstack([np.eye(3), _skew(c)])  # wrench at the joint of a force at the com
-        self._drag_map_t = np.ascontiguousarray((rot6 @ apply_at_com @ (-self.drag_matrix) @ com_velocity @ rot6.T).T)
+        com_velocity = np.hstack([np.eye(3), -_skew(c)])     # v_com = v + omega x c (drone frame)
+        apply_at_com = np.vstack([np.eye(3), _skew(c)])      # wrench at the joint of a force at the com
+        self._drag_map_t = np.ascontiguousarray((rot6 @ apply_at_com @ (-self.drag_matrix) @ com_velocity
+                                                 @ rot6.T).T)
         # Wind: the drag's extra force A R_D^T w at the com, R_D^T = G^T R_J^T: wrench_J = W (R_J^T w).
         self._wind_map = np.ascontiguousarray(rot6 @ apply_at_com @ self.drag_matrix @ g.T)
-        self._com_velocity_map = np.vstack([np.eye(3), _skew(g @ c)])  # rows: v_J -> v_com in J
+        self._com_velocity_map = np.vstack([np.eye(3), _skew(g @ c)])   # rows: v_J -> v_com in J
         self._offset_is_zero = not np.any(c)
 
-        self._new = np.zeros((2, NQ))  # the step's result, copied out only when it is finite
-        self._record = PlantKernel(
-            self._address,
-            self._input_map,
-            self._wrench_const,
-            self._drag_map_t,
-            self._wind_map,
-            self._new,
-            self._frame_rotations,
-            self._frame_velocities,
-            self._no_near,
-            self._loaded_chart_array,
-        )  # its arrays change in place
+        self._new = np.zeros((2, NQ))   # the step's result, copied out only when it is finite
+        self._record = PlantKernel(self._address, self._input_map, self._wrench_const, self._drag_map_t,
+                                   self._wind_map, self._new, self._frame_rotations, self._frame_velocities,
+                                   self._no_near, self._loaded_chart_array)   # its arrays change in place
 
     # ------------------------------------------------------------- charts
     def _prepare(self, state) -> np.ndarray:
         """Check the shape of an internal state and load its charts into the model."""
-        state = np.ascontiguousarray(state, dtype=float)  # the C++ step reads it as plain memory
+        state = np.ascontiguousarray(state, dtype=float)   # the C++ step reads it as plain memory
         if state.shape != (STATE_SIZE,):
-            raise ValueError(
-                f"internal state must have shape ({STATE_SIZE},), got {state.shape}; build it with Plant.to_internal"
-            )
+            raise ValueError(f"internal state must have shape ({STATE_SIZE},), got {state.shape}; "
+                             "build it with Plant.to_internal")
         charts = state[CHART].tolist()
         if charts != self._loaded_charts:
             self._load_charts(charts)
@@ -357,7 +298,7 @@ class Plant:
         """`state` (made C-contiguous), or a copy whose bodies near their chart singularity are in their other chart;
         loads its charts into the model."""
         state = self._prepare(state)
-        b = state[4:17:3].tolist()  # b of the platform, q2 (unused), b of drones 1, 2, 3
+        b = state[4:17:3].tolist()        # b of the platform, q2 (unused), b of drones 1, 2, 3
         cos = math.cos
         if min(abs(cos(b[0])), abs(cos(b[2])), abs(cos(b[3])), abs(cos(b[4]))) >= SWITCH_BELOW:
             return state
@@ -394,11 +335,8 @@ class Plant:
             raise ValueError(f"expected u1 of shape (3,) and tau of shape (3, 3), got {u1.shape} and {tau.shape}")
         problem = input_wrenches_into(u1, tau, self._input_map, self._wrench_const)
         if problem:
-            raise ValueError(
-                f"non-finite input: u1 = {u1.tolist()}, tau = {tau.tolist()}"
-                if problem == 1
-                else f"thrust u1 must be >= 0 (the rotors push along +z only), got {u1.tolist()}"
-            )
+            raise ValueError(f"non-finite input: u1 = {u1.tolist()}, tau = {tau.tolist()}" if problem == 1 else
+                             f"thrust u1 must be >= 0 (the rotors push along +z only), got {u1.tolist()}")
 
     # ------------------------------------------------------------ dynamics
     def forward_dynamics(self, q, qdot, u1, tau, drag: bool = False) -> np.ndarray:
@@ -409,8 +347,8 @@ class Plant:
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         self._set_inputs(u1, tau)
-        state = self.to_internal(q, qdot)  # loads the state's charts
-        xq, xv = state[:NQ], state[NQ : 2 * NQ]
+        state = self.to_internal(q, qdot)        # loads the state's charts
+        xq, xv = state[:NQ], state[NQ:2 * NQ]
         xa = np.empty(NQ)
         accelerations_into(self._address, state, self._wrench_const, self._drag_map_t, bool(drag), xa)
         pin.forwardKinematics(self.model, self.data, xq, xv, xa)
@@ -423,21 +361,12 @@ class Plant:
             w = P_PLATFORM @ self.data.a[self._platform_joint].angular
             qddot[3:6] = _bryant_second_derivatives(q[3:6], qdot[3:6], w)
         # Drone angular accelerations in the drone frames: omega_dot_D = omega_dot_J[[1, 2, 0]].
-        qddot[9:] = _bryant_second_derivatives(
-            q[9:].reshape(3, 3), qdot[9:].reshape(3, 3), self._drone_accelerations()[:, DRONE_OMEGA]
-        ).ravel()
+        qddot[9:] = _bryant_second_derivatives(q[9:].reshape(3, 3), qdot[9:].reshape(3, 3),
+                                               self._drone_accelerations()[:, DRONE_OMEGA]).ravel()
         return qddot
 
-    def step(
-        self,
-        state: np.ndarray,
-        u1,
-        tau,
-        dt: float | None = None,
-        drag: bool = True,
-        out: np.ndarray | None = None,
-        wind=None,
-    ) -> np.ndarray:
+    def step(self, state: np.ndarray, u1, tau, dt: float | None = None, drag: bool = True,
+             out: np.ndarray | None = None, wind=None) -> np.ndarray:
         """Advance an internal state (40,) by dt (default params.dt) with classical RK4.
 
         u1 (3,) >= 0 and tau (3, 3) are held constant in the drone frames over the step; drag
@@ -459,13 +388,11 @@ class Plant:
         new = self._new
         size = rk4_into(self._address, x, self._wrench_const, self._drag_map_t, bool(drag), h, new)
         if not math.isfinite(size):
-            raise PlantError(
-                "the RK4 step produced a non-finite or huge state (unbounded inputs or "
-                "velocities); the state was not advanced"
-            )
+            raise PlantError("the RK4 step produced a non-finite or huge state (unbounded inputs or "
+                             "velocities); the state was not advanced")
         if out is None:
             out = np.empty(STATE_SIZE)
-        out[: 2 * NQ] = new.reshape(2 * NQ)
+        out[:2 * NQ] = new.reshape(2 * NQ)
         out[CHART] = x[CHART]
         return out
 
@@ -473,9 +400,8 @@ class Plant:
         """What a compiled loop needs to step this plant and convert its state (see fpr_sim.loop.closed_loop)."""
         return self._record
 
-    def simulate(
-        self, state: np.ndarray, u1, tau, steps: int, dt: float | None = None, drag: bool = True
-    ) -> np.ndarray:
+    def simulate(self, state: np.ndarray, u1, tau, steps: int, dt: float | None = None,
+                 drag: bool = True) -> np.ndarray:
         """`steps` RK4 steps with constant inputs; returns the final state (the input is kept)."""
         x = self._prepare(state).copy()
         for _ in range(int(steps)):
@@ -485,7 +411,7 @@ class Plant:
     # --------------------------------------------------------------- energy
     def kinetic_energy(self, state: np.ndarray) -> float:
         state = self._prepare(state)
-        return float(pin.computeKineticEnergy(self.model, self.data, state[:NQ], state[NQ : 2 * NQ]))
+        return float(pin.computeKineticEnergy(self.model, self.data, state[:NQ], state[NQ:2 * NQ]))
 
     def potential_energy(self, state: np.ndarray) -> float:
         """Gravitational potential energy, zero for a body whose centre of mass is at z = 0."""
@@ -511,7 +437,7 @@ class Plant:
         if self._loaded_charts != [0.0, 0.0, 0.0, 0.0]:
             self._load_charts([0.0, 0.0, 0.0, 0.0])
         state = np.zeros(STATE_SIZE)
-        xq, xv = state[:NQ], state[NQ : 2 * NQ]
+        xq, xv = state[:NQ], state[NQ:2 * NQ]
         xq[:9] = q[:9]
         xv[:9] = qdot[:9]
         xq[4] = -q[4]
@@ -528,9 +454,8 @@ class Plant:
         drone_omegas = _matvec(angular_velocity_matrix(eta), eta_dot).tolist()
         for i in range(3):
             k = 9 + 3 * i
-            xq[k : k + 3], xv[k : k + 3], state[2 * NQ + 1 + i] = drone_joint_coordinates(
-                parents[i], parent_omegas[i], drone_axes[i], drone_omegas[i]
-            )
+            xq[k:k + 3], xv[k:k + 3], state[2 * NQ + 1 + i] = drone_joint_coordinates(
+                parents[i], parent_omegas[i], drone_axes[i], drone_omegas[i])
         if abs(math.cos(q[4])) < SWITCH_BELOW:
             switch_chart(state, 0)
         self._load_charts(state[CHART].tolist())
@@ -556,16 +481,14 @@ class Plant:
     def _platform_and_legs(self, state: np.ndarray, near) -> tuple[list, list]:
         """The first 9 paper coordinates and rates (lists) from `state` and its forward kinematics."""
         q = state[:9].tolist()
-        qdot = state[NQ : NQ + 9].tolist()
+        qdot = state[NQ:NQ + 9].tolist()
         q[4] = -q[4]
         qdot[4] = -qdot[4]
         if state[2 * NQ] != 0.0:
             # Platform in chart 1: R_p = R_J P_0, omega in F_p = P_0 omega_J.
-            angles, rates = _bryant_coordinates(
-                self._platform_rot_view @ P_PLATFORM,
-                P_PLATFORM @ self._platform_omega_view,
-                None if near is None else near[3:6],
-            )
+            angles, rates = _bryant_coordinates(self._platform_rot_view @ P_PLATFORM,
+                                                P_PLATFORM @ self._platform_omega_view,
+                                                None if near is None else near[3:6])
             q[3:6], qdot[3:6] = angles.tolist(), rates.tolist()
         return q, qdot
 
@@ -573,7 +496,7 @@ class Plant:
     def ground_truth(self, state: np.ndarray, near=None) -> GroundTruth:
         """Poses and velocities of the platform and the drones, for a simulator to publish."""
         state = self._prepare(state)
-        pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ : 2 * NQ])
+        pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
         if near is not None:
             near = np.asarray(near, dtype=float)
         q, qdot = self._platform_and_legs(state, near)
@@ -590,11 +513,10 @@ class Plant:
             drone_pos = joint_pos + drone_rot @ self.joint_offset
             v_com = (v_joint @ self._com_velocity_map)[..., None]
         return GroundTruth(
-            q=np.concatenate([q, eta.ravel()]),
-            qdot=np.concatenate([qdot, eta_dot.ravel()]),
+            q=np.concatenate([q, eta.ravel()]), qdot=np.concatenate([qdot, eta_dot.ravel()]),
             platform_position=state[:3].copy(),
             platform_rotation=self._platform_rot_view @ P_PLATFORM,
-            platform_velocity=state[NQ : NQ + 3].copy(),
+            platform_velocity=state[NQ:NQ + 3].copy(),
             platform_angular_velocity=P_PLATFORM @ self._platform_omega_view,
             joint_positions=joint_pos,
             drone_positions=drone_pos,

@@ -5,7 +5,6 @@ RK4 step and the accelerations under the drone wrenches, the conversion of a sta
 coordinates, the chart check, the drone wrenches of thrusts and torques, and those of a wind
 through the drag of eq. (42).
 """
-
 from __future__ import annotations
 
 import math
@@ -23,9 +22,8 @@ from fpr_sim.plant.plant_step import accelerations_c, contact_wrench_c, frames_c
 # inputs' wrenches (3 x 6), the drag map (6 x 6), the wind's wrench per unit of wind in the drone joint frame
 # (wind_map, 6 x 3), the step's result (2 x 18), the frames' scratch (4 x 3 x 3, 4 x 6), zeros for `near` and the
 # charts the handle has loaded (4,).
-PlantKernel = namedtuple(
-    "PlantKernel", "address input_map wrenches drag_map_t wind_map new rotations velocities no_near loaded_charts"
-)
+PlantKernel = namedtuple("PlantKernel", "address input_map wrenches drag_map_t wind_map new rotations velocities "
+                                        "no_near loaded_charts")
 
 
 @kernel
@@ -56,11 +54,8 @@ def _paper_coordinates(state, joint_rotations, joint_velocities, near, use_near,
     rotation, omega = np.empty((3, 3)), np.empty(3)
     if state[2 * NQ] != 0.0:
         for k in range(3):
-            rotation[k, 0], rotation[k, 1], rotation[k, 2] = (
-                joint_rotations[3, k, 2],
-                -joint_rotations[3, k, 1],
-                joint_rotations[3, k, 0],
-            )
+            rotation[k, 0], rotation[k, 1], rotation[k, 2] = \
+                joint_rotations[3, k, 2], -joint_rotations[3, k, 1], joint_rotations[3, k, 0]
         omega[0], omega[1], omega[2] = joint_velocities[3, 5], -joint_velocities[3, 4], joint_velocities[3, 3]
         _body_coordinates(rotation, omega, near[3:6], use_near, q[3:6], qdot[3:6])
     for i in range(3):
@@ -68,14 +63,8 @@ def _paper_coordinates(state, joint_rotations, joint_velocities, near, use_near,
             for col in range(3):
                 rotation[k, col] = joint_rotations[i, k, (col + 1) % 3]
         omega[0], omega[1], omega[2] = joint_velocities[i, 4], joint_velocities[i, 5], joint_velocities[i, 3]
-        _body_coordinates(
-            rotation,
-            omega,
-            near[9 + 3 * i : 12 + 3 * i],
-            use_near,
-            q[9 + 3 * i : 12 + 3 * i],
-            qdot[9 + 3 * i : 12 + 3 * i],
-        )
+        _body_coordinates(rotation, omega, near[9 + 3 * i:12 + 3 * i], use_near, q[9 + 3 * i:12 + 3 * i],
+                          qdot[9 + 3 * i:12 + 3 * i])
 
 
 @kernel
@@ -89,35 +78,18 @@ def rk4_into(address, state, wrenches, drag_map_t, drag, h, new) -> float:
     """One RK4 step of the internal (q, v) = state[:36] in the bridge into new (2, 18); its squared norm."""
     if not (_plain(state, STATE_SIZE) and _plain(new, 2 * NQ) and _plain(wrenches, 18) and _plain(drag_map_t, 36)):
         raise ValueError("rk4_into needs C-contiguous arrays: state (40,), new (2, 18), wrenches (3, 6), drag (6, 6)")
-    return rk4_step_c(
-        address,
-        state[:NQ].ctypes,
-        state[NQ : 2 * NQ].ctypes,
-        wrenches.ctypes,
-        drag_map_t.ctypes,
-        1 if drag else 0,
-        h,
-        new[0].ctypes,
-        new[1].ctypes,
-    )
+    return rk4_step_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, wrenches.ctypes, drag_map_t.ctypes,
+                      1 if drag else 0, h, new[0].ctypes, new[1].ctypes)
 
 
 @kernel
 def accelerations_into(address, state, wrenches, drag_map_t, drag, out):
     """The 18 internal accelerations at state[:36] under the drone wrenches (and the drag, with drag) into out."""
     if not (_plain(state, STATE_SIZE) and _plain(out, NQ) and _plain(wrenches, 18) and _plain(drag_map_t, 36)):
-        raise ValueError(
-            "accelerations_into needs C-contiguous arrays: state (40,), out (18,), wrenches (3, 6), drag (6, 6)"
-        )
-    accelerations_c(
-        address,
-        state[:NQ].ctypes,
-        state[NQ : 2 * NQ].ctypes,
-        wrenches.ctypes,
-        drag_map_t.ctypes,
-        1 if drag else 0,
-        out.ctypes,
-    )
+        raise ValueError("accelerations_into needs C-contiguous arrays: state (40,), out (18,), wrenches (3, 6), "
+                         "drag (6, 6)")
+    accelerations_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, wrenches.ctypes, drag_map_t.ctypes,
+                    1 if drag else 0, out.ctypes)
 
 
 @kernel
@@ -125,7 +97,7 @@ def frames_into(address, state, rotations, velocities):
     """The drone joints' and the platform's frames of `state` (`frames_c`): rotations (4, 3, 3), velocities (4, 6)."""
     if not (_plain(state, STATE_SIZE) and _plain(rotations, 36) and _plain(velocities, 24)):
         raise ValueError("frames_into needs C-contiguous arrays: state (40,), rotations (4, 3, 3), velocities (4, 6)")
-    frames_c(address, state[:NQ].ctypes, state[NQ : 2 * NQ].ctypes, rotations.ctypes, velocities.ctypes)
+    frames_c(address, state[:NQ].ctypes, state[NQ:2 * NQ].ctypes, rotations.ctypes, velocities.ctypes)
 
 
 @kernel
@@ -149,20 +121,15 @@ def input_wrenches_into(u1, tau, input_map, out) -> int:
     """Drone wrenches in the joint frames (3, 6) from thrusts and torques: 0, or 1 for a non-finite, 2 a negative
     thrust."""
     for i in range(3):
-        if not (
-            math.isfinite(u1[i]) and math.isfinite(tau[i, 0]) and math.isfinite(tau[i, 1]) and math.isfinite(tau[i, 2])
-        ):
+        if not (math.isfinite(u1[i]) and math.isfinite(tau[i, 0]) and math.isfinite(tau[i, 1])
+                and math.isfinite(tau[i, 2])):
             return 1
         if u1[i] < 0.0:
             return 2
     for i in range(3):
         for j in range(6):
-            out[i, j] = (
-                u1[i] * input_map[0, j]
-                + tau[i, 0] * input_map[1, j]
-                + tau[i, 1] * input_map[2, j]
+            out[i, j] = u1[i] * input_map[0, j] + tau[i, 0] * input_map[1, j] + tau[i, 1] * input_map[2, j] \
                 + tau[i, 2] * input_map[3, j]
-            )
     return 0
 
 
@@ -173,11 +140,8 @@ def add_wind_wrenches(joint_rotations, wind, wind_map, wrenches):
     for i in range(3):
         local = np.empty(3)
         for k in range(3):
-            local[k] = (
-                joint_rotations[i, 0, k] * wind[0]
-                + joint_rotations[i, 1, k] * wind[1]
+            local[k] = joint_rotations[i, 0, k] * wind[0] + joint_rotations[i, 1, k] * wind[1] \
                 + joint_rotations[i, 2, k] * wind[2]
-            )
         for j in range(6):
             wrenches[i, j] += wind_map[j, 0] * local[0] + wind_map[j, 1] * local[1] + wind_map[j, 2] * local[2]
 

@@ -24,7 +24,6 @@ component normal to the world x (world y when the axis is within 25 degrees of x
 controllers' parameters untouched) translates every element (`Scene.moved`). `Scene.arrays` is the
 scene as the C++ step reads it (fpr_sim/src/plant_step.cpp).
 """
-
 from __future__ import annotations
 
 import math
@@ -35,85 +34,43 @@ from typing import Any, Mapping
 import numpy as np
 
 from fpr_control.common.config_files import config_path
-from fpr_control.common.parameter_spec import (
-    ParameterError,
-    ParameterSpec,
-    check_parameters,
-    number_spec,
-    read_yaml_file,
-    refuse_unknown_keys,
-)
+from fpr_control.common.parameter_spec import (ParameterError, ParameterSpec, check_parameters, number_spec,
+                                                 read_yaml_file, refuse_unknown_keys)
 
-__all__ = [
-    "Scene",
-    "ContactLaw",
-    "Plane",
-    "HoleBlock",
-    "load_scene",
-    "CONTACT_SCHEMA",
-    "PLANE_SCHEMA",
-    "HOLE_SCHEMA",
-    "EMPTY_SCENE",
-]
+__all__ = ["Scene", "ContactLaw", "Plane", "HoleBlock", "load_scene", "CONTACT_SCHEMA", "PLANE_SCHEMA", "HOLE_SCHEMA",
+           "EMPTY_SCENE"]
 
 CONTACT_SCHEMA: dict[str, ParameterSpec] = {
-    "stiffness": number_spec(
-        "stiffness",
-        "Hunt-Crossley stiffness k of F_n = k d^n + c d^n d_dot, d the penetration (N/m^n; N/m for n = 1)",
-        0.0,
-        1e8,
-        low_inclusive=False,
-    ),
-    "damping": number_spec(
-        "damping",
-        "Hunt-Crossley damping c of that law, d_dot the penetration rate "
-        "(N s/m^(n+1)); the force never pulls: F_n >= 0",
-        0.0,
-        1e10,
-    ),
+    "stiffness": number_spec("stiffness", "Hunt-Crossley stiffness k of F_n = k d^n + c d^n d_dot, d the "
+                             "penetration (N/m^n; N/m for n = 1)", 0.0, 1e8, low_inclusive=False),
+    "damping": number_spec("damping", "Hunt-Crossley damping c of that law, d_dot the penetration rate "
+                           "(N s/m^(n+1)); the force never pulls: F_n >= 0", 0.0, 1e10),
     "exponent": number_spec("exponent", "exponent n of the penetration (1: a linear spring, 1.5: Hertz)", 1.0, 3.0),
     "friction": number_spec("friction", "Coulomb friction coefficient mu: |F_t| <= mu F_n", 0.0, 10.0),
-    "friction_velocity": number_spec(
-        "friction_velocity",
-        "regularisation eps of the friction, F_t = -mu F_n v_t / "
-        "sqrt(|v_t|^2 + eps^2): the sliding speed at which it reaches 71 % of mu F_n "
-        "(m/s)",
-        0.0,
-        10.0,
-        low_inclusive=False,
-    ),
+    "friction_velocity": number_spec("friction_velocity", "regularisation eps of the friction, F_t = -mu F_n v_t / "
+                                     "sqrt(|v_t|^2 + eps^2): the sliding speed at which it reaches 71 % of mu F_n "
+                                     "(m/s)", 0.0, 10.0, low_inclusive=False),
 }
 PLANE_SCHEMA: dict[str, ParameterSpec] = {
     "point": ParameterSpec("point", "a point of the plane, world frame (m)", length=3, low=-1e3, high=1e3),
-    "normal": ParameterSpec(
-        "normal", "outward normal, out of the solid half-space (normalised on reading)", length=3, low=-1.0, high=1.0
-    ),
+    "normal": ParameterSpec("normal", "outward normal, out of the solid half-space (normalised on reading)",
+                            length=3, low=-1.0, high=1.0),
 }
 HOLE_SCHEMA: dict[str, ParameterSpec] = {
-    "entry": ParameterSpec(
-        "entry", "centre of the hole's entry on the block's face, world frame (m)", length=3, low=-1e3, high=1e3
-    ),
-    "axis": ParameterSpec(
-        "axis", "the hole's axis, the entry face's outward normal (normalised on reading)", length=3, low=-1.0, high=1.0
-    ),
+    "entry": ParameterSpec("entry", "centre of the hole's entry on the block's face, world frame (m)", length=3,
+                           low=-1e3, high=1e3),
+    "axis": ParameterSpec("axis", "the hole's axis, the entry face's outward normal (normalised on reading)",
+                          length=3, low=-1.0, high=1.0),
     "radius": number_spec("radius", "radius of the hole (m)", 0.0, 10.0, low_inclusive=False),
-    "depth": number_spec(
-        "depth", "depth of the hole from the entry face to its flat bottom (m)", 0.0, 10.0, low_inclusive=False
-    ),
-    "chamfer": number_spec(
-        "chamfer", "width of the 45-degree chamfer of the entry edge, 0 for a sharp edge (m)", 0.0, 10.0
-    ),
-    "block_size": ParameterSpec(
-        "block_size",
-        "side of the block's square face and its thickness along -axis (m)",
-        length=2,
-        low=0.0,
-        low_inclusive=False,
-        high=100.0,
-    ),
+    "depth": number_spec("depth", "depth of the hole from the entry face to its flat bottom (m)", 0.0, 10.0,
+                         low_inclusive=False),
+    "chamfer": number_spec("chamfer", "width of the 45-degree chamfer of the entry edge, 0 for a sharp edge (m)",
+                           0.0, 10.0),
+    "block_size": ParameterSpec("block_size", "side of the block's square face and its thickness along -axis (m)",
+                                length=2, low=0.0, low_inclusive=False, high=100.0),
 }
 _SCENE_KEYS = ("contact", "planes", "holes")
-_SCENE_FOLDER = "scenes"  # under fpr_sim/config/
+_SCENE_FOLDER = "scenes"   # under fpr_sim/config/
 
 
 @dataclass(frozen=True)
@@ -132,25 +89,24 @@ class ContactLaw:
 
 @dataclass(frozen=True)
 class Plane:
-    point: np.ndarray  # (3,)
+    point: np.ndarray   # (3,)
     normal: np.ndarray  # (3,), unit
 
 
 @dataclass(frozen=True)
 class HoleBlock:
-    entry: np.ndarray  # (3,)
-    axis: np.ndarray  # (3,), unit
+    entry: np.ndarray   # (3,)
+    axis: np.ndarray    # (3,), unit
     radius: float
     depth: float
     chamfer: float
-    width: float  # side of the square face
-    thickness: float  # along -axis
+    width: float        # side of the square face
+    thickness: float    # along -axis
 
     def across(self) -> np.ndarray:
         """The block's first edge direction across the axis (the second is axis x across)."""
-        reference = (
-            np.array([0.0, 1.0, 0.0]) if abs(self.axis[0]) > math.cos(math.radians(25.0)) else np.array([1.0, 0.0, 0.0])
-        )
+        reference = np.array([0.0, 1.0, 0.0]) if abs(self.axis[0]) > math.cos(math.radians(25.0)) else \
+            np.array([1.0, 0.0, 0.0])
         across = reference - reference.dot(self.axis) * self.axis
         return across / np.linalg.norm(across)
 
@@ -178,36 +134,19 @@ class Scene:
         offset = np.asarray(offset, dtype=float)
         if not offset.any():
             return self
-        return Scene(
-            self.contact,
-            tuple(Plane(plane.point + offset, plane.normal) for plane in self.planes),
-            tuple(
-                HoleBlock(
-                    hole.entry + offset, hole.axis, hole.radius, hole.depth, hole.chamfer, hole.width, hole.thickness
-                )
-                for hole in self.holes
-            ),
-            f"{self.source} moved by {offset.tolist()}",
-        )
+        return Scene(self.contact,
+                     tuple(Plane(plane.point + offset, plane.normal) for plane in self.planes),
+                     tuple(HoleBlock(hole.entry + offset, hole.axis, hole.radius, hole.depth, hole.chamfer,
+                                     hole.width, hole.thickness) for hole in self.holes),
+                     f"{self.source} moved by {offset.tolist()}")
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(planes (n, 6), holes (m, 14), contact law (5,)) as the C++ step reads them (the layout above)."""
-        planes = np.array([np.concatenate([plane.point, plane.normal]) for plane in self.planes]).reshape(
-            -1, PLANE_SIZE
-        )
-        holes = np.array(
-            [
-                np.concatenate(
-                    [
-                        hole.entry,
-                        hole.axis,
-                        hole.across(),
-                        [hole.radius, hole.depth, hole.chamfer, hole.width, hole.thickness],
-                    ]
-                )
-                for hole in self.holes
-            ]
-        ).reshape(-1, HOLE_SIZE)
+        planes = np.array([np.concatenate([plane.point, plane.normal]) for plane in self.planes]).reshape(-1,
+                                                                                                          PLANE_SIZE)
+        holes = np.array([np.concatenate([hole.entry, hole.axis, hole.across(),
+                                          [hole.radius, hole.depth, hole.chamfer, hole.width, hole.thickness]])
+                          for hole in self.holes]).reshape(-1, HOLE_SIZE)
         law = self.contact.array() if self.contact is not None else np.zeros(CONTACT_SIZE)
         return planes, holes, law
 
@@ -217,19 +156,14 @@ class Scene:
         if not isinstance(document, Mapping):
             raise ParameterError(f"{source}: 'scene' must be a mapping of {', '.join(_SCENE_KEYS)}")
         refuse_unknown_keys(document, _SCENE_KEYS, f"scene {source}")
-        planes = tuple(
-            _plane(entry, f"{source}, plane {number}")
-            for number, entry in enumerate(_entries(document, "planes", source), start=1)
-        )
-        holes = tuple(
-            _hole(entry, f"{source}, hole {number}")
-            for number, entry in enumerate(_entries(document, "holes", source), start=1)
-        )
+        planes = tuple(_plane(entry, f"{source}, plane {number}")
+                       for number, entry in enumerate(_entries(document, "planes", source), start=1))
+        holes = tuple(_hole(entry, f"{source}, hole {number}")
+                      for number, entry in enumerate(_entries(document, "holes", source), start=1))
         contact = document.get("contact")
         if contact is None and (planes or holes):
-            raise ParameterError(
-                f"{source}: a scene with planes or holes needs its 'contact' law ({', '.join(CONTACT_SCHEMA)})"
-            )
+            raise ParameterError(f"{source}: a scene with planes or holes needs its 'contact' law "
+                                 f"({', '.join(CONTACT_SCHEMA)})")
         law = None if contact is None else ContactLaw(**_checked(contact, CONTACT_SCHEMA, f"{source}, contact"))
         return cls(law, planes, holes, source)
 
@@ -287,11 +221,8 @@ def _hole(entry: Any, where: str) -> HoleBlock:
     width, thickness = values["block_size"]
     radius, depth, chamfer = values["radius"], values["depth"], values["chamfer"]
     if not (depth < thickness and radius + chamfer < width / 2.0 and chamfer < depth):
-        raise ParameterError(
-            f"{where}: the hole (radius {radius} + chamfer {chamfer}, depth {depth}) must fit "
-            f"inside its block (side {width}, thickness {thickness}) with the chamfer shallower "
-            "than the hole"
-        )
-    return HoleBlock(
-        np.asarray(values["entry"]), _unit(values["axis"], "axis", where), radius, depth, chamfer, width, thickness
-    )
+        raise ParameterError(f"{where}: the hole (radius {radius} + chamfer {chamfer}, depth {depth}) must fit "
+                             f"inside its block (side {width}, thickness {thickness}) with the chamfer shallower "
+                             "than the hole")
+    return HoleBlock(np.asarray(values["entry"]), _unit(values["axis"], "axis", where), radius, depth, chamfer,
+                     width, thickness)

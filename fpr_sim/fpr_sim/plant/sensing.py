@@ -17,7 +17,6 @@ The draws come from the run's seed (`step_draws`, the sensing stream), one row p
 not a frame is due, so a run is reproducible and a frame's fate does not depend on the other's rate.
 With the defaults the measurement passes unchanged and the loops skip the kernel (`active`).
 """
-
 from __future__ import annotations
 
 import math
@@ -33,9 +32,9 @@ from fpr_sim.plant.step_draws import SENSING_STREAM, StepDraws, purpose_generato
 __all__ = ["Sensing", "SensingKernel", "sense_into", "MEASUREMENTS"]
 
 MEASUREMENTS = ("platform and legs", "drones")
-_SIZE = 9  # coordinates per measurement (and as many rates)
-_DRAWS = 2 + _SIZE  # per measurement and step: loss, outlier, one sign per coordinate
-FRAMES, DROPPED, OUTLIERS = range(3)  # the columns of `counts`
+_SIZE = 9                   # coordinates per measurement (and as many rates)
+_DRAWS = 2 + _SIZE          # per measurement and step: loss, outlier, one sign per coordinate
+FRAMES, DROPPED, OUTLIERS = range(3)   # the columns of `counts`
 
 # What a compiled loop reads: per measurement its rate (Hz, 0: every step) and latency (steps), the control rate,
 # (drop probability, outlier probability, outlier size), the held frames (2, 18: coordinates then rates), the delay
@@ -54,23 +53,15 @@ class Sensing:
         dt = params.dt
         rate = np.array([params.sensing_rate, params.sensing_drone_rate])
         latency = np.array([round(params.sensing_latency / dt), round(params.sensing_drone_latency / dt)])
-        faults = np.array(
-            [params.sensing_drop_probability, params.sensing_outlier_probability, params.sensing_outlier_size]
-        )
+        faults = np.array([params.sensing_drop_probability, params.sensing_outlier_probability,
+                           params.sensing_outlier_size])
         self.active = bool(np.any(rate) or np.any(latency) or faults[0] > 0.0 or faults[1] * faults[2] > 0.0)
-        self._record = SensingKernel(
-            rate,
-            latency,
-            np.array([params.control_rate_hz]),
-            faults,
-            np.zeros((2, 2 * _SIZE)),
-            np.zeros((2, int(latency.max()) + 1, 2 * _SIZE + 1)),
-            np.zeros((2, 3), dtype=np.int64),
-            np.zeros(1, dtype=np.bool_),
-        )
+        self._record = SensingKernel(rate, latency, np.array([params.control_rate_hz]), faults,
+                                     np.zeros((2, 2 * _SIZE)), np.zeros((2, int(latency.max()) + 1, 2 * _SIZE + 1)),
+                                     np.zeros((2, 3), dtype=np.int64), np.zeros(1, dtype=np.bool_))
         generator = purpose_generator(seed, SENSING_STREAM)
         self.draws = StepDraws(lambda count: generator.random((count, 2 * _DRAWS)))
-        self.latest: tuple[np.ndarray, np.ndarray] | None = None  # what the controllers hold, as of the last step
+        self.latest: tuple[np.ndarray, np.ndarray] | None = None   # what the controllers hold, as of the last step
         self._last_step: int | None = None
 
     def measure(self, step: int, q, q_dot) -> tuple[np.ndarray, np.ndarray] | None:
@@ -92,14 +83,8 @@ class Sensing:
     def counts(self) -> dict[str, dict[str, int]]:
         """Per measurement, the frames taken, lost and outliers so far."""
         counts = self._record.counts
-        return {
-            name: {
-                "frames": int(counts[g, FRAMES]),
-                "dropped": int(counts[g, DROPPED]),
-                "outliers": int(counts[g, OUTLIERS]),
-            }
-            for g, name in enumerate(MEASUREMENTS)
-        }
+        return {name: {"frames": int(counts[g, FRAMES]), "dropped": int(counts[g, DROPPED]),
+                       "outliers": int(counts[g, OUTLIERS])} for g, name in enumerate(MEASUREMENTS)}
 
     def kernel_record(self) -> SensingKernel:
         """The measurements as `sense_into` reads them (their state changes in place)."""
@@ -142,11 +127,11 @@ def sense_into(sensing, step, draws, q, q_dot) -> bool:
         lines = sensing.lines[g]
         if not started:
             for slot in range(length):
-                lines[slot, : 2 * _SIZE] = held
+                lines[slot, :2 * _SIZE] = held
                 lines[slot, 2 * _SIZE] = 0.0
-        lines[step % length, : 2 * _SIZE] = held
+        lines[step % length, :2 * _SIZE] = held
         lines[step % length, 2 * _SIZE] = 1.0 if new else 0.0
-        arriving = lines[(step + 1) % length]  # the slot of step - latency
+        arriving = lines[(step + 1) % length]   # the slot of step - latency
         for j in range(_SIZE):
             q[first + j] = arriving[j]
             q_dot[first + j] = arriving[_SIZE + j]

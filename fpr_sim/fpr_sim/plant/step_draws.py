@@ -6,7 +6,6 @@ each draws from its own child of the seed, `SeedSequence(seed, spawn_key=(purpos
 do not depend on the state, so they are made ahead, a block of steps at a time, and read by step
 index: a compiled loop that stops early and goes on reads the same numbers as one that does not.
 """
-
 from __future__ import annotations
 
 from typing import Callable
@@ -15,7 +14,7 @@ import numpy as np
 
 __all__ = ["StepDraws", "purpose_generator", "SENSING_STREAM", "WIND_STREAM"]
 
-SENSING_STREAM, WIND_STREAM = 1, 2  # spawn keys: never reorder, a run's numbers depend on them
+SENSING_STREAM, WIND_STREAM = 1, 2   # spawn keys: never reorder, a run's numbers depend on them
 BLOCK_STEPS = 1024
 
 
@@ -44,7 +43,7 @@ class StepDraws:
             self._first += len(self._block)
             self._block = self._draw_block(BLOCK_STEPS)
         start = first_step - self._first
-        return self._block[start : start + max(int(count), 1)]
+        return self._block[start:start + max(int(count), 1)]
 
     def row(self, step: int) -> np.ndarray:
         """The row of one step."""

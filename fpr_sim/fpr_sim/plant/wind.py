@@ -16,7 +16,6 @@ noise of the covariance the continuous filter accumulates over a step), starting
 distribution, so the sampled turbulence has exactly the model's statistics at any step.
 The wind acts through the drag of eq. (42) (`Plant.step(wind=...)`): no drag, no wind.
 """
-
 from __future__ import annotations
 
 import math
@@ -38,8 +37,8 @@ def dryden_filter(sigma: float, length: float, airspeed: float, order: int) -> t
     time_scale = length / airspeed
     if order == 1:
         a, b, c = np.array([[-1.0 / time_scale]]), np.array([[1.0]]), np.array([[1.0]])
-    else:  # (1 + sqrt(3) T s) / (T s + 1)^2 in controllable form
-        a = np.array([[0.0, 1.0], [-1.0 / time_scale**2, -2.0 / time_scale]])
+    else:   # (1 + sqrt(3) T s) / (T s + 1)^2 in controllable form
+        a = np.array([[0.0, 1.0], [-1.0 / time_scale ** 2, -2.0 / time_scale]])
         b = np.array([[0.0], [1.0]])
         c = np.array([[1.0, math.sqrt(3.0) * time_scale]])
     stationary = scipy.linalg.solve_continuous_lyapunov(a, -b @ b.T)
@@ -76,36 +75,25 @@ class Wind:
         airspeed = float(np.linalg.norm(self.mean))
         self.active = bool(np.any(self.mean) or np.any(sigma))
         if np.any(sigma) and airspeed == 0.0:
-            raise ParameterError(
-                "wind.turbulence_intensity needs a steady wind (wind.velocity): the Dryden "
-                "turbulence is frozen in the air the steady wind carries past the robot"
-            )
+            raise ParameterError("wind.turbulence_intensity needs a steady wind (wind.velocity): the Dryden "
+                                 "turbulence is frozen in the air the steady wind carries past the robot")
         if not np.any(sigma):
             self.draws = StepDraws(lambda count: np.tile(self.mean, (count, 1)))
             return
-        filters = [
-            dryden_filter(s, length, airspeed, order)
-            for s, length, order in zip(sigma, params.turbulence_length, (1, 2, 2))
-        ]
+        filters = [dryden_filter(s, length, airspeed, order)
+                   for s, length, order in zip(sigma, params.turbulence_length, (1, 2, 2))]
         steps = [_discretised(a, b, params.dt) for a, b, _ in filters]
         self.transition = scipy.linalg.block_diag(*(phi for phi, _, _ in steps))
         self.noise_gain = scipy.linalg.block_diag(*(np.linalg.cholesky(q) for _, q, _ in steps))
         self.output = turbulence_axes(self.mean) @ scipy.linalg.block_diag(*(c for _, _, c in filters))
         generator = purpose_generator(seed, WIND_STREAM)
         start = scipy.linalg.block_diag(*(np.linalg.cholesky(p) for _, _, p in steps))
-        self._state = start @ generator.standard_normal(len(self.transition))  # stationary from the start
+        self._state = start @ generator.standard_normal(len(self.transition))   # stationary from the start
 
         def block(count: int) -> np.ndarray:
             rows = np.empty((count, 3))
-            _filter_rows(
-                self.transition,
-                self.noise_gain,
-                self.output,
-                self.mean,
-                self._state,
-                generator.standard_normal((count, len(self.transition))),
-                rows,
-            )
+            _filter_rows(self.transition, self.noise_gain, self.output, self.mean, self._state,
+                         generator.standard_normal((count, len(self.transition))), rows)
             return rows
 
         self.draws = StepDraws(block)

@@ -9,7 +9,6 @@ at most 16 characters) rather than against a schema, values for being finite num
 is the rotor block's alone. ROS-free: the simulator node, the launcher and the tests read the same file
 through `HilConfig.from_yaml`.
 """
-
 from __future__ import annotations
 
 import math
@@ -18,32 +17,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from fpr_control.common.parameter_spec import (
-    ParameterError,
-    ParameterSpec,
-    check_parameters,
-    flatten,
-    integer_spec,
-    number_spec,
-    read_yaml_file,
-)
+from fpr_control.common.parameter_spec import (ParameterError, ParameterSpec, check_parameters, flatten, integer_spec,
+                                       number_spec, read_yaml_file)
 
-__all__ = [
-    "RotorParameters",
-    "SensorParameters",
-    "HomePoint",
-    "LinkParameters",
-    "HilConfig",
-    "ParameterError",
-    "PX4_SITL_SCHEMA",
-]
+__all__ = ["RotorParameters", "SensorParameters", "HomePoint", "LinkParameters", "HilConfig", "ParameterError",
+           "PX4_SITL_SCHEMA"]
 
 BLOCK = "px4_sitl"
 PX4_PARAMETERS = "px4_parameters"
 _PX4_NAME = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
-_ROTOR_OWNED = re.compile(
-    r"CA_ROTOR.*|THR_MDL_FAC"
-)  # set from the rotor block (fpr_sim.px4.rotor_model.px4_parameters)
+_ROTOR_OWNED = re.compile(r"CA_ROTOR.*|THR_MDL_FAC")  # set from the rotor block (fpr_sim.px4.rotor_model.px4_parameters)
 
 
 @dataclass(frozen=True)
@@ -92,79 +75,54 @@ class LinkParameters:
 # Dotted key of the px4_sitl block -> spec, in the order of the YAML file; `attribute` is the field of the
 # section's dataclass (_SECTIONS) that the key sets. Every key is required: none has a default.
 PX4_SITL_SCHEMA: dict[str, ParameterSpec] = {
-    "rotor.arm_length": number_spec(
-        "arm_length", "centre of mass to each rotor axis of the quad-X (m)", 0.0, 5.0, low_inclusive=False
-    ),
-    "rotor.max_rotor_thrust": number_spec(
-        "max_rotor_thrust", "thrust of one rotor at normalised output 1 (N)", 0.0, 1000.0, low_inclusive=False
-    ),
-    "rotor.thrust_curve": number_spec(
-        "thrust_curve", "PX4's THR_MDL_FAC f: thrust / max = (1 - f) u + f u^2; 0 is linear", 0.0, 1.0
-    ),
-    "rotor.drag_torque_coefficient": number_spec(
-        "drag_torque_coefficient", "reaction torque over thrust of a rotor, PX4's CA_ROTORn_KM (m)", 0.0, 1.0
-    ),
-    "rotor.motor_time_constant": number_spec(
-        "motor_time_constant", "first-order lag of each rotor's thrust (s)", 0.0, 1.0
-    ),
-    "sensors.seed": integer_spec("seed", "seed of the sensor noise generator (numpy PCG64)", 0, 2**32 - 1),
-    "sensors.imu_rate_hz": number_spec(
-        "imu_rate_hz", "rate of HIL_SENSOR accelerometer and gyroscope samples (Hz)", 0.0, 2000.0, low_inclusive=False
-    ),
-    "sensors.mag_rate_hz": number_spec(
-        "mag_rate_hz", "rate of HIL_SENSOR magnetometer fields (Hz)", 0.0, 2000.0, low_inclusive=False
-    ),
-    "sensors.baro_rate_hz": number_spec(
-        "baro_rate_hz", "rate of HIL_SENSOR pressure fields (Hz)", 0.0, 2000.0, low_inclusive=False
-    ),
+    "rotor.arm_length": number_spec("arm_length", "centre of mass to each rotor axis of the quad-X (m)", 0.0, 5.0,
+                                    low_inclusive=False),
+    "rotor.max_rotor_thrust": number_spec("max_rotor_thrust", "thrust of one rotor at normalised output 1 (N)",
+                                          0.0, 1000.0, low_inclusive=False),
+    "rotor.thrust_curve": number_spec("thrust_curve", "PX4's THR_MDL_FAC f: thrust / max = (1 - f) u + f u^2; 0 is "
+                                      "linear", 0.0, 1.0),
+    "rotor.drag_torque_coefficient": number_spec("drag_torque_coefficient", "reaction torque over thrust of a rotor, "
+                                                 "PX4's CA_ROTORn_KM (m)", 0.0, 1.0),
+    "rotor.motor_time_constant": number_spec("motor_time_constant", "first-order lag of each rotor's thrust (s)",
+                                             0.0, 1.0),
+    "sensors.seed": integer_spec("seed", "seed of the sensor noise generator (numpy PCG64)", 0, 2 ** 32 - 1),
+    "sensors.imu_rate_hz": number_spec("imu_rate_hz", "rate of HIL_SENSOR accelerometer and gyroscope samples (Hz)",
+                                       0.0, 2000.0, low_inclusive=False),
+    "sensors.mag_rate_hz": number_spec("mag_rate_hz", "rate of HIL_SENSOR magnetometer fields (Hz)", 0.0, 2000.0,
+                                       low_inclusive=False),
+    "sensors.baro_rate_hz": number_spec("baro_rate_hz", "rate of HIL_SENSOR pressure fields (Hz)", 0.0, 2000.0,
+                                        low_inclusive=False),
     "sensors.gps_rate_hz": number_spec("gps_rate_hz", "rate of HIL_GPS (Hz)", 0.0, 2000.0, low_inclusive=False),
-    "sensors.state_rate_hz": number_spec(
-        "state_rate_hz", "rate of HIL_STATE_QUATERNION, 0 to send none (Hz)", 0.0, 2000.0
-    ),
-    "sensors.accel_noise": number_spec(
-        "accel_noise", "standard deviation of the accelerometer noise per axis (m/s^2)", 0.0, 10.0
-    ),
-    "sensors.gyro_noise": number_spec(
-        "gyro_noise", "standard deviation of the gyroscope noise per axis (rad/s)", 0.0, 10.0
-    ),
-    "sensors.mag_noise": number_spec(
-        "mag_noise", "standard deviation of the magnetometer noise per axis (gauss)", 0.0, 10.0
-    ),
+    "sensors.state_rate_hz": number_spec("state_rate_hz", "rate of HIL_STATE_QUATERNION, 0 to send none (Hz)",
+                                         0.0, 2000.0),
+    "sensors.accel_noise": number_spec("accel_noise", "standard deviation of the accelerometer noise per axis "
+                                       "(m/s^2)", 0.0, 10.0),
+    "sensors.gyro_noise": number_spec("gyro_noise", "standard deviation of the gyroscope noise per axis (rad/s)",
+                                      0.0, 10.0),
+    "sensors.mag_noise": number_spec("mag_noise", "standard deviation of the magnetometer noise per axis (gauss)",
+                                     0.0, 10.0),
     "sensors.baro_noise": number_spec("baro_noise", "standard deviation of the barometer noise (Pa)", 0.0, 1000.0),
-    "sensors.gps_position_noise": number_spec(
-        "gps_position_noise", "standard deviation of the GPS position noise per axis (m)", 0.0, 100.0
-    ),
-    "sensors.gps_velocity_noise": number_spec(
-        "gps_velocity_noise", "standard deviation of the GPS velocity noise per axis (m/s)", 0.0, 100.0
-    ),
-    "sensors.mag_strength": number_spec(
-        "mag_strength", "strength of the Earth's magnetic field at home (gauss)", 0.0, 10.0, low_inclusive=False
-    ),
-    "sensors.mag_inclination": number_spec(
-        "mag_inclination", "inclination of that field, positive down (rad)", -math.pi / 2, math.pi / 2
-    ),
-    "sensors.mag_declination": number_spec(
-        "mag_declination", "declination of that field, positive east of north (rad)", -math.pi, math.pi
-    ),
+    "sensors.gps_position_noise": number_spec("gps_position_noise", "standard deviation of the GPS position noise "
+                                              "per axis (m)", 0.0, 100.0),
+    "sensors.gps_velocity_noise": number_spec("gps_velocity_noise", "standard deviation of the GPS velocity noise "
+                                              "per axis (m/s)", 0.0, 100.0),
+    "sensors.mag_strength": number_spec("mag_strength", "strength of the Earth's magnetic field at home (gauss)",
+                                        0.0, 10.0, low_inclusive=False),
+    "sensors.mag_inclination": number_spec("mag_inclination", "inclination of that field, positive down (rad)",
+                                           -math.pi / 2, math.pi / 2),
+    "sensors.mag_declination": number_spec("mag_declination", "declination of that field, positive east of north "
+                                           "(rad)", -math.pi, math.pi),
     "home.latitude_deg": number_spec("latitude_deg", "latitude of the world frame's origin (deg)", -89.0, 89.0),
     "home.longitude_deg": number_spec("longitude_deg", "longitude of the world frame's origin (deg)", -180.0, 180.0),
-    "home.altitude_m": number_spec(
-        "altitude_m", "altitude of the world frame's origin above mean sea level (m)", -500.0, 9000.0
-    ),
+    "home.altitude_m": number_spec("altitude_m", "altitude of the world frame's origin above mean sea level (m)",
+                                   -500.0, 9000.0),
     "link.base_port": integer_spec("base_port", "PX4 instance i connects to TCP port base_port + i", 1024, 65532),
-    "link.connect_timeout_s": number_spec(
-        "connect_timeout_s", "how long to wait for each PX4 to connect (s)", 0.0, 3600.0, low_inclusive=False
-    ),
-    "link.answer_timeout_s": number_spec(
-        "answer_timeout_s",
-        "a PX4 that has not answered a HIL_SENSOR for this long is reported dead (s)",
-        0.0,
-        600.0,
-        low_inclusive=False,
-    ),
-    "link.late_after_s": number_spec(
-        "late_after_s", "an answer slower than this counts as late (s)", 0.0, 600.0, low_inclusive=False
-    ),
+    "link.connect_timeout_s": number_spec("connect_timeout_s", "how long to wait for each PX4 to connect (s)",
+                                          0.0, 3600.0, low_inclusive=False),
+    "link.answer_timeout_s": number_spec("answer_timeout_s", "a PX4 that has not answered a HIL_SENSOR for this long "
+                                         "is reported dead (s)", 0.0, 600.0, low_inclusive=False),
+    "link.late_after_s": number_spec("late_after_s", "an answer slower than this counts as late (s)", 0.0, 600.0,
+                                     low_inclusive=False),
 }
 _SECTIONS = {"rotor": RotorParameters, "sensors": SensorParameters, "home": HomePoint, "link": LinkParameters}
 
@@ -188,16 +146,9 @@ class HilConfig:
             checked = check_parameters(flatten(block), PX4_SITL_SCHEMA, "PX4 SITL parameters")
         except ParameterError as error:
             raise ParameterError(f"{source}: {error}") from None
-        sections = {
-            section: kind(
-                **{
-                    spec.attribute: checked[name]
-                    for name, spec in PX4_SITL_SCHEMA.items()
-                    if name.startswith(section + ".")
-                }
-            )
-            for section, kind in _SECTIONS.items()
-        }
+        sections = {section: kind(**{spec.attribute: checked[name] for name, spec in PX4_SITL_SCHEMA.items()
+                                     if name.startswith(section + ".")})
+                    for section, kind in _SECTIONS.items()}
         return cls(**sections, px4_parameters=px4)
 
     @classmethod
@@ -217,14 +168,11 @@ def _px4_parameters(block: Any, source: str) -> tuple[tuple[str, float], ...]:
     checked = []
     for name, value in block.items():
         if not isinstance(name, str) or not _PX4_NAME.fullmatch(name):
-            raise ParameterError(
-                f"{source}: '{PX4_PARAMETERS}.{name}' is not a PX4 parameter name (upper case "
-                "letters, digits and '_', at most 16 characters)"
-            )
+            raise ParameterError(f"{source}: '{PX4_PARAMETERS}.{name}' is not a PX4 parameter name (upper case "
+                                 "letters, digits and '_', at most 16 characters)")
         if _ROTOR_OWNED.fullmatch(name):
-            raise ParameterError(
-                f"{source}: '{PX4_PARAMETERS}.{name}' is set from the rotor block; change the rotor block instead"
-            )
+            raise ParameterError(f"{source}: '{PX4_PARAMETERS}.{name}' is set from the rotor block; change the "
+                                 "rotor block instead")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ParameterError(f"{source}: '{PX4_PARAMETERS}.{name}' = {value!r}; expected a finite number")
         checked.append((name, value))

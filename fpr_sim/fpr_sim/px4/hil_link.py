@@ -26,7 +26,6 @@ clock, so waiting for it would deadlock): the coordinator then waits for it at m
 per exchange. An instance that closes the connection, or does not answer within `answer_timeout_s`,
 raises HilPeerError naming it; an answer slower than `late_after_s` counts as late.
 """
-
 from __future__ import annotations
 
 import math
@@ -38,18 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = [
-    "HilPeerError",
-    "HilLink",
-    "HilLockstep",
-    "LinkStats",
-    "Answer",
-    "ACCEL_FIELDS",
-    "GYRO_FIELDS",
-    "MAG_FIELDS",
-    "BARO_FIELDS",
-    "ARMED_FLAG",
-]
+__all__ = ["HilPeerError", "HilLink", "HilLockstep", "LinkStats", "Answer",
+           "ACCEL_FIELDS", "GYRO_FIELDS", "MAG_FIELDS", "BARO_FIELDS", "ARMED_FLAG"]
 
 ACCEL_FIELDS = 0b111
 GYRO_FIELDS = 0b111000
@@ -70,8 +59,8 @@ class LinkStats:
 
     answers: int = 0
     late_answers: int = 0
-    stale_answers: int = 0  # stamped before the sensors they would answer (an older step's)
-    lies: int = 0  # stamped ahead of the simulator's time, non-finite or out-of-range controls
+    stale_answers: int = 0      # stamped before the sensors they would answer (an older step's)
+    lies: int = 0               # stamped ahead of the simulator's time, non-finite or out-of-range controls
     garbage_bytes: int = 0
     heartbeats: int = 0
     worst_wait_s: float = 0.0
@@ -153,11 +142,8 @@ class HilLink:
             data = data[sent:]
 
     def send_heartbeat(self) -> None:
-        self._send(
-            mavlink.MAVLink_heartbeat_message(
-                mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
-            )
-        )
+        self._send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                     mavlink.MAV_STATE_ACTIVE, 3))
 
     def send_sensor(self, time_usec: int, accel_frd, gyro_frd, mag_frd=None, baro=None) -> None:
         """HIL_SENSOR id 0 (the lockstep IMU); mag and baro fields flagged only when given. Units: module docstring."""
@@ -165,72 +151,34 @@ class HilLink:
         mag = (0.0, 0.0, 0.0) if mag_frd is None else mag_frd
         if mag_frd is not None:
             fields |= MAG_FIELDS
-        pressure_hpa, altitude, temperature = (
-            (0.0, 0.0, 0.0) if baro is None else (baro.pressure_pa / 100.0, baro.altitude_m, baro.temperature_c)
-        )
+        pressure_hpa, altitude, temperature = (0.0, 0.0, 0.0) if baro is None else (
+            baro.pressure_pa / 100.0, baro.altitude_m, baro.temperature_c)
         if baro is not None:
             fields |= BARO_FIELDS
-        self._send(
-            mavlink.MAVLink_hil_sensor_message(
-                int(time_usec),
-                *map(float, accel_frd),
-                *map(float, gyro_frd),
-                *map(float, mag),
-                pressure_hpa,
-                0.0,
-                altitude,
-                temperature,
-                fields,
-                0,
-            )
-        )
+        self._send(mavlink.MAVLink_hil_sensor_message(
+            int(time_usec), *map(float, accel_frd), *map(float, gyro_frd), *map(float, mag), pressure_hpa, 0.0,
+            altitude, temperature, fields, 0))
         self.sent_time_usec = max(self.sent_time_usec, int(time_usec))
 
     def send_gps(self, time_usec: int, gps) -> None:
         vn, ve, vd = (float(v) for v in gps.velocity_ned)
         ground = math.hypot(vn, ve)
         cog = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000 if ground > 0.1 else 65535
-        self._send(
-            mavlink.MAVLink_hil_gps_message(
-                int(time_usec),
-                3,
-                int(round(gps.latitude_deg * 1e7)),
-                int(round(gps.longitude_deg * 1e7)),
-                int(round(gps.altitude_m * 1000.0)),
-                30,
-                40,
-                int(round(ground * 100.0)),
-                int(round(vn * 100.0)),
-                int(round(ve * 100.0)),
-                int(round(vd * 100.0)),
-                cog,
-                12,
-                0,
-                0,
-            )
-        )
+        self._send(mavlink.MAVLink_hil_gps_message(
+            int(time_usec), 3, int(round(gps.latitude_deg * 1e7)), int(round(gps.longitude_deg * 1e7)),
+            int(round(gps.altitude_m * 1000.0)), 30, 40, int(round(ground * 100.0)), int(round(vn * 100.0)),
+            int(round(ve * 100.0)), int(round(vd * 100.0)), cog, 12, 0, 0))
 
     def send_state(self, time_usec: int, state) -> None:
         """HIL_STATE_QUATERNION of a sensor_models.TrueState (the noise-free ground truth); MAVLink's integer
         fields rounded: lat/lon degE7, alt mm, velocity cm/s NED, acceleration (the specific force, FRD) mG."""
         vn, ve, vd = (float(v) for v in state.velocity_ned)
         mg = [int(round(a / 9.80665 * 1000.0)) for a in state.accel_frd]
-        self._send(
-            mavlink.MAVLink_hil_state_quaternion_message(
-                int(time_usec),
-                [float(q) for q in state.quaternion_ned_frd],
-                *map(float, state.rates_frd),
-                int(round(state.latitude_deg * 1e7)),
-                int(round(state.longitude_deg * 1e7)),
-                int(round(state.altitude_m * 1e3)),
-                int(round(vn * 100)),
-                int(round(ve * 100)),
-                int(round(vd * 100)),
-                0,
-                0,
-                *mg,
-            )
-        )
+        self._send(mavlink.MAVLink_hil_state_quaternion_message(
+            int(time_usec), [float(q) for q in state.quaternion_ned_frd], *map(float, state.rates_frd),
+            int(round(state.latitude_deg * 1e7)), int(round(state.longitude_deg * 1e7)),
+            int(round(state.altitude_m * 1e3)), int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)),
+            0, 0, *mg))
 
     # ------------------------------------------------------------ receiving
     def read(self) -> None:
@@ -269,16 +217,12 @@ class HilLink:
             self.stats.heartbeats += 1
         elif kind == "HIL_ACTUATOR_CONTROLS":
             controls = np.array(message.controls, dtype=float)
-            if (
-                message.time_usec > self.sent_time_usec
-                or not np.all(np.isfinite(controls))
-                or np.any(np.abs(controls) > 1.0)
-            ):
+            if (message.time_usec > self.sent_time_usec or not np.all(np.isfinite(controls))
+                    or np.any(np.abs(controls) > 1.0)):
                 self.stats.lies += 1
                 return
-            self._pending.append(
-                Answer(int(message.time_usec), controls, bool(message.mode & ARMED_FLAG), bool(message.flags & 1), 0.0)
-            )
+            self._pending.append(Answer(int(message.time_usec), controls, bool(message.mode & ARMED_FLAG),
+                                        bool(message.flags & 1), 0.0))
 
     def answer_for(self, time_usec: int) -> Answer | None:
         """The newest pending answer stamped >= time_usec (older ones are counted stale and dropped)."""
@@ -299,18 +243,16 @@ class HilLink:
 
 
 class HilLockstep:
-    """Three (or N) links in lockstep: `exchange(t)` returns only once every instance has answered the sensors stamped
-    t."""
+    """Three (or N) links in lockstep: `exchange(t)` returns only once every instance has answered the sensors stamped t."""
 
-    def __init__(
-        self, links: list[HilLink], answer_timeout_s: float, late_after_s: float, boot_wait_s: float = 0.004
-    ) -> None:
+    def __init__(self, links: list[HilLink], answer_timeout_s: float, late_after_s: float,
+                 boot_wait_s: float = 0.004) -> None:
         self.links = links
         self.answer_timeout_s = float(answer_timeout_s)
         self.late_after_s = float(late_after_s)
         self.boot_wait_s = float(boot_wait_s)
         self.exchanges = 0
-        self.late_exchanges = 0  # exchanges at which at least one instance answered late
+        self.late_exchanges = 0      # exchanges at which at least one instance answered late
         self.latest: list[Answer | None] = [None] * len(links)
 
     def connect(self, timeout_s: float) -> None:
@@ -340,10 +282,8 @@ class HilLockstep:
                 break  # only booting instances left: PX4's start-up needs the clock to move on
             if elapsed >= self.answer_timeout_s:
                 names = ", ".join(str(self.links[i]) for i in sorted(waiting - booting))
-                raise HilPeerError(
-                    f"{names}: no HIL_ACTUATOR_CONTROLS for the sensors at t = {time_usec} us "
-                    f"within {self.answer_timeout_s:g} s (dead or too slow)"
-                )
+                raise HilPeerError(f"{names}: no HIL_ACTUATOR_CONTROLS for the sensors at t = {time_usec} us "
+                                   f"within {self.answer_timeout_s:g} s (dead or too slow)")
             limit = self.boot_wait_s if booting == waiting else self.answer_timeout_s
             ready, _, _ = select.select([self.links[i] for i in waiting], [], [], max(0.0, limit - elapsed))
             for link in ready:

@@ -1,5 +1,4 @@
-"""The plant as the physics of three PX4 SITL instances: rotor models in, sensor models out, in lockstep with PX4's
-clock.
+"""The plant as the physics of three PX4 SITL instances: rotor models in, sensor models out, in lockstep with PX4's clock.
 
 One call of `step` is one plant step (params.dt). The rotor thrusts are held over the step (zero-order
 hold, as the plant holds every input), the plant integrates, the rotors follow their command (the
@@ -14,7 +13,6 @@ plant is held at its state (a test stand): the HIL clock and the exchanges go on
 the held state, the rotors follow PX4's outputs; the first step after all three are armed integrates.
 Sensor times start at 1 s (PX4 treats a zero timestamp as "never").
 """
-
 from __future__ import annotations
 
 import numpy as np
@@ -46,10 +44,8 @@ class Px4Loop:
         imu_us = 1e6 / config.sensors.imu_rate_hz
         self.steps_per_sample = int(round(imu_us / self.dt_us))
         if self.steps_per_sample < 1 or abs(self.steps_per_sample * self.dt_us - imu_us) > 1e-6 * imu_us:
-            raise ValueError(
-                f"sensors.imu_rate_hz {config.sensors.imu_rate_hz:g} must divide the control rate "
-                f"{params.control_rate_hz:g} Hz (a whole number of plant steps per IMU sample)"
-            )
+            raise ValueError(f"sensors.imu_rate_hz {config.sensors.imu_rate_hz:g} must divide the control rate "
+                             f"{params.control_rate_hz:g} Hz (a whole number of plant steps per IMU sample)")
         self.sample_interval_s = self.steps_per_sample * self.dt_us * 1e-6
         count = len(lockstep.links)
         self.rotors = [QuadXRotors(config.rotor) for _ in range(count)]

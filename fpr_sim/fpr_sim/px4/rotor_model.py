@@ -20,7 +20,6 @@ effectiveness above, built in FRD and brought to the drone's FLU frame by fpr_co
 ENU/NED module): u1 = sum of the thrusts along +z_FLU, tau = the moments in FLU. Parameters: the
 `rotor` block of fpr_sim/config/px4_sitl.yaml (fpr_sim.px4.hil_config.RotorParameters).
 """
-
 from __future__ import annotations
 
 import math
@@ -56,13 +55,8 @@ def px4_parameters(rotor: RotorParameters) -> dict[str, float]:
     offset = rotor.arm_length / math.sqrt(2.0)
     values: dict[str, float] = {"CA_ROTOR_COUNT": 4, "THR_MDL_FAC": rotor.thrust_curve}
     for i, ((x, y), spin) in enumerate(zip(ROTOR_DIRECTIONS_FRD * offset, SPIN)):
-        values.update(
-            {
-                f"CA_ROTOR{i}_PX": float(x),
-                f"CA_ROTOR{i}_PY": float(y),
-                f"CA_ROTOR{i}_KM": float(spin * rotor.drag_torque_coefficient),
-            }
-        )
+        values.update({f"CA_ROTOR{i}_PX": float(x), f"CA_ROTOR{i}_PY": float(y),
+                       f"CA_ROTOR{i}_KM": float(spin * rotor.drag_torque_coefficient)})
     return values
 
 

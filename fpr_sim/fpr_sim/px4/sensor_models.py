@@ -31,7 +31,6 @@ Noise: independent Gaussian per axis and sample on the sensors (not on the groun
 deviations from the `sensors` block of px4_sitl.yaml, drawn from a numpy Generator (PCG64) seeded per
 drone (seed, drone index), so a run is reproducible from its seed and one drone's draws never depend on another's.
 """
-
 from __future__ import annotations
 
 import math
@@ -43,18 +42,8 @@ from fpr_control.interface.frames import enu_to_ned, flu_to_frd, ned_to_enu, qua
 
 from fpr_sim.px4.hil_config import HomePoint, SensorParameters
 
-__all__ = [
-    "EARTH_RADIUS_M",
-    "GeodeticProjection",
-    "isa_pressure",
-    "isa_temperature_c",
-    "earth_field_ned",
-    "ImuSample",
-    "BaroSample",
-    "GpsSample",
-    "TrueState",
-    "DroneSensors",
-]
+__all__ = ["EARTH_RADIUS_M", "GeodeticProjection", "isa_pressure", "isa_temperature_c", "earth_field_ned",
+           "ImuSample", "BaroSample", "GpsSample", "TrueState", "DroneSensors"]
 
 EARTH_RADIUS_M = 6371000.0  # PX4 lib/geo/geo.h CONSTANTS_RADIUS_OF_EARTH
 ISA_T_MSL_K = 288.0
@@ -112,15 +101,14 @@ def isa_pressure(altitude_msl_m: float) -> float:
 def earth_field_ned(strength: float, inclination: float, declination: float) -> np.ndarray:
     """Earth's magnetic field in NED [gauss]: horizontal part towards the declination, dipping down."""
     horizontal = strength * math.cos(inclination)
-    return np.array(
-        [horizontal * math.cos(declination), horizontal * math.sin(declination), strength * math.sin(inclination)]
-    )
+    return np.array([horizontal * math.cos(declination), horizontal * math.sin(declination),
+                     strength * math.sin(inclination)])
 
 
 @dataclass(frozen=True)
 class ImuSample:
-    accel_frd: np.ndarray  # specific force (m/s^2), noisy
-    gyro_frd: np.ndarray  # (rad/s), noisy
+    accel_frd: np.ndarray       # specific force (m/s^2), noisy
+    gyro_frd: np.ndarray        # (rad/s), noisy
     true_accel_frd: np.ndarray  # the same without the noise
     true_gyro_frd: np.ndarray
 
@@ -128,7 +116,7 @@ class ImuSample:
 @dataclass(frozen=True)
 class BaroSample:
     pressure_pa: float
-    altitude_m: float  # pressure altitude, MSL
+    altitude_m: float      # pressure altitude, MSL
     temperature_c: float
 
 
@@ -136,7 +124,7 @@ class BaroSample:
 class GpsSample:
     latitude_deg: float
     longitude_deg: float
-    altitude_m: float  # MSL
+    altitude_m: float      # MSL
     velocity_ned: np.ndarray  # (m/s)
 
 
@@ -145,12 +133,12 @@ class TrueState:
     """One drone's noise-free state in PX4's frames: what HIL_STATE_QUATERNION carries."""
 
     quaternion_ned_frd: np.ndarray  # (w, x, y, z) of the attitude
-    rates_frd: np.ndarray  # (rad/s)
+    rates_frd: np.ndarray           # (rad/s)
     latitude_deg: float
     longitude_deg: float
-    altitude_m: float  # MSL
-    velocity_ned: np.ndarray  # (m/s)
-    accel_frd: np.ndarray  # specific force (m/s^2), as the accelerometer without noise
+    altitude_m: float               # MSL
+    velocity_ned: np.ndarray        # (m/s)
+    accel_frd: np.ndarray           # specific force (m/s^2), as the accelerometer without noise
 
 
 class DroneSensors:
@@ -160,9 +148,8 @@ class DroneSensors:
         self.sensors = sensors
         self.projection = GeodeticProjection(home)
         self.gravity_enu = np.array([0.0, 0.0, -float(gravity)])
-        self.field_enu = ned_to_enu(
-            earth_field_ned(sensors.mag_strength, sensors.mag_inclination, sensors.mag_declination)
-        )
+        self.field_enu = ned_to_enu(earth_field_ned(sensors.mag_strength, sensors.mag_inclination,
+                                                    sensors.mag_declination))
         self.rng = np.random.default_rng([int(sensors.seed), int(drone_index)])
         self._previous_velocity: np.ndarray | None = None
 
@@ -177,12 +164,8 @@ class DroneSensors:
         acceleration = (velocity - previous) / interval_s
         accel_frd = flu_to_frd(np.asarray(rotation).T @ (acceleration - self.gravity_enu))
         gyro_frd = flu_to_frd(omega_flu)
-        return ImuSample(
-            accel_frd + self._noise(self.sensors.accel_noise),
-            gyro_frd + self._noise(self.sensors.gyro_noise),
-            accel_frd,
-            gyro_frd,
-        )
+        return ImuSample(accel_frd + self._noise(self.sensors.accel_noise),
+                         gyro_frd + self._noise(self.sensors.gyro_noise), accel_frd, gyro_frd)
 
     def magnetometer(self, rotation: np.ndarray) -> np.ndarray:
         """Field in FRD [gauss]."""
@@ -190,11 +173,8 @@ class DroneSensors:
 
     def barometer(self, position_enu) -> BaroSample:
         altitude = self.projection.home.altitude_m + float(position_enu[2])
-        return BaroSample(
-            isa_pressure(altitude) + float(self._noise(self.sensors.baro_noise, 1)[0]),
-            altitude,
-            isa_temperature_c(altitude),
-        )
+        return BaroSample(isa_pressure(altitude) + float(self._noise(self.sensors.baro_noise, 1)[0]), altitude,
+                          isa_temperature_c(altitude))
 
     def gps(self, position_enu, velocity_enu) -> GpsSample:
         position = np.asarray(position_enu, dtype=float) + self._noise(self.sensors.gps_position_noise)
@@ -206,12 +186,5 @@ class DroneSensors:
         """The ground truth of this state, `imu` its IMU sample (for the noise-free rates and specific force);
         draws no noise, so it leaves the sensors' draws as they would be without it."""
         latitude, longitude, altitude = self.projection.to_geodetic(np.asarray(position_enu, dtype=float))
-        return TrueState(
-            quat_enu_flu_to_ned_frd(rotation_to_quat(rotation)),
-            imu.true_gyro_frd,
-            latitude,
-            longitude,
-            altitude,
-            enu_to_ned(np.asarray(velocity_enu, dtype=float)),
-            imu.true_accel_frd,
-        )
+        return TrueState(quat_enu_flu_to_ned_frd(rotation_to_quat(rotation)), imu.true_gyro_frd, latitude, longitude,
+                         altitude, enu_to_ned(np.asarray(velocity_enu, dtype=float)), imu.true_accel_frd)

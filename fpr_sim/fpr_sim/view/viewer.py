@@ -15,7 +15,6 @@ callers decide the display rate (`LiveRunView` in `fpr-paper-sim --view`, the `v
 `fpr_sim.nodes.viewer_node`, in `fpr-launch --view`). Scene paths: /fpr/platform, /fpr/leg{i}, /fpr/drone{i},
 /fpr/thrust{i}, /fpr/path/desired, /fpr/path/actual.
 """
-
 from __future__ import annotations
 
 import time
@@ -26,10 +25,10 @@ from fpr_control.common.parameters import RobotParameters
 
 from fpr_sim.plant.plant import Plant
 
-THRUST_SCALE_M_PER_N = 0.02  # drawn length of a thrust vector per newton (hover, ~31 N: 0.6 m)
-PATH_POINTS = 2000  # at most this many points per drawn path (decimated evenly)
-_PLATFORM_COLOUR, _LEG_COLOUR, _DRONE_COLOUR, _THRUST_COLOUR = 0x4A6FA5, 0x888888, 0x222222, 0xD62728
-_DESIRED_COLOUR, _ACTUAL_COLOUR = 0x2CA02C, 0x1F77B4
+THRUST_SCALE_M_PER_N = 0.02   # drawn length of a thrust vector per newton (hover, ~31 N: 0.6 m)
+PATH_POINTS = 2000            # at most this many points per drawn path (decimated evenly)
+_PLATFORM_COLOUR, _LEG_COLOUR, _DRONE_COLOUR, _THRUST_COLOUR = 0x4a6fa5, 0x888888, 0x222222, 0xd62728
+_DESIRED_COLOUR, _ACTUAL_COLOUR = 0x2ca02c, 0x1f77b4
 
 
 def _align_y(direction: np.ndarray) -> np.ndarray:
@@ -50,8 +49,7 @@ def segment_transform(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     length = float(np.linalg.norm(vector))
     transform = np.eye(4)
     transform[:3, :3] = _align_y(vector / length if length > 1e-12 else np.array([0.0, 1.0, 0.0])) @ np.diag(
-        [1.0, max(length, 1e-6), 1.0]
-    )
+        [1.0, max(length, 1e-6), 1.0])
     transform[:3, 3] = (np.asarray(start, float) + np.asarray(end, float)) / 2
     return transform
 
@@ -93,9 +91,8 @@ class RobotView:
         # the platform's cylinder lies along y: turn it to lie in the platform plane (axis along z_p)
         self._platform_shape = np.eye(4)
         self._platform_shape[:3, :3] = _align_y(np.array([0.0, 0.0, 1.0]))
-        self._attachments = np.array(
-            [[p.platform_radius * np.cos(g), p.platform_radius * np.sin(g), 0.0] for g in p.attachment_angles]
-        )
+        self._attachments = np.array([[p.platform_radius * np.cos(g), p.platform_radius * np.sin(g), 0.0]
+                                      for g in p.attachment_angles])
 
     @property
     def url(self) -> str:
@@ -105,9 +102,8 @@ class RobotView:
         """Place every body at the paper coordinates q (18,); thrust_world (3, 3): one world vector per drone [N]."""
         truth = self.plant.ground_truth(self.plant.to_internal(np.asarray(q, dtype=float)))
         root = self.visualizer["fpr"]
-        root["platform"].set_transform(
-            pose_transform(truth.platform_rotation, truth.platform_position) @ self._platform_shape
-        )
+        root["platform"].set_transform(pose_transform(truth.platform_rotation, truth.platform_position)
+                                       @ self._platform_shape)
         attachments = truth.platform_position + self._attachments @ truth.platform_rotation.T
         for i in range(3):
             root[f"leg{i + 1}"].set_transform(segment_transform(attachments[i], truth.joint_positions[i]))
@@ -121,11 +117,8 @@ class RobotView:
         geometry = self._geometry
         for name, points, colour in (("desired", desired, _DESIRED_COLOUR), ("actual", actual, _ACTUAL_COLOUR)):
             if points is not None and len(points) >= 2:
-                self.visualizer["fpr"]["path"][name].set_object(
-                    geometry.Line(
-                        geometry.PointsGeometry(decimated(points).T), geometry.LineBasicMaterial(color=colour)
-                    )
-                )
+                self.visualizer["fpr"]["path"][name].set_object(geometry.Line(
+                    geometry.PointsGeometry(decimated(points).T), geometry.LineBasicMaterial(color=colour)))
 
 
 def drone_thrust_vectors(q: np.ndarray, thrust: np.ndarray) -> np.ndarray:
@@ -142,7 +135,7 @@ def _draw_frames(params: RobotParameters, connection) -> None:
     actual: list = []
     while True:
         messages = [connection.recv()]
-        while connection.poll():  # fell behind: keep the path points, draw only the newest state
+        while connection.poll():   # fell behind: keep the path points, draw only the newest state
             messages.append(connection.recv())
         pose, path_grew = None, False
         for message in messages:
@@ -151,10 +144,10 @@ def _draw_frames(params: RobotParameters, connection) -> None:
                 return
             if kind == "desired":
                 view.show_paths(desired=message[1])
-            elif kind == "actual":  # the whole actual path
+            elif kind == "actual":   # the whole actual path
                 actual = list(message[1])
                 path_grew = True
-            else:  # ("frame", q, thrust_world): a live state, on the actual path; ("pose", ...): a replayed one
+            else:   # ("frame", q, thrust_world): a live state, on the actual path; ("pose", ...): a replayed one
                 pose = message
                 if kind == "frame":
                     actual.append(message[1][:3])
@@ -182,11 +175,10 @@ class LiveRunView:
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
         self.loop, self.period = loop, 1.0 / rate_hz
-        context = multiprocessing.get_context("spawn")  # a fresh interpreter: no copy of the simulating one
+        context = multiprocessing.get_context("spawn")   # a fresh interpreter: no copy of the simulating one
         self._connection, theirs = context.Pipe()
-        self._process = context.Process(
-            target=_draw_frames, args=(loop.plant_params, theirs), daemon=True, name="fpr-viewer"
-        )
+        self._process = context.Process(target=_draw_frames, args=(loop.plant_params, theirs), daemon=True,
+                                        name="fpr-viewer")
         self._process.start()
         if not self._connection.poll(120):
             self.close()
