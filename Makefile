@@ -3,7 +3,8 @@
 #
 #   make setup   venv, pinned requirements (only if changed), CMake fix, colcon build
 #   make build   colcon build only (skips the pip check; a missing venv is still set up)
-#   make test    setup (fast when nothing changed), then pytest over every <pkg>/test/
+#   make lint    setup, then ruff (ruff.toml: pycodestyle, pyflakes, 120 characters) and mypy (mypy.ini)
+#   make test    setup (fast when nothing changed), lint, then pytest over every <pkg>/test/
 #                e.g. make test PYTEST_ARGS='-m "not slow"'   or   PYTEST_ARGS='-k roundtrip'
 #   make test-bounds  setup, then the ROS-free tests again on kernels compiled with numba's bounds
 #                checks (NUMBA_BOUNDSCHECK=1, own cache under build/): an out-of-range index in a
@@ -20,7 +21,7 @@ PYTEST_ARGS ?=
 DEMO_ARGS ?=
 TEST_DIRS = $(sort $(wildcard $(ROOT)/*/test))
 
-.PHONY: setup build test test-bounds demo bench clean distclean
+.PHONY: setup build lint test test-bounds demo bench clean distclean
 
 setup:
 	bash $(ROOT)/scripts/setup.sh
@@ -28,7 +29,10 @@ setup:
 build:
 	bash $(ROOT)/scripts/setup.sh --build-only
 
-test: setup
+lint: setup
+	$(ENV) ruff check . && mypy
+
+test: setup lint
 	$(ENV) FPR_REQUIRE_ROS=1 python -m pytest $(TEST_DIRS) $(PYTEST_ARGS)
 
 test-bounds: setup

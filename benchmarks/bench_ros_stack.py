@@ -1,4 +1,5 @@
-"""Lockstep ROS 2 stack at 1 kHz: real-time factor and CPU per step of each layout, paired with a baseline and a ceiling.
+"""Lockstep ROS 2 stack at 1 kHz: real-time factor and CPU per step of each layout, paired with a baseline and a
+ceiling.
 
 Every configuration runs in a fresh subprocess, and the configurations are interleaved over
 `--runs` rounds, so a shared machine's load falls on all of them alike; medians are printed.

@@ -1,4 +1,5 @@
-"""Batch runs on Ray (fpr-sweep's layer): per-case overhead against the bare closed loop, 2 workers against 1, memory per worker.
+"""Batch runs on Ray (fpr-sweep's layer): per-case overhead against the bare closed loop, 2 workers against 1, memory
+per worker.
 
 All on the paper mission, in one embedded Ray with two CPUs. First each worker runs one short
 case (starting the process and loading the kernels, a cost paid once per worker, printed apart).
@@ -8,7 +9,8 @@ Then, in pairs, so that the host's load moves both sides alike:
   * 2 workers: twice as many cases, two in flight.
 Overhead per case = (1-worker wall per case) / (bare wall per case) - 1, and the same in CPU
 seconds (this driver's plus the worker's, from /proc, against the bare run's), less blurred by a
-loaded host (but this driver's CPU counts Ray's own threads, busy during the bare run too); speed-up = (2-worker cases per second) / (1-worker cases per second), which only an
+loaded host (but this driver's CPU counts Ray's own threads, busy during the bare run too); speed-up = (2-worker cases
+per second) / (1-worker cases per second), which only an
 otherwise idle host can show (the load average is printed). Memory: the peak resident set of each worker.
 """
 from __future__ import annotations
@@ -54,10 +56,13 @@ def main() -> None:
     warm_kernels()
     started, _ = connect(None, 2)
     rows: list[dict] = []
-    run_cases(cases(2, 0.05, first_seed=1000), rows.append, slots=2)    # start both workers, load their kernels
-    print(f"worker start-up (process + kernels, once per worker): first short case {max(r['wall_s'] for r in rows):.2f} s "
-          f"in the worker, of which setup {max(r['setup_s'] for r in rows):.2f} s; kernels compiled "
-          f"{sum(r['kernels_compiled'] for r in rows)}")
+    run_cases(cases(2, 0.05, first_seed=1000), rows.append, slots=2)  # start both workers, load their kernels
+    print(
+        "worker start-up (process + kernels, once per worker): "
+        f"first short case {max(r['wall_s'] for r in rows):.2f} s "
+        f"in the worker, of which setup {max(r['setup_s'] for r in rows):.2f} s; kernels compiled "
+        f"{sum(r['kernels_compiled'] for r in rows)}"
+    )
     pids = [int(r["worker"].rsplit(":", 1)[1]) for r in rows]
     bare, one, two, speedups, overheads, cpu_overheads = [], [], [], [], [], []
     for pair in range(args.pairs):

@@ -72,7 +72,8 @@ def shared_section() -> list[str]:
     return [
         "## The shared parameters: `fpr_control/config/params.yaml`",
         "",
-        "Schema: `fpr_control.common.parameters.PARAMETER_SCHEMA`. Every key is required in the `/**: ros__parameters:` "
+        "Schema: `fpr_control.common.parameters.PARAMETER_SCHEMA`. Every key is required in the "
+        "`/**: ros__parameters:` "
         "block of the parameter file, which every node and in-process tool reads. *Default* is "
         "`RobotParameters()`, the paper's Table I and section V with the suite's additions, and the value the "
         "shipped file holds. *Live* keys may be set on a running controller node (a ROS parameter set, "

@@ -1,4 +1,5 @@
-"""`fpr-launch`: start the fpr stack as separate processes, what `ros2 launch fpr_bringup fpr.launch.py` does on a full install.
+"""`fpr-launch`: start the fpr stack as separate processes, what `ros2 launch fpr_bringup fpr.launch.py` does on a full
+install.
 
 Every node of `fpr_bringup.stack.stack_description()` runs from `<prefix>/lib/<pkg>/<exe>` (the
 prefix found with ament_index `get_package_prefix`, as `ros2 run` does) with its namespace and the
@@ -6,7 +7,8 @@ parameter file. Each output line (stdout and stderr of the node, merged) is prin
 `[<node label>]`.
 
 Shutdown: Ctrl-C (SIGINT) or SIGTERM sends SIGINT to every node (the recorder last, once the
-nodes it records are down), waits up to `--shutdown-timeout` seconds, then SIGTERM, then SIGKILL (each node runs in its own process group, so a terminal's
+nodes it records are down), waits up to `--shutdown-timeout` seconds, then SIGTERM, then SIGKILL (each node runs in
+its own process group, so a terminal's
 Ctrl-C reaches the nodes once, through the launcher). A second Ctrl-C skips the wait. The nodes
 also get SIGTERM if the launcher itself dies (Linux parent-death signal), so none is orphaned.
 

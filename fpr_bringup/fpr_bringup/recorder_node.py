@@ -1,4 +1,5 @@
-"""The recorder node: writes topics, still serialised (CDR), to a rosbag2 recording (MCAP storage) on the simulation clock.
+"""The recorder node: writes topics, still serialised (CDR), to a rosbag2 recording (MCAP storage) on the simulation
+clock.
 
 The recording is written by `rosbags.rosbag2.Writer` (metadata.yaml version 8, MCAP storage, zstd
 chunks unless `compression:=none`): a folder holding `metadata.yaml` and `<folder name>.mcap`
@@ -96,7 +97,9 @@ DEFAULT_TOPICS: dict[str, str] = {
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 # the critical path, published BEST_EFFORT (read with CONTROL_QOS), and every topic the lockstep gate waits for
-CRITICAL_PATH_TOPICS = frozenset({STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))})
+CRITICAL_PATH_TOPICS = frozenset(
+    {STATE_TOPIC, *(drone_topic(i, name) for i in DRONES for name in ("setpoint", "command"))}
+)
 CONTROL_TOPICS = CRITICAL_PATH_TOPICS | {TRUTH_TOPIC, REFERENCE_TOPIC, PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC,
                                          *(drone_topic(i, "state") for i in DRONES)}
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")  # a first field that holds the message's time
@@ -168,7 +171,8 @@ class MessageTypes:
         return name
 
     def stamp_reader(self, type_name: str):
-        """A function raw CDR bytes -> header stamp in ns, if the type's first field is a Header or a Time; else None."""
+        """A function raw CDR bytes -> header stamp in ns, if the type's first field is a Header or a Time; else None.
+        """
         fields = self.store.fielddefs[self.ensure(type_name)][1]
         if not fields or fields[0][1] not in [(Nodetype.NAME, stamp) for stamp in STAMP_TYPES]:
             return None

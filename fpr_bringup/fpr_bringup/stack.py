@@ -7,14 +7,14 @@ shipped parameter file.
 
 The stack:
 
-| label                        | package      | executable          | namespace | extra parameters            |
-|------------------------------|--------------|---------------------|-----------|-----------------------------|
-| `simulator`                  | fpr_sim      | simulator           | /         | lockstep, seed, mission_file, max_steps, plant_params_file |
-| `passive_controller`         | fpr_control  | passive_controller  | /         | mission_file                |
-| `drone1/attitude_controller` | fpr_control  | attitude_controller | /drone1   | drone_index: 1              |
-| `drone2/attitude_controller` | fpr_control  | attitude_controller | /drone2   | drone_index: 2              |
-| `drone3/attitude_controller` | fpr_control  | attitude_controller | /drone3   | drone_index: 3              |
-| `recorder` (optional)        | fpr_bringup  | recorder            | /         | output, topics              |
+| label | package | executable | namespace | extra parameters |
+|---|---|---|---|---|
+| `simulator` | fpr_sim | simulator | / | lockstep, seed, mission_file, max_steps, plant_params_file |
+| `passive_controller` | fpr_control | passive_controller | / | mission_file |
+| `drone1/attitude_controller` | fpr_control | attitude_controller | /drone1 | drone_index: 1 |
+| `drone2/attitude_controller` | fpr_control | attitude_controller | /drone2 | drone_index: 2 |
+| `drone3/attitude_controller` | fpr_control | attitude_controller | /drone3 | drone_index: 3 |
+| `recorder` (optional) | fpr_bringup | recorder | / | output, topics |
 
 Every node also gets `--params-file <params.yaml>` (the shared `/**` robot parameters).
 

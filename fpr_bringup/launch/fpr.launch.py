@@ -20,8 +20,10 @@ Arguments (all optional):
     px4_run_dir:=DIR     px4_sitl with px4_bin: the instances' working folders (default: under /tmp)
     bridge_params:=FILE  px4_sitl, px4: the MAVLink bridge's parameter file (default: config/mavlink_bridge.yaml)
 
-Example: ros2 launch fpr_bringup fpr.launch.py mission:=$(ros2 pkg prefix fpr_control)/share/fpr_control/config/mission_short.yaml record:=/tmp/run1
-With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
+Example: ros2 launch fpr_bringup fpr.launch.py record:=/tmp/run1 \\
+    mission:=$(ros2 pkg prefix fpr_control)/share/fpr_control/config/mission_short.yaml
+With PX4: ros2 launch fpr_bringup fpr.launch.py backend:=px4_sitl \\
+    px4_bin:=$HOME/PX4-Autopilot/build/px4_sitl_default/bin/px4
 (then switch the PX4s to OFFBOARD and arm them through /fpr/vehicle_command, docs/px4.md step 4).
 """
 from fpr_bringup.stack import DEFAULT_LAYOUT, NodeSpec, ProcessSpec, StackOptions

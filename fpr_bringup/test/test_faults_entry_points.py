@@ -386,8 +386,15 @@ def test_an_implausible_reset_is_refused_and_a_valid_one_resumes_the_loop(ros_no
         assert client.wait_for_service(timeout_sec=60), log.getvalue()[-2000:]
         assert spin_until(ros_node, lambda: truths and truths[-1].step > 100, 120), log.getvalue()[-2000:]
         hover = np.concatenate([[0.0] * 6, [-0.7854] * 3, [0.0] * 9])
-        for index, value, words in ((27, 1e5, "phi1_dot = 100000"), (21, -1e5, "phi_p_dot"), (18, 1e3, "x_dot"), (2, 5e3, "z = 5000"),
-                                    (4, np.pi / 2, "theta_p"), (6, -1.7, "q1"), (13, 2.0, "theta2")):
+        for index, value, words in (
+            (27, 1e5, "phi1_dot = 100000"),
+            (21, -1e5, "phi_p_dot"),
+            (18, 1e3, "x_dot"),
+            (2, 5e3, "z = 5000"),
+            (4, np.pi / 2, "theta_p"),
+            (6, -1.7, "q1"),
+            (13, 2.0, "theta2"),
+        ):
             state = np.concatenate([hover, np.zeros(18)])
             state[index] = value
             answer = spin_future(ros_node, client.call_async(ResetSimulation.Request(

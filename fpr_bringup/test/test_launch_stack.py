@@ -135,7 +135,9 @@ def test_a_duration_holds_the_simulator_at_its_first_step_at_or_after_it(tmp_pat
     assert limit(duration=0.2) == 200 and limit(duration=0.2054) == 206 and limit(duration=44.0) == 44000
     assert limit(duration=0.2, max_steps=150) == 150 and limit(duration=0.2, max_steps=250) == 200  # fewer wins
     assert limit(max_steps=7) == 7 and limit() == 0
-    assert StackOptions(duration=0.2, max_steps=150).hold_time() == 0.15 and StackOptions(max_steps=7).hold_time() == 7e-3
+    assert (
+        StackOptions(duration=0.2, max_steps=150).hold_time() == 0.15 and StackOptions(max_steps=7).hold_time() == 7e-3
+    )
     assert StackOptions().hold_time() is None and StackOptions(duration=1.0, backend="px4").hold_time() is None
     assert limit(slow, duration=10.0) == 3000 and limit(slow, duration=0.01) == 3  # at the file's rate
     from fpr_bringup.launch_stack import build_parser, options_from_args

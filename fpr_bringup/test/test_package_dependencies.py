@@ -61,7 +61,9 @@ def declared(package: str) -> tuple[set, set]:
 
 def requirement_names() -> set:
     lines = (ROOT / 'requirements.txt').read_text().splitlines()
-    return {re.split(r'[=<>!\[ ]', line.strip())[0].lower() for line in lines if line.strip() and not line.startswith('#')}
+    return {
+        re.split(r'[=<>!\[ ]', line.strip())[0].lower() for line in lines if line.strip() and not line.startswith('#')
+    }
 
 
 @pytest.mark.parametrize('package', PYTHON_PACKAGES)

@@ -8,7 +8,14 @@ from fpr_bringup.mavlink.parameters import BRIDGE_SCHEMA, THRUST_MODEL_SCHEMA, V
 from fpr_control.common.config_files import config_path
 from fpr_control.common.parameter_spec import ParameterError, ParameterSpec, flatten
 from fpr_control.common.parameters import PARAMETER_SCHEMA, RobotParameters
-from fpr_sim.px4.hil_config import PX4_SITL_SCHEMA, HilConfig, HomePoint, LinkParameters, RotorParameters, SensorParameters
+from fpr_sim.px4.hil_config import (
+    PX4_SITL_SCHEMA,
+    HilConfig,
+    HomePoint,
+    LinkParameters,
+    RotorParameters,
+    SensorParameters,
+)
 
 
 def bridge_config(path):

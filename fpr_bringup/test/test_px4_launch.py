@@ -1,4 +1,5 @@
-"""The PX4-in-the-loop stack without ROS: its description, the PX4 instances' commands, fpr-launch --px4, the launch file's backend:=px4_sitl, and the take-off against a bridge that refuses."""
+"""The PX4-in-the-loop stack without ROS: its description, the PX4 instances' commands, fpr-launch --px4, the launch
+file's backend:=px4_sitl, and the take-off against a bridge that refuses."""
 from __future__ import annotations
 
 import io
@@ -77,7 +78,9 @@ def test_the_simulator_backend_is_unchanged_and_a_bad_backend_or_port_is_refused
         px4_sitl_setup(sitl_file(tmp_path, 4559))
 
 
-def test_px4_instances_start_from_the_users_binary_with_the_external_simulator_airframe_and_the_rotor_geometry(tmp_path):
+def test_px4_instances_start_from_the_users_binary_with_the_external_simulator_airframe_and_the_rotor_geometry(
+    tmp_path,
+):
     binary = px4_build(tmp_path)
     specs = px4_processes(binary, tmp_path / "run", px4_sitl_setup(sitl_file(tmp_path, 4561)))
     assert [spec.label for spec in specs] == ["px4_1", "px4_2", "px4_3"]
@@ -127,7 +130,10 @@ def test_fpr_launch_px4_lists_the_nodes_and_the_three_instances(tmp_path):
                              "--px4-run-dir", str(tmp_path / "run"), "--list"], capture_output=True, text=True,
                             timeout=60)
     assert result.returncode == 0, result.stderr
-    assert "simulator: fpr_sim/px4_simulator" in result.stdout and "mavlink_bridge: fpr_bringup/mavlink_bridge" in result.stdout
+    assert (
+        "simulator: fpr_sim/px4_simulator" in result.stdout
+        and "mavlink_bridge: fpr_bringup/mavlink_bridge" in result.stdout
+    )
     for instance in (0, 1, 2):
         assert f"px4_{instance}: {binary} -d -i {instance} -w {tmp_path / 'run'}/px4-{instance}" in result.stdout
     assert not (tmp_path / "run").exists()  # --list starts nothing and makes no folder

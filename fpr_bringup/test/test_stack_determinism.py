@@ -94,10 +94,19 @@ def test_with_a_plant_that_differs_from_the_model_the_stack_still_matches_the_in
 def test_with_the_true_world_of_a_real_robot_the_stack_still_matches_the_in_process_loop(tmp_path):
     """Rotor lag and gains, sensing at its own rates with latency, drops and outliers, and turbulent wind: the
     simulator node applies them as the in-process loop does, step for step."""
-    world = {"actuator.time_constant": [0.03, 0.025, 0.035], "actuator.thrust_gain": [1.02, 0.98, 1.0],
-             "sensing.latency_s": 0.005, "sensing.rate_hz": 120.0, "sensing.drone_latency_s": 0.002,
-             "sensing.drone_rate_hz": 250.0, "sensing.drop_probability": 0.02, "sensing.outlier_probability": 0.01,
-             "sensing.outlier_size": 0.002, "wind.velocity": [1.0, 0.5, 0.0], "wind.turbulence_intensity": [0.2, 0.2, 0.1]}
+    world = {
+        "actuator.time_constant": [0.03, 0.025, 0.035],
+        "actuator.thrust_gain": [1.02, 0.98, 1.0],
+        "sensing.latency_s": 0.005,
+        "sensing.rate_hz": 120.0,
+        "sensing.drone_latency_s": 0.002,
+        "sensing.drone_rate_hz": 250.0,
+        "sensing.drop_probability": 0.02,
+        "sensing.outlier_probability": 0.01,
+        "sensing.outlier_size": 0.002,
+        "wind.velocity": [1.0, 0.5, 0.0],
+        "wind.turbulence_intensity": [0.2, 0.2, 0.1],
+    }
     override = tmp_path / "world.yaml"
     nested: dict = {}
     for key, value in world.items():

@@ -13,9 +13,22 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def test_lockstep_stack_tracks_the_short_mission_within_half_the_papers_bounds(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "fpr_bringup.demo", "--mission", str(config_path("mission_short.yaml")),
-                             "--out", str(tmp_path), "--no-plots", "--lean-recording"],
-                            capture_output=True, text=True, timeout=900)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fpr_bringup.demo",
+            "--mission",
+            str(config_path("mission_short.yaml")),
+            "--out",
+            str(tmp_path),
+            "--no-plots",
+            "--lean-recording",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert result.returncode == 0, (result.stdout[-3000:], result.stderr[-3000:])
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert abs(summary["duration_s"] - 6.0) < 0.01  # the whole mission, every step recorded

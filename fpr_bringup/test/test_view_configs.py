@@ -18,7 +18,9 @@ def suite_topics() -> set[str]:
     from fpr_control.interface import ros_interface, scene_messages
 
     topics = {value for name, value in vars(ros_interface).items() if name.endswith("_TOPIC")}
-    topics |= {ros_interface.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose")}
+    topics |= {
+        ros_interface.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose")
+    }
     return topics | {scene_messages.TF_TOPIC, scene_messages.DESIRED_PATH_TOPIC, scene_messages.ACTUAL_PATH_TOPIC}
 
 

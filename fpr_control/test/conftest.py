@@ -24,7 +24,8 @@ def random_passive_state(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarr
 
 def angle_accelerations(eta, eta_dot, tau, inertia) -> np.ndarray:
     """The oracle of the drones' attitude dynamics: eta_ddot (..., 3) under body torques tau, by Euler's equations
-    I omega_dot + omega x I omega = tau with omega = T(eta) eta_dot (eq. 20) and omega_dot = T eta_ddot + T_dot eta_dot."""
+    I omega_dot + omega x I omega = tau with omega = T(eta) eta_dot (eq. 20) and omega_dot = T eta_ddot + T_dot
+    eta_dot."""
     eta, eta_dot, tau = (np.asarray(a, dtype=float) for a in (eta, eta_dot, tau))
     transform = angular_velocity_matrix(eta)
     omega = (transform @ eta_dot[..., None])[..., 0]

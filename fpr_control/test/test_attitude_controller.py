@@ -1,4 +1,5 @@
-"""The sliding-mode attitude controller (fpr_control.controllers.attitude_controller): eqs. (30), (34)-(37) with the sat() of (41)."""
+"""The sliding-mode attitude controller (fpr_control.controllers.attitude_controller): eqs. (30), (34)-(37) with the
+sat() of (41)."""
 import numpy as np
 from conftest import angle_accelerations
 

@@ -12,7 +12,9 @@ import pinocchio as pin
 import pytest
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
-WHEEL_PREFIX = Path(pin.__file__).resolve().parents[4]   # <site-packages>/cmeel.prefix/lib/python3.X/site-packages/pinocchio
+WHEEL_PREFIX = (
+    Path(pin.__file__).resolve().parents[4]
+)  # <site-packages>/cmeel.prefix/lib/python3.X/site-packages/pinocchio
 DEFINES = ['PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION', 'BOOST_MPL_LIMIT_LIST_SIZE=30', 'BOOST_MPL_LIMIT_VECTOR_SIZE=30',
            'BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS', 'BOOST_FUSION_INVOKE_MAX_ARITY=12']
 
@@ -117,5 +119,10 @@ def test_a_build_without_any_pinocchio_names_every_place_it_looked(tmp_path):
     assert done.returncode != 0
     message = ' '.join(done.stderr.split())
     assert 'fpr_control needs Pinocchio' in message
-    for place in ('CMAKE_PREFIX_PATH', 'PKG_CONFIG_PATH', f'FPR_WHEEL_PREFIXES=\'{tmp_path / "no-wheel"}\'', 'rosdep install'):
+    for place in (
+        'CMAKE_PREFIX_PATH',
+        'PKG_CONFIG_PATH',
+        f'FPR_WHEEL_PREFIXES=\'{tmp_path / "no-wheel"}\'',
+        'rosdep install',
+    ):
         assert place in message

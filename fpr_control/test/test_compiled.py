@@ -1,4 +1,5 @@
-"""The compiled-kernel helpers: stale cache folders of older sources are pruned, recent ones kept; records made plain."""
+"""The compiled-kernel helpers: stale cache folders of older sources are pruned, recent ones kept; records made plain.
+"""
 from __future__ import annotations
 
 import os

@@ -1,7 +1,14 @@
 """The lockstep bookkeeping (fpr_control.interface.lockstep) against honest, restarted, reset and lying peers."""
 import pytest
 
-from fpr_control.interface.lockstep import MAX_STEP_JUMP, RESET_STEP_GAP, HeldCommands, StepAnswers, StepSequence, Verdict
+from fpr_control.interface.lockstep import (
+    MAX_STEP_JUMP,
+    RESET_STEP_GAP,
+    HeldCommands,
+    StepAnswers,
+    StepSequence,
+    Verdict,
+)
 
 
 def run(sequence: StepSequence, steps) -> list[Verdict]:

@@ -1,4 +1,5 @@
-"""The passive controller (eqs. 24-26, 33): the feedback smoothing, the feedforward table, the closed loop on the exact model."""
+"""The passive controller (eqs. 24-26, 33): the feedback smoothing, the feedforward table, the closed loop on the exact
+model."""
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +85,11 @@ def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
 
 def test_the_compiled_feedforward_table_is_eq_26_then_28_29_row_by_row(params):
     """Oracle: eq. (26) along the reference, the believed drag, then (28)-(29), one Python call per 5 ms row."""
-    from fpr_control.controllers.passive_controller import FEEDFORWARD_PERIOD_S, AttitudeFeedforward, thrust_for_acceleration
+    from fpr_control.controllers.passive_controller import (
+        FEEDFORWARD_PERIOD_S,
+        AttitudeFeedforward,
+        thrust_for_acceleration,
+    )
     from fpr_control.controllers.thrust_mapping import attitude_for_thrusts
 
     believed = params.replace(drag_model=(1.0, 0.5, 2.0))

@@ -1,4 +1,5 @@
-"""The reduced model of eq. (22): M symmetric positive definite and equal to an independent kinetic energy, c at rest = grad V."""
+"""The reduced model of eq. (22): M symmetric positive definite and equal to an independent kinetic energy, c at rest =
+grad V."""
 import numpy as np
 import pytest
 
@@ -107,7 +108,8 @@ def test_static_hover_thrusts_hold_the_reduced_model(params):
 
 
 def test_a_tool_is_part_of_the_platform_and_a_massless_one_changes_nothing(params):
-    """tool.* of mass m at c in F_p: the weight and the moment about O_p it adds; mass 0: the same model, bit for bit."""
+    """tool.* of mass m at c in F_p: the weight and the moment about O_p it adds; mass 0: the same model, bit for bit.
+    """
     q = np.zeros(9)
     q[6:] = -np.pi / 4
     bare = ReducedModel(params).dynamics(q, np.zeros(9)).bias.copy()

@@ -1,8 +1,13 @@
 """Bryant-angle conventions: R = Rx Ry Rz, its inverse, and T(eta) of eq. (20) against finite differences of R."""
 import numpy as np
 
-from fpr_control.maths.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate, bryant_angles,
-                                   bryant_rotation)
+from fpr_control.maths.rotations import (
+    angle_rates,
+    angular_velocity_matrix,
+    angular_velocity_matrix_rate,
+    bryant_angles,
+    bryant_rotation,
+)
 
 
 def elemental(axis, angle):
@@ -51,5 +56,9 @@ def test_t_rate_is_the_time_derivative_of_t(rng):
 
 def test_angle_rates_invert_t_of_eta(rng):
     eta, omega = rng.uniform(-1.4, 1.4, (50, 3)), rng.normal(size=(50, 3))
-    np.testing.assert_allclose(angle_rates(eta, omega), np.linalg.solve(angular_velocity_matrix(eta), omega[..., None])[..., 0],
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        angle_rates(eta, omega),
+        np.linalg.solve(angular_velocity_matrix(eta), omega[..., None])[..., 0],
+        rtol=1e-12,
+        atol=1e-12,
+    )

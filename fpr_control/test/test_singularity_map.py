@@ -1,4 +1,5 @@
-"""The singularity map of Fig. 4 (fpr_control.maths.singularity_map): its grid's orientation, the singular cells, the CLI."""
+"""The singularity map of Fig. 4 (fpr_control.maths.singularity_map): its grid's orientation, the singular cells, the
+CLI."""
 import numpy as np
 
 from fpr_control.maths.kinematics import singularity_measure

@@ -1,8 +1,14 @@
-"""From a desired world thrust to a drone attitude and thrust input (fpr_control.controllers.thrust_mapping): eqs. (27)-(32), saturation."""
+"""From a desired world thrust to a drone attitude and thrust input (fpr_control.controllers.thrust_mapping): eqs.
+(27)-(32), saturation."""
 import numpy as np
 
 from fpr_control.maths.rotations import bryant_rotation
-from fpr_control.controllers.thrust_mapping import attitude_for_thrusts, roll_pitch_of, thrust_direction_into, thrust_input_of
+from fpr_control.controllers.thrust_mapping import (
+    attitude_for_thrusts,
+    roll_pitch_of,
+    thrust_direction_into,
+    thrust_input_of,
+)
 
 
 def test_desired_attitude_and_thrust_input_realise_the_thrust_vector(rng):

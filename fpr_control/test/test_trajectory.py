@@ -4,8 +4,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fpr_control.maths.trajectory import (CHECK_CHUNK_SAMPLES, MAX_MISSION_DURATION_S, MAX_SEGMENTS, Mission, MissionError,
-                                   blend, check_mission, concatenate_segments)
+from fpr_control.maths.trajectory import (
+    CHECK_CHUNK_SAMPLES,
+    MAX_MISSION_DURATION_S,
+    MAX_SEGMENTS,
+    Mission,
+    MissionError,
+    blend,
+    check_mission,
+    concatenate_segments,
+)
 
 CONFIG = Path(__file__).resolve().parents[2] / "fpr_control" / "config"
 

@@ -1,4 +1,5 @@
-"""A fake PX4 SITL instance on the simulator MAVLink API, for tests: connects over TCP, answers HIL_SENSOR with HIL_ACTUATOR_CONTROLS.
+"""A fake PX4 SITL instance on the simulator MAVLink API, for tests: connects over TCP, answers HIL_SENSOR with
+HIL_ACTUATOR_CONTROLS.
 
 It behaves as PX4's simulator_mavlink does (fpr_sim.px4.hil_link's docstring): heartbeat first, each
 answer stamped with the time_usec of the HIL_SENSOR it answers. Its controller is a small quad

@@ -1,4 +1,5 @@
-"""The in-process closed loop (fpr_sim.loop.closed_loop): its compiled loop against the objects composed one call at a time."""
+"""The in-process closed loop (fpr_sim.loop.closed_loop): its compiled loop against the objects composed one call at a
+time."""
 import numpy as np
 import pytest
 

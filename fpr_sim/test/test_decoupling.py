@@ -1,4 +1,5 @@
-"""Section III-C held between the two models: the plant's passive accelerations equal M^-1 (J^T t - c) of the reduced model."""
+"""Section III-C held between the two models: the plant's passive accelerations equal M^-1 (J^T t - c) of the reduced
+model."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,5 @@
-"""The simulator MAVLink API link and its lockstep against the project's fake PX4 (127.0.0.1): protocol, misbehaving peers."""
+"""The simulator MAVLink API link and its lockstep against the project's fake PX4 (127.0.0.1): protocol, misbehaving
+peers."""
 import math
 
 import numpy as np

@@ -61,7 +61,9 @@ def test_the_plant_is_held_while_px4_is_disarmed_and_the_clock_runs(loop):
     assert px4.time_us == START_TIME_US + 400 * 1000
     sensors = [m for m in peers[0].received if m.get_type() == "HIL_SENSOR"]
     assert [m.time_usec for m in sensors] == [START_TIME_US + 4000 * k for k in range(1, 101)]
-    counts = {kind: sum(m.get_type() == kind for m in peers[0].received) for kind in ("HIL_GPS", "HIL_STATE_QUATERNION")}
+    counts = {
+        kind: sum(m.get_type() == kind for m in peers[0].received) for kind in ("HIL_GPS", "HIL_STATE_QUATERNION")
+    }
     assert counts == {"HIL_GPS": 4, "HIL_STATE_QUATERNION": 20}  # 0.4 s at 10 Hz and 50 Hz
     assert sum(m.fields_updated & 0b111000000 == 0b111000000 for m in sensors) == 20  # mag at 50 Hz
     assert sum(m.fields_updated & 0b1101000000000 == 0b1101000000000 for m in sensors) == 8  # baro at 20 Hz

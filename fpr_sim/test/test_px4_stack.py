@@ -1,4 +1,6 @@
-"""The whole `fpr-launch --px4` stack, and `fpr-demo --px4`, as processes against three fake PX4s (HIL peers and MAVLink autopilots): PX4's motor outputs fly the plant, the bridge streams the controllers' setpoints to the right vehicles, a dead PX4 is named, the demo arms the PX4s and writes its report.
+"""The whole `fpr-launch --px4` stack, and `fpr-demo --px4`, as processes against three fake PX4s (HIL peers and MAVLink
+autopilots): PX4's motor outputs fly the plant, the bridge streams the controllers' setpoints to the right vehicles, a
+dead PX4 is named, the demo arms the PX4s and writes its report.
 
 Each fake PX4 is two peers, as a PX4 SITL instance is: a simulator-API peer (fake_px4_hil: TCP to
 px4_simulator, answers HIL_SENSOR with the motor outputs of a levelling loop around a fixed thrust)
@@ -229,7 +231,9 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
 
     first = random.randint(100, 240)
     sitl = tmp_path / "px4_sitl.yaml"
-    sitl.write_text(config_path("px4_sitl.yaml", "fpr_sim").read_text().replace("base_port: 4560", f"base_port: {4560 + first}"))
+    sitl.write_text(
+        config_path("px4_sitl.yaml", "fpr_sim").read_text().replace("base_port: 4560", f"base_port: {4560 + first}")
+    )
     mission = config_path("mission_short.yaml")
     q0, _ = initial_coordinates(PARAMS, Mission.from_yaml(mission))
     # Each autopilot reports the attitude its drone starts with: the demo arms once the estimates agree.

@@ -1,4 +1,5 @@
-"""Sensor models against closed forms: +g at rest in FRD, known rotations, the magnetic field, ISA, GPS round trip, seeds."""
+"""Sensor models against closed forms: +g at rest in FRD, known rotations, the magnetic field, ISA, GPS round trip,
+seeds."""
 import math
 
 import numpy as np

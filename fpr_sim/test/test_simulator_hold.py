@@ -1,4 +1,5 @@
-"""The simulator holds at `max_steps` (free-running too), re-sends /clock at the held time, and stamps steps without drift."""
+"""The simulator holds at `max_steps` (free-running too), re-sends /clock at the held time, and stamps steps without
+drift."""
 import time
 
 import pytest
@@ -29,8 +30,14 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
     from fpr_control.common.config_files import config_path
     from fpr_msgs.msg import AttitudeSetpoint
 
-    from fpr_control.interface.ros_interface import (CONTROL_QOS, PLANT_LOG_TOPIC, STATE_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC,
-                                           drone_topic)
+    from fpr_control.interface.ros_interface import (
+        CONTROL_QOS,
+        PLANT_LOG_TOPIC,
+        STATE_TOPIC,
+        TELEMETRY_QOS,
+        TRUTH_TOPIC,
+        drone_topic,
+    )
     from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, unpack_blocks
     from fpr_sim.loop.simulator_core import HELD_CLOCK_PERIOD_S
     from fpr_sim.nodes.simulator_node import SimulatorNode
@@ -72,7 +79,9 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
             command = DroneCommand(drone_index=index, thrust=7.0 + index, eta_desired=[0.1 * index, 0.0, -0.1])
             command.torque.x = 0.01 * index
             publisher.publish(command)
-        while time.monotonic() < deadline and not (simulator.held and len(clocks) >= 4 and clocks[-1][1] == clocks[-4][1]):
+        while time.monotonic() < deadline and not (
+            simulator.held and len(clocks) >= 4 and clocks[-1][1] == clocks[-4][1]
+        ):
             executor.spin_once(timeout_sec=0.01)
         assert simulator.held, f"not held after 20 s: {simulator.steps_taken} steps taken"
         held_since = time.monotonic()

@@ -1,4 +1,5 @@
-"""fpr-sweep: case expansion, hashing, the objective and the journal without Ray; then real runs on an embedded Ray and a two-node cluster."""
+"""fpr-sweep: case expansion, hashing, the objective and the journal without Ray; then real runs on an embedded Ray and
+a two-node cluster."""
 import json
 import math
 import os
@@ -75,11 +76,15 @@ def test_grids_expand_to_products_zips_and_unions(tmp_path):
     assert plants == {json.dumps({"drone.mass": m, "drone.joint_offset": [0.0, 0.0, z], "disturbance.drag": [d] * 3},
                                  sort_keys=True) for m in (1.5, 1.65) for z, d in ((0.01, 1.0), (0.05, 2.0))}
     controllers = {(c["controller_label"], json.dumps(c["controller"], sort_keys=True)) for c in cases}
-    assert controllers == {("default", "{}")} | {("gains", json.dumps({"control.kd": 5.0, "control.kp": kp}, sort_keys=True))
-                                                  for kp in (2.0, 4.0, 6.0)}
+    assert controllers == {("default", "{}")} | {
+        ("gains", json.dumps({"control.kd": 5.0, "control.kp": kp}, sort_keys=True)) for kp in (2.0, 4.0, 6.0)
+    }
     # every case carries its own parameters and mission: nothing points back at a file
     assert cases[0]["params"] == RobotParameters.from_yaml(config_path("params.yaml")).to_flat()
-    assert Mission.from_dict(cases[0]["mission_spec"]).duration == Mission.from_yaml(config_path("mission_short.yaml")).duration
+    assert (
+        Mission.from_dict(cases[0]["mission_spec"]).duration
+        == Mission.from_yaml(config_path("mission_short.yaml")).duration
+    )
 
 
 def test_a_case_hash_depends_on_the_case_not_on_its_place_or_number_spelling(tmp_path):
@@ -409,12 +414,29 @@ def two_node_cluster(tmp_path_factory):
 def test_a_two_node_cluster_gives_the_embedded_results_case_by_case(embedded_results, two_node_cluster):
     path, embedded_out = embedded_results
     out = path.parent / "cluster"
-    result = subprocess.run([sys.executable, "-m", "fpr_sim.batch.sweep_runner", str(path), "--address", two_node_cluster,
-                             "--out", str(out), "--no-plots"], capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fpr_sim.batch.sweep_runner",
+            str(path),
+            "--address",
+            two_node_cluster,
+            "--out",
+            str(out),
+            "--no-plots",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr
     embedded, cluster = rows_by_hash(embedded_out), rows_by_hash(out)
     assert set(cluster) == set(embedded)
-    numbers = [f"{kind}.{n}" for kind in ("mean", "max") for n in report.COORDINATE_NAMES] + ["objective", "peak_thrust"]
+    numbers = [f"{kind}.{n}" for kind in ("mean", "max") for n in report.COORDINATE_NAMES] + [
+        "objective",
+        "peak_thrust",
+    ]
     for case_hash, row in cluster.items():
         assert row["status"] == embedded[case_hash]["status"] and row["reason"] == embedded[case_hash]["reason"]
         if row["status"] == "finished":

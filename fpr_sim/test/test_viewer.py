@@ -45,7 +45,9 @@ def paper_leg_tips(params, q):
     tips = []
     for gamma, angle in zip(params.attachment_angles, q[6:9]):
         u = np.array([np.cos(gamma), np.sin(gamma), 0.0])
-        local = params.platform_radius * u + params.leg_length * (np.cos(angle) * u - np.sin(angle) * np.array([0, 0, 1.0]))
+        local = params.platform_radius * u + params.leg_length * (
+            np.cos(angle) * u - np.sin(angle) * np.array([0, 0, 1.0])
+        )
         tips.append(q[:3] + rotation @ local)
     return np.array(tips)
 
@@ -107,7 +109,9 @@ def test_the_page_shows_the_robots_bodies_and_they_move_with_the_state():
     position_of = "(name) => Array.from(viewer.scene_tree.find(['meshcat', 'fpr', name]).object.matrix.elements)"
     try:
         with playwright_api.sync_playwright() as playwright:
-            browser = playwright.chromium.launch(executable_path=executable, args=['--no-sandbox', '--use-gl=swiftshader'])
+            browser = playwright.chromium.launch(
+                executable_path=executable, args=['--no-sandbox', '--use-gl=swiftshader']
+            )
             try:
                 page = browser.new_page()
                 page.goto(view.url)

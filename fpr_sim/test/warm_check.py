@@ -1,4 +1,5 @@
-"""Shared by the batch-run tests: no worker compiled a kernel, the driver's warm-up having filled the cache they load."""
+"""Shared by the batch-run tests: no worker compiled a kernel, the driver's warm-up having filled the cache they load.
+"""
 import pytest
 
 

@@ -1,11 +1,13 @@
-"""How the per-step maths is compiled: the one numba decorator of every kernel, and the row adapter of their public forms.
+"""How the per-step maths is compiled: the one numba decorator of every kernel, and the row adapter of their public
+forms.
 
 The control laws and conversions work on 3-vectors and 3x3 matrices, where a numpy call costs
 1-3 us whatever its size; compiled, a whole control step costs about as much as one such call.
 Kernels are cached on disk (numba's `cache=True`), so only the first process after a change
 compiles them (`make setup` does it once). Numba checks only a kernel's own file for changes,
 not the files of the kernels it calls, so the cache lives in a folder named after a digest of
-every fpr module (and of the compiled extensions and library versions): any edit starts a fresh cache. The folder is under $NUMBA_CACHE_DIR if set,
+every fpr module (and of the compiled extensions and library versions): any edit starts a fresh cache. The folder is
+under $NUMBA_CACHE_DIR if set,
 else $XDG_CACHE_HOME/fpr (default ~/.cache/fpr); `make setup` prunes the folders of older sources
 (`prune_stale_caches`), which would otherwise pile up, a few MB per edit.
 """
@@ -77,7 +79,11 @@ def prune_stale_caches(keep: int = 4, min_idle_s: float = 3600.0, root: str = _C
         except OSError:
             return now
 
-    uses = {folder: last_use(folder) for folder in Path(root).glob("numba-*") if folder.is_dir() and folder != current_folder}
+    uses = {
+        folder: last_use(folder)
+        for folder in Path(root).glob("numba-*")
+        if folder.is_dir() and folder != current_folder
+    }
     by_recency = sorted(uses, key=lambda folder: uses[folder], reverse=True)
     removed = [folder for folder in by_recency[keep:] if now - uses[folder] > min_idle_s]
     for folder in removed:

@@ -54,7 +54,12 @@ from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
 from fpr_control.maths.reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from fpr_control.maths.rotations import rotation_into
-from fpr_control.controllers.thrust_mapping import attitude_for_thrust_into, attitude_for_thrusts, thrust_direction_into, thrust_input_of
+from fpr_control.controllers.thrust_mapping import (
+    attitude_for_thrust_into,
+    attitude_for_thrusts,
+    thrust_direction_into,
+    thrust_input_of,
+)
 from fpr_control.maths.trajectory import Mission, MissionTables, reference_into
 
 
@@ -375,7 +380,8 @@ class PassiveController:
     def load_mission(self, mission: Mission) -> None:
         self.mission = mission
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
-        # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each step)
+        # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each
+        # step)
         self._record = PassiveKernel(self.model.address, mission.tables, self._parameters, self._radial,
                                      self.feedforward.tables, self._smoothed_feedback, self._observer, self._delivered)
         self._plain_record = plain(self._record)

@@ -1,4 +1,5 @@
-"""ROS messages for RViz and Foxglove built from the robot's poses: TF (world -> platform, world -> droneN) and platform paths.
+"""ROS messages for RViz and Foxglove built from the robot's poses: TF (world -> platform, world -> droneN) and platform
+paths.
 
 No node here: a node makes one `SceneTransforms` and two `PathAccumulator`s, and at each display
 step hands them the poses it already has (positions in the world, rotation matrices R with

@@ -1,4 +1,5 @@
-"""Blocks of per-step rows (the plant log, the reference log): filled a step at a time, sent as one message, read back by step.
+"""Blocks of per-step rows (the plant log, the reference log): filled a step at a time, sent as one message, read back
+by step.
 
 A recorder that evaluates a run needs every step, but a message per step and topic costs the
 1 kHz loop (each is one more delivery and wake-up in the recorder). So the nodes collect the rows

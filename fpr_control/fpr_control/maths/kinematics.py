@@ -1,4 +1,5 @@
-"""Closed-form kinematics of the passive architecture: leg-tip positions O_i and the singularity measure det A (eqs. 8-9).
+"""Closed-form kinematics of the passive architecture: leg-tip positions O_i and the singularity measure det A (eqs.
+8-9).
 
 Conventions (docs/conventions.md): R_i = l_r [cos g_i, sin g_i, 0] in F_p, u_i = [cos g_i, sin g_i, 0],
 r_i = [-sin g_i, cos g_i, 0], O_i = R_i + l_leg (cos q_i u_i - sin q_i z_p) in F_p.

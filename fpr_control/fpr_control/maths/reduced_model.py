@@ -130,9 +130,13 @@ class ReducedModel:
                            passive_accelerations: np.ndarray) -> np.ndarray:
         """M q_p_ddot + c, the left side of eq. (22), by Pinocchio's inverse dynamics (RNEA), without forming M."""
         out = np.empty(9)
-        generalized_forces_into(self.address, contiguous(passive_coordinates, 9, "q_p"),
-                                contiguous(passive_rates, 9, "q_p_dot"), contiguous(passive_accelerations, 9, "q_p_ddot"),
-                                out)
+        generalized_forces_into(
+            self.address,
+            contiguous(passive_coordinates, 9, "q_p"),
+            contiguous(passive_rates, 9, "q_p_dot"),
+            contiguous(passive_accelerations, 9, "q_p_ddot"),
+            out,
+        )
         return out
 
     def potential_energy(self, passive_coordinates: np.ndarray) -> float:

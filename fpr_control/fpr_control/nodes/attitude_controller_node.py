@@ -93,9 +93,15 @@ class AttitudeControllerNode(Node):
                                       "controller reset")
         dt = self.clock.elapsed(stamp_nanoseconds(message.header.stamp))
         thrust, torque = self.controller.update_stacked(inputs[4:5], inputs[5:6], self._setpoint_stack, dt)
-        self.diagnostics.problem("disturbance", (
-            f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
-            f"{self.params.attitude_observer_limit:g} rad/s^2") if self.controller.drone_disturbance_clamped() else None)
+        self.diagnostics.problem(
+            "disturbance",
+            (
+                f"attitude disturbance estimate at its bound control.attitude_observer_limit = "
+                f"{self.params.attitude_observer_limit:g} rad/s^2"
+            )
+            if self.controller.drone_disturbance_clamped()
+            else None,
+        )
         command = self.command
         command.header.stamp = message.header.stamp
         command.step = message.step

@@ -37,11 +37,29 @@ from fpr_control.controllers.mission_supervisor import MissionSupervisor
 from fpr_control.common.parameters import ParameterError
 from fpr_control.controllers.passive_controller import PassiveController
 from fpr_control.maths.reduced_model import PASSIVE_COORDINATE_NAMES
-from fpr_control.interface.ros_interface import (CONTROL_QOS, MISSION_ACTION, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, RUN_FAILURE_QOS,
-                            RUN_FAILURE_TOPIC, STATE_TOPIC, STATUS_TOPIC, TELEMETRY_QOS, Diagnostics,
-                            accept_live_tuning, control_qos, declare, declare_latest_only, declare_measurement_gap,
-                            declare_robot_parameters, drone_topic, finite_vector,
-                            refuse_unknown_parameters, run_node, values_text)
+from fpr_control.interface.ros_interface import (
+    CONTROL_QOS,
+    MISSION_ACTION,
+    REFERENCE_LOG_TOPIC,
+    REFERENCE_TOPIC,
+    RUN_FAILURE_QOS,
+    RUN_FAILURE_TOPIC,
+    STATE_TOPIC,
+    STATUS_TOPIC,
+    TELEMETRY_QOS,
+    Diagnostics,
+    accept_live_tuning,
+    control_qos,
+    declare,
+    declare_latest_only,
+    declare_measurement_gap,
+    declare_robot_parameters,
+    drone_topic,
+    finite_vector,
+    refuse_unknown_parameters,
+    run_node,
+    values_text,
+)
 from fpr_control.interface.scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
 from fpr_control.interface.step_log import REFERENCE_LOG_COLUMNS, StepBlock
 from fpr_control.maths.trajectory import Mission, MissionError, check_mission, concatenate_segments

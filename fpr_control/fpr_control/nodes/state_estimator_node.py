@@ -41,8 +41,14 @@ from fpr_control.common.parameters import ParameterError, RobotParameters
 from fpr_control.interface.ros_interface import (CONTROL_QOS, PLATFORM_POSE_TOPIC, STATE_TOPIC, Diagnostics, declare,
                             declare_robot_parameters, drone_topic, refuse_unknown_parameters, run_node)
 from fpr_control.maths.rotations import angular_velocity_matrix, bryant_rotation
-from fpr_control.controllers.state_estimator import (DroneMeasurement, EstimatorInputError, PlatformMeasurement, PoseDifferentiator,
-                              StateEstimator, rotation_from_quaternion)
+from fpr_control.controllers.state_estimator import (
+    DroneMeasurement,
+    EstimatorInputError,
+    PlatformMeasurement,
+    PoseDifferentiator,
+    StateEstimator,
+    rotation_from_quaternion,
+)
 
 SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=5,
                         durability=DurabilityPolicy.VOLATILE)

@@ -1,4 +1,5 @@
-"""Batch runs without Ray: a sweep file expanded into cases, each case's hash, the objective, and `run_case` (one run -> one row).
+"""Batch runs without Ray: a sweep file expanded into cases, each case's hash, the objective, and `run_case` (one run ->
+one row).
 
 A sweep file is YAML with a top-level `sweep:` mapping:
 
@@ -395,7 +396,8 @@ def compiled_kernel_count(packages: tuple[str, ...] = ("fpr_control", "fpr_sim")
 
 
 def code_version() -> str:
-    """The digest of the fpr sources this process runs, as the kernel cache folder is named (fpr_control.common.compiled)."""
+    """The digest of the fpr sources this process runs, as the kernel cache folder is named
+    (fpr_control.common.compiled)."""
     import numba
 
     from fpr_control.common import compiled# noqa: F401 - sets numba.config.CACHE_DIR to the digest's folder

@@ -1,4 +1,5 @@
-"""`fpr-sweep`: the cases of a sweep file as Ray tasks, embedded on this machine or on a Ray cluster, into one results folder.
+"""`fpr-sweep`: the cases of a sweep file as Ray tasks, embedded on this machine or on a Ray cluster, into one results
+folder.
 
 The Ray layer is thin: `connect` starts an embedded Ray (or joins a cluster), `run_cases` keeps at most
 `slots` cases in flight as tasks of `sweep.run_case` (or another runner) and hands each row over as it

@@ -1,4 +1,5 @@
-"""Results of a batch run in one folder: a journal written as each case finishes, the Parquet and CSV tables, summary.json, plots.
+"""Results of a batch run in one folder: a journal written as each case finishes, the Parquet and CSV tables,
+summary.json, plots.
 
 `rows.jsonl` is the journal: one JSON line per finished case, flushed and synced as the case
 finishes, so Ctrl-C, a crashed worker or a killed driver keep every row that was done; a line

@@ -1,4 +1,5 @@
-"""`fpr-tune`: controller gains by Ray Tune, the smallest worst-case objective over missions, seeds and true worlds, in a trial budget.
+"""`fpr-tune`: controller gains by Ray Tune, the smallest worst-case objective over missions, seeds and true worlds, in
+a trial budget.
 
 A tune file is YAML with a top-level `tune:` mapping: the keys a sweep file shares (params,
 missions, seeds, duration, noise, drag, plant; `sweep` says what they mean) and
@@ -48,7 +49,9 @@ def load_tune(path: str | Path) -> tuple[list[dict], dict[str, tuple[str, list]]
     trials, search_seed = spec.get("trials", 20), spec.get("search_seed", 0)
     for name, value in (("trials", trials), ("search_seed", search_seed)):
         if not (sweep.is_int(value) and value >= (1 if name == "trials" else 0)):
-            raise sweep.SweepError(f"{path}: {name} = {value!r} must be a {'positive' if name == 'trials' else 'non-negative'} integer")
+            raise sweep.SweepError(
+                f"{path}: {name} = {value!r} must be a {'positive' if name == 'trials' else 'non-negative'} integer"
+            )
     return sweep.expand(spec, base_dir, [(None, {})], str(path)), space, trials, search_seed
 
 

@@ -86,8 +86,10 @@ def table(summary: dict) -> str:
         mean, peak, paper = summary["mean_abs_error"][name], summary["max_abs_error"][name], PAPER_TABLE_II[name]
         lines.append(f"{name:<10} {mean:10.2e} {peak:10.2e} {paper:10.1e} {mean / paper:7.2f}")
     verdict = "within" if within_paper_bounds(summary) else "OUTSIDE"
-    lines.append(f"mean errors {verdict} the paper's bounds (passive < {PASSIVE_BOUND:g}, drones < {ATTITUDE_BOUND:g}); "
-                 f"real-time factor {summary['real_time_factor']:.2f}")
+    lines.append(
+        f"mean errors {verdict} the paper's bounds (passive < {PASSIVE_BOUND:g}, drones < {ATTITUDE_BOUND:g}); "
+        f"real-time factor {summary['real_time_factor']:.2f}"
+    )
     return "\n".join(lines)
 
 

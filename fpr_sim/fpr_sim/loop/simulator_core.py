@@ -325,10 +325,14 @@ class SimulatorCore:
 
     def diagnostic_values(self) -> tuple[tuple[str, object], ...]:
         """The simulator's values on /diagnostics: where it is, what it waits for, and, free-running, its pace."""
-        values: tuple[tuple[str, object], ...] = (("step", self.step), ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
-                  ("mode", "lockstep" if self.lockstep else "free-running"),
-                  ("waiting_for", self.answers.missing), ("commands_ahead_of_step", self.answers.ahead),
-                  ("states_re_sent", self.timer.resends))
+        values: tuple[tuple[str, object], ...] = (
+            ("step", self.step),
+            ("sim_time_s", f"{self.step * self.params.dt:.3f}"),
+            ("mode", "lockstep" if self.lockstep else "free-running"),
+            ("waiting_for", self.answers.missing),
+            ("commands_ahead_of_step", self.answers.ahead),
+            ("states_re_sent", self.timer.resends),
+        )
         if self.sensing.active:
             values = (*values, *((f"sensing_{name}", counts) for name, counts in self.sensing.counts().items()))
         if self.lockstep:

@@ -12,7 +12,8 @@ While the three PX4s are not all armed the plant is held (hil_loop's docstring) 
 the same step is published again at each exchange, so the controllers keep answering it and the
 bridge keeps a fresh setpoint stream (PX4 needs one before OFFBOARD). Parameters: the simulator's,
 plus `px4_sitl_file` (default: the shipped fpr_sim/config/px4_sitl.yaml). A PX4 that does not
-connect, dies or stays silent stops the node with a line naming it (exit 2) rather than hanging; late answers and the share of late exchanges are on /diagnostics.
+connect, dies or stays silent stops the node with a line naming it (exit 2) rather than hanging; late answers and the
+share of late exchanges are on /diagnostics.
 """
 from __future__ import annotations
 

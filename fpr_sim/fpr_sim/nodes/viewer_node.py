@@ -17,8 +17,15 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 
 from fpr_control.common.parameters import ParameterError, load_plant_overrides, plant_parameters
-from fpr_control.interface.ros_interface import (TELEMETRY_QOS, TRUTH_TOPIC, declare, declare_robot_parameters, finite_vector,
-                                       refuse_unknown_parameters, run_node)
+from fpr_control.interface.ros_interface import (
+    TELEMETRY_QOS,
+    TRUTH_TOPIC,
+    declare,
+    declare_robot_parameters,
+    finite_vector,
+    refuse_unknown_parameters,
+    run_node,
+)
 from fpr_control.interface.scene_messages import DESIRED_PATH_TOPIC
 
 from fpr_sim.view.viewer import PATH_POINTS, RobotView

@@ -39,7 +39,8 @@ class MeasurementNoise:
 
     params: the amplitudes' source (params.noise_amplitude, params.rate_noise_amplitude;
     default RobotParameters()); seed: an int, None (fresh entropy, not reproducible) or a
-    numpy Generator (which is read ahead, a block of draws at a time); amplitude, rate_amplitude: override the parameters' half-widths with a
+    numpy Generator (which is read ahead, a block of draws at a time); amplitude, rate_amplitude: override the
+    parameters' half-widths with a
     number or with 18 numbers, one per coordinate.
     """
 

@@ -26,7 +26,9 @@ __all__ = ["RotorParameters", "SensorParameters", "HomePoint", "LinkParameters",
 BLOCK = "px4_sitl"
 PX4_PARAMETERS = "px4_parameters"
 _PX4_NAME = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
-_ROTOR_OWNED = re.compile(r"CA_ROTOR.*|THR_MDL_FAC")  # set from the rotor block (fpr_sim.px4.rotor_model.px4_parameters)
+_ROTOR_OWNED = re.compile(
+    r"CA_ROTOR.*|THR_MDL_FAC"
+)  # set from the rotor block (fpr_sim.px4.rotor_model.px4_parameters)
 
 
 @dataclass(frozen=True)

@@ -243,7 +243,8 @@ class HilLink:
 
 
 class HilLockstep:
-    """Three (or N) links in lockstep: `exchange(t)` returns only once every instance has answered the sensors stamped t."""
+    """Three (or N) links in lockstep: `exchange(t)` returns only once every instance has answered the sensors stamped
+    t."""
 
     def __init__(self, links: list[HilLink], answer_timeout_s: float, late_after_s: float,
                  boot_wait_s: float = 0.004) -> None:

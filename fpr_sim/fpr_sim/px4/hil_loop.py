@@ -1,4 +1,5 @@
-"""The plant as the physics of three PX4 SITL instances: rotor models in, sensor models out, in lockstep with PX4's clock.
+"""The plant as the physics of three PX4 SITL instances: rotor models in, sensor models out, in lockstep with PX4's
+clock.
 
 One call of `step` is one plant step (params.dt). The rotor thrusts are held over the step (zero-order
 hold, as the plant holds every input), the plant integrates, the rotors follow their command (the
