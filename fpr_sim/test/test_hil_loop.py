@@ -1,5 +1,7 @@
 """The plant in lockstep with three fake PX4s: held until armed, sensors at their rates and stamps, PX4's outputs fly
 it, a sign error of the plant's mixer shows, HIL_STATE_QUATERNION is the noise-free truth."""
+import time
+
 import numpy as np
 import pytest
 
@@ -129,6 +131,19 @@ def test_a_sign_error_in_the_plants_mixer_fails_the_hil_test(loop, monkeypatch, 
         assert_the_fake_px4s_damp_the_spin(px4, spinning(px4, state))
 
 
+def received_messages(peer, states: int, timeout_s: float = 5.0) -> tuple[dict, list]:
+    """The peer's messages by (type, HIL time) and its HIL_STATE_QUATERNION ones, once `states` of those are in: its
+    reader thread may still be taking the last one off the socket when the loop's steps are done."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        received = {(m.get_type(), m.time_usec): m for m in list(peer.received) if m.get_type() != "HEARTBEAT"}
+        found = [m for (kind, _), m in received.items() if kind == "HIL_STATE_QUATERNION"]
+        if len(found) >= states or time.monotonic() > deadline:
+            assert len(found) == states, f"{len(found)} HIL_STATE_QUATERNION messages, expected {states}"
+            return received, found
+        time.sleep(0.01)
+
+
 @pytest.mark.parametrize("misbehaviour", [{}, {"lie": "ahead", "garbage": True}, {"lie": "stale", "delay_s": 0.003}],
                          ids=["honest", "lying-garbled", "stale-slow"])
 def test_hil_state_quaternion_is_the_noise_free_truth_and_hil_sensor_and_hil_gps_keep_their_noise(loop, misbehaviour):
@@ -149,9 +164,7 @@ def test_hil_state_quaternion_is_the_noise_free_truth_and_hil_sensor_and_hil_gps
     interval_s = 1.0 / sensors.imu_rate_hz
     gyro_noise, gps_errors = [], []
     for i, peer in enumerate(peers):
-        received = {(m.get_type(), m.time_usec): m for m in peer.received if m.get_type() != "HEARTBEAT"}
-        states = [m for (kind, _), m in received.items() if kind == "HIL_STATE_QUATERNION"]
-        assert len(states) == 10  # 0.2 s at 50 Hz
+        received, states = received_messages(peer, states=10)  # 0.2 s at 50 Hz
         for message in states:
             truth, before = truths[message.time_usec], truths[message.time_usec - round(interval_s * 1e6)]
             rotation, omega = truth.drone_rotations[i], truth.drone_angular_velocities[i]
