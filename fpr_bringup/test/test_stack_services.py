@@ -40,8 +40,10 @@ def test_mission_action_refuses_a_singular_goal_and_flies_a_valid_one(ros_node):
     with stack:
         client = ActionClient(ros_node, RunMission, MISSION_ACTION)
         assert client.wait_for_server(timeout_sec=60), log.getvalue()[-2000:]
-        # A goal's start is checked against the measured state: send it once the state flows.
-        assert spin_until(ros_node, lambda: len(states) > 10, 120), log.getvalue()[-2000:]
+        # A goal's start is checked against the measured state: send it once the state flows to the controller,
+        # that is once the lockstep advances (a state re-sent while a late-matching controller has none yet is
+        # the same step again).
+        assert spin_until(ros_node, lambda: len({state.step for state in states}) > 10, 120), log.getvalue()[-2000:]
         start = [0.0] * 6 + [-0.7854] * 3
         singular = RunMission.Goal(start=start, use_current_start=False,
                                    waypoints=[0.0] * 6 + [0.2] * 3, durations=[2.0])
