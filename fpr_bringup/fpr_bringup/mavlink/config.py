@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from fpr_control.common.config_files import config_path
 from fpr_control.common.parameter_spec import ParameterError, refuse_unknown_keys
 
 from .link import load_signing_key
@@ -19,7 +20,7 @@ from .parameters import BRIDGE_SCHEMA, VEHICLE_SCHEMA
 from .thrust_model import ThrustModel
 
 PX4_SITL_OFFBOARD_PORT = 14540  # instance i sends its offboard link to 14540 + i
-PARAMETER_FILE = "config/mavlink_bridge.yaml"  # in the package's share directory (and its source tree)
+PARAMETER_FILE = "mavlink_bridge.yaml"  # in the package's config/ (share directory, and source tree)
 
 
 def px4_sitl_connection(instance: int) -> str:
@@ -165,15 +166,7 @@ def _vehicle_from_parameters(values: Mapping[str, Any], number: int, global_key_
 
 def shipped_parameter_file() -> Path:
     """config/mavlink_bridge.yaml of the installed package (its share directory), else of the source tree."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            return Path(get_package_share_directory("fpr_bringup")) / PARAMETER_FILE
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    return Path(__file__).resolve().parents[2] / PARAMETER_FILE
+    return config_path(PARAMETER_FILE, "fpr_bringup")
 
 
 def parameters_help() -> str:
