@@ -48,6 +48,10 @@ RUN_FAILURE_TOPIC = "/fpr/run_failure"
 RUN_FAILURE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+# What is published once and holds (the scene): a reader that matches later still gets the last message.
+LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 # Topic names (absolute ones are global; per-drone ones are relative to the /droneN namespace).
 STATE_TOPIC = "/fpr/state"  # fpr_msgs/RobotState, measured (noisy)
 TRUTH_TOPIC = "/fpr/state_truth"  # fpr_msgs/RobotState, ground truth
@@ -59,6 +63,8 @@ MISSION_ACTION = "/fpr/run_mission"  # fpr_msgs/action/RunMission
 RESET_SERVICE = "/fpr/reset"  # fpr_msgs/srv/ResetSimulation
 PLATFORM_POSE_TOPIC = "/fpr/platform_pose"  # geometry_msgs/PoseStamped, ground truth
 MARKERS_TOPIC = "/fpr/markers"  # visualization_msgs/MarkerArray
+SCENE_MARKERS_TOPIC = "/fpr/scene_markers"  # visualization_msgs/MarkerArray, the true scene, latched (LATCHED_QOS)
+CONTACT_WRENCH_TOPIC = "/fpr/contact_wrench_truth"  # geometry_msgs/WrenchStamped, ground truth, tool frame
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
 

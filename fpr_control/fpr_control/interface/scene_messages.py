@@ -1,5 +1,5 @@
-"""ROS messages for RViz and Foxglove built from the robot's poses: TF (world -> platform, world -> droneN) and platform
-paths.
+"""ROS messages for RViz and Foxglove built from the robot's poses: TF (world -> platform, world -> droneN, and the
+static platform -> tool) and platform paths.
 
 No node here: a node makes one `SceneTransforms` and two `PathAccumulator`s, and at each display
 step hands them the poses it already has (positions in the world, rotation matrices R with
@@ -20,12 +20,14 @@ from geometry_msgs.msg import PoseStamped, TransformStamped
 from nav_msgs.msg import Path
 
 from fpr_control.interface.frames import rotation_to_quat
+from fpr_control.interface.wrench_messages import TOOL_FRAME
 from fpr_control.maths.rotations import bryant_rotation
 
 WORLD_FRAME = "world"
 PLATFORM_FRAME = "platform"
 DRONE_FRAMES = ("drone1", "drone2", "drone3")
 TF_TOPIC = "/tf"
+TF_STATIC_TOPIC = "/tf_static"  # latched (ros_interface.LATCHED_QOS): platform -> tool
 DESIRED_PATH_TOPIC = "/fpr/path/desired"  # nav_msgs/Path: the reference's platform poses
 ACTUAL_PATH_TOPIC = "/fpr/path/actual"  # nav_msgs/Path: the ground truth's platform poses
 DEFAULT_PATH_LENGTH = 1000  # poses kept per path (at a 10 Hz display rate: the last 100 s)
@@ -82,6 +84,25 @@ def tf_message_type():
         return None
 
 
+def transform_stamped(stamp: Time, parent: str, child: str, position, rotation) -> TransformStamped:
+    """A geometry_msgs/TransformStamped placing `child` in `parent` (position, rotation child -> parent)."""
+    pose = pose_stamped(stamp, position, rotation, parent)
+    transform = TransformStamped()
+    transform.header = pose.header
+    transform.child_frame_id = child
+    transform.transform.translation.x = pose.pose.position.x
+    transform.transform.translation.y = pose.pose.position.y
+    transform.transform.translation.z = pose.pose.position.z
+    transform.transform.rotation = pose.pose.orientation
+    return transform
+
+
+def tool_transform(stamp: Time, tip_position, tip_orientation) -> TransformStamped:
+    """platform -> tool: the tool frame fixed in F_p (`tool.tip_position`, Bryant angles `tool.tip_orientation`)."""
+    return transform_stamped(stamp, PLATFORM_FRAME, TOOL_FRAME, tip_position,
+                             bryant_rotation(_vector(tip_orientation, (3,), "tip_orientation")))
+
+
 class SceneTransforms:
     """Builds the TF of one display step: world -> platform and world -> drone1..3."""
 
@@ -99,18 +120,14 @@ class SceneTransforms:
         rotations = _vector(drone_rotations, (3, 3, 3), "drone_rotations")
         bodies = [(PLATFORM_FRAME, platform_position, platform_rotation),
                   *zip(DRONE_FRAMES, positions, rotations)]
-        transforms = []
-        for child, position, rotation in bodies:
-            pose = pose_stamped(stamp, position, rotation)
-            transform = TransformStamped()
-            transform.header = pose.header
-            transform.child_frame_id = child
-            transform.transform.translation.x = pose.pose.position.x
-            transform.transform.translation.y = pose.pose.position.y
-            transform.transform.translation.z = pose.pose.position.z
-            transform.transform.rotation = pose.pose.orientation
-            transforms.append(transform)
+        transforms = [transform_stamped(stamp, WORLD_FRAME, child, position, rotation)
+                      for child, position, rotation in bodies]
         return None if self.message_type is None else self.message_type(transforms=transforms)
+
+    def static(self, stamp: Time, tip_position, tip_orientation):
+        """The tf2_msgs/TFMessage of TF_STATIC_TOPIC, platform -> tool (None without tf2_msgs)."""
+        transform = tool_transform(stamp, tip_position, tip_orientation)
+        return None if self.message_type is None else self.message_type(transforms=[transform])
 
 
 class PathAccumulator:
