@@ -4,7 +4,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, StepBlock, unpack_blocks
+from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, PLANT_LOG_OPTIONAL, StepBlock, unpack_blocks
 
 WIDTHS = {"a": 2, "b": 3}
 
@@ -64,3 +64,14 @@ def test_unpacked_blocks_give_each_step_once_the_first_received_winning():
     short.b = short.b[:-1]
     with pytest.raises(ValueError, match="'b' holds 5 values"):
         unpack_blocks([short], WIDTHS)
+
+
+def test_an_optional_column_left_empty_reads_as_zeros_and_a_required_one_is_refused():
+    """The plant log's contact wrench is empty when the plant cannot touch anything: its rows are zeros then."""
+    message = SimpleNamespace(first_step=7, count=2, a=[1.0, -1.0, 2.0, -2.0], b=[])
+    steps, columns = unpack_blocks([message], WIDTHS, optional=("b",))
+    assert steps.tolist() == [7, 8] and columns["b"].tolist() == [[0.0] * 3] * 2
+    assert columns["a"].tolist() == [[1.0, -1.0], [2.0, -2.0]]
+    with pytest.raises(ValueError, match="'b' holds 0 values"):
+        unpack_blocks([message], WIDTHS)
+    assert PLANT_LOG_OPTIONAL == ("contact_wrench",) and PLANT_LOG_COLUMNS["contact_wrench"] == 6

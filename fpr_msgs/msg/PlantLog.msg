@@ -26,3 +26,8 @@ float64[] q_dot
 float64[] thrust
 float64[] torque
 float64[] eta_desired
+
+# ground truth: the tool-scene contact wrench of the step integrated from that step, count x 6: force [N], then
+# torque about the tool frame's origin [N m], world axes (fpr_sim Plant.contact_wrench; the in-process
+# RunRecord.contact_wrench). Empty when the plant cannot touch anything (no tool, or an empty scene).
+float64[] contact_wrench

@@ -55,16 +55,22 @@ class StepBlock:
         return self.first_step, count, flat
 
 
-def unpack_blocks(messages: Iterable, widths: Mapping[str, int]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def unpack_blocks(messages: Iterable, widths: Mapping[str, int],
+                  optional: Iterable[str] = ()) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Per-step rows of block messages (anything with first_step, count and the named flat columns): the steps in
     ascending order and, per column, a (steps, width) array. The first row received for a step wins (as for
-    per-step topics); ValueError for a message whose arrays do not hold `count` rows."""
+    per-step topics); ValueError for a message whose arrays do not hold `count` rows. A column named in
+    `optional` may be empty (or missing, as in a recording made before it existed) instead: its rows are zeros."""
     rows: dict[int, tuple[np.ndarray, ...]] = {}
+    optional = frozenset(optional)
     for message in messages:
         count, first = int(message.count), int(message.first_step)
         columns = []
         for name, width in widths.items():
-            values = np.asarray(getattr(message, name), dtype=float)
+            values = np.asarray(getattr(message, name, ()) if name in optional else getattr(message, name),
+                                dtype=float)
+            if values.size == 0 and name in optional:
+                values = np.zeros(count * width)
             if values.size != count * width:
                 raise ValueError(f"a block from step {first} says {count} rows but its '{name}' holds "
                                  f"{values.size} values (expected {count * width})")
@@ -77,5 +83,7 @@ def unpack_blocks(messages: Iterable, widths: Mapping[str, int]) -> tuple[np.nda
 
 
 # The columns of fpr_msgs/PlantLog and fpr_msgs/ReferenceLog, with their widths per row.
-PLANT_LOG_COLUMNS = {"q": 18, "q_dot": 18, "thrust": 3, "torque": 9, "eta_desired": 9}
+PLANT_LOG_COLUMNS = {"q": 18, "q_dot": 18, "thrust": 3, "torque": 9, "eta_desired": 9, "contact_wrench": 6}
+# Empty in a message when the plant cannot touch anything (no tool, or an empty scene): its rows are zeros.
+PLANT_LOG_OPTIONAL = ("contact_wrench",)
 REFERENCE_LOG_COLUMNS = {"q_p": 9, "q_p_dot": 9, "q_p_ddot": 9}

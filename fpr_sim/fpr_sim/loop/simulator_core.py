@@ -12,12 +12,13 @@ declares the parameters, turns messages into numbers and numbers into messages, 
     core.reset(q, q_dot)                  # ValueError if implausible
     core.timer.resend_due(now), core.timer.lateness(...)   # lockstep: re-send, report
     core.diagnostic_values()              # the simulator's values on /diagnostics
+    core.contact, core.contact_step       # with a scene the tool can touch: the last step's contact wrench
 
 What the node's docstring promises (lockstep waits for three answers, free-running holds each
 drone's newest command, a max_steps run holds at its last step, a step beyond the limits of
 `fpr_control.interface.state_limits` ends the run, a reset opens a new sequence RESET_STEP_GAP
-steps ahead) is decided here; times are passed in (monotonic seconds), so all of it runs in a test
-without ROS and without waiting.
+steps ahead, the scene is the plant's alone) is decided here; times are passed in (monotonic
+seconds), so all of it runs in a test without ROS and without waiting.
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ import numpy as np
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.interface.lockstep import RESET_STEP_GAP, HeldCommands, StepAnswers
 from fpr_control.interface.state_limits import state_violation
-from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, StepBlock
+from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, PLANT_LOG_OPTIONAL, StepBlock
 from fpr_control.maths.kinematics import leg_tip_positions
 from fpr_control.maths.reduced_model import ReducedModel
 from fpr_control.maths.trajectory import Mission
@@ -40,6 +41,7 @@ from fpr_sim.loop.step_timing import FreeRunningClock
 from fpr_sim.plant.actuators import Actuators
 from fpr_sim.plant.noise import MeasurementNoise
 from fpr_sim.plant.plant import Plant, PlantError
+from fpr_sim.plant.scene import Scene
 from fpr_sim.plant.sensing import Sensing
 from fpr_sim.plant.wind import Wind
 
@@ -146,12 +148,17 @@ class SimulatorCore:
                  max_steps: int = 0, plant_log_steps: int = 0,
                  send_plant_log: Callable[[int, int, dict], None] | None = None,
                  timing: LockstepTiming = LockstepTiming(), schedule: OutputSchedule = OutputSchedule(),
-                 integrate: Callable[[], bool] | None = None, now: float = 0.0) -> None:
+                 integrate: Callable[[], bool] | None = None, now: float = 0.0, scene: Scene | None = None) -> None:
         self.params = params
         self.lockstep = lockstep
         self.max_steps = max_steps
         self.schedule = schedule
-        self.plant = Plant(params)
+        self.plant = Plant(params, scene)  # the true world's scene, moved by the plant's scene.offset
+        # With a scene the tool can touch: the contact wrench of the last step taken (world axes, torque about the
+        # tool frame's origin; the RunRecord row of contact_step) and the paper coordinates of contact_step.
+        self.contact = np.zeros(6)
+        self.contact_step = -1
+        self.contact_coordinates = np.zeros(18)
         self.model = ReducedModel(params)  # for the drone velocities a sensor reports, v = J q_p_dot
         self._jacobian = np.empty((9, 9))
         self.noise = MeasurementNoise(params, seed)
@@ -175,7 +182,9 @@ class SimulatorCore:
         self.held_commands = HeldCommands(3)  # free-running: each drone's newest command
         if plant_log_steps and send_plant_log is None:
             raise ValueError("a plant log needs send_plant_log, the receiver of its rows")
-        self.plant_log = StepBlock(plant_log_steps, PLANT_LOG_COLUMNS) if plant_log_steps else None
+        columns = {name: width for name, width in PLANT_LOG_COLUMNS.items()
+                   if self.plant.can_touch or name not in PLANT_LOG_OPTIONAL}  # no contact: no contact column
+        self.plant_log = StepBlock(plant_log_steps, columns) if plant_log_steps else None
         self._send_plant_log = send_plant_log
         self.sequence_start = False  # the next state opens a sequence (start, reset): its telemetry goes out
         self.failure = ""  # why the run ended (the plant refused to step); nothing steps any more
@@ -238,6 +247,9 @@ class SimulatorCore:
         return StepOutcome.TAKEN if moved else StepOutcome.HELD
 
     def _take_step(self, paper: tuple[np.ndarray, np.ndarray]) -> None:
+        if self.plant.can_touch:
+            self.contact = self.plant.contact_wrench()
+            self.contact_step, self.contact_coordinates = self.step, self.paper_state()[0]
         log = self.plant_log
         if log is not None:
             self._log_step(log)
@@ -311,7 +323,8 @@ class SimulatorCore:
         q, q_dot = self.paper_state()
         if not log.continues(self.step):  # a reset between: its rows go out first
             self.flush_plant_log()
-        log.add(self.step, q, q_dot, self.thrust, self.torque.ravel(), self.eta_desired.ravel())
+        contact = (self.contact,) if self.plant.can_touch else ()
+        log.add(self.step, q, q_dot, self.thrust, self.torque.ravel(), self.eta_desired.ravel(), *contact)
 
     def flush_plant_log(self) -> None:
         """Hand the rows the plant log holds to `send_plant_log(first step, count, columns)` (nothing if it holds

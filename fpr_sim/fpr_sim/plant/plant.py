@@ -163,9 +163,14 @@ class Plant:
         # of it.
         self._bridge = plant_handle(self.model, self._drone_joints, self._platform_joint)
         self._address = self._bridge.address
-        if p.tool_geometry != "none" and not self.scene.is_empty:
+        if self.can_touch:
             self._bridge.set_contact(self._tool_array(p), *(array.ravel().tolist() for array in self.scene.arrays()))
         self._setup_buffers()
+
+    @property
+    def can_touch(self) -> bool:
+        """Whether there is a contact at all: a tool (tool.geometry not none) and a scene that is not empty."""
+        return self.params.tool_geometry != "none" and not self.scene.is_empty
 
     @staticmethod
     def _tool_array(p: RobotParameters) -> list[float]:
