@@ -26,6 +26,14 @@ the command ages. After
 `max_steps` steps (either mode) the plant holds at that step and /clock is re-sent every
 simulator_core.HELD_CLOCK_PERIOD_S at the held time, so a reader that matched late still learns where it stopped.
 
+The true world's scene (`scene`: a scene file or the name of a shipped one, fpr_sim/config/scenes/; empty by
+default) is the plant's alone: a missing or malformed file refuses the start (exit 2, naming the key). It goes
+out once, latched, as markers (/fpr/scene_markers, `fpr_sim.nodes.scene_markers`), with the static TF
+platform -> tool where tf2_msgs is installed. When the tool can touch it, the true contact wrench of the step
+integrated from step k (every `truth_every_steps` steps, stamped with step k: the in-process
+RunRecord.contact_wrench row k) goes out on /fpr/contact_wrench_truth, a WrenchStamped in the tool frame
+(`fpr_control.interface.wrench_messages`), and the plant log carries it for every step.
+
 Faults: a second simulator refuses to start when another node already publishes the suite's
 state (checked for `peer_check_s` after start). A reset to a state beyond the limits of
 `fpr_control.interface.state_limits` is refused with the reason, and an integration step that would leave
@@ -36,6 +44,7 @@ sequence, clear what they hold, and answers computed before the reset can never 
 """
 from __future__ import annotations
 
+import array
 import sys
 import time
 
@@ -44,7 +53,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from fpr_msgs.msg import DroneCommand, DroneState, PlantLog, RobotState
 from fpr_msgs.srv import ResetSimulation
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -52,17 +61,26 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import ParameterError, load_plant_overrides, plant_parameters
-from fpr_control.interface.ros_interface import (CONTROL_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC,
-                                                 RESET_SERVICE, RUN_FAILURE_QOS, RUN_FAILURE_TOPIC, STATE_TOPIC,
-                                                 STATUS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
+from fpr_control.interface.ros_interface import (CONTACT_WRENCH_TOPIC, CONTROL_QOS, LATCHED_QOS, MARKERS_TOPIC,
+                                                 PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, RESET_SERVICE, RUN_FAILURE_QOS,
+                                                 RUN_FAILURE_TOPIC, SCENE_MARKERS_TOPIC, STATE_TOPIC, STATUS_TOPIC,
+                                                 TELEMETRY_QOS, TRUTH_TOPIC, Diagnostics, declare,
                                                  declare_robot_parameters, drone_topic, finite_vector, finite_xyz,
                                                  refuse_unknown_parameters, run_node)
-from fpr_control.interface.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_TOPIC, PathAccumulator,
-                                                  SceneTransforms)
+from fpr_control.interface.scene_messages import (ACTUAL_PATH_TOPIC, DEFAULT_PATH_LENGTH, TF_STATIC_TOPIC, TF_TOPIC,
+                                                  PathAccumulator, SceneTransforms)
+from fpr_control.interface.wrench_messages import tool_rotation, wrench_in_frame, wrench_stamped
 from fpr_control.maths.kinematics import leg_directions
+from fpr_control.maths.rotations import bryant_rotation
 from fpr_control.maths.trajectory import Mission, MissionError
 
 from fpr_sim.loop.simulator_core import LockstepTiming, OutputSchedule, SimulatorCore, StepOutcome
+from fpr_sim.nodes.scene_markers import scene_marker_array
+from fpr_sim.plant.scene import load_scene
+from fpr_sim.view.scene_shapes import scene_shapes
+
+
+_NO_ROWS = array.array("d")  # the plant log's contact column when the plant cannot touch anything
 
 
 def set_stamp(stamp: Time, step: int, rate_hz: float) -> Time:
@@ -91,6 +109,7 @@ class SimulatorNode(Node):
         self.attachments = self.params.platform_radius * radial
         self.create_topics(path_length)
         self.create_messages()
+        self.publish_scene_once()
         lockstep = self.core.lockstep
         if lockstep:
             self.create_timer(0.05, self.watchdog)
@@ -140,6 +159,11 @@ class SimulatorNode(Node):
                              if self.transforms.available else None)
         self.actual_path = PathAccumulator(path_length)
         self.path_publisher = self.create_publisher(Path, ACTUAL_PATH_TOPIC, 10)
+        self.scene_publisher = self.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, LATCHED_QOS)
+        self.tf_static_publisher = (self.create_publisher(self.transforms.message_type, TF_STATIC_TOPIC, LATCHED_QOS)
+                                    if self.transforms.available else None)
+        self.contact_publisher = (self.create_publisher(WrenchStamped, CONTACT_WRENCH_TOPIC, TELEMETRY_QOS)
+                                  if self.core.plant.can_touch else None)
         for index in (1, 2, 3):
             self.create_subscription(DroneCommand, drone_topic(index, "command"),
                                      lambda message, i=index: self.on_command(i, message), CONTROL_QOS)
@@ -155,6 +179,7 @@ class SimulatorNode(Node):
         self._truth = RobotState()
         self._truth.header.frame_id = "world"
         self._clock_message = Clock()
+        self._contact_message = WrenchStamped()
         self._drone_messages = [DroneState(drone_index=i) for i in (1, 2, 3)]
         self._markers: MarkerArray | None = None  # scene_markers builds it once
         self._pose_messages = [PoseStamped() for _ in self.pose_publishers]
@@ -186,8 +211,10 @@ class SimulatorNode(Node):
                              "(empty: the plant is the controllers' model)")
         peer_check = declare(self, "peer_check_s", 1.0, "seconds to look for another node publishing the suite's "
                              "state before starting (0: do not look)", 0.0, 30.0)
+        scene = declare(self, "scene", "", "what the tool touches, the true world's: a scene YAML file or the name "
+                        "of a shipped one (empty, wall, hole; fpr_sim/config/scenes/; empty: nothing)")
         core_options = dict(seed=seed, lockstep=lockstep, max_steps=max_steps, plant_log_steps=plant_log_steps,
-                            timing=timing, schedule=schedule)
+                            timing=timing, schedule=schedule, scene=load_scene(scene) if scene else None)
         return core_options, mission_file, path_length, plant_file, peer_check
 
     def declare_lockstep_timing(self) -> LockstepTiming:
@@ -330,7 +357,26 @@ class SimulatorNode(Node):
         self.diagnostics.problem("lockstep", None)
         if outcome is StepOutcome.TAKEN:
             self.diagnostics.loop_tick()
+            if self.contact_publisher is not None and self.core.contact_step % self.core.schedule.truth_every == 0:
+                self.publish_contact_wrench()
         return True
+
+    def publish_contact_wrench(self) -> None:
+        """The true contact wrench of the step just taken, in the tool frame at the state it was taken from."""
+        core = self.core
+        rotation = tool_rotation(bryant_rotation(core.contact_coordinates[3:6]), self.params.tool_tip_orientation)
+        message = self._contact_message
+        wrench_stamped(set_stamp(message.header.stamp, core.contact_step, self.params.control_rate_hz),
+                       wrench_in_frame(core.contact, rotation), message=message)
+        self.contact_publisher.publish(message)
+
+    def publish_scene_once(self) -> None:
+        """The true scene's markers and the static platform -> tool transform, latched: sent once at the start."""
+        stamp = Time()
+        self.scene_publisher.publish(scene_marker_array(scene_shapes(self.core.plant.scene), stamp))
+        if self.tf_static_publisher is not None:
+            self.tf_static_publisher.publish(self.transforms.static(stamp, self.params.tool_tip_position,
+                                                                    self.params.tool_tip_orientation))
 
     def report_failure(self) -> None:
         """The run ended (the core's `failure`): the log, /diagnostics (ERROR) and RUN_FAILURE_TOPIC (latched: the
@@ -352,6 +398,7 @@ class SimulatorNode(Node):
         message.q, message.q_dot = columns["q"], columns["q_dot"]
         message.thrust, message.torque = columns["thrust"], columns["torque"]
         message.eta_desired = columns["eta_desired"]
+        message.contact_wrench = columns.get("contact_wrench", _NO_ROWS)
         self.plant_log_publisher.publish(message)
 
     def on_command(self, index: int, message: DroneCommand) -> None:
