@@ -14,11 +14,13 @@
    (`--record-critical-path` adds it, `--lean-recording` keeps only a few) as a rosbag2 recording
    in MCAP storage, on the simulation clock (Foxglove, PlotJuggler, `ros2 bag play`).
 4. From the recording builds the run record (one row per control step, by step: ground truth,
-   eta_i^d, u1 and tau from /fpr/plant_log, q_p^d from /fpr/reference_log, each a block of 10
-   steps per message, so the recorder wakes 200 times a second, not 5000), and writes, as
-   `fpr-paper-sim` does, `<out>/summary.json` (same keys), the plots of Figs. 6-8, and prints the
-   error table against Table II; summary.json's `stack_options` records noise, drag, use_sim_time
-   and log_level. real_time_factor = simulated duration / wall duration between the first and the
+   eta_i^d, u1, tau and the true contact wrench from /fpr/plant_log, q_p^d from /fpr/reference_log,
+   each a block of 10 steps per message, so the recorder wakes 200 times a second, not 5000), and
+   writes, as `fpr-paper-sim` does, `<out>/summary.json` (same keys), the plots of Figs. 6-8, and
+   prints the error table against Table II; summary.json's `stack_options` records noise, drag,
+   use_sim_time and log_level, and with `--scene` (the true world's, the simulator's only) its
+   `scene` block the largest contact force and the steps in contact, as `fpr-paper-sim --scene`
+   writes them. real_time_factor = simulated duration / wall duration between the first and the
    last recorded ground-truth state (their reception times, which the recorder keeps on its
    wall-clock channel).
 
@@ -46,9 +48,9 @@ from pathlib import Path
 import numpy as np
 from fpr_control.common import cli_types
 from fpr_control.interface.ros_interface import PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC, TRUTH_TOPIC
-from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, REFERENCE_LOG_COLUMNS, unpack_blocks
+from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, PLANT_LOG_OPTIONAL, REFERENCE_LOG_COLUMNS, unpack_blocks
 
-from .launch_arguments import add_px4_arguments, add_stack_arguments, px4_options
+from .launch_arguments import add_px4_arguments, add_scene_argument, add_stack_arguments, px4_options
 from .stack_monitor import PX4_TAKE_OFF_TIMEOUT_S, take_off_px4
 from .stack_processes import Stack
 from .stack import StackOptions
@@ -72,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
+    add_scene_argument(parser)
     parser.add_argument("--out", type=cli_types.writable_folder, default=Path("results"),
                         help="output folder (default results/)")
     add_stack_arguments(parser)  # --no-noise, --no-drag, --use-sim-time, --log-level, --layout: fpr-launch's own
@@ -102,7 +105,8 @@ def time_left(sim: float | None, limit: float, rtf: float | None) -> str:
 def stack_options(args: argparse.Namespace, recording: Path, px4: dict, limit: float) -> StackOptions:
     """The stack fpr-demo starts: lockstep unless --free-running, holding at `limit` (--duration, or the mission's
     end), watched, recording to `recording` unless --no-record."""
-    return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), seed=args.seed,
+    return StackOptions(mission=str(args.mission or ""), plant_params=str(args.plant_params or ""), scene=args.scene,
+                        seed=args.seed,
                         noise=not args.no_noise, drag=not args.no_drag, lockstep=not args.free_running,
                         duration=limit, record="" if args.no_record else str(recording),
                         record_topics=() if args.no_record else record_topics(args.lean_recording,
@@ -146,7 +150,8 @@ def build_record(messages: dict, dt: float, limit_s: float | None):
     wins), up to limit_s; also the steps and how many steps each log held."""
     from fpr_sim.loop.report import RunRecord
 
-    plant_steps, plant = unpack_blocks((m for _t, m in messages.get(PLANT_LOG_TOPIC, [])), PLANT_LOG_COLUMNS)
+    plant_steps, plant = unpack_blocks((m for _t, m in messages.get(PLANT_LOG_TOPIC, [])), PLANT_LOG_COLUMNS,
+                                       PLANT_LOG_OPTIONAL)
     reference_steps, reference = unpack_blocks((m for _t, m in messages.get(REFERENCE_LOG_TOPIC, [])),
                                                REFERENCE_LOG_COLUMNS)
     steps = np.intersect1d(plant_steps, reference_steps)
@@ -160,6 +165,7 @@ def build_record(messages: dict, dt: float, limit_s: float | None):
     record.attitude_setpoint[:] = plant["eta_desired"][rows]
     record.thrust[:] = plant["thrust"][rows]
     record.torque[:] = plant["torque"][rows].reshape(-1, 3, 3)
+    record.contact_wrench[:] = plant["contact_wrench"][rows]
     counts = {PLANT_LOG_TOPIC: len(plant_steps), REFERENCE_LOG_TOPIC: len(reference_steps)}
     return record, [int(step) for step in steps], counts
 
@@ -301,6 +307,8 @@ def report_recording(recording: Path, args: argparse.Namespace, params, override
     real_time_factor = recorded_real_time_factor(messages, reception_times(recording), params.dt)
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     summary["stack_options"] = run_options(options)
+    if args.scene:
+        summary["scene"] = report.contact_summary(record, scene_source(args.scene, params, overrides))
     if args.px4:
         summary["px4"] = px4_summary(messages)
         print(f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "
@@ -333,10 +341,20 @@ def read_run_inputs(args: argparse.Namespace) -> tuple | None:
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         plant_parameters(params, overrides)   # refuse a bad combination before starting anything
+        if args.scene:
+            scene_source(args.scene, params, overrides)   # a missing or malformed scene too
     except (ParameterError, MissionError, FileNotFoundError) as error:
         print(f"fpr-demo: {error}", file=sys.stderr)
         return None
     return params, mission, overrides
+
+
+def scene_source(scene: str, params, overrides) -> str:
+    """The source of the simulator's scene: the file, moved by the true world's scene.offset (as Plant does)."""
+    from fpr_control.common.parameters import plant_parameters
+    from fpr_sim.plant.scene import load_scene
+
+    return load_scene(scene).moved(plant_parameters(params, overrides).scene_offset).source
 
 
 def flight_failure(stack: Stack, flight: Flight, log_path: Path) -> str:

@@ -26,6 +26,14 @@ def add_stack_arguments(parser: argparse.ArgumentParser) -> None:
                              "fastest; simulator backend only)")
 
 
+def add_scene_argument(parser: argparse.ArgumentParser) -> None:
+    """--scene, which fpr-launch and fpr-demo share: the true world's scene, given to the simulator only."""
+    parser.add_argument("--scene", default="", metavar="FILE",
+                        help="what the tool (tool.* of the parameters) touches, the true world's: a scene YAML file "
+                             "or the name of a shipped one (empty, wall, hole; fpr_sim/config/scenes/); the "
+                             "simulator only (default: nothing; docs/interaction.md)")
+
+
 def add_px4_arguments(parser: argparse.ArgumentParser, launcher: bool = True) -> None:
     """--px4 and its options: fpr-launch's (launcher), or fpr-demo's (which always arms, and keeps the
     instances' folders in its output folder)."""

@@ -41,7 +41,7 @@ import threading
 
 from fpr_control.common import cli_types
 
-from .launch_arguments import add_px4_arguments, add_stack_arguments, px4_options
+from .launch_arguments import add_px4_arguments, add_scene_argument, add_stack_arguments, px4_options
 from .stack import ProcessSpec, StackOptions, describe
 from .stack_monitor import PX4_TAKE_OFF_TIMEOUT_S, take_off_px4
 from .stack_processes import Stack, executable_path
@@ -70,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
+    add_scene_argument(parser)
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     add_stack_arguments(parser)
     parser.add_argument("--max-steps", type=cli_types.non_negative_int, default=0,
@@ -93,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def options_from_args(args: argparse.Namespace) -> StackOptions:
     return StackOptions(mission=str(args.mission) if args.mission else "",
-                        plant_params=str(args.plant_params) if args.plant_params else "", seed=args.seed,
+                        plant_params=str(args.plant_params) if args.plant_params else "", scene=args.scene,
+                        seed=args.seed,
                         noise=not args.no_noise,
                         drag=not args.no_drag, lockstep=not args.free_running, max_steps=args.max_steps,
                         duration=args.duration or 0.0,

@@ -25,7 +25,8 @@ What is this suite's own:
   fpr_control.interface.ros_interface.CONTROL_QOS (BEST_EFFORT, VOLATILE, KEEP_LAST, as they are published)
   but a deeper queue (parameter `queue_depth`, default 1000), so a burst of 1 kHz messages is
   buffered instead of dropped while the recorder catches up. Other topics, the ground truth and
-  the reference among them: RELIABLE, VOLATILE, same depth (BEST_EFFORT if their publishers are).
+  the reference among them: RELIABLE, VOLATILE, same depth (BEST_EFFORT if their publishers are); the
+  latched scene markers (LATCHED_TOPICS) TRANSIENT_LOCAL, so the recording holds the scene whenever it matched.
 * Start of a lockstep run: the simulator waits for a subscriber of /fpr/state_truth before its
   step 0 (`min_truth_subscribers`), so the recorder subscribes to that topic last, once each of
   its other control topics has matched a publisher, and GATE_SETTLE_S later (the publisher's side
@@ -60,10 +61,10 @@ from typing import Any, Iterable
 import rclpy
 import yaml
 from fpr_control.common.parameters import ParameterError
-from fpr_control.interface.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, MARKERS_TOPIC, PLANT_LOG_TOPIC,
-                                       PLATFORM_POSE_TOPIC, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, STATE_TOPIC,
-                                       STATUS_TOPIC, TRUTH_TOPIC, declare, drone_topic, init_ros,
-                                       refuse_unknown_parameters)
+from fpr_control.interface.ros_interface import (CONTACT_WRENCH_TOPIC, CONTROL_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS,
+                                       MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, REFERENCE_LOG_TOPIC,
+                                       REFERENCE_TOPIC, SCENE_MARKERS_TOPIC, STATE_TOPIC, STATUS_TOPIC, TRUTH_TOPIC,
+                                       declare, drone_topic, init_ros, refuse_unknown_parameters)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -93,6 +94,8 @@ DEFAULT_TOPICS: dict[str, str] = {
     PLATFORM_POSE_TOPIC: "geometry_msgs/msg/PoseStamped",
     **{drone_topic(i, "pose"): "geometry_msgs/msg/PoseStamped" for i in DRONES},
     MARKERS_TOPIC: "visualization_msgs/msg/MarkerArray",
+    SCENE_MARKERS_TOPIC: "visualization_msgs/msg/MarkerArray",
+    CONTACT_WRENCH_TOPIC: "geometry_msgs/msg/WrenchStamped",
     "/clock": "rosgraph_msgs/msg/Clock",
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
@@ -102,6 +105,9 @@ CRITICAL_PATH_TOPICS = frozenset(
 )
 CONTROL_TOPICS = CRITICAL_PATH_TOPICS | {TRUTH_TOPIC, REFERENCE_TOPIC, PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC,
                                          *(drone_topic(i, "state") for i in DRONES)}
+# published once at the start and latched (LATCHED_QOS): read TRANSIENT_LOCAL, so a recorder that matches after the
+# simulator published still gets it
+LATCHED_TOPICS = frozenset({SCENE_MARKERS_TOPIC})
 STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")  # a first field that holds the message's time
 # the topics whose stamps are simulation time (the simulator's step * dt); /diagnostics is on each node's clock
 SIMULATION_STAMPED = frozenset(DEFAULT_TOPICS) - {DIAGNOSTICS_TOPIC}
@@ -410,7 +416,8 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {len(self.wanted)} topics to {self.bag.folder / self.bag.file_name}")
 
     def subscribe(self, name: str, type_name: str, best_effort: bool = False) -> None:
-        qos = self.control_qos if name in CRITICAL_PATH_TOPICS else self.other_qos
+        qos = self.control_qos if name in CRITICAL_PATH_TOPICS else LATCHED_QOS if name in LATCHED_TOPICS else \
+            self.other_qos
         if best_effort:
             qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth)

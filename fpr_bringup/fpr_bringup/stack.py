@@ -9,7 +9,7 @@ The stack:
 
 | label | package | executable | namespace | extra parameters |
 |---|---|---|---|---|
-| `simulator` | fpr_sim | simulator | / | lockstep, seed, mission_file, max_steps, plant_params_file |
+| `simulator` | fpr_sim | simulator | / | lockstep, seed, mission_file, max_steps, plant_params_file, scene |
 | `passive_controller` | fpr_control | passive_controller | / | mission_file |
 | `drone1/attitude_controller` | fpr_control | attitude_controller | /drone1 | drone_index: 1 |
 | `drone2/attitude_controller` | fpr_control | attitude_controller | /drone2 | drone_index: 2 |
@@ -194,6 +194,7 @@ class StackOptions:
 
     mission: str = ""  # mission YAML for the simulator's start and the passive controller ("" = shipped paper mission)
     plant_params: str = ""  # partial parameter file: the true world, for the simulator only ("" = the shared file)
+    scene: str = ""  # what the tool touches, the true world's: a scene file or a shipped scene's name; simulator only
     seed: int = 0
     noise: bool = True
     drag: bool = True
@@ -250,7 +251,8 @@ class StackOptions:
             passive["mission_file"] = mission
         if self.plant_params:
             simulator["plant_params_file"] = str(Path(self.plant_params).expanduser().resolve())
-
+        if self.scene:
+            simulator["scene"] = scene_argument(self.scene)
         if self.records("/fpr/state_truth"):
             simulator["min_truth_subscribers"] = 1  # the recorder: lockstep waits for it, the bag holds step 0
         # A recording is evaluated on every step (fpr-demo's tables): the logs hold them, a block per message.
@@ -297,8 +299,9 @@ class StackOptions:
         overrides: dict[str, dict[str, Any]] = {"passive_controller": passive,
                                                 ATTITUDE_GROUP: {"control.attitude_observer_gain": 0.0,
                                                                  "lockstep": False}}
-        if self.use_sim_time:
-            raise ValueError("backend 'px4' flies vehicles on the wall clock: no --use-sim-time")
+        if self.use_sim_time or self.scene:
+            raise ValueError(f"backend 'px4' flies vehicles on the wall clock in the real world: no "
+                             f"{'--use-sim-time' if self.use_sim_time else '--scene'}")
         if self.records("/fpr/reference_log"):
             passive["reference_log_steps"] = LOG_BLOCK_STEPS
         return overrides
@@ -322,6 +325,16 @@ class StackOptions:
             return []
         run_dir = self.px4_run_dir or Path(tempfile.gettempdir()) / f"fpr-px4-{os.getpid()}"
         return px4_processes(self.px4_bin, run_dir, setup)
+
+
+def scene_argument(scene: str) -> str:
+    """The simulator's `scene` for a user's: a file's absolute path, else the shipped scene's name, once it reads
+    (ParameterError, a ValueError, naming what is wrong: a missing file, an unknown key, a value out of range)."""
+    from fpr_sim.plant.scene import load_scene
+
+    load_scene(scene)
+    path = Path(scene).expanduser()
+    return str(path.resolve()) if path.is_file() else scene
 
 
 def control_rate_hz(params_file: str | Path | None = None) -> float:

@@ -6,6 +6,7 @@ Arguments (all optional):
     params_file:=FILE    ROS 2 parameter file (default: the shipped config/params.yaml)
     mission:=FILE        mission YAML for the simulator and the passive controller (default: mission_paper.yaml)
     plant_params:=FILE   the true world where it differs from the controllers' model (simulator only)
+    scene:=FILE          what the tool touches: a scene file or a shipped scene's name (wall, hole; simulator only)
     seed:=0  noise:=true  drag:=true  lockstep:=true  max_steps:=0
     duration:=0          > 0: the simulator holds after this many simulated seconds (as fpr-launch --duration)
     record:=DIR          also start the recorder (MCAP in rosbag2 layout) writing to DIR
@@ -34,6 +35,8 @@ LAUNCH_ARGUMENTS = {
     "mission": ("", "mission YAML ('' = fpr_control/config/mission_paper.yaml)"),
     "plant_params": ("", "partial parameter file: the true world where it differs from the controllers' model "
                          "(simulator only; '' = none)"),
+    "scene": ("", "what the tool touches, the true world's: a scene YAML file or the name of a shipped one (empty, "
+                  "wall, hole; simulator only; '' = nothing)"),
     "seed": ("0", "measurement-noise seed"),
     "noise": ("true", "measurement noise of section V"),
     "drag": ("true", "drag of eq. (42)"),
@@ -67,7 +70,8 @@ def _flag(text: str) -> bool:
 def stack_options(configuration: dict) -> tuple[StackOptions, str]:
     """StackOptions and params file from the launch configurations (strings)."""
     value = {name: str(configuration.get(name, default)) for name, (default, _) in LAUNCH_ARGUMENTS.items()}
-    options = StackOptions(mission=value["mission"], plant_params=value["plant_params"], seed=int(value["seed"]),
+    options = StackOptions(mission=value["mission"], plant_params=value["plant_params"], scene=value["scene"],
+                           seed=int(value["seed"]),
                            noise=_flag(value["noise"]), drag=_flag(value["drag"]), lockstep=_flag(value["lockstep"]),
                            max_steps=int(value["max_steps"]), duration=float(value["duration"]),
                            record=value["record"],

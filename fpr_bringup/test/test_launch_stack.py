@@ -242,6 +242,7 @@ NEVER_CREATED = f"/tmp/fpr-never-created-{os.getpid()}"   # --record wants a new
     (["--layout", "single"], {"layout": "single"}),
     (["--view", "--plant-params", str(SHORT_MISSION)], {"view": "true", "plant_params": str(SHORT_MISSION)}),
     (["--vehicles"], {"backend": "px4"}),
+    (["--scene", "wall", "--layout", "single"], {"scene": "wall", "layout": "single"}),
 ])
 def test_launch_file_and_launch_script_start_the_same_nodes(monkeypatch, cli, arguments):
     from fpr_bringup.launch_stack import build_parser, options_from_args

@@ -212,7 +212,7 @@ def test_the_default_topics_are_every_fpr_topic_with_the_markers():
 
     fpr_topics = {ri.STATE_TOPIC, ri.TRUTH_TOPIC, ri.REFERENCE_TOPIC, ri.STATUS_TOPIC, ri.PLATFORM_POSE_TOPIC,
                   ri.PLANT_LOG_TOPIC, ri.REFERENCE_LOG_TOPIC,
-                  ri.MARKERS_TOPIC, ri.DIAGNOSTICS_TOPIC, "/clock",
+                  ri.MARKERS_TOPIC, ri.SCENE_MARKERS_TOPIC, ri.CONTACT_WRENCH_TOPIC, ri.DIAGNOSTICS_TOPIC, "/clock",
                   *(ri.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose"))}
     assert set(DEFAULT_TOPICS) == fpr_topics
     assert DEFAULT_TOPICS["/fpr/markers"] == "visualization_msgs/msg/MarkerArray"
@@ -318,6 +318,31 @@ def test_recorder_records_what_was_published(tmp_path, ros_context, signum):
     assert summary is not None and summary.statistics.message_count == metadata["message_count"]
     assert {s.name: s.encoding for s in summary.schemas.values()} == {t: "ros2msg" for t in recorded.values()}
     assert {c.topic: c.message_encoding for c in summary.channels.values()} == {t: "cdr" for t in recorded}
+
+
+@pytest.mark.timeout(120)
+def test_recorder_records_the_latched_scene_published_before_it_started(tmp_path, ros_context):
+    """The simulator sends the scene's markers once, at its start: a recorder that matches later still gets them."""
+    import rclpy
+    from fpr_control.interface.ros_interface import LATCHED_QOS, SCENE_MARKERS_TOPIC
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from fpr_bringup.recorder_node import read_recording
+
+    node = rclpy.create_node("recorder_test_scene", context=ros_context)
+    folder = tmp_path / "recording"
+    publisher = node.create_publisher(MarkerArray, SCENE_MARKERS_TOPIC, LATCHED_QOS)
+    publisher.publish(MarkerArray(markers=[Marker(ns="scene_planes", id=1, type=Marker.CUBE)]))
+    recorder = start_recorder(folder, [SCENE_MARKERS_TOPIC])
+    try:
+        wait_for(lambda: publisher.get_subscription_count() > 0, recorder, "the recorder's subscription", timeout=60)
+        time.sleep(1.0)   # the late joiner's history request and its answer
+    finally:
+        code, output = stop(recorder, signal.SIGINT)
+        node.destroy_node()
+    assert code == 0, output
+    recorded = read_recording(folder)[SCENE_MARKERS_TOPIC]
+    assert [(m.ns, m.id) for _t, message in recorded for m in message.markers] == [("scene_planes", 1)]
 
 
 def wait_for(condition, recorder: subprocess.Popen | None, what: str, timeout: float = 30.0) -> float:
@@ -446,6 +471,11 @@ def test_demo_joins_the_plant_log_and_the_reference_log_by_step():
     assert list(record.attitude_setpoint[row]) == [1, 3, -3, 2, 3, -3, 3, 3, -3]
     assert list(record.thrust[row]) == [13.0, 23.0, 33.0]
     assert record.torque[row].tolist() == [[3, 1, -1], [3, 2, -1], [3, 3, -1]]
+    assert not record.contact_wrench.any()   # a plant that cannot touch anything sends no contact rows
+    touching = plant_block(0, 4)
+    touching.contact_wrench = [v for k in range(4) for v in (k, 0.0, -2.0 * k, 0.1, 0.0, 0.0)]
+    record, _, _ = build_record({**messages, "/fpr/plant_log": [(0, touching)]}, dt=1e-3, limit_s=None)
+    assert record.contact_wrench[3].tolist() == [3.0, 0.0, -6.0, 0.1, 0.0, 0.0]
     record, steps, _ = build_record(messages, dt=1e-3, limit_s=3e-3)
     assert steps == [0, 1, 2] and check_steps(steps) == ""
     broken = plant_block(9, 2)

@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
 from pathlib import Path
 
 from fpr_control.common import cli_types
@@ -75,9 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     if scene is not None:
-        summary["scene"] = {"source": loop.plant.scene.source,
-                            "max_contact_force": float(np.linalg.norm(record.contact_wrench[:, :3], axis=1).max()),
-                            "contact_steps": int(np.count_nonzero(record.contact_wrench[:, :3].any(axis=1)))}
+        summary["scene"] = report.contact_summary(record, loop.plant.scene.source)
     path = report.write_summary(summary, args.out)
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))

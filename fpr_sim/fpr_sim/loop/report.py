@@ -73,6 +73,15 @@ def summarise(record: RunRecord, seed: int, real_time_factor: float, params=None
     return summary
 
 
+def contact_summary(record: RunRecord, source: str) -> dict:
+    """summary.json's `scene` block: the scene run (its source) and, from the record's true contact wrench, the
+    largest contact force (N) and the number of steps in contact (a force that is not zero)."""
+    force = record.contact_wrench[:, :3]
+    return {"source": source,
+            "max_contact_force": float(np.linalg.norm(force, axis=1).max()) if len(force) else 0.0,
+            "contact_steps": int(np.count_nonzero(force.any(axis=1)))}
+
+
 def within_paper_bounds(summary: dict) -> bool:
     means = summary["mean_abs_error"]
     return all(means[name] < (PASSIVE_BOUND if index < 9 else ATTITUDE_BOUND)
