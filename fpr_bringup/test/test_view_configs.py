@@ -21,7 +21,8 @@ def suite_topics() -> set[str]:
     topics |= {
         ros_interface.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose")
     }
-    return topics | {scene_messages.TF_TOPIC, scene_messages.DESIRED_PATH_TOPIC, scene_messages.ACTUAL_PATH_TOPIC}
+    return topics | {scene_messages.TF_TOPIC, scene_messages.TF_STATIC_TOPIC, scene_messages.DESIRED_PATH_TOPIC,
+                     scene_messages.ACTUAL_PATH_TOPIC}
 
 
 def rviz_displays() -> list[dict]:
@@ -34,7 +35,8 @@ def rviz_displays() -> list[dict]:
 def test_suite_topics_hold_what_the_views_need():
     """(The check below would pass on an empty set: the set itself holds the topics it must.)"""
     assert {"/fpr/markers", "/fpr/platform_pose", "/fpr/controller_status", "/drone3/pose", "/tf",
-            "/fpr/path/desired", "/fpr/path/actual"} <= suite_topics()
+            "/fpr/path/desired", "/fpr/path/actual", "/fpr/scene_markers", "/fpr/contact_wrench_truth",
+            "/tf_static"} <= suite_topics()
 
 
 def test_rviz_config_shows_the_robot_tf_paths_and_poses():
@@ -42,6 +44,8 @@ def test_rviz_config_shows_the_robot_tf_paths_and_poses():
     by_topic = {display["Topic"]["Value"]: display["Class"] for display in displays if "Topic" in display}
     assert by_topic == {
         "/fpr/markers": "rviz_default_plugins/MarkerArray",
+        "/fpr/scene_markers": "rviz_default_plugins/MarkerArray",
+        "/fpr/contact_wrench_truth": "rviz_default_plugins/Wrench",
         "/fpr/path/desired": "rviz_default_plugins/Path",
         "/fpr/path/actual": "rviz_default_plugins/Path",
         "/fpr/platform_pose": "rviz_default_plugins/Pose",
@@ -49,9 +53,13 @@ def test_rviz_config_shows_the_robot_tf_paths_and_poses():
     }
     assert "rviz_default_plugins/TF" in [display["Class"] for display in displays]
     assert set(by_topic) <= suite_topics()
-    # the marker namespaces are the simulator's (platform, legs, drones)
-    markers = next(d for d in displays if d["Class"] == "rviz_default_plugins/MarkerArray")
-    assert set(markers["Namespaces"]) == {"platform", "legs", "drones"}
+    # the marker namespaces are the simulator's (platform, legs, drones; the scene's), the scene read latched
+    from fpr_sim.nodes.scene_markers import NAMESPACES
+
+    markers = {d["Topic"]["Value"]: d for d in displays if d["Class"] == "rviz_default_plugins/MarkerArray"}
+    assert set(markers["/fpr/markers"]["Namespaces"]) == {"platform", "legs", "drones"}
+    assert set(markers["/fpr/scene_markers"]["Namespaces"]) == set(NAMESPACES.values())
+    assert markers["/fpr/scene_markers"]["Topic"]["Durability Policy"] == "Transient Local"
 
 
 def test_foxglove_layout_shows_the_scene_and_plots_the_platform_errors():
@@ -67,8 +75,8 @@ def test_foxglove_layout_shows_the_scene_and_plots_the_platform_errors():
     scene = panels["3D!fpr"]
     assert scene["followTf"] == "world"
     assert set(scene["topics"]) == {"/fpr/markers", "/fpr/path/desired", "/fpr/path/actual", "/fpr/platform_pose",
-                                    "/drone1/pose", "/drone2/pose", "/drone3/pose"}
-    assert {"frame:platform", "frame:drone1", "frame:drone2", "frame:drone3"} <= set(scene["transforms"])
+                                    "/drone1/pose", "/drone2/pose", "/drone3/pose", "/fpr/scene_markers"}
+    assert {"frame:platform", "frame:drone1", "frame:drone2", "frame:drone3", "frame:tool"} <= set(scene["transforms"])
     fields = ControllerStatus.get_fields_and_field_types()
     plotted = []
     for name, panel in panels.items():

@@ -27,6 +27,11 @@ class RecordingVisualizer:
     def set_transform(self, matrix):
         self.store.setdefault('/'.join(self.path), {})['transform'] = np.array(matrix)
 
+    def delete(self):
+        prefix = '/'.join(self.path)
+        for key in [key for key in self.store if key == prefix or key.startswith(prefix + '/')]:
+            del self.store[key]
+
     def url(self):
         return 'http://127.0.0.1:0/static/'
 
@@ -129,6 +134,69 @@ def test_the_page_shows_the_robots_bodies_and_they_move_with_the_state():
                                        arg='drone1', timeout=30000)
                 after = np.array(page.evaluate(position_of, 'drone1')).reshape(4, 4).T
                 np.testing.assert_allclose(after[:3, 3], paper_leg_tips(params, moved)[0], atol=1e-5)
+            finally:
+                browser.close()
+    finally:
+        view.visualizer.window.server_proc.kill()
+
+
+def hole_scene_shapes():
+    from fpr_sim.plant.scene import load_scene
+    from fpr_sim.view.scene_shapes import scene_shapes
+
+    return scene_shapes(load_scene('hole'))
+
+
+def test_the_view_draws_the_scene_s_solids_where_they_are_and_replaces_an_old_scene():
+    """hole.yaml: the floor at z = -0.27, the block's face at z = -0.17 (10 cm thick), the hole 5 cm deep."""
+    visualizer = RecordingVisualizer()
+    view = RobotView(RobotParameters(), visualizer)
+    visualizer.store['fpr/scene/stale'] = {'object': None}
+    view.show_scene(hole_scene_shapes())
+    assert sorted(k for k in visualizer.store if k.startswith('fpr/scene/')) == [
+        'fpr/scene/block1', 'fpr/scene/hole1', 'fpr/scene/plane1']
+    floor = visualizer.store['fpr/scene/plane1']
+    np.testing.assert_allclose((floor['transform'] @ [0, 0, 0.005, 1])[:3], [0.0, 0.0, -0.27], atol=1e-12)
+    np.testing.assert_allclose(visualizer.store['fpr/scene/block1']['transform'][:3, 3], [0.0, 0.0, -0.22],
+                               atol=1e-12)
+    hole = visualizer.store['fpr/scene/hole1']
+    np.testing.assert_allclose(hole['transform'][:3, 3], [0.0, 0.0, -0.195], atol=1e-12)
+    # MeshCat's cylinder stands along its y: the drawn one along the hole's axis (world z), 5 cm, radius 12 mm
+    np.testing.assert_allclose(hole['transform'][:3, :3] @ [0, 1, 0], [0, 0, 1], atol=1e-12)
+    assert (hole['object'].height, hole['object'].radiusTop) == (0.05, 0.012)
+
+
+def test_the_contact_force_is_an_arrow_from_the_tool_frame_s_origin():
+    visualizer = RecordingVisualizer()
+    view = RobotView(RobotParameters(), visualizer)
+    origin, force = np.array([0.3, 0.0, -0.1]), np.array([-4.0, 1.0, 2.0])
+    view.show_contact_force(origin, force)
+    arrow = visualizer.store['fpr/contact_force']['transform']
+    np.testing.assert_allclose((arrow @ [0, -0.5, 0, 1])[:3], origin, atol=1e-12)
+    np.testing.assert_allclose((arrow @ [0, 0.5, 0, 1])[:3], origin + 0.05 * force, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_the_page_shows_the_scene_s_solids_where_they_are():
+    executable = browser_or_skip()
+    playwright_api = pytest.importorskip('playwright.sync_api')
+    view = RobotView(RobotParameters())
+    view.show(flying_configuration())
+    view.show_scene(hole_scene_shapes())
+    matrix = "(name) => Array.from(viewer.scene_tree.find(['meshcat', 'fpr', 'scene', name]).object.matrix.elements)"
+    try:
+        with playwright_api.sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=executable,
+                                                 args=['--no-sandbox', '--use-gl=swiftshader'])
+            try:
+                page = browser.new_page()
+                page.goto(view.url)
+                page.wait_for_function("() => typeof viewer !== 'undefined' && "
+                                       "viewer.scene.getObjectByName('hole1') !== undefined", timeout=60000)
+                for name, centre in (('plane1', [0.0, 0.0, -0.275]), ('block1', [0.0, 0.0, -0.22]),
+                                     ('hole1', [0.0, 0.0, -0.195])):
+                    placed = np.array(page.evaluate(matrix, name)).reshape(4, 4).T   # three.js: column-major
+                    np.testing.assert_allclose(placed[:3, 3], centre, atol=1e-6)
             finally:
                 browser.close()
     finally:

@@ -13,7 +13,9 @@ The bodies' poses come from the plant's own Pinocchio model (`Plant.ground_truth
 coordinates), not from the controllers' model. A `RobotView` draws one frame per `show` call; the
 callers decide the display rate (`LiveRunView` in `fpr-paper-sim --view`, the `viewer` node,
 `fpr_sim.nodes.viewer_node`, in `fpr-launch --view`). Scene paths: /fpr/platform, /fpr/leg{i}, /fpr/drone{i},
-/fpr/thrust{i}, /fpr/path/desired, /fpr/path/actual.
+/fpr/thrust{i}, /fpr/path/desired, /fpr/path/actual; the scene the tool touches (`show_scene`, the solids of
+`fpr_sim.view.scene_shapes`) under /fpr/scene/<name> (plane1, block1, hole1, ...) and the contact force as an
+arrow from the tool frame's origin, /fpr/contact_force (`show_contact_force`, CONTACT_SCALE_M_PER_N).
 """
 from __future__ import annotations
 
@@ -24,8 +26,11 @@ import numpy as np
 from fpr_control.common.parameters import RobotParameters
 
 from fpr_sim.plant.plant import Plant
+from fpr_sim.view.scene_shapes import scene_shapes
 
 THRUST_SCALE_M_PER_N = 0.02   # drawn length of a thrust vector per newton (hover, ~31 N: 0.6 m)
+CONTACT_SCALE_M_PER_N = 0.05  # drawn length of the contact force per newton (5 N: 0.25 m)
+_CONTACT_COLOUR = 0xff7f0e
 PATH_POINTS = 2000            # at most this many points per drawn path (decimated evenly)
 _PLATFORM_COLOUR, _LEG_COLOUR, _DRONE_COLOUR, _THRUST_COLOUR = 0x4a6fa5, 0x888888, 0x222222, 0xd62728
 _DESIRED_COLOUR, _ACTUAL_COLOUR = 0x2ca02c, 0x1f77b4
@@ -93,6 +98,7 @@ class RobotView:
         self._platform_shape[:3, :3] = _align_y(np.array([0.0, 0.0, 1.0]))
         self._attachments = np.array([[p.platform_radius * np.cos(g), p.platform_radius * np.sin(g), 0.0]
                                       for g in p.attachment_angles])
+        self._contact_drawn = False
 
     @property
     def url(self) -> str:
@@ -112,6 +118,37 @@ class RobotView:
                 tip = truth.drone_positions[i] + THRUST_SCALE_M_PER_N * np.asarray(thrust_world[i], dtype=float)
                 root[f"thrust{i + 1}"].set_transform(segment_transform(truth.drone_positions[i], tip))
 
+    def show_scene(self, shapes) -> None:
+        """Draw the scene's solids (`fpr_sim.view.scene_shapes.Shape`s), replacing any scene drawn before."""
+        geometry = self._geometry
+        scene = self.visualizer["fpr"]["scene"]
+        scene.delete()
+        # MeshCat's cylinders stand along their local y: turn y onto the shape's z
+        y_to_z = pose_transform(_align_y(np.array([0.0, 0.0, 1.0])), np.zeros(3))
+        for shape in shapes:
+            r, g, b, alpha = shape.colour
+            material = geometry.MeshLambertMaterial(color=int(r * 255) << 16 | int(g * 255) << 8 | int(b * 255),
+                                                    opacity=alpha, transparent=alpha < 1.0)
+            pose = pose_transform(shape.rotation, shape.position)
+            if shape.kind == "box":
+                scene[shape.name].set_object(geometry.Box(shape.size.tolist()), material)
+            else:
+                scene[shape.name].set_object(geometry.Cylinder(float(shape.size[2]), float(shape.size[0]) / 2.0),
+                                             material)
+                pose = pose @ y_to_z
+            scene[shape.name].set_transform(pose)
+
+    def show_contact_force(self, origin, force) -> None:
+        """The contact force (3,) [N, world] as an arrow from the tool frame's origin (3,)."""
+        root = self.visualizer["fpr"]
+        if not self._contact_drawn:
+            root["contact_force"].set_object(self._geometry.Cylinder(1.0, 0.008),
+                                             self._geometry.MeshLambertMaterial(color=_CONTACT_COLOUR))
+            self._contact_drawn = True
+        origin = np.asarray(origin, dtype=float)
+        root["contact_force"].set_transform(segment_transform(origin, origin + CONTACT_SCALE_M_PER_N
+                                                              * np.asarray(force, dtype=float)))
+
     def show_paths(self, desired: np.ndarray | None = None, actual: np.ndarray | None = None) -> None:
         """Draw the desired and actual platform paths, (n, 3) world points each (None: leave as drawn)."""
         geometry = self._geometry
@@ -128,9 +165,11 @@ def drone_thrust_vectors(q: np.ndarray, thrust: np.ndarray) -> np.ndarray:
     return bryant_rotation(np.asarray(q, float)[9:].reshape(3, 3))[:, :, 2] * np.asarray(thrust, float)[:, None]
 
 
-def _draw_frames(params: RobotParameters, connection) -> None:
-    """The drawing process of `LiveRunView`: reports the URL, then draws the newest of the frames sent."""
+def _draw_frames(params: RobotParameters, connection, shapes=()) -> None:
+    """The drawing process of `LiveRunView`: reports the URL, draws the scene's `shapes`, then the newest of the
+    frames sent."""
     view = RobotView(params)
+    view.show_scene(shapes)
     connection.send(view.url)
     actual: list = []
     while True:
@@ -161,8 +200,8 @@ def _draw_frames(params: RobotParameters, connection) -> None:
 class LiveRunView:
     """`fpr-paper-sim --view`: a frame per progress report of `ClosedLoop.run`, at most `rate_hz`, then a replay.
 
-    The scene is drawn by a process of its own (`_draw_frames`): the progress hook only copies the
-    plant's current state and the controller's desired thrust vectors t_i^d
+    The robot and the scene the tool touches are drawn by a process of its own (`_draw_frames`): the
+    progress hook only copies the plant's current state and the controller's desired thrust vectors t_i^d
     (`loop.passive.setpoints.thrust_world`) into a pipe, between two compiled chunks of the loop,
     so the 1 kHz loop does not wait for the drawing. The desired path is the whole mission, drawn at
     the start; the actual one grows with the frames. `replay` then plays the recorded run at the
@@ -177,7 +216,8 @@ class LiveRunView:
         self.loop, self.period = loop, 1.0 / rate_hz
         context = multiprocessing.get_context("spawn")   # a fresh interpreter: no copy of the simulating one
         self._connection, theirs = context.Pipe()
-        self._process = context.Process(target=_draw_frames, args=(loop.plant_params, theirs), daemon=True,
+        shapes = scene_shapes(loop.plant.scene)   # the true world's scene, moved by the plant's scene.offset
+        self._process = context.Process(target=_draw_frames, args=(loop.plant_params, theirs, shapes), daemon=True,
                                         name="fpr-viewer")
         self._process.start()
         if not self._connection.poll(120):
