@@ -27,7 +27,7 @@ def test_the_probe_s_tool_frame_points_its_z_ahead_of_the_platform():
 
 
 def test_the_message_carries_the_wrench_its_frame_and_stamp_and_reads_back():
-    from builtin_interfaces.msg import Time
+    from fpr_control.interface.scene_messages import Time
 
     from fpr_control.interface.wrench_messages import TOOL_FRAME, wrench_stamped, wrench_vector
 
@@ -39,7 +39,7 @@ def test_the_message_carries_the_wrench_its_frame_and_stamp_and_reads_back():
 
 
 def test_a_non_finite_or_short_wrench_is_refused():
-    from builtin_interfaces.msg import Time
+    from fpr_control.interface.scene_messages import Time
 
     from fpr_control.interface.wrench_messages import wrench_in_frame, wrench_stamped, wrench_vector
 
@@ -54,7 +54,7 @@ def test_a_non_finite_or_short_wrench_is_refused():
 
 
 def test_the_static_transform_places_the_tool_frame_in_the_platform():
-    from builtin_interfaces.msg import Time
+    from fpr_control.interface.scene_messages import Time
 
     from fpr_control.interface.scene_messages import PLATFORM_FRAME, tool_transform
 

@@ -38,7 +38,7 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
         TRUTH_TOPIC,
         drone_topic,
     )
-    from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, unpack_blocks
+    from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, PLANT_LOG_OPTIONAL, unpack_blocks
     from fpr_sim.loop.simulator_core import HELD_CLOCK_PERIOD_S
     from fpr_sim.nodes.simulator_node import SimulatorNode
 
@@ -97,8 +97,9 @@ def test_a_free_running_simulator_holds_at_max_steps_and_keeps_telling_the_held_
         assert truths and truths[-1] == steps and max(truths) == steps  # the held step's truth went out, once
         assert truths.count(steps) == 1, truths
         assert [(m.first_step, m.count) for m in logs] == [(0, 10), (10, 10), (20, 10), (30, 10), (40, 5)]
+        assert not any(len(m.contact_wrench) for m in logs)   # no tool, no scene: no contact column
         assert [m.header.stamp.nanosec for m in logs] == [9_000_000, 19_000_000, 29_000_000, 39_000_000, 44_000_000]
-        logged, columns = unpack_blocks(logs, PLANT_LOG_COLUMNS)
+        logged, columns = unpack_blocks(logs, PLANT_LOG_COLUMNS, PLANT_LOG_OPTIONAL)
         assert logged.tolist() == list(range(steps))  # the held step has no inputs integrated from it
         assert all(np.array_equal(columns["q"][k], truth_q[k]) for k in range(steps))
         # the commands reached the plant at some step (free-running holds the latest): from then on, logged
