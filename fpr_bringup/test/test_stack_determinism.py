@@ -19,17 +19,20 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 STEPS = 1200
 SEED = 5
+WALL_OFFSET = (-0.45, 0.0, 0.0)   # the shipped wall at x = 0.30: the probe, 0.26 ahead, meets it at x = 0.04
 
 
-def run_ros_stack(steps: int, seed: int, mission_file: str,
-                  plant_params: str = "") -> tuple[np.ndarray, np.ndarray, str]:
+def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = "", scene: str = "",
+                  params_file: str | None = None, wrenches: list | None = None) -> tuple[np.ndarray, np.ndarray, str]:
+    """The final (q, q_dot) of a lockstep stack run and its log; `wrenches` collects the contact wrench topic."""
     import rclpy
     from fpr_msgs.msg import RobotState
+    from geometry_msgs.msg import WrenchStamped
     from rclpy.node import Node
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions
-    from fpr_control.interface.ros_interface import TELEMETRY_QOS, TRUTH_TOPIC
+    from fpr_control.interface.ros_interface import CONTACT_WRENCH_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC
 
     rclpy.init()
     node = Node("determinism_probe")
@@ -42,10 +45,12 @@ def run_ros_stack(steps: int, seed: int, mission_file: str,
             final["state"] = message
 
     node.create_subscription(RobotState, TRUTH_TOPIC, on_truth, TELEMETRY_QOS)  # reliable: the last step is one message
+    if wrenches is not None:
+        node.create_subscription(WrenchStamped, CONTACT_WRENCH_TOPIC, wrenches.append, 100)
     log = io.StringIO()
     try:
         nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="info",
-                             plant_params=plant_params).nodes()
+                             plant_params=plant_params, scene=scene).nodes(params_file)
         # The simulator starts once this probe reads the truth: at real time the 1200 steps can be over before a
         # late-matching probe sees any of them.
         nodes = [spec if spec.label != "simulator" else
@@ -81,7 +86,8 @@ def test_with_a_plant_that_differs_from_the_model_the_stack_still_matches_the_in
     override = tmp_path / "world.yaml"
     override.write_text("platform:\n  mass: 1.2\ndrone:\n  joint_offset: [0.01, 0.0, 0.005]\n")
     mission_file = str(config_path("mission_short.yaml"))
-    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override))
+    # the empty scene too: it changes nothing, the in-process loop has no scene
+    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override), scene="empty")
     loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
                       seed=SEED, plant_overrides={"platform.mass": 1.2, "drone.joint_offset": [0.01, 0.0, 0.005]})
     for _ in range(STEPS):
@@ -123,3 +129,46 @@ def test_with_the_true_world_of_a_real_robot_the_stack_still_matches_the_in_proc
     assert np.abs(ros_q - q).max() < 1e-9 and np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q - q)
     counts = loop.sensing.counts()
     assert counts["platform and legs"]["dropped"] > 0 and counts["platform and legs"]["outliers"] > 0, counts
+
+
+def test_with_the_wall_and_the_probe_the_stack_matches_the_in_process_loop_and_publishes_its_wrench(tmp_path):
+    """The shipped wall, moved by a plant override onto the short mission's path, and the probe tool: the stack ends
+    where the in-process loop does, and every contact wrench it publishes (the tool frame's axes at step k) is the
+    in-process RunRecord's row k, turned into the tool frame here."""
+    from fpr_control.interface.wrench_messages import wrench_vector
+    from fpr_control.maths.rotations import bryant_rotation
+    from fpr_sim.loop.report import RunRecord
+    from fpr_sim.plant.scene import load_scene
+
+    shared = yaml.safe_load(config_path("params.yaml").read_text())
+    tool = yaml.safe_load(config_path("tool_probe.yaml").read_text())["/**"]["ros__parameters"]["tool"]
+    shared["/**"]["ros__parameters"]["tool"].update(tool)
+    params_file = tmp_path / "params_probe.yaml"
+    params_file.write_text(yaml.safe_dump(shared))
+    override = tmp_path / "world.yaml"
+    override.write_text(f"scene:\n  offset: {list(WALL_OFFSET)}\n")
+    mission_file = str(config_path("mission_short.yaml"))
+    wrenches: list = []
+    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override), scene="wall",
+                                        params_file=str(params_file), wrenches=wrenches)
+    params = RobotParameters.from_yaml(params_file)
+    loop = ClosedLoop(params, Mission.from_yaml(mission_file), seed=SEED, scene=load_scene("wall"),
+                      plant_overrides={"scene.offset": list(WALL_OFFSET)})
+    record = RunRecord.allocate(STEPS)
+    for _ in range(STEPS):
+        loop.step(record)
+    q, q_dot = loop.coordinates()
+    assert np.abs(ros_q - q).max() < 1e-9 and np.abs(ros_q_dot - q_dot).max() < 1e-9, np.abs(ros_q - q)
+    in_contact = np.flatnonzero(record.contact_wrench[:, :3].any(axis=1))
+    assert in_contact.size > 200, in_contact.size   # the probe did push on the wall
+    steps = [round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * params.control_rate_hz) for m in wrenches]
+    # every truth_every_steps from the first step taken (a reader that fell behind may have lost a few)
+    assert steps == sorted(set(steps)) and set(steps) <= set(range(0, STEPS, 10)) and len(steps) >= 0.9 * STEPS / 10
+    tip = bryant_rotation(np.asarray(params.tool_tip_orientation))
+    for step, message in zip(steps, wrenches):
+        assert message.header.frame_id == "tool"
+        rotation = bryant_rotation(record.coordinates[step, 3:6]) @ tip   # tool -> world at step k
+        wrench = record.contact_wrench[step]
+        expected = np.concatenate([rotation.T @ wrench[:3], rotation.T @ wrench[3:]])
+        assert np.abs(wrench_vector(message) - expected).max() < 1e-9, (step, wrench_vector(message), expected)
+    assert np.abs([wrench_vector(m)[0] for m in wrenches]).max() > 0.5
