@@ -110,3 +110,22 @@ def test_the_simulator_publishes_the_wrench_only_when_its_tool_can_touch_its_sce
             node.destroy_node()
     finally:
         context.try_shutdown()
+
+
+@pytest.mark.ros
+def test_the_simulator_executable_refuses_a_bad_scene_in_one_line_with_exit_2(bad_scenes):
+    import subprocess
+    from pathlib import Path
+
+    from ament_index_python.packages import get_package_prefix
+
+    from fpr_control.common.config_files import config_path
+
+    executable = Path(get_package_prefix("fpr_sim")) / "lib" / "fpr_sim" / "simulator"
+    for scene, reason in bad_scenes:
+        result = subprocess.run([str(executable), "--ros-args", "--params-file", str(config_path("params.yaml")),
+                                 "-p", "peer_check_s:=0.0", "-p", f"scene:={scene}"], capture_output=True, text=True,
+                                timeout=120)
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.strip().splitlines()[-1].startswith("SimulatorNode: refusing to start:")
+        assert reason in result.stderr and "Traceback" not in result.stderr
