@@ -23,16 +23,20 @@ WALL_OFFSET = (-0.45, 0.0, 0.0)   # the shipped wall at x = 0.30: the probe, 0.2
 
 
 def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = "", scene: str = "",
-                  params_file: str | None = None, wrenches: list | None = None) -> tuple[np.ndarray, np.ndarray, str]:
-    """The final (q, q_dot) of a lockstep stack run and its log; `wrenches` collects the contact wrench topic."""
+                  params_file: str | None = None, wrenches: list | None = None,
+                  scenes: list | None = None) -> tuple[np.ndarray, np.ndarray, str]:
+    """The final (q, q_dot) of a lockstep stack run and its log; `wrenches` and `scenes` collect the contact wrench
+    and the (latched) scene markers."""
     import rclpy
     from fpr_msgs.msg import RobotState
     from geometry_msgs.msg import WrenchStamped
     from rclpy.node import Node
+    from visualization_msgs.msg import MarkerArray
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions
-    from fpr_control.interface.ros_interface import CONTACT_WRENCH_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC
+    from fpr_control.interface.ros_interface import (CONTACT_WRENCH_TOPIC, LATCHED_QOS, SCENE_MARKERS_TOPIC,
+                                                     TELEMETRY_QOS, TRUTH_TOPIC)
 
     rclpy.init()
     node = Node("determinism_probe")
@@ -47,6 +51,8 @@ def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = 
     node.create_subscription(RobotState, TRUTH_TOPIC, on_truth, TELEMETRY_QOS)  # reliable: the last step is one message
     if wrenches is not None:
         node.create_subscription(WrenchStamped, CONTACT_WRENCH_TOPIC, wrenches.append, 100)
+    if scenes is not None:
+        node.create_subscription(MarkerArray, SCENE_MARKERS_TOPIC, scenes.append, LATCHED_QOS)
     log = io.StringIO()
     try:
         nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="info",
@@ -149,8 +155,13 @@ def test_with_the_wall_and_the_probe_the_stack_matches_the_in_process_loop_and_p
     override.write_text(f"scene:\n  offset: {list(WALL_OFFSET)}\n")
     mission_file = str(config_path("mission_short.yaml"))
     wrenches: list = []
+    scenes: list = []
     ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override), scene="wall",
-                                        params_file=str(params_file), wrenches=wrenches)
+                                        params_file=str(params_file), wrenches=wrenches, scenes=scenes)
+    # the true, moved wall, once: its face at x = 0.75 - 0.45, the slab beyond it
+    assert len(scenes) == 1 and [m.ns for m in scenes[0].markers] == ["", "scene_planes"]
+    wall = scenes[0].markers[1].pose.position
+    assert abs(wall.x - (0.30 + 0.5 * scenes[0].markers[1].scale.z)) < 1e-12 and wall.y == wall.z == 0.0
     params = RobotParameters.from_yaml(params_file)
     loop = ClosedLoop(params, Mission.from_yaml(mission_file), seed=SEED, scene=load_scene("wall"),
                       plant_overrides={"scene.offset": list(WALL_OFFSET)})

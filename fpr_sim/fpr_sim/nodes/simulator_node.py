@@ -28,11 +28,12 @@ simulator_core.HELD_CLOCK_PERIOD_S at the held time, so a reader that matched la
 
 The true world's scene (`scene`: a scene file or the name of a shipped one, fpr_sim/config/scenes/; empty by
 default) is the plant's alone: a missing or malformed file refuses the start (exit 2, naming the key). It goes
-out once, latched, as markers (/fpr/scene_markers, `fpr_sim.nodes.scene_markers`), with the static TF
-platform -> tool where tf2_msgs is installed. When the tool can touch it, the true contact wrench of the step
-integrated from step k (every `truth_every_steps` steps, stamped with step k: the in-process
-RunRecord.contact_wrench row k) goes out on /fpr/contact_wrench_truth, a WrenchStamped in the tool frame
-(`fpr_control.interface.wrench_messages`), and the plant log carries it for every step.
+out once, latched, when the run starts (the controllers connected), as markers (/fpr/scene_markers,
+`fpr_sim.nodes.scene_markers`), with the static TF platform -> tool where tf2_msgs is installed. When the
+tool can touch it, the true contact wrench of the step integrated from step k (every `truth_every_steps`
+steps, stamped with step k: the in-process RunRecord.contact_wrench row k) goes out on
+/fpr/contact_wrench_truth, a WrenchStamped in the tool frame (`fpr_control.interface.wrench_messages`),
+and the plant log carries it for every step.
 
 Faults: a second simulator refuses to start when another node already publishes the suite's
 state (checked for `peer_check_s` after start). A reset to a state beyond the limits of
@@ -109,7 +110,6 @@ class SimulatorNode(Node):
         self.attachments = self.params.platform_radius * radial
         self.create_topics(path_length)
         self.create_messages()
-        self.publish_scene_once()
         lockstep = self.core.lockstep
         if lockstep:
             self.create_timer(0.05, self.watchdog)
@@ -371,7 +371,7 @@ class SimulatorNode(Node):
         self.contact_publisher.publish(message)
 
     def publish_scene_once(self) -> None:
-        """The true scene's markers and the static platform -> tool transform, latched: sent once at the start."""
+        """The true scene's markers and the static platform -> tool transform, latched: sent once, at the start."""
         stamp = Time()
         self.scene_publisher.publish(scene_marker_array(scene_shapes(self.core.plant.scene), stamp))
         if self.tf_static_publisher is not None:
@@ -456,6 +456,7 @@ class SimulatorNode(Node):
         was_started = gate.started
         if gate.update(connected, time.monotonic()) and not was_started:
             self.get_logger().info(f"controllers connected; starting {'lockstep' if self.core.lockstep else 'to step'}")
+            self.publish_scene_once()   # here, not before: a simulator refused above publishes nothing
         return gate.started
 
     def free_running_step(self) -> None:
