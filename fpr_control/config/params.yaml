@@ -55,6 +55,14 @@
       inertia: [0.0, 0.0, 0.0]    # diag, F_p at its centre of mass (kg m^2)
     scene:
       offset: [0.0, 0.0, 0.0]     # translation of the scene the tool touches (m); a plant override moves it
+    interaction:                  # interaction control, in a mission's contact phases (docs/interaction.md)
+      bias_time_constant_s: 2.0   # slow model-error estimate of the tool wrench estimate, frozen in contact (s)
+      force_damping: 8.0          # damping of the tool along a force-controlled direction (1/s)
+      force_integral_gain: 2.0    # integral of the force error along it, once in contact (1/s)
+      estimate_smoothing_s: 0.1   # low-pass of the contact wrench estimate reported and integrated (s); 0: none
+      admittance_frequency: 4.0   # admittance of a contact phase's motion axes that give a stiffness (rad/s)
+      contact_threshold: 1.5      # estimated contact force that means contact (N)
+      max_force: 20.0             # largest accepted estimated contact force (N)
     # The true world of a real robot, the plant's only (docs/robustness.md); every one off by default.
     actuator:
       time_constant: [0.0, 0.0, 0.0] # per drone, lag of thrust and torques (s); 0: none

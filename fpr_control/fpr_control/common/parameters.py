@@ -151,6 +151,34 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         "scene_offset", "translation of every element of the scene the tool touches, in the world (m); a plant "
         "override moves the true world's scene with it, the controllers keep the shared file's",
         length=3, low=-100.0, high=100.0),
+    # Interaction control (issue 23, docs/interaction.md): the controller's own; used only in a mission's contact
+    # phases and by the contact wrench estimate, so a mission without them flies the paper's controller.
+    "interaction.bias_time_constant_s": ParameterSpec(
+        "bias_time_constant", "time constant of the slow estimate of the model error in the tool wrench estimate "
+        "(s), learnt out of contact and frozen in a mission's contact phases", low=0.0,
+        low_inclusive=False, high=1e3, tunable=True),
+    "interaction.force_damping": ParameterSpec(
+        "force_damping", "damping of the tool's velocity along a force-controlled direction, as an acceleration "
+        "per velocity (1/s): it replaces the PD of eq. (33) along that direction", low=0.0, high=1e3,
+        tunable=True),
+    "interaction.force_integral_gain": ParameterSpec(
+        "force_integral_gain", "gain of the integral of the force error along a force-controlled direction, the "
+        "setpoint less the push felt (1/s), integrated once the push felt exceeds contact_threshold; 0: none",
+        low=0.0, high=1e3, tunable=True),
+    "interaction.estimate_smoothing_s": ParameterSpec(
+        "estimate_smoothing", "time constant of a first-order low-pass on the contact wrench estimate that is "
+        "reported and integrated (s); 0: none", low=0.0, high=10.0, tunable=True),
+    "interaction.admittance_frequency": ParameterSpec(
+        "admittance_frequency", "natural frequency of the critically damped admittance of the motion axes of a "
+        "contact phase that gives a stiffness (rad/s): the reference yields to the felt force by force / stiffness",
+        low=0.0, low_inclusive=False, high=1e3, tunable=True),
+    "interaction.contact_threshold": ParameterSpec(
+        "contact_threshold", "estimated contact force above which the tool is in contact (N): out of a contact "
+        "phase it is an unexpected contact; in a force phase a push below it is a lost contact", low=0.0,
+        low_inclusive=False, high=1e4, tunable=True),
+    "interaction.max_force": ParameterSpec(
+        "max_force", "largest accepted estimated contact force (N); above it the run reports an excessive force",
+        low=0.0, low_inclusive=False, high=1e4, tunable=True),
     # The true world of a real robot (fpr_sim.plant.actuators, .sensing, .wind): the plant's only, all off by default.
     "actuator.time_constant": ParameterSpec(
         "actuator_time_constant", "per drone, time constant of the first-order lag of the thrust and torques the "
@@ -272,6 +300,13 @@ class RobotParameters:
     tool_center_of_mass: tuple[float, float, float] = (0.0, 0.0, 0.0)
     tool_inertia: tuple[float, float, float] = (0.0, 0.0, 0.0)
     scene_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    bias_time_constant: float = 2.0
+    force_damping: float = 8.0
+    force_integral_gain: float = 2.0
+    estimate_smoothing: float = 0.1
+    admittance_frequency: float = 4.0
+    contact_threshold: float = 1.5
+    max_force: float = 20.0
     actuator_time_constant: tuple[float, float, float] = (0.0, 0.0, 0.0)
     actuator_thrust_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
     actuator_torque_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)

@@ -49,6 +49,9 @@ from fpr_control.common.compiled import kernel, matvec_into, plain
 from fpr_control.controllers.delay_compensation import (delivered_history, lag_decay, predict_over_delay_into,
                                                          remember_delivered_into)
 from fpr_control.controllers.disturbance_observer import observe_disturbance_into
+from fpr_control.controllers.interaction_control import (CONTROL, ESTIMATE, OFF, InteractionKernel,
+                                                         interaction_acceleration_into, interaction_record,
+                                                         interaction_wrench_into)
 from fpr_control.maths.kinematics import leg_directions, singularity_measure_of
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
@@ -258,8 +261,9 @@ def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, t
 # `MissionTables`, the parameters (`RobotParameters.record`), the legs' radial directions (3, 3), the feedforward's
 # tables (3, n, 3, 3: thrusts, rates, accelerations), the smoothing's state (2, 3, 3), the disturbance
 # observer's (4, 9, `disturbance_observer_into`) and the accelerations believed delivered (k + 2, 9,
-# `delay_compensation`).
-PassiveKernel = namedtuple("PassiveKernel", "address mission parameters radial tables smoothed observer delivered")
+# `delay_compensation`), and the interaction control's record (`interaction_control.InteractionKernel`).
+PassiveKernel = namedtuple("PassiveKernel",
+                           "address mission parameters radial tables smoothed observer delivered interaction")
 # What it writes each step: reference (3, 9), tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d,
 # eta_ddot^d and saturated (3,).
 SetpointArrays = namedtuple("SetpointArrays", "reference tracking_error setpoints saturated")
@@ -305,7 +309,9 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     acceleration, generalized, jacobian = np.empty(9), np.empty(9), np.empty((9, 9))
     tracking_acceleration_into(q, q_dot, reference, p.kp, p.kd, tracking_error, acceleration)
     acceleration -= observer[1]
+    interaction_acceleration_into(t, dt, q, address, p, observer[1], controller.interaction, started, acceleration)
     generalized_forces_into(address, q, q_dot, acceleration, generalized)
+    interaction_wrench_into(address, q, q_dot, p, controller.interaction, acceleration, generalized)
     jacobian_into(address, q, jacobian)
     demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
     compensation = np.zeros((3, 3))
@@ -342,7 +348,8 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
 def _passive_update(t, dt, coordinates, rates, controller, started, out) -> float:
     """`passive_step` on the plain forms (`compiled.plain`) of a PassiveKernel and of SetpointArrays: the entry of
     `PassiveController.update`, the per-step call of the node."""
-    named = PassiveKernel(controller[0], MissionTables(*controller[1]), *controller[2:])
+    named = PassiveKernel(controller[0], MissionTables(*controller[1]), controller[2], controller[3], controller[4],
+                          controller[5], controller[6], controller[7], InteractionKernel(*controller[8]))
     return passive_step(t, dt, coordinates, rates, named, started, SetpointArrays(*out))
 
 
@@ -365,7 +372,8 @@ class AttitudeSetpoints:
 class PassiveController:
     """Eqs. (24)-(26), (28)-(29), (33); explicit state (the feedback smoothing), `reset()` to start over."""
 
-    def __init__(self, params: RobotParameters, mission: Mission, model: ReducedModel | None = None) -> None:
+    def __init__(self, params: RobotParameters, mission: Mission, model: ReducedModel | None = None,
+                 contact=None) -> None:
         self.params = params
         self.model = model or ReducedModel(params)
         self._smoothed_feedback = np.zeros((2, 3, 3))
@@ -375,15 +383,24 @@ class PassiveController:
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         self._parameters = params.record()
         self.setpoints = AttitudeSetpoints()
-        self.load_mission(mission)
+        self.load_mission(mission, contact)
 
-    def load_mission(self, mission: Mission) -> None:
+    def load_mission(self, mission: Mission, contact=None) -> None:
+        """A new mission; contact: its `contact_mission.ContactSchedule` (None: no contact phase)."""
         self.mission = mission
+        phases = contact.table() if contact is not None else np.zeros((1, 7))
+        active = CONTROL if contact is not None and contact.has_contact else \
+            ESTIMATE if self.params.tool_geometry != "none" else OFF
+        learnt = getattr(self, "interaction", None)
+        self.interaction = interaction_record(active, mission.tables.ends, phases)
+        if learnt is not None:   # as the observer's: the model error learnt holds across missions
+            self.interaction.state[:3] = learnt.state[:3]
         self.feedforward = AttitudeFeedforward(mission, self.model, self.params)
         # Built once per mission: its arrays are the controller's own, changed in place (a dispatch reads them each
         # step)
         self._record = PassiveKernel(self.model.address, mission.tables, self._parameters, self._radial,
-                                     self.feedforward.tables, self._smoothed_feedback, self._observer, self._delivered)
+                                     self.feedforward.tables, self._smoothed_feedback, self._observer, self._delivered,
+                                     self.interaction)
         self._plain_record = plain(self._record)
 
     def retune(self, params: RobotParameters) -> list[str]:
@@ -403,6 +420,7 @@ class PassiveController:
         self._started = False
         self._observer[:] = 0.0
         self._delivered[:] = 0.0
+        self.interaction.state[:] = 0.0
         self.setpoints = AttitudeSetpoints()
 
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray,

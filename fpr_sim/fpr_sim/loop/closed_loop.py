@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from fpr_control.controllers.attitude_controller import AttitudeController, attitude_control_into
+from fpr_control.controllers.contact_mission import ContactSchedule, check_contact_schedule
 from fpr_control.common.compiled import kernel
 from fpr_control.common.parameters import RobotParameters, plant_parameters
 from fpr_control.controllers.passive_controller import PassiveController, hover_setpoint, passive_step
@@ -53,12 +54,16 @@ class ClosedLoop:
     differs (`fpr_control.common.parameters.PLANT_OVERRIDE_KEYS`, dotted names), for the plant, the
     measurement (noise, sensing), the rotors and the wind only; `plant_params` is the result. drag=False:
     the plant has no drag (and so no wind). scene: what the tool touches (`fpr_sim.plant.scene`; none by
-    default), the plant's alone, moved by the plant's `scene.offset`.
+    default), the plant's alone, moved by the plant's `scene.offset`. contact: the mission's contact phases
+    (`fpr_control.controllers.contact_mission.ContactSchedule`; none by default), the controllers' alone.
     """
 
     def __init__(self, params: RobotParameters, mission: Mission, seed: int = 0, noise: bool = True,
-                 drag: bool = True, plant_overrides: dict | None = None, scene: Scene | None = None) -> None:
+                 drag: bool = True, plant_overrides: dict | None = None, scene: Scene | None = None,
+                 contact: ContactSchedule | None = None) -> None:
         check_mission(mission, params)
+        if contact is not None:
+            check_contact_schedule(mission, contact, params)
         plant_params = plant_parameters(params, plant_overrides)
         self.params, self.plant_params, self.mission, self.seed, self.drag = params, plant_params, mission, seed, drag
         self.plant = Plant(plant_params, scene)
@@ -66,7 +71,7 @@ class ClosedLoop:
         self.sensing = Sensing(plant_params, seed)
         self.actuators = Actuators(plant_params)
         self.wind = Wind(plant_params, seed)
-        self.passive = PassiveController(params, mission)
+        self.passive = PassiveController(params, mission, contact=contact)
         self.attitude = AttitudeController(params)
         q0, qdot0 = initial_coordinates(plant_params, mission)   # at rest in the world, as the simulator node starts
         self.state = self.plant.to_internal(q0, qdot0)
@@ -148,9 +153,9 @@ class ClosedLoop:
 def _check_rows(record: RunRecord, row: int, count: int) -> None:
     """The compiled writers check no bounds: rows row .. row + count - 1 must exist in every array of `record`."""
     steps = len(record.time)
-    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3), (steps, 6)]
+    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3), (steps, 6), (steps, 6)]
     arrays = _record_arrays(record)
-    dtypes = [np.float64] * 6 + [np.bool_, np.float64]
+    dtypes = [np.float64] * 6 + [np.bool_, np.float64, np.float64]
     if not (0 <= row and row + count <= steps and all(a.shape == s for a, s in zip(arrays[1:], shapes))
             and all(a.dtype == d for a, d in zip(arrays, dtypes))):
         raise ValueError(f"record rows {row}..{row + count - 1} do not exist in a record of {steps} steps "
@@ -159,11 +164,12 @@ def _check_rows(record: RunRecord, row: int, count: int) -> None:
 
 def _record_arrays(record: RunRecord) -> tuple[np.ndarray, ...]:
     return (record.time, record.coordinates, record.reference, record.attitude_setpoint, record.thrust, record.torque,
-            record.saturated, record.contact_wrench)
+            record.saturated, record.contact_wrench, record.contact_estimate)
 
 
 # A RunRecord's arrays as `_run_steps` writes them, one row per step.
-RunLog = namedtuple("RunLog", "time coordinates reference attitude_setpoint thrust torque saturated contact_wrench")
+RunLog = namedtuple("RunLog", "time coordinates reference attitude_setpoint thrust torque saturated contact_wrench "
+                    "contact_estimate")
 
 
 @kernel
@@ -214,6 +220,7 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, sensi
         attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.setpoints,
                               attitude, dt, attitude_started or n > 0, thrust, torque)
         _record_step(first_row + n, k, dt, q, setpoints, thrust, torque, log)
+        log.contact_estimate[first_row + n] = passive.interaction.state[2]
         if rotors_on:
             actuate_into(rotors, thrust, torque, applied_thrust, applied_torque)
             problem = input_wrenches_into(applied_thrust, applied_torque, plant.input_map, plant.wrenches)

@@ -9,7 +9,9 @@ from pathlib import Path
 from fpr_control.common import cli_types
 from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import ParameterError, RobotParameters, load_plant_overrides
-from fpr_control.maths.trajectory import Mission, MissionError
+from fpr_control.controllers.contact_mission import load_contact_mission
+from fpr_control.controllers.contact_monitor import contact_events
+from fpr_control.maths.trajectory import MissionError
 
 from fpr_sim.loop import report
 from fpr_sim.loop.closed_loop import ClosedLoop
@@ -24,7 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-noise", action="store_true", help="perfect measurements")
     parser.add_argument("--no-drag", action="store_true", help="no aerodynamic drag on the drones")
     parser.add_argument("--mission", type=cli_types.existing_file, default=None,
-                        help="mission YAML (default: fpr_control/config/mission_paper.yaml)")
+                        help="mission YAML (default: fpr_control/config/mission_paper.yaml); its segments' contact "
+                             "phases (e.g. mission_wall_push.yaml, docs/interaction.md) are flown and checked")
     parser.add_argument("--params", type=cli_types.existing_file, action="append", default=None, metavar="FILE",
                         help="ROS 2 parameter file (default: fpr_control/config/params.yaml); repeated, each later "
                              "file replaces the keys it holds, e.g. --params params.yaml --params "
@@ -49,11 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         params = RobotParameters.from_yaml(*(args.params or [config_path("params.yaml")]))
-        mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
+        mission, contact = load_contact_mission(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         scene = load_scene(args.scene) if args.scene else None
         loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag,
-                          plant_overrides=overrides, scene=scene)
+                          plant_overrides=overrides, scene=scene, contact=contact if contact.has_contact else None)
         args.out.mkdir(parents=True, exist_ok=True)
     except (ParameterError, MissionError, OSError) as error:
         print(f"fpr-paper-sim: {error}", file=sys.stderr)
@@ -75,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     summary = report.summarise(record, args.seed, real_time_factor, params, overrides)
     if scene is not None:
         summary["scene"] = report.contact_summary(record, loop.plant.scene.source)
+    if contact.has_contact:   # what the controller felt of its contacts (fpr_control.controllers.contact_monitor)
+        summary["contact_events"] = contact_events(params, mission.tables.ends, contact.table(), record.time,
+                                                   record.contact_estimate)
     path = report.write_summary(summary, args.out)
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))

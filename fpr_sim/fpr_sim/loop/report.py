@@ -41,12 +41,15 @@ class RunRecord:
     # (N, 6) ground truth: the tool-scene contact wrench of the step that followed the row's sample (force, then
     # torque about the tool frame's origin, world frame; `Plant.contact_wrench`); zeros without contact.
     contact_wrench: np.ndarray
+    # (N, 6) the passive controller's sensorless estimate of that wrench at the step (`contact_wrench_estimate`);
+    # zeros when it does not run (no tool and no contact phase). Only the in-process loop records it.
+    contact_estimate: np.ndarray
 
     @classmethod
     def allocate(cls, steps: int) -> "RunRecord":
         return cls(np.zeros(steps), np.zeros((steps, 18)), np.zeros((steps, 9)), np.zeros((steps, 9)),
                    np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 3), dtype=bool),
-                   np.zeros((steps, 6)))
+                   np.zeros((steps, 6)), np.zeros((steps, 6)))
 
     def errors(self) -> np.ndarray:
         """(N, 18) signed errors: passive coordinates minus reference, drone angles minus setpoint (wrapped)."""
