@@ -31,7 +31,7 @@ stiff, so an admittance's force is the wall's stiffness times that loop's error,
 of 1e-2 that error is of the order of a millimetre (the paper mission's mean errors are 1e-3 m),
 i.e. about 5 N on the 5e3 N/m wall of `wall_push`, the size of the setpoint. The direct law's
 force does not go through the position at all; measured on `wall_push` (docs/interaction.md) it
-holds 5 N to 0.23 N RMSE, and the same with the wall moved 4 mm from where the mission believes it.
+holds 5 N to 0.23 N RMSE, and to 0.30 N with the wall moved 4 mm from where the mission believes it.
 A first try that only replaced the PD along n by a damping (without the projection) settled at
 2.5 N with the platform pitched by 0.29 rad: the PD of the other coordinates pushes along n through
 the couplings of M.
