@@ -6,6 +6,7 @@ from fpr_control.common.config_files import config_path
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.controllers.contact_mission import (ContactSchedule, check_contact_schedule, load_contact_mission)
 from fpr_control.controllers.contact_monitor import ContactMonitor, contact_events
+from fpr_control.controllers.mission_supervisor import MissionSupervisor
 from fpr_control.maths.trajectory import Mission, MissionError
 
 PROBE = RobotParameters(tool_geometry="sphere", tool_tip_position=(0.25, 0.0, -0.1), tool_radius=0.01)
@@ -72,3 +73,18 @@ def test_the_monitor_reports_lost_unexpected_and_excessive_contact_after_they_la
     assert [(round(e["start"], 3), e["worst"]) for e in events["excessive_force"]] == [(4.7, 30.0)]
     assert ContactMonitor(PROBE, mission.tables.ends, schedule.table()).summary() == {
         "contact_lost": [], "unexpected_contact": [], "excessive_force": []}
+
+
+def test_the_mission_supervisor_feeds_its_monitor_while_running_only():
+    mission, schedule = push_mission(5.0)
+    supervisor = MissionSupervisor(1e-3)
+    supervisor.begin(mission.duration, ContactMonitor(PROBE, mission.tables.ends, schedule.table()))
+    lost = np.zeros(6)   # nothing felt while the phase pushes 5 N
+    assert supervisor.on_contact(lost) == []   # pending: not running yet
+    reported = []
+    for step in range(3500):
+        supervisor.on_state(step)
+        reported += supervisor.on_contact(lost)
+        supervisor.on_answer(np.zeros(9))
+    assert [event.kind for event in reported] == ["contact_lost"]
+    assert supervisor.contact is not None and supervisor.contact.active() == reported

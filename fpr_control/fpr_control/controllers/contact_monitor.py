@@ -78,6 +78,10 @@ class ContactMonitor:
                 reported.append(event)
         return reported
 
+    def active(self) -> list[ContactEvent]:
+        """The reported events that still hold at the last step."""
+        return [event for event in self._open.values() if event in self.events]
+
     def summary(self) -> dict:
         """{kind: [event dicts]} for every kind (empty lists: none happened)."""
         return {kind: [event.as_dict() for event in self.events if event.kind == kind] for kind in EVENTS}

@@ -5,11 +5,15 @@ States: 'idle' (no mission yet: hold the first measured configuration until a go
 last reference is held), 'holding' (a mission was replaced by holding a measured configuration:
 cancelled, aborted, or a new sequence of states). Mission time is counted in state steps,
 (step - start step) * dt, never from a wall clock, so a lockstep run is exactly repeatable. The
-statistics are those of Table II: mean and largest |q_p - q_p^d| per coordinate while running.
+statistics are those of Table II: mean and largest |q_p - q_p^d| per coordinate while running. A
+mission with contact phases also has a `contact_monitor.ContactMonitor`, fed the estimated contact
+wrench of every answer while running (`on_contact`).
 """
 from __future__ import annotations
 
 import numpy as np
+
+from fpr_control.controllers.contact_monitor import ContactEvent, ContactMonitor
 
 STATES = ("idle", "pending", "running", "done", "holding")
 
@@ -26,6 +30,7 @@ class MissionSupervisor:
         self.start_step: int | None = None
         self.last_step = -1
         self.error_sum, self.error_max, self.error_count = np.zeros(9), np.zeros(9), 0
+        self.contact: ContactMonitor | None = None
 
     @property
     def mission_time(self) -> float:
@@ -35,8 +40,10 @@ class MissionSupervisor:
     def has_state(self) -> bool:
         return self.last_step >= 0
 
-    def begin(self, duration: float) -> None:
-        """A new mission of `duration` s, started at the next state; its statistics start from zero."""
+    def begin(self, duration: float, contact: ContactMonitor | None = None) -> None:
+        """A new mission of `duration` s, started at the next state; its statistics start from zero. contact: the
+        monitor of its contact phases (None: it has none)."""
+        self.contact = contact
         self.duration = float(duration)
         self.state = "pending"
         self.error_sum[:], self.error_max[:], self.error_count = 0.0, 0.0, 0
@@ -62,6 +69,12 @@ class MissionSupervisor:
             self.state = "done"
             return True
         return False
+
+    def on_contact(self, wrench: np.ndarray) -> list[ContactEvent]:
+        """The estimated contact wrench (6,) of the last answer; the contact events it made reportable."""
+        if self.contact is None or self.state != "running":
+            return []
+        return self.contact.update(self.mission_time, wrench)
 
     @property
     def mean_abs_error(self) -> np.ndarray:

@@ -33,6 +33,8 @@ from rclpy.task import Future
 from fpr_control.common.config_files import config_path
 from fpr_control.interface.lockstep import StepSequence, Verdict
 from fpr_control.controllers.measurement_clock import MeasurementClock, stamp_nanoseconds
+from fpr_control.controllers.contact_mission import ContactSchedule, check_contact_schedule, load_contact_mission
+from fpr_control.controllers.contact_monitor import ContactMonitor
 from fpr_control.controllers.mission_supervisor import MissionSupervisor
 from fpr_control.common.parameters import ParameterError
 from fpr_control.controllers.passive_controller import PassiveController
@@ -78,9 +80,10 @@ class PassiveControllerNode(Node):
         self.params = declare_robot_parameters(self)
         mission_file, reference_log_steps = self.declare_own_parameters()
         refuse_unknown_parameters(self)
-        mission = self.load_mission(mission_file)
+        mission, contact = self.load_mission(mission_file)
         check_mission(mission, self.params)
-        self.controller = PassiveController(self.params, mission)
+        check_contact_schedule(mission, contact, self.params)
+        self.controller = PassiveController(self.params, mission, contact=contact if contact.has_contact else None)
         accept_live_tuning(self, lambda: self.params, self.retune)
         self.states = StepSequence()
         self.last_passive = np.zeros(9)
@@ -118,18 +121,19 @@ class PassiveControllerNode(Node):
         self.latest_only = declare_latest_only(self)
         return mission_file, reference_log_steps
 
-    def load_mission(self, mission_file: str) -> Mission:
-        """The mission of `mission_file` begun (or, for 'none', the neutral hold, idle until a goal); sets
-        self.mission, its supervisor."""
+    def load_mission(self, mission_file: str) -> tuple[Mission, ContactSchedule]:
+        """The mission of `mission_file` and its contact phases, begun (or, for 'none', the neutral hold, idle until
+        a goal); sets self.mission, its supervisor."""
         if mission_file == "none":
             # Until a goal comes, hold the configuration of the first state (set in on_state).
             mission = Mission(NEUTRAL_CONFIGURATION, np.zeros((0, 9)), np.zeros(0))
             self.mission = MissionSupervisor(self.params.dt, "idle")
-        else:
-            mission = Mission.from_yaml(mission_file or config_path("mission_paper.yaml"))
-            self.mission = MissionSupervisor(self.params.dt)
-            self.mission.begin(mission.duration)
-        return mission
+            return mission, ContactSchedule.free(mission)
+        mission, contact = load_contact_mission(mission_file or config_path("mission_paper.yaml"))
+        self.mission = MissionSupervisor(self.params.dt)
+        self.mission.begin(mission.duration, ContactMonitor(self.params, mission.tables.ends, contact.table())
+                           if contact.has_contact else None)
+        return mission, contact
 
     def create_topics(self, reference_log_steps: int) -> None:
         """Publishers, subscriptions, the RunMission action server and the diagnostics."""
@@ -265,6 +269,10 @@ class PassiveControllerNode(Node):
             "is far from the controller's model (parameters, a joint offset, a collision?)")
             if out.disturbance_clamped else None)
         mission = self.mission
+        mission.on_contact(self.controller.interaction.state[2])   # events on diagnostics while they last
+        self.diagnostics.problem("contact", ", ".join(f"{event.kind} since t = {event.start:.3f} s ({event.worst:.2f} "
+                                                      "N)" for event in mission.contact.active()) or None
+                                 if mission.contact else None)
         if mission.on_answer(out.tracking_error):
             self.get_logger().info(f"mission done at step {message.step}")
             if self.goal_done is not None and not self.goal_done.done():
