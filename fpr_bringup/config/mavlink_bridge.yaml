@@ -27,6 +27,8 @@
     heartbeat_rate_hz: 1.0            # the bridge's own HEARTBEAT (MAVLink: at least 1 Hz)
     link_timeout_s: 3.0               # no HEARTBEAT for this long = link lost
     arm_max_heartbeat_age_s: 1.5      # arm only on a fresh link (PX4 beats at 1 Hz)
+    sim_clock_backstop_s: 3.0         # use_sim_time: heartbeats this many wall s after /clock stopped = a vehicle
+                                      # on a clock of its own: time everything on the wall clock (docs/px4.md)
     source_system: 245                # the bridge's own MAVLink ids (not a vehicle's)
     source_component: 191             # MAV_COMP_ID_ONBOARD_COMPUTER
     configure_streams: true           # ask PX4 (SET_MESSAGE_INTERVAL) for the used streams only, stop the rest

@@ -70,6 +70,7 @@ class BridgeConfig:
     heartbeat_rate_hz: float = _default("heartbeat_rate_hz")
     link_timeout_s: float = _default("link_timeout_s")
     arm_max_heartbeat_age_s: float = _default("arm_max_heartbeat_age_s")
+    sim_clock_backstop_s: float = _default("sim_clock_backstop_s")  # wall seconds (clock.SimulationClock)
     source_system: int = _default("source_system")  # the bridge's own ids, outside the vehicles' 1..N
     source_component: int = _default("source_component")
     configure_streams: bool = _default("configure_streams")

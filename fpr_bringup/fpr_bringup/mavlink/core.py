@@ -20,8 +20,12 @@ socket and state; sockets are non-blocking, so a dead, slow or flooding link nev
 others. `request` never blocks: it sends the COMMAND_LONG and returns a Future that the I/O loop
 (`start`, or the caller's own `tick` calls) resolves on COMMAND_ACK or after the retries time out.
 Do not wait on such a Future in the thread that calls `tick`. All times come from the core's
-clock (time.monotonic by default), never from ROS time: link timing concerns real packets, also
-when the rest of the stack runs on simulated time.
+clock: time.monotonic by default (real vehicles), or a `clock.SimulationClock` in a lockstep SITL
+stack, set by the node from the simulator's clock (docs/px4.md, "One clock"): the setpoint ticks,
+staleness, link and heartbeat timeouts, arming freshness and command transactions are then in
+simulated seconds, the streams are paced by the commands' stamps (setpoints module docstring,
+"Paced") and `setpoint_progress` says how far they have come; a vehicle heard while the simulated time
+stands still puts that clock on its wall backstop (clock module docstring).
 
 Command age: `on_command` takes the time the command reached the bridge (`received_at_s`, the
 node's callback entry; else the call), and the failsafe measures the age from it, so time spent
@@ -48,10 +52,11 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from .commands import CommandOutcome, CommandResult, CommandTransactions, PendingCommand, Resolutions, VehicleCommand
+from .clock import SimulationClock
 from .config import BridgeConfig, VehicleConfig
 from .link import LinkCounters, MavlinkLink, read_heartbeat
 from .message_streams import USED_MESSAGES, StreamRequests
-from .setpoints import CommandVerdict, FailsafeState, SetpointRecord, SetpointStream, prepare_command
+from .setpoints import CommandVerdict, FailsafeState, SetpointRecord, SetpointStream, StreamProgress, prepare_command
 from .telemetry import TELEMETRY_MESSAGES, Telemetry, with_message
 
 LOGGER = logging.getLogger("fpr_bringup.mavlink_bridge")
@@ -93,6 +98,15 @@ class LinkStatus:
     streams_configured: int = 0  # SET_MESSAGE_INTERVAL requests the vehicle accepted
     stream_requests_refused: int = 0
     unused_messages: int = 0  # messages received that the bridge does not use
+
+
+@dataclass(frozen=True)
+class SetpointProgress:
+    """How far the paced streams have come over the vehicles that forward commands (`setpoint_progress`)."""
+
+    forwarding: bool  # some vehicle forwards commands; False: nothing to wait for
+    step: int | None  # the state step of the last command sent to every forwarding vehicle (None: unknown)
+    clear_until_ns: int  # every state stamped before this has had its setpoint sent to every forwarding vehicle
 
 
 @dataclass(frozen=True)
@@ -140,12 +154,15 @@ class _Vehicle:
 class BridgeCore:
     """The bridge for N vehicles; drone indices are 1..N (the suite's drone numbering)."""
 
-    def __init__(self, config: BridgeConfig, *, clock: Callable[[], float] = time.monotonic,
+    def __init__(self, config: BridgeConfig, *, clock: Callable[[], float] | SimulationClock = time.monotonic,
                  on_setpoint_sent: Callable[[SetpointRecord], None] | None = None) -> None:
         """Open one socket per vehicle (OSError names the connection that failed). `on_setpoint_sent`
-        is called, with the vehicle's lock held, for every setpoint that left a socket."""
+        is called, with the vehicle's lock held, for every setpoint that left a socket. A SimulationClock
+        paces the streams by the simulation (module docstring)."""
         self.config = config
         self._clock = clock
+        self._simulation = clock if isinstance(clock, SimulationClock) else None
+        self._on_wall = False  # the simulation clock's backstop, as last logged
         started_at = clock()
         self._vehicles: list[_Vehicle] = []
         try:
@@ -175,7 +192,7 @@ class BridgeCore:
         vehicle.stream = SetpointStream(
             vehicle.index, config, vehicle.config, vehicle.link, clock=self._clock, started_at=started_at,
             event=lambda text, level: self._event(vehicle, text, level), request_action=request_action,
-            on_setpoint_sent=on_setpoint_sent)
+            on_setpoint_sent=on_setpoint_sent, paced=self._simulation is not None)
         vehicle.commands = CommandTransactions(
             vehicle.index, vehicle.link, *ids, ack_timeout_s=config.ack_timeout_s, attempts=config.command_attempts,
             notices=vehicle.notices, on_finished=lambda pending, result: self._on_finished(vehicle, pending, result))
@@ -193,14 +210,21 @@ class BridgeCore:
         self._thread.start()
 
     def _run(self) -> None:
+        simulation = self._simulation
         sockets = [vehicle.link.fileno() for vehicle in self._vehicles]
+        if simulation is not None:
+            sockets.append(simulation.fileno())  # readable once the simulated time reaches next_due
         while not self._stop.is_set():
             try:
                 next_due = self.tick()
                 if self._stop.is_set():  # close() ran meanwhile (e.g. from a Future callback)
                     break
                 timeout = min(max(next_due - self._clock(), 0.0), _MAX_IDLE_S)
+                if simulation is not None:
+                    simulation.wake_at(next_due)
                 select.select(sockets, [], [], timeout)  # wakes on any packet, or when the next send is due
+                if simulation is not None:
+                    simulation.drain()
             except Exception:  # a bug in one tick must not stop the bridge for good
                 if self._stop.is_set():
                     break
@@ -231,18 +255,19 @@ class BridgeCore:
     # -- commands from the ROS side --
     def on_command(self, drone_index: int, thrust_N: float, eta_desired: Sequence[float],
                    body_rates_flu: Sequence[float] | None = None, stamp_s: float | None = None,
-                   received_at_s: float | None = None) -> CommandVerdict:
+                   received_at_s: float | None = None, step: int | None = None) -> CommandVerdict:
         """Take the attitude controller's command for one drone: collective thrust u1 [N], desired
         absolute Bryant angles (ENU/FLU) [rad], and in "attitude_rates" mode the desired body rates
         omega = T(eta) eta_dot in FLU [rad/s] (fpr_control.maths.rotations.angular_velocity_matrix).
         A non-finite, wrongly sized or out-of-range command is rejected, counted and reported; the
         previous valid command stays in use until it goes stale. ValueError for an unknown drone.
-        `received_at_s`: when the command reached the bridge on the core's clock (default: now)."""
+        `received_at_s`: when the command reached the bridge on the core's clock (default: now); `step`: the state
+        step it answers (lockstep), reported by `setpoint_progress`."""
         received_at = self._clock() if received_at_s is None else float(received_at_s)
         vehicle = self._vehicle(drone_index)
         try:
             accepted, verdict = prepare_command(self.config, vehicle.config, thrust_N, eta_desired, body_rates_flu,
-                                                stamp_s, received_at)
+                                                stamp_s, received_at, step)
         except (TypeError, ValueError) as error:  # not numbers at all
             accepted, verdict = None, CommandVerdict(False, f"malformed command: {error}")
         resolutions: Resolutions = []
@@ -359,7 +384,22 @@ class BridgeCore:
                 if vehicle.stream.streaming:
                     next_due = min(next_due, vehicle.stream.next_wake(now))
         self._resolve(resolutions)
+        self._report_backstop()
         return next_due
+
+    def _report_backstop(self) -> None:
+        """Log the simulation clock's moves onto and off its wall backstop (clock module docstring)."""
+        simulation = self._simulation
+        if simulation is None or simulation.on_wall == self._on_wall:
+            return
+        self._on_wall = simulation.on_wall
+        if self._on_wall:
+            LOGGER.error("the simulation clock has stood still for %.1f s of wall time while a vehicle still sends "
+                         "heartbeats: it runs on a clock of its own, so the bridge times everything on the wall clock "
+                         "until the simulation clock moves again (stale commands now hover and land it)",
+                         simulation.stopped_for_s())
+        else:
+            LOGGER.warning("the simulation clock moves again: the bridge times everything on it")
 
     @staticmethod
     def _resolve(resolutions: Resolutions) -> None:
@@ -393,6 +433,8 @@ class BridgeCore:
                        vehicle.index, notice)
 
     def _handle_heartbeat(self, vehicle: _Vehicle, message, now: float) -> None:
+        if self._simulation is not None:
+            self._simulation.heartbeat_seen()
         vehicle.last_heartbeat_at = now
         heartbeat = read_heartbeat(message)
         vehicle.armed = heartbeat.armed
@@ -469,6 +511,21 @@ class BridgeCore:
                 streams_configured=vehicle.streams.configured,
                 stream_requests_refused=vehicle.streams.refused_count,
                 unused_messages=vehicle.unused_messages)
+
+    def setpoint_progress(self) -> SetpointProgress:
+        """How far the paced streams have come (setpoints module docstring, "Paced"); ValueError on the wall clock."""
+        if self._simulation is None:
+            raise ValueError("setpoint_progress: the bridge is not on a simulation clock")
+        forwarding: list[StreamProgress] = []
+        for vehicle in self._vehicles:
+            with vehicle.lock:
+                progress = vehicle.stream.progress()
+            if progress.forwarding:
+                forwarding.append(progress)
+        if not forwarding:
+            return SetpointProgress(False, None, 0)
+        behind = min(forwarding, key=lambda progress: progress.clear_until_ns)
+        return SetpointProgress(True, behind.step, behind.clear_until_ns)
 
     def command_timing(self, drone_index: int) -> CommandTiming:
         """The command age and gap distributions of one drone. The samples are copied under the vehicle's

@@ -45,6 +45,10 @@ BRIDGE_SCHEMA: dict[str, ParameterSpec] = {
                                   "own MAVLink module uses 3 s for 'connected')", 0.2, 30.0, 3.0),
     "arm_max_heartbeat_age_s": number_spec("arm_max_heartbeat_age_s", "arm is refused unless a HEARTBEAT arrived this "
                                            "recently (s; PX4 beats at 1 Hz); at most link_timeout_s", 0.1, 30.0, 1.5),
+    "sim_clock_backstop_s": number_spec(
+        "sim_clock_backstop_s", "use_sim_time only: a vehicle whose HEARTBEAT still arrives this many wall seconds "
+        "after the simulation clock last moved runs on a clock of its own, and the bridge then times everything on "
+        "the wall clock until the simulation clock moves again (docs/px4.md, One clock) (s)", 0.5, 60.0, 3.0),
     "source_system": integer_spec("source_system", "the bridge's own MAVLink system id (must differ from every "
                                   "vehicle's)", 1, 255, 245),
     "source_component": integer_spec("source_component", "the bridge's own MAVLink component id "

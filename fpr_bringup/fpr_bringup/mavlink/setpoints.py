@@ -53,6 +53,15 @@ Streaming: each vehicle's stream starts with its first valid command and keeps t
 rate on average (see `SetpointStream.setpoint_due`): a new command goes out as soon as the schedule allows,
 the latest one is repeated when none came for a period, and the schedule locks onto commands
 that arrive at the rate, so they leave on arrival.
+
+Paced by the simulation (`paced`, the core on a `clock.SimulationClock`): the ticks are the multiples of
+the period P in simulated time, read from the commands' stamps (the simulated time of the state each
+answers). The first command whose stamp reaches a new tick leaves at once, whatever the clock says, so
+the setpoint of tick n carries the command answering the state at n P on every run; the commands
+between ticks are not sent. The latest command is repeated on the clock, P after the last send, only
+when the stamps stopped moving (the plant held on its stand before PX4 arms, dead controllers) and in
+the failsafe hover. `progress` says how far the stream has come: every state stamped before its
+`clear_until_ns` has had its setpoint sent (the HIL physics waits for that before it integrates on).
 """
 from __future__ import annotations
 
@@ -138,10 +147,22 @@ class AcceptedCommand:
     setpoint: Setpoint
     heading_enu: float
     vertical_thrust_N: float
+    step: int | None = None  # the state step it answers (lockstep), if given
+
+
+@dataclass(frozen=True)
+class StreamProgress:
+    """How far one paced stream has come: its last forwarded command, and the stamp before which every state's
+    setpoint has been sent (the next tick)."""
+
+    forwarding: bool  # failsafe state none: commands are forwarded
+    step: int | None  # state step of the last command sent (None: nothing sent, or no step given)
+    sent_stamp_ns: int | None
+    clear_until_ns: int  # 0 while nothing was sent
 
 
 def prepare_command(config: BridgeConfig, vehicle: VehicleConfig, thrust_N, eta_desired,
-                    body_rates_flu: Sequence[float] | None, stamp_s, received_at: float
+                    body_rates_flu: Sequence[float] | None, stamp_s, received_at: float, step: int | None = None
                     ) -> tuple[AcceptedCommand | None, CommandVerdict]:
     """The setpoint of one attitude-controller command, or None and the reason it is rejected (non-finite,
     negative or implausible thrust, angles outside [-2 pi, 2 pi], too much tilt, bad or too large rates).
@@ -185,7 +206,8 @@ def prepare_command(config: BridgeConfig, vehicle: VehicleConfig, thrust_N, eta_
     q_ned_frd = frames.quat_enu_flu_to_ned_frd(frames.rotation_to_quat(rotation))
     setpoint = Setpoint(as_tuple(q_ned_frd), normalised.value, rate_fields, type_mask)
     accepted = AcceptedCommand(received_at=received_at, stamp_s=stamp, setpoint=setpoint,
-                               heading_enu=frames.heading_enu(rotation), vertical_thrust_N=thrust * max(up_z, 0.0))
+                               heading_enu=frames.heading_enu(rotation), vertical_thrust_N=thrust * max(up_z, 0.0),
+                               step=None if step is None else int(step))
     return accepted, CommandVerdict(True, thrust_normalised=normalised.value, thrust_clamped=normalised.clamped)
 
 
@@ -201,7 +223,7 @@ class SetpointStream:
     def __init__(self, index: int, config: BridgeConfig, vehicle: VehicleConfig, link: MavlinkLink, *,
                  clock: Callable[[], float], started_at: float, event: Callable[[str, int], None],
                  request_action: RequestAction,
-                 on_setpoint_sent: Callable[[SetpointRecord], None] | None = None) -> None:
+                 on_setpoint_sent: Callable[[SetpointRecord], None] | None = None, paced: bool = False) -> None:
         self._index = index
         self._config = config
         self._vehicle = vehicle
@@ -226,6 +248,7 @@ class SetpointStream:
         self.send_times: deque = deque(maxlen=1024)
         self.setpoints_sent = 0
         self.ages: deque = deque(maxlen=4096)  # (time, command age at send)
+        self._pacing = _Pacing(config.setpoint_rate_hz) if paced else None  # module docstring, "Paced"
 
     @property
     def streaming(self) -> bool:
@@ -237,6 +260,8 @@ class SetpointStream:
         self.last_command = command
         self._last_command_sent = False
         self._commands_since_send += 1
+        if self._pacing is not None:
+            self._pacing.took(command)
         self.run_failsafe(command.received_at, resolutions)
         self.stream(command.received_at)
 
@@ -335,6 +360,8 @@ class SetpointStream:
 
     def next_wake(self, now: float) -> float:
         """When the I/O loop must look at this stream again."""
+        if self._pacing is not None:
+            return self._pacing.due(self.last_command, self._fresh_waiting(), self.failsafe in HOVER_STATES)
         fresh_due = self.setpoint_due(fresh=True)
         if self._fresh_waiting() or now < fresh_due:
             return fresh_due  # a command arriving before then waits for this moment
@@ -346,10 +373,13 @@ class SetpointStream:
             self.streaming_since = None
             return
         fresh_waiting = self._fresh_waiting()
-        due = self.setpoint_due(fresh_waiting)
+        hovering = self.failsafe in HOVER_STATES
+        if self._pacing is not None:
+            due = self._pacing.due(self.last_command, fresh_waiting, hovering)
+        else:
+            due = self.setpoint_due(fresh_waiting)
         if now < due:
             return
-        hovering = self.failsafe in HOVER_STATES
         setpoint = self._hover_setpoint() if hovering else self.last_command.setpoint
         message = self._link.mav.set_attitude_target_encode(
             int(1000 * (now - self._started_at)) & 0xFFFFFFFF, self._vehicle.system_id, self._vehicle.component_id,
@@ -361,6 +391,22 @@ class SetpointStream:
             self.streaming_since = sent_at
         fresh = fresh_waiting
         self._last_command_sent = self._last_command_sent or not hovering
+        if self._pacing is not None:
+            self._pacing.sent(sent_at, None if hovering else self.last_command)
+        else:
+            self._schedule(now, due, fresh)
+        self.send_times.append(sent_at)
+        self.setpoints_sent += 1
+        if fresh:
+            self.ages.append((sent_at, sent_at - self.last_command.received_at))
+        if self._on_setpoint_sent is not None:
+            self._on_setpoint_sent(SetpointRecord(
+                self._index, sent_at, setpoint.q_ned_frd, setpoint.thrust, setpoint.rate_fields,
+                setpoint.type_mask, self.failsafe.value,
+                None if hovering else self.last_command.received_at, fresh))
+
+    def _schedule(self, now: float, due: float, fresh: bool) -> None:
+        """The wall-clock schedule after a send (setpoint_due)."""
         if now - due >= 0.5 * self._period:
             nominal = now  # after a stall: restart the schedule, no burst to catch up
         elif fresh and self._commands_since_send == 1:
@@ -378,15 +424,12 @@ class SetpointStream:
         self._last_send_was_fresh = fresh
         if fresh:
             self._commands_since_send = 0
-        self.send_times.append(sent_at)
-        self.setpoints_sent += 1
-        if fresh:
-            self.ages.append((sent_at, sent_at - self.last_command.received_at))
-        if self._on_setpoint_sent is not None:
-            self._on_setpoint_sent(SetpointRecord(
-                self._index, sent_at, setpoint.q_ned_frd, setpoint.thrust, setpoint.rate_fields,
-                setpoint.type_mask, self.failsafe.value,
-                None if hovering else self.last_command.received_at, fresh))
+
+    def progress(self) -> StreamProgress:
+        """How far the paced stream has come (ValueError for a stream on the wall clock's schedule)."""
+        if self._pacing is None:
+            raise ValueError("progress: this stream is not paced by the simulation")
+        return self._pacing.progress(self.failsafe is FailsafeState.NONE)
 
     def _hover_setpoint(self) -> Setpoint:
         last = self.last_command
@@ -395,3 +438,54 @@ class SetpointStream:
         q_ned_frd = frames.bryant_to_quat_ned_frd(np.array([0.0, 0.0, last.heading_enu]))
         thrust = self._vehicle.thrust_model.normalise(force).value
         return Setpoint(as_tuple(q_ned_frd), thrust, (0.0, 0.0, 0.0), TYPE_MASK_IGNORE_BODY_RATES)
+
+
+class _Pacing:
+    """The ticks of a stream paced by the simulation (module docstring, "Paced"): tick n is [n P, (n + 1) P) of
+    the commands' stamps in integer nanoseconds (a stamp is the simulated time of a step, exact to the ns)."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.period_ns = round(1e9 / rate_hz)
+        self._period_s = self.period_ns * 1e-9
+        self._sent_tick: int | None = None  # tick of the last command sent
+        self._sent: AcceptedCommand | None = None
+        self._last_send_at: float | None = None  # clock time of the last send (command or hover)
+        self._newest_stamp_ns = -1
+        self._moved_at = -math.inf  # clock time the commands' stamps last moved on
+
+    def _pace_ns(self, command: AcceptedCommand) -> int:
+        """A command's place on the ticks: its stamp; an unstamped one's arrival on the clock."""
+        return round(1e9 * (command.received_at if command.stamp_s is None else command.stamp_s))
+
+    def took(self, command: AcceptedCommand) -> None:
+        pace = self._pace_ns(command)
+        if command.stamp_s is None or pace > self._newest_stamp_ns:
+            self._newest_stamp_ns = max(pace, self._newest_stamp_ns)
+            self._moved_at = command.received_at
+
+    def due(self, command: AcceptedCommand | None, fresh_waiting: bool, hovering: bool) -> float:
+        """Clock time the next setpoint may go out: at once for a new command reaching a new tick, else a repeat P
+        after the last send (and, forwarding, P after the stamps last moved)."""
+        if self._last_send_at is None:
+            return -math.inf
+        if hovering:
+            return self._last_send_at + self._period_s
+        if fresh_waiting and command is not None and (
+                self._sent_tick is None or self._pace_ns(command) // self.period_ns > self._sent_tick):
+            return -math.inf
+        return max(self._last_send_at, self._moved_at) + self._period_s
+
+    def sent(self, sent_at: float, command: AcceptedCommand | None) -> None:
+        """A setpoint left at `sent_at`, carrying `command` (None: the failsafe's hover)."""
+        self._last_send_at = sent_at
+        if command is not None:
+            tick = self._pace_ns(command) // self.period_ns
+            if self._sent_tick is None or tick >= self._sent_tick:
+                self._sent_tick, self._sent = tick, command
+
+    def progress(self, forwarding: bool) -> StreamProgress:
+        sent = self._sent
+        if sent is None or self._sent_tick is None:
+            return StreamProgress(forwarding, None, None, 0)
+        stamp = None if sent.stamp_s is None else round(1e9 * sent.stamp_s)
+        return StreamProgress(forwarding, sent.step, stamp, (self._sent_tick + 1) * self.period_ns)
