@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LinkStatus.msg"
   "msg/PlantLog.msg"
   "msg/ReferenceLog.msg"
+  "msg/SetpointProgress.msg"
   "srv/ResetSimulation.srv"
   "srv/VehicleCommand.srv"
   "action/RunMission.action"

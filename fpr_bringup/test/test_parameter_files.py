@@ -61,7 +61,8 @@ def test_the_shipped_px4_sitl_file_gives_its_values_with_integers_as_integers():
                                  baro_noise=1.0, gps_position_noise=0.02, gps_velocity_noise=0.02, mag_strength=0.48,
                                  mag_inclination=1.0996, mag_declination=0.0524),
         home=HomePoint(latitude_deg=47.397742, longitude_deg=8.545594, altitude_m=488.0),
-        link=LinkParameters(base_port=4560, connect_timeout_s=60.0, answer_timeout_s=2.0, late_after_s=0.05),
+        link=LinkParameters(base_port=4560, connect_timeout_s=60.0, answer_timeout_s=2.0, late_after_s=0.05,
+                            bridge_timeout_s=2.0),
         px4_parameters=(("MC_ROLL_P", 12.0), ("MC_PITCH_P", 12.0)))
     assert type(config.sensors.seed) is int and type(config.link.base_port) is int
     assert type(config.rotor.thrust_curve) is float and type(config.home.altitude_m) is float

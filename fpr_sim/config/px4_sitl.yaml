@@ -39,6 +39,7 @@ px4_sitl:
     connect_timeout_s: 60.0       # wait this long for each PX4 to connect
     answer_timeout_s: 2.0         # a PX4 that has not answered a HIL_SENSOR in this long is reported dead
     late_after_s: 0.05            # an answer slower than this counts as late (reported in the share of late steps)
+    bridge_timeout_s: 2.0         # wait this long (wall) for the bridge's setpoints of a step, then go on without it
   # PX4 parameters that fpr-launch --px4 --px4-bin (and fpr-demo --px4) set on the instances it starts
   # (as PX4_PARAM_<NAME>, which PX4's rcS applies before the airframe's defaults); with PX4 instances
   # you start yourself, set them in each pxh> shell. The rotor geometry and thrust curve (CA_ROTOR*,

@@ -59,6 +59,11 @@ REFERENCE_TOPIC = "/fpr/reference"  # fpr_msgs/PassiveReference
 PLANT_LOG_TOPIC = "/fpr/plant_log"  # fpr_msgs/PlantLog: every step's truth and inputs, a block per message
 REFERENCE_LOG_TOPIC = "/fpr/reference_log"  # fpr_msgs/ReferenceLog: every step's reference, a block per message
 STATUS_TOPIC = "/fpr/controller_status"  # fpr_msgs/ControllerStatus
+# PX4 in the loop (docs/px4.md, "One clock"): PX4's lockstep time (rosgraph_msgs/Clock; it runs on while the plant
+# is held before arming, when /clock stands), the MAVLink bridge's clock there, and how far the bridge's setpoints
+# have come (fpr_msgs/SetpointProgress), which the HIL physics waits for.
+PX4_CLOCK_TOPIC = "/fpr/px4_clock"
+SETPOINT_PROGRESS_TOPIC = "/fpr/setpoint_progress"
 MISSION_ACTION = "/fpr/run_mission"  # fpr_msgs/action/RunMission
 RESET_SERVICE = "/fpr/reset"  # fpr_msgs/srv/ResetSimulation
 PLATFORM_POSE_TOPIC = "/fpr/platform_pose"  # geometry_msgs/PoseStamped, ground truth

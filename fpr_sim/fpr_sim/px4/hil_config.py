@@ -72,6 +72,7 @@ class LinkParameters:
     connect_timeout_s: float
     answer_timeout_s: float
     late_after_s: float
+    bridge_timeout_s: float
 
 
 # Dotted key of the px4_sitl block -> spec, in the order of the YAML file; `attribute` is the field of the
@@ -125,6 +126,10 @@ PX4_SITL_SCHEMA: dict[str, ParameterSpec] = {
                                          "is reported dead (s)", 0.0, 600.0, low_inclusive=False),
     "link.late_after_s": number_spec("late_after_s", "an answer slower than this counts as late (s)", 0.0, 600.0,
                                      low_inclusive=False),
+    "link.bridge_timeout_s": number_spec("bridge_timeout_s", "the plant waits at most this long (wall s) for the "
+                                         "MAVLink bridge to report a step's setpoints sent, then goes on without "
+                                         "waiting for it (fpr_sim.px4.setpoint_gate)", 0.0, 600.0,
+                                         low_inclusive=False),
 }
 _SECTIONS = {"rotor": RotorParameters, "sensors": SensorParameters, "home": HomePoint, "link": LinkParameters}
 
