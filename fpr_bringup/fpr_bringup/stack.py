@@ -22,7 +22,8 @@ Backend `px4_sitl` (PX4 in the loop, docs/px4.md step 8): the `simulator` is the
 `px4_simulator` (the plant as the physics of three PX4 SITL instances, parameter `px4_sitl_file`),
 the attitude controllers still run (their commands' attitude and thrust are what the bridge forwards;
 their torques are unused), and `mavlink_bridge` (fpr_bringup, its own `mavlink_bridge.yaml`, not the
-robot's file) streams the setpoints to the three PX4s. Everything PX4-specific follows from the
+robot's file) streams the setpoints to the three PX4s, on PX4's lockstep clock (use_sim_time with /clock
+remapped to /fpr/px4_clock, PX4_CLOCK_REMAP). Everything PX4-specific follows from the
 `px4_sitl.yaml` in use (`px4_sitl_setup`): PX4 instance i connects its simulator link to TCP
 4560 + i, so `link.base_port` = 4560 + first names the instances first..first + 2; the bridge's
 vehicle N listens on UDP 14540 + first + N - 1 for system id first + N (PX4's MAV_SYS_ID =
@@ -69,11 +70,9 @@ PX4_SIMULATOR_PORT = 4560  # PX4 SITL instance i connects to the simulator on TC
 PX4_AIRFRAME = "10016"  # ROMFS init.d-posix/airframes/10016_none_iris: simulator_mavlink, no physics of its own
 PX4_MODEL = "none_iris"
 PX4_NO_RC = 4  # COM_RC_IN_MODE 4: no manual control input (PX4 offboard docs, SITL without a joystick)
-# The bridge times its link and commands on the wall clock, PX4 in lockstep on the simulator's: at a
-# real-time factor r, PX4's 1 Hz heartbeat comes every 1 / r wall seconds (about 7 s at the 0.15 measured
-# here with three PX4s on two cores), so the shipped 3 s link timeout and 1.5 s arming freshness would
-# flap and refuse. A bridge on /clock would not need this (docs/px4.md, step 8).
-PX4_LOCKSTEP_BRIDGE = {"link_timeout_s": 30.0, "arm_max_heartbeat_age_s": 20.0, "command_stale_ms": 1000.0}
+# PX4 in the loop: the bridge runs on PX4's lockstep clock (use_sim_time, its /clock remapped to the one
+# px4_simulator publishes), so its shipped limits hold at any real-time factor (docs/px4.md, "One clock").
+PX4_CLOCK_REMAP = ("-r", "/clock:=/fpr/px4_clock")  # fpr_control.interface.ros_interface.PX4_CLOCK_TOPIC
 ATTITUDE_GROUP = "attitude_controller"  # overrides key applying to the three attitude controllers
 ALL_NODES = "*"  # overrides key applying to every node
 LOG_BLOCK_STEPS = 10  # steps per /fpr/plant_log and /fpr/reference_log message when recorded (100 Hz at 1 kHz)
@@ -156,7 +155,7 @@ def px4_sitl_setup(px4_sitl_file: str | Path | None = None) -> Px4Setup:
     if first < 0 or first + 3 > 255:
         raise ValueError(f"{path}: link.base_port {config.link.base_port} must be 4560 + the first PX4 instance "
                          f"(4560..4812: PX4 instance i connects to TCP 4560 + i and has system id i + 1)")
-    bridge: dict[str, Any] = {"vehicle_count": 3, **PX4_LOCKSTEP_BRIDGE}
+    bridge: dict[str, Any] = {"vehicle_count": 3, "use_sim_time": True}  # on PX4_CLOCK_REMAP's clock
     for drone in (1, 2, 3):
         instance = first + drone - 1
         bridge.update({f"vehicle{drone}.connection": px4_sitl_connection(instance),
@@ -288,8 +287,6 @@ class StackOptions:
             # only saturate on a drone that does not follow them.
             overrides.setdefault(ATTITUDE_GROUP, {})["control.attitude_observer_gain"] = 0.0
             overrides["mavlink_bridge"] = dict(setup.bridge_parameters)
-            if self.use_sim_time:
-                overrides["mavlink_bridge"]["use_sim_time"] = True
         return overrides
 
     def vehicle_overrides(self) -> dict[str, dict[str, Any]]:
@@ -379,7 +376,7 @@ def stack_description(params_file: str | Path | None = None,
     extra = tuple(ros_arguments)
 
     def spec(package: str, executable: str, name: str, namespace: str = "", base: Mapping[str, Any] = (),
-             group: str | None = None, files: tuple[str, ...] = (params,)) -> NodeSpec:
+             group: str | None = None, files: tuple[str, ...] = (params,), remaps: tuple[str, ...] = ()) -> NodeSpec:
         label = f"{namespace.strip('/')}/{name}" if namespace else name
         merged: dict[str, Any] = dict(base)
         # '*' holds robot parameters: not for a node that is not given the robot's file (the bridge).
@@ -387,7 +384,7 @@ def stack_description(params_file: str | Path | None = None,
             if key is not None:
                 merged.update(overrides.pop(key, {}) if key == label else overrides.get(key, {}))
         return NodeSpec(package=package, executable=executable, name=name, namespace=namespace,
-                        params_files=files, parameters=tuple(merged.items()), ros_arguments=extra)
+                        params_files=files, parameters=tuple(merged.items()), ros_arguments=(*remaps, *extra))
 
     px4 = backend in ("px4_sitl", "px4")
     source = (spec("fpr_control", "state_estimator", "state_estimator") if backend == "px4" else
@@ -402,7 +399,8 @@ def stack_description(params_file: str | Path | None = None,
     if px4:
         bridge = str(Path(bridge_params_file).expanduser().resolve()) if bridge_params_file else \
             default_params_file(BRIDGE_PARAMS_FILE_NAME)
-        nodes.append(spec("fpr_bringup", "mavlink_bridge", "mavlink_bridge", files=(bridge,)))
+        nodes.append(spec("fpr_bringup", "mavlink_bridge", "mavlink_bridge", files=(bridge,),
+                          remaps=PX4_CLOCK_REMAP if backend == "px4_sitl" else ()))
     if view:
         nodes.append(spec("fpr_sim", "viewer", "viewer"))
     if record:

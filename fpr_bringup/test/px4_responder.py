@@ -65,9 +65,8 @@ PX4_EXTRA_STREAMS = {"ATTITUDE": 100.0, "HIGHRES_IMU": 100.0, "ATTITUDE_TARGET":
                      "ALTITUDE": 10.0, "SERVO_OUTPUT_RAW": 10.0, "TIMESYNC": 10.0, "EXTENDED_SYS_STATE": 5.0,
                      "SYSTEM_TIME": 1.0, "VIBRATION": 1.0}
 
-OFFBOARD_SIGNAL_RECENT_S = 0.5  # a setpoint this recent counts as "the stream is on"
 OFFBOARD_SIGNAL_MIN_S = 1.0  # PX4 enables offboard only after more than 1 s of stream
-STREAM_GAP_S = 0.5  # a longer gap restarts the stream's duration
+STREAM_GAP_S = 0.5  # a setpoint this recent counts as "the stream is on"; a longer gap restarts its duration
 
 
 def _floats(text: str, count: int, name: str) -> tuple[float, ...]:
@@ -107,6 +106,9 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--drop-offboard-after", type=float, default=None,
                         help="leave OFFBOARD for POSCTL this many seconds after entering it")
     parser.add_argument("--offboard-loss-s", type=float, default=1.0, help="PX4 COM_OF_LOSS_T")
+    parser.add_argument("--stream-gap-s", type=float, default=STREAM_GAP_S,
+                        help="a setpoint this recent keeps the stream on (a longer gap restarts its duration); more "
+                             "for a bridge paced by a simulation slower than this wall-clock fake")
     parser.add_argument("--silent-file", type=Path, default=None, help="while this file exists, the link is dead")
     parser.add_argument("--heartbeat-rate", type=float, default=1.0)
     parser.add_argument("--telemetry-rate", type=float, default=30.0)
@@ -211,7 +213,7 @@ class FakePx4:
             self.counters["setpoints_ignored"] += 1
             self.record("setpoint_ignored", **fields)
             return
-        if self.last_setpoint is None or now - self.last_setpoint > STREAM_GAP_S:
+        if self.last_setpoint is None or now - self.last_setpoint > self.args.stream_gap_s:
             self.stream_since = now
         self.last_setpoint = now
         self.counters["setpoints"] += 1
@@ -293,7 +295,7 @@ class FakePx4:
 
     def offboard_signal_ok(self) -> bool:
         now = time.monotonic()
-        return (self.last_setpoint is not None and now - self.last_setpoint <= OFFBOARD_SIGNAL_RECENT_S
+        return (self.last_setpoint is not None and now - self.last_setpoint <= self.args.stream_gap_s
                 and now - self.stream_since > OFFBOARD_SIGNAL_MIN_S)
 
     # -- periodic --

@@ -66,6 +66,14 @@ def test_px4_backend_swaps_the_simulator_and_adds_the_bridge_configured_for_the_
     for drone in (1, 2, 3):
         assert nodes[f"drone{drone}/attitude_controller"].parameter_dict["control.attitude_observer_gain"] == 0.0
     assert "disturbance.noise_amplitude" in nodes["passive_controller"].parameter_dict
+    # One clock (docs/px4.md): the bridge on PX4's lockstep clock, with the shipped limits (none widened here).
+    from fpr_control.interface.ros_interface import PX4_CLOCK_TOPIC
+
+    assert parameters["use_sim_time"] is True
+    assert not {"link_timeout_s", "arm_max_heartbeat_age_s", "command_stale_ms"} & set(parameters)
+    assert bridge.ros_arguments[:2] == ("-r", f"/clock:={PX4_CLOCK_TOPIC}")
+    others = [node for label, node in nodes.items() if label != "mavlink_bridge"]
+    assert all("/clock" not in " ".join(node.ros_arguments) for node in others)
 
 
 def test_the_simulator_backend_is_unchanged_and_a_bad_backend_or_port_is_refused(tmp_path):

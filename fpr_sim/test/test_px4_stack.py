@@ -32,6 +32,10 @@ FLOWN_STEPS = 400
 SETTLED_STEP = 100  # the motors' lag (20 ms) settled: 5 time constants after the plant starts (held until
 #                     the three fake PX4s have answered once, which varies on a loaded machine)
 TIMEOUT_S = 600.0  # wall seconds for the stack to start (kernels load) and fly; generous on a loaded machine
+# The fake autopilots count on the wall clock, the bridge on PX4's (the simulation's): at a real-time factor r its
+# 50 Hz stream is 50 r Hz of wall time (r was 0.015 on a loaded machine while the plant was held), so they take a
+# gap of up to this many wall seconds as a live stream and keep OFFBOARD (PX4 itself counts in its own time).
+WALL_CLOCK_AUTOPILOT = ("--stream-gap-s", "60", "--offboard-loss-s", "60")
 
 
 class Lines:
@@ -132,7 +136,7 @@ def px4_stack(tmp_path):
     sitl = tmp_path / "px4_sitl.yaml"
     sitl.write_text(text.replace("base_port: 4560", f"base_port: {4560 + first}"))
     responders = [ResponderProcess(14540 + first + i, tmp_path / f"autopilot{i}.jsonl", system_id=first + i + 1,
-                                   duration_s=TIMEOUT_S).start() for i in range(3)]
+                                   duration_s=TIMEOUT_S, extra_args=WALL_CLOCK_AUTOPILOT).start() for i in range(3)]
     options = StackOptions(backend="px4_sitl", px4_sitl_file=str(sitl), mission=str(config_path("mission_short.yaml")),
                            noise=False, drag=False, monitored=True)
     output = Lines()
@@ -239,7 +243,8 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
     # Each autopilot reports the attitude its drone starts with: the demo arms once the estimates agree.
     responders = [ResponderProcess(
         14540 + first + i, tmp_path / f"autopilot{i}.jsonl", system_id=first + i + 1, duration_s=TIMEOUT_S,
-        extra_args=("--quat-ned-frd", ",".join(f"{v:.9f}" for v in bryant_to_quat_ned_frd(q0[9 + 3 * i:12 + 3 * i]))))
+        extra_args=(*WALL_CLOCK_AUTOPILOT,
+                    "--quat-ned-frd", ",".join(f"{v:.9f}" for v in bryant_to_quat_ned_frd(q0[9 + 3 * i:12 + 3 * i]))))
         .start() for i in range(3)]
     out = tmp_path / "out"
     demo_log = tmp_path / "demo.log"
@@ -286,6 +291,8 @@ def test_fpr_demo_px4_arms_the_fake_px4s_and_writes_the_simulated_demos_report(t
     assert max(late) <= px4["px4_late_exchanges"] <= min(sum(late), px4["px4_exchanges"]), px4
     assert px4["px4_late_share"] == pytest.approx(px4["px4_late_exchanges"] / px4["px4_exchanges"], abs=1e-6)
     assert all(0 < px4[f"px4_{i}_answers"] <= peer.sensors for i, peer in enumerate(peers)), px4
+    # The plant waited for the bridge's setpoints (One clock, docs/px4.md): it reported, never lied nor timed out.
+    assert px4["px4_bridge_reports"] > 0 and px4["px4_bridge_lies"] == 0 and px4["px4_bridge_timeouts"] == 0, px4
     assert (out / "recording" / "metadata.yaml").is_file()
     assert (out / "fig6_passive_coordinates.png").is_file() and (out / "tracking_errors.png").is_file()
     assert "Table II" in stdout and "PX4 in the loop: late answers at" in stdout

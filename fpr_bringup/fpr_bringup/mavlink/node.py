@@ -46,10 +46,15 @@ stops waiting at once could delay another. Not async callbacks: rclpy's executor
 every pass of its wait loop (Executor._wait_for_ready_callbacks yields every task not done), so a coroutine
 awaiting the ACKs would busy-spin a core for seconds, in an emergency, on a 2-core vehicle computer.
 
-Time: link timing (heartbeat age, stale commands, setpoint schedule) is the core's monotonic clock, never ROS
-time; this node's timers run on the steady clock too, so status and telemetry keep flowing when the rest of
-the stack runs on a paused simulated clock. Header stamps use the node clock (ROS time, honours use_sim_time),
-back-dated by the sample's age on the monotonic clock.
+Time (docs/px4.md, "One clock"): the core times the links, the commands' staleness and the setpoint stream on
+its clock: the monotonic wall clock, or with use_sim_time (a lockstep SITL stack) a `clock.SimulationClock` set
+from this node's /clock subscription (in the fast path's callback group, so commands and clock are taken in the
+order they come; the stack remaps /clock to PX4's lockstep clock, fpr_control.interface.ros_interface.
+PX4_CLOCK_TOPIC), with its wall backstop (sim_clock_backstop_s). On that clock the bridge also publishes how far
+its setpoints have come (SETPOINT_PROGRESS_TOPIC, fpr_msgs/SetpointProgress: when it changes after a command, and
+at status_rate_hz), which the HIL physics waits for. This node's timers run on the steady clock, so status and
+telemetry keep flowing when the simulated clock stands. Header stamps use the node clock (ROS time, honours
+use_sim_time), back-dated by the sample's age on the core's clock.
 
 Parameters (all read-only): the schema of `parameters` (BRIDGE_SCHEMA, and VEHICLE_SCHEMA under
 `vehicleN.` for N = 1..vehicle_count), declared under those names with their descriptions and ranges; the
@@ -72,18 +77,20 @@ import traceback
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from fpr_msgs.msg import DroneCommand, DroneState, LinkStatus
+from fpr_msgs.msg import DroneCommand, DroneState, LinkStatus, SetpointProgress
 from fpr_msgs.srv import VehicleCommand as VehicleCommandSrv
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import BatteryState
 
 from fpr_control.common.parameter_spec import ParameterError
-from fpr_control.interface.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, TELEMETRY_QOS, drone_topic,
-                                                 refuse_unknown_parameters, run_node)
+from fpr_control.interface.ros_interface import (CONTROL_QOS, DIAGNOSTICS_TOPIC, SETPOINT_PROGRESS_TOPIC,
+                                                 TELEMETRY_QOS, drone_topic, refuse_unknown_parameters, run_node)
 
+from .clock import SimulationClock
 from .commands import VehicleCommand
 from .config import BridgeConfig, parameters_help, shipped_parameter_file
 from .core import BridgeCore
@@ -147,6 +154,9 @@ class MavlinkBridgeNode(Node):
         self.count = len(self.config.vehicles)
         self.frame_id = self.config.frame_id
         self.rates_mode = self.config.setpoint_mode == "attitude_rates"
+        self.simulation = (SimulationClock(self.config.sim_clock_backstop_s)
+                           if self.get_parameter("use_sim_time").value else None)
+        self.core_clock = self.simulation or time.monotonic
         self.core = self._open_core()
         self.inputs = InputCounters(self.count)
         self.published = PublishedSamples(self.count)
@@ -154,6 +164,10 @@ class MavlinkBridgeNode(Node):
         self._create_vehicle_topics()
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._create_service_nodes()
+        if self.simulation is not None:
+            self.progress_publisher = self.create_publisher(SetpointProgress, SETPOINT_PROGRESS_TOPIC, TELEMETRY_QOS)
+            self._published_progress = None
+            self.create_subscription(ClockMessage, "/clock", self.on_clock, 10, callback_group=self._io_group)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / self.config.telemetry_rate_hz, self.publish_telemetry, callback_group=self._io_group,
                           clock=steady)
@@ -178,7 +192,7 @@ class MavlinkBridgeNode(Node):
         core_logger.setLevel(logging.INFO)
         core_logger.propagate = False
         try:
-            return BridgeCore(self.config)
+            return BridgeCore(self.config, clock=self.core_clock)
         except (OSError, ValueError) as error:  # a connection string that does not parse, a port in use
             core_logger.removeHandler(self._log_handler)
             raise ParameterError(f"cannot open the vehicle links: {error} (check vehicleN.connection)") from None
@@ -218,7 +232,7 @@ class MavlinkBridgeNode(Node):
         """Validate one DroneCommand and hand it to the core; bad input is rejected, counted and reported.
         Its age counts from this callback's entry (rclpy's EventsExecutor passes no MessageInfo, so the
         middleware's reception time is not available here)."""
-        received_at = time.monotonic()  # the core's clock
+        received_at = self.core_clock()
         self.inputs.received[index] += 1
         try:
             thrust, eta, rates = command_inputs(index, message.drone_index, message.thrust, message.eta_desired,
@@ -230,7 +244,25 @@ class MavlinkBridgeNode(Node):
             return
         # The core checks the rest (negative or implausible thrust, tilt, rate limits) and counts and logs
         # its own rejections; diagnostics report both counts.
-        self.core.on_command(index, thrust, eta, rates, _stamp_seconds(message.header.stamp), received_at)
+        self.core.on_command(index, thrust, eta, rates, _stamp_seconds(message.header.stamp), received_at,
+                             int(message.step))
+        if self.simulation is not None:
+            self.publish_progress(only_if_changed=True)
+
+    def on_clock(self, message: ClockMessage) -> None:
+        """The simulator's time (use_sim_time): the core's clock."""
+        self.simulation.set(_stamp_seconds(message.clock))
+
+    def publish_progress(self, only_if_changed: bool) -> None:
+        """How far the setpoints have come (use_sim_time), for the HIL physics."""
+        progress = self.core.setpoint_progress()
+        if only_if_changed and progress == self._published_progress:
+            return
+        self._published_progress = progress
+        message = SetpointProgress(forwarding=progress.forwarding, step=progress.step or 0,
+                                   clear_until=_stamp(progress.clear_until_ns))
+        message.header.stamp = self.get_clock().now().to_msg()
+        self.progress_publisher.publish(message)
 
     # ------------------------------------------------------------------ vehicle commands
     def on_vehicle_command(self, request: VehicleCommandSrv.Request, response: VehicleCommandSrv.Response):
@@ -263,7 +295,7 @@ class MavlinkBridgeNode(Node):
         wait_s = self.config.ack_timeout_s * self.config.command_attempts + COMMAND_WAIT_MARGIN_S
         response.success, response.message = answer_vehicle_command(
             self.core, self.count, wait_s, request.command, int(request.drone_index), bool(request.force),
-            self._announce_vehicle_command)
+            self._announce_vehicle_command, self.core_clock)
         # One call site per severity: rclpy binds a logging call site to the severity of its first call
         # and raises ValueError('Logger severity cannot be changed between calls.') on another.
         if response.success:
@@ -278,14 +310,15 @@ class MavlinkBridgeNode(Node):
     # ------------------------------------------------------------------ telemetry out
     def publish_telemetry(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        monotonic_now = time.monotonic()
+        monotonic_now = self.core_clock()
         published = self.published
         for index in range(1, self.count + 1):
             telemetry = self.core.telemetry(index)
             position_new = published.is_new(index, "position", telemetry.position_received_s)
             attitude_new = published.is_new(index, "attitude", telemetry.attitude_received_s)
             have_pose = telemetry.position_enu is not None and telemetry.attitude_quat_enu_flu is not None
-            latest = max(telemetry.position_received_s or -math.inf, telemetry.attitude_received_s or -math.inf)
+            latest = max(-math.inf if received is None else received  # 0.0 is a time (a simulated clock's)
+                         for received in (telemetry.position_received_s, telemetry.attitude_received_s))
             if have_pose and (position_new or attitude_new):
                 stamp = _stamp(stamp_ns(latest, now_ns, monotonic_now))
                 self._publish_pose(index, telemetry, stamp)
@@ -362,6 +395,8 @@ class MavlinkBridgeNode(Node):
         return message
 
     def publish_link_status(self) -> None:
+        if self.simulation is not None:
+            self.publish_progress(only_if_changed=False)  # also for a reader that matched late
         for index in range(1, self.count + 1):
             status = self.core.link_status(index)
             self.published.status_changed(index, status)
@@ -389,6 +424,9 @@ class MavlinkBridgeNode(Node):
         core = getattr(self, "core", None)
         if core is not None:
             core.close()
+        simulation = getattr(self, "simulation", None)
+        if simulation is not None:
+            simulation.close()
         handler = getattr(self, "_log_handler", None)
         if handler is not None:
             logging.getLogger(CORE_LOGGER).removeHandler(handler)

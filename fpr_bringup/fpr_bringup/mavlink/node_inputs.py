@@ -4,6 +4,7 @@ from __future__ import annotations
 import concurrent.futures
 import math
 import threading
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -89,11 +90,28 @@ def emergency_stop_refusal(command: str, service: str, general_service: str) -> 
             f"(give '' or 'emergency_stop'; other commands: {general_service})")
 
 
+def wait_on_clock(futures: list, wait_s: float, clock: Callable[[], float], poll_s: float = 0.05) -> None:
+    """Wait for `futures` up to `wait_s` seconds of `clock` (the core's: simulated seconds in SITL), or until that
+    clock has stood still for `wait_s` wall seconds (a stopped simulation must not hold a service thread)."""
+    start = last = clock()
+    moved_at = time.monotonic()
+    while True:
+        _, pending = concurrent.futures.wait(futures, timeout=poll_s)
+        now = clock()
+        if not pending or now - start >= wait_s:
+            return
+        if now > last:
+            last, moved_at = now, time.monotonic()
+        elif time.monotonic() - moved_at >= wait_s:
+            return
+
+
 def answer_vehicle_command(core: BridgeCore, count: int, wait_s: float, text: str, drone_index: int, force: bool,
-                           announce: Callable[[str], None]) -> tuple[bool, str]:
+                           announce: Callable[[str], None],
+                           clock: Callable[[], float] = time.monotonic) -> tuple[bool, str]:
     """(success, message) of a vehicle-command call: the command sent to the drone (or, ALL_DRONES, every one of
-    the `count`), then every answer awaited up to `wait_s` in the calling thread. `announce` gets the line
-    saying what is sent."""
+    the `count`), then every answer awaited up to `wait_s` on the core's `clock` in the calling thread
+    (`wait_on_clock`). `announce` gets the line saying what is sent."""
     try:
         command = VehicleCommand(text.strip().lower())
     except ValueError:
@@ -107,7 +125,7 @@ def answer_vehicle_command(core: BridgeCore, count: int, wait_s: float, text: st
     except (ValueError, RuntimeError) as error:
         return False, f"{command.value} refused: {error}"
     futures = futures if isinstance(futures, list) else [futures]
-    concurrent.futures.wait(futures, timeout=wait_s)
+    wait_on_clock(futures, wait_s, clock)
     results: list[str] = []
     success = True
     for number, future in zip(range(1, count + 1) if drone_index == ALL_DRONES else [drone_index], futures):
