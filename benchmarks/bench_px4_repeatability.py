@@ -76,18 +76,26 @@ def run_once(steps: int, seed: int, folder: Path) -> tuple[dict[int, np.ndarray]
     return {step: q for step, (q, _) in listener.truth.items() if step <= steps}, setpoints
 
 
+def flight(setpoints: list[tuple]) -> list[tuple]:
+    """The setpoints from the first that differs from the held state's (the plant held before the fakes answered:
+    how many go out then depends on the wall clock), their times counted from it."""
+    start = next((i for i, s in enumerate(setpoints) if s[1:] != setpoints[0][1:]), len(setpoints))
+    flown = setpoints[start:]
+    return [(s[0] - flown[0][0], *s[1:]) for s in flown]
+
+
 def compare(reference, other) -> str:
     (truth_a, setpoints_a), (truth_b, setpoints_b) = reference, other
     common = sorted(set(truth_a) & set(truth_b))
     worst = max(float(np.max(np.abs(truth_a[k] - truth_b[k]))) for k in common) if common else float("nan")
     parts = [f"trajectory: {len(common)} common samples, max |dq| {worst:.3g}"]
     for index, (a, b) in enumerate(zip(setpoints_a, setpoints_b), start=1):
+        a, b = flight(a), flight(b)
         n = min(len(a), len(b))
         same_content = sum(x[1:] == y[1:] for x, y in zip(a[:n], b[:n]))
-        t0a, t0b = (a[0][0] if a else 0), (b[0][0] if b else 0)
-        same_time = sum(x[0] - t0a == y[0] - t0b for x, y in zip(a[:n], b[:n]))
-        parts.append(f"drone {index}: {len(a)} vs {len(b)} setpoints, first {n}: {same_content} same command, "
-                     f"{same_time} same time")
+        same_time = sum(x[0] == y[0] for x, y in zip(a[:n], b[:n]))
+        parts.append(f"drone {index}: flight setpoints {len(a)} vs {len(b)}, of the first {n}: {same_content} carry "
+                     f"the same command, {same_time} left at the same time")
     return "; ".join(parts)
 
 
