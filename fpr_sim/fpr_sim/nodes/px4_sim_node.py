@@ -102,8 +102,8 @@ class Px4SimulatorNode(SimulatorNode):
                 ("px4_bridge_worst_wait_ms", f"{stats.worst_wait_s * 1e3:.1f}")]
 
     def publish_state(self) -> None:
+        self.gate.published(self.core.step)  # first: the bridge may report on this state before publish returns
         super().publish_state()
-        self.gate.published(self.core.step)
 
     def integrate(self) -> bool:
         """The plant driven by PX4's motor outputs through the rotor models (the commands' u1 and tau unused), once
