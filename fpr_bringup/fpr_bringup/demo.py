@@ -335,12 +335,14 @@ def read_run_inputs(args: argparse.Namespace) -> tuple | None:
     from fpr_control.common.config_files import config_path
     from fpr_control.common.parameters import ParameterError, RobotParameters, load_plant_overrides, plant_parameters
     from fpr_control.maths.trajectory import Mission, MissionError
+    from fpr_control.interface.ros_interface import refuse_other_drone_counts
 
     try:
         params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         plant_parameters(params, overrides)   # refuse a bad combination before starting anything
+        refuse_other_drone_counts(params, "ROS stack")
         if args.scene:
             scene_source(args.scene, params, overrides)   # a missing or malformed scene too
     except (ParameterError, MissionError, FileNotFoundError) as error:

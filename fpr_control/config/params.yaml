@@ -5,6 +5,9 @@
   ros__parameters:
     geometry:
       platform_radius: 0.1        # l_r, O_p to each revolute joint R_i (m)
+      drone_count: 3              # N legs and quadrotors, 3 to 8 (the ROS nodes take 3 only for now)
+      # attachment_angles: [0.0, 2.0943951023931953, -2.0943951023931953]  # optional, one per drone (rad);
+      #                              absent: evenly spaced, 2 pi (i - 1) / N wrapped into (-pi, pi]
       leg_length: 0.8             # l_leg, R_i to the drone centre O_i (m)
     platform:
       mass: 1.0                   # kg

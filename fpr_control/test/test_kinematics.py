@@ -1,8 +1,11 @@
 """Leg tips, the Jacobian of eq. (10) against finite differences, and det A of eqs. (8)-(9)."""
 import numpy as np
+import pytest
 
 from conftest import random_passive_state
-from fpr_control.maths.kinematics import leg_tip_positions, singularity_matrix, singularity_measure
+from fpr_control.common.parameters import RobotParameters
+from fpr_control.maths.kinematics import (leg_tip_positions, leg_tips_in_platform, singularity_matrix,
+                                          singularity_measure)
 from fpr_control.maths.reduced_model import ReducedModel
 from fpr_control.maths.rotations import bryant_rotation
 
@@ -91,3 +94,41 @@ def test_det_a_zeros_are_where_the_jacobian_loses_rank(params):
     assert singular_values[-1] < 1e-7 * singular_values[0]
     q[7] += 0.1
     assert np.linalg.svd(model.jacobian(q), compute_uv=False)[-1] > 1e-3
+
+
+def test_the_measure_for_any_n_ranks_configurations_like_det_a_at_three():
+    """At N = 3 the singular-value measure of K (the general one) and |det A| rank a random workspace grid alike,
+    and both vanish together: at q = 0 (legs in the platform plane) |det A| = 0 and K loses rank."""
+    from scipy.stats import spearmanr
+
+    from fpr_control.maths.kinematics import constraint_matrix
+    params = RobotParameters()
+    grid = np.random.default_rng(0).uniform(-np.pi / 2, 0.3, size=(2000, 3))
+    general = np.array([np.linalg.svd(constraint_matrix(q, params), compute_uv=False)[-1] for q in grid])
+    assert spearmanr(singularity_measure(grid, params), general).statistic > 0.9
+    flat = np.zeros(3)
+    assert singularity_measure(flat, params) < 1e-12
+    assert np.linalg.svd(constraint_matrix(flat, params), compute_uv=False)[-1] < 1e-12
+
+
+@pytest.mark.parametrize("count", [4, 6])
+def test_the_measure_at_n_drones_is_the_smallest_singular_value_and_refuses_flat_legs(count):
+    """N > 3: the kernel gives K's smallest singular value (numpy's SVD, an independent oracle), positive at the
+    nominal hover angles and zero with every leg in the platform plane (no vertical force from the legs' rates)."""
+    from fpr_control.maths.kinematics import constraint_matrix
+    params = RobotParameters().replace(drone_count=count)
+    angles = np.full(count, -np.pi / 4)
+    expected = np.linalg.svd(constraint_matrix(angles, params), compute_uv=False)[-1]
+    assert singularity_measure(angles, params) == pytest.approx(expected, rel=1e-12) and expected > 0.1
+    assert singularity_measure(np.zeros(count), params) < 1e-12
+    grid = np.random.default_rng(1).uniform(-1.4, -0.2, size=(50, count))
+    assert singularity_measure(grid, params).shape == (50,)
+
+
+def test_leg_tips_follow_the_attachment_angles_for_n_drones():
+    """N = 4 evenly spaced: the tips lie at 90 deg from each other, at the closed-form reach and height."""
+    params = RobotParameters().replace(drone_count=4)
+    tips = leg_tips_in_platform(np.full(4, -0.5), params)
+    reach = params.platform_radius + params.leg_length * np.cos(-0.5)
+    np.testing.assert_allclose(tips[:, :2], reach * np.array([[1, 0], [0, 1], [-1, 0], [0, -1]]), atol=1e-15)
+    np.testing.assert_allclose(tips[:, 2], -params.leg_length * np.sin(-0.5))

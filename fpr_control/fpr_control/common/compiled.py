@@ -130,11 +130,11 @@ def as_rows(array, width: int = 3) -> tuple[np.ndarray, tuple[int, ...]]:
     return np.ascontiguousarray(array.reshape(-1, width)), array.shape[:-1]
 
 
-def map_rows(batch_kernel, out_tail: tuple[int, ...], *arrays, constants: tuple = ()) -> np.ndarray:
-    """Broadcast `arrays` (..., 3) against each other, run batch_kernel(*rows, *constants, out) on their
-    (n, 3) rows, and return out (n, *out_tail) shaped (..., *out_tail): the public form of a row kernel."""
+def map_rows(batch_kernel, out_tail: tuple[int, ...], *arrays, constants: tuple = (), width: int = 3) -> np.ndarray:
+    """Broadcast `arrays` (..., width) against each other, run batch_kernel(*rows, *constants, out) on their
+    (n, width) rows, and return out (n, *out_tail) shaped (..., *out_tail): the public form of a row kernel."""
     broadcast = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in arrays))
-    rows = [as_rows(a)[0] for a in broadcast]
+    rows = [as_rows(a, width)[0] for a in broadcast]
     out = np.empty((len(rows[0]),) + out_tail)
     batch_kernel(*rows, *constants, out)
     return out.reshape(broadcast[0].shape[:-1] + out_tail)

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-KINDS = ("number", "integer", "boolean", "string", "name", "choice")  # name: a non-empty string
+KINDS = ("number", "numbers", "integer", "boolean", "string", "name", "choice")
+# name: a non-empty string; numbers: a list of at most `length` numbers (any count, e.g. one per drone)
 
 
 class ParameterError(ValueError):
@@ -45,7 +46,7 @@ class ParameterSpec:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"kind {self.kind!r} of '{self.attribute}': expected one of {', '.join(KINDS)}")
-        if self.length and self.kind != "number":
+        if self.length and self.kind not in ("number", "numbers"):
             raise ValueError(f"'{self.attribute}': only a number may be a list (length {self.length})")
 
     def accepted(self) -> str:
@@ -61,7 +62,10 @@ class ParameterSpec:
         left = "[" if self.low_inclusive else "("
         if self.kind == "integer":
             return f"an integer in {left}{self.low:.0f}, {self.high:.0f}]"
-        kind = "a number" if self.length == 0 else f"a list of {self.length} numbers, each"
+        if self.kind == "numbers":
+            kind = f"a list of at most {self.length} numbers, each"
+        else:
+            kind = "a number" if self.length == 0 else f"a list of {self.length} numbers, each"
         return f"{kind} in {left}{self.low}, {self.high}]"
 
     def check(self, name: str, value: Any) -> Any:
@@ -80,6 +84,14 @@ class ParameterSpec:
             if (self.kind == "name" and not value) or (self.kind == "choice" and value not in self.choices):
                 raise self._refusal(name, value, "is not accepted")
             return value
+        if self.kind == "numbers":
+            if not isinstance(value, (list, tuple, np.ndarray)) or len(value) > self.length:
+                raise self._refusal(name, value, "has the wrong type")
+            if not all(_is_number(number) for number in value):
+                raise self._refusal(name, value, "has the wrong type")
+            if not all(self._within_range(float(number)) for number in value):
+                raise self._refusal(name, value, "is out of range")
+            return tuple(float(number) for number in value)
         if self.length and (not isinstance(value, (list, tuple, np.ndarray)) or len(value) != self.length):
             raise self._refusal(name, value, "has the wrong type")
         numbers = tuple(value) if self.length else (value,)

@@ -26,6 +26,13 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
     "geometry.platform_radius": ParameterSpec(
         "platform_radius", "distance l_r from the platform centroid O_p to each revolute joint R_i (m)",
         low=0.0, low_inclusive=False, high=10.0),
+    "geometry.drone_count": ParameterSpec(
+        "drone_count", "number N of legs and quadrotors (docs/n_drones.md); the ROS nodes, the launcher and the "
+        "MAVLink bridge take 3 only for now", low=3, high=8, kind="integer"),
+    "geometry.attachment_angles": ParameterSpec(
+        "attachment_angles", "angles g_i of the legs' revolute joints R_i on the platform, counter-clockwise from x_p, "
+        "one per drone (rad); optional: absent or [] gives them evenly spaced, 2 pi (i - 1) / N wrapped into "
+        "(-pi, pi]", length=8, low=-math.pi, high=math.pi, kind="numbers", default=()),
     "geometry.leg_length": ParameterSpec(
         "leg_length", "leg length l_leg from R_i to the drone centre O_i (m); must exceed platform_radius",
         low=0.0, low_inclusive=False, high=10.0),
@@ -235,9 +242,10 @@ TUNABLE_KEYS: tuple[str, ...] = tuple(name for name, spec in PARAMETER_SCHEMA.it
 # controller's own and stay those of the shared file.
 PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
     name for name in PARAMETER_SCHEMA
-    if name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance", "tool", "scene",
-                                "actuator", "sensing", "wind")
-    or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
+    if (name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance", "tool", "scene",
+                                 "actuator", "sensing", "wind")
+        or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
+    and name != "geometry.drone_count")   # the true world has the drones the controllers command
 
 
 # The parameters as compiled kernels read them (`RobotParameters.record`): one record whose fields are the
@@ -249,6 +257,12 @@ KERNEL_RECORD = np.dtype([(spec.attribute, np.float64, (spec.length,)) if spec.l
                           for spec in _KERNEL_SPECS])
 
 
+def evenly_spaced_angles(count: int) -> tuple[float, ...]:
+    """g_i = 2 pi (i - 1) / N wrapped into (-pi, pi]: for N = 3 exactly 0, 2pi/3, -2pi/3, the paper's angles."""
+    return tuple(2.0 * math.pi * k / count if 2 * k <= count else -(2.0 * math.pi * (count - k) / count)
+                 for k in range(count))
+
+
 def _diag(values: tuple[float, float, float]) -> np.ndarray:
     return np.diag(np.asarray(values, dtype=float))
 
@@ -258,6 +272,8 @@ class RobotParameters:
     """Every number the model, plant and controllers share. Defaults: the paper's Table I and section V."""
 
     platform_radius: float = 0.1
+    drone_count: int = 3
+    attachment_angles: tuple[float, ...] = ()   # () on input: evenly spaced (`evenly_spaced_angles`)
     leg_length: float = 0.8
     platform_mass: float = 1.0
     platform_inertia: tuple[float, float, float] = (0.03, 0.03, 0.05)
@@ -329,13 +345,24 @@ class RobotParameters:
             raise ParameterError(
                 f"geometry.leg_length = {self.leg_length} must exceed geometry.platform_radius = "
                 f"{self.platform_radius} (a leg shorter than the platform radius folds into the platform)")
+        object.__setattr__(self, "attachment_angles", self._checked_attachment_angles())
+
+    def _checked_attachment_angles(self) -> tuple[float, ...]:
+        """The given angles, or evenly spaced ones when none are given; ParameterError unless one per drone, apart."""
+        angles = self.attachment_angles or evenly_spaced_angles(self.drone_count)
+        if len(angles) != self.drone_count:
+            raise ParameterError(
+                f"geometry.attachment_angles has {len(angles)} angles {list(angles)} but geometry.drone_count = "
+                f"{self.drone_count}: give one angle per drone, or none (evenly spaced); with "
+                "RobotParameters.replace, pass attachment_angles=() with a new drone_count")
+        ordered = sorted(angles)
+        gaps = [b - a for a, b in zip(ordered, ordered[1:])] + [ordered[0] + 2.0 * math.pi - ordered[-1]]
+        if min(gaps) < 1e-3:
+            raise ParameterError(f"geometry.attachment_angles {list(angles)}: two legs share an attachment "
+                                 "(angles less than 1e-3 rad apart), which makes the robot singular")
+        return tuple(angles)
 
     # --- derived quantities, named after the paper -------------------------------------------
-    @property
-    def attachment_angles(self) -> np.ndarray:
-        """gamma_i = 0, 2pi/3, -2pi/3 (rad)."""
-        return np.array([0.0, 2.0 * math.pi / 3.0, -2.0 * math.pi / 3.0])
-
     @property
     def gravity_vector(self) -> np.ndarray:
         return np.array([0.0, 0.0, -self.gravity])
@@ -366,7 +393,7 @@ class RobotParameters:
 
     @property
     def total_mass(self) -> float:
-        return self.platform_mass + self.tool_mass + 3.0 * (self.leg_mass + self.drone_mass)
+        return self.platform_mass + self.tool_mass + float(self.drone_count) * (self.leg_mass + self.drone_mass)
 
     def record(self) -> np.ndarray:
         """The parameters as a (1,) array of KERNEL_RECORD, what compiled kernels read."""
@@ -376,6 +403,10 @@ class RobotParameters:
         return out
 
     def replace(self, **changes: Any) -> "RobotParameters":
+        """A copy with `changes`; a new drone_count alone also respaces evenly spaced attachment angles."""
+        if "drone_count" in changes and "attachment_angles" not in changes \
+                and self.attachment_angles == evenly_spaced_angles(self.drone_count):
+            changes["attachment_angles"] = ()
         return dataclasses.replace(self, **changes)
 
     def differences(self, other: "RobotParameters") -> list[str]:

@@ -57,6 +57,7 @@ from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
 from fpr_control.maths.reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from fpr_control.maths.rotations import rotation_into
+from fpr_control.controllers.thrust_allocation import solve_thrusts
 from fpr_control.controllers.thrust_mapping import (
     attitude_for_thrust_into,
     attitude_for_thrusts,
@@ -64,27 +65,6 @@ from fpr_control.controllers.thrust_mapping import (
     thrust_input_of,
 )
 from fpr_control.maths.trajectory import Mission, MissionTables, reference_into
-
-
-@kernel
-def solve_thrusts(jacobian, generalized):
-    """t^d = J^-T (M nu_1 + c), eq. (26), from J and the generalized forces; stacked world thrusts (9,).
-
-    Near a singularity J^-T grows without bound; an exactly singular J falls back to the
-    least-squares thrust, and the thrust saturation downstream bounds the rest.
-    """
-    if not (np.all(np.isfinite(jacobian)) and np.all(np.isfinite(generalized))):
-        return np.full(generalized.shape[0], np.nan)   # as numpy's solve would give; the plant refuses it
-    transposed = np.ascontiguousarray(jacobian.T)
-    solved = True
-    try:
-        thrusts = np.linalg.solve(transposed, generalized)
-    except Exception:  # numba raises LinAlgError for an exactly singular J
-        solved = False
-        thrusts = np.empty(0)
-    if not solved:  # numpy's default cut-off, machine epsilon times the size
-        thrusts = np.linalg.lstsq(transposed, generalized, rcond=np.finfo(np.float64).eps * transposed.shape[0])[0]
-    return thrusts
 
 
 def thrust_for_acceleration(model: ReducedModel, jacobian: np.ndarray, passive_coordinates: np.ndarray,
@@ -374,6 +354,10 @@ class PassiveController:
 
     def __init__(self, params: RobotParameters, mission: Mission, model: ReducedModel | None = None,
                  contact=None) -> None:
+        if params.drone_count != 3:
+            raise ValueError(f"geometry.drone_count = {params.drone_count}: the passive controller runs 3 drones only "
+                             "for now; the N-drone pieces are the model, kinematics and thrust allocation "
+                             "(docs/n_drones.md)")
         self.params = params
         self.model = model or ReducedModel(params)
         self._smoothed_feedback = np.zeros((2, 3, 3))

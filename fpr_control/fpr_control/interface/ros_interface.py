@@ -89,7 +89,7 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
         descriptor = ParameterDescriptor(description=f"{spec.description}; {spec.accepted()}"
                                          + ("; tunable while the node runs" if spec.tunable else ""),
                                          dynamic_typing=True, read_only=not spec.tunable)
-        if spec.length == 0 and math.isfinite(spec.low) and math.isfinite(spec.high):
+        if spec.kind == "number" and spec.length == 0 and math.isfinite(spec.low) and math.isfinite(spec.high):
             descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
                                                                   to_value=float(spec.high), step=0.0)]
         # No default: a key missing from the parameter file must refuse the start, not fall back.
@@ -101,12 +101,22 @@ def declare_robot_parameters(node: Node) -> RobotParameters:
         if value is not None:
             values[name] = value
     try:
-        return RobotParameters.from_flat(values)
+        params = RobotParameters.from_flat(values)
     except ParameterError as error:
         if not values:
             raise ParameterError(f"{error} -- no shared parameters at all: start the node with --ros-args "
                                  "--params-file <install>/share/fpr_control/config/params.yaml") from error
         raise
+    refuse_other_drone_counts(params, f"node '{node.get_name()}'")
+    return params
+
+
+def refuse_other_drone_counts(params: RobotParameters, who: str) -> None:
+    """ParameterError unless geometry.drone_count is 3: the messages, nodes, launcher and bridge carry three drones
+    (docs/n_drones.md); N drones run in process only (fpr-paper-sim) for now."""
+    if params.drone_count != 3:
+        raise ParameterError(f"geometry.drone_count = {params.drone_count}: the {who} runs 3 drones only for now "
+                             "(its messages carry three); N drones run in process, fpr-paper-sim (docs/n_drones.md)")
 
 
 def accept_live_tuning(node: Node, current, retune) -> None:

@@ -1,10 +1,11 @@
 """The controller's model of the robot, eq. (22): M(q_p) q_p_ddot + c(q_p, q_p_dot) = J(q_p)^T t.
 
 Built with Pinocchio on the equivalent passive architecture of section III-C: the platform and
-the three legs, each drone replaced by a point mass at its leg tip, and only the thrusts applied
-at the tips. The platform is a chain of three prismatic and three revolute joints (x, y, z, then
+its N = geometry.drone_count legs, each drone replaced by a point mass at its leg tip, and only the thrusts
+applied at the tips. The platform is a chain of three prismatic and three revolute joints (x, y, z, then
 Rx, Ry, Rz with massless links in between), so Pinocchio's configuration and velocity are exactly
-the paper's q_p = [x, y, z, phi_p, theta_p, psi_p, q1, q2, q3] and its time derivative.
+the paper's q_p = [x, y, z, phi_p, theta_p, psi_p, q1, ..., qN] (6 + N) and its time derivative; J is
+3N x (6 + N) (square, 9 x 9, for the paper's three drones).
 """
 from __future__ import annotations
 
@@ -34,12 +35,18 @@ def platform_body_inertia(params: RobotParameters) -> pin.Inertia:
     return body
 
 
+def passive_coordinate_names(count: int) -> tuple[str, ...]:
+    """The names of q_p for `count` drones (PASSIVE_COORDINATE_NAMES for three)."""
+    return PASSIVE_COORDINATE_NAMES[:6] + tuple(f"q{i}" for i in range(1, count + 1))
+
+
 @kernel
 def _require_nine(q, q_dot, x, out):
-    """ValueError unless the four arrays are C-contiguous with 9 numbers each (what the bridge's C reads)."""
+    """ValueError unless the four arrays are C-contiguous with as many numbers as q (6 + N, what the bridge's C
+    reads; the bridge itself checks nothing, so the callers pass arrays of the model's size)."""
     for array in (q, q_dot, x, out):
-        if not (array.flags.c_contiguous and array.size == 9):
-            raise ValueError("the reduced model's bridge functions need C-contiguous arrays of 9 numbers")
+        if not (array.flags.c_contiguous and array.size == q.size and q.size >= 9):
+            raise ValueError("the reduced model's bridge functions need C-contiguous arrays of 6 + N numbers")
 
 
 @kernel
@@ -58,15 +65,15 @@ def forward_dynamics_into(address, q, q_dot, tau, out):
 
 @kernel
 def jacobian_into(address, q, out):
-    """out = J (9 x 9, C-contiguous) of eq. (10), v = J q_p_dot: the tip frames' linear Jacobian rows, stacked."""
-    if not (q.flags.c_contiguous and q.size == 9 and out.flags.c_contiguous and out.size == 81):
-        raise ValueError("jacobian_into needs C-contiguous q (9,) and out (9, 9)")
+    """out = J (3N x (6 + N), C-contiguous) of eq. (10), v = J q_p_dot: the tip frames' linear Jacobian rows."""
+    if not (q.flags.c_contiguous and out.flags.c_contiguous and out.size == 3 * (q.size - 6) * q.size):
+        raise ValueError("jacobian_into needs C-contiguous q (6 + N,) and out (3N, 6 + N)")
     tip_jacobian_c(address, q.ctypes, out.ctypes)
 
 
 @dataclass
 class ReducedDynamics:
-    """M (9x9), c (9) and J (9x9) of eq. (22) at one state; arrays are owned by the model and reused."""
+    """M, c and J (3N x (6 + N)) of eq. (22) at one state; arrays are owned by the model and reused."""
 
     mass_matrix: np.ndarray
     bias: np.ndarray
@@ -80,8 +87,11 @@ class ReducedModel:
         self.params = params
         self.model = self._build(params)
         self.data = self.model.createData()
-        self.tip_frames = [self.model.getFrameId(f"leg{i}_tip") for i in (1, 2, 3)]
-        self._dynamics = ReducedDynamics(np.zeros((9, 9)), np.zeros(9), np.zeros((9, 9)))
+        count = params.drone_count
+        self.size = 6 + count   # of q_p
+        self.tip_frames = [self.model.getFrameId(f"leg{i}_tip") for i in range(1, count + 1)]
+        self._dynamics = ReducedDynamics(np.zeros((self.size, self.size)), np.zeros(self.size),
+                                         np.zeros((3 * count, self.size)))
         self.bridge = model_handle(self.model, tip_frames=self.tip_frames)   # for the compiled kernels
         self.address = self.bridge.address
 
@@ -112,29 +122,30 @@ class ReducedModel:
         pin.computeAllTerms(model, data, passive_coordinates, passive_rates)
         out.mass_matrix[:] = data.M
         # crba fills the upper triangle only.
-        lower = np.tril_indices(9, -1)
+        lower = np.tril_indices(self.size, -1)
         out.mass_matrix[lower] = out.mass_matrix.T[lower]
         out.bias[:] = data.nle
         self.jacobian(passive_coordinates, out=out.jacobian)
         return out
 
     def jacobian(self, passive_coordinates: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """J of eq. (10): stacked leg-tip velocities v = J q_p_dot (9x9; written into `out` if given, C-contiguous)."""
-        out = np.empty((9, 9)) if out is None else out
-        if out.shape != (9, 9) or out.dtype != np.float64 or not out.flags.c_contiguous:
-            raise ValueError("out must be a C-contiguous float (9, 9) array")
-        jacobian_into(self.address, contiguous(passive_coordinates, 9, "q_p"), out)
+        """J of eq. (10): stacked leg-tip velocities v = J q_p_dot (3N x (6 + N); into `out` if given, C-contiguous)."""
+        shape = (3 * (self.size - 6), self.size)
+        out = np.empty(shape) if out is None else out
+        if out.shape != shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous float {shape} array")
+        jacobian_into(self.address, contiguous(passive_coordinates, self.size, "q_p"), out)
         return out
 
     def generalized_forces(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,
                            passive_accelerations: np.ndarray) -> np.ndarray:
         """M q_p_ddot + c, the left side of eq. (22), by Pinocchio's inverse dynamics (RNEA), without forming M."""
-        out = np.empty(9)
+        out = np.empty(self.size)
         generalized_forces_into(
             self.address,
-            contiguous(passive_coordinates, 9, "q_p"),
-            contiguous(passive_rates, 9, "q_p_dot"),
-            contiguous(passive_accelerations, 9, "q_p_ddot"),
+            contiguous(passive_coordinates, self.size, "q_p"),
+            contiguous(passive_rates, self.size, "q_p_dot"),
+            contiguous(passive_accelerations, self.size, "q_p_ddot"),
             out,
         )
         return out
@@ -143,12 +154,12 @@ class ReducedModel:
         return float(pin.computePotentialEnergy(self.model, self.data, passive_coordinates))
 
     def tip_positions(self, passive_coordinates: np.ndarray) -> np.ndarray:
-        """Leg-tip positions (3, 3) from Pinocchio's forward kinematics (tests compare with the closed form)."""
+        """Leg-tip positions (N, 3) from Pinocchio's forward kinematics (tests compare with the closed form)."""
         pin.framesForwardKinematics(self.model, self.data, passive_coordinates)
         return np.array([self.data.oMf[frame].translation for frame in self.tip_frames])
 
     def forward_dynamics(self, passive_coordinates: np.ndarray, passive_rates: np.ndarray,
                          thrusts: np.ndarray) -> np.ndarray:
-        """q_p_ddot = M^-1 (J^T t - c) for stacked world thrusts t (9,), eq. (22) solved for the accelerations."""
+        """q_p_ddot = M^-1 (J^T t - c) for stacked world thrusts t (3N,), eq. (22) solved for the accelerations."""
         terms = self.dynamics(passive_coordinates, passive_rates)
         return np.linalg.solve(terms.mass_matrix, terms.jacobian.T @ np.asarray(thrusts).ravel() - terms.bias)

@@ -229,6 +229,9 @@ def check_mission(mission: Mission, params: RobotParameters, sample_rate_hz: flo
     A mission without segments (a hold) passes. The whole path is sampled (segment ends included),
     CHECK_CHUNK_SAMPLES at a time; the error names the segment, time and value.
     """
+    if mission.start.shape[-1] != 6 + params.drone_count:
+        raise MissionError(f"the mission prescribes {mission.start.shape[-1] - 6} leg angles but "
+                           f"geometry.drone_count = {params.drone_count}; missions carry one leg angle per drone")
     if len(mission.durations):  # a hold (no segment) passes
         _check_segment_count(len(mission.durations))
     if mission.duration > MAX_MISSION_DURATION_S:
@@ -245,7 +248,7 @@ def check_mission(mission: Mission, params: RobotParameters, sample_rate_hz: flo
 
 
 def _check_samples(mission: Mission, params: RobotParameters, times: np.ndarray) -> None:
-    legs = mission.evaluate(times, order=0)[0][:, 6:9]
+    legs = mission.evaluate(times, order=0)[0][:, 6:6 + params.drone_count]
     segments = mission.segment_index(times) + 1
 
     over = np.abs(legs) > params.joint_limit + 1e-12
@@ -257,8 +260,9 @@ def _check_samples(mission: Mission, params: RobotParameters, times: np.ndarray)
     low = np.nonzero(margin < params.singularity_threshold)[0]
     if len(low):
         k = low[0]
-        raise MissionError(f"segment {segments[k]} at t = {times[k]:.3f} s: |det A| = {margin[k]:.3e} is below the "
-                           f"singularity threshold {params.singularity_threshold:.3e} (q1, q2, q3 = "
+        measure = "|det A|" if params.drone_count == 3 else "the smallest singular value of K"
+        raise MissionError(f"segment {segments[k]} at t = {times[k]:.3f} s: {measure} = {margin[k]:.3e} is below the "
+                           f"singularity threshold {params.singularity_threshold:.3e} (leg angles "
                            f"{np.round(legs[k], 4).tolist()} rad)")
 
 
