@@ -56,8 +56,10 @@ def test_every_key_has_one_row_with_its_default_and_flags(generator):
         value = defaults[name]
         if isinstance(value, list):
             assert default == str([float(v) for v in value])
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            assert default == repr(float(value))
+        elif isinstance(value, int) and not isinstance(value, bool):
+            assert default == repr(value)   # an integer (geometry.drone_count)
+        elif isinstance(value, float):
+            assert default == repr(value)
         else:  # a flag or a word, should the schema gain one
             assert default == str(value)
         assert accepted == PARAMETER_SCHEMA[name].accepted()

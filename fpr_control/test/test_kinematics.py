@@ -99,13 +99,12 @@ def test_det_a_zeros_are_where_the_jacobian_loses_rank(params):
 def test_the_measure_for_any_n_ranks_configurations_like_det_a_at_three():
     """At N = 3 the singular-value measure of K (the general one) and |det A| rank a random workspace grid alike,
     and both vanish together: at q = 0 (legs in the platform plane) |det A| = 0 and K loses rank."""
-    from scipy.stats import spearmanr
-
     from fpr_control.maths.kinematics import constraint_matrix
     params = RobotParameters()
     grid = np.random.default_rng(0).uniform(-np.pi / 2, 0.3, size=(2000, 3))
     general = np.array([np.linalg.svd(constraint_matrix(q, params), compute_uv=False)[-1] for q in grid])
-    assert spearmanr(singularity_measure(grid, params), general).statistic > 0.9
+    ranks = [np.argsort(np.argsort(values)) for values in (singularity_measure(grid, params), general)]
+    assert np.corrcoef(*ranks)[0, 1] > 0.9   # Spearman's rank correlation
     flat = np.zeros(3)
     assert singularity_measure(flat, params) < 1e-12
     assert np.linalg.svd(constraint_matrix(flat, params), compute_uv=False)[-1] < 1e-12

@@ -11,8 +11,25 @@ import math
 
 import numpy as np
 
-NQ = 18
-STATE_SIZE = 2 * NQ + 4
+
+
+def coordinate_count(drones: int) -> int:
+    """The plant's configuration size for N drones: platform 6, N legs, 3 angles per drone (6 + 4N)."""
+    return 6 + 4 * drones
+
+
+def state_size(drones: int) -> int:
+    """The internal state's size for N drones: configuration, velocity and one chart per body (platform, drones)."""
+    return 2 * coordinate_count(drones) + 1 + drones
+
+
+def drones_of_state(size: int) -> int:
+    """N from an internal state's size (`state_size` inverted)."""
+    return (size - 13) // 9
+
+
+NQ = coordinate_count(3)   # the paper's three drones, the layout of the compiled closed loop
+STATE_SIZE = state_size(3)
 CHART = slice(2 * NQ, STATE_SIZE)
 
 # Platform: Rx(phi) Ry(theta) Rz(psi) = P Rz(phi) Ry(-theta) Rx(psi) P^T (P symmetric, P @ P = I).
@@ -30,10 +47,14 @@ DRONE_OMEGA = 3 + BODY_FROM_JOINT    # omega_D within a drone joint's spatial ve
 F_CHARTS = (np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),   # (z_leg, x_leg, y_leg)
              np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))   # (y_leg, z_leg, x_leg)
 SWITCH_BELOW = 0.5   # |cos b| under which a body changes chart (the other one has >= sqrt(3)/2)
-# Chart slots: 0 = platform, 1..3 = drones; first joint angle index and parent rotations.
-SLOT_ANGLE = (3, 9, 12, 15)
-SLOT_PARENTS = (P_CHARTS, F_CHARTS, F_CHARTS, F_CHARTS)
 TWO_PI = 2.0 * math.pi
+
+
+def slot_angle(slot: int, drones: int) -> int:
+    """Chart slots: 0 = platform, 1..N = drones; the index of the slot's first joint angle in the configuration."""
+    return 3 if slot == 0 else 6 + drones + 3 * (slot - 1)
+
+
 
 
 def zyx_matrix(a: float, b: float, c: float) -> np.ndarray:
@@ -56,19 +77,21 @@ def switch_chart(state: np.ndarray, slot: int) -> None:
     Both charts give the same child frame J: parent_old R_old = parent_new R_new, and the
     child-frame angular velocity relative to the parent, S(b, c) (a, b, c)_dot, is chart-free.
     """
-    old = int(state[2 * NQ + slot])
+    drones = drones_of_state(state.size)
+    nq = coordinate_count(drones)
+    old = int(state[2 * nq + slot])
     new = 1 - old
-    k = SLOT_ANGLE[slot]
-    parents = SLOT_PARENTS[slot]
+    k = slot_angle(slot, drones)
+    parents = P_CHARTS if slot == 0 else F_CHARTS
     a, b, c = state[k:k + 3].tolist()
     rel = parents[new].T @ parents[old] @ zyx_matrix(a, b, c)
     a2 = math.atan2(rel[1, 0], rel[0, 0])
     b2 = math.atan2(-rel[2, 0], math.hypot(rel[0, 0], rel[1, 0]))
     c2 = math.atan2(rel[2, 1], rel[2, 2])
-    omega_rel = zyx_subspace(b, c) @ state[NQ + k:NQ + k + 3]
-    state[NQ + k:NQ + k + 3] = np.linalg.solve(zyx_subspace(b2, c2), omega_rel)
+    omega_rel = zyx_subspace(b, c) @ state[nq + k:nq + k + 3]
+    state[nq + k:nq + k + 3] = np.linalg.solve(zyx_subspace(b2, c2), omega_rel)
     state[k:k + 3] = (a2, b2, c2)
-    state[2 * NQ + slot] = float(new)
+    state[2 * nq + slot] = float(new)
 
 
 def drone_joint_coordinates(parent, parent_omega, drone_axes, drone_omega):

@@ -1,4 +1,8 @@
-"""The plant: the full 18-DoF multibody model of the flying parallel robot, built with Pinocchio.
+"""The plant: the full multibody model of the flying parallel robot (18 DoF with three drones), built with Pinocchio.
+
+With N = geometry.drone_count drones it has 6 + 4N coordinates (platform 6, N legs, N drones' 3 angles) and an
+internal state of 13 + 9N numbers, laid out as below with 3 replaced by N (`joint_charts.coordinate_count`,
+`state_size`); everything below is written for the paper's three.
 
 Platform, three legs on revolute joints at R_i, three quadrotors on spherical joints at
 the leg tips O_i (paper section II; conventions of docs/conventions.md). It is built from
@@ -77,18 +81,24 @@ from fpr_control.maths.reduced_model import platform_body_inertia
 from fpr_control.maths.rotations import (angle_rates, angular_velocity_matrix, angular_velocity_matrix_rate,
                                          bryant_angles, bryant_rotation)
 
-from fpr_sim.plant.joint_charts import (BODY_FROM_JOINT, CHART, DRONE_OMEGA, F_CHARTS, G_DRONE_BODY, NQ, P_CHARTS,
-                                        P_PLATFORM, STATE_SIZE, SWITCH_BELOW, TWO_PI, drone_joint_coordinates,
-                                        switch_chart)
+from fpr_sim.plant.joint_charts import (BODY_FROM_JOINT, DRONE_OMEGA, F_CHARTS, G_DRONE_BODY, NQ, P_CHARTS,
+                                        P_PLATFORM, STATE_SIZE, SWITCH_BELOW, TWO_PI, coordinate_count,
+                                        drone_joint_coordinates, slot_angle, state_size, switch_chart)
 from fpr_sim.plant.plant_kernels import (PlantKernel, accelerations_into, add_wind_wrenches, frames_into,
                                          input_wrenches_into, rk4_into, to_paper_into)
 from fpr_sim.plant.plant_step import plant_handle
 from fpr_sim.plant.scene import EMPTY_SCENE, Scene
 
-__all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "STATE_SIZE"]
+__all__ = ["Plant", "PlantError", "GroundTruth", "COORDINATE_NAMES", "NQ", "STATE_SIZE", "coordinate_names"]
 
 COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3",
                     "phi1", "theta1", "psi1", "phi2", "theta2", "psi2", "phi3", "theta3", "psi3")
+
+
+def coordinate_names(drones: int) -> tuple[str, ...]:
+    """The paper coordinates' names for N drones (COORDINATE_NAMES for three)."""
+    return COORDINATE_NAMES[:6] + tuple(f"q{i}" for i in range(1, drones + 1)) + tuple(
+        f"{angle}{i}" for i in range(1, drones + 1) for angle in ("phi", "theta", "psi"))
 
 
 class PlantError(RuntimeError):
@@ -153,6 +163,8 @@ class Plant:
     def __init__(self, params: RobotParameters | None = None, scene: Scene | None = None) -> None:
         self.params = params if params is not None else RobotParameters()
         p = self.params
+        self.drones = n = p.drone_count
+        self.nq, self.state_size = coordinate_count(n), state_size(n)   # 18 and 40 for the paper's three drones
         self.dt = p.dt
         self.joint_offset = np.asarray(p.joint_offset, dtype=float)
         self.drag_matrix = p.drag_matrix
@@ -188,7 +200,7 @@ class Plant:
     def contact_wrench_at(self, state: np.ndarray) -> np.ndarray:
         """The contact wrench (6,) the step applies at an internal state (as `contact_wrench`, at one instant)."""
         state = self._prepare(state)
-        return np.array(self._bridge.contact_wrench_at(state[:NQ], state[NQ:2 * NQ]))
+        return np.array(self._bridge.contact_wrench_at(state[:self.nq], state[self.nq:2 * self.nq]))
 
     # ------------------------------------------------------------------ model
     def _build_model(self, p: RobotParameters) -> pin.Model:
@@ -222,22 +234,25 @@ class Plant:
                 identity)
             drones.append(drone)
         model.gravity = pin.Motion(p.gravity_vector, np.zeros(3))
-        assert model.nq == NQ and model.nv == NQ
+        assert model.nq == self.nq and model.nv == self.nq
         self._platform_joint = platform
         self._leg_joints = legs
         self._drone_joints = drones
         self._slot_joints = (platform, *drones)
-        self._slot_placements = (tuple(_se3(m, np.zeros(3)) for m in P_CHARTS),) + (drone_placements,) * 3
-        self._loaded_charts = [0.0, 0.0, 0.0, 0.0]
-        self._loaded_chart_array = np.zeros(4)   # the same, for `kernel_record`
+        self._slot_placements = (tuple(_se3(m, np.zeros(3)) for m in P_CHARTS),) + (drone_placements,) * len(drones)
+        self._loaded_charts = [0.0] * (len(drones) + 1)
+        self._loaded_chart_array = np.zeros(len(drones) + 1)   # the same, for `kernel_record`
+        # The b angle of each chart slot (platform, drones) in the configuration, for `rechart`.
+        self._slot_b = [slot_angle(slot, len(drones)) + 1 for slot in range(len(drones) + 1)]
         return model
 
     def _setup_buffers(self) -> None:
         model, data = self.model, self.data
         drones = self._drone_joints
-        self._no_near = np.zeros(NQ)
-        self._frame_rotations, self._frame_velocities = np.zeros((4, 3, 3)), np.zeros((4, 6))   # to_paper's scratch
-        pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(NQ), np.zeros(NQ))
+        nq, bodies = self.nq, self.drones + 1
+        self._no_near = np.zeros(nq)
+        self._frame_rotations, self._frame_velocities = np.zeros((bodies, 3, 3)), np.zeros((bodies, 6))   # scratch
+        pin.forwardKinematics(model, data, pin.neutral(model), np.zeros(nq), np.zeros(nq))
 
         # Numpy views into Pinocchio storage, which is never reallocated (Data keeps its sizes);
         # they are valid as long as this object holds `data`.
@@ -258,7 +273,7 @@ class Plant:
         input_map[0, 3:] = g @ np.cross(c, thrust)
         input_map[1:, 3:] = g.T            # row k = G e_k
         self._input_map = input_map
-        self._wrench_const = np.zeros((3, 6))
+        self._wrench_const = np.zeros((self.drones, 6))
         # Drag, eq. (42): wrench_J = W v_J with v_J the joint's local spatial velocity.
         rot6 = np.zeros((6, 6))
         rot6[:3, :3] = rot6[3:, 3:] = g
@@ -271,7 +286,7 @@ class Plant:
         self._com_velocity_map = np.vstack([np.eye(3), _skew(g @ c)])   # rows: v_J -> v_com in J
         self._offset_is_zero = not np.any(c)
 
-        self._new = np.zeros((2, NQ))   # the step's result, copied out only when it is finite
+        self._new = np.zeros((2, nq))   # the step's result, copied out only when it is finite
         self._record = PlantKernel(self._address, self._input_map, self._wrench_const, self._drag_map_t,
                                    self._wind_map, self._new, self._frame_rotations, self._frame_velocities,
                                    self._no_near, self._loaded_chart_array)   # its arrays change in place
@@ -280,10 +295,10 @@ class Plant:
     def _prepare(self, state) -> np.ndarray:
         """Check the shape of an internal state and load its charts into the model."""
         state = np.ascontiguousarray(state, dtype=float)   # the C++ step reads it as plain memory
-        if state.shape != (STATE_SIZE,):
-            raise ValueError(f"internal state must have shape ({STATE_SIZE},), got {state.shape}; "
+        if state.shape != (self.state_size,):
+            raise ValueError(f"internal state must have shape ({self.state_size},), got {state.shape}; "
                              "build it with Plant.to_internal")
-        charts = state[CHART].tolist()
+        charts = state[2 * self.nq:].tolist()
         if charts != self._loaded_charts:
             self._load_charts(charts)
         return state
@@ -291,7 +306,7 @@ class Plant:
     def _load_charts(self, charts: list[float]) -> None:
         for slot, chart in enumerate(charts):
             if chart not in (0.0, 1.0):
-                raise ValueError(f"state[{2 * NQ + slot}] (a chart index) must be 0 or 1, got {chart}")
+                raise ValueError(f"state[{2 * self.nq + slot}] (a chart index) must be 0 or 1, got {chart}")
             if chart != self._loaded_charts[slot]:
                 self._loaded_chart_array[slot] = chart
                 placement = self._slot_placements[slot][int(chart)]
@@ -303,25 +318,25 @@ class Plant:
         """`state` (made C-contiguous), or a copy whose bodies near their chart singularity are in their other chart;
         loads its charts into the model."""
         state = self._prepare(state)
-        b = state[4:17:3].tolist()        # b of the platform, q2 (unused), b of drones 1, 2, 3
+        b = state[self._slot_b].tolist()        # b of the platform, then of each drone
         cos = math.cos
-        if min(abs(cos(b[0])), abs(cos(b[2])), abs(cos(b[3])), abs(cos(b[4]))) >= SWITCH_BELOW:
+        if min(abs(cos(angle)) for angle in b) >= SWITCH_BELOW:
             return state
         state = state.copy()
-        for slot, angle in enumerate((b[0], b[2], b[3], b[4])):
+        for slot, angle in enumerate(b):
             if abs(cos(angle)) < SWITCH_BELOW:
                 switch_chart(state, slot)
-        self._load_charts(state[CHART].tolist())
+        self._load_charts(state[2 * self.nq:].tolist())
         return state
 
     def chart_margins(self, state: np.ndarray) -> np.ndarray:
-        """|cos b| of the platform's and each drone's current chart (4,): 1 far from, 0 at a singularity."""
+        """|cos b| of the platform's and each drone's current chart (N + 1,): 1 far from, 0 at a singularity."""
         state = np.asarray(state, dtype=float)
-        return np.abs(np.cos(state[[4, 10, 13, 16]]))
+        return np.abs(np.cos(state[self._slot_b]))
 
     # --------------------------------------------------------- pinocchio access
     def _drone_velocities(self) -> np.ndarray:
-        """(3, 6) local spatial velocities of the drone joints, after forward kinematics."""
+        """(N, 6) local spatial velocities of the drone joints, after forward kinematics."""
         return np.array(self._v_views)
 
     def _drone_accelerations(self) -> np.ndarray:
@@ -336,8 +351,9 @@ class Plant:
     def _set_inputs(self, u1, tau) -> None:
         u1 = np.asarray(u1, dtype=float)
         tau = np.asarray(tau, dtype=float)
-        if u1.shape != (3,) or tau.shape != (3, 3):
-            raise ValueError(f"expected u1 of shape (3,) and tau of shape (3, 3), got {u1.shape} and {tau.shape}")
+        n = self.drones
+        if u1.shape != (n,) or tau.shape != (n, 3):
+            raise ValueError(f"expected u1 of shape ({n},) and tau of shape ({n}, 3), got {u1.shape} and {tau.shape}")
         problem = input_wrenches_into(u1, tau, self._input_map, self._wrench_const)
         if problem:
             raise ValueError(f"non-finite input: u1 = {u1.tolist()}, tau = {tau.tolist()}" if problem == 1 else
@@ -345,29 +361,30 @@ class Plant:
 
     # ------------------------------------------------------------ dynamics
     def forward_dynamics(self, q, qdot, u1, tau, drag: bool = False) -> np.ndarray:
-        """The 18 second derivatives of the paper coordinates (drones: of the absolute Bryant angles).
+        """The 6 + 4N second derivatives of the paper coordinates (drones: of the absolute Bryant angles).
 
-        q, qdot (18,) paper coordinates; u1 (3,) >= 0; tau (3, 3), row i in drone i's frame.
+        q, qdot (6 + 4N,) paper coordinates; u1 (N,) >= 0; tau (N, 3), row i in drone i's frame.
         """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         self._set_inputs(u1, tau)
         state = self.to_internal(q, qdot)        # loads the state's charts
-        xq, xv = state[:NQ], state[NQ:2 * NQ]
-        xa = np.empty(NQ)
+        nq, n, legs_end = self.nq, self.drones, 6 + self.drones
+        xq, xv = state[:nq], state[nq:2 * nq]
+        xa = np.empty(nq)
         accelerations_into(self._address, state, self._wrench_const, self._drag_map_t, bool(drag), xa)
         pin.forwardKinematics(self.model, self.data, xq, xv, xa)
-        qddot = np.empty(NQ)
-        qddot[:9] = xa[:9]
+        qddot = np.empty(nq)
+        qddot[:legs_end] = xa[:legs_end]
         qddot[4] = -xa[4]
-        if state[2 * NQ] != 0.0:
+        if state[2 * nq] != 0.0:
             # Platform in chart 1: omega_dot in F_p = P_0 omega_dot_J (angular part of the spatial
             # acceleration), then the Bryant angles' second derivatives.
             w = P_PLATFORM @ self.data.a[self._platform_joint].angular
             qddot[3:6] = _bryant_second_derivatives(q[3:6], qdot[3:6], w)
         # Drone angular accelerations in the drone frames: omega_dot_D = omega_dot_J[[1, 2, 0]].
-        qddot[9:] = _bryant_second_derivatives(q[9:].reshape(3, 3), qdot[9:].reshape(3, 3),
-                                               self._drone_accelerations()[:, DRONE_OMEGA]).ravel()
+        qddot[legs_end:] = _bryant_second_derivatives(q[legs_end:].reshape(n, 3), qdot[legs_end:].reshape(n, 3),
+                                                      self._drone_accelerations()[:, DRONE_OMEGA]).ravel()
         return qddot
 
     def step(self, state: np.ndarray, u1, tau, dt: float | None = None, drag: bool = True,
@@ -396,9 +413,10 @@ class Plant:
             raise PlantError("the RK4 step produced a non-finite or huge state (unbounded inputs or "
                              "velocities); the state was not advanced")
         if out is None:
-            out = np.empty(STATE_SIZE)
-        out[:2 * NQ] = new.reshape(2 * NQ)
-        out[CHART] = x[CHART]
+            out = np.empty(self.state_size)
+        nq = self.nq
+        out[:2 * nq] = new.reshape(2 * nq)
+        out[2 * nq:] = x[2 * nq:]
         return out
 
     def kernel_record(self) -> "PlantKernel":
@@ -416,12 +434,12 @@ class Plant:
     # --------------------------------------------------------------- energy
     def kinetic_energy(self, state: np.ndarray) -> float:
         state = self._prepare(state)
-        return float(pin.computeKineticEnergy(self.model, self.data, state[:NQ], state[NQ:2 * NQ]))
+        return float(pin.computeKineticEnergy(self.model, self.data, state[:self.nq], state[self.nq:2 * self.nq]))
 
     def potential_energy(self, state: np.ndarray) -> float:
         """Gravitational potential energy, zero for a body whose centre of mass is at z = 0."""
         state = self._prepare(state)
-        return float(pin.computePotentialEnergy(self.model, self.data, state[:NQ]))
+        return float(pin.computePotentialEnergy(self.model, self.data, state[:self.nq]))
 
     def energy(self, state: np.ndarray) -> float:
         """Kinetic plus potential energy of an internal state (J)."""
@@ -429,22 +447,23 @@ class Plant:
 
     # ---------------------------------------------------------- conversions
     def to_internal(self, q, qdot=None) -> np.ndarray:
-        """Paper coordinates (q, qdot) -> a new internal state (40,). qdot defaults to zero.
+        """Paper coordinates (q, qdot) -> a new internal state (13 + 9N,). qdot defaults to zero.
 
         Each body gets chart 0 unless it is within 30 deg of that chart's singularity.
         """
+        nq, n, legs_end = self.nq, self.drones, 6 + self.drones
         q = np.asarray(q, dtype=float)
-        qdot = np.zeros(NQ) if qdot is None else np.asarray(qdot, dtype=float)
-        if q.shape != (NQ,) or qdot.shape != (NQ,):
-            raise ValueError(f"q and qdot must have shape (18,), got {q.shape} and {qdot.shape}")
+        qdot = np.zeros(nq) if qdot is None else np.asarray(qdot, dtype=float)
+        if q.shape != (nq,) or qdot.shape != (nq,):
+            raise ValueError(f"q and qdot must have shape ({nq},), got {q.shape} and {qdot.shape}")
         if not math.isfinite(q.dot(q) + qdot.dot(qdot)):
             raise ValueError("non-finite paper coordinates")
-        if self._loaded_charts != [0.0, 0.0, 0.0, 0.0]:
-            self._load_charts([0.0, 0.0, 0.0, 0.0])
-        state = np.zeros(STATE_SIZE)
-        xq, xv = state[:NQ], state[NQ:2 * NQ]
-        xq[:9] = q[:9]
-        xv[:9] = qdot[:9]
+        if any(self._loaded_charts):
+            self._load_charts([0.0] * (n + 1))
+        state = np.zeros(self.state_size)
+        xq, xv = state[:nq], state[nq:2 * nq]
+        xq[:legs_end] = q[:legs_end]
+        xv[:legs_end] = qdot[:legs_end]
         xq[4] = -q[4]
         xv[4] = -qdot[4]
         # With the drone joints at zero their frames are the chart-0 parent frames P_i, and data.v
@@ -454,16 +473,16 @@ class Plant:
         parent_omegas = self._drone_velocities()[:, 3:].tolist()
         # The drones' frames from their Bryant angles: R_D (eq. 1), whose columns are the drone
         # axes, and omega_D = T(eta) eta_dot (eq. 20).
-        eta, eta_dot = q[9:].reshape(3, 3), qdot[9:].reshape(3, 3)
+        eta, eta_dot = q[legs_end:].reshape(n, 3), qdot[legs_end:].reshape(n, 3)
         drone_axes = np.swapaxes(bryant_rotation(eta), 1, 2).tolist()
         drone_omegas = _matvec(angular_velocity_matrix(eta), eta_dot).tolist()
-        for i in range(3):
-            k = 9 + 3 * i
-            xq[k:k + 3], xv[k:k + 3], state[2 * NQ + 1 + i] = drone_joint_coordinates(
+        for i in range(n):
+            k = legs_end + 3 * i
+            xq[k:k + 3], xv[k:k + 3], state[2 * nq + 1 + i] = drone_joint_coordinates(
                 parents[i], parent_omegas[i], drone_axes[i], drone_omegas[i])
         if abs(math.cos(q[4])) < SWITCH_BELOW:
             switch_chart(state, 0)
-        self._load_charts(state[CHART].tolist())
+        self._load_charts(state[2 * nq:].tolist())
         return state
 
     def to_paper(self, state: np.ndarray, near=None) -> tuple[np.ndarray, np.ndarray]:
@@ -478,18 +497,19 @@ class Plant:
         """
         state = self._prepare(state)
         use_near = near is not None
-        near = contiguous(near, NQ, "near") if use_near else self._no_near
-        q, qdot = np.empty(NQ), np.empty(NQ)
+        near = contiguous(near, self.nq, "near") if use_near else self._no_near
+        q, qdot = np.empty(self.nq), np.empty(self.nq)
         to_paper_into(self._address, state, near, use_near, self._frame_rotations, self._frame_velocities, q, qdot)
         return q, qdot
 
     def _platform_and_legs(self, state: np.ndarray, near) -> tuple[list, list]:
-        """The first 9 paper coordinates and rates (lists) from `state` and its forward kinematics."""
-        q = state[:9].tolist()
-        qdot = state[NQ:NQ + 9].tolist()
+        """The first 6 + N paper coordinates and rates (lists) from `state` and its forward kinematics."""
+        nq, legs_end = self.nq, 6 + self.drones
+        q = state[:legs_end].tolist()
+        qdot = state[nq:nq + legs_end].tolist()
         q[4] = -q[4]
         qdot[4] = -qdot[4]
-        if state[2 * NQ] != 0.0:
+        if state[2 * nq] != 0.0:
             # Platform in chart 1: R_p = R_J P_0, omega in F_p = P_0 omega_J.
             angles, rates = _bryant_coordinates(self._platform_rot_view @ P_PLATFORM,
                                                 P_PLATFORM @ self._platform_omega_view,
@@ -501,7 +521,8 @@ class Plant:
     def ground_truth(self, state: np.ndarray, near=None) -> GroundTruth:
         """Poses and velocities of the platform and the drones, for a simulator to publish."""
         state = self._prepare(state)
-        pin.forwardKinematics(self.model, self.data, state[:NQ], state[NQ:2 * NQ])
+        nq, legs_end = self.nq, 6 + self.drones
+        pin.forwardKinematics(self.model, self.data, state[:nq], state[nq:2 * nq])
         if near is not None:
             near = np.asarray(near, dtype=float)
         q, qdot = self._platform_and_legs(state, near)
@@ -509,7 +530,8 @@ class Plant:
         drone_rot = rot_joint[:, :, BODY_FROM_JOINT]
         v_joint = self._drone_velocities()
         drone_omega = v_joint[:, DRONE_OMEGA]
-        eta, eta_dot = _bryant_coordinates(drone_rot, drone_omega, None if near is None else near[9:].reshape(3, 3))
+        eta, eta_dot = _bryant_coordinates(drone_rot, drone_omega,
+                                           None if near is None else near[legs_end:].reshape(self.drones, 3))
         joint_pos = self._drone_joint_positions().copy()
         if self._offset_is_zero:
             drone_pos = joint_pos.copy()
@@ -521,7 +543,7 @@ class Plant:
             q=np.concatenate([q, eta.ravel()]), qdot=np.concatenate([qdot, eta_dot.ravel()]),
             platform_position=state[:3].copy(),
             platform_rotation=self._platform_rot_view @ P_PLATFORM,
-            platform_velocity=state[NQ:NQ + 3].copy(),
+            platform_velocity=state[nq:nq + 3].copy(),
             platform_angular_velocity=P_PLATFORM @ self._platform_omega_view,
             joint_positions=joint_pos,
             drone_positions=drone_pos,
