@@ -88,3 +88,19 @@ def test_a_wrong_drone_count_is_refused_naming_both_keys():
     with pytest.raises(ValueError, match="drone_count"):
         RobotParameters.from_flat({**RobotParameters().to_flat(), "geometry.drone_count": 9})
     assert RobotParameters().attachment_angles == (0.0, 2.0 * np.pi / 3.0, -2.0 * np.pi / 3.0)
+
+
+def test_noise_and_attitude_controllers_follow_n():
+    """The measurement noise draws 6 + 4N coordinates and rates per step within its amplitude; the attitude
+    controllers are N, and at a level setpoint with zero errors each gives u1 = z_i . t_i^d (eq. 30), no torque."""
+    from fpr_control.controllers.attitude_controller import AttitudeController
+    from fpr_sim.plant.noise import MeasurementNoise
+    params = RobotParameters().replace(drone_count=6)
+    noise_q, noise_rate = MeasurementNoise(params, seed=1).sample()
+    assert noise_q.shape == noise_rate.shape == (30,) and np.abs(noise_q).max() <= params.noise_amplitude
+    attitude = AttitudeController(params)
+    setpoints = np.zeros((4, 6, 3))
+    setpoints[0, :, 2] = np.arange(20.0, 26.0)
+    thrust, torque = attitude.update_stacked(np.zeros((6, 3)), np.zeros((6, 3)), setpoints)
+    np.testing.assert_allclose(thrust, np.arange(20.0, 26.0))
+    np.testing.assert_allclose(torque, 0.0, atol=1e-12)

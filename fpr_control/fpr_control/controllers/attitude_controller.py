@@ -122,7 +122,8 @@ def _attitude_update(eta, eta_dot, setpoints, controller, dt, started, thrust, t
 class AttitudeController:
     """Eqs. (30), (34)-(37), (41) and the attitude observer for `drones` drones; `reset()` forgets the observer."""
 
-    def __init__(self, params: RobotParameters, drones: int = 3) -> None:
+    def __init__(self, params: RobotParameters, drones: int | None = None) -> None:
+        drones = params.drone_count if drones is None else drones   # one node runs one drone: drones=1
         self.params = params
         self.inertia = np.ascontiguousarray(params.drone_inertia_matrix, dtype=float)
         self.parameters = params.record()

@@ -17,9 +17,11 @@ each drone (`drone.min_thrust_z` <= t_z, |t| <= `drone.max_thrust`, as `thrust_m
 
 Why closed form and not a QP: a QP (minimise the largest thrust under the limits, exactly) would need a solver
 called from Python at every step, and the closed loop is one compiled call with no Python between steps
-(`fpr_sim.loop.closed_loop`); measured by `benchmarks/bench_allocation.py` against SciPy's SLSQP (the QP solver
-at hand in the environment), the closed form costs microseconds a step and the solver milliseconds, beyond the
-1 ms budget of the 1 kHz loop, for a peak thrust within a few per cent of the solver's.
+(`fpr_sim.loop.closed_loop`). Measured by `benchmarks/bench_allocation.py` against SciPy's SLSQP on the exact
+min-max problem (the solver at hand in the environment; medians on the shared 2-core VM): the closed form takes
+22-47 us a call at N = 4 and 6 (2 us at N = 3), SLSQP 2.5 ms at a hover and 20-800 ms for a random demand, far
+beyond the 1 ms budget of the 1 kHz loop; the closed form's peak thrust is the solver's at a hover and within
+3.5 % of it for the random demands (29.7 N against 28.8 N at N = 4, 30.9 N against 30.0 N at N = 6).
 """
 from __future__ import annotations
 

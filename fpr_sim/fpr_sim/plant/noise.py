@@ -20,15 +20,14 @@ from fpr_control.common.parameters import RobotParameters
 
 __all__ = ["MeasurementNoise"]
 
-NQ = 18
 BLOCK_STEPS = 1024
 
 
-def _amplitudes(value, name: str) -> np.ndarray:
+def _amplitudes(value, name: str, size: int) -> np.ndarray:
     array = np.asarray(value, dtype=float)
-    array = np.full(NQ, float(array)) if array.ndim == 0 else array.copy()
-    if array.shape != (NQ,):
-        raise ValueError(f"{name} must be a number or 18 numbers, got shape {array.shape}")
+    array = np.full(size, float(array)) if array.ndim == 0 else array.copy()
+    if array.shape != (size,):
+        raise ValueError(f"{name} must be a number or {size} numbers, got shape {array.shape}")
     if not np.all(np.isfinite(array)) or np.any(array < 0.0):
         raise ValueError(f"{name} must be finite and >= 0, got {array.tolist()}")
     return array
@@ -41,7 +40,7 @@ class MeasurementNoise:
     default RobotParameters()); seed: an int, None (fresh entropy, not reproducible) or a
     numpy Generator (which is read ahead, a block of draws at a time); amplitude, rate_amplitude: override the
     parameters' half-widths with a
-    number or with 18 numbers, one per coordinate.
+    number or with one number per coordinate (6 + 4N for N = params.drone_count drones: 18 for three).
     """
 
     def __init__(self, params: RobotParameters | None = None, seed: int | np.random.Generator | None = None, *,
@@ -49,9 +48,10 @@ class MeasurementNoise:
         if params is not None and not isinstance(params, RobotParameters):
             raise TypeError(f"params must be a RobotParameters, got {type(params).__name__}")
         params = params if params is not None else RobotParameters()
-        self.amplitude = _amplitudes(params.noise_amplitude if amplitude is None else amplitude, "amplitude")
+        self.size = size = 6 + 4 * params.drone_count   # coordinates (and as many rates) per draw
+        self.amplitude = _amplitudes(params.noise_amplitude if amplitude is None else amplitude, "amplitude", size)
         self.rate_amplitude = _amplitudes(params.rate_noise_amplitude if rate_amplitude is None else rate_amplitude,
-                                          "rate_amplitude")
+                                          "rate_amplitude", size)
         bounds = np.concatenate([self.amplitude, self.rate_amplitude])
         self._width = 2.0 * bounds
         self._low = -bounds
@@ -61,11 +61,11 @@ class MeasurementNoise:
         """Restart the noise sequence from `seed` (same seed, same sequence)."""
         self.seed = seed if not isinstance(seed, np.random.Generator) else None
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        self._block = np.empty((0, 2 * NQ))
+        self._block = np.empty((0, 2 * self.size))
         self._next = 0
 
     def sample(self) -> tuple[np.ndarray, np.ndarray]:
-        """One draw of the noise: (n_q, n_qdot), each of shape (18,).
+        """One draw of the noise: (n_q, n_qdot), each of shape (6 + 4N,).
 
         Draws come from the generator in blocks of `BLOCK_STEPS` samples, one numpy call per
         block instead of per step; a PCG64 stream gives the same numbers either way.
@@ -74,14 +74,14 @@ class MeasurementNoise:
             self._refill()
         draw = self._block[self._next]
         self._next += 1
-        return draw[:NQ], draw[NQ:]
+        return draw[:self.size], draw[self.size:]
 
     def _refill(self) -> None:
-        self._block = self._rng.random((BLOCK_STEPS, 2 * NQ)) * self._width + self._low   # U[-a, a) per entry
+        self._block = self._rng.random((BLOCK_STEPS, 2 * self.size)) * self._width + self._low   # U[-a, a) per entry
         self._next = 0
 
     def next_rows(self, count: int) -> np.ndarray:
-        """The next draws, at most `count` and at least one, consumed: rows (n, 36) of n_q then n_qdot.
+        """The next draws, at most `count` and at least one, consumed: rows (n, 2 (6 + 4N)) of n_q then n_qdot.
 
         The same sequence as `sample`, a block at a time, for a compiled loop."""
         if self._next == len(self._block):
@@ -100,8 +100,8 @@ class MeasurementNoise:
         """Noisy copies (q + n_q, qdot + n_qdot) of the true coordinates and rates; the inputs are not modified."""
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
-        if q.shape != (NQ,) or qdot.shape != (NQ,):
-            raise ValueError(f"q and qdot must have shape (18,), got {q.shape} and {qdot.shape}")
+        if q.shape != (self.size,) or qdot.shape != (self.size,):
+            raise ValueError(f"q and qdot must have shape ({self.size},), got {q.shape} and {qdot.shape}")
         noise_q, noise_qdot = self.sample()
         return q + noise_q, qdot + noise_qdot
 
