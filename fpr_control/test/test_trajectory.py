@@ -4,6 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fpr_control.common.parameters import RobotParameters
+
 from fpr_control.maths.trajectory import (
     CHECK_CHUNK_SAMPLES,
     MAX_MISSION_DURATION_S,
@@ -116,3 +118,22 @@ def test_the_check_runs_in_chunks_and_still_finds_a_late_violation(params):
     with pytest.raises(MissionError, match=r"segment 2 at t = 54\d\.\d+ s: \|det A\|"):
         check_mission(mission, params)
     check_mission(concatenate_segments(start, start, [params.dt]), params)  # one step is enough
+
+
+@pytest.mark.parametrize("count", [4, 6])
+def test_the_paper_mission_adapted_to_n_legs_repeats_the_three_legs_and_passes_the_checks(count):
+    """for_drones: leg i follows the paper's leg ((i - 1) mod 3) + 1, the platform's motion unchanged, exactly; the
+    adapted mission passes check_mission at N (the measure of N stays above the threshold), the three-leg one is
+    refused there naming the leg count."""
+    from fpr_control.common.config_files import config_path
+    paper = Mission.from_yaml(config_path("mission_paper.yaml"))
+    adapted = paper.for_drones(count)
+    times = np.linspace(0.0, paper.duration, 301)
+    expected = paper.evaluate(times, order=2)
+    np.testing.assert_array_equal(adapted.evaluate(times, order=2),
+                                  expected[..., list(range(6)) + [6 + i % 3 for i in range(count)]])
+    params = RobotParameters().replace(drone_count=count)
+    check_mission(adapted, params)
+    with pytest.raises(MissionError, match="prescribes 3 leg angles"):
+        check_mission(paper, params)
+    assert paper.for_drones(3) is paper

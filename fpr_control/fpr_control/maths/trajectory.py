@@ -56,7 +56,7 @@ def blend_into(u: float, order: int, out) -> None:
 
 @kernel
 def reference_into(t: float, mission, order: int, out) -> None:
-    """q_p^d and its time derivatives up to `order` at time t into out (order + 1, 9); held after the end.
+    """q_p^d and its time derivatives up to `order` at time t into out (order + 1, 6 + N); held after the end.
 
     mission: its `MissionTables`. A mission without segments holds its start."""
     start, ends, durations, origins, deltas = mission
@@ -70,16 +70,16 @@ def reference_into(t: float, mission, order: int, out) -> None:
     blend_into((t - ends[index]) / duration, order, shape)
     scale = 1.0
     for k in range(order + 1):  # d^k/dt^k = T^-k d^k/du^k
-        for j in range(9):
+        for j in range(out.shape[1]):
             out[k, j] = (shape[k] * scale) * deltas[index, j]
         scale /= duration
-    for j in range(9):
+    for j in range(out.shape[1]):
         out[0, j] += origins[index, j]
 
 
 @kernel
 def _references(times, mission, order, out):
-    sample = np.empty((order + 1, 9))
+    sample = np.empty((order + 1, out.shape[2]))
     for n in range(len(times)):
         reference_into(times[n], mission, order, sample)
         out[:, n, :] = sample
@@ -110,8 +110,8 @@ MissionTables = namedtuple("MissionTables", "start ends durations origins deltas
 class Mission:
     """A start configuration and a chain of (waypoint, duration) segments; holds the last waypoint afterwards."""
 
-    start: np.ndarray  # (9,)
-    waypoints: np.ndarray  # (N, 9)
+    start: np.ndarray  # (6 + N,): N leg angles, 3 in a mission file (the paper's)
+    waypoints: np.ndarray  # (segments, 6 + N)
     durations: np.ndarray  # (N,)
     # derived in __post_init__: the segments' end times (N + 1,), origins, waypoint deltas and the kernels' tables
     _ends: np.ndarray = field(init=False, repr=False, compare=False)
@@ -121,11 +121,12 @@ class Mission:
 
     def __post_init__(self) -> None:
         start = np.asarray(self.start, dtype=float)
-        waypoints = np.asarray(self.waypoints, dtype=float).reshape(-1, 9) if np.size(self.waypoints) else \
-            np.zeros((0, 9))
+        if start.ndim != 1 or not 9 <= start.size <= 14:
+            raise MissionError(f"mission start must have 6 + N coordinates (N from 3 to 8), got shape {start.shape}")
+        size = start.size
+        waypoints = np.asarray(self.waypoints, dtype=float).reshape(-1, size) if np.size(self.waypoints) else \
+            np.zeros((0, size))
         durations = np.asarray(self.durations, dtype=float).ravel()
-        if start.shape != (9,):
-            raise MissionError(f"mission start must have 9 coordinates, got shape {start.shape}")
         if len(waypoints) != len(durations):
             raise MissionError(f"mission has {len(waypoints)} waypoints but {len(durations)} durations")
         if not (np.all(np.isfinite(start)) and np.all(np.isfinite(waypoints)) and np.all(np.isfinite(durations))):
@@ -139,7 +140,8 @@ class Mission:
         object.__setattr__(self, "_ends", np.concatenate([[0.0], np.cumsum(durations)]))
         origins = np.vstack([start, waypoints[:-1]]) if len(waypoints) else start[None, :]
         object.__setattr__(self, "_origins", origins)
-        object.__setattr__(self, "_deltas", np.ascontiguousarray(waypoints - origins[:len(waypoints)]).reshape(-1, 9))
+        deltas = np.ascontiguousarray(waypoints - origins[:len(waypoints)]).reshape(-1, size)
+        object.__setattr__(self, "_deltas", deltas)
         object.__setattr__(self, "tables", MissionTables(start, self._ends, durations, origins, self._deltas))
 
     @property
@@ -151,23 +153,36 @@ class Mission:
         return np.clip(np.searchsorted(self._ends, t, side="right") - 1, 0, len(self.durations) - 1)
 
     def evaluate(self, t: float | np.ndarray, order: int = 2) -> np.ndarray:
-        """q_p^d and its time derivatives up to `order` at time(s) t: shape (order + 1, 9) or (order + 1, len(t), 9)."""
+        """q_p^d and its time derivatives up to `order` at time(s) t: shape (order + 1, 6 + N) or (order + 1, len(t),
+        6 + N)."""
         if not (isinstance(order, (int, np.integer)) and order >= 0):
             raise ValueError(f"order must be an integer >= 0, got {order!r}")
+        size = self.start.size
         if np.ndim(t) == 0:
-            return self.reference_into(float(t), np.empty((order + 1, 9)))
+            return self.reference_into(float(t), np.empty((order + 1, size)))
         times = np.ascontiguousarray(np.asarray(t, dtype=float).ravel())
-        out = np.empty((order + 1, len(times), 9))
+        out = np.empty((order + 1, len(times), size))
         _references(times, self.tables, int(order), out)
         return out
 
     def reference_into(self, t: float, out: np.ndarray) -> np.ndarray:
-        """`evaluate` at one time into out (order + 1, 9), the order given by out's shape: the per-step path."""
+        """`evaluate` at one time into out (order + 1, 6 + N), the order given by out's shape: the per-step path."""
+        size = self.start.size
         if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.ndim == 2 and out.shape[0] >= 1
-                and out.shape[1] == 9):
-            raise ValueError(f"out must be a float array of shape (order + 1, 9), got {getattr(out, 'shape', out)!r}")
+                and out.shape[1] == size):
+            raise ValueError(f"out must be a float array of shape (order + 1, {size}), got "
+                             f"{getattr(out, 'shape', out)!r}")
         reference_into(t, self.tables, out.shape[0] - 1, out)
         return out
+
+    def for_drones(self, count: int) -> "Mission":
+        """This mission flown by `count` legs: leg i follows leg ((i - 1) mod L) + 1 of its L legs (for the paper's
+        three: legs 1, 2, 3, 1, 2, 3 at N = 6), the platform's motion unchanged; itself when L = count."""
+        legs = self.start.size - 6
+        if count == legs:
+            return self
+        columns = list(range(6)) + [6 + i % legs for i in range(count)]
+        return Mission(self.start[columns], self.waypoints.reshape(-1, legs + 6)[:, columns], self.durations)
 
     @classmethod
     def from_dict(cls, document: Mapping[str, Any]) -> "Mission":
@@ -231,7 +246,8 @@ def check_mission(mission: Mission, params: RobotParameters, sample_rate_hz: flo
     """
     if mission.start.shape[-1] != 6 + params.drone_count:
         raise MissionError(f"the mission prescribes {mission.start.shape[-1] - 6} leg angles but "
-                           f"geometry.drone_count = {params.drone_count}; missions carry one leg angle per drone")
+                           f"geometry.drone_count = {params.drone_count}; missions carry one leg angle per drone "
+                           "(Mission.for_drones adapts a three-leg mission)")
     if len(mission.durations):  # a hold (no segment) passes
         _check_segment_count(len(mission.durations))
     if mission.duration > MAX_MISSION_DURATION_S:
