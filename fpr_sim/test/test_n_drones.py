@@ -104,3 +104,20 @@ def test_noise_and_attitude_controllers_follow_n():
     thrust, torque = attitude.update_stacked(np.zeros((6, 3)), np.zeros((6, 3)), setpoints)
     np.testing.assert_allclose(thrust, np.arange(20.0, 26.0))
     np.testing.assert_allclose(torque, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("count", COUNTS)
+def test_n_drones_fly_the_adapted_paper_mission_in_process(count):
+    """The closed loop at N (noise and drag on, the drag unknown to the controller): the first 3 s of the paper
+    mission adapted to N legs stay within the paper's bounds, every drone lifting its share."""
+    from fpr_control.common.config_files import config_path
+    from fpr_control.maths.trajectory import Mission
+    from fpr_sim.loop import report
+    from fpr_sim.loop.closed_loop import ClosedLoop
+    params = RobotParameters.from_yaml(config_path("params.yaml")).replace(drone_count=count)
+    loop = ClosedLoop(params, Mission.from_yaml(config_path("mission_paper.yaml")).for_drones(count), seed=0)
+    record, _ = loop.run(3.0)
+    summary = report.summarise(record, 0, 1.0, params)
+    assert len(summary["mean_abs_error"]) == 6 + 4 * count
+    assert report.within_paper_bounds(summary)
+    assert record.thrust.shape == (3000, count) and record.thrust.min() > 0.5 * params.total_mass * 9.81 / count

@@ -8,6 +8,9 @@ are exact and noise-free. The feedback part of eta^d moves too; its rate comes f
 filter below (a second-order low-pass: the rate of the smoothed feedback, never a derivative of
 raw measurements, which would inject noise at the control rate).
 
+With N = geometry.drone_count drones its arrays hold 6 + N passive coordinates and N x 3 thrusts; eq. (26)'s
+thrusts come from `thrust_allocation.allocate_thrusts` (the paper's J^-T at N = 3, bit for bit).
+
 Beyond the paper, three documented options (parameters; all 0 give the paper's controller):
 - `control.feedback_smoothing_s`: t^d is split into its value along the reference (the
   feedforward, smooth and exact) and the rest, the feedback, which carries all the measurement
@@ -57,7 +60,7 @@ from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
 from fpr_control.maths.reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from fpr_control.maths.rotations import rotation_into
-from fpr_control.controllers.thrust_allocation import solve_thrusts
+from fpr_control.controllers.thrust_allocation import allocate_thrusts
 from fpr_control.controllers.thrust_mapping import (
     attitude_for_thrust_into,
     attitude_for_thrusts,
@@ -69,25 +72,25 @@ from fpr_control.maths.trajectory import Mission, MissionTables, reference_into
 
 def thrust_for_acceleration(model: ReducedModel, jacobian: np.ndarray, passive_coordinates: np.ndarray,
                             passive_rates: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
-    """Eq. (26) at (q_p, q_p_dot) for q_p_ddot = nu_1: stacked world thrusts (9,). `jacobian` is filled in place."""
+    """Eq. (26) at (q_p, q_p_dot) for q_p_ddot = nu_1: stacked world thrusts (3N,). `jacobian` is filled in place."""
     generalized = model.generalized_forces(passive_coordinates, passive_rates, acceleration)
     model.jacobian(passive_coordinates, out=jacobian)
-    return solve_thrusts(jacobian, generalized)
+    return allocate_thrusts(jacobian, generalized, model.params.min_thrust_z, model.params.max_thrust)
 
 
 @kernel
 def tracking_acceleration_into(q, q_dot, reference, kp, kd, error, out):
     """nu_1 = q_p_ddot^d - Kp (q_p - q_p^d) - Kd (q_p_dot - q_p_dot^d), eq. (33); error = q_p - q_p^d."""
-    for j in range(9):
+    for j in range(q.shape[0]):
         error[j] = q[j] - reference[0, j]
         out[j] = reference[2, j] - kp * error[j] - kd * (q_dot[j] - reference[1, j])
 
 
 @kernel
 def drag_compensation_into(drone_angles, tip_velocities, drag, out):
-    """R_i A R_i^T v_i, minus the world drag of eq. (42) on each drone, into out (3, 3); v_i = rows of J q_p_dot."""
+    """R_i A R_i^T v_i, minus the world drag of eq. (42) on each drone, into out (N, 3); v_i = rows of J q_p_dot."""
     rotation, local = np.empty((3, 3)), np.empty(3)
-    for i in range(3):
+    for i in range(out.shape[0]):
         if drag[0] == drag[1] == drag[2]:  # R a I R^T = a I: no attitude needed
             out[i] = drag[0] * tip_velocities[i]
         else:
@@ -121,8 +124,8 @@ def applied_acceleration_into(address, q, q_dot, drone_angles, jacobian, thrusts
     not a disturbance for the observer to learn. drag (3, 3): the drag the controller believes in
     (`control.drag_model`), which is part of its model, not of the disturbance.
     """
-    applied, generalized, direction = np.empty(9), np.empty(9), np.empty(3)
-    for i in range(3):
+    applied, generalized, direction = np.empty(jacobian.shape[0]), np.empty(jacobian.shape[1]), np.empty(3)
+    for i in range(thrusts.shape[0]):
         thrust_direction_into(drone_angles[i], direction)
         u1 = min(max(thrust_input_of(thrusts[i], drone_angles[i]), 0.0), max_thrust)
         for k in range(3):
@@ -187,9 +190,11 @@ FEEDFORWARD_PERIOD_S = 0.005
 
 
 def hover_setpoint(params: RobotParameters, model: ReducedModel, passive_coordinates: np.ndarray) -> np.ndarray:
-    """Drone angles (3, 3) whose thrusts hold q_p at rest: eq. (26) with nu_1 = 0, then eqs. (28)-(29)."""
-    thrusts = thrust_for_acceleration(model, np.empty((9, 9)), passive_coordinates, np.zeros(9), np.zeros(9))
-    return attitude_for_thrusts(thrusts.reshape(3, 3), params.min_thrust_z, params.max_thrust,
+    """Drone angles (N, 3) whose thrusts hold q_p at rest: eq. (26) with nu_1 = 0, then eqs. (28)-(29)."""
+    size, count = model.size, model.size - 6
+    thrusts = thrust_for_acceleration(model, np.empty((3 * count, size)), passive_coordinates, np.zeros(size),
+                                      np.zeros(size))
+    return attitude_for_thrusts(thrusts.reshape(count, 3), params.min_thrust_z, params.max_thrust,
                                 params.yaw_reference)[2]
 
 
@@ -208,8 +213,8 @@ class AttitudeFeedforward:
         period = FEEDFORWARD_PERIOD_S
         times = np.arange(0.0, mission.duration + 2.0 * period, period)
         reference = np.ascontiguousarray(mission.evaluate(times, order=2))
-        angles = np.empty((len(times), 3, 3))
-        thrust_table = np.empty((len(times), 3, 3))
+        angles = np.empty((len(times), model.size - 6, 3))
+        thrust_table = np.empty((len(times), model.size - 6, 3))
         _feedforward_rows(model.address, reference, np.asarray(params.drag_model, dtype=float), params.min_thrust_z,
                           params.max_thrust, params.yaw_reference, thrust_table, angles)
         rates = np.gradient(angles, period, axis=0)
@@ -223,15 +228,16 @@ def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, t
     One compiled loop: a 600 s mission is 120,000 rows (a few seconds; ~40 ms a mission second as a
     Python loop). The believed drag along the reference is taken in the world frame here (exact for
     the isotropic A of the paper)."""
-    generalized, jacobian, tip_velocities = np.empty(9), np.empty((9, 9)), np.empty(9)
-    q, q_dot, q_ddot = np.empty(9), np.empty(9), np.empty(9)
+    size, count = reference.shape[2], angles.shape[1]
+    generalized, jacobian, tip_velocities = np.empty(size), np.empty((3 * count, size)), np.empty(3 * count)
+    q, q_dot, q_ddot = np.empty(size), np.empty(size), np.empty(size)
     for k in range(reference.shape[1]):
         q[:], q_dot[:], q_ddot[:] = reference[0, k], reference[1, k], reference[2, k]
         generalized_forces_into(address, q, q_dot, q_ddot, generalized)
         jacobian_into(address, q, jacobian)
-        thrusts = solve_thrusts(jacobian, generalized).reshape(3, 3)
+        thrusts = allocate_thrusts(jacobian, generalized, min_thrust_z, max_thrust).reshape(count, 3)
         matvec_into(jacobian, q_dot, tip_velocities)
-        for i in range(3):
+        for i in range(count):
             for j in range(3):
                 thrusts[i, j] += drag[j] * tip_velocities[3 * i + j]
             attitude_for_thrust_into(thrusts[i], min_thrust_z, max_thrust, yaw, thrust_table[k, i], angles[k, i])
@@ -255,9 +261,9 @@ def _believed_drag_into(jacobian, q_dot, drone_angles, drag, out) -> bool:
     (3, 3), zeros on entry; False, out untouched, without a believed drag."""
     if not (drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0):
         return False
-    tip_velocities = np.empty(9)
+    tip_velocities = np.empty(jacobian.shape[0])
     matvec_into(jacobian, q_dot, tip_velocities)
-    drag_compensation_into(drone_angles.reshape(3, 3), tip_velocities.reshape(3, 3), drag, out)
+    drag_compensation_into(drone_angles.reshape(out.shape[0], 3), tip_velocities.reshape(out.shape[0], 3), drag, out)
     return True
 
 
@@ -274,30 +280,31 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
         controller.observer, controller.delivered
     p = controller.parameters[0]
     reference, tracking_error, setpoints, saturated = out
+    size, count = observer.shape[1], setpoints.shape[1]   # 6 + N passive coordinates, N drones
     delay, period = delivered.shape[0] - 2, 1.0 / p.control_rate_hz
     compensating = delay > 0 or p.believed_rotor_time_constant > 0.0 or p.believed_drone_latency > 0.0
     if compensating:   # the observer learns from the acceleration that moved the measured rates (AB2 as below)
-        for j in range(9):
+        for j in range(size):
             observer[2, j] = delivered[delay, j]
             observer[3, j] = (delivered[delay, j] - delivered[delay + 1, j]) / period if started else 0.0
-    disturbance_observer_into(rates[:9], observer, p.observer_gain, p.observer_limit, dt, started)
-    q, q_dot, drone_angles = np.empty(9), np.empty(9), coordinates[9:].copy()
-    predict_over_delay_into(delivered, observer[1], period, coordinates[:9], rates[:9], q, q_dot)
+    disturbance_observer_into(rates[:size], observer, p.observer_gain, p.observer_limit, dt, started)
+    q, q_dot, drone_angles = np.empty(size), np.empty(size), coordinates[size:].copy()
+    predict_over_delay_into(delivered, observer[1], period, coordinates[:size], rates[:size], q, q_dot)
     if p.believed_drone_latency > 0.0:
-        drone_angles += p.believed_drone_latency * rates[9:]
+        drone_angles += p.believed_drone_latency * rates[size:]
     reference_into(t, controller.mission, 2, reference)
-    acceleration, generalized, jacobian = np.empty(9), np.empty(9), np.empty((9, 9))
+    acceleration, generalized, jacobian = np.empty(size), np.empty(size), np.empty((3 * count, size))
     tracking_acceleration_into(q, q_dot, reference, p.kp, p.kd, tracking_error, acceleration)
     acceleration -= observer[1]
     interaction_acceleration_into(t, dt, q, address, p, observer[1], controller.interaction, started, acceleration)
     generalized_forces_into(address, q, q_dot, acceleration, generalized)
     interaction_wrench_into(address, q, q_dot, p, controller.interaction, acceleration, generalized)
     jacobian_into(address, q, jacobian)
-    demanded = solve_thrusts(jacobian, generalized).reshape(3, 3)
-    compensation = np.zeros((3, 3))
+    demanded = allocate_thrusts(jacobian, generalized, p.min_thrust_z, p.max_thrust).reshape(count, 3)
+    compensation = np.zeros((count, 3))
     if _believed_drag_into(jacobian, q_dot, drone_angles, p.drag_model, compensation):
         demanded += compensation
-    feedforward = np.empty((3, 3))
+    feedforward = np.empty((count, 3))
     interpolate_into(tables[0], FEEDFORWARD_PERIOD_S, t, feedforward)
     interpolate_into(tables[1], FEEDFORWARD_PERIOD_S, t, setpoints[2])
     interpolate_into(tables[2], FEEDFORWARD_PERIOD_S, t, setpoints[3])
@@ -305,23 +312,23 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     pole = 2.0 / p.feedback_smoothing if p.feedback_smoothing > 0.0 else 0.0
     feedback_low_pass_into(demanded - feedforward, smoothed, pole, dt, started)
     demanded = feedforward + smoothed[0]
-    for i in range(3):
+    for i in range(count):
         saturated[i] = attitude_for_thrust_into(demanded[i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
                                                 setpoints[0, i], setpoints[1, i])
         attitude_rate_of_feedback_into(demanded[i], smoothed[1, i], p.min_thrust_z, p.max_thrust, p.yaw_reference,
                                        setpoints[2, i])
     if compensating:
-        commanded = np.empty(9)
-        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(3, 3), jacobian, setpoints[0],
+        commanded = np.empty(size)
+        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(count, 3), jacobian, setpoints[0],
                                   compensation, p.max_thrust, commanded)
         remember_delivered_into(delivered, commanded, lag_decay(p.believed_rotor_time_constant, period), started)
     elif p.observer_gain > 0.0:
         observer[3] = observer[2]   # the last prediction, until the slope replaces it
-        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(3, 3), jacobian, setpoints[0],
+        applied_acceleration_into(address, q, q_dot, drone_angles.reshape(count, 3), jacobian, setpoints[0],
                                   compensation, p.max_thrust, observer[2])
-        for j in range(9):   # no interval before this one: AB2 starts as Euler
+        for j in range(size):   # no interval before this one: AB2 starts as Euler
             observer[3, j] = (observer[2, j] - observer[3, j]) / dt if started and dt > 0.0 else 0.0
-    return singularity_measure_of(coordinates[6:9], controller.radial, p.platform_radius, p.leg_length)
+    return singularity_measure_of(coordinates[6:size], controller.radial, p.platform_radius, p.leg_length)
 
 
 @kernel
@@ -334,16 +341,16 @@ def _passive_update(t, dt, coordinates, rates, controller, started, out) -> floa
 
 
 class AttitudeSetpoints:
-    """What the passive controller sends to the three attitude controllers (row i = drone i); rewritten each step."""
+    """What the passive controller sends to the N attitude controllers (row i = drone i); rewritten each step."""
 
-    def __init__(self) -> None:
-        self.buffer = np.zeros((4, 3, 3))   # t^d, eta^d, eta_dot^d, eta_ddot^d: one array for the step kernel
+    def __init__(self, drones: int = 3) -> None:
+        self.buffer = np.zeros((4, drones, 3))   # t^d, eta^d, eta_dot^d, eta_ddot^d: one array for the step kernel
         self.thrust_world, self.eta, self.eta_dot, self.eta_ddot = self.buffer
-        self.saturated = np.zeros(3, dtype=bool)
+        self.saturated = np.zeros(drones, dtype=bool)
         self.singularity_margin = 0.0
-        self.tracking_error = np.zeros(9)
-        self.reference = np.zeros((3, 9))   # q_p^d and its two derivatives
-        self.disturbance = np.zeros(9)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
+        self.tracking_error = np.zeros(6 + drones)
+        self.reference = np.zeros((3, 6 + drones))   # q_p^d and its two derivatives
+        self.disturbance = np.zeros(6 + drones)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
         self.disturbance_clamped = False    # some component of d at its bound
         self.arrays = SetpointArrays(self.reference, self.tracking_error, self.buffer, self.saturated)   # the kernel's
         self.plain_arrays = plain(self.arrays)
@@ -354,19 +361,16 @@ class PassiveController:
 
     def __init__(self, params: RobotParameters, mission: Mission, model: ReducedModel | None = None,
                  contact=None) -> None:
-        if params.drone_count != 3:
-            raise ValueError(f"geometry.drone_count = {params.drone_count}: the passive controller runs 3 drones only "
-                             "for now; the N-drone pieces are the model, kinematics and thrust allocation "
-                             "(docs/n_drones.md)")
         self.params = params
         self.model = model or ReducedModel(params)
-        self._smoothed_feedback = np.zeros((2, 3, 3))
-        self._observer = np.zeros((4, 9))
-        self._delivered = delivered_history(params.believed_latency, params.dt, 9)
+        count = params.drone_count
+        self._smoothed_feedback = np.zeros((2, count, 3))
+        self._observer = np.zeros((4, 6 + count))
+        self._delivered = delivered_history(params.believed_latency, params.dt, 6 + count)
         self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         self._parameters = params.record()
-        self.setpoints = AttitudeSetpoints()
+        self.setpoints = AttitudeSetpoints(count)
         self.load_mission(mission, contact)
 
     def load_mission(self, mission: Mission, contact=None) -> None:
@@ -375,6 +379,9 @@ class PassiveController:
         phases = contact.table() if contact is not None else np.zeros((1, 7))
         active = CONTROL if contact is not None and contact.has_contact else \
             ESTIMATE if self.params.tool_geometry != "none" else OFF
+        if active != OFF and self.params.drone_count != 3:   # its kernels hold the three-drone q_p (9,)
+            raise ValueError(f"geometry.drone_count = {self.params.drone_count}: the contact estimate and force "
+                             "control (tool.geometry, contact phases) run 3 drones only for now (docs/n_drones.md)")
         learnt = getattr(self, "interaction", None)
         self.interaction = interaction_record(active, mission.tables.ends, phases)
         if learnt is not None:   # as the observer's: the model error learnt holds across missions
@@ -405,7 +412,7 @@ class PassiveController:
         self._observer[:] = 0.0
         self._delivered[:] = 0.0
         self.interaction.state[:] = 0.0
-        self.setpoints = AttitudeSetpoints()
+        self.setpoints = AttitudeSetpoints(self.params.drone_count)
 
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray,
                dt: float | None = None) -> AttitudeSetpoints:
@@ -417,8 +424,9 @@ class PassiveController:
         dt = self.params.dt if dt is None else dt
         if not (math.isfinite(t) and math.isfinite(dt)):
             raise ValueError(f"mission time and interval must be finite, got {t!r} and {dt!r}")
-        out.singularity_margin = _passive_update(float(t), float(dt), contiguous(coordinates, 18, "coordinates"),
-                                                 contiguous(rates, 18, "rates"), self._plain_record, self._started,
+        size = 6 + 4 * self.params.drone_count
+        out.singularity_margin = _passive_update(float(t), float(dt), contiguous(coordinates, size, "coordinates"),
+                                                 contiguous(rates, size, "rates"), self._plain_record, self._started,
                                                  out.plain_arrays)
         self.step_taken(out.singularity_margin)
         return out

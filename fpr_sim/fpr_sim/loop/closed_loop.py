@@ -32,7 +32,7 @@ from fpr_control.maths.trajectory import Mission, check_mission
 
 from fpr_sim.plant.actuators import Actuators, actuate_into
 from fpr_sim.plant.noise import MeasurementNoise
-from fpr_sim.plant.plant import STATE_SIZE, Plant, PlantError
+from fpr_sim.plant.plant import Plant, PlantError
 from fpr_sim.plant.plant_kernels import (add_wind_wrenches, contact_wrench_into, in_loaded_charts,
                                          input_wrenches_into, rk4_into, to_paper_into)
 from fpr_sim.plant.scene import Scene
@@ -44,7 +44,7 @@ from fpr_sim.loop.report import RunRecord
 def initial_coordinates(params: RobotParameters, mission: Mission) -> tuple[np.ndarray, np.ndarray]:
     """The robot at rest at the mission's start, drones tilted to their hover thrust directions."""
     hover = hover_setpoint(params, ReducedModel(params), mission.start)
-    return np.concatenate([mission.start, hover.ravel()]), np.zeros(18)
+    return np.concatenate([mission.start, hover.ravel()]), np.zeros(6 + 4 * params.drone_count)
 
 
 class ClosedLoop:
@@ -76,7 +76,7 @@ class ClosedLoop:
         q0, qdot0 = initial_coordinates(plant_params, mission)   # at rest in the world, as the simulator node starts
         self.state = self.plant.to_internal(q0, qdot0)
         self.step_index = 0
-        self._scratch = RunRecord.allocate(1)   # the row of a step() without a record
+        self._scratch = RunRecord.allocate(1, params.drone_count)   # the row of a step() without a record
 
     @property
     def time(self) -> float:
@@ -97,7 +97,7 @@ class ClosedLoop:
         """Run `duration` seconds (default: the mission plus its last hold); returns the record and the RTF."""
         duration = self.mission.duration if duration is None else duration
         steps = int(round(duration / self.params.dt))
-        record = RunRecord.allocate(steps)
+        record = RunRecord.allocate(steps, self.params.drone_count)
         start = time.perf_counter()
         report_every = max(steps // 20, 1)
         done = 0
@@ -113,15 +113,15 @@ class ClosedLoop:
 
         A step that fails is accounted for as the nodes leave it (its noise draw and the controller's
         smoothing consumed, the step index not advanced) before the error is raised."""
-        _check_rows(record, row, count)
+        _check_rows(record, row, count, self.params.drone_count)
         log = RunLog(*_record_arrays(record))
         plant, passive, attitude, noise = self.plant, self.passive, self.attitude, self.noise
         sensing, actuators, wind = self.sensing, self.actuators, self.wind
         windy = wind.active and bool(self.drag)
-        done = 0
+        done, size = 0, plant.state_size
         while done < count:
-            if not (self.state.flags.c_contiguous and self.state.shape == (STATE_SIZE,) and self.state.dtype == float):
-                self.state = np.ascontiguousarray(self.state, dtype=float).reshape(STATE_SIZE)   # the C++ step's layout
+            if not (self.state.flags.c_contiguous and self.state.shape == (size,) and self.state.dtype == float):
+                self.state = np.ascontiguousarray(self.state, dtype=float).reshape(size)   # the C++ step's layout
             todo = count - done
             noise_rows = noise.next_rows(todo) if noise else _NO_NOISE
             sensing_rows = sensing.draws.rows(self.step_index, todo) if sensing.active else _NO_SENSING_DRAWS
@@ -150,10 +150,11 @@ class ClosedLoop:
         return done
 
 
-def _check_rows(record: RunRecord, row: int, count: int) -> None:
+def _check_rows(record: RunRecord, row: int, count: int, drones: int) -> None:
     """The compiled writers check no bounds: rows row .. row + count - 1 must exist in every array of `record`."""
-    steps = len(record.time)
-    shapes = [(steps, 18), (steps, 9), (steps, 9), (steps, 3), (steps, 3, 3), (steps, 3), (steps, 6), (steps, 6)]
+    steps, n = len(record.time), drones
+    shapes = [(steps, 6 + 4 * n), (steps, 6 + n), (steps, 3 * n), (steps, n), (steps, n, 3), (steps, n), (steps, 6),
+              (steps, 6)]
     arrays = _record_arrays(record)
     dtypes = [np.float64] * 6 + [np.bool_, np.float64, np.float64]
     if not (0 <= row and row + count <= steps and all(a.shape == s for a, s in zip(arrays[1:], shapes))
@@ -200,24 +201,27 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, sensi
     status, the last |det A|): it stops before a step whose state needs a chart change (_CHART_CHANGE, nothing of
     that step done) or at a bad input or step (_BAD_INPUT, _BAD_STEP).
     """
-    q, q_dot = np.empty(18), np.empty(18)
-    measured_q, measured_rate = np.empty(18), np.empty(18)
-    thrust, torque = np.empty(3), np.empty((3, 3))
-    applied_thrust, applied_torque = np.empty(3), np.empty((3, 3))
     new = plant.new
+    nq, drones = new.shape[1], plant.wrenches.shape[0]   # 6 + 4N coordinates, N drones
+    passive_size = 6 + drones
+    q, q_dot = np.empty(nq), np.empty(nq)
+    measured_q, measured_rate = np.empty(nq), np.empty(nq)
+    thrust, torque = np.empty(drones), np.empty((drones, 3))
+    applied_thrust, applied_torque = np.empty(drones), np.empty((drones, 3))
     margin = 0.0
     for n in range(count):
         if not in_loaded_charts(state, plant.loaded_charts):
             return n, _CHART_CHANGE, margin
         k = first_step + n
         to_paper_into(plant.address, state, plant.no_near, False, plant.rotations, plant.velocities, q, q_dot)
-        for j in range(18):
+        for j in range(nq):
             measured_q[j] = q[j] + noise_rows[n, j] if noisy else q[j]
-            measured_rate[j] = q_dot[j] + noise_rows[n, 18 + j] if noisy else q_dot[j]
+            measured_rate[j] = q_dot[j] + noise_rows[n, nq + j] if noisy else q_dot[j]
         if sensing_on:
             sense_into(sensing, k, sensing_rows[n], measured_q, measured_rate)
         margin = passive_step(k * dt, dt, measured_q, measured_rate, passive, passive_started or n > 0, setpoints)
-        attitude_control_into(measured_q[9:].reshape(3, 3), measured_rate[9:].reshape(3, 3), setpoints.setpoints,
+        attitude_control_into(measured_q[passive_size:].reshape(drones, 3),
+                              measured_rate[passive_size:].reshape(drones, 3), setpoints.setpoints,
                               attitude, dt, attitude_started or n > 0, thrust, torque)
         _record_step(first_row + n, k, dt, q, setpoints, thrust, torque, log)
         log.contact_estimate[first_row + n] = passive.interaction.state[2]
@@ -232,7 +236,7 @@ def _run_steps(first_step, first_row, count, dt, state, noise_rows, noisy, sensi
             add_wind_wrenches(plant.rotations, wind_rows[n], plant.wind_map, plant.wrenches)
         if not math.isfinite(rk4_into(plant.address, state, plant.wrenches, plant.drag_map_t, drag, dt, new)):
             return n, _BAD_STEP, margin
-        for j in range(36):
-            state[j] = new[j // 18, j % 18]
+        for j in range(2 * nq):
+            state[j] = new[j // nq, j % nq]
         contact_wrench_into(plant.address, log.contact_wrench[first_row + n])
     return count, _RAN, margin

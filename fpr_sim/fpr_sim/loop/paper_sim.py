@@ -31,7 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--params", type=cli_types.existing_file, action="append", default=None, metavar="FILE",
                         help="ROS 2 parameter file (default: fpr_control/config/params.yaml); repeated, each later "
                              "file replaces the keys it holds, e.g. --params params.yaml --params "
-                             "paper_controller.yaml for the paper's controller")
+                             "paper_controller.yaml for the paper's controller, or --params params.yaml --params "
+                             "drones_6.yaml for six drones (the mission's three legs repeated, docs/n_drones.md)")
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model")
@@ -53,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         params = RobotParameters.from_yaml(*(args.params or [config_path("params.yaml")]))
         mission, contact = load_contact_mission(args.mission or config_path("mission_paper.yaml"))
+        # A mission file names three legs; with geometry.drone_count N, leg i follows leg ((i - 1) mod 3) + 1.
+        mission = mission.for_drones(params.drone_count)
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         scene = load_scene(args.scene) if args.scene else None
         loop = ClosedLoop(params, mission, seed=args.seed, noise=not args.no_noise, drag=not args.no_drag,

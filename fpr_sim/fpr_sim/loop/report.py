@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-COORDINATE_NAMES = ("x", "y", "z", "phi_p", "theta_p", "psi_p", "q1", "q2", "q3",
-                    "phi1", "theta1", "psi1", "phi2", "theta2", "psi2", "phi3", "theta3", "psi3")
+from fpr_sim.plant.plant import COORDINATE_NAMES as COORDINATE_NAMES, coordinate_names  # re-exported
 
 # Table II: mean of the absolute value of the filtered error (m or rad).
 PAPER_TABLE_II = {"x": 3.8e-3, "y": 7.2e-4, "z": 2.7e-3, "phi_p": 5.0e-3, "theta_p": 4.4e-3, "psi_p": 1.7e-3,
@@ -30,11 +29,11 @@ class RunRecord:
     """Everything a run logs, one row per control step."""
 
     time: np.ndarray  # (N,)
-    coordinates: np.ndarray  # (N, 18) ground truth
-    reference: np.ndarray  # (N, 9) q_p^d
-    attitude_setpoint: np.ndarray  # (N, 9) eta_i^d, drones 1..3
-    thrust: np.ndarray  # (N, 3) u1
-    torque: np.ndarray  # (N, 3, 3) tau_i
+    coordinates: np.ndarray  # (steps, 18) ground truth (6 + 4 D for D drones: the shapes below are for 3)
+    reference: np.ndarray  # (steps, 9) q_p^d
+    attitude_setpoint: np.ndarray  # (steps, 9) eta_i^d, drones 1..3
+    thrust: np.ndarray  # (steps, 3) u1
+    torque: np.ndarray  # (steps, 3, 3) tau_i
     # (N, 3) the passive controller's flag per drone: its thrust demand was saturated (thrust_mapping). Only the
     # in-process loop records it; a record rebuilt from the ROS logs (fpr-demo) holds False.
     saturated: np.ndarray
@@ -46,16 +45,24 @@ class RunRecord:
     contact_estimate: np.ndarray
 
     @classmethod
-    def allocate(cls, steps: int) -> "RunRecord":
-        return cls(np.zeros(steps), np.zeros((steps, 18)), np.zeros((steps, 9)), np.zeros((steps, 9)),
-                   np.zeros((steps, 3)), np.zeros((steps, 3, 3)), np.zeros((steps, 3), dtype=bool),
+    def allocate(cls, steps: int, drones: int = 3) -> "RunRecord":
+        n = drones
+        return cls(np.zeros(steps), np.zeros((steps, 6 + 4 * n)), np.zeros((steps, 6 + n)), np.zeros((steps, 3 * n)),
+                   np.zeros((steps, n)), np.zeros((steps, n, 3)), np.zeros((steps, n), dtype=bool),
                    np.zeros((steps, 6)), np.zeros((steps, 6)))
 
+    @property
+    def drones(self) -> int:
+        return self.thrust.shape[1]
+
     def errors(self) -> np.ndarray:
-        """(N, 18) signed errors: passive coordinates minus reference, drone angles minus setpoint (wrapped)."""
+        """(steps, 6 + 4N) signed errors: passive coordinates minus reference, drone angles minus setpoint
+        (wrapped)."""
         errors = np.empty_like(self.coordinates)
-        errors[:, :9] = self.coordinates[:, :9] - self.reference
-        errors[:, 9:] = np.remainder(self.coordinates[:, 9:] - self.attitude_setpoint + np.pi, 2 * np.pi) - np.pi
+        size = self.reference.shape[1]
+        errors[:, :size] = self.coordinates[:, :size] - self.reference
+        errors[:, size:] = np.remainder(self.coordinates[:, size:] - self.attitude_setpoint + np.pi,
+                                        2 * np.pi) - np.pi
         return errors
 
 
@@ -63,8 +70,9 @@ def summarise(record: RunRecord, seed: int, real_time_factor: float, params=None
     """Mean and max |error| per coordinate; with `params` (the controllers' RobotParameters) also both parameter
     sets: `controller_parameters` and `plant_parameters` (the same, with `plant_overrides` replaced)."""
     errors = np.abs(record.errors())
-    summary = {"mean_abs_error": dict(zip(COORDINATE_NAMES, errors.mean(axis=0).tolist())),
-            "max_abs_error": dict(zip(COORDINATE_NAMES, errors.max(axis=0).tolist())),
+    names = coordinate_names(record.drones)
+    summary = {"mean_abs_error": dict(zip(names, errors.mean(axis=0).tolist())),
+            "max_abs_error": dict(zip(names, errors.max(axis=0).tolist())),
             "duration_s": float(record.time[-1] - record.time[0] + (record.time[1] - record.time[0])
                                 if len(record.time) > 1 else 0.0),
             "seed": int(seed), "real_time_factor": float(real_time_factor)}
@@ -87,16 +95,19 @@ def contact_summary(record: RunRecord, source: str) -> dict:
 
 def within_paper_bounds(summary: dict) -> bool:
     means = summary["mean_abs_error"]
-    return all(means[name] < (PASSIVE_BOUND if index < 9 else ATTITUDE_BOUND)
-               for index, name in enumerate(COORDINATE_NAMES))
+    passive = 6 + (len(means) - 6) // 4   # 6 + N of the 6 + 4N coordinates
+    return all(means[name] < (PASSIVE_BOUND if index < passive else ATTITUDE_BOUND)
+               for index, name in enumerate(means))
 
 
 def table(summary: dict) -> str:
     """Our mean and max errors beside the paper's Table II."""
     lines = [f"{'coordinate':<10} {'mean |e|':>10} {'max |e|':>10} {'Table II':>10} {'ratio':>7}"]
-    for name in COORDINATE_NAMES:
-        mean, peak, paper = summary["mean_abs_error"][name], summary["max_abs_error"][name], PAPER_TABLE_II[name]
-        lines.append(f"{name:<10} {mean:10.2e} {peak:10.2e} {paper:10.1e} {mean / paper:7.2f}")
+    for name in summary["mean_abs_error"]:
+        mean, peak = summary["mean_abs_error"][name], summary["max_abs_error"][name]
+        paper = PAPER_TABLE_II.get(name)   # the paper has three drones
+        lines.append(f"{name:<10} {mean:10.2e} {peak:10.2e} " + (f"{paper:10.1e} {mean / paper:7.2f}" if paper
+                                                                  else f"{'-':>10} {'-':>7}"))
     verdict = "within" if within_paper_bounds(summary) else "OUTSIDE"
     lines.append(
         f"mean errors {verdict} the paper's bounds (passive < {PASSIVE_BOUND:g}, drones < {ATTITUDE_BOUND:g}); "
@@ -149,7 +160,10 @@ def envelope(t: np.ndarray, y: np.ndarray, vertices: int = PLOT_VERTICES) -> tup
 def plot(record: RunRecord, out_dir: Path) -> list[Path]:
     """Figs. 6 (passive coordinates), 7 (drone 1 attitude), 8 (drone 2 inputs) and the tracking errors of
     Table II, each as PNG and as PDF (vector, for a paper); returns the paths written. The figures are drawn
-    two at a time in forked worker processes (matplotlib draws on one core; it was most of the reporting time)."""
+    two at a time in forked worker processes (matplotlib draws on one core; it was most of the reporting time).
+    The figures are the paper's, for three drones: a run of another number writes none (docs/n_drones.md)."""
+    if record.drones != 3:
+        return []
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
