@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 
 from fpr_control.common.parameters import RobotParameters
-from fpr_control.controllers.passive_controller import solve_thrusts
+from fpr_control.controllers.thrust_allocation import solve_thrusts
 from fpr_control.maths.reduced_model import ReducedModel
 from fpr_control.maths.tool_jacobian import tool_jacobian
 from fpr_control.maths.trajectory import Mission, MissionError

@@ -274,14 +274,13 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     t: mission time; dt: the time since the last measurement (the filters and the observer integrate
     over it; <= 0 holds them); coordinates, rates (18,): the measured state; controller: a
     `PassiveKernel`; started: whether the filters hold a previous step; out: the `SetpointArrays`
-    written. Returns |det A| at the measured leg angles.
+    written. Returns the singularity measure (|det A| at N = 3) at the measured leg angles.
     """
     address, tables, smoothed, observer, delivered = controller.address, controller.tables, controller.smoothed, \
         controller.observer, controller.delivered
     p = controller.parameters[0]
     reference, tracking_error, setpoints, saturated = out
-    size, count = observer.shape[1], setpoints.shape[1]   # 6 + N passive coordinates, N drones
-    delay, period = delivered.shape[0] - 2, 1.0 / p.control_rate_hz
+    size, count, delay, period = observer.shape[1], setpoints.shape[1], delivered.shape[0] - 2, 1.0 / p.control_rate_hz
     compensating = delay > 0 or p.believed_rotor_time_constant > 0.0 or p.believed_drone_latency > 0.0
     if compensating:   # the observer learns from the acceleration that moved the measured rates (AB2 as below)
         for j in range(size):
