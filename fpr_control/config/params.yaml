@@ -19,6 +19,9 @@
       mass: 1.5                   # kg
       inertia: [0.015, 0.015, 0.03] # diag, drone frame (kg m^2)
       joint_offset: [0.0, 0.0, 0.0] # plant only: centre of mass minus joint centre, drone frame (m)
+      mass_scale: [1.0, 1.0, 1.0] # plant only: per drone, true mass / drone.mass
+      inertia_scale: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0] # plant only: per drone, true / drone.inertia
+      joint_offset_per_drone: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] # plant only: per drone, + joint_offset (m)
       max_thrust: 60.0            # largest u1 (N)
       min_thrust_z: 1.0           # smallest accepted upward component of t_i^d (N)
     environment:
@@ -43,6 +46,10 @@
       believed_latency_s: 0.0     # the platform and legs measurement's age the controllers predict over (s)
       believed_drone_latency_s: 0.0 # the drones' measurement's age the attitude controllers predict over (s)
       believed_rotor_time_constant_s: 0.0 # the rotors' lag the controllers believe in (s); 0: none
+      drag_identification_memory_s: 0.0 # online drag identification's memory (s); 0: off
+      drag_identification_filter_s: 0.02 # its low-pass on the force residual and the velocities (s)
+      drag_identification_excitation: 0.05 # velocity std (m/s) below which an axis's coefficient is held
+      drag_identification_range: [0.0, 5.0] # every identified coefficient projected onto it (kg/s)
     disturbance:
       drag: [1.0, 1.0, 1.0]       # diag of A in eq. (42), drone frame (kg/s)
       noise_amplitude: 0.01       # uniform white noise half-width on coordinates (m or rad)

@@ -5,16 +5,15 @@ tolerance:
   # bodies weighed to 10 %, inertias (CAD) to 30 %, per component
   platform.mass: {relative: 0.10}
   leg.mass: {relative: 0.10}
-  drone.mass: {relative: 0.10}
+  drone.mass_scale: {relative: 0.10}   # each drone its own (per drone, about the shared drone.mass)
   platform.inertia: {relative: 0.30}
   leg.inertia: {relative: 0.30}
-  drone.inertia: {relative: 0.30}
+  drone.inertia_scale: {relative: 0.30}   # each drone and component its own
   # geometry measured to 5 mm
   geometry.platform_radius: {plus_minus: 0.005}
   geometry.leg_length: {plus_minus: 0.005}
-  # the spherical joint up to 1 cm from the drone's centre of mass, in any direction; the plant has one offset
-  # for the three drones (drone.joint_offset), so the draw moves all three alike
-  drone.joint_offset: {norm: [0.0, 0.01]}
+  # each drone's spherical joint up to 1 cm from its centre of mass, in any direction (one vector per drone)
+  drone.joint_offset_per_drone: {norm: [0.0, 0.01], block: 3}
   # rotors: time constant 20-40 ms and thrust coefficient to 5 %, per drone
   actuator.time_constant: {uniform: [0.02, 0.04]}
   actuator.thrust_gain: {relative: 0.05}

@@ -50,14 +50,14 @@ struct PlantHandle {
   }
 
   // ABA at (q, v) with the drone wrenches in their joint frames: the constant rows (thrust and torques,
-  // zero-order held) plus, with drag, eq. (42)'s wrench drag_map_t^T v_joint (linear in the joint's local
-  // spatial velocity, so re-evaluated at every stage).
+  // zero-order held) plus, with drag, eq. (42)'s wrench drag_map_t[i]^T v_joint (linear in the joint's local
+  // spatial velocity, so re-evaluated at every stage; one 6 x 6 map per drone, as each has its own joint offset).
   template <typename Q, typename V>
   const Vector& accelerations(const Q& q, const V& v, const double* constant_wrenches, const double* drag_map_t, bool drag) {
     if (drag || contact.active()) pinocchio::forwardKinematics(model, data, q, v);
-    Eigen::Map<const Eigen::Matrix<double, 6, 6, Eigen::RowMajor>> drag_t(drag_map_t);
     for (std::size_t i = 0; i < drone_joints.size(); ++i) {
       Eigen::Matrix<double, 6, 1> wrench = Eigen::Map<const Eigen::Matrix<double, 6, 1>>(constant_wrenches + 6 * i);
+      Eigen::Map<const Eigen::Matrix<double, 6, 6, Eigen::RowMajor>> drag_t(drag_map_t + 36 * i);
       if (drag) wrench.noalias() += drag_t.transpose() * data.v[drone_joints[i]].toVector();
       fext[drone_joints[i]] = pinocchio::Force(wrench);
     }

@@ -122,12 +122,15 @@ TRUE_WORLD_CHANGES = [
     ({"wind.turbulence_intensity": [0.3, 0.3, 0.3]}, {"wind.velocity": [2.0, 0.0, 0.0]}),
     ({"wind.turbulence_length": [10.0, 10.0, 2.0]},
      {"wind.velocity": [2.0, 0.0, 0.0], "wind.turbulence_intensity": [0.3, 0.3, 0.3]}),
+    ({"drone.mass_scale": [1.0, 1.1, 1.0]}, {}), ({"drone.inertia_scale": [1.0] * 6 + [1.3, 1.0, 1.0]}, {}),
+    ({"drone.joint_offset_per_drone": [0.0] * 3 + [0.01, 0.0, 0.0] + [0.0] * 3}, {}),
 ]
 
 
 def test_every_true_world_key_is_changed_by_one_case():
     from fpr_control.common.parameters import PLANT_OVERRIDE_KEYS
     true_world = {name for name in PLANT_OVERRIDE_KEYS if name.split(".")[0] in ("actuator", "sensing", "wind")}
+    true_world |= {"drone.mass_scale", "drone.inertia_scale", "drone.joint_offset_per_drone"}   # per drone
     assert true_world == {name for change, _ in TRUE_WORLD_CHANGES for name in change}
 
 

@@ -57,8 +57,8 @@ def _uniform_checks(values, low, high):
 
 
 @pytest.mark.parametrize("key, relative, plus_minus", [
-    ("drone.mass", 0.10, None), ("platform.mass", 0.10, None), ("leg.mass", 0.10, None),
-    ("platform.inertia", 0.30, None), ("leg.inertia", 0.30, None), ("drone.inertia", 0.30, None),
+    ("drone.mass_scale", 0.10, None), ("platform.mass", 0.10, None), ("leg.mass", 0.10, None),
+    ("platform.inertia", 0.30, None), ("leg.inertia", 0.30, None), ("drone.inertia_scale", 0.30, None),
     ("actuator.thrust_gain", 0.05, None), ("geometry.platform_radius", None, 0.005),
     ("geometry.leg_length", None, 0.005)])
 def test_each_relative_or_absolute_tolerance_is_covered_uniformly(many_draws, key, relative, plus_minus):
@@ -75,15 +75,31 @@ def test_ranges_norms_and_fixed_values_are_those_of_the_shipped_file(many_draws)
         values = np.array([draw[key] for draw in many_draws]).reshape(len(many_draws), -1)
         for column in values.T:
             _uniform_checks(column, low, high)
-    offsets = np.linalg.norm([draw["drone.joint_offset"] for draw in many_draws], axis=1)
-    _uniform_checks(offsets, 0.0, 0.01)
-    directions = np.array([draw["drone.joint_offset"] for draw in many_draws]) / offsets[:, None]
+    per_drone = np.array([draw["drone.joint_offset_per_drone"] for draw in many_draws]).reshape(-1, 3, 3)
+    offsets = np.linalg.norm(per_drone, axis=2)   # one vector per drone, each its own norm and direction
+    for drone in range(3):
+        _uniform_checks(offsets[:, drone], 0.0, 0.01)
+    assert abs(np.corrcoef(offsets[:, 0], offsets[:, 1])[0, 1]) < 5 / math.sqrt(len(many_draws))   # independent
+    directions = per_drone / offsets[..., None]
     assert np.all(np.abs(directions.mean(axis=0)) < 5 / math.sqrt(3 * len(many_draws)))   # no preferred direction
     winds = np.array([draw["wind.velocity"] for draw in many_draws])
     assert np.allclose(np.linalg.norm(winds, axis=1), 2.0) and np.all(winds[:, 2] == 0.0)
     assert winds[:, 0].min() < -1.99 and winds[:, 1].max() > 1.99
     assert all(draw["sensing.rate_hz"] == 120.0 and draw["wind.turbulence_intensity"] == [0.39, 0.39, 0.2]
                for draw in many_draws)
+
+
+def test_a_norm_of_one_block_draws_as_before_and_blocks_draw_apart():
+    """block = the key's length is the norm of before (the same draws); block 3 of 9 gives each drone its own."""
+    whole = {"drone.joint_offset": {"norm": [0.0, 0.01]}}
+    explicit = {"drone.joint_offset": {"norm": [0.0, 0.01], "block": 3}}
+    assert (monte_carlo.draw_plant(monte_carlo.parse_tolerance(whole, "test"), BASE, 2, 1)
+            == monte_carlo.draw_plant(monte_carlo.parse_tolerance(explicit, "test"), BASE, 2, 1))
+    horizontal = monte_carlo.parse_tolerance({"drone.joint_offset_per_drone": {"norm": 0.02, "block": 3,
+                                                                                "axes": [0, 1]}}, "test")
+    offsets = np.reshape(monte_carlo.draw_plant(horizontal, BASE, 2, 1)[0]["drone.joint_offset_per_drone"], (3, 3))
+    np.testing.assert_allclose(np.linalg.norm(offsets, axis=1), 0.02)
+    assert np.all(offsets[:, 2] == 0.0) and len({tuple(row) for row in offsets.round(12)}) == 3
 
 
 def test_a_choice_draws_each_value_and_a_per_component_range_its_own():
@@ -106,6 +122,9 @@ def test_a_choice_draws_each_value_and_a_per_component_range_its_own():
     ({"drone.mass": {"relative": 1.5}}, "relative takes a number >= 0 and < 1"),
     ({"drone.mass": {"norm": 0.1}}, "norm is for vectors"),
     ({"wind.velocity": {"norm": 1.0, "axes": [3]}}, "axes takes distinct component indices"),
+    ({"drone.joint_offset_per_drone": {"norm": 0.01, "block": 4}}, "block takes a whole divisor"),
+    ({"drone.joint_offset_per_drone": {"norm": 0.01, "block": 3, "axes": [3]}}, "axes takes distinct component"),
+    ({"drone.mass_scale": {"relative": 0.1, "block": 3}}, "expected one of"),
     ({"wind.velocity": {"uniform": [2.0, 1.0]}}, "low <= high"),
     ({"wind.velocity": [1.0, 2.0]}, "expected 3 numbers"),
     ({"sensing.rate_hz": {"choice": []}}, "non-empty list")])

@@ -59,11 +59,12 @@ def reference_accelerations(plant, state, u1, tau, drag):
     plant.to_paper(state)   # loads the state's charts into the model
     q, v = state[:18], state[18:36]
     pin.forwardKinematics(model, data, q, v)
-    c = np.asarray(plant.params.joint_offset, dtype=float)
+    offsets = plant.params.joint_offsets()   # each drone's own
     fext = pin.StdVec_Force()
     for _ in range(model.njoints):
         fext.append(pin.Force.Zero())
     for i in range(3):
+        c = offsets[i]
         joint = model.getJointId(f"drone{i + 1}")
         velocity = data.v[joint]
         v_com = G_DRONE.T @ velocity.linear + np.cross(G_DRONE.T @ velocity.angular, c)
@@ -84,7 +85,9 @@ def bodies(params, q):
     p = np.asarray(q[:3])
     rp = bryant_rotation(q[3:6])
     out = [(params.platform_mass, p, rp, params.platform_inertia_matrix)]
-    offset = np.asarray(params.joint_offset)
+    offsets = np.asarray(params.joint_offset) + np.reshape(params.joint_offset_per_drone, (3, 3))
+    masses = params.drone_mass * np.asarray(params.drone_mass_scale)
+    inertias = np.asarray(params.drone_inertia) * np.reshape(params.drone_inertia_scale, (3, 3))
     for i in range(3):
         u, r = leg_geometry(params, i)
         x_leg = math.cos(q[6 + i]) * u - math.sin(q[6 + i]) * E_Z
@@ -94,7 +97,7 @@ def bodies(params, q):
                     params.leg_inertia_matrix))
     for i in range(3):
         rd = bryant_rotation(q[9 + 3 * i:12 + 3 * i])
-        out.append((params.drone_mass, leg_tip(params, q, i) + rd @ offset, rd, params.drone_inertia_matrix))
+        out.append((masses[i], leg_tip(params, q, i) + rd @ offsets[i], rd, np.diag(inertias[i])))
     return out
 
 
@@ -148,6 +151,21 @@ def plant(params):
 @pytest.fixture(scope="module")
 def offset_plant():
     return Plant(RobotParameters(joint_offset=OFFSET, drag=(0.4, 1.0, 2.5)))
+
+
+# Each drone its own mass, inertia and joint offset (drone.mass_scale, .inertia_scale, .joint_offset_per_drone).
+PER_DRONE = {"drone_mass_scale": (0.9, 1.0, 1.15), "drone_inertia_scale": (1.3, 0.8, 1.0, 1.0, 1.0, 1.0, 0.7, 1.2, 1.1),
+             "joint_offset_per_drone": (0.0, 0.0, 0.0, -0.03, 0.01, 0.0, 0.0, 0.04, -0.02)}
+
+
+@pytest.fixture(scope="module")
+def per_drone_plant():
+    return Plant(RobotParameters(joint_offset=OFFSET, drag=(0.4, 1.0, 2.5), **PER_DRONE))
+
+
+@pytest.fixture
+def plants(plant, offset_plant, per_drone_plant):
+    return {"zero_offset": plant, "offset_and_anisotropic_drag": offset_plant, "per_drone": per_drone_plant}
 
 
 # ----------------------------------------------------------------------- free fall
@@ -258,6 +276,23 @@ def hover_state(params, leg_angle=-math.pi / 4, platform_yaw=0.5, drone_yaws=(0.
     return q, u1
 
 
+def test_shared_values_given_per_drone_build_the_same_plant_bit_for_bit():
+    """Per-drone values all equal to a shared one step exactly as that shared value (the per-drone keys' defaults
+    change nothing), with drag and wind."""
+    shared = Plant(RobotParameters(drone_mass=1.5 * 1.1, drone_inertia=(0.015 * 0.9, 0.015, 0.03),
+                                   joint_offset=(0.01, -0.02, 0.005), drag=(0.4, 1.0, 2.5)))
+    per_drone = Plant(RobotParameters(drone_mass_scale=(1.1,) * 3, drone_inertia_scale=(0.9, 1.0, 1.0) * 3,
+                                      joint_offset_per_drone=(0.01, -0.02, 0.005) * 3, drag=(0.4, 1.0, 2.5)))
+    rng = np.random.default_rng(41)
+    for _ in range(3):
+        q, qdot = random_configuration(rng), random_rates(rng)
+        u1, tau = random_inputs(rng)
+        after = [p.step(p.to_internal(q, qdot), u1, tau, wind=np.array([1.0, -2.0, 0.5])) for p in (shared, per_drone)]
+        np.testing.assert_array_equal(*after)
+        np.testing.assert_array_equal(shared.ground_truth(after[0]).drone_positions,
+                                      per_drone.ground_truth(after[1]).drone_positions)
+
+
 def test_static_hover_thrusts_hold_the_robot_still(plant, params):
     q, u1 = hover_state(params)
     # The balance is not trivial: the thrusts tilt outwards by ~14.6 deg at q_i = -pi/4.
@@ -358,10 +393,10 @@ def newton_euler_residuals(params, q, qdot, qddot, u1, tau, drag):
     return momentum_rate - force, angular_rate - moment
 
 
-@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag"])
+@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag", "per_drone"])
 @pytest.mark.parametrize("drag", [False, True])
-def test_whole_robot_obeys_newton_euler(plant, offset_plant, which, drag):
-    p = plant if which == "zero_offset" else offset_plant
+def test_whole_robot_obeys_newton_euler(plants, which, drag):
+    p = plants[which]
     rng = np.random.default_rng(11)
     for k in range(5):
         q = random_configuration(rng)
@@ -376,11 +411,11 @@ def test_whole_robot_obeys_newton_euler(plant, offset_plant, which, drag):
         np.testing.assert_allclose(moment_residual, 0.0, atol=2e-5)
 
 
-@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag"])
-def test_drag_is_minus_a_v_in_the_drone_frame(plant, offset_plant, which):
+@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag", "per_drone"])
+def test_drag_is_minus_a_v_in_the_drone_frame(plants, which):
     # No thrust: the change of the whole robot's momentum rate that drag causes is sum_i R_i (-A v_i),
     # v_i the drone's centre-of-mass velocity in its own frame.
-    p = plant if which == "zero_offset" else offset_plant
+    p = plants[which]
     rng = np.random.default_rng(12)
     for _ in range(3):
         q = random_configuration(rng)
@@ -411,9 +446,9 @@ def test_drag_on_a_translating_robot(params):
 
 
 # ------------------------------------------------------------ conversions, ground truth
-@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag"])
-def test_round_trip_and_ground_truth_closed_forms(plant, offset_plant, which):
-    p = plant if which == "zero_offset" else offset_plant
+@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag", "per_drone"])
+def test_round_trip_and_ground_truth_closed_forms(plants, which):
+    p = plants[which]
     params = p.params
     rng = np.random.default_rng(21)
     cases = [(random_configuration(rng), random_rates(rng)) for _ in range(8)]
@@ -439,8 +474,7 @@ def test_round_trip_and_ground_truth_closed_forms(plant, offset_plant, which):
             k = slice(9 + 3 * i, 12 + 3 * i)
             rd = bryant_rotation(q[k])
             np.testing.assert_allclose(truth.joint_positions[i], leg_tip(params, q, i), atol=1e-14)
-            np.testing.assert_allclose(truth.drone_positions[i],
-                                       leg_tip(params, q, i) + rd @ np.asarray(params.joint_offset), atol=1e-14)
+            np.testing.assert_allclose(truth.drone_positions[i], kin[4 + i]["x"], atol=1e-14)
             np.testing.assert_allclose(truth.drone_rotations[i], rd, atol=1e-14)
             np.testing.assert_allclose(truth.drone_velocities[i], kin[4 + i]["v"], atol=1e-7)
             np.testing.assert_allclose(truth.drone_angular_velocities[i],
@@ -528,10 +562,10 @@ def test_to_paper_drone_kernel_equals_the_shared_bryant_conventions():
         np.testing.assert_allclose(unwrapped_rates, rates, rtol=1e-12, atol=1e-12)   # psi + 2 pi k
 
 
-@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag"])
-def test_to_paper_equals_ground_truth_which_uses_the_shared_conventions(plant, offset_plant, which):
+@pytest.mark.parametrize("which", ["zero_offset", "offset_and_anisotropic_drag", "per_drone"])
+def test_to_paper_equals_ground_truth_which_uses_the_shared_conventions(plants, which):
     # ground_truth converts with bryant_angles and a batched solve of T; to_paper with its scalar path.
-    p = plant if which == "zero_offset" else offset_plant
+    p = plants[which]
     rng = np.random.default_rng(25)
     for k in range(20):
         q = random_configuration(rng, platform_tilt=1.5, drone_tilt=1.4)
@@ -586,11 +620,12 @@ def test_rk4_is_fourth_order(offset_plant):
         assert 12.0 < coarse / fine < 20.0
 
 
+@pytest.mark.parametrize("which", ["offset_and_anisotropic_drag", "per_drone"])
 @pytest.mark.parametrize("drag", [False, True])
-def test_compiled_step_is_textbook_rk4_on_the_python_aba(offset_plant, drag):
+def test_compiled_step_is_textbook_rk4_on_the_python_aba(plants, which, drag):
     # The C++ step (fpr_sim/src/plant_step.cpp) against classical RK4 written here on Pinocchio's Python ABA with
     # the drone wrenches built here (reference_accelerations).
-    p = offset_plant
+    p = plants[which]
     rng = np.random.default_rng(33)
     for _ in range(5):
         state = p.to_internal(random_configuration(rng), random_rates(rng))

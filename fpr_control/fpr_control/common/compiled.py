@@ -148,3 +148,13 @@ def matvec_into(matrix, vector, out):
         for j in range(matrix.shape[1]):
             total += matrix[i, j] * vector[j]
         out[i] = total
+
+
+@kernel
+def interpolate_into(table, period, t, out):
+    """Row-linear interpolation of a table sampled every `period` s from t = 0, at t (held at both ends; NaN: start)."""
+    position = t / period
+    position = min(position, table.shape[0] - 1.0) if position > 0.0 else 0.0
+    index = min(int(position), table.shape[0] - 2)
+    fraction = position - index
+    out[:] = (1.0 - fraction) * table[index] + fraction * table[index + 1]

@@ -53,6 +53,17 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         "joint_offset", "plant only: drone centre of mass minus spherical-joint centre, in the drone frame (m); "
         "the paper's decoupling needs zero; the controllers' belief is control.joint_offset_model",
         length=3, low=-1.0, high=1.0),
+    # Per-drone differences of the true world (issue 26): the plant's only, so the controllers keep the shared values.
+    "drone.mass_scale": ParameterSpec(
+        "drone_mass_scale", "plant only: per drone, its true mass over drone.mass (1: the shared value)",
+        length=3, low=0.0, low_inclusive=False, high=10.0),
+    "drone.inertia_scale": ParameterSpec(
+        "drone_inertia_scale", "plant only: per drone (three components each, drone 1 first), its true inertia "
+        "diagonal over drone.inertia's (1: the shared value)", length=9, low=0.0, low_inclusive=False, high=10.0),
+    "drone.joint_offset_per_drone": ParameterSpec(
+        "joint_offset_per_drone", "plant only: per drone (three components each, drone 1 first), its own joint "
+        "offset added to drone.joint_offset, in its drone frame (m); 0: the shared offset", length=9, low=-1.0,
+        high=1.0),
     "drone.max_thrust": ParameterSpec(
         "max_thrust", "largest thrust u1 one quadrotor can produce (N); demands above are saturated",
         low=0.0, low_inclusive=False, high=1e4),
@@ -124,6 +135,21 @@ PARAMETER_SCHEMA: dict[str, ParameterSpec] = {
         "believed_rotor_time_constant", "the time constant the controllers believe the rotors' first-order lag of "
         "thrust and torques has (s): the predictions and the observers take the lagged command as the one "
         "delivered; never read from actuator.time_constant (the world's); 0: none", low=0.0, high=1.0),
+    # Online identification of each drone's drag (fpr_control.controllers.drag_identification); memory 0: off.
+    "control.drag_identification_memory_s": ParameterSpec(
+        "drag_identification_memory", "memory of the online drag identification: its least squares forget with "
+        "this time constant (s); it learns each drone's drag A from the measured rates and the thrusts sent, starting "
+        "from control.drag_model, and feeds it forward along the reference; 0 turns it off", low=0.0, high=1e3),
+    "control.drag_identification_filter_s": ParameterSpec(
+        "drag_identification_filter", "time constant of the first-order low-pass applied alike to the drag force "
+        "residual and to the drone velocities it is regressed on (s)", low=0.0, low_inclusive=False, high=10.0),
+    "control.drag_identification_excitation": ParameterSpec(
+        "drag_identification_excitation", "the identification learns a drone axis's coefficient only while the "
+        "standard deviation of its velocity over the memory exceeds this (m/s); below, it holds it",
+        low=0.0, low_inclusive=False, high=100.0),
+    "control.drag_identification_range": ParameterSpec(
+        "drag_identification_range", "[low, high]: every identified drag coefficient is projected onto this range "
+        "(kg/s); an estimate at a bound is reported", length=2, low=0.0, high=1e3),
     "disturbance.drag": ParameterSpec(
         "drag", "diagonal of the drag matrix A of eq. (42), force -A v in the drone frame (kg/s)",
         length=3, low=0.0, high=1e3),
@@ -244,7 +270,8 @@ PLANT_OVERRIDE_KEYS: tuple[str, ...] = tuple(
     name for name in PARAMETER_SCHEMA
     if (name.split(".")[0] in ("geometry", "platform", "leg", "environment", "disturbance", "tool", "scene",
                                  "actuator", "sensing", "wind")
-        or name in ("drone.mass", "drone.inertia", "drone.joint_offset"))
+        or name in ("drone.mass", "drone.inertia", "drone.joint_offset", "drone.mass_scale", "drone.inertia_scale",
+                    "drone.joint_offset_per_drone"))
     and name != "geometry.drone_count")   # the true world has the drones the controllers command
 
 
@@ -282,6 +309,9 @@ class RobotParameters:
     drone_mass: float = 1.5
     drone_inertia: tuple[float, float, float] = (0.015, 0.015, 0.03)
     joint_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    drone_mass_scale: tuple[float, ...] = (1.0,) * 3
+    drone_inertia_scale: tuple[float, ...] = (1.0,) * 9
+    joint_offset_per_drone: tuple[float, ...] = (0.0,) * 9
     max_thrust: float = 60.0
     min_thrust_z: float = 1.0
     gravity: float = 9.81
@@ -304,6 +334,10 @@ class RobotParameters:
     believed_latency: float = 0.0
     believed_drone_latency: float = 0.0
     believed_rotor_time_constant: float = 0.0
+    drag_identification_memory: float = 0.0
+    drag_identification_filter: float = 0.02
+    drag_identification_excitation: float = 0.05
+    drag_identification_range: tuple[float, ...] = (0.0, 5.0)
     drag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     noise_amplitude: float = 1e-2
     rate_noise_amplitude: float = 1e-2
@@ -341,11 +375,19 @@ class RobotParameters:
     def __post_init__(self) -> None:
         for name, spec in PARAMETER_SCHEMA.items():
             object.__setattr__(self, spec.attribute, spec.check(name, getattr(self, spec.attribute)))
+        if self.drag_identification_range[0] > self.drag_identification_range[1]:
+            raise ParameterError(f"control.drag_identification_range = {list(self.drag_identification_range)} must "
+                                 "be [low, high] with low <= high")
         if self.leg_length <= self.platform_radius:
             raise ParameterError(
                 f"geometry.leg_length = {self.leg_length} must exceed geometry.platform_radius = "
                 f"{self.platform_radius} (a leg shorter than the platform radius folds into the platform)")
         object.__setattr__(self, "attachment_angles", self._checked_attachment_angles())
+        self.drone_masses(), self.drone_inertias(), self.joint_offsets()   # ParameterError on per-drone rows != N
+        if self.drag_identification_memory > 0.0 and self.drone_count != 3:   # J^-T splits forces only at N = 3
+            raise ParameterError(f"control.drag_identification_memory_s > 0 needs geometry.drone_count = 3, not "
+                                 f"{self.drone_count}: the identification splits the residual force among the drones "
+                                 "through J^-T, which only three drones determine")
 
     def _checked_attachment_angles(self) -> tuple[float, ...]:
         """The given angles, or evenly spaced ones when none are given; ParameterError unless one per drone, apart."""
@@ -382,6 +424,30 @@ class RobotParameters:
     @property
     def leg_inertia_matrix(self) -> np.ndarray:
         return _diag(self.leg_inertia)
+
+    def drone_masses(self) -> np.ndarray:
+        """Each drone's mass (N,): drone.mass times its drone.mass_scale (the plant's; a controller's file has 1)."""
+        return self.drone_mass * self._per_drone(self.drone_mass_scale, 1)[:, 0]
+
+    def drone_inertias(self) -> np.ndarray:
+        """Each drone's inertia diagonal (N, 3): drone.inertia times its row of drone.inertia_scale."""
+        return np.asarray(self.drone_inertia) * self._per_drone(self.drone_inertia_scale, 3)
+
+    def joint_offsets(self) -> np.ndarray:
+        """Each drone's joint offset (N, 3), drone frame: drone.joint_offset plus its drone.joint_offset_per_drone."""
+        return np.asarray(self.joint_offset) + self._per_drone(self.joint_offset_per_drone, 3)
+
+    def _per_drone(self, values: tuple[float, ...], width: int) -> np.ndarray:
+        """A per-drone key's rows (N, width): the three drones' rows at N = 3; at other N its rows must all be equal
+        (the keys hold three drones), and that row is every drone's."""
+        rows = np.asarray(values, dtype=float).reshape(-1, width)
+        if rows.shape[0] == self.drone_count:
+            return rows
+        if np.all(rows == rows[0]):
+            return np.repeat(rows[:1], self.drone_count, axis=0)
+        raise ParameterError(f"per-drone values {list(values)} hold three drones but geometry.drone_count = "
+                             f"{self.drone_count}: at N != 3 drone.mass_scale, drone.inertia_scale and "
+                             "drone.joint_offset_per_drone must be the same for every drone")
 
     @property
     def drag_matrix(self) -> np.ndarray:

@@ -22,6 +22,8 @@ Beyond the paper, three documented options (parameters; all 0 give the paper's c
 - `control.drag_model`: what the controller believes of the drag of eq. (42) (the diagonal of A;
   default 0, unknown, as in the paper); its drag is added to t^d (drone velocities J q_p_dot,
   measured attitudes) and to the feedforward. It is never the world's `disturbance.drag`.
+- `control.drag_identification_*`: each drone's drag learnt online from that start (`drag_identification`),
+  compensated in its place and fed forward along the reference.
 - `control.observer_gain`, `control.observer_limit`: a disturbance observer of what eq. (22) gets
   wrong (drag, mass and inertia errors, joint offsets), fed back into eq. (26) (see
   `disturbance_observer_into`).
@@ -48,10 +50,12 @@ from collections import namedtuple
 
 import numpy as np
 
-from fpr_control.common.compiled import kernel, matvec_into, plain
+from fpr_control.common.compiled import interpolate_into, kernel, matvec_into, plain
 from fpr_control.controllers.delay_compensation import (delivered_history, lag_decay, predict_over_delay_into,
                                                          remember_delivered_into)
 from fpr_control.controllers.disturbance_observer import observe_disturbance_into
+from fpr_control.controllers.drag_identification import (ESTIMATE as DRAG_ESTIMATE, PROJECTED as DRAG_PROJECTED,
+                                                          drag_of_step_into, identification_state, identifying)
 from fpr_control.controllers.interaction_control import (CONTROL, ESTIMATE, OFF, InteractionKernel,
                                                          interaction_acceleration_into, interaction_record,
                                                          interaction_wrench_into)
@@ -59,7 +63,6 @@ from fpr_control.maths.kinematics import leg_directions, singularity_measure_of
 from fpr_control.common.parameters import RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
 from fpr_control.maths.reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
-from fpr_control.maths.rotations import rotation_into
 from fpr_control.controllers.thrust_allocation import allocate_thrusts
 from fpr_control.controllers.thrust_mapping import (
     attitude_for_thrust_into,
@@ -84,19 +87,6 @@ def tracking_acceleration_into(q, q_dot, reference, kp, kd, error, out):
     for j in range(q.shape[0]):
         error[j] = q[j] - reference[0, j]
         out[j] = reference[2, j] - kp * error[j] - kd * (q_dot[j] - reference[1, j])
-
-
-@kernel
-def drag_compensation_into(drone_angles, tip_velocities, drag, out):
-    """R_i A R_i^T v_i, minus the world drag of eq. (42) on each drone, into out (N, 3); v_i = rows of J q_p_dot."""
-    rotation, local = np.empty((3, 3)), np.empty(3)
-    for i in range(out.shape[0]):
-        if drag[0] == drag[1] == drag[2]:  # R a I R^T = a I: no attitude needed
-            out[i] = drag[0] * tip_velocities[i]
-        else:
-            rotation_into(drone_angles[i], rotation)
-            matvec_into(rotation.T, tip_velocities[i], local)
-            matvec_into(rotation, drag * local, out[i])
 
 
 @kernel
@@ -176,16 +166,6 @@ def attitude_rate_of_feedback_into(thrust, thrust_rate, min_thrust_z, max_thrust
         eta_dot[k] += (ahead[k] - behind[k]) / (2.0 * step)
 
 
-@kernel
-def interpolate_into(table, period, t, out):
-    """Row-linear interpolation of a table sampled every `period` s from t = 0, at t (held at both ends; NaN: start)."""
-    position = t / period
-    position = min(position, table.shape[0] - 1.0) if position > 0.0 else 0.0
-    index = min(int(position), table.shape[0] - 2)
-    fraction = position - index
-    out[:] = (1.0 - fraction) * table[index] + fraction * table[index + 1]
-
-
 FEEDFORWARD_PERIOD_S = 0.005
 
 
@@ -203,8 +183,9 @@ class AttitudeFeedforward:
 
     Built once per mission: the thrusts of eq. (26) with nu_1 = q_p_ddot^d on the reference (plus
     the drag compensation, if on), mapped to angles by eqs. (28)-(29), differentiated twice by
-    central differences of the table. `tables` (3, n, 3, 3) holds the thrusts t_ff, eta_dot^d and
-    eta_ddot^d per row of 5 ms, as `passive_step` interpolates them.
+    central differences of the table. `tables` (4, n, 3, 3) holds the thrusts t_ff, eta_dot^d and
+    eta_ddot^d per row of 5 ms, as `passive_step` interpolates them, and the drones' velocities J q_p_dot^d
+    (for the learnt drag's feed-forward, `drag_identification.drag_feedforward_into`).
     """
 
     def __init__(self, mission: Mission, model: ReducedModel, params: RobotParameters) -> None:
@@ -213,17 +194,20 @@ class AttitudeFeedforward:
         period = FEEDFORWARD_PERIOD_S
         times = np.arange(0.0, mission.duration + 2.0 * period, period)
         reference = np.ascontiguousarray(mission.evaluate(times, order=2))
-        angles = np.empty((len(times), model.size - 6, 3))
-        thrust_table = np.empty((len(times), model.size - 6, 3))
-        _feedforward_rows(model.address, reference, np.asarray(params.drag_model, dtype=float), params.min_thrust_z,
-                          params.max_thrust, params.yaw_reference, thrust_table, angles)
+        count = model.size - 6
+        angles = np.empty((len(times), count, 3))
+        thrust_table, velocities = np.empty((len(times), count, 3)), np.empty((len(times), count, 3))
+        tabulated = np.zeros(3) if identifying(params) else np.asarray(params.drag_model, dtype=float)  # learnt: online
+        _feedforward_rows(model.address, reference, tabulated, params.min_thrust_z,
+                          params.max_thrust, params.yaw_reference, thrust_table, angles, velocities)
         rates = np.gradient(angles, period, axis=0)
-        self.tables = np.stack([thrust_table, rates, np.gradient(rates, period, axis=0)])
+        self.tables = np.stack([thrust_table, rates, np.gradient(rates, period, axis=0), velocities])
 
 
 @kernel
-def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, thrust_table, angles):
-    """Each row of the table: eq. (26) with nu_1 = q_p_ddot^d on the reference (3, n, 9), drag, then (28)-(29).
+def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, thrust_table, angles, velocities):
+    """Each row of the table: eq. (26) with nu_1 = q_p_ddot^d on the reference (3, n, 6 + N), drag, then (28)-(29);
+    velocities (n, N, 3): the drones' J q_p_dot^d.
 
     One compiled loop: a 600 s mission is 120,000 rows (a few seconds; ~40 ms a mission second as a
     Python loop). The believed drag along the reference is taken in the world frame here (exact for
@@ -237,6 +221,7 @@ def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, t
         jacobian_into(address, q, jacobian)
         thrusts = allocate_thrusts(jacobian, generalized, min_thrust_z, max_thrust).reshape(count, 3)
         matvec_into(jacobian, q_dot, tip_velocities)
+        velocities[k] = tip_velocities.reshape(count, 3)
         for i in range(count):
             for j in range(3):
                 thrusts[i, j] += drag[j] * tip_velocities[3 * i + j]
@@ -244,27 +229,16 @@ def _feedforward_rows(address, reference, drag, min_thrust_z, max_thrust, yaw, t
 
 
 # The passive controller as `passive_step` reads it: the reduced model's bridge handle (address), the mission's
-# `MissionTables`, the parameters (`RobotParameters.record`), the legs' radial directions (3, 3), the feedforward's
-# tables (3, n, 3, 3: thrusts, rates, accelerations), the smoothing's state (2, 3, 3), the disturbance
-# observer's (4, 9, `disturbance_observer_into`) and the accelerations believed delivered (k + 2, 9,
-# `delay_compensation`), and the interaction control's record (`interaction_control.InteractionKernel`).
-PassiveKernel = namedtuple("PassiveKernel",
-                           "address mission parameters radial tables smoothed observer delivered interaction")
+# `MissionTables`, the parameters (`RobotParameters.record`), the legs' radial directions (N, 3), the feedforward's
+# tables (4, n, N, 3: thrusts, rates, accelerations, drone velocities), the smoothing's state (2, N, 3), the
+# disturbance observer's (4, 6 + N, `disturbance_observer_into`), the accelerations believed delivered (k + 2, 6 + N,
+# `delay_compensation`), the interaction control's record (`interaction_control.InteractionKernel`) and the drag
+# identification's (11, N, 3, `drag_identification`).
+PassiveKernel = namedtuple("PassiveKernel", "address mission parameters radial tables smoothed observer delivered "
+                                            "interaction identification")
 # What it writes each step: reference (3, 9), tracking_error (9,), setpoints (4, 3, 3) = t^d, eta^d, eta_dot^d,
 # eta_ddot^d and saturated (3,).
 SetpointArrays = namedtuple("SetpointArrays", "reference tracking_error setpoints saturated")
-
-
-@kernel
-def _believed_drag_into(jacobian, q_dot, drone_angles, drag, out) -> bool:
-    """The drag of the controller's believed model (control.drag_model) at the drones' velocities J q_dot into out
-    (3, 3), zeros on entry; False, out untouched, without a believed drag."""
-    if not (drag[0] > 0.0 or drag[1] > 0.0 or drag[2] > 0.0):
-        return False
-    tip_velocities = np.empty(jacobian.shape[0])
-    matvec_into(jacobian, q_dot, tip_velocities)
-    drag_compensation_into(drone_angles.reshape(out.shape[0], 3), tip_velocities.reshape(out.shape[0], 3), drag, out)
-    return True
 
 
 @kernel
@@ -300,13 +274,13 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
     interaction_wrench_into(address, q, q_dot, p, controller.interaction, acceleration, generalized)
     jacobian_into(address, q, jacobian)
     demanded = allocate_thrusts(jacobian, generalized, p.min_thrust_z, p.max_thrust).reshape(count, 3)
-    compensation = np.zeros((count, 3))
-    if _believed_drag_into(jacobian, q_dot, drone_angles, p.drag_model, compensation):
-        demanded += compensation
-    feedforward = np.empty((count, 3))
+    compensation, feedforward = np.zeros((count, 3)), np.empty((count, 3))
     interpolate_into(tables[0], FEEDFORWARD_PERIOD_S, t, feedforward)
     interpolate_into(tables[1], FEEDFORWARD_PERIOD_S, t, setpoints[2])
     interpolate_into(tables[2], FEEDFORWARD_PERIOD_S, t, setpoints[3])
+    if drag_of_step_into(address, (q, q_dot, rates[:size], drone_angles.reshape(count, 3), jacobian), controller, p,
+                         (t, FEEDFORWARD_PERIOD_S, dt, started), compensation, feedforward, setpoints):
+        demanded += compensation
     # Feedback smoothing: both poles at -2/T (a delay of T); 0: none.
     pole = 2.0 / p.feedback_smoothing if p.feedback_smoothing > 0.0 else 0.0
     feedback_low_pass_into(demanded - feedforward, smoothed, pole, dt, started)
@@ -321,7 +295,7 @@ def passive_step(t, dt, coordinates, rates, controller, started, out) -> float:
         applied_acceleration_into(address, q, q_dot, drone_angles.reshape(count, 3), jacobian, setpoints[0],
                                   compensation, p.max_thrust, commanded)
         remember_delivered_into(delivered, commanded, lag_decay(p.believed_rotor_time_constant, period), started)
-    elif p.observer_gain > 0.0:
+    elif p.observer_gain > 0.0 or p.drag_identification_memory > 0.0:
         observer[3] = observer[2]   # the last prediction, until the slope replaces it
         applied_acceleration_into(address, q, q_dot, drone_angles.reshape(count, 3), jacobian, setpoints[0],
                                   compensation, p.max_thrust, observer[2])
@@ -335,7 +309,7 @@ def _passive_update(t, dt, coordinates, rates, controller, started, out) -> floa
     """`passive_step` on the plain forms (`compiled.plain`) of a PassiveKernel and of SetpointArrays: the entry of
     `PassiveController.update`, the per-step call of the node."""
     named = PassiveKernel(controller[0], MissionTables(*controller[1]), controller[2], controller[3], controller[4],
-                          controller[5], controller[6], controller[7], InteractionKernel(*controller[8]))
+                          controller[5], controller[6], controller[7], InteractionKernel(*controller[8]), controller[9])
     return passive_step(t, dt, coordinates, rates, named, started, SetpointArrays(*out))
 
 
@@ -351,6 +325,8 @@ class AttitudeSetpoints:
         self.reference = np.zeros((3, 6 + drones))   # q_p^d and its two derivatives
         self.disturbance = np.zeros(6 + drones)      # the observer's estimate d (m/s^2, rad/s^2), as of this step
         self.disturbance_clamped = False    # some component of d at its bound
+        self.drag_estimate = np.zeros((drones, 3))   # the identified drag (kg/s), row i drone i's diagonal of A
+        self.drag_at_bound = np.zeros((drones, 3))   # where the range's projection moved it: -1 low, +1 high, 0 not
         self.arrays = SetpointArrays(self.reference, self.tracking_error, self.buffer, self.saturated)   # the kernel's
         self.plain_arrays = plain(self.arrays)
 
@@ -366,6 +342,7 @@ class PassiveController:
         self._smoothed_feedback = np.zeros((2, count, 3))
         self._observer = np.zeros((4, 6 + count))
         self._delivered = delivered_history(params.believed_latency, params.dt, 6 + count)
+        self._identification = identification_state(params)
         self._started = False   # the smoothing and the observer take their first values at the next step
         self._radial = np.ascontiguousarray(leg_directions(params)[0])
         self._parameters = params.record()
@@ -390,7 +367,7 @@ class PassiveController:
         # step)
         self._record = PassiveKernel(self.model.address, mission.tables, self._parameters, self._radial,
                                      self.feedforward.tables, self._smoothed_feedback, self._observer, self._delivered,
-                                     self.interaction)
+                                     self.interaction, self._identification)
         self._plain_record = plain(self._record)
 
     def retune(self, params: RobotParameters) -> list[str]:
@@ -411,6 +388,7 @@ class PassiveController:
         self._observer[:] = 0.0
         self._delivered[:] = 0.0
         self.interaction.state[:] = 0.0
+        self._identification[:] = identification_state(self.params)
         self.setpoints = AttitudeSetpoints(self.params.drone_count)
 
     def update(self, t: float, coordinates: np.ndarray, rates: np.ndarray,
@@ -438,6 +416,9 @@ class PassiveController:
         out.disturbance[:] = estimate
         limit = self.params.observer_limit
         out.disturbance_clamped = any(abs(value) >= limit for value in estimate.tolist())  # no arrays: every step
+        if self.params.drag_identification_memory > 0.0:
+            out.drag_estimate[:] = self._identification[DRAG_ESTIMATE]
+            out.drag_at_bound[:] = self._identification[DRAG_PROJECTED]
         self._started = True
 
     @property

@@ -160,6 +160,8 @@ class PassiveControllerNode(Node):
             ("stamps_not_advancing", self.clock.repeated), ("measurement_gaps", self.clock.gaps),
             ("disturbance_estimate", [round(v, 4) for v in self.controller.setpoints.disturbance.tolist()]),
             ("disturbance_clamped", self.controller.setpoints.disturbance_clamped),
+            ("drag_estimate", [round(v, 4) for v in self.controller.setpoints.drag_estimate.ravel().tolist()]),
+            ("drag_estimate_projected", self.controller.setpoints.drag_at_bound.ravel().tolist()),
             ("gains", values_text(self.params, GAINS))))
 
     def on_state(self, message: RobotState) -> None:
@@ -268,6 +270,10 @@ class PassiveControllerNode(Node):
             f"disturbance estimate at its bound control.observer_limit = {self.params.observer_limit:g}: the robot "
             "is far from the controller's model (parameters, a joint offset, a collision?)")
             if out.disturbance_clamped else None)
+        self.diagnostics.problem("drag identification", (
+            f"an identified drag coefficient held at the top of control.drag_identification_range = "
+            f"{list(self.params.drag_identification_range)}: more than drag (a collision, a wrong mass?)")
+            if out.drag_at_bound.max() > 0.0 else None)
         mission = self.mission
         mission.on_contact(self.controller.interaction.state[2])   # events on diagnostics while they last
         self.diagnostics.problem("contact", ", ".join(f"{event.kind} since t = {event.start:.3f} s ({event.worst:.2f} "

@@ -12,6 +12,8 @@ closest known one) to a distribution:
     drone.joint_offset: {norm: [0.0, 0.01]}    vectors only: the base value plus a vector in a uniformly random
                                            direction whose norm is uniform in [low, high] (a number: that norm);
                                            `axes: [0, 1]` keeps the direction in those components (e.g. horizontal)
+    drone.joint_offset_per_drone: {norm: [0.0, 0.01], block: 3}   the same per block of 3 consecutive components
+                                           (one vector per drone), each its own direction and norm; axes index a block
     wind.turbulence_intensity: [0.39, 0.39, 0.2]   a bare value: fixed in every draw
 
 The base values are those of the parameter file the controllers run. Run i of a study with seed S draws from
@@ -51,11 +53,11 @@ def parse_tolerance(section: Mapping[str, Any], where: str) -> dict[str, dict[st
 
 def _distribution(value: Any, length: int | None, where: str) -> dict[str, Any]:
     if not isinstance(value, Mapping):
-        return {"kind": "fixed", "argument": _checked_value(value, length, where), "axes": None}
+        return {"kind": "fixed", "argument": _checked_value(value, length, where), "axes": None, "block": None}
     kinds = [name for name in value if name in DISTRIBUTIONS]
-    extra = sorted(set(value) - set(DISTRIBUTIONS) - ({"axes"} if kinds == ["norm"] else set()))
+    extra = sorted(set(value) - set(DISTRIBUTIONS) - ({"axes", "block"} if kinds == ["norm"] else set()))
     if len(kinds) != 1 or extra:
-        raise ToleranceError(f"{where}: expected one of {', '.join(DISTRIBUTIONS)} (and `axes` with norm), "
+        raise ToleranceError(f"{where}: expected one of {', '.join(DISTRIBUTIONS)} (and `axes`, `block` with norm), "
                              f"got {dict(value)!r}")
     kind = kinds[0]
     argument = value[kind]
@@ -72,7 +74,7 @@ def _distribution(value: Any, length: int | None, where: str) -> dict[str, Any]:
         argument = _uniform_ranges(argument, length, where)
     else:
         return _norm(value, length, where)
-    return {"kind": kind, "argument": argument, "axes": None}
+    return {"kind": kind, "argument": argument, "axes": None, "block": None}
 
 
 def _uniform_ranges(argument: Any, length: int | None, where: str) -> list[list[float]]:
@@ -97,11 +99,14 @@ def _norm(value: Mapping[str, Any], length: int | None, where: str) -> dict[str,
     if not (len(bounds) == 2 and all(map(_is_number, bounds)) and 0.0 <= bounds[0] <= bounds[1]):
         raise ToleranceError(f"{where}: norm takes a number >= 0 or [low, high], 0 <= low <= high, "
                              f"got {value['norm']!r}")
-    axes = value.get("axes", list(range(length)))
+    block = value.get("block", length)
+    if not (isinstance(block, int) and not isinstance(block, bool) and 0 < block and length % block == 0):
+        raise ToleranceError(f"{where}: block takes a whole divisor of the key's {length} components, got {block!r}")
+    axes = value.get("axes", list(range(block)))
     if not (isinstance(axes, list) and axes and len(set(axes)) == len(axes)
-            and all(isinstance(a, int) and not isinstance(a, bool) and 0 <= a < length for a in axes)):
-        raise ToleranceError(f"{where}: axes takes distinct component indices in [0, {length}), got {axes!r}")
-    return {"kind": "norm", "argument": [float(b) for b in bounds], "axes": sorted(axes)}
+            and all(isinstance(a, int) and not isinstance(a, bool) and 0 <= a < block for a in axes)):
+        raise ToleranceError(f"{where}: axes takes distinct component indices in [0, {block}), got {axes!r}")
+    return {"kind": "norm", "argument": [float(b) for b in bounds], "axes": sorted(axes), "block": block}
 
 
 def _checked_value(value: Any, length: int | None, where: str) -> Any:
@@ -150,10 +155,12 @@ def _draw(rng: np.random.Generator, distribution: Mapping[str, Any], centre: Any
     elif kind == "uniform":
         value = np.array([rng.uniform(low, high) for low, high in argument])
     else:
-        direction = rng.standard_normal(len(distribution["axes"]))
-        offset = np.zeros(centre.size)
-        offset[distribution["axes"]] = direction / np.linalg.norm(direction) * rng.uniform(*argument)
-        value = centre + offset
+        block = distribution["block"]
+        offset = np.zeros((centre.size // block, block))
+        for row in offset:   # one direction and norm per block, drawn in that order
+            direction = rng.standard_normal(len(distribution["axes"]))
+            row[distribution["axes"]] = direction / np.linalg.norm(direction) * rng.uniform(*argument)
+        value = centre + offset.ravel()
     return value.tolist() if vector else float(value[0])
 
 

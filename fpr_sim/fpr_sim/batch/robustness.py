@@ -38,6 +38,8 @@ CONFIGURATIONS: dict[str, dict[str, Any] | str] = {
     "default": {},
     "no-observers": {"control.observer_gain": 0.0, "control.attitude_observer_gain": 0.0},
     "paper": "paper_controller.yaml",
+    "drag-identification": "drag_identification.yaml",
+    "real-robot": "real_robot_controller.yaml",
 }
 
 

@@ -84,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     if contact.has_contact:   # what the controller felt of its contacts (fpr_control.controllers.contact_monitor)
         summary["contact_events"] = contact_events(params, mission.tables.ends, contact.table(), record.time,
                                                    record.contact_estimate)
+    if loop.params.drag_identification_memory > 0.0:   # what the controller learnt (fpr_control.controllers)
+        summary["drag_identification"] = {"estimate": loop.passive.setpoints.drag_estimate.tolist(),
+                                          "projected": loop.passive.setpoints.drag_at_bound.tolist()}
     path = report.write_summary(summary, args.out)
     plots = [] if args.no_plots else report.plot(record, args.out)
     print(report.table(summary))

@@ -120,7 +120,7 @@ class GroundTruth:
     platform_velocity: np.ndarray          # (3,) dO_p/dt
     platform_angular_velocity: np.ndarray  # (3,) in F_p
     joint_positions: np.ndarray            # (3, 3) spherical-joint centres O_i (leg tips)
-    drone_positions: np.ndarray            # (3, 3) drone centres of mass, O_i + R_i joint_offset
+    drone_positions: np.ndarray            # (3, 3) drone centres of mass, O_i + R_i (drone i's joint offset)
     drone_velocities: np.ndarray           # (3, 3) velocities of the drone centres of mass
     drone_rotations: np.ndarray            # (3, 3, 3) R_i (drone frame -> world)
     drone_angular_velocities: np.ndarray   # (3, 3) omega_i in the drone frames
@@ -166,7 +166,7 @@ class Plant:
         self.drones = n = p.drone_count
         self.nq, self.state_size = coordinate_count(n), state_size(n)   # 18 and 40 for the paper's three drones
         self.dt = p.dt
-        self.joint_offset = np.asarray(p.joint_offset, dtype=float)
+        self.joint_offsets = p.joint_offsets()   # (N, 3): each drone's, in its frame
         self.drag_matrix = p.drag_matrix
         self.scene = (scene or EMPTY_SCENE).moved(p.scene_offset)   # the true world's
         self.model = self._build_model(p)
@@ -227,10 +227,11 @@ class Plant:
         drone_placements = tuple(_se3(f, [p.leg_length, 0.0, 0.0]) for f in F_CHARTS)
         joint_from_drone = _se3(G_DRONE_BODY, np.zeros(3))
         drones = []
+        masses, inertias = p.drone_masses(), p.drone_inertias()
         for i, leg in enumerate(legs):  # after the legs, so that the drone joints are consecutive
             drone = model.addJoint(leg, pin.JointModelSphericalZYX(), drone_placements[0], f"drone{i + 1}")
             model.appendBodyToJoint(
-                drone, joint_from_drone.act(pin.Inertia(p.drone_mass, self.joint_offset, p.drone_inertia_matrix)),
+                drone, joint_from_drone.act(pin.Inertia(masses[i], self.joint_offsets[i], np.diag(inertias[i]))),
                 identity)
             drones.append(drone)
         model.gravity = pin.Motion(p.gravity_vector, np.zeros(3))
@@ -245,6 +246,27 @@ class Plant:
         # The b angle of each chart slot (platform, drones) in the configuration, for `rechart`.
         self._slot_b = [slot_angle(slot, len(drones)) + 1 for slot in range(len(drones) + 1)]
         return model
+
+    def _drone_maps(self, c: np.ndarray) -> tuple[np.ndarray, ...]:
+        """One drone's maps for its joint offset c (drone frame): the wrench per unit input (4, 6), the drag's (6, 6,
+        transposed), the wind's (6, 3) and its joint's velocity to its centre of mass's (6, 3)."""
+        # Wrench per unit input in the drone joint frame J, rows u1, tau_x, tau_y, tau_z: the thrust
+        # acts along z_D through the centre of mass c (drone frame), the torques are couples.
+        g = G_DRONE_BODY
+        thrust = np.array([0.0, 0.0, 1.0])
+        input_map = np.zeros((4, 6))
+        input_map[0, :3] = g @ thrust
+        input_map[0, 3:] = g @ np.cross(c, thrust)
+        input_map[1:, 3:] = g.T            # row k = G e_k
+        # Drag, eq. (42): wrench_J = W v_J with v_J the joint's local spatial velocity.
+        rot6 = np.zeros((6, 6))
+        rot6[:3, :3] = rot6[3:, 3:] = g
+        com_velocity = np.hstack([np.eye(3), -_skew(c)])     # v_com = v + omega x c (drone frame)
+        apply_at_com = np.vstack([np.eye(3), _skew(c)])      # wrench at the joint of a force at the com
+        drag_map_t = (rot6 @ apply_at_com @ (-self.drag_matrix) @ com_velocity @ rot6.T).T
+        # Wind: the drag's extra force A R_D^T w at the com, R_D^T = G^T R_J^T: wrench_J = W (R_J^T w).
+        wind_map = rot6 @ apply_at_com @ self.drag_matrix @ g.T
+        return input_map, drag_map_t, wind_map, np.vstack([np.eye(3), _skew(g @ c)])   # rows: v_J -> v_com in J
 
     def _setup_buffers(self) -> None:
         model, data = self.model, self.data
@@ -263,28 +285,10 @@ class Plant:
         self._platform_rot_view = data.oMi[self._platform_joint].rotation
         self._platform_omega_view = data.v[self._platform_joint].angular
 
-        # Wrench per unit input in the drone joint frame J, rows u1, tau_x, tau_y, tau_z: the thrust
-        # acts along z_D through the centre of mass c (drone frame), the torques are couples.
-        c = self.joint_offset
-        g = G_DRONE_BODY
-        thrust = np.array([0.0, 0.0, 1.0])
-        input_map = np.zeros((4, 6))
-        input_map[0, :3] = g @ thrust
-        input_map[0, 3:] = g @ np.cross(c, thrust)
-        input_map[1:, 3:] = g.T            # row k = G e_k
-        self._input_map = input_map
+        self._input_map, self._drag_map_t, self._wind_map, self._com_velocity_map = (
+            np.ascontiguousarray(np.array(maps)) for maps in zip(*(self._drone_maps(c) for c in self.joint_offsets)))
         self._wrench_const = np.zeros((self.drones, 6))
-        # Drag, eq. (42): wrench_J = W v_J with v_J the joint's local spatial velocity.
-        rot6 = np.zeros((6, 6))
-        rot6[:3, :3] = rot6[3:, 3:] = g
-        com_velocity = np.hstack([np.eye(3), -_skew(c)])     # v_com = v + omega x c (drone frame)
-        apply_at_com = np.vstack([np.eye(3), _skew(c)])      # wrench at the joint of a force at the com
-        self._drag_map_t = np.ascontiguousarray((rot6 @ apply_at_com @ (-self.drag_matrix) @ com_velocity
-                                                 @ rot6.T).T)
-        # Wind: the drag's extra force A R_D^T w at the com, R_D^T = G^T R_J^T: wrench_J = W (R_J^T w).
-        self._wind_map = np.ascontiguousarray(rot6 @ apply_at_com @ self.drag_matrix @ g.T)
-        self._com_velocity_map = np.vstack([np.eye(3), _skew(g @ c)])   # rows: v_J -> v_com in J
-        self._offset_is_zero = not np.any(c)
+        self._offset_is_zero = not np.any(self.joint_offsets)
 
         self._new = np.zeros((2, nq))   # the step's result, copied out only when it is finite
         self._record = PlantKernel(self._address, self._input_map, self._wrench_const, self._drag_map_t,
@@ -537,8 +541,8 @@ class Plant:
             drone_pos = joint_pos.copy()
             v_com = v_joint[:, :3, None]
         else:
-            drone_pos = joint_pos + drone_rot @ self.joint_offset
-            v_com = (v_joint @ self._com_velocity_map)[..., None]
+            drone_pos = joint_pos + (drone_rot @ self.joint_offsets[..., None])[..., 0]
+            v_com = np.einsum("ij,ijk->ik", v_joint, self._com_velocity_map)[..., None]
         return GroundTruth(
             q=np.concatenate([q, eta.ravel()]), qdot=np.concatenate([qdot, eta_dot.ravel()]),
             platform_position=state[:3].copy(),

@@ -18,10 +18,10 @@ from fpr_control.maths.rotations import angle_rates_into, angles_into
 from fpr_sim.plant.joint_charts import SWITCH_BELOW, TWO_PI
 from fpr_sim.plant.plant_step import accelerations_c, contact_wrench_c, frames_c, rk4_step_c
 
-# A plant as a compiled loop steps it: the step's handle (address), the wrench per unit input (input_map, 4 x 6), the
-# inputs' wrenches (3 x 6), the drag map (6 x 6), the wind's wrench per unit of wind in the drone joint frame
-# (wind_map, 6 x 3), the step's result (2 x 18), the frames' scratch (4 x 3 x 3, 4 x 6), zeros for `near` and the
-# charts the handle has loaded (4,).
+# A plant as a compiled loop steps it: the step's handle (address), per drone the wrench per unit input (input_map,
+# N x 4 x 6), the inputs' wrenches (N x 6), per drone the drag map (N x 6 x 6), per drone the wind's wrench per unit
+# of wind in the drone joint frame (wind_map, N x 6 x 3), the step's result (2 x nq), the frames' scratch
+# (N + 1 x 3 x 3, N + 1 x 6), zeros for `near` and the charts the handle has loaded (N + 1,).
 PlantKernel = namedtuple("PlantKernel", "address input_map wrenches drag_map_t wind_map new rotations velocities "
                                         "no_near loaded_charts")
 
@@ -90,9 +90,9 @@ def _layout(state, wrenches) -> int:
 def rk4_into(address, state, wrenches, drag_map_t, drag, h, new) -> float:
     """One RK4 step of the internal (q, v) = state[:2 nq] in the bridge into new (2, nq); its squared norm."""
     nq = _layout(state, wrenches)
-    if not (nq > 0 and _plain(new, 2 * nq) and _plain(drag_map_t, 36)):
+    if not (nq > 0 and _plain(new, 2 * nq) and _plain(drag_map_t, 36 * wrenches.shape[0])):
         raise ValueError("rk4_into needs C-contiguous arrays: state (13 + 9N,), new (2, 6 + 4N), wrenches (N, 6), "
-                         "drag (6, 6)")
+                         "drag (N, 6, 6)")
     return rk4_step_c(address, state[:nq].ctypes, state[nq:2 * nq].ctypes, wrenches.ctypes, drag_map_t.ctypes,
                       1 if drag else 0, h, new[0].ctypes, new[1].ctypes)
 
@@ -101,9 +101,9 @@ def rk4_into(address, state, wrenches, drag_map_t, drag, h, new) -> float:
 def accelerations_into(address, state, wrenches, drag_map_t, drag, out):
     """The nq internal accelerations at state[:2 nq] under the drone wrenches (and the drag, with drag) into out."""
     nq = _layout(state, wrenches)
-    if not (nq > 0 and _plain(out, nq) and _plain(drag_map_t, 36)):
+    if not (nq > 0 and _plain(out, nq) and _plain(drag_map_t, 36 * wrenches.shape[0])):
         raise ValueError("accelerations_into needs C-contiguous arrays: state (13 + 9N,), out (6 + 4N,), wrenches "
-                         "(N, 6), drag (6, 6)")
+                         "(N, 6), drag (N, 6, 6)")
     accelerations_c(address, state[:nq].ctypes, state[nq:2 * nq].ctypes, wrenches.ctypes, drag_map_t.ctypes,
                     1 if drag else 0, out.ctypes)
 
@@ -142,8 +142,8 @@ def in_loaded_charts(state, loaded_charts) -> bool:
 
 @kernel
 def input_wrenches_into(u1, tau, input_map, out) -> int:
-    """Drone wrenches in the joint frames (N, 6) from thrusts and torques: 0, or 1 for a non-finite, 2 a negative
-    thrust."""
+    """Drone wrenches in the joint frames (N, 6) from thrusts and torques (input_map: per drone, N x 4 x 6): 0, or 1
+    for a non-finite, 2 a negative thrust."""
     for i in range(u1.shape[0]):
         if not (math.isfinite(u1[i]) and math.isfinite(tau[i, 0]) and math.isfinite(tau[i, 1])
                 and math.isfinite(tau[i, 2])):
@@ -152,22 +152,23 @@ def input_wrenches_into(u1, tau, input_map, out) -> int:
             return 2
     for i in range(u1.shape[0]):
         for j in range(6):
-            out[i, j] = u1[i] * input_map[0, j] + tau[i, 0] * input_map[1, j] + tau[i, 1] * input_map[2, j] \
-                + tau[i, 2] * input_map[3, j]
+            out[i, j] = u1[i] * input_map[i, 0, j] + tau[i, 0] * input_map[i, 1, j] \
+                + tau[i, 1] * input_map[i, 2, j] + tau[i, 2] * input_map[i, 3, j]
     return 0
 
 
 @kernel
 def add_wind_wrenches(joint_rotations, wind, wind_map, wrenches):
-    """Add to the drone wrenches (N, 6) the drag's share of a wind (3,) in the world: wind_map @ (R_J^T wind) per
-    drone, R_J its joint frame's rotation (joint_rotations[i], from `frames_into` or `to_paper_into`)."""
+    """Add to the drone wrenches (N, 6) the drag's share of a wind (3,) in the world: wind_map[i] @ (R_J^T wind) per
+    drone i, R_J its joint frame's rotation (joint_rotations[i], from `frames_into` or `to_paper_into`)."""
     for i in range(wrenches.shape[0]):
         local = np.empty(3)
         for k in range(3):
             local[k] = joint_rotations[i, 0, k] * wind[0] + joint_rotations[i, 1, k] * wind[1] \
                 + joint_rotations[i, 2, k] * wind[2]
         for j in range(6):
-            wrenches[i, j] += wind_map[j, 0] * local[0] + wind_map[j, 1] * local[1] + wind_map[j, 2] * local[2]
+            wrenches[i, j] += wind_map[i, j, 0] * local[0] + wind_map[i, j, 1] * local[1] \
+                + wind_map[i, j, 2] * local[2]
 
 
 @kernel

@@ -20,7 +20,7 @@ link_extension(_plant_step, {"fpr_plant_accelerations", "fpr_plant_rk4_step", "f
                              "fpr_plant_contact_wrench"}, "fpr_sim/src/plant_step.cpp")
 
 _HANDLE, _ARRAY = types.intp, types.voidptr
-# void fpr_plant_accelerations(handle, q, v, constant_wrenches (drones x 6), drag_map_t (6 x 6), drag, a_out)
+# void fpr_plant_accelerations(handle, q, v, constant_wrenches (drones x 6), drag_map_t (drones x 6 x 6), drag, a_out)
 accelerations_c = types.ExternalFunction("fpr_plant_accelerations", types.void(_HANDLE, _ARRAY, _ARRAY, _ARRAY,
                                                                                _ARRAY, types.int64, _ARRAY))
 # double fpr_plant_rk4_step(handle, q, v, constant_wrenches, drag_map_t, drag, h, q_out, v_out)
