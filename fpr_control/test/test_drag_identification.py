@@ -82,3 +82,24 @@ def test_a_fresh_state_starts_from_the_believed_drag_inside_the_range():
 def test_a_range_upside_down_is_refused(value):
     with pytest.raises(ValueError, match="drag_identification_range"):
         RobotParameters(drag_identification_range=value)
+
+
+def test_the_feedforward_along_the_reference_is_that_of_the_tables_built_with_that_drag():
+    """An isotropic estimate a I fed forward from the drag-free tables: the thrust, eta_dot^d and eta_ddot^d of the
+    tables built believing a (where the world-frame drag is exact), at instants between their rows."""
+    from fpr_control.common.compiled import interpolate_into
+    from fpr_control.controllers.passive_controller import FEEDFORWARD_PERIOD_S, AttitudeFeedforward
+
+    params, mission = RobotParameters(), Mission.from_yaml(config_path("mission_short.yaml"))
+    model = ReducedModel(params)
+    without = AttitudeFeedforward(mission, model, params).tables
+    believed = AttitudeFeedforward(mission, model, params.replace(drag_model=(1.2, 1.2, 1.2))).tables
+    record, estimate = params.record()[0], np.full((3, 3), 1.2)
+    for t in (0.4, 1.2345, 2.9, 4.61):
+        thrust, eta_dot, eta_ddot, expected = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        ident.drag_feedforward_into(without, FEEDFORWARD_PERIOD_S, t, estimate, record, thrust, eta_dot, eta_ddot)
+        for table, value, tolerance in ((believed[0], thrust, 1e-9), (believed[1], eta_dot, 2e-4),
+                                        (believed[2], eta_ddot, 2e-2)):
+            interpolate_into(table, FEEDFORWARD_PERIOD_S, t, expected)
+            np.testing.assert_allclose(value, expected, rtol=0, atol=tolerance)
+        assert np.abs(eta_dot).max() > 0.01   # the instants move the drones

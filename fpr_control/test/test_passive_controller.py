@@ -84,7 +84,8 @@ def test_closed_loop_on_the_exact_reduced_model_tracks_to_1e4(params):
 
 
 def test_the_compiled_feedforward_table_is_eq_26_then_28_29_row_by_row(params):
-    """Oracle: eq. (26) along the reference, the believed drag, then (28)-(29), one Python call per 5 ms row."""
+    """Oracle: eq. (26) along the reference, the believed drag, then (28)-(29), one Python call per 5 ms row; and the
+    drones' velocities along it."""
     from fpr_control.controllers.passive_controller import (
         FEEDFORWARD_PERIOD_S,
         AttitudeFeedforward,
@@ -98,11 +99,13 @@ def test_the_compiled_feedforward_table_is_eq_26_then_28_29_row_by_row(params):
     times = np.arange(0.0, mission.duration + 2.0 * FEEDFORWARD_PERIOD_S, FEEDFORWARD_PERIOD_S)
     reference = mission.evaluate(times, order=2)
     jacobian, angles, thrust_table = np.empty((9, 9)), np.empty((len(times), 3, 3)), np.empty((len(times), 3, 3))
+    velocities = np.empty((len(times), 3, 3))   # the drones' along the reference, J q_p_dot^d
     for k in range(len(times)):
         thrusts = thrust_for_acceleration(model, jacobian, reference[0, k], reference[1, k], reference[2, k])
+        velocities[k] = (jacobian @ reference[1, k]).reshape(3, 3)
         thrusts = thrusts.reshape(3, 3) + np.asarray(believed.drag_model) * (jacobian @ reference[1, k]).reshape(3, 3)
         thrust_table[k], _, _ = attitude_for_thrusts(thrusts, believed.min_thrust_z, believed.max_thrust,
                                                      believed.yaw_reference, angles=angles[k])
     rates = np.gradient(angles, FEEDFORWARD_PERIOD_S, axis=0)
-    expected = np.stack([thrust_table, rates, np.gradient(rates, FEEDFORWARD_PERIOD_S, axis=0)])
+    expected = np.stack([thrust_table, rates, np.gradient(rates, FEEDFORWARD_PERIOD_S, axis=0), velocities])
     np.testing.assert_allclose(AttitudeFeedforward(mission, model, believed).tables, expected, rtol=0, atol=1e-9)
