@@ -145,6 +145,20 @@ def _row(status="finished", passive=0.5, attitude=0.5, saturated=False):
     return {**row, **(means if status == "finished" else {})}
 
 
+@pytest.mark.parametrize("successes, runs", [(0, 10), (7, 10), (95, 100), (150, 150), (990, 1000)])
+def test_the_success_rates_lower_bound_is_clopper_pearsons(successes, runs):
+    """At the bound, `successes` or more of `runs` have probability 5 % (the binomial tail summed here with exact
+    integers); all successes: the closed form 0.05^(1/n); none: 0."""
+    bound = monte_carlo.success_lower_bound(successes, runs)
+    if successes == 0:
+        assert bound == 0.0
+        return
+    if successes == runs:
+        assert bound == pytest.approx(0.05 ** (1.0 / runs), rel=1e-12)
+    tail = sum(math.comb(runs, k) * bound ** k * (1.0 - bound) ** (runs - k) for k in range(successes, runs + 1))
+    assert tail == pytest.approx(0.05, rel=1e-6) and bound < successes / runs
+
+
 def test_the_success_rule_is_finished_and_within_the_reports_bounds():
     assert monte_carlo.succeeded(_row(passive=0.99, attitude=0.99))
     assert not monte_carlo.succeeded(_row(passive=1.0))      # report.within_paper_bounds: strictly below
@@ -155,6 +169,8 @@ def test_the_success_rule_is_finished_and_within_the_reports_bounds():
     stats = monte_carlo.statistics(rows)
     assert (stats["runs"], stats["successes"], stats["not_finished"], stats["saturated"]) == (4, 2, 1, 1)
     assert stats["success_rate"] == 0.5
+    lower = monte_carlo.success_lower_bound(2, 4)   # 2 of 4; the upper bound is 1 - that of the 2 failures
+    assert stats["success_lower_bound"] == lower < 0.5 < stats["success_upper_bound"] == pytest.approx(1.0 - lower)
     assert stats["percentiles"]["passive"]["P50"] == pytest.approx(0.2)   # samples 0.1, 0.2, 0.3, inf
     assert stats["percentiles"]["drone_angles"]["P50"] == pytest.approx(0.4)
     assert stats["percentiles"]["worst"]["P95"] == math.inf

@@ -34,6 +34,7 @@ from fpr_sim.loop import report
 
 DISTRIBUTIONS = ("uniform", "relative", "plus_minus", "choice", "norm")
 PERCENTILES = (50, 95, 99)
+CONFIDENCE = 0.95   # of the success rate's lower bound
 
 
 class ToleranceError(ValueError):
@@ -187,10 +188,34 @@ def statistics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     columns = {"passive": ratios[:, 0], "drone_angles": ratios[:, 1], "worst": ratios.max(axis=1)}
     successes = sum(map(succeeded, rows))
     return {"runs": len(rows), "successes": successes, "success_rate": successes / len(rows) if rows else math.nan,
+            "success_lower_bound": success_lower_bound(successes, len(rows)),
+            "success_upper_bound": 1.0 - success_lower_bound(len(rows) - successes, len(rows)) if rows else math.nan,
             "not_finished": sum(row["status"] != "finished" for row in rows),
             "saturated": sum(bool(row.get("saturated")) for row in rows),
             "percentiles": {name: {f"P{p}": float(np.percentile(values, p, method="inverted_cdf"))
                                    for p in PERCENTILES} for name, values in columns.items()} if rows else {}}
+
+
+def success_lower_bound(successes: int, runs: int, confidence: float = CONFIDENCE) -> float:
+    """The one-sided Clopper-Pearson lower bound of the success probability: the p at which `successes` or more
+    successes of `runs` have probability 1 - confidence (the true rate is above it with that confidence); 0 for
+    no success, (1 - confidence)^(1 / runs) for all. The upper bound is 1 - this bound of the failures."""
+    if successes <= 0 or runs <= 0:
+        return 0.0
+    alpha = 1.0 - confidence
+    if successes >= runs:
+        return alpha ** (1.0 / runs)
+
+    def tail(p: float) -> float:   # P(X >= successes), X ~ Binomial(runs, p), by log terms (no overflow)
+        terms = (math.exp(math.lgamma(runs + 1) - math.lgamma(k + 1) - math.lgamma(runs - k + 1)
+                          + k * math.log(p) + (runs - k) * math.log1p(-p)) for k in range(successes))
+        return 1.0 - sum(terms)
+
+    low, high = 0.0, 1.0   # tail rises with p: bisection to below 1e-12
+    for _ in range(45):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if tail(middle) < alpha else (low, middle)
+    return 0.5 * (low + high)
 
 
 def worst_rows(rows: Sequence[Mapping[str, Any]], count: int) -> list[Mapping[str, Any]]:

@@ -162,10 +162,12 @@ def markdown(certificates: Mapping[str, Mapping[str, Any]], runs_per_hour: float
     for name, certificate in certificates.items():
         cells = [" / ".join(_ratio(certificate["percentiles"][kind][f"P{p}"]) for kind in ("passive", "drone_angles"))
                  for p in monte_carlo.PERCENTILES]
-        lines.append(f"| {name} | {certificate['runs']} | {certificate['success_rate']:.1%} | "
+        lines.append(f"| {name} | {certificate['runs']} | {certificate['success_rate']:.1%} "
+                     f"[{certificate['success_lower_bound']:.1%}, {certificate['success_upper_bound']:.1%}] | "
                      f"{certificate['not_finished']} | " + " | ".join(cells) + " |")
-    lines.append(f"\nP50/P95/P99: worst mean |error| / the paper's bound, passive / drone angles (a run that did not "
-                 f"finish counts as infinite); {runs_per_hour:.0f} runs per hour.")
+    lines.append(f"\nWithin the bounds: the share of runs [its one-sided {monte_carlo.CONFIDENCE:.0%} Clopper-Pearson "
+                 "lower and upper bounds]; P50/P95/P99: worst mean |error| / the paper's bound, passive / drone angles "
+                 f"(a run that did not finish counts as infinite); {runs_per_hour:.0f} runs per hour.")
     return "\n".join(lines)
 
 
