@@ -61,10 +61,11 @@ from typing import Any, Iterable
 import rclpy
 import yaml
 from fpr_control.common.parameters import ParameterError
-from fpr_control.interface.ros_interface import (CONTACT_WRENCH_TOPIC, CONTROL_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS,
-                                       MARKERS_TOPIC, PLANT_LOG_TOPIC, PLATFORM_POSE_TOPIC, REFERENCE_LOG_TOPIC,
-                                       REFERENCE_TOPIC, SCENE_MARKERS_TOPIC, STATE_TOPIC, STATUS_TOPIC, TRUTH_TOPIC,
-                                       declare, drone_topic, init_ros, refuse_unknown_parameters)
+from fpr_control.interface.ros_interface import (CONTACT_ESTIMATE_TOPIC, CONTACT_WRENCH_TOPIC, CONTROL_QOS,
+                                       DIAGNOSTICS_TOPIC, LATCHED_QOS, MARKERS_TOPIC, PLANT_LOG_TOPIC,
+                                       PLATFORM_POSE_TOPIC, REFERENCE_LOG_TOPIC, REFERENCE_TOPIC, SCENE_MARKERS_TOPIC,
+                                       STATE_TOPIC, STATUS_TOPIC, TRUTH_TOPIC, declare, drone_topic, init_ros,
+                                       refuse_unknown_parameters)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -96,6 +97,7 @@ DEFAULT_TOPICS: dict[str, str] = {
     MARKERS_TOPIC: "visualization_msgs/msg/MarkerArray",
     SCENE_MARKERS_TOPIC: "visualization_msgs/msg/MarkerArray",
     CONTACT_WRENCH_TOPIC: "geometry_msgs/msg/WrenchStamped",
+    CONTACT_ESTIMATE_TOPIC: "geometry_msgs/msg/WrenchStamped",
     "/clock": "rosgraph_msgs/msg/Clock",
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }

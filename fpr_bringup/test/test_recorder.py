@@ -212,7 +212,8 @@ def test_the_default_topics_are_every_fpr_topic_with_the_markers():
 
     fpr_topics = {ri.STATE_TOPIC, ri.TRUTH_TOPIC, ri.REFERENCE_TOPIC, ri.STATUS_TOPIC, ri.PLATFORM_POSE_TOPIC,
                   ri.PLANT_LOG_TOPIC, ri.REFERENCE_LOG_TOPIC,
-                  ri.MARKERS_TOPIC, ri.SCENE_MARKERS_TOPIC, ri.CONTACT_WRENCH_TOPIC, ri.DIAGNOSTICS_TOPIC, "/clock",
+                  ri.MARKERS_TOPIC, ri.SCENE_MARKERS_TOPIC, ri.CONTACT_WRENCH_TOPIC, ri.CONTACT_ESTIMATE_TOPIC,
+                  ri.DIAGNOSTICS_TOPIC, "/clock",
                   *(ri.drone_topic(i, name) for i in (1, 2, 3) for name in ("state", "setpoint", "command", "pose"))}
     assert set(DEFAULT_TOPICS) == fpr_topics
     assert DEFAULT_TOPICS["/fpr/markers"] == "visualization_msgs/msg/MarkerArray"

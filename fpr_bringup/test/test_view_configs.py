@@ -36,7 +36,7 @@ def test_suite_topics_hold_what_the_views_need():
     """(The check below would pass on an empty set: the set itself holds the topics it must.)"""
     assert {"/fpr/markers", "/fpr/platform_pose", "/fpr/controller_status", "/drone3/pose", "/tf",
             "/fpr/path/desired", "/fpr/path/actual", "/fpr/scene_markers", "/fpr/contact_wrench_truth",
-            "/tf_static"} <= suite_topics()
+            "/fpr/contact_wrench_estimate", "/tf_static"} <= suite_topics()
 
 
 def test_rviz_config_shows_the_robot_tf_paths_and_poses():
@@ -46,6 +46,7 @@ def test_rviz_config_shows_the_robot_tf_paths_and_poses():
         "/fpr/markers": "rviz_default_plugins/MarkerArray",
         "/fpr/scene_markers": "rviz_default_plugins/MarkerArray",
         "/fpr/contact_wrench_truth": "rviz_default_plugins/Wrench",
+        "/fpr/contact_wrench_estimate": "rviz_default_plugins/Wrench",
         "/fpr/path/desired": "rviz_default_plugins/Path",
         "/fpr/path/actual": "rviz_default_plugins/Path",
         "/fpr/platform_pose": "rviz_default_plugins/Pose",

@@ -70,6 +70,7 @@ PLATFORM_POSE_TOPIC = "/fpr/platform_pose"  # geometry_msgs/PoseStamped, ground 
 MARKERS_TOPIC = "/fpr/markers"  # visualization_msgs/MarkerArray
 SCENE_MARKERS_TOPIC = "/fpr/scene_markers"  # visualization_msgs/MarkerArray, the true scene, latched (LATCHED_QOS)
 CONTACT_WRENCH_TOPIC = "/fpr/contact_wrench_truth"  # geometry_msgs/WrenchStamped, ground truth, tool frame
+CONTACT_ESTIMATE_TOPIC = "/fpr/contact_wrench_estimate"  # geometry_msgs/WrenchStamped, sensorless, tool frame
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
 

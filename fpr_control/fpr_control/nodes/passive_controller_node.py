@@ -15,7 +15,9 @@ whose start deviates from the current state): send `use_current_start` instead.
 
 Besides the setpoints (every step), /fpr/reference and the status go out at lower rates; a recorder
 that evaluates tracking errors asks for /fpr/reference_log (`reference_log_steps`): every step's
-reference, a block of steps per message.
+reference, a block of steps per message. With a tool in its parameters (tool.geometry not none) it publishes its
+sensorless contact wrench estimate (the in-process `RunRecord.contact_estimate`) on /fpr/contact_wrench_estimate,
+in the tool frame at the measured attitude, every `contact_estimate_every_steps` steps (as the simulator's truth).
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from fpr_msgs.action import RunMission
 from fpr_msgs.msg import AttitudeSetpoint, ControllerStatus, PassiveReference, ReferenceLog, RobotState
+from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
@@ -39,7 +42,9 @@ from fpr_control.controllers.mission_supervisor import MissionSupervisor
 from fpr_control.common.parameters import ParameterError
 from fpr_control.controllers.passive_controller import PassiveController
 from fpr_control.maths.reduced_model import PASSIVE_COORDINATE_NAMES
+from fpr_control.maths.rotations import bryant_rotation
 from fpr_control.interface.ros_interface import (
+    CONTACT_ESTIMATE_TOPIC,
     CONTROL_QOS,
     MISSION_ACTION,
     REFERENCE_LOG_TOPIC,
@@ -64,6 +69,7 @@ from fpr_control.interface.ros_interface import (
 )
 from fpr_control.interface.scene_messages import DEFAULT_PATH_LENGTH, DESIRED_PATH_TOPIC, PathAccumulator
 from fpr_control.interface.step_log import REFERENCE_LOG_COLUMNS, StepBlock
+from fpr_control.interface.wrench_messages import tool_rotation, wrench_in_frame, wrench_stamped
 from fpr_control.maths.trajectory import Mission, MissionError, check_mission, concatenate_segments
 
 
@@ -113,6 +119,8 @@ class PassiveControllerNode(Node):
                                   f"{DESIRED_PATH_TOPIC} and publish it every N steps", 1, 100000)
         self.desired_path = PathAccumulator(declare(self, "path_length", DEFAULT_PATH_LENGTH, "poses kept in the path",
                                                     1, 100000))
+        self.estimate_every = declare(self, "contact_estimate_every_steps", 10, f"publish {CONTACT_ESTIMATE_TOPIC} "
+                                      "every N steps (only with a tool)", 1, 100000)
         self.feedback_every = declare(self, "feedback_every_steps", 100, "action feedback every N steps", 1, 100000)
         self.start_tolerance = declare(self, "goal_start_tolerance", 0.05, "largest accepted distance (m or rad, "
                                        "per coordinate) between a goal's start and the measured configuration",
@@ -147,6 +155,9 @@ class PassiveControllerNode(Node):
         self._reference_log_message.header.frame_id = "world"
         self.status_publisher = self.create_publisher(ControllerStatus, STATUS_TOPIC, 10)
         self.path_publisher = self.create_publisher(Path, DESIRED_PATH_TOPIC, 10)
+        self.estimate_publisher = (self.create_publisher(WrenchStamped, CONTACT_ESTIMATE_TOPIC, TELEMETRY_QOS)
+                                   if self.params.tool_geometry != "none" else None)
+        self._estimate_message = WrenchStamped()
         self.create_subscription(RobotState, STATE_TOPIC, self.on_state, control_qos(self.latest_only))
         self.create_subscription(DiagnosticStatus, RUN_FAILURE_TOPIC, self.on_run_failure, RUN_FAILURE_QOS)
         self.action_server = ActionServer(self, RunMission, MISSION_ACTION, execute_callback=self.execute_goal,
@@ -213,6 +224,8 @@ class PassiveControllerNode(Node):
             self.reference_publisher.publish(self._reference)
         if self.reference_log is not None:
             self.log_reference(message, out.reference)
+        if self.estimate_publisher is not None and message.step % self.estimate_every == 0:
+            self.publish_contact_estimate(message, q)
         if message.step % self.path_every == 0:
             self.path_publisher.publish(self.desired_path.append_coordinates(message.header.stamp, out.reference[0]))
         self.diagnostics.loop_tick()
@@ -225,6 +238,18 @@ class PassiveControllerNode(Node):
         self.get_logger().error(f"the run failed: {self.run_failure}")
         if self.goal_done is not None and not self.goal_done.done():
             self.goal_done.set_result(f"aborted: {self.run_failure}")
+
+    def publish_contact_estimate(self, message: RobotState, q: np.ndarray) -> None:
+        """This step's contact wrench estimate (world axes) in the tool frame's axes at the measured attitude."""
+        try:
+            rotation = tool_rotation(bryant_rotation(q[3:6]), self.params.tool_tip_orientation)
+            wrench_stamped(message.header.stamp, wrench_in_frame(self.controller.interaction.state[2], rotation),
+                           message=self._estimate_message)
+        except ValueError as error:   # a non-finite estimate: not sent, said on diagnostics
+            self.diagnostics.problem("contact_estimate", f"contact wrench estimate not published: {error}")
+            return
+        self.diagnostics.problem("contact_estimate", None)
+        self.estimate_publisher.publish(self._estimate_message)
 
     def log_reference(self, message: RobotState, reference) -> None:
         """This step's row of the reference log; the block goes out when full (or first, if a reset came between)."""
