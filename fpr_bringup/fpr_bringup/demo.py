@@ -69,8 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=cli_types.seed, default=0, help="measurement-noise seed (default 0)")
     parser.add_argument("--mission", type=cli_types.existing_file, default=None,
                         help="mission YAML (default: fpr_control/config/mission_paper.yaml)")
-    parser.add_argument("--params", type=cli_types.existing_file, default=None,
-                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)")
+    parser.add_argument("--params", type=cli_types.existing_file, action="append", default=None, metavar="FILE",
+                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml); repeated, each later "
+                             "file replaces the keys it holds, as fpr-paper-sim's, e.g. --params params.yaml "
+                             "--params tool_probe.yaml: every node gets the files in that order")
     parser.add_argument("--plant-params", type=cli_types.existing_file, default=None, metavar="FILE",
                         help="partial parameter file: the true world (masses, inertias, geometry, joint offset, "
                              "drag, noise) where it differs from the controllers' model; the simulator only")
@@ -338,7 +340,7 @@ def read_run_inputs(args: argparse.Namespace) -> tuple | None:
     from fpr_control.interface.ros_interface import refuse_other_drone_counts
 
     try:
-        params = RobotParameters.from_yaml(args.params or config_path("params.yaml"))
+        params = RobotParameters.from_yaml(*(args.params or [config_path("params.yaml")]))
         mission = Mission.from_yaml(args.mission or config_path("mission_paper.yaml"))
         overrides = load_plant_overrides(args.plant_params) if args.plant_params else None
         plant_parameters(params, overrides)   # refuse a bad combination before starting anything

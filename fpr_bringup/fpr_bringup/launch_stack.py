@@ -62,8 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      epilog="Exit status: 0 after Ctrl-C/SIGTERM/--duration, 1 if a node died "
                                             "(e.g. the simulator, when its plant refused to step) or a free-running "
                                             "--duration was not reached in time, 2 for bad options.")
-    parser.add_argument("--params", type=cli_types.existing_file, default=None,
-                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml)")
+    parser.add_argument("--params", type=cli_types.existing_file, action="append", default=None, metavar="FILE",
+                        help="ROS 2 parameter file (default: fpr_control/config/params.yaml); repeated, each later "
+                             "file replaces the keys it holds, as fpr-paper-sim's, e.g. --params params.yaml "
+                             "--params tool_probe.yaml: every node gets the files in that order")
     parser.add_argument("--mission", type=cli_types.existing_file, default=None,
                         help="mission YAML for the simulator's start and the passive controller "
                              "(default: fpr_control/config/mission_paper.yaml)")

@@ -16,7 +16,9 @@ The stack:
 | `drone3/attitude_controller` | fpr_control | attitude_controller | /drone3 | drone_index: 3 |
 | `recorder` (optional) | fpr_bringup | recorder | / | output, topics |
 
-Every node also gets `--params-file <params.yaml>` (the shared `/**` robot parameters).
+Every node also gets `--params-file <params.yaml>` (the shared `/**` robot parameters); given several files
+(`fpr-launch --params a.yaml --params b.yaml`), it gets one `--params-file` per file in that order, each laid over
+the ones before it as ROS 2 does (and as `RobotParameters.from_yaml(a, b)` reads them in process).
 
 Backend `px4_sitl` (PX4 in the loop, docs/px4.md step 8): the `simulator` is the executable
 `px4_simulator` (the plant as the physics of three PX4 SITL instances, parameter `px4_sitl_file`),
@@ -76,6 +78,9 @@ PX4_CLOCK_REMAP = ("-r", "/clock:=/fpr/px4_clock")  # fpr_control.interface.ros_
 ATTITUDE_GROUP = "attitude_controller"  # overrides key applying to the three attitude controllers
 ALL_NODES = "*"  # overrides key applying to every node
 LOG_BLOCK_STEPS = 10  # steps per /fpr/plant_log and /fpr/reference_log message when recorded (100 Hz at 1 kHz)
+
+# A parameter file, or files laid over in order (the first whole, the others partial); None: the shipped one.
+ParamsFiles = str | Path | Sequence[str | Path] | None
 
 
 @dataclass(frozen=True)
@@ -219,7 +224,7 @@ class StackOptions:
             raise ValueError(f"backend '{self.backend}': expected one of {', '.join(BACKENDS)}")
         return px4_sitl_setup(self.px4_sitl_file or None) if self.backend == "px4_sitl" else None
 
-    def step_limit(self, params_file: str | Path | None = None) -> int:
+    def step_limit(self, params_file: ParamsFiles = None) -> int:
         """The simulator's max_steps: `max_steps`, or the steps of `duration` at the control rate of the parameter
         file if that is fewer (0: no limit)."""
         if self.duration <= 0.0:
@@ -229,7 +234,7 @@ class StackOptions:
         steps = max(1, math.ceil((self.duration - 0.5e-9) * control_rate_hz(params_file)))
         return min(steps, int(self.max_steps)) if self.max_steps else steps
 
-    def hold_time(self, params_file: str | Path | None = None) -> float | None:
+    def hold_time(self, params_file: ParamsFiles = None) -> float | None:
         """The simulated time (s) at which the simulator holds (max_steps, duration), None if it never does or the
         backend has no simulator (vehicles)."""
         steps = self.step_limit(params_file)
@@ -237,7 +242,7 @@ class StackOptions:
             return None
         return steps / control_rate_hz(params_file)
 
-    def overrides(self, params_file: str | Path | None = None) -> dict[str, dict[str, Any]]:
+    def overrides(self, params_file: ParamsFiles = None) -> dict[str, dict[str, Any]]:
         """Inline parameters per node label (see stack_description); `params_file` gives the control rate."""
         if self.backend == "px4":
             return self.vehicle_overrides()
@@ -307,7 +312,7 @@ class StackOptions:
         """Whether the recorder of these options records `topic` (its default list holds every fpr topic)."""
         return bool(self.record) and (not self.record_topics or topic in self.record_topics)
 
-    def nodes(self, params_file: str | Path | None = None) -> list[NodeSpec]:
+    def nodes(self, params_file: ParamsFiles = None) -> list[NodeSpec]:
         """The ROS nodes of the stack these options describe."""
         return stack_description(params_file, self.overrides(params_file), record=self.record or None,
                                  record_topics=self.record_topics,
@@ -334,11 +339,18 @@ def scene_argument(scene: str) -> str:
     return str(path.resolve()) if path.is_file() else scene
 
 
-def control_rate_hz(params_file: str | Path | None = None) -> float:
-    """control.rate_hz of a parameter file (default: the shipped one); ParameterError if it is unreadable."""
+def params_files(params_file: ParamsFiles = None) -> tuple[str, ...]:
+    """The absolute paths of `params_file` (one file or several, in order; none: the shipped params.yaml)."""
+    files = [params_file] if isinstance(params_file, (str, Path)) else list(params_file or ())
+    return tuple(str(Path(f).expanduser().resolve()) for f in files if f) or (default_params_file(),)
+
+
+def control_rate_hz(params_file: ParamsFiles = None) -> float:
+    """control.rate_hz of a parameter file, or of files laid over in order (default: the shipped one);
+    ParameterError if one is unreadable."""
     from fpr_control.common.parameters import RobotParameters
 
-    return RobotParameters.from_yaml(params_file or default_params_file()).control_rate_hz
+    return RobotParameters.from_yaml(*params_files(params_file)).control_rate_hz
 
 
 def default_params_file(name: str = PARAMS_FILE_NAME) -> str:
@@ -348,7 +360,7 @@ def default_params_file(name: str = PARAMS_FILE_NAME) -> str:
     return str(config_path(name, "fpr_bringup", "fpr_control"))
 
 
-def stack_description(params_file: str | Path | None = None,
+def stack_description(params_file: ParamsFiles = None,
                       overrides: Mapping[str, Mapping[str, Any]] | None = None,
                       record: str | Path | None = None,
                       record_topics: Iterable[str] = (),
@@ -358,7 +370,8 @@ def stack_description(params_file: str | Path | None = None,
                       layout: str = DEFAULT_LAYOUT, view: bool = False) -> list[NodeSpec]:
     """The nodes of the stack, in start order.
 
-    params_file: the ROS 2 parameter file every node gets (default: the shipped params.yaml).
+    params_file: the ROS 2 parameter file every node gets, or files laid over in order (default: the shipped
+        params.yaml).
     overrides: inline parameters per node, keyed by node label ('simulator', 'passive_controller',
         'drone2/attitude_controller', 'recorder'), by 'attitude_controller' (all three drones) or
         by '*' (every node); later, more specific keys win ('*' < group < label).
@@ -371,16 +384,16 @@ def stack_description(params_file: str | Path | None = None,
     view: add the viewer node (label 'viewer', fpr_sim), which draws the ground truth in the browser.
     """
     check_backend_and_layout(backend, layout)
-    params = str(Path(params_file).expanduser().resolve()) if params_file else default_params_file()
+    params = params_files(params_file)
     overrides = {key: dict(value) for key, value in (overrides or {}).items()}
     extra = tuple(ros_arguments)
 
     def spec(package: str, executable: str, name: str, namespace: str = "", base: Mapping[str, Any] = (),
-             group: str | None = None, files: tuple[str, ...] = (params,), remaps: tuple[str, ...] = ()) -> NodeSpec:
+             group: str | None = None, files: tuple[str, ...] = params, remaps: tuple[str, ...] = ()) -> NodeSpec:
         label = f"{namespace.strip('/')}/{name}" if namespace else name
         merged: dict[str, Any] = dict(base)
         # '*' holds robot parameters: not for a node that is not given the robot's file (the bridge).
-        for key in (ALL_NODES if params in files else None, group, label):
+        for key in (ALL_NODES if params[0] in files else None, group, label):
             if key is not None:
                 merged.update(overrides.pop(key, {}) if key == label else overrides.get(key, {}))
         return NodeSpec(package=package, executable=executable, name=name, namespace=namespace,

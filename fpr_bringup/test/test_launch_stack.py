@@ -450,6 +450,37 @@ def test_list_prints_the_stack_and_its_commands():
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize("cli", ["fpr-launch", "fpr-demo"])
+def test_params_files_are_laid_over_in_order_on_every_robot_node_and_a_missing_one_is_refused(cli, tmp_path, capsys):
+    """--params a --params b: every node given the robot's file gets both, in that order (ROS 2 lays the second over
+    the first); the control rate (the simulator's max_steps of a --duration) is read from both; the bridge keeps its
+    own file."""
+    from fpr_bringup import demo, launch_stack
+    from fpr_control.common.config_files import config_path
+
+    shared = str(config_path("params.yaml").resolve())   # the nodes get absolute, resolved paths
+    faster = tmp_path / "rate.yaml"
+    faster.write_text("/**:\n  ros__parameters:\n    control:\n      rate_hz: 500.0\n")
+    argv = ["--params", shared, "--params", str(faster), "--duration", "2", "--layout", "separate"]
+    if cli == "fpr-launch":
+        args = launch_stack.build_parser().parse_args(argv)
+        options = launch_stack.options_from_args(args)
+    else:
+        args = demo.build_parser().parse_args(argv + ["--out", str(tmp_path)])
+        options = demo.stack_options(args, tmp_path / "recording", launch_stack.px4_options(args), 2.0)
+    nodes = {node.label: node for node in options.nodes(args.params)}
+    assert [nodes[label].params_files for label in LABELS] == [(shared, str(faster))] * len(LABELS)
+    assert nodes["simulator"].parameter_dict["max_steps"] == 1000   # 2 s at the second file's 500 Hz
+    missing = ["--params", shared, "--params", str(tmp_path / "missing.yaml")]
+    with pytest.raises(SystemExit) as refused:
+        if cli == "fpr-launch":
+            launch_stack.build_parser().parse_args(missing)
+        else:
+            demo.build_parser().parse_args(missing + ["--out", str(tmp_path)])
+    assert refused.value.code == 2 and "missing.yaml" in capsys.readouterr().err
+
+
+@pytest.mark.ros
 def test_a_plant_override_goes_to_the_simulator_only_and_a_bad_one_is_refused(tmp_path):
     from ament_index_python.packages import get_package_prefix
 
