@@ -23,10 +23,12 @@ WALL_OFFSET = (-0.45, 0.0, 0.0)   # the shipped wall at x = 0.30: the probe, 0.2
 
 
 def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = "", scene: str = "",
-                  params_file: str | None = None, wrenches: list | None = None,
-                  scenes: list | None = None) -> tuple[np.ndarray, np.ndarray, str]:
-    """The final (q, q_dot) of a lockstep stack run and its log; `wrenches` and `scenes` collect the contact wrench
-    and the (latched) scene markers."""
+                  params_file: str | tuple[str, ...] | None = None, wrenches: list | None = None,
+                  scenes: list | None = None, estimates: list | None = None,
+                  estimate_publishers: list | None = None) -> tuple[np.ndarray, np.ndarray, str]:
+    """The final (q, q_dot) of a lockstep stack run and its log; `wrenches`, `scenes` and `estimates` collect the
+    contact wrench, the (latched) scene markers and the controller's contact wrench estimate;
+    `estimate_publishers` the number of the estimate's publishers the graph showed while the run went on."""
     import rclpy
     from fpr_msgs.msg import RobotState
     from geometry_msgs.msg import WrenchStamped
@@ -35,8 +37,8 @@ def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = 
 
     from fpr_bringup.launch_stack import Stack
     from fpr_bringup.stack import StackOptions
-    from fpr_control.interface.ros_interface import (CONTACT_WRENCH_TOPIC, LATCHED_QOS, SCENE_MARKERS_TOPIC,
-                                                     TELEMETRY_QOS, TRUTH_TOPIC)
+    from fpr_control.interface.ros_interface import (CONTACT_ESTIMATE_TOPIC, CONTACT_WRENCH_TOPIC, LATCHED_QOS,
+                                                     SCENE_MARKERS_TOPIC, TELEMETRY_QOS, TRUTH_TOPIC)
 
     rclpy.init()
     node = Node("determinism_probe")
@@ -53,6 +55,8 @@ def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = 
         node.create_subscription(WrenchStamped, CONTACT_WRENCH_TOPIC, wrenches.append, 100)
     if scenes is not None:
         node.create_subscription(MarkerArray, SCENE_MARKERS_TOPIC, scenes.append, LATCHED_QOS)
+    if estimates is not None:
+        node.create_subscription(WrenchStamped, CONTACT_ESTIMATE_TOPIC, estimates.append, 100)
     log = io.StringIO()
     try:
         nodes = StackOptions(mission=mission_file, seed=seed, max_steps=steps, log_level="info",
@@ -66,6 +70,8 @@ def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = 
             deadline = time.monotonic() + 240.0
             while "state" not in final and time.monotonic() < deadline:
                 rclpy.spin_once(node, timeout_sec=0.05)
+                if estimate_publishers is not None and seen[0] > 0:   # lockstep: the controller answered, it is up
+                    estimate_publishers.append(node.count_publishers(CONTACT_ESTIMATE_TOPIC))
                 assert not stack.check(), f"a node died: {stack.dead}\n{log.getvalue()[-3000:]}"
     finally:
         node.destroy_node()
@@ -75,8 +81,12 @@ def run_ros_stack(steps: int, seed: int, mission_file: str, plant_params: str = 
 
 
 def test_lockstep_stack_matches_the_in_process_loop_to_1e9():
+    """(Without a tool, the controller has no contact wrench estimate to publish: no publisher, no message.)"""
     mission_file = str(config_path("mission_short.yaml"))
-    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file)
+    estimates: list = []
+    publishers: list = []
+    ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, estimates=estimates, estimate_publishers=publishers)
+    assert estimates == [] and publishers and set(publishers) == {0}, (len(estimates), set(publishers))
     loop = ClosedLoop(RobotParameters.from_yaml(config_path("params.yaml")), Mission.from_yaml(mission_file),
                       seed=SEED)
     for _ in range(STEPS):
@@ -140,29 +150,32 @@ def test_with_the_true_world_of_a_real_robot_the_stack_still_matches_the_in_proc
 def test_with_the_wall_and_the_probe_the_stack_matches_the_in_process_loop_and_publishes_its_wrench(tmp_path):
     """The shipped wall, moved by a plant override onto the short mission's path, and the probe tool: the stack ends
     where the in-process loop does, and every contact wrench it publishes (the tool frame's axes at step k) is the
-    in-process RunRecord's row k, turned into the tool frame here."""
+    in-process RunRecord's row k, turned into the tool frame here; so is every contact wrench estimate the controller
+    publishes (its RunRecord.contact_estimate row k, turned by the measured attitude: the truth plus the noise)."""
     from fpr_control.interface.wrench_messages import wrench_vector
     from fpr_control.maths.rotations import bryant_rotation
     from fpr_sim.loop.report import RunRecord
+    from fpr_sim.plant.noise import MeasurementNoise
     from fpr_sim.plant.scene import load_scene
 
-    shared = yaml.safe_load(config_path("params.yaml").read_text())
-    tool = yaml.safe_load(config_path("tool_probe.yaml").read_text())["/**"]["ros__parameters"]["tool"]
-    shared["/**"]["ros__parameters"]["tool"].update(tool)
-    params_file = tmp_path / "params_probe.yaml"
-    params_file.write_text(yaml.safe_dump(shared))
+    # the probe laid over the shared file, as `fpr-launch --params params.yaml --params tool_probe.yaml` does
+    params_files = (str(config_path("params.yaml")), str(config_path("tool_probe.yaml")))
     override = tmp_path / "world.yaml"
     override.write_text(f"scene:\n  offset: {list(WALL_OFFSET)}\n")
     mission_file = str(config_path("mission_short.yaml"))
     wrenches: list = []
     scenes: list = []
+    estimates: list = []
+    publishers: list = []
     ros_q, ros_q_dot, _ = run_ros_stack(STEPS, SEED, mission_file, plant_params=str(override), scene="wall",
-                                        params_file=str(params_file), wrenches=wrenches, scenes=scenes)
+                                        params_file=params_files, wrenches=wrenches, scenes=scenes,
+                                        estimates=estimates, estimate_publishers=publishers)
     # the true, moved wall, once: its face at x = 0.75 - 0.45, the slab beyond it
     assert len(scenes) == 1 and [m.ns for m in scenes[0].markers] == ["", "scene_planes"]
     wall = scenes[0].markers[1].pose.position
     assert abs(wall.x - (0.30 + 0.5 * scenes[0].markers[1].scale.z)) < 1e-12 and wall.y == wall.z == 0.0
-    params = RobotParameters.from_yaml(params_file)
+    params = RobotParameters.from_yaml(*params_files)
+    assert params.tool_geometry == "sphere"
     loop = ClosedLoop(params, Mission.from_yaml(mission_file), seed=SEED, scene=load_scene("wall"),
                       plant_overrides={"scene.offset": list(WALL_OFFSET)})
     record = RunRecord.allocate(STEPS)
@@ -183,3 +196,15 @@ def test_with_the_wall_and_the_probe_the_stack_matches_the_in_process_loop_and_p
         expected = np.concatenate([rotation.T @ wrench[:3], rotation.T @ wrench[3:]])
         assert np.abs(wrench_vector(message) - expected).max() < 1e-9, (step, wrench_vector(message), expected)
     assert np.abs([wrench_vector(m)[0] for m in wrenches]).max() > 0.5
+    assert set(publishers) == {1}
+    draws = MeasurementNoise(params, SEED)   # the in-process loop's draws, the same seed
+    noise = np.array([draws.sample()[0] for _ in range(STEPS)])
+    steps = [round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * params.control_rate_hz) for m in estimates]
+    assert steps == sorted(set(steps)) and set(steps) <= set(range(0, STEPS, 10)) and len(steps) >= 0.9 * STEPS / 10
+    for step, message in zip(steps, estimates):
+        assert message.header.frame_id == "tool"
+        rotation = bryant_rotation(record.coordinates[step, 3:6] + noise[step, 3:6]) @ tip   # at the measured state
+        wrench = record.contact_estimate[step]
+        expected = np.concatenate([rotation.T @ wrench[:3], rotation.T @ wrench[3:]])
+        assert np.abs(wrench_vector(message) - expected).max() < 1e-9, (step, wrench_vector(message), expected)
+    assert np.abs([wrench_vector(m)[0] for m in estimates]).max() > 0.5   # the controller felt the wall
