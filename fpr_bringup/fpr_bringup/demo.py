@@ -47,7 +47,8 @@ from pathlib import Path
 
 import numpy as np
 from fpr_control.common import cli_types
-from fpr_control.interface.ros_interface import PLANT_LOG_TOPIC, REFERENCE_LOG_TOPIC, TRUTH_TOPIC
+from fpr_control.interface.ros_interface import (CONTACT_ESTIMATE_TOPIC, CONTACT_WRENCH_TOPIC, PLANT_LOG_TOPIC,
+                                                 REFERENCE_LOG_TOPIC, TRUTH_TOPIC)
 from fpr_control.interface.step_log import PLANT_LOG_COLUMNS, PLANT_LOG_OPTIONAL, REFERENCE_LOG_COLUMNS, unpack_blocks
 
 from .launch_arguments import add_px4_arguments, add_scene_argument, add_stack_arguments, px4_options
@@ -172,6 +173,24 @@ def build_record(messages: dict, dt: float, limit_s: float | None):
     return record, [int(step) for step in steps], counts
 
 
+def recorded_estimate_error(messages: dict, rate_hz: float) -> dict:
+    """`report.estimate_error` of the recorded contact wrench estimate against the recorded truth, at the steps both
+    were published (every 10 steps by default), in the tool frame's axes (the estimate's at the measured attitude,
+    the truth's at the true one); {} if the controller published no estimate (no tool, or not recorded)."""
+    from fpr_control.interface.wrench_messages import wrench_vector
+    from fpr_sim.loop import report
+
+    def by_step(topic: str) -> dict[int, np.ndarray]:
+        return {round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * rate_hz): wrench_vector(m)
+                for _t, m in messages.get(topic, [])}
+
+    truth, estimate = by_step(CONTACT_WRENCH_TOPIC), by_step(CONTACT_ESTIMATE_TOPIC)
+    if not estimate:
+        return {}
+    steps = sorted(set(truth) & set(estimate))
+    return report.estimate_error(np.array([truth[k] for k in steps]), np.array([estimate[k] for k in steps]))
+
+
 def recorded_real_time_factor(messages: dict, wall_times_ns: list[int], dt: float) -> float:
     """Simulated seconds per wall second, between the last recorded ground-truth state of the first step (with
     PX4 in the loop that step is held, and published again, while the PX4s boot and arm) and the last one.
@@ -290,7 +309,8 @@ def report_recording(recording: Path, args: argparse.Namespace, params, override
     from .recorder_node import read_metadata, read_recording, reception_times
 
     started = time.monotonic()
-    messages = read_recording(recording, RECORDED_TOPICS + (("/diagnostics",) if args.px4 else ()))
+    messages = read_recording(recording, RECORDED_TOPICS + (("/diagnostics",) if args.px4 else ())
+                              + ((CONTACT_WRENCH_TOPIC, CONTACT_ESTIMATE_TOPIC) if args.scene else ()))
     record, steps, counts = build_record(messages, params.dt, limit)
     # Free-running, a controller that fell behind skips states: the errors are those of the steps it answered.
     problem = check_steps(steps) if options.lockstep else "" if steps else "no complete step recorded"
@@ -311,6 +331,7 @@ def report_recording(recording: Path, args: argparse.Namespace, params, override
     summary["stack_options"] = run_options(options)
     if args.scene:
         summary["scene"] = report.contact_summary(record, scene_source(args.scene, params, overrides))
+        summary["scene"].update(recorded_estimate_error(messages, params.control_rate_hz))
     if args.px4:
         summary["px4"] = px4_summary(messages)
         print(f"fpr-demo: PX4 in the loop: late answers at {summary['px4'].get('px4_late_share', 'unknown')} of "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -117,3 +118,24 @@ def test_the_recording_holds_every_step_in_the_logs_and_the_critical_path_only_w
     with pytest.raises(SystemExit) as refused:
         options_for(["--lean-recording", "--record-critical-path"], tmp_path)
     assert refused.value.code == 2
+
+
+def test_the_report_compares_the_recorded_estimate_with_the_truth_at_the_steps_both_hold_in_contact():
+    """Matched by stamp (step k at k / rate), only where the true force is not zero: RMSE by hand."""
+    from types import SimpleNamespace as Message
+
+    from fpr_bringup.demo import recorded_estimate_error
+    from fpr_control.interface.ros_interface import CONTACT_ESTIMATE_TOPIC, CONTACT_WRENCH_TOPIC
+
+    def wrench(step: int, force) -> tuple:
+        stamp = Message(sec=step // 1000, nanosec=(step % 1000) * 1_000_000)
+        vector = Message(x=force[0], y=force[1], z=force[2])
+        torque = Message(x=9.0, y=9.0, z=9.0)   # not compared: the report says the force's error
+        return 0, Message(header=Message(stamp=stamp), wrench=Message(force=vector, torque=torque))
+
+    truth = [wrench(0, (0, 0, 0)), wrench(1010, (3, 0, 0)), wrench(1020, (4, 0, 0)), wrench(1030, (5, 0, 0))]
+    estimate = [wrench(0, (7, 7, 7)), wrench(1010, (2, 0, 0)), wrench(1020, (4, 3, 0)), wrench(1040, (8, 0, 0))]
+    error = recorded_estimate_error({CONTACT_WRENCH_TOPIC: truth, CONTACT_ESTIMATE_TOPIC: estimate}, 1000.0)
+    # steps 1010 (error 1 N) and 1020 (error 3 N); step 0 has no contact, 1030 and 1040 no partner
+    assert error == {"estimate_force_rmse": pytest.approx(np.sqrt((1.0 + 9.0) / 2)), "estimate_compared_steps": 2}
+    assert recorded_estimate_error({CONTACT_WRENCH_TOPIC: truth}, 1000.0) == {}   # no tool: no estimate, no entry

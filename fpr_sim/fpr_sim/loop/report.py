@@ -93,6 +93,17 @@ def contact_summary(record: RunRecord, source: str) -> dict:
             "contact_steps": int(np.count_nonzero(force.any(axis=1)))}
 
 
+def estimate_error(truth: np.ndarray, estimate: np.ndarray) -> dict:
+    """The sensorless contact wrench estimate against the true contact wrench, row by row ((n, 6) each, the same
+    axes), over the rows in contact (a true force that is not zero): the force error's RMSE (N; None without such a
+    row) and the number of rows compared."""
+    truth, estimate = np.asarray(truth, dtype=float).reshape(-1, 6), np.asarray(estimate, dtype=float).reshape(-1, 6)
+    contact = truth[:, :3].any(axis=1)
+    error = estimate[contact, :3] - truth[contact, :3]
+    return {"estimate_force_rmse": float(np.sqrt(np.mean(np.sum(error ** 2, axis=1)))) if len(error) else None,
+            "estimate_compared_steps": int(len(error))}
+
+
 def within_paper_bounds(summary: dict) -> bool:
     means = summary["mean_abs_error"]
     passive = 6 + (len(means) - 6) // 4   # 6 + N of the 6 + 4N coordinates
