@@ -196,7 +196,7 @@ def test_with_the_wall_and_the_probe_the_stack_matches_the_in_process_loop_and_p
         expected = np.concatenate([rotation.T @ wrench[:3], rotation.T @ wrench[3:]])
         assert np.abs(wrench_vector(message) - expected).max() < 1e-9, (step, wrench_vector(message), expected)
     assert np.abs([wrench_vector(m)[0] for m in wrenches]).max() > 0.5
-    assert set(publishers) == {1}
+    assert max(publishers) == 1   # seen (the probe's view of the graph may lag at first), and only one
     draws = MeasurementNoise(params, SEED)   # the in-process loop's draws, the same seed
     noise = np.array([draws.sample()[0] for _ in range(STEPS)])
     steps = [round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * params.control_rate_hz) for m in estimates]
