@@ -119,6 +119,9 @@ def load_contact_mission(path: str | Path) -> tuple[Mission, ContactSchedule]:
 def check_contact_schedule(mission: Mission, schedule: ContactSchedule, params: RobotParameters,
                            model: ReducedModel | None = None) -> None:
     """MissionError unless every force phase can be pushed within the drones' thrust limits (module docstring)."""
+    if params.drone_count != 3:   # the check's thrusts are the three-drone solution, as the force control's
+        raise MissionError(f"geometry.drone_count = {params.drone_count}: contact phases run 3 drones only for now "
+                           "(docs/n_drones.md)")
     if len(schedule.phases) != len(mission.durations):
         raise MissionError(f"the contact schedule has {len(schedule.phases)} segments, the mission "
                            f"{len(mission.durations)}")

@@ -60,7 +60,7 @@ from fpr_control.controllers.interaction_control import (CONTROL, ESTIMATE, OFF,
                                                          interaction_acceleration_into, interaction_record,
                                                          interaction_wrench_into)
 from fpr_control.maths.kinematics import leg_directions, singularity_measure_of
-from fpr_control.common.parameters import RobotParameters
+from fpr_control.common.parameters import ParameterError, RobotParameters
 from fpr_control.maths.pinocchio_bridge import contiguous
 from fpr_control.maths.reduced_model import ReducedModel, forward_dynamics_into, generalized_forces_into, jacobian_into
 from fpr_control.controllers.thrust_allocation import allocate_thrusts
@@ -356,8 +356,8 @@ class PassiveController:
         active = CONTROL if contact is not None and contact.has_contact else \
             ESTIMATE if self.params.tool_geometry != "none" else OFF
         if active != OFF and self.params.drone_count != 3:   # its kernels hold the three-drone q_p (9,)
-            raise ValueError(f"geometry.drone_count = {self.params.drone_count}: the contact estimate and force "
-                             "control (tool.geometry, contact phases) run 3 drones only for now (docs/n_drones.md)")
+            raise ParameterError(f"geometry.drone_count = {self.params.drone_count}: the contact estimate and force "
+                                 "control (tool.geometry, contact phases) run 3 drones only for now (docs/n_drones.md)")
         learnt = getattr(self, "interaction", None)
         self.interaction = interaction_record(active, mission.tables.ends, phases)
         if learnt is not None:   # as the observer's: the model error learnt holds across missions

@@ -25,7 +25,7 @@ import numpy as np
 from fpr_control.controllers.attitude_controller import AttitudeController, attitude_control_into
 from fpr_control.controllers.contact_mission import ContactSchedule, check_contact_schedule
 from fpr_control.common.compiled import kernel
-from fpr_control.common.parameters import RobotParameters, plant_parameters
+from fpr_control.common.parameters import ParameterError, RobotParameters, plant_parameters
 from fpr_control.controllers.passive_controller import PassiveController, hover_setpoint, passive_step
 from fpr_control.maths.reduced_model import ReducedModel
 from fpr_control.maths.trajectory import Mission, check_mission
@@ -71,6 +71,9 @@ class ClosedLoop:
         self.sensing = Sensing(plant_params, seed)
         self.actuators = Actuators(plant_params)
         self.wind = Wind(plant_params, seed)
+        if plant_params.drone_count != 3 and (self.sensing.active or self.actuators.active):
+            raise ParameterError(f"geometry.drone_count = {plant_params.drone_count}: the rotors (actuator.*) and the "
+                                 "sensing (sensing.*) model three drones only for now (docs/n_drones.md)")
         self.passive = PassiveController(params, mission, contact=contact)
         self.attitude = AttitudeController(params)
         q0, qdot0 = initial_coordinates(plant_params, mission)   # at rest in the world, as the simulator node starts
