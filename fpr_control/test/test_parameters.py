@@ -156,3 +156,15 @@ def test_the_true_world_of_a_real_robot_is_the_plants_only_and_off_by_default():
     assert defaults.wind_velocity == (0.0,) * 3 and defaults.turbulence_intensity == (0.0,) * 3
     with pytest.raises(ParameterError, match=r"'sensing.latency' \(did you mean 'sensing.latency_s'\?\)"):
         check_plant_overrides({"sensing.latency": 0.01}, "world.yaml")
+
+
+def test_per_drone_values_follow_the_drone_count_or_are_refused():
+    three = RobotParameters(drone_mass_scale=(1.0, 1.1, 0.9))
+    np.testing.assert_array_equal(three.drone_masses(), 1.5 * np.array([1.0, 1.1, 0.9]))
+    alike = RobotParameters(drone_count=4, drone_mass_scale=(1.1,) * 3, joint_offset_per_drone=(0.0, 0.0, 0.01) * 3)
+    np.testing.assert_array_equal(alike.drone_masses(), np.full(4, 1.5 * 1.1))
+    np.testing.assert_array_equal(alike.joint_offsets(), np.tile([0.0, 0.0, 0.01], (4, 1)))
+    with pytest.raises(ParameterError, match="same for every drone"):
+        RobotParameters(drone_count=4, drone_mass_scale=(1.0, 1.1, 0.9))
+    with pytest.raises(ParameterError, match="drone_count = 3"):
+        RobotParameters(drone_count=4, drag_identification_memory=1.0)
