@@ -189,7 +189,9 @@ def test_arming_and_offboard_sequence(make_bridge, make_px4):
     refused = core.request(1, "offboard_start").result(timeout=1.0)
     assert refused.outcome is CommandOutcome.REFUSED and "not forwarding fresh commands" in refused.detail
     with CommandFeeder(core, [1], rate_hz=50.0):
-        time.sleep(0.5)
+        # Forwarding from the feeder's first command on (a loaded host may take a while to deliver it), and the
+        # stream still younger than stream_before_offboard_s (1.2 s).
+        assert wait_until(lambda: core.link_status(1).failsafe_state == "none", 5.0), core.link_status(1)
         early = core.request(1, "offboard_start").result(timeout=1.0)
         assert early.outcome is CommandOutcome.REFUSED and "PX4 needs more than 1 s" in early.detail
         time.sleep(0.9)
