@@ -61,6 +61,7 @@ def test_the_plant_is_held_while_px4_is_disarmed_and_the_clock_runs(loop):
     assert not any(moved) and px4.holding
     np.testing.assert_array_equal(out, state)
     assert px4.time_us == START_TIME_US + 400 * 1000
+    received_messages(peers[0], states=20)   # 0.4 s at 50 Hz: the reader may still be taking the last ones
     sensors = [m for m in peers[0].received if m.get_type() == "HIL_SENSOR"]
     assert [m.time_usec for m in sensors] == [START_TIME_US + 4000 * k for k in range(1, 101)]
     counts = {
